@@ -1,0 +1,244 @@
+//! The support-friction model (DESIGN §3): a stick test by a backward-Euler friction step,
+//! otherwise the explicit regularised Coulomb wrench over the support cells.
+
+use nalgebra::{Matrix3, Vector3};
+
+/// What the model decided for one physics step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FrictionAction {
+    /// The body sticks: zero its velocity, apply no friction force.
+    Stick,
+    /// Apply this force (N) and torque (N·m) about the centre of mass during the step.
+    Slide {
+        /// Force, table frame.
+        fx: f64,
+        /// Force, table frame.
+        fy: f64,
+        /// Torque about the centre of mass.
+        tau: f64,
+    },
+}
+
+/// The support cells' friction data, ready for the per-step loop.
+#[derive(Debug, Clone)]
+pub struct SupportFriction {
+    /// Body-frame cell positions.
+    rx: Vec<f64>,
+    ry: Vec<f64>,
+    /// Friction force magnitude F_i = mu_i p_i at sliding, N.
+    f: Vec<f64>,
+    /// Σ F_i and Σ F_i |r_i|.
+    sum_f: f64,
+    sum_fr: f64,
+    mass: f64,
+    inertia: f64,
+    eps: f64,
+    // Scratch: world-frame cell offsets.
+    wx: Vec<f64>,
+    wy: Vec<f64>,
+}
+
+impl SupportFriction {
+    /// New model: body-frame cells, per-cell F_i = mu_i p_i, body mass and inertia, and the
+    /// regularisation speed ε (m/s).
+    pub fn new(rx: Vec<f64>, ry: Vec<f64>, f: Vec<f64>, mass: f64, inertia: f64, eps: f64) -> Self {
+        let n = rx.len();
+        let mut s = SupportFriction {
+            rx,
+            ry,
+            f: vec![],
+            sum_f: 0.0,
+            sum_fr: 0.0,
+            mass,
+            inertia,
+            eps,
+            wx: vec![0.0; n],
+            wy: vec![0.0; n],
+        };
+        s.set_forces(f);
+        s
+    }
+
+    /// Replace the per-cell sliding forces F_i (e.g. after drawing a per-push variation).
+    pub fn set_forces(&mut self, f: Vec<f64>) {
+        self.sum_f = f.iter().sum();
+        self.sum_fr = f.iter().zip(self.rx.iter().zip(&self.ry)).map(|(fi, (x, y))| fi * x.hypot(*y)).sum();
+        self.f = f;
+    }
+
+    /// Per-cell sliding forces F_i, N.
+    pub fn forces(&self) -> &[f64] {
+        &self.f
+    }
+
+    /// Decide the friction for a step of length `h` for a body of rotation (c, s) moving with
+    /// twist `u0` = (vx, vy, ω) at its centre of mass.
+    pub fn step(&mut self, c: f64, s: f64, u0: [f64; 3], h: f64) -> FrictionAction {
+        for i in 0..self.rx.len() {
+            self.wx[i] = c * self.rx[i] - s * self.ry[i];
+            self.wy[i] = s * self.rx[i] + c * self.ry[i];
+        }
+        let u0v = Vector3::new(u0[0], u0[1], u0[2]);
+        // Necessary condition for sticking: the momentum must be absorbable in one step.
+        let p_lin = self.mass * u0[0].hypot(u0[1]);
+        let p_ang = self.inertia * u0[2].abs();
+        if p_lin <= h * self.sum_f && p_ang <= h * self.sum_fr {
+            let e0 = 0.5 * self.kinetic(&u0v);
+            if e0 == 0.0 {
+                return FrictionAction::Stick;
+            }
+            let us = self.implicit_step(&u0v, h);
+            let d = us - u0v;
+            let e_star = 0.5 * self.kinetic(&d) + h * self.dissipation(&us, 0.0);
+            if e0 <= e_star {
+                return FrictionAction::Stick;
+            }
+        }
+        let (fx, fy, tau) = self.wrench(u0);
+        FrictionAction::Slide { fx, fy, tau }
+    }
+
+    fn kinetic(&self, u: &Vector3<f64>) -> f64 {
+        self.mass * (u[0] * u[0] + u[1] * u[1]) + self.inertia * u[2] * u[2]
+    }
+
+    /// Σ F_i sqrt(|v_i(u)|² + eps²).
+    fn dissipation(&self, u: &Vector3<f64>, eps: f64) -> f64 {
+        let e2 = eps * eps;
+        let mut acc = 0.0;
+        for i in 0..self.f.len() {
+            let vx = u[0] - u[2] * self.wy[i];
+            let vy = u[1] + u[2] * self.wx[i];
+            acc += self.f[i] * (vx * vx + vy * vy + e2).sqrt();
+        }
+        acc
+    }
+
+    /// The regularised Coulomb wrench at twist `u` (force x, y and torque about the COM), using
+    /// the world offsets of the last [`Self::step`] call.
+    fn wrench(&self, u: [f64; 3]) -> (f64, f64, f64) {
+        let e2 = self.eps * self.eps;
+        let (mut fx, mut fy, mut tz) = (0.0, 0.0, 0.0);
+        for i in 0..self.f.len() {
+            let vx = u[0] - u[2] * self.wy[i];
+            let vy = u[1] + u[2] * self.wx[i];
+            let k = -self.f[i] / (vx * vx + vy * vy + e2).sqrt();
+            let (gx, gy) = (k * vx, k * vy);
+            fx += gx;
+            fy += gy;
+            tz += self.wx[i] * gy - self.wy[i] * gx;
+        }
+        (fx, fy, tz)
+    }
+
+    /// u* = argmin ½|u − u0|²_M + h Σ F_i sqrt(|v_i(u)|² + ε²) by damped Newton.
+    fn implicit_step(&self, u0: &Vector3<f64>, h: f64) -> Vector3<f64> {
+        let m = Matrix3::from_diagonal(&Vector3::new(self.mass, self.mass, self.inertia));
+        let e2 = self.eps * self.eps;
+        let obj = |u: &Vector3<f64>| {
+            let d = u - u0;
+            0.5 * (d.transpose() * m * d)[0] + h * self.dissipation(u, self.eps)
+        };
+        let mut u = *u0 * 0.5;
+        let mut fu = obj(&u);
+        for _ in 0..40 {
+            let mut g = m * (u - u0);
+            let mut hm = m;
+            for i in 0..self.f.len() {
+                let (wx, wy) = (self.wx[i], self.wy[i]);
+                let vx = u[0] - u[2] * wy;
+                let vy = u[1] + u[2] * wx;
+                let s2 = vx * vx + vy * vy + e2;
+                let si = s2.sqrt();
+                let k = h * self.f[i] / si;
+                // J_i = [[1, 0, -wy], [0, 1, wx]]
+                g[0] += k * vx;
+                g[1] += k * vy;
+                g[2] += k * (-wy * vx + wx * vy);
+                // (I - v vᵀ / s²) k, mapped through J_i
+                let a = k * (1.0 - vx * vx / s2);
+                let b = -k * vx * vy / s2;
+                let d = k * (1.0 - vy * vy / s2);
+                hm[(0, 0)] += a;
+                hm[(0, 1)] += b;
+                hm[(1, 0)] += b;
+                hm[(1, 1)] += d;
+                let j0 = -wy * a + wx * b; // row for ω coupling with x
+                let j1 = -wy * b + wx * d;
+                hm[(0, 2)] += j0;
+                hm[(2, 0)] += j0;
+                hm[(1, 2)] += j1;
+                hm[(2, 1)] += j1;
+                hm[(2, 2)] += -wy * j0 + wx * j1;
+            }
+            let Some(step) = hm.cholesky().map(|c| c.solve(&(-g))) else {
+                break;
+            };
+            let mut t = 1.0;
+            let mut improved = false;
+            for _ in 0..30 {
+                let cand = u + step * t;
+                let fc = obj(&cand);
+                if fc <= fu {
+                    u = cand;
+                    fu = fc;
+                    improved = true;
+                    break;
+                }
+                t *= 0.5;
+            }
+            if !improved || (step * t).abs().max() < 1e-12 {
+                break;
+            }
+        }
+        u
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ring() -> SupportFriction {
+        // 4 cells on a square, 1 kg, F_i = 1 N each.
+        let rx = vec![0.01, -0.01, -0.01, 0.01];
+        let ry = vec![0.01, 0.01, -0.01, -0.01];
+        SupportFriction::new(rx, ry, vec![1.0; 4], 1.0, 2e-4, 1e-5)
+    }
+
+    #[test]
+    fn slow_body_sticks_fast_body_slides_with_coulomb_force() {
+        let mut f = ring();
+        // momentum 1e-4 kg m/s < h ΣF = 4e-3 → sticks
+        assert_eq!(f.step(1.0, 0.0, [1e-4, 0.0, 0.0], 1e-3), FrictionAction::Stick);
+        // pure translation at 1 m/s: force is −ΣF along the motion, no torque
+        match f.step(1.0, 0.0, [1.0, 0.0, 0.0], 1e-3) {
+            FrictionAction::Slide { fx, fy, tau } => {
+                assert!((fx + 4.0).abs() < 1e-9 && fy.abs() < 1e-12 && tau.abs() < 1e-12);
+            }
+            a => panic!("{a:?}"),
+        }
+    }
+
+    #[test]
+    fn pure_spin_gives_opposing_torque() {
+        let mut f = ring();
+        match f.step(1.0, 0.0, [0.0, 0.0, 10.0], 1e-3) {
+            FrictionAction::Slide { fx, fy, tau } => {
+                let r = 0.01f64 * 2f64.sqrt();
+                assert!(fx.abs() < 1e-12 && fy.abs() < 1e-12);
+                assert!((tau + 4.0 * r).abs() < 1e-9, "{tau}");
+            }
+            a => panic!("{a:?}"),
+        }
+    }
+
+    #[test]
+    fn near_threshold_momentum_is_decided_by_the_implicit_step() {
+        let mut f = ring();
+        // momentum just below h ΣF: the backward-Euler step ends at rest → stick
+        assert_eq!(f.step(1.0, 0.0, [3.9e-3, 0.0, 0.0], 1e-3), FrictionAction::Stick);
+        // above: slides
+        assert!(matches!(f.step(1.0, 0.0, [4.1e-3, 0.0, 0.0], 1e-3), FrictionAction::Slide { .. }));
+    }
+}

@@ -1,0 +1,528 @@
+//! Planar geometry in f64: poses, closed outlines (polygons), and the queries the world,
+//! the sensors and the push primitive need (area moments, containment, closest point, ray and
+//! disc casts, curvature).
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+
+/// 2-D vector in metres (nalgebra, f64).
+pub type V2 = nalgebra::Vector2<f64>;
+
+/// Shorthand constructor.
+#[inline]
+pub fn v2(x: f64, y: f64) -> V2 {
+    V2::new(x, y)
+}
+
+/// z-component of the cross product.
+#[inline]
+pub fn cross(a: V2, b: V2) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+/// `a` rotated by +90°.
+#[inline]
+pub fn perp(a: V2) -> V2 {
+    v2(-a.y, a.x)
+}
+
+/// Rotate `v` by the rotation whose cosine and sine are `c`, `s`.
+#[inline]
+pub fn rotate(c: f64, s: f64, v: V2) -> V2 {
+    v2(c * v.x - s * v.y, s * v.x + c * v.y)
+}
+
+/// Wrap an angle to (-π, π].
+pub fn wrap_angle(a: f64) -> f64 {
+    let mut a = a % TAU;
+    if a > std::f64::consts::PI {
+        a -= TAU;
+    } else if a <= -std::f64::consts::PI {
+        a += TAU;
+    }
+    a
+}
+
+/// A planar pose: position (m) and orientation (rad, counter-clockwise) of a frame in the table
+/// frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Pose {
+    /// x, metres.
+    pub x: f64,
+    /// y, metres.
+    pub y: f64,
+    /// Orientation, radians.
+    pub theta: f64,
+}
+
+impl Pose {
+    /// New pose.
+    pub fn new(x: f64, y: f64, theta: f64) -> Self {
+        Pose { x, y, theta }
+    }
+    /// Translation part.
+    pub fn pos(&self) -> V2 {
+        v2(self.x, self.y)
+    }
+    /// Map a point of this frame into the parent frame.
+    pub fn apply(&self, p: V2) -> V2 {
+        let (s, c) = self.theta.sin_cos();
+        rotate(c, s, p) + self.pos()
+    }
+    /// Map a vector of this frame into the parent frame.
+    pub fn apply_vec(&self, v: V2) -> V2 {
+        let (s, c) = self.theta.sin_cos();
+        rotate(c, s, v)
+    }
+    /// Map a parent-frame point into this frame.
+    pub fn inverse_apply(&self, p: V2) -> V2 {
+        let (s, c) = self.theta.sin_cos();
+        rotate(c, -s, p - self.pos())
+    }
+    /// `self ∘ other` (other expressed in self).
+    pub fn compose(&self, other: &Pose) -> Pose {
+        let p = self.apply(other.pos());
+        Pose::new(p.x, p.y, self.theta + other.theta)
+    }
+    /// Inverse transform.
+    pub fn inverse(&self) -> Pose {
+        let p = self.inverse_apply(V2::zeros());
+        Pose::new(p.x, p.y, -self.theta)
+    }
+    /// True if all components are finite.
+    pub fn is_finite(&self) -> bool {
+        self.x.is_finite() && self.y.is_finite() && self.theta.is_finite()
+    }
+}
+
+/// Area moments of a uniform lamina.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AreaMoments {
+    /// Area, m².
+    pub area: f64,
+    /// Centroid.
+    pub centroid: V2,
+    /// Polar second moment of area about the centroid, m⁴ (times density gives the inertia).
+    pub polar_moment: f64,
+}
+
+/// A closed polygon, counter-clockwise, the closing edge implicit (last → first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polygon {
+    /// Vertices.
+    pub pts: Vec<V2>,
+}
+
+/// A hit of a ray or a swept disc.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    /// Distance along the (unit) direction, metres.
+    pub t: f64,
+    /// Outward unit normal of the outline at the hit.
+    pub normal: V2,
+    /// Index of the edge hit (edge i runs from vertex i to vertex i+1).
+    pub edge: usize,
+}
+
+impl Polygon {
+    /// Build from vertices; orients them counter-clockwise.
+    pub fn new(mut pts: Vec<V2>) -> Self {
+        if signed_area(&pts) < 0.0 {
+            pts.reverse();
+        }
+        Polygon { pts }
+    }
+
+    /// Number of vertices.
+    pub fn len(&self) -> usize {
+        self.pts.len()
+    }
+
+    /// True if there are no vertices.
+    pub fn is_empty(&self) -> bool {
+        self.pts.is_empty()
+    }
+
+    /// Edge `i` as (start, end).
+    #[inline]
+    pub fn edge(&self, i: usize) -> (V2, V2) {
+        let n = self.pts.len();
+        (self.pts[i], self.pts[(i + 1) % n])
+    }
+
+    /// Perimeter, metres.
+    pub fn perimeter(&self) -> f64 {
+        (0..self.len())
+            .map(|i| {
+                let (a, b) = self.edge(i);
+                (b - a).norm()
+            })
+            .sum()
+    }
+
+    /// Area, centroid and polar second moment (uniform lamina).
+    pub fn moments(&self) -> AreaMoments {
+        let (mut a2, mut cx, mut cy, mut j) = (0.0, 0.0, 0.0, 0.0);
+        for i in 0..self.len() {
+            let (p, q) = self.edge(i);
+            let c = cross(p, q);
+            a2 += c;
+            cx += (p.x + q.x) * c;
+            cy += (p.y + q.y) * c;
+            j += c * (p.x * p.x + p.x * q.x + q.x * q.x + p.y * p.y + p.y * q.y + q.y * q.y);
+        }
+        let area = a2 / 2.0;
+        let centroid = v2(cx / (6.0 * area), cy / (6.0 * area));
+        // j/12 is the polar moment about the origin; shift to the centroid.
+        let polar_origin = j / 12.0;
+        AreaMoments {
+            area,
+            centroid,
+            polar_moment: polar_origin - area * centroid.norm_squared(),
+        }
+    }
+
+    /// The same polygon translated by `d`.
+    pub fn translated(&self, d: V2) -> Polygon {
+        Polygon {
+            pts: self.pts.iter().map(|p| p + d).collect(),
+        }
+    }
+
+    /// The polygon placed at `pose` (vertices mapped from the pose's frame to its parent).
+    pub fn transformed(&self, pose: &Pose) -> Polygon {
+        let (s, c) = pose.theta.sin_cos();
+        self.transformed_cs(pose.pos(), c, s)
+    }
+
+    /// The polygon rotated by (c, s) then translated by `t`.
+    pub fn transformed_cs(&self, t: V2, c: f64, s: f64) -> Polygon {
+        Polygon {
+            pts: self.pts.iter().map(|p| rotate(c, s, *p) + t).collect(),
+        }
+    }
+
+    /// Point-in-polygon (even-odd rule; boundary points may go either way).
+    pub fn contains(&self, p: V2) -> bool {
+        let mut inside = false;
+        for i in 0..self.len() {
+            let (a, b) = self.edge(i);
+            if (a.y > p.y) != (b.y > p.y) {
+                let x = a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x);
+                if p.x < x {
+                    inside = !inside;
+                }
+            }
+        }
+        inside
+    }
+
+    /// Closest point of the outline to `p`: (point, distance, edge index, parameter on edge).
+    pub fn closest_point(&self, p: V2) -> (V2, f64, usize, f64) {
+        let mut best = (self.pts[0], f64::INFINITY, 0, 0.0);
+        for i in 0..self.len() {
+            let (a, b) = self.edge(i);
+            let ab = b - a;
+            let l2 = ab.norm_squared();
+            let t = if l2 > 0.0 {
+                ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let q = a + ab * t;
+            let d = (p - q).norm();
+            if d < best.1 {
+                best = (q, d, i, t);
+            }
+        }
+        best
+    }
+
+    /// Outward unit normal of edge `i`.
+    pub fn edge_normal(&self, i: usize) -> V2 {
+        let (a, b) = self.edge(i);
+        let t = (b - a).normalize();
+        v2(t.y, -t.x)
+    }
+
+    /// First intersection of the ray `o + t d` (d unit) with the outline, for t in [0, max_t].
+    pub fn ray_cast(&self, o: V2, d: V2, max_t: f64) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        for i in 0..self.len() {
+            let (a, b) = self.edge(i);
+            let e = b - a;
+            let den = cross(d, e);
+            if den.abs() < 1e-300 {
+                continue;
+            }
+            let ao = a - o;
+            let t = cross(ao, e) / den;
+            let u = cross(ao, d) / den;
+            if (0.0..=1.0).contains(&u) && t >= 0.0 && t <= max_t && best.is_none_or(|h| t < h.t) {
+                best = Some(Hit {
+                    t,
+                    normal: self.edge_normal(i),
+                    edge: i,
+                });
+            }
+        }
+        best
+    }
+
+    /// First contact of a disc of radius `r` whose centre moves from `o` along unit `d`, for
+    /// travel in [0, max_t]. The disc must start clear of the outline. Returns the travel at
+    /// first touch and the contact normal (outward of the outline, towards the disc centre).
+    pub fn disc_cast(&self, o: V2, d: V2, r: f64, max_t: f64) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        let mut consider = |t: f64, normal: V2, edge: usize| {
+            if t >= 0.0 && t <= max_t && best.is_none_or(|h| t < h.t) {
+                best = Some(Hit { t, normal, edge });
+            }
+        };
+        for i in 0..self.len() {
+            let (a, b) = self.edge(i);
+            let e = b - a;
+            let len = e.norm();
+            if len == 0.0 {
+                continue;
+            }
+            let tu = e / len;
+            let nrm = v2(tu.y, -tu.x);
+            // Faces of the capsule: the segment offset by ±r along its normal.
+            for side in [1.0, -1.0] {
+                let nn = nrm * side;
+                let dn = d.dot(&nn);
+                if dn >= 0.0 {
+                    continue; // moving away from (or parallel to) this face
+                }
+                // distance of centre to the line along nn, minus r, divided by approach rate
+                let dist = (o - a).dot(&nn) - r;
+                let t = dist / -dn;
+                let c = o + d * t - nn * r;
+                let s = (c - a).dot(&tu);
+                if (0.0..=len).contains(&s) {
+                    consider(t, nn, i);
+                }
+            }
+            // End cap at vertex a (vertex b is the next edge's a).
+            let oa = o - a;
+            let bq = oa.dot(&d);
+            let cq = oa.norm_squared() - r * r;
+            let disc = bq * bq - cq;
+            if disc >= 0.0 {
+                let t = -bq - disc.sqrt();
+                let c = o + d * t;
+                let n = (c - a) / r;
+                consider(t, n, i);
+            }
+        }
+        best
+    }
+
+    /// Resample the closed outline at (nearly) uniform arc-length spacing ≤ `spacing`.
+    pub fn resampled(&self, spacing: f64) -> Polygon {
+        let per = self.perimeter();
+        let n = ((per / spacing).ceil() as usize).max(3);
+        let step = per / n as f64;
+        let mut out = Vec::with_capacity(n);
+        let mut edge = 0;
+        let mut acc = 0.0; // arc length at the start of `edge`
+        for k in 0..n {
+            let s = k as f64 * step;
+            loop {
+                let (a, b) = self.edge(edge);
+                let l = (b - a).norm();
+                if s <= acc + l || edge + 1 == self.len() {
+                    let t = if l > 0.0 { ((s - acc) / l).clamp(0.0, 1.0) } else { 0.0 };
+                    out.push(a + (b - a) * t);
+                    break;
+                }
+                acc += l;
+                edge += 1;
+            }
+        }
+        Polygon { pts: out }
+    }
+
+    /// Smallest radius of curvature, estimated on a resampling at `spacing` from the circle
+    /// through each vertex and its neighbours `k` samples away on both sides (chord ≈ 2 mm):
+    /// returns (radius, location). Straight runs give infinity.
+    pub fn min_curvature_radius(&self, spacing: f64, k: usize) -> (f64, V2) {
+        let r = self.resampled(spacing);
+        let n = r.len();
+        let mut best = (f64::INFINITY, r.pts[0]);
+        for i in 0..n {
+            let a = r.pts[(i + n - k) % n];
+            let b = r.pts[i];
+            let c = r.pts[(i + k) % n];
+            let area2 = cross(b - a, c - a).abs();
+            if area2 < 1e-18 {
+                continue;
+            }
+            let rad = (b - a).norm() * (c - b).norm() * (a - c).norm() / (2.0 * area2);
+            if rad < best.0 {
+                best = (rad, b);
+            }
+        }
+        best
+    }
+
+    /// First pair of non-adjacent edges that cross, if any (O(n²); for validation).
+    pub fn self_intersection(&self) -> Option<(usize, usize)> {
+        let n = self.len();
+        for i in 0..n {
+            let (a, b) = self.edge(i);
+            for j in (i + 2)..n {
+                if i == 0 && j == n - 1 {
+                    continue;
+                }
+                let (c, d) = self.edge(j);
+                if segments_cross(a, b, c, d) {
+                    return Some((i, j));
+                }
+            }
+        }
+        None
+    }
+
+    /// Axis-aligned bounds (min, max).
+    pub fn bounds(&self) -> (V2, V2) {
+        let mut lo = v2(f64::INFINITY, f64::INFINITY);
+        let mut hi = -lo;
+        for p in &self.pts {
+            lo = v2(lo.x.min(p.x), lo.y.min(p.y));
+            hi = v2(hi.x.max(p.x), hi.y.max(p.y));
+        }
+        (lo, hi)
+    }
+}
+
+fn segments_cross(a: V2, b: V2, c: V2, d: V2) -> bool {
+    let d1 = cross(b - a, c - a);
+    let d2 = cross(b - a, d - a);
+    let d3 = cross(d - c, a - c);
+    let d4 = cross(d - c, b - c);
+    (d1 > 0.0) != (d2 > 0.0) && (d3 > 0.0) != (d4 > 0.0) && d1 != 0.0 && d2 != 0.0
+}
+
+/// Signed area (positive for counter-clockwise).
+pub fn signed_area(pts: &[V2]) -> f64 {
+    let n = pts.len();
+    (0..n).map(|i| cross(pts[i], pts[(i + 1) % n])).sum::<f64>() / 2.0
+}
+
+/// A circular arc: centre, radius, start angle and signed sweep (positive = counter-clockwise).
+#[derive(Debug, Clone, Copy)]
+pub struct Arc {
+    /// Centre.
+    pub c: V2,
+    /// Radius.
+    pub r: f64,
+    /// Start angle, rad.
+    pub a0: f64,
+    /// Signed sweep, rad.
+    pub sweep: f64,
+}
+
+impl Arc {
+    /// Arc from `a0` to `a1` around `c`, going counter-clockwise if `ccw`.
+    pub fn between(c: V2, r: f64, a0: f64, a1: f64, ccw: bool) -> Arc {
+        let mut d = (a1 - a0).rem_euclid(TAU);
+        if ccw {
+            if d == 0.0 {
+                d = TAU;
+            }
+        } else {
+            d = -(TAU - d).rem_euclid(TAU);
+            if d == 0.0 {
+                d = -TAU;
+            }
+        }
+        Arc { c, r, a0, sweep: d }
+    }
+}
+
+/// Sample a tangent-continuous chain of arcs into a polygon with spacing ≤ `spacing`
+/// (each arc's end point is the next arc's start and is emitted once).
+pub fn sample_arcs(arcs: &[Arc], spacing: f64) -> Polygon {
+    let mut pts = Vec::new();
+    for arc in arcs {
+        let len = arc.r * arc.sweep.abs();
+        let n = ((len / spacing).ceil() as usize).max(1);
+        for k in 0..n {
+            let a = arc.a0 + arc.sweep * (k as f64 / n as f64);
+            let (s, c) = a.sin_cos();
+            pts.push(arc.c + v2(c, s) * arc.r);
+        }
+    }
+    Polygon::new(pts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn circle(r: f64, n: usize) -> Polygon {
+        Polygon::new(
+            (0..n)
+                .map(|k| {
+                    let a = TAU * k as f64 / n as f64;
+                    v2(r * a.cos(), r * a.sin())
+                })
+                .collect(),
+        )
+    }
+
+    #[test]
+    fn moments_of_a_square_and_a_circle() {
+        let sq = Polygon::new(vec![v2(0., 0.), v2(2., 0.), v2(2., 1.), v2(0., 1.)]);
+        let m = sq.moments();
+        assert!((m.area - 2.0).abs() < 1e-12);
+        assert!((m.centroid - v2(1.0, 0.5)).norm() < 1e-12);
+        // polar moment of a b×h rectangle: b h (b² + h²) / 12
+        assert!((m.polar_moment - 2.0 * 5.0 / 12.0).abs() < 1e-12);
+        let c = circle(0.05, 4000);
+        let m = c.moments();
+        let exact = std::f64::consts::PI * 0.05f64.powi(4) / 2.0;
+        assert!((m.polar_moment - exact).abs() / exact < 1e-5);
+    }
+
+    #[test]
+    fn ray_and_disc_casts_on_a_square() {
+        let sq = Polygon::new(vec![v2(0., 0.), v2(1., 0.), v2(1., 1.), v2(0., 1.)]);
+        let h = sq.ray_cast(v2(-1.0, 0.5), v2(1.0, 0.0), 10.0).unwrap();
+        assert!((h.t - 1.0).abs() < 1e-12);
+        assert!((h.normal - v2(-1.0, 0.0)).norm() < 1e-12);
+        let h = sq.disc_cast(v2(-1.0, 0.5), v2(1.0, 0.0), 0.25, 10.0).unwrap();
+        assert!((h.t - 0.75).abs() < 1e-12);
+        // a disc grazing the corner at (0, 0) from below-left hits the vertex cap
+        let h = sq.disc_cast(v2(-1.0, -0.2), v2(1.0, 0.0), 0.25, 10.0).unwrap();
+        let expect = 1.0 - (0.25f64 * 0.25 - 0.04).sqrt();
+        assert!((h.t - expect).abs() < 1e-12, "{}", h.t);
+        assert!(sq.disc_cast(v2(-1.0, -0.3), v2(1.0, 0.0), 0.25, 10.0).is_none());
+    }
+
+    #[test]
+    fn curvature_radius_of_circle_and_square() {
+        let (r, _) = circle(0.03, 200).min_curvature_radius(0.001, 2);
+        assert!((r - 0.03).abs() < 1e-4, "{r}");
+        let sq = Polygon::new(vec![v2(0., 0.), v2(0.05, 0.), v2(0.05, 0.05), v2(0., 0.05)]);
+        let (r, _) = sq.min_curvature_radius(0.001, 2);
+        assert!(r < 0.003, "corner radius {r}");
+    }
+
+    #[test]
+    fn arcs_close_a_stadium() {
+        let arcs = [
+            Arc::between(v2(1.0, 0.0), 0.5, -TAU / 4.0, TAU / 4.0, true),
+            Arc::between(v2(-1.0, 0.0), 0.5, TAU / 4.0, 3.0 * TAU / 4.0, true),
+        ];
+        let p = sample_arcs(&arcs, 0.01);
+        let m = p.moments();
+        // the straight sides are the closing chords between the arcs
+        let exact = std::f64::consts::PI * 0.25 + 2.0;
+        assert!((m.area - exact).abs() < 1e-3, "{}", m.area);
+        assert!(p.self_intersection().is_none());
+    }
+}

@@ -1,0 +1,547 @@
+//! [`Sim`]: one scenario's table with its finger, and the paper's push primitive.
+//!
+//! Push procedure (paper section III):
+//! 1. line up `lineup_distance` (20 mm) from the object along the push line;
+//! 2. move towards the object until the accelerometer reports an impact and the proximity
+//!    sensor reads under `contact_proximity` (2 mm);
+//! 3. record the start (encoder forward kinematics);
+//! 4. keep moving along the push line, pushing the object;
+//! 5. stop when the encoder travel from the start reaches the push length;
+//! 6. retract at once along the line.
+//!
+//! Nothing touches during the transit and the first part of the approach, so those are not
+//! simulated: the contact distance is found by sweeping the fingertip disc against the outline,
+//! the tip is placed `simulated_approach` (2 mm) before it in the steady state of the approach,
+//! and the skipped time is added to the robot clock. The same holds for the end of the retract
+//! once the finger has left the object and the object has stopped.
+
+use crate::error::{PmetError, Result};
+use crate::geometry::{v2, wrap_angle, Polygon, Pose, V2};
+use crate::rng::{Purpose, Stream};
+use crate::scenario::Scenario;
+use crate::support::{field_factors, ObjectModel};
+use crate::world::{TickSample, World};
+use serde::Serialize;
+
+/// A push to execute: along `direction` on the line through `point` (table frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PushRequest {
+    /// A point of the push line, normally the contact point on the object's surface, m.
+    pub point: V2,
+    /// Push direction (normalised internally; typically the inward surface normal).
+    pub direction: V2,
+    /// Commanded push length (encoder travel after contact), m, in (0, 0.1].
+    pub length: f64,
+    /// Record the per-tick trace.
+    pub trace: bool,
+}
+
+/// How a push ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum PushStatus {
+    /// Executed: contact found, object pushed the commanded length, finger retracted.
+    Ok,
+    /// No contact along the push line within the search travel: nothing was touched.
+    NoContact,
+    /// The line-up point overlaps the object: the push line starts inside it.
+    LineupBlocked,
+    /// The line-up point or the end of the push is outside the workspace or the arm's reach;
+    /// nothing was simulated.
+    OutOfWorkspace,
+    /// The finger could not complete the travel (torque limits) within the time limit.
+    Stalled,
+}
+
+/// Summary of a force signal over the pushing phase (start recorded → stop).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct ForceSummary {
+    /// Largest component along the push direction, N.
+    pub peak: f64,
+    /// Mean component along the push direction, N.
+    pub mean: f64,
+    /// Mean magnitude of the component across the push direction, N.
+    pub mean_lateral: f64,
+    /// Impulse along the push direction, N·s.
+    pub impulse: f64,
+}
+
+/// Per-tick record of a push (simulated part only).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct PushTrace {
+    /// Time since the push started (robot clock), s.
+    pub t: Vec<f64>,
+    /// Phase per tick: 0 approach, 1 push, 2 retract.
+    pub phase: Vec<u8>,
+    /// True tip position [x, y].
+    pub tip: Vec<[f64; 2]>,
+    /// Encoder tip position [x, y].
+    pub tip_enc: Vec<[f64; 2]>,
+    /// Object pose [x, y, theta].
+    pub object: Vec<[f64; 3]>,
+    /// Force estimate from motor torques [x, y], N.
+    pub force_est: Vec<[f64; 2]>,
+    /// True contact force on the object [x, y], N.
+    pub contact_force: Vec<[f64; 2]>,
+    /// Measured acceleration [x, y], m/s².
+    pub accel: Vec<[f64; 2]>,
+    /// Finger–object contact.
+    pub contact: Vec<bool>,
+    /// Object held by static friction.
+    pub stuck: Vec<bool>,
+}
+
+/// What a push did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PushResult {
+    /// How it ended.
+    pub status: PushStatus,
+    /// Human-readable detail for a status other than `ok`.
+    pub detail: String,
+    /// Unit push direction.
+    pub direction: [f64; 2],
+    /// Commanded length, m.
+    pub commanded_length: f64,
+    /// Encoder travel from the recorded start to where the stop was triggered, m.
+    pub measured_length: f64,
+    /// Largest encoder travel from the start (includes the finger's overshoot), m.
+    pub max_travel: f64,
+    /// Object centre-of-mass displacement along the push direction, m.
+    pub object_travel: f64,
+    /// Where the push start was recorded (encoder forward kinematics), m.
+    pub start_point: [f64; 2],
+    /// Contact was found.
+    pub contact_found: bool,
+    /// Object pose before.
+    pub pose_before: Pose,
+    /// Object pose after.
+    pub pose_after: Pose,
+    /// Pose change in the table frame (dx, dy, dθ).
+    pub delta_table: [f64; 3],
+    /// Pose change expressed in the body frame at the start of the push.
+    pub delta_body: [f64; 3],
+    /// Force estimate from the motor torques.
+    pub force_est: ForceSummary,
+    /// True contact force from the solver.
+    pub contact_force: ForceSummary,
+    /// Robot time of the whole primitive (transit, approach, push, retract), s.
+    pub robot_time: f64,
+    /// Simulated (ticked) part of it, s.
+    pub simulated_time: f64,
+    /// Control ticks simulated.
+    pub ticks: u64,
+    /// rapier steps taken.
+    pub physics_steps: u64,
+    /// Physics substeps per control tick.
+    pub substeps: u32,
+    /// A motor torque limit was hit during the push.
+    pub saturated: bool,
+    /// The object's outline is still inside the workspace.
+    pub object_in_workspace: bool,
+    /// Per-tick trace, if asked for.
+    pub trace: Option<PushTrace>,
+}
+
+/// The simulated table of one scenario.
+pub struct Sim {
+    scenario: Scenario,
+    world: World,
+    push_rng: Stream,
+    rest: V2,
+    robot_time: f64,
+    pushes: u64,
+}
+
+impl Sim {
+    /// A table for `scenario` (validated again here); `seed` fixes the surface imperfection,
+    /// the per-push variation and the sensor noise.
+    pub fn new(scenario: Scenario, seed: u64) -> Result<Sim> {
+        scenario.validate()?;
+        let world = World::new(&scenario, seed)?;
+        let home = v2(scenario.finger.home[0], scenario.finger.home[1]);
+        if world.arm.ik(home).is_none() {
+            return Err(PmetError::Scenario {
+                scenario: scenario.name.clone(),
+                field: "finger.home".into(),
+                message: format!("home position {:?} is outside the arm's reach or joint limits", scenario.finger.home),
+            });
+        }
+        Ok(Sim {
+            push_rng: Stream::new(seed, Purpose::PerPush),
+            scenario,
+            world,
+            rest: home,
+            robot_time: 0.0,
+            pushes: 0,
+        })
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The object model (body-frame outline, mass properties, support cells).
+    pub fn model(&self) -> &ObjectModel {
+        &self.world.model
+    }
+
+    /// The world (read-only).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// True object pose (body frame at the centre of mass).
+    pub fn object_pose(&self) -> Pose {
+        self.world.object_pose()
+    }
+
+    /// Object outline at its true pose.
+    pub fn outline_world(&self) -> Polygon {
+        self.world.outline_world()
+    }
+
+    /// Fingertip position (true).
+    pub fn finger_position(&self) -> V2 {
+        self.world.tip_position()
+    }
+
+    /// Robot time used so far, s.
+    pub fn robot_time(&self) -> f64 {
+        self.robot_time
+    }
+
+    /// Pushes executed so far.
+    pub fn pushes(&self) -> u64 {
+        self.pushes
+    }
+
+    /// Per-cell sliding forces F_i = mu_i p_i in effect (those of the last push), N.
+    pub fn friction_forces(&self) -> &[f64] {
+        self.world.friction_forces()
+    }
+
+    /// Place the object at rest at `pose` (it must be inside the workspace and clear of the
+    /// finger).
+    pub fn set_object_pose(&mut self, pose: Pose) -> Result<()> {
+        if !pose.is_finite() {
+            return Err(PmetError::arg("pose", pose, "must be finite"));
+        }
+        let outline = self.world.model.outline.transformed(&pose);
+        if !self.outline_in_workspace(&outline) {
+            return Err(PmetError::arg("pose", pose, "the object's outline must lie inside the workspace"));
+        }
+        let tip = self.world.tip_position();
+        let (_, dist, _, _) = outline.closest_point(tip);
+        if outline.contains(tip) || dist < self.world.tip_radius() {
+            // move the finger out of the way first
+            self.world.park_tip(v2(self.scenario.finger.home[0], self.scenario.finger.home[1]));
+            self.rest = self.world.tip_position();
+        }
+        let outline_after_park = self.world.tip_position();
+        let (_, dist, _, _) = outline.closest_point(outline_after_park);
+        if outline.contains(outline_after_park) || dist < self.world.tip_radius() {
+            return Err(PmetError::arg("pose", pose, "the object would overlap the finger's home position"));
+        }
+        self.world.set_object_pose(pose);
+        Ok(())
+    }
+
+    /// Point on the true outline at arc-length fraction `u` ∈ [0, 1) and the inward unit
+    /// normal there (table frame). A helper for studying the table; agents use their model.
+    pub fn surface_point(&self, u: f64) -> Result<(V2, V2)> {
+        if !(u.is_finite() && (0.0..1.0).contains(&u)) {
+            return Err(PmetError::arg("u", u, "must be in [0, 1)"));
+        }
+        let poly = self.outline_world();
+        let target = u * poly.perimeter();
+        let mut acc = 0.0;
+        for i in 0..poly.len() {
+            let (a, b) = poly.edge(i);
+            let l = (b - a).norm();
+            if acc + l >= target {
+                let t = (target - acc) / l;
+                let p = a + (b - a) * t;
+                // vertex normals (mean of the adjacent edges) interpolated along the edge
+                let n = poly.len();
+                let vn = |j: usize| (poly.edge_normal((j + n - 1) % n) + poly.edge_normal(j)).normalize();
+                let nrm = (vn(i) * (1.0 - t) + vn((i + 1) % n) * t).normalize();
+                return Ok((p, -nrm));
+            }
+            acc += l;
+        }
+        unreachable!("u < 1 lies on the outline")
+    }
+
+    /// Run the physics for `duration` seconds with the finger parked (for creep checks).
+    pub fn idle(&mut self, duration: f64) -> Result<()> {
+        if !(duration.is_finite() && duration >= 0.0 && duration <= 60.0) {
+            return Err(PmetError::arg("duration", duration, "must be within [0, 60] s"));
+        }
+        let ticks = (duration / self.world.dt).round() as u64;
+        self.world.set_substeps(self.scenario.physics.min_substeps);
+        self.world.idle(ticks)?;
+        self.robot_time += ticks as f64 * self.world.dt;
+        Ok(())
+    }
+
+    fn outline_in_workspace(&self, outline: &Polygon) -> bool {
+        let (lo, hi) = outline.bounds();
+        let t = &self.scenario.table;
+        lo.x >= t.workspace_min[0] && lo.y >= t.workspace_min[1] && hi.x <= t.workspace_max[0] && hi.y <= t.workspace_max[1]
+    }
+
+    fn reachable(&self, p: V2) -> bool {
+        let t = &self.scenario.table;
+        p.x >= t.workspace_min[0]
+            && p.y >= t.workspace_min[1]
+            && p.x <= t.workspace_max[0]
+            && p.y <= t.workspace_max[1]
+            && self.world.arm.ik(p).is_some()
+    }
+
+    /// Proximity reading along `axis` from the tip surface (noisy, bounded), or None when
+    /// nothing is within range.
+    fn proximity(&mut self, outline: &Polygon, axis: V2) -> Option<f64> {
+        let s = &self.scenario.sensors;
+        let r = self.world.tip_radius();
+        let hit = outline.ray_cast(self.world.tip_position(), axis, r + s.proximity_range)?;
+        let noise = (self.world.sensor_normal() * s.proximity_noise).clamp(-s.proximity_noise_bound, s.proximity_noise_bound);
+        Some((hit.t - r + noise).max(0.0))
+    }
+
+    /// Execute one push (the paper's six steps). Bad arguments give an error and change
+    /// nothing; a push that cannot be carried out returns a status other than `ok`.
+    pub fn push(&mut self, req: &PushRequest) -> Result<PushResult> {
+        let p = req.point;
+        if !(p.x.is_finite() && p.y.is_finite()) {
+            return Err(PmetError::arg("point", [p.x, p.y], "must be finite"));
+        }
+        let dn = req.direction.norm();
+        if !(dn.is_finite() && dn > 1e-12) {
+            return Err(PmetError::arg("direction", [req.direction.x, req.direction.y], "must be a finite non-zero vector"));
+        }
+        if !(req.length.is_finite() && req.length > 0.0 && req.length <= 0.1) {
+            return Err(PmetError::arg("length", req.length, "must be within (0, 0.1] m"));
+        }
+        let d = req.direction / dn;
+        let cfg = self.scenario.push.clone();
+        let r = self.world.tip_radius();
+        let pose_before = self.world.object_pose();
+        let outline = self.world.outline_world();
+        let p0 = p - d * (cfg.lineup_distance + r);
+        let mut res = PushResult {
+            status: PushStatus::Ok,
+            detail: String::new(),
+            direction: [d.x, d.y],
+            commanded_length: req.length,
+            measured_length: 0.0,
+            max_travel: 0.0,
+            object_travel: 0.0,
+            start_point: [f64::NAN; 2],
+            contact_found: false,
+            pose_before,
+            pose_after: pose_before,
+            delta_table: [0.0; 3],
+            delta_body: [0.0; 3],
+            force_est: ForceSummary::default(),
+            contact_force: ForceSummary::default(),
+            robot_time: 0.0,
+            simulated_time: 0.0,
+            ticks: 0,
+            physics_steps: 0,
+            substeps: 1,
+            saturated: false,
+            object_in_workspace: true,
+            trace: None,
+        };
+        if !self.reachable(p0) {
+            res.status = PushStatus::OutOfWorkspace;
+            res.detail = format!("line-up point ({:.4}, {:.4}) is outside the workspace or the arm's reach", p0.x, p0.y);
+            return Ok(res);
+        }
+        let (_, d0, _, _) = outline.closest_point(p0);
+        if outline.contains(p0) || d0 < r {
+            res.status = PushStatus::LineupBlocked;
+            res.detail = format!("line-up point ({:.4}, {:.4}) overlaps the object", p0.x, p0.y);
+            return Ok(res);
+        }
+        let search = cfg.lineup_distance + cfg.contact_search;
+        let Some(hit) = outline.disc_cast(p0, d, r, search) else {
+            res.status = PushStatus::NoContact;
+            res.detail = format!("no contact within {:.1} mm of travel from the line-up point", search * 1e3);
+            self.robot_time += (p0 - self.rest).norm() / cfg.transit_speed + 2.0 * search / cfg.speed;
+            res.robot_time = (p0 - self.rest).norm() / cfg.transit_speed + 2.0 * search / cfg.speed;
+            self.rest = p0;
+            self.world.park_tip(p0);
+            return Ok(res);
+        };
+        let p_end = p0 + d * (hit.t + req.length + 0.005);
+        if !self.reachable(p_end) {
+            res.status = PushStatus::OutOfWorkspace;
+            res.detail = format!("end of the push ({:.4}, {:.4}) is outside the workspace or the arm's reach", p_end.x, p_end.y);
+            return Ok(res);
+        }
+
+        // Contact-free part: transit and the approach up to `simulated_approach` before contact.
+        let s_pre = (hit.t - cfg.simulated_approach).max(0.0);
+        let mut robot_time = (p0 - self.rest).norm() / cfg.transit_speed + s_pre / cfg.speed;
+        let factors = if self.scenario.object.support.per_push.amplitude > 0.0 {
+            let c = &self.world.model.cells;
+            Some(field_factors(&self.scenario.object.support.per_push, &mut self.push_rng, &c.x, &c.y))
+        } else {
+            None
+        };
+        self.world.set_friction_factors(factors.as_deref());
+        let ph = &self.scenario.physics;
+        let mu_mean = self.world.model.cells.mean_mu();
+        let k = ((2.0 * ph.control_dt * mu_mean * ph.gravity / cfg.speed).ceil() as u32).max(ph.min_substeps);
+        self.world.set_substeps(k);
+        res.substeps = k;
+        self.world.place_tip(p0 + d * s_pre, d * cfg.speed);
+
+        let steps0 = self.world.physics_steps();
+        let t0 = self.world.time();
+        let mut trace = req.trace.then(PushTrace::default);
+        let mut fe = Acc::default();
+        let mut fc = Acc::default();
+        let dt = self.world.dt;
+        let proj = |p: V2| p.dot(&d);
+
+        // 2. approach until the accelerometer and the proximity sensor agree on contact
+        let max_approach = ((cfg.simulated_approach + cfg.contact_search) / cfg.speed / dt).ceil() as u64 + 10;
+        let mut start: Option<V2> = None;
+        for _ in 0..max_approach {
+            let s = self.world.tick()?;
+            record(&mut trace, &s, 0, robot_time + s.t - t0);
+            if s.accel.norm() > cfg.contact_accel {
+                let ol = self.world.outline_world();
+                if self.proximity(&ol, d).is_some_and(|x| x < cfg.contact_proximity) {
+                    start = Some(s.tip_enc); // 3. record the start
+                    break;
+                }
+            }
+        }
+        let Some(start) = start else {
+            res.status = PushStatus::NoContact;
+            res.detail = "approach ended without the accelerometer and proximity sensor detecting contact".into();
+            return self.finish(res, robot_time, t0, steps0, trace, p0);
+        };
+        res.contact_found = true;
+        res.start_point = [start.x, start.y];
+
+        // 4–5. push until the encoder travel reaches the length
+        let max_push = ((3.0 * req.length / cfg.speed + 0.5) / dt).ceil() as u64;
+        let mut stopped = false;
+        for _ in 0..max_push {
+            let s = self.world.tick()?;
+            record(&mut trace, &s, 1, robot_time + s.t - t0);
+            fe.add(s.force_est, d, dt);
+            fc.add(s.contact_force, d, dt);
+            res.saturated |= s.saturated;
+            let travel = proj(s.tip_enc - start);
+            res.max_travel = res.max_travel.max(travel);
+            if travel >= req.length {
+                res.measured_length = travel;
+                stopped = true;
+                break;
+            }
+        }
+        res.force_est = fe.summary();
+        res.contact_force = fc.summary();
+        if !stopped {
+            res.status = PushStatus::Stalled;
+            res.detail = format!("travel {:.2} mm of {:.2} mm after {:.2} s", res.max_travel * 1e3, req.length * 1e3, max_push as f64 * dt);
+        }
+
+        // 6. retract at once; simulate until the finger is clear and the object has stopped
+        self.world.set_reference_velocity(-d * cfg.retract_speed);
+        let mut quiet = 0;
+        let max_retract = (2.0 / dt) as u64;
+        for _ in 0..max_retract {
+            let s = self.world.tick()?;
+            record(&mut trace, &s, 2, robot_time + s.t - t0);
+            res.max_travel = res.max_travel.max(proj(s.tip_enc - start));
+            // clear: out of contact and backed off at least 0.5 mm from the furthest point
+            let backed_off = proj(s.tip_enc - start) < res.max_travel - 0.0005;
+            if !s.contact && s.stuck && backed_off {
+                quiet += 1;
+                if quiet >= 5 {
+                    break;
+                }
+            } else {
+                quiet = 0;
+            }
+        }
+        let rest = start - d * cfg.retract_distance;
+        robot_time += (rest - self.world.tip_position()).norm() / cfg.retract_speed;
+        self.finish(res, robot_time, t0, steps0, trace, rest)
+    }
+
+    fn finish(&mut self, mut res: PushResult, robot_time: f64, t0: f64, steps0: u64, trace: Option<PushTrace>, rest: V2) -> Result<PushResult> {
+        let sim_t = self.world.time() - t0;
+        res.simulated_time = sim_t;
+        res.ticks = (sim_t / self.world.dt).round() as u64;
+        res.physics_steps = self.world.physics_steps() - steps0;
+        res.robot_time = robot_time + sim_t;
+        self.robot_time += res.robot_time;
+        self.pushes += 1;
+        self.world.park_tip(rest);
+        self.rest = rest;
+        let after = self.world.object_pose();
+        res.pose_after = after;
+        let dp = after.pos() - res.pose_before.pos();
+        let dth = after.theta - res.pose_before.theta;
+        res.delta_table = [dp.x, dp.y, dth];
+        let b = res.pose_before.inverse_apply(after.pos());
+        res.delta_body = [b.x, b.y, wrap_angle(dth)];
+        res.object_travel = dp.dot(&v2(res.direction[0], res.direction[1]));
+        res.object_in_workspace = self.outline_in_workspace(&self.world.outline_world());
+        res.trace = trace;
+        Ok(res)
+    }
+}
+
+#[derive(Default)]
+struct Acc {
+    n: u64,
+    peak: f64,
+    sum: f64,
+    lat: f64,
+    imp: f64,
+}
+impl Acc {
+    fn add(&mut self, f: V2, d: V2, dt: f64) {
+        let a = f.dot(&d);
+        self.n += 1;
+        self.peak = if self.n == 1 { a } else { self.peak.max(a) };
+        self.sum += a;
+        self.lat += (f - d * a).norm();
+        self.imp += a * dt;
+    }
+    fn summary(&self) -> ForceSummary {
+        let n = self.n.max(1) as f64;
+        ForceSummary {
+            peak: self.peak,
+            mean: self.sum / n,
+            mean_lateral: self.lat / n,
+            impulse: self.imp,
+        }
+    }
+}
+
+fn record(trace: &mut Option<PushTrace>, s: &TickSample, phase: u8, t: f64) {
+    if let Some(tr) = trace {
+        tr.t.push(t);
+        tr.phase.push(phase);
+        tr.tip.push([s.tip.x, s.tip.y]);
+        tr.tip_enc.push([s.tip_enc.x, s.tip_enc.y]);
+        tr.object.push([s.object.x, s.object.y, s.object.theta]);
+        tr.force_est.push([s.force_est.x, s.force_est.y]);
+        tr.contact_force.push([s.contact_force.x, s.contact_force.y]);
+        tr.accel.push([s.accel.x, s.accel.y]);
+        tr.contact.push(s.contact);
+        tr.stuck.push(s.stuck);
+    }
+}

@@ -1,0 +1,208 @@
+//! The object model and its support cells: body-frame outline, mass properties, and the grid of
+//! support cells with their normal loads and friction coefficients.
+
+use crate::error::{PmetError, Result};
+use crate::geometry::{v2, Polygon, V2};
+use crate::rng::{Purpose, Stream};
+use crate::scenario::{MuField, PressureModel, RegionShape, Scenario};
+
+/// The rigid object in its body frame (origin at the centre of mass).
+#[derive(Debug, Clone)]
+pub struct ObjectModel {
+    /// Dense outline (1 mm), body frame, counter-clockwise.
+    pub outline: Polygon,
+    /// Centre of mass in the scenario's outline frame (body = outline − com).
+    pub com_in_outline: V2,
+    /// Mass, kg.
+    pub mass: f64,
+    /// Moment of inertia about the centre of mass, kg·m² (uniform lamina).
+    pub inertia: f64,
+    /// Support cells.
+    pub cells: SupportCells,
+}
+
+impl ObjectModel {
+    /// Build from a (validated) scenario; `seed` draws the surface imperfection.
+    pub fn build(sc: &Scenario, seed: u64) -> Result<ObjectModel> {
+        let poly = sc.outline_polygon()?;
+        let m = poly.moments();
+        let outline = poly.translated(-m.centroid);
+        let mass = sc.object.mass;
+        Ok(ObjectModel {
+            outline,
+            com_in_outline: m.centroid,
+            mass,
+            inertia: mass * m.polar_moment / m.area,
+            cells: SupportCells::build(sc, seed)?,
+        })
+    }
+}
+
+/// Support cells in the body frame. Structure of arrays for the friction loop.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SupportCells {
+    /// Cell x, body frame, m.
+    pub x: Vec<f64>,
+    /// Cell y, body frame, m.
+    pub y: Vec<f64>,
+    /// Normal load on the cell, N (sums to m·g).
+    pub load: Vec<f64>,
+    /// Friction coefficient of the cell (region value × imperfection), dimensionless.
+    pub mu: Vec<f64>,
+    /// Index of the region that set the cell's coefficient.
+    pub region: Vec<u16>,
+    /// Grid pitch, m.
+    pub pitch: f64,
+}
+
+impl SupportCells {
+    /// Grid the support regions at the scenario's pitch, spread the weight by its pressure
+    /// model, and apply the seeded imperfection field.
+    pub fn build(sc: &Scenario, seed: u64) -> Result<SupportCells> {
+        let err = |field: &str, message: String| PmetError::Scenario {
+            scenario: sc.name.clone(),
+            field: field.to_string(),
+            message,
+        };
+        let poly = sc.outline_polygon()?;
+        let com = poly.moments().centroid;
+        let sup = &sc.object.support;
+        let h = sup.cell_pitch;
+        let (lo, hi) = poly.bounds();
+        // Grid aligned on the centre of mass, so symmetric objects get symmetric cells.
+        let i0 = ((lo.x - com.x) / h).floor() as i64;
+        let i1 = ((hi.x - com.x) / h).ceil() as i64;
+        let j0 = ((lo.y - com.y) / h).floor() as i64;
+        let j1 = ((hi.y - com.y) / h).ceil() as i64;
+        let mut cells = SupportCells {
+            x: vec![],
+            y: vec![],
+            load: vec![],
+            mu: vec![],
+            region: vec![],
+            pitch: h,
+        };
+        let mut region_hits = vec![0usize; sup.regions.len()];
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let p = com + v2(i as f64 * h, j as f64 * h);
+                let mut owner: Option<usize> = None;
+                for (k, r) in sup.regions.iter().enumerate() {
+                    let inside = match &r.shape {
+                        RegionShape::Footprint => poly.contains(p),
+                        RegionShape::Circle { center, radius } => (p - v2(center[0], center[1])).norm() <= *radius,
+                        RegionShape::Rectangle { min, max } => p.x >= min[0] && p.x <= max[0] && p.y >= min[1] && p.y <= max[1],
+                    };
+                    if inside {
+                        owner = Some(k);
+                    }
+                }
+                let Some(k) = owner else { continue };
+                if !poly.contains(p) {
+                    return Err(err(
+                        &format!("object.support.regions[{k}].shape"),
+                        format!("region extends outside the outline (cell at ({:.4}, {:.4}) in the outline frame)", p.x, p.y),
+                    ));
+                }
+                region_hits[k] += 1;
+                let b = p - com;
+                cells.x.push(b.x);
+                cells.y.push(b.y);
+                cells.mu.push(sup.regions[k].mu);
+                cells.region.push(k as u16);
+            }
+        }
+        let n = cells.x.len();
+        if n < 3 {
+            return Err(err(
+                "object.support.regions",
+                format!("support covers only {n} cells at pitch {h} m; at least 3 are needed (regions empty or smaller than the pitch)"),
+            ));
+        }
+        if n > 20_000 {
+            return Err(err("object.support.cell_pitch", format!("{n} support cells at pitch {h} m is too many (limit 20000)")));
+        }
+        let _ = region_hits;
+        let weight = sc.object.mass * sc.physics.gravity;
+        cells.load = match sup.pressure {
+            PressureModel::Uniform => vec![weight / n as f64; n],
+            PressureModel::Balanced => balanced_loads(&cells.x, &cells.y, weight).map_err(|(x, y, p)| {
+                err(
+                    "object.support.pressure",
+                    format!("`balanced` pressure cannot put the centre of pressure under the centre of mass: cell at body ({x:.4}, {y:.4}) would carry {p:.3e} N (negative); move the support under the centre of mass or use `uniform`"),
+                )
+            })?,
+        };
+        if sup.imperfection.amplitude > 0.0 {
+            let f = field_factors(&sup.imperfection, &mut Stream::new(seed, Purpose::Imperfection), &cells.x, &cells.y);
+            for (mu, k) in cells.mu.iter_mut().zip(f) {
+                *mu *= k;
+            }
+        }
+        Ok(cells)
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True if there are no cells.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Load-weighted mean coefficient.
+    pub fn mean_mu(&self) -> f64 {
+        let w: f64 = self.load.iter().sum();
+        self.mu.iter().zip(&self.load).map(|(m, p)| m * p).sum::<f64>() / w
+    }
+
+    /// Centre of pressure (load-weighted cell centroid), body frame.
+    pub fn centre_of_pressure(&self) -> V2 {
+        let w: f64 = self.load.iter().sum();
+        v2(
+            self.x.iter().zip(&self.load).map(|(x, p)| x * p).sum::<f64>() / w,
+            self.y.iter().zip(&self.load).map(|(y, p)| y * p).sum::<f64>() / w,
+        )
+    }
+}
+
+/// Loads p_i = a + b·x_i + c·y_i with Σp = W and Σp·r = 0. Err((x, y, p)) names a cell that
+/// would need negative pressure.
+fn balanced_loads(x: &[f64], y: &[f64], weight: f64) -> std::result::Result<Vec<f64>, (f64, f64, f64)> {
+    let n = x.len() as f64;
+    let (sx, sy): (f64, f64) = (x.iter().sum(), y.iter().sum());
+    let sxx: f64 = x.iter().map(|v| v * v).sum();
+    let syy: f64 = y.iter().map(|v| v * v).sum();
+    let sxy: f64 = x.iter().zip(y).map(|(a, b)| a * b).sum();
+    let m = nalgebra::Matrix3::new(n, sx, sy, sx, sxx, sxy, sy, sxy, syy);
+    let rhs = nalgebra::Vector3::new(weight, 0.0, 0.0);
+    let abc = m.lu().solve(&rhs).ok_or((0.0, 0.0, f64::NAN))?;
+    let loads: Vec<f64> = x.iter().zip(y).map(|(xi, yi)| abc[0] + abc[1] * xi + abc[2] * yi).collect();
+    if let Some(i) = loads.iter().position(|p| *p <= 0.0) {
+        return Err((x[i], y[i], loads[i]));
+    }
+    Ok(loads)
+}
+
+/// Multipliers `max(0.05, 1 + A·n(r))` of a random unit-variance plane-wave field at the cells.
+pub fn field_factors(f: &MuField, rng: &mut Stream, x: &[f64], y: &[f64]) -> Vec<f64> {
+    let k = f.modes as usize;
+    let kn = std::f64::consts::TAU / f.wavelength;
+    let waves: Vec<(f64, f64, f64)> = (0..k)
+        .map(|_| {
+            let a = rng.range(0.0, std::f64::consts::TAU);
+            let ph = rng.range(0.0, std::f64::consts::TAU);
+            (kn * a.cos(), kn * a.sin(), ph)
+        })
+        .collect();
+    let norm = (2.0 / k as f64).sqrt();
+    x.iter()
+        .zip(y)
+        .map(|(xi, yi)| {
+            let n: f64 = waves.iter().map(|(kx, ky, ph)| (kx * xi + ky * yi + ph).cos()).sum::<f64>() * norm;
+            (1.0 + f.amplitude * n).max(0.05)
+        })
+        .collect()
+}
