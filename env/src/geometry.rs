@@ -505,7 +505,7 @@ mod tests {
 
     #[test]
     fn curvature_radius_of_circle_and_square() {
-        let (r, _) = circle(0.03, 200).min_curvature_radius(0.001, 2);
+        let (r, _) = circle(0.03, 2000).min_curvature_radius(0.001, 2);
         assert!((r - 0.03).abs() < 1e-4, "{r}");
         let sq = Polygon::new(vec![v2(0., 0.), v2(0.05, 0.), v2(0.05, 0.05), v2(0., 0.05)]);
         let (r, _) = sq.min_curvature_radius(0.001, 2);

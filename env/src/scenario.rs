@@ -281,6 +281,8 @@ pub struct SensorConfig {
     pub proximity_noise_bound: f64,
     /// Proximity sensor range from the tip surface, m. Default 0.04.
     pub proximity_range: f64,
+    /// Half-angle of the proximity beam around the sensor axis, rad. Default 0.26 (15°).
+    pub proximity_beam: f64,
 }
 impl Default for SensorConfig {
     fn default() -> Self {
@@ -288,6 +290,7 @@ impl Default for SensorConfig {
             proximity_noise: 0.0008,
             proximity_noise_bound: 0.003,
             proximity_range: 0.04,
+            proximity_beam: 0.26,
         }
     }
 }
@@ -593,6 +596,10 @@ impl Scenario {
         nonneg("sensors.proximity_noise", se.proximity_noise)?;
         nonneg("sensors.proximity_noise_bound", se.proximity_noise_bound)?;
         pos("sensors.proximity_range", se.proximity_range)?;
+        nonneg("sensors.proximity_beam", se.proximity_beam)?;
+        if se.proximity_beam > 1.0 {
+            return Err(self.err("sensors.proximity_beam", format!("must be at most 1 rad, got {}", se.proximity_beam)));
+        }
         let ph = &self.physics;
         pos("physics.control_dt", ph.control_dt)?;
         if ph.control_dt > 0.005 {

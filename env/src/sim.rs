@@ -301,14 +301,22 @@ impl Sim {
             && self.world.arm.ik(p).is_some()
     }
 
-    /// Proximity reading along `axis` from the tip surface (noisy, bounded), or None when
-    /// nothing is within range.
+    /// Proximity reading along `axis` from the tip surface: the nearest surface within the
+    /// beam (5 rays across ±`proximity_beam`), with bounded noise; None when nothing is in range.
     fn proximity(&mut self, outline: &Polygon, axis: V2) -> Option<f64> {
-        let s = &self.scenario.sensors;
+        let s = self.scenario.sensors.clone();
         let r = self.world.tip_radius();
-        let hit = outline.ray_cast(self.world.tip_position(), axis, r + s.proximity_range)?;
+        let o = self.world.tip_position();
+        let t = (-2..=2)
+            .filter_map(|k| {
+                let a = s.proximity_beam * k as f64 / 2.0;
+                let (sn, cs) = a.sin_cos();
+                let dir = v2(cs * axis.x - sn * axis.y, sn * axis.x + cs * axis.y);
+                outline.ray_cast(o, dir, r + s.proximity_range).map(|h| h.t)
+            })
+            .reduce(f64::min)?;
         let noise = (self.world.sensor_normal() * s.proximity_noise).clamp(-s.proximity_noise_bound, s.proximity_noise_bound);
-        Some((hit.t - r + noise).max(0.0))
+        Some((t - r + noise).max(0.0))
     }
 
     /// Execute one push (the paper's six steps). Bad arguments give an error and change
@@ -411,11 +419,15 @@ impl Sim {
 
         // 2. approach until the accelerometer and the proximity sensor agree on contact
         let max_approach = ((cfg.simulated_approach + cfg.contact_search) / cfg.speed / dt).ceil() as u64 + 10;
+        // The impact spike latches; the proximity sensor then confirms (on that tick or a
+        // later one, as its reading is noisy).
         let mut start: Option<V2> = None;
+        let mut impact = false;
         for _ in 0..max_approach {
             let s = self.world.tick()?;
             record(&mut trace, &s, 0, robot_time + s.t - t0);
-            if s.accel.norm() > cfg.contact_accel {
+            impact |= s.accel.norm() > cfg.contact_accel;
+            if impact {
                 let ol = self.world.outline_world();
                 if self.proximity(&ol, d).is_some_and(|x| x < cfg.contact_proximity) {
                     start = Some(s.tip_enc); // 3. record the start

@@ -82,34 +82,51 @@ impl SupportCells {
             region: vec![],
             pitch: h,
         };
-        let mut region_hits = vec![0usize; sup.regions.len()];
+        // Each grid square is sampled 4×4; a cell is made for every region owning part of the
+        // square, at the centroid of its part, weighted by the part's area fraction. Cells
+        // thus follow region boundaries closely and results converge with the pitch.
+        const SUB: usize = 4;
+        let inside_region = |k: usize, p: V2| match &sup.regions[k].shape {
+            RegionShape::Footprint => true,
+            RegionShape::Circle { center, radius } => (p - v2(center[0], center[1])).norm() <= *radius,
+            RegionShape::Rectangle { min, max } => p.x >= min[0] && p.x <= max[0] && p.y >= min[1] && p.y <= max[1],
+        };
+        let mut area = vec![];
         for j in j0..=j1 {
             for i in i0..=i1 {
-                let p = com + v2(i as f64 * h, j as f64 * h);
-                let mut owner: Option<usize> = None;
-                for (k, r) in sup.regions.iter().enumerate() {
-                    let inside = match &r.shape {
-                        RegionShape::Footprint => poly.contains(p),
-                        RegionShape::Circle { center, radius } => (p - v2(center[0], center[1])).norm() <= *radius,
-                        RegionShape::Rectangle { min, max } => p.x >= min[0] && p.x <= max[0] && p.y >= min[1] && p.y <= max[1],
-                    };
-                    if inside {
-                        owner = Some(k);
+                let centre = com + v2(i as f64 * h, j as f64 * h);
+                let mut parts: Vec<(usize, V2, usize)> = vec![]; // (region, sum of points, count)
+                for sj in 0..SUB {
+                    for si in 0..SUB {
+                        let off = v2((si as f64 + 0.5) / SUB as f64 - 0.5, (sj as f64 + 0.5) / SUB as f64 - 0.5) * h;
+                        let p = centre + off;
+                        let Some(k) = (0..sup.regions.len()).rev().find(|&k| inside_region(k, p)) else { continue };
+                        if !poly.contains(p) {
+                            if matches!(sup.regions[k].shape, RegionShape::Footprint) {
+                                continue;
+                            }
+                            return Err(err(
+                                &format!("object.support.regions[{k}].shape"),
+                                format!("region extends outside the outline (point ({:.4}, {:.4}) of the outline frame)", p.x, p.y),
+                            ));
+                        }
+                        match parts.iter_mut().find(|e| e.0 == k) {
+                            Some(e) => {
+                                e.1 += p;
+                                e.2 += 1;
+                            }
+                            None => parts.push((k, p, 1)),
+                        }
                     }
                 }
-                let Some(k) = owner else { continue };
-                if !poly.contains(p) {
-                    return Err(err(
-                        &format!("object.support.regions[{k}].shape"),
-                        format!("region extends outside the outline (cell at ({:.4}, {:.4}) in the outline frame)", p.x, p.y),
-                    ));
+                for (k, sum, cnt) in parts {
+                    let b = sum / cnt as f64 - com;
+                    cells.x.push(b.x);
+                    cells.y.push(b.y);
+                    cells.mu.push(sup.regions[k].mu);
+                    cells.region.push(k as u16);
+                    area.push(cnt as f64 / (SUB * SUB) as f64);
                 }
-                region_hits[k] += 1;
-                let b = p - com;
-                cells.x.push(b.x);
-                cells.y.push(b.y);
-                cells.mu.push(sup.regions[k].mu);
-                cells.region.push(k as u16);
             }
         }
         let n = cells.x.len();
@@ -122,11 +139,13 @@ impl SupportCells {
         if n > 20_000 {
             return Err(err("object.support.cell_pitch", format!("{n} support cells at pitch {h} m is too many (limit 20000)")));
         }
-        let _ = region_hits;
         let weight = sc.object.mass * sc.physics.gravity;
         cells.load = match sup.pressure {
-            PressureModel::Uniform => vec![weight / n as f64; n],
-            PressureModel::Balanced => balanced_loads(&cells.x, &cells.y, weight).map_err(|(x, y, p)| {
+            PressureModel::Uniform => {
+                let total: f64 = area.iter().sum();
+                area.iter().map(|a| weight * a / total).collect()
+            }
+            PressureModel::Balanced => balanced_loads(&cells.x, &cells.y, &area, weight).map_err(|(x, y, p)| {
                 err(
                     "object.support.pressure",
                     format!("`balanced` pressure cannot put the centre of pressure under the centre of mass: cell at body ({x:.4}, {y:.4}) would carry {p:.3e} N (negative); move the support under the centre of mass or use `uniform`"),
@@ -168,18 +187,17 @@ impl SupportCells {
     }
 }
 
-/// Loads p_i = a + b·x_i + c·y_i with Σp = W and Σp·r = 0. Err((x, y, p)) names a cell that
-/// would need negative pressure.
-fn balanced_loads(x: &[f64], y: &[f64], weight: f64) -> std::result::Result<Vec<f64>, (f64, f64, f64)> {
-    let n = x.len() as f64;
-    let (sx, sy): (f64, f64) = (x.iter().sum(), y.iter().sum());
-    let sxx: f64 = x.iter().map(|v| v * v).sum();
-    let syy: f64 = y.iter().map(|v| v * v).sum();
-    let sxy: f64 = x.iter().zip(y).map(|(a, b)| a * b).sum();
-    let m = nalgebra::Matrix3::new(n, sx, sy, sx, sxx, sxy, sy, sxy, syy);
+/// Loads p_i = A_i (a + b·x_i + c·y_i) for cell areas A_i, with Σp = W and Σp·r = 0.
+/// Err((x, y, p)) names a cell that would need negative pressure.
+fn balanced_loads(x: &[f64], y: &[f64], area: &[f64], weight: f64) -> std::result::Result<Vec<f64>, (f64, f64, f64)> {
+    let mut m = nalgebra::Matrix3::zeros();
+    for i in 0..x.len() {
+        let r = nalgebra::Vector3::new(1.0, x[i], y[i]);
+        m += r * r.transpose() * area[i];
+    }
     let rhs = nalgebra::Vector3::new(weight, 0.0, 0.0);
     let abc = m.lu().solve(&rhs).ok_or((0.0, 0.0, f64::NAN))?;
-    let loads: Vec<f64> = x.iter().zip(y).map(|(xi, yi)| abc[0] + abc[1] * xi + abc[2] * yi).collect();
+    let loads: Vec<f64> = (0..x.len()).map(|i| area[i] * (abc[0] + abc[1] * x[i] + abc[2] * y[i])).collect();
     if let Some(i) = loads.iter().position(|p| *p <= 0.0) {
         return Err((x[i], y[i], loads[i]));
     }
