@@ -1,1 +1,178 @@
+//! pyo3 glue for pmet: the `pmet._core` extension module. No behaviour lives here: every call
+//! forwards to `pmet-env`, errors are mapped to Python exceptions in [`to_py`] (the one place),
+//! and long calls run with the GIL released and behind a panic guard.
 
+use pmet_env::geometry::v2;
+use pmet_env::{PmetError as CoreError, Pose, PushRequest, Scenario, Sim as CoreSim};
+use pyo3::create_exception;
+use pyo3::exceptions::PyException;
+use pyo3::prelude::*;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+create_exception!(pmet._core, PmetError, PyException, "Base class of pmet's errors.");
+create_exception!(pmet._core, ScenarioError, PmetError, "A scenario file or value is invalid (the message names the field).");
+create_exception!(pmet._core, InvalidArgumentError, PmetError, "An argument is out of range or not finite (the message names it).");
+create_exception!(pmet._core, SimulationError, PmetError, "The simulation failed (diverged or an internal error).");
+
+/// Map a core error to its Python exception: the one place where this happens.
+fn to_py(e: CoreError) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        CoreError::Scenario { .. } | CoreError::UnknownScenario { .. } => ScenarioError::new_err(msg),
+        CoreError::InvalidArgument { .. } => InvalidArgumentError::new_err(msg),
+        _ => SimulationError::new_err(msg),
+    }
+}
+
+/// Run `f` without the GIL, turning a Rust panic into a SimulationError.
+fn guarded<T: Send>(py: Python<'_>, f: impl FnOnce() -> pmet_env::Result<T> + Send) -> PyResult<T> {
+    py.detach(|| catch_unwind(AssertUnwindSafe(f)))
+        .map_err(|p| {
+            let what = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            SimulationError::new_err(format!("internal error (Rust panic): {what}"))
+        })?
+        .map_err(to_py)
+}
+
+fn json<T: serde::Serialize + ?Sized>(v: &T) -> String {
+    serde_json::to_string(v).expect("serialisable")
+}
+
+/// The simulated PMET table of one scenario (low-level; see `pmet.Sim` for the Python API).
+#[pyclass(module = "pmet._core", name = "Sim")]
+struct PySim {
+    inner: CoreSim,
+}
+
+#[pymethods]
+impl PySim {
+    #[new]
+    #[pyo3(signature = (scenario, seed=0))]
+    fn new(py: Python<'_>, scenario: &str, seed: u64) -> PyResult<Self> {
+        let scenario = scenario.to_string();
+        let inner = guarded(py, move || CoreSim::new(Scenario::load(&scenario)?, seed))?;
+        Ok(PySim { inner })
+    }
+
+    /// Build from scenario JSON text.
+    #[staticmethod]
+    #[pyo3(signature = (text, seed=0, origin="<json>"))]
+    fn from_json(py: Python<'_>, text: &str, seed: u64, origin: &str) -> PyResult<Self> {
+        let (text, origin) = (text.to_string(), origin.to_string());
+        let inner = guarded(py, move || CoreSim::new(Scenario::from_json(&text, &origin)?, seed))?;
+        Ok(PySim { inner })
+    }
+
+    /// The scenario as JSON (all defaults written out).
+    fn scenario_json(&self) -> String {
+        self.inner.scenario().to_json()
+    }
+
+    /// True object pose (x, y, theta) of the body frame (centre of mass).
+    fn object_pose(&self) -> (f64, f64, f64) {
+        let p = self.inner.object_pose();
+        (p.x, p.y, p.theta)
+    }
+
+    fn set_object_pose(&mut self, x: f64, y: f64, theta: f64) -> PyResult<()> {
+        self.inner.set_object_pose(Pose::new(x, y, theta)).map_err(to_py)
+    }
+
+    fn finger_position(&self) -> (f64, f64) {
+        let p = self.inner.finger_position();
+        (p.x, p.y)
+    }
+
+    fn robot_time(&self) -> f64 {
+        self.inner.robot_time()
+    }
+
+    fn pushes(&self) -> u64 {
+        self.inner.pushes()
+    }
+
+    /// Execute one push; returns the result as JSON text.
+    #[pyo3(signature = (point, direction, length, trace=false))]
+    fn push(&mut self, py: Python<'_>, point: (f64, f64), direction: (f64, f64), length: f64, trace: bool) -> PyResult<String> {
+        let req = PushRequest {
+            point: v2(point.0, point.1),
+            direction: v2(direction.0, direction.1),
+            length,
+            trace,
+        };
+        let inner = &mut self.inner;
+        guarded(py, move || inner.push(&req).map(|r| json(&r)))
+    }
+
+    /// Point on the true outline at arc-length fraction u and the inward normal there.
+    fn surface_point(&self, u: f64) -> PyResult<((f64, f64), (f64, f64))> {
+        let (p, n) = self.inner.surface_point(u).map_err(to_py)?;
+        Ok(((p.x, p.y), (n.x, n.y)))
+    }
+
+    /// Run the physics with the finger parked for `duration` seconds.
+    fn idle(&mut self, py: Python<'_>, duration: f64) -> PyResult<()> {
+        let inner = &mut self.inner;
+        guarded(py, move || inner.idle(duration))
+    }
+
+    /// The outline at the true pose, [[x, y], ...].
+    fn outline_world(&self) -> Vec<[f64; 2]> {
+        self.inner.outline_world().pts.iter().map(|p| [p.x, p.y]).collect()
+    }
+
+    /// Model facts as JSON: body-frame outline, COM in the outline frame, mass, inertia, cells.
+    fn model_json(&self) -> String {
+        let m = self.inner.model();
+        let c = &m.cells;
+        json(&serde_json::json!({
+            "outline": m.outline.pts.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+            "com_in_outline": [m.com_in_outline.x, m.com_in_outline.y],
+            "mass": m.mass,
+            "inertia": m.inertia,
+            "tip_radius": self.inner.world().tip_radius(),
+            "cells": {
+                "x": c.x, "y": c.y, "load": c.load, "mu": c.mu, "region": c.region,
+                "friction_force": self.inner.friction_forces(), "pitch": c.pitch,
+            },
+        }))
+    }
+}
+
+/// Names of the shipped scenarios.
+#[pyfunction]
+fn shipped_scenarios() -> Vec<&'static str> {
+    Scenario::shipped_names()
+}
+
+/// Validate scenario JSON text; returns it normalised (defaults written out).
+#[pyfunction]
+#[pyo3(signature = (text, origin="<json>"))]
+fn validate_scenario(text: &str, origin: &str) -> PyResult<String> {
+    Scenario::from_json(text, origin).map(|s| s.to_json()).map_err(to_py)
+}
+
+/// Load a shipped scenario by name (or a file by path) and return its normalised JSON.
+#[pyfunction]
+fn load_scenario(name: &str) -> PyResult<String> {
+    Scenario::load(name).map(|s| s.to_json()).map_err(to_py)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<PySim>()?;
+    m.add_function(wrap_pyfunction!(shipped_scenarios, m)?)?;
+    m.add_function(wrap_pyfunction!(validate_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(load_scenario, m)?)?;
+    let py = m.py();
+    m.add("PmetError", py.get_type::<PmetError>())?;
+    m.add("ScenarioError", py.get_type::<ScenarioError>())?;
+    m.add("InvalidArgumentError", py.get_type::<InvalidArgumentError>())?;
+    m.add("SimulationError", py.get_type::<SimulationError>())?;
+    Ok(())
+}

@@ -1,0 +1,5 @@
+import sys
+
+from pmet.cli import main
+
+sys.exit(main())

@@ -1,0 +1,125 @@
+"""The ``pmet`` command line.
+
+- ``pmet demo``: a demonstration series of pushes on a scenario (the README's main job until the
+  environment and the baseline agent exist).
+- ``pmet bench``: physics cost and the small-push overshoot, printed as figures.
+- ``pmet scenarios`` / ``pmet scenario NAME``: list the shipped scenarios / print one in full.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+import pmet
+from pmet.errors import PmetError
+
+
+def _demo(args: argparse.Namespace) -> int:
+    sim = pmet.Sim(args.scenario, seed=args.seed)
+    rng = np.random.default_rng(args.seed)
+    print(f"pmet {pmet.__version__}: {args.pushes} pushes on '{args.scenario}' (seed {args.seed}), "
+          f"{sim.mass * 1e3:.0f} g, {len(sim.support_cells()['x'])} support cells")
+    print(f"{'#':>3} {'u':>5} {'len mm':>7} {'status':>10} {'travel mm':>9} {'dx mm':>7} {'dy mm':>7} "
+          f"{'dth deg':>8} {'F mean N':>8} {'robot s':>7} {'wall ms':>7}")
+    rows = []
+    for k in range(args.pushes):
+        u = float(rng.uniform(0, 1))
+        length = float(rng.choice([0.002, 0.005, 0.01, 0.02]))
+        p, n = sim.surface_point(u)
+        t0 = time.perf_counter()
+        r = sim.push(p, n, length)
+        wall = (time.perf_counter() - t0) * 1e3
+        print(f"{k:>3} {u:5.2f} {length * 1e3:7.1f} {r.status:>10} {r.object_travel * 1e3:9.3f} "
+              f"{r.delta_table[0] * 1e3:7.3f} {r.delta_table[1] * 1e3:7.3f} {np.degrees(r.delta_table[2]):8.3f} "
+              f"{r.force_est.mean:8.3f} {r.robot_time:7.3f} {wall:7.2f}")
+        rows.append({"u": u, "length": length, "status": r.status, "delta_table": r.delta_table.tolist(),
+                     "robot_time": r.robot_time})
+        if not r.object_in_workspace:
+            print("object left the workspace; stopping")
+            break
+    x, y, th = sim.object_pose
+    print(f"final pose: x={x * 1e3:.2f} mm  y={y * 1e3:.2f} mm  theta={np.degrees(th):.2f} deg; "
+          f"robot time {sim.robot_time:.2f} s")
+    if args.output:
+        with open(args.output, "w") as f:
+            json.dump({"scenario": args.scenario, "seed": args.seed, "pushes": rows}, f, indent=2)
+        print(f"wrote {args.output}")
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    """Physics cost per tick and per 20 mm push, and the overshoot of short pushes."""
+    print(f"pmet {pmet.__version__} physics benchmark, scenario '{args.scenario}' ({args.repeats} repeats)")
+    sim = pmet.Sim(args.scenario, seed=0)
+    start = sim.object_pose
+    walls, ticks, steps = [], 0, 0
+    for k in range(args.repeats):
+        sim.set_object_pose(start)
+        p, n = sim.surface_point((0.1 + 0.37 * k) % 1.0)
+        t0 = time.perf_counter()
+        r = sim.push(p, n, 0.02)
+        walls.append(time.perf_counter() - t0)
+        ticks += r.ticks
+        steps += r.physics_steps
+    w = np.array(walls)
+    print(f"20 mm push at 20 mm/s: wall median {np.median(w) * 1e3:.2f} ms (min {w.min() * 1e3:.2f}, "
+          f"max {w.max() * 1e3:.2f}); {ticks / len(w):.0f} control ticks, {steps / len(w):.0f} rapier steps per push")
+    print(f"per control tick (servo + friction + rapier step + sensing): {w.sum() / ticks * 1e6:.2f} us")
+    print()
+    print("small-push overshoot on 'disc' through the centre (object travel vs commanded length):")
+    print(f"{'length mm':>9} {'object mm':>9} {'overshoot %':>11} {'finger max mm':>13}")
+    disc = pmet.Sim("disc", seed=0)
+    for length in [0.0005, 0.001, 0.002, 0.003, 0.005, 0.01, 0.02]:
+        over = []
+        fmax = []
+        for k in range(4):
+            disc.set_object_pose((0.0, 0.0, 0.0))
+            p, n = disc.surface_point(0.125 * k)
+            r = disc.push(p, n, length)
+            over.append(r.object_travel / length - 1.0)
+            fmax.append(r.max_travel)
+        print(f"{length * 1e3:9.1f} {np.mean(over) * length * 1e3 + length * 1e3:9.3f} "
+              f"{np.mean(over) * 100:11.1f} {np.mean(fmax) * 1e3:13.3f}")
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="pmet", description="PMET pushing-table simulator")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    d = sub.add_parser("demo", help="a demonstration series of pushes")
+    d.add_argument("--scenario", default="peanut")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--pushes", type=int, default=10)
+    d.add_argument("--output", help="write the pushes as JSON to this file")
+    b = sub.add_parser("bench", help="physics cost and small-push overshoot")
+    b.add_argument("--scenario", default="peanut")
+    b.add_argument("--repeats", type=int, default=20)
+    sub.add_parser("scenarios", help="list the shipped scenarios")
+    s = sub.add_parser("scenario", help="print a scenario with every default written out")
+    s.add_argument("name")
+    args = ap.parse_args(argv)
+    try:
+        if args.cmd == "demo":
+            return _demo(args)
+        if args.cmd == "bench":
+            return _bench(args)
+        if args.cmd == "scenarios":
+            for name in pmet.scenarios():
+                print(f"{name:22} {pmet.load_scenario(name)['description']}")
+            return 0
+        if args.cmd == "scenario":
+            print(json.dumps(pmet.load_scenario(args.name), indent=2))
+            return 0
+    except PmetError as e:
+        print(f"pmet: error: {e}", file=sys.stderr)
+        return 2
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

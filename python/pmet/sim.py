@@ -1,0 +1,217 @@
+"""``pmet.Sim``: the simulated PMET table, for physics checks and for studying the table itself.
+
+All quantities are SI: metres, seconds, kilograms, radians. Poses are ``(x, y, theta)`` of the
+object's body frame (origin at the centre of mass) in the table frame (x right, y away from the
+robot, counter-clockwise angles positive).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any, Dict, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from pmet import _core
+
+__all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario"]
+
+Vec2 = Tuple[float, float]
+
+
+def scenarios() -> list:
+    """Names of the shipped scenarios."""
+    return list(_core.shipped_scenarios())
+
+
+def load_scenario(name: str) -> Dict[str, Any]:
+    """A shipped scenario (or a JSON file by path) as a dict with every default written out."""
+    return json.loads(_core.load_scenario(name))
+
+
+@dataclass(frozen=True)
+class ForceSummary:
+    """A force signal over the pushing phase, resolved along the push direction."""
+
+    peak: float
+    """Largest component along the push, N."""
+    mean: float
+    """Mean component along the push, N."""
+    mean_lateral: float
+    """Mean magnitude across the push, N."""
+    impulse: float
+    """Impulse along the push, N·s."""
+
+
+@dataclass(frozen=True)
+class PushResult:
+    """What one push did. ``status`` is ``"ok"``, ``"no_contact"``, ``"lineup_blocked"``,
+    ``"out_of_workspace"`` or ``"stalled"``; ``detail`` says why when it is not ``"ok"``."""
+
+    status: str
+    detail: str
+    direction: np.ndarray
+    commanded_length: float
+    measured_length: float
+    max_travel: float
+    object_travel: float
+    start_point: np.ndarray
+    contact_found: bool
+    pose_before: np.ndarray
+    pose_after: np.ndarray
+    delta_table: np.ndarray
+    """Pose change (dx, dy, dtheta) in the table frame."""
+    delta_body: np.ndarray
+    """Pose change in the body frame at the start of the push."""
+    force_est: ForceSummary
+    """From the motor torques (what the robot measures)."""
+    contact_force: ForceSummary
+    """From the contact solver (ground truth)."""
+    robot_time: float
+    simulated_time: float
+    ticks: int
+    physics_steps: int
+    substeps: int
+    saturated: bool
+    object_in_workspace: bool
+    trace: Optional[Dict[str, np.ndarray]] = field(default=None, repr=False)
+    """Per-tick arrays (t, phase, tip, tip_enc, object, force_est, contact_force, accel,
+    contact, stuck) when the push was asked with ``trace=True``."""
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @classmethod
+    def _from_json(cls, text: str) -> "PushResult":
+        d = json.loads(text)
+        pose = lambda p: np.array([p["x"], p["y"], p["theta"]])  # noqa: E731
+        tr = d.pop("trace")
+        return cls(
+            status=d["status"],
+            detail=d["detail"],
+            direction=np.array(d["direction"]),
+            commanded_length=d["commanded_length"],
+            measured_length=d["measured_length"],
+            max_travel=d["max_travel"],
+            object_travel=d["object_travel"],
+            start_point=np.array([np.nan if v is None else v for v in d["start_point"]]),
+            contact_found=d["contact_found"],
+            pose_before=pose(d["pose_before"]),
+            pose_after=pose(d["pose_after"]),
+            delta_table=np.array(d["delta_table"]),
+            delta_body=np.array(d["delta_body"]),
+            force_est=ForceSummary(**d["force_est"]),
+            contact_force=ForceSummary(**d["contact_force"]),
+            robot_time=d["robot_time"],
+            simulated_time=d["simulated_time"],
+            ticks=d["ticks"],
+            physics_steps=d["physics_steps"],
+            substeps=d["substeps"],
+            saturated=d["saturated"],
+            object_in_workspace=d["object_in_workspace"],
+            trace=None if tr is None else {k: np.asarray(v) for k, v in tr.items()},
+        )
+
+
+class Sim:
+    """The PMET table of one scenario: the object on its support cells, the 2-link finger and
+    its sensors, and the paper's push primitive.
+
+    Args:
+        scenario: a shipped scenario name (see :func:`scenarios`), a path to a JSON file, or a
+            scenario dict (validated; unknown fields are errors naming the field).
+        seed: fixes the surface imperfection, the per-push variation and the sensor noise. The
+            same scenario and seed give bit-identical results in any process.
+
+    Example::
+
+        sim = pmet.Sim("peanut", seed=0)
+        point, normal = sim.surface_point(0.1)
+        r = sim.push(point, normal, 0.01)
+        r.delta_table, r.robot_time
+    """
+
+    def __init__(self, scenario: Union[str, Dict[str, Any]] = "peanut", seed: int = 0):
+        if isinstance(scenario, dict):
+            self._sim = _core.Sim.from_json(json.dumps(scenario), seed, scenario.get("name", "<dict>"))
+        else:
+            self._sim = _core.Sim(str(scenario), seed)
+        self.seed = seed
+        self._model = json.loads(self._sim.model_json())
+
+    @property
+    def scenario(self) -> Dict[str, Any]:
+        """The scenario in force, every default written out."""
+        return json.loads(self._sim.scenario_json())
+
+    @property
+    def object_pose(self) -> np.ndarray:
+        """True pose (x, y, theta) of the object's body frame; theta is continuous (unwrapped)."""
+        return np.array(self._sim.object_pose())
+
+    def set_object_pose(self, pose: Sequence[float]) -> None:
+        """Place the object at rest at ``pose`` = (x, y, theta)."""
+        x, y, theta = (float(v) for v in pose)
+        self._sim.set_object_pose(x, y, theta)
+
+    @property
+    def finger_position(self) -> np.ndarray:
+        return np.array(self._sim.finger_position())
+
+    @property
+    def robot_time(self) -> float:
+        """Robot time used so far, s (transit and approach included)."""
+        return self._sim.robot_time()
+
+    @property
+    def pushes(self) -> int:
+        return self._sim.pushes()
+
+    def push(self, point: Sequence[float], direction: Sequence[float], length: float, trace: bool = False) -> PushResult:
+        """Execute one push along ``direction`` on the line through ``point`` (table frame) for a
+        commanded ``length`` (m, encoder travel after contact). The paper's procedure: line up
+        20 mm out, approach until the accelerometer and the proximity sensor report contact,
+        record the start, push the length, retract at once."""
+        p = (float(point[0]), float(point[1]))
+        d = (float(direction[0]), float(direction[1]))
+        return PushResult._from_json(self._sim.push(p, d, float(length), bool(trace)))
+
+    def surface_point(self, u: float) -> Tuple[np.ndarray, np.ndarray]:
+        """Point on the true outline at arc-length fraction ``u`` in [0, 1) and the inward unit
+        normal there (table frame)."""
+        p, n = self._sim.surface_point(float(u))
+        return np.array(p), np.array(n)
+
+    def idle(self, duration: float) -> None:
+        """Let ``duration`` seconds pass with the finger parked (the object should not creep)."""
+        self._sim.idle(float(duration))
+
+    def outline(self) -> np.ndarray:
+        """The true outline at the current pose, (N, 2)."""
+        return np.array(self._sim.outline_world())
+
+    @property
+    def body_outline(self) -> np.ndarray:
+        """The outline in the body frame (origin at the centre of mass), (N, 2), 1 mm spacing."""
+        return np.array(self._model["outline"])
+
+    @property
+    def mass(self) -> float:
+        return self._model["mass"]
+
+    @property
+    def inertia(self) -> float:
+        """Moment of inertia about the centre of mass, kg·m²."""
+        return self._model["inertia"]
+
+    @property
+    def tip_radius(self) -> float:
+        return self._model["tip_radius"]
+
+    def support_cells(self) -> Dict[str, np.ndarray]:
+        """The support cells in the body frame: ``x``, ``y`` (m), ``load`` (N), ``mu``,
+        ``region`` and ``friction_force`` = mu·load with the last push's per-push variation (N)."""
+        cells = json.loads(self._sim.model_json())["cells"]
+        return {k: np.asarray(v) for k, v in cells.items() if k != "pitch"}
