@@ -59,7 +59,8 @@ impl Arm {
 
     /// True if q is inside both joint ranges.
     pub fn within_limits(&self, q: [f64; 2]) -> bool {
-        (self.q1_lim[0]..=self.q1_lim[1]).contains(&q[0]) && (self.q2_lim[0]..=self.q2_lim[1]).contains(&q[1])
+        (self.q1_lim[0]..=self.q1_lim[1]).contains(&q[0])
+            && (self.q2_lim[0]..=self.q2_lim[1]).contains(&q[1])
     }
 
     /// Jacobian dp/dq.
@@ -164,7 +165,11 @@ impl Servo {
         } else {
             f_cmd
         };
-        ServoOutput { tau, saturated, force }
+        ServoOutput {
+            tau,
+            saturated,
+            force,
+        }
     }
 }
 
@@ -205,7 +210,14 @@ mod tests {
         assert!((tau[0] - out.tau[0]).abs() < 1e-12 && (tau[1] - out.tau[1]).abs() < 1e-12);
         // a large error saturates the motors and the force is what the clamped torques give
         let out = s.update(&arm, q, x + v2(0.05, 0.0), V2::zeros());
-        assert!(out.saturated && out.tau.iter().zip(f.torque_limits).all(|(t, l)| t.abs() <= l));
+        assert!(
+            out.saturated
+                && out
+                    .tau
+                    .iter()
+                    .zip(f.torque_limits)
+                    .all(|(t, l)| t.abs() <= l)
+        );
         let tau = arm.jacobian(q).transpose() * nalgebra::Vector2::new(out.force.x, out.force.y);
         assert!((tau[0] - out.tau[0]).abs() < 1e-9 && (tau[1] - out.tau[1]).abs() < 1e-9);
     }

@@ -62,7 +62,11 @@ impl SupportFriction {
     /// Replace the per-cell sliding forces F_i (e.g. after drawing a per-push variation).
     pub fn set_forces(&mut self, f: Vec<f64>) {
         self.sum_f = f.iter().sum();
-        self.sum_fr = f.iter().zip(self.rx.iter().zip(&self.ry)).map(|(fi, (x, y))| fi * x.hypot(*y)).sum();
+        self.sum_fr = f
+            .iter()
+            .zip(self.rx.iter().zip(&self.ry))
+            .map(|(fi, (x, y))| fi * x.hypot(*y))
+            .sum();
         self.f = f;
     }
 
@@ -210,7 +214,10 @@ mod tests {
     fn slow_body_sticks_fast_body_slides_with_coulomb_force() {
         let mut f = ring();
         // momentum 1e-4 kg m/s < h ΣF = 4e-3 → sticks
-        assert_eq!(f.step(1.0, 0.0, [1e-4, 0.0, 0.0], 1e-3), FrictionAction::Stick);
+        assert_eq!(
+            f.step(1.0, 0.0, [1e-4, 0.0, 0.0], 1e-3),
+            FrictionAction::Stick
+        );
         // pure translation at 1 m/s: force is −ΣF along the motion, no torque
         match f.step(1.0, 0.0, [1.0, 0.0, 0.0], 1e-3) {
             FrictionAction::Slide { fx, fy, tau } => {
@@ -237,8 +244,14 @@ mod tests {
     fn near_threshold_momentum_is_decided_by_the_implicit_step() {
         let mut f = ring();
         // momentum just below h ΣF: the backward-Euler step ends at rest → stick
-        assert_eq!(f.step(1.0, 0.0, [3.9e-3, 0.0, 0.0], 1e-3), FrictionAction::Stick);
+        assert_eq!(
+            f.step(1.0, 0.0, [3.9e-3, 0.0, 0.0], 1e-3),
+            FrictionAction::Stick
+        );
         // above: slides
-        assert!(matches!(f.step(1.0, 0.0, [4.1e-3, 0.0, 0.0], 1e-3), FrictionAction::Slide { .. }));
+        assert!(matches!(
+            f.step(1.0, 0.0, [4.1e-3, 0.0, 0.0], 1e-3),
+            FrictionAction::Slide { .. }
+        ));
     }
 }

@@ -334,7 +334,11 @@ impl Polygon {
                 let (a, b) = self.edge(edge);
                 let l = (b - a).norm();
                 if s <= acc + l || edge + 1 == self.len() {
-                    let t = if l > 0.0 { ((s - acc) / l).clamp(0.0, 1.0) } else { 0.0 };
+                    let t = if l > 0.0 {
+                        ((s - acc) / l).clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    };
                     out.push(a + (b - a) * t);
                     break;
                 }
@@ -494,13 +498,19 @@ mod tests {
         let h = sq.ray_cast(v2(-1.0, 0.5), v2(1.0, 0.0), 10.0).unwrap();
         assert!((h.t - 1.0).abs() < 1e-12);
         assert!((h.normal - v2(-1.0, 0.0)).norm() < 1e-12);
-        let h = sq.disc_cast(v2(-1.0, 0.5), v2(1.0, 0.0), 0.25, 10.0).unwrap();
+        let h = sq
+            .disc_cast(v2(-1.0, 0.5), v2(1.0, 0.0), 0.25, 10.0)
+            .unwrap();
         assert!((h.t - 0.75).abs() < 1e-12);
         // a disc grazing the corner at (0, 0) from below-left hits the vertex cap
-        let h = sq.disc_cast(v2(-1.0, -0.2), v2(1.0, 0.0), 0.25, 10.0).unwrap();
+        let h = sq
+            .disc_cast(v2(-1.0, -0.2), v2(1.0, 0.0), 0.25, 10.0)
+            .unwrap();
         let expect = 1.0 - (0.25f64 * 0.25 - 0.04).sqrt();
         assert!((h.t - expect).abs() < 1e-12, "{}", h.t);
-        assert!(sq.disc_cast(v2(-1.0, -0.3), v2(1.0, 0.0), 0.25, 10.0).is_none());
+        assert!(sq
+            .disc_cast(v2(-1.0, -0.3), v2(1.0, 0.0), 0.25, 10.0)
+            .is_none());
     }
 
     #[test]

@@ -516,19 +516,34 @@ impl Scenario {
         self.outline_polygon()?;
         let s = &o.support;
         if s.regions.is_empty() {
-            return Err(self.err("object.support.regions", "at least one support region is required, got an empty list".into()));
+            return Err(self.err(
+                "object.support.regions",
+                "at least one support region is required, got an empty list".into(),
+            ));
         }
         for (i, r) in s.regions.iter().enumerate() {
             pos(&format!("object.support.regions[{i}].mu"), r.mu)?;
             match &r.shape {
                 RegionShape::Footprint => {}
                 RegionShape::Circle { center, radius } => {
-                    finite(&format!("object.support.regions[{i}].shape.circle.center"), center)?;
-                    pos(&format!("object.support.regions[{i}].shape.circle.radius"), *radius)?;
+                    finite(
+                        &format!("object.support.regions[{i}].shape.circle.center"),
+                        center,
+                    )?;
+                    pos(
+                        &format!("object.support.regions[{i}].shape.circle.radius"),
+                        *radius,
+                    )?;
                 }
                 RegionShape::Rectangle { min, max } => {
-                    finite(&format!("object.support.regions[{i}].shape.rectangle.min"), min)?;
-                    finite(&format!("object.support.regions[{i}].shape.rectangle.max"), max)?;
+                    finite(
+                        &format!("object.support.regions[{i}].shape.rectangle.min"),
+                        min,
+                    )?;
+                    finite(
+                        &format!("object.support.regions[{i}].shape.rectangle.max"),
+                        max,
+                    )?;
                     if !(max[0] > min[0] && max[1] > min[1]) {
                         return Err(self.err(
                             &format!("object.support.regions[{i}].shape.rectangle"),
@@ -540,16 +555,28 @@ impl Scenario {
         }
         pos("object.support.cell_pitch", s.cell_pitch)?;
         if s.cell_pitch > 0.02 || s.cell_pitch < 0.0005 {
-            return Err(self.err("object.support.cell_pitch", format!("must be within [0.0005, 0.02] m, got {}", s.cell_pitch)));
+            return Err(self.err(
+                "object.support.cell_pitch",
+                format!("must be within [0.0005, 0.02] m, got {}", s.cell_pitch),
+            ));
         }
-        for (f, m) in [("object.support.imperfection", &s.imperfection), ("object.support.per_push", &s.per_push)] {
+        for (f, m) in [
+            ("object.support.imperfection", &s.imperfection),
+            ("object.support.per_push", &s.per_push),
+        ] {
             nonneg(&format!("{f}.amplitude"), m.amplitude)?;
             if m.amplitude > 1.0 {
-                return Err(self.err(&format!("{f}.amplitude"), format!("must be ≤ 1 (relative std of mu), got {}", m.amplitude)));
+                return Err(self.err(
+                    &format!("{f}.amplitude"),
+                    format!("must be ≤ 1 (relative std of mu), got {}", m.amplitude),
+                ));
             }
             pos(&format!("{f}.wavelength"), m.wavelength)?;
             if m.modes == 0 || m.modes > 64 {
-                return Err(self.err(&format!("{f}.modes"), format!("must be within 1..=64, got {}", m.modes)));
+                return Err(self.err(
+                    &format!("{f}.modes"),
+                    format!("must be within 1..=64, got {}", m.modes),
+                ));
             }
         }
         let f = &self.finger;
@@ -558,7 +585,10 @@ impl Scenario {
         for (i, l) in f.link_lengths.iter().enumerate() {
             pos(&format!("finger.link_lengths[{i}]"), *l)?;
         }
-        for (n, lim) in [("finger.shoulder_limits", f.shoulder_limits), ("finger.elbow_limits", f.elbow_limits)] {
+        for (n, lim) in [
+            ("finger.shoulder_limits", f.shoulder_limits),
+            ("finger.elbow_limits", f.elbow_limits),
+        ] {
             finite(n, &lim)?;
             if lim[0] >= lim[1] {
                 return Err(self.err(n, format!("min must be below max, got {lim:?}")));
@@ -575,7 +605,10 @@ impl Scenario {
             pos(&format!("finger.torque_limits[{i}]"), f.torque_limits[i])?;
         }
         if f.encoder_counts < 64 {
-            return Err(self.err("finger.encoder_counts", format!("must be at least 64, got {}", f.encoder_counts)));
+            return Err(self.err(
+                "finger.encoder_counts",
+                format!("must be at least 64, got {}", f.encoder_counts),
+            ));
         }
         pos("finger.velocity_filter_hz", f.velocity_filter_hz)?;
         nonneg("finger.accel_noise", f.accel_noise)?;
@@ -587,7 +620,13 @@ impl Scenario {
         pos("push.transit_speed", p.transit_speed)?;
         pos("push.simulated_approach", p.simulated_approach)?;
         if p.simulated_approach > p.lineup_distance {
-            return Err(self.err("push.simulated_approach", format!("must not exceed push.lineup_distance ({}), got {}", p.lineup_distance, p.simulated_approach)));
+            return Err(self.err(
+                "push.simulated_approach",
+                format!(
+                    "must not exceed push.lineup_distance ({}), got {}",
+                    p.lineup_distance, p.simulated_approach
+                ),
+            ));
         }
         pos("push.contact_accel", p.contact_accel)?;
         pos("push.contact_proximity", p.contact_proximity)?;
@@ -598,28 +637,46 @@ impl Scenario {
         pos("sensors.proximity_range", se.proximity_range)?;
         nonneg("sensors.proximity_beam", se.proximity_beam)?;
         if se.proximity_beam > 1.0 {
-            return Err(self.err("sensors.proximity_beam", format!("must be at most 1 rad, got {}", se.proximity_beam)));
+            return Err(self.err(
+                "sensors.proximity_beam",
+                format!("must be at most 1 rad, got {}", se.proximity_beam),
+            ));
         }
         let ph = &self.physics;
         pos("physics.control_dt", ph.control_dt)?;
         if ph.control_dt > 0.005 {
-            return Err(self.err("physics.control_dt", format!("must be at most 0.005 s, got {}", ph.control_dt)));
+            return Err(self.err(
+                "physics.control_dt",
+                format!("must be at most 0.005 s, got {}", ph.control_dt),
+            ));
         }
         pos("physics.friction_epsilon", ph.friction_epsilon)?;
         pos("physics.gravity", ph.gravity)?;
         pos("physics.contact_frequency", ph.contact_frequency)?;
         nonneg("physics.contact_damping_ratio", ph.contact_damping_ratio)?;
         if ph.solver_iterations == 0 {
-            return Err(self.err("physics.solver_iterations", "must be at least 1, got 0".into()));
+            return Err(self.err(
+                "physics.solver_iterations",
+                "must be at least 1, got 0".into(),
+            ));
         }
         if ph.min_substeps == 0 || ph.min_substeps > 64 {
-            return Err(self.err("physics.min_substeps", format!("must be within 1..=64, got {}", ph.min_substeps)));
+            return Err(self.err(
+                "physics.min_substeps",
+                format!("must be within 1..=64, got {}", ph.min_substeps),
+            ));
         }
         let t = &self.table;
         finite("table.workspace_min", &t.workspace_min)?;
         finite("table.workspace_max", &t.workspace_max)?;
         if !(t.workspace_max[0] > t.workspace_min[0] && t.workspace_max[1] > t.workspace_min[1]) {
-            return Err(self.err("table", format!("workspace_max {:?} must exceed workspace_min {:?}", t.workspace_max, t.workspace_min)));
+            return Err(self.err(
+                "table",
+                format!(
+                    "workspace_max {:?} must exceed workspace_min {:?}",
+                    t.workspace_max, t.workspace_min
+                ),
+            ));
         }
         let k = &self.task;
         finite("task.start_pose", &k.start_pose)?;
@@ -644,13 +701,27 @@ impl Scenario {
         let poly = match &self.object.outline {
             Outline::Circle { radius } => {
                 if !(radius.is_finite() && *radius > 0.0) {
-                    return bad("object.outline.circle.radius", format!("must be positive, got {radius}"));
+                    return bad(
+                        "object.outline.circle.radius",
+                        format!("must be positive, got {radius}"),
+                    );
                 }
-                sample_arcs(&[Arc { c: V2::zeros(), r: *radius, a0: 0.0, sweep: 2.0 * PI }], OUTLINE_SPACING)
+                sample_arcs(
+                    &[Arc {
+                        c: V2::zeros(),
+                        r: *radius,
+                        a0: 0.0,
+                        sweep: 2.0 * PI,
+                    }],
+                    OUTLINE_SPACING,
+                )
             }
             Outline::Ellipse { semi_axes: [a, b] } => {
                 if !(a.is_finite() && b.is_finite() && *a > 0.0 && *b > 0.0) {
-                    return bad("object.outline.ellipse.semi_axes", format!("must be positive, got [{a}, {b}]"));
+                    return bad(
+                        "object.outline.ellipse.semi_axes",
+                        format!("must be positive, got [{a}, {b}]"),
+                    );
                 }
                 let n = 4000;
                 Polygon::new(
@@ -663,10 +734,23 @@ impl Scenario {
                 )
                 .resampled(OUTLINE_SPACING)
             }
-            Outline::Peanut { left_radius: r1, right_radius: r2, distance: d, waist_radius: rf } => {
-                for (n, v) in [("left_radius", r1), ("right_radius", r2), ("distance", d), ("waist_radius", rf)] {
+            Outline::Peanut {
+                left_radius: r1,
+                right_radius: r2,
+                distance: d,
+                waist_radius: rf,
+            } => {
+                for (n, v) in [
+                    ("left_radius", r1),
+                    ("right_radius", r2),
+                    ("distance", d),
+                    ("waist_radius", rf),
+                ] {
                     if !(v.is_finite() && *v > 0.0) {
-                        return bad(&format!("object.outline.peanut.{n}"), format!("must be positive, got {v}"));
+                        return bad(
+                            &format!("object.outline.peanut.{n}"),
+                            format!("must be positive, got {v}"),
+                        );
                     }
                 }
                 let c1 = v2(-d / 2.0, 0.0);
@@ -695,10 +779,17 @@ impl Scenario {
                     OUTLINE_SPACING,
                 )
             }
-            Outline::Kidney { spine_radius: rm, end_radius: rc, half_angle: al } => {
+            Outline::Kidney {
+                spine_radius: rm,
+                end_radius: rc,
+                half_angle: al,
+            } => {
                 for (n, v) in [("spine_radius", rm), ("end_radius", rc), ("half_angle", al)] {
                     if !(v.is_finite() && *v > 0.0) {
-                        return bad(&format!("object.outline.kidney.{n}"), format!("must be positive, got {v}"));
+                        return bad(
+                            &format!("object.outline.kidney.{n}"),
+                            format!("must be positive, got {v}"),
+                        );
                     }
                 }
                 if rc >= rm || *al >= PI / 2.0 {
@@ -724,16 +815,27 @@ impl Scenario {
                 }
                 for (i, p) in points.iter().enumerate() {
                     if !(p[0].is_finite() && p[1].is_finite()) {
-                        return bad(&format!("object.outline.polygon.points[{i}]"), format!("must be finite, got {p:?}"));
+                        return bad(
+                            &format!("object.outline.polygon.points[{i}]"),
+                            format!("must be finite, got {p:?}"),
+                        );
                     }
                 }
                 let (first, last) = (points[0], points[points.len() - 1]);
                 if (first[0] - last[0]).hypot(first[1] - last[1]) > 1e-9 {
                     return bad("object.outline.polygon.points", format!("outline is open: the last point {last:?} must repeat the first {first:?}"));
                 }
-                let raw = Polygon::new(points[..points.len() - 1].iter().map(|p| v2(p[0], p[1])).collect());
+                let raw = Polygon::new(
+                    points[..points.len() - 1]
+                        .iter()
+                        .map(|p| v2(p[0], p[1]))
+                        .collect(),
+                );
                 if let Some((i, j)) = raw.self_intersection() {
-                    return bad("object.outline.polygon.points", format!("outline crosses itself (edges {i} and {j})"));
+                    return bad(
+                        "object.outline.polygon.points",
+                        format!("outline crosses itself (edges {i} and {j})"),
+                    );
                 }
                 raw.resampled(OUTLINE_SPACING)
             }
@@ -748,7 +850,13 @@ impl Scenario {
         let (lo, hi) = poly.bounds();
         let size = (hi - lo).max();
         if !(0.02..=0.25).contains(&size) {
-            return bad(f, format!("object size {:.1} mm is outside the table's 20–250 mm range", size * 1e3));
+            return bad(
+                f,
+                format!(
+                    "object size {:.1} mm is outside the table's 20–250 mm range",
+                    size * 1e3
+                ),
+            );
         }
         Ok(poly)
     }

@@ -164,7 +164,10 @@ impl Sim {
             return Err(PmetError::Scenario {
                 scenario: scenario.name.clone(),
                 field: "finger.home".into(),
-                message: format!("home position {:?} is outside the arm's reach or joint limits", scenario.finger.home),
+                message: format!(
+                    "home position {:?} is outside the arm's reach or joint limits",
+                    scenario.finger.home
+                ),
             });
         }
         Ok(Sim {
@@ -230,19 +233,30 @@ impl Sim {
         }
         let outline = self.world.model.outline.transformed(&pose);
         if !self.outline_in_workspace(&outline) {
-            return Err(PmetError::arg("pose", pose, "the object's outline must lie inside the workspace"));
+            return Err(PmetError::arg(
+                "pose",
+                pose,
+                "the object's outline must lie inside the workspace",
+            ));
         }
         let tip = self.world.tip_position();
         let (_, dist, _, _) = outline.closest_point(tip);
         if outline.contains(tip) || dist < self.world.tip_radius() {
             // move the finger out of the way first
-            self.world.park_tip(v2(self.scenario.finger.home[0], self.scenario.finger.home[1]));
+            self.world.park_tip(v2(
+                self.scenario.finger.home[0],
+                self.scenario.finger.home[1],
+            ));
             self.rest = self.world.tip_position();
         }
         let outline_after_park = self.world.tip_position();
         let (_, dist, _, _) = outline.closest_point(outline_after_park);
         if outline.contains(outline_after_park) || dist < self.world.tip_radius() {
-            return Err(PmetError::arg("pose", pose, "the object would overlap the finger's home position"));
+            return Err(PmetError::arg(
+                "pose",
+                pose,
+                "the object would overlap the finger's home position",
+            ));
         }
         self.world.set_object_pose(pose);
         Ok(())
@@ -265,7 +279,9 @@ impl Sim {
                 let p = a + (b - a) * t;
                 // vertex normals (mean of the adjacent edges) interpolated along the edge
                 let n = poly.len();
-                let vn = |j: usize| (poly.edge_normal((j + n - 1) % n) + poly.edge_normal(j)).normalize();
+                let vn = |j: usize| {
+                    (poly.edge_normal((j + n - 1) % n) + poly.edge_normal(j)).normalize()
+                };
                 let nrm = (vn(i) * (1.0 - t) + vn((i + 1) % n) * t).normalize();
                 return Ok((p, -nrm));
             }
@@ -276,8 +292,12 @@ impl Sim {
 
     /// Run the physics for `duration` seconds with the finger parked (for creep checks).
     pub fn idle(&mut self, duration: f64) -> Result<()> {
-        if !(duration.is_finite() && duration >= 0.0 && duration <= 60.0) {
-            return Err(PmetError::arg("duration", duration, "must be within [0, 60] s"));
+        if !(duration.is_finite() && (0.0..=60.0).contains(&duration)) {
+            return Err(PmetError::arg(
+                "duration",
+                duration,
+                "must be within [0, 60] s",
+            ));
         }
         let ticks = (duration / self.world.dt).round() as u64;
         self.world.set_substeps(self.scenario.physics.min_substeps);
@@ -289,7 +309,10 @@ impl Sim {
     fn outline_in_workspace(&self, outline: &Polygon) -> bool {
         let (lo, hi) = outline.bounds();
         let t = &self.scenario.table;
-        lo.x >= t.workspace_min[0] && lo.y >= t.workspace_min[1] && hi.x <= t.workspace_max[0] && hi.y <= t.workspace_max[1]
+        lo.x >= t.workspace_min[0]
+            && lo.y >= t.workspace_min[1]
+            && hi.x <= t.workspace_max[0]
+            && hi.y <= t.workspace_max[1]
     }
 
     fn reachable(&self, p: V2) -> bool {
@@ -315,7 +338,8 @@ impl Sim {
                 outline.ray_cast(o, dir, r + s.proximity_range).map(|h| h.t)
             })
             .reduce(f64::min)?;
-        let noise = (self.world.sensor_normal() * s.proximity_noise).clamp(-s.proximity_noise_bound, s.proximity_noise_bound);
+        let noise = (self.world.sensor_normal() * s.proximity_noise)
+            .clamp(-s.proximity_noise_bound, s.proximity_noise_bound);
         Some((t - r + noise).max(0.0))
     }
 
@@ -328,10 +352,18 @@ impl Sim {
         }
         let dn = req.direction.norm();
         if !(dn.is_finite() && dn > 1e-12) {
-            return Err(PmetError::arg("direction", [req.direction.x, req.direction.y], "must be a finite non-zero vector"));
+            return Err(PmetError::arg(
+                "direction",
+                [req.direction.x, req.direction.y],
+                "must be a finite non-zero vector",
+            ));
         }
         if !(req.length.is_finite() && req.length > 0.0 && req.length <= 0.1) {
-            return Err(PmetError::arg("length", req.length, "must be within (0, 0.1] m"));
+            return Err(PmetError::arg(
+                "length",
+                req.length,
+                "must be within (0, 0.1] m",
+            ));
         }
         let d = req.direction / dn;
         let cfg = self.scenario.push.clone();
@@ -366,20 +398,30 @@ impl Sim {
         };
         if !self.reachable(p0) {
             res.status = PushStatus::OutOfWorkspace;
-            res.detail = format!("line-up point ({:.4}, {:.4}) is outside the workspace or the arm's reach", p0.x, p0.y);
+            res.detail = format!(
+                "line-up point ({:.4}, {:.4}) is outside the workspace or the arm's reach",
+                p0.x, p0.y
+            );
             return Ok(res);
         }
         let (_, d0, _, _) = outline.closest_point(p0);
         if outline.contains(p0) || d0 < r {
             res.status = PushStatus::LineupBlocked;
-            res.detail = format!("line-up point ({:.4}, {:.4}) overlaps the object", p0.x, p0.y);
+            res.detail = format!(
+                "line-up point ({:.4}, {:.4}) overlaps the object",
+                p0.x, p0.y
+            );
             return Ok(res);
         }
         let search = cfg.lineup_distance + cfg.contact_search;
         let Some(hit) = outline.disc_cast(p0, d, r, search) else {
             res.status = PushStatus::NoContact;
-            res.detail = format!("no contact within {:.1} mm of travel from the line-up point", search * 1e3);
-            self.robot_time += (p0 - self.rest).norm() / cfg.transit_speed + 2.0 * search / cfg.speed;
+            res.detail = format!(
+                "no contact within {:.1} mm of travel from the line-up point",
+                search * 1e3
+            );
+            self.robot_time +=
+                (p0 - self.rest).norm() / cfg.transit_speed + 2.0 * search / cfg.speed;
             res.robot_time = (p0 - self.rest).norm() / cfg.transit_speed + 2.0 * search / cfg.speed;
             self.rest = p0;
             self.world.park_tip(p0);
@@ -388,7 +430,10 @@ impl Sim {
         let p_end = p0 + d * (hit.t + req.length + 0.005);
         if !self.reachable(p_end) {
             res.status = PushStatus::OutOfWorkspace;
-            res.detail = format!("end of the push ({:.4}, {:.4}) is outside the workspace or the arm's reach", p_end.x, p_end.y);
+            res.detail = format!(
+                "end of the push ({:.4}, {:.4}) is outside the workspace or the arm's reach",
+                p_end.x, p_end.y
+            );
             return Ok(res);
         }
 
@@ -397,14 +442,20 @@ impl Sim {
         let mut robot_time = (p0 - self.rest).norm() / cfg.transit_speed + s_pre / cfg.speed;
         let factors = if self.scenario.object.support.per_push.amplitude > 0.0 {
             let c = &self.world.model.cells;
-            Some(field_factors(&self.scenario.object.support.per_push, &mut self.push_rng, &c.x, &c.y))
+            Some(field_factors(
+                &self.scenario.object.support.per_push,
+                &mut self.push_rng,
+                &c.x,
+                &c.y,
+            ))
         } else {
             None
         };
         self.world.set_friction_factors(factors.as_deref());
         let ph = &self.scenario.physics;
         let mu_mean = self.world.model.cells.mean_mu();
-        let k = ((2.0 * ph.control_dt * mu_mean * ph.gravity / cfg.speed).ceil() as u32).max(ph.min_substeps);
+        let k = ((2.0 * ph.control_dt * mu_mean * ph.gravity / cfg.speed).ceil() as u32)
+            .max(ph.min_substeps);
         self.world.set_substeps(k);
         res.substeps = k;
         self.world.place_tip(p0 + d * s_pre, d * cfg.speed);
@@ -418,7 +469,8 @@ impl Sim {
         let proj = |p: V2| p.dot(&d);
 
         // 2. approach until the accelerometer and the proximity sensor agree on contact
-        let max_approach = ((cfg.simulated_approach + cfg.contact_search) / cfg.speed / dt).ceil() as u64 + 10;
+        let max_approach =
+            ((cfg.simulated_approach + cfg.contact_search) / cfg.speed / dt).ceil() as u64 + 10;
         // The impact spike latches; the proximity sensor then confirms (on that tick or a
         // later one, as its reading is noisy).
         let mut start: Option<V2> = None;
@@ -429,7 +481,10 @@ impl Sim {
             impact |= s.accel.norm() > cfg.contact_accel;
             if impact {
                 let ol = self.world.outline_world();
-                if self.proximity(&ol, d).is_some_and(|x| x < cfg.contact_proximity) {
+                if self
+                    .proximity(&ol, d)
+                    .is_some_and(|x| x < cfg.contact_proximity)
+                {
                     start = Some(s.tip_enc); // 3. record the start
                     break;
                 }
@@ -437,7 +492,9 @@ impl Sim {
         }
         let Some(start) = start else {
             res.status = PushStatus::NoContact;
-            res.detail = "approach ended without the accelerometer and proximity sensor detecting contact".into();
+            res.detail =
+                "approach ended without the accelerometer and proximity sensor detecting contact"
+                    .into();
             return self.finish(res, robot_time, t0, steps0, trace, p0);
         };
         res.contact_found = true;
@@ -464,7 +521,12 @@ impl Sim {
         res.contact_force = fc.summary();
         if !stopped {
             res.status = PushStatus::Stalled;
-            res.detail = format!("travel {:.2} mm of {:.2} mm after {:.2} s", res.max_travel * 1e3, req.length * 1e3, max_push as f64 * dt);
+            res.detail = format!(
+                "travel {:.2} mm of {:.2} mm after {:.2} s",
+                res.max_travel * 1e3,
+                req.length * 1e3,
+                max_push as f64 * dt
+            );
         }
 
         // 6. retract at once; simulate until the finger is clear and the object has stopped
@@ -491,7 +553,15 @@ impl Sim {
         self.finish(res, robot_time, t0, steps0, trace, rest)
     }
 
-    fn finish(&mut self, mut res: PushResult, robot_time: f64, t0: f64, steps0: u64, trace: Option<PushTrace>, rest: V2) -> Result<PushResult> {
+    fn finish(
+        &mut self,
+        mut res: PushResult,
+        robot_time: f64,
+        t0: f64,
+        steps0: u64,
+        trace: Option<PushTrace>,
+        rest: V2,
+    ) -> Result<PushResult> {
         let sim_t = self.world.time() - t0;
         res.simulated_time = sim_t;
         res.ticks = (sim_t / self.world.dt).round() as u64;
@@ -551,7 +621,8 @@ fn record(trace: &mut Option<PushTrace>, s: &TickSample, phase: u8, t: f64) {
         tr.tip_enc.push([s.tip_enc.x, s.tip_enc.y]);
         tr.object.push([s.object.x, s.object.y, s.object.theta]);
         tr.force_est.push([s.force_est.x, s.force_est.y]);
-        tr.contact_force.push([s.contact_force.x, s.contact_force.y]);
+        tr.contact_force
+            .push([s.contact_force.x, s.contact_force.y]);
         tr.accel.push([s.accel.x, s.accel.y]);
         tr.contact.push(s.contact);
         tr.stuck.push(s.stuck);

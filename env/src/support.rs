@@ -88,8 +88,12 @@ impl SupportCells {
         const SUB: usize = 4;
         let inside_region = |k: usize, p: V2| match &sup.regions[k].shape {
             RegionShape::Footprint => true,
-            RegionShape::Circle { center, radius } => (p - v2(center[0], center[1])).norm() <= *radius,
-            RegionShape::Rectangle { min, max } => p.x >= min[0] && p.x <= max[0] && p.y >= min[1] && p.y <= max[1],
+            RegionShape::Circle { center, radius } => {
+                (p - v2(center[0], center[1])).norm() <= *radius
+            }
+            RegionShape::Rectangle { min, max } => {
+                p.x >= min[0] && p.x <= max[0] && p.y >= min[1] && p.y <= max[1]
+            }
         };
         let mut area = vec![];
         for j in j0..=j1 {
@@ -98,9 +102,15 @@ impl SupportCells {
                 let mut parts: Vec<(usize, V2, usize)> = vec![]; // (region, sum of points, count)
                 for sj in 0..SUB {
                     for si in 0..SUB {
-                        let off = v2((si as f64 + 0.5) / SUB as f64 - 0.5, (sj as f64 + 0.5) / SUB as f64 - 0.5) * h;
+                        let off = v2(
+                            (si as f64 + 0.5) / SUB as f64 - 0.5,
+                            (sj as f64 + 0.5) / SUB as f64 - 0.5,
+                        ) * h;
                         let p = centre + off;
-                        let Some(k) = (0..sup.regions.len()).rev().find(|&k| inside_region(k, p)) else { continue };
+                        let Some(k) = (0..sup.regions.len()).rev().find(|&k| inside_region(k, p))
+                        else {
+                            continue;
+                        };
                         if !poly.contains(p) {
                             if matches!(sup.regions[k].shape, RegionShape::Footprint) {
                                 continue;
@@ -137,7 +147,10 @@ impl SupportCells {
             ));
         }
         if n > 20_000 {
-            return Err(err("object.support.cell_pitch", format!("{n} support cells at pitch {h} m is too many (limit 20000)")));
+            return Err(err(
+                "object.support.cell_pitch",
+                format!("{n} support cells at pitch {h} m is too many (limit 20000)"),
+            ));
         }
         let weight = sc.object.mass * sc.physics.gravity;
         cells.load = match sup.pressure {
@@ -153,7 +166,12 @@ impl SupportCells {
             })?,
         };
         if sup.imperfection.amplitude > 0.0 {
-            let f = field_factors(&sup.imperfection, &mut Stream::new(seed, Purpose::Imperfection), &cells.x, &cells.y);
+            let f = field_factors(
+                &sup.imperfection,
+                &mut Stream::new(seed, Purpose::Imperfection),
+                &cells.x,
+                &cells.y,
+            );
             for (mu, k) in cells.mu.iter_mut().zip(f) {
                 *mu *= k;
             }
@@ -174,22 +192,42 @@ impl SupportCells {
     /// Load-weighted mean coefficient.
     pub fn mean_mu(&self) -> f64 {
         let w: f64 = self.load.iter().sum();
-        self.mu.iter().zip(&self.load).map(|(m, p)| m * p).sum::<f64>() / w
+        self.mu
+            .iter()
+            .zip(&self.load)
+            .map(|(m, p)| m * p)
+            .sum::<f64>()
+            / w
     }
 
     /// Centre of pressure (load-weighted cell centroid), body frame.
     pub fn centre_of_pressure(&self) -> V2 {
         let w: f64 = self.load.iter().sum();
         v2(
-            self.x.iter().zip(&self.load).map(|(x, p)| x * p).sum::<f64>() / w,
-            self.y.iter().zip(&self.load).map(|(y, p)| y * p).sum::<f64>() / w,
+            self.x
+                .iter()
+                .zip(&self.load)
+                .map(|(x, p)| x * p)
+                .sum::<f64>()
+                / w,
+            self.y
+                .iter()
+                .zip(&self.load)
+                .map(|(y, p)| y * p)
+                .sum::<f64>()
+                / w,
         )
     }
 }
 
 /// Loads p_i = A_i (a + b·x_i + c·y_i) for cell areas A_i, with Σp = W and Σp·r = 0.
 /// Err((x, y, p)) names a cell that would need negative pressure.
-fn balanced_loads(x: &[f64], y: &[f64], area: &[f64], weight: f64) -> std::result::Result<Vec<f64>, (f64, f64, f64)> {
+fn balanced_loads(
+    x: &[f64],
+    y: &[f64],
+    area: &[f64],
+    weight: f64,
+) -> std::result::Result<Vec<f64>, (f64, f64, f64)> {
     let mut m = nalgebra::Matrix3::zeros();
     for i in 0..x.len() {
         let r = nalgebra::Vector3::new(1.0, x[i], y[i]);
@@ -197,7 +235,9 @@ fn balanced_loads(x: &[f64], y: &[f64], area: &[f64], weight: f64) -> std::resul
     }
     let rhs = nalgebra::Vector3::new(weight, 0.0, 0.0);
     let abc = m.lu().solve(&rhs).ok_or((0.0, 0.0, f64::NAN))?;
-    let loads: Vec<f64> = (0..x.len()).map(|i| area[i] * (abc[0] + abc[1] * x[i] + abc[2] * y[i])).collect();
+    let loads: Vec<f64> = (0..x.len())
+        .map(|i| area[i] * (abc[0] + abc[1] * x[i] + abc[2] * y[i]))
+        .collect();
     if let Some(i) = loads.iter().position(|p| *p <= 0.0) {
         return Err((x[i], y[i], loads[i]));
     }
@@ -219,7 +259,11 @@ pub fn field_factors(f: &MuField, rng: &mut Stream, x: &[f64], y: &[f64]) -> Vec
     x.iter()
         .zip(y)
         .map(|(xi, yi)| {
-            let n: f64 = waves.iter().map(|(kx, ky, ph)| (kx * xi + ky * yi + ph).cos()).sum::<f64>() * norm;
+            let n: f64 = waves
+                .iter()
+                .map(|(kx, ky, ph)| (kx * xi + ky * yi + ph).cos())
+                .sum::<f64>()
+                * norm;
             (1.0 + f.amplitude * n).max(0.05)
         })
         .collect()

@@ -8,10 +8,11 @@ use crate::geometry::{v2, wrap_angle, Polygon, Pose, V2};
 use crate::rng::{Purpose, Stream};
 use crate::scenario::Scenario;
 use crate::support::ObjectModel;
-use rapier2d::prelude::{
-    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, RigidBodyBuilder, RigidBodyHandle, SpringCoefficients,
-};
 use rapier2d::math::{Pose as RPose, Vector as RVec};
+use rapier2d::prelude::{
+    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, RigidBodyBuilder,
+    RigidBodyHandle, SpringCoefficients,
+};
 
 /// What one control tick measured and did.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,7 +91,8 @@ impl World {
         let ip = &mut pw.integration_parameters;
         ip.dt = ph.control_dt as f32;
         ip.contact_recycling = false;
-        ip.contact_softness = SpringCoefficients::new(ph.contact_frequency as f32, ph.contact_damping_ratio as f32);
+        ip.contact_softness =
+            SpringCoefficients::new(ph.contact_frequency as f32, ph.contact_damping_ratio as f32);
         ip.static_contact_softness = ip.contact_softness;
         ip.num_solver_iterations = ph.solver_iterations as usize;
         // speculative contacts within 2 mm (rapier's default of 2 cm makes the ball meet tens
@@ -100,9 +102,16 @@ impl World {
         let start = sc.task.start_pose;
         let obj = pw.bodies.insert(
             RigidBodyBuilder::dynamic()
-                .pose(RPose::new(RVec::new(start[0] as f32, start[1] as f32), start[2] as f32))
+                .pose(RPose::new(
+                    RVec::new(start[0] as f32, start[1] as f32),
+                    start[2] as f32,
+                ))
                 .can_sleep(false)
-                .additional_mass_properties(MassProperties::new(RVec::ZERO, model.mass as f32, model.inertia as f32)),
+                .additional_mass_properties(MassProperties::new(
+                    RVec::ZERO,
+                    model.mass as f32,
+                    model.inertia as f32,
+                )),
         );
         // The exact outline as a closed polyline: concave parts stay exact (a convex
         // decomposition approximates them), and the finger is a ball that never gets inside.
@@ -124,7 +133,11 @@ impl World {
                 .translation(rv(home))
                 .lock_rotations()
                 .can_sleep(false)
-                .additional_mass_properties(MassProperties::new(RVec::ZERO, f.tip_mass as f32, 1.0)),
+                .additional_mass_properties(MassProperties::new(
+                    RVec::ZERO,
+                    f.tip_mass as f32,
+                    1.0,
+                )),
         );
         let tip_col = pw.colliders.insert_with_parent(
             ColliderBuilder::ball(f.tip_radius as f32)
@@ -134,7 +147,13 @@ impl World {
             tip,
             &mut pw.bodies,
         );
-        let base_forces: Vec<f64> = model.cells.mu.iter().zip(&model.cells.load).map(|(m, p)| m * p).collect();
+        let base_forces: Vec<f64> = model
+            .cells
+            .mu
+            .iter()
+            .zip(&model.cells.load)
+            .map(|(m, p)| m * p)
+            .collect();
         let friction = SupportFriction::new(
             model.cells.x.clone(),
             model.cells.y.clone(),
@@ -194,7 +213,10 @@ impl World {
     /// Place the object at rest at `pose`.
     pub fn set_object_pose(&mut self, pose: Pose) {
         let b = &mut self.pw.bodies[self.obj];
-        b.set_position(RPose::new(RVec::new(pose.x as f32, pose.y as f32), pose.theta as f32), true);
+        b.set_position(
+            RPose::new(RVec::new(pose.x as f32, pose.y as f32), pose.theta as f32),
+            true,
+        );
         b.set_linvel(RVec::ZERO, true);
         b.set_angvel(0.0, true);
         b.reset_forces(true);
@@ -219,7 +241,9 @@ impl World {
     pub fn outline_world(&self) -> Polygon {
         let b = &self.pw.bodies[self.obj];
         let r = b.rotation();
-        self.model.outline.transformed_cs(fv(b.translation()), r.cos() as f64, r.sin() as f64)
+        self.model
+            .outline
+            .transformed_cs(fv(b.translation()), r.cos() as f64, r.sin() as f64)
     }
 
     /// Put the tip at `p` at rest, servo holding it there.
@@ -235,7 +259,10 @@ impl World {
         b.set_linvel(rv(v), true);
         b.reset_forces(true);
         // encoder position one tick back, so the differenced velocity starts at v
-        let q_prev = self.arm.ik_unchecked(p - v * self.dt).unwrap_or([0.0, -1.0]);
+        let q_prev = self
+            .arm
+            .ik_unchecked(p - v * self.dt)
+            .unwrap_or([0.0, -1.0]);
         let x_prev = self.arm.fk(self.enc.read(q_prev));
         self.servo.reset(x_prev, v);
         self.ref_pos = p;
@@ -298,12 +325,16 @@ impl World {
     /// support friction and stepping rapier.
     pub fn tick(&mut self) -> Result<TickSample> {
         let tip_p = self.tip_position();
-        let q_true = self
-            .arm
-            .ik_unchecked(tip_p)
-            .ok_or_else(|| PmetError::Diverged(format!("tip at ({:.4}, {:.4}) is out of the arm's reach", tip_p.x, tip_p.y)))?;
+        let q_true = self.arm.ik_unchecked(tip_p).ok_or_else(|| {
+            PmetError::Diverged(format!(
+                "tip at ({:.4}, {:.4}) is out of the arm's reach",
+                tip_p.x, tip_p.y
+            ))
+        })?;
         let q_enc = self.enc.read(q_true);
-        let out = self.servo.update(&self.arm, q_enc, self.ref_pos, self.ref_vel);
+        let out = self
+            .servo
+            .update(&self.arm, q_enc, self.ref_pos, self.ref_vel);
         {
             let tb = &mut self.pw.bodies[self.tip];
             tb.reset_forces(true);
@@ -335,13 +366,21 @@ impl World {
             }
             self.pw.step();
             self.physics_steps += 1;
-            if let Some(pair) = self.pw.narrow_phase.contact_pair(self.obj_col, self.tip_col) {
+            if let Some(pair) = self
+                .pw
+                .narrow_phase
+                .contact_pair(self.obj_col, self.tip_col)
+            {
                 // speculative contacts exist before touching: contact = a non-zero impulse
                 let j = fv(pair.total_impulse());
                 if j.norm_squared() > 0.0 {
                     contact = true;
                     // the impulse acts on collider2 along +normal
-                    impulse += if pair.collider2 == self.obj_col { j } else { -j };
+                    impulse += if pair.collider2 == self.obj_col {
+                        j
+                    } else {
+                        -j
+                    };
                 }
             }
         }

@@ -16,7 +16,13 @@ fn push_at(sim: &mut Sim, u: f64, tilt: f64, length: f64, trace: bool) -> PushRe
     let (p, n) = sim.surface_point(u).unwrap();
     let (s, c) = tilt.sin_cos();
     let d = v2(c * n.x - s * n.y, s * n.x + c * n.y);
-    sim.push(&PushRequest { point: p, direction: d, length, trace }).unwrap()
+    sim.push(&PushRequest {
+        point: p,
+        direction: d,
+        length,
+        trace,
+    })
+    .unwrap()
 }
 
 #[test]
@@ -29,10 +35,22 @@ fn disc_pushed_through_its_centre_translates_straight() {
         let d = v2(r.direction[0], r.direction[1]);
         let dp = v2(r.delta_table[0], r.delta_table[1]);
         let lateral = cross(d, dp);
-        assert!(r.delta_table[2].abs().to_degrees() < 0.05, "u={u}: rotation {:.4} deg", r.delta_table[2].to_degrees());
-        assert!(lateral.abs() < 2e-5, "u={u}: lateral drift {:.4} mm", lateral * 1e3);
+        assert!(
+            r.delta_table[2].abs().to_degrees() < 0.05,
+            "u={u}: rotation {:.4} deg",
+            r.delta_table[2].to_degrees()
+        );
+        assert!(
+            lateral.abs() < 2e-5,
+            "u={u}: lateral drift {:.4} mm",
+            lateral * 1e3
+        );
         // the disc moves (at least) the commanded length along the push
-        assert!(dp.dot(&d) > 0.015 && dp.dot(&d) < 0.0155, "travel {}", dp.dot(&d));
+        assert!(
+            dp.dot(&d) > 0.015 && dp.dot(&d) < 0.0155,
+            "travel {}",
+            dp.dot(&d)
+        );
     }
 }
 
@@ -62,16 +80,29 @@ fn rotation_sense_follows_masons_voting_theorem() {
                 // object at the identity pose: body frame = table frame
                 let a = mu_c.atan();
                 let vote = |e: V2| cross(p - cof, e);
-                let rot = |v: V2, t: f64| v2(t.cos() * v.x - t.sin() * v.y, t.sin() * v.x + t.cos() * v.y);
+                let rot = |v: V2, t: f64| {
+                    v2(t.cos() * v.x - t.sin() * v.y, t.sin() * v.x + t.cos() * v.y)
+                };
                 let votes = [vote(d), vote(rot(n, a)), vote(rot(n, -a))];
                 // majority of the three votes; only clear cases (every lever arm above 1 mm,
                 // the deciding one above 3 mm)
                 let sense: f64 = votes.iter().map(|v| v.signum()).sum::<f64>().signum();
-                let deciding = votes.iter().filter(|v| v.signum() == sense).map(|v| v.abs()).fold(f64::INFINITY, f64::min);
+                let deciding = votes
+                    .iter()
+                    .filter(|v| v.signum() == sense)
+                    .map(|v| v.abs())
+                    .fold(f64::INFINITY, f64::min);
                 if votes.iter().any(|v| v.abs() < 0.001) || deciding < 0.003 {
                     continue;
                 }
-                let r = sim.push(&PushRequest { point: p, direction: d, length: 0.008, trace: false }).unwrap();
+                let r = sim
+                    .push(&PushRequest {
+                        point: p,
+                        direction: d,
+                        length: 0.008,
+                        trace: false,
+                    })
+                    .unwrap();
                 assert_eq!(r.status, PushStatus::Ok, "{name} k={k}: {}", r.detail);
                 assert_eq!(
                     r.delta_table[2].signum(),
@@ -94,10 +125,15 @@ fn object_stops_within_milliseconds_of_losing_contact_and_never_creeps() {
         assert_eq!(r.status, PushStatus::Ok);
         let tr = r.trace.as_ref().unwrap();
         let last_contact = tr.contact.iter().rposition(|c| *c).unwrap();
-        let rest = (last_contact..tr.t.len()).find(|&i| tr.stuck[i]).expect("object comes to rest");
+        let rest = (last_contact..tr.t.len())
+            .find(|&i| tr.stuck[i])
+            .expect("object comes to rest");
         let ms = (tr.t[rest] - tr.t[last_contact]) * 1e3;
         // Coulomb deceleration from 20 mm/s at mu g ≈ 3 m/s² takes about 7 ms
-        assert!(ms <= 15.0, "{name}: still sliding {ms:.1} ms after contact ended");
+        assert!(
+            ms <= 15.0,
+            "{name}: still sliding {ms:.1} ms after contact ended"
+        );
         let before = sim.object_pose();
         sim.idle(1.0).unwrap();
         let after = sim.object_pose();
@@ -112,7 +148,9 @@ fn cell_pitch_3mm_vs_5mm_changes_rotation_by_well_under_half_a_degree() {
         for u in [0.05, 0.3, 0.55, 0.8] {
             let mut d = vec![];
             for pitch in [0.003, 0.005] {
-                let sc = scenario_with(name, |v| v["object"]["support"]["cell_pitch"] = pitch.into());
+                let sc = scenario_with(name, |v| {
+                    v["object"]["support"]["cell_pitch"] = pitch.into()
+                });
                 let mut sim = Sim::new(sc, 2).unwrap();
                 let r = push_at(&mut sim, u, 0.0, 0.01, false);
                 assert_eq!(r.status, PushStatus::Ok);
@@ -120,7 +158,10 @@ fn cell_pitch_3mm_vs_5mm_changes_rotation_by_well_under_half_a_degree() {
             }
             worst = worst.max((d[0][2] - d[1][2]).abs().to_degrees());
         }
-        assert!(worst < 0.3, "{name}: pitch changes rotation by {worst:.3} deg");
+        assert!(
+            worst < 0.3,
+            "{name}: pitch changes rotation by {worst:.3} deg"
+        );
     }
 }
 
@@ -138,7 +179,11 @@ fn half_millisecond_ticks_agree_with_one_millisecond_ticks() {
             }
             let dpos = (d[0][0] - d[1][0]).hypot(d[0][1] - d[1][1]);
             let dth = (d[0][2] - d[1][2]).abs().to_degrees();
-            assert!(dpos < 1e-4 && dth < 0.3, "{name} u={u}: {:.3} mm, {dth:.3} deg", dpos * 1e3);
+            assert!(
+                dpos < 1e-4 && dth < 0.3,
+                "{name} u={u}: {:.3} mm, {dth:.3} deg",
+                dpos * 1e3
+            );
         }
     }
 }
@@ -151,78 +196,167 @@ fn sticky_foot_side_changes_the_rotation_of_the_same_push() {
         let mut sim = Sim::new(Scenario::load(name).unwrap(), 0).unwrap();
         let com = sim.model().com_in_outline;
         // the waist point at x = 0 of the outline frame, on top
-        let top = sim.outline_world().ray_cast(v2(-com.x, 0.1), v2(0.0, -1.0), 1.0).unwrap();
+        let top = sim
+            .outline_world()
+            .ray_cast(v2(-com.x, 0.1), v2(0.0, -1.0), 1.0)
+            .unwrap();
         let p = v2(-com.x, 0.1 - top.t);
-        let r = sim.push(&PushRequest { point: p, direction: v2(0.0, -1.0), length: 0.01, trace: false }).unwrap();
+        let r = sim
+            .push(&PushRequest {
+                point: p,
+                direction: v2(0.0, -1.0),
+                length: 0.01,
+                trace: false,
+            })
+            .unwrap();
         assert_eq!(r.status, PushStatus::Ok);
         rot.push(r.delta_table[2].to_degrees());
     }
     // the object pivots about the sticky lobe: opposite senses
-    assert!(rot[0] * rot[1] < 0.0 && (rot[0] - rot[1]).abs() > 3.0, "rotations {rot:?} deg");
+    assert!(
+        rot[0] * rot[1] < 0.0 && (rot[0] - rot[1]).abs() > 3.0,
+        "rotations {rot:?} deg"
+    );
 }
 
 #[test]
 fn same_scenario_and_seed_give_bit_identical_pushes() {
     let run = |seed| {
         let mut sim = Sim::new(Scenario::load("peanut").unwrap(), seed).unwrap();
-        (0..4).map(|k| serde_json::to_string(&push_at(&mut sim, 0.2 * k as f64, 0.0, 0.006, true)).unwrap()).collect::<Vec<_>>()
+        (0..4)
+            .map(|k| {
+                serde_json::to_string(&push_at(&mut sim, 0.2 * k as f64, 0.0, 0.006, true)).unwrap()
+            })
+            .collect::<Vec<_>>()
     };
     assert_eq!(run(9), run(9));
-    assert_ne!(run(9), run(10), "the seed must matter (imperfection and per-push variation)");
+    assert_ne!(
+        run(9),
+        run(10),
+        "the seed must matter (imperfection and per-push variation)"
+    );
 }
 
 #[test]
 fn pushes_that_cannot_happen_report_why() {
     let mut sim = Sim::new(Scenario::load("disc").unwrap(), 0).unwrap();
     // a line that misses the object
-    let r = sim.push(&PushRequest { point: v2(0.0, 0.08), direction: v2(1.0, 0.0), length: 0.01, trace: false }).unwrap();
+    let r = sim
+        .push(&PushRequest {
+            point: v2(0.0, 0.08),
+            direction: v2(1.0, 0.0),
+            length: 0.01,
+            trace: false,
+        })
+        .unwrap();
     assert_eq!(r.status, PushStatus::NoContact);
     assert!(!r.contact_found && r.ticks == 0);
     // a line starting beyond the workspace
-    let r = sim.push(&PushRequest { point: v2(0.16, 0.0), direction: v2(-1.0, 0.0), length: 0.01, trace: false }).unwrap();
+    let r = sim
+        .push(&PushRequest {
+            point: v2(0.16, 0.0),
+            direction: v2(-1.0, 0.0),
+            length: 0.01,
+            trace: false,
+        })
+        .unwrap();
     assert_eq!(r.status, PushStatus::OutOfWorkspace);
     assert_eq!(r.pose_after, r.pose_before);
     // bad arguments are errors naming the argument
     for (req, field) in [
-        (PushRequest { point: v2(f64::NAN, 0.0), direction: v2(1.0, 0.0), length: 0.01, trace: false }, "point"),
-        (PushRequest { point: v2(0.0, 0.0), direction: v2(0.0, 0.0), length: 0.01, trace: false }, "direction"),
-        (PushRequest { point: v2(0.0, 0.0), direction: v2(1.0, 0.0), length: -1.0, trace: false }, "length"),
+        (
+            PushRequest {
+                point: v2(f64::NAN, 0.0),
+                direction: v2(1.0, 0.0),
+                length: 0.01,
+                trace: false,
+            },
+            "point",
+        ),
+        (
+            PushRequest {
+                point: v2(0.0, 0.0),
+                direction: v2(0.0, 0.0),
+                length: 0.01,
+                trace: false,
+            },
+            "direction",
+        ),
+        (
+            PushRequest {
+                point: v2(0.0, 0.0),
+                direction: v2(1.0, 0.0),
+                length: -1.0,
+                trace: false,
+            },
+            "length",
+        ),
     ] {
         let e = sim.push(&req).unwrap_err().to_string();
         assert!(e.contains(&format!("`{field}`")), "{e}");
     }
     // and the table still works
-    assert_eq!(push_at(&mut sim, 0.0, 0.0, 0.005, false).status, PushStatus::Ok);
+    assert_eq!(
+        push_at(&mut sim, 0.0, 0.0, 0.005, false).status,
+        PushStatus::Ok
+    );
 }
 
 #[test]
 fn bad_scenarios_name_the_field() {
     let base: Value = serde_json::from_str(&Scenario::load("peanut").unwrap().to_json()).unwrap();
-    let cases: Vec<(Box<dyn Fn(&mut Value)>, &str)> = vec![
-        (Box::new(|v| v["object"]["colour"] = "red".into()), "object.colour"),
-        (Box::new(|v| v["object"]["mass"] = (-0.1).into()), "object.mass"),
-        (Box::new(|v| v["object"]["support"]["regions"] = Value::Array(vec![])), "object.support.regions"),
+    type Edit = Box<dyn Fn(&mut Value)>;
+    let cases: Vec<(Edit, &str)> = vec![
         (
-            Box::new(|v| v["object"]["outline"] = serde_json::json!({"polygon": {"points": [[0.0, 0.0], [0.05, 0.0], [0.05, 0.05]]}})),
+            Box::new(|v| v["object"]["colour"] = "red".into()),
+            "object.colour",
+        ),
+        (
+            Box::new(|v| v["object"]["mass"] = (-0.1).into()),
+            "object.mass",
+        ),
+        (
+            Box::new(|v| v["object"]["support"]["regions"] = Value::Array(vec![])),
+            "object.support.regions",
+        ),
+        (
+            Box::new(
+                |v| v["object"]["outline"] = serde_json::json!({"polygon": {"points": [[0.0, 0.0], [0.05, 0.0], [0.05, 0.05]]}}),
+            ),
             "object.outline.polygon.points",
         ),
-        (Box::new(|v| v["physics"]["control_dt"] = 0.5.into()), "physics.control_dt"),
-        (Box::new(|v| v["object"]["support"]["regions"][0]["mu"] = 0.0.into()), "object.support.regions[0].mu"),
+        (
+            Box::new(|v| v["physics"]["control_dt"] = 0.5.into()),
+            "physics.control_dt",
+        ),
+        (
+            Box::new(|v| v["object"]["support"]["regions"][0]["mu"] = 0.0.into()),
+            "object.support.regions[0].mu",
+        ),
     ];
     for (edit, field) in cases {
         let mut v = base.clone();
         edit(&mut v);
-        let e = Scenario::from_json(&v.to_string(), "edited").unwrap_err().to_string();
-        assert!(e.contains(&format!("`{field}`")), "expected field {field} in: {e}");
+        let e = Scenario::from_json(&v.to_string(), "edited")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!("`{field}`")),
+            "expected field {field} in: {e}"
+        );
     }
     // an open polygon is named as such
     let mut v = base.clone();
     v["object"]["outline"] = serde_json::json!({"polygon": {"points": [[0.0, 0.0], [0.05, 0.0], [0.05, 0.05], [0.0, 0.05]]}});
-    let e = Scenario::from_json(&v.to_string(), "edited").unwrap_err().to_string();
+    let e = Scenario::from_json(&v.to_string(), "edited")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("open"), "{e}");
     // a square polygon (closed) is rejected for its corners
     v["object"]["outline"] = serde_json::json!({"polygon": {"points": [[0.0, 0.0], [0.05, 0.0], [0.05, 0.05], [0.0, 0.05], [0.0, 0.0]]}});
-    let e = Scenario::from_json(&v.to_string(), "edited").unwrap_err().to_string();
+    let e = Scenario::from_json(&v.to_string(), "edited")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("curvature"), "{e}");
 }
 
@@ -236,10 +370,23 @@ fn shipped_scenarios_are_plausible() {
         let len = (hi - lo).max();
         assert!((0.07..=0.125).contains(&len), "{name}: length {len}");
         assert!((0.1..=0.3).contains(&m.mass), "{name}: mass {}", m.mass);
-        assert!((100..=600).contains(&m.cells.len()), "{name}: {} cells", m.cells.len());
+        assert!(
+            (100..=600).contains(&m.cells.len()),
+            "{name}: {} cells",
+            m.cells.len()
+        );
         let w: f64 = m.cells.load.iter().sum();
-        assert!((w - m.mass * sc.physics.gravity).abs() < 1e-9, "{name}: loads sum to the weight");
-        assert!(m.cells.centre_of_pressure().norm() < 1e-9, "{name}: centre of pressure under the COM");
-        assert!((sc.task.goal_size - 0.04).abs() < 1e-12 && (sc.task.goal_angle_range - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!(
+            (w - m.mass * sc.physics.gravity).abs() < 1e-9,
+            "{name}: loads sum to the weight"
+        );
+        assert!(
+            m.cells.centre_of_pressure().norm() < 1e-9,
+            "{name}: centre of pressure under the COM"
+        );
+        assert!(
+            (sc.task.goal_size - 0.04).abs() < 1e-12
+                && (sc.task.goal_angle_range - std::f64::consts::FRAC_PI_2).abs() < 1e-12
+        );
     }
 }

@@ -9,16 +9,38 @@ use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-create_exception!(pmet._core, PmetError, PyException, "Base class of pmet's errors.");
-create_exception!(pmet._core, ScenarioError, PmetError, "A scenario file or value is invalid (the message names the field).");
-create_exception!(pmet._core, InvalidArgumentError, PmetError, "An argument is out of range or not finite (the message names it).");
-create_exception!(pmet._core, SimulationError, PmetError, "The simulation failed (diverged or an internal error).");
+create_exception!(
+    pmet._core,
+    PmetError,
+    PyException,
+    "Base class of pmet's errors."
+);
+create_exception!(
+    pmet._core,
+    ScenarioError,
+    PmetError,
+    "A scenario file or value is invalid (the message names the field)."
+);
+create_exception!(
+    pmet._core,
+    InvalidArgumentError,
+    PmetError,
+    "An argument is out of range or not finite (the message names it)."
+);
+create_exception!(
+    pmet._core,
+    SimulationError,
+    PmetError,
+    "The simulation failed (diverged or an internal error)."
+);
 
 /// Map a core error to its Python exception: the one place where this happens.
 fn to_py(e: CoreError) -> PyErr {
     let msg = e.to_string();
     match e {
-        CoreError::Scenario { .. } | CoreError::UnknownScenario { .. } => ScenarioError::new_err(msg),
+        CoreError::Scenario { .. } | CoreError::UnknownScenario { .. } => {
+            ScenarioError::new_err(msg)
+        }
         CoreError::InvalidArgument { .. } => InvalidArgumentError::new_err(msg),
         _ => SimulationError::new_err(msg),
     }
@@ -63,7 +85,9 @@ impl PySim {
     #[pyo3(signature = (text, seed=0, origin="<json>"))]
     fn from_json(py: Python<'_>, text: &str, seed: u64, origin: &str) -> PyResult<Self> {
         let (text, origin) = (text.to_string(), origin.to_string());
-        let inner = guarded(py, move || CoreSim::new(Scenario::from_json(&text, &origin)?, seed))?;
+        let inner = guarded(py, move || {
+            CoreSim::new(Scenario::from_json(&text, &origin)?, seed)
+        })?;
         Ok(PySim { inner })
     }
 
@@ -79,7 +103,9 @@ impl PySim {
     }
 
     fn set_object_pose(&mut self, x: f64, y: f64, theta: f64) -> PyResult<()> {
-        self.inner.set_object_pose(Pose::new(x, y, theta)).map_err(to_py)
+        self.inner
+            .set_object_pose(Pose::new(x, y, theta))
+            .map_err(to_py)
     }
 
     fn finger_position(&self) -> (f64, f64) {
@@ -97,7 +123,14 @@ impl PySim {
 
     /// Execute one push; returns the result as JSON text.
     #[pyo3(signature = (point, direction, length, trace=false))]
-    fn push(&mut self, py: Python<'_>, point: (f64, f64), direction: (f64, f64), length: f64, trace: bool) -> PyResult<String> {
+    fn push(
+        &mut self,
+        py: Python<'_>,
+        point: (f64, f64),
+        direction: (f64, f64),
+        length: f64,
+        trace: bool,
+    ) -> PyResult<String> {
         let req = PushRequest {
             point: v2(point.0, point.1),
             direction: v2(direction.0, direction.1),
@@ -122,7 +155,12 @@ impl PySim {
 
     /// The outline at the true pose, [[x, y], ...].
     fn outline_world(&self) -> Vec<[f64; 2]> {
-        self.inner.outline_world().pts.iter().map(|p| [p.x, p.y]).collect()
+        self.inner
+            .outline_world()
+            .pts
+            .iter()
+            .map(|p| [p.x, p.y])
+            .collect()
     }
 
     /// Model facts as JSON: body-frame outline, COM in the outline frame, mass, inertia, cells.
@@ -153,7 +191,9 @@ fn shipped_scenarios() -> Vec<&'static str> {
 #[pyfunction]
 #[pyo3(signature = (text, origin="<json>"))]
 fn validate_scenario(text: &str, origin: &str) -> PyResult<String> {
-    Scenario::from_json(text, origin).map(|s| s.to_json()).map_err(to_py)
+    Scenario::from_json(text, origin)
+        .map(|s| s.to_json())
+        .map_err(to_py)
 }
 
 /// Load a shipped scenario by name (or a file by path) and return its normalised JSON.
@@ -172,7 +212,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("PmetError", py.get_type::<PmetError>())?;
     m.add("ScenarioError", py.get_type::<ScenarioError>())?;
-    m.add("InvalidArgumentError", py.get_type::<InvalidArgumentError>())?;
+    m.add(
+        "InvalidArgumentError",
+        py.get_type::<InvalidArgumentError>(),
+    )?;
     m.add("SimulationError", py.get_type::<SimulationError>())?;
     Ok(())
 }
