@@ -123,17 +123,12 @@ def _reference_vs_rapier(scenario, u, length, seed=0):
     return pose, sim_pose, r, qs.sliding / max(qs.steps, 1)
 
 
-_KNOWN = pytest.mark.xfail(
-    strict=True,
-    reason="known deviation: with the finger sliding along the outline for the whole push, rapier "
-    "ends 0.27 mm (ellipse) / 0.40 mm (peanut) from the reference while the rotation agrees within "
-    "0.5 deg; not yet explained (see the issue note)",
-)
 CASES = [
     ("disc", 0.1), ("disc", 0.6),
-    pytest.param("ellipse", 0.05, marks=_KNOWN), ("ellipse", 0.3),
-    ("peanut", 0.1), ("peanut", 0.45), pytest.param("peanut", 0.8, marks=_KNOWN),
-    ("peanut-sticky-small", 0.25), ("peanut-sticky-large", 0.25),
+    ("ellipse", 0.05), ("ellipse", 0.3),
+    ("peanut", 0.1), ("peanut", 0.45), ("peanut", 0.8),
+    ("peanut-sticky-small", 0.25), ("peanut-sticky-small", 0.1),
+    ("peanut-sticky-large", 0.25), ("peanut-sticky-large", 0.6),
     ("kidney", 0.15), ("kidney", 0.6),
 ]
 

@@ -345,7 +345,9 @@ pub struct PhysicsConfig {
     pub friction_epsilon: f64,
     /// Gravity for the normal load, m/s². Default 9.81.
     pub gravity: f64,
-    /// Contact softness natural frequency, Hz. Default 120.
+    /// Contact softness natural frequency, Hz. Default 480: at 120 Hz the soft finger contact
+    /// left a finger sliding along a curved outline 0.27–0.40 mm off the quasi-static reference;
+    /// 480 Hz brings it to 0.04–0.11 mm (tests/test_oracle.py).
     pub contact_frequency: f64,
     /// Contact softness damping ratio. Default 10 (rapier's).
     pub contact_damping_ratio: f64,
@@ -361,7 +363,7 @@ impl Default for PhysicsConfig {
             control_dt: 0.001,
             friction_epsilon: 1e-5,
             gravity: 9.81,
-            contact_frequency: 120.0,
+            contact_frequency: 480.0,
             contact_damping_ratio: 10.0,
             solver_iterations: 4,
             min_substeps: 1,
