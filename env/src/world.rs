@@ -95,9 +95,11 @@ impl World {
             SpringCoefficients::new(ph.contact_frequency as f32, ph.contact_damping_ratio as f32);
         ip.static_contact_softness = ip.contact_softness;
         ip.num_solver_iterations = ph.solver_iterations as usize;
-        // speculative contacts within 2 mm (rapier's default of 2 cm makes the ball meet tens
-        // of polyline segments per step)
-        ip.normalized_prediction_distance = 0.002;
+        // Speculative contacts within 0.2 mm, ten steps of travel at the push speed. rapier's
+        // default (2 cm) makes the ball meet tens of 1 mm polyline segments per step; the
+        // contact solver dominates the step cost (measured per 20 mm push on `peanut`: 2 cm →
+        // 36 us/tick, 2 mm → 11.7 us, 0.5 mm → 9.6 us, 0.2 mm → 7.0 us).
+        ip.normalized_prediction_distance = 0.0002;
 
         let start = sc.task.start_pose;
         let obj = pw.bodies.insert(
