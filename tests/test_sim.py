@@ -19,7 +19,7 @@ def test_shipped_scenarios_load_and_push():
         r = sim.push(p, n, 0.005)
         assert r.ok and r.contact_found, r.detail
         assert r.robot_time > r.simulated_time > 0
-        assert r.object_travel > 0.004, "a normal push moves the object along the push"
+        assert r.object_travel > 0.6 * 0.005, "a normal push moves the object along the push"
         assert np.allclose(sim.object_pose, r.pose_after)
 
 

@@ -10,8 +10,21 @@ fn main() {
     for k in 0..n {
         sim.set_object_pose(start).unwrap();
         let (p, d) = sim.surface_point((0.1 + 0.37 * k as f64) % 1.0).unwrap();
-        ticks += sim.push(&PushRequest { point: p, direction: d, length: 0.02, trace: false }).unwrap().ticks;
+        ticks += sim
+            .push(&PushRequest {
+                point: p,
+                direction: d,
+                length: 0.02,
+                trace: false,
+            })
+            .unwrap()
+            .ticks;
     }
     let el = t0.elapsed().as_secs_f64();
-    println!("{name}: {n} pushes of 20 mm, {:.2} ms each, {} ticks each, {:.2} us per tick", el / n as f64 * 1e3, ticks / n as u64, el / ticks as f64 * 1e6);
+    println!(
+        "{name}: {n} pushes of 20 mm, {:.2} ms each, {} ticks each, {:.2} us per tick",
+        el / n as f64 * 1e3,
+        ticks / n as u64,
+        el / ticks as f64 * 1e6
+    );
 }

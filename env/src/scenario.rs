@@ -36,6 +36,9 @@ pub struct Scenario {
     /// Sensors on the fingertip.
     #[serde(default)]
     pub sensors: SensorConfig,
+    /// Contour tracing, shape fit and localization.
+    #[serde(default)]
+    pub perception: crate::perception::PerceptionConfig,
     /// Physics settings.
     #[serde(default)]
     pub physics: PhysicsConfig,
@@ -283,6 +286,14 @@ pub struct SensorConfig {
     pub proximity_range: f64,
     /// Half-angle of the proximity beam around the sensor axis, rad. Default 0.26 (15°).
     pub proximity_beam: f64,
+    /// A beam ray meeting the surface further than this from its normal gets no return
+    /// (grazing incidence), rad. Default 1.2 (69°).
+    pub grazing_angle: f64,
+    /// Surfaces with a radius of curvature below this give no reliable return (corners), m.
+    /// Default 0.010.
+    pub corner_radius: f64,
+    /// Probability that a reading drops out for no geometric reason. Default 0.01.
+    pub dropout_rate: f64,
 }
 impl Default for SensorConfig {
     fn default() -> Self {
@@ -291,6 +302,9 @@ impl Default for SensorConfig {
             proximity_noise_bound: 0.003,
             proximity_range: 0.04,
             proximity_beam: 0.26,
+            grazing_angle: 1.2,
+            corner_radius: 0.010,
+            dropout_rate: 0.01,
         }
     }
 }
@@ -642,6 +656,38 @@ impl Scenario {
             return Err(self.err(
                 "sensors.proximity_beam",
                 format!("must be at most 1 rad, got {}", se.proximity_beam),
+            ));
+        }
+        pos("sensors.grazing_angle", se.grazing_angle)?;
+        nonneg("sensors.corner_radius", se.corner_radius)?;
+        if !(0.0..0.5).contains(&se.dropout_rate) {
+            return Err(self.err(
+                "sensors.dropout_rate",
+                format!("must be within [0, 0.5), got {}", se.dropout_rate),
+            ));
+        }
+        let pc = &self.perception;
+        for (f, v) in [
+            ("perception.standoff", pc.standoff),
+            ("perception.reading_spacing", pc.reading_spacing),
+            ("perception.trace_speed", pc.trace_speed),
+            ("perception.scan_row_spacing", pc.scan_row_spacing),
+            ("perception.scan_speed", pc.scan_speed),
+            ("perception.control_spacing", pc.control_spacing),
+            ("perception.push_point_spacing", pc.push_point_spacing),
+            ("perception.max_residual", pc.max_residual),
+        ] {
+            pos(f, v)?;
+        }
+        nonneg("perception.curvature_weight", pc.curvature_weight)?;
+        nonneg("perception.trace_lead_in", pc.trace_lead_in)?;
+        if pc.standoff + 0.002 > se.proximity_range {
+            return Err(self.err(
+                "perception.standoff",
+                format!(
+                    "must be at least 2 mm inside sensors.proximity_range ({}), got {}",
+                    se.proximity_range, pc.standoff
+                ),
             ));
         }
         let ph = &self.physics;

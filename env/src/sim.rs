@@ -151,6 +151,7 @@ pub struct Sim {
     rest: V2,
     robot_time: f64,
     pushes: u64,
+    body_to_model: Option<Pose>,
 }
 
 impl Sim {
@@ -177,6 +178,7 @@ impl Sim {
             rest: home,
             robot_time: 0.0,
             pushes: 0,
+            body_to_model: None,
         })
     }
 
@@ -218,6 +220,48 @@ impl Sim {
     /// Pushes executed so far.
     pub fn pushes(&self) -> u64 {
         self.pushes
+    }
+
+    /// The true pose of the model frame M (ground truth, for scoring), once a shape has been
+    /// acquired.
+    pub fn true_model_pose(&self) -> Option<Pose> {
+        self.body_to_model.map(|t| self.object_pose().compose(&t))
+    }
+
+    /// The constant body → model-frame transform recorded at acquisition.
+    pub fn body_to_model(&self) -> Option<Pose> {
+        self.body_to_model
+    }
+
+    pub(crate) fn set_model_frame(&mut self, model_pose_at_acquisition: Pose) {
+        self.body_to_model = Some(
+            self.object_pose()
+                .inverse()
+                .compose(&model_pose_at_acquisition),
+        );
+    }
+
+    pub(crate) fn sensor_stream(&self) -> Stream {
+        self.world.sensor_rng.clone()
+    }
+
+    pub(crate) fn set_sensor_stream(&mut self, s: Stream) {
+        self.world.sensor_rng = s;
+    }
+
+    pub(crate) fn add_robot_time(&mut self, t: f64) {
+        self.robot_time += t;
+    }
+
+    /// Leave the finger at rest at `p` (home if `p` is out of reach).
+    pub(crate) fn park_finger(&mut self, p: V2) {
+        let p = if self.reachable(p) {
+            p
+        } else {
+            v2(self.scenario.finger.home[0], self.scenario.finger.home[1])
+        };
+        self.world.park_tip(p);
+        self.rest = p;
     }
 
     /// Per-cell sliding forces F_i = mu_i p_i in effect (those of the last push), N.

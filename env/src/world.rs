@@ -67,7 +67,7 @@ pub struct World {
     tip_radius: f64,
     tip_vel_prev: V2,
     accel_noise: f64,
-    sensor_rng: Stream,
+    pub(crate) sensor_rng: Stream,
     ref_pos: V2,
     ref_vel: V2,
     physics_steps: u64,

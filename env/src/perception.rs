@@ -1,0 +1,550 @@
+//! Shape acquisition and localization from the proximity cloud (paper section II).
+//!
+//! - [`fit_shape`]: a closed first-degree spline (polyline) whose initial control points sample
+//!   the cloud every 1 cm, refined by Levenberg–Marquardt on f = f_m + f_p (eqs. 1–3): the
+//!   squared distances of the cloud to the spline plus λ·Σ|x_{i−1} − 2x_i + x_{i+1}|², indices
+//!   wrapping around.
+//! - [`localize`]: the pose (p, θ) of the model frame minimising eq. 4,
+//!   Σ |z_j − g(R(θ)x + p, z_j)|², warm-started from a previous estimate.
+//!
+//! Both use the `levenberg-marquardt` crate (MINPACK's algorithm on nalgebra). The closest point
+//! g is found by the paper's O(n) scan over the spline's segments.
+
+use crate::error::{PmetError, Result};
+use crate::geometry::{perp, rotate, signed_area, v2, Pose, V2};
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
+use nalgebra::{storage::Owned, DMatrix, DVector, Dyn};
+use serde::{Deserialize, Serialize};
+
+/// Settings of the shape fit and the localization.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceptionConfig {
+    /// Stand-off of the proximity sensor (tip surface) from the outline while tracing, m.
+    /// Default 0.010.
+    pub standoff: f64,
+    /// Sensor path travel between proximity readings while tracing and scanning, m.
+    /// Default 0.001.
+    pub reading_spacing: f64,
+    /// Tracing speed (robot time only; tracing needs no physics), m/s. Default 0.04.
+    pub trace_speed: f64,
+    /// Spacing of the rows of the side-to-side workspace scan, m. Default 0.03.
+    pub scan_row_spacing: f64,
+    /// Scanning speed (robot time), m/s. Default 0.08.
+    pub scan_speed: f64,
+    /// Sensor travel at the start of a trace used to align with the surface before readings
+    /// are recorded, m. Default 0.015.
+    pub trace_lead_in: f64,
+    /// Spacing of the initial control points along the cloud, m. Default 0.01 (the paper's).
+    pub control_spacing: f64,
+    /// Curvature weight λ of eq. 3 (dimensionless). Default 0.05.
+    pub curvature_weight: f64,
+    /// Spacing of the push points along the spline, m. Default 0.003.
+    pub push_point_spacing: f64,
+    /// A localization whose RMS residual exceeds this is reported as failed, m. Default 0.0025.
+    pub max_residual: f64,
+    /// Maximum LM residual evaluations. Default 400.
+    pub max_evaluations: usize,
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        PerceptionConfig {
+            standoff: 0.010,
+            reading_spacing: 0.001,
+            trace_speed: 0.04,
+            scan_row_spacing: 0.03,
+            scan_speed: 0.08,
+            trace_lead_in: 0.015,
+            control_spacing: 0.01,
+            curvature_weight: 0.05,
+            push_point_spacing: 0.003,
+            max_residual: 0.0025,
+            max_evaluations: 400,
+        }
+    }
+}
+
+/// The fitted object model, in the model frame M (origin at the centroid of the control
+/// points, axes parallel to the table at acquisition).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ShapeModel {
+    /// Control points, counter-clockwise, model frame, m.
+    pub control_points: Vec<[f64; 2]>,
+    /// Push points (≈3 mm subdivision of the spline), model frame, m.
+    pub push_points: Vec<[f64; 2]>,
+    /// Inward unit normals at the push points, model frame.
+    pub push_normals: Vec<[f64; 2]>,
+    /// Where M was in the table at acquisition (origin; θ = 0).
+    pub acquisition_pose: Pose,
+    /// RMS distance of the cloud to the fitted spline, m.
+    pub residual_rms: f64,
+    /// LM residual evaluations used.
+    pub evaluations: usize,
+}
+
+/// A pose estimate of the model frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PoseEstimate {
+    /// Estimated pose of M in the table frame.
+    pub pose: Pose,
+    /// RMS distance of the cloud to the placed model, m.
+    pub residual_rms: f64,
+    /// LM residual evaluations used.
+    pub evaluations: usize,
+}
+
+fn lm_failed(t: &TerminationReason) -> bool {
+    matches!(
+        t,
+        TerminationReason::Numerical(_)
+            | TerminationReason::User(_)
+            | TerminationReason::WrongDimensions(_)
+            | TerminationReason::NoParameters
+            | TerminationReason::NoResiduals
+    )
+}
+
+/// Closest point of the closed polyline `x` to `z`: (segment index, parameter t ∈ [0, 1]).
+fn closest_on(x: &[V2], z: V2) -> (usize, f64, V2) {
+    let n = x.len();
+    let mut best = (0, 0.0, x[0], f64::INFINITY);
+    for i in 0..n {
+        let a = x[i];
+        let b = x[(i + 1) % n];
+        let ab = b - a;
+        let l2 = ab.norm_squared();
+        let t = if l2 > 0.0 {
+            ((z - a).dot(&ab) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let q = a + ab * t;
+        let d = (z - q).norm_squared();
+        if d < best.3 {
+            best = (i, t, q, d);
+        }
+    }
+    (best.0, best.1, best.2)
+}
+
+/// Validate a cloud: enough finite points, not collinear.
+pub fn check_cloud(cloud: &[V2]) -> Result<()> {
+    if cloud.len() < 12 {
+        return Err(PmetError::arg(
+            "cloud",
+            cloud.len(),
+            "needs at least 12 points",
+        ));
+    }
+    if let Some((i, p)) = cloud
+        .iter()
+        .enumerate()
+        .find(|(_, p)| !(p.x.is_finite() && p.y.is_finite()))
+    {
+        return Err(PmetError::arg(
+            &format!("cloud[{i}]"),
+            [p.x, p.y],
+            "must be finite",
+        ));
+    }
+    let m = cloud.iter().sum::<V2>() / cloud.len() as f64;
+    let mut c = nalgebra::Matrix2::zeros();
+    for p in cloud {
+        let d = p - m;
+        c += d * d.transpose();
+    }
+    c /= cloud.len() as f64;
+    let eig = c.symmetric_eigenvalues();
+    let minor = eig.min().max(0.0).sqrt();
+    if minor < 0.002 {
+        return Err(PmetError::arg("cloud", format!("{} points", cloud.len()), format!("is (nearly) collinear: spread across its main axis is {:.2} mm, need at least 2 mm", minor * 1e3)));
+    }
+    Ok(())
+}
+
+struct ShapeProblem<'a> {
+    z: &'a [V2],
+    x: Vec<V2>,
+    sqrt_lambda: f64,
+}
+
+impl LeastSquaresProblem<f64, Dyn, Dyn> for ShapeProblem<'_> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, p: &DVector<f64>) {
+        for (i, x) in self.x.iter_mut().enumerate() {
+            *x = v2(p[2 * i], p[2 * i + 1]);
+        }
+    }
+
+    fn params(&self) -> DVector<f64> {
+        DVector::from_iterator(2 * self.x.len(), self.x.iter().flat_map(|p| [p.x, p.y]))
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let (m, n) = (self.z.len(), self.x.len());
+        let mut r = DVector::zeros(2 * m + 2 * n);
+        for (j, z) in self.z.iter().enumerate() {
+            let (_, _, q) = closest_on(&self.x, *z);
+            r[2 * j] = z.x - q.x;
+            r[2 * j + 1] = z.y - q.y;
+        }
+        for i in 0..n {
+            let d = self.x[(i + n - 1) % n] - self.x[i] * 2.0 + self.x[(i + 1) % n];
+            r[2 * m + 2 * i] = self.sqrt_lambda * d.x;
+            r[2 * m + 2 * i + 1] = self.sqrt_lambda * d.y;
+        }
+        Some(r)
+    }
+
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let (m, n) = (self.z.len(), self.x.len());
+        let mut jm = DMatrix::zeros(2 * m + 2 * n, 2 * n);
+        for (j, z) in self.z.iter().enumerate() {
+            // r = z − ((1−t) x_a + t x_b); t is stationary at the closest point
+            let (a, t, _) = closest_on(&self.x, *z);
+            let b = (a + 1) % n;
+            for (k, w) in [(a, 1.0 - t), (b, t)] {
+                jm[(2 * j, 2 * k)] -= w;
+                jm[(2 * j + 1, 2 * k + 1)] -= w;
+            }
+        }
+        for i in 0..n {
+            for (k, w) in [((i + n - 1) % n, 1.0), (i, -2.0), ((i + 1) % n, 1.0)] {
+                jm[(2 * m + 2 * i, 2 * k)] += self.sqrt_lambda * w;
+                jm[(2 * m + 2 * i + 1, 2 * k + 1)] += self.sqrt_lambda * w;
+            }
+        }
+        Some(jm)
+    }
+}
+
+/// Initial control points: the cloud (in trace order) sampled every `spacing` of arc length
+/// over its first loop. Arc length is measured on the cloud smoothed by a ±3-point moving
+/// average, so that the sensor noise does not stretch it.
+fn initial_control_points(cloud: &[V2], spacing: f64) -> Vec<V2> {
+    let n = cloud.len();
+    let smooth: Vec<V2> = (0..n)
+        .map(|i| {
+            let (lo, hi) = (i.saturating_sub(3), (i + 3).min(n - 1));
+            cloud[lo..=hi].iter().sum::<V2>() / (hi - lo + 1) as f64
+        })
+        .collect();
+    let mut pts = vec![smooth[0]];
+    let mut acc = 0.0;
+    let mut travelled = 0.0;
+    for w in smooth.windows(2) {
+        let l = (w[1] - w[0]).norm();
+        acc += l;
+        travelled += l;
+        if acc >= spacing {
+            // the loop closes when we are back within a spacing of the start
+            if travelled > 4.0 * spacing && (w[1] - smooth[0]).norm() < 0.75 * spacing {
+                break;
+            }
+            pts.push(w[1]);
+            acc = 0.0;
+        }
+    }
+    pts
+}
+
+/// Fit the shape model to a cloud given in trace order around the object (table frame).
+pub fn fit_shape(cloud: &[V2], cfg: &PerceptionConfig) -> Result<ShapeModel> {
+    check_cloud(cloud)?;
+    if !(cfg.control_spacing.is_finite() && cfg.control_spacing > 0.0) {
+        return Err(PmetError::arg(
+            "control_spacing",
+            cfg.control_spacing,
+            "must be positive",
+        ));
+    }
+    let mut x0 = initial_control_points(cloud, cfg.control_spacing);
+    if x0.len() < 4 {
+        return Err(PmetError::arg(
+            "cloud",
+            format!("{} points", cloud.len()),
+            format!(
+                "spans only {} control points at {} m spacing; at least 4 are needed",
+                x0.len(),
+                cfg.control_spacing
+            ),
+        ));
+    }
+    if signed_area(&x0) < 0.0 {
+        x0.reverse();
+    }
+    let problem = ShapeProblem {
+        z: cloud,
+        x: x0,
+        sqrt_lambda: cfg.curvature_weight.max(0.0).sqrt(),
+    };
+    // ftol 1e-3: the control points keep sliding along the outline (a nearly free direction of
+    // eqs. 1-3) long after the shape has settled; on `peanut` 1e-3 stops after about 35
+    // evaluations (85 ms) with the same outline error as 1e-5 after about 260 (0.7 s).
+    let (problem, report) = LevenbergMarquardt::new()
+        .with_ftol(1e-3)
+        .with_xtol(1e-3)
+        .with_patience(cfg.max_evaluations / (2 * problem.x.len() + 1) + 1)
+        .minimize(problem);
+    if lm_failed(&report.termination) {
+        return Err(PmetError::Diverged(format!(
+            "shape fit did not converge: {:?}",
+            report.termination
+        )));
+    }
+    if std::env::var("PMET_DEBUG").is_ok() {
+        eprintln!(
+            "shape LM: {:?} after {} evaluations, f = {:.4e}",
+            report.termination, report.number_of_evaluations, report.objective_function
+        );
+    }
+    let x = problem.x;
+    if x.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
+        return Err(PmetError::Diverged(
+            "shape fit produced non-finite control points".into(),
+        ));
+    }
+    let centroid = x.iter().sum::<V2>() / x.len() as f64;
+    let control: Vec<V2> = x.iter().map(|p| p - centroid).collect();
+    let rms = rms_distance(&control, cloud, &Pose::new(centroid.x, centroid.y, 0.0));
+    let (pp, pn) = push_points(&control, cfg.push_point_spacing);
+    Ok(ShapeModel {
+        control_points: control.iter().map(|p| [p.x, p.y]).collect(),
+        push_points: pp.iter().map(|p| [p.x, p.y]).collect(),
+        push_normals: pn.iter().map(|p| [p.x, p.y]).collect(),
+        acquisition_pose: Pose::new(centroid.x, centroid.y, 0.0),
+        residual_rms: rms,
+        evaluations: report.number_of_evaluations,
+    })
+}
+
+/// Push points: each spline segment divided into pieces of about `spacing`; normals inward
+/// (the segment's, averaged with the neighbour's at control points).
+pub fn push_points(control: &[V2], spacing: f64) -> (Vec<V2>, Vec<V2>) {
+    let n = control.len();
+    let seg_normal = |i: usize| perp((control[(i + 1) % n] - control[i]).normalize()); // CCW → inward
+    let mut pts = vec![];
+    let mut nrm = vec![];
+    for i in 0..n {
+        let a = control[i];
+        let b = control[(i + 1) % n];
+        let k = (((b - a).norm() / spacing).round() as usize).max(1);
+        for s in 0..k {
+            let t = s as f64 / k as f64;
+            pts.push(a + (b - a) * t);
+            nrm.push(if s == 0 {
+                (seg_normal((i + n - 1) % n) + seg_normal(i)).normalize()
+            } else {
+                seg_normal(i)
+            });
+        }
+    }
+    (pts, nrm)
+}
+
+fn rms_distance(model: &[V2], cloud: &[V2], pose: &Pose) -> f64 {
+    let placed = place(model, pose);
+    let s: f64 = cloud
+        .iter()
+        .map(|z| (z - closest_on(&placed, *z).2).norm_squared())
+        .sum();
+    (s / cloud.len() as f64).sqrt()
+}
+
+fn place(model: &[V2], pose: &Pose) -> Vec<V2> {
+    let (s, c) = pose.theta.sin_cos();
+    model
+        .iter()
+        .map(|p| rotate(c, s, *p) + pose.pos())
+        .collect()
+}
+
+struct PoseProblem<'a> {
+    z: &'a [V2],
+    model: &'a [V2],
+    p: [f64; 3],
+}
+
+impl LeastSquaresProblem<f64, Dyn, Dyn> for PoseProblem<'_> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, p: &DVector<f64>) {
+        self.p = [p[0], p[1], p[2]];
+    }
+
+    fn params(&self) -> DVector<f64> {
+        DVector::from_row_slice(&self.p)
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let placed = place(self.model, &Pose::new(self.p[0], self.p[1], self.p[2]));
+        let mut r = DVector::zeros(2 * self.z.len());
+        for (j, z) in self.z.iter().enumerate() {
+            let q = closest_on(&placed, *z).2;
+            r[2 * j] = z.x - q.x;
+            r[2 * j + 1] = z.y - q.y;
+        }
+        Some(r)
+    }
+
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let pose = Pose::new(self.p[0], self.p[1], self.p[2]);
+        let placed = place(self.model, &pose);
+        let mut jm = DMatrix::zeros(2 * self.z.len(), 3);
+        for (j, z) in self.z.iter().enumerate() {
+            // q = R(θ) m + p with m the (fixed-t) model point; dq/dθ = perp(q − p)
+            let q = closest_on(&placed, *z).2;
+            let dq = perp(q - pose.pos());
+            jm[(2 * j, 0)] = -1.0;
+            jm[(2 * j + 1, 1)] = -1.0;
+            jm[(2 * j, 2)] = -dq.x;
+            jm[(2 * j + 1, 2)] = -dq.y;
+        }
+        Some(jm)
+    }
+}
+
+/// Localize the model frame from a fresh cloud, starting from `init`. A fit that does not
+/// converge or leaves an RMS residual above `max_residual` is an error.
+pub fn localize(
+    control_points: &[V2],
+    cloud: &[V2],
+    init: &Pose,
+    cfg: &PerceptionConfig,
+) -> Result<PoseEstimate> {
+    check_cloud(cloud)?;
+    if control_points.len() < 3 {
+        return Err(PmetError::arg(
+            "control_points",
+            control_points.len(),
+            "needs at least 3 points",
+        ));
+    }
+    if !init.is_finite() {
+        return Err(PmetError::arg("init", init, "must be finite"));
+    }
+    let problem = PoseProblem {
+        z: cloud,
+        model: control_points,
+        p: [init.x, init.y, init.theta],
+    };
+    let (problem, report) = LevenbergMarquardt::new()
+        .with_ftol(1e-9)
+        .with_xtol(1e-9)
+        .with_patience(cfg.max_evaluations / 4 + 1)
+        .minimize(problem);
+    let pose = Pose::new(problem.p[0], problem.p[1], problem.p[2]);
+    if std::env::var("PMET_DEBUG").is_ok() {
+        eprintln!(
+            "pose LM: {:?} after {} evaluations, f = {:.4e}",
+            report.termination, report.number_of_evaluations, report.objective_function
+        );
+    }
+    if lm_failed(&report.termination) || !pose.is_finite() {
+        return Err(PmetError::Diverged(format!(
+            "localization did not converge: {:?}",
+            report.termination
+        )));
+    }
+    let rms = rms_distance(control_points, cloud, &pose);
+    if rms > cfg.max_residual {
+        return Err(PmetError::Diverged(format!(
+            "localization explains the cloud badly: RMS residual {:.2} mm exceeds {:.2} mm (object moved too far from the estimate, or lost)",
+            rms * 1e3,
+            cfg.max_residual * 1e3
+        )));
+    }
+    Ok(PoseEstimate {
+        pose,
+        residual_rms: rms,
+        evaluations: report.number_of_evaluations,
+    })
+}
+
+/// Distances from the points of `truth` to the closed polyline `fit`: (mean, max).
+pub fn outline_error(truth: &[V2], fit: &[V2]) -> (f64, f64) {
+    let d: Vec<f64> = truth
+        .iter()
+        .map(|p| (p - closest_on(fit, *p).2).norm())
+        .collect();
+    (
+        d.iter().sum::<f64>() / d.len() as f64,
+        d.iter().cloned().fold(0.0, f64::max),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn circle_cloud(r: f64, n: usize, noise: f64) -> Vec<V2> {
+        let mut s = crate::rng::Stream::new(1, crate::rng::Purpose::Sensors);
+        (0..n)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / n as f64;
+                let rr = r + noise * s.normal();
+                v2(0.01 + rr * a.cos(), -0.02 + rr * a.sin())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fits_a_circle_and_localizes_it() {
+        let cloud = circle_cloud(0.04, 300, 0.0005);
+        let m = fit_shape(&cloud, &PerceptionConfig::default()).unwrap();
+        let c = m.acquisition_pose;
+        assert!(
+            (c.x - 0.01).abs() < 3e-4 && (c.y + 0.02).abs() < 3e-4,
+            "{c:?}"
+        );
+        let cp: Vec<V2> = m.control_points.iter().map(|p| v2(p[0], p[1])).collect();
+        // vertices of the fitted polygon lie near the circle (slightly outside: chord balance)
+        for p in &cp {
+            assert!((p.norm() - 0.04).abs() < 8e-4, "{}", p.norm());
+        }
+        assert!(m.push_points.len() > 70 && m.push_points.len() == m.push_normals.len());
+        // inward normals point to the centre
+        for (p, n) in m.push_points.iter().zip(&m.push_normals) {
+            assert!(v2(p[0], p[1]).normalize().dot(&v2(n[0], n[1])) < -0.95);
+        }
+        // shift the cloud and localize from the old pose
+        let moved: Vec<V2> = cloud.iter().map(|p| p + v2(0.003, -0.002)).collect();
+        let e = localize(&cp, &moved, &c, &PerceptionConfig::default()).unwrap();
+        assert!(
+            (e.pose.x - c.x - 0.003).abs() < 1e-4 && (e.pose.y - c.y + 0.002).abs() < 1e-4,
+            "{:?}",
+            e.pose
+        );
+        assert!(e.residual_rms < 1e-3);
+    }
+
+    #[test]
+    fn bad_clouds_are_errors() {
+        assert!(fit_shape(&[], &PerceptionConfig::default()).is_err());
+        let line: Vec<V2> = (0..50).map(|k| v2(k as f64 * 1e-3, 0.0)).collect();
+        let e = fit_shape(&line, &PerceptionConfig::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("collinear"), "{e}");
+        let mut cloud = circle_cloud(0.04, 100, 0.0);
+        cloud[7].x = f64::NAN;
+        let e = fit_shape(&cloud, &PerceptionConfig::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("cloud[7]"), "{e}");
+        let cp = vec![v2(0.0, 0.0), v2(0.01, 0.0), v2(0.0, 0.01)];
+        assert!(localize(
+            &cp,
+            &circle_cloud(0.04, 100, 0.0),
+            &Pose::new(f64::NAN, 0.0, 0.0),
+            &PerceptionConfig::default()
+        )
+        .is_err());
+    }
+}

@@ -1,0 +1,410 @@
+//! The proximity sensor, the side-to-side scan that finds the object, contour following that
+//! builds the proximity cloud, and the acquisition and localization built on them.
+//!
+//! The object is still while it is scanned or traced, so none of this needs physics ticks: the
+//! sensor's beam rays are cast against the outline at its current pose, and the robot clock is
+//! advanced by the path length over the tracing speed. The robot knows where its sensor is only
+//! through the encoders, so every cloud point carries the kinematic (quantisation) error too.
+
+use crate::error::{PmetError, Result};
+use crate::geometry::{perp, v2, Polygon, Pose, V2};
+use crate::perception::{fit_shape, localize, PoseEstimate, ShapeModel};
+use crate::rng::Stream;
+use crate::scenario::SensorConfig;
+use crate::sim::Sim;
+use serde::Serialize;
+use std::collections::VecDeque;
+
+/// Why a proximity reading gave no distance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Dropout {
+    /// Nothing within range in the beam.
+    OutOfRange,
+    /// Surfaces in the beam were met at grazing incidence.
+    Grazing,
+    /// Surfaces in the beam were too sharply curved (corners).
+    Corner,
+    /// The sensor dropped the reading (random).
+    Random,
+}
+
+/// One proximity reading: the distance from the tip surface along the sensor axis, or why none.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum Reading {
+    /// Distance, m.
+    Hit(f64),
+    /// No reading.
+    Dropout(Dropout),
+}
+
+/// The proximity sensor on the fingertip: the distance along its axis plus truncated-normal
+/// noise centred on the true distance. No reading out of range, at grazing incidence, or when
+/// a corner (radius below `corner_radius`) lies anywhere in the beam (5 rays across
+/// ±`proximity_beam`); random dropouts at `dropout_rate`.
+pub struct Proximity<'a> {
+    /// Settings.
+    pub cfg: &'a SensorConfig,
+    /// Outline at its current pose.
+    pub outline: &'a Polygon,
+    /// Radius of curvature at each outline vertex.
+    pub vertex_radius: &'a [f64],
+    /// Tip radius (the sensor sits at the tip centre and reports from the tip surface).
+    pub tip_radius: f64,
+    bounds: (V2, V2),
+}
+
+impl<'a> Proximity<'a> {
+    /// A sensor looking at `outline`.
+    pub fn new(
+        cfg: &'a SensorConfig,
+        outline: &'a Polygon,
+        vertex_radius: &'a [f64],
+        tip_radius: f64,
+    ) -> Self {
+        let bounds = outline.bounds();
+        Proximity {
+            cfg,
+            outline,
+            vertex_radius,
+            tip_radius,
+            bounds,
+        }
+    }
+
+    /// Read from a sensor at `origin` looking along unit `axis`.
+    pub fn read(&self, origin: V2, axis: V2, rng: &mut Stream) -> Reading {
+        let reach = self.tip_radius + self.cfg.proximity_range;
+        // cheap rejection: the outline's box must be within reach of the beam
+        let (lo, hi) = self.bounds;
+        let nearest = v2(origin.x.clamp(lo.x, hi.x), origin.y.clamp(lo.y, hi.y));
+        if (nearest - origin).norm() > reach {
+            return Reading::Dropout(Dropout::OutOfRange);
+        }
+        // The distance is taken along the axis (the centre of the spot, so the noise stays
+        // centred on the outline); the rest of the beam only spoils a reading when a corner
+        // lies in it.
+        let n = self.outline.len();
+        let radius_at =
+            |edge: usize| self.vertex_radius[edge].min(self.vertex_radius[(edge + 1) % n]);
+        let Some(hit) = self.outline.ray_cast(origin, axis, reach) else {
+            return Reading::Dropout(Dropout::OutOfRange);
+        };
+        if axis.dot(&hit.normal).abs() < self.cfg.grazing_angle.cos() {
+            return Reading::Dropout(Dropout::Grazing);
+        }
+        for k in [-2i32, -1, 0, 1, 2] {
+            let a = self.cfg.proximity_beam * k as f64 / 2.0;
+            let (s, c) = a.sin_cos();
+            let dir = v2(c * axis.x - s * axis.y, s * axis.x + c * axis.y);
+            let h = if k == 0 {
+                Some(hit)
+            } else {
+                self.outline.ray_cast(origin, dir, reach)
+            };
+            if h.is_some_and(|h| radius_at(h.edge) < self.cfg.corner_radius) {
+                return Reading::Dropout(Dropout::Corner);
+            }
+        }
+        let t = hit.t;
+        if rng.uniform() < self.cfg.dropout_rate {
+            return Reading::Dropout(Dropout::Random);
+        }
+        let sd = self.cfg.proximity_noise;
+        let bound = self.cfg.proximity_noise_bound;
+        let mut noise = 0.0;
+        if sd > 0.0 {
+            // truncated normal by rejection (bounded: at most ±bound)
+            for _ in 0..64 {
+                noise = sd * rng.normal();
+                if noise.abs() <= bound {
+                    break;
+                }
+                noise = 0.0;
+            }
+        }
+        Reading::Hit((t - self.tip_radius + noise).max(0.0))
+    }
+}
+
+/// A proximity cloud and how it was taken.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Trace {
+    /// Cloud points in trace order (table frame, from the encoder-estimated sensor pose), m.
+    pub cloud: Vec<[f64; 2]>,
+    /// Where the sensor was (encoder estimate) for each point, m.
+    pub sensor: Vec<[f64; 2]>,
+    /// Readings taken.
+    pub readings: usize,
+    /// Readings that dropped out.
+    pub dropouts: usize,
+    /// Sensor path length, m.
+    pub path_length: f64,
+    /// Robot time spent, s.
+    pub robot_time: f64,
+}
+
+/// The result of the initial shape acquisition.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Acquisition {
+    /// The cloud of the first trace.
+    pub trace: Trace,
+    /// The fitted model (model frame M) and where M was.
+    pub model: ShapeModel,
+    /// Robot time of the scan that found the object, s.
+    pub scan_time: f64,
+}
+
+/// The result of a localization.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Localization {
+    /// The retrace.
+    pub trace: Trace,
+    /// The pose estimate of M.
+    pub estimate: PoseEstimate,
+}
+
+fn cp(v: &[[f64; 2]]) -> Vec<V2> {
+    v.iter().map(|p| v2(p[0], p[1])).collect()
+}
+
+impl Sim {
+    fn sensor_view(&self) -> (Polygon, SensorConfig) {
+        (
+            self.world().outline_world(),
+            self.scenario().sensors.clone(),
+        )
+    }
+
+    /// Encoder estimate of a sensor position (FK of the quantised joint angles).
+    fn encoder_position(&self, s: V2) -> V2 {
+        let w = self.world();
+        w.arm
+            .ik_unchecked(s)
+            .map(|q| w.arm.fk(w.enc.read(q)))
+            .unwrap_or(s)
+    }
+
+    /// Side-to-side scan of the workspace with the sensor looking away from the robot (+y)
+    /// until it sees the object. Returns the sensor position, its axis and the reading.
+    pub fn scan(&mut self) -> Result<(V2, V2, f64)> {
+        let (outline, scfg) = self.sensor_view();
+        let pc = self.scenario().perception.clone();
+        let t = self.scenario().table.clone();
+        let r_tip = self.world().tip_radius();
+        let vr = self.model().vertex_radius.clone();
+        let sensor = Proximity::new(&scfg, &outline, &vr, r_tip);
+        let axis = v2(0.0, 1.0);
+        let (x0, x1) = (t.workspace_min[0] + r_tip, t.workspace_max[0] - r_tip);
+        let mut y = t.workspace_min[1] + r_tip;
+        let mut path = 0.0;
+        let mut row = 0;
+        let mut rng = self.sensor_stream();
+        while y <= t.workspace_max[1] - r_tip {
+            let n = ((x1 - x0) / pc.reading_spacing) as usize;
+            for k in 0..=n {
+                let f = k as f64 / n as f64;
+                let x = if row % 2 == 0 {
+                    x0 + (x1 - x0) * f
+                } else {
+                    x1 - (x1 - x0) * f
+                };
+                let s = v2(x, y);
+                if let Reading::Hit(r) = sensor.read(s, axis, &mut rng) {
+                    self.set_sensor_stream(rng);
+                    self.add_robot_time(path / pc.scan_speed);
+                    return Ok((s, axis, r));
+                }
+                path += pc.reading_spacing;
+            }
+            y += pc.scan_row_spacing;
+            path += pc.scan_row_spacing;
+            row += 1;
+        }
+        self.set_sensor_stream(rng);
+        self.add_robot_time(path / pc.scan_speed);
+        Err(PmetError::Diverged(
+            "the workspace scan found no object".into(),
+        ))
+    }
+
+    /// Follow the contour counter-clockwise at the stand-off distance, starting with the sensor
+    /// at `s0` looking along `a0` (towards the object), for one loop plus the overlap.
+    pub fn trace_contour(&mut self, s0: V2, a0: V2) -> Result<Trace> {
+        let (outline, scfg) = self.sensor_view();
+        let pc = self.scenario().perception.clone();
+        let r_tip = self.world().tip_radius();
+        let vr = self.model().vertex_radius.clone();
+        let sensor = Proximity::new(&scfg, &outline, &vr, r_tip);
+        let mut rng = self.sensor_stream();
+        let step = pc.reading_spacing;
+        let (mut s, mut a) = (s0, a0.normalize());
+        let mut tr = Trace {
+            cloud: vec![],
+            sensor: vec![],
+            readings: 0,
+            dropouts: 0,
+            path_length: 0.0,
+            robot_time: 0.0,
+        };
+        let mut window: VecDeque<V2> = VecDeque::new();
+        let mut turned = 0.0;
+        let mut lost = 0;
+        let mut closed = false;
+        let mut start: Option<(V2, V2)> = None; // position and direction of travel
+        let max_steps = (4.0 / step) as usize;
+        for _ in 0..max_steps {
+            tr.readings += 1;
+            // the first stretch only aligns the sensor with the surface: not recorded
+            let recording = tr.path_length >= pc.trace_lead_in;
+            if recording && start.is_none() {
+                start = Some((s, v2(a.y, -a.x)));
+                turned = 0.0;
+            }
+            match sensor.read(s, a, &mut rng) {
+                Reading::Hit(r) => {
+                    let s_enc = self.encoder_position(s);
+                    let z = s_enc + a * (r_tip + r);
+                    if recording {
+                        tr.cloud.push([z.x, z.y]);
+                        tr.sensor.push([s_enc.x, s_enc.y]);
+                    }
+                    window.push_back(z);
+                    if window.len() > 15 {
+                        window.pop_front();
+                    }
+                    s += a * ((r - pc.standoff).clamp(-0.003, 0.003) * 0.5);
+                    lost = 0;
+                }
+                Reading::Dropout(d) => {
+                    tr.dropouts += 1;
+                    if d == Dropout::OutOfRange {
+                        lost += 1;
+                        if lost > 200 {
+                            self.set_sensor_stream(rng);
+                            return Err(PmetError::Diverged(
+                                "contour following lost the object".into(),
+                            ));
+                        }
+                    }
+                }
+            }
+            // heading: the normal of the line through the recent points, or turn towards the
+            // object when it has gone out of view
+            let a_new = if lost > 0 {
+                let (sn, c) = (0.04f64).sin_cos();
+                v2(c * a.x - sn * a.y, sn * a.x + c * a.y)
+            } else if window.len() >= 5 {
+                let m = window.iter().sum::<V2>() / window.len() as f64;
+                let mut cov = nalgebra::Matrix2::zeros();
+                for p in &window {
+                    let d = p - m;
+                    cov += d * d.transpose();
+                }
+                let eig = cov.symmetric_eigen();
+                let i = if eig.eigenvalues[0] > eig.eigenvalues[1] {
+                    0
+                } else {
+                    1
+                };
+                let mut tau = v2(eig.eigenvectors[(0, i)], eig.eigenvectors[(1, i)]);
+                let fwd = v2(a.y, -a.x);
+                if tau.dot(&fwd) < 0.0 {
+                    tau = -tau;
+                }
+                (a + (perp(tau) - a) * 0.3).normalize()
+            } else {
+                a
+            };
+            turned += (a.x * a_new.y - a.y * a_new.x).atan2(a.dot(&a_new));
+            a = a_new;
+            // closed: most of a turn of the heading since recording began, and back across the
+            // start (one loop, no point taken twice)
+            if let Some((p0, m0)) = start {
+                if turned >= 1.5 * std::f64::consts::PI
+                    && (s - p0).norm() < 0.015
+                    && (s - p0).dot(&m0) >= 0.0
+                {
+                    closed = true;
+                    break;
+                }
+            }
+            s += v2(a.y, -a.x) * step;
+            tr.path_length += step;
+        }
+        self.set_sensor_stream(rng);
+        if !closed {
+            return Err(PmetError::Diverged(format!(
+                "contour following did not close the loop (turned {turned:.2} rad in {:.0} mm)",
+                tr.path_length * 1e3
+            )));
+        }
+        tr.robot_time = tr.path_length / pc.trace_speed;
+        self.add_robot_time(tr.robot_time);
+        self.park_finger(s);
+        Ok(tr)
+    }
+
+    /// Find the object, trace it and fit the shape model (paper section II-A). Records the
+    /// body → model transform (for scoring only) and returns the model.
+    pub fn acquire(&mut self) -> Result<Acquisition> {
+        let t0 = self.robot_time();
+        let (s, a, r) = self.scan()?;
+        let scan_time = self.robot_time() - t0;
+        let standoff = self.scenario().perception.standoff;
+        let start = s + a * (r - standoff);
+        let trace = self.trace_contour(start, a)?;
+        let model = fit_shape(&cp(&trace.cloud), &self.scenario().perception)?;
+        self.set_model_frame(model.acquisition_pose);
+        Ok(Acquisition {
+            trace,
+            model,
+            scan_time,
+        })
+    }
+
+    /// Retrace the contour starting near the estimated outline and fit the pose of the model
+    /// frame, warm-started from `estimate` (paper section II-B).
+    pub fn localize(&mut self, model: &ShapeModel, estimate: Pose) -> Result<Localization> {
+        if !estimate.is_finite() {
+            return Err(PmetError::arg("estimate", estimate, "must be finite"));
+        }
+        let ctrl = cp(&model.control_points);
+        let placed: Vec<V2> = ctrl.iter().map(|p| estimate.apply(*p)).collect();
+        let low = placed
+            .iter()
+            .cloned()
+            .fold(placed[0], |b, p| if p.y < b.y { p } else { b });
+        let pc = self.scenario().perception.clone();
+        let r_tip = self.world().tip_radius();
+        let axis = v2(0.0, 1.0);
+        let mut s = low - axis * (pc.standoff + r_tip);
+        // approach along the axis until the sensor sees the object (it may have moved)
+        let (outline, scfg) = self.sensor_view();
+        let vr = self.model().vertex_radius.clone();
+        let sensor = Proximity::new(&scfg, &outline, &vr, r_tip);
+        let mut rng = self.sensor_stream();
+        let mut found = None;
+        for _ in 0..40 {
+            if let Reading::Hit(r) = sensor.read(s, axis, &mut rng) {
+                found = Some(r);
+                break;
+            }
+            s += axis * 0.001;
+            if outline.contains(s) || outline.closest_point(s).1 < r_tip + 0.002 {
+                break;
+            }
+        }
+        self.set_sensor_stream(rng);
+        let start = match found {
+            Some(r) => s + axis * (r - pc.standoff),
+            None => {
+                let (s, a, r) = self.scan()?;
+                s + a * (r - pc.standoff)
+            }
+        };
+        let trace = self.trace_contour(start, axis)?;
+        let estimate = localize(&ctrl, &cp(&trace.cloud), &estimate, &pc)?;
+        Ok(Localization { trace, estimate })
+    }
+}
