@@ -372,6 +372,27 @@ impl Polygon {
         best
     }
 
+    /// Radius of curvature at each vertex: the circle through the vertices two places either
+    /// side (2 mm on a 1 mm outline); infinity where they are collinear.
+    pub fn vertex_radii(&self) -> Vec<f64> {
+        let n = self.len();
+        (0..n)
+            .map(|i| {
+                let (a, b, c) = (
+                    self.pts[(i + n - 2) % n],
+                    self.pts[i],
+                    self.pts[(i + 2) % n],
+                );
+                let area2 = cross(b - a, c - a).abs();
+                if area2 < 1e-18 {
+                    f64::INFINITY
+                } else {
+                    (b - a).norm() * (c - b).norm() * (a - c).norm() / (2.0 * area2)
+                }
+            })
+            .collect()
+    }
+
     /// First pair of non-adjacent edges that cross, if any (O(n²); for validation).
     pub fn self_intersection(&self) -> Option<(usize, usize)> {
         let n = self.len();

@@ -35,6 +35,9 @@ pub struct PerceptionConfig {
     /// Sensor travel at the start of a trace used to align with the surface before readings
     /// are recorded, m. Default 0.015.
     pub trace_lead_in: f64,
+    /// Loops traced for the initial acquisition (their clouds are fitted together; more loops
+    /// average down the noise that fixes the model frame). Default 2.
+    pub acquisition_loops: u32,
     /// Spacing of the initial control points along the cloud, m. Default 0.01 (the paper's).
     pub control_spacing: f64,
     /// Curvature weight λ of eq. 3 (dimensionless). Default 0.05.
@@ -56,6 +59,7 @@ impl Default for PerceptionConfig {
             scan_row_spacing: 0.03,
             scan_speed: 0.08,
             trace_lead_in: 0.015,
+            acquisition_loops: 2,
             control_spacing: 0.01,
             curvature_weight: 0.05,
             push_point_spacing: 0.003,
@@ -296,12 +300,6 @@ pub fn fit_shape(cloud: &[V2], cfg: &PerceptionConfig) -> Result<ShapeModel> {
             report.termination
         )));
     }
-    if std::env::var("PMET_DEBUG").is_ok() {
-        eprintln!(
-            "shape LM: {:?} after {} evaluations, f = {:.4e}",
-            report.termination, report.number_of_evaluations, report.objective_function
-        );
-    }
     let x = problem.x;
     if x.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
         return Err(PmetError::Diverged(
@@ -429,29 +427,49 @@ pub fn localize(
     if !init.is_finite() {
         return Err(PmetError::arg("init", init, "must be finite"));
     }
-    let problem = PoseProblem {
-        z: cloud,
-        model: control_points,
-        p: [init.x, init.y, init.theta],
+    let solve = |z: &[V2], start: &Pose| -> Result<(Pose, usize)> {
+        let problem = PoseProblem {
+            z,
+            model: control_points,
+            p: [start.x, start.y, start.theta],
+        };
+        let (problem, report) = LevenbergMarquardt::new()
+            .with_ftol(1e-9)
+            .with_xtol(1e-9)
+            .with_patience(cfg.max_evaluations / 4 + 1)
+            .minimize(problem);
+        let pose = Pose::new(problem.p[0], problem.p[1], problem.p[2]);
+        if lm_failed(&report.termination) || !pose.is_finite() {
+            return Err(PmetError::Diverged(format!(
+                "localization did not converge: {:?}",
+                report.termination
+            )));
+        }
+        Ok((pose, report.number_of_evaluations))
     };
-    let (problem, report) = LevenbergMarquardt::new()
-        .with_ftol(1e-9)
-        .with_xtol(1e-9)
-        .with_patience(cfg.max_evaluations / 4 + 1)
-        .minimize(problem);
-    let pose = Pose::new(problem.p[0], problem.p[1], problem.p[2]);
-    if std::env::var("PMET_DEBUG").is_ok() {
-        eprintln!(
-            "pose LM: {:?} after {} evaluations, f = {:.4e}",
-            report.termination, report.number_of_evaluations, report.objective_function
-        );
-    }
-    if lm_failed(&report.termination) || !pose.is_finite() {
-        return Err(PmetError::Diverged(format!(
-            "localization did not converge: {:?}",
-            report.termination
-        )));
-    }
+    let (first, n1) = solve(cloud, init)?;
+    // Robust second pass: drop points further than 3.5 robust sigmas (1.4826 × the median
+    // distance) from the placed model -- sensor glitches rather than noise -- and refit.
+    let placed = place(control_points, &first);
+    let dist: Vec<f64> = cloud
+        .iter()
+        .map(|z| (z - closest_on(&placed, *z).2).norm())
+        .collect();
+    let mut sorted = dist.clone();
+    sorted.sort_by(f64::total_cmp);
+    let cut = 3.5 * 1.4826 * sorted[sorted.len() / 2];
+    let kept: Vec<V2> = cloud
+        .iter()
+        .zip(&dist)
+        .filter(|(_, d)| **d <= cut)
+        .map(|(z, _)| *z)
+        .collect();
+    let (pose, evaluations) = if kept.len() < cloud.len() && kept.len() >= 12 {
+        let (p, n2) = solve(&kept, &first)?;
+        (p, n1 + n2)
+    } else {
+        (first, n1)
+    };
     let rms = rms_distance(control_points, cloud, &pose);
     if rms > cfg.max_residual {
         return Err(PmetError::Diverged(format!(
@@ -463,7 +481,7 @@ pub fn localize(
     Ok(PoseEstimate {
         pose,
         residual_rms: rms,
-        evaluations: report.number_of_evaluations,
+        evaluations,
     })
 }
 

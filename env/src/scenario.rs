@@ -680,6 +680,12 @@ impl Scenario {
             pos(f, v)?;
         }
         nonneg("perception.curvature_weight", pc.curvature_weight)?;
+        if !(1..=5).contains(&pc.acquisition_loops) {
+            return Err(self.err(
+                "perception.acquisition_loops",
+                format!("must be within 1..=5, got {}", pc.acquisition_loops),
+            ));
+        }
         nonneg("perception.trace_lead_in", pc.trace_lead_in)?;
         if pc.standoff + 0.002 > se.proximity_range {
             return Err(self.err(

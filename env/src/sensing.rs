@@ -230,7 +230,9 @@ impl Sim {
 
     /// Follow the contour counter-clockwise at the stand-off distance, starting with the sensor
     /// at `s0` looking along `a0` (towards the object), for one loop plus the overlap.
-    pub fn trace_contour(&mut self, s0: V2, a0: V2) -> Result<Trace> {
+    /// A loop shorter than `min_path` (m) is not accepted as closed (a sensor that lost the
+    /// surface and circled back).
+    pub fn trace_contour(&mut self, s0: V2, a0: V2, min_path: f64) -> Result<Trace> {
         let (outline, scfg) = self.sensor_view();
         let pc = self.scenario().perception.clone();
         let r_tip = self.world().tip_radius();
@@ -280,7 +282,7 @@ impl Sim {
                     tr.dropouts += 1;
                     if d == Dropout::OutOfRange {
                         lost += 1;
-                        if lost > 200 {
+                        if lost > 80 {
                             self.set_sensor_stream(rng);
                             return Err(PmetError::Diverged(
                                 "contour following lost the object".into(),
@@ -322,6 +324,7 @@ impl Sim {
             // start (one loop, no point taken twice)
             if let Some((p0, m0)) = start {
                 if turned >= 1.5 * std::f64::consts::PI
+                    && tr.path_length >= min_path
                     && (s - p0).norm() < 0.015
                     && (s - p0).dot(&m0) >= 0.0
                 {
@@ -353,7 +356,22 @@ impl Sim {
         let scan_time = self.robot_time() - t0;
         let standoff = self.scenario().perception.standoff;
         let start = s + a * (r - standoff);
-        let trace = self.trace_contour(start, a)?;
+        let mut trace = self.trace_contour(start, a, 0.0)?;
+        for _ in 1..self.scenario().perception.acquisition_loops.max(1) {
+            // carry on from where the last loop ended (the finger is parked there)
+            let s = self.world().tip_position();
+            let last = trace.cloud.len() - 1;
+            let axis = (v2(trace.cloud[last][0], trace.cloud[last][1])
+                - v2(trace.sensor[last][0], trace.sensor[last][1]))
+            .normalize();
+            let more = self.trace_contour(s, axis, 0.8 * trace.path_length)?;
+            trace.cloud.extend(more.cloud);
+            trace.sensor.extend(more.sensor);
+            trace.readings += more.readings;
+            trace.dropouts += more.dropouts;
+            trace.path_length += more.path_length;
+            trace.robot_time += more.robot_time;
+        }
         let model = fit_shape(&cp(&trace.cloud), &self.scenario().perception)?;
         self.set_model_frame(model.acquisition_pose);
         Ok(Acquisition {
@@ -371,15 +389,45 @@ impl Sim {
         }
         let ctrl = cp(&model.control_points);
         let placed: Vec<V2> = ctrl.iter().map(|p| estimate.apply(*p)).collect();
-        let low = placed
-            .iter()
-            .cloned()
-            .fold(placed[0], |b, p| if p.y < b.y { p } else { b });
         let pc = self.scenario().perception.clone();
         let r_tip = self.world().tip_radius();
-        let axis = v2(0.0, 1.0);
-        let mut s = low - axis * (pc.standoff + r_tip);
-        // approach along the axis until the sensor sees the object (it may have moved)
+        let perimeter: f64 = (0..placed.len())
+            .map(|i| (placed[(i + 1) % placed.len()] - placed[i]).norm())
+            .sum();
+        let min_path = 0.8 * (perimeter + std::f64::consts::TAU * (pc.standoff + r_tip));
+        // Start below the estimated outline looking up; if that trace fails (the sensor lost
+        // the surface), start from the left, the top, the right; finally scan for the object.
+        let mut last_err = None;
+        for axis in [v2(0.0, 1.0), v2(1.0, 0.0), v2(0.0, -1.0), v2(-1.0, 0.0)] {
+            let extreme = placed.iter().cloned().fold(placed[0], |b, p| {
+                if p.dot(&axis) < b.dot(&axis) {
+                    p
+                } else {
+                    b
+                }
+            });
+            let Some(start) = self.approach(extreme - axis * (pc.standoff + r_tip), axis) else {
+                continue;
+            };
+            match self.trace_contour(start, axis, min_path) {
+                Ok(trace) => {
+                    let estimate = localize(&ctrl, &cp(&trace.cloud), &estimate, &pc)?;
+                    return Ok(Localization { trace, estimate });
+                }
+                Err(e) => last_err = Some(e),
+            }
+        }
+        let (s, a, r) = self.scan().map_err(|e| last_err.unwrap_or(e))?;
+        let trace = self.trace_contour(s + a * (r - pc.standoff), a, min_path)?;
+        let estimate = localize(&ctrl, &cp(&trace.cloud), &estimate, &pc)?;
+        Ok(Localization { trace, estimate })
+    }
+
+    /// Move the sensor from `s` along `axis` (up to 40 mm) until it reads the object; the start
+    /// of a trace at the stand-off distance, or None.
+    fn approach(&mut self, mut s: V2, axis: V2) -> Option<V2> {
+        let pc = self.scenario().perception.clone();
+        let r_tip = self.world().tip_radius();
         let (outline, scfg) = self.sensor_view();
         let vr = self.model().vertex_radius.clone();
         let sensor = Proximity::new(&scfg, &outline, &vr, r_tip);
@@ -387,24 +435,16 @@ impl Sim {
         let mut found = None;
         for _ in 0..40 {
             if let Reading::Hit(r) = sensor.read(s, axis, &mut rng) {
-                found = Some(r);
+                found = Some(s + axis * (r - pc.standoff));
                 break;
             }
             s += axis * 0.001;
+            // the finger stops before it would touch
             if outline.contains(s) || outline.closest_point(s).1 < r_tip + 0.002 {
                 break;
             }
         }
         self.set_sensor_stream(rng);
-        let start = match found {
-            Some(r) => s + axis * (r - pc.standoff),
-            None => {
-                let (s, a, r) = self.scan()?;
-                s + a * (r - pc.standoff)
-            }
-        };
-        let trace = self.trace_contour(start, axis)?;
-        let estimate = localize(&ctrl, &cp(&trace.cloud), &estimate, &pc)?;
-        Ok(Localization { trace, estimate })
+        found
     }
 }

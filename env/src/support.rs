@@ -31,22 +31,7 @@ impl ObjectModel {
         let m = poly.moments();
         let outline = poly.translated(-m.centroid);
         let mass = sc.object.mass;
-        let n = outline.len();
-        let vertex_radius = (0..n)
-            .map(|i| {
-                let (a, b, c) = (
-                    outline.pts[(i + n - 2) % n],
-                    outline.pts[i],
-                    outline.pts[(i + 2) % n],
-                );
-                let area2 = crate::geometry::cross(b - a, c - a).abs();
-                if area2 < 1e-18 {
-                    f64::INFINITY
-                } else {
-                    (b - a).norm() * (c - b).norm() * (a - c).norm() / (2.0 * area2)
-                }
-            })
-            .collect();
+        let vertex_radius = outline.vertex_radii();
         Ok(ObjectModel {
             outline,
             com_in_outline: m.centroid,

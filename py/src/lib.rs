@@ -2,7 +2,8 @@
 //! forwards to `pmet-env`, errors are mapped to Python exceptions in [`to_py`] (the one place),
 //! and long calls run with the GIL released and behind a panic guard.
 
-use pmet_env::geometry::v2;
+use pmet_env::geometry::{v2, V2};
+use pmet_env::perception::{PerceptionConfig, ShapeModel};
 use pmet_env::{PmetError as CoreError, Pose, PushRequest, Scenario, Sim as CoreSim};
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
@@ -163,6 +164,34 @@ impl PySim {
             .collect()
     }
 
+    /// Scan the workspace, trace the object and fit its shape; returns the acquisition as JSON.
+    fn acquire(&mut self, py: Python<'_>) -> PyResult<String> {
+        let inner = &mut self.inner;
+        guarded(py, move || inner.acquire().map(|a| json(&a)))
+    }
+
+    /// Retrace and localize the model (given as acquisition/model JSON) from an estimate of the
+    /// model frame's pose; returns the localization as JSON.
+    fn localize(
+        &mut self,
+        py: Python<'_>,
+        control_points: Vec<[f64; 2]>,
+        estimate: (f64, f64, f64),
+    ) -> PyResult<String> {
+        let model = model_from_points(control_points)?;
+        let inner = &mut self.inner;
+        guarded(py, move || {
+            inner
+                .localize(&model, Pose::new(estimate.0, estimate.1, estimate.2))
+                .map(|l| json(&l))
+        })
+    }
+
+    /// Ground-truth pose of the model frame (after an acquisition), or None.
+    fn true_model_pose(&self) -> Option<(f64, f64, f64)> {
+        self.inner.true_model_pose().map(|p| (p.x, p.y, p.theta))
+    }
+
     /// Model facts as JSON: body-frame outline, COM in the outline frame, mass, inertia, cells.
     fn model_json(&self) -> String {
         let m = self.inner.model();
@@ -179,6 +208,63 @@ impl PySim {
             },
         }))
     }
+}
+
+fn model_from_points(control_points: Vec<[f64; 2]>) -> PyResult<ShapeModel> {
+    if control_points.len() < 3
+        || control_points
+            .iter()
+            .any(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(InvalidArgumentError::new_err(format!(
+            "invalid argument `control_points`: need at least 3 finite points, got {}",
+            control_points.len()
+        )));
+    }
+    Ok(ShapeModel {
+        control_points,
+        push_points: vec![],
+        push_normals: vec![],
+        acquisition_pose: Pose::default(),
+        residual_rms: 0.0,
+        evaluations: 0,
+    })
+}
+
+fn points(v: Vec<[f64; 2]>) -> Vec<V2> {
+    v.into_iter().map(|p| v2(p[0], p[1])).collect()
+}
+
+/// Fit a shape model to a cloud (trace order, table frame); settings as a JSON object of
+/// `PerceptionConfig` fields (missing ones default). Returns the model as JSON.
+#[pyfunction]
+#[pyo3(signature = (cloud, config="{}"))]
+fn fit_shape(py: Python<'_>, cloud: Vec<[f64; 2]>, config: &str) -> PyResult<String> {
+    let cfg: PerceptionConfig = serde_json::from_str(config)
+        .map_err(|e| InvalidArgumentError::new_err(format!("invalid argument `config`: {e}")))?;
+    let cloud = points(cloud);
+    guarded(py, move || {
+        pmet_env::perception::fit_shape(&cloud, &cfg).map(|m| json(&m))
+    })
+}
+
+/// Localize control points (model frame) against a cloud from an initial pose. Returns JSON.
+#[pyfunction]
+#[pyo3(signature = (control_points, cloud, init, config="{}"))]
+fn localize(
+    py: Python<'_>,
+    control_points: Vec<[f64; 2]>,
+    cloud: Vec<[f64; 2]>,
+    init: (f64, f64, f64),
+    config: &str,
+) -> PyResult<String> {
+    let cfg: PerceptionConfig = serde_json::from_str(config)
+        .map_err(|e| InvalidArgumentError::new_err(format!("invalid argument `config`: {e}")))?;
+    let (cp, cloud) = (points(control_points), points(cloud));
+    guarded(py, move || {
+        pmet_env::perception::localize(&cp, &cloud, &Pose::new(init.0, init.1, init.2), &cfg)
+            .map(|e| json(&e))
+    })
 }
 
 /// Names of the shipped scenarios.
@@ -209,6 +295,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(shipped_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(validate_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(load_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_shape, m)?)?;
+    m.add_function(wrap_pyfunction!(localize, m)?)?;
     let py = m.py();
     m.add("PmetError", py.get_type::<PmetError>())?;
     m.add("ScenarioError", py.get_type::<ScenarioError>())?;

@@ -3,6 +3,7 @@
 - ``pmet demo``: a demonstration series of pushes on a scenario (the README's main job until the
   environment and the baseline agent exist).
 - ``pmet bench``: physics cost and the small-push overshoot, printed as figures.
+- ``pmet perception``: shape and localization accuracy, noise degradation, cost.
 - ``pmet scenarios`` / ``pmet scenario NAME``: list the shipped scenarios / print one in full.
 """
 
@@ -99,6 +100,9 @@ def main(argv=None) -> int:
     b = sub.add_parser("bench", help="physics cost and small-push overshoot")
     b.add_argument("--scenario", default="peanut")
     b.add_argument("--repeats", type=int, default=20)
+    pe = sub.add_parser("perception", help="shape and localization accuracy and cost")
+    pe.add_argument("--seeds", type=int, default=20)
+    pe.add_argument("--poses", type=int, default=200)
     sub.add_parser("scenarios", help="list the shipped scenarios")
     s = sub.add_parser("scenario", help="print a scenario with every default written out")
     s.add_argument("name")
@@ -108,6 +112,10 @@ def main(argv=None) -> int:
             return _demo(args)
         if args.cmd == "bench":
             return _bench(args)
+        if args.cmd == "perception":
+            from pmet.bench_perception import main as perception_main
+
+            return perception_main(args.seeds, args.poses)
         if args.cmd == "scenarios":
             for name in pmet.scenarios():
                 print(f"{name:22} {pmet.load_scenario(name)['description']}")

@@ -210,6 +210,30 @@ class Sim:
     def tip_radius(self) -> float:
         return self._model["tip_radius"]
 
+    def acquire(self) -> "Acquisition":
+        """Find the object by a side-to-side scan, trace it with the proximity sensor and fit its
+        shape (paper section II-A). Fixes the model frame M used by :attr:`true_model_pose`."""
+        from pmet.perception import Acquisition, ShapeModel, Trace
+
+        d = json.loads(self._sim.acquire())
+        return Acquisition(Trace._from(d["trace"]), ShapeModel._from(d["model"]), d["scan_time"])
+
+    def localize(self, model: Any, estimate: Sequence[float]) -> "Localization":
+        """Retrace the contour near ``estimate`` (a pose of M) and fit the pose of M (eq. 4).
+        ``model`` is a :class:`pmet.perception.ShapeModel` or an (n, 2) array of control points."""
+        from pmet.perception import Localization, PoseEstimate, Trace
+
+        cp = getattr(model, "control_points", model)
+        x, y, t = (float(v) for v in estimate)
+        d = json.loads(self._sim.localize(np.asarray(cp, dtype=float).reshape(-1, 2).tolist(), (x, y, t)))
+        return Localization(Trace._from(d["trace"]), PoseEstimate._from(d["estimate"]))
+
+    @property
+    def true_model_pose(self) -> Optional[np.ndarray]:
+        """Ground-truth pose of the model frame M (for scoring), once :meth:`acquire` has run."""
+        p = self._sim.true_model_pose()
+        return None if p is None else np.array(p)
+
     def support_cells(self) -> Dict[str, np.ndarray]:
         """The support cells in the body frame: ``x``, ``y`` (m), ``load`` (N), ``mu``,
         ``region`` and ``friction_force`` = mu·load with the last push's per-push variation (N)."""

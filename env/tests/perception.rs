@@ -1,0 +1,195 @@
+//! Perception checks: the proximity sensor against geometry, shape acquisition and localization
+//! accuracy against the true outline, determinism and error reporting.
+
+use pmet_env::geometry::{v2, Polygon, Pose, V2};
+use pmet_env::perception::{localize, outline_error, PerceptionConfig};
+use pmet_env::rng::{Purpose, Stream};
+use pmet_env::scenario::SensorConfig;
+use pmet_env::sensing::{Dropout, Proximity, Reading};
+use pmet_env::{Scenario, Sim};
+
+fn noiseless() -> SensorConfig {
+    SensorConfig {
+        proximity_noise: 0.0,
+        dropout_rate: 0.0,
+        ..SensorConfig::default()
+    }
+}
+
+#[test]
+fn proximity_reads_the_distance_and_drops_out_where_it_should() {
+    // a 100 mm square outline at 1 mm: flat faces, 90° corners
+    let sq =
+        Polygon::new(vec![v2(0.0, 0.0), v2(0.1, 0.0), v2(0.1, 0.1), v2(0.0, 0.1)]).resampled(0.001);
+    let radius = sq.vertex_radii();
+    let cfg = noiseless();
+    let mut rng = Stream::new(0, Purpose::Sensors);
+    let r_tip = 0.006;
+    // facing the middle of the bottom face from 16 mm below the surface: 10 mm from the tip
+    let p = Proximity::new(&cfg, &sq, &radius, r_tip);
+    match p.read(v2(0.05, -0.016), v2(0.0, 1.0), &mut rng) {
+        Reading::Hit(d) => assert!((d - 0.010).abs() < 1e-12, "{d}"),
+        r => panic!("{r:?}"),
+    }
+    // out of range
+    assert_eq!(
+        p.read(v2(0.05, -0.2), v2(0.0, 1.0), &mut rng),
+        Reading::Dropout(Dropout::OutOfRange)
+    );
+    // grazing: axis 80° from the face normal
+    let a = 80f64.to_radians();
+    assert_eq!(
+        p.read(v2(0.05, -0.002), v2(a.sin(), a.cos()), &mut rng),
+        Reading::Dropout(Dropout::Grazing)
+    );
+    // a corner in the beam spoils the reading; 10 mm further along the face it reads again
+    assert_eq!(
+        p.read(v2(0.003, -0.02), v2(0.0, 1.0), &mut rng),
+        Reading::Dropout(Dropout::Corner)
+    );
+    assert!(matches!(
+        p.read(v2(0.013, -0.016), v2(0.0, 1.0), &mut rng),
+        Reading::Hit(_)
+    ));
+    let flat_radius = vec![1.0; sq.len()];
+    // noise is bounded and centred
+    let cfg = SensorConfig {
+        dropout_rate: 0.0,
+        ..SensorConfig::default()
+    };
+    let p = Proximity::new(&cfg, &sq, &flat_radius, r_tip);
+    let d: Vec<f64> = (0..4000)
+        .map(|_| match p.read(v2(0.05, -0.016), v2(0.0, 1.0), &mut rng) {
+            Reading::Hit(d) => d - 0.010,
+            r => panic!("{r:?}"),
+        })
+        .collect();
+    let mean = d.iter().sum::<f64>() / d.len() as f64;
+    assert!(mean.abs() < 5e-5, "noise mean {mean}");
+    assert!(d
+        .iter()
+        .all(|e| e.abs() <= cfg.proximity_noise_bound + 1e-12));
+}
+
+fn model_points(m: &pmet_env::perception::ShapeModel) -> Vec<V2> {
+    m.control_points.iter().map(|p| v2(p[0], p[1])).collect()
+}
+
+#[test]
+fn acquired_shapes_match_the_true_outlines() {
+    for name in Scenario::shipped_names() {
+        for seed in 0..2 {
+            let mut sim = Sim::new(Scenario::load(name).unwrap(), seed).unwrap();
+            let acq = sim.acquire().unwrap();
+            let m = &acq.model;
+            let fit: Vec<V2> = model_points(m)
+                .iter()
+                .map(|p| m.acquisition_pose.apply(*p))
+                .collect();
+            let (mean, max) = outline_error(&sim.outline_world().pts, &fit);
+            assert!(
+                mean < 0.0006 && max < 0.002,
+                "{name} seed {seed}: mean {:.3} mm, max {:.3} mm",
+                mean * 1e3,
+                max * 1e3
+            );
+            assert_eq!(m.push_points.len(), m.push_normals.len());
+            // push points about 3 mm apart around the whole outline
+            let per = fit
+                .iter()
+                .zip(fit.iter().cycle().skip(1))
+                .map(|(a, b)| (b - a).norm())
+                .sum::<f64>();
+            let spacing = per / m.push_points.len() as f64;
+            assert!(
+                (0.0025..0.0035).contains(&spacing),
+                "{name}: push point spacing {spacing}"
+            );
+            // the model frame is where the acquisition put it
+            assert_eq!(sim.true_model_pose().unwrap(), m.acquisition_pose);
+        }
+    }
+}
+
+#[test]
+fn localization_is_accurate_over_random_goal_poses() {
+    for name in ["peanut", "kidney", "ellipse"] {
+        let mut sim = Sim::new(Scenario::load(name).unwrap(), 1).unwrap();
+        let acq = sim.acquire().unwrap();
+        let mut rng = Stream::new(5, Purpose::Task);
+        let (mut sp, mut st) = (0.0, 0.0);
+        let n = 25;
+        for _ in 0..n {
+            let pose = Pose::new(
+                rng.range(-0.02, 0.02),
+                rng.range(-0.02, 0.02),
+                rng.range(-0.78, 0.78),
+            );
+            sim.set_object_pose(pose).unwrap();
+            let truth = sim.true_model_pose().unwrap();
+            let init = Pose::new(
+                truth.x + rng.range(-0.005, 0.005),
+                truth.y + rng.range(-0.005, 0.005),
+                truth.theta + rng.range(-0.08, 0.08),
+            );
+            let est = sim.localize(&acq.model, init).unwrap().estimate;
+            sp += (est.pose.x - truth.x).powi(2) + (est.pose.y - truth.y).powi(2);
+            st += (est.pose.theta - truth.theta).powi(2);
+        }
+        let (rms_p, rms_t) = ((sp / n as f64).sqrt(), (st / n as f64).sqrt().to_degrees());
+        assert!(
+            rms_p < 0.0003 && rms_t < 0.3,
+            "{name}: RMS {:.3} mm, {rms_t:.3} deg",
+            rms_p * 1e3
+        );
+    }
+}
+
+#[test]
+fn acquisition_is_deterministic_per_seed() {
+    let run = |seed| {
+        let mut sim = Sim::new(Scenario::load("kidney").unwrap(), seed).unwrap();
+        serde_json::to_string(&sim.acquire().unwrap()).unwrap()
+    };
+    assert_eq!(run(3), run(3));
+    assert_ne!(run(3), run(4));
+}
+
+#[test]
+fn a_wrong_model_is_reported_not_accepted() {
+    let mut sim = Sim::new(Scenario::load("peanut").unwrap(), 0).unwrap();
+    let acq = sim.acquire().unwrap();
+    let cloud: Vec<V2> = acq.trace.cloud.iter().map(|p| v2(p[0], p[1])).collect();
+    // a 30 mm circle where the 99 mm peanut is
+    let circle: Vec<V2> = (0..30)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / 30.0;
+            v2(0.03 * a.cos(), 0.03 * a.sin())
+        })
+        .collect();
+    let e = localize(
+        &circle,
+        &cloud,
+        &acq.model.acquisition_pose,
+        &PerceptionConfig::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("explains the cloud badly"), "{e}");
+    // and a far-off estimate of the right model gets the object back (retrace finds it)
+    let est = sim
+        .localize(
+            &acq.model,
+            Pose::new(
+                acq.model.acquisition_pose.x + 0.01,
+                acq.model.acquisition_pose.y,
+                0.1,
+            ),
+        )
+        .unwrap();
+    let truth = sim.true_model_pose().unwrap();
+    assert!(
+        (est.estimate.pose.x - truth.x).abs() < 5e-4
+            && (est.estimate.pose.theta - truth.theta).abs() < 0.01
+    );
+}
