@@ -18,11 +18,13 @@ pub mod finger;
 pub mod friction;
 pub mod geometry;
 pub mod perception;
+pub mod render;
 pub mod rng;
 pub mod scenario;
 pub mod sensing;
 pub mod sim;
 pub mod support;
+pub mod task;
 pub mod world;
 
 pub use error::{PmetError, Result};

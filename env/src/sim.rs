@@ -143,7 +143,8 @@ pub struct PushResult {
     pub trace: Option<PushTrace>,
 }
 
-/// The simulated table of one scenario.
+/// The simulated table of one scenario. `Clone` is a snapshot that continues bit-identically.
+#[derive(Clone)]
 pub struct Sim {
     scenario: Scenario,
     world: World,
@@ -348,6 +349,11 @@ impl Sim {
         self.world.idle(ticks)?;
         self.robot_time += ticks as f64 * self.world.dt;
         Ok(())
+    }
+
+    /// True if the object's outline lies inside the workspace.
+    pub fn outline_in_workspace_now(&self) -> bool {
+        self.outline_in_workspace(&self.world.outline_world())
     }
 
     fn outline_in_workspace(&self, outline: &Polygon) -> bool {

@@ -10,8 +10,8 @@ use crate::scenario::Scenario;
 use crate::support::ObjectModel;
 use rapier2d::math::{Pose as RPose, Vector as RVec};
 use rapier2d::prelude::{
-    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, RigidBodyBuilder,
-    RigidBodyHandle, SpringCoefficients,
+    ColliderBuilder, ColliderHandle, CollisionPipeline, MassProperties, PhysicsPipeline,
+    PhysicsWorld, RigidBodyBuilder, RigidBodyHandle, SpringCoefficients,
 };
 
 /// What one control tick measured and did.
@@ -42,8 +42,9 @@ pub struct TickSample {
 }
 
 /// The simulated table.
+#[derive(Clone)]
 pub struct World {
-    pw: PhysicsWorld,
+    pw: Pw,
     obj: RigidBodyHandle,
     obj_col: ColliderHandle,
     tip: RigidBodyHandle,
@@ -72,6 +73,44 @@ pub struct World {
     ref_vel: V2,
     physics_steps: u64,
     stuck: bool,
+}
+
+/// rapier's world, cloneable: every part but the pipelines (which hold only per-step scratch
+/// data and are made anew) is cloned, so a clone steps on bit-identically.
+struct Pw(PhysicsWorld);
+
+impl Clone for Pw {
+    fn clone(&self) -> Self {
+        let w = &self.0;
+        Pw(PhysicsWorld {
+            gravity: w.gravity,
+            integration_parameters: w.integration_parameters,
+            physics_pipeline: PhysicsPipeline::new(),
+            collision_pipeline: CollisionPipeline::new(),
+            islands: w.islands.clone(),
+            broad_phase: w.broad_phase.clone(),
+            narrow_phase: w.narrow_phase.clone(),
+            bodies: w.bodies.clone(),
+            colliders: w.colliders.clone(),
+            impulse_joints: w.impulse_joints.clone(),
+            multibody_joints: w.multibody_joints.clone(),
+            soft_bodies: w.soft_bodies.clone(),
+            ccd_solver: w.ccd_solver.clone(),
+        })
+    }
+}
+
+impl std::ops::Deref for Pw {
+    type Target = PhysicsWorld;
+    fn deref(&self) -> &PhysicsWorld {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Pw {
+    fn deref_mut(&mut self) -> &mut PhysicsWorld {
+        &mut self.0
+    }
 }
 
 fn rv(p: V2) -> RVec {
@@ -166,7 +205,7 @@ impl World {
         );
         let arm = Arm::new(f);
         let mut w = World {
-            pw,
+            pw: Pw(pw),
             obj,
             obj_col,
             tip,

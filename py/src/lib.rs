@@ -2,8 +2,10 @@
 //! forwards to `pmet-env`, errors are mapped to Python exceptions in [`to_py`] (the one place),
 //! and long calls run with the GIL released and behind a panic guard.
 
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
 use pmet_env::geometry::{v2, V2};
 use pmet_env::perception::{PerceptionConfig, ShapeModel};
+use pmet_env::task::{Action, PushTask, ResetOptions, TaskSettings};
 use pmet_env::{PmetError as CoreError, Pose, PushRequest, Scenario, Sim as CoreSim};
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
@@ -267,6 +269,184 @@ fn localize(
     })
 }
 
+/// The `PMETPush-v0` task (low-level; see `pmet.envs.PMETPushEnv`).
+#[pyclass(module = "pmet._core", name = "Task")]
+#[derive(Clone)]
+struct PyTask {
+    inner: PushTask,
+}
+
+fn pose3(p: Option<(f64, f64, f64)>) -> Option<Pose> {
+    p.map(|(x, y, t)| Pose::new(x, y, t))
+}
+
+#[pymethods]
+impl PyTask {
+    /// `scenario`: shipped name or path; or `scenario_json` text. `settings`: JSON of
+    /// `TaskSettings` fields.
+    #[new]
+    #[pyo3(signature = (scenario, settings="{}", scenario_json=None))]
+    fn new(
+        py: Python<'_>,
+        scenario: &str,
+        settings: &str,
+        scenario_json: Option<&str>,
+    ) -> PyResult<Self> {
+        let settings: TaskSettings = serde_json::from_str(settings)
+            .map_err(|e| InvalidArgumentError::new_err(format!("invalid env argument: {e}")))?;
+        let (name, text) = (scenario.to_string(), scenario_json.map(str::to_string));
+        let inner = guarded(py, move || {
+            let sc = match text {
+                Some(t) => Scenario::from_json(&t, &name)?,
+                None => Scenario::load(&name)?,
+            };
+            PushTask::new(sc, settings)
+        })?;
+        Ok(PyTask { inner })
+    }
+
+    fn obs_len(&self) -> usize {
+        self.inner.obs_len()
+    }
+
+    fn point_bins(&self) -> usize {
+        self.inner.point_bins()
+    }
+
+    fn scenario_json(&self) -> String {
+        self.inner.scenario().to_json()
+    }
+
+    /// Reset; returns (observation float64 array, info JSON).
+    #[pyo3(signature = (seed=None, new_trial=false, goal=None, start_pose=None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: Option<u64>,
+        new_trial: bool,
+        goal: Option<(f64, f64, f64)>,
+        start_pose: Option<(f64, f64, f64)>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, String)> {
+        let opts = ResetOptions {
+            new_trial,
+            goal: pose3(goal),
+            start_pose: pose3(start_pose),
+        };
+        let inner = &mut self.inner;
+        let (obs, info) = guarded(py, move || {
+            inner.reset(seed, &opts).map(|(o, i)| (o, json(&i)))
+        })?;
+        Ok((PyArray1::from_vec(py, obs), info))
+    }
+
+    /// One push from a continuous action; returns (obs, reward, terminated, info JSON).
+    fn step_continuous<'py>(
+        &mut self,
+        py: Python<'py>,
+        a0: f64,
+        a1: f64,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, String)> {
+        self.step(py, Action::Continuous([a0, a1]))
+    }
+
+    /// One push from a discrete action.
+    fn step_discrete<'py>(
+        &mut self,
+        py: Python<'py>,
+        a0: i64,
+        a1: i64,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, String)> {
+        self.step(py, Action::Discrete([a0, a1]))
+    }
+
+    /// Goal rewards for (N, 4) achieved and desired goals.
+    fn goal_rewards<'py>(
+        &self,
+        py: Python<'py>,
+        achieved: PyReadonlyArray2<'py, f64>,
+        desired: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (a, d) = (achieved.as_array(), desired.as_array());
+        if a.shape() != d.shape() || a.ncols() != 4 {
+            return Err(InvalidArgumentError::new_err(format!("invalid argument `achieved_goal`/`desired_goal`: need matching (N, 4) arrays, got {:?} and {:?}", a.shape(), d.shape())));
+        }
+        let r: Vec<f64> = (0..a.nrows())
+            .map(|i| {
+                self.inner.goal_reward(
+                    [a[(i, 0)], a[(i, 1)], a[(i, 2)], a[(i, 3)]],
+                    [d[(i, 0)], d[(i, 1)], d[(i, 2)], d[(i, 3)]],
+                )
+            })
+            .collect();
+        Ok(PyArray1::from_vec(py, r))
+    }
+
+    /// RGB image (height, width, 3) uint8.
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        width: u32,
+        height: u32,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
+        let inner = &self.inner;
+        let px = guarded(py, move || {
+            Ok(pmet_env::render::render(inner, width, height))
+        })?;
+        let (w, h) = (width.max(16) as usize, height.max(16) as usize);
+        let arr = numpy::ndarray::Array3::from_shape_vec((h, w, 3), px)
+            .map_err(|e| SimulationError::new_err(e.to_string()))?;
+        Ok(numpy::PyArray3::from_owned_array(py, arr))
+    }
+
+    /// The rendered image as PNG bytes.
+    fn render_png<'py>(
+        &self,
+        py: Python<'py>,
+        width: u32,
+        height: u32,
+    ) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        let inner = &self.inner;
+        let png = guarded(py, move || {
+            pmet_env::render::render_png(inner, width, height)
+                .map_err(pmet_env::PmetError::Diverged)
+        })?;
+        Ok(pyo3::types::PyBytes::new(py, &png))
+    }
+
+    /// A snapshot that continues bit-identically.
+    fn snapshot(&self) -> PyTask {
+        self.clone()
+    }
+
+    /// The model's control points (frame M), (n, 2), or None before the first reset.
+    fn control_points<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.inner.model().map(|m| {
+            PyArray2::from_vec2(
+                py,
+                &m.control_points
+                    .iter()
+                    .map(|p| p.to_vec())
+                    .collect::<Vec<_>>(),
+            )
+            .expect("rectangular")
+        })
+    }
+}
+
+impl PyTask {
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        a: Action,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, String)> {
+        let inner = &mut self.inner;
+        let (o, r, t, i) = guarded(py, move || {
+            inner.step(&a).map(|(o, r, t, i)| (o, r, t, json(&i)))
+        })?;
+        Ok((PyArray1::from_vec(py, o), r, t, i))
+    }
+}
+
 /// Names of the shipped scenarios.
 #[pyfunction]
 fn shipped_scenarios() -> Vec<&'static str> {
@@ -292,6 +472,7 @@ fn load_scenario(name: &str) -> PyResult<String> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<PySim>()?;
+    m.add_class::<PyTask>()?;
     m.add_function(wrap_pyfunction!(shipped_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(validate_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(load_scenario, m)?)?;

@@ -2,6 +2,7 @@
 Manipulation Maps" — one 2-DOF finger pushing one rigid object on a table whose support friction
 is unknown and uneven — simulated in Rust on rapier2d.
 
+- ``gymnasium.make("PMETPush-v0")``: the pushing task (:class:`pmet.envs.PMETPushEnv`).
 - :class:`pmet.Sim`: the table and the paper's push primitive (low-level API).
 - :mod:`pmet.perception`: shape acquisition and localization from the proximity cloud.
 - :mod:`pmet.errors`: the exceptions.
@@ -10,5 +11,14 @@ is unknown and uneven — simulated in Rust on rapier2d.
 from pmet import errors, perception
 from pmet._core import __version__
 from pmet.sim import ForceSummary, PushResult, Sim, load_scenario, scenarios
+
+def _register() -> None:
+    import gymnasium
+
+    if "PMETPush-v0" not in gymnasium.registry:
+        gymnasium.register(id="PMETPush-v0", entry_point="pmet.envs:PMETPushEnv", max_episode_steps=50)
+
+
+_register()
 
 __all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario", "errors", "perception", "__version__"]

@@ -1,0 +1,565 @@
+//! The episodic task behind `PMETPush-v0` (the paper's protocol): trials, iterations, actions,
+//! observations, rewards, termination and info. Lives in Rust so that every front (the Python
+//! env, a vector env, a server) gives the same bits.
+//!
+//! A *trial* is one object on the table: a fresh table from the trial seed, a random start
+//! pose, shape acquisition. An *iteration* (one episode) is one random goal for the model frame
+//! M in the goal region; the object stays where the last iteration left it.
+
+use crate::error::{PmetError, Result};
+use crate::geometry::{v2, wrap_angle, Pose, V2};
+use crate::perception::ShapeModel;
+use crate::rng::{Purpose, Stream};
+use crate::scenario::Scenario;
+use crate::sim::{PushRequest, PushResult, PushStatus, Sim};
+use serde::{Deserialize, Serialize};
+
+/// Shortest and longest push, m.
+pub const MIN_PUSH: f64 = 0.0005;
+/// Longest push, m.
+pub const MAX_PUSH: f64 = 0.030;
+/// Discrete push lengths: 0.5 mm to 30 mm every 0.5 mm.
+pub const LENGTH_BINS: usize = 60;
+
+/// How actions are given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionMode {
+    /// `[position, length]` in [-1, 1]²: position along the push points, length 0.5–30 mm.
+    Continuous,
+    /// `[push point bin, length bin]`: `point_bins` bins over the push points × 60 lengths.
+    Discrete,
+}
+
+/// Reward definition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardMode {
+    /// −1 per push (the return is minus the number of pushes).
+    Sparse,
+    /// −1 per push plus 100 × the decrease of the estimated RMS control-point error (m).
+    Dense,
+}
+
+/// An action, already decoded by the front.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Action {
+    /// Continuous `[position, length]` in [-1, 1].
+    Continuous([f64; 2]),
+    /// Discrete `[point bin, length bin]`.
+    Discrete([i64; 2]),
+}
+
+/// Construction settings of the task.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskSettings {
+    /// Action mode. Default continuous.
+    pub action_mode: ActionMode,
+    /// Reward mode. Default sparse.
+    pub reward_mode: RewardMode,
+    /// Add ground truth to the observation. Default false.
+    pub privileged: bool,
+    /// Number of push-point bins of the discrete action (mapped proportionally onto the model's
+    /// push points, whose count depends on the acquired shape). Default: the true outline's
+    /// perimeter over 3 mm.
+    pub point_bins: Option<usize>,
+}
+
+impl Default for TaskSettings {
+    fn default() -> Self {
+        TaskSettings {
+            action_mode: ActionMode::Continuous,
+            reward_mode: RewardMode::Sparse,
+            privileged: false,
+            point_bins: None,
+        }
+    }
+}
+
+/// Options of a reset.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ResetOptions {
+    /// Start a new trial even if one is running.
+    pub new_trial: bool,
+    /// Goal pose of M (x, y, θ) instead of a random one.
+    pub goal: Option<Pose>,
+    /// Start pose of the object's body frame for a new trial (implies a new trial).
+    pub start_pose: Option<Pose>,
+}
+
+/// Everything a step or reset reports besides the observation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TaskInfo {
+    /// Ground-truth success: every control point within the tolerance of its goal position.
+    pub is_success: bool,
+    /// Why the episode ended in failure, if it did (`object_left_workspace`, `lost`).
+    pub failure: Option<String>,
+    /// Pushes in this iteration.
+    pub pushes: u32,
+    /// Largest true control-point distance to the goal, m.
+    pub true_max_error: f64,
+    /// Largest control-point distance between the estimated and the true pose of M, m.
+    pub estimate_error: f64,
+    /// Estimated RMS control-point distance to the goal, m.
+    pub estimated_rms_error: f64,
+    /// True pose of M.
+    pub true_pose: Pose,
+    /// Estimated pose of M.
+    pub estimated_pose: Pose,
+    /// Goal pose of M.
+    pub goal: Pose,
+    /// Robot time used in this trial so far, s.
+    pub robot_time: f64,
+    /// Trial counter: 1 for the trial a seeded reset starts, then counting up.
+    pub trial: u64,
+    /// Iteration within the trial.
+    pub iteration: u64,
+    /// The executed push, after a step.
+    pub push: Option<PushInfo>,
+    /// Reward terms (dense mode: `push`, `progress`).
+    pub reward_terms: Vec<(String, f64)>,
+    /// At the start of a trial: the model's control points (frame M).
+    pub control_points: Option<Vec<[f64; 2]>>,
+    /// At the start of a trial: the model's push points (frame M).
+    pub push_points: Option<Vec<[f64; 2]>>,
+    /// At the start of a trial: the inward normals at the push points (frame M).
+    pub push_normals: Option<Vec<[f64; 2]>>,
+}
+
+/// The push a step executed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PushInfo {
+    /// Index of the push point.
+    pub index: usize,
+    /// Push point in the table frame (from the estimate), m.
+    pub point: [f64; 2],
+    /// Push direction, table frame.
+    pub direction: [f64; 2],
+    /// Commanded length, m.
+    pub commanded_length: f64,
+    /// Measured (encoder) length, m.
+    pub measured_length: f64,
+    /// Contact was found.
+    pub contact_found: bool,
+    /// Push status.
+    pub status: PushStatus,
+}
+
+/// The task. `Clone` gives a snapshot that continues bit-identically.
+#[derive(Clone)]
+pub struct PushTask {
+    scenario: Scenario,
+    settings: TaskSettings,
+    point_bins: usize,
+    sim: Option<Sim>,
+    model: Option<ShapeModel>,
+    estimate: Pose,
+    goal: Pose,
+    rng: Option<Stream>,
+    trial: u64,
+    iteration: u64,
+    pushes: u32,
+    trial_start_time: f64,
+    last_push: Option<(V2, V2)>,
+    last_cloud: Vec<[f64; 2]>,
+    done: bool,
+}
+
+impl PushTask {
+    /// A task on `scenario` (nothing is simulated until the first reset).
+    pub fn new(scenario: Scenario, settings: TaskSettings) -> Result<PushTask> {
+        scenario.validate()?;
+        let point_bins = match settings.point_bins {
+            Some(0) => return Err(PmetError::arg("point_bins", 0, "must be positive")),
+            Some(n) => n,
+            None => ((scenario.outline_polygon()?.perimeter() / 0.003).round() as usize).max(8),
+        };
+        Ok(PushTask {
+            scenario,
+            settings,
+            point_bins,
+            sim: None,
+            model: None,
+            estimate: Pose::default(),
+            goal: Pose::default(),
+            rng: None,
+            trial: 0,
+            iteration: 0,
+            pushes: 0,
+            trial_start_time: 0.0,
+            last_push: None,
+            last_cloud: vec![],
+            done: false,
+        })
+    }
+
+    /// Settings.
+    pub fn settings(&self) -> &TaskSettings {
+        &self.settings
+    }
+
+    /// Bins of the discrete push-point action.
+    pub fn point_bins(&self) -> usize {
+        self.point_bins
+    }
+
+    /// Observation length of the vector observation.
+    pub fn obs_len(&self) -> usize {
+        if self.settings.privileged {
+            16
+        } else {
+            12
+        }
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The simulated table, once a trial runs.
+    pub fn sim(&self) -> Option<&Sim> {
+        self.sim.as_ref()
+    }
+
+    /// The acquired model, once a trial runs.
+    pub fn model(&self) -> Option<&ShapeModel> {
+        self.model.as_ref()
+    }
+
+    /// Estimated pose of M.
+    pub fn estimate(&self) -> Pose {
+        self.estimate
+    }
+
+    /// Goal pose of M.
+    pub fn goal(&self) -> Pose {
+        self.goal
+    }
+
+    /// The last push line (start, end) and the last proximity cloud, for rendering.
+    pub fn last_push(&self) -> Option<(V2, V2)> {
+        self.last_push
+    }
+
+    /// The last proximity cloud.
+    pub fn last_cloud(&self) -> &[[f64; 2]] {
+        &self.last_cloud
+    }
+
+    fn ctrl(&self) -> Vec<V2> {
+        self.model
+            .as_ref()
+            .map(|m| m.control_points.iter().map(|p| v2(p[0], p[1])).collect())
+            .unwrap_or_default()
+    }
+
+    /// Largest distance between the control points placed at `a` and at `b`.
+    pub fn max_point_distance(&self, a: &Pose, b: &Pose) -> f64 {
+        self.ctrl()
+            .iter()
+            .map(|p| (a.apply(*p) - b.apply(*p)).norm())
+            .fold(0.0, f64::max)
+    }
+
+    fn rms_point_distance(&self, a: &Pose, b: &Pose) -> f64 {
+        let c = self.ctrl();
+        (c.iter()
+            .map(|p| (a.apply(*p) - b.apply(*p)).norm_squared())
+            .sum::<f64>()
+            / c.len().max(1) as f64)
+            .sqrt()
+    }
+
+    fn random_goal(&mut self) -> Pose {
+        let t = self.scenario.task.clone();
+        let rng = self.rng.as_mut().expect("seeded");
+        let h = t.goal_size / 2.0;
+        Pose::new(
+            t.goal_center[0] + rng.range(-h, h),
+            t.goal_center[1] + rng.range(-h, h),
+            t.goal_angle + rng.range(-0.5, 0.5) * t.goal_angle_range,
+        )
+    }
+
+    /// Reset. With a seed: a new trial, deterministically. Without: the next iteration of the
+    /// current trial (a new trial, seeded from the task's stream, if none is running or the
+    /// object left the workspace).
+    pub fn reset(
+        &mut self,
+        seed: Option<u64>,
+        opts: &ResetOptions,
+    ) -> Result<(Vec<f64>, TaskInfo)> {
+        if let Some(g) = opts.goal {
+            if !g.is_finite() {
+                return Err(PmetError::arg(
+                    "options.goal",
+                    g,
+                    "must be finite (x, y, theta)",
+                ));
+            }
+        }
+        if let Some(p) = opts.start_pose {
+            if !p.is_finite() {
+                return Err(PmetError::arg(
+                    "options.start_pose",
+                    p,
+                    "must be finite (x, y, theta)",
+                ));
+            }
+        }
+        let lost = self
+            .sim
+            .as_ref()
+            .is_none_or(|s| !s.outline_in_workspace_now())
+            || self.model.is_none();
+        let new_trial = seed.is_some() || opts.new_trial || opts.start_pose.is_some() || lost;
+        let mut trial_info = false;
+        if new_trial {
+            if let Some(s) = seed {
+                // a seeded reset starts over: trials are counted from it
+                self.rng = Some(Stream::new(s, Purpose::Task));
+                self.trial = 0;
+            }
+            let rng = self
+                .rng
+                .get_or_insert_with(|| Stream::new(0, Purpose::Task));
+            let trial_seed = (rng.uniform() * (u64::MAX as f64)) as u64;
+            let t = self.scenario.task.clone();
+            let start = opts.start_pose.unwrap_or_else(|| {
+                Pose::new(
+                    t.start_pose[0] + rng.range(-1.0, 1.0) * t.start_spread[0],
+                    t.start_pose[1] + rng.range(-1.0, 1.0) * t.start_spread[1],
+                    t.start_pose[2] + rng.range(-1.0, 1.0) * t.start_spread[2],
+                )
+            });
+            let mut sim = Sim::new(self.scenario.clone(), trial_seed)?;
+            sim.set_object_pose(start).map_err(|e| match e {
+                PmetError::InvalidArgument { value, reason, .. } => PmetError::InvalidArgument {
+                    field: "options.start_pose".into(),
+                    value,
+                    reason,
+                },
+                e => e,
+            })?;
+            let acq = sim.acquire()?;
+            self.estimate = acq.model.acquisition_pose;
+            self.last_cloud = acq.trace.cloud.clone();
+            self.model = Some(acq.model);
+            self.trial_start_time = sim.robot_time();
+            self.sim = Some(sim);
+            self.trial += 1;
+            self.iteration = 0;
+            self.last_push = None;
+            trial_info = true;
+        }
+        self.goal = match opts.goal {
+            Some(g) => g,
+            None => self.random_goal(),
+        };
+        self.iteration += 1;
+        self.pushes = 0;
+        self.done = false;
+        let mut info = self.info(None, vec![]);
+        if trial_info {
+            let m = self.model.as_ref().expect("acquired");
+            info.control_points = Some(m.control_points.clone());
+            info.push_points = Some(m.push_points.clone());
+            info.push_normals = Some(m.push_normals.clone());
+        }
+        Ok((self.observation(), info))
+    }
+
+    /// Decode an action into (push point index, length in m), validating it.
+    pub fn decode(&self, action: &Action) -> Result<(usize, f64)> {
+        let k = self.model.as_ref().map_or(0, |m| m.push_points.len());
+        match *action {
+            Action::Continuous(a) => {
+                if a.iter().any(|v| !v.is_finite() || v.abs() > 1.0) {
+                    return Err(PmetError::arg(
+                        "action",
+                        a,
+                        "must be finite and within [-1, 1] in both components (position, length)",
+                    ));
+                }
+                let idx =
+                    (((a[0] + 1.0) / 2.0 * k as f64).floor() as usize).min(k.saturating_sub(1));
+                Ok((idx, MIN_PUSH + (a[1] + 1.0) / 2.0 * (MAX_PUSH - MIN_PUSH)))
+            }
+            Action::Discrete(a) => {
+                if a[0] < 0
+                    || a[0] as usize >= self.point_bins
+                    || a[1] < 0
+                    || a[1] as usize >= LENGTH_BINS
+                {
+                    return Err(PmetError::arg(
+                        "action",
+                        a,
+                        format!(
+                            "must be [point bin in 0..{}, length bin in 0..{}]",
+                            self.point_bins, LENGTH_BINS
+                        ),
+                    ));
+                }
+                let idx =
+                    ((a[0] as f64 + 0.5) / self.point_bins as f64 * k as f64).floor() as usize;
+                Ok((idx.min(k.saturating_sub(1)), (a[1] + 1) as f64 * 0.0005))
+            }
+        }
+    }
+
+    /// One push: execute it at the chosen push point of the estimated model, relocalize, score.
+    /// Returns (observation, reward, terminated, info).
+    pub fn step(&mut self, action: &Action) -> Result<(Vec<f64>, f64, bool, TaskInfo)> {
+        if self.sim.is_none() {
+            return Err(PmetError::arg("step", "before reset", "call reset() first"));
+        }
+        if self.done {
+            return Err(PmetError::arg(
+                "step",
+                "after the episode ended",
+                "call reset() to start the next iteration",
+            ));
+        }
+        match (action, self.settings.action_mode) {
+            (Action::Continuous(_), ActionMode::Continuous)
+            | (Action::Discrete(_), ActionMode::Discrete) => {}
+            _ => {
+                return Err(PmetError::arg(
+                    "action",
+                    action,
+                    format!(
+                        "does not match the action mode {:?}",
+                        self.settings.action_mode
+                    ),
+                ))
+            }
+        }
+        let (idx, length) = self.decode(action)?;
+        let m = self.model.as_ref().expect("acquired");
+        let pp = m.push_points[idx];
+        let pn = m.push_normals[idx];
+        let point = self.estimate.apply(v2(pp[0], pp[1]));
+        let dir = self.estimate.apply_vec(v2(pn[0], pn[1]));
+        let before = self.rms_point_distance(&self.estimate, &self.goal);
+        let sim = self.sim.as_mut().expect("trial");
+        let r: PushResult = sim.push(&PushRequest {
+            point,
+            direction: dir,
+            length,
+            trace: false,
+        })?;
+        self.pushes += 1;
+        self.last_push = Some((point - dir * 0.02, point + dir * length));
+        let mut failure = None;
+        if !r.object_in_workspace {
+            failure = Some("object_left_workspace".to_string());
+        } else {
+            let model = self.model.clone().expect("acquired");
+            match self
+                .sim
+                .as_mut()
+                .expect("trial")
+                .localize(&model, self.estimate)
+            {
+                Ok(loc) => {
+                    self.estimate = loc.estimate.pose;
+                    self.last_cloud = loc.trace.cloud;
+                }
+                Err(PmetError::Diverged(m)) => failure = Some(format!("lost: {m}")),
+                Err(e) => return Err(e),
+            }
+        }
+        let after = self.rms_point_distance(&self.estimate, &self.goal);
+        let mut terms = vec![("push".to_string(), -1.0)];
+        if self.settings.reward_mode == RewardMode::Dense {
+            terms.push(("progress".to_string(), 100.0 * (before - after)));
+        }
+        let reward: f64 = terms.iter().map(|(_, v)| v).sum();
+        let push = PushInfo {
+            index: idx,
+            point: [point.x, point.y],
+            direction: [dir.x, dir.y],
+            commanded_length: length,
+            measured_length: r.measured_length,
+            contact_found: r.contact_found,
+            status: r.status,
+        };
+        let mut info = self.info(Some(push), terms);
+        info.failure = failure;
+        let terminated = info.is_success || info.failure.is_some();
+        self.done = terminated;
+        Ok((self.observation(), reward, terminated, info))
+    }
+
+    fn info(&self, push: Option<PushInfo>, reward_terms: Vec<(String, f64)>) -> TaskInfo {
+        let sim = self.sim.as_ref().expect("trial");
+        let truth = sim.true_model_pose().expect("acquired");
+        let true_max_error = self.max_point_distance(&truth, &self.goal);
+        TaskInfo {
+            is_success: true_max_error <= self.scenario.task.tolerance,
+            failure: None,
+            pushes: self.pushes,
+            true_max_error,
+            estimate_error: self.max_point_distance(&truth, &self.estimate),
+            estimated_rms_error: self.rms_point_distance(&self.estimate, &self.goal),
+            true_pose: truth,
+            estimated_pose: self.estimate,
+            goal: self.goal,
+            robot_time: sim.robot_time() - self.trial_start_time,
+            trial: self.trial,
+            iteration: self.iteration,
+            push,
+            reward_terms,
+            control_points: None,
+            push_points: None,
+            push_normals: None,
+        }
+    }
+
+    /// The vector observation (from estimates; ground truth appended when privileged):
+    /// `[x, y, cos θ, sin θ]` of the estimate, the same of the goal, the goal relative to the
+    /// estimate in the estimate's frame `[dx, dy, dθ]`, the estimated RMS control-point error;
+    /// privileged: `[x, y, cos θ, sin θ]` of the true pose.
+    pub fn observation(&self) -> Vec<f64> {
+        let e = self.estimate;
+        let g = self.goal;
+        let rel = e.inverse_apply(g.pos());
+        let mut o = vec![
+            e.x,
+            e.y,
+            e.theta.cos(),
+            e.theta.sin(),
+            g.x,
+            g.y,
+            g.theta.cos(),
+            g.theta.sin(),
+            rel.x,
+            rel.y,
+            wrap_angle(g.theta - e.theta),
+            self.rms_point_distance(&e, &g),
+        ];
+        if self.settings.privileged {
+            let t = self
+                .sim
+                .as_ref()
+                .and_then(|s| s.true_model_pose())
+                .unwrap_or_default();
+            o.extend([t.x, t.y, t.theta.cos(), t.theta.sin()]);
+        }
+        o
+    }
+
+    /// Goal-conditioned reward for achieved and desired goals `[x, y, cos θ, sin θ]` of M: 0 if
+    /// every control point is within the tolerance, else −1.
+    pub fn goal_reward(&self, achieved: [f64; 4], desired: [f64; 4]) -> f64 {
+        let a = Pose::new(achieved[0], achieved[1], achieved[3].atan2(achieved[2]));
+        let d = Pose::new(desired[0], desired[1], desired[3].atan2(desired[2]));
+        if self.max_point_distance(&a, &d) <= self.scenario.task.tolerance {
+            0.0
+        } else {
+            -1.0
+        }
+    }
+}

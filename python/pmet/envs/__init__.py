@@ -1,0 +1,5 @@
+"""Gymnasium environments of pmet."""
+
+from pmet.envs.push import PMETPushEnv
+
+__all__ = ["PMETPushEnv"]

@@ -1,0 +1,303 @@
+"""``PMETPush-v0``: push an object of unknown support friction to a goal pose with one finger."""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Dict, List, Optional, Tuple
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from pmet import _core
+from pmet.errors import InvalidArgumentError
+
+__all__ = ["PMETPushEnv"]
+
+_ACTION_MODES = ("continuous", "discrete")
+_OBS_MODES = ("vector", "goal")
+_REWARD_MODES = ("sparse", "dense")
+
+
+class PMETPushEnv(gym.Env):
+    """
+    ## Description
+
+    The Probabilistic Manipulation Experiment Table of *Pushing Using Learned Manipulation Maps*:
+    a 2-DOF robot finger pushes one rigid wooden object (a peanut by default) on a table whose
+    support friction is unknown and uneven, towards a goal position and orientation. The robot
+    never sees the object: at the start of a *trial* it finds it by a side-to-side scan, traces it
+    with a proximity sensor and fits its shape; after every push it retraces it and localizes it.
+    An episode is one *iteration*: one random goal in the goal region (a 4 cm square and a 90°
+    range). The object stays where the last iteration left it, so learning carries over within a
+    trial, as in the paper. Physics: rapier2d with a support-friction model over ~200 support
+    cells, a compliant finger servo, and the paper's push primitive.
+
+    ## Action Space
+
+    `action_mode="continuous"` (default): `Box(-1, 1, (2,), float32)`.
+
+    | Num | Action | Min | Max |
+    |-----|--------|-----|-----|
+    | 0 | position along the model's push points (−1 = first, 1 = last) | -1 | 1 |
+    | 1 | push length, mapped linearly to 0.5 mm … 30 mm | -1 | 1 |
+
+    `action_mode="discrete"`: `MultiDiscrete([point_bins, 60])` — a push-point bin (mapped
+    proportionally onto the acquired model's push points, about 3 mm apart) and a length bin
+    (0.5 mm × (bin + 1)), the baseline agent's own choice set. Every push is along the model's
+    inward normal at the push point, as in the paper.
+
+    ## Observation Space
+
+    From estimates only (the localized model frame M), float32. `obs_mode="vector"` (default):
+    `Box(-inf, inf, (12,))`, or `(16,)` with `privileged=True`:
+
+    | Num | Observation | Unit |
+    |-----|-------------|------|
+    | 0–1 | estimated position of M (x, y) | m |
+    | 2–3 | cos, sin of the estimated orientation of M | |
+    | 4–5 | goal position of M | m |
+    | 6–7 | cos, sin of the goal orientation | |
+    | 8–9 | goal position relative to the estimate, in the estimate's frame | m |
+    | 10 | goal orientation minus the estimate, wrapped to (−π, π] | rad |
+    | 11 | estimated RMS control-point distance to the goal | m |
+    | 12–15 | (privileged only) true position and cos, sin of the true orientation of M | m |
+
+    `obs_mode="goal"`: `Dict(observation=<the vector above>, achieved_goal=Box(4),
+    desired_goal=Box(4))`, goals as `[x, y, cos θ, sin θ]` of M, with a vectorised
+    `compute_reward(achieved_goal, desired_goal, info)` usable with HER.
+
+    ## Rewards
+
+    - `reward_mode="sparse"` (default): −1 per push, so the return is minus the number of pushes.
+    - `reward_mode="dense"`: −1 per push plus 100 × the decrease of the estimated RMS
+      control-point distance to the goal (in metres; +1 per centimetre of progress). The terms
+      are in `info["reward_terms"]`.
+    - `obs_mode="goal"`: `compute_reward`: 0 when every control point of the achieved goal is
+      within the 1 mm tolerance of the desired goal, else −1 (from estimates).
+
+    ## Starting State
+
+    `reset(seed=s)` starts a new trial deterministically: a fresh table (support imperfection,
+    sensor noise), the object at a random pose around the scenario's start pose, shape
+    acquisition, a random goal. `reset()` without a seed starts the next iteration of the current
+    trial (a new trial if none is running or the object left the workspace). `options`:
+    `{"new_trial": True}`, `{"goal": (x, y, θ)}` for M, `{"start_pose": (x, y, θ)}` for the body.
+
+    ## Episode End
+
+    Terminated on success — ground truth, the paper's criterion: every model control point
+    within 1 mm of its goal position — or on failure (`info["failure"]`: the object left the
+    workspace, or localization lost it). Truncated by `max_episode_steps` (50 pushes at
+    registration).
+
+    ## Arguments
+
+    ```python
+    gymnasium.make("PMETPush-v0", scenario="peanut", action_mode="continuous", obs_mode="vector",
+                   reward_mode="sparse", privileged=False, render_mode=None, width=480, height=480,
+                   point_bins=None)
+    ```
+
+    `scenario` is a shipped name (`pmet.scenarios()`), a JSON path or a scenario dict. `info` has
+    `is_success`, `pushes`, `true_max_error`, `estimate_error`, `true_pose`, `estimated_pose`,
+    `goal`, `robot_time`, `trial`, `iteration`, the executed `push` (point, direction, commanded
+    and measured length, contact found, status), `failure`, `reward_terms`; at the start of a trial
+    also `control_points`, `push_points`, `push_normals` (frame M).
+
+    Rendering: `render_mode="rgb_array"` gives a uint8 `(height, width, 3)` image drawn in Rust
+    (tiny-skia): the table, the true object (brown), the estimated outline (blue), the goal outline
+    (green, dashed), the fingertip, the last push line and the last proximity cloud (red).
+    `gymnasium.make(..., render_mode="human")` shows it in a window through Gymnasium's
+    `HumanRendering` wrapper (needs pygame).
+
+    `get_state()` / `set_state(s)` snapshot and restore the whole simulation (bit-identical
+    continuation); the env also pickles (by deterministic replay of its history since the last
+    seeded reset).
+
+    ## Version History
+
+    - v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+
+    def __init__(self, scenario: Any = "peanut", action_mode: str = "continuous", obs_mode: str = "vector",
+                 reward_mode: str = "sparse", privileged: bool = False, render_mode: Optional[str] = None,
+                 width: int = 480, height: int = 480, point_bins: Optional[int] = None):
+        for name, value, allowed in [("action_mode", action_mode, _ACTION_MODES), ("obs_mode", obs_mode, _OBS_MODES),
+                                     ("reward_mode", reward_mode, _REWARD_MODES)]:
+            if value not in allowed:
+                raise InvalidArgumentError(f"invalid argument `{name}` = {value!r}: must be one of {allowed}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise InvalidArgumentError(f"invalid argument `render_mode` = {render_mode!r}: must be None or 'rgb_array' "
+                                       "('human' comes from gymnasium.make, which wraps the env in HumanRendering)")
+        self._kwargs = dict(scenario=scenario, action_mode=action_mode, obs_mode=obs_mode, reward_mode=reward_mode,
+                            privileged=privileged, render_mode=render_mode, width=width, height=height,
+                            point_bins=point_bins)
+        settings = json.dumps({"action_mode": action_mode, "reward_mode": reward_mode, "privileged": bool(privileged),
+                               "point_bins": point_bins})
+        if isinstance(scenario, dict):
+            self._task = _core.Task(scenario.get("name", "<dict>"), settings, json.dumps(scenario))
+        else:
+            self._task = _core.Task(str(scenario), settings)
+        self.action_mode, self.obs_mode, self.reward_mode = action_mode, obs_mode, reward_mode
+        self.render_mode = render_mode
+        self.width, self.height = int(width), int(height)
+        n = self._task.obs_len()
+        # bounds: positions within ±0.5 m of the table origin, unit cos/sin, relative offsets
+        # within ±1 m, the angle difference within ±π, the RMS error within [0, 1] m
+        high = np.array([0.5, 0.5, 1, 1, 0.5, 0.5, 1, 1, 1, 1, np.pi, 1] + [0.5, 0.5, 1, 1] * (n == 16), np.float32)
+        low = -high
+        low[11] = 0.0
+        vec = spaces.Box(low, high, (n,), np.float32)
+        if obs_mode == "goal":
+            gh = np.array([0.5, 0.5, 1, 1], np.float32)
+            g = spaces.Box(-gh, gh, (4,), np.float32)
+            self.observation_space = spaces.Dict({"observation": vec, "achieved_goal": g, "desired_goal": g})
+        else:
+            self.observation_space = vec
+        if action_mode == "continuous":
+            self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        else:
+            self.action_space = spaces.MultiDiscrete([self._task.point_bins(), 60])
+        self._history: List[Tuple[str, Any]] = []
+        self._started = False
+
+    # -- gymnasium API --------------------------------------------------------------------
+
+    def _obs(self, o: np.ndarray):
+        o32 = o.astype(np.float32)
+        if self.obs_mode == "vector":
+            return o32
+        achieved = np.array([o[0], o[1], o[2], o[3]], dtype=np.float32)
+        desired = np.array([o[4], o[5], o[6], o[7]], dtype=np.float32)
+        return {"observation": o32, "achieved_goal": achieved, "desired_goal": desired}
+
+    @staticmethod
+    def _info(text: str) -> Dict[str, Any]:
+        info = json.loads(text)
+        for k in ("true_pose", "estimated_pose", "goal"):
+            p = info[k]
+            info[k] = np.array([p["x"], p["y"], p["theta"]])
+        info["reward_terms"] = dict(info["reward_terms"])
+        for k in ("control_points", "push_points", "push_normals"):
+            if info.get(k) is None:
+                info.pop(k, None)
+            else:
+                info[k] = np.asarray(info[k], dtype=np.float64)
+        if info.get("push") is None:
+            info.pop("push", None)
+        if info.get("failure") is None:
+            info.pop("failure", None)
+        return info
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"new_trial", "goal", "start_pose"}
+        if unknown:
+            raise InvalidArgumentError(f"invalid argument `options`: unknown keys {sorted(unknown)}; "
+                                       "allowed: new_trial, goal, start_pose")
+        if seed is None and not self._started:
+            seed = int(self.np_random.integers(0, 2**63 - 1))
+        if seed is not None and not (isinstance(seed, (int, np.integer)) and 0 <= int(seed) < 2**64):
+            raise InvalidArgumentError(f"invalid argument `seed` = {seed!r}: must be an int in [0, 2**64)")
+        goal = self._pose_option(options, "goal")
+        start = self._pose_option(options, "start_pose")
+        obs, info = self._task.reset(None if seed is None else int(seed), bool(options.get("new_trial", False)), goal, start)
+        self._started = True
+        event = ("reset", (None if seed is None else int(seed), bool(options.get("new_trial", False)), goal, start))
+        self._history = [event] if seed is not None else self._history + [event]
+        return self._obs(obs), self._info(info)
+
+    @staticmethod
+    def _pose_option(options, key):
+        if key not in options or options[key] is None:
+            return None
+        try:
+            p = tuple(float(v) for v in options[key])
+        except (TypeError, ValueError):
+            p = ()
+        if len(p) != 3 or not np.all(np.isfinite(p)):
+            raise InvalidArgumentError(f"invalid argument `options.{key}` = {options[key]!r}: must be three finite "
+                                       "numbers (x, y, theta)")
+        return p
+
+    def step(self, action):
+        a = np.asarray(action)
+        if a.shape != (2,):
+            raise InvalidArgumentError(f"invalid argument `action`: expected shape (2,), got {a.shape}")
+        if self.action_mode == "continuous":
+            a = a.astype(np.float64)
+            obs, reward, terminated, info = self._task.step_continuous(float(a[0]), float(a[1]))
+            self._history.append(("step", (float(a[0]), float(a[1]))))
+        else:
+            if not np.issubdtype(a.dtype, np.integer):
+                if not np.all(np.isfinite(a.astype(float))) or np.any(a != np.round(a)):
+                    raise InvalidArgumentError(f"invalid argument `action` = {a.tolist()}: discrete actions are integers")
+            ai = a.astype(np.int64)
+            obs, reward, terminated, info = self._task.step_discrete(int(ai[0]), int(ai[1]))
+            self._history.append(("step", (int(ai[0]), int(ai[1]))))
+        info = self._info(info)
+        o = self._obs(obs)
+        if self.obs_mode == "goal":
+            reward = float(self.compute_reward(o["achieved_goal"], o["desired_goal"], info))
+        return o, float(reward), bool(terminated), False, info
+
+    def compute_reward(self, achieved_goal, desired_goal, info=None):
+        """0 where every control point of `achieved_goal` lies within the tolerance of
+        `desired_goal` (both `[x, y, cos θ, sin θ]` of M, any leading batch shape), else −1."""
+        a = np.asarray(achieved_goal, dtype=np.float64)
+        d = np.asarray(desired_goal, dtype=np.float64)
+        shape = np.broadcast_shapes(a.shape, d.shape)[:-1]
+        a2 = np.broadcast_to(a, shape + (4,)).reshape(-1, 4)
+        d2 = np.broadcast_to(d, shape + (4,)).reshape(-1, 4)
+        r = self._task.goal_rewards(np.ascontiguousarray(a2), np.ascontiguousarray(d2))
+        return r.reshape(shape) if shape else float(r[0])
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; make the env with render_mode='rgb_array'")
+            return None
+        return self._task.render(self.width, self.height)
+
+    def save_png(self, path: str) -> None:
+        """Write the current rendering (width × height) to a PNG file."""
+        with open(path, "wb") as f:
+            f.write(self._task.render_png(self.width, self.height))
+
+    # -- snapshots and pickling ----------------------------------------------------------
+
+    def get_state(self):
+        """An opaque snapshot of the whole simulation; `set_state` continues bit-identically."""
+        return (self._task.snapshot(), list(self._history), self._started)
+
+    def set_state(self, state) -> None:
+        task, history, started = state
+        self._task = task.snapshot()
+        self._history = list(history)
+        self._started = started
+
+    def __getstate__(self):
+        return {"kwargs": self._kwargs, "history": self._history, "np_random": self.np_random.bit_generator.state
+                if self._np_random is not None else None}
+
+    def __setstate__(self, state):
+        self.__init__(**state["kwargs"])
+        for kind, args in state["history"]:
+            if kind == "reset":
+                seed, new_trial, goal, start = args
+                self._task.reset(seed, new_trial, goal, start)
+                self._started = True
+            elif self.action_mode == "continuous":
+                self._task.step_continuous(*args)
+            else:
+                self._task.step_discrete(*args)
+        self._history = list(state["history"])
+        if state.get("np_random") is not None:
+            from gymnasium.utils import seeding
+
+            rng, _ = seeding.np_random(0)
+            rng.bit_generator.state = state["np_random"]
+            self._np_random = rng
