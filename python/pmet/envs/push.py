@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Tuple
 
 import gymnasium as gym
@@ -12,7 +13,20 @@ from gymnasium import spaces
 from pmet import _core
 from pmet.errors import InvalidArgumentError
 
-__all__ = ["PMETPushEnv"]
+__all__ = ["PMETPushEnv", "TrialModel"]
+
+
+@dataclass(frozen=True)
+class TrialModel:
+    """The acquired model at the start of a trial (frame M), in ``info["model"]``. One object,
+    not arrays, so that vector envs can carry models of different sizes."""
+
+    control_points: np.ndarray
+    """(n, 2) control points, m."""
+    push_points: np.ndarray
+    """(k, 2) push points, m."""
+    push_normals: np.ndarray
+    """(k, 2) inward unit normals."""
 
 _ACTION_MODES = ("continuous", "discrete")
 _OBS_MODES = ("vector", "goal")
@@ -103,7 +117,7 @@ class PMETPushEnv(gym.Env):
     `is_success`, `pushes`, `true_max_error`, `estimate_error`, `true_pose`, `estimated_pose`,
     `goal`, `robot_time`, `trial`, `iteration`, the executed `push` (point, direction, commanded
     and measured length, contact found, status), `failure`, `reward_terms`; at the start of a trial
-    also `control_points`, `push_points`, `push_normals` (frame M).
+    also `model` (a :class:`TrialModel`: `control_points`, `push_points`, `push_normals`, frame M).
 
     Rendering: `render_mode="rgb_array"` gives a uint8 `(height, width, 3)` image drawn in Rust
     (tiny-skia): the table, the true object (brown), the estimated outline (blue), the goal outline
@@ -181,11 +195,9 @@ class PMETPushEnv(gym.Env):
             p = info[k]
             info[k] = np.array([p["x"], p["y"], p["theta"]])
         info["reward_terms"] = dict(info["reward_terms"])
-        for k in ("control_points", "push_points", "push_normals"):
-            if info.get(k) is None:
-                info.pop(k, None)
-            else:
-                info[k] = np.asarray(info[k], dtype=np.float64)
+        parts = [info.pop(k, None) for k in ("control_points", "push_points", "push_normals")]
+        if parts[0] is not None:
+            info["model"] = TrialModel(*(np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in parts))
         if info.get("push") is None:
             info.pop("push", None)
         if info.get("failure") is None:

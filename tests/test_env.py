@@ -1,0 +1,149 @@
+"""PMETPush-v0 through Gymnasium: checker, vector envs, determinism, errors, snapshots, pickling."""
+
+import json
+import pickle
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import pmet
+from pmet.errors import InvalidArgumentError, ScenarioError
+
+
+@pytest.mark.parametrize("kw", [{}, {"action_mode": "discrete"}, {"obs_mode": "goal"},
+                                {"obs_mode": "goal", "action_mode": "discrete"},
+                                {"privileged": True, "reward_mode": "dense", "render_mode": "rgb_array"}])
+def test_gymnasium_check_env_passes_without_warnings(kw):
+    env = gym.make("PMETPush-v0", **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+
+
+def test_make_by_string_entry_point_without_import():
+    code = "import gymnasium as gym; e = gym.make('pmet:PMETPush-v0'); o, i = e.reset(seed=3); print(e.spec.max_episode_steps, o.shape)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["50", "(12,)"]
+
+
+def test_step_types_and_info():
+    env = gym.make("PMETPush-v0")
+    obs, info = env.reset(seed=0)
+    assert obs.dtype == np.float32 and env.observation_space.contains(obs)
+    assert info["trial"] == 1 and info["iteration"] == 1 and info["model"].control_points.shape[1] == 2
+    obs, r, term, trunc, info = env.step(np.array([0.3, 0.2], np.float32))
+    assert type(r) is float and r == -1.0 and type(term) is bool and type(trunc) is bool
+    assert info["pushes"] == 1 and info["push"]["contact_found"] and info["push"]["status"] == "ok"
+    assert info["estimate_error"] < 1e-3, "localization keeps the estimate within 1 mm"
+    # next iteration keeps the object where it is
+    pose = info["true_pose"]
+    obs, info = env.reset()
+    assert info["iteration"] == 2 and np.allclose(info["true_pose"], pose)
+
+
+def test_success_is_scored_on_ground_truth():
+    env = gym.make("PMETPush-v0").unwrapped
+    obs, info = env.reset(seed=4)
+    # a goal where M truly is: success by the 1 mm criterion, before any push
+    obs, info = env.reset(options={"goal": tuple(info["true_pose"])})
+    assert info["is_success"] and info["true_max_error"] < 1e-9
+    # a goal 5 mm away is not
+    obs, info = env.reset(options={"goal": tuple(info["true_pose"] + [0.005, 0, 0])})
+    assert not info["is_success"] and abs(info["true_max_error"] - 0.005) < 1e-9
+
+
+def test_async_vector_env_over_make():
+    envs = gym.vector.AsyncVectorEnv([lambda: gym.make("PMETPush-v0") for _ in range(2)])
+    try:
+        obs, info = envs.reset(seed=[1, 2])
+        assert obs.shape == (2, 12)
+        obs, r, term, trunc, info = envs.step(envs.action_space.sample())
+        assert r.shape == (2,) and np.all(r == -1.0)
+    finally:
+        envs.close()
+
+
+_ROLLOUT = """
+import json, sys, numpy as np, gymnasium as gym, pmet
+env = gym.make("PMETPush-v0", max_episode_steps=1000)
+obs, info = env.reset(seed=11)
+rng = np.random.default_rng(0)
+out = [obs.tobytes().hex()]
+for t in range(STEPS):
+    obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+    out.append([obs.tobytes().hex(), float(r).hex(), term, json.dumps({k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in info.items() if k != "model"}, sort_keys=True)])
+    if term or trunc:
+        obs, info = env.reset()
+        out.append(obs.tobytes().hex())
+print(json.dumps(out))
+"""
+
+
+def test_seeded_rollout_is_identical_across_processes():
+    code = _ROLLOUT.replace("STEPS", "200")
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+            for _ in range(2)]
+    assert runs[0] == runs[1] and len(json.loads(runs[0])) > 200
+
+
+def test_bad_input_is_a_clear_error_and_the_env_survives():
+    env = gym.make("PMETPush-v0").unwrapped
+    env.reset(seed=0)
+    for bad, match in [(np.array([np.nan, 0.0]), "finite"), (np.array([1.5, 0.0]), r"\[-1, 1\]"),
+                       (np.zeros(3), "shape"), (np.array([np.inf, 0.0]), "finite")]:
+        with pytest.raises(InvalidArgumentError, match=match):
+            env.step(bad)
+    with pytest.raises(InvalidArgumentError, match="options"):
+        env.reset(options={"goal_pose": (0, 0, 0)})
+    with pytest.raises(InvalidArgumentError, match="options.goal"):
+        env.reset(options={"goal": (0.0, float("nan"), 0.0)})
+    with pytest.raises(ScenarioError, match="unknown scenario"):
+        gym.make("PMETPush-v0", scenario="no-such-table")
+    with pytest.raises(InvalidArgumentError, match="action_mode"):
+        gym.make("PMETPush-v0", action_mode="joystick")
+    d = gym.make("PMETPush-v0", action_mode="discrete").unwrapped
+    d.reset(seed=0)
+    with pytest.raises(InvalidArgumentError, match="length bin"):
+        d.step(np.array([0, 60]))
+    # still usable
+    obs, r, term, trunc, info = env.step(np.array([0.0, 0.0], np.float32))
+    assert info["pushes"] == 1
+
+
+def test_snapshot_restore_and_pickle_continue_bit_identically():
+    env = gym.make("PMETPush-v0").unwrapped
+    env.reset(seed=5)
+    env.step(np.array([0.1, 0.1], np.float32))
+    snap = env.get_state()
+    blob = pickle.dumps(env)
+    a = [env.step(np.array([x, 0.3], np.float32))[0] for x in (-0.5, 0.4)]
+    env.set_state(snap)
+    b = [env.step(np.array([x, 0.3], np.float32))[0] for x in (-0.5, 0.4)]
+    c_env = pickle.loads(blob)
+    c = [c_env.step(np.array([x, 0.3], np.float32))[0] for x in (-0.5, 0.4)]
+    for x, y, z in zip(a, b, c):
+        assert x.tobytes() == y.tobytes() == z.tobytes()
+
+
+def test_render_rgb_array():
+    env = gym.make("PMETPush-v0", render_mode="rgb_array", width=200, height=160)
+    env.reset(seed=0)
+    img = env.render()
+    assert img.shape == (160, 200, 3) and img.dtype == np.uint8
+    # the object (brown) and the goal (green) are drawn
+    assert (np.abs(img.astype(int) - [196, 150, 100]).sum(axis=2) < 30).sum() > 200
+    assert ((img[..., 1] > 120) & (img[..., 0] < 80)).sum() > 20
+
+
+def test_compute_reward_is_vectorised():
+    env = gym.make("PMETPush-v0", obs_mode="goal").unwrapped
+    obs, info = env.reset(seed=0)
+    a = np.stack([obs["desired_goal"], obs["achieved_goal"]])
+    d = np.stack([obs["desired_goal"], obs["desired_goal"]])
+    r = env.compute_reward(a, d, [info, info])
+    assert r.shape == (2,) and r[0] == 0.0 and r[1] == -1.0
