@@ -147,3 +147,13 @@ def test_compute_reward_is_vectorised():
     d = np.stack([obs["desired_goal"], obs["desired_goal"]])
     r = env.compute_reward(a, d, [info, info])
     assert r.shape == (2,) and r[0] == 0.0 and r[1] == -1.0
+
+
+def test_seed_and_compute_reward_misuse_are_clear_errors():
+    env = gym.make("PMETPush-v0", obs_mode="goal").unwrapped
+    with pytest.raises(InvalidArgumentError, match="reset"):
+        env.compute_reward(np.zeros(4), np.zeros(4), {})
+    with pytest.raises(InvalidArgumentError, match="`seed`"):
+        env.reset(seed=-1)
+    obs, info = env.reset(seed=2)
+    assert info["trial"] == 1

@@ -60,3 +60,16 @@ def test_acquisition_is_bit_identical_per_seed():
     b = pmet.Sim("ellipse", seed=5).acquire()
     assert np.array_equal(a.model.control_points, b.model.control_points)
     assert np.array_equal(a.trace.cloud, b.trace.cloud)
+
+
+def test_perception_settings_are_validated():
+    a = np.linspace(0, 2 * np.pi, 100, endpoint=False)
+    circle = np.stack([0.04 * np.cos(a), 0.04 * np.sin(a)], axis=1)
+    with pytest.raises(InvalidArgumentError, match="push_point_spacing"):
+        fit_shape(circle, push_point_spacing=0.0)
+    with pytest.raises(InvalidArgumentError, match="control_spacing"):
+        fit_shape(circle, control_spacing=1e-9)
+    sc = pmet.load_scenario("disc")
+    sc["perception"]["reading_spacing"] = 1e-9
+    with pytest.raises(pmet.errors.ScenarioError, match=r"perception\.reading_spacing"):
+        pmet.Sim(sc)

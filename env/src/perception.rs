@@ -50,6 +50,47 @@ pub struct PerceptionConfig {
     pub max_evaluations: usize,
 }
 
+impl PerceptionConfig {
+    /// Check every value against its range; `prefix` names the fields (e.g. `perception.`).
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        for (f, v, lo, hi) in [
+            ("standoff", self.standoff, 0.002, 0.05),
+            ("reading_spacing", self.reading_spacing, 0.0002, 0.01),
+            ("trace_speed", self.trace_speed, 1e-3, 10.0),
+            ("scan_row_spacing", self.scan_row_spacing, 0.002, 0.2),
+            ("scan_speed", self.scan_speed, 1e-3, 10.0),
+            ("trace_lead_in", self.trace_lead_in, 0.0, 0.1),
+            ("control_spacing", self.control_spacing, 0.002, 0.05),
+            ("curvature_weight", self.curvature_weight, 0.0, 1e3),
+            ("push_point_spacing", self.push_point_spacing, 0.0005, 0.05),
+            ("max_residual", self.max_residual, 1e-5, 0.05),
+        ] {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                return Err(PmetError::arg(
+                    &format!("{prefix}{f}"),
+                    v,
+                    format!("must be within [{lo}, {hi}]"),
+                ));
+            }
+        }
+        if !(1..=5).contains(&self.acquisition_loops) {
+            return Err(PmetError::arg(
+                &format!("{prefix}acquisition_loops"),
+                self.acquisition_loops,
+                "must be within 1..=5",
+            ));
+        }
+        if !(10..=100_000).contains(&self.max_evaluations) {
+            return Err(PmetError::arg(
+                &format!("{prefix}max_evaluations"),
+                self.max_evaluations,
+                "must be within 10..=100000",
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl Default for PerceptionConfig {
     fn default() -> Self {
         PerceptionConfig {
@@ -258,6 +299,7 @@ fn initial_control_points(cloud: &[V2], spacing: f64) -> Vec<V2> {
 
 /// Fit the shape model to a cloud given in trace order around the object (table frame).
 pub fn fit_shape(cloud: &[V2], cfg: &PerceptionConfig) -> Result<ShapeModel> {
+    cfg.validate("")?;
     check_cloud(cloud)?;
     if !(cfg.control_spacing.is_finite() && cfg.control_spacing > 0.0) {
         return Err(PmetError::arg(
@@ -416,6 +458,7 @@ pub fn localize(
     init: &Pose,
     cfg: &PerceptionConfig,
 ) -> Result<PoseEstimate> {
+    cfg.validate("")?;
     check_cloud(cloud)?;
     if control_points.len() < 3 {
         return Err(PmetError::arg(

@@ -667,26 +667,14 @@ impl Scenario {
             ));
         }
         let pc = &self.perception;
-        for (f, v) in [
-            ("perception.standoff", pc.standoff),
-            ("perception.reading_spacing", pc.reading_spacing),
-            ("perception.trace_speed", pc.trace_speed),
-            ("perception.scan_row_spacing", pc.scan_row_spacing),
-            ("perception.scan_speed", pc.scan_speed),
-            ("perception.control_spacing", pc.control_spacing),
-            ("perception.push_point_spacing", pc.push_point_spacing),
-            ("perception.max_residual", pc.max_residual),
-        ] {
-            pos(f, v)?;
-        }
-        nonneg("perception.curvature_weight", pc.curvature_weight)?;
-        if !(1..=5).contains(&pc.acquisition_loops) {
-            return Err(self.err(
-                "perception.acquisition_loops",
-                format!("must be within 1..=5, got {}", pc.acquisition_loops),
-            ));
-        }
-        nonneg("perception.trace_lead_in", pc.trace_lead_in)?;
+        pc.validate("perception.").map_err(|e| match e {
+            PmetError::InvalidArgument {
+                field,
+                value,
+                reason,
+            } => self.err(&field, format!("{reason}, got {value}")),
+            e => e,
+        })?;
         if pc.standoff + 0.002 > se.proximity_range {
             return Err(self.err(
                 "perception.standoff",

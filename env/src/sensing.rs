@@ -433,16 +433,17 @@ impl Sim {
         let sensor = Proximity::new(&scfg, &outline, &vr, r_tip);
         let mut rng = self.sensor_stream();
         let mut found = None;
+        let blocked = |p: V2| outline.contains(p) || outline.closest_point(p).1 < r_tip + 0.002;
         for _ in 0..40 {
+            // the finger stops before it would touch
+            if blocked(s) {
+                break;
+            }
             if let Reading::Hit(r) = sensor.read(s, axis, &mut rng) {
                 found = Some(s + axis * (r - pc.standoff));
                 break;
             }
             s += axis * 0.001;
-            // the finger stops before it would touch
-            if outline.contains(s) || outline.closest_point(s).1 < r_tip + 0.002 {
-                break;
-            }
         }
         self.set_sensor_stream(rng);
         found

@@ -82,7 +82,7 @@ pub struct PushTrace {
     pub object: Vec<[f64; 3]>,
     /// Force estimate from motor torques [x, y], N.
     pub force_est: Vec<[f64; 2]>,
-    /// True contact force on the object [x, y], N.
+    /// Solver contact force on the object (normal part) [x, y], N.
     pub contact_force: Vec<[f64; 2]>,
     /// Measured acceleration [x, y], m/s².
     pub accel: Vec<[f64; 2]>,
@@ -123,7 +123,7 @@ pub struct PushResult {
     pub delta_body: [f64; 3],
     /// Force estimate from the motor torques.
     pub force_est: ForceSummary,
-    /// True contact force from the solver.
+    /// Contact force from the solver (normal impulses only; finger friction not included).
     pub contact_force: ForceSummary,
     /// Robot time of the whole primitive (transit, approach, push, retract), s.
     pub robot_time: f64,
@@ -284,24 +284,23 @@ impl Sim {
                 "the object's outline must lie inside the workspace",
             ));
         }
+        let overlaps = |p: V2| {
+            let (_, dist, _, _) = outline.closest_point(p);
+            outline.contains(p) || dist < self.world.tip_radius()
+        };
+        let home = v2(self.scenario.finger.home[0], self.scenario.finger.home[1]);
         let tip = self.world.tip_position();
-        let (_, dist, _, _) = outline.closest_point(tip);
-        if outline.contains(tip) || dist < self.world.tip_radius() {
-            // move the finger out of the way first
-            self.world.park_tip(v2(
-                self.scenario.finger.home[0],
-                self.scenario.finger.home[1],
-            ));
-            self.rest = self.world.tip_position();
-        }
-        let outline_after_park = self.world.tip_position();
-        let (_, dist, _, _) = outline.closest_point(outline_after_park);
-        if outline.contains(outline_after_park) || dist < self.world.tip_radius() {
-            return Err(PmetError::arg(
-                "pose",
-                pose,
-                "the object would overlap the finger's home position",
-            ));
+        if overlaps(tip) {
+            if overlaps(home) {
+                return Err(PmetError::arg(
+                    "pose",
+                    pose,
+                    "the object would overlap the finger's home position",
+                ));
+            }
+            // move the finger out of the way
+            self.world.park_tip(home);
+            self.rest = home;
         }
         self.world.set_object_pose(pose);
         Ok(())
@@ -374,23 +373,20 @@ impl Sim {
             && self.world.arm.ik(p).is_some()
     }
 
-    /// Proximity reading along `axis` from the tip surface: the nearest surface within the
-    /// beam (5 rays across ±`proximity_beam`), with bounded noise; None when nothing is in range.
+    /// Proximity reading along `axis` from the tip (the sensor model of [`crate::sensing`]).
     fn proximity(&mut self, outline: &Polygon, axis: V2) -> Option<f64> {
-        let s = self.scenario.sensors.clone();
-        let r = self.world.tip_radius();
-        let o = self.world.tip_position();
-        let t = (-2..=2)
-            .filter_map(|k| {
-                let a = s.proximity_beam * k as f64 / 2.0;
-                let (sn, cs) = a.sin_cos();
-                let dir = v2(cs * axis.x - sn * axis.y, sn * axis.x + cs * axis.y);
-                outline.ray_cast(o, dir, r + s.proximity_range).map(|h| h.t)
-            })
-            .reduce(f64::min)?;
-        let noise = (self.world.sensor_normal() * s.proximity_noise)
-            .clamp(-s.proximity_noise_bound, s.proximity_noise_bound);
-        Some((t - r + noise).max(0.0))
+        let cfg = self.scenario.sensors.clone();
+        let sensor = crate::sensing::Proximity::new(
+            &cfg,
+            outline,
+            &self.world.model.vertex_radius,
+            self.world.tip_radius(),
+        );
+        let tip = self.world.tip_position();
+        match sensor.read(tip, axis, &mut self.world.sensor_rng) {
+            crate::sensing::Reading::Hit(d) => Some(d),
+            crate::sensing::Reading::Dropout(_) => None,
+        }
     }
 
     /// Execute one push (the paper's six steps). Bad arguments give an error and change
@@ -473,6 +469,7 @@ impl Sim {
             self.robot_time +=
                 (p0 - self.rest).norm() / cfg.transit_speed + 2.0 * search / cfg.speed;
             res.robot_time = (p0 - self.rest).norm() / cfg.transit_speed + 2.0 * search / cfg.speed;
+            self.pushes += 1;
             self.rest = p0;
             self.world.park_tip(p0);
             return Ok(res);
@@ -619,8 +616,7 @@ impl Sim {
         res.robot_time = robot_time + sim_t;
         self.robot_time += res.robot_time;
         self.pushes += 1;
-        self.world.park_tip(rest);
-        self.rest = rest;
+        self.park_finger(rest);
         let after = self.world.object_pose();
         res.pose_after = after;
         let dp = after.pos() - res.pose_before.pos();

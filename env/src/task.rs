@@ -93,7 +93,9 @@ pub struct ResetOptions {
 pub struct TaskInfo {
     /// Ground-truth success: every control point within the tolerance of its goal position.
     pub is_success: bool,
-    /// Why the episode ended in failure, if it did (`object_left_workspace`, `lost`).
+    /// Why the episode ended in failure, if it did: `object_left_workspace`, or
+    /// `lost: <reason>` (the retrace or the localization failed; the next reset starts a new
+    /// trial).
     pub failure: Option<String>,
     /// Pushes in this iteration.
     pub pushes: u32,
@@ -109,7 +111,7 @@ pub struct TaskInfo {
     pub estimated_pose: Pose,
     /// Goal pose of M.
     pub goal: Pose,
-    /// Robot time used in this trial so far, s.
+    /// Robot time used in this trial so far (acquisition included), s.
     pub robot_time: f64,
     /// Trial counter: 1 for the trial a seeded reset starts, then counting up.
     pub trial: u64,
@@ -164,6 +166,7 @@ pub struct PushTask {
     last_push: Option<(V2, V2)>,
     last_cloud: Vec<[f64; 2]>,
     done: bool,
+    lost: bool,
 }
 
 impl PushTask {
@@ -191,6 +194,7 @@ impl PushTask {
             last_push: None,
             last_cloud: vec![],
             done: false,
+            lost: false,
         })
     }
 
@@ -317,14 +321,14 @@ impl PushTask {
         let new_trial = seed.is_some() || opts.new_trial || opts.start_pose.is_some() || lost;
         let mut trial_info = false;
         if new_trial {
-            if let Some(s) = seed {
-                // a seeded reset starts over: trials are counted from it
-                self.rng = Some(Stream::new(s, Purpose::Task));
-                self.trial = 0;
-            }
-            let rng = self
-                .rng
-                .get_or_insert_with(|| Stream::new(0, Purpose::Task));
+            // build the new trial aside and commit it only if every step succeeds
+            let mut rng = match seed {
+                Some(s) => Stream::new(s, Purpose::Task),
+                None => self
+                    .rng
+                    .clone()
+                    .unwrap_or_else(|| Stream::new(0, Purpose::Task)),
+            };
             let trial_seed = (rng.uniform() * (u64::MAX as f64)) as u64;
             let t = self.scenario.task.clone();
             let start = opts.start_pose.unwrap_or_else(|| {
@@ -334,24 +338,36 @@ impl PushTask {
                     t.start_pose[2] + rng.range(-1.0, 1.0) * t.start_spread[2],
                 )
             });
+            let field = if opts.start_pose.is_some() {
+                "options.start_pose"
+            } else {
+                "task.start_pose ± task.start_spread"
+            };
             let mut sim = Sim::new(self.scenario.clone(), trial_seed)?;
             sim.set_object_pose(start).map_err(|e| match e {
                 PmetError::InvalidArgument { value, reason, .. } => PmetError::InvalidArgument {
-                    field: "options.start_pose".into(),
+                    field: field.into(),
                     value,
                     reason,
                 },
                 e => e,
             })?;
             let acq = sim.acquire()?;
+            // a seeded reset starts over: trials are counted from it
+            if seed.is_some() {
+                self.trial = 0;
+            }
+            self.rng = Some(rng);
             self.estimate = acq.model.acquisition_pose;
             self.last_cloud = acq.trace.cloud.clone();
             self.model = Some(acq.model);
-            self.trial_start_time = sim.robot_time();
+            // the trial's robot clock includes the acquisition
+            self.trial_start_time = 0.0;
             self.sim = Some(sim);
             self.trial += 1;
             self.iteration = 0;
             self.last_push = None;
+            self.lost = false;
             trial_info = true;
         }
         self.goal = match opts.goal {
@@ -467,8 +483,10 @@ impl PushTask {
                     self.estimate = loc.estimate.pose;
                     self.last_cloud = loc.trace.cloud;
                 }
-                Err(PmetError::Diverged(m)) => failure = Some(format!("lost: {m}")),
-                Err(e) => return Err(e),
+                Err(e) => {
+                    failure = Some(format!("lost: {e}"));
+                    self.lost = true;
+                }
             }
         }
         let after = self.rms_point_distance(&self.estimate, &self.goal);

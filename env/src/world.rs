@@ -29,7 +29,8 @@ pub struct TickSample {
     pub object: Pose,
     /// Servo tip force (= the robot's force estimate from motor torques), N.
     pub force_est: V2,
-    /// True finger→object contact force from the solver, N.
+    /// Finger→object contact force from the solver (its normal impulses: rapier's
+    /// `total_impulse` leaves out the tangential, finger-friction part), N.
     pub contact_force: V2,
     /// Measured tip acceleration (true + noise), m/s².
     pub accel: V2,

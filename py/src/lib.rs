@@ -447,6 +447,128 @@ impl PyTask {
     }
 }
 
+/// The paper's manipulation map (see `pmet.agents.ManipulationMap`).
+#[pyclass(module = "pmet._core", name = "ManipulationMap")]
+#[derive(Clone)]
+struct PyMap {
+    inner: pmet_agents::ManipulationMap,
+}
+
+#[pymethods]
+impl PyMap {
+    #[new]
+    #[pyo3(signature = (push_points, normals, seed=0, config="{}"))]
+    fn new(
+        push_points: Vec<[f64; 2]>,
+        normals: Vec<[f64; 2]>,
+        seed: u64,
+        config: &str,
+    ) -> PyResult<Self> {
+        let cfg: pmet_agents::MapConfig = serde_json::from_str(config).map_err(|e| {
+            InvalidArgumentError::new_err(format!("invalid argument `config`: {e}"))
+        })?;
+        pmet_agents::ManipulationMap::new(push_points, normals, seed, cfg)
+            .map(|inner| PyMap { inner })
+            .map_err(to_py)
+    }
+
+    fn update(&mut self, k: usize, length: f64, delta: (f64, f64, f64)) -> PyResult<()> {
+        self.inner
+            .update(k, length, [delta.0, delta.1, delta.2])
+            .map_err(to_py)
+    }
+
+    fn adjustments<'py>(
+        &self,
+        py: Python<'py>,
+        k: usize,
+        length: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_vec(
+            py,
+            self.inner.adjustments(k, length).map_err(to_py)?,
+        ))
+    }
+
+    /// (index, length, metric) of the greedy best push.
+    fn best_push(
+        &self,
+        py: Python<'_>,
+        pose: (f64, f64, f64),
+        goal: (f64, f64, f64),
+        control_points: Vec<[f64; 2]>,
+    ) -> PyResult<(usize, f64, f64)> {
+        let m = &self.inner;
+        let (p, g) = (
+            Pose::new(pose.0, pose.1, pose.2),
+            Pose::new(goal.0, goal.1, goal.2),
+        );
+        let b = guarded(py, move || m.best_push(&p, &g, &control_points))?;
+        Ok((b.index, b.length, b.metric))
+    }
+
+    fn predict(&self, pose: (f64, f64, f64), k: usize, length: f64) -> PyResult<(f64, f64, f64)> {
+        if k >= self.inner.len() {
+            return Err(InvalidArgumentError::new_err(format!(
+                "invalid argument `k` = {k}: must be below {}",
+                self.inner.len()
+            )));
+        }
+        let p = self
+            .inner
+            .predict(&Pose::new(pose.0, pose.1, pose.2), k, length);
+        Ok((p.x, p.y, p.theta))
+    }
+
+    fn max_length(&self, k: usize) -> PyResult<f64> {
+        if k >= self.inner.len() {
+            return Err(InvalidArgumentError::new_err(format!(
+                "invalid argument `k` = {k}: must be below {}",
+                self.inner.len()
+            )));
+        }
+        Ok(self.inner.max_length(k))
+    }
+
+    fn q<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        PyArray2::from_vec2(
+            py,
+            &self.inner.q.iter().map(|q| q.to_vec()).collect::<Vec<_>>(),
+        )
+        .expect("rectangular")
+    }
+
+    fn w<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.w.clone())
+    }
+
+    fn push_points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        PyArray2::from_vec2(
+            py,
+            &self
+                .inner
+                .points
+                .iter()
+                .map(|q| q.to_vec())
+                .collect::<Vec<_>>(),
+        )
+        .expect("rectangular")
+    }
+
+    fn normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        PyArray2::from_vec2(
+            py,
+            &self
+                .inner
+                .normals
+                .iter()
+                .map(|q| q.to_vec())
+                .collect::<Vec<_>>(),
+        )
+        .expect("rectangular")
+    }
+}
+
 /// Names of the shipped scenarios.
 #[pyfunction]
 fn shipped_scenarios() -> Vec<&'static str> {
@@ -464,8 +586,9 @@ fn validate_scenario(text: &str, origin: &str) -> PyResult<String> {
 
 /// Load a shipped scenario by name (or a file by path) and return its normalised JSON.
 #[pyfunction]
-fn load_scenario(name: &str) -> PyResult<String> {
-    Scenario::load(name).map(|s| s.to_json()).map_err(to_py)
+fn load_scenario(py: Python<'_>, name: &str) -> PyResult<String> {
+    let name = name.to_string();
+    guarded(py, move || Scenario::load(&name).map(|s| s.to_json()))
 }
 
 #[pymodule]
@@ -473,6 +596,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<PySim>()?;
     m.add_class::<PyTask>()?;
+    m.add_class::<PyMap>()?;
     m.add_function(wrap_pyfunction!(shipped_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(validate_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(load_scenario, m)?)?;

@@ -67,7 +67,7 @@ class PushResult:
     force_est: ForceSummary
     """From the motor torques (what the robot measures)."""
     contact_force: ForceSummary
-    """From the contact solver (ground truth)."""
+    """From the contact solver (its normal impulses; finger friction is not included)."""
     robot_time: float
     simulated_time: float
     ticks: int

@@ -64,7 +64,8 @@ class PMETPushEnv(gym.Env):
     ## Observation Space
 
     From estimates only (the localized model frame M), float32. `obs_mode="vector"` (default):
-    `Box(-inf, inf, (12,))`, or `(16,)` with `privileged=True`:
+    `Box(low, high, (12,))`, or `(16,)` with `privileged=True`; positions are bounded by ±0.5 m,
+    cos/sin by ±1, relative offsets by ±1 m, the angle by ±π, the error by [0, 1] m:
 
     | Num | Observation | Unit |
     |-----|-------------|------|
@@ -87,8 +88,9 @@ class PMETPushEnv(gym.Env):
     - `reward_mode="dense"`: −1 per push plus 100 × the decrease of the estimated RMS
       control-point distance to the goal (in metres; +1 per centimetre of progress). The terms
       are in `info["reward_terms"]`.
-    - `obs_mode="goal"`: `compute_reward`: 0 when every control point of the achieved goal is
-      within the 1 mm tolerance of the desired goal, else −1 (from estimates).
+    - `obs_mode="goal"`: the step reward is `compute_reward(achieved_goal, desired_goal)`: 0 when
+      every control point of the achieved goal is within the 1 mm tolerance of the desired goal,
+      else −1 (from estimates); `reward_mode` does not apply.
 
     ## Starting State
 
@@ -102,8 +104,9 @@ class PMETPushEnv(gym.Env):
 
     Terminated on success — ground truth, the paper's criterion: every model control point
     within 1 mm of its goal position — or on failure (`info["failure"]`: the object left the
-    workspace, or localization lost it). Truncated by `max_episode_steps` (50 pushes at
-    registration).
+    workspace, or localization lost it; the next `reset()` then starts a new trial). Truncated
+    by `max_episode_steps` (50 pushes, set at registration: `gymnasium.make` adds the
+    `TimeLimit`; a `PMETPushEnv` built directly does not truncate).
 
     ## Arguments
 
@@ -205,6 +208,8 @@ class PMETPushEnv(gym.Env):
         return info
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        if seed is not None and not (isinstance(seed, (int, np.integer)) and 0 <= int(seed) < 2**63):
+            raise InvalidArgumentError(f"invalid argument `seed` = {seed!r}: must be an int in [0, 2**63)")
         super().reset(seed=seed)
         options = dict(options or {})
         unknown = set(options) - {"new_trial", "goal", "start_pose"}
@@ -213,8 +218,6 @@ class PMETPushEnv(gym.Env):
                                        "allowed: new_trial, goal, start_pose")
         if seed is None and not self._started:
             seed = int(self.np_random.integers(0, 2**63 - 1))
-        if seed is not None and not (isinstance(seed, (int, np.integer)) and 0 <= int(seed) < 2**64):
-            raise InvalidArgumentError(f"invalid argument `seed` = {seed!r}: must be an int in [0, 2**64)")
         goal = self._pose_option(options, "goal")
         start = self._pose_option(options, "start_pose")
         obs, info = self._task.reset(None if seed is None else int(seed), bool(options.get("new_trial", False)), goal, start)
@@ -260,6 +263,8 @@ class PMETPushEnv(gym.Env):
     def compute_reward(self, achieved_goal, desired_goal, info=None):
         """0 where every control point of `achieved_goal` lies within the tolerance of
         `desired_goal` (both `[x, y, cos θ, sin θ]` of M, any leading batch shape), else −1."""
+        if not self._started:
+            raise InvalidArgumentError("compute_reward needs the acquired model: call reset() first")
         a = np.asarray(achieved_goal, dtype=np.float64)
         d = np.asarray(desired_goal, dtype=np.float64)
         shape = np.broadcast_shapes(a.shape, d.shape)[:-1]
