@@ -344,13 +344,8 @@ mod tests {
             (q0[0][1] * 0.3 + 0.8 * a0) / 0.8,
             (q0[0][2] * 0.3 + 4.0 * a0) / 0.8,
         ];
-        for j in 0..3 {
-            assert!(
-                (m.q[0][j] - expect0[j]).abs() < 1e-12,
-                "{j}: {} vs {}",
-                m.q[0][j],
-                expect0[j]
-            );
+        for (got, want) in m.q[0].iter().zip(expect0) {
+            assert!((got - want).abs() < 1e-12, "{got} vs {want}");
         }
         assert!((m.w[0] - 0.8).abs() < 1e-12);
         let a1 = 0.5 * (-0.5f64).exp();
