@@ -8,9 +8,16 @@ is unknown and uneven — simulated in Rust on rapier2d.
 - :mod:`pmet.errors`: the exceptions.
 """
 
-from pmet import errors, perception
+from pmet import agents, errors, perception
 from pmet._core import __version__
 from pmet.sim import ForceSummary, PushResult, Sim, load_scenario, scenarios
+
+
+def evaluate(*args, **kwargs):
+    """See :func:`pmet.evaluate.evaluate`."""
+    from pmet.evaluate import evaluate as _evaluate
+
+    return _evaluate(*args, **kwargs)
 
 def _register() -> None:
     import gymnasium
@@ -21,4 +28,4 @@ def _register() -> None:
 
 _register()
 
-__all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario", "errors", "perception", "__version__"]
+__all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario", "errors", "perception", "agents", "evaluate", "__version__"]

@@ -1,7 +1,9 @@
 """The ``pmet`` command line.
 
-- ``pmet demo``: a demonstration series of pushes on a scenario (the README's main job until the
-  environment and the baseline agent exist).
+- ``pmet eval``: the seeded evaluation of an agent in the paper's protocol (the README's main
+  job: the manipulation-map baseline on ``peanut``, 10 trials × 10 iterations).
+- ``pmet compare A B``: two agents on the same seeds, the paired difference with a CI.
+- ``pmet demo``: a demonstration series of pushes on a scenario.
 - ``pmet bench``: physics cost and the small-push overshoot, printed as figures.
 - ``pmet perception``: shape and localization accuracy, noise degradation, cost.
 - ``pmet scenarios`` / ``pmet scenario NAME``: list the shipped scenarios / print one in full.
@@ -89,9 +91,67 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _eval(args: argparse.Namespace) -> int:
+    import os
+
+    from pmet.evaluate import evaluate, print_table
+
+    out = args.output or os.path.join("results", f"eval-{args.agent.replace(':', '_')}-{args.scenario}-seed{args.seed}.json")
+    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    r = evaluate(args.agent, args.scenario, args.trials, args.iterations, args.seed, args.max_pushes, args.action_mode,
+                 output=out, progress=not args.quiet)
+    print_table(r)
+    print(f"wrote {out} (wall time {r['wall_time']:.1f} s, not in the file)")
+    if args.plot:
+        from pmet.plots import learning_curve
+
+        learning_curve(r, args.plot)
+        print(f"wrote {args.plot}")
+    if args.map_plot and r.get("final_map") is not None:
+        from pmet.plots import manipulation_map
+
+        manipulation_map(r["final_map"], r["final_control_points"], args.map_plot,
+                         title=f"final map, {args.scenario}, trial {args.trials}")
+        print(f"wrote {args.map_plot}")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from pmet.evaluate import evaluate, paired_difference, print_table
+
+    docs = []
+    for agent in (args.a, args.b):
+        r = evaluate(agent, args.scenario, args.trials, args.iterations, args.seed, args.max_pushes, args.action_mode,
+                     progress=not args.quiet)
+        print_table(r)
+        docs.append(r)
+    d = paired_difference(docs[0], docs[1], args.seed)
+    lo, hi = d["ci95"]
+    print(f"paired difference of mean pushes per iteration ({args.a} − {args.b}) over {args.trials} trials: "
+          f"{d['mean_difference']:.2f} (95% CI {lo:.2f} to {hi:.2f})")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="pmet", description="PMET pushing-table simulator")
     sub = ap.add_subparsers(dest="cmd", required=True)
+    for name, help_ in [("eval", "evaluate an agent in the paper's protocol"), ("compare", "compare two agents")]:
+        e = sub.add_parser(name, help=help_)
+        if name == "eval":
+            e.add_argument("--agent", default="manipulation_map", help="manipulation_map, random or module:callable")
+            e.add_argument("--output", help="results JSON (default results/eval-AGENT-SCENARIO-seedN.json)")
+            e.add_argument("--plot", help="write the learning curve (PNG)")
+            e.add_argument("--map-plot", help="write the final manipulation map as T glyphs (PNG)")
+        else:
+            e.add_argument("a")
+            e.add_argument("b")
+        e.add_argument("--scenario", default="peanut")
+        e.add_argument("--trials", type=int, default=10)
+        e.add_argument("--iterations", type=int, default=10)
+        e.add_argument("--seed", type=int, default=0)
+        e.add_argument("--max-pushes", type=int, default=50)
+        e.add_argument("--action-mode", default="continuous", choices=["continuous", "discrete"])
+        e.add_argument("--quiet", action="store_true", help="no progress bar")
     d = sub.add_parser("demo", help="a demonstration series of pushes")
     d.add_argument("--scenario", default="peanut")
     d.add_argument("--seed", type=int, default=0)
@@ -110,6 +170,10 @@ def main(argv=None) -> int:
     try:
         if args.cmd == "demo":
             return _demo(args)
+        if args.cmd == "eval":
+            return _eval(args)
+        if args.cmd == "compare":
+            return _compare(args)
         if args.cmd == "bench":
             return _bench(args)
         if args.cmd == "perception":

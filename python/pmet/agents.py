@@ -1,0 +1,169 @@
+"""Agents for ``PMETPush-v0`` and the small protocol they share.
+
+- :class:`ManipulationMap`: the paper's manipulation map (eqs. 5–7) and greedy planner, in Rust.
+- :class:`ManipulationMapAgent`: the reference policy; learns across the iterations of a trial.
+- :class:`RandomAgent`: uniformly random pushes.
+
+A :class:`Policy` has ``reset_trial(info)`` (called with the info of a trial's first reset, which
+carries ``info["model"]``), ``act(obs, info) -> action`` and ``observe(obs, reward, terminated,
+info)`` (called after each step). Agents only use what the env observes: the estimated pose of
+the model frame, the goal and the acquired model — never ground truth.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Dict, Optional, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+from pmet import _core
+
+__all__ = ["Policy", "ManipulationMap", "ManipulationMapAgent", "RandomAgent", "MIN_PUSH", "MAX_PUSH"]
+
+MIN_PUSH = 0.0005
+MAX_PUSH = 0.030
+
+
+@runtime_checkable
+class Policy(Protocol):
+    def reset_trial(self, info: Dict[str, Any]) -> None: ...
+
+    def act(self, obs: Any, info: Dict[str, Any]) -> Any: ...
+
+    def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None: ...
+
+
+class ManipulationMap:
+    """The manipulation map of paper section IV: for every push point y_k (frame M) with inward
+    normal u_k, q_k = [dx, dy, dθ], the pose change of M per metre of push in the object frame at
+    the start of the push (0.01 rad/mm = 10 rad/m), and a weight w_k.
+
+    Initialised to q_k = [u_x, u_y, N(0,1)·10 rad/m], w_k = 0.3. ``config`` overrides fields of
+    the Rust ``MapConfig`` (``sigma`` = 0.010 m, ``sigmoid_center`` = 0.005 m, ``sigmoid_scale`` =
+    0.001 m, ``initial_weight`` = 0.3, ``initial_rotation_sd`` = 10 rad/m, ``length_step`` =
+    0.0005 m, ``min_max_length`` = 0.005 m, ``max_max_length`` = 0.030 m, ``full_length_weight`` =
+    2.0: the weight at which the maximum candidate length reaches 30 mm)."""
+
+    def __init__(self, push_points: Sequence[Sequence[float]], normals: Sequence[Sequence[float]], seed: int = 0,
+                 **config: Any):
+        pts = np.asarray(push_points, dtype=float).reshape(-1, 2).tolist()
+        nrm = np.asarray(normals, dtype=float).reshape(-1, 2).tolist()
+        self._m = _core.ManipulationMap(pts, nrm, int(seed), json.dumps(config))
+
+    def update(self, k: int, length: float, delta: Sequence[float]) -> None:
+        """Learn from a push at point ``k`` of measured travel ``length`` (m) that changed the pose
+        of M by ``delta`` = (dx, dy, dθ) in the frame of M at the start of the push (eqs. 5–7)."""
+        d = tuple(float(v) for v in delta)
+        self._m.update(int(k), float(length), d)
+
+    def adjustments(self, k: int, length: float) -> np.ndarray:
+        """The adjustments a_i of eq. 5 for a push of ``length`` at point ``k``."""
+        return self._m.adjustments(int(k), float(length))
+
+    def best_push(self, pose: Sequence[float], goal: Sequence[float], control_points) -> tuple:
+        """The greedy push (index, length m, predicted metric m²) from ``pose`` towards ``goal``
+        (poses of M): every push point, lengths every 0.5 mm up to its maximum."""
+        cp = np.asarray(control_points, dtype=float).reshape(-1, 2).tolist()
+        return self._m.best_push(tuple(map(float, pose)), tuple(map(float, goal)), cp)
+
+    def predict(self, pose: Sequence[float], k: int, length: float) -> np.ndarray:
+        return np.array(self._m.predict(tuple(map(float, pose)), int(k), float(length)))
+
+    def max_length(self, k: int) -> float:
+        return self._m.max_length(int(k))
+
+    @property
+    def q(self) -> np.ndarray:
+        return self._read_only(self._m.q())
+
+    @property
+    def w(self) -> np.ndarray:
+        return self._read_only(self._m.w())
+
+    @property
+    def push_points(self) -> np.ndarray:
+        return self._read_only(self._m.push_points())
+
+    @property
+    def normals(self) -> np.ndarray:
+        return self._read_only(self._m.normals())
+
+    @staticmethod
+    def _read_only(a: np.ndarray) -> np.ndarray:
+        a.flags.writeable = False
+        return a
+
+
+def _relative_change(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    c, s = np.cos(before[2]), np.sin(before[2])
+    d = after[:2] - before[:2]
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], after[2] - before[2]])
+
+
+class ManipulationMapAgent:
+    """The paper's reference policy for ``PMETPush-v0``: plan the greedy push with the map,
+    execute it, learn from the estimated pose change. Works in both action modes; the map lives
+    for a trial and keeps learning across its iterations."""
+
+    def __init__(self, action_mode: str = "continuous", point_bins: Optional[int] = None, seed: int = 0, **config: Any):
+        if action_mode not in ("continuous", "discrete"):
+            raise ValueError(f"invalid argument `action_mode` = {action_mode!r}")
+        self.action_mode, self.point_bins, self.seed, self.config = action_mode, point_bins, seed, config
+        self.map: Optional[ManipulationMap] = None
+        self._trials = 0
+
+    @classmethod
+    def for_env(cls, env, seed: int = 0, **config: Any) -> "ManipulationMapAgent":
+        u = env.unwrapped
+        bins = int(u.action_space.nvec[0]) if u.action_mode == "discrete" else None
+        return cls(u.action_mode, bins, seed, **config)
+
+    def reset_trial(self, info: Dict[str, Any]) -> None:
+        model = info["model"]
+        self.control_points = model.control_points
+        self.map = ManipulationMap(model.push_points, model.push_normals, seed=self.seed * 1_000_003 + self._trials,
+                                   **self.config)
+        self._trials += 1
+
+    def act(self, obs: Any, info: Dict[str, Any]):
+        pose, goal = info["estimated_pose"], info["goal"]
+        k, length, _ = self.map.best_push(pose, goal, self.control_points)
+        self._before = np.array(pose)
+        n = len(self.map.push_points)
+        if self.action_mode == "continuous":
+            a0 = (k + 0.5) / n * 2.0 - 1.0
+            a1 = (length - MIN_PUSH) / (MAX_PUSH - MIN_PUSH) * 2.0 - 1.0
+            return np.clip(np.array([a0, a1], dtype=np.float32), -1.0, 1.0)
+        b = int(np.clip(np.floor(k * self.point_bins / n + 0.5 * self.point_bins / n), 0, self.point_bins - 1))
+        return np.array([b, int(round(length / 0.0005)) - 1], dtype=np.int64)
+
+    def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
+        push = info.get("push")
+        if not push or not push["contact_found"] or push["status"] != "ok" or push["measured_length"] <= 0:
+            return
+        delta = _relative_change(self._before, np.asarray(info["estimated_pose"]))
+        self.map.update(push["index"], push["measured_length"], delta)
+
+
+class RandomAgent:
+    """Uniformly random actions from the env's action space (seeded)."""
+
+    def __init__(self, action_space, seed: int = 0):
+        self.action_space = action_space
+        self.action_space.seed(seed)
+
+    @classmethod
+    def for_env(cls, env, seed: int = 0) -> "RandomAgent":
+        import copy
+
+        return cls(copy.deepcopy(env.action_space), seed)
+
+    def reset_trial(self, info: Dict[str, Any]) -> None:
+        pass
+
+    def act(self, obs: Any, info: Dict[str, Any]):
+        return self.action_space.sample()
+
+    def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
+        pass

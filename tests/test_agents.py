@@ -1,0 +1,65 @@
+"""The manipulation-map agent and the evaluation harness."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import pmet
+from pmet.agents import ManipulationMap, ManipulationMapAgent, Policy, RandomAgent
+from pmet.errors import InvalidArgumentError
+from pmet.evaluate import evaluate, paired_difference
+
+
+def test_map_api_follows_eqs_5_to_7():
+    pts = [[0.0, 0.0], [0.01, 0.0]]
+    nrm = [[0.0, 1.0], [0.0, 1.0]]
+    m = ManipulationMap(pts, nrm, seed=1)
+    assert np.array_equal(m.q[:, :2], np.asarray(nrm)) and np.allclose(m.w, 0.3)
+    a = m.adjustments(0, 0.005)
+    assert np.allclose(a, [0.5, 0.5 * np.exp(-0.5)])
+    q0 = m.q.copy()
+    m.update(0, 0.005, (0.0, 0.005, 0.0))  # a clean 1:1 translation: r = (0, 1, 0)
+    assert np.isclose(m.q[0, 1], (q0[0, 1] * 0.3 + 1.0 * 0.5) / 0.8)
+    assert np.isclose(m.w[1], 0.3 + 0.5 * np.exp(-0.5))
+    with pytest.raises(ValueError):
+        m.q[0, 0] = 1.0  # read-only
+    with pytest.raises(InvalidArgumentError, match="`k`"):
+        m.update(5, 0.005, (0, 0, 0))
+    k, length, metric = m.best_push((0, 0, 0), (0, 0.004, 0), [[0, 0], [0.01, 0]])
+    assert length == pytest.approx(0.004, abs=1e-9) or metric < 1e-6
+
+
+def test_agents_satisfy_the_policy_protocol():
+    env = gym.make("PMETPush-v0")
+    assert isinstance(ManipulationMapAgent.for_env(env), Policy)
+    assert isinstance(RandomAgent.for_env(env), Policy)
+
+
+@pytest.mark.parametrize("mode", ["continuous", "discrete"])
+def test_baseline_reaches_goals_in_both_action_modes(mode):
+    r = evaluate("manipulation_map", "peanut", trials=1, iterations=3, seed=3, action_mode=mode, progress=False)
+    assert r["summary"]["success_rate"] == 1.0
+
+
+def test_learning_is_real_and_the_baseline_beats_random():
+    mm = evaluate("manipulation_map", "peanut", trials=10, iterations=10, seed=0, progress=False)
+    per = [p["mean_pushes"] for p in mm["summary"]["per_iteration"]]
+    early, late = np.mean(per[:3]), np.mean(per[7:])
+    print(f"mean pushes, iterations 1-3: {early:.2f}; 8-10: {late:.2f}")
+    assert late < 0.8 * early, (early, late)
+    rnd = evaluate("random", "peanut", trials=3, iterations=2, seed=0, progress=False)
+    assert rnd["summary"]["success_rate"] < 0.2 and mm["summary"]["success_rate"] > 0.9
+    assert rnd["summary"]["mean_pushes"] > 3 * mm["summary"]["mean_pushes"]
+
+
+def test_results_file_is_byte_identical_for_the_same_seed(tmp_path):
+    paths = [tmp_path / "a.json", tmp_path / "b.json"]
+    for p in paths:
+        evaluate("manipulation_map", "kidney", trials=2, iterations=2, seed=5, output=str(p), progress=False)
+    assert paths[0].read_bytes() == paths[1].read_bytes()
+    doc = json.loads(paths[0].read_text())
+    assert "wall_time" not in doc and doc["summary"]["per_iteration"][0]["ci95"][0] <= doc["summary"]["per_iteration"][0]["mean_pushes"]
+    d = paired_difference(doc, doc)
+    assert d["mean_difference"] == 0.0
