@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import pmet
-from pmet.agents import ManipulationMap, ManipulationMapAgent, Policy, RandomAgent
+from pmet.agents import CallablePolicy, ManipulationMap, ManipulationMapAgent, Policy, RandomAgent, SB3Policy
 from pmet.errors import InvalidArgumentError
 from pmet.evaluate import evaluate, paired_difference
 
@@ -63,3 +63,17 @@ def test_results_file_is_byte_identical_for_the_same_seed(tmp_path):
     assert "wall_time" not in doc and doc["summary"]["per_iteration"][0]["ci95"][0] <= doc["summary"]["per_iteration"][0]["mean_pushes"]
     d = paired_difference(doc, doc)
     assert d["mean_difference"] == 0.0
+
+
+def test_adapters_let_callables_and_sb3_like_models_be_evaluated():
+    class FakeSB3:
+        def predict(self, obs, deterministic=True):
+            return np.array([0.0, 0.5], np.float32), None
+
+    assert isinstance(CallablePolicy(lambda o: o), Policy) and isinstance(SB3Policy(FakeSB3()), Policy)
+    r = evaluate(lambda env, seed: SB3Policy(FakeSB3()), "disc", trials=1, iterations=1, seed=0, max_pushes=3,
+                 progress=False)
+    assert r["runs"][0]["iterations"][0]["pushes"] <= 3
+    r = evaluate(lambda env, seed: CallablePolicy(lambda o: np.array([0.5, -0.5], np.float32)), "disc", trials=1,
+                 iterations=1, seed=0, max_pushes=2, progress=False)
+    assert r["runs"][0]["iterations"][0]["pushes"] <= 2

@@ -19,7 +19,8 @@ import numpy as np
 
 from pmet import _core
 
-__all__ = ["Policy", "ManipulationMap", "ManipulationMapAgent", "RandomAgent", "MIN_PUSH", "MAX_PUSH"]
+__all__ = ["Policy", "ManipulationMap", "ManipulationMapAgent", "RandomAgent", "CallablePolicy", "SB3Policy",
+           "MIN_PUSH", "MAX_PUSH"]
 
 MIN_PUSH = 0.0005
 MAX_PUSH = 0.030
@@ -164,6 +165,41 @@ class RandomAgent:
 
     def act(self, obs: Any, info: Dict[str, Any]):
         return self.action_space.sample()
+
+    def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
+        pass
+
+
+class CallablePolicy:
+    """Adapts a plain callable ``fn(obs) -> action`` (or ``fn(obs, info)`` with
+    ``with_info=True``) to the :class:`Policy` protocol; it does not learn."""
+
+    def __init__(self, fn, with_info: bool = False):
+        self.fn, self.with_info = fn, with_info
+
+    def reset_trial(self, info: Dict[str, Any]) -> None:
+        pass
+
+    def act(self, obs: Any, info: Dict[str, Any]):
+        return self.fn(obs, info) if self.with_info else self.fn(obs)
+
+    def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
+        pass
+
+
+class SB3Policy:
+    """Adapts a trained Stable-Baselines3 model (anything with ``predict(obs, deterministic)``)
+    to the :class:`Policy` protocol; evaluation does not train it."""
+
+    def __init__(self, model, deterministic: bool = True):
+        self.model, self.deterministic = model, deterministic
+
+    def reset_trial(self, info: Dict[str, Any]) -> None:
+        pass
+
+    def act(self, obs: Any, info: Dict[str, Any]):
+        action, _ = self.model.predict(obs, deterministic=self.deterministic)
+        return action
 
     def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
         pass
