@@ -220,23 +220,8 @@ impl Polygon {
 
     /// Closest point of the outline to `p`: (point, distance, edge index, parameter on edge).
     pub fn closest_point(&self, p: V2) -> (V2, f64, usize, f64) {
-        let mut best = (self.pts[0], f64::INFINITY, 0, 0.0);
-        for i in 0..self.len() {
-            let (a, b) = self.edge(i);
-            let ab = b - a;
-            let l2 = ab.norm_squared();
-            let t = if l2 > 0.0 {
-                ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let q = a + ab * t;
-            let d = (p - q).norm();
-            if d < best.1 {
-                best = (q, d, i, t);
-            }
-        }
-        best
+        let (i, t, q, d2) = closest_on_closed(&self.pts, p);
+        (q, d2.sqrt(), i, t)
     }
 
     /// Outward unit normal of edge `i`.
@@ -421,6 +406,29 @@ impl Polygon {
         }
         (lo, hi)
     }
+}
+
+/// Closest point to `p` on the closed polyline through `pts` (the paper's O(n) scan over the
+/// segments): (segment index, parameter t ∈ [0, 1], point, squared distance).
+pub fn closest_on_closed(pts: &[V2], p: V2) -> (usize, f64, V2, f64) {
+    let n = pts.len();
+    let mut best = (0, 0.0, pts[0], f64::INFINITY);
+    for i in 0..n {
+        let a = pts[i];
+        let ab = pts[(i + 1) % n] - a;
+        let l2 = ab.norm_squared();
+        let t = if l2 > 0.0 {
+            ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let q = a + ab * t;
+        let d2 = (p - q).norm_squared();
+        if d2 < best.3 {
+            best = (i, t, q, d2);
+        }
+    }
+    best
 }
 
 fn segments_cross(a: V2, b: V2, c: V2, d: V2) -> bool {

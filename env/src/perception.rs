@@ -152,25 +152,8 @@ fn lm_failed(t: &TerminationReason) -> bool {
 
 /// Closest point of the closed polyline `x` to `z`: (segment index, parameter t ∈ [0, 1]).
 fn closest_on(x: &[V2], z: V2) -> (usize, f64, V2) {
-    let n = x.len();
-    let mut best = (0, 0.0, x[0], f64::INFINITY);
-    for i in 0..n {
-        let a = x[i];
-        let b = x[(i + 1) % n];
-        let ab = b - a;
-        let l2 = ab.norm_squared();
-        let t = if l2 > 0.0 {
-            ((z - a).dot(&ab) / l2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let q = a + ab * t;
-        let d = (z - q).norm_squared();
-        if d < best.3 {
-            best = (i, t, q, d);
-        }
-    }
-    (best.0, best.1, best.2)
+    let (i, t, q, _) = crate::geometry::closest_on_closed(x, z);
+    (i, t, q)
 }
 
 /// Validate a cloud: enough finite points, not collinear.
