@@ -77,3 +77,13 @@ def test_adapters_let_callables_and_sb3_like_models_be_evaluated():
     r = evaluate(lambda env, seed: CallablePolicy(lambda o: np.array([0.5, -0.5], np.float32)), "disc", trials=1,
                  iterations=1, seed=0, max_pushes=2, progress=False)
     assert r["runs"][0]["iterations"][0]["pushes"] <= 2
+
+
+def test_bad_planner_and_harness_input_is_a_clear_error():
+    m = ManipulationMap([[0.0, 0.0]], [[0.0, 1.0]])
+    with pytest.raises(InvalidArgumentError, match="finite"):
+        m.best_push((float("nan"), 0, 0), (0, 0, 0), [[0, 0]])
+    with pytest.raises(InvalidArgumentError, match="push point"):
+        ManipulationMap(np.zeros((0, 2)), np.zeros((0, 2)))
+    with pytest.raises(InvalidArgumentError, match="agent"):
+        evaluate("no-such-agent", "peanut", trials=1, iterations=1, progress=False)

@@ -109,7 +109,9 @@ class ManipulationMapAgent:
 
     def __init__(self, action_mode: str = "continuous", point_bins: Optional[int] = None, seed: int = 0, **config: Any):
         if action_mode not in ("continuous", "discrete"):
-            raise ValueError(f"invalid argument `action_mode` = {action_mode!r}")
+            from pmet.errors import InvalidArgumentError
+
+            raise InvalidArgumentError(f"invalid argument `action_mode` = {action_mode!r}: must be continuous or discrete")
         self.action_mode, self.point_bins, self.seed, self.config = action_mode, point_bins, seed, config
         self.map: Optional[ManipulationMap] = None
         self._trials = 0

@@ -73,6 +73,18 @@ def _bench(args: argparse.Namespace) -> int:
     print(f"20 mm push at 20 mm/s: wall median {np.median(w) * 1e3:.2f} ms (min {w.min() * 1e3:.2f}, "
           f"max {w.max() * 1e3:.2f}); {ticks / len(w):.0f} control ticks, {steps / len(w):.0f} rapier steps per push")
     print(f"per control tick (servo + friction + rapier step + sensing): {w.sum() / ticks * 1e6:.2f} us")
+    from pmet.agents import ManipulationMap
+
+    a = np.linspace(0, 2 * np.pi, 100, endpoint=False)
+    pts = np.stack([0.05 * np.cos(a), 0.05 * np.sin(a)], axis=1)
+    m = ManipulationMap(pts, -pts / 0.05, seed=0, min_max_length=0.03)  # every point at 30 mm (60 lengths)
+    cp = pts[::3]
+    reps = 200
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        m.best_push((0.0, 0.0, 0.0), (0.01, -0.015, 0.4), cp)
+    print(f"planner decision, 100 push points x 60 lengths ({len(cp)} control points), via Python: "
+          f"{(time.perf_counter() - t0) / reps * 1e6:.1f} us")
     print()
     print("small-push overshoot on 'disc' through the centre (object travel vs commanded length):")
     print(f"{'length mm':>9} {'object mm':>9} {'overshoot %':>11} {'finger max mm':>13}")

@@ -18,6 +18,7 @@ import numpy as np
 
 import pmet  # noqa: F401  (registers the env)
 from pmet.agents import ManipulationMapAgent, Policy, RandomAgent
+from pmet.errors import InvalidArgumentError
 
 __all__ = ["evaluate", "make_agent", "bootstrap_ci", "summarize", "paired_difference", "print_table"]
 
@@ -33,7 +34,7 @@ def make_agent(spec: Union[str, Callable, Policy], env, seed: int):
         if ":" in spec:
             mod, _, name = spec.partition(":")
             return getattr(importlib.import_module(mod), name)(env, seed)
-        raise ValueError(f"invalid argument `agent` = {spec!r}: use manipulation_map, random or module:callable")
+        raise InvalidArgumentError(f"invalid argument `agent` = {spec!r}: use manipulation_map, random or module:callable")
     if isinstance(spec, Policy):
         return spec
     return spec(env, seed)
