@@ -425,9 +425,9 @@ impl PushTask {
         }
     }
 
-    /// One push: execute it at the chosen push point of the estimated model, relocalize, score.
-    /// Returns (observation, reward, terminated, info).
-    pub fn step(&mut self, action: &Action) -> Result<(Vec<f64>, f64, bool, TaskInfo)> {
+    /// Check that `action` can be stepped now (a reset ran, the episode is not over, the action
+    /// matches the mode and is in range), without stepping; returns the decoded push.
+    pub fn check_step(&self, action: &Action) -> Result<(usize, f64)> {
         if self.sim.is_none() {
             return Err(PmetError::arg("step", "before reset", "call reset() first"));
         }
@@ -452,7 +452,13 @@ impl PushTask {
                 ))
             }
         }
-        let (idx, length) = self.decode(action)?;
+        self.decode(action)
+    }
+
+    /// One push: execute it at the chosen push point of the estimated model, relocalize, score.
+    /// Returns (observation, reward, terminated, info).
+    pub fn step(&mut self, action: &Action) -> Result<(Vec<f64>, f64, bool, TaskInfo)> {
+        let (idx, length) = self.check_step(action)?;
         let m = self.model.as_ref().expect("acquired");
         let pp = m.push_points[idx];
         let pn = m.push_normals[idx];

@@ -447,6 +447,135 @@ impl PyTask {
     }
 }
 
+/// Many tasks stepped in parallel with the GIL released (see `pmet.envs.PMETPushVectorEnv`).
+#[pyclass(module = "pmet._core", name = "Batch")]
+struct PyBatch {
+    inner: pmet_env::batch::BatchTask,
+}
+
+type BatchStep<'py> = (Bound<'py, PyArray2<f64>>, Vec<f64>, Vec<bool>, Vec<String>);
+
+fn rows<'py>(py: Python<'py>, obs: Vec<Vec<f64>>) -> Bound<'py, PyArray2<f64>> {
+    PyArray2::from_vec2(py, &obs).expect("equal observation lengths")
+}
+
+#[pymethods]
+impl PyBatch {
+    #[new]
+    #[pyo3(signature = (scenario, settings, num_envs, num_threads, scenario_json=None))]
+    fn new(
+        py: Python<'_>,
+        scenario: &str,
+        settings: &str,
+        num_envs: usize,
+        num_threads: usize,
+        scenario_json: Option<&str>,
+    ) -> PyResult<Self> {
+        let settings: TaskSettings = serde_json::from_str(settings)
+            .map_err(|e| InvalidArgumentError::new_err(format!("invalid env argument: {e}")))?;
+        let (name, text) = (scenario.to_string(), scenario_json.map(str::to_string));
+        let inner = guarded(py, move || {
+            let sc = match text {
+                Some(t) => Scenario::from_json(&t, &name)?,
+                None => Scenario::load(&name)?,
+            };
+            pmet_env::batch::BatchTask::new(sc, settings, num_envs, num_threads)
+        })?;
+        Ok(PyBatch { inner })
+    }
+
+    /// Reset the envs `indices` (seeds may be None); returns (obs (k, d), infos JSON).
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        indices: Vec<usize>,
+        seeds: Vec<Option<u64>>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<String>)> {
+        let opts = vec![ResetOptions::default(); indices.len()];
+        let inner = &mut self.inner;
+        let out = guarded(py, move || inner.reset(&indices, &seeds, &opts))?;
+        let (obs, infos): (Vec<_>, Vec<_>) = out.into_iter().map(|(o, i)| (o, json(&i))).unzip();
+        Ok((rows(py, obs), infos))
+    }
+
+    /// Step the envs `indices` with continuous actions (k, 2).
+    fn step_continuous<'py>(
+        &mut self,
+        py: Python<'py>,
+        indices: Vec<usize>,
+        actions: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<BatchStep<'py>> {
+        let a = actions.as_array();
+        let acts: Vec<Action> = (0..a.nrows())
+            .map(|i| Action::Continuous([a[(i, 0)], a[(i, 1)]]))
+            .collect();
+        self.step(py, indices, acts)
+    }
+
+    /// Step the envs `indices` with discrete actions (k, 2).
+    fn step_discrete<'py>(
+        &mut self,
+        py: Python<'py>,
+        indices: Vec<usize>,
+        actions: numpy::PyReadonlyArray2<'py, i64>,
+    ) -> PyResult<BatchStep<'py>> {
+        let a = actions.as_array();
+        let acts: Vec<Action> = (0..a.nrows())
+            .map(|i| Action::Discrete([a[(i, 0)], a[(i, 1)]]))
+            .collect();
+        self.step(py, indices, acts)
+    }
+
+    fn obs_len(&self) -> usize {
+        self.inner.task(0).obs_len()
+    }
+
+    fn point_bins(&self) -> usize {
+        self.inner.task(0).point_bins()
+    }
+
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        index: usize,
+        width: u32,
+        height: u32,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
+        if index >= self.inner.len() {
+            return Err(InvalidArgumentError::new_err(format!(
+                "invalid argument `index` = {index}: below {}",
+                self.inner.len()
+            )));
+        }
+        let px = pmet_env::render::render(self.inner.task(index), width, height);
+        let (w, h) = (width.max(16) as usize, height.max(16) as usize);
+        let arr = numpy::ndarray::Array3::from_shape_vec((h, w, 3), px)
+            .map_err(|e| SimulationError::new_err(e.to_string()))?;
+        Ok(numpy::PyArray3::from_owned_array(py, arr))
+    }
+}
+
+impl PyBatch {
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        indices: Vec<usize>,
+        acts: Vec<Action>,
+    ) -> PyResult<BatchStep<'py>> {
+        let inner = &mut self.inner;
+        let out = guarded(py, move || inner.step(&indices, &acts))?;
+        let mut obs = Vec::with_capacity(out.len());
+        let (mut r, mut t, mut infos) = (vec![], vec![], vec![]);
+        for (o, rew, term, info) in out {
+            obs.push(o);
+            r.push(rew);
+            t.push(term);
+            infos.push(json(&info));
+        }
+        Ok((rows(py, obs), r, t, infos))
+    }
+}
+
 /// The paper's manipulation map (see `pmet.agents.ManipulationMap`).
 #[pyclass(module = "pmet._core", name = "ManipulationMap")]
 #[derive(Clone)]
@@ -597,6 +726,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySim>()?;
     m.add_class::<PyTask>()?;
     m.add_class::<PyMap>()?;
+    m.add_class::<PyBatch>()?;
     m.add_function(wrap_pyfunction!(shipped_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(validate_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(load_scenario, m)?)?;

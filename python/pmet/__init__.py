@@ -23,7 +23,8 @@ def _register() -> None:
     import gymnasium
 
     if "PMETPush-v0" not in gymnasium.registry:
-        gymnasium.register(id="PMETPush-v0", entry_point="pmet.envs:PMETPushEnv", max_episode_steps=50)
+        gymnasium.register(id="PMETPush-v0", entry_point="pmet.envs:PMETPushEnv", max_episode_steps=50,
+                           vector_entry_point="pmet.envs:PMETPushVectorEnv")
 
 
 _register()

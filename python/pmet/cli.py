@@ -86,6 +86,34 @@ def _bench(args: argparse.Namespace) -> int:
     print(f"planner decision, 100 push points x 60 lengths ({len(cp)} control points), via Python: "
           f"{(time.perf_counter() - t0) / reps * 1e6:.1f} us")
     print()
+    print("PMETPush-v0 with random actions on 'peanut' (push + retrace + localization per step):")
+    import gymnasium as gym
+
+    from pmet.envs import PMETPushVectorEnv
+
+    env = gym.make("PMETPush-v0", scenario=args.scenario)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    t0, n = time.perf_counter(), 0
+    while n < 60:
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        n += 1
+        if term or trunc:
+            env.reset()
+    print(f"  single env: {n / (time.perf_counter() - t0):.0f} steps/s")
+    for num in (2, 4, 8):
+        rates = []
+        for threads in (1, 2):
+            venv = PMETPushVectorEnv(num_envs=num, num_threads=threads, scenario=args.scenario)
+            venv.reset(seed=0)
+            rng = np.random.default_rng(0)
+            t0 = time.perf_counter()
+            for _ in range(max(60 // num, 8)):
+                venv.step(rng.uniform(-1, 1, (num, 2)).astype(np.float32))
+            rates.append(max(60 // num, 8) * num / (time.perf_counter() - t0))
+        print(f"  vector env, {num} envs: {rates[0]:.0f} steps/s on 1 thread, {rates[1]:.0f} on 2 "
+              f"({rates[1] / rates[0]:.2f}x)")
+    print()
     print("small-push overshoot on 'disc' through the centre (object travel vs commanded length):")
     print(f"{'length mm':>9} {'object mm':>9} {'overshoot %':>11} {'finger max mm':>13}")
     disc = pmet.Sim("disc", seed=0)
