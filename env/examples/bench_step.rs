@@ -5,13 +5,17 @@ use pmet_env::Scenario;
 use std::time::Instant;
 
 fn main() {
-    let mut task = PushTask::new(Scenario::load("peanut").unwrap(), TaskSettings::default()).unwrap();
+    let mut task =
+        PushTask::new(Scenario::load("peanut").unwrap(), TaskSettings::default()).unwrap();
     task.reset(Some(0), &ResetOptions::default()).unwrap();
     let (mut n, t0) = (0, Instant::now());
     let mut k = 0u64;
     while n < 200 {
         k += 1;
-        let a = [((k * 37) % 100) as f64 / 50.0 - 1.0, ((k * 53) % 100) as f64 / 100.0 - 0.9];
+        let a = [
+            ((k * 37) % 100) as f64 / 50.0 - 1.0,
+            ((k * 53) % 100) as f64 / 100.0 - 0.9,
+        ];
         let (_, _, done, _) = task.step(&Action::Continuous(a)).unwrap();
         n += 1;
         if done {
@@ -19,5 +23,9 @@ fn main() {
         }
     }
     let el = t0.elapsed().as_secs_f64();
-    println!("{n} steps: {:.2} ms per step incl. resets ({:.0} steps/s)", el / n as f64 * 1e3, n as f64 / el);
+    println!(
+        "{n} steps: {:.2} ms per step incl. resets ({:.0} steps/s)",
+        el / n as f64 * 1e3,
+        n as f64 / el
+    );
 }

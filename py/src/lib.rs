@@ -63,6 +63,14 @@ fn guarded<T: Send>(py: Python<'_>, f: impl FnOnce() -> pmet_env::Result<T> + Se
         .map_err(to_py)
 }
 
+/// A scenario from JSON text when given, else by shipped name or path.
+fn scenario_from(name: &str, text: Option<&str>) -> pmet_env::Result<Scenario> {
+    match text {
+        Some(t) => Scenario::from_json(t, name),
+        None => Scenario::load(name),
+    }
+}
+
 fn json<T: serde::Serialize + ?Sized>(v: &T) -> String {
     serde_json::to_string(v).expect("serialisable")
 }
@@ -296,10 +304,7 @@ impl PyTask {
             .map_err(|e| InvalidArgumentError::new_err(format!("invalid env argument: {e}")))?;
         let (name, text) = (scenario.to_string(), scenario_json.map(str::to_string));
         let inner = guarded(py, move || {
-            let sc = match text {
-                Some(t) => Scenario::from_json(&t, &name)?,
-                None => Scenario::load(&name)?,
-            };
+            let sc = scenario_from(&name, text.as_deref())?;
             PushTask::new(sc, settings)
         })?;
         Ok(PyTask { inner })
@@ -475,10 +480,7 @@ impl PyBatch {
             .map_err(|e| InvalidArgumentError::new_err(format!("invalid env argument: {e}")))?;
         let (name, text) = (scenario.to_string(), scenario_json.map(str::to_string));
         let inner = guarded(py, move || {
-            let sc = match text {
-                Some(t) => Scenario::from_json(&t, &name)?,
-                None => Scenario::load(&name)?,
-            };
+            let sc = scenario_from(&name, text.as_deref())?;
             pmet_env::batch::BatchTask::new(sc, settings, num_envs, num_threads)
         })?;
         Ok(PyBatch { inner })
