@@ -466,9 +466,9 @@ impl Sim {
                 "no contact within {:.1} mm of travel from the line-up point",
                 search * 1e3
             );
-            self.robot_time +=
-                (p0 - self.rest).norm() / cfg.transit_speed + 2.0 * search / cfg.speed;
+            // transit, then the search travel out and back
             res.robot_time = (p0 - self.rest).norm() / cfg.transit_speed + 2.0 * search / cfg.speed;
+            self.robot_time += res.robot_time;
             self.pushes += 1;
             self.rest = p0;
             self.world.park_tip(p0);

@@ -465,9 +465,4 @@ impl World {
         }
         Ok(())
     }
-
-    /// Draw one standard-normal sensor noise sample.
-    pub fn sensor_normal(&mut self) -> f64 {
-        self.sensor_rng.normal()
-    }
 }
