@@ -169,10 +169,13 @@ fn cp(v: &[[f64; 2]]) -> Vec<V2> {
 }
 
 impl Sim {
-    fn sensor_view(&self) -> (Polygon, SensorConfig) {
+    /// What the proximity sensor looks at now: the outline at its pose, the sensor settings
+    /// and the outline's vertex radii (owned, so the sensor can borrow them while `self` moves).
+    fn sensor_view(&self) -> (Polygon, SensorConfig, Vec<f64>) {
         (
             self.world().outline_world(),
             self.scenario().sensors.clone(),
+            self.model().vertex_radius.clone(),
         )
     }
 
@@ -188,11 +191,10 @@ impl Sim {
     /// Side-to-side scan of the workspace with the sensor looking away from the robot (+y)
     /// until it sees the object. Returns the sensor position, its axis and the reading.
     pub fn scan(&mut self) -> Result<(V2, V2, f64)> {
-        let (outline, scfg) = self.sensor_view();
+        let (outline, scfg, vr) = self.sensor_view();
         let pc = self.scenario().perception.clone();
         let t = self.scenario().table.clone();
         let r_tip = self.world().tip_radius();
-        let vr = self.model().vertex_radius.clone();
         let sensor = Proximity::new(&scfg, &outline, &vr, r_tip);
         let axis = v2(0.0, 1.0);
         let (x0, x1) = (t.workspace_min[0] + r_tip, t.workspace_max[0] - r_tip);
@@ -233,10 +235,9 @@ impl Sim {
     /// A loop shorter than `min_path` (m) is not accepted as closed (a sensor that lost the
     /// surface and circled back).
     pub fn trace_contour(&mut self, s0: V2, a0: V2, min_path: f64) -> Result<Trace> {
-        let (outline, scfg) = self.sensor_view();
+        let (outline, scfg, vr) = self.sensor_view();
         let pc = self.scenario().perception.clone();
         let r_tip = self.world().tip_radius();
-        let vr = self.model().vertex_radius.clone();
         let sensor = Proximity::new(&scfg, &outline, &vr, r_tip);
         let mut rng = self.sensor_stream();
         let step = pc.reading_spacing;
@@ -428,8 +429,7 @@ impl Sim {
     fn approach(&mut self, mut s: V2, axis: V2) -> Option<V2> {
         let pc = self.scenario().perception.clone();
         let r_tip = self.world().tip_radius();
-        let (outline, scfg) = self.sensor_view();
-        let vr = self.model().vertex_radius.clone();
+        let (outline, scfg, vr) = self.sensor_view();
         let sensor = Proximity::new(&scfg, &outline, &vr, r_tip);
         let mut rng = self.sensor_stream();
         let mut found = None;
