@@ -138,7 +138,7 @@ impl World {
         // Speculative contacts within 0.2 mm, ten steps of travel at the push speed. rapier's
         // default (2 cm) makes the ball meet tens of 1 mm polyline segments per step; the
         // contact solver dominates the step cost (measured per 20 mm push on `peanut`: 2 cm →
-        // 36 us/tick, 2 mm → 11.7 us, 0.5 mm → 9.6 us, 0.2 mm → 7.0 us).
+        // 36 us/tick with 120 Hz contacts; at 480 Hz: 2 mm → 11.7 us, 0.5 mm → 9.6 us, 0.2 mm → 7.0 us).
         ip.normalized_prediction_distance = 0.0002;
 
         let start = sc.task.start_pose;
