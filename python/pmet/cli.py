@@ -153,6 +153,12 @@ def _eval(args: argparse.Namespace) -> int:
         manipulation_map(r["final_map"], r["final_control_points"], args.map_plot,
                          title=f"final map, {args.scenario}, trial {args.trials}")
         print(f"wrote {args.map_plot}")
+        m = r["final_map"]
+        x = m.push_points[:, 0]
+        rot = np.degrees(np.abs(m.q[:, 2]) * 1e-3)  # degrees per millimetre pushed
+        parts = [("x < -20 mm", x < -0.02), ("|x| < 20 mm", np.abs(x) < 0.02), ("x > 20 mm", x > 0.02)]
+        print("final map, mean |rotation| per mm pushed (model frame): "
+              + ", ".join(f"{name}: {rot[sel].mean():.3f} deg/mm" for name, sel in parts if sel.any()))
     return 0
 
 
