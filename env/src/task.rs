@@ -217,6 +217,24 @@ impl PushTask {
         }
     }
 
+    /// Bounds `(low, high)` of the vector observation (the `Box` of `observation_space`):
+    /// positions within ±0.5 m of the table origin, unit cos/sin, relative offsets within ±1 m,
+    /// the angle difference within ±π, the RMS error within [0, 1] m.
+    pub fn observation_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        use std::f64::consts::PI;
+        let mut high = vec![0.5, 0.5, 1.0, 1.0, 0.5, 0.5, 1.0, 1.0, 1.0, 1.0, PI, 1.0];
+        if self.settings.privileged {
+            high.extend([0.5, 0.5, 1.0, 1.0]);
+        }
+        let mut low: Vec<f64> = high.iter().map(|h| -h).collect();
+        low[11] = 0.0;
+        (low, high)
+    }
+
+    /// Bound of the goal vectors `[x, y, cos θ, sin θ]` (achieved and desired) of the goal
+    /// observation mode: `±GOAL_HIGH`.
+    pub const GOAL_HIGH: [f64; 4] = [0.5, 0.5, 1.0, 1.0];
+
     /// The scenario.
     pub fn scenario(&self) -> &Scenario {
         &self.scenario

@@ -32,6 +32,13 @@ create_exception!(
 );
 create_exception!(
     pmet._core,
+    ServerError,
+    PmetError,
+    "The environment server could not start or run (bind failure, invalid server setting), or a \
+     remote call failed on the server's side."
+);
+create_exception!(
+    pmet._core,
     SimulationError,
     PmetError,
     "The simulation failed (diverged or an internal error)."
@@ -46,6 +53,15 @@ fn to_py(e: CoreError) -> PyErr {
         }
         CoreError::InvalidArgument { .. } => InvalidArgumentError::new_err(msg),
         _ => SimulationError::new_err(msg),
+    }
+}
+
+/// Map a server error to its Python exception.
+fn server_to_py(e: pmet_server::ServerError) -> PyErr {
+    match e {
+        pmet_server::ServerError::Env(e) => to_py(e),
+        pmet_server::ServerError::Config(_) => InvalidArgumentError::new_err(e.to_string()),
+        other => ServerError::new_err(other.to_string()),
     }
 }
 
@@ -316,6 +332,11 @@ impl PyTask {
 
     fn point_bins(&self) -> usize {
         self.inner.point_bins()
+    }
+
+    /// (low, high) of the vector observation.
+    fn observation_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.inner.observation_bounds()
     }
 
     fn scenario_json(&self) -> String {
@@ -722,6 +743,24 @@ fn load_scenario(py: Python<'_>, name: &str) -> PyResult<String> {
     guarded(py, move || Scenario::load(&name).map(|s| s.to_json()))
 }
 
+/// Run the environment server (see `pmet serve`) until it is shut down; `config` is JSON of
+/// `ServerConfig` fields. Prints `pmet serve: listening on http://ADDR` once bound. The GIL is
+/// released while it runs.
+#[pyfunction]
+fn serve(py: Python<'_>, config: &str) -> PyResult<()> {
+    let cfg: pmet_server::ServerConfig = serde_json::from_str(config)
+        .map_err(|e| InvalidArgumentError::new_err(format!("invalid server setting: {e}")))?;
+    py.detach(|| {
+        catch_unwind(AssertUnwindSafe(|| {
+            pmet_server::serve_blocking(cfg, |addr| {
+                println!("pmet serve: listening on http://{addr}");
+            })
+        }))
+    })
+    .map_err(|_| ServerError::new_err("internal error (Rust panic) in the server"))?
+    .map_err(server_to_py)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
@@ -734,6 +773,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(fit_shape, m)?)?;
     m.add_function(wrap_pyfunction!(localize, m)?)?;
+    m.add_function(wrap_pyfunction!(serve, m)?)?;
     let py = m.py();
     m.add("PmetError", py.get_type::<PmetError>())?;
     m.add("ScenarioError", py.get_type::<ScenarioError>())?;
@@ -742,5 +782,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         py.get_type::<InvalidArgumentError>(),
     )?;
     m.add("SimulationError", py.get_type::<SimulationError>())?;
+    m.add("ServerError", py.get_type::<ServerError>())?;
     Ok(())
 }

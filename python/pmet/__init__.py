@@ -5,12 +5,14 @@ is unknown and uneven — simulated in Rust on rapier2d.
 - ``gymnasium.make("PMETPush-v0")``: the pushing task (:class:`pmet.envs.PMETPushEnv`).
 - :class:`pmet.Sim`: the table and the paper's push primitive (low-level API).
 - :mod:`pmet.perception`: shape acquisition and localization from the proximity cloud.
+- :class:`pmet.RemoteEnv`: the env in a pmet environment server (``pmet serve``).
 - :mod:`pmet.errors`: the exceptions.
 """
 
 from pmet import agents, errors, perception
 from pmet._core import __version__
 from pmet.sim import ForceSummary, PushResult, Sim, load_scenario, scenarios
+from pmet.remote import RemoteEnv
 
 
 def evaluate(*args, **kwargs):
@@ -29,4 +31,4 @@ def _register() -> None:
 
 _register()
 
-__all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario", "errors", "perception", "agents", "evaluate", "__version__"]
+__all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario", "errors", "perception", "agents", "evaluate", "RemoteEnv", "__version__"]

@@ -6,6 +6,8 @@
 - ``pmet demo``: a demonstration series of pushes on a scenario.
 - ``pmet bench``: physics cost and the small-push overshoot, printed as figures.
 - ``pmet perception``: shape and localization accuracy, noise degradation, cost.
+- ``pmet serve``: the HTTP/JSON environment server (gym-http-api v1 compatible).
+- ``pmet bench-server``: its load benchmark against in-process stepping.
 - ``pmet scenarios`` / ``pmet scenario NAME``: list the shipped scenarios / print one in full.
 """
 
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -178,6 +181,18 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _serve(args: argparse.Namespace) -> int:
+    cfg = {"host": args.host, "port": args.port, "token": args.token or None, "max_envs": args.max_envs,
+           "idle_timeout_s": args.idle_timeout, "request_timeout_s": args.request_timeout,
+           "body_limit_bytes": args.body_limit, "workers": args.workers, "log_requests": args.log}
+    try:
+        pmet._core.serve(json.dumps(cfg))
+    except KeyboardInterrupt:
+        pass
+    print("pmet serve: stopped", flush=True)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="pmet", description="PMET pushing-table simulator")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -209,6 +224,22 @@ def main(argv=None) -> int:
     pe = sub.add_parser("perception", help="shape and localization accuracy and cost")
     pe.add_argument("--seeds", type=int, default=20)
     pe.add_argument("--poses", type=int, default=200)
+    sv = sub.add_parser("serve", help="run the HTTP/JSON environment server (gym-http-api v1 compatible)")
+    sv.add_argument("--host", default="127.0.0.1", help="bind address (default loopback; others need --token)")
+    sv.add_argument("--port", type=int, default=5000, help="TCP port (0: a free one; the address is printed)")
+    sv.add_argument("--token", default=os.environ.get("PMET_TOKEN"),
+                    help="bearer token required of every request (default: $PMET_TOKEN)")
+    sv.add_argument("--max-envs", type=int, default=64, help="live instance limit")
+    sv.add_argument("--idle-timeout", type=float, default=600.0, help="close instances idle this long, s")
+    sv.add_argument("--request-timeout", type=float, default=60.0, help="per-request time limit, s")
+    sv.add_argument("--body-limit", type=int, default=1 << 20, help="request body limit, bytes")
+    sv.add_argument("--workers", type=int, default=0, help="env computations at once (0: the number of cores)")
+    sv.add_argument("--log", action="store_true", help="log every request to stderr")
+    bs = sub.add_parser("bench-server", help="load benchmark of the server against in-process stepping")
+    bs.add_argument("--clients", type=int, default=32)
+    bs.add_argument("--steps", type=int, default=200)
+    bs.add_argument("--seed", type=int, default=0)
+    bs.add_argument("--url", help="an already running server (default: start one)")
     sub.add_parser("scenarios", help="list the shipped scenarios")
     s = sub.add_parser("scenario", help="print a scenario with every default written out")
     s.add_argument("name")
@@ -226,6 +257,12 @@ def main(argv=None) -> int:
             from pmet.bench_perception import main as perception_main
 
             return perception_main(args.seeds, args.poses)
+        if args.cmd == "serve":
+            return _serve(args)
+        if args.cmd == "bench-server":
+            from pmet.bench_server import main as bench_server_main
+
+            return bench_server_main(args.clients, args.steps, args.seed, args.url, os.environ.get("PMET_TOKEN"))
         if args.cmd == "scenarios":
             for name in pmet.scenarios():
                 print(f"{name:22} {pmet.load_scenario(name)['description']}")

@@ -162,11 +162,7 @@ class PMETPushEnv(gym.Env):
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
         n = self._task.obs_len()
-        # bounds: positions within ±0.5 m of the table origin, unit cos/sin, relative offsets
-        # within ±1 m, the angle difference within ±π, the RMS error within [0, 1] m
-        high = np.array([0.5, 0.5, 1, 1, 0.5, 0.5, 1, 1, 1, 1, np.pi, 1] + [0.5, 0.5, 1, 1] * (n == 16), np.float32)
-        low = -high
-        low[11] = 0.0
+        low, high = (np.array(b, np.float32) for b in self._task.observation_bounds())
         vec = spaces.Box(low, high, (n,), np.float32)
         if obs_mode == "goal":
             gh = np.array([0.5, 0.5, 1, 1], np.float32)
@@ -192,8 +188,8 @@ class PMETPushEnv(gym.Env):
         return {"observation": o32, "achieved_goal": achieved, "desired_goal": desired}
 
     @staticmethod
-    def _info(text: str) -> Dict[str, Any]:
-        info = json.loads(text)
+    def _info(text) -> Dict[str, Any]:
+        info = json.loads(text) if isinstance(text, str) else dict(text)
         for k in ("true_pose", "estimated_pose", "goal"):
             p = info[k]
             info[k] = np.array([p["x"], p["y"], p["theta"]])

@@ -1,0 +1,418 @@
+//! One env instance of the server: `PMETPush-v0` with Gymnasium's `TimeLimit`, on the same
+//! Rust task as the Python front, so a seeded run gives the same bits here and there.
+
+use crate::error::ServerError;
+use pmet_env::task::{Action, ActionMode, PushTask, ResetOptions, RewardMode, TaskSettings};
+use pmet_env::{Pose, Scenario};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+use serde_json::{json, Map, Value};
+
+/// The env ids this server makes (`pmet:PMETPush-v0` is the same env, as in `gymnasium.make`).
+pub const ENV_IDS: [&str; 2] = ["PMETPush-v0", "pmet:PMETPush-v0"];
+
+/// Observation layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ObsMode {
+    /// The flat vector (`Box`).
+    #[default]
+    Vector,
+    /// `Dict(observation, achieved_goal, desired_goal)` for goal-conditioned learners.
+    Goal,
+}
+
+fn default_scenario() -> Value {
+    Value::String("peanut".into())
+}
+fn default_steps() -> Option<u32> {
+    Some(50)
+}
+fn default_side() -> u32 {
+    480
+}
+
+/// The env kwargs of a create request: the keyword arguments of
+/// `gymnasium.make("PMETPush-v0", ...)` that make sense remotely.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvKwargs {
+    /// A shipped scenario name, or a whole scenario as a JSON object. Default `peanut`. (Paths
+    /// are not accepted: a remote caller may not make the server read files.)
+    #[serde(default = "default_scenario")]
+    pub scenario: Value,
+    /// `continuous` (default) or `discrete`.
+    #[serde(default)]
+    pub action_mode: Option<ActionMode>,
+    /// `vector` (default) or `goal`.
+    #[serde(default)]
+    pub obs_mode: ObsMode,
+    /// `sparse` (default) or `dense`.
+    #[serde(default)]
+    pub reward_mode: Option<RewardMode>,
+    /// Append ground truth to the observation. Default false.
+    #[serde(default)]
+    pub privileged: bool,
+    /// Push-point bins of the discrete action. Default: the outline's perimeter over 3 mm.
+    #[serde(default)]
+    pub point_bins: Option<usize>,
+    /// `TimeLimit` of the episode in pushes; `null` for none. Default 50 (as registered).
+    #[serde(default = "default_steps")]
+    pub max_episode_steps: Option<u32>,
+    /// `None` or `"rgb_array"`; rendering is always available from the render route.
+    #[serde(default)]
+    pub render_mode: Option<String>,
+    /// Render width, px. Default 480.
+    #[serde(default = "default_side")]
+    pub width: u32,
+    /// Render height, px. Default 480.
+    #[serde(default = "default_side")]
+    pub height: u32,
+}
+
+impl Default for EnvKwargs {
+    fn default() -> Self {
+        serde_json::from_value(json!({})).expect("defaults")
+    }
+}
+
+/// Parse JSON `text` as `T`, naming the offending field in the error.
+pub fn parse<T: serde::de::DeserializeOwned>(text: &[u8], what: &str) -> Result<T, ServerError> {
+    let de = &mut serde_json::Deserializer::from_slice(text);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        if inner.is_syntax() || inner.is_eof() {
+            ServerError::BadRequest(format!("malformed JSON in the {what} body: {inner}"))
+        } else {
+            ServerError::BadRequest(format!("invalid {what} body: field `{path}`: {inner}"))
+        }
+    })
+}
+
+/// Body of `POST /v1/envs/`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CreateRequest {
+    /// `PMETPush-v0`.
+    pub env_id: String,
+    /// Seed of the first reset (and of `action_space/sample`), unless a reset gives one.
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Env kwargs.
+    #[serde(default)]
+    pub kwargs: Option<EnvKwargs>,
+}
+
+/// `options` of a reset.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResetOptionsBody {
+    /// Start a new trial.
+    #[serde(default)]
+    pub new_trial: bool,
+    /// Goal pose of M `[x, y, theta]`.
+    #[serde(default)]
+    pub goal: Option<[f64; 3]>,
+    /// Start pose of the object `[x, y, theta]` (implies a new trial).
+    #[serde(default)]
+    pub start_pose: Option<[f64; 3]>,
+}
+
+/// Body of `POST /v1/envs/{id}/reset/` (may be empty or `null`).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResetRequest {
+    /// Seed: a new trial, deterministically.
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Reset options.
+    #[serde(default)]
+    pub options: Option<ResetOptionsBody>,
+}
+
+/// Body of `POST /v1/envs/{id}/step/`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StepRequest {
+    /// The action: two numbers (`[position, length]` in [-1, 1], continuous) or two integers
+    /// (`[point bin, length bin]`, discrete).
+    pub action: Value,
+    /// Accepted for gym-http-api clients; the server never opens a window (use the render
+    /// route).
+    #[serde(default)]
+    pub render: Option<bool>,
+}
+
+/// One env instance.
+pub struct EnvInstance {
+    /// The env id it was created with.
+    pub env_id: String,
+    task: PushTask,
+    kwargs: EnvKwargs,
+    action_mode: ActionMode,
+    pending_seed: Option<u64>,
+    started: bool,
+    elapsed: u32,
+    rng: ChaCha8Rng,
+}
+
+impl EnvInstance {
+    /// Make an instance from a create request. `entropy` seeds what the request leaves
+    /// unseeded.
+    pub fn create(req: CreateRequest, entropy: u64) -> Result<EnvInstance, ServerError> {
+        if !ENV_IDS.contains(&req.env_id.as_str()) {
+            return Err(ServerError::BadRequest(format!(
+                "unknown env_id {:?}: this server makes PMETPush-v0",
+                req.env_id
+            )));
+        }
+        let kwargs = req.kwargs.unwrap_or_default();
+        if let Some(m) = kwargs.render_mode.as_deref() {
+            if m != "rgb_array" {
+                return Err(ServerError::BadRequest(format!(
+                    "invalid env kwarg `render_mode` = {m:?}: must be null or \"rgb_array\" \
+                     (a server opens no window)"
+                )));
+            }
+        }
+        let scenario = match &kwargs.scenario {
+            Value::String(name) => {
+                if !Scenario::shipped_names().contains(&name.as_str()) {
+                    return Err(ServerError::BadRequest(format!(
+                        "invalid env kwarg `scenario` = {name:?}: not a shipped scenario ({}); \
+                         send a whole scenario as a JSON object instead (paths are not read)",
+                        Scenario::shipped_names().join(", ")
+                    )));
+                }
+                Scenario::load(name)?
+            }
+            Value::Object(_) => {
+                let origin = kwargs.scenario.get("name").and_then(Value::as_str).unwrap_or("<inline>");
+                Scenario::from_json(&kwargs.scenario.to_string(), origin)?
+            }
+            other => {
+                return Err(ServerError::BadRequest(format!(
+                    "invalid env kwarg `scenario` = {other}: a shipped name or a scenario object"
+                )))
+            }
+        };
+        let action_mode = kwargs.action_mode.unwrap_or(ActionMode::Continuous);
+        let settings = TaskSettings {
+            action_mode,
+            reward_mode: kwargs.reward_mode.unwrap_or(RewardMode::Sparse),
+            privileged: kwargs.privileged,
+            point_bins: kwargs.point_bins,
+        };
+        let task = PushTask::new(scenario, settings)?;
+        let seed = req.seed.unwrap_or(entropy);
+        Ok(EnvInstance {
+            env_id: req.env_id,
+            task,
+            kwargs,
+            action_mode,
+            pending_seed: req.seed,
+            started: false,
+            elapsed: 0,
+            // the sampling stream is separate from the env's own streams
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5A3F_1E00_0000),
+        })
+    }
+
+    /// Render size (width, height) from the kwargs.
+    pub fn render_size(&self) -> (u32, u32) {
+        (self.kwargs.width, self.kwargs.height)
+    }
+
+    /// The task (for rendering).
+    pub fn task(&self) -> &PushTask {
+        &self.task
+    }
+
+    fn obs(&self, o: &[f64]) -> Value {
+        match self.kwargs.obs_mode {
+            ObsMode::Vector => json!(o),
+            ObsMode::Goal => json!({
+                "observation": o,
+                "achieved_goal": &o[0..4],
+                "desired_goal": &o[4..8],
+            }),
+        }
+    }
+
+    /// Reset: `{"observation", "info"}`.
+    pub fn reset(&mut self, req: ResetRequest, entropy: u64) -> Result<Value, ServerError> {
+        let o = req.options.unwrap_or_default();
+        let pose = |p: Option<[f64; 3]>| p.map(|p| Pose::new(p[0], p[1], p[2]));
+        let opts = ResetOptions {
+            new_trial: o.new_trial,
+            goal: pose(o.goal),
+            start_pose: pose(o.start_pose),
+        };
+        // as the Python env: the first reset without a seed seeds a new trial
+        let seed = req
+            .seed
+            .or_else(|| self.pending_seed.take())
+            .or(if self.started { None } else { Some(entropy) });
+        let (obs, info) = self.task.reset(seed, &opts)?;
+        self.pending_seed = None;
+        self.started = true;
+        self.elapsed = 0;
+        Ok(json!({"observation": self.obs(&obs), "info": info}))
+    }
+
+    fn action(&self, a: &Value) -> Result<Action, ServerError> {
+        let bad = |why: &str| {
+            ServerError::Env(pmet_env::PmetError::InvalidArgument {
+                field: "action".into(),
+                value: a.to_string(),
+                reason: why.into(),
+            })
+        };
+        let items = a
+            .as_array()
+            .filter(|v| v.len() == 2)
+            .ok_or_else(|| bad("expected an array of two numbers"))?;
+        let nums: Vec<f64> = items
+            .iter()
+            .map(|v| v.as_f64().ok_or_else(|| bad("expected an array of two numbers")))
+            .collect::<Result<_, _>>()?;
+        Ok(match self.action_mode {
+            ActionMode::Continuous => Action::Continuous([nums[0], nums[1]]),
+            ActionMode::Discrete => {
+                if nums.iter().any(|v| v.fract() != 0.0 || v.abs() > 1e15) {
+                    return Err(bad("discrete actions are integers"));
+                }
+                Action::Discrete([nums[0] as i64, nums[1] as i64])
+            }
+        })
+    }
+
+    /// Step: `{"observation", "reward", "terminated", "truncated", "done", "info"}` (`done` =
+    /// terminated or truncated, for gym-http-api clients).
+    pub fn step(&mut self, req: &StepRequest) -> Result<Value, ServerError> {
+        if !self.started {
+            return Err(ServerError::Env(pmet_env::PmetError::InvalidArgument {
+                field: "step".into(),
+                value: "before reset".into(),
+                reason: "call reset first (POST /v1/envs/{id}/reset/)".into(),
+            }));
+        }
+        let action = self.action(&req.action)?;
+        let (obs, mut reward, terminated, info) = self.task.step(&action)?;
+        if self.kwargs.obs_mode == ObsMode::Goal {
+            // as the Python env: the reward of the float32 goals
+            let f = |s: &[f64]| [0, 1, 2, 3].map(|i| s[i] as f32 as f64);
+            reward = self.task.goal_reward(f(&obs[0..4]), f(&obs[4..8]));
+        }
+        self.elapsed += 1;
+        let truncated = self.kwargs.max_episode_steps.is_some_and(|m| self.elapsed >= m);
+        Ok(json!({
+            "observation": self.obs(&obs),
+            "reward": reward,
+            "terminated": terminated,
+            "truncated": truncated,
+            "done": terminated || truncated,
+            "info": info,
+        }))
+    }
+
+    /// Goal rewards of (N, 4) achieved and desired goals: `{"reward": [...]}`.
+    pub fn compute_reward(&self, achieved: &[[f64; 4]], desired: &[[f64; 4]]) -> Result<Value, ServerError> {
+        if achieved.len() != desired.len() {
+            return Err(ServerError::BadRequest(format!(
+                "`achieved_goal` has {} rows and `desired_goal` {}: they must match",
+                achieved.len(),
+                desired.len()
+            )));
+        }
+        if self.task.model().is_none() {
+            return Err(ServerError::BadRequest(
+                "compute_reward needs the acquired model: reset first".into(),
+            ));
+        }
+        let r: Vec<f64> = achieved
+            .iter()
+            .zip(desired)
+            .map(|(a, d)| self.task.goal_reward(*a, *d))
+            .collect();
+        Ok(json!({ "reward": r }))
+    }
+
+    /// The action space as gym-http-api space JSON.
+    pub fn action_space(&self) -> Value {
+        match self.action_mode {
+            ActionMode::Continuous => boxed(&[-1.0, -1.0], &[1.0, 1.0]),
+            ActionMode::Discrete => json!({
+                "name": "MultiDiscrete",
+                "nvec": [self.task.point_bins(), pmet_env::task::LENGTH_BINS],
+                "shape": [2],
+                "dtype": "int64",
+            }),
+        }
+    }
+
+    /// The observation space as gym-http-api space JSON (`Dict` in the goal mode).
+    pub fn observation_space(&self) -> Value {
+        let (lo, hi) = self.task.observation_bounds();
+        let vec = boxed(&lo, &hi);
+        match self.kwargs.obs_mode {
+            ObsMode::Vector => vec,
+            ObsMode::Goal => {
+                let h = PushTask::GOAL_HIGH;
+                let l = h.map(|v| -v);
+                let g = boxed(&l, &h);
+                let mut spaces = Map::new();
+                // gymnasium's Dict sorts its keys
+                spaces.insert("achieved_goal".into(), g.clone());
+                spaces.insert("desired_goal".into(), g);
+                spaces.insert("observation".into(), vec);
+                json!({"name": "Dict", "spaces": spaces})
+            }
+        }
+    }
+
+    /// A random action (uniform, from the instance's own sampling stream).
+    pub fn sample(&mut self) -> Value {
+        match self.action_mode {
+            ActionMode::Continuous => {
+                let a: [f64; 2] = [0, 1].map(|_| (self.rng.random::<f32>() * 2.0 - 1.0) as f64);
+                json!(a)
+            }
+            ActionMode::Discrete => {
+                let p = self.rng.random_range(0..self.task.point_bins() as i64);
+                let l = self.rng.random_range(0..pmet_env::task::LENGTH_BINS as i64);
+                json!([p, l])
+            }
+        }
+    }
+
+    /// Whether `x` (JSON `[a, b]`, or `a,b`) is in the action space.
+    pub fn contains(&self, x: &str) -> bool {
+        let nums: Option<Vec<f64>> = serde_json::from_str::<Vec<f64>>(x).ok().or_else(|| {
+            x.trim_matches(|c| c == '[' || c == ']')
+                .split(',')
+                .map(|s| s.trim().parse::<f64>().ok())
+                .collect()
+        });
+        let Some(v) = nums.filter(|v| v.len() == 2) else {
+            return false;
+        };
+        match self.action_mode {
+            ActionMode::Continuous => v.iter().all(|a| a.is_finite() && a.abs() <= 1.0),
+            ActionMode::Discrete => {
+                let n = [self.task.point_bins() as f64, pmet_env::task::LENGTH_BINS as f64];
+                v.iter()
+                    .zip(n)
+                    .all(|(a, n)| a.fract() == 0.0 && *a >= 0.0 && *a < n)
+            }
+        }
+    }
+}
+
+fn boxed(lo: &[f64], hi: &[f64]) -> Value {
+    // bounds are those of the float32 Box the Python env builds
+    let f = |v: &[f64]| v.iter().map(|x| *x as f32 as f64).collect::<Vec<_>>();
+    json!({"name": "Box", "shape": [lo.len()], "low": f(lo), "high": f(hi), "dtype": "float32"})
+}

@@ -1,0 +1,600 @@
+//! Routes, state, auth, limits and the JSON error mapping.
+
+use crate::config::ServerConfig;
+use crate::error::ServerError;
+use crate::instance::{parse, CreateRequest, EnvInstance, ResetRequest, StepRequest};
+use axum::body::Bytes;
+use axum::extract::{DefaultBodyLimit, Path, Query, Request, State};
+use axum::http::{header, HeaderValue, Method, StatusCode};
+use axum::middleware::{self, Next};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post, MethodRouter};
+use axum::{Json, Router};
+use rayon::prelude::*;
+use serde::Deserialize;
+use serde_json::{json, Map, Value};
+use std::collections::hash_map::RandomState;
+use std::collections::{HashMap, HashSet};
+use std::hash::BuildHasher;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use subtle::ConstantTimeEq;
+use tokio::sync::{Notify, Semaphore};
+
+const OPENAPI: &str = include_str!("openapi.json");
+
+/// One live instance: the env behind a lock, and when it was last used.
+struct Slot {
+    env_id: String,
+    env: Mutex<EnvInstance>,
+    last_used_ms: AtomicU64,
+}
+
+/// The server's shared state.
+pub struct AppState {
+    cfg: ServerConfig,
+    envs: Mutex<HashMap<String, Arc<Slot>>>,
+    gate: Arc<Semaphore>,
+    started: Instant,
+    ids: RandomState,
+    counter: AtomicU64,
+    stop: Notify,
+}
+
+type Res = Result<Response, ServerError>;
+
+fn ok(v: Value) -> Res {
+    Ok(Json(v).into_response())
+}
+
+impl AppState {
+    /// Fresh state for `cfg`.
+    pub fn new(cfg: ServerConfig) -> AppState {
+        AppState {
+            gate: Arc::new(Semaphore::new(cfg.worker_count())),
+            cfg,
+            envs: Mutex::new(HashMap::new()),
+            started: Instant::now(),
+            ids: RandomState::new(),
+            counter: AtomicU64::new(0),
+            stop: Notify::new(),
+        }
+    }
+
+    /// Number of live instances.
+    pub fn len(&self) -> usize {
+        self.lock_envs().len()
+    }
+
+    /// No live instances.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn lock_envs(&self) -> std::sync::MutexGuard<'_, HashMap<String, Arc<Slot>>> {
+        // the map is only ever touched by short non-panicking sections
+        self.envs.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    fn now_ms(&self) -> u64 {
+        self.started.elapsed().as_millis() as u64
+    }
+
+    /// A fresh random u64 (instance ids, unseeded seeds).
+    fn entropy(&self) -> u64 {
+        self.ids
+            .hash_one(self.counter.fetch_add(1, Ordering::Relaxed))
+    }
+
+    fn slot(&self, id: &str) -> Result<Arc<Slot>, ServerError> {
+        let s = self
+            .lock_envs()
+            .get(id)
+            .cloned()
+            .ok_or_else(|| ServerError::UnknownInstance(id.to_string()))?;
+        s.last_used_ms.store(self.now_ms(), Ordering::Relaxed);
+        Ok(s)
+    }
+
+    /// Run `f` on a blocking thread under the worker gate, turning a panic into an error.
+    async fn blocking<T: Send + 'static>(
+        &self,
+        f: impl FnOnce() -> Result<T, ServerError> + Send + 'static,
+    ) -> Result<T, ServerError> {
+        let permit = self
+            .gate
+            .clone()
+            .acquire_owned()
+            .await
+            .map_err(|_| ServerError::Internal("worker gate closed".into()))?;
+        tokio::task::spawn_blocking(move || {
+            let _permit = permit; // held until the computation ends, even if the client left
+            catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|p| {
+                let what = p
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_default();
+                Err(ServerError::Internal(format!("panic in an env computation: {what}")))
+            })
+        })
+        .await
+        .map_err(|e| ServerError::Internal(format!("worker lost: {e}")))?
+    }
+
+    /// Run `f` on instance `id`; an internal fault closes the instance (its state is unknown).
+    async fn with_env<T: Send + 'static>(
+        self: &Arc<Self>,
+        id: &str,
+        f: impl FnOnce(&mut EnvInstance) -> Result<T, ServerError> + Send + 'static,
+    ) -> Result<T, ServerError> {
+        let slot = self.slot(id)?;
+        let s2 = slot.clone();
+        let r = self
+            .blocking(move || {
+                let mut g = s2.env.lock().map_err(|_| {
+                    ServerError::Internal("the instance was poisoned by an earlier fault".into())
+                })?;
+                f(&mut g)
+            })
+            .await;
+        if matches!(r, Err(ServerError::Internal(_))) {
+            self.lock_envs().remove(id);
+        }
+        r
+    }
+
+    /// Close every instance idle longer than the idle timeout (and not in use).
+    fn expire(&self) -> usize {
+        let limit = (self.cfg.idle_timeout_s * 1e3) as u64;
+        let now = self.now_ms();
+        let mut envs = self.lock_envs();
+        let before = envs.len();
+        envs.retain(|_, s| {
+            let idle = now.saturating_sub(s.last_used_ms.load(Ordering::Relaxed));
+            idle <= limit || s.env.try_lock().is_err()
+        });
+        before - envs.len()
+    }
+
+    /// Start the idle-expiry sweeper (on the current tokio runtime).
+    pub fn spawn_expiry(self: &Arc<Self>) {
+        let weak = Arc::downgrade(self);
+        let period = Duration::from_secs_f64((self.cfg.idle_timeout_s / 4.0).clamp(0.05, 10.0));
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(period);
+            loop {
+                tick.tick().await;
+                let Some(st) = weak.upgrade() else { break };
+                let n = st.expire();
+                if n > 0 && st.cfg.log_requests {
+                    eprintln!("pmet serve: closed {n} idle instance(s)");
+                }
+            }
+        });
+    }
+
+    /// Resolves when a shutdown was requested (route, Ctrl-C or SIGTERM).
+    pub async fn shutdown_signal(&self) {
+        let ctrl_c = async {
+            let _ = tokio::signal::ctrl_c().await;
+        };
+        #[cfg(unix)]
+        let term = async {
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(mut s) => {
+                    s.recv().await;
+                }
+                Err(_) => std::future::pending::<()>().await,
+            }
+        };
+        #[cfg(not(unix))]
+        let term = std::future::pending::<()>();
+        tokio::select! {
+            _ = self.stop.notified() => {}
+            _ = ctrl_c => {}
+            _ = term => {}
+        }
+    }
+}
+
+// -- handlers ------------------------------------------------------------------------------
+
+/// A body that may be empty or `null` (gym-http-api clients send `null`).
+fn optional_body<T: serde::de::DeserializeOwned + Default>(b: &[u8], what: &str) -> Result<T, ServerError> {
+    let t = std::str::from_utf8(b).map(str::trim).unwrap_or("x");
+    if t.is_empty() || t == "null" {
+        Ok(T::default())
+    } else {
+        parse(b, what)
+    }
+}
+
+async fn create(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
+    let req: CreateRequest = parse(&body, "create")?;
+    let max = st.cfg.max_envs;
+    if st.len() >= max {
+        return Err(ServerError::TooManyInstances(max));
+    }
+    let entropy = st.entropy();
+    let env = st.blocking(move || EnvInstance::create(req, entropy)).await?;
+    let mut envs = st.lock_envs();
+    if envs.len() >= max {
+        return Err(ServerError::TooManyInstances(max));
+    }
+    let id = loop {
+        let id = format!("{:08x}", st.entropy() as u32);
+        if !envs.contains_key(&id) {
+            break id;
+        }
+    };
+    envs.insert(
+        id.clone(),
+        Arc::new(Slot {
+            env_id: env.env_id.clone(),
+            env: Mutex::new(env),
+            last_used_ms: AtomicU64::new(st.now_ms()),
+        }),
+    );
+    drop(envs);
+    ok(json!({ "instance_id": id }))
+}
+
+async fn list(State(st): State<Arc<AppState>>) -> Res {
+    let envs = st.lock_envs();
+    let all: Map<String, Value> = envs
+        .iter()
+        .map(|(k, s)| (k.clone(), Value::String(s.env_id.clone())))
+        .collect();
+    ok(json!({ "all_envs": all }))
+}
+
+async fn reset(State(st): State<Arc<AppState>>, Path(id): Path<String>, body: Bytes) -> Res {
+    let req: ResetRequest = optional_body(&body, "reset")?;
+    let entropy = st.entropy();
+    ok(st.with_env(&id, move |e| e.reset(req, entropy)).await?)
+}
+
+async fn step(State(st): State<Arc<AppState>>, Path(id): Path<String>, body: Bytes) -> Res {
+    let req: StepRequest = parse(&body, "step")?;
+    ok(st.with_env(&id, move |e| e.step(&req)).await?)
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RewardRequest {
+    achieved_goal: Vec<[f64; 4]>,
+    desired_goal: Vec<[f64; 4]>,
+}
+
+async fn compute_reward(State(st): State<Arc<AppState>>, Path(id): Path<String>, body: Bytes) -> Res {
+    let req: RewardRequest = parse(&body, "compute_reward")?;
+    ok(st
+        .with_env(&id, move |e| e.compute_reward(&req.achieved_goal, &req.desired_goal))
+        .await?)
+}
+
+async fn action_space(State(st): State<Arc<AppState>>, Path(id): Path<String>) -> Res {
+    ok(json!({ "info": st.with_env(&id, |e| Ok(e.action_space())).await? }))
+}
+
+async fn observation_space(State(st): State<Arc<AppState>>, Path(id): Path<String>) -> Res {
+    ok(json!({ "info": st.with_env(&id, |e| Ok(e.observation_space())).await? }))
+}
+
+async fn sample(State(st): State<Arc<AppState>>, Path(id): Path<String>) -> Res {
+    ok(json!({ "action": st.with_env(&id, |e| Ok(e.sample())).await? }))
+}
+
+async fn contains(State(st): State<Arc<AppState>>, Path((id, x)): Path<(String, String)>) -> Res {
+    ok(json!({ "member": st.with_env(&id, move |e| Ok(e.contains(&x))).await? }))
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RenderQuery {
+    width: Option<u32>,
+    height: Option<u32>,
+    format: Option<String>,
+}
+
+async fn render(
+    State(st): State<Arc<AppState>>,
+    Path(id): Path<String>,
+    Query(q): Query<RenderQuery>,
+) -> Res {
+    let raw = match q.format.as_deref() {
+        None | Some("png") => false,
+        Some("raw") => true,
+        Some(f) => {
+            return Err(ServerError::BadRequest(format!(
+                "invalid query `format` = {f:?}: png (default) or raw"
+            )))
+        }
+    };
+    let (bytes, w, h) = st
+        .with_env(&id, move |e| {
+            let (dw, dh) = e.render_size();
+            let (w, h) = (q.width.unwrap_or(dw), q.height.unwrap_or(dh));
+            if !(16..=4096).contains(&w) || !(16..=4096).contains(&h) {
+                return Err(ServerError::BadRequest(format!(
+                    "invalid render size {w}×{h}: width and height must be 16..4096"
+                )));
+            }
+            let b = if raw {
+                pmet_env::render::render(e.task(), w, h)
+            } else {
+                pmet_env::render::render_png(e.task(), w, h).map_err(ServerError::Internal)?
+            };
+            Ok((b, w, h))
+        })
+        .await?;
+    let ct = if raw { "application/octet-stream" } else { "image/png" };
+    Ok((
+        [
+            (header::CONTENT_TYPE, HeaderValue::from_static(ct)),
+            (header::HeaderName::from_static("x-width"), HeaderValue::from(w)),
+            (header::HeaderName::from_static("x-height"), HeaderValue::from(h)),
+        ],
+        bytes,
+    )
+        .into_response())
+}
+
+async fn close(State(st): State<Arc<AppState>>, Path(id): Path<String>) -> Res {
+    st.lock_envs()
+        .remove(&id)
+        .ok_or(ServerError::UnknownInstance(id))?;
+    Ok(StatusCode::NO_CONTENT.into_response())
+}
+
+async fn monitor(Path(_id): Path<String>) -> Res {
+    Err(ServerError::NoRoute(
+        "the gym-http-api monitor routes are not supported (Gymnasium removed the Monitor); \
+         record episodes on the client"
+            .into(),
+    ))
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BatchStepItem {
+    instance_id: String,
+    action: Value,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BatchStep {
+    steps: Vec<BatchStepItem>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BatchResetItem {
+    instance_id: String,
+    #[serde(default)]
+    seed: Option<u64>,
+    #[serde(default)]
+    options: Option<crate::instance::ResetOptionsBody>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BatchReset {
+    resets: Vec<BatchResetItem>,
+}
+
+impl AppState {
+    /// Resolve the slots of a batch (all ids live, none twice).
+    fn batch_slots<'a>(&self, ids: impl Iterator<Item = &'a str>) -> Result<Vec<Arc<Slot>>, ServerError> {
+        let mut seen = HashSet::new();
+        let mut out = Vec::new();
+        for id in ids {
+            if !seen.insert(id) {
+                return Err(ServerError::BadRequest(format!(
+                    "instance_id {id:?} appears twice in one batch"
+                )));
+            }
+            out.push(self.slot(id)?);
+        }
+        if out.len() > self.cfg.max_batch {
+            return Err(ServerError::BadRequest(format!(
+                "batch of {} instances exceeds max_batch = {}",
+                out.len(),
+                self.cfg.max_batch
+            )));
+        }
+        Ok(out)
+    }
+}
+
+/// Per-item result of a batch: the single-instance response, or `{"error": {...}}`.
+fn item_result(r: Result<Value, ServerError>) -> Value {
+    r.unwrap_or_else(|e| json!({ "error": e.body() }))
+}
+
+fn run_batch<T: Send>(
+    slots: Vec<Arc<Slot>>,
+    items: Vec<T>,
+    f: impl Fn(&mut EnvInstance, T) -> Result<Value, ServerError> + Sync,
+) -> Vec<Value> {
+    slots
+        .into_par_iter()
+        .zip(items)
+        .map(|(s, it)| {
+            let r = match s.env.lock() {
+                Ok(mut g) => catch_unwind(AssertUnwindSafe(|| f(&mut g, it))).unwrap_or_else(|_| {
+                    Err(ServerError::Internal("panic in an env computation".into()))
+                }),
+                Err(_) => Err(ServerError::Internal("the instance was poisoned".into())),
+            };
+            item_result(r)
+        })
+        .collect()
+}
+
+async fn batch_step(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
+    let req: BatchStep = parse(&body, "batch step")?;
+    let slots = st.batch_slots(req.steps.iter().map(|s| s.instance_id.as_str()))?;
+    let items: Vec<StepRequest> = req
+        .steps
+        .into_iter()
+        .map(|s| StepRequest { action: s.action, render: None })
+        .collect();
+    let results = st
+        .blocking(move || Ok(run_batch(slots, items, |e, r| e.step(&r))))
+        .await?;
+    ok(json!({ "results": results }))
+}
+
+async fn batch_reset(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
+    let req: BatchReset = parse(&body, "batch reset")?;
+    let slots = st.batch_slots(req.resets.iter().map(|s| s.instance_id.as_str()))?;
+    let items: Vec<(ResetRequest, u64)> = req
+        .resets
+        .into_iter()
+        .map(|r| (ResetRequest { seed: r.seed, options: r.options }, st.entropy()))
+        .collect();
+    let results = st
+        .blocking(move || Ok(run_batch(slots, items, |e, (r, ent)| e.reset(r, ent))))
+        .await?;
+    ok(json!({ "results": results }))
+}
+
+async fn shutdown(State(st): State<Arc<AppState>>) -> Res {
+    st.stop.notify_one();
+    ok(json!({ "message": "Server shutting down" }))
+}
+
+async fn health(State(st): State<Arc<AppState>>) -> Res {
+    ok(json!({
+        "status": "ok",
+        "version": env!("CARGO_PKG_VERSION"),
+        "instances": st.len(),
+        "max_envs": st.cfg.max_envs,
+        "workers": st.cfg.worker_count(),
+    }))
+}
+
+async fn openapi() -> Response {
+    ([(header::CONTENT_TYPE, "application/json")], OPENAPI).into_response()
+}
+
+async fn no_route(method: Method, uri: axum::http::Uri) -> ServerError {
+    ServerError::NoRoute(format!(
+        "no route {method} {}; the routes are listed at GET /v1/openapi.json",
+        uri.path()
+    ))
+}
+
+// -- middleware ----------------------------------------------------------------------------
+
+/// Bearer-token check (constant-time), when a token is configured.
+async fn auth(State(st): State<Arc<AppState>>, req: Request, next: Next) -> Response {
+    if let Some(token) = st.cfg.token.as_deref() {
+        let given = req
+            .headers()
+            .get(header::AUTHORIZATION)
+            .and_then(|h| h.to_str().ok())
+            .and_then(|h| h.strip_prefix("Bearer "))
+            .unwrap_or("");
+        if !bool::from(given.as_bytes().ct_eq(token.as_bytes())) {
+            return ServerError::Unauthorized.into_response();
+        }
+    }
+    next.run(req).await
+}
+
+/// The per-request time limit and the request log.
+async fn limits(State(st): State<Arc<AppState>>, req: Request, next: Next) -> Response {
+    let (method, path) = (req.method().clone(), req.uri().path().to_string());
+    let t0 = Instant::now();
+    let limit = st.cfg.request_timeout_s;
+    let r = match tokio::time::timeout(Duration::from_secs_f64(limit), next.run(req)).await {
+        Ok(r) => r,
+        Err(_) => ServerError::Timeout(limit).into_response(),
+    };
+    if st.cfg.log_requests {
+        eprintln!(
+            "pmet serve: {method} {path} -> {} in {:.1} ms",
+            r.status().as_u16(),
+            t0.elapsed().as_secs_f64() * 1e3
+        );
+    }
+    r
+}
+
+/// Every error response is JSON `{"message": ...}`: axum's own rejections (oversize body,
+/// bad path, wrong method) are rewritten.
+async fn json_errors(r: Response) -> Response {
+    let status = r.status();
+    let is_json = r
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .is_some_and(|v| v.as_bytes().starts_with(b"application/json"));
+    if !(status.is_client_error() || status.is_server_error()) || is_json {
+        return r;
+    }
+    let bytes = axum::body::to_bytes(r.into_body(), 64 << 10).await.unwrap_or_default();
+    let text = String::from_utf8_lossy(&bytes).trim().to_string();
+    let message = if status == StatusCode::PAYLOAD_TOO_LARGE {
+        format!("request body too large ({text})")
+    } else if text.is_empty() {
+        status.canonical_reason().unwrap_or("error").to_string()
+    } else {
+        text
+    };
+    let kind = match status {
+        StatusCode::PAYLOAD_TOO_LARGE => "payload_too_large",
+        StatusCode::METHOD_NOT_ALLOWED => "method_not_allowed",
+        s if s.is_client_error() => "bad_request",
+        _ => "internal",
+    };
+    (status, Json(json!({"message": message, "kind": kind, "status": status.as_u16()}))).into_response()
+}
+
+/// Register `path` with and without its trailing slash (gym-http-api clients differ).
+fn both(r: Router<Arc<AppState>>, path: &str, m: MethodRouter<Arc<AppState>>) -> Router<Arc<AppState>> {
+    let alt = match path.strip_suffix('/') {
+        Some(p) => p.to_string(),
+        None => format!("{path}/"),
+    };
+    r.route(path, m.clone()).route(&alt, m)
+}
+
+/// The server's router over `state`.
+pub fn router(state: Arc<AppState>) -> Router {
+    let mut r: Router<Arc<AppState>> = Router::new();
+    for (path, m) in [
+        ("/v1/envs/", post(create).get(list)),
+        ("/v1/envs/{id}/reset/", post(reset)),
+        ("/v1/envs/{id}/step/", post(step)),
+        ("/v1/envs/{id}/compute_reward/", post(compute_reward)),
+        ("/v1/envs/{id}/action_space/", get(action_space)),
+        ("/v1/envs/{id}/observation_space/", get(observation_space)),
+        ("/v1/envs/{id}/action_space/sample", get(sample)),
+        ("/v1/envs/{id}/action_space/contains/{x}", get(contains)),
+        ("/v1/envs/{id}/render/", get(render)),
+        ("/v1/envs/{id}/close/", post(close)),
+        ("/v1/envs/{id}/monitor/start/", post(monitor)),
+        ("/v1/envs/{id}/monitor/close/", post(monitor)),
+        ("/v1/batch/step/", post(batch_step)),
+        ("/v1/batch/reset/", post(batch_reset)),
+        ("/v1/shutdown/", post(shutdown)),
+        ("/v1/health/", get(health)),
+        ("/v1/openapi.json", get(openapi)),
+    ] {
+        r = both(r, path, m);
+    }
+    let limit = state.cfg.body_limit_bytes;
+    r.fallback(no_route)
+        .layer(DefaultBodyLimit::max(limit))
+        .layer(middleware::from_fn_with_state(state.clone(), limits))
+        .layer(middleware::from_fn_with_state(state.clone(), auth))
+        .layer(middleware::map_response(json_errors))
+        .with_state(state)
+}
+
