@@ -109,6 +109,9 @@ class Client:
             self._conn.close()
             self._conn = None
 
+    def __del__(self) -> None:
+        self.close()
+
 
 class RemoteEnv(gym.Env):
     """
@@ -123,6 +126,8 @@ class RemoteEnv(gym.Env):
                          privileged=False, point_bins=None, max_episode_steps=50,
                          render_mode=None, width=480, height=480, token=None, timeout=120.0)
     ```
+
+    Also registered: ``gymnasium.make("PMETPushRemote-v0", url=..., **kwargs)``.
 
     The env kwargs are those of ``gymnasium.make("PMETPush-v0", ...)`` (see
     :class:`pmet.envs.PMETPushEnv`, whose docstring is the spec of spaces, rewards, termination
@@ -290,6 +295,10 @@ class ServerProcess:
         if self.proc.stdout:
             self.proc.stdout.close()
         return self.proc.returncode
+
+    def __del__(self) -> None:
+        if getattr(self, "_stderr", None) is not None:
+            self._stderr.close()
 
     def __enter__(self) -> "ServerProcess":
         return self.start()

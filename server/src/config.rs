@@ -90,7 +90,9 @@ impl ServerConfig {
             ("max_batch", self.max_batch),
         ] {
             if v == 0 {
-                return Err(ServerError::Config(format!("`{name}` = 0: must be at least 1")));
+                return Err(ServerError::Config(format!(
+                    "`{name}` = 0: must be at least 1"
+                )));
             }
         }
         Ok(ip)

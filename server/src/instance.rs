@@ -180,16 +180,24 @@ impl EnvInstance {
         let scenario = match &kwargs.scenario {
             Value::String(name) => {
                 if !Scenario::shipped_names().contains(&name.as_str()) {
-                    return Err(ServerError::BadRequest(format!(
-                        "invalid env kwarg `scenario` = {name:?}: not a shipped scenario ({}); \
-                         send a whole scenario as a JSON object instead (paths are not read)",
-                        Scenario::shipped_names().join(", ")
-                    )));
+                    return Err(ServerError::Env(pmet_env::PmetError::Scenario {
+                        scenario: name.clone(),
+                        field: "kwargs.scenario".into(),
+                        message: format!(
+                            "not a shipped scenario ({}); send a whole scenario as a JSON \
+                             object instead (the server reads no files)",
+                            Scenario::shipped_names().join(", ")
+                        ),
+                    }));
                 }
                 Scenario::load(name)?
             }
             Value::Object(_) => {
-                let origin = kwargs.scenario.get("name").and_then(Value::as_str).unwrap_or("<inline>");
+                let origin = kwargs
+                    .scenario
+                    .get("name")
+                    .and_then(Value::as_str)
+                    .unwrap_or("<inline>");
                 Scenario::from_json(&kwargs.scenario.to_string(), origin)?
             }
             other => {
@@ -276,7 +284,10 @@ impl EnvInstance {
             .ok_or_else(|| bad("expected an array of two numbers"))?;
         let nums: Vec<f64> = items
             .iter()
-            .map(|v| v.as_f64().ok_or_else(|| bad("expected an array of two numbers")))
+            .map(|v| {
+                v.as_f64()
+                    .ok_or_else(|| bad("expected an array of two numbers"))
+            })
             .collect::<Result<_, _>>()?;
         Ok(match self.action_mode {
             ActionMode::Continuous => Action::Continuous([nums[0], nums[1]]),
@@ -307,7 +318,10 @@ impl EnvInstance {
             reward = self.task.goal_reward(f(&obs[0..4]), f(&obs[4..8]));
         }
         self.elapsed += 1;
-        let truncated = self.kwargs.max_episode_steps.is_some_and(|m| self.elapsed >= m);
+        let truncated = self
+            .kwargs
+            .max_episode_steps
+            .is_some_and(|m| self.elapsed >= m);
         Ok(json!({
             "observation": self.obs(&obs),
             "reward": reward,
@@ -319,7 +333,11 @@ impl EnvInstance {
     }
 
     /// Goal rewards of (N, 4) achieved and desired goals: `{"reward": [...]}`.
-    pub fn compute_reward(&self, achieved: &[[f64; 4]], desired: &[[f64; 4]]) -> Result<Value, ServerError> {
+    pub fn compute_reward(
+        &self,
+        achieved: &[[f64; 4]],
+        desired: &[[f64; 4]],
+    ) -> Result<Value, ServerError> {
         if achieved.len() != desired.len() {
             return Err(ServerError::BadRequest(format!(
                 "`achieved_goal` has {} rows and `desired_goal` {}: they must match",
@@ -402,7 +420,10 @@ impl EnvInstance {
         match self.action_mode {
             ActionMode::Continuous => v.iter().all(|a| a.is_finite() && a.abs() <= 1.0),
             ActionMode::Discrete => {
-                let n = [self.task.point_bins() as f64, pmet_env::task::LENGTH_BINS as f64];
+                let n = [
+                    self.task.point_bins() as f64,
+                    pmet_env::task::LENGTH_BINS as f64,
+                ];
                 v.iter()
                     .zip(n)
                     .all(|(a, n)| a.fract() == 0.0 && *a >= 0.0 && *a < n)

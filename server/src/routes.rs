@@ -117,7 +117,9 @@ impl AppState {
                     .cloned()
                     .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
                     .unwrap_or_default();
-                Err(ServerError::Internal(format!("panic in an env computation: {what}")))
+                Err(ServerError::Internal(format!(
+                    "panic in an env computation: {what}"
+                )))
             })
         })
         .await
@@ -169,8 +171,11 @@ impl AppState {
                 tick.tick().await;
                 let Some(st) = weak.upgrade() else { break };
                 let n = st.expire();
-                if n > 0 && st.cfg.log_requests {
-                    eprintln!("pmet serve: closed {n} idle instance(s)");
+                if n > 0 {
+                    release_memory();
+                    if st.cfg.log_requests {
+                        eprintln!("pmet serve: closed {n} idle instance(s)");
+                    }
                 }
             }
         });
@@ -203,7 +208,10 @@ impl AppState {
 // -- handlers ------------------------------------------------------------------------------
 
 /// A body that may be empty or `null` (gym-http-api clients send `null`).
-fn optional_body<T: serde::de::DeserializeOwned + Default>(b: &[u8], what: &str) -> Result<T, ServerError> {
+fn optional_body<T: serde::de::DeserializeOwned + Default>(
+    b: &[u8],
+    what: &str,
+) -> Result<T, ServerError> {
     let t = std::str::from_utf8(b).map(str::trim).unwrap_or("x");
     if t.is_empty() || t == "null" {
         Ok(T::default())
@@ -219,7 +227,9 @@ async fn create(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
         return Err(ServerError::TooManyInstances(max));
     }
     let entropy = st.entropy();
-    let env = st.blocking(move || EnvInstance::create(req, entropy)).await?;
+    let env = st
+        .blocking(move || EnvInstance::create(req, entropy))
+        .await?;
     let mut envs = st.lock_envs();
     if envs.len() >= max {
         return Err(ServerError::TooManyInstances(max));
@@ -269,10 +279,16 @@ struct RewardRequest {
     desired_goal: Vec<[f64; 4]>,
 }
 
-async fn compute_reward(State(st): State<Arc<AppState>>, Path(id): Path<String>, body: Bytes) -> Res {
+async fn compute_reward(
+    State(st): State<Arc<AppState>>,
+    Path(id): Path<String>,
+    body: Bytes,
+) -> Res {
     let req: RewardRequest = parse(&body, "compute_reward")?;
     ok(st
-        .with_env(&id, move |e| e.compute_reward(&req.achieved_goal, &req.desired_goal))
+        .with_env(&id, move |e| {
+            e.compute_reward(&req.achieved_goal, &req.desired_goal)
+        })
         .await?)
 }
 
@@ -331,12 +347,22 @@ async fn render(
             Ok((b, w, h))
         })
         .await?;
-    let ct = if raw { "application/octet-stream" } else { "image/png" };
+    let ct = if raw {
+        "application/octet-stream"
+    } else {
+        "image/png"
+    };
     Ok((
         [
             (header::CONTENT_TYPE, HeaderValue::from_static(ct)),
-            (header::HeaderName::from_static("x-width"), HeaderValue::from(w)),
-            (header::HeaderName::from_static("x-height"), HeaderValue::from(h)),
+            (
+                header::HeaderName::from_static("x-width"),
+                HeaderValue::from(w),
+            ),
+            (
+                header::HeaderName::from_static("x-height"),
+                HeaderValue::from(h),
+            ),
         ],
         bytes,
     )
@@ -344,10 +370,25 @@ async fn render(
 }
 
 async fn close(State(st): State<Arc<AppState>>, Path(id): Path<String>) -> Res {
-    st.lock_envs()
+    let slot = st
+        .lock_envs()
         .remove(&id)
         .ok_or(ServerError::UnknownInstance(id))?;
+    drop(slot); // freed here unless a computation still holds it
+    release_memory();
     Ok(StatusCode::NO_CONTENT.into_response())
+}
+
+/// Hand freed heap pages back to the OS, so the server's memory returns to its baseline after
+/// instances close (glibc keeps freed memory in its arenas otherwise).
+#[allow(unsafe_code)]
+fn release_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only releases free memory of the allocator; it takes no pointers and
+    // is thread-safe.
+    unsafe {
+        libc::malloc_trim(0);
+    }
 }
 
 async fn monitor(Path(_id): Path<String>) -> Res {
@@ -389,7 +430,10 @@ struct BatchReset {
 
 impl AppState {
     /// Resolve the slots of a batch (all ids live, none twice).
-    fn batch_slots<'a>(&self, ids: impl Iterator<Item = &'a str>) -> Result<Vec<Arc<Slot>>, ServerError> {
+    fn batch_slots<'a>(
+        &self,
+        ids: impl Iterator<Item = &'a str>,
+    ) -> Result<Vec<Arc<Slot>>, ServerError> {
         let mut seen = HashSet::new();
         let mut out = Vec::new();
         for id in ids {
@@ -426,9 +470,11 @@ fn run_batch<T: Send>(
         .zip(items)
         .map(|(s, it)| {
             let r = match s.env.lock() {
-                Ok(mut g) => catch_unwind(AssertUnwindSafe(|| f(&mut g, it))).unwrap_or_else(|_| {
-                    Err(ServerError::Internal("panic in an env computation".into()))
-                }),
+                Ok(mut g) => {
+                    catch_unwind(AssertUnwindSafe(|| f(&mut g, it))).unwrap_or_else(|_| {
+                        Err(ServerError::Internal("panic in an env computation".into()))
+                    })
+                }
                 Err(_) => Err(ServerError::Internal("the instance was poisoned".into())),
             };
             item_result(r)
@@ -442,7 +488,10 @@ async fn batch_step(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
     let items: Vec<StepRequest> = req
         .steps
         .into_iter()
-        .map(|s| StepRequest { action: s.action, render: None })
+        .map(|s| StepRequest {
+            action: s.action,
+            render: None,
+        })
         .collect();
     let results = st
         .blocking(move || Ok(run_batch(slots, items, |e, r| e.step(&r))))
@@ -456,7 +505,15 @@ async fn batch_reset(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
     let items: Vec<(ResetRequest, u64)> = req
         .resets
         .into_iter()
-        .map(|r| (ResetRequest { seed: r.seed, options: r.options }, st.entropy()))
+        .map(|r| {
+            (
+                ResetRequest {
+                    seed: r.seed,
+                    options: r.options,
+                },
+                st.entropy(),
+            )
+        })
         .collect();
     let results = st
         .blocking(move || Ok(run_batch(slots, items, |e, (r, ent)| e.reset(r, ent))))
@@ -488,6 +545,18 @@ async fn no_route(method: Method, uri: axum::http::Uri) -> ServerError {
         "no route {method} {}; the routes are listed at GET /v1/openapi.json",
         uri.path()
     ))
+}
+
+async fn wrong_method(method: Method, uri: axum::http::Uri) -> Response {
+    let msg = format!(
+        "method {method} is not allowed on {}; see GET /v1/openapi.json for the methods of each route",
+        uri.path()
+    );
+    (
+        StatusCode::METHOD_NOT_ALLOWED,
+        Json(json!({"message": msg, "kind": "method_not_allowed", "status": 405})),
+    )
+        .into_response()
 }
 
 // -- middleware ----------------------------------------------------------------------------
@@ -538,7 +607,9 @@ async fn json_errors(r: Response) -> Response {
     if !(status.is_client_error() || status.is_server_error()) || is_json {
         return r;
     }
-    let bytes = axum::body::to_bytes(r.into_body(), 64 << 10).await.unwrap_or_default();
+    let bytes = axum::body::to_bytes(r.into_body(), 64 << 10)
+        .await
+        .unwrap_or_default();
     let text = String::from_utf8_lossy(&bytes).trim().to_string();
     let message = if status == StatusCode::PAYLOAD_TOO_LARGE {
         format!("request body too large ({text})")
@@ -553,11 +624,19 @@ async fn json_errors(r: Response) -> Response {
         s if s.is_client_error() => "bad_request",
         _ => "internal",
     };
-    (status, Json(json!({"message": message, "kind": kind, "status": status.as_u16()}))).into_response()
+    (
+        status,
+        Json(json!({"message": message, "kind": kind, "status": status.as_u16()})),
+    )
+        .into_response()
 }
 
 /// Register `path` with and without its trailing slash (gym-http-api clients differ).
-fn both(r: Router<Arc<AppState>>, path: &str, m: MethodRouter<Arc<AppState>>) -> Router<Arc<AppState>> {
+fn both(
+    r: Router<Arc<AppState>>,
+    path: &str,
+    m: MethodRouter<Arc<AppState>>,
+) -> Router<Arc<AppState>> {
     let alt = match path.strip_suffix('/') {
         Some(p) => p.to_string(),
         None => format!("{path}/"),
@@ -591,10 +670,10 @@ pub fn router(state: Arc<AppState>) -> Router {
     }
     let limit = state.cfg.body_limit_bytes;
     r.fallback(no_route)
+        .method_not_allowed_fallback(wrong_method)
         .layer(DefaultBodyLimit::max(limit))
         .layer(middleware::from_fn_with_state(state.clone(), limits))
         .layer(middleware::from_fn_with_state(state.clone(), auth))
         .layer(middleware::map_response(json_errors))
         .with_state(state)
 }
-

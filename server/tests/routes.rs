@@ -1,0 +1,178 @@
+//! Router tests without a socket: the protocol, errors as JSON, auth and limits.
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode};
+use http_body_util::BodyExt;
+use pmet_server::{router, AppState, ServerConfig};
+use serde_json::{json, Value};
+use std::sync::Arc;
+use tower::ServiceExt;
+
+async fn call(
+    app: &axum::Router,
+    method: &str,
+    uri: &str,
+    body: &str,
+    token: Option<&str>,
+) -> (StatusCode, Value) {
+    let mut req = Request::builder()
+        .method(method)
+        .uri(uri)
+        .header("content-type", "application/json");
+    if let Some(t) = token {
+        req = req.header("authorization", format!("Bearer {t}"));
+    }
+    let r = app
+        .clone()
+        .oneshot(req.body(Body::from(body.to_string())).unwrap())
+        .await
+        .unwrap();
+    let status = r.status();
+    let bytes = r.into_body().collect().await.unwrap().to_bytes();
+    let v = if bytes.is_empty() {
+        Value::Null
+    } else {
+        serde_json::from_slice(&bytes).unwrap()
+    };
+    (status, v)
+}
+
+fn app(cfg: ServerConfig) -> axum::Router {
+    router(Arc::new(AppState::new(cfg)))
+}
+
+#[tokio::test]
+async fn create_reset_step_close() {
+    let app = app(ServerConfig::default());
+    let (s, v) = call(
+        &app,
+        "POST",
+        "/v1/envs/",
+        r#"{"env_id": "PMETPush-v0", "seed": 1}"#,
+        None,
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let id = v["instance_id"].as_str().unwrap().to_string();
+    let (s, v) = call(&app, "GET", "/v1/envs/", "", None).await;
+    assert_eq!(s, StatusCode::OK);
+    assert_eq!(v["all_envs"][&id], "PMETPush-v0");
+    // stepping before the reset is a client fault
+    let (s, v) = call(
+        &app,
+        "POST",
+        &format!("/v1/envs/{id}/step/"),
+        r#"{"action": [0, 0]}"#,
+        None,
+    )
+    .await;
+    assert_eq!(s, StatusCode::BAD_REQUEST, "{v}");
+    assert!(v["message"].as_str().unwrap().contains("reset"));
+    let (s, v) = call(&app, "POST", &format!("/v1/envs/{id}/reset/"), "null", None).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["observation"].as_array().unwrap().len(), 12);
+    assert_eq!(v["info"]["trial"], 1);
+    let (s, v) = call(
+        &app,
+        "POST",
+        &format!("/v1/envs/{id}/step/"),
+        r#"{"action": [0.2, -0.5]}"#,
+        None,
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(
+        v["done"],
+        json!(v["terminated"].as_bool().unwrap() || v["truncated"].as_bool().unwrap())
+    );
+    assert_eq!(v["reward"], -1.0);
+    let (s, _) = call(&app, "POST", &format!("/v1/envs/{id}/close/"), "", None).await;
+    assert_eq!(s, StatusCode::NO_CONTENT);
+    let (s, v) = call(&app, "POST", &format!("/v1/envs/{id}/reset/"), "", None).await;
+    assert_eq!(s, StatusCode::NOT_FOUND);
+    assert!(v["message"].as_str().unwrap().contains(&id));
+}
+
+#[tokio::test]
+async fn client_faults_are_json_4xx() {
+    let app = app(ServerConfig {
+        body_limit_bytes: 256,
+        ..ServerConfig::default()
+    });
+    for (body, needle) in [
+        (r#"{"env_id": "PMETPush-v0""#, "malformed JSON"),
+        (r#"{"env_id": 3}"#, "env_id"),
+        (r#"{"env_id": "CartPole-v1"}"#, "CartPole-v1"),
+        (
+            r#"{"env_id": "PMETPush-v0", "kwargs": {"obs_mode": "pixels"}}"#,
+            "obs_mode",
+        ),
+        (
+            r#"{"env_id": "PMETPush-v0", "kwargs": {"scenario": "/etc/passwd"}}"#,
+            "not a shipped scenario",
+        ),
+        (r#"{"env_id": "PMETPush-v0", "colour": 1}"#, "colour"),
+    ] {
+        let (s, v) = call(&app, "POST", "/v1/envs/", body, None).await;
+        assert_eq!(s, StatusCode::BAD_REQUEST, "{body}: {v}");
+        let m = v["message"].as_str().unwrap();
+        assert!(m.contains(needle), "{body}: {m}");
+    }
+    let big = format!(r#"{{"env_id": "{}"}}"#, "x".repeat(1000));
+    let (s, v) = call(&app, "POST", "/v1/envs/", &big, None).await;
+    assert_eq!(s, StatusCode::PAYLOAD_TOO_LARGE);
+    assert!(v["message"].is_string());
+    let (s, v) = call(&app, "GET", "/v1/envs/abc/step/", "", None).await;
+    assert_eq!(s, StatusCode::METHOD_NOT_ALLOWED);
+    assert!(v["message"].as_str().unwrap().contains("GET"));
+    let (s, v) = call(&app, "GET", "/nowhere", "", None).await;
+    assert_eq!(s, StatusCode::NOT_FOUND);
+    assert!(v["message"].as_str().unwrap().contains("/nowhere"));
+}
+
+#[tokio::test]
+async fn token_and_instance_limit() {
+    let app = app(ServerConfig {
+        token: Some("s3cret".into()),
+        max_envs: 2,
+        ..ServerConfig::default()
+    });
+    let create = r#"{"env_id": "PMETPush-v0"}"#;
+    for t in [None, Some("wrong"), Some("s3cre"), Some("s3cret0")] {
+        let (s, v) = call(&app, "POST", "/v1/envs/", create, t).await;
+        assert_eq!(s, StatusCode::UNAUTHORIZED, "{t:?}: {v}");
+    }
+    for _ in 0..2 {
+        let (s, _) = call(&app, "POST", "/v1/envs/", create, Some("s3cret")).await;
+        assert_eq!(s, StatusCode::OK);
+    }
+    let (s, v) = call(&app, "POST", "/v1/envs/", create, Some("s3cret")).await;
+    assert_eq!(s, StatusCode::TOO_MANY_REQUESTS);
+    assert!(v["message"].as_str().unwrap().contains("limit"));
+}
+
+#[test]
+fn non_loopback_bind_needs_a_token() {
+    let cfg = ServerConfig {
+        host: "0.0.0.0".into(),
+        ..ServerConfig::default()
+    };
+    let e = cfg.bind_ip().unwrap_err().to_string();
+    assert!(e.contains("token"), "{e}");
+    let ok = ServerConfig {
+        host: "0.0.0.0".into(),
+        token: Some("t".into()),
+        ..ServerConfig::default()
+    };
+    assert!(ok.bind_ip().is_ok());
+    assert!(ServerConfig::default().bind_ip().unwrap().is_loopback());
+    let bad = ServerConfig {
+        request_timeout_s: 0.0,
+        ..ServerConfig::default()
+    };
+    assert!(bad
+        .bind_ip()
+        .unwrap_err()
+        .to_string()
+        .contains("request_timeout_s"));
+}
