@@ -3,6 +3,7 @@ stepping their own instances over HTTP, against in-process stepping in the same 
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from typing import Any, Dict, List, Optional
@@ -97,11 +98,14 @@ def main(clients: int = 32, steps: int = 200, seed: int = 0, url: Optional[str] 
         url = srv.url
     try:
         rss0 = srv.rss_bytes() if srv else None
+        cpu0 = srv.cpu_seconds() if srv else None
         r = load(url, clients, steps, seed, token)
+        cores = (srv.cpu_seconds() - cpu0) / r["wall_s"] if srv else float("nan")
         print(f"server, {clients} clients over HTTP:  {r['steps_per_s']:7.1f} steps/s   "
               f"p50 {r['p50_ms']:6.1f} ms  p99 {r['p99_ms']:6.1f} ms   ({r['steps']} steps, {r['resets']} resets, "
               f"{len(r['errors'])} errors, {r['wall_s']:.1f} s)")
-        print(f"server / in-process throughput: {r['steps_per_s'] / ref['steps_per_s']:.2f}×")
+        print(f"server / in-process throughput: {r['steps_per_s'] / ref['steps_per_s']:.2f}×; the server used "
+              f"{cores:.2f} of {os.cpu_count()} cores")
         if srv:
             print(f"server RSS: {rss0 / 2**20:.1f} MiB at start, {srv.rss_bytes() / 2**20:.1f} MiB after the clients "
                   "closed their instances")

@@ -279,6 +279,12 @@ class ServerProcess:
                     return int(line.split()[1]) * 1024
         raise ServerError("no VmRSS")
 
+    def cpu_seconds(self) -> float:
+        """User + system CPU time of the server process so far, s (Linux /proc)."""
+        with open(f"/proc/{self.pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
