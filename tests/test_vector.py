@@ -35,9 +35,50 @@ def test_env_i_equals_a_single_env_with_the_same_seed(threads):
             if done[i]:  # next-step autoreset: this step was the reset
                 so, sr = e.reset()[0], 0.0
             else:
-                so, sr, *_ = e.step(a[i])
+                so, sr, st, stt, _ = e.step(a[i])
             assert so.tobytes() == obs[i].tobytes() and sr == r[i]
+            if not done[i]:
+                assert (st, stt) == (term[i], trunc[i])
         done = term | trunc
+
+
+def test_copy_false_hands_out_the_buffers_rust_writes():
+    envs = PMETPushVectorEnv(num_envs=2, copy=False, max_episode_steps=3)
+    obs0, _ = envs.reset(seed=3)
+    snapshot = obs0.copy()
+    obs1, r1, t1, *_ = envs.step(np.zeros((2, 2), np.float32))
+    # the same preallocated arrays, written in place by the Rust batch
+    assert obs1 is obs0 and np.shares_memory(obs1, envs._obs) and r1 is envs._rewards and t1 is envs._terminated
+    assert not np.array_equal(obs1, snapshot)
+    copied = PMETPushVectorEnv(num_envs=2, max_episode_steps=3)
+    c0, _ = copied.reset(seed=3)
+    c1, *_ = copied.step(np.zeros((2, 2), np.float32))
+    assert c1 is not c0 and c1.tobytes() == obs1.tobytes() and c0.tobytes() == snapshot.tobytes()
+
+
+def test_timings_account_for_the_rust_time():
+    env = gym.make("PMETPush-v0")
+    env.reset(seed=0)
+    core = env.unwrapped
+    core.clear_timings()
+    import time
+
+    t0 = time.perf_counter()
+    for _ in range(5):
+        env.step(np.array([0.1, 0.0], np.float32))
+    wall = time.perf_counter() - t0
+    t = core.timings()
+    parts = [t[k] for k in ("rapier", "friction_and_tick", "push_other", "sensing", "fit", "task")]
+    assert all(v >= 0 for v in parts) and t["rapier"] > 0 and t["fit"] > 0
+    assert sum(parts) <= wall  # Rust time is part of the Python loop's wall time
+    assert t["ticks"] > 0 and t["rapier_steps"] >= t["ticks"]
+    # the bare rapier scene steps, and does not disturb the env
+    before = core.get_state()
+    assert core._task.bench_rapier(100, 0.02) > 0
+    a = env.step(np.array([0.3, 0.2], np.float32))[0]
+    core.set_state(before)
+    b = env.step(np.array([0.3, 0.2], np.float32))[0]
+    assert a.tobytes() == b.tobytes()
 
 
 def test_same_step_autoreset_returns_final_obs():

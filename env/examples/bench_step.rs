@@ -28,4 +28,16 @@ fn main() {
         el / n as f64 * 1e3,
         n as f64 / el
     );
+    let t = task.timings();
+    let ms = |v: f64| v / n as f64 * 1e3;
+    println!(
+        "per step, ms: rapier {:.2}, friction and ticks {:.2}, push other {:.2}, sensing {:.2}, \
+         fits {:.2}, task {:.2} (this trial's sims and the earlier ones)",
+        ms(t.rapier),
+        ms(t.friction_and_tick),
+        ms(t.push_other),
+        ms(t.sensing),
+        ms(t.fit),
+        ms(t.task)
+    );
 }

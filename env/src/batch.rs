@@ -3,14 +3,10 @@
 //! gives, for any thread count.
 
 use crate::error::{PmetError, Result};
+use crate::profile::Timings;
 use crate::scenario::Scenario;
 use crate::task::{Action, PushTask, ResetOptions, TaskInfo, TaskSettings};
 use rayon::prelude::*;
-
-/// What one task's reset returns.
-pub type ResetOut = (Vec<f64>, TaskInfo);
-/// What one task's step returns: observation, reward, terminated, info.
-pub type StepOut = (Vec<f64>, f64, bool, TaskInfo);
 
 /// A batch of tasks on one scenario.
 pub struct BatchTask {
@@ -82,29 +78,50 @@ impl BatchTask {
         Ok(())
     }
 
-    /// Reset the tasks `which` (distinct indices) with their seeds and options, in parallel.
-    pub fn reset(
+    /// Reset the tasks `which` (distinct indices) with their seeds and options, in parallel,
+    /// writing observation row `i` of `obs` (row-major, `len() × obs_len`, float32) for task i.
+    pub fn reset_into(
         &mut self,
         which: &[usize],
         seeds: &[Option<u64>],
         opts: &[ResetOptions],
-    ) -> Result<Vec<ResetOut>> {
+        obs: &mut [f32],
+    ) -> Result<Vec<TaskInfo>> {
         self.check(which, seeds.len())?;
         self.check(which, opts.len())?;
+        let d = self.tasks[0].obs_len();
+        self.check_len("obs", obs.len(), d)?;
         let BatchTask { tasks, pool } = self;
-        let mut sel = selected(tasks, which);
+        let mut sel = selected(tasks, rows(obs, d), which);
         pool.install(|| {
             sel.par_iter_mut()
                 .enumerate()
-                .map(|(k, t)| t.reset(seeds[k], &opts[k]))
+                .map(|(k, (t, row))| {
+                    let (o, info) = t.reset(seeds[k], &opts[k])?;
+                    write_row(row, &o);
+                    Ok(info)
+                })
                 .collect()
         })
     }
 
-    /// Step the tasks `which` with `actions`, in parallel. Every action is checked first, so a
-    /// bad one fails the call before any task moves.
-    pub fn step(&mut self, which: &[usize], actions: &[Action]) -> Result<Vec<StepOut>> {
+    /// Step the tasks `which` with `actions`, in parallel, writing each task's observation,
+    /// reward and terminated flag into its row of the caller's buffers (`obs`: row-major
+    /// `len() × obs_len` float32; `reward`, `terminated`: `len()`). Every action is checked
+    /// first, so a bad one fails the call before any task moves.
+    pub fn step_into(
+        &mut self,
+        which: &[usize],
+        actions: &[Action],
+        obs: &mut [f32],
+        reward: &mut [f64],
+        terminated: &mut [bool],
+    ) -> Result<Vec<TaskInfo>> {
         self.check(which, actions.len())?;
+        let d = self.tasks[0].obs_len();
+        self.check_len("obs", obs.len(), d)?;
+        self.check_len("reward", reward.len(), 1)?;
+        self.check_len("terminated", terminated.len(), 1)?;
         for (k, &i) in which.iter().enumerate() {
             self.tasks[i].check_step(&actions[k]).map_err(|e| match e {
                 PmetError::InvalidArgument {
@@ -120,19 +137,73 @@ impl BatchTask {
             })?;
         }
         let BatchTask { tasks, pool } = self;
-        let mut sel = selected(tasks, which);
+        let outs: Vec<(&mut [f32], (&mut f64, &mut bool))> = rows(obs, d)
+            .into_iter()
+            .zip(reward.iter_mut().zip(terminated.iter_mut()))
+            .collect();
+        let mut sel = selected(tasks, outs, which);
         pool.install(|| {
             sel.par_iter_mut()
                 .enumerate()
-                .map(|(k, t)| t.step(&actions[k]))
+                .map(|(k, (t, (row, (r, term))))| {
+                    let (o, rew, done, info) = t.step(&actions[k])?;
+                    write_row(row, &o);
+                    **r = rew;
+                    **term = done;
+                    Ok(info)
+                })
                 .collect()
         })
     }
+
+    /// Check that buffer `name` of `n` elements holds `per_task` values per task.
+    fn check_len(&self, name: &str, n: usize, per_task: usize) -> Result<()> {
+        if n != per_task * self.tasks.len() {
+            return Err(PmetError::arg(
+                name,
+                n,
+                format!(
+                    "the output buffer must hold {per_task} value(s) for each of the {} envs",
+                    self.tasks.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Where the wall time of every task went, summed.
+    pub fn timings(&self) -> Timings {
+        let mut t = Timings::default();
+        for task in &self.tasks {
+            t.add(&task.timings());
+        }
+        t
+    }
+
+    /// Zero every task's timing counters.
+    pub fn clear_timings(&mut self) {
+        self.tasks.iter_mut().for_each(PushTask::clear_timings);
+    }
 }
 
-/// Mutable references to the tasks `which` (distinct, checked), in that order.
-fn selected<'a>(tasks: &'a mut [PushTask], which: &[usize]) -> Vec<&'a mut PushTask> {
-    let mut slots: Vec<Option<&'a mut PushTask>> = tasks.iter_mut().map(Some).collect();
+fn rows(obs: &mut [f32], d: usize) -> Vec<&mut [f32]> {
+    obs.chunks_mut(d).collect()
+}
+
+fn write_row(row: &mut [f32], o: &[f64]) {
+    for (dst, v) in row.iter_mut().zip(o) {
+        *dst = *v as f32;
+    }
+}
+
+/// The tasks `which` (distinct, checked) paired with their output slots, in that order.
+fn selected<'a, O>(
+    tasks: &'a mut [PushTask],
+    outs: Vec<O>,
+    which: &[usize],
+) -> Vec<(&'a mut PushTask, O)> {
+    let mut slots: Vec<Option<(&'a mut PushTask, O)>> =
+        tasks.iter_mut().zip(outs).map(Some).collect();
     which
         .iter()
         .map(|&i| slots[i].take().expect("distinct indices"))

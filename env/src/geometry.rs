@@ -233,8 +233,21 @@ impl Polygon {
 
     /// First intersection of the ray `o + t d` (d unit) with the outline, for t in [0, max_t].
     pub fn ray_cast(&self, o: V2, d: V2, max_t: f64) -> Option<Hit> {
+        self.ray_cast_edges(0..self.len(), o, d, max_t)
+    }
+
+    /// [`ray_cast`](Self::ray_cast) over the edges `edges` only (in increasing order). With
+    /// every edge that can be hit within `max_t` among them (e.g. those of
+    /// [`edges_within`](Self::edges_within)), the answer is the full cast's, bit for bit.
+    pub fn ray_cast_edges(
+        &self,
+        edges: impl IntoIterator<Item = usize>,
+        o: V2,
+        d: V2,
+        max_t: f64,
+    ) -> Option<Hit> {
         let mut best: Option<Hit> = None;
-        for i in 0..self.len() {
+        for i in edges {
             let (a, b) = self.edge(i);
             let e = b - a;
             let den = cross(d, e);
@@ -253,6 +266,26 @@ impl Polygon {
             }
         }
         best
+    }
+
+    /// The edges (in increasing order) that come within `reach` of `o`, from the edges'
+    /// bounding circles `mids`, `halves` (see [`segment_circles`]): conservatively, every edge
+    /// a ray from `o` can hit within `reach` is among them.
+    pub fn edges_within(
+        &self,
+        mids: &[V2],
+        halves: &[f64],
+        o: V2,
+        reach: f64,
+        out: &mut Vec<usize>,
+    ) {
+        out.clear();
+        for i in 0..self.len() {
+            let r = reach + halves[i];
+            if (mids[i] - o).norm_squared() <= r * r * (1.0 + 1e-9) + 1e-30 {
+                out.push(i);
+            }
+        }
     }
 
     /// First contact of a disc of radius `r` whose centre moves from `o` along unit `d`, for
@@ -431,6 +464,60 @@ pub fn closest_on_closed(pts: &[V2], p: V2) -> (usize, f64, V2, f64) {
     best
 }
 
+/// [`closest_on_closed`] with a pruned search: the same answer bit for bit (index, parameter,
+/// point, squared distance), found faster. Segment `hint` (e.g. the answer to a nearby query)
+/// bounds the distance; a segment whose bounding circle (`mids[i]`, `halves[i]`: its midpoint
+/// and half length) lies entirely beyond that bound cannot hold the closest point and is not
+/// evaluated. Every other segment is evaluated with the same arithmetic, in the same order, so
+/// the first minimum wins as in the full scan.
+pub fn closest_on_closed_pruned(
+    pts: &[V2],
+    mids: &[V2],
+    halves: &[f64],
+    p: V2,
+    hint: usize,
+) -> (usize, f64, V2, f64) {
+    let n = pts.len();
+    let seg = |i: usize| {
+        let a = pts[i];
+        let ab = pts[(i + 1) % n] - a;
+        let l2 = ab.norm_squared();
+        let t = if l2 > 0.0 {
+            ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let q = a + ab * t;
+        (t, q, (p - q).norm_squared())
+    };
+    let r = seg(hint % n).2.sqrt();
+    let mut best = (0, 0.0, pts[0], f64::INFINITY);
+    for i in 0..n {
+        let reach = r + halves[i];
+        // a relative margin far above rounding keeps the bound conservative
+        if (p - mids[i]).norm_squared() > reach * reach * (1.0 + 1e-9) + 1e-30 {
+            continue;
+        }
+        let (t, q, d2) = seg(i);
+        if d2 < best.3 {
+            best = (i, t, q, d2);
+        }
+    }
+    best
+}
+
+/// Midpoints and half lengths of the segments of a closed polyline (for
+/// [`closest_on_closed_pruned`]).
+pub fn segment_circles(pts: &[V2]) -> (Vec<V2>, Vec<f64>) {
+    let n = pts.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (pts[i], pts[(i + 1) % n]);
+            ((a + b) * 0.5, (b - a).norm() * 0.5)
+        })
+        .unzip()
+}
+
 fn segments_cross(a: V2, b: V2, c: V2, d: V2) -> bool {
     let d1 = cross(b - a, c - a);
     let d2 = cross(b - a, d - a);
@@ -495,6 +582,40 @@ pub fn sample_arcs(arcs: &[Arc], spacing: f64) -> Polygon {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pruned_closest_point_is_the_full_scan_bit_for_bit() {
+        // a concave, uneven closed polyline (a peanut-like outline with jitter)
+        let mut s = crate::rng::Stream::new(5, crate::rng::Purpose::Sensors);
+        let pts: Vec<V2> = (0..37)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / 37.0;
+                let r = 0.04 * (1.0 - 0.35 * (2.0 * a).cos().powi(2)) + 0.002 * s.uniform();
+                v2(r * a.cos(), 0.6 * r * a.sin())
+            })
+            .collect();
+        let (mids, halves) = segment_circles(&pts);
+        for k in 0..4000 {
+            let p = v2(s.range(-0.08, 0.08), s.range(-0.06, 0.06));
+            // on-vertex and on-segment queries too (ties between neighbouring segments)
+            let p = match k % 4 {
+                0 => pts[k % pts.len()],
+                1 => (pts[k % pts.len()] + pts[(k + 1) % pts.len()]) * 0.5,
+                _ => p,
+            };
+            let full = closest_on_closed(&pts, p);
+            for hint in [0, k % pts.len(), full.0, (full.0 + 18) % pts.len()] {
+                let pr = closest_on_closed_pruned(&pts, &mids, &halves, p, hint);
+                assert_eq!(pr.0, full.0);
+                assert_eq!(pr.1.to_bits(), full.1.to_bits());
+                assert_eq!(
+                    (pr.2.x.to_bits(), pr.2.y.to_bits()),
+                    (full.2.x.to_bits(), full.2.y.to_bits())
+                );
+                assert_eq!(pr.3.to_bits(), full.3.to_bits());
+            }
+        }
+    }
 
     fn circle(r: f64, n: usize) -> Polygon {
         Polygon::new(

@@ -19,6 +19,7 @@ pub mod finger;
 pub mod friction;
 pub mod geometry;
 pub mod perception;
+pub mod profile;
 pub mod render;
 pub mod rng;
 pub mod scenario;

@@ -15,6 +15,7 @@ use crate::geometry::{perp, rotate, signed_area, v2, Pose, V2};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{storage::Owned, DMatrix, DVector, Dyn};
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 
 /// Settings of the shape fit and the localization.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -151,6 +152,49 @@ fn lm_failed(t: &TerminationReason) -> bool {
 }
 
 /// Closest point of the closed polyline `x` to `z`: (segment index, parameter t ∈ [0, 1]).
+/// Closest points of a fixed cloud on a changing closed polyline, for the LM problems: the
+/// search is pruned and seeded with each point's segment of the last call
+/// ([`crate::geometry::closest_on_closed_pruned`], bit-identical to the full scan), and a query
+/// for the same polyline as the last one (LM asks for the residuals and then the Jacobian at one
+/// point) is answered from the cache.
+struct Nearest {
+    hints: RefCell<Vec<usize>>,
+    /// The last polyline and its answers.
+    last: RefCell<(Vec<V2>, Vec<Closest>)>,
+}
+
+/// Segment index, parameter along it, and the closest point.
+type Closest = (usize, f64, V2);
+
+impl Nearest {
+    fn new(points: usize) -> Nearest {
+        Nearest {
+            hints: RefCell::new(vec![0; points]),
+            last: RefCell::new((Vec::new(), Vec::new())),
+        }
+    }
+
+    /// (segment, parameter, point) of each of `z` on `poly`.
+    fn query(&self, poly: &[V2], z: &[V2]) -> std::cell::Ref<'_, Vec<Closest>> {
+        if self.last.borrow().0 != poly {
+            let (mids, halves) = crate::geometry::segment_circles(poly);
+            let mut hints = self.hints.borrow_mut();
+            let out: Vec<Closest> = z
+                .iter()
+                .zip(hints.iter_mut())
+                .map(|(p, h)| {
+                    let (i, t, q, _) =
+                        crate::geometry::closest_on_closed_pruned(poly, &mids, &halves, *p, *h);
+                    *h = i;
+                    (i, t, q)
+                })
+                .collect();
+            *self.last.borrow_mut() = (poly.to_vec(), out);
+        }
+        std::cell::Ref::map(self.last.borrow(), |l| &l.1)
+    }
+}
+
 fn closest_on(x: &[V2], z: V2) -> (usize, f64, V2) {
     let (i, t, q, _) = crate::geometry::closest_on_closed(x, z);
     (i, t, q)
@@ -195,6 +239,7 @@ struct ShapeProblem<'a> {
     z: &'a [V2],
     x: Vec<V2>,
     sqrt_lambda: f64,
+    near: Nearest,
 }
 
 impl LeastSquaresProblem<f64, Dyn, Dyn> for ShapeProblem<'_> {
@@ -215,8 +260,9 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for ShapeProblem<'_> {
     fn residuals(&self) -> Option<DVector<f64>> {
         let (m, n) = (self.z.len(), self.x.len());
         let mut r = DVector::zeros(2 * m + 2 * n);
+        let near = self.near.query(&self.x, self.z);
         for (j, z) in self.z.iter().enumerate() {
-            let (_, _, q) = closest_on(&self.x, *z);
+            let (_, _, q) = near[j];
             r[2 * j] = z.x - q.x;
             r[2 * j + 1] = z.y - q.y;
         }
@@ -231,9 +277,10 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for ShapeProblem<'_> {
     fn jacobian(&self) -> Option<DMatrix<f64>> {
         let (m, n) = (self.z.len(), self.x.len());
         let mut jm = DMatrix::zeros(2 * m + 2 * n, 2 * n);
-        for (j, z) in self.z.iter().enumerate() {
+        let near = self.near.query(&self.x, self.z);
+        for j in 0..m {
             // r = z − ((1−t) x_a + t x_b); t is stationary at the closest point
-            let (a, t, _) = closest_on(&self.x, *z);
+            let (a, t, _) = near[j];
             let b = (a + 1) % n;
             for (k, w) in [(a, 1.0 - t), (b, t)] {
                 jm[(2 * j, 2 * k)] -= w;
@@ -310,6 +357,7 @@ pub fn fit_shape(cloud: &[V2], cfg: &PerceptionConfig) -> Result<ShapeModel> {
         z: cloud,
         x: x0,
         sqrt_lambda: cfg.curvature_weight.max(0.0).sqrt(),
+        near: Nearest::new(cloud.len()),
     };
     // ftol 1e-3: the control points keep sliding along the outline (a nearly free direction of
     // eqs. 1-3) long after the shape has settled; on `peanut` 1e-3 stops after about 35
@@ -390,6 +438,7 @@ struct PoseProblem<'a> {
     z: &'a [V2],
     model: &'a [V2],
     p: [f64; 3],
+    near: Nearest,
 }
 
 impl LeastSquaresProblem<f64, Dyn, Dyn> for PoseProblem<'_> {
@@ -408,8 +457,9 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for PoseProblem<'_> {
     fn residuals(&self) -> Option<DVector<f64>> {
         let placed = place(self.model, &Pose::new(self.p[0], self.p[1], self.p[2]));
         let mut r = DVector::zeros(2 * self.z.len());
+        let near = self.near.query(&placed, self.z);
         for (j, z) in self.z.iter().enumerate() {
-            let q = closest_on(&placed, *z).2;
+            let q = near[j].2;
             r[2 * j] = z.x - q.x;
             r[2 * j + 1] = z.y - q.y;
         }
@@ -420,9 +470,10 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for PoseProblem<'_> {
         let pose = Pose::new(self.p[0], self.p[1], self.p[2]);
         let placed = place(self.model, &pose);
         let mut jm = DMatrix::zeros(2 * self.z.len(), 3);
-        for (j, z) in self.z.iter().enumerate() {
+        let near = self.near.query(&placed, self.z);
+        for j in 0..self.z.len() {
             // q = R(θ) m + p with m the (fixed-t) model point; dq/dθ = perp(q − p)
-            let q = closest_on(&placed, *z).2;
+            let q = near[j].2;
             let dq = perp(q - pose.pos());
             jm[(2 * j, 0)] = -1.0;
             jm[(2 * j + 1, 1)] = -1.0;
@@ -458,6 +509,7 @@ pub fn localize(
             z,
             model: control_points,
             p: [start.x, start.y, start.theta],
+            near: Nearest::new(z.len()),
         };
         let (problem, report) = LevenbergMarquardt::new()
             .with_ftol(1e-9)

@@ -52,6 +52,9 @@ pub struct Proximity<'a> {
     /// Tip radius (the sensor sits at the tip centre and reports from the tip surface).
     pub tip_radius: f64,
     bounds: (V2, V2),
+    /// Bounding circles of the outline's edges, and a scratch list of the edges in reach.
+    circles: (Vec<V2>, Vec<f64>),
+    near: std::cell::RefCell<Vec<usize>>,
 }
 
 impl<'a> Proximity<'a> {
@@ -69,6 +72,8 @@ impl<'a> Proximity<'a> {
             vertex_radius,
             tip_radius,
             bounds,
+            circles: crate::geometry::segment_circles(&outline.pts),
+            near: std::cell::RefCell::new(Vec::new()),
         }
     }
 
@@ -87,7 +92,16 @@ impl<'a> Proximity<'a> {
         let n = self.outline.len();
         let radius_at =
             |edge: usize| self.vertex_radius[edge].min(self.vertex_radius[(edge + 1) % n]);
-        let Some(hit) = self.outline.ray_cast(origin, axis, reach) else {
+        // every ray of the beam starts at `origin` and ends within `reach`: only the edges in
+        // reach can be hit (the casts over them equal the full casts)
+        let mut near = self.near.borrow_mut();
+        self.outline
+            .edges_within(&self.circles.0, &self.circles.1, origin, reach, &mut near);
+        let cast = |dir: V2| {
+            self.outline
+                .ray_cast_edges(near.iter().copied(), origin, dir, reach)
+        };
+        let Some(hit) = cast(axis) else {
             return Reading::Dropout(Dropout::OutOfRange);
         };
         if axis.dot(&hit.normal).abs() < self.cfg.grazing_angle.cos() {
@@ -97,11 +111,7 @@ impl<'a> Proximity<'a> {
             let a = self.cfg.proximity_beam * k as f64 / 2.0;
             let (s, c) = a.sin_cos();
             let dir = v2(c * axis.x - s * axis.y, s * axis.x + c * axis.y);
-            let h = if k == 0 {
-                Some(hit)
-            } else {
-                self.outline.ray_cast(origin, dir, reach)
-            };
+            let h = if k == 0 { Some(hit) } else { cast(dir) };
             if h.is_some_and(|h| radius_at(h.edge) < self.cfg.corner_radius) {
                 return Reading::Dropout(Dropout::Corner);
             }
@@ -191,6 +201,13 @@ impl Sim {
     /// Side-to-side scan of the workspace with the sensor looking away from the robot (+y)
     /// until it sees the object. Returns the sensor position, its axis and the reading.
     pub fn scan(&mut self) -> Result<(V2, V2, f64)> {
+        let t = std::time::Instant::now();
+        let r = self.scan_inner();
+        self.prof.sensing_ns += crate::profile::ns(t);
+        r
+    }
+
+    fn scan_inner(&mut self) -> Result<(V2, V2, f64)> {
         let (outline, scfg, vr) = self.sensor_view();
         let pc = self.scenario().perception.clone();
         let t = self.scenario().table.clone();
@@ -235,6 +252,13 @@ impl Sim {
     /// A loop shorter than `min_path` (m) is not accepted as closed (a sensor that lost the
     /// surface and circled back).
     pub fn trace_contour(&mut self, s0: V2, a0: V2, min_path: f64) -> Result<Trace> {
+        let t = std::time::Instant::now();
+        let r = self.trace_contour_inner(s0, a0, min_path);
+        self.prof.sensing_ns += crate::profile::ns(t);
+        r
+    }
+
+    fn trace_contour_inner(&mut self, s0: V2, a0: V2, min_path: f64) -> Result<Trace> {
         let (outline, scfg, vr) = self.sensor_view();
         let pc = self.scenario().perception.clone();
         let r_tip = self.world().tip_radius();
@@ -373,7 +397,10 @@ impl Sim {
             trace.path_length += more.path_length;
             trace.robot_time += more.robot_time;
         }
-        let model = fit_shape(&cp(&trace.cloud), &self.scenario().perception)?;
+        let t = std::time::Instant::now();
+        let model = fit_shape(&cp(&trace.cloud), &self.scenario().perception);
+        self.prof.fit_ns += crate::profile::ns(t);
+        let model = model?;
         self.set_model_frame(model.acquisition_pose);
         Ok(Acquisition {
             trace,
@@ -412,7 +439,10 @@ impl Sim {
             };
             match self.trace_contour(start, axis, min_path) {
                 Ok(trace) => {
-                    let estimate = localize(&ctrl, &cp(&trace.cloud), &estimate, &pc)?;
+                    let t = std::time::Instant::now();
+                    let estimate = localize(&ctrl, &cp(&trace.cloud), &estimate, &pc);
+                    self.prof.fit_ns += crate::profile::ns(t);
+                    let estimate = estimate?;
                     return Ok(Localization { trace, estimate });
                 }
                 Err(e) => last_err = Some(e),
@@ -420,13 +450,23 @@ impl Sim {
         }
         let (s, a, r) = self.scan().map_err(|e| last_err.unwrap_or(e))?;
         let trace = self.trace_contour(s + a * (r - pc.standoff), a, min_path)?;
-        let estimate = localize(&ctrl, &cp(&trace.cloud), &estimate, &pc)?;
+        let t = std::time::Instant::now();
+        let estimate = localize(&ctrl, &cp(&trace.cloud), &estimate, &pc);
+        self.prof.fit_ns += crate::profile::ns(t);
+        let estimate = estimate?;
         Ok(Localization { trace, estimate })
     }
 
     /// Move the sensor from `s` along `axis` (up to 40 mm) until it reads the object; the start
     /// of a trace at the stand-off distance, or None.
-    fn approach(&mut self, mut s: V2, axis: V2) -> Option<V2> {
+    fn approach(&mut self, s: V2, axis: V2) -> Option<V2> {
+        let t = std::time::Instant::now();
+        let r = self.approach_inner(s, axis);
+        self.prof.sensing_ns += crate::profile::ns(t);
+        r
+    }
+
+    fn approach_inner(&mut self, mut s: V2, axis: V2) -> Option<V2> {
         let pc = self.scenario().perception.clone();
         let r_tip = self.world().tip_radius();
         let (outline, scfg, vr) = self.sensor_view();

@@ -153,6 +153,7 @@ pub struct Sim {
     robot_time: f64,
     pushes: u64,
     body_to_model: Option<Pose>,
+    pub(crate) prof: crate::profile::SimCounters,
 }
 
 impl Sim {
@@ -180,7 +181,35 @@ impl Sim {
             robot_time: 0.0,
             pushes: 0,
             body_to_model: None,
+            prof: Default::default(),
         })
+    }
+
+    /// Where this table's wall time went (the task part is zero here).
+    pub fn timings(&self) -> crate::profile::Timings {
+        let w = &self.world;
+        let s = 1e-9;
+        crate::profile::Timings {
+            rapier: w.rapier_ns as f64 * s,
+            friction_and_tick: w.tick_ns.saturating_sub(w.rapier_ns) as f64 * s,
+            push_other: self.prof.push_ns.saturating_sub(w.tick_ns) as f64 * s,
+            sensing: self.prof.sensing_ns as f64 * s,
+            fit: self.prof.fit_ns as f64 * s,
+            task: 0.0,
+            ticks: ((w.time() / w.dt).round() as u64).saturating_sub(self.prof.ticks0),
+            rapier_steps: w.physics_steps().saturating_sub(self.prof.steps0),
+        }
+    }
+
+    /// Zero the timing counters.
+    pub fn clear_timings(&mut self) {
+        self.prof = crate::profile::SimCounters {
+            ticks0: (self.world.time() / self.world.dt).round() as u64,
+            steps0: self.world.physics_steps(),
+            ..Default::default()
+        };
+        self.world.rapier_ns = 0;
+        self.world.tick_ns = 0;
     }
 
     /// The scenario.
@@ -392,6 +421,13 @@ impl Sim {
     /// Execute one push (the paper's six steps). Bad arguments give an error and change
     /// nothing; a push that cannot be carried out returns a status other than `ok`.
     pub fn push(&mut self, req: &PushRequest) -> Result<PushResult> {
+        let t = std::time::Instant::now();
+        let r = self.push_inner(req);
+        self.prof.push_ns += crate::profile::ns(t);
+        r
+    }
+
+    fn push_inner(&mut self, req: &PushRequest) -> Result<PushResult> {
         let p = req.point;
         if !(p.x.is_finite() && p.y.is_finite()) {
             return Err(PmetError::arg("point", [p.x, p.y], "must be finite"));

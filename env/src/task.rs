@@ -9,6 +9,7 @@
 use crate::error::{PmetError, Result};
 use crate::geometry::{v2, wrap_angle, Pose, V2};
 use crate::perception::ShapeModel;
+use crate::profile::Timings;
 use crate::rng::{Purpose, Stream};
 use crate::scenario::Scenario;
 use crate::sim::{PushRequest, PushResult, PushStatus, Sim};
@@ -167,6 +168,10 @@ pub struct PushTask {
     last_cloud: Vec<[f64; 2]>,
     done: bool,
     lost: bool,
+    /// Wall time of all resets and steps, ns, and the timings of the trials' finished sims
+    /// (profiling only).
+    wall_ns: u64,
+    retired: Timings,
 }
 
 impl PushTask {
@@ -195,6 +200,8 @@ impl PushTask {
             last_cloud: vec![],
             done: false,
             lost: false,
+            wall_ns: 0,
+            retired: Timings::default(),
         })
     }
 
@@ -313,6 +320,17 @@ impl PushTask {
         seed: Option<u64>,
         opts: &ResetOptions,
     ) -> Result<(Vec<f64>, TaskInfo)> {
+        let t = std::time::Instant::now();
+        let r = self.reset_inner(seed, opts);
+        self.wall_ns += crate::profile::ns(t);
+        r
+    }
+
+    fn reset_inner(
+        &mut self,
+        seed: Option<u64>,
+        opts: &ResetOptions,
+    ) -> Result<(Vec<f64>, TaskInfo)> {
         if let Some(g) = opts.goal {
             if !g.is_finite() {
                 return Err(PmetError::arg(
@@ -381,7 +399,9 @@ impl PushTask {
             self.model = Some(acq.model);
             // the trial's robot clock includes the acquisition
             self.trial_start_time = 0.0;
-            self.sim = Some(sim);
+            if let Some(old) = self.sim.replace(sim) {
+                self.retired.add(&old.timings());
+            }
             self.trial += 1;
             self.iteration = 0;
             self.last_push = None;
@@ -476,6 +496,33 @@ impl PushTask {
     /// One push: execute it at the chosen push point of the estimated model, relocalize, score.
     /// Returns (observation, reward, terminated, info).
     pub fn step(&mut self, action: &Action) -> Result<(Vec<f64>, f64, bool, TaskInfo)> {
+        let t = std::time::Instant::now();
+        let r = self.step_inner(action);
+        self.wall_ns += crate::profile::ns(t);
+        r
+    }
+
+    /// Where the wall time of this task's resets and steps went (since it was made or
+    /// [`clear_timings`](Self::clear_timings) ran).
+    pub fn timings(&self) -> Timings {
+        let mut t = self.retired;
+        if let Some(s) = &self.sim {
+            t.add(&s.timings());
+        }
+        t.task = (self.wall_ns as f64 * 1e-9 - t.total()).max(0.0);
+        t
+    }
+
+    /// Zero the timing counters.
+    pub fn clear_timings(&mut self) {
+        self.wall_ns = 0;
+        self.retired = Timings::default();
+        if let Some(s) = &mut self.sim {
+            s.clear_timings();
+        }
+    }
+
+    fn step_inner(&mut self, action: &Action) -> Result<(Vec<f64>, f64, bool, TaskInfo)> {
         let (idx, length) = self.check_step(action)?;
         let m = self.model.as_ref().expect("acquired");
         let pp = m.push_points[idx];

@@ -74,6 +74,9 @@ pub struct World {
     ref_vel: V2,
     physics_steps: u64,
     stuck: bool,
+    /// Wall time in rapier steps / in whole ticks, ns (profiling only).
+    pub(crate) rapier_ns: u64,
+    pub(crate) tick_ns: u64,
 }
 
 /// rapier's world, cloneable: every part but the pipelines (which hold only per-step scratch
@@ -231,6 +234,8 @@ impl World {
             ref_pos: home,
             ref_vel: V2::zeros(),
             physics_steps: 0,
+            rapier_ns: 0,
+            tick_ns: 0,
             stuck: true,
         };
         w.set_object_pose(Pose::new(start[0], start[1], start[2]));
@@ -353,6 +358,28 @@ impl World {
         self.time
     }
 
+    /// Wall time of `n` bare rapier steps of this scene, s: the object and the fingertip
+    /// colliders, the tip driven into the object's lowest point along +y at `speed` (m/s, its
+    /// velocity set before every step, so the contact persists), with no friction model, servo
+    /// or sensing. The physical limit of a control tick. Runs on a clone; this world is
+    /// untouched.
+    pub fn bench_rapier(&self, n: u32, speed: f64) -> f64 {
+        let mut pw = self.pw.clone();
+        let outline = self.outline_world();
+        let low = outline
+            .pts
+            .iter()
+            .cloned()
+            .fold(outline.pts[0], |b, p| if p.y < b.y { p } else { b });
+        pw.bodies[self.tip].set_translation(rv(low - v2(0.0, self.tip_radius)), true);
+        let t = std::time::Instant::now();
+        for _ in 0..n {
+            pw.bodies[self.tip].set_linvel(rv(v2(0.0, speed)), true);
+            pw.step();
+        }
+        t.elapsed().as_secs_f64()
+    }
+
     /// rapier steps taken so far.
     pub fn physics_steps(&self) -> u64 {
         self.physics_steps
@@ -366,6 +393,13 @@ impl World {
     /// One control tick: encoders → servo → tip force; then the substeps, each applying the
     /// support friction and stepping rapier.
     pub fn tick(&mut self) -> Result<TickSample> {
+        let t_tick = std::time::Instant::now();
+        let r = self.tick_inner();
+        self.tick_ns += crate::profile::ns(t_tick);
+        r
+    }
+
+    fn tick_inner(&mut self) -> Result<TickSample> {
         let tip_p = self.tip_position();
         let q_true = self.arm.ik_unchecked(tip_p).ok_or_else(|| {
             PmetError::Diverged(format!(
@@ -406,7 +440,9 @@ impl World {
                     self.stuck = false;
                 }
             }
+            let t_rapier = std::time::Instant::now();
             self.pw.step();
+            self.rapier_ns += crate::profile::ns(t_rapier);
             self.physics_steps += 1;
             if let Some(pair) = self
                 .pw

@@ -2,7 +2,7 @@
 //! forwards to `pmet-env`, errors are mapped to Python exceptions in [`to_py`] (the one place),
 //! and long calls run with the GIL released and behind a panic guard.
 
-use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
 use pmet_env::geometry::{v2, V2};
 use pmet_env::perception::{PerceptionConfig, ShapeModel};
 use pmet_env::task::{Action, PushTask, ResetOptions, TaskSettings};
@@ -439,6 +439,32 @@ impl PyTask {
         Ok(pyo3::types::PyBytes::new(py, &png))
     }
 
+    /// Where this env's wall time went (JSON of `Timings`).
+    fn timings(&self) -> String {
+        json(&self.inner.timings())
+    }
+
+    /// Zero the timing counters.
+    fn clear_timings(&mut self) {
+        self.inner.clear_timings()
+    }
+
+    /// Wall time of `n` bare rapier steps of the current scene (finger driven into the object
+    /// at `speed` m/s, no friction model), s; needs a reset first.
+    fn bench_rapier(&self, py: Python<'_>, n: u32, speed: f64) -> PyResult<f64> {
+        let inner = &self.inner;
+        guarded(py, move || {
+            inner
+                .sim()
+                .map(|s| s.world().bench_rapier(n, speed))
+                .ok_or_else(|| CoreError::InvalidArgument {
+                    field: "bench_rapier".into(),
+                    value: "before reset".into(),
+                    reason: "call reset() first".into(),
+                })
+        })
+    }
+
     /// A snapshot that continues bit-identically.
     fn snapshot(&self) -> PyTask {
         self.clone()
@@ -479,12 +505,6 @@ struct PyBatch {
     inner: pmet_env::batch::BatchTask,
 }
 
-type BatchStep<'py> = (Bound<'py, PyArray2<f64>>, Vec<f64>, Vec<bool>, Vec<String>);
-
-fn rows<'py>(py: Python<'py>, obs: Vec<Vec<f64>>) -> Bound<'py, PyArray2<f64>> {
-    PyArray2::from_vec2(py, &obs).expect("equal observation lengths")
-}
-
 #[pymethods]
 impl PyBatch {
     #[new]
@@ -507,46 +527,65 @@ impl PyBatch {
         Ok(PyBatch { inner })
     }
 
-    /// Reset the envs `indices` (seeds may be None); returns (obs (k, d), infos JSON).
-    fn reset<'py>(
+    /// Reset the envs `indices` (seeds may be None), writing their observation rows into
+    /// `obs` (N, d) float32 in place; returns their infos as JSON.
+    fn reset_into<'py>(
         &mut self,
         py: Python<'py>,
         indices: Vec<usize>,
         seeds: Vec<Option<u64>>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<String>)> {
+        mut obs: PyReadwriteArray2<'py, f32>,
+    ) -> PyResult<Vec<String>> {
         let opts = vec![ResetOptions::default(); indices.len()];
+        let obs = contiguous(obs.as_slice_mut(), "obs")?;
         let inner = &mut self.inner;
-        let out = guarded(py, move || inner.reset(&indices, &seeds, &opts))?;
-        let (obs, infos): (Vec<_>, Vec<_>) = out.into_iter().map(|(o, i)| (o, json(&i))).unzip();
-        Ok((rows(py, obs), infos))
+        let infos = guarded(py, move || inner.reset_into(&indices, &seeds, &opts, obs))?;
+        Ok(infos.iter().map(json).collect())
     }
 
-    /// Step the envs `indices` with continuous actions (k, 2).
-    fn step_continuous<'py>(
+    /// Step the envs `indices` with continuous actions (k, 2), writing observations, rewards
+    /// and terminated flags into the (N, ...) buffers in place; returns the infos as JSON.
+    fn step_continuous_into<'py>(
         &mut self,
         py: Python<'py>,
         indices: Vec<usize>,
         actions: PyReadonlyArray2<'py, f64>,
-    ) -> PyResult<BatchStep<'py>> {
+        obs: PyReadwriteArray2<'py, f32>,
+        reward: PyReadwriteArray1<'py, f64>,
+        terminated: PyReadwriteArray1<'py, bool>,
+    ) -> PyResult<Vec<String>> {
         let a = actions.as_array();
         let acts: Vec<Action> = (0..a.nrows())
             .map(|i| Action::Continuous([a[(i, 0)], a[(i, 1)]]))
             .collect();
-        self.step(py, indices, acts)
+        self.step_into(py, indices, acts, obs, reward, terminated)
     }
 
-    /// Step the envs `indices` with discrete actions (k, 2).
-    fn step_discrete<'py>(
+    /// As `step_continuous_into`, with discrete actions (k, 2).
+    fn step_discrete_into<'py>(
         &mut self,
         py: Python<'py>,
         indices: Vec<usize>,
-        actions: numpy::PyReadonlyArray2<'py, i64>,
-    ) -> PyResult<BatchStep<'py>> {
+        actions: PyReadonlyArray2<'py, i64>,
+        obs: PyReadwriteArray2<'py, f32>,
+        reward: PyReadwriteArray1<'py, f64>,
+        terminated: PyReadwriteArray1<'py, bool>,
+    ) -> PyResult<Vec<String>> {
         let a = actions.as_array();
         let acts: Vec<Action> = (0..a.nrows())
             .map(|i| Action::Discrete([a[(i, 0)], a[(i, 1)]]))
             .collect();
-        self.step(py, indices, acts)
+        self.step_into(py, indices, acts, obs, reward, terminated)
+    }
+
+    /// Where the wall time of every env went (JSON of `Timings`, summed over the envs).
+    fn timings(&self) -> String {
+        json(&self.inner.timings())
+    }
+
+    /// Zero the timing counters.
+    fn clear_timings(&mut self) {
+        self.inner.clear_timings()
     }
 
     fn obs_len(&self) -> usize {
@@ -579,24 +618,36 @@ impl PyBatch {
 }
 
 impl PyBatch {
-    fn step<'py>(
+    fn step_into<'py>(
         &mut self,
         py: Python<'py>,
         indices: Vec<usize>,
         acts: Vec<Action>,
-    ) -> PyResult<BatchStep<'py>> {
+        mut obs: PyReadwriteArray2<'py, f32>,
+        mut reward: PyReadwriteArray1<'py, f64>,
+        mut terminated: PyReadwriteArray1<'py, bool>,
+    ) -> PyResult<Vec<String>> {
+        let obs = contiguous(obs.as_slice_mut(), "obs")?;
+        let reward = contiguous(reward.as_slice_mut(), "reward")?;
+        let terminated = contiguous(terminated.as_slice_mut(), "terminated")?;
         let inner = &mut self.inner;
-        let out = guarded(py, move || inner.step(&indices, &acts))?;
-        let mut obs = Vec::with_capacity(out.len());
-        let (mut r, mut t, mut infos) = (vec![], vec![], vec![]);
-        for (o, rew, term, info) in out {
-            obs.push(o);
-            r.push(rew);
-            t.push(term);
-            infos.push(json(&info));
-        }
-        Ok((rows(py, obs), r, t, infos))
+        let infos = guarded(py, move || {
+            inner.step_into(&indices, &acts, obs, reward, terminated)
+        })?;
+        Ok(infos.iter().map(json).collect())
     }
+}
+
+/// A writable buffer's slice, or an error naming it if it is not C-contiguous.
+fn contiguous<'a, T>(
+    s: Result<&'a mut [T], numpy::NotContiguousError>,
+    name: &str,
+) -> PyResult<&'a mut [T]> {
+    s.map_err(|_| {
+        InvalidArgumentError::new_err(format!(
+            "invalid argument `{name}`: the output buffer must be C-contiguous"
+        ))
+    })
 }
 
 /// The paper's manipulation map (see `pmet.agents.ManipulationMap`).

@@ -89,34 +89,6 @@ def _bench(args: argparse.Namespace) -> int:
     print(f"planner decision, 100 push points x 60 lengths ({len(cp)} control points), via Python: "
           f"{(time.perf_counter() - t0) / reps * 1e6:.1f} us")
     print()
-    print("PMETPush-v0 with random actions on 'peanut' (push + retrace + localization per step):")
-    import gymnasium as gym
-
-    from pmet.envs import PMETPushVectorEnv
-
-    env = gym.make("PMETPush-v0", scenario=args.scenario)
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    t0, n = time.perf_counter(), 0
-    while n < 60:
-        _, _, term, trunc, _ = env.step(env.action_space.sample())
-        n += 1
-        if term or trunc:
-            env.reset()
-    print(f"  single env: {n / (time.perf_counter() - t0):.0f} steps/s")
-    for num in (2, 4, 8):
-        rates = []
-        for threads in (1, 2):
-            venv = PMETPushVectorEnv(num_envs=num, num_threads=threads, scenario=args.scenario)
-            venv.reset(seed=0)
-            rng = np.random.default_rng(0)
-            t0 = time.perf_counter()
-            for _ in range(max(60 // num, 8)):
-                venv.step(rng.uniform(-1, 1, (num, 2)).astype(np.float32))
-            rates.append(max(60 // num, 8) * num / (time.perf_counter() - t0))
-        print(f"  vector env, {num} envs: {rates[0]:.0f} steps/s on 1 thread, {rates[1]:.0f} on 2 "
-              f"({rates[1] / rates[0]:.2f}x)")
-    print()
     print("small-push overshoot on 'disc' through the centre (object travel vs commanded length):")
     print(f"{'length mm':>9} {'object mm':>9} {'overshoot %':>11} {'finger max mm':>13}")
     disc = pmet.Sim("disc", seed=0)
@@ -131,7 +103,10 @@ def _bench(args: argparse.Namespace) -> int:
             fmax.append(r.max_travel)
         print(f"{length * 1e3:9.1f} {np.mean(over) * length * 1e3 + length * 1e3:9.3f} "
               f"{np.mean(over) * 100:11.1f} {np.mean(fmax) * 1e3:13.3f}")
-    return 0
+    print()
+    from pmet.bench_env import main as bench_env_main
+
+    return bench_env_main(args.scenario, args.steps, args.memory_steps)
 
 
 def _eval(args: argparse.Namespace) -> int:
@@ -218,9 +193,12 @@ def main(argv=None) -> int:
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--pushes", type=int, default=10)
     d.add_argument("--output", help="write the pushes as JSON to this file")
-    b = sub.add_parser("bench", help="physics cost and small-push overshoot")
+    b = sub.add_parser("bench", help="physics cost, small-push overshoot, env and vector-env throughput")
     b.add_argument("--scenario", default="peanut")
     b.add_argument("--repeats", type=int, default=20)
+    b.add_argument("--steps", type=int, default=300, help="env steps of the single-env throughput run")
+    b.add_argument("--memory-steps", type=int, default=0,
+                   help="also step a 32-env vector env this many steps, printing its RSS (e.g. 100000)")
     pe = sub.add_parser("perception", help="shape and localization accuracy and cost")
     pe.add_argument("--seeds", type=int, default=20)
     pe.add_argument("--poses", type=int, default=200)

@@ -280,6 +280,16 @@ class PMETPushEnv(gym.Env):
         with open(path, "wb") as f:
             f.write(self._task.render_png(self.width, self.height))
 
+    def timings(self) -> Dict[str, float]:
+        """Where the wall time of this env's resets and steps went on the Rust side, s:
+        ``rapier``, ``friction_and_tick`` (the rest of the control ticks), ``push_other``,
+        ``sensing``, ``fit``, ``task``, and the ``ticks`` / ``rapier_steps`` counts."""
+        return json.loads(self._task.timings())
+
+    def clear_timings(self) -> None:
+        """Zero the counters of :meth:`timings`."""
+        self._task.clear_timings()
+
     # -- snapshots and pickling ----------------------------------------------------------
 
     def get_state(self):

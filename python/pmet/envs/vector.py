@@ -28,13 +28,19 @@ class PMETPushVectorEnv(VectorEnv):
     ``max_episode_steps`` (default 50) and ``autoreset_mode`` (``AutoresetMode.NEXT_STEP``, the
     Gymnasium default, or ``SAME_STEP``, which returns ``final_obs`` / ``final_info`` in the infos).
     ``reset(seed=s)`` seeds env i with ``s + i``; ``reset(seed=[...])`` seeds each env.
+
+    Rust writes each step's observations (float32), rewards and terminated flags straight into
+    preallocated numpy buffers of this object, in parallel and without the GIL. With
+    ``copy=True`` (the default, as Gymnasium's vector envs) ``step`` and ``reset`` return copies
+    of them; with ``copy=False`` they return the buffers themselves, which the next call
+    overwrites.
     """
 
     def __init__(self, num_envs: int = 2, num_threads: Optional[int] = None, max_episode_steps: int = 50,
                  autoreset_mode: Union[str, AutoresetMode] = AutoresetMode.NEXT_STEP, scenario: Any = "peanut",
                  action_mode: str = "continuous", obs_mode: str = "vector", reward_mode: str = "sparse",
                  privileged: bool = False, render_mode: Optional[str] = None, width: int = 480, height: int = 480,
-                 point_bins: Optional[int] = None):
+                 point_bins: Optional[int] = None, copy: bool = True):
         if obs_mode != "vector":
             raise InvalidArgumentError(f"invalid argument `obs_mode` = {obs_mode!r}: the native vector env supports "
                                        "'vector' (use gymnasium's SyncVectorEnv/AsyncVectorEnv for 'goal')")
@@ -63,6 +69,11 @@ class PMETPushVectorEnv(VectorEnv):
             self._batch = _core.Batch(scenario.get("name", "<dict>"), settings, self.num_envs, threads, json.dumps(scenario))
         else:
             self._batch = _core.Batch(str(scenario), settings, self.num_envs, threads)
+        self.copy = bool(copy)
+        d = self.single_observation_space.shape[0]
+        self._obs = np.zeros((self.num_envs, d), dtype=np.float32)
+        self._rewards = np.zeros(self.num_envs, dtype=np.float64)
+        self._terminated = np.zeros(self.num_envs, dtype=bool)
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._started = np.zeros(self.num_envs, dtype=bool)
@@ -91,11 +102,14 @@ class PMETPushVectorEnv(VectorEnv):
             elif s is not None and not (isinstance(s, (int, np.integer)) and 0 <= int(s) < 2**63):
                 raise InvalidArgumentError(f"invalid argument `seed[{i}]` = {s!r}: must be an int in [0, 2**63)")
         idx = list(range(self.num_envs))
-        obs, texts = self._batch.reset(idx, [None if s is None else int(s) for s in seeds])
+        texts = self._batch.reset_into(idx, [None if s is None else int(s) for s in seeds], self._obs)
         self._started[:] = True
         self._steps[:] = 0
         self._autoreset[:] = False
-        return obs.astype(np.float32), self._infos(texts, idx)
+        return self._out(self._obs), self._infos(texts, idx)
+
+    def _out(self, a: np.ndarray) -> np.ndarray:
+        return a.copy() if self.copy else a
 
     def step(self, actions):
         a = np.asarray(actions)
@@ -104,9 +118,9 @@ class PMETPushVectorEnv(VectorEnv):
         if not self._started.all():
             raise InvalidArgumentError("invalid call `step`: call reset() first")
         n = self.num_envs
-        obs = np.zeros((n, self.single_observation_space.shape[0]), dtype=np.float32)
-        rewards = np.zeros(n, dtype=np.float64)
-        terminated = np.zeros(n, dtype=bool)
+        obs, rewards, terminated = self._obs, self._rewards, self._terminated
+        rewards[:] = 0.0
+        terminated[:] = False
         truncated = np.zeros(n, dtype=bool)
         infos: Dict[str, Any] = {}
         mode = self.metadata["autoreset_mode"]
@@ -115,21 +129,20 @@ class PMETPushVectorEnv(VectorEnv):
         if step_idx:
             sa = a[step_idx]
             if self.action_mode == "continuous":
-                o, r, t, texts = self._batch.step_continuous(step_idx, np.ascontiguousarray(sa, dtype=np.float64))
+                texts = self._batch.step_continuous_into(step_idx, np.ascontiguousarray(sa, dtype=np.float64), obs,
+                                                         rewards, terminated)
             else:
                 if not np.issubdtype(sa.dtype, np.integer) and (not np.all(np.isfinite(sa.astype(float)))
                                                              or np.any(sa != np.round(sa))):
                     raise InvalidArgumentError(f"invalid argument `actions`: discrete actions are integers")
-                o, r, t, texts = self._batch.step_discrete(step_idx, np.ascontiguousarray(sa, dtype=np.int64))
-            obs[step_idx] = o
-            rewards[step_idx] = r
-            terminated[step_idx] = t
+                texts = self._batch.step_discrete_into(step_idx, np.ascontiguousarray(sa, dtype=np.int64), obs,
+                                                       rewards, terminated)
             self._steps[step_idx] += 1
-            truncated[step_idx] = (self._steps[step_idx] >= self.max_episode_steps) & ~np.asarray(t, dtype=bool)
+            # as gymnasium's TimeLimit: truncated once the step budget is used, terminated or not
+            truncated[step_idx] = self._steps[step_idx] >= self.max_episode_steps
             infos = self._infos(texts, step_idx, infos)
         if reset_idx:
-            o, texts = self._batch.reset(reset_idx, [None] * len(reset_idx))
-            obs[reset_idx] = o
+            texts = self._batch.reset_into(reset_idx, [None] * len(reset_idx), obs)
             self._steps[reset_idx] = 0
             infos = self._infos(texts, reset_idx, infos)
         done = terminated | truncated
@@ -140,8 +153,7 @@ class PMETPushVectorEnv(VectorEnv):
             for i in idx:
                 final_obs[i] = obs[i].copy()
             final_info = {k: v for k, v in infos.items()}
-            o, texts = self._batch.reset(idx, [None] * len(idx))
-            obs[idx] = o
+            texts = self._batch.reset_into(idx, [None] * len(idx), obs)
             self._steps[idx] = 0
             infos = self._infos(texts, idx, {})
             infos["final_obs"] = final_obs
@@ -149,7 +161,15 @@ class PMETPushVectorEnv(VectorEnv):
             infos["_final_obs"] = done.copy()
             infos["_final_info"] = done.copy()
         self._autoreset = done if mode == AutoresetMode.NEXT_STEP else np.zeros(n, dtype=bool)
-        return obs, rewards, terminated, truncated, infos
+        return self._out(obs), self._out(rewards), self._out(terminated), truncated, infos
+
+    def timings(self) -> Dict[str, float]:
+        """Where the wall time of the Rust side went, summed over the envs, s (see
+        ``pmet_env::profile::Timings``)."""
+        return json.loads(self._batch.timings())
+
+    def clear_timings(self) -> None:
+        self._batch.clear_timings()
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -1,0 +1,154 @@
+"""Throughput benchmark of ``PMETPush-v0`` (the env half of ``pmet bench``): single env and
+native vector env with random actions, where the time goes, the bare rapier2d step rate of the
+same scene, gym-pusht when installed, and memory per env. Everything is measured in one run
+and printed; nothing is asserted."""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any, Dict, Optional
+
+import gymnasium as gym
+import numpy as np
+
+import pmet
+from pmet.envs import PMETPushVectorEnv
+
+
+def rss_bytes() -> int:
+    """Resident memory of this process (Linux /proc)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def single_env(scenario: str, steps: int, seed: int) -> Dict[str, Any]:
+    """A Python loop over one env with random actions; the time split comes from the Rust
+    counters, and Python is the rest of the wall time."""
+    env = gym.make("PMETPush-v0", scenario=scenario)
+    env.action_space.seed(seed)
+    _, info = env.reset(seed=seed)
+    core = env.unwrapped
+    core.clear_timings()
+    robot, prev, trial = 0.0, info["robot_time"], info["trial"]
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, info = env.step(env.action_space.sample())
+        if term or trunc:
+            robot += info["robot_time"] - prev
+            _, info = env.reset()
+            if info["trial"] != trial:  # a new trial: its clock restarts (acquisition included)
+                robot += info["robot_time"]
+        else:
+            robot += info["robot_time"] - prev
+        prev, trial = info["robot_time"], info["trial"]
+    wall = time.perf_counter() - t0
+    t = core.timings()
+    dt = pmet.load_scenario(scenario)["physics"]["control_dt"]
+    rapier_s = core._task.bench_rapier(20000, 0.02)
+    env.close()
+    return {"steps": steps, "wall": wall, "timings": t, "robot_s": robot, "physics_s": t["ticks"] * dt,
+            "rapier_bare_steps_per_s": 20000 / rapier_s, "dt": dt}
+
+
+def vector_env(scenario: str, num: int, threads: int, steps: int, seed: int) -> float:
+    venv = PMETPushVectorEnv(num_envs=num, num_threads=threads, scenario=scenario)
+    venv.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    rounds = max(steps // num, 4)
+    t0 = time.perf_counter()
+    for _ in range(rounds):
+        venv.step(rng.uniform(-1, 1, (num, 2)).astype(np.float32))
+    rate = rounds * num / (time.perf_counter() - t0)
+    venv.close()
+    return rate
+
+
+def gym_pusht(steps: int, seed: int) -> Optional[Dict[str, float]]:
+    """gym-pusht's PushT-v0 with random actions, if installed: steps/s and the simulated
+    seconds per wall second (10 Hz control: 0.1 s per step)."""
+    try:
+        import gym_pusht  # noqa: F401
+    except ImportError:
+        return None
+    env = gym.make("gym_pusht/PushT-v0", obs_type="state")
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            env.reset()
+    rate = steps / (time.perf_counter() - t0)
+    env.close()
+    return {"steps_per_s": rate, "sim_s_per_s": rate * 0.1}
+
+
+def memory(scenario: str, num: int, growth_steps: int, seed: int) -> Dict[str, Any]:
+    """RSS per env of a vector env of `num` envs after their first reset, and (if
+    `growth_steps`) the RSS every tenth of `growth_steps` random-action steps."""
+    r0 = rss_bytes()
+    venv = PMETPushVectorEnv(num_envs=num, num_threads=2, scenario=scenario, copy=False)
+    venv.reset(seed=seed)
+    per_env = (rss_bytes() - r0) / num
+    curve = []
+    if growth_steps:
+        rng = np.random.default_rng(seed)
+        done = 0
+        every = max(growth_steps // 10, num)
+        while done < growth_steps:
+            for _ in range(max(every // num, 1)):
+                venv.step(rng.uniform(-1, 1, (num, 2)).astype(np.float32))
+                done += num
+            curve.append((done, rss_bytes()))
+    venv.close()
+    return {"per_env": per_env, "curve": curve}
+
+
+def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed: int = 0) -> int:
+    print(f"PMETPush-v0 throughput, random actions on '{scenario}', {os.cpu_count()} cores "
+          f"(one run; every figure below comes from it)")
+    m = memory(scenario, 32, growth_steps, seed)  # first, before other runs leave freed memory behind
+    s = single_env(scenario, steps, seed)
+    t, wall = s["timings"], s["wall"]
+    rust = sum(t[k] for k in ("rapier", "friction_and_tick", "push_other", "sensing", "fit", "task"))
+    physics = t["rapier"] + t["friction_and_tick"]
+    print(f"single env, 1 thread, Python loop: {steps / wall:.1f} steps/s; "
+          f"{s['robot_s'] / wall:.2f} robot-seconds per wall second (transit included), "
+          f"{s['physics_s'] / wall:.2f} simulated physics seconds per wall second")
+    print("  time split of the single-env run:")
+    for name, v in [("rapier2d steps", t["rapier"]), ("friction model, servo, rest of the ticks",
+                                                      t["friction_and_tick"]),
+                    ("push primitive outside the ticks", t["push_other"]), ("sensing (scan, trace)", t["sensing"]),
+                    ("LM fits (shape, localization)", t["fit"]), ("task (trials, obs, info)", t["task"]),
+                    ("Python, bindings, JSON", wall - rust)]:
+        print(f"    {name:42} {v / steps * 1e3:7.2f} ms/step  {v / wall:6.1%}")
+    print(f"    {'physics (rapier + friction model + ticks)':42} {physics / steps * 1e3:7.2f} ms/step  "
+          f"{physics / wall:6.1%}")
+    in_env = t["rapier_steps"] / t["rapier"] if t["rapier"] else float("nan")
+    print(f"  rapier2d: {in_env:,.0f} steps/s inside the env; the bare scene (object + fingertip in "
+          f"contact, no friction model) {s['rapier_bare_steps_per_s']:,.0f} steps/s, i.e. at most "
+          f"{s['rapier_bare_steps_per_s'] * s['dt']:.0f} simulated s per wall s at dt = {s['dt'] * 1e3:g} ms; "
+          f"whole ticks run at {t['ticks'] / physics:,.0f} ticks/s")
+    rates = {}
+    for num in (2, 4, 8):
+        for threads in (1, 2):
+            rates[(num, threads)] = vector_env(scenario, num, threads, max(steps // 2, 80), seed)
+        print(f"vector env, {num} envs: {rates[(num, 1)]:6.1f} steps/s on 1 thread, {rates[(num, 2)]:6.1f} on 2 "
+              f"({rates[(num, 2)] / rates[(num, 1)]:.2f}×)")
+    p = gym_pusht(max(steps, 300), seed)
+    if p is None:
+        print("gym-pusht: not installed (pip install gym-pusht to compare in the same run)")
+    else:
+        ours = s["physics_s"] / wall
+        print(f"gym-pusht PushT-v0 (state obs): {p['steps_per_s']:.0f} steps/s = {p['sim_s_per_s']:.1f} simulated s "
+              f"per wall s; PMETPush-v0 {ours:.2f} ({ours / p['sim_s_per_s']:.2f}×)")
+    print(f"memory: {m['per_env'] / 2**20:.2f} MiB RSS per env (32-env vector env after reset)")
+    if m["curve"]:
+        first = m["curve"][0][1]
+        print("  RSS over " + ", ".join(f"{n // 1000}k: {(r - first) / 2**20:+.1f}" for n, r in m["curve"])
+              + " MiB (relative to the first point)")
+    return 0
