@@ -365,30 +365,45 @@ impl PushTask {
                     .clone()
                     .unwrap_or_else(|| Stream::new(0, Purpose::Task)),
             };
-            let trial_seed = (rng.uniform() * (u64::MAX as f64)) as u64;
-            let t = self.scenario.task.clone();
-            let start = opts.start_pose.unwrap_or_else(|| {
-                Pose::new(
-                    t.start_pose[0] + rng.range(-1.0, 1.0) * t.start_spread[0],
-                    t.start_pose[1] + rng.range(-1.0, 1.0) * t.start_spread[1],
-                    t.start_pose[2] + rng.range(-1.0, 1.0) * t.start_spread[2],
-                )
-            });
-            let field = if opts.start_pose.is_some() {
-                "options.start_pose"
-            } else {
-                "task.start_pose ± task.start_spread"
+            // A failed acquisition (the trace lost the object, or the fit failed) redraws the
+            // table and the start pose from the task stream, so that a long run of random
+            // actions never dies on a rare unlucky table; the first attempt's draws are those
+            // of a run where it succeeds. An explicit start pose is not redrawn.
+            let mut attempt = 0;
+            let (sim, acq) = loop {
+                let trial_seed = (rng.uniform() * (u64::MAX as f64)) as u64;
+                let t = self.scenario.task.clone();
+                let start = opts.start_pose.unwrap_or_else(|| {
+                    Pose::new(
+                        t.start_pose[0] + rng.range(-1.0, 1.0) * t.start_spread[0],
+                        t.start_pose[1] + rng.range(-1.0, 1.0) * t.start_spread[1],
+                        t.start_pose[2] + rng.range(-1.0, 1.0) * t.start_spread[2],
+                    )
+                });
+                let field = if opts.start_pose.is_some() {
+                    "options.start_pose"
+                } else {
+                    "task.start_pose ± task.start_spread"
+                };
+                let mut sim = Sim::new(self.scenario.clone(), trial_seed)?;
+                sim.set_object_pose(start).map_err(|e| match e {
+                    PmetError::InvalidArgument { value, reason, .. } => {
+                        PmetError::InvalidArgument {
+                            field: field.into(),
+                            value,
+                            reason,
+                        }
+                    }
+                    e => e,
+                })?;
+                match sim.acquire() {
+                    Ok(acq) => break (sim, acq),
+                    Err(PmetError::Diverged(_)) if opts.start_pose.is_none() && attempt < 7 => {
+                        attempt += 1;
+                    }
+                    Err(e) => return Err(e),
+                }
             };
-            let mut sim = Sim::new(self.scenario.clone(), trial_seed)?;
-            sim.set_object_pose(start).map_err(|e| match e {
-                PmetError::InvalidArgument { value, reason, .. } => PmetError::InvalidArgument {
-                    field: field.into(),
-                    value,
-                    reason,
-                },
-                e => e,
-            })?;
-            let acq = sim.acquire()?;
             // a seeded reset starts over: trials are counted from it
             if seed.is_some() {
                 self.trial = 0;

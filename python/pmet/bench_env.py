@@ -111,7 +111,7 @@ def memory(scenario: str, num: int, growth_steps: int, seed: int) -> Dict[str, A
 def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed: int = 0) -> int:
     print(f"PMETPush-v0 throughput, random actions on '{scenario}', {os.cpu_count()} cores "
           f"(one run; every figure below comes from it)")
-    m = memory(scenario, 32, growth_steps, seed)  # first, before other runs leave freed memory behind
+    m = memory(scenario, 32, 0, seed)  # first, before other runs leave freed memory behind
     s = single_env(scenario, steps, seed)
     t, wall = s["timings"], s["wall"]
     rust = sum(t[k] for k in ("rapier", "friction_and_tick", "push_other", "sensing", "fit", "task"))
@@ -147,7 +147,8 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
         print(f"gym-pusht PushT-v0 (state obs): {p['steps_per_s']:.0f} steps/s = {p['sim_s_per_s']:.1f} simulated s "
               f"per wall s; PMETPush-v0 {ours:.2f} ({ours / p['sim_s_per_s']:.2f}×)")
     print(f"memory: {m['per_env'] / 2**20:.2f} MiB RSS per env (32-env vector env after reset)")
-    if m["curve"]:
+    if growth_steps:
+        m = memory(scenario, 32, growth_steps, seed)
         first = m["curve"][0][1]
         print("  RSS over " + ", ".join(f"{n // 1000}k: {(r - first) / 2**20:+.1f}" for n, r in m["curve"])
               + " MiB (relative to the first point)")
