@@ -3,6 +3,8 @@
 - ``pmet eval``: the seeded evaluation of an agent in the paper's protocol (the README's main
   job: the manipulation-map baseline on ``peanut``, 10 trials × 10 iterations).
 - ``pmet compare A B``: two agents on the same seeds, the paired difference with a CI.
+- ``pmet train ppo|sac-her``: train a Stable-Baselines3 learner (the ``rl`` extra; :mod:`pmet.rl`).
+- ``pmet benchmark-learners``: train both learners and compare them, random and the baseline.
 - ``pmet demo``: a demonstration series of pushes on a scenario.
 - ``pmet bench``: physics cost and the small-push overshoot, printed as figures.
 - ``pmet perception``: shape and localization accuracy, noise degradation, cost.
@@ -136,7 +138,7 @@ def _eval(args: argparse.Namespace) -> int:
 
     from pmet.evaluate import evaluate, print_table
 
-    out = args.output or os.path.join("results", f"eval-{args.agent.replace(':', '_')}-{args.scenario}-seed{args.seed}.json")
+    out = args.output or os.path.join("results", f"eval-{args.agent.replace(':', '_').replace('/', '_')}-{args.scenario}-seed{args.seed}.json")
     os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
     r = evaluate(args.agent, args.scenario, args.trials, args.iterations, args.seed, args.max_pushes, args.action_mode,
                  output=out, progress=not args.quiet)
@@ -178,13 +180,50 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rl(args: argparse.Namespace) -> int:
+    from pmet import rl
+
+    if args.cmd == "train":
+        fn = rl.train_ppo if args.algo == "ppo" else rl.train_sac_her
+        out = args.out or f"results/{args.algo.replace('-', '_')}-{args.scenario}-seed{args.seed}"
+        fn(args.scenario, args.pushes or (50_000 if args.algo == "ppo" else 25_000), args.seed, out, args.threads)
+        print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario {args.scenario}")
+        return 0
+    rl.benchmark_learners(args.scenario, args.ppo_pushes, args.sac_pushes, args.seed, args.eval_seed, args.trials,
+                          args.iterations, args.out, args.docs or None, args.threads, progress=not args.quiet)
+    return 0
+
+
+def _add_rl_parsers(sub) -> None:
+    t = sub.add_parser("train", help="train PPO or SAC+HER (needs pip install \"pmet[rl]\")")
+    t.add_argument("algo", choices=["ppo", "sac-her"])
+    t.add_argument("--scenario", default="peanut")
+    t.add_argument("--pushes", type=int, help="budget in env steps (default 50000 for ppo, 25000 for sac-her)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--out", help="output directory (default results/ALGO-SCENARIO-seedN)")
+    t.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    b = sub.add_parser("benchmark-learners", help="train PPO and SAC+HER, evaluate them, random and the baseline")
+    b.add_argument("--scenario", default="peanut")
+    b.add_argument("--ppo-pushes", type=int, default=50_000)
+    b.add_argument("--sac-pushes", type=int, default=25_000)
+    b.add_argument("--seed", type=int, default=0, help="training seed")
+    b.add_argument("--eval-seed", type=int, default=0)
+    b.add_argument("--trials", type=int, default=10)
+    b.add_argument("--iterations", type=int, default=10)
+    b.add_argument("--out", default="results/learners")
+    b.add_argument("--docs", default="docs", help="where the results JSON and plot go ('' for none)")
+    b.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="pmet", description="PMET pushing-table simulator")
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name, help_ in [("eval", "evaluate an agent in the paper's protocol"), ("compare", "compare two agents")]:
         e = sub.add_parser(name, help=help_)
         if name == "eval":
-            e.add_argument("--agent", default="manipulation_map", help="manipulation_map, random or module:callable")
+            e.add_argument("--agent", default="manipulation_map",
+                           help="manipulation_map, random, sb3:PATH (a pmet train directory) or module:callable")
             e.add_argument("--output", help="results JSON (default results/eval-AGENT-SCENARIO-seedN.json)")
             e.add_argument("--plot", help="write the learning curve (PNG)")
             e.add_argument("--map-plot", help="write the final manipulation map as T glyphs (PNG)")
@@ -209,6 +248,7 @@ def main(argv=None) -> int:
     pe = sub.add_parser("perception", help="shape and localization accuracy and cost")
     pe.add_argument("--seeds", type=int, default=20)
     pe.add_argument("--poses", type=int, default=200)
+    _add_rl_parsers(sub)
     sub.add_parser("scenarios", help="list the shipped scenarios")
     s = sub.add_parser("scenario", help="print a scenario with every default written out")
     s.add_argument("name")
@@ -220,6 +260,8 @@ def main(argv=None) -> int:
             return _eval(args)
         if args.cmd == "compare":
             return _compare(args)
+        if args.cmd in ("train", "benchmark-learners"):
+            return _rl(args)
         if args.cmd == "bench":
             return _bench(args)
         if args.cmd == "perception":

@@ -24,17 +24,24 @@ __all__ = ["evaluate", "make_agent", "bootstrap_ci", "summarize", "paired_differ
 
 
 def make_agent(spec: Union[str, Callable, Policy], env, seed: int):
-    """An agent from a name (``manipulation_map``, ``random``), a ``module:callable`` (called
-    as ``callable(env, seed)``), a factory, or a ready :class:`Policy`."""
+    """An agent from a name (``manipulation_map``, ``random``), ``sb3:PATH`` (a model trained by
+    :mod:`pmet.rl`: its directory or ``model.zip``; needs the ``rl`` extra), a ``module:callable``
+    (imported and called as ``callable(env, seed)`` once per trial; it returns a :class:`Policy`),
+    a factory, or a ready :class:`Policy`."""
     if isinstance(spec, str):
         if spec in ("manipulation_map", "mm"):
             return ManipulationMapAgent.for_env(env, seed=seed)
         if spec == "random":
             return RandomAgent.for_env(env, seed=seed)
+        if spec.startswith("sb3:"):
+            from pmet.rl import sb3_agent
+
+            return sb3_agent(spec[4:], env, seed)
         if ":" in spec:
             mod, _, name = spec.partition(":")
             return getattr(importlib.import_module(mod), name)(env, seed)
-        raise InvalidArgumentError(f"invalid argument `agent` = {spec!r}: use manipulation_map, random or module:callable")
+        raise InvalidArgumentError(f"invalid argument `agent` = {spec!r}: use manipulation_map, random, sb3:PATH or "
+                                   "module:callable")
     if isinstance(spec, Policy):
         return spec
     return spec(env, seed)

@@ -81,3 +81,58 @@ def manipulation_map(mmap, control_points, path: str, title: str = "", shift_by:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def learners(doc: Dict[str, Any], curves: Dict[str, str], path: str) -> None:
+    """The learners-vs-baseline figure from a :func:`pmet.rl.benchmark_learners` document:
+    mean pushes to goal per iteration (95% CI band), success rate per iteration, and the
+    training curves (``curves``: name → ``curve.csv``; rolling mean over 50 episodes)."""
+    import csv
+
+    plt = _plt()
+    labels = {"random": "random", "manipulation_map": "manipulation map", "ppo": "PPO", "sac_her": "SAC+HER"}
+    colors = {"random": "0.5", "manipulation_map": "tab:green", "ppo": "tab:blue", "sac_her": "tab:orange"}
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    for name, r in doc["results"].items():
+        per = r["summary"]["per_iteration"]
+        x = [p["iteration"] for p in per]
+        y = [p["mean_pushes"] for p in per]
+        lo, hi = [p["ci95"][0] for p in per], [p["ci95"][1] for p in per]
+        c = colors.get(name)
+        axes[0].plot(x, y, "o-", color=c, label=labels.get(name, name), ms=3)
+        axes[0].fill_between(x, lo, hi, color=c, alpha=0.2)
+        axes[1].plot(x, [p["success_rate"] for p in per], "o-", color=c, label=labels.get(name, name), ms=3)
+    axes[0].set_ylabel("pushes to goal (mean, 95% CI; 50 = not reached)")
+    axes[1].set_ylabel("success rate")
+    axes[1].set_ylim(-0.03, 1.03)
+    for ax in axes[:2]:
+        ax.set_xlabel("iteration within a trial")
+        ax.legend(fontsize=8)
+    axes[0].set_title(f"{doc['scenario']}: {doc['trials']} trials × {doc['iterations']} iterations, eval seed "
+                      f"{doc['eval_seed']}", fontsize=9)
+    ax = axes[2]
+    ax2 = ax.twinx()
+    for name, p in curves.items():
+        with open(p) as f:
+            rows = list(csv.DictReader(f))
+        if not rows:
+            continue
+        t = np.array([float(r["pushes_total"]) for r in rows])
+        n = np.array([float(r["pushes"]) for r in rows])
+        s = np.array([float(r["success"]) for r in rows])
+        k = min(50, len(rows))
+        kern = np.ones(k) / k
+        ax.plot(t[k - 1:], np.convolve(n, kern, "valid"), color=colors.get(name), label=f"{labels.get(name, name)} pushes")
+        ax2.plot(t[k - 1:], np.convolve(s, kern, "valid"), color=colors.get(name), ls="--",
+                 label=f"{labels.get(name, name)} success")
+    ax.set_xlabel("training pushes")
+    ax.set_ylabel("pushes per training episode (solid)")
+    ax2.set_ylabel("training success rate (dashed)")
+    ax2.set_ylim(-0.03, 1.03)
+    ax.set_title("training curves (rolling mean of 50 episodes)", fontsize=9)
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="center right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
