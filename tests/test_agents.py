@@ -87,3 +87,36 @@ def test_bad_planner_and_harness_input_is_a_clear_error():
         ManipulationMap(np.zeros((0, 2)), np.zeros((0, 2)))
     with pytest.raises(InvalidArgumentError, match="agent"):
         evaluate("no-such-agent", "peanut", trials=1, iterations=1, progress=False)
+
+
+def test_module_callable_agents_are_imported_and_called_per_trial(tmp_path, monkeypatch):
+    (tmp_path / "my_pmet_agent.py").write_text(
+        "import numpy as np\n"
+        "from pmet.agents import CallablePolicy\n"
+        "CALLS = []\n"
+        "def make(env, seed):\n"
+        "    CALLS.append(seed)\n"
+        "    return CallablePolicy(lambda obs: np.array([0.0, -1.0], np.float32))\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "r.json"
+    from pmet import cli
+
+    assert cli.main(["eval", "--agent", "my_pmet_agent:make", "--scenario", "disc", "--trials", "2", "--iterations", "1",
+                     "--max-pushes", "2", "--output", str(out), "--quiet"]) == 0
+    import my_pmet_agent
+
+    doc = json.loads(out.read_text())
+    assert my_pmet_agent.CALLS == [0, 1] and doc["agent"] == "my_pmet_agent:make"
+    assert [r["seed"] for r in doc["runs"]] == [0, 1] and all(r["iterations"][0]["pushes"] <= 2 for r in doc["runs"])
+
+
+def test_rl_module_imports_without_sb3_and_says_how_to_install_it(monkeypatch):
+    import sys
+
+    from pmet import rl  # no torch needed to import
+
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    with pytest.raises(ImportError, match=r"pmet\[rl\]"):
+        rl.train_ppo("peanut", 10)
+    with pytest.raises(ImportError, match=r"pmet\[rl\]"):
+        evaluate("sb3:nowhere", "peanut", trials=1, iterations=1, progress=False)
