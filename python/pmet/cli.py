@@ -190,7 +190,8 @@ def _rl(args: argparse.Namespace) -> int:
         print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario {args.scenario}")
         return 0
     rl.benchmark_learners(args.scenario, args.ppo_pushes, args.sac_pushes, args.seed, args.eval_seed, args.trials,
-                          args.iterations, args.out, args.docs or None, args.threads, progress=not args.quiet)
+                          args.iterations, args.out, args.docs or None, args.threads, progress=not args.quiet,
+                          reuse_models=args.reuse_models)
     return 0
 
 
@@ -214,6 +215,8 @@ def _add_rl_parsers(sub) -> None:
     b.add_argument("--docs", default="docs", help="where the results JSON and plot go ('' for none)")
     b.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.add_argument("--reuse-models", action="store_true",
+                   help="evaluate the models already trained in --out (same budget and seed) instead of retraining")
 
 
 def main(argv=None) -> int:

@@ -396,19 +396,30 @@ def sb3_agent(path: str, env, seed: int) -> SB3Agent:
 
 def benchmark_learners(scenario: str = "peanut", ppo_pushes: int = 50_000, sac_pushes: int = 25_000, seed: int = 0,
                        eval_seed: int = 0, trials: int = 10, iterations: int = 10, out: str = "results/learners",
-                       docs: Optional[str] = "docs", threads: int = 1, progress: bool = True) -> Dict[str, Any]:
+                       docs: Optional[str] = "docs", threads: int = 1, progress: bool = True,
+                       reuse_models: bool = False) -> Dict[str, Any]:
     """Train PPO and SAC+HER (``seed``), evaluate random, the manipulation map, PPO and SAC+HER
     on the same trial seeds (``eval_seed``), and compute each one's paired difference of mean
     pushes per iteration against the manipulation map. Writes the models and evaluation files
     under ``out`` and, with ``docs``, ``learners_<scenario>.json`` and ``learners_<scenario>.png``
-    there. Returns the summary document."""
+    there. With ``reuse_models``, models already trained under ``out`` with the same budget and
+    seed are evaluated again instead of retrained (the evaluation files then come out
+    byte-identical). Returns the summary document."""
     from pmet.evaluate import evaluate, paired_difference, print_table
 
     t_all = time.perf_counter()
     os.makedirs(out, exist_ok=True)
     ppo_dir, sac_dir = os.path.join(out, f"ppo-seed{seed}"), os.path.join(out, f"sac_her-seed{seed}")
-    metas = {"ppo": train_ppo(scenario, ppo_pushes, seed, ppo_dir, threads),
-             "sac_her": train_sac_her(scenario, sac_pushes, seed, sac_dir, threads)}
+    metas, reused = {}, []
+    for name, d, fn, budget in [("ppo", ppo_dir, train_ppo, ppo_pushes), ("sac_her", sac_dir, train_sac_her, sac_pushes)]:
+        m = os.path.join(d, "meta.json")
+        old = json.load(open(m)) if reuse_models and os.path.exists(m) else None
+        if old and old["pushes_budget"] == budget and old["seed"] == seed and old["scenario"] == scenario:
+            metas[name] = old
+            reused.append(name)
+            print(f"reusing the {name} model in {d} (trained in {old['wall_time_s']} s)", file=sys.stderr)
+        else:
+            metas[name] = fn(scenario, budget, seed, d, threads)
     agents = {"random": "random", "manipulation_map": "manipulation_map", "ppo": f"sb3:{ppo_dir}",
               "sac_her": f"sb3:{sac_dir}"}
     evals, eval_wall = {}, {}
@@ -425,10 +436,12 @@ def benchmark_learners(scenario: str = "peanut", ppo_pushes: int = 50_000, sac_p
            "training": {k: {x: m[x] for x in ("pushes_budget", "pushes_done", "episodes", "train_env_seed", "obs_mode",
                                               "reward_mode", "hyperparameters", "last100_mean_pushes",
                                               "last100_success_rate", "wall_time_s")} for k, m in metas.items()},
-           "results": {k: {"agent": agents[k], "summary": r["summary"]} for k, r in evals.items()},
+           "results": {k: {"agent": agents[k], "summary": r["summary"], **outcome_summary(r)} for k, r in evals.items()},
            "paired_difference_vs_manipulation_map": diffs,
            "wall_time_s": {"train_ppo": metas["ppo"]["wall_time_s"], "train_sac_her": metas["sac_her"]["wall_time_s"],
-                           **{f"eval_{k}": v for k, v in eval_wall.items()}, "total": round(total, 1)},
+                           **{f"eval_{k}": v for k, v in eval_wall.items()}, "total": round(total, 1),
+                           "total_with_training": round(total + sum(metas[k]["wall_time_s"] for k in reused), 1)},
+           "reused_models": reused,
            "versions": metas["ppo"]["versions"], "machine": metas["ppo"]["machine"], "torch_threads": threads}
     print(markdown_table(doc))
     if docs:
@@ -442,6 +455,15 @@ def benchmark_learners(scenario: str = "peanut", ppo_pushes: int = 50_000, sac_p
                  os.path.join(docs, f"learners_{scenario}.png"))
         print(f"wrote {docs}/learners_{scenario}.json and .png (total wall time {total:.0f} s)")
     return doc
+
+
+def outcome_summary(r: Dict[str, Any]) -> Dict[str, Any]:
+    """How iterations ended: the true final error (median, quartiles, mm) and the failures."""
+    its = [i for run in r["runs"] for i in run["iterations"]]
+    e = np.array([i["final_error_mm"] for i in its])
+    return {"final_error_mm": {"median": round(float(np.median(e)), 2), "q25": round(float(np.percentile(e, 25)), 2),
+                               "q75": round(float(np.percentile(e, 75)), 2)},
+            "failures": int(sum(1 for i in its if i.get("failure")))}
 
 
 LABELS = {"random": "random", "manipulation_map": "manipulation map", "ppo": "PPO", "sac_her": "SAC+HER"}
@@ -465,4 +487,9 @@ def markdown_table(doc: Dict[str, Any]) -> str:
         cells.append(f"**{s['mean_pushes']:.1f} ({s['mean_pushes_ci95'][0]:.1f}–{s['mean_pushes_ci95'][1]:.1f}), "
                      f"{s['success_rate']:.0%}**")
     lines.append("| all | " + " | ".join(cells) + " |")
+    if all("final_error_mm" in doc["results"][n] for n in names):
+        lines.append("| final error, mm (median, quartiles) | " + " | ".join(
+            "{median:.1f} ({q25:.1f}–{q75:.1f})".format(**doc["results"][n]["final_error_mm"]) for n in names) + " |")
+        lines.append("| iterations ended by failure | " + " | ".join(str(doc["results"][n]["failures"]) for n in names)
+                     + " |")
     return "\n".join(lines)
