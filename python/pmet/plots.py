@@ -102,7 +102,7 @@ def learners(doc: Dict[str, Any], curves: Dict[str, str], path: str) -> None:
         axes[0].plot(x, y, "o-", color=c, label=labels.get(name, name), ms=3)
         axes[0].fill_between(x, lo, hi, color=c, alpha=0.2)
         axes[1].plot(x, [p["success_rate"] for p in per], "o-", color=c, label=labels.get(name, name), ms=3)
-    axes[0].set_ylabel("pushes to goal (mean, 95% CI; 50 = not reached)")
+    axes[0].set_ylabel("pushes per iteration (mean, 95% CI)\n50 = timed out; failures (object lost) end early")
     axes[1].set_ylabel("success rate")
     axes[1].set_ylim(-0.03, 1.03)
     for ax in axes[:2]:
