@@ -8,6 +8,15 @@ use crate::scenario::Scenario;
 use crate::task::{Action, PushTask, ResetOptions, TaskInfo, TaskSettings};
 use rayon::prelude::*;
 
+/// What one task of a batch does in a [`BatchTask::run_into`] pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Job {
+    /// Step with this action.
+    Step(Action),
+    /// Reset with this seed (None: the next iteration) and these options.
+    Reset(Option<u64>, ResetOptions),
+}
+
 /// A batch of tasks on one scenario.
 pub struct BatchTask {
     tasks: Vec<PushTask>,
@@ -89,20 +98,13 @@ impl BatchTask {
     ) -> Result<Vec<TaskInfo>> {
         self.check(which, seeds.len())?;
         self.check(which, opts.len())?;
-        let d = self.tasks[0].obs_len();
-        self.check_len("obs", obs.len(), d)?;
-        let BatchTask { tasks, pool } = self;
-        let mut sel = selected(tasks, rows(obs, d), which);
-        pool.install(|| {
-            sel.par_iter_mut()
-                .enumerate()
-                .map(|(k, (t, row))| {
-                    let (o, info) = t.reset(seeds[k], &opts[k])?;
-                    write_row(row, &o);
-                    Ok(info)
-                })
-                .collect()
-        })
+        let jobs: Vec<Job> = seeds
+            .iter()
+            .zip(opts)
+            .map(|(s, o)| Job::Reset(*s, *o))
+            .collect();
+        let n = self.tasks.len();
+        self.run_into(which, &jobs, obs, &mut vec![0.0; n], &mut vec![false; n])
     }
 
     /// Step the tasks `which` with `actions`, in parallel, writing each task's observation,
@@ -118,12 +120,31 @@ impl BatchTask {
         terminated: &mut [bool],
     ) -> Result<Vec<TaskInfo>> {
         self.check(which, actions.len())?;
+        let jobs: Vec<Job> = actions.iter().map(|a| Job::Step(*a)).collect();
+        self.run_into(which, &jobs, obs, reward, terminated)
+    }
+
+    /// Run one job per task of `which` (distinct indices) in one parallel pass: steps and
+    /// resets together, so that a task's long reset (a new trial's acquisition) overlaps the
+    /// others' steps instead of following them. Writes as [`step_into`](Self::step_into); a
+    /// reset writes its observation, reward 0 and terminated false. Every step's action is
+    /// checked first, so a bad one fails the call before any task moves.
+    pub fn run_into(
+        &mut self,
+        which: &[usize],
+        jobs: &[Job],
+        obs: &mut [f32],
+        reward: &mut [f64],
+        terminated: &mut [bool],
+    ) -> Result<Vec<TaskInfo>> {
+        self.check(which, jobs.len())?;
         let d = self.tasks[0].obs_len();
         self.check_len("obs", obs.len(), d)?;
         self.check_len("reward", reward.len(), 1)?;
         self.check_len("terminated", terminated.len(), 1)?;
         for (k, &i) in which.iter().enumerate() {
-            self.tasks[i].check_step(&actions[k]).map_err(|e| match e {
+            let Job::Step(a) = &jobs[k] else { continue };
+            self.tasks[i].check_step(a).map_err(|e| match e {
                 PmetError::InvalidArgument {
                     field,
                     value,
@@ -146,7 +167,13 @@ impl BatchTask {
             sel.par_iter_mut()
                 .enumerate()
                 .map(|(k, (t, (row, (r, term))))| {
-                    let (o, rew, done, info) = t.step(&actions[k])?;
+                    let (o, rew, done, info) = match &jobs[k] {
+                        Job::Step(a) => t.step(a)?,
+                        Job::Reset(seed, opts) => {
+                            let (o, info) = t.reset(*seed, opts)?;
+                            (o, 0.0, false, info)
+                        }
+                    };
                     write_row(row, &o);
                     **r = rew;
                     **term = done;

@@ -3,6 +3,7 @@
 //! and long calls run with the GIL released and behind a panic guard.
 
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
+use pmet_env::batch::Job;
 use pmet_env::geometry::{v2, V2};
 use pmet_env::perception::{PerceptionConfig, ShapeModel};
 use pmet_env::task::{Action, PushTask, ResetOptions, TaskSettings};
@@ -543,13 +544,17 @@ impl PyBatch {
         Ok(infos.iter().map(json).collect())
     }
 
-    /// Step the envs `indices` with continuous actions (k, 2), writing observations, rewards
-    /// and terminated flags into the (N, ...) buffers in place; returns the infos as JSON.
+    /// Step the envs `indices` with continuous actions (k, 2) and, in the same parallel pass,
+    /// reset the envs `reset_indices` (the next-step autoreset), writing observations, rewards
+    /// and terminated flags into the (N, ...) buffers in place; returns the infos as JSON, the
+    /// stepped envs' first.
+    #[allow(clippy::too_many_arguments)] // mirrors the Python call
     fn step_continuous_into<'py>(
         &mut self,
         py: Python<'py>,
         indices: Vec<usize>,
         actions: PyReadonlyArray2<'py, f64>,
+        reset_indices: Vec<usize>,
         obs: PyReadwriteArray2<'py, f32>,
         reward: PyReadwriteArray1<'py, f64>,
         terminated: PyReadwriteArray1<'py, bool>,
@@ -558,15 +563,17 @@ impl PyBatch {
         let acts: Vec<Action> = (0..a.nrows())
             .map(|i| Action::Continuous([a[(i, 0)], a[(i, 1)]]))
             .collect();
-        self.step_into(py, indices, acts, obs, reward, terminated)
+        self.step_into(py, indices, acts, reset_indices, obs, reward, terminated)
     }
 
     /// As `step_continuous_into`, with discrete actions (k, 2).
+    #[allow(clippy::too_many_arguments)] // mirrors the Python call
     fn step_discrete_into<'py>(
         &mut self,
         py: Python<'py>,
         indices: Vec<usize>,
         actions: PyReadonlyArray2<'py, i64>,
+        reset_indices: Vec<usize>,
         obs: PyReadwriteArray2<'py, f32>,
         reward: PyReadwriteArray1<'py, f64>,
         terminated: PyReadwriteArray1<'py, bool>,
@@ -575,7 +582,7 @@ impl PyBatch {
         let acts: Vec<Action> = (0..a.nrows())
             .map(|i| Action::Discrete([a[(i, 0)], a[(i, 1)]]))
             .collect();
-        self.step_into(py, indices, acts, obs, reward, terminated)
+        self.step_into(py, indices, acts, reset_indices, obs, reward, terminated)
     }
 
     /// Where the wall time of every env went (JSON of `Timings`, summed over the envs).
@@ -618,11 +625,13 @@ impl PyBatch {
 }
 
 impl PyBatch {
+    #[allow(clippy::too_many_arguments)]
     fn step_into<'py>(
         &mut self,
         py: Python<'py>,
-        indices: Vec<usize>,
+        mut indices: Vec<usize>,
         acts: Vec<Action>,
+        reset_indices: Vec<usize>,
         mut obs: PyReadwriteArray2<'py, f32>,
         mut reward: PyReadwriteArray1<'py, f64>,
         mut terminated: PyReadwriteArray1<'py, bool>,
@@ -630,9 +639,16 @@ impl PyBatch {
         let obs = contiguous(obs.as_slice_mut(), "obs")?;
         let reward = contiguous(reward.as_slice_mut(), "reward")?;
         let terminated = contiguous(terminated.as_slice_mut(), "terminated")?;
+        let mut jobs: Vec<Job> = acts.into_iter().map(Job::Step).collect();
+        jobs.extend(
+            reset_indices
+                .iter()
+                .map(|_| Job::Reset(None, ResetOptions::default())),
+        );
+        indices.extend(reset_indices);
         let inner = &mut self.inner;
         let infos = guarded(py, move || {
-            inner.step_into(&indices, &acts, obs, reward, terminated)
+            inner.run_into(&indices, &jobs, obs, reward, terminated)
         })?;
         Ok(infos.iter().map(json).collect())
     }

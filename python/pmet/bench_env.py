@@ -136,7 +136,7 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
     rates = {}
     for num in (2, 4, 8):
         for threads in (1, 2):
-            rates[(num, threads)] = vector_env(scenario, num, threads, max(steps // 2, 80), seed)
+            rates[(num, threads)] = vector_env(scenario, num, threads, max(steps, 240), seed)
         print(f"vector env, {num} envs: {rates[(num, 1)]:6.1f} steps/s on 1 thread, {rates[(num, 2)]:6.1f} on 2 "
               f"({rates[(num, 2)] / rates[(num, 1)]:.2f}×)")
     p = gym_pusht(max(steps, 300), seed)

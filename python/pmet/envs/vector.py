@@ -126,25 +126,23 @@ class PMETPushVectorEnv(VectorEnv):
         mode = self.metadata["autoreset_mode"]
         reset_idx = [int(i) for i in np.flatnonzero(self._autoreset)] if mode == AutoresetMode.NEXT_STEP else []
         step_idx = [i for i in range(n) if i not in reset_idx]
-        if step_idx:
-            sa = a[step_idx]
+        if step_idx or reset_idx:
+            sa = a[step_idx] if step_idx else np.zeros((0, 2))
+            # the autoresets run in the same parallel pass as the steps
             if self.action_mode == "continuous":
-                texts = self._batch.step_continuous_into(step_idx, np.ascontiguousarray(sa, dtype=np.float64), obs,
-                                                         rewards, terminated)
+                texts = self._batch.step_continuous_into(step_idx, np.ascontiguousarray(sa, dtype=np.float64),
+                                                         reset_idx, obs, rewards, terminated)
             else:
                 if not np.issubdtype(sa.dtype, np.integer) and (not np.all(np.isfinite(sa.astype(float)))
                                                              or np.any(sa != np.round(sa))):
                     raise InvalidArgumentError(f"invalid argument `actions`: discrete actions are integers")
-                texts = self._batch.step_discrete_into(step_idx, np.ascontiguousarray(sa, dtype=np.int64), obs,
-                                                       rewards, terminated)
+                texts = self._batch.step_discrete_into(step_idx, np.ascontiguousarray(sa, dtype=np.int64),
+                                                       reset_idx, obs, rewards, terminated)
             self._steps[step_idx] += 1
+            self._steps[reset_idx] = 0
             # as gymnasium's TimeLimit: truncated once the step budget is used, terminated or not
             truncated[step_idx] = self._steps[step_idx] >= self.max_episode_steps
-            infos = self._infos(texts, step_idx, infos)
-        if reset_idx:
-            texts = self._batch.reset_into(reset_idx, [None] * len(reset_idx), obs)
-            self._steps[reset_idx] = 0
-            infos = self._infos(texts, reset_idx, infos)
+            infos = self._infos(texts, step_idx + reset_idx, infos)
         done = terminated | truncated
         if mode == AutoresetMode.SAME_STEP and done.any():
             idx = [int(i) for i in np.flatnonzero(done)]
