@@ -67,6 +67,40 @@ def vector_env(scenario: str, num: int, threads: int, steps: int, seed: int) -> 
     return rate
 
 
+def two_independent_envs(scenario: str, steps: int, seed: int) -> float:
+    """Throughput of 2 Python threads each stepping its own env (the GIL is released in the
+    step) over 1 thread stepping both: the machine's own 2-core scaling on this workload, with
+    no batch barrier."""
+    import threading
+
+    def run(envs, out, k):
+        rng = np.random.default_rng(seed + k)
+        n = 0
+        for e in envs:
+            for _ in range(steps // 2):
+                _, _, term, trunc, _ = e.step(rng.uniform(-1, 1, 2).astype(np.float32))
+                n += 1
+                if term or trunc:
+                    e.reset()
+        out[k] = n
+
+    rates = []
+    for threads in (1, 2):
+        envs = [gym.make("PMETPush-v0", scenario=scenario) for _ in range(2)]
+        for i, e in enumerate(envs):
+            e.reset(seed=seed + i)
+        out = [0, 0]
+        groups = [envs] if threads == 1 else [[envs[0]], [envs[1]]]
+        ts = [threading.Thread(target=run, args=(g, out, k)) for k, g in enumerate(groups)]
+        t0 = time.perf_counter()
+        for t in ts:
+            t.start()
+        for t in ts:
+            t.join()
+        rates.append(sum(out) / (time.perf_counter() - t0))
+    return rates[1] / rates[0]
+
+
 def gym_pusht(steps: int, seed: int) -> Optional[Dict[str, float]]:
     """gym-pusht's PushT-v0 with random actions, if installed: steps/s and the simulated
     seconds per wall second (10 Hz control: 0.1 s per step)."""
@@ -134,12 +168,16 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
           f"{s['rapier_bare_steps_per_s'] * s['dt']:.0f} simulated s per wall s at dt = {s['dt'] * 1e3:g} ms; "
           f"whole ticks run at {t['ticks'] / physics:,.0f} ticks/s")
     rates = {}
-    for num in (2, 4, 8):
+    for num in (2, 4, 8, 16):
         for threads in (1, 2):
-            rates[(num, threads)] = vector_env(scenario, num, threads, max(steps, 240), seed)
+            # the same seeds and actions on 1 and 2 threads: the same work
+            rates[(num, threads)] = vector_env(scenario, num, threads, max(2 * steps, 50 * num), seed)
         print(f"vector env, {num} envs: {rates[(num, 1)]:6.1f} steps/s on 1 thread, {rates[(num, 2)]:6.1f} on 2 "
               f"({rates[(num, 2)] / rates[(num, 1)]:.2f}×)")
-    p = gym_pusht(max(steps, 300), seed)
+    ceiling = two_independent_envs(scenario, 2 * steps, seed)
+    print(f"  the machine's own scaling on this workload (2 threads, each its own env, no batch barrier): "
+          f"{ceiling:.2f}×")
+    p = gym_pusht(3000, seed)
     if p is None:
         print("gym-pusht: not installed (pip install gym-pusht to compare in the same run)")
     else:

@@ -238,7 +238,7 @@ def main(argv=None) -> int:
     b = sub.add_parser("bench", help="physics cost, small-push overshoot, env and vector-env throughput")
     b.add_argument("--scenario", default="peanut")
     b.add_argument("--repeats", type=int, default=20)
-    b.add_argument("--steps", type=int, default=300, help="env steps of the single-env throughput run")
+    b.add_argument("--steps", type=int, default=500, help="env steps of the single-env throughput run")
     b.add_argument("--memory-steps", type=int, default=0,
                    help="also step a 32-env vector env this many steps, printing its RSS (e.g. 100000)")
     pe = sub.add_parser("perception", help="shape and localization accuracy and cost")
