@@ -292,25 +292,41 @@ def test_flood_of_creates_past_the_limit_and_memory_returns(server):
 
 
 def test_token_limits_expiry_and_timeout():
-    with ServerProcess(token="hunter2", idle_timeout=0.5, request_timeout=0.05) as srv:
+    # 5 ms: far below an acquisition (a scan, two tracing loops and a shape fit: tens of ms)
+    with ServerProcess(token="hunter2", idle_timeout=0.5, request_timeout=0.005) as srv:
         st, r = raw(srv.url, "GET", "/v1/envs/")
         assert st == 401 and "token" in r["message"]
         st, _ = raw(srv.url, "GET", "/v1/envs/", headers={"Authorization": "Bearer hunter3"})
         assert st == 401
+        st, _ = raw(srv.url, "GET", "/v1/envs/", headers={"Authorization": "bearer hunter2"})
+        assert st == 200  # the scheme is case-insensitive
         c = Client(srv.url, token="hunter2")
-        iid = c.request("POST", "/v1/envs/", {"env_id": "PMETPush-v0"})["instance_id"]
-        # an acquisition (~0.1 s) exceeds the 0.05 s request limit: 503, and the server goes on
+
+        def small(method, path, body=None):
+            """A small request fits in 5 ms; retried if a busy machine made it miss."""
+            for _ in range(20):
+                try:
+                    return c.request(method, path, body)
+                except ServerError as e:
+                    if "503" not in str(e):
+                        raise
+                    time.sleep(0.05)
+            raise AssertionError(f"the server no longer answers {method} {path}")
+
+        iid = small("POST", "/v1/envs/", {"env_id": "PMETPush-v0"})["instance_id"]
+        # an acquisition exceeds the 5 ms request limit: 503, and the server goes on
         with pytest.raises(ServerError, match="503.*time limit"):
             c.request("POST", f"/v1/envs/{iid}/reset/", None)
-        assert c.request("GET", "/v1/health/")["status"] == "ok"
+        assert small("GET", "/v1/health/")["status"] == "ok"
         time.sleep(2.0)  # idle for 4× the idle timeout: expired
-        assert c.request("GET", "/v1/envs/")["all_envs"] == {}
+        assert small("GET", "/v1/envs/")["all_envs"] == {}
         # shutdown needs the token, too
         st, _ = raw(srv.url, "POST", "/v1/shutdown/")
         assert st == 401
-        assert c.request("POST", "/v1/shutdown/")["message"] == "Server shutting down"
+        assert small("POST", "/v1/shutdown/")["message"] == "Server shutting down"
         srv.proc.wait(10)
         assert srv.proc.returncode == 0
+        c.close()
 
 
 def test_refuses_a_non_loopback_bind_without_token():

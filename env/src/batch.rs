@@ -163,7 +163,9 @@ impl BatchTask {
             .zip(reward.iter_mut().zip(terminated.iter_mut()))
             .collect();
         let mut sel = selected(tasks, outs, which);
-        pool.install(|| {
+        // every job runs (a failure does not leave a timing-dependent subset of the tasks
+        // moved); then the first error, if any, is returned
+        let results: Vec<Result<TaskInfo>> = pool.install(|| {
             sel.par_iter_mut()
                 .enumerate()
                 .map(|(k, (t, (row, (r, term))))| {
@@ -180,7 +182,8 @@ impl BatchTask {
                     Ok(info)
                 })
                 .collect()
-        })
+        });
+        results.into_iter().collect()
     }
 
     /// Check that buffer `name` of `n` elements holds `per_task` values per task.

@@ -281,8 +281,8 @@ impl Polygon {
     ) {
         out.clear();
         for i in 0..self.len() {
-            let r = reach + halves[i];
-            if (mids[i] - o).norm_squared() <= r * r * (1.0 + 1e-9) + 1e-30 {
+            let r = reach + halves[i] + 1e-12;
+            if (mids[i] - o).norm_squared() <= r * r * (1.0 + 1e-9) {
                 out.push(i);
             }
         }
@@ -493,9 +493,10 @@ pub fn closest_on_closed_pruned(
     let r = seg(hint % n).2.sqrt();
     let mut best = (0, 0.0, pts[0], f64::INFINITY);
     for i in 0..n {
-        let reach = r + halves[i];
-        // a relative margin far above rounding keeps the bound conservative
-        if (p - mids[i]).norm_squared() > reach * reach * (1.0 + 1e-9) + 1e-30 {
+        // margins far above rounding (relative, and 1 pm absolute for tiny segments near the
+        // query) keep the bound conservative
+        let reach = r + halves[i] + 1e-12;
+        if (p - mids[i]).norm_squared() > reach * reach * (1.0 + 1e-9) {
             continue;
         }
         let (t, q, d2) = seg(i);

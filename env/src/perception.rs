@@ -176,7 +176,15 @@ impl Nearest {
 
     /// (segment, parameter, point) of each of `z` on `poly`.
     fn query(&self, poly: &[V2], z: &[V2]) -> std::cell::Ref<'_, Vec<Closest>> {
-        if self.last.borrow().0 != poly {
+        let same =
+            {
+                let last = self.last.borrow();
+                last.0.len() == poly.len()
+                    && last.0.iter().zip(poly).all(|(a, b)| {
+                        a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()
+                    })
+            };
+        if !same {
             let (mids, halves) = crate::geometry::segment_circles(poly);
             let mut hints = self.hints.borrow_mut();
             let out: Vec<Closest> = z

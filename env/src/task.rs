@@ -400,6 +400,7 @@ impl PushTask {
                     Ok(acq) => break (sim, acq),
                     Err(PmetError::Diverged(_)) if opts.start_pose.is_none() && attempt < 7 => {
                         attempt += 1;
+                        self.retired.add(&sim.timings());
                     }
                     Err(e) => return Err(e),
                 }

@@ -10,6 +10,7 @@ from __future__ import annotations
 import http.client
 import json
 import os
+import select
 import subprocess
 import sys
 import tempfile
@@ -65,22 +66,28 @@ class Client:
         return self._conn
 
     def request_raw(self, method: str, path: str, body: Any = None):
-        """(status, headers, bytes) of one request; reconnects once if a kept-alive
-        connection was closed by the server before the request was sent."""
+        """(status, headers, bytes) of one request. A request is re-sent only where it cannot
+        have run: sending it on a reused keep-alive connection failed, or a GET (idempotent)
+        lost its answer; a POST whose answer is lost is an error (it may have run)."""
         data = None if body is None else json.dumps(body).encode()
         for attempt in (0, 1):
+            reused = self._conn is not None
             conn = self._connection()
             try:
                 conn.request(method, self._u.path.rstrip("/") + path, body=data, headers=self._headers)
+            except (ConnectionError, http.client.HTTPException, OSError) as e:
+                self.close()
+                if attempt == 0 and reused:
+                    continue  # the server had closed the idle connection: nothing was sent
+                raise ServerError(f"{method} {self.url}{path}: connection failed: {e}") from None
+            try:
                 r = conn.getresponse()
                 return r.status, dict(r.getheaders()), r.read()
             except (ConnectionError, http.client.HTTPException, OSError) as e:
                 self.close()
-                # retry only where the request cannot have run: a stale keep-alive connection
-                if attempt == 0 and isinstance(e, (http.client.RemoteDisconnected, BrokenPipeError,
-                                                   ConnectionResetError)):
+                if attempt == 0 and reused and method == "GET":
                     continue
-                raise ServerError(f"{method} {self.url}{path}: connection failed: {e}") from None
+                raise ServerError(f"{method} {self.url}{path}: no answer ({e}); the request may have run") from None
         raise AssertionError("unreachable")
 
     def request(self, method: str, path: str, body: Any = None) -> Any:
@@ -160,8 +167,12 @@ class RemoteEnv(gym.Env):
         self.render_mode = render_mode
         self.instance_id: Optional[str] = None
         self.instance_id = self.client.request("POST", "/v1/envs/", {"env_id": env_id, "kwargs": kwargs})["instance_id"]
-        self.action_space = space_from_json(self.client.request("GET", self._path("action_space/"))["info"])
-        self.observation_space = space_from_json(self.client.request("GET", self._path("observation_space/"))["info"])
+        try:
+            self.action_space = space_from_json(self.client.request("GET", self._path("action_space/"))["info"])
+            self.observation_space = space_from_json(self.client.request("GET", self._path("observation_space/"))["info"])
+        except BaseException:
+            self.close()  # do not leave the instance behind on the server
+            raise
         self._goal = isinstance(self.observation_space, spaces.Dict)
 
     def _path(self, route: str) -> str:
@@ -251,9 +262,13 @@ class ServerProcess:
         self.proc = subprocess.Popen(self.args, stdout=subprocess.PIPE, stderr=self._stderr, text=True, env=env)
         t0 = time.monotonic()
         assert self.proc.stdout is not None
-        line = self.proc.stdout.readline()
+        ready, _, _ = select.select([self.proc.stdout], [], [], self.startup_timeout)
+        line = self.proc.stdout.readline() if ready else "(no address printed within the startup timeout)"
         if "listening on " not in line:
-            self.proc.wait(self.startup_timeout)
+            try:
+                self.proc.wait(5)
+            except subprocess.TimeoutExpired:
+                pass
             err = self.stderr()
             self.stop()
             raise ServerError(f"pmet serve did not start: {line.strip()} {err.strip()}")

@@ -78,9 +78,9 @@ impl ServerConfig {
             ("idle_timeout_s", self.idle_timeout_s),
             ("request_timeout_s", self.request_timeout_s),
         ] {
-            if !(v.is_finite() && v > 0.0) {
+            if !(v.is_finite() && v > 0.0 && v <= 1e6) {
                 return Err(ServerError::Config(format!(
-                    "`{name}` = {v}: must be a positive number of seconds"
+                    "`{name}` = {v}: must be a positive number of seconds, at most 1e6"
                 )));
             }
         }

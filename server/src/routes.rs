@@ -13,6 +13,7 @@ use axum::{Json, Router};
 use rayon::prelude::*;
 use serde::Deserialize;
 use serde_json::{json, Map, Value};
+use sha2::{Digest, Sha256};
 use std::collections::hash_map::RandomState;
 use std::collections::{HashMap, HashSet};
 use std::hash::BuildHasher;
@@ -28,15 +29,20 @@ const OPENAPI: &str = include_str!("openapi.json");
 /// One live instance: the env behind a lock, and when it was last used.
 struct Slot {
     env_id: String,
-    env: Mutex<EnvInstance>,
+    /// An async lock: a request waits for its instance before it takes a worker permit.
+    env: Arc<tokio::sync::Mutex<EnvInstance>>,
     last_used_ms: AtomicU64,
 }
+
+type EnvGuard = tokio::sync::OwnedMutexGuard<EnvInstance>;
 
 /// The server's shared state.
 pub struct AppState {
     cfg: ServerConfig,
     envs: Mutex<HashMap<String, Arc<Slot>>>,
     gate: Arc<Semaphore>,
+    /// The batch routes' threads (`workers` of them).
+    pool: Arc<rayon::ThreadPool>,
     started: Instant,
     ids: RandomState,
     counter: AtomicU64,
@@ -52,8 +58,14 @@ fn ok(v: Value) -> Res {
 impl AppState {
     /// Fresh state for `cfg`.
     pub fn new(cfg: ServerConfig) -> AppState {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(cfg.worker_count())
+            .thread_name(|i| format!("pmet-serve-batch-{i}"))
+            .build()
+            .expect("a thread pool");
         AppState {
             gate: Arc::new(Semaphore::new(cfg.worker_count())),
+            pool: Arc::new(pool),
             cfg,
             envs: Mutex::new(HashMap::new()),
             started: Instant::now(),
@@ -89,11 +101,12 @@ impl AppState {
     }
 
     fn slot(&self, id: &str) -> Result<Arc<Slot>, ServerError> {
-        let s = self
-            .lock_envs()
+        let envs = self.lock_envs();
+        let s = envs
             .get(id)
             .cloned()
             .ok_or_else(|| ServerError::UnknownInstance(id.to_string()))?;
+        // under the map lock, so the idle sweeper cannot close it in between
         s.last_used_ms.store(self.now_ms(), Ordering::Relaxed);
         Ok(s)
     }
@@ -126,22 +139,16 @@ impl AppState {
         .map_err(|e| ServerError::Internal(format!("worker lost: {e}")))?
     }
 
-    /// Run `f` on instance `id`; an internal fault closes the instance (its state is unknown).
+    /// Run `f` on instance `id`: wait for the instance, then for a worker permit; an internal
+    /// fault closes the instance (its state is unknown).
     async fn with_env<T: Send + 'static>(
         self: &Arc<Self>,
         id: &str,
         f: impl FnOnce(&mut EnvInstance) -> Result<T, ServerError> + Send + 'static,
     ) -> Result<T, ServerError> {
         let slot = self.slot(id)?;
-        let s2 = slot.clone();
-        let r = self
-            .blocking(move || {
-                let mut g = s2.env.lock().map_err(|_| {
-                    ServerError::Internal("the instance was poisoned by an earlier fault".into())
-                })?;
-                f(&mut g)
-            })
-            .await;
+        let mut guard: EnvGuard = slot.env.clone().lock_owned().await;
+        let r = self.blocking(move || f(&mut guard)).await;
         if matches!(r, Err(ServerError::Internal(_))) {
             self.lock_envs().remove(id);
         }
@@ -244,7 +251,7 @@ async fn create(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
         id.clone(),
         Arc::new(Slot {
             env_id: env.env_id.clone(),
-            env: Mutex::new(env),
+            env: Arc::new(tokio::sync::Mutex::new(env)),
             last_used_ms: AtomicU64::new(st.now_ms()),
         }),
     );
@@ -433,7 +440,7 @@ impl AppState {
     fn batch_slots<'a>(
         &self,
         ids: impl Iterator<Item = &'a str>,
-    ) -> Result<Vec<Arc<Slot>>, ServerError> {
+    ) -> Result<Vec<(String, Arc<Slot>)>, ServerError> {
         let mut seen = HashSet::new();
         let mut out = Vec::new();
         for id in ids {
@@ -442,7 +449,7 @@ impl AppState {
                     "instance_id {id:?} appears twice in one batch"
                 )));
             }
-            out.push(self.slot(id)?);
+            out.push((id.to_string(), self.slot(id)?));
         }
         if out.len() > self.cfg.max_batch {
             return Err(ServerError::BadRequest(format!(
@@ -460,26 +467,48 @@ fn item_result(r: Result<Value, ServerError>) -> Value {
     r.unwrap_or_else(|e| json!({ "error": e.body() }))
 }
 
-fn run_batch<T: Send>(
-    slots: Vec<Arc<Slot>>,
-    items: Vec<T>,
-    f: impl Fn(&mut EnvInstance, T) -> Result<Value, ServerError> + Sync,
-) -> Vec<Value> {
-    slots
-        .into_par_iter()
-        .zip(items)
-        .map(|(s, it)| {
-            let r = match s.env.lock() {
-                Ok(mut g) => {
-                    catch_unwind(AssertUnwindSafe(|| f(&mut g, it))).unwrap_or_else(|_| {
-                        Err(ServerError::Internal("panic in an env computation".into()))
-                    })
-                }
-                Err(_) => Err(ServerError::Internal("the instance was poisoned".into())),
-            };
-            item_result(r)
-        })
-        .collect()
+impl AppState {
+    /// Lock the instances of a batch (in id order, so that two batches never wait on each
+    /// other), then take one worker permit and run `f` on each instance in parallel on the
+    /// batch pool. Instances whose item hit an internal fault are closed.
+    async fn run_batch<T: Send + 'static>(
+        self: &Arc<Self>,
+        slots: Vec<(String, Arc<Slot>)>,
+        items: Vec<T>,
+        f: impl Fn(&mut EnvInstance, T) -> Result<Value, ServerError> + Send + Sync + 'static,
+    ) -> Result<Vec<Value>, ServerError> {
+        let mut order: Vec<usize> = (0..slots.len()).collect();
+        order.sort_by(|a, b| slots[*a].0.cmp(&slots[*b].0));
+        let mut guards: Vec<Option<EnvGuard>> = (0..slots.len()).map(|_| None).collect();
+        for k in order {
+            guards[k] = Some(slots[k].1.env.clone().lock_owned().await);
+        }
+        let pool = self.pool.clone();
+        let results: Vec<Result<Value, ServerError>> = self
+            .blocking(move || {
+                Ok(pool.install(|| {
+                    guards
+                        .into_par_iter()
+                        .zip(items)
+                        .map(|(g, it)| {
+                            let mut g = g.expect("locked");
+                            catch_unwind(AssertUnwindSafe(|| f(&mut g, it))).unwrap_or_else(|_| {
+                                Err(ServerError::Internal("panic in an env computation".into()))
+                            })
+                        })
+                        .collect()
+                }))
+            })
+            .await?;
+        let mut envs = self.lock_envs();
+        for ((id, _), r) in slots.iter().zip(&results) {
+            if matches!(r, Err(ServerError::Internal(_))) {
+                envs.remove(id);
+            }
+        }
+        drop(envs);
+        Ok(results.into_iter().map(item_result).collect())
+    }
 }
 
 async fn batch_step(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
@@ -493,9 +522,7 @@ async fn batch_step(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
             render: None,
         })
         .collect();
-    let results = st
-        .blocking(move || Ok(run_batch(slots, items, |e, r| e.step(&r))))
-        .await?;
+    let results = st.run_batch(slots, items, |e, r| e.step(&r)).await?;
     ok(json!({ "results": results }))
 }
 
@@ -516,7 +543,7 @@ async fn batch_reset(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
         })
         .collect();
     let results = st
-        .blocking(move || Ok(run_batch(slots, items, |e, (r, ent)| e.reset(r, ent))))
+        .run_batch(slots, items, |e, (r, ent)| e.reset(r, ent))
         .await?;
     ok(json!({ "results": results }))
 }
@@ -564,13 +591,20 @@ async fn wrong_method(method: Method, uri: axum::http::Uri) -> Response {
 /// Bearer-token check (constant-time), when a token is configured.
 async fn auth(State(st): State<Arc<AppState>>, req: Request, next: Next) -> Response {
     if let Some(token) = st.cfg.token.as_deref() {
+        // the scheme is case-insensitive (RFC 7235)
         let given = req
             .headers()
             .get(header::AUTHORIZATION)
             .and_then(|h| h.to_str().ok())
-            .and_then(|h| h.strip_prefix("Bearer "))
+            .and_then(|h| {
+                let (scheme, rest) = h.split_once(' ')?;
+                scheme.eq_ignore_ascii_case("bearer").then_some(rest.trim())
+            })
             .unwrap_or("");
-        if !bool::from(given.as_bytes().ct_eq(token.as_bytes())) {
+        // digests of equal length, compared in constant time: neither the content nor the
+        // length of the token leaks through timing
+        let digest = |s: &str| Sha256::digest(s.as_bytes());
+        if !bool::from(digest(given).as_slice().ct_eq(digest(token).as_slice())) {
             return ServerError::Unauthorized.into_response();
         }
     }
