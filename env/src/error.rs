@@ -44,6 +44,15 @@ pub enum PmetError {
     Diverged(String),
 }
 
+/// The message of a caught panic payload (for the fronts that turn panics into errors).
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_default()
+}
+
 /// Result alias of `pmet-env`.
 pub type Result<T> = std::result::Result<T, PmetError>;
 

@@ -444,24 +444,31 @@ impl Polygon {
 /// Closest point to `p` on the closed polyline through `pts` (the paper's O(n) scan over the
 /// segments): (segment index, parameter t ∈ [0, 1], point, squared distance).
 pub fn closest_on_closed(pts: &[V2], p: V2) -> (usize, f64, V2, f64) {
-    let n = pts.len();
     let mut best = (0, 0.0, pts[0], f64::INFINITY);
-    for i in 0..n {
-        let a = pts[i];
-        let ab = pts[(i + 1) % n] - a;
-        let l2 = ab.norm_squared();
-        let t = if l2 > 0.0 {
-            ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let q = a + ab * t;
-        let d2 = (p - q).norm_squared();
+    for i in 0..pts.len() {
+        let (t, q, d2) = closest_on_segment(pts, i, p);
         if d2 < best.3 {
             best = (i, t, q, d2);
         }
     }
     best
+}
+
+/// Closest point to `p` on segment `i` of the closed polyline `pts`: (parameter t ∈ [0, 1],
+/// point, squared distance). The one place this arithmetic lives, so the full and the pruned
+/// scans agree bit for bit.
+#[inline]
+fn closest_on_segment(pts: &[V2], i: usize, p: V2) -> (f64, V2, f64) {
+    let a = pts[i];
+    let ab = pts[(i + 1) % pts.len()] - a;
+    let l2 = ab.norm_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let q = a + ab * t;
+    (t, q, (p - q).norm_squared())
 }
 
 /// [`closest_on_closed`] with a pruned search: the same answer bit for bit (index, parameter,
@@ -478,18 +485,7 @@ pub fn closest_on_closed_pruned(
     hint: usize,
 ) -> (usize, f64, V2, f64) {
     let n = pts.len();
-    let seg = |i: usize| {
-        let a = pts[i];
-        let ab = pts[(i + 1) % n] - a;
-        let l2 = ab.norm_squared();
-        let t = if l2 > 0.0 {
-            ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let q = a + ab * t;
-        (t, q, (p - q).norm_squared())
-    };
+    let seg = |i: usize| closest_on_segment(pts, i, p);
     let r = seg(hint % n).2.sqrt();
     let mut best = (0, 0.0, pts[0], f64::INFINITY);
     for i in 0..n {

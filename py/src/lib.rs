@@ -70,11 +70,7 @@ fn server_to_py(e: pmet_server::ServerError) -> PyErr {
 fn guarded<T: Send>(py: Python<'_>, f: impl FnOnce() -> pmet_env::Result<T> + Send) -> PyResult<T> {
     py.detach(|| catch_unwind(AssertUnwindSafe(f)))
         .map_err(|p| {
-            let what = p
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_default();
+            let what = pmet_env::error::panic_message(p.as_ref());
             SimulationError::new_err(format!("internal error (Rust panic): {what}"))
         })?
         .map_err(to_py)
@@ -544,45 +540,49 @@ impl PyBatch {
         Ok(infos.iter().map(json).collect())
     }
 
-    /// Step the envs `indices` with continuous actions (k, 2) and, in the same parallel pass,
+    /// Step the envs `indices` with actions (k, 2) (continuous, or the integer bins of the
+    /// discrete mode as floats, already checked to be integral) and, in the same parallel pass,
     /// reset the envs `reset_indices` (the next-step autoreset), writing observations, rewards
     /// and terminated flags into the (N, ...) buffers in place; returns the infos as JSON, the
     /// stepped envs' first.
     #[allow(clippy::too_many_arguments)] // mirrors the Python call
-    fn step_continuous_into<'py>(
+    fn step_into<'py>(
         &mut self,
         py: Python<'py>,
-        indices: Vec<usize>,
+        mut indices: Vec<usize>,
         actions: PyReadonlyArray2<'py, f64>,
         reset_indices: Vec<usize>,
-        obs: PyReadwriteArray2<'py, f32>,
-        reward: PyReadwriteArray1<'py, f64>,
-        terminated: PyReadwriteArray1<'py, bool>,
+        mut obs: PyReadwriteArray2<'py, f32>,
+        mut reward: PyReadwriteArray1<'py, f64>,
+        mut terminated: PyReadwriteArray1<'py, bool>,
     ) -> PyResult<Vec<String>> {
         let a = actions.as_array();
-        let acts: Vec<Action> = (0..a.nrows())
-            .map(|i| Action::Continuous([a[(i, 0)], a[(i, 1)]]))
+        let discrete =
+            self.inner.task(0).settings().action_mode == pmet_env::task::ActionMode::Discrete;
+        let mut jobs: Vec<Job> = (0..a.nrows())
+            .map(|i| {
+                let (a0, a1) = (a[(i, 0)], a[(i, 1)]);
+                Job::Step(if discrete {
+                    Action::Discrete([a0 as i64, a1 as i64])
+                } else {
+                    Action::Continuous([a0, a1])
+                })
+            })
             .collect();
-        self.step_into(py, indices, acts, reset_indices, obs, reward, terminated)
-    }
-
-    /// As `step_continuous_into`, with discrete actions (k, 2).
-    #[allow(clippy::too_many_arguments)] // mirrors the Python call
-    fn step_discrete_into<'py>(
-        &mut self,
-        py: Python<'py>,
-        indices: Vec<usize>,
-        actions: PyReadonlyArray2<'py, i64>,
-        reset_indices: Vec<usize>,
-        obs: PyReadwriteArray2<'py, f32>,
-        reward: PyReadwriteArray1<'py, f64>,
-        terminated: PyReadwriteArray1<'py, bool>,
-    ) -> PyResult<Vec<String>> {
-        let a = actions.as_array();
-        let acts: Vec<Action> = (0..a.nrows())
-            .map(|i| Action::Discrete([a[(i, 0)], a[(i, 1)]]))
-            .collect();
-        self.step_into(py, indices, acts, reset_indices, obs, reward, terminated)
+        jobs.extend(
+            reset_indices
+                .iter()
+                .map(|_| Job::Reset(None, ResetOptions::default())),
+        );
+        indices.extend(reset_indices);
+        let obs = contiguous(obs.as_slice_mut(), "obs")?;
+        let reward = contiguous(reward.as_slice_mut(), "reward")?;
+        let terminated = contiguous(terminated.as_slice_mut(), "terminated")?;
+        let inner = &mut self.inner;
+        let infos = guarded(py, move || {
+            inner.run_into(&indices, &jobs, obs, reward, terminated)
+        })?;
+        Ok(infos.iter().map(json).collect())
     }
 
     /// Where the wall time of every env went (JSON of `Timings`, summed over the envs).
@@ -621,36 +621,6 @@ impl PyBatch {
         let arr = numpy::ndarray::Array3::from_shape_vec((h, w, 3), px)
             .map_err(|e| SimulationError::new_err(e.to_string()))?;
         Ok(numpy::PyArray3::from_owned_array(py, arr))
-    }
-}
-
-impl PyBatch {
-    #[allow(clippy::too_many_arguments)]
-    fn step_into<'py>(
-        &mut self,
-        py: Python<'py>,
-        mut indices: Vec<usize>,
-        acts: Vec<Action>,
-        reset_indices: Vec<usize>,
-        mut obs: PyReadwriteArray2<'py, f32>,
-        mut reward: PyReadwriteArray1<'py, f64>,
-        mut terminated: PyReadwriteArray1<'py, bool>,
-    ) -> PyResult<Vec<String>> {
-        let obs = contiguous(obs.as_slice_mut(), "obs")?;
-        let reward = contiguous(reward.as_slice_mut(), "reward")?;
-        let terminated = contiguous(terminated.as_slice_mut(), "terminated")?;
-        let mut jobs: Vec<Job> = acts.into_iter().map(Job::Step).collect();
-        jobs.extend(
-            reset_indices
-                .iter()
-                .map(|_| Job::Reset(None, ResetOptions::default())),
-        );
-        indices.extend(reset_indices);
-        let inner = &mut self.inner;
-        let infos = guarded(py, move || {
-            inner.run_into(&indices, &jobs, obs, reward, terminated)
-        })?;
-        Ok(infos.iter().map(json).collect())
     }
 }
 

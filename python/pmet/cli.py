@@ -106,6 +106,26 @@ def _bench(args: argparse.Namespace) -> int:
         print(f"{length * 1e3:9.1f} {np.mean(over) * length * 1e3 + length * 1e3:9.3f} "
               f"{np.mean(over) * 100:11.1f} {np.mean(fmax) * 1e3:13.3f}")
     print()
+    print("control tick length: three 10 mm pushes on 'peanut' (u = 0.1, 0.45, 0.8) against a 0.5 ms tick:")
+    base = pmet.load_scenario("peanut")
+    moves = {}
+    for dt in (0.0005, 0.001, 0.002, 0.004):
+        sc = json.loads(json.dumps(base))
+        sc["physics"]["control_dt"] = dt
+        tsim = pmet.Sim(sc, seed=0)
+        start = tsim.object_pose
+        rows, statuses = [], []
+        for u in (0.1, 0.45, 0.8):
+            tsim.set_object_pose(start)
+            p, n = tsim.surface_point(u)
+            r = tsim.push(p, n, 0.01)
+            rows.append(r.delta_table)
+            statuses.append(r.status)
+        moves[dt] = np.array(rows)
+        d = moves[dt] - moves[0.0005]
+        print(f"  {dt * 1e3:g} ms: max |dpos| {np.abs(d[:, :2]).max() * 1e3:.3f} mm, max |dtheta| "
+              f"{np.degrees(np.abs(d[:, 2]).max()):.3f} deg, statuses {', '.join(statuses)}")
+    print()
     from pmet.bench_env import main as bench_env_main
 
     return bench_env_main(args.scenario, args.steps, args.memory_steps)

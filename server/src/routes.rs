@@ -125,11 +125,7 @@ impl AppState {
         tokio::task::spawn_blocking(move || {
             let _permit = permit; // held until the computation ends, even if the client left
             catch_unwind(AssertUnwindSafe(f)).unwrap_or_else(|p| {
-                let what = p
-                    .downcast_ref::<String>()
-                    .cloned()
-                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                    .unwrap_or_default();
+                let what = pmet_env::error::panic_message(p.as_ref());
                 Err(ServerError::Internal(format!(
                     "panic in an env computation: {what}"
                 )))

@@ -129,15 +129,11 @@ class PMETPushVectorEnv(VectorEnv):
         if step_idx or reset_idx:
             sa = a[step_idx] if step_idx else np.zeros((0, 2))
             # the autoresets run in the same parallel pass as the steps
-            if self.action_mode == "continuous":
-                texts = self._batch.step_continuous_into(step_idx, np.ascontiguousarray(sa, dtype=np.float64),
-                                                         reset_idx, obs, rewards, terminated)
-            else:
-                if not np.issubdtype(sa.dtype, np.integer) and (not np.all(np.isfinite(sa.astype(float)))
-                                                             or np.any(sa != np.round(sa))):
-                    raise InvalidArgumentError(f"invalid argument `actions`: discrete actions are integers")
-                texts = self._batch.step_discrete_into(step_idx, np.ascontiguousarray(sa, dtype=np.int64),
-                                                       reset_idx, obs, rewards, terminated)
+            if self.action_mode == "discrete" and not np.issubdtype(sa.dtype, np.integer) and (
+                    not np.all(np.isfinite(sa.astype(float))) or np.any(sa != np.round(sa))):
+                raise InvalidArgumentError("invalid argument `actions`: discrete actions are integers")
+            texts = self._batch.step_into(step_idx, np.ascontiguousarray(sa, dtype=np.float64), reset_idx, obs,
+                                          rewards, terminated)
             self._steps[step_idx] += 1
             self._steps[reset_idx] = 0
             # as gymnasium's TimeLimit: truncated once the step budget is used, terminated or not
