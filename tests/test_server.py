@@ -292,8 +292,8 @@ def test_flood_of_creates_past_the_limit_and_memory_returns(server):
 
 
 def test_token_limits_expiry_and_timeout():
-    # 5 ms: far below an acquisition (a scan, two tracing loops and a shape fit: tens of ms)
-    with ServerProcess(token="hunter2", idle_timeout=0.5, request_timeout=0.005) as srv:
+    # 2 ms: below an acquisition (a scan, two tracing loops and a shape fit: about 6 ms)
+    with ServerProcess(token="hunter2", idle_timeout=0.5, request_timeout=0.002) as srv:
         st, r = raw(srv.url, "GET", "/v1/envs/")
         assert st == 401 and "token" in r["message"]
         st, _ = raw(srv.url, "GET", "/v1/envs/", headers={"Authorization": "Bearer hunter3"})
@@ -303,7 +303,7 @@ def test_token_limits_expiry_and_timeout():
         c = Client(srv.url, token="hunter2")
 
         def small(method, path, body=None):
-            """A small request fits in 5 ms; retried if a busy machine made it miss."""
+            """A small request fits in 2 ms; retried if a busy machine made it miss."""
             for _ in range(20):
                 try:
                     return c.request(method, path, body)
@@ -314,7 +314,7 @@ def test_token_limits_expiry_and_timeout():
             raise AssertionError(f"the server no longer answers {method} {path}")
 
         iid = small("POST", "/v1/envs/", {"env_id": "PMETPush-v0"})["instance_id"]
-        # an acquisition exceeds the 5 ms request limit: 503, and the server goes on
+        # an acquisition exceeds the 2 ms request limit: 503, and the server goes on
         with pytest.raises(ServerError, match="503.*time limit"):
             c.request("POST", f"/v1/envs/{iid}/reset/", None)
         assert small("GET", "/v1/health/")["status"] == "ok"

@@ -33,9 +33,10 @@ pub struct SupportFriction {
     mass: f64,
     inertia: f64,
     eps: f64,
-    // Scratch: world-frame cell offsets.
+    // Scratch: world-frame cell offsets, for the rotation (bits of cos, sin) in `rot`.
     wx: Vec<f64>,
     wy: Vec<f64>,
+    rot: Option<(u64, u64)>,
 }
 
 impl SupportFriction {
@@ -54,6 +55,7 @@ impl SupportFriction {
             eps,
             wx: vec![0.0; n],
             wy: vec![0.0; n],
+            rot: None,
         };
         s.set_forces(f);
         s
@@ -78,19 +80,25 @@ impl SupportFriction {
     /// Decide the friction for a step of length `h` for a body of rotation (c, s) moving with
     /// twist `u0` = (vx, vy, ω) at its centre of mass.
     pub fn step(&mut self, c: f64, s: f64, u0: [f64; 3], h: f64) -> FrictionAction {
-        for i in 0..self.rx.len() {
-            self.wx[i] = c * self.rx[i] - s * self.ry[i];
-            self.wy[i] = s * self.rx[i] + c * self.ry[i];
-        }
         let u0v = Vector3::new(u0[0], u0[1], u0[2]);
         // Necessary condition for sticking: the momentum must be absorbable in one step.
         let p_lin = self.mass * u0[0].hypot(u0[1]);
         let p_ang = self.inertia * u0[2].abs();
-        if p_lin <= h * self.sum_f && p_ang <= h * self.sum_fr {
-            let e0 = 0.5 * self.kinetic(&u0v);
-            if e0 == 0.0 {
-                return FrictionAction::Stick;
+        let may_stick = p_lin <= h * self.sum_f && p_ang <= h * self.sum_fr;
+        let e0 = 0.5 * self.kinetic(&u0v);
+        if may_stick && e0 == 0.0 {
+            return FrictionAction::Stick;
+        }
+        // the cells' world offsets, unless the body has not turned since the last call
+        let rot = (c.to_bits(), s.to_bits());
+        if self.rot != Some(rot) {
+            for i in 0..self.rx.len() {
+                self.wx[i] = c * self.rx[i] - s * self.ry[i];
+                self.wy[i] = s * self.rx[i] + c * self.ry[i];
             }
+            self.rot = Some(rot);
+        }
+        if may_stick {
             let us = self.implicit_step(&u0v, h);
             let d = us - u0v;
             let e_star = 0.5 * self.kinetic(&d) + h * self.dissipation(&us, 0.0);

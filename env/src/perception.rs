@@ -243,11 +243,128 @@ pub fn check_cloud(cloud: &[V2]) -> Result<()> {
     Ok(())
 }
 
+/// A compressed shape problem: the control points it was built at, r' and J'.
+type Compressed = (Vec<V2>, DVector<f64>, DMatrix<f64>);
+
 struct ShapeProblem<'a> {
     z: &'a [V2],
     x: Vec<V2>,
     sqrt_lambda: f64,
     near: Nearest,
+    /// Hand LM the compressed problem (see [`ShapeProblem::compressed`]) instead of the full one.
+    compress: bool,
+    /// The compressed problem at the last control points.
+    last: RefCell<Option<Compressed>>,
+}
+
+impl ShapeProblem<'_> {
+    /// The full residuals of eqs. 1–3 at the current control points: the two components of
+    /// z_j − g for each cloud point, then √λ times each second difference.
+    fn full_residuals(&self) -> DVector<f64> {
+        let (m, n) = (self.z.len(), self.x.len());
+        let mut r = DVector::zeros(2 * m + 2 * n);
+        let near = self.near.query(&self.x, self.z);
+        for (j, z) in self.z.iter().enumerate() {
+            let (_, _, q) = near[j];
+            r[2 * j] = z.x - q.x;
+            r[2 * j + 1] = z.y - q.y;
+        }
+        for i in 0..n {
+            let d = self.x[(i + n - 1) % n] - self.x[i] * 2.0 + self.x[(i + 1) % n];
+            r[2 * m + 2 * i] = self.sqrt_lambda * d.x;
+            r[2 * m + 2 * i + 1] = self.sqrt_lambda * d.y;
+        }
+        r
+    }
+
+    /// The full Jacobian (2m + 2n) × 2n: r = z − ((1−t) x_a + t x_b) with t stationary at the
+    /// closest point, and the second differences.
+    fn full_jacobian(&self) -> DMatrix<f64> {
+        let (m, n) = (self.z.len(), self.x.len());
+        let mut jm = DMatrix::zeros(2 * m + 2 * n, 2 * n);
+        let near = self.near.query(&self.x, self.z);
+        for j in 0..m {
+            let (a, t, _) = near[j];
+            let b = (a + 1) % n;
+            for (k, w) in [(a, 1.0 - t), (b, t)] {
+                jm[(2 * j, 2 * k)] -= w;
+                jm[(2 * j + 1, 2 * k + 1)] -= w;
+            }
+        }
+        for i in 0..n {
+            for (k, w) in [((i + n - 1) % n, 1.0), (i, -2.0), ((i + 1) % n, 1.0)] {
+                jm[(2 * m + 2 * i, 2 * k)] += self.sqrt_lambda * w;
+                jm[(2 * m + 2 * i + 1, 2 * k + 1)] += self.sqrt_lambda * w;
+            }
+        }
+        jm
+    }
+
+    /// The same least-squares problem in 2n + 1 rows instead of 2m + 2n: J' = [Lᵀ; 0] and
+    /// r' = [L⁻¹Jᵀr; √(|r|² − |L⁻¹Jᵀr|²)] with L Lᵀ = JᵀJ, so that J'ᵀJ' = JᵀJ, J'ᵀr' = Jᵀr
+    /// and |r'| = |r|: everything LM computes (its steps, scaling, pivoting and tests) is the
+    /// same up to rounding, but its dense QR costs O(n³) instead of O(m n²). JᵀJ is built from
+    /// the sparse rows in O(m); x and y share it (their rows have the same weights). None
+    /// where JᵀJ is not positive definite.
+    fn compressed(&self) -> Option<(DVector<f64>, DMatrix<f64>)> {
+        if let Some((x, r, j)) = self.last.borrow().as_ref() {
+            if x.len() == self.x.len()
+                && x.iter()
+                    .zip(&self.x)
+                    .all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits())
+            {
+                return Some((r.clone(), j.clone()));
+            }
+        }
+        let (m, n) = (self.z.len(), self.x.len());
+        let r = self.full_residuals();
+        let mut ata = DMatrix::<f64>::zeros(n, n);
+        let (mut gx, mut gy) = (DVector::<f64>::zeros(n), DVector::<f64>::zeros(n));
+        {
+            let near = self.near.query(&self.x, self.z);
+            for j in 0..m {
+                let (a, t, _) = near[j];
+                let b = (a + 1) % n;
+                let w = [(a, -(1.0 - t)), (b, -t)];
+                for &(k, wk) in &w {
+                    for &(l, wl) in &w {
+                        ata[(k, l)] += wk * wl;
+                    }
+                    gx[k] += wk * r[2 * j];
+                    gy[k] += wk * r[2 * j + 1];
+                }
+            }
+        }
+        let sl = self.sqrt_lambda;
+        for i in 0..n {
+            let w = [((i + n - 1) % n, sl), (i, -2.0 * sl), ((i + 1) % n, sl)];
+            for &(k, wk) in &w {
+                for &(l, wl) in &w {
+                    ata[(k, l)] += wk * wl;
+                }
+                gx[k] += wk * r[2 * m + 2 * i];
+                gy[k] += wk * r[2 * m + 2 * i + 1];
+            }
+        }
+        let l = ata.cholesky()?.unpack();
+        let cx = l.solve_lower_triangular(&gx)?;
+        let cy = l.solve_lower_triangular(&gy)?;
+        let mut rc = DVector::zeros(2 * n + 1);
+        let mut jc = DMatrix::zeros(2 * n + 1, 2 * n);
+        for p in 0..n {
+            rc[2 * p] = cx[p];
+            rc[2 * p + 1] = cy[p];
+            for k in 0..n {
+                jc[(2 * p, 2 * k)] = l[(k, p)];
+                jc[(2 * p + 1, 2 * k + 1)] = l[(k, p)];
+            }
+        }
+        rc[2 * n] = (r.norm_squared() - cx.norm_squared() - cy.norm_squared())
+            .max(0.0)
+            .sqrt();
+        *self.last.borrow_mut() = Some((self.x.clone(), rc.clone(), jc.clone()));
+        Some((rc, jc))
+    }
 }
 
 impl LeastSquaresProblem<f64, Dyn, Dyn> for ShapeProblem<'_> {
@@ -266,42 +383,32 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for ShapeProblem<'_> {
     }
 
     fn residuals(&self) -> Option<DVector<f64>> {
-        let (m, n) = (self.z.len(), self.x.len());
-        let mut r = DVector::zeros(2 * m + 2 * n);
-        let near = self.near.query(&self.x, self.z);
-        for (j, z) in self.z.iter().enumerate() {
-            let (_, _, q) = near[j];
-            r[2 * j] = z.x - q.x;
-            r[2 * j + 1] = z.y - q.y;
+        if self.compress {
+            self.compressed().map(|c| c.0)
+        } else {
+            Some(self.full_residuals())
         }
-        for i in 0..n {
-            let d = self.x[(i + n - 1) % n] - self.x[i] * 2.0 + self.x[(i + 1) % n];
-            r[2 * m + 2 * i] = self.sqrt_lambda * d.x;
-            r[2 * m + 2 * i + 1] = self.sqrt_lambda * d.y;
-        }
-        Some(r)
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
-        let (m, n) = (self.z.len(), self.x.len());
-        let mut jm = DMatrix::zeros(2 * m + 2 * n, 2 * n);
-        let near = self.near.query(&self.x, self.z);
-        for j in 0..m {
-            // r = z − ((1−t) x_a + t x_b); t is stationary at the closest point
-            let (a, t, _) = near[j];
-            let b = (a + 1) % n;
-            for (k, w) in [(a, 1.0 - t), (b, t)] {
-                jm[(2 * j, 2 * k)] -= w;
-                jm[(2 * j + 1, 2 * k + 1)] -= w;
-            }
+        if self.compress {
+            self.compressed().map(|c| c.1)
+        } else {
+            Some(self.full_jacobian())
         }
-        for i in 0..n {
-            for (k, w) in [((i + n - 1) % n, 1.0), (i, -2.0), ((i + 1) % n, 1.0)] {
-                jm[(2 * m + 2 * i, 2 * k)] += self.sqrt_lambda * w;
-                jm[(2 * m + 2 * i + 1, 2 * k + 1)] += self.sqrt_lambda * w;
-            }
-        }
-        Some(jm)
+    }
+}
+
+/// The unit vector from the closest point `q` (on segment `a`–`b`) to `z`, the direction in
+/// which |z − q| grows; on the segment itself, its normal.
+fn unit_from(q: V2, z: V2, a: V2, b: V2) -> V2 {
+    let d = z - q;
+    let dn = d.norm();
+    if dn > 0.0 {
+        d / dn
+    } else {
+        let e = b - a;
+        perp(e) / e.norm()
     }
 }
 
@@ -335,6 +442,32 @@ fn initial_control_points(cloud: &[V2], spacing: f64) -> Vec<V2> {
     pts
 }
 
+/// LM on eqs. 1–3 from the control points `x0`, on the full or the compressed problem.
+fn solve_shape(
+    cloud: &[V2],
+    x0: &[V2],
+    cfg: &PerceptionConfig,
+    compress: bool,
+) -> (Vec<V2>, levenberg_marquardt::MinimizationReport<f64>) {
+    let problem = ShapeProblem {
+        z: cloud,
+        x: x0.to_vec(),
+        sqrt_lambda: cfg.curvature_weight.max(0.0).sqrt(),
+        near: Nearest::new(cloud.len()),
+        compress,
+        last: RefCell::new(None),
+    };
+    // ftol 1e-3: the control points keep sliding along the outline (a nearly free direction
+    // of eqs. 1-3) long after the shape has settled; on `peanut` 1e-3 stops after about 15
+    // evaluations with the same outline error as 1e-5 after about 260.
+    let (problem, report) = LevenbergMarquardt::new()
+        .with_ftol(1e-3)
+        .with_xtol(1e-3)
+        .with_patience(cfg.max_evaluations / (2 * x0.len() + 1) + 1)
+        .minimize(problem);
+    (problem.x, report)
+}
+
 /// Fit the shape model to a cloud given in trace order around the object (table frame).
 pub fn fit_shape(cloud: &[V2], cfg: &PerceptionConfig) -> Result<ShapeModel> {
     cfg.validate("")?;
@@ -361,27 +494,20 @@ pub fn fit_shape(cloud: &[V2], cfg: &PerceptionConfig) -> Result<ShapeModel> {
     if signed_area(&x0) < 0.0 {
         x0.reverse();
     }
-    let problem = ShapeProblem {
-        z: cloud,
-        x: x0,
-        sqrt_lambda: cfg.curvature_weight.max(0.0).sqrt(),
-        near: Nearest::new(cloud.len()),
+    // The compressed problem (the same steps; on `peanut` 96–113 ms → 6–8 ms per acquisition);
+    // the full one if JᵀJ ever fails to be positive definite on the way.
+    let (x, report) = match solve_shape(cloud, &x0, cfg, true) {
+        (_, r) if matches!(r.termination, TerminationReason::User(_)) => {
+            solve_shape(cloud, &x0, cfg, false)
+        }
+        done => done,
     };
-    // ftol 1e-3: the control points keep sliding along the outline (a nearly free direction of
-    // eqs. 1-3) long after the shape has settled; on `peanut` 1e-3 stops after about 35
-    // evaluations (85 ms) with the same outline error as 1e-5 after about 260 (0.7 s).
-    let (problem, report) = LevenbergMarquardt::new()
-        .with_ftol(1e-3)
-        .with_xtol(1e-3)
-        .with_patience(cfg.max_evaluations / (2 * problem.x.len() + 1) + 1)
-        .minimize(problem);
     if lm_failed(&report.termination) {
         return Err(PmetError::Diverged(format!(
             "shape fit did not converge: {:?}",
             report.termination
         )));
     }
-    let x = problem.x;
     if x.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
         return Err(PmetError::Diverged(
             "shape fit produced non-finite control points".into(),
@@ -462,31 +588,37 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for PoseProblem<'_> {
         DVector::from_row_slice(&self.p)
     }
 
+    // One residual per point: its distance to the placed model, |z_j − g(R(θ)x + p, z_j)|. The
+    // sum of squares is eq. 4 itself. With the distance as the residual (point-to-line) the
+    // Jacobian is the distance's exact derivative; with the two components of z_j − g and g
+    // held at a fixed spline parameter (point-to-point, as ICP) Gauss–Newton crawls along the
+    // outline. On `peanut` with random pushes: 6 evaluations per fit instead of 44, same
+    // accuracy (0.100 mm / 0.156° RMS over 60 random poses, against 0.101 mm / 0.159°).
     fn residuals(&self) -> Option<DVector<f64>> {
         let placed = place(self.model, &Pose::new(self.p[0], self.p[1], self.p[2]));
-        let mut r = DVector::zeros(2 * self.z.len());
         let near = self.near.query(&placed, self.z);
-        for (j, z) in self.z.iter().enumerate() {
-            let q = near[j].2;
-            r[2 * j] = z.x - q.x;
-            r[2 * j + 1] = z.y - q.y;
-        }
-        Some(r)
+        Some(DVector::from_iterator(
+            self.z.len(),
+            self.z
+                .iter()
+                .zip(near.iter())
+                .map(|(z, c)| (z - c.2).norm()),
+        ))
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
         let pose = Pose::new(self.p[0], self.p[1], self.p[2]);
         let placed = place(self.model, &pose);
-        let mut jm = DMatrix::zeros(2 * self.z.len(), 3);
+        let mut jm = DMatrix::zeros(self.z.len(), 3);
         let near = self.near.query(&placed, self.z);
-        for j in 0..self.z.len() {
-            // q = R(θ) m + p with m the (fixed-t) model point; dq/dθ = perp(q − p)
-            let q = near[j].2;
-            let dq = perp(q - pose.pos());
-            jm[(2 * j, 0)] = -1.0;
-            jm[(2 * j + 1, 1)] = -1.0;
-            jm[(2 * j, 2)] = -dq.x;
-            jm[(2 * j + 1, 2)] = -dq.y;
+        let n = placed.len();
+        for (j, (z, &(i, _, q))) in self.z.iter().zip(near.iter()).enumerate() {
+            // d|z − q|/dq = −u with u the unit vector from q to z (on the outline, the
+            // segment's normal); q moves with the pose: dq/dp = I, dq/dθ = perp(q − p).
+            let u = unit_from(q, *z, placed[i], placed[(i + 1) % n]);
+            jm[(j, 0)] = -u.x;
+            jm[(j, 1)] = -u.y;
+            jm[(j, 2)] = -u.dot(&perp(q - pose.pos()));
         }
         Some(jm)
     }
@@ -596,6 +728,38 @@ mod tests {
                 v2(0.01 + rr * a.cos(), -0.02 + rr * a.sin())
             })
             .collect()
+    }
+
+    #[test]
+    fn the_compressed_shape_problem_takes_the_same_steps_as_the_full_one() {
+        // an ellipse-like cloud, two noisy loops, as an acquisition traces it
+        let mut cloud = circle_cloud(0.04, 300, 0.0008);
+        cloud.extend(circle_cloud(0.04, 290, 0.0008));
+        for p in &mut cloud {
+            p.y = -0.02 + (p.y + 0.02) * 0.6;
+        }
+        let cfg = PerceptionConfig::default();
+        let x0 = initial_control_points(&cloud, cfg.control_spacing);
+        let (full, rf) = solve_shape(&cloud, &x0, &cfg, false);
+        let (comp, rc) = solve_shape(&cloud, &x0, &cfg, true);
+        assert!(!lm_failed(&rf.termination) && !lm_failed(&rc.termination));
+        assert_eq!(rf.number_of_evaluations, rc.number_of_evaluations);
+        let worst = full
+            .iter()
+            .zip(&comp)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        // rounding only: far below the 0.1 mm the fit is good to
+        assert!(worst < 1e-9, "control points differ by {worst:e} m");
+        let moved = full
+            .iter()
+            .zip(&x0)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        assert!(
+            moved > 1e-4,
+            "the fit should move the control points ({moved:e} m)"
+        );
     }
 
     #[test]

@@ -325,7 +325,9 @@ pub struct PushConfig {
     pub transit_speed: f64,
     /// Distance before predicted contact where the simulated approach begins, m. Default 0.002.
     pub simulated_approach: f64,
-    /// Accelerometer threshold for contact, m/s². Default 5.
+    /// Accelerometer threshold for contact, m/s². Default 2.5: at the 2 ms tick the impact
+    /// peaks measured 4.1–10 m/s² and the approach before contact at most 0.9 m/s² (finger
+    /// servo and noise; 96 pushes at up to ±0.3 rad from the normal on `disc` and `peanut`).
     pub contact_accel: f64,
     /// Proximity reading below which contact is confirmed, m. Default 0.002.
     pub contact_proximity: f64,
@@ -342,7 +344,7 @@ impl Default for PushConfig {
             retract_distance: 0.010,
             transit_speed: 0.15,
             simulated_approach: 0.002,
-            contact_accel: 5.0,
+            contact_accel: 2.5,
             contact_proximity: 0.002,
             contact_search: 0.010,
         }
@@ -353,7 +355,9 @@ impl Default for PushConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsConfig {
-    /// Control tick (servo, sensors, friction update), s. Default 0.001.
+    /// Control tick (servo, sensors, friction update), s. Default 0.002: against a 0.5 ms tick,
+    /// 10 mm pushes on `peanut` end within 0.010 mm and 0.015° (1 ms: 0.002 mm, 0.004°; 4 ms:
+    /// 0.31 mm, and the impact detection misses), at half the cost of 1 ms.
     pub control_dt: f64,
     /// Regularisation speed ε of the Coulomb friction, m/s. Default 1e-5.
     pub friction_epsilon: f64,
@@ -374,7 +378,7 @@ pub struct PhysicsConfig {
 impl Default for PhysicsConfig {
     fn default() -> Self {
         PhysicsConfig {
-            control_dt: 0.001,
+            control_dt: 0.002,
             friction_epsilon: 1e-5,
             gravity: 9.81,
             contact_frequency: 480.0,

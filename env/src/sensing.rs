@@ -55,6 +55,10 @@ pub struct Proximity<'a> {
     /// Bounding circles of the outline's edges, and a scratch list of the edges in reach.
     circles: (Vec<V2>, Vec<f64>),
     near: std::cell::RefCell<Vec<usize>>,
+    /// Per edge: does a hit on it spoil the reading (a vertex radius below `corner_radius`)?
+    corner: Vec<bool>,
+    /// Cosine and sine of the four off-axis rays' angles.
+    beam: [(f64, f64); 4],
 }
 
 impl<'a> Proximity<'a> {
@@ -66,6 +70,14 @@ impl<'a> Proximity<'a> {
         tip_radius: f64,
     ) -> Self {
         let bounds = outline.bounds();
+        let n = outline.len();
+        let corner = (0..n)
+            .map(|e| vertex_radius[e].min(vertex_radius[(e + 1) % n]) < cfg.corner_radius)
+            .collect();
+        let beam = [-2i32, -1, 1, 2].map(|k| {
+            let (s, c) = (cfg.proximity_beam * k as f64 / 2.0).sin_cos();
+            (c, s)
+        });
         Proximity {
             cfg,
             outline,
@@ -74,6 +86,8 @@ impl<'a> Proximity<'a> {
             bounds,
             circles: crate::geometry::segment_circles(&outline.pts),
             near: std::cell::RefCell::new(Vec::new()),
+            corner,
+            beam,
         }
     }
 
@@ -89,9 +103,6 @@ impl<'a> Proximity<'a> {
         // The distance is taken along the axis (the centre of the spot, so the noise stays
         // centred on the outline); the rest of the beam only spoils a reading when a corner
         // lies in it.
-        let n = self.outline.len();
-        let radius_at =
-            |edge: usize| self.vertex_radius[edge].min(self.vertex_radius[(edge + 1) % n]);
         // every ray of the beam starts at `origin` and ends within `reach`: only the edges in
         // reach can be hit (the casts over them equal the full casts)
         let mut near = self.near.borrow_mut();
@@ -107,13 +118,16 @@ impl<'a> Proximity<'a> {
         if axis.dot(&hit.normal).abs() < self.cfg.grazing_angle.cos() {
             return Reading::Dropout(Dropout::Grazing);
         }
-        for k in [-2i32, -1, 0, 1, 2] {
-            let a = self.cfg.proximity_beam * k as f64 / 2.0;
-            let (s, c) = a.sin_cos();
-            let dir = v2(c * axis.x - s * axis.y, s * axis.x + c * axis.y);
-            let h = if k == 0 { Some(hit) } else { cast(dir) };
-            if h.is_some_and(|h| radius_at(h.edge) < self.cfg.corner_radius) {
-                return Reading::Dropout(Dropout::Corner);
+        // the off-axis rays can only find a corner if one is in reach
+        if self.corner[hit.edge] {
+            return Reading::Dropout(Dropout::Corner);
+        }
+        if near.iter().any(|&e| self.corner[e]) {
+            for (c, s) in self.beam {
+                let dir = v2(c * axis.x - s * axis.y, s * axis.x + c * axis.y);
+                if cast(dir).is_some_and(|h| self.corner[h.edge]) {
+                    return Reading::Dropout(Dropout::Corner);
+                }
             }
         }
         let t = hit.t;

@@ -166,11 +166,12 @@ fn cell_pitch_3mm_vs_5mm_changes_rotation_by_well_under_half_a_degree() {
 }
 
 #[test]
-fn half_millisecond_ticks_agree_with_one_millisecond_ticks() {
+fn the_default_tick_agrees_with_a_four_times_finer_one() {
+    let dt0 = Scenario::load("disc").unwrap().physics.control_dt;
     for name in ["disc", "peanut"] {
         for u in [0.1, 0.6] {
             let mut d = vec![];
-            for dt in [0.001, 0.0005] {
+            for dt in [dt0, dt0 / 4.0] {
                 let sc = scenario_with(name, |v| v["physics"]["control_dt"] = dt.into());
                 let mut sim = Sim::new(sc, 4).unwrap();
                 let r = push_at(&mut sim, u, 0.0, 0.01, false);
