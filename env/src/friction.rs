@@ -2,6 +2,7 @@
 //! otherwise the explicit regularised Coulomb wrench over the support cells.
 
 use nalgebra::{Matrix3, Vector3};
+use wide::f64x4;
 
 /// What the model decided for one physics step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,7 +20,9 @@ pub enum FrictionAction {
     },
 }
 
-/// The support cells' friction data, ready for the per-step loop.
+/// The support cells' friction data, ready for the per-step loop. The per-cell loops run four
+/// cells at a time (`f64x4`; padding cells have F = 0 and contribute exact zeros) and sum the
+/// four lanes in a fixed order, so the results do not depend on the machine's vector width.
 #[derive(Debug, Clone)]
 pub struct SupportFriction {
     /// Body-frame cell positions.
@@ -27,24 +30,46 @@ pub struct SupportFriction {
     ry: Vec<f64>,
     /// Friction force magnitude F_i = mu_i p_i at sliding, N.
     f: Vec<f64>,
+    /// The same, four cells per lane group, zero-padded.
+    rx4: Vec<f64x4>,
+    ry4: Vec<f64x4>,
+    f4: Vec<f64x4>,
     /// Σ F_i and Σ F_i |r_i|.
     sum_f: f64,
     sum_fr: f64,
     mass: f64,
     inertia: f64,
     eps: f64,
-    // Scratch: world-frame cell offsets, for the rotation (bits of cos, sin) in `rot`.
-    wx: Vec<f64>,
-    wy: Vec<f64>,
+    // Scratch: world-frame cell offsets (lane groups), for the rotation (bits of cos, sin) in
+    // `rot`.
+    wx: Vec<f64x4>,
+    wy: Vec<f64x4>,
     rot: Option<(u64, u64)>,
+}
+
+/// `v` in groups of four, zero-padded.
+fn lanes(v: &[f64]) -> Vec<f64x4> {
+    v.chunks(4)
+        .map(|c| f64x4::new(std::array::from_fn(|k| c.get(k).copied().unwrap_or(0.0))))
+        .collect()
+}
+
+/// (l0 + l1) + (l2 + l3): one summation order everywhere (`reduce_add` differs with AVX).
+#[inline]
+fn total(v: f64x4) -> f64 {
+    let a = v.to_array();
+    (a[0] + a[1]) + (a[2] + a[3])
 }
 
 impl SupportFriction {
     /// New model: body-frame cells, per-cell F_i = mu_i p_i, body mass and inertia, and the
     /// regularisation speed ε (m/s).
     pub fn new(rx: Vec<f64>, ry: Vec<f64>, f: Vec<f64>, mass: f64, inertia: f64, eps: f64) -> Self {
-        let n = rx.len();
+        let groups = rx.len().div_ceil(4);
         let mut s = SupportFriction {
+            rx4: lanes(&rx),
+            ry4: lanes(&ry),
+            f4: vec![],
             rx,
             ry,
             f: vec![],
@@ -53,8 +78,8 @@ impl SupportFriction {
             mass,
             inertia,
             eps,
-            wx: vec![0.0; n],
-            wy: vec![0.0; n],
+            wx: vec![f64x4::ZERO; groups],
+            wy: vec![f64x4::ZERO; groups],
             rot: None,
         };
         s.set_forces(f);
@@ -69,6 +94,7 @@ impl SupportFriction {
             .zip(self.rx.iter().zip(&self.ry))
             .map(|(fi, (x, y))| fi * x.hypot(*y))
             .sum();
+        self.f4 = lanes(&f);
         self.f = f;
     }
 
@@ -92,9 +118,10 @@ impl SupportFriction {
         // the cells' world offsets, unless the body has not turned since the last call
         let rot = (c.to_bits(), s.to_bits());
         if self.rot != Some(rot) {
-            for i in 0..self.rx.len() {
-                self.wx[i] = c * self.rx[i] - s * self.ry[i];
-                self.wy[i] = s * self.rx[i] + c * self.ry[i];
+            let (c4, s4) = (f64x4::splat(c), f64x4::splat(s));
+            for (g, (x, y)) in self.rx4.iter().zip(&self.ry4).enumerate() {
+                self.wx[g] = c4 * *x - s4 * *y;
+                self.wy[g] = s4 * *x + c4 * *y;
             }
             self.rot = Some(rot);
         }
@@ -116,31 +143,34 @@ impl SupportFriction {
 
     /// Σ F_i sqrt(|v_i(u)|² + eps²).
     fn dissipation(&self, u: &Vector3<f64>, eps: f64) -> f64 {
-        let e2 = eps * eps;
-        let mut acc = 0.0;
-        for i in 0..self.f.len() {
-            let vx = u[0] - u[2] * self.wy[i];
-            let vy = u[1] + u[2] * self.wx[i];
-            acc += self.f[i] * (vx * vx + vy * vy + e2).sqrt();
+        let e2 = f64x4::splat(eps * eps);
+        let (ux, uy, w) = (f64x4::splat(u[0]), f64x4::splat(u[1]), f64x4::splat(u[2]));
+        let mut acc = f64x4::ZERO;
+        for g in 0..self.f4.len() {
+            let vx = ux - w * self.wy[g];
+            let vy = uy + w * self.wx[g];
+            acc += self.f4[g] * (vx * vx + vy * vy + e2).sqrt();
         }
-        acc
+        total(acc)
     }
 
     /// The regularised Coulomb wrench at twist `u` (force x, y and torque about the COM), using
     /// the world offsets of the last [`Self::step`] call.
     fn wrench(&self, u: [f64; 3]) -> (f64, f64, f64) {
-        let e2 = self.eps * self.eps;
-        let (mut fx, mut fy, mut tz) = (0.0, 0.0, 0.0);
-        for i in 0..self.f.len() {
-            let vx = u[0] - u[2] * self.wy[i];
-            let vy = u[1] + u[2] * self.wx[i];
-            let k = -self.f[i] / (vx * vx + vy * vy + e2).sqrt();
+        let e2 = f64x4::splat(self.eps * self.eps);
+        let (ux, uy, w) = (f64x4::splat(u[0]), f64x4::splat(u[1]), f64x4::splat(u[2]));
+        let (mut fx, mut fy, mut tz) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
+        for g in 0..self.f4.len() {
+            let (wx, wy) = (self.wx[g], self.wy[g]);
+            let vx = ux - w * wy;
+            let vy = uy + w * wx;
+            let k = -self.f4[g] / (vx * vx + vy * vy + e2).sqrt();
             let (gx, gy) = (k * vx, k * vy);
             fx += gx;
             fy += gy;
-            tz += self.wx[i] * gy - self.wy[i] * gx;
+            tz += wx * gy - wy * gx;
         }
-        (fx, fy, tz)
+        (total(fx), total(fy), total(tz))
     }
 
     /// u* = argmin ½|u − u0|²_M + h Σ F_i sqrt(|v_i(u)|² + ε²) by damped Newton.
@@ -156,33 +186,47 @@ impl SupportFriction {
         for _ in 0..40 {
             let mut g = m * (u - u0);
             let mut hm = m;
-            for i in 0..self.f.len() {
-                let (wx, wy) = (self.wx[i], self.wy[i]);
-                let vx = u[0] - u[2] * wy;
-                let vy = u[1] + u[2] * wx;
+            // per-lane sums of the gradient and the (symmetric) Hessian terms
+            let h4 = f64x4::splat(h);
+            let (ux, uy, w) = (f64x4::splat(u[0]), f64x4::splat(u[1]), f64x4::splat(u[2]));
+            let one = f64x4::ONE;
+            let mut acc = [f64x4::ZERO; 9];
+            for gi in 0..self.f4.len() {
+                let (wx, wy) = (self.wx[gi], self.wy[gi]);
+                let vx = ux - w * wy;
+                let vy = uy + w * wx;
                 let s2 = vx * vx + vy * vy + e2;
-                let si = s2.sqrt();
-                let k = h * self.f[i] / si;
+                let k = h4 * self.f4[gi] / s2.sqrt();
                 // J_i = [[1, 0, -wy], [0, 1, wx]]
-                g[0] += k * vx;
-                g[1] += k * vy;
-                g[2] += k * (-wy * vx + wx * vy);
+                acc[0] += k * vx;
+                acc[1] += k * vy;
+                acc[2] += k * (-wy * vx + wx * vy);
                 // (I - v vᵀ / s²) k, mapped through J_i
-                let a = k * (1.0 - vx * vx / s2);
+                let a = k * (one - vx * vx / s2);
                 let b = -k * vx * vy / s2;
-                let d = k * (1.0 - vy * vy / s2);
-                hm[(0, 0)] += a;
-                hm[(0, 1)] += b;
-                hm[(1, 0)] += b;
-                hm[(1, 1)] += d;
+                let d = k * (one - vy * vy / s2);
                 let j0 = -wy * a + wx * b; // row for ω coupling with x
                 let j1 = -wy * b + wx * d;
-                hm[(0, 2)] += j0;
-                hm[(2, 0)] += j0;
-                hm[(1, 2)] += j1;
-                hm[(2, 1)] += j1;
-                hm[(2, 2)] += -wy * j0 + wx * j1;
+                acc[3] += a;
+                acc[4] += b;
+                acc[5] += d;
+                acc[6] += j0;
+                acc[7] += j1;
+                acc[8] += -wy * j0 + wx * j1;
             }
+            let t = acc.map(total);
+            g[0] += t[0];
+            g[1] += t[1];
+            g[2] += t[2];
+            hm[(0, 0)] += t[3];
+            hm[(0, 1)] += t[4];
+            hm[(1, 0)] += t[4];
+            hm[(1, 1)] += t[5];
+            hm[(0, 2)] += t[6];
+            hm[(2, 0)] += t[6];
+            hm[(1, 2)] += t[7];
+            hm[(2, 1)] += t[7];
+            hm[(2, 2)] += t[8];
             let Some(step) = hm.cholesky().map(|c| c.solve(&(-g))) else {
                 break;
             };

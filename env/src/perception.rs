@@ -203,9 +203,19 @@ impl Nearest {
     }
 }
 
-fn closest_on(x: &[V2], z: V2) -> (usize, f64, V2) {
-    let (i, t, q, _) = crate::geometry::closest_on_closed(x, z);
-    (i, t, q)
+/// The closest point on the closed polyline `x` to each of `z` (the full scan's answers, by
+/// the pruned search seeded with the previous point's segment: clouds come in trace order).
+fn closest_all(x: &[V2], z: &[V2]) -> Vec<V2> {
+    let (mids, halves) = crate::geometry::segment_circles(x);
+    let mut hint = 0;
+    z.iter()
+        .map(|p| {
+            let (i, _, q, _) =
+                crate::geometry::closest_on_closed_pruned(x, &mids, &halves, *p, hint);
+            hint = i;
+            q
+        })
+        .collect()
 }
 
 /// Validate a cloud: enough finite points, not collinear.
@@ -555,7 +565,8 @@ fn rms_distance(model: &[V2], cloud: &[V2], pose: &Pose) -> f64 {
     let placed = place(model, pose);
     let s: f64 = cloud
         .iter()
-        .map(|z| (z - closest_on(&placed, *z).2).norm_squared())
+        .zip(closest_all(&placed, cloud))
+        .map(|(z, q)| (z - q).norm_squared())
         .sum();
     (s / cloud.len() as f64).sqrt()
 }
@@ -671,7 +682,8 @@ pub fn localize(
     let placed = place(control_points, &first);
     let dist: Vec<f64> = cloud
         .iter()
-        .map(|z| (z - closest_on(&placed, *z).2).norm())
+        .zip(closest_all(&placed, cloud))
+        .map(|(z, q)| (z - q).norm())
         .collect();
     let mut sorted = dist.clone();
     sorted.sort_by(f64::total_cmp);
@@ -707,7 +719,8 @@ pub fn localize(
 pub fn outline_error(truth: &[V2], fit: &[V2]) -> (f64, f64) {
     let d: Vec<f64> = truth
         .iter()
-        .map(|p| (p - closest_on(fit, *p).2).norm())
+        .zip(closest_all(fit, truth))
+        .map(|(p, q)| (p - q).norm())
         .collect();
     (
         d.iter().sum::<f64>() / d.len() as f64,

@@ -369,7 +369,10 @@ pub struct PhysicsConfig {
     pub contact_frequency: f64,
     /// Contact softness damping ratio. Default 10 (rapier's).
     pub contact_damping_ratio: f64,
-    /// rapier solver iterations. Default 4.
+    /// rapier solver iterations (its internal substeps) per physics step. Default 1: at the
+    /// 2 ms tick, against the quasi-static reference (`tests/test_oracle.py`, 13 pushes), 1
+    /// iteration agrees within 0.068 mm and 0.069° and 4 within 0.074 mm and 0.068°, and the
+    /// rapier step costs about 40 % less.
     pub solver_iterations: u32,
     /// Lower bound on physics substeps per control tick. Default 1; the primitive uses
     /// max(this, ceil(2·dt·mu_mean·g / speed)).
@@ -383,7 +386,7 @@ impl Default for PhysicsConfig {
             gravity: 9.81,
             contact_frequency: 480.0,
             contact_damping_ratio: 10.0,
-            solver_iterations: 4,
+            solver_iterations: 1,
             min_substeps: 1,
         }
     }

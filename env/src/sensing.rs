@@ -52,14 +52,19 @@ pub struct Proximity<'a> {
     /// Tip radius (the sensor sits at the tip centre and reports from the tip surface).
     pub tip_radius: f64,
     bounds: (V2, V2),
-    /// Bounding circles of the outline's edges, and a scratch list of the edges in reach.
+    /// Bounding circles of the outline's edges, and the edges within `reach + NEAR_MARGIN` of
+    /// the point where that list was made (reused while the sensor stays within `NEAR_MARGIN`
+    /// of it: a superset of the edges in reach, in increasing order, gives the same casts).
     circles: (Vec<V2>, Vec<f64>),
-    near: std::cell::RefCell<Vec<usize>>,
+    near: std::cell::RefCell<(Option<V2>, Vec<usize>)>,
     /// Per edge: does a hit on it spoil the reading (a vertex radius below `corner_radius`)?
     corner: Vec<bool>,
     /// Cosine and sine of the four off-axis rays' angles.
     beam: [(f64, f64); 4],
 }
+
+/// How far the sensor may move before its list of nearby edges is made again, m.
+const NEAR_MARGIN: f64 = 0.005;
 
 impl<'a> Proximity<'a> {
     /// A sensor looking at `outline`.
@@ -85,7 +90,7 @@ impl<'a> Proximity<'a> {
             tip_radius,
             bounds,
             circles: crate::geometry::segment_circles(&outline.pts),
-            near: std::cell::RefCell::new(Vec::new()),
+            near: std::cell::RefCell::new((None, Vec::new())),
             corner,
             beam,
         }
@@ -104,10 +109,18 @@ impl<'a> Proximity<'a> {
         // centred on the outline); the rest of the beam only spoils a reading when a corner
         // lies in it.
         // every ray of the beam starts at `origin` and ends within `reach`: only the edges in
-        // reach can be hit (the casts over them equal the full casts)
-        let mut near = self.near.borrow_mut();
-        self.outline
-            .edges_within(&self.circles.0, &self.circles.1, origin, reach, &mut near);
+        // reach can be hit (the casts over them, or over any superset, equal the full casts)
+        let mut cache = self.near.borrow_mut();
+        if cache
+            .0
+            .is_none_or(|c| (origin - c).norm() > NEAR_MARGIN * (1.0 - 1e-9))
+        {
+            let (mids, halves) = &self.circles;
+            self.outline
+                .edges_within(mids, halves, origin, reach + NEAR_MARGIN, &mut cache.1);
+            cache.0 = Some(origin);
+        }
+        let near = &cache.1;
         let cast = |dir: V2| {
             self.outline
                 .ray_cast_edges(near.iter().copied(), origin, dir, reach)

@@ -60,6 +60,37 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _tick_check() -> None:
+    """The control tick and rapier's solver iterations against a 0.5 ms tick with 4 iterations:
+    the largest change of a 10 mm push's outcome over 28 pushes (4 scenarios; 5 push points
+    along the normal, 2 tilted by 0.3 rad)."""
+    cases = [(name, u, tilt) for name in ("peanut", "kidney", "ellipse", "peanut-sticky-small")
+             for u, tilt in ((0.1, 0.0), (0.3, 0.0), (0.45, 0.0), (0.6, 0.0), (0.8, 0.0), (0.2, 0.3), (0.7, -0.3))]
+    default = pmet.load_scenario("peanut")["physics"]
+    configs = [(0.0005, 4), (0.001, 4), (0.002, 4), (0.002, 1), (0.004, 1)]
+    print(f"control tick and solver iterations: {len(cases)} pushes of 10 mm ({', '.join(dict.fromkeys(c[0] for c in cases))}) "
+          f"against a 0.5 ms tick with 4 iterations (default: {default['control_dt'] * 1e3:g} ms, "
+          f"{default['solver_iterations']} iteration(s)):")
+    moves = {}
+    for dt, iters in configs:
+        rows, bad = [], 0
+        for name, u, tilt in cases:
+            sc = pmet.load_scenario(name)
+            sc["physics"]["control_dt"] = dt
+            sc["physics"]["solver_iterations"] = iters
+            tsim = pmet.Sim(sc, seed=4)
+            tsim.set_object_pose((0.0, 0.0, 0.0))
+            p, n = tsim.surface_point(u)
+            c, s_ = np.cos(tilt), np.sin(tilt)
+            r = tsim.push(p, (c * n[0] - s_ * n[1], s_ * n[0] + c * n[1]), 0.01)
+            rows.append(r.delta_table)
+            bad += r.status != "ok"
+        moves[(dt, iters)] = np.array(rows)
+        d = moves[(dt, iters)] - moves[configs[0]]
+        print(f"  {dt * 1e3:g} ms, {iters} iteration(s): max |dpos| {np.hypot(d[:, 0], d[:, 1]).max() * 1e3:.3f} mm, "
+              f"max |dtheta| {np.degrees(np.abs(d[:, 2]).max()):.3f} deg; {bad} of {len(cases)} pushes not ok")
+
+
 def _bench(args: argparse.Namespace) -> int:
     """Physics cost per tick and per 20 mm push, and the overshoot of short pushes."""
     print(f"pmet {pmet.__version__} physics benchmark, scenario '{args.scenario}' ({args.repeats} repeats)")
@@ -106,25 +137,7 @@ def _bench(args: argparse.Namespace) -> int:
         print(f"{length * 1e3:9.1f} {np.mean(over) * length * 1e3 + length * 1e3:9.3f} "
               f"{np.mean(over) * 100:11.1f} {np.mean(fmax) * 1e3:13.3f}")
     print()
-    print("control tick length: three 10 mm pushes on 'peanut' (u = 0.1, 0.45, 0.8) against a 0.5 ms tick:")
-    base = pmet.load_scenario("peanut")
-    moves = {}
-    for dt in (0.0005, 0.001, 0.002, 0.004):
-        sc = json.loads(json.dumps(base))
-        sc["physics"]["control_dt"] = dt
-        tsim = pmet.Sim(sc, seed=0)
-        start = tsim.object_pose
-        rows, statuses = [], []
-        for u in (0.1, 0.45, 0.8):
-            tsim.set_object_pose(start)
-            p, n = tsim.surface_point(u)
-            r = tsim.push(p, n, 0.01)
-            rows.append(r.delta_table)
-            statuses.append(r.status)
-        moves[dt] = np.array(rows)
-        d = moves[dt] - moves[0.0005]
-        print(f"  {dt * 1e3:g} ms: max |dpos| {np.abs(d[:, :2]).max() * 1e3:.3f} mm, max |dtheta| "
-              f"{np.degrees(np.abs(d[:, 2]).max()):.3f} deg, statuses {', '.join(statuses)}")
+    _tick_check()
     print()
     from pmet.bench_env import main as bench_env_main
 
