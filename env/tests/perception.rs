@@ -71,6 +71,50 @@ fn proximity_reads_the_distance_and_drops_out_where_it_should() {
         .all(|e| e.abs() <= cfg.proximity_noise_bound + 1e-12));
 }
 
+#[test]
+fn a_sensor_reused_along_a_path_reads_what_a_fresh_one_reads() {
+    // The reused sensor keeps its list of nearby edges while it moves less than 5 mm; a fresh
+    // sensor per reading builds it each time: the readings (and the noise draws) must agree.
+    // A 100 mm square at 1 mm: faces and corners, circled 1 mm per reading at up to the
+    // sensor's range from the surface (where an edge list kept too long would miss edges).
+    let sq =
+        Polygon::new(vec![v2(0.0, 0.0), v2(0.1, 0.0), v2(0.1, 0.1), v2(0.0, 0.1)]).resampled(0.001);
+    let radius = sq.vertex_radii();
+    let cfg = SensorConfig::default();
+    let r_tip = 0.006;
+    let reused = Proximity::new(&cfg, &sq, &radius, r_tip);
+    let (mut ra, mut rb) = (
+        Stream::new(3, Purpose::Sensors),
+        Stream::new(3, Purpose::Sensors),
+    );
+    let mut path = Stream::new(4, Purpose::Task);
+    let centre = v2(0.05, 0.05);
+    let (mut hits, mut corners) = (0, 0);
+    let (mut ang, mut dist) = (0.0f64, 0.08f64);
+    for k in 0..4000 {
+        // move about 1 mm around the square, with a jump now and then, looking roughly at the
+        // centre
+        ang += if k % 397 == 0 {
+            path.range(-1.0, 1.0)
+        } else {
+            0.001 / dist
+        };
+        dist = (dist + path.range(-0.001, 0.001)).clamp(0.06, 0.095);
+        let s = centre + v2(ang.cos(), ang.sin()) * dist;
+        let a = ang + std::f64::consts::PI + path.range(-0.3, 0.3);
+        let axis = v2(a.cos(), a.sin());
+        let fresh = Proximity::new(&cfg, &sq, &radius, r_tip);
+        let (x, y) = (reused.read(s, axis, &mut ra), fresh.read(s, axis, &mut rb));
+        assert_eq!(x, y, "reading {k} at {s:?}");
+        hits += matches!(x, Reading::Hit(_)) as u32;
+        corners += (x == Reading::Dropout(Dropout::Corner)) as u32;
+    }
+    assert!(
+        hits > 1000 && corners > 100,
+        "{hits} hits, {corners} corner dropouts"
+    );
+}
+
 fn model_points(m: &pmet_env::perception::ShapeModel) -> Vec<V2> {
     m.control_points.iter().map(|p| v2(p[0], p[1])).collect()
 }

@@ -134,7 +134,10 @@ class PMETPushEnv(gym.Env):
 
     ## Version History
 
-    - v0: initial release.
+    - v0: initial release. Before the first release the physics defaults changed once (2 ms
+      control tick and one rapier solver iteration instead of 1 ms and four, contact threshold
+      2.5 m/s²) and the localization's fit took its point-to-line form: seeded runs made before
+      that give other (equally distributed) numbers.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
