@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
+use wide::f64x4;
 
 /// 2-D vector in metres (nalgebra, f64).
 pub type V2 = nalgebra::Vector2<f64>;
@@ -473,38 +474,81 @@ fn closest_on_segment(pts: &[V2], i: usize, p: V2) -> (f64, V2, f64) {
 
 /// [`closest_on_closed`] with a pruned search: the same answer bit for bit (index, parameter,
 /// point, squared distance), found faster. Segment `hint` (e.g. the answer to a nearby query)
-/// bounds the distance; a segment whose bounding circle (`mids[i]`, `halves[i]`: its midpoint
-/// and half length) lies entirely beyond that bound cannot hold the closest point and is not
-/// evaluated. Every other segment is evaluated with the same arithmetic, in the same order, so
-/// the first minimum wins as in the full scan.
+/// bounds the distance; a segment whose bounding circle (see [`SegmentCircles`]) lies entirely
+/// beyond that bound cannot hold the closest point and is not evaluated. The bound is tested
+/// four segments at a time with the scalar test's arithmetic; every other segment is evaluated
+/// with the same arithmetic, in the same order, so the first minimum wins as in the full scan.
 pub fn closest_on_closed_pruned(
     pts: &[V2],
-    mids: &[V2],
-    halves: &[f64],
+    circles: &SegmentCircles,
     p: V2,
     hint: usize,
 ) -> (usize, f64, V2, f64) {
     let n = pts.len();
+    debug_assert_eq!(circles.n, n);
     let seg = |i: usize| closest_on_segment(pts, i, p);
-    let r = seg(hint % n).2.sqrt();
+    let r = f64x4::splat(seg(hint % n).2.sqrt());
+    let (px, py) = (f64x4::splat(p.x), f64x4::splat(p.y));
     let mut best = (0, 0.0, pts[0], f64::INFINITY);
-    for i in 0..n {
+    for g in 0..circles.mx.len() {
         // margins far above rounding (relative, and 1 pm absolute for tiny segments near the
         // query) keep the bound conservative
-        let reach = r + halves[i] + 1e-12;
-        if (p - mids[i]).norm_squared() > reach * reach * (1.0 + 1e-9) {
-            continue;
-        }
-        let (t, q, d2) = seg(i);
-        if d2 < best.3 {
-            best = (i, t, q, d2);
+        let (dx, dy) = (px - circles.mx[g], py - circles.my[g]);
+        let reach = r + circles.half[g] + f64x4::splat(1e-12);
+        let beyond = (dx * dx + dy * dy).simd_gt(reach * reach * f64x4::splat(1.0 + 1e-9));
+        let mut near = !beyond.to_bitmask() & 0b1111;
+        while near != 0 {
+            let i = 4 * g + near.trailing_zeros() as usize;
+            near &= near - 1;
+            if i >= n {
+                break;
+            }
+            let (t, q, d2) = seg(i);
+            if d2 < best.3 {
+                best = (i, t, q, d2);
+            }
         }
     }
     best
 }
 
-/// Midpoints and half lengths of the segments of a closed polyline (for
-/// [`closest_on_closed_pruned`]).
+/// Bounding circles (midpoint, half length) of the segments of a closed polyline, four
+/// segments per lane group, for [`closest_on_closed_pruned`].
+#[derive(Debug, Clone)]
+pub struct SegmentCircles {
+    n: usize,
+    mx: Vec<f64x4>,
+    my: Vec<f64x4>,
+    half: Vec<f64x4>,
+}
+
+impl SegmentCircles {
+    /// The circles of the closed polyline through `pts`.
+    pub fn new(pts: &[V2]) -> SegmentCircles {
+        let (mids, halves) = segment_circles(pts);
+        // padding lanes sit at infinity with no length: never near (and past the last index)
+        let lane = |i: usize, f: &dyn Fn(usize) -> f64, pad: f64| {
+            if i < pts.len() {
+                f(i)
+            } else {
+                pad
+            }
+        };
+        let group = |f: &dyn Fn(usize) -> f64, pad: f64| -> Vec<f64x4> {
+            (0..pts.len().div_ceil(4))
+                .map(|g| f64x4::new(std::array::from_fn(|k| lane(4 * g + k, f, pad))))
+                .collect()
+        };
+        SegmentCircles {
+            n: pts.len(),
+            mx: group(&|i| mids[i].x, f64::INFINITY),
+            my: group(&|i| mids[i].y, f64::INFINITY),
+            half: group(&|i| halves[i], 0.0),
+        }
+    }
+}
+
+/// Midpoints and half lengths of the segments of a closed polyline.
 pub fn segment_circles(pts: &[V2]) -> (Vec<V2>, Vec<f64>) {
     let n = pts.len();
     (0..n)
@@ -591,7 +635,7 @@ mod tests {
                 v2(r * a.cos(), 0.6 * r * a.sin())
             })
             .collect();
-        let (mids, halves) = segment_circles(&pts);
+        let circles = SegmentCircles::new(&pts);
         for k in 0..4000 {
             let p = v2(s.range(-0.08, 0.08), s.range(-0.06, 0.06));
             // on-vertex and on-segment queries too (ties between neighbouring segments)
@@ -602,7 +646,7 @@ mod tests {
             };
             let full = closest_on_closed(&pts, p);
             for hint in [0, k % pts.len(), full.0, (full.0 + 18) % pts.len()] {
-                let pr = closest_on_closed_pruned(&pts, &mids, &halves, p, hint);
+                let pr = closest_on_closed_pruned(&pts, &circles, p, hint);
                 assert_eq!(pr.0, full.0);
                 assert_eq!(pr.1.to_bits(), full.1.to_bits());
                 assert_eq!(

@@ -185,14 +185,14 @@ impl Nearest {
                     })
             };
         if !same {
-            let (mids, halves) = crate::geometry::segment_circles(poly);
+            let circles = crate::geometry::SegmentCircles::new(poly);
             let mut hints = self.hints.borrow_mut();
             let out: Vec<Closest> = z
                 .iter()
                 .zip(hints.iter_mut())
                 .map(|(p, h)| {
                     let (i, t, q, _) =
-                        crate::geometry::closest_on_closed_pruned(poly, &mids, &halves, *p, *h);
+                        crate::geometry::closest_on_closed_pruned(poly, &circles, *p, *h);
                     *h = i;
                     (i, t, q)
                 })
@@ -206,12 +206,11 @@ impl Nearest {
 /// The closest point on the closed polyline `x` to each of `z` (the full scan's answers, by
 /// the pruned search seeded with the previous point's segment: clouds come in trace order).
 fn closest_all(x: &[V2], z: &[V2]) -> Vec<V2> {
-    let (mids, halves) = crate::geometry::segment_circles(x);
+    let circles = crate::geometry::SegmentCircles::new(x);
     let mut hint = 0;
     z.iter()
         .map(|p| {
-            let (i, _, q, _) =
-                crate::geometry::closest_on_closed_pruned(x, &mids, &halves, *p, hint);
+            let (i, _, q, _) = crate::geometry::closest_on_closed_pruned(x, &circles, *p, hint);
             hint = i;
             q
         })
