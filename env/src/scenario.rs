@@ -355,9 +355,10 @@ impl Default for PushConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsConfig {
-    /// Control tick (servo, sensors, friction update), s. Default 0.002: against a 0.5 ms tick,
-    /// 10 mm pushes on `peanut` end within 0.010 mm and 0.015° (1 ms: 0.002 mm, 0.004°; 4 ms:
-    /// 0.31 mm, and the impact detection misses), at half the cost of 1 ms.
+    /// Control tick (servo, sensors, friction update), s. Default 0.002: against a 0.5 ms tick
+    /// with 4 solver iterations, 28 pushes of 10 mm on four scenarios end within 0.083 mm and
+    /// 0.091° (1 ms: 0.021 mm, 0.012°; 4 ms: 0.37 mm, 0.52°, and 2 of the 28 fail), at half
+    /// the cost of 1 ms (`pmet bench` prints this check).
     pub control_dt: f64,
     /// Regularisation speed ε of the Coulomb friction, m/s. Default 1e-5.
     pub friction_epsilon: f64,
