@@ -314,7 +314,7 @@ impl ShapeProblem<'_> {
     /// and |r'| = |r|: everything LM computes (its steps, scaling, pivoting and tests) is the
     /// same up to rounding, but its dense QR costs O(n³) instead of O(m n²). JᵀJ is built from
     /// the sparse rows in O(m); x and y share it (their rows have the same weights). None
-    /// where JᵀJ is not positive definite.
+    /// where JᵀJ is not positive definite or too ill-conditioned for |r'| = |r|.
     fn compressed(&self) -> Option<(DVector<f64>, DMatrix<f64>)> {
         if let Some((x, r, j)) = self.last.borrow().as_ref() {
             if x.len() == self.x.len()
@@ -368,9 +368,13 @@ impl ShapeProblem<'_> {
                 jc[(2 * p + 1, 2 * k + 1)] = l[(k, p)];
             }
         }
-        rc[2 * n] = (r.norm_squared() - cx.norm_squared() - cy.norm_squared())
-            .max(0.0)
-            .sqrt();
+        // |r'| = |r| needs |L⁻¹Jᵀr| ≤ |r|, which an ill-conditioned JᵀJ can break in rounding:
+        // then hand over to the full problem rather than solve a different one
+        let (rr, cc) = (r.norm_squared(), cx.norm_squared() + cy.norm_squared());
+        if cc > rr * (1.0 + 1e-8) {
+            return None;
+        }
+        rc[2 * n] = (rr - cc).max(0.0).sqrt();
         *self.last.borrow_mut() = Some((self.x.clone(), rc.clone(), jc.clone()));
         Some((rc, jc))
     }
@@ -413,11 +417,13 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for ShapeProblem<'_> {
 fn unit_from(q: V2, z: V2, a: V2, b: V2) -> V2 {
     let d = z - q;
     let dn = d.norm();
+    let e = b - a;
     if dn > 0.0 {
         d / dn
-    } else {
-        let e = b - a;
+    } else if e.norm() > 0.0 {
         perp(e) / e.norm()
+    } else {
+        V2::zeros() // on a zero-length segment with no direction: no first-order change
     }
 }
 

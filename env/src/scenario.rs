@@ -360,7 +360,7 @@ pub struct PhysicsConfig {
     /// 0.091° (1 ms: 0.021 mm, 0.012°; 4 ms: 0.37 mm, 0.52°, and 2 of the 28 fail), at half
     /// the cost of 1 ms (`pmet bench` prints this check).
     pub control_dt: f64,
-    /// Regularisation speed ε of the Coulomb friction, m/s. Default 1e-5.
+    /// Regularisation speed ε of the Coulomb friction, m/s (at least 1e-12). Default 1e-5.
     pub friction_epsilon: f64,
     /// Gravity for the normal load, m/s². Default 9.81.
     pub gravity: f64,
@@ -701,6 +701,13 @@ impl Scenario {
             ));
         }
         pos("physics.friction_epsilon", ph.friction_epsilon)?;
+        // below this ε² underflows and a cell at rest would divide 0 by 0
+        if ph.friction_epsilon < 1e-12 {
+            return Err(self.err(
+                "physics.friction_epsilon",
+                format!("must be at least 1e-12 m/s, got {}", ph.friction_epsilon),
+            ));
+        }
         pos("physics.gravity", ph.gravity)?;
         pos("physics.contact_frequency", ph.contact_frequency)?;
         nonneg("physics.contact_damping_ratio", ph.contact_damping_ratio)?;

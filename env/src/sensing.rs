@@ -111,10 +111,10 @@ impl<'a> Proximity<'a> {
         // every ray of the beam starts at `origin` and ends within `reach`: only the edges in
         // reach can be hit (the casts over them, or over any superset, equal the full casts)
         let mut cache = self.near.borrow_mut();
-        if cache
-            .0
-            .is_none_or(|c| (origin - c).norm() > NEAR_MARGIN * (1.0 - 1e-9))
-        {
+        if cache.0.is_none_or(|c| {
+            let d = (origin - c).norm();
+            d.is_nan() || d > NEAR_MARGIN * (1.0 - 1e-9)
+        }) {
             let (mids, halves) = &self.circles;
             self.outline
                 .edges_within(mids, halves, origin, reach + NEAR_MARGIN, &mut cache.1);

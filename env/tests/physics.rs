@@ -331,6 +331,10 @@ fn bad_scenarios_name_the_field() {
             "physics.control_dt",
         ),
         (
+            Box::new(|v| v["physics"]["friction_epsilon"] = 1e-200.into()),
+            "physics.friction_epsilon",
+        ),
+        (
             Box::new(|v| v["object"]["support"]["regions"][0]["mu"] = 0.0.into()),
             "object.support.regions[0].mu",
         ),
