@@ -280,6 +280,35 @@ mod tests {
     }
 
     #[test]
+    fn lane_sums_match_a_scalar_reference_with_padded_cells() {
+        // 7 cells: one lane group padded with a zero cell; a rotated body sliding and spinning
+        let mut s = crate::rng::Stream::new(9, crate::rng::Purpose::Task);
+        let rx: Vec<f64> = (0..7).map(|_| s.range(-0.03, 0.03)).collect();
+        let ry: Vec<f64> = (0..7).map(|_| s.range(-0.03, 0.03)).collect();
+        let fs: Vec<f64> = (0..7).map(|_| s.range(0.1, 1.0)).collect();
+        let mut f = SupportFriction::new(rx.clone(), ry.clone(), fs.clone(), 0.5, 1e-4, 1e-5);
+        let (th, u) = (0.7f64, [0.02, -0.01, 0.8]);
+        let (c, sn) = (th.cos(), th.sin());
+        let (mut ex, mut ey, mut et) = (0.0, 0.0, 0.0);
+        for i in 0..7 {
+            let (wx, wy) = (c * rx[i] - sn * ry[i], sn * rx[i] + c * ry[i]);
+            let (vx, vy) = (u[0] - u[2] * wy, u[1] + u[2] * wx);
+            let k = -fs[i] / (vx * vx + vy * vy + 1e-10).sqrt();
+            ex += k * vx;
+            ey += k * vy;
+            et += wx * k * vy - wy * k * vx;
+        }
+        match f.step(c, sn, u, 1e-3) {
+            FrictionAction::Slide { fx, fy, tau } => {
+                for (a, b) in [(fx, ex), (fy, ey), (tau, et)] {
+                    assert!((a - b).abs() <= 1e-12 * b.abs().max(1e-3), "{a} vs {b}");
+                }
+            }
+            a => panic!("{a:?}"),
+        }
+    }
+
+    #[test]
     fn pure_spin_gives_opposing_torque() {
         let mut f = ring();
         match f.step(1.0, 0.0, [0.0, 0.0, 10.0], 1e-3) {
