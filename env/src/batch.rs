@@ -119,7 +119,6 @@ impl BatchTask {
         reward: &mut [f64],
         terminated: &mut [bool],
     ) -> Result<Vec<TaskInfo>> {
-        self.check(which, actions.len())?;
         let jobs: Vec<Job> = actions.iter().map(|a| Job::Step(*a)).collect();
         self.run_into(which, &jobs, obs, reward, terminated)
     }

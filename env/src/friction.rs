@@ -1,6 +1,7 @@
 //! The support-friction model (DESIGN §3): a stick test by a backward-Euler friction step,
 //! otherwise the explicit regularised Coulomb wrench over the support cells.
 
+use crate::geometry::lanes;
 use nalgebra::{Matrix3, Vector3};
 use wide::f64x4;
 
@@ -47,13 +48,6 @@ pub struct SupportFriction {
     rot: Option<(u64, u64)>,
 }
 
-/// `v` in groups of four, zero-padded.
-fn lanes(v: &[f64]) -> Vec<f64x4> {
-    v.chunks(4)
-        .map(|c| f64x4::new(std::array::from_fn(|k| c.get(k).copied().unwrap_or(0.0))))
-        .collect()
-}
-
 /// (l0 + l1) + (l2 + l3): one summation order everywhere (`reduce_add` differs with AVX).
 #[inline]
 fn total(v: f64x4) -> f64 {
@@ -67,8 +61,8 @@ impl SupportFriction {
     pub fn new(rx: Vec<f64>, ry: Vec<f64>, f: Vec<f64>, mass: f64, inertia: f64, eps: f64) -> Self {
         let groups = rx.len().div_ceil(4);
         let mut s = SupportFriction {
-            rx4: lanes(&rx),
-            ry4: lanes(&ry),
+            rx4: lanes(&rx, 0.0),
+            ry4: lanes(&ry, 0.0),
             f4: vec![],
             rx,
             ry,
@@ -94,7 +88,7 @@ impl SupportFriction {
             .zip(self.rx.iter().zip(&self.ry))
             .map(|(fi, (x, y))| fi * x.hypot(*y))
             .sum();
-        self.f4 = lanes(&f);
+        self.f4 = lanes(&f, 0.0);
         self.f = f;
     }
 

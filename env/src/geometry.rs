@@ -239,7 +239,7 @@ impl Polygon {
 
     /// [`ray_cast`](Self::ray_cast) over the edges `edges` only (in increasing order). With
     /// every edge that can be hit within `max_t` among them (e.g. those of
-    /// [`edges_within`](Self::edges_within)), the answer is the full cast's, bit for bit.
+    /// [`SegmentCircles::within`]), the answer is the full cast's, bit for bit.
     pub fn ray_cast_edges(
         &self,
         edges: impl IntoIterator<Item = usize>,
@@ -267,26 +267,6 @@ impl Polygon {
             }
         }
         best
-    }
-
-    /// The edges (in increasing order) that come within `reach` of `o`, from the edges'
-    /// bounding circles `mids`, `halves` (see [`segment_circles`]): conservatively, every edge
-    /// a ray from `o` can hit within `reach` is among them.
-    pub fn edges_within(
-        &self,
-        mids: &[V2],
-        halves: &[f64],
-        o: V2,
-        reach: f64,
-        out: &mut Vec<usize>,
-    ) {
-        out.clear();
-        for i in 0..self.len() {
-            let r = reach + halves[i] + 1e-12;
-            if (mids[i] - o).norm_squared() <= r * r * (1.0 + 1e-9) {
-                out.push(i);
-            }
-        }
     }
 
     /// First contact of a disc of radius `r` whose centre moves from `o` along unit `d`, for
@@ -475,9 +455,9 @@ fn closest_on_segment(pts: &[V2], i: usize, p: V2) -> (f64, V2, f64) {
 /// [`closest_on_closed`] with a pruned search: the same answer bit for bit (index, parameter,
 /// point, squared distance), found faster. Segment `hint` (e.g. the answer to a nearby query)
 /// bounds the distance; a segment whose bounding circle (see [`SegmentCircles`]) lies entirely
-/// beyond that bound cannot hold the closest point and is not evaluated. The bound is tested
-/// four segments at a time with the scalar test's arithmetic; every other segment is evaluated
-/// with the same arithmetic, in the same order, so the first minimum wins as in the full scan.
+/// beyond that bound cannot hold the closest point and is not evaluated
+/// ([`SegmentCircles::each_near`]); every other segment is evaluated with the full scan's
+/// arithmetic, in the same order, so the first minimum wins as in the full scan.
 pub fn closest_on_closed_pruned(
     pts: &[V2],
     circles: &SegmentCircles,
@@ -487,28 +467,14 @@ pub fn closest_on_closed_pruned(
     let n = pts.len();
     debug_assert_eq!(circles.n, n);
     let seg = |i: usize| closest_on_segment(pts, i, p);
-    let r = f64x4::splat(seg(hint % n).2.sqrt());
-    let (px, py) = (f64x4::splat(p.x), f64x4::splat(p.y));
+    let r = seg(hint % n).2.sqrt();
     let mut best = (0, 0.0, pts[0], f64::INFINITY);
-    for g in 0..circles.mx.len() {
-        // margins far above rounding (relative, and 1 pm absolute for tiny segments near the
-        // query) keep the bound conservative
-        let (dx, dy) = (px - circles.mx[g], py - circles.my[g]);
-        let reach = r + circles.half[g] + f64x4::splat(1e-12);
-        let beyond = (dx * dx + dy * dy).simd_gt(reach * reach * f64x4::splat(1.0 + 1e-9));
-        let mut near = !beyond.to_bitmask() & 0b1111;
-        while near != 0 {
-            let i = 4 * g + near.trailing_zeros() as usize;
-            near &= near - 1;
-            if i >= n {
-                break;
-            }
-            let (t, q, d2) = seg(i);
-            if d2 < best.3 {
-                best = (i, t, q, d2);
-            }
+    circles.each_near(p, r, |i| {
+        let (t, q, d2) = seg(i);
+        if d2 < best.3 {
+            best = (i, t, q, d2);
         }
-    }
+    });
     best
 }
 
@@ -526,30 +492,57 @@ impl SegmentCircles {
     /// The circles of the closed polyline through `pts`.
     pub fn new(pts: &[V2]) -> SegmentCircles {
         let (mids, halves) = segment_circles(pts);
+        let (mx, my): (Vec<f64>, Vec<f64>) = mids.iter().map(|m| (m.x, m.y)).unzip();
         // padding lanes sit at infinity with no length: never near (and past the last index)
-        let lane = |i: usize, f: &dyn Fn(usize) -> f64, pad: f64| {
-            if i < pts.len() {
-                f(i)
-            } else {
-                pad
-            }
-        };
-        let group = |f: &dyn Fn(usize) -> f64, pad: f64| -> Vec<f64x4> {
-            (0..pts.len().div_ceil(4))
-                .map(|g| f64x4::new(std::array::from_fn(|k| lane(4 * g + k, f, pad))))
-                .collect()
-        };
         SegmentCircles {
             n: pts.len(),
-            mx: group(&|i| mids[i].x, f64::INFINITY),
-            my: group(&|i| mids[i].y, f64::INFINITY),
-            half: group(&|i| halves[i], 0.0),
+            mx: lanes(&mx, f64::INFINITY),
+            my: lanes(&my, f64::INFINITY),
+            half: lanes(&halves, 0.0),
         }
+    }
+
+    /// Call `f` with each segment (in increasing order) whose bounding circle comes within `r`
+    /// of `p`: conservatively (margins far above rounding, relative and 1 pm absolute), so
+    /// that every point of every segment within `r` of `p` is on a segment passed to `f`.
+    /// Four circles are tested at a time.
+    #[inline]
+    pub fn each_near(&self, p: V2, r: f64, mut f: impl FnMut(usize)) {
+        let (px, py, r) = (f64x4::splat(p.x), f64x4::splat(p.y), f64x4::splat(r));
+        for g in 0..self.mx.len() {
+            let (dx, dy) = (px - self.mx[g], py - self.my[g]);
+            let reach = r + self.half[g] + f64x4::splat(1e-12);
+            let beyond = (dx * dx + dy * dy).simd_gt(reach * reach * f64x4::splat(1.0 + 1e-9));
+            let mut near = !beyond.to_bitmask() & 0b1111;
+            while near != 0 {
+                let i = 4 * g + near.trailing_zeros() as usize;
+                near &= near - 1;
+                if i >= self.n {
+                    return;
+                }
+                f(i);
+            }
+        }
+    }
+
+    /// The segments (in increasing order) that come within `reach` of `o` (see
+    /// [`each_near`](Self::each_near)): every edge a ray from `o` can hit within `reach` is
+    /// among them.
+    pub fn within(&self, o: V2, reach: f64, out: &mut Vec<usize>) {
+        out.clear();
+        self.each_near(o, reach, |i| out.push(i));
     }
 }
 
+/// `v` in groups of four lanes, the last padded with `pad`.
+pub(crate) fn lanes(v: &[f64], pad: f64) -> Vec<f64x4> {
+    v.chunks(4)
+        .map(|c| f64x4::new(std::array::from_fn(|k| c.get(k).copied().unwrap_or(pad))))
+        .collect()
+}
+
 /// Midpoints and half lengths of the segments of a closed polyline.
-pub fn segment_circles(pts: &[V2]) -> (Vec<V2>, Vec<f64>) {
+fn segment_circles(pts: &[V2]) -> (Vec<V2>, Vec<f64>) {
     let n = pts.len();
     (0..n)
         .map(|i| {

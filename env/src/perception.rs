@@ -176,14 +176,7 @@ impl Nearest {
 
     /// (segment, parameter, point) of each of `z` on `poly`.
     fn query(&self, poly: &[V2], z: &[V2]) -> std::cell::Ref<'_, Vec<Closest>> {
-        let same =
-            {
-                let last = self.last.borrow();
-                last.0.len() == poly.len()
-                    && last.0.iter().zip(poly).all(|(a, b)| {
-                        a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()
-                    })
-            };
+        let same = same_bits(&self.last.borrow().0, poly);
         if !same {
             let circles = crate::geometry::SegmentCircles::new(poly);
             let mut hints = self.hints.borrow_mut();
@@ -215,6 +208,14 @@ fn closest_all(x: &[V2], z: &[V2]) -> Vec<V2> {
             q
         })
         .collect()
+}
+
+/// Are the two polylines the same, bit for bit?
+fn same_bits(a: &[V2], b: &[V2]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits())
 }
 
 /// Validate a cloud: enough finite points, not collinear.
@@ -291,22 +292,32 @@ impl ShapeProblem<'_> {
     fn full_jacobian(&self) -> DMatrix<f64> {
         let (m, n) = (self.z.len(), self.x.len());
         let mut jm = DMatrix::zeros(2 * m + 2 * n, 2 * n);
-        let near = self.near.query(&self.x, self.z);
-        for j in 0..m {
-            let (a, t, _) = near[j];
-            let b = (a + 1) % n;
-            for (k, w) in [(a, 1.0 - t), (b, t)] {
-                jm[(2 * j, 2 * k)] -= w;
-                jm[(2 * j + 1, 2 * k + 1)] -= w;
+        self.jacobian_rows(|row, w| {
+            for &(k, wk) in w {
+                jm[(2 * row, 2 * k)] += wk;
+                jm[(2 * row + 1, 2 * k + 1)] += wk;
             }
-        }
-        for i in 0..n {
-            for (k, w) in [((i + n - 1) % n, 1.0), (i, -2.0), ((i + 1) % n, 1.0)] {
-                jm[(2 * m + 2 * i, 2 * k)] += self.sqrt_lambda * w;
-                jm[(2 * m + 2 * i + 1, 2 * k + 1)] += self.sqrt_lambda * w;
-            }
-        }
+        });
         jm
+    }
+
+    /// The Jacobian's sparse rows, the same for x and y: `f(row, weights)` for each pair of
+    /// rows `2 row` (x) and `2 row + 1` (y), whose entries are `w` at the columns `2 k` and
+    /// `2 k + 1` of each (control point `k`, weight `w`): −(1−t) and −t at the ends of each
+    /// cloud point's segment, then √λ·(1, −2, 1) for each second difference.
+    fn jacobian_rows(&self, mut f: impl FnMut(usize, &[(usize, f64)])) {
+        let (m, n) = (self.z.len(), self.x.len());
+        let near = self.near.query(&self.x, self.z);
+        for (j, &(a, t, _)) in near.iter().enumerate() {
+            f(j, &[(a, -(1.0 - t)), ((a + 1) % n, -t)]);
+        }
+        let sl = self.sqrt_lambda;
+        for i in 0..n {
+            f(
+                m + i,
+                &[((i + n - 1) % n, sl), (i, -2.0 * sl), ((i + 1) % n, sl)],
+            );
+        }
     }
 
     /// The same least-squares problem in 2n + 1 rows instead of 2m + 2n: J' = [Lᵀ; 0] and
@@ -317,44 +328,23 @@ impl ShapeProblem<'_> {
     /// where JᵀJ is not positive definite or too ill-conditioned for |r'| = |r|.
     fn compressed(&self) -> Option<(DVector<f64>, DMatrix<f64>)> {
         if let Some((x, r, j)) = self.last.borrow().as_ref() {
-            if x.len() == self.x.len()
-                && x.iter()
-                    .zip(&self.x)
-                    .all(|(a, b)| a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits())
-            {
+            if same_bits(x, &self.x) {
                 return Some((r.clone(), j.clone()));
             }
         }
-        let (m, n) = (self.z.len(), self.x.len());
+        let n = self.x.len();
         let r = self.full_residuals();
         let mut ata = DMatrix::<f64>::zeros(n, n);
         let (mut gx, mut gy) = (DVector::<f64>::zeros(n), DVector::<f64>::zeros(n));
-        {
-            let near = self.near.query(&self.x, self.z);
-            for j in 0..m {
-                let (a, t, _) = near[j];
-                let b = (a + 1) % n;
-                let w = [(a, -(1.0 - t)), (b, -t)];
-                for &(k, wk) in &w {
-                    for &(l, wl) in &w {
-                        ata[(k, l)] += wk * wl;
-                    }
-                    gx[k] += wk * r[2 * j];
-                    gy[k] += wk * r[2 * j + 1];
-                }
-            }
-        }
-        let sl = self.sqrt_lambda;
-        for i in 0..n {
-            let w = [((i + n - 1) % n, sl), (i, -2.0 * sl), ((i + 1) % n, sl)];
-            for &(k, wk) in &w {
-                for &(l, wl) in &w {
+        self.jacobian_rows(|row, w| {
+            for &(k, wk) in w {
+                for &(l, wl) in w {
                     ata[(k, l)] += wk * wl;
                 }
-                gx[k] += wk * r[2 * m + 2 * i];
-                gy[k] += wk * r[2 * m + 2 * i + 1];
+                gx[k] += wk * r[2 * row];
+                gy[k] += wk * r[2 * row + 1];
             }
-        }
+        });
         let l = ata.cholesky()?.unpack();
         let cx = l.solve_lower_triangular(&gx)?;
         let cy = l.solve_lower_triangular(&gy)?;

@@ -55,7 +55,7 @@ pub struct Proximity<'a> {
     /// Bounding circles of the outline's edges, and the edges within `reach + NEAR_MARGIN` of
     /// the point where that list was made (reused while the sensor stays within `NEAR_MARGIN`
     /// of it: a superset of the edges in reach, in increasing order, gives the same casts).
-    circles: (Vec<V2>, Vec<f64>),
+    circles: crate::geometry::SegmentCircles,
     near: std::cell::RefCell<(Option<V2>, Vec<usize>)>,
     /// Per edge: does a hit on it spoil the reading (a vertex radius below `corner_radius`)?
     corner: Vec<bool>,
@@ -89,7 +89,7 @@ impl<'a> Proximity<'a> {
             vertex_radius,
             tip_radius,
             bounds,
-            circles: crate::geometry::segment_circles(&outline.pts),
+            circles: crate::geometry::SegmentCircles::new(&outline.pts),
             near: std::cell::RefCell::new((None, Vec::new())),
             corner,
             beam,
@@ -115,9 +115,8 @@ impl<'a> Proximity<'a> {
             let d = (origin - c).norm();
             d.is_nan() || d > NEAR_MARGIN * (1.0 - 1e-9)
         }) {
-            let (mids, halves) = &self.circles;
-            self.outline
-                .edges_within(mids, halves, origin, reach + NEAR_MARGIN, &mut cache.1);
+            self.circles
+                .within(origin, reach + NEAR_MARGIN, &mut cache.1);
             cache.0 = Some(origin);
         }
         let near = &cache.1;

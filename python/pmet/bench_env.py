@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import os
 import time
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -54,17 +54,21 @@ def single_env(scenario: str, steps: int, seed: int) -> Dict[str, Any]:
             "rapier_bare_steps_per_s": 20000 / rapier_s, "dt": dt}
 
 
-def vector_env(scenario: str, num: int, threads: int, steps: int, seed: int) -> float:
+def vector_env(scenario: str, num: int, threads: int, steps: int, seed: int) -> Tuple[float, float]:
+    """Steps/s of a vector env with random actions, and the control ticks simulated per step
+    (the work: a push that misses or cannot be reached simulates none)."""
     venv = PMETPushVectorEnv(num_envs=num, num_threads=threads, scenario=scenario)
     venv.reset(seed=seed)
+    venv.clear_timings()
     rng = np.random.default_rng(seed)
     rounds = max(steps // num, 4)
     t0 = time.perf_counter()
     for _ in range(rounds):
         venv.step(rng.uniform(-1, 1, (num, 2)).astype(np.float32))
     rate = rounds * num / (time.perf_counter() - t0)
+    ticks = venv.timings()["ticks"] / (rounds * num)
     venv.close()
-    return rate
+    return rate, ticks
 
 
 def two_independent_envs(scenario: str, steps: int, seed: int) -> float:
@@ -167,13 +171,12 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
           f"contact, no friction model) {s['rapier_bare_steps_per_s']:,.0f} steps/s, i.e. at most "
           f"{s['rapier_bare_steps_per_s'] * s['dt']:.0f} simulated s per wall s at dt = {s['dt'] * 1e3:g} ms; "
           f"whole ticks run at {t['ticks'] / physics:,.0f} ticks/s")
-    rates = {}
     for num in (2, 4, 8, 16):
-        for threads in (1, 2):
-            # the same seeds and actions on 1 and 2 threads: the same work
-            rates[(num, threads)] = vector_env(scenario, num, threads, max(2 * steps, 50 * num), seed)
-        print(f"vector env, {num} envs: {rates[(num, 1)]:6.1f} steps/s on 1 thread, {rates[(num, 2)]:6.1f} on 2 "
-              f"({rates[(num, 2)] / rates[(num, 1)]:.2f}×)")
+        # the same seeds and actions on 1 and 2 threads: the same work
+        (r1, ticks), (r2, _) = (vector_env(scenario, num, threads, max(2 * steps, 50 * num), seed)
+                                for threads in (1, 2))
+        print(f"vector env, {num} envs: {r1:6.1f} steps/s on 1 thread, {r2:6.1f} on 2 "
+              f"({r2 / r1:.2f}×); {ticks:.0f} control ticks per step")
     ceiling = two_independent_envs(scenario, 2 * steps, seed)
     print(f"  the machine's own scaling on this workload (2 threads, each its own env, no batch barrier): "
           f"{ceiling:.2f}×")
