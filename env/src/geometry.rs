@@ -525,12 +525,44 @@ impl SegmentCircles {
         }
     }
 
-    /// The segments (in increasing order) that come within `reach` of `o` (see
-    /// [`each_near`](Self::each_near)): every edge a ray from `o` can hit within `reach` is
-    /// among them.
-    pub fn within(&self, o: V2, reach: f64, out: &mut Vec<usize>) {
+    /// The lane groups (in increasing order) holding a segment that comes within `reach` of
+    /// `o` (see [`each_near`](Self::each_near)): every edge a ray from `o` can hit within
+    /// `reach` is in one of them.
+    pub fn groups_within(&self, o: V2, reach: f64, out: &mut Vec<usize>) {
         out.clear();
-        self.each_near(o, reach, |i| out.push(i));
+        self.each_near(o, reach, |i| {
+            if out.last() != Some(&(i / 4)) {
+                out.push(i / 4);
+            }
+        });
+    }
+
+    /// The segments (in increasing order) of the lane groups `groups` (increasing) whose
+    /// bounding circle meets the ray from `o` along unit `d` up to travel `t_max`,
+    /// conservatively (margins as in [`each_near`](Self::each_near)): every segment of those
+    /// groups that the ray crosses within `t_max` is among them. Four circles at a time.
+    pub fn on_ray(&self, groups: &[usize], o: V2, d: V2, t_max: f64, out: &mut Vec<usize>) {
+        out.clear();
+        let (ox, oy) = (f64x4::splat(o.x), f64x4::splat(o.y));
+        let (dx, dy) = (f64x4::splat(d.x), f64x4::splat(d.y));
+        let (zero, tm) = (f64x4::splat(0.0), f64x4::splat(t_max));
+        for &g in groups {
+            let (wx, wy) = (self.mx[g] - ox, self.my[g] - oy);
+            // the point of the ray segment nearest the circle's centre
+            let s = (wx * dx + wy * dy).max(zero).min(tm);
+            let (qx, qy) = (wx - s * dx, wy - s * dy);
+            let reach = self.half[g] + f64x4::splat(1e-12);
+            // padding lanes (at infinity) give inf or NaN here: never near
+            let near = (qx * qx + qy * qy).simd_le(reach * reach * f64x4::splat(1.0 + 1e-9));
+            let mut bits = near.to_bitmask() & 0b1111;
+            while bits != 0 {
+                let i = 4 * g + bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if i < self.n {
+                    out.push(i);
+                }
+            }
+        }
     }
 }
 
@@ -649,6 +681,52 @@ mod tests {
                 assert_eq!(pr.3.to_bits(), full.3.to_bits());
             }
         }
+    }
+
+    #[test]
+    fn pruned_ray_casts_are_the_full_cast_bit_for_bit() {
+        // the peanut-like outline at 1 mm (as the sensor sees it), rays from around it of the
+        // sensor's reach, some aimed at vertices (ties between neighbouring edges) and some
+        // along an edge
+        let mut s = crate::rng::Stream::new(6, crate::rng::Purpose::Sensors);
+        let outline = Polygon::new(
+            (0..37)
+                .map(|k| {
+                    let a = TAU * k as f64 / 37.0;
+                    let r = 0.04 * (1.0 - 0.35 * (2.0 * a).cos().powi(2)) + 0.002 * s.uniform();
+                    v2(r * a.cos(), 0.6 * r * a.sin())
+                })
+                .collect(),
+        )
+        .resampled(0.001);
+        let (n, reach) = (outline.len(), 0.046);
+        let circles = SegmentCircles::new(&outline.pts);
+        let (mut groups, mut cand) = (vec![], vec![]);
+        let (mut hits, mut tested) = (0, 0);
+        for k in 0..6000 {
+            let o = v2(s.range(-0.09, 0.09), s.range(-0.07, 0.07));
+            let target = match k % 3 {
+                0 => outline.pts[k % n],
+                1 => outline.pts[k % n] * 2.0 - outline.pts[(k + 1) % n],
+                _ => v2(s.range(-0.05, 0.05), s.range(-0.04, 0.04)),
+            };
+            let o = if k % 7 == 0 { outline.pts[k % n] } else { o };
+            let d = (target - o).normalize();
+            if !d.x.is_finite() {
+                continue;
+            }
+            let full = outline.ray_cast(o, d, reach);
+            circles.groups_within(o, reach, &mut groups);
+            circles.on_ray(&groups, o, d, reach, &mut cand);
+            let pruned = outline.ray_cast_edges(cand.iter().copied(), o, d, reach);
+            let bits = |h: Option<Hit>| h.map(|h| (h.edge, h.t.to_bits()));
+            assert_eq!(bits(pruned), bits(full), "ray {k} from {o:?} along {d:?}");
+            hits += full.is_some() as u32;
+            tested += cand.len();
+        }
+        assert!(hits > 2000, "{hits} hits");
+        // and the pruning prunes: a few edges per ray out of the ~90 in reach
+        assert!(tested < 8 * 6000, "{tested} edges cast");
     }
 
     fn circle(r: f64, n: usize) -> Polygon {

@@ -52,15 +52,26 @@ pub struct Proximity<'a> {
     /// Tip radius (the sensor sits at the tip centre and reports from the tip surface).
     pub tip_radius: f64,
     bounds: (V2, V2),
-    /// Bounding circles of the outline's edges, and the edges within `reach + NEAR_MARGIN` of
-    /// the point where that list was made (reused while the sensor stays within `NEAR_MARGIN`
-    /// of it: a superset of the edges in reach, in increasing order, gives the same casts).
+    /// Bounding circles of the outline's edges, in lane groups of four.
     circles: crate::geometry::SegmentCircles,
-    near: std::cell::RefCell<(Option<V2>, Vec<usize>)>,
+    /// Made in `read`, reused between readings.
+    near: std::cell::RefCell<Near>,
     /// Per edge: does a hit on it spoil the reading (a vertex radius below `corner_radius`)?
     corner: Vec<bool>,
     /// Cosine and sine of the four off-axis rays' angles.
     beam: [(f64, f64); 4],
+}
+
+/// The lane groups of edges within `reach + NEAR_MARGIN` of the point where the list was
+/// made (reused while the sensor stays within `NEAR_MARGIN` of it: a superset of the edges in
+/// reach, in increasing order, gives the same casts), whether any of them is a corner edge, and
+/// the edges whose bounding circles a ray meets (a buffer).
+#[derive(Default)]
+struct Near {
+    at: Option<V2>,
+    groups: Vec<usize>,
+    corner: bool,
+    on_ray: Vec<usize>,
 }
 
 /// How far the sensor may move before its list of nearby edges is made again, m.
@@ -90,7 +101,7 @@ impl<'a> Proximity<'a> {
             tip_radius,
             bounds,
             circles: crate::geometry::SegmentCircles::new(&outline.pts),
-            near: std::cell::RefCell::new((None, Vec::new())),
+            near: std::cell::RefCell::new(Near::default()),
             corner,
             beam,
         }
@@ -110,19 +121,28 @@ impl<'a> Proximity<'a> {
         // lies in it.
         // every ray of the beam starts at `origin` and ends within `reach`: only the edges in
         // reach can be hit (the casts over them, or over any superset, equal the full casts)
-        let mut cache = self.near.borrow_mut();
-        if cache.0.is_none_or(|c| {
+        let mut near = self.near.borrow_mut();
+        let near = &mut *near;
+        if near.at.is_none_or(|c| {
             let d = (origin - c).norm();
             d.is_nan() || d > NEAR_MARGIN * (1.0 - 1e-9)
         }) {
             self.circles
-                .within(origin, reach + NEAR_MARGIN, &mut cache.1);
-            cache.0 = Some(origin);
+                .groups_within(origin, reach + NEAR_MARGIN, &mut near.groups);
+            let n = self.corner.len();
+            near.corner = near
+                .groups
+                .iter()
+                .any(|&g| (4 * g..(4 * g + 4).min(n)).any(|e| self.corner[e]));
+            near.at = Some(origin);
         }
-        let near = &cache.1;
-        let cast = |dir: V2| {
+        // only the edges whose bounding circles the ray meets can be hit: casting over them
+        // (in increasing order) is the full cast, bit for bit
+        let mut cast = |dir: V2| {
+            self.circles
+                .on_ray(&near.groups, origin, dir, reach, &mut near.on_ray);
             self.outline
-                .ray_cast_edges(near.iter().copied(), origin, dir, reach)
+                .ray_cast_edges(near.on_ray.iter().copied(), origin, dir, reach)
         };
         let Some(hit) = cast(axis) else {
             return Reading::Dropout(Dropout::OutOfRange);
@@ -134,7 +154,7 @@ impl<'a> Proximity<'a> {
         if self.corner[hit.edge] {
             return Reading::Dropout(Dropout::Corner);
         }
-        if near.iter().any(|&e| self.corner[e]) {
+        if near.corner {
             for (c, s) in self.beam {
                 let dir = v2(c * axis.x - s * axis.y, s * axis.x + c * axis.y);
                 if cast(dir).is_some_and(|h| self.corner[h.edge]) {
