@@ -180,17 +180,17 @@ impl Nearest {
         if !same {
             let circles = crate::geometry::SegmentCircles::new(poly);
             let mut hints = self.hints.borrow_mut();
-            let out: Vec<Closest> = z
-                .iter()
-                .zip(hints.iter_mut())
-                .map(|(p, h)| {
-                    let (i, t, q, _) =
-                        crate::geometry::closest_on_closed_pruned(poly, &circles, *p, *h);
-                    *h = i;
-                    (i, t, q)
-                })
-                .collect();
-            *self.last.borrow_mut() = (poly.to_vec(), out);
+            let mut last = self.last.borrow_mut();
+            let (last_poly, out) = &mut *last;
+            out.clear();
+            out.extend(z.iter().zip(hints.iter_mut()).map(|(p, h)| {
+                let (i, t, q, _) =
+                    crate::geometry::closest_on_closed_pruned(poly, &circles, *p, *h);
+                *h = i;
+                (i, t, q)
+            }));
+            last_poly.clear();
+            last_poly.extend_from_slice(poly);
         }
         std::cell::Ref::map(self.last.borrow(), |l| &l.1)
     }
@@ -574,11 +574,93 @@ fn place(model: &[V2], pose: &Pose) -> Vec<V2> {
         .collect()
 }
 
+/// A compressed pose problem: the pose it was built at, r', J', and each cloud point's squared
+/// distance to the placed model there.
+type CompressedPose = ([f64; 3], DVector<f64>, DMatrix<f64>, Vec<f64>);
+
 struct PoseProblem<'a> {
     z: &'a [V2],
     model: &'a [V2],
     p: [f64; 3],
     near: Nearest,
+    /// Hand LM the compressed problem (see [`PoseProblem::compressed`]) instead of the full one.
+    compress: bool,
+    /// The compressed problem at the last two poses (LM's last trial pose and the one it
+    /// returns to when it rejects that trial).
+    last: RefCell<Vec<CompressedPose>>,
+}
+
+impl PoseProblem<'_> {
+    /// `f(residual, jacobian row)` for each cloud point at the current pose.
+    ///
+    /// One residual per point: its distance to the placed model, |z_j − g(R(θ)x + p, z_j)|.
+    /// The sum of squares is eq. 4 itself. With the distance as the residual (point-to-line)
+    /// the Jacobian is the distance's exact derivative; with the two components of z_j − g and
+    /// g held at a fixed spline parameter (point-to-point, as ICP) Gauss–Newton crawls along the
+    /// outline. On `peanut` with random pushes: 6 evaluations per fit instead of 44, same
+    /// accuracy (0.100 mm / 0.156° RMS over 60 random poses, against 0.101 mm / 0.159°).
+    /// `f` gets the squared distance too (the residual is its square root).
+    fn rows(&self, mut f: impl FnMut(f64, f64, [f64; 3])) {
+        let pose = Pose::new(self.p[0], self.p[1], self.p[2]);
+        let placed = place(self.model, &pose);
+        let near = self.near.query(&placed, self.z);
+        let n = placed.len();
+        for (z, &(i, _, q)) in self.z.iter().zip(near.iter()) {
+            // d|z − q|/dq = −u with u the unit vector from q to z (on the outline, the
+            // segment's normal); q moves with the pose: dq/dp = I, dq/dθ = perp(q − p).
+            let u = unit_from(q, *z, placed[i], placed[(i + 1) % n]);
+            let d2 = (z - q).norm_squared();
+            f(d2.sqrt(), d2, [-u.x, -u.y, -u.dot(&perp(q - pose.pos()))]);
+        }
+    }
+
+    /// The same least-squares problem in 4 rows instead of one per cloud point (as
+    /// [`ShapeProblem::compressed`]): J' = [Lᵀ; 0], r' = [L⁻¹Jᵀr; √(|r|² − |L⁻¹Jᵀr|²)] with
+    /// L Lᵀ = JᵀJ, so J'ᵀJ' = JᵀJ, J'ᵀr' = Jᵀr and |r'| = |r|: LM takes the same steps, with
+    /// a 4 × 3 QR instead of an m × 3 one. None where JᵀJ is not positive definite or too
+    /// ill-conditioned for |r'| = |r|.
+    fn compressed(&self) -> Option<(DVector<f64>, DMatrix<f64>)> {
+        if let Some(c) = self.cached() {
+            return Some((c.1.clone(), c.2.clone()));
+        }
+        let (mut ata, mut g, mut rr) =
+            (nalgebra::Matrix3::zeros(), nalgebra::Vector3::zeros(), 0.0);
+        let mut d2s = Vec::with_capacity(self.z.len());
+        self.rows(|r, d2, row| {
+            d2s.push(d2);
+            let row = nalgebra::Vector3::from(row);
+            ata += row * row.transpose();
+            g += row * r;
+            rr += r * r;
+        });
+        let l = ata.cholesky()?.unpack();
+        let c = l.solve_lower_triangular(&g)?;
+        let cc = c.norm_squared();
+        if cc > rr * (1.0 + 1e-8) {
+            return None;
+        }
+        let mut jc = DMatrix::zeros(4, 3);
+        jc.view_mut((0, 0), (3, 3)).copy_from(&l.transpose());
+        let rc = DVector::from_row_slice(&[c[0], c[1], c[2], (rr - cc).max(0.0).sqrt()]);
+        let mut last = self.last.borrow_mut();
+        if last.len() == 2 {
+            last.remove(0);
+        }
+        last.push((self.p, rc.clone(), jc.clone(), d2s));
+        Some((rc, jc))
+    }
+
+    /// The compressed problem at the current pose, if it was built.
+    fn cached(&self) -> Option<std::cell::Ref<'_, CompressedPose>> {
+        let last = self.last.borrow();
+        let same = |c: &CompressedPose| {
+            c.0.iter()
+                .zip(&self.p)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        };
+        let k = last.iter().position(same)?;
+        Some(std::cell::Ref::map(last, |l| &l[k]))
+    }
 }
 
 impl LeastSquaresProblem<f64, Dyn, Dyn> for PoseProblem<'_> {
@@ -594,40 +676,63 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for PoseProblem<'_> {
         DVector::from_row_slice(&self.p)
     }
 
-    // One residual per point: its distance to the placed model, |z_j − g(R(θ)x + p, z_j)|. The
-    // sum of squares is eq. 4 itself. With the distance as the residual (point-to-line) the
-    // Jacobian is the distance's exact derivative; with the two components of z_j − g and g
-    // held at a fixed spline parameter (point-to-point, as ICP) Gauss–Newton crawls along the
-    // outline. On `peanut` with random pushes: 6 evaluations per fit instead of 44, same
-    // accuracy (0.100 mm / 0.156° RMS over 60 random poses, against 0.101 mm / 0.159°).
     fn residuals(&self) -> Option<DVector<f64>> {
-        let placed = place(self.model, &Pose::new(self.p[0], self.p[1], self.p[2]));
-        let near = self.near.query(&placed, self.z);
-        Some(DVector::from_iterator(
-            self.z.len(),
-            self.z
-                .iter()
-                .zip(near.iter())
-                .map(|(z, c)| (z - c.2).norm()),
-        ))
+        if self.compress {
+            return self.compressed().map(|c| c.0);
+        }
+        let mut r = Vec::with_capacity(self.z.len());
+        self.rows(|d, _, _| r.push(d));
+        Some(DVector::from_vec(r))
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
-        let pose = Pose::new(self.p[0], self.p[1], self.p[2]);
-        let placed = place(self.model, &pose);
-        let mut jm = DMatrix::zeros(self.z.len(), 3);
-        let near = self.near.query(&placed, self.z);
-        let n = placed.len();
-        for (j, (z, &(i, _, q))) in self.z.iter().zip(near.iter()).enumerate() {
-            // d|z − q|/dq = −u with u the unit vector from q to z (on the outline, the
-            // segment's normal); q moves with the pose: dq/dp = I, dq/dθ = perp(q − p).
-            let u = unit_from(q, *z, placed[i], placed[(i + 1) % n]);
-            jm[(j, 0)] = -u.x;
-            jm[(j, 1)] = -u.y;
-            jm[(j, 2)] = -u.dot(&perp(q - pose.pos()));
+        if self.compress {
+            return self.compressed().map(|c| c.1);
         }
+        let mut jm = DMatrix::zeros(self.z.len(), 3);
+        let mut j = 0;
+        self.rows(|_, _, row| {
+            for (k, v) in row.into_iter().enumerate() {
+                jm[(j, k)] = v;
+            }
+            j += 1;
+        });
         Some(jm)
     }
+}
+
+/// LM on eq. 4 from the pose `start`, on the full or the compressed problem.
+/// Also returns each point's squared distance to the model placed at the result, where the
+/// compressed problem was built there (as it is unless LM's last trial was rejected).
+fn solve_pose(
+    z: &[V2],
+    model: &[V2],
+    start: &Pose,
+    cfg: &PerceptionConfig,
+    compress: bool,
+) -> (
+    [f64; 3],
+    levenberg_marquardt::MinimizationReport<f64>,
+    Option<Vec<f64>>,
+) {
+    let problem = PoseProblem {
+        z,
+        model,
+        p: [start.x, start.y, start.theta],
+        near: Nearest::new(z.len()),
+        compress,
+        last: RefCell::new(Vec::new()),
+    };
+    // tolerances 1e-6: well under a micrometre and a microradian, against the 0.1 mm and 0.2°
+    // the cloud's noise leaves (1e-9 took 6.7 evaluations per localization on `peanut`
+    // instead of 5.6, with the same errors to 4 digits)
+    let (problem, report) = LevenbergMarquardt::new()
+        .with_ftol(1e-6)
+        .with_xtol(1e-6)
+        .with_patience(cfg.max_evaluations / 4 + 1)
+        .minimize(problem);
+    let d2 = problem.cached().map(|c| c.3.clone());
+    (problem.p, report, d2)
 }
 
 /// Localize the model frame from a fresh cloud, starting from `init`. A fit that does not
@@ -650,36 +755,40 @@ pub fn localize(
     if !init.is_finite() {
         return Err(PmetError::arg("init", init, "must be finite"));
     }
-    let solve = |z: &[V2], start: &Pose| -> Result<(Pose, usize)> {
-        let problem = PoseProblem {
-            z,
-            model: control_points,
-            p: [start.x, start.y, start.theta],
-            near: Nearest::new(z.len()),
+    let solve = |z: &[V2], start: &Pose| -> Result<(Pose, usize, Option<Vec<f64>>)> {
+        // the compressed problem; the full one if JᵀJ ever fails to be positive definite
+        let (p, report, d2) = match solve_pose(z, control_points, start, cfg, true) {
+            (_, r, _) if matches!(r.termination, TerminationReason::User(_)) => {
+                solve_pose(z, control_points, start, cfg, false)
+            }
+            done => done,
         };
-        let (problem, report) = LevenbergMarquardt::new()
-            .with_ftol(1e-9)
-            .with_xtol(1e-9)
-            .with_patience(cfg.max_evaluations / 4 + 1)
-            .minimize(problem);
-        let pose = Pose::new(problem.p[0], problem.p[1], problem.p[2]);
+        let pose = Pose::new(p[0], p[1], p[2]);
         if lm_failed(&report.termination) || !pose.is_finite() {
             return Err(PmetError::Diverged(format!(
                 "localization did not converge: {:?}",
                 report.termination
             )));
         }
-        Ok((pose, report.number_of_evaluations))
+        Ok((pose, report.number_of_evaluations, d2))
     };
-    let (first, n1) = solve(cloud, init)?;
+    // squared distances of the cloud to the model placed at a pose: from LM's last
+    // evaluation where it was at that pose (the same closest points: the searches are exact)
+    let d2_at = |pose: &Pose, known: Option<Vec<f64>>| {
+        known.unwrap_or_else(|| {
+            let placed = place(control_points, pose);
+            cloud
+                .iter()
+                .zip(closest_all(&placed, cloud))
+                .map(|(z, q)| (z - q).norm_squared())
+                .collect()
+        })
+    };
+    let (first, n1, d2) = solve(cloud, init)?;
+    let d2 = d2_at(&first, d2);
     // Robust second pass: drop points further than 3.5 robust sigmas (1.4826 × the median
     // distance) from the placed model -- sensor glitches rather than noise -- and refit.
-    let placed = place(control_points, &first);
-    let dist: Vec<f64> = cloud
-        .iter()
-        .zip(closest_all(&placed, cloud))
-        .map(|(z, q)| (z - q).norm())
-        .collect();
+    let dist: Vec<f64> = d2.iter().map(|d| d.sqrt()).collect();
     let mut sorted = dist.clone();
     sorted.sort_by(f64::total_cmp);
     let cut = 3.5 * 1.4826 * sorted[sorted.len() / 2];
@@ -689,13 +798,13 @@ pub fn localize(
         .filter(|(_, d)| **d <= cut)
         .map(|(z, _)| *z)
         .collect();
-    let (pose, evaluations) = if kept.len() < cloud.len() && kept.len() >= 12 {
-        let (p, n2) = solve(&kept, &first)?;
-        (p, n1 + n2)
+    let (pose, evaluations, d2) = if kept.len() < cloud.len() && kept.len() >= 12 {
+        let (p, n2, _) = solve(&kept, &first)?;
+        (p, n1 + n2, d2_at(&p, None))
     } else {
-        (first, n1)
+        (first, n1, d2)
     };
-    let rms = rms_distance(control_points, cloud, &pose);
+    let rms = (d2.iter().sum::<f64>() / cloud.len() as f64).sqrt();
     if rms > cfg.max_residual {
         return Err(PmetError::Diverged(format!(
             "localization explains the cloud badly: RMS residual {:.2} mm exceeds {:.2} mm (object moved too far from the estimate, or lost)",
@@ -736,6 +845,60 @@ mod tests {
                 v2(0.01 + rr * a.cos(), -0.02 + rr * a.sin())
             })
             .collect()
+    }
+
+    #[test]
+    fn the_compressed_pose_problem_takes_the_same_steps_as_the_full_one() {
+        // a peanut-like model, its noisy cloud at a pose 4 mm and 3° from the start
+        let model: Vec<V2> = (0..32)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / 32.0;
+                let r = 0.04 * (1.0 - 0.3 * (2.0 * a).cos().powi(2));
+                v2(r * a.cos(), 0.7 * r * a.sin())
+            })
+            .collect();
+        let truth = Pose::new(0.1, -0.05, 0.4);
+        let mut s = crate::rng::Stream::new(2, crate::rng::Purpose::Sensors);
+        let outline = crate::geometry::Polygon::new(model.clone()).resampled(0.001);
+        let cloud: Vec<V2> = outline
+            .pts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let e = outline.pts[(i + 1) % outline.len()] - *p;
+                truth.apply(*p + perp(e).normalize() * 0.0008 * s.normal())
+            })
+            .collect();
+        let start = Pose::new(0.103, -0.053, 0.35);
+        let cfg = PerceptionConfig::default();
+        let (full, rf, _) = solve_pose(&cloud, &model, &start, &cfg, false);
+        let (comp, rc, d2) = solve_pose(&cloud, &model, &start, &cfg, true);
+        // the distances it hands back are those at the pose it returns, bit for bit
+        let placed = place(&model, &Pose::new(comp[0], comp[1], comp[2]));
+        let direct: Vec<u64> = cloud
+            .iter()
+            .zip(closest_all(&placed, &cloud))
+            .map(|(z, q)| (z - q).norm_squared().to_bits())
+            .collect();
+        let d2: Vec<u64> = d2
+            .expect("built at the result")
+            .iter()
+            .map(|d| d.to_bits())
+            .collect();
+        assert_eq!(d2, direct);
+        assert!(!lm_failed(&rf.termination) && !lm_failed(&rc.termination));
+        assert_eq!(rf.number_of_evaluations, rc.number_of_evaluations);
+        assert!(
+            (rf.objective_function - rc.objective_function).abs() < 1e-12 * rf.objective_function
+        );
+        for k in 0..3 {
+            assert!((full[k] - comp[k]).abs() < 1e-12, "{full:?} vs {comp:?}");
+        }
+        // and it found the pose (to the noise)
+        assert!(
+            (comp[0] - truth.x).hypot(comp[1] - truth.y) < 2e-4
+                && (comp[2] - truth.theta).abs() < 0.01
+        );
     }
 
     #[test]

@@ -74,6 +74,24 @@ struct Near {
     on_ray: Vec<usize>,
 }
 
+/// The unit eigenvector of the larger eigenvalue of the symmetric 2 × 2 matrix
+/// [[xx, xy], [xy, yy]] (its sign arbitrary), in closed form; None where every direction is
+/// one (a multiple of the identity) or the entries are not finite.
+fn principal_axis(xx: f64, xy: f64, yy: f64) -> Option<V2> {
+    let h = 0.5 * (xx - yy);
+    let l = 0.5 * (xx + yy) + h.hypot(xy);
+    // (xy, l − xx) and (l − yy, xy) both solve (M − l I) v = 0: take the longer, the better
+    // conditioned
+    let (u, w) = (v2(xy, l - xx), v2(l - yy, xy));
+    let v = if u.norm_squared() >= w.norm_squared() {
+        u
+    } else {
+        w
+    };
+    let n = v.norm();
+    (n > 0.0 && n.is_finite()).then(|| v / n)
+}
+
 /// How far the sensor may move before its list of nearby edges is made again, m.
 const NEAR_MARGIN: f64 = 0.005;
 
@@ -312,9 +330,11 @@ impl Sim {
         let mut rng = self.sensor_stream();
         let step = pc.reading_spacing;
         let (mut s, mut a) = (s0, a0.normalize());
+        // about one reading per `step` over the loop and a bit
+        let expected = ((min_path.max(0.3) * 1.3) / step) as usize;
         let mut tr = Trace {
-            cloud: vec![],
-            sensor: vec![],
+            cloud: Vec::with_capacity(expected),
+            sensor: Vec::with_capacity(expected),
             readings: 0,
             dropouts: 0,
             path_length: 0.0,
@@ -369,18 +389,14 @@ impl Sim {
                 v2(c * a.x - sn * a.y, sn * a.x + c * a.y)
             } else if window.len() >= 5 {
                 let m = window.iter().sum::<V2>() / window.len() as f64;
-                let mut cov = nalgebra::Matrix2::zeros();
+                let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
                 for p in &window {
                     let d = p - m;
-                    cov += d * d.transpose();
+                    sxx += d.x * d.x;
+                    sxy += d.x * d.y;
+                    syy += d.y * d.y;
                 }
-                let eig = cov.symmetric_eigen();
-                let i = if eig.eigenvalues[0] > eig.eigenvalues[1] {
-                    0
-                } else {
-                    1
-                };
-                let mut tau = v2(eig.eigenvectors[(0, i)], eig.eigenvectors[(1, i)]);
+                let mut tau = principal_axis(sxx, sxy, syy).unwrap_or(v2(a.y, -a.x));
                 let fwd = v2(a.y, -a.x);
                 if tau.dot(&fwd) < 0.0 {
                     tau = -tau;
@@ -533,5 +549,48 @@ impl Sim {
         }
         self.set_sensor_stream(rng);
         found
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_principal_axis_is_nalgebras_eigenvector() {
+        let mut s = crate::rng::Stream::new(9, crate::rng::Purpose::Sensors);
+        for k in 0..2000 {
+            // covariances of elongated windows at every angle, and near-isotropic ones
+            let (ang, major) = (s.range(0.0, 3.2), s.range(1e-6, 1e-4));
+            let minor = major
+                * if k % 10 == 0 {
+                    s.range(0.9, 0.999)
+                } else {
+                    s.range(0.0, 0.3)
+                };
+            let (sn, c) = ang.sin_cos();
+            let m = nalgebra::Matrix2::new(
+                major * c * c + minor * sn * sn,
+                (major - minor) * c * sn,
+                (major - minor) * c * sn,
+                major * sn * sn + minor * c * c,
+            );
+            let v = principal_axis(m[(0, 0)], m[(0, 1)], m[(1, 1)]).unwrap();
+            let eig = m.symmetric_eigen();
+            let i = (eig.eigenvalues[1] > eig.eigenvalues[0]) as usize;
+            let e = v2(eig.eigenvectors[(0, i)], eig.eigenvectors[(1, i)]);
+            assert!((v.norm() - 1.0).abs() < 1e-12);
+            // the same axis up to sign; how well it is defined depends on the eigengap
+            let tol = 1e-9 * major / (major - minor);
+            assert!(v.perp(&e).abs() < tol, "{k}: {v:?} vs {e:?}");
+            assert!(
+                (v.perp(&v2(c, sn))).abs() < tol,
+                "{k}: {v:?} vs angle {ang}"
+            );
+        }
+        assert_eq!(principal_axis(2.0, 0.0, 2.0), None);
+        assert_eq!(principal_axis(f64::NAN, 0.0, 1.0), None);
+        let v = principal_axis(1.0, 0.0, 3.0).unwrap();
+        assert_eq!((v.x.abs(), v.y.abs()), (0.0, 1.0));
     }
 }
