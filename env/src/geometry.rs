@@ -219,6 +219,24 @@ impl Polygon {
         inside
     }
 
+    /// Where the edges cross the horizontal line at `y`, for [`contains_on_row`]
+    /// (Self::contains_on_row): one pass over the edges serves every point of the row.
+    pub fn row_crossings(&self, y: f64) -> Vec<f64> {
+        (0..self.len())
+            .filter_map(|i| {
+                let (a, b) = self.edge(i);
+                ((a.y > y) != (b.y > y)).then(|| a.x + (y - a.y) / (b.y - a.y) * (b.x - a.x))
+            })
+            .collect()
+    }
+
+    /// [`contains`](Self::contains) for a point on the row whose
+    /// [`row_crossings`](Self::row_crossings) are `crossings`, with the same arithmetic: the
+    /// same answer, bit for bit.
+    pub fn contains_on_row(crossings: &[f64], x: f64) -> bool {
+        crossings.iter().filter(|&&c| x < c).count() % 2 == 1
+    }
+
     /// Closest point of the outline to `p`: (point, distance, edge index, parameter on edge).
     pub fn closest_point(&self, p: V2) -> (V2, f64, usize, f64) {
         let (i, t, q, d2) = closest_on_closed(&self.pts, p);
@@ -727,6 +745,50 @@ mod tests {
         assert!(hits > 2000, "{hits} hits");
         // and the pruning prunes: a few edges per ray out of the ~90 in reach
         assert!(tested < 8 * 6000, "{tested} edges cast");
+    }
+
+    #[test]
+    fn row_containment_is_contains_bit_for_bit() {
+        // a concave outline at 1 mm; rows through vertices (y equal to a vertex's) included
+        let mut s = crate::rng::Stream::new(7, crate::rng::Purpose::Sensors);
+        let outline = Polygon::new(
+            (0..29)
+                .map(|k| {
+                    let a = TAU * k as f64 / 29.0;
+                    let r = 0.04 * (1.0 - 0.4 * (2.0 * a).cos().powi(2)) + 0.003 * s.uniform();
+                    v2(r * a.cos(), 0.6 * r * a.sin())
+                })
+                .collect(),
+        )
+        .resampled(0.001);
+        let (mut inside, mut total) = (0, 0);
+        for k in 0..400 {
+            let y = if k % 4 == 0 {
+                outline.pts[k % outline.len()].y
+            } else {
+                s.range(-0.03, 0.03)
+            };
+            let row = outline.row_crossings(y);
+            for m in 0..60 {
+                let x = if m % 5 == 0 {
+                    row.get(m % row.len().max(1)).copied().unwrap_or(0.0)
+                } else {
+                    s.range(-0.05, 0.05)
+                };
+                let p = v2(x, y);
+                assert_eq!(
+                    Polygon::contains_on_row(&row, x),
+                    outline.contains(p),
+                    "{p:?}"
+                );
+                inside += outline.contains(p) as u32;
+                total += 1;
+            }
+        }
+        assert!(
+            inside > total / 5 && inside < total * 4 / 5,
+            "{inside} of {total}"
+        );
     }
 
     fn circle(r: f64, n: usize) -> Polygon {

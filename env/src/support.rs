@@ -101,22 +101,26 @@ impl SupportCells {
             }
         };
         let mut area = vec![];
+        let offset = |k: usize| (k as f64 + 0.5) / SUB as f64 - 0.5;
         for j in j0..=j1 {
+            // the sample rows of this grid row: every square's samples lie on them
+            let rows: Vec<Vec<f64>> = (0..SUB)
+                .map(|sj| {
+                    poly.row_crossings((com + v2(0.0, j as f64 * h) + v2(0.0, offset(sj)) * h).y)
+                })
+                .collect();
             for i in i0..=i1 {
                 let centre = com + v2(i as f64 * h, j as f64 * h);
                 let mut parts: Vec<(usize, V2, usize)> = vec![]; // (region, sum of points, count)
                 for sj in 0..SUB {
                     for si in 0..SUB {
-                        let off = v2(
-                            (si as f64 + 0.5) / SUB as f64 - 0.5,
-                            (sj as f64 + 0.5) / SUB as f64 - 0.5,
-                        ) * h;
+                        let off = v2(offset(si), offset(sj)) * h;
                         let p = centre + off;
                         let Some(k) = (0..sup.regions.len()).rev().find(|&k| inside_region(k, p))
                         else {
                             continue;
                         };
-                        if !poly.contains(p) {
+                        if !Polygon::contains_on_row(&rows[sj], p.x) {
                             if matches!(sup.regions[k].shape, RegionShape::Footprint) {
                                 continue;
                             }
