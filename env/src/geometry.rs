@@ -149,7 +149,7 @@ impl Polygon {
     #[inline]
     pub fn edge(&self, i: usize) -> (V2, V2) {
         let n = self.pts.len();
-        (self.pts[i], self.pts[(i + 1) % n])
+        (self.pts[i], self.pts[next(i, n)])
     }
 
     /// Perimeter, metres.
@@ -453,13 +453,24 @@ pub fn closest_on_closed(pts: &[V2], p: V2) -> (usize, f64, V2, f64) {
     best
 }
 
+/// The vertex after `i < n` on a closed polyline of `n` (without an integer division: this is
+/// in the inner loops of the closest-point searches and ray casts).
+#[inline]
+fn next(i: usize, n: usize) -> usize {
+    if i + 1 == n {
+        0
+    } else {
+        i + 1
+    }
+}
+
 /// Closest point to `p` on segment `i` of the closed polyline `pts`: (parameter t ∈ [0, 1],
 /// point, squared distance). The one place this arithmetic lives, so the full and the pruned
 /// scans agree bit for bit.
 #[inline]
 fn closest_on_segment(pts: &[V2], i: usize, p: V2) -> (f64, V2, f64) {
     let a = pts[i];
-    let ab = pts[(i + 1) % pts.len()] - a;
+    let ab = pts[next(i, pts.len())] - a;
     let l2 = ab.norm_squared();
     let t = if l2 > 0.0 {
         ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
