@@ -64,15 +64,22 @@ pub struct Proximity<'a> {
 
 /// The lane groups of edges within `reach + NEAR_MARGIN` of the point where the list was
 /// made (reused while the sensor stays within `NEAR_MARGIN` of it: a superset of the edges in
-/// reach, in increasing order, gives the same casts), whether any of them is a corner edge, and
-/// the edges whose bounding circles a ray meets (a buffer).
+/// reach, in increasing order, gives the same casts), those within `INNER * reach +
+/// NEAR_MARGIN`, whether any of the first is a corner edge, and the edges whose bounding
+/// circles a ray meets (a buffer).
 #[derive(Default)]
 struct Near {
     at: Option<V2>,
     groups: Vec<usize>,
+    inner: Vec<usize>,
     corner: bool,
     on_ray: Vec<usize>,
 }
+
+/// The inner list's radius as a fraction of the reach: a hit within it is nearer than any
+/// edge outside it, so the outer list is only searched when the inner one has no such hit.
+/// While tracing, hits come at about the tip radius plus the 10 mm stand-off: well inside.
+const INNER: f64 = 0.5;
 
 /// The unit eigenvector of the larger eigenvalue of the symmetric 2 × 2 matrix
 /// [[xx, xy], [xy, yy]] (its sign arbitrary), in closed form; None where every direction is
@@ -147,6 +154,8 @@ impl<'a> Proximity<'a> {
         }) {
             self.circles
                 .groups_within(origin, reach + NEAR_MARGIN, &mut near.groups);
+            self.circles
+                .groups_within(origin, INNER * reach + NEAR_MARGIN, &mut near.inner);
             let n = self.corner.len();
             near.corner = near
                 .groups
@@ -155,8 +164,19 @@ impl<'a> Proximity<'a> {
             near.at = Some(origin);
         }
         // only the edges whose bounding circles the ray meets can be hit: casting over them
-        // (in increasing order) is the full cast, bit for bit
+        // (in increasing order) is the full cast, bit for bit. First over the inner list up to
+        // its radius: a hit there is nearer than any hit on an edge outside it (every point of
+        // those is further away), and every edge with a hit as near is in the inner list.
         let mut cast = |dir: V2| {
+            let inner = INNER * reach;
+            self.circles
+                .on_ray(&near.inner, origin, dir, inner, &mut near.on_ray);
+            let hit = self
+                .outline
+                .ray_cast_edges(near.on_ray.iter().copied(), origin, dir, inner);
+            if hit.is_some() {
+                return hit;
+            }
             self.circles
                 .on_ray(&near.groups, origin, dir, reach, &mut near.on_ray);
             self.outline

@@ -115,6 +115,62 @@ fn a_sensor_reused_along_a_path_reads_what_a_fresh_one_reads() {
     );
 }
 
+#[test]
+fn proximity_readings_are_the_full_ray_cast_bit_for_bit() {
+    // The sensor searches a few nearby edges (near the sensor first, then the rest of its
+    // reach); the reference casts the axis ray over every edge of the outline. Noiseless:
+    // a hit must read the reference distance exactly, out of range exactly where the
+    // reference misses. Sensor positions from touching the surface to beyond the range.
+    let mut s = Stream::new(8, Purpose::Task);
+    let outline = Polygon::new(
+        (0..41)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / 41.0;
+                let r = 0.05 * (1.0 - 0.35 * (2.0 * a).cos().powi(2));
+                v2(r * a.cos(), 0.6 * r * a.sin())
+            })
+            .collect(),
+    )
+    .resampled(0.001);
+    let radius = vec![1.0; outline.len()]; // no corners: every non-grazing hit reads
+    let cfg = SensorConfig {
+        grazing_angle: std::f64::consts::FRAC_PI_2,
+        ..noiseless()
+    };
+    let r_tip = 0.006;
+    let reach = r_tip + cfg.proximity_range;
+    let sensor = Proximity::new(&cfg, &outline, &radius, r_tip);
+    let mut rng = Stream::new(8, Purpose::Sensors);
+    let (mut near, mut far, mut misses) = (0, 0, 0);
+    for k in 0..6000 {
+        let u = s.range(0.0, std::f64::consts::TAU);
+        let at = v2(0.05 * u.cos(), 0.03 * u.sin());
+        let out = s.range(-0.005, 0.07);
+        let o = at * (1.0 + out / at.norm());
+        // look roughly back at the object, sometimes well off
+        let spread = if k % 3 == 0 { 1.2 } else { 0.3 };
+        let a = (at - o).y.atan2((at - o).x) + s.range(-spread, spread);
+        let axis = v2(a.cos(), a.sin());
+        let full = outline.ray_cast(o, axis, reach);
+        match (sensor.read(o, axis, &mut rng), full) {
+            (Reading::Hit(d), Some(h)) => {
+                assert_eq!(d.to_bits(), (h.t - r_tip).max(0.0).to_bits(), "{k}");
+                if h.t > 0.5 * reach {
+                    far += 1;
+                } else {
+                    near += 1;
+                }
+            }
+            (Reading::Dropout(Dropout::OutOfRange), None) => misses += 1,
+            (r, h) => panic!("{k}: read {r:?}, full cast {h:?}"),
+        }
+    }
+    assert!(
+        near > 1000 && far > 500 && misses > 500,
+        "{near} near, {far} far, {misses} misses"
+    );
+}
+
 fn model_points(m: &pmet_env::perception::ShapeModel) -> Vec<V2> {
     m.control_points.iter().map(|p| v2(p[0], p[1])).collect()
 }
