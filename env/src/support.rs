@@ -112,7 +112,7 @@ impl SupportCells {
             for i in i0..=i1 {
                 let centre = com + v2(i as f64 * h, j as f64 * h);
                 let mut parts: Vec<(usize, V2, usize)> = vec![]; // (region, sum of points, count)
-                for sj in 0..SUB {
+                for (sj, row) in rows.iter().enumerate() {
                     for si in 0..SUB {
                         let off = v2(offset(si), offset(sj)) * h;
                         let p = centre + off;
@@ -120,7 +120,7 @@ impl SupportCells {
                         else {
                             continue;
                         };
-                        if !Polygon::contains_on_row(&rows[sj], p.x) {
+                        if !Polygon::contains_on_row(row, p.x) {
                             if matches!(sup.regions[k].shape, RegionShape::Footprint) {
                                 continue;
                             }
