@@ -363,6 +363,7 @@ impl Sim {
         let mut window: VecDeque<V2> = VecDeque::new();
         let mut turned = 0.0;
         let mut lost = 0;
+        let mut last_hit: Option<V2> = None;
         let mut closed = false;
         let mut start: Option<(V2, V2)> = None; // position and direction of travel
         let max_steps = (4.0 / step) as usize;
@@ -383,6 +384,7 @@ impl Sim {
                         tr.sensor.push([s_enc.x, s_enc.y]);
                     }
                     window.push_back(z);
+                    last_hit = Some(z);
                     if window.len() > 15 {
                         window.pop_front();
                     }
@@ -402,11 +404,21 @@ impl Sim {
                     }
                 }
             }
-            // heading: the normal of the line through the recent points, or turn towards the
-            // object when it has gone out of view
+            // heading: the normal of the line through the recent points, or, when the object
+            // has gone out of view, look back at the last point seen (the sensor then pivots
+            // around it: round a convex end, or back from a heading that overshot)
+            let back = last_hit
+                .map(|z| z - s)
+                .filter(|v| v.norm() > 1e-6)
+                .map(|v| v.normalize());
             let a_new = if lost > 0 {
-                let (sn, c) = (0.04f64).sin_cos();
-                v2(c * a.x - sn * a.y, sn * a.x + c * a.y)
+                match back {
+                    Some(b) => b,
+                    None => {
+                        let (sn, c) = (0.04f64).sin_cos();
+                        v2(c * a.x - sn * a.y, sn * a.x + c * a.y)
+                    }
+                }
             } else if window.len() >= 5 {
                 let m = window.iter().sum::<V2>() / window.len() as f64;
                 let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);

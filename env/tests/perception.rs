@@ -212,6 +212,45 @@ fn acquired_shapes_match_the_true_outlines() {
 }
 
 #[test]
+fn acquisitions_from_random_start_poses_trace_the_whole_outline() {
+    // Start poses drawn as the task draws them. The contour follower used to turn the wrong
+    // way when it lost the surface after its heading overshot at a lobe's end: it then
+    // traced part of the outline backwards (or from inside), and the fitted model cut across
+    // the waist (1.5 % of `peanut` starts, e.g. table seeds 223 and 285 here, with model
+    // perimeters of 370 and 446 mm against 259).
+    for (name, starts) in [("peanut", 300), ("kidney", 300), ("ellipse", 50)] {
+        let sc = Scenario::load(name).unwrap();
+        let t = sc.task.clone();
+        let mut rng = Stream::new(0, Purpose::Task);
+        for seed in 0..starts {
+            let start = Pose::new(
+                t.start_pose[0] + rng.range(-1.0, 1.0) * t.start_spread[0],
+                t.start_pose[1] + rng.range(-1.0, 1.0) * t.start_spread[1],
+                t.start_pose[2] + rng.range(-1.0, 1.0) * t.start_spread[2],
+            );
+            let mut sim = Sim::new(sc.clone(), seed).unwrap();
+            sim.set_object_pose(start).unwrap();
+            let m = sim.acquire().unwrap().model;
+            let fit: Vec<V2> = model_points(&m)
+                .iter()
+                .map(|p| m.acquisition_pose.apply(*p))
+                .collect();
+            let truth = sim.outline_world();
+            let (mean, max) = outline_error(&truth.pts, &fit);
+            let per = Polygon::new(fit).perimeter();
+            assert!(
+                mean < 0.0006 && max < 0.003 && (per / truth.perimeter() - 1.0).abs() < 0.06,
+                "{name} seed {seed}: mean {:.3} mm, max {:.3} mm, perimeter {:.1} mm of {:.1}",
+                mean * 1e3,
+                max * 1e3,
+                per * 1e3,
+                truth.perimeter() * 1e3
+            );
+        }
+    }
+}
+
+#[test]
 fn localization_is_accurate_over_random_goal_poses() {
     for name in ["peanut", "kidney", "ellipse"] {
         let mut sim = Sim::new(Scenario::load(name).unwrap(), 1).unwrap();
