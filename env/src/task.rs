@@ -558,6 +558,11 @@ impl PushTask {
         let mut failure = None;
         if !r.object_in_workspace {
             failure = Some("object_left_workspace".to_string());
+        } else if r.ticks == 0 {
+            // Nothing was simulated: the push could not be lined up or reached, or the
+            // approach found nothing to touch. The object is exactly where it was and the
+            // robot knows it never touched it, so it does not retrace the contour: the
+            // estimate stands.
         } else {
             let model = self.model.clone().expect("acquired");
             match self
