@@ -74,13 +74,15 @@ def vector_env(scenario: str, num: int, threads: int, steps: int, seed: int) -> 
 def two_independent_envs(scenario: str, steps: int, seed: int) -> float:
     """Throughput of 2 Python threads each stepping its own env (the GIL is released in the
     step) over 1 thread stepping both: the machine's own 2-core scaling on this workload, with
-    no batch barrier."""
+    no batch barrier. The two envs have the same seed and actions, so the two threads have the
+    same work (envs with different seeds differ several-fold in it: a random push that cannot
+    be reached simulates nothing)."""
     import threading
 
     def run(envs, out, k):
-        rng = np.random.default_rng(seed + k)
         n = 0
         for e in envs:
+            rng = np.random.default_rng(seed)
             for _ in range(steps // 2):
                 _, _, term, trunc, _ = e.step(rng.uniform(-1, 1, 2).astype(np.float32))
                 n += 1
@@ -91,8 +93,8 @@ def two_independent_envs(scenario: str, steps: int, seed: int) -> float:
     rates = []
     for threads in (1, 2):
         envs = [gym.make("PMETPush-v0", scenario=scenario) for _ in range(2)]
-        for i, e in enumerate(envs):
-            e.reset(seed=seed + i)
+        for e in envs:
+            e.reset(seed=seed)
         out = [0, 0]
         groups = [envs] if threads == 1 else [[envs[0]], [envs[1]]]
         ts = [threading.Thread(target=run, args=(g, out, k)) for k, g in enumerate(groups)]

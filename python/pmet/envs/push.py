@@ -41,7 +41,9 @@ class PMETPushEnv(gym.Env):
     a 2-DOF robot finger pushes one rigid wooden object (a peanut by default) on a table whose
     support friction is unknown and uneven, towards a goal position and orientation. The robot
     never sees the object: at the start of a *trial* it finds it by a side-to-side scan, traces it
-    with a proximity sensor and fits its shape; after every push it retraces it and localizes it.
+    with a proximity sensor and fits its shape; after every push it retraces it and localizes it
+    (a push that simulated nothing — its line-up or end out of reach or blocked, or nothing in its
+    path — leaves the object where it was, and the estimate stands: no retrace, no robot time).
     An episode is one *iteration*: one random goal in the goal region (a 4 cm square and a 90°
     range). The object stays where the last iteration left it, so learning carries over within a
     trial, as in the paper. Physics: rapier2d with a support-friction model over ~200 support
@@ -136,8 +138,10 @@ class PMETPushEnv(gym.Env):
 
     - v0: initial release. Before the first release the physics defaults changed once (2 ms
       control tick and one rapier solver iteration instead of 1 ms and four, contact threshold
-      2.5 m/s²) and the localization's fit took its point-to-line form: seeded runs made before
-      that give other (equally distributed) numbers.
+      2.5 m/s²), the localization's fit took its point-to-line form, the contour follower
+      stopped turning the wrong way when it lost the surface (1.5 % of `peanut` acquisitions had
+      given a model cutting across the waist), and a push that simulated nothing stopped being
+      followed by a localization: seeded runs made before that give other numbers.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
