@@ -31,6 +31,33 @@ def test_map_api_follows_eqs_5_to_7():
     assert length == pytest.approx(0.004, abs=1e-9) or metric < 1e-6
 
 
+def test_a_push_that_moved_nothing_is_not_planned_again_until_the_object_moves():
+    # The env keeps the estimate after a push that simulated nothing, so the greedy planner
+    # would choose the same push again forever; the agent leaves the point out instead.
+    pts, nrm = [[0.0, 0.0], [0.01, 0.0], [0.02, 0.0]], [[0.0, 1.0]] * 3
+    m = ManipulationMap(pts, nrm, seed=1)
+    cp = [[0, 0], [0.02, 0], [0.01, 0.01]]
+    best = m.best_push((0, 0, 0), (0, 0.004, 0), cp)[0]
+    assert m.best_push((0, 0, 0), (0, 0.004, 0), cp, exclude=[best])[0] != best
+    with pytest.raises(InvalidArgumentError, match=r"excluded\[0\]"):
+        m.best_push((0, 0, 0), (0, 0.004, 0), cp, exclude=[7])
+    with pytest.raises(InvalidArgumentError, match="every push point"):
+        m.best_push((0, 0, 0), (0, 0.004, 0), cp, exclude=[0, 1, 2])
+
+    env = gym.make("PMETPush-v0", scenario="peanut")
+    agent = ManipulationMapAgent.for_env(env)
+    obs, info = env.reset(seed=0)
+    agent.reset_trial(info)
+    a = agent.act(obs, info)
+    k = int(np.clip(np.floor((a[0] + 1) / 2 * len(agent.map.push_points)), 0, len(agent.map.push_points) - 1))
+    blocked = dict(info, push={"index": k, "status": "lineup_blocked", "contact_found": False, "measured_length": 0.0})
+    agent.observe(obs, -1.0, False, blocked)
+    assert not np.array_equal(agent.act(obs, info), a)
+    moved = dict(info, push={"index": k, "status": "ok", "contact_found": True, "measured_length": 0.0})
+    agent.observe(obs, -1.0, False, moved)
+    assert np.array_equal(agent.act(obs, info), a)
+
+
 def test_agents_satisfy_the_policy_protocol():
     env = gym.make("PMETPush-v0")
     assert isinstance(ManipulationMapAgent.for_env(env), Policy)

@@ -252,6 +252,37 @@ impl ManipulationMap {
         goal: &Pose,
         control_points: &[[f64; 2]],
     ) -> Result<PlannedPush, PmetError> {
+        self.best_push_excluding(pose, goal, control_points, &[])
+    }
+
+    /// [`best_push`](Self::best_push) over the push points not in `excluded` (indices, e.g. the
+    /// points whose pushes turned out infeasible from this pose: their line-up or end out of
+    /// reach, or blocked). Every point excluded is an error.
+    pub fn best_push_excluding(
+        &self,
+        pose: &Pose,
+        goal: &Pose,
+        control_points: &[[f64; 2]],
+        excluded: &[usize],
+    ) -> Result<PlannedPush, PmetError> {
+        let mut skip = vec![false; self.len()];
+        for (i, &k) in excluded.iter().enumerate() {
+            if k >= self.len() {
+                return Err(arg(
+                    &format!("excluded[{i}]"),
+                    k,
+                    &format!("must be a push point index below {}", self.len()),
+                ));
+            }
+            skip[k] = true;
+        }
+        if skip.iter().all(|&s| s) {
+            return Err(arg(
+                "excluded",
+                excluded.len(),
+                "excludes every push point: nothing left to plan",
+            ));
+        }
         if !pose.is_finite() || !goal.is_finite() {
             return Err(arg("pose/goal", (pose, goal), "must be finite"));
         }
@@ -284,11 +315,11 @@ impl ManipulationMap {
                 .max(0.0)
         };
         let mut best = PlannedPush {
-            index: 0,
+            index: skip.iter().position(|&s| !s).expect("one point left"),
             length: self.config.length_step,
             metric: f64::INFINITY,
         };
-        for k in 0..self.len() {
+        for k in (0..self.len()).filter(|&k| !skip[k]) {
             let n = (self.max_length(k) / self.config.length_step + 1e-9).floor() as usize;
             for j in 1..=n {
                 let l = j as f64 * self.config.length_step;
@@ -404,6 +435,36 @@ mod tests {
             (p.length - 0.012).abs() < 1e-12 && p.metric < 1e-12,
             "{p:?}"
         );
+    }
+
+    #[test]
+    fn excluded_push_points_are_never_chosen() {
+        let mut m = three();
+        for q in &mut m.q {
+            q[2] = 0.0;
+        }
+        m.w = vec![2.0; 3];
+        let cp = [[0.0, 0.0], [0.02, 0.0], [0.01, 0.01]];
+        let (pose, goal) = (Pose::new(0.0, 0.0, 0.0), Pose::new(0.0, 0.012, 0.0));
+        // all three reach the goal equally: the first wins, then the next one left
+        assert_eq!(m.best_push(&pose, &goal, &cp).unwrap().index, 0);
+        let p = m.best_push_excluding(&pose, &goal, &cp, &[0]).unwrap();
+        assert_eq!(p.index, 1);
+        assert!((p.length - 0.012).abs() < 1e-12 && p.metric < 1e-12);
+        assert_eq!(
+            m.best_push_excluding(&pose, &goal, &cp, &[1, 0])
+                .unwrap()
+                .index,
+            2
+        );
+        let e = m
+            .best_push_excluding(&pose, &goal, &cp, &[0, 1, 2])
+            .unwrap_err();
+        assert!(e.to_string().contains("excluded"), "{e}");
+        let e = m
+            .best_push_excluding(&pose, &goal, &cp, &[1, 3])
+            .unwrap_err();
+        assert!(e.to_string().contains("excluded[1]"), "{e}");
     }
 
     #[test]

@@ -679,20 +679,24 @@ impl PyMap {
         ))
     }
 
-    /// (index, length, metric) of the greedy best push.
+    /// (index, length, metric) of the greedy best push, skipping the push points `exclude`.
+    #[pyo3(signature = (pose, goal, control_points, exclude=vec![]))]
     fn best_push(
         &self,
         py: Python<'_>,
         pose: (f64, f64, f64),
         goal: (f64, f64, f64),
         control_points: Vec<[f64; 2]>,
+        exclude: Vec<usize>,
     ) -> PyResult<(usize, f64, f64)> {
         let m = &self.inner;
         let (p, g) = (
             Pose::new(pose.0, pose.1, pose.2),
             Pose::new(goal.0, goal.1, goal.2),
         );
-        let b = guarded(py, move || m.best_push(&p, &g, &control_points))?;
+        let b = guarded(py, move || {
+            m.best_push_excluding(&p, &g, &control_points, &exclude)
+        })?;
         Ok((b.index, b.length, b.metric))
     }
 

@@ -62,11 +62,13 @@ class ManipulationMap:
         """The adjustments a_i of eq. 5 for a push of ``length`` at point ``k``."""
         return self._m.adjustments(int(k), float(length))
 
-    def best_push(self, pose: Sequence[float], goal: Sequence[float], control_points) -> tuple:
+    def best_push(self, pose: Sequence[float], goal: Sequence[float], control_points,
+                  exclude: Sequence[int] = ()) -> tuple:
         """The greedy push (index, length m, predicted metric m²) from ``pose`` towards ``goal``
-        (poses of M): every push point, lengths every 0.5 mm up to its maximum."""
+        (poses of M): every push point not in ``exclude``, lengths every 0.5 mm up to its
+        maximum."""
         cp = np.asarray(control_points, dtype=float).reshape(-1, 2).tolist()
-        return self._m.best_push(tuple(map(float, pose)), tuple(map(float, goal)), cp)
+        return self._m.best_push(tuple(map(float, pose)), tuple(map(float, goal)), cp, [int(k) for k in exclude])
 
     def predict(self, pose: Sequence[float], k: int, length: float) -> np.ndarray:
         return np.array(self._m.predict(tuple(map(float, pose)), int(k), float(length)))
@@ -102,10 +104,16 @@ def _relative_change(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], after[2] - before[2]])
 
 
+_INFEASIBLE = ("out_of_workspace", "lineup_blocked", "no_contact")
+
+
 class ManipulationMapAgent:
     """The paper's reference policy for ``PMETPush-v0``: plan the greedy push with the map,
     execute it, learn from the estimated pose change. Works in both action modes; the map lives
-    for a trial and keeps learning across its iterations."""
+    for a trial and keeps learning across its iterations. A push point whose push could not be
+    executed (status ``out_of_workspace``, ``lineup_blocked`` or ``no_contact``) is left out of
+    the planning until a push moves the object: the env does not re-localize after a push that
+    simulated nothing, so the same estimate would plan the same push again."""
 
     def __init__(self, action_mode: str = "continuous", point_bins: Optional[int] = None, seed: int = 0, **config: Any):
         if action_mode not in ("continuous", "discrete"):
@@ -128,10 +136,13 @@ class ManipulationMapAgent:
         self.map = ManipulationMap(model.push_points, model.push_normals, seed=self.seed * 1_000_003 + self._trials,
                                    **self.config)
         self._trials += 1
+        self._infeasible: set = set()
 
     def act(self, obs: Any, info: Dict[str, Any]):
         pose, goal = info["estimated_pose"], info["goal"]
-        k, length, _ = self.map.best_push(pose, goal, self.control_points)
+        if len(self._infeasible) >= len(self.map.push_points):
+            self._infeasible.clear()
+        k, length, _ = self.map.best_push(pose, goal, self.control_points, sorted(self._infeasible))
         self._before = np.array(pose)
         n = len(self.map.push_points)
         if self.action_mode == "continuous":
@@ -143,7 +154,16 @@ class ManipulationMapAgent:
 
     def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
         push = info.get("push")
-        if not push or not push["contact_found"] or push["status"] != "ok" or push["measured_length"] <= 0:
+        if not push:
+            return
+        # A push that moved nothing (line-up or end out of reach, line-up blocked, nothing met)
+        # would be planned again from the same estimate: leave its point out until a push
+        # moves the object.
+        if push["status"] in _INFEASIBLE:
+            self._infeasible.add(int(push["index"]))
+            return
+        self._infeasible.clear()
+        if not push["contact_found"] or push["status"] != "ok" or push["measured_length"] <= 0:
             return
         delta = _relative_change(self._before, np.asarray(info["estimated_pose"]))
         self.map.update(push["index"], push["measured_length"], delta)
