@@ -130,6 +130,26 @@ def test_snapshot_restore_and_pickle_continue_bit_identically():
         assert x.tobytes() == y.tobytes() == z.tobytes()
 
 
+@pytest.mark.parametrize("mode", ["continuous", "discrete"])
+def test_pickling_replays_resets_and_steps_in_order_and_keeps_16_bytes_a_step(mode):
+    env = gym.make("PMETPush-v0", action_mode=mode).unwrapped
+    act = (lambda x: np.array([x, 0.3], np.float32)) if mode == "continuous" else (lambda x: np.array([int(40 * (x + 1)), 9]))
+    env.reset(seed=2)
+    env.step(act(0.1))
+    env.reset()  # the next iteration, unseeded
+    env.step(act(-0.6))
+    env.step(act(0.7))
+    env.reset(options={"new_trial": True})
+    env.step(act(0.2))
+    assert len(env._replay.actions) == 2 * 4 and len(env._replay.resets) == 3
+    twin = pickle.loads(pickle.dumps(env))
+    for x in (-0.2, 0.5):
+        a, b = env.step(act(x)), twin.step(act(x))
+        assert a[0].tobytes() == b[0].tobytes() and a[1] == b[1] and a[4]["estimated_pose"].tobytes() == b[4]["estimated_pose"].tobytes()
+    env.reset(seed=3)  # a seeded reset forgets what came before
+    assert len(env._replay.actions) == 0 and len(env._replay.resets) == 1
+
+
 def test_render_rgb_array():
     env = gym.make("PMETPush-v0", render_mode="rgb_array", width=200, height=160)
     env.reset(seed=0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from array import array
 from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Tuple
 
@@ -27,6 +28,51 @@ class TrialModel:
     """(k, 2) push points, m."""
     push_normals: np.ndarray
     """(k, 2) inward unit normals."""
+
+class _Replay:
+    """What a pickled env replays: the events since the last seeded reset, compactly. Resets
+    are kept as they came (few); each step as its two action numbers in one float64 array
+    (16 bytes a step; discrete actions are small integers, exact in a float64)."""
+
+    __slots__ = ("resets", "actions")
+
+    def __init__(self) -> None:
+        self.resets: List[Tuple[int, Any]] = []  # (steps before it, reset arguments)
+        self.actions = array("d")
+
+    def reset(self, args: Tuple[Any, ...], seeded: bool) -> None:
+        if seeded:
+            self.resets.clear()
+            self.actions = array("d")
+        self.resets.append((len(self.actions) // 2, args))
+
+    def step(self, a0: float, a1: float) -> None:
+        self.actions.extend((a0, a1))
+
+    def events(self):
+        """("reset", args) and ("step", (a0, a1)) in the order they happened."""
+        k = 0
+        for at, args in self.resets:
+            for i in range(k, at):
+                yield "step", (self.actions[2 * i], self.actions[2 * i + 1])
+            k = at
+            yield "reset", args
+        for i in range(k, len(self.actions) // 2):
+            yield "step", (self.actions[2 * i], self.actions[2 * i + 1])
+
+    def copy(self) -> "_Replay":
+        c = _Replay()
+        c.resets, c.actions = list(self.resets), array("d", self.actions)
+        return c
+
+    def __getstate__(self):
+        return {"resets": self.resets, "actions": self.actions.tobytes()}
+
+    def __setstate__(self, state) -> None:
+        self.resets = list(state["resets"])
+        self.actions = array("d")
+        self.actions.frombytes(state["actions"])
+
 
 _ACTION_MODES = ("continuous", "discrete")
 _OBS_MODES = ("vector", "goal")
@@ -131,8 +177,9 @@ class PMETPushEnv(gym.Env):
     `HumanRendering` wrapper (needs pygame).
 
     `get_state()` / `set_state(s)` snapshot and restore the whole simulation (bit-identical
-    continuation); the env also pickles (by deterministic replay of its history since the last
-    seeded reset).
+    continuation); the env also pickles, by deterministic replay of its actions since the last
+    seeded reset, which it keeps for that: 16 bytes per step (1.6 MB per 100 000 steps without a
+    seeded reset; the vector env keeps none).
 
     ## Version History
 
@@ -181,7 +228,7 @@ class PMETPushEnv(gym.Env):
             self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         else:
             self.action_space = spaces.MultiDiscrete([self._task.point_bins(), 60])
-        self._history: List[Tuple[str, Any]] = []
+        self._replay = _Replay()
         self._started = False
 
     # -- gymnasium API --------------------------------------------------------------------
@@ -225,8 +272,8 @@ class PMETPushEnv(gym.Env):
         start = self._pose_option(options, "start_pose")
         obs, info = self._task.reset(None if seed is None else int(seed), bool(options.get("new_trial", False)), goal, start)
         self._started = True
-        event = ("reset", (None if seed is None else int(seed), bool(options.get("new_trial", False)), goal, start))
-        self._history = [event] if seed is not None else self._history + [event]
+        self._replay.reset((None if seed is None else int(seed), bool(options.get("new_trial", False)), goal, start),
+                           seeded=seed is not None)
         return self._obs(obs), self._info(info)
 
     @staticmethod
@@ -249,14 +296,14 @@ class PMETPushEnv(gym.Env):
         if self.action_mode == "continuous":
             a = a.astype(np.float64)
             obs, reward, terminated, info = self._task.step_continuous(float(a[0]), float(a[1]))
-            self._history.append(("step", (float(a[0]), float(a[1]))))
+            self._replay.step(float(a[0]), float(a[1]))
         else:
             if not np.issubdtype(a.dtype, np.integer):
                 if not np.all(np.isfinite(a.astype(float))) or np.any(a != np.round(a)):
                     raise InvalidArgumentError(f"invalid argument `action` = {a.tolist()}: discrete actions are integers")
             ai = a.astype(np.int64)
             obs, reward, terminated, info = self._task.step_discrete(int(ai[0]), int(ai[1]))
-            self._history.append(("step", (int(ai[0]), int(ai[1]))))
+            self._replay.step(float(ai[0]), float(ai[1]))
         info = self._info(info)
         o = self._obs(obs)
         if self.obs_mode == "goal":
@@ -301,21 +348,21 @@ class PMETPushEnv(gym.Env):
 
     def get_state(self):
         """An opaque snapshot of the whole simulation; `set_state` continues bit-identically."""
-        return (self._task.snapshot(), list(self._history), self._started)
+        return (self._task.snapshot(), self._replay.copy(), self._started)
 
     def set_state(self, state) -> None:
-        task, history, started = state
+        task, replay, started = state
         self._task = task.snapshot()
-        self._history = list(history)
+        self._replay = replay.copy()
         self._started = started
 
     def __getstate__(self):
-        return {"kwargs": self._kwargs, "history": self._history, "np_random": self.np_random.bit_generator.state
+        return {"kwargs": self._kwargs, "replay": self._replay, "np_random": self.np_random.bit_generator.state
                 if self._np_random is not None else None}
 
     def __setstate__(self, state):
         self.__init__(**state["kwargs"])
-        for kind, args in state["history"]:
+        for kind, args in state["replay"].events():
             if kind == "reset":
                 seed, new_trial, goal, start = args
                 self._task.reset(seed, new_trial, goal, start)
@@ -323,8 +370,8 @@ class PMETPushEnv(gym.Env):
             elif self.action_mode == "continuous":
                 self._task.step_continuous(*args)
             else:
-                self._task.step_discrete(*args)
-        self._history = list(state["history"])
+                self._task.step_discrete(int(args[0]), int(args[1]))
+        self._replay = state["replay"]
         if state.get("np_random") is not None:
             from gymnasium.utils import seeding
 
