@@ -56,6 +56,18 @@ def test_a_push_that_moved_nothing_is_not_planned_again_until_the_object_moves()
     moved = dict(info, push={"index": k, "status": "ok", "contact_found": True, "measured_length": 0.0})
     agent.observe(obs, -1.0, False, moved)
     assert np.array_equal(agent.act(obs, info), a)
+    # discrete mode with fewer bins than push points: the bin of the planned point can map back
+    # to its neighbour, and the agent must still not plan the same point again
+    n = len(agent.map.push_points)
+    disc = ManipulationMapAgent("discrete", point_bins=n - 3)
+    disc.reset_trial(info)
+    disc.act(obs, info)
+    first = disc._planned
+    other = (first + 1) % n
+    disc.observe(obs, -1.0, False, dict(info, push={"index": other, "status": "out_of_workspace",
+                                                    "contact_found": False, "measured_length": 0.0}))
+    disc.act(obs, info)
+    assert disc._planned not in (first, other)
 
 
 def test_agents_satisfy_the_policy_protocol():

@@ -12,6 +12,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import pmet
+from pmet.envs import PMETPushEnv
 from pmet.errors import InvalidArgumentError, ScenarioError
 
 
@@ -148,6 +149,20 @@ def test_pickling_replays_resets_and_steps_in_order_and_keeps_16_bytes_a_step(mo
         assert a[0].tobytes() == b[0].tobytes() and a[1] == b[1] and a[4]["estimated_pose"].tobytes() == b[4]["estimated_pose"].tobytes()
     env.reset(seed=3)  # a seeded reset forgets what came before
     assert len(env._replay.actions) == 0 and len(env._replay.resets) == 1
+
+
+def test_a_pickle_with_the_old_event_list_still_loads():
+    env = gym.make("PMETPush-v0").unwrapped
+    env.reset(seed=4)
+    env.step(np.array([0.2, 0.1], np.float32))
+    env.reset()
+    old = {"kwargs": env._kwargs, "np_random": None,
+           "history": [("reset", (4, False, None, None)), ("step", (float(np.float32(0.2)), float(np.float32(0.1)))),
+                       ("reset", (None, False, None, None))]}
+    twin = PMETPushEnv.__new__(PMETPushEnv)
+    twin.__setstate__(old)
+    a, b = env.step(np.array([-0.3, 0.4], np.float32)), twin.step(np.array([-0.3, 0.4], np.float32))
+    assert a[0].tobytes() == b[0].tobytes() and a[4]["trial"] == b[4]["trial"] and a[4]["iteration"] == b[4]["iteration"]
 
 
 def test_render_rgb_array():

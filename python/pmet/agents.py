@@ -143,7 +143,7 @@ class ManipulationMapAgent:
         if len(self._infeasible) >= len(self.map.push_points):
             self._infeasible.clear()
         k, length, _ = self.map.best_push(pose, goal, self.control_points, sorted(self._infeasible))
-        self._before = np.array(pose)
+        self._before, self._planned = np.array(pose), k
         n = len(self.map.push_points)
         if self.action_mode == "continuous":
             a0 = (k + 0.5) / n * 2.0 - 1.0
@@ -158,9 +158,10 @@ class ManipulationMapAgent:
             return
         # A push that moved nothing (line-up or end out of reach, line-up blocked, nothing met)
         # would be planned again from the same estimate: leave its point out until a push
-        # moves the object.
+        # moves the object. The planned point, which in discrete mode can differ from the one
+        # its bin maps back to (the executed `index`), and the executed one.
         if push["status"] in _INFEASIBLE:
-            self._infeasible.add(int(push["index"]))
+            self._infeasible.update((int(self._planned), int(push["index"])))
             return
         self._infeasible.clear()
         if not push["contact_found"] or push["status"] != "ok" or push["measured_length"] <= 0:

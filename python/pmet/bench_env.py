@@ -38,7 +38,7 @@ def single_env(scenario: str, steps: int, seed: int) -> Dict[str, Any]:
     t0 = time.perf_counter()
     for _ in range(steps):
         _, _, term, trunc, info = env.step(env.action_space.sample())
-        idle += info["push"]["status"] in ("out_of_workspace", "lineup_blocked")
+        idle += info["push"]["status"] not in ("ok", "stalled")
         if term or trunc:
             robot += info["robot_time"] - prev
             _, info = env.reset()
@@ -161,8 +161,8 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
     print(f"single env, 1 thread, Python loop: {steps / wall:.1f} steps/s; "
           f"{s['robot_s'] / wall:.2f} robot-seconds per wall second (transit included), "
           f"{s['physics_s'] / wall:.2f} simulated physics seconds per wall second")
-    print(f"  {s['idle'] / steps:.0%} of the random pushes could not be executed (line-up or end out of reach, or "
-          f"blocked): they simulate nothing and are not followed by a localization; "
+    print(f"  {s['idle'] / steps:.0%} of the random pushes were not executed (line-up or end out of reach, line-up "
+          f"blocked, or nothing met): most simulate nothing and are not followed by a localization; "
           f"{t['ticks'] / steps:.0f} control ticks per step on average")
     print("  time split of the single-env run:")
     for name, v in [("rapier2d steps", t["rapier"]), ("friction model, servo, rest of the ticks",

@@ -89,7 +89,8 @@ class PMETPushEnv(gym.Env):
     never sees the object: at the start of a *trial* it finds it by a side-to-side scan, traces it
     with a proximity sensor and fits its shape; after every push it retraces it and localizes it
     (a push that simulated nothing — its line-up or end out of reach or blocked, or nothing in its
-    path — leaves the object where it was, and the estimate stands: no retrace, no robot time).
+    path — leaves the object where it was, and the estimate stands: no retrace and no retrace
+    time).
     An episode is one *iteration*: one random goal in the goal region (a 4 cm square and a 90°
     range). The object stays where the last iteration left it, so learning carries over within a
     trial, as in the paper. Physics: rapier2d with a support-friction model over ~200 support
@@ -362,6 +363,14 @@ class PMETPushEnv(gym.Env):
 
     def __setstate__(self, state):
         self.__init__(**state["kwargs"])
+        if "replay" not in state:  # pickled before the compact log: a list of events
+            replay = _Replay()
+            for kind, args in state["history"]:
+                if kind == "reset":
+                    replay.reset(tuple(args), seeded=False)
+                else:
+                    replay.step(float(args[0]), float(args[1]))
+            state = dict(state, replay=replay)
         for kind, args in state["replay"].events():
             if kind == "reset":
                 seed, new_trial, goal, start = args
