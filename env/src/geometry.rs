@@ -678,17 +678,23 @@ pub fn sample_arcs(arcs: &[Arc], spacing: f64) -> Polygon {
 mod tests {
     use super::*;
 
+    /// A concave, uneven closed polyline of `n` vertices: a peanut-like outline (waist depth
+    /// `waist`, 40 mm across) with radial jitter up to `jitter` m.
+    fn jittered_peanut(s: &mut crate::rng::Stream, n: usize, waist: f64, jitter: f64) -> Vec<V2> {
+        (0..n)
+            .map(|k| {
+                let a = TAU * k as f64 / n as f64;
+                let r = 0.04 * (1.0 - waist * (2.0 * a).cos().powi(2)) + jitter * s.uniform();
+                v2(r * a.cos(), 0.6 * r * a.sin())
+            })
+            .collect()
+    }
+
     #[test]
     fn pruned_closest_point_is_the_full_scan_bit_for_bit() {
         // a concave, uneven closed polyline (a peanut-like outline with jitter)
         let mut s = crate::rng::Stream::new(5, crate::rng::Purpose::Sensors);
-        let pts: Vec<V2> = (0..37)
-            .map(|k| {
-                let a = std::f64::consts::TAU * k as f64 / 37.0;
-                let r = 0.04 * (1.0 - 0.35 * (2.0 * a).cos().powi(2)) + 0.002 * s.uniform();
-                v2(r * a.cos(), 0.6 * r * a.sin())
-            })
-            .collect();
+        let pts = jittered_peanut(&mut s, 37, 0.35, 0.002);
         let circles = SegmentCircles::new(&pts);
         for k in 0..4000 {
             let p = v2(s.range(-0.08, 0.08), s.range(-0.06, 0.06));
@@ -718,16 +724,7 @@ mod tests {
         // sensor's reach, some aimed at vertices (ties between neighbouring edges) and some
         // along an edge
         let mut s = crate::rng::Stream::new(6, crate::rng::Purpose::Sensors);
-        let outline = Polygon::new(
-            (0..37)
-                .map(|k| {
-                    let a = TAU * k as f64 / 37.0;
-                    let r = 0.04 * (1.0 - 0.35 * (2.0 * a).cos().powi(2)) + 0.002 * s.uniform();
-                    v2(r * a.cos(), 0.6 * r * a.sin())
-                })
-                .collect(),
-        )
-        .resampled(0.001);
+        let outline = Polygon::new(jittered_peanut(&mut s, 37, 0.35, 0.002)).resampled(0.001);
         let (n, reach) = (outline.len(), 0.046);
         let circles = SegmentCircles::new(&outline.pts);
         let (mut groups, mut cand) = (vec![], vec![]);
@@ -762,16 +759,7 @@ mod tests {
     fn row_containment_is_contains_bit_for_bit() {
         // a concave outline at 1 mm; rows through vertices (y equal to a vertex's) included
         let mut s = crate::rng::Stream::new(7, crate::rng::Purpose::Sensors);
-        let outline = Polygon::new(
-            (0..29)
-                .map(|k| {
-                    let a = TAU * k as f64 / 29.0;
-                    let r = 0.04 * (1.0 - 0.4 * (2.0 * a).cos().powi(2)) + 0.003 * s.uniform();
-                    v2(r * a.cos(), 0.6 * r * a.sin())
-                })
-                .collect(),
-        )
-        .resampled(0.001);
+        let outline = Polygon::new(jittered_peanut(&mut s, 29, 0.4, 0.003)).resampled(0.001);
         let (mut inside, mut total) = (0, 0);
         for k in 0..400 {
             let y = if k % 4 == 0 {
