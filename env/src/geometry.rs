@@ -219,8 +219,9 @@ impl Polygon {
         inside
     }
 
-    /// Where the edges cross the horizontal line at `y`, for [`contains_on_row`]
-    /// (Self::contains_on_row): one pass over the edges serves every point of the row.
+    /// Where the edges cross the horizontal line at `y`, for
+    /// [`contains_on_row`](Self::contains_on_row): one pass over the edges serves every point
+    /// of the row.
     pub fn row_crossings(&self, y: f64) -> Vec<f64> {
         (0..self.len())
             .filter_map(|i| {
@@ -257,7 +258,7 @@ impl Polygon {
 
     /// [`ray_cast`](Self::ray_cast) over the edges `edges` only (in increasing order). With
     /// every edge that can be hit within `max_t` among them (e.g. those of
-    /// [`SegmentCircles::within`]), the answer is the full cast's, bit for bit.
+    /// [`SegmentCircles::on_ray`]), the answer is the full cast's, bit for bit.
     pub fn ray_cast_edges(
         &self,
         edges: impl IntoIterator<Item = usize>,

@@ -358,13 +358,7 @@ impl ShapeProblem<'_> {
                 jc[(2 * p + 1, 2 * k + 1)] = l[(k, p)];
             }
         }
-        // |r'| = |r| needs |L⁻¹Jᵀr| ≤ |r|, which an ill-conditioned JᵀJ can break in rounding:
-        // then hand over to the full problem rather than solve a different one
-        let (rr, cc) = (r.norm_squared(), cx.norm_squared() + cy.norm_squared());
-        if cc > rr * (1.0 + 1e-8) {
-            return None;
-        }
-        rc[2 * n] = (rr - cc).max(0.0).sqrt();
+        rc[2 * n] = compressed_tail(r.norm_squared(), cx.norm_squared() + cy.norm_squared())?;
         *self.last.borrow_mut() = Some((self.x.clone(), rc.clone(), jc.clone()));
         Some((rc, jc))
     }
@@ -520,7 +514,11 @@ pub fn fit_shape(cloud: &[V2], cfg: &PerceptionConfig) -> Result<ShapeModel> {
     }
     let centroid = x.iter().sum::<V2>() / x.len() as f64;
     let control: Vec<V2> = x.iter().map(|p| p - centroid).collect();
-    let rms = rms_distance(&control, cloud, &Pose::new(centroid.x, centroid.y, 0.0));
+    let rms = rms_of(&squared_distances(
+        &control,
+        cloud,
+        &Pose::new(centroid.x, centroid.y, 0.0),
+    ));
     let (pp, pn) = push_points(&control, cfg.push_point_spacing);
     Ok(ShapeModel {
         control_points: control.iter().map(|p| [p.x, p.y]).collect(),
@@ -556,14 +554,26 @@ pub fn push_points(control: &[V2], spacing: f64) -> (Vec<V2>, Vec<V2>) {
     (pts, nrm)
 }
 
-fn rms_distance(model: &[V2], cloud: &[V2], pose: &Pose) -> f64 {
+/// Squared distance of each cloud point to the model placed at `pose`.
+fn squared_distances(model: &[V2], cloud: &[V2], pose: &Pose) -> Vec<f64> {
     let placed = place(model, pose);
-    let s: f64 = cloud
+    cloud
         .iter()
         .zip(closest_all(&placed, cloud))
         .map(|(z, q)| (z - q).norm_squared())
-        .sum();
-    (s / cloud.len() as f64).sqrt()
+        .collect()
+}
+
+/// RMS of the distances whose squares are `d2`.
+fn rms_of(d2: &[f64]) -> f64 {
+    (d2.iter().sum::<f64>() / d2.len() as f64).sqrt()
+}
+
+/// The last entry of a compressed residual, √(|r|² − |L⁻¹Jᵀr|²) from `rr` = |r|² and `cc` =
+/// |L⁻¹Jᵀr|²; None where an ill-conditioned JᵀJ broke |L⁻¹Jᵀr| ≤ |r| in rounding (then the
+/// full problem is solved rather than a different one).
+fn compressed_tail(rr: f64, cc: f64) -> Option<f64> {
+    (cc <= rr * (1.0 + 1e-8)).then(|| (rr - cc).max(0.0).sqrt())
 }
 
 fn place(model: &[V2], pose: &Pose) -> Vec<V2> {
@@ -597,8 +607,9 @@ impl PoseProblem<'_> {
     /// The sum of squares is eq. 4 itself. With the distance as the residual (point-to-line)
     /// the Jacobian is the distance's exact derivative; with the two components of z_j − g and
     /// g held at a fixed spline parameter (point-to-point, as ICP) Gauss–Newton crawls along the
-    /// outline. On `peanut` with random pushes: 6 evaluations per fit instead of 44, same
-    /// accuracy (0.100 mm / 0.156° RMS over 60 random poses, against 0.101 mm / 0.159°).
+    /// outline. On `peanut` with random pushes: 6.7 evaluations per localization instead of
+    /// 44 (5.6 with the tolerances of [`solve_pose`]), same accuracy (0.100 mm / 0.156° RMS
+    /// over 60 random poses, against 0.101 mm / 0.159°).
     /// `f` gets the squared distance too (the residual is its square root).
     fn rows(&self, mut f: impl FnMut(f64, f64, [f64; 3])) {
         let pose = Pose::new(self.p[0], self.p[1], self.p[2]);
@@ -635,13 +646,10 @@ impl PoseProblem<'_> {
         });
         let l = ata.cholesky()?.unpack();
         let c = l.solve_lower_triangular(&g)?;
-        let cc = c.norm_squared();
-        if cc > rr * (1.0 + 1e-8) {
-            return None;
-        }
+        let tail = compressed_tail(rr, c.norm_squared())?;
         let mut jc = DMatrix::zeros(4, 3);
         jc.view_mut((0, 0), (3, 3)).copy_from(&l.transpose());
-        let rc = DVector::from_row_slice(&[c[0], c[1], c[2], (rr - cc).max(0.0).sqrt()]);
+        let rc = DVector::from_row_slice(&[c[0], c[1], c[2], tail]);
         let mut last = self.last.borrow_mut();
         if last.len() == 2 {
             last.remove(0);
@@ -775,14 +783,7 @@ pub fn localize(
     // squared distances of the cloud to the model placed at a pose: from LM's last
     // evaluation where it was at that pose (the same closest points: the searches are exact)
     let d2_at = |pose: &Pose, known: Option<Vec<f64>>| {
-        known.unwrap_or_else(|| {
-            let placed = place(control_points, pose);
-            cloud
-                .iter()
-                .zip(closest_all(&placed, cloud))
-                .map(|(z, q)| (z - q).norm_squared())
-                .collect()
-        })
+        known.unwrap_or_else(|| squared_distances(control_points, cloud, pose))
     };
     let (first, n1, d2) = solve(cloud, init)?;
     let d2 = d2_at(&first, d2);
@@ -804,7 +805,7 @@ pub fn localize(
     } else {
         (first, n1, d2)
     };
-    let rms = (d2.iter().sum::<f64>() / cloud.len() as f64).sqrt();
+    let rms = rms_of(&d2);
     if rms > cfg.max_residual {
         return Err(PmetError::Diverged(format!(
             "localization explains the cloud badly: RMS residual {:.2} mm exceeds {:.2} mm (object moved too far from the estimate, or lost)",

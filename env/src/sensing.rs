@@ -407,13 +407,10 @@ impl Sim {
             // heading: the normal of the line through the recent points, or, when the object
             // has gone out of view, look back at the last point seen (the sensor then pivots
             // around it: round a convex end, or back from a heading that overshot)
-            let back = last_hit
-                .map(|z| z - s)
-                .filter(|v| v.norm() > 1e-6)
-                .map(|v| v.normalize());
+            let fwd = v2(a.y, -a.x);
             let a_new = if lost > 0 {
-                match back {
-                    Some(b) => b,
+                match last_hit.map(|z| z - s).filter(|v| v.norm() > 1e-6) {
+                    Some(back) => back.normalize(),
                     None => {
                         let (sn, c) = (0.04f64).sin_cos();
                         v2(c * a.x - sn * a.y, sn * a.x + c * a.y)
@@ -428,8 +425,7 @@ impl Sim {
                     sxy += d.x * d.y;
                     syy += d.y * d.y;
                 }
-                let mut tau = principal_axis(sxx, sxy, syy).unwrap_or(v2(a.y, -a.x));
-                let fwd = v2(a.y, -a.x);
+                let mut tau = principal_axis(sxx, sxy, syy).unwrap_or(fwd);
                 if tau.dot(&fwd) < 0.0 {
                     tau = -tau;
                 }

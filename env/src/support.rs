@@ -105,9 +105,7 @@ impl SupportCells {
         for j in j0..=j1 {
             // the sample rows of this grid row: every square's samples lie on them
             let rows: Vec<Vec<f64>> = (0..SUB)
-                .map(|sj| {
-                    poly.row_crossings((com + v2(0.0, j as f64 * h) + v2(0.0, offset(sj)) * h).y)
-                })
+                .map(|sj| poly.row_crossings(com.y + j as f64 * h + offset(sj) * h))
                 .collect();
             for i in i0..=i1 {
                 let centre = com + v2(i as f64 * h, j as f64 * h);

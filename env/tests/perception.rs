@@ -217,7 +217,8 @@ fn acquisitions_from_random_start_poses_trace_the_whole_outline() {
     // way when it lost the surface after its heading overshot at a lobe's end: it then
     // traced part of the outline backwards (or from inside), and the fitted model cut across
     // the waist (1.5 % of `peanut` starts, e.g. table seeds 223 and 285 here, with model
-    // perimeters of 370 and 446 mm against 259).
+    // perimeters of 370 and 446 mm against 259; `--example bench_acquire` counts them on every
+    // shipped scenario over 1000 starts).
     for (name, starts) in [("peanut", 300), ("kidney", 300), ("ellipse", 50)] {
         let sc = Scenario::load(name).unwrap();
         let t = sc.task.clone();

@@ -29,6 +29,7 @@ class TrialModel:
     push_normals: np.ndarray
     """(k, 2) inward unit normals."""
 
+
 class _Replay:
     """What a pickled env replays: the events since the last seeded reset, compactly. Resets
     are kept as they came (few); each step as its two action numbers in one float64 array
@@ -52,13 +53,12 @@ class _Replay:
     def events(self):
         """("reset", args) and ("step", (a0, a1)) in the order they happened."""
         k = 0
-        for at, args in self.resets:
+        for at, args in self.resets + [(len(self.actions) // 2, None)]:  # None: the end
             for i in range(k, at):
                 yield "step", (self.actions[2 * i], self.actions[2 * i + 1])
+            if args is not None:
+                yield "reset", args
             k = at
-            yield "reset", args
-        for i in range(k, len(self.actions) // 2):
-            yield "step", (self.actions[2 * i], self.actions[2 * i + 1])
 
     def copy(self) -> "_Replay":
         c = _Replay()
@@ -187,8 +187,8 @@ class PMETPushEnv(gym.Env):
     - v0: initial release. Before the first release the physics defaults changed once (2 ms
       control tick and one rapier solver iteration instead of 1 ms and four, contact threshold
       2.5 m/s²), the localization's fit took its point-to-line form, the contour follower
-      stopped turning the wrong way when it lost the surface (1.5 % of `peanut` acquisitions had
-      given a model cutting across the waist), and a push that simulated nothing stopped being
+      stopped turning the wrong way when it lost the surface (1.5 % of `peanut` acquisitions, and
+      1–5 % on the other tables, had given a model off the outline), and a push that simulated nothing stopped being
       followed by a localization: seeded runs made before that give other numbers.
     """
 
