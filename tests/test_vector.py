@@ -104,3 +104,62 @@ def test_bad_vector_input_is_a_clear_error():
     assert r.shape == (2,)
     with pytest.raises(InvalidArgumentError, match="obs_mode"):
         PMETPushVectorEnv(num_envs=2, obs_mode="goal")
+
+
+def _same_tree(a, b, path="infos"):
+    assert list(a) == list(b), f"{path}: keys {list(a)} vs {list(b)}"
+    for k in a:
+        x, y = a[k], b[k]
+        if isinstance(x, dict):
+            _same_tree(x, y, f"{path}.{k}")
+            continue
+        assert type(x) is type(y) and x.dtype == y.dtype and x.shape == y.shape, f"{path}.{k}"
+        if x.dtype == object:
+            for u, v in zip(x, y):
+                if hasattr(u, "control_points"):  # TrialModel: three arrays
+                    assert all(np.array_equal(getattr(u, f), getattr(v, f))
+                               for f in ("control_points", "push_points", "push_normals")), f"{path}.{k}"
+                else:
+                    assert u == v, f"{path}.{k}: {u!r} vs {v!r}"
+        else:
+            assert np.array_equal(x, y), f"{path}.{k}"
+
+
+def test_batched_infos_equal_gymnasiums_add_info_env_by_env():
+    """The key-at-a-time info merge gives what Gymnasium's _add_info gives one env at a time:
+    same keys in the same order, dtypes, values and masks, on a subset of the envs, with new
+    trials (their model), autoresets and pushes that were not executed, merged into infos that
+    already hold keys."""
+    venv = PMETPushVectorEnv(num_envs=5, num_threads=2, scenario="disc")
+    seen = []
+    texts_of = venv._batch
+
+    class Spy:
+        def __getattr__(self, k):
+            return getattr(texts_of, k)
+
+        def step_into(self, *a):
+            t = texts_of.step_into(*a)
+            seen.append(t)
+            return t
+
+        def reset_into(self, *a):
+            t = texts_of.reset_into(*a)
+            seen.append(t)
+            return t
+
+    venv._batch = Spy()
+    venv.reset(seed=3)
+    rng = np.random.default_rng(1)
+    for _ in range(12):
+        venv.step(rng.uniform(-1, 1, (5, 2)))
+    assert any("control_points" in t for ts in seen for t in ts)
+    for texts in seen:
+        idx = [4, 0, 2, 1, 3][: len(texts)]
+        infos = [pmet.envs.PMETPushEnv._info(t) for t in texts]
+        want = {"extra": np.arange(5.0), "_extra": np.ones(5, dtype=bool)}
+        for i, info in zip(idx, infos):
+            want = venv._add_info(want, info, i)
+        got = venv._merge_infos({"extra": np.arange(5.0), "_extra": np.ones(5, dtype=bool)},
+                                [pmet.envs.PMETPushEnv._info(t) for t in texts], idx)
+        _same_tree(got, want)

@@ -165,7 +165,11 @@ impl BatchTask {
         // every job runs (a failure does not leave a timing-dependent subset of the tasks
         // moved); then the first error, if any, is returned
         let results: Vec<Result<TaskInfo>> = pool.install(|| {
+            // one rayon job per task: a task's work ranges from nothing to a whole acquisition,
+            // so a thread that runs out must be able to take any task not yet started (with
+            // rayon's default splitting it could only take half-ranges, and waited on the rest)
             sel.par_iter_mut()
+                .with_max_len(1)
                 .enumerate()
                 .map(|(k, (t, (row, (r, term))))| {
                     let (o, rew, done, info) = match &jobs[k] {

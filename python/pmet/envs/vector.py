@@ -80,9 +80,42 @@ class PMETPushVectorEnv(VectorEnv):
 
     def _infos(self, texts: List[str], idx: Sequence[int], base: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
         infos: Dict[str, Any] = {} if base is None else base
-        for i, t in zip(idx, texts):
-            infos = self._add_info(infos, PMETPushEnv._info(t), int(i))
-        return infos
+        return self._merge_infos(infos, [PMETPushEnv._info(t) for t in texts], [int(i) for i in idx])
+
+    def _merge_infos(self, out: Dict[str, Any], infos: List[Dict[str, Any]], idx: List[int]) -> Dict[str, Any]:
+        """What ``self._add_info(out, infos[k], idx[k])`` for k = 0, 1, ... gives, built one key
+        at a time instead of one env at a time (about half the cost at 32 envs): each key's
+        array takes its type from the first env that has the key, and ``_key`` is its mask."""
+        n = self.num_envs
+        for key in dict.fromkeys(k for info in infos for k in info):
+            have = [(i, info[key]) for i, info in zip(idx, infos) if key in info]
+            rows = [i for i, _ in have]
+            first = have[0][1]
+            if key != "final_obs" and any(isinstance(v, dict) for _, v in have):
+                if not all(isinstance(v, dict) for _, v in have):  # mixed: Gymnasium's own path
+                    for i, v in have:
+                        out = self._add_info(out, {key: v}, i)
+                    continue
+                array = self._merge_infos(out.get(key, {}), [v for _, v in have], rows)
+            else:
+                array = out.get(key)
+                if array is None:
+                    if key == "final_obs":
+                        array = np.full(n, fill_value=None, dtype=object)
+                    elif type(first) in (int, float, bool) or issubclass(type(first), np.number):
+                        array = np.zeros(n, dtype=type(first))
+                    elif isinstance(first, np.ndarray):
+                        array = np.zeros((n, *first.shape), dtype=first.dtype)
+                    else:
+                        array = np.full(n, fill_value=None, dtype=object)
+                for i, v in have:
+                    array[i] = v
+            mask = out.get(f"_{key}")
+            if mask is None:
+                mask = np.zeros(n, dtype=np.bool_)
+            mask[rows] = True
+            out.update({key: array, f"_{key}": mask})
+        return out
 
     def reset(self, *, seed: Optional[Union[int, Sequence[Optional[int]]]] = None, options: Optional[dict] = None):
         super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
@@ -172,3 +205,4 @@ class PMETPushVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs):
         pass
+

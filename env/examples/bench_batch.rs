@@ -1,0 +1,162 @@
+//! How well a [`BatchTask`] spreads its work over two threads, without Python:
+//! `cargo run --release -p pmet-env --example bench_batch [-- STEPS]`.
+//!
+//! Random actions on `peanut`, envs seeded 0..N, next-step autoreset after a goal or 50 steps
+//! (as `PMETPushVectorEnv`). For each N it prints:
+//! - the measured throughput of the batch on 1 and 2 threads (the same jobs on both);
+//! - from each job's wall time on one thread, the two-thread *scheduling bound*: the work over
+//!   twice the sum, over batch steps, of max(half the step's work, its longest job). No
+//!   schedule can beat it; its ratio is what the batch barrier leaves of a perfect 2×.
+//!
+//! Then the machine's own two-thread scaling on the same work: two threads, each stepping its
+//! own copy of the same env with the same actions, no barrier.
+use pmet_env::batch::{BatchTask, Job};
+use pmet_env::task::{Action, PushTask, ResetOptions, TaskSettings};
+use pmet_env::Scenario;
+use std::time::Instant;
+
+const EPISODE: usize = 50;
+
+/// The jobs of `rounds` batch steps of `n` envs: random actions (a fixed xorshift stream per
+/// env), an env that terminated or used its 50 steps resets at its next step.
+fn jobs(sc: &Scenario, n: usize, rounds: usize) -> Vec<Vec<Job>> {
+    let mut tasks: Vec<PushTask> = (0..n)
+        .map(|i| {
+            let mut t = PushTask::new(sc.clone(), TaskSettings::default()).unwrap();
+            t.reset(Some(i as u64), &ResetOptions::default()).unwrap();
+            t
+        })
+        .collect();
+    let mut rng: Vec<u64> = (0..n)
+        .map(|i| 0x9e37_79b9_7f4a_7c15 ^ (i as u64 + 1))
+        .collect();
+    let mut steps = vec![0usize; n];
+    let mut reset = vec![false; n];
+    let mut out = Vec::with_capacity(rounds);
+    for _ in 0..rounds {
+        let mut row = Vec::with_capacity(n);
+        for i in 0..n {
+            let job = if reset[i] {
+                reset[i] = false;
+                steps[i] = 0;
+                tasks[i].reset(None, &ResetOptions::default()).unwrap();
+                Job::Reset(None, ResetOptions::default())
+            } else {
+                let a = Action::Continuous([uniform(&mut rng[i]), uniform(&mut rng[i])]);
+                let (_, _, done, _) = tasks[i].step(&a).unwrap();
+                steps[i] += 1;
+                reset[i] = done || steps[i] >= EPISODE;
+                Job::Step(a)
+            };
+            row.push(job);
+        }
+        out.push(row);
+    }
+    out
+}
+
+fn uniform(s: &mut u64) -> f64 {
+    *s ^= *s << 13;
+    *s ^= *s >> 7;
+    *s ^= *s << 17;
+    (*s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+}
+
+fn fresh(sc: &Scenario, n: usize, threads: usize) -> BatchTask {
+    let mut b = BatchTask::new(sc.clone(), TaskSettings::default(), n, threads).unwrap();
+    let all: Vec<usize> = (0..n).collect();
+    let seeds: Vec<Option<u64>> = (0..n as u64).map(Some).collect();
+    let mut obs = vec![0.0; n * b.task(0).obs_len()];
+    b.reset_into(&all, &seeds, &vec![ResetOptions::default(); n], &mut obs)
+        .unwrap();
+    b
+}
+
+/// Wall time of the whole job list on a fresh batch, and (if `per_job`) each job's wall time,
+/// run one at a time on this thread.
+fn run(sc: &Scenario, jobs: &[Vec<Job>], threads: usize, per_job: bool) -> (f64, Vec<Vec<f64>>) {
+    let n = jobs[0].len();
+    let mut b = fresh(sc, n, threads);
+    let d = b.task(0).obs_len();
+    let (mut obs, mut rew, mut term) = (vec![0.0; n * d], vec![0.0; n], vec![false; n]);
+    let mut costs = vec![];
+    let t0 = Instant::now();
+    for row in jobs {
+        if per_job {
+            let mut c = Vec::with_capacity(n);
+            for (i, j) in row.iter().enumerate() {
+                let t = Instant::now();
+                b.run_into(&[i], std::slice::from_ref(j), &mut obs, &mut rew, &mut term)
+                    .unwrap();
+                c.push(t.elapsed().as_secs_f64());
+            }
+            costs.push(c);
+        } else {
+            let all: Vec<usize> = (0..n).collect();
+            b.run_into(&all, row, &mut obs, &mut rew, &mut term)
+                .unwrap();
+        }
+    }
+    (t0.elapsed().as_secs_f64(), costs)
+}
+
+/// Two threads each stepping its own env through the same jobs (env 0's), against one thread
+/// stepping both in turn.
+fn machine_scaling(sc: &Scenario, jobs: &[Vec<Job>]) -> f64 {
+    let col: Vec<Vec<Job>> = jobs.iter().map(|r| vec![r[0]]).collect();
+    let one = {
+        let t0 = Instant::now();
+        run(sc, &col, 1, false);
+        run(sc, &col, 1, false);
+        t0.elapsed().as_secs_f64()
+    };
+    let two = {
+        let t0 = Instant::now();
+        std::thread::scope(|s| {
+            for _ in 0..2 {
+                s.spawn(|| run(sc, &col, 1, false));
+            }
+        });
+        t0.elapsed().as_secs_f64()
+    };
+    one / two
+}
+
+fn main() {
+    let steps: usize = std::env::args()
+        .nth(1)
+        .map(|s| s.parse().expect("STEPS: a number"))
+        .unwrap_or(1000);
+    let sc = Scenario::load("peanut").unwrap();
+    println!("batch of PushTasks on 'peanut', random actions, ~{steps} env steps per N");
+    let mut machine = 0.0;
+    for n in [2usize, 4, 8, 16, 32] {
+        let rounds = (steps / n).max(20);
+        let js = jobs(&sc, n, rounds);
+        let (_, costs) = run(&sc, &js, 1, true);
+        let work: f64 = costs.iter().flatten().sum();
+        let bound: f64 = costs
+            .iter()
+            .map(|c| {
+                let sum: f64 = c.iter().sum();
+                let max = c.iter().cloned().fold(0.0, f64::max);
+                (sum / 2.0).max(max)
+            })
+            .sum();
+        let (w1, _) = run(&sc, &js, 1, false);
+        let (w2, _) = run(&sc, &js, 2, false);
+        let per_s = |w: f64| (rounds * n) as f64 / w;
+        println!(
+            "{n:3} envs: {:7.1} env steps/s on 1 thread, {:7.1} on 2 ({:.2}x); \
+             scheduling bound {:.2}x",
+            per_s(w1),
+            per_s(w2),
+            w1 / w2,
+            work / bound
+        );
+        if n == 2 {
+            machine = machine_scaling(&sc, &js);
+        }
+    }
+    println!("the machine's own 2-thread scaling (own env per thread, no barrier): {machine:.2}x");
+}
