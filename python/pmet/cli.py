@@ -67,7 +67,7 @@ def _tick_check() -> None:
     cases = [(name, u, tilt) for name in ("peanut", "kidney", "ellipse", "peanut-sticky-small")
              for u, tilt in ((0.1, 0.0), (0.3, 0.0), (0.45, 0.0), (0.6, 0.0), (0.8, 0.0), (0.2, 0.3), (0.7, -0.3))]
     default = pmet.load_scenario("peanut")["physics"]
-    configs = [(0.0005, 4), (0.001, 4), (0.002, 4), (0.002, 1), (0.004, 1)]
+    configs = [(0.0005, 4), (0.001, 4), (0.002, 4), (0.002, 1), (0.0025, 1), (0.004, 1)]
     print(f"control tick and solver iterations: {len(cases)} pushes of 10 mm ({', '.join(dict.fromkeys(c[0] for c in cases))}) "
           f"against a 0.5 ms tick with 4 iterations (default: {default['control_dt'] * 1e3:g} ms, "
           f"{default['solver_iterations']} iteration(s)):")

@@ -184,9 +184,9 @@ class PMETPushEnv(gym.Env):
 
     ## Version History
 
-    - v0: initial release. Before the first release the physics defaults changed once (2 ms
+    - v0: initial release. Before the first release the physics defaults changed twice (2 ms
       control tick and one rapier solver iteration instead of 1 ms and four, contact threshold
-      2.5 m/s²), the localization's fit took its point-to-line form, the contour follower
+      2.5 m/s²; then a 2.5 ms tick), the localization's fit took its point-to-line form, the contour follower
       stopped turning the wrong way when it lost the surface (1.5 % of `peanut` acquisitions, and
       1–5 % on the other tables, had given a model off the outline), and a push that simulated nothing stopped being
       followed by a localization: seeded runs made before that give other numbers.
