@@ -153,7 +153,7 @@ def test_batched_infos_equal_gymnasiums_add_info_env_by_env():
     rng = np.random.default_rng(1)
     for _ in range(12):
         venv.step(rng.uniform(-1, 1, (5, 2)))
-    assert any("control_points" in t for ts in seen for t in ts)
+    assert any(t["control_points"] is not None for ts in seen for t in ts)
     for texts in seen:
         idx = [4, 0, 2, 1, 3][: len(texts)]
         infos = [pmet.envs.PMETPushEnv._info(t) for t in texts]

@@ -2,15 +2,18 @@
 //! forwards to `pmet-env`, errors are mapped to Python exceptions in [`to_py`] (the one place),
 //! and long calls run with the GIL released and behind a panic guard.
 
-use numpy::{PyArray1, PyArray2, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
+use numpy::{
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2,
+};
 use pmet_env::batch::Job;
 use pmet_env::geometry::{v2, V2};
 use pmet_env::perception::{PerceptionConfig, ShapeModel};
-use pmet_env::task::{Action, PushTask, ResetOptions, TaskSettings};
+use pmet_env::task::{Action, PushTask, ResetOptions, TaskInfo, TaskSettings};
 use pmet_env::{PmetError as CoreError, Pose, PushRequest, Scenario, Sim as CoreSim};
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 create_exception!(
@@ -86,6 +89,63 @@ fn scenario_from(name: &str, text: Option<&str>) -> pmet_env::Result<Scenario> {
 
 fn json<T: serde::Serialize + ?Sized>(v: &T) -> String {
     serde_json::to_string(v).expect("serialisable")
+}
+
+/// What a step returns to Python: observation, reward, terminated, info.
+type StepOut<'py> = (Bound<'py, PyArray1<f64>>, f64, bool, Bound<'py, PyDict>);
+
+/// A step's or reset's info as a Python dict, built here instead of parsed from JSON (which,
+/// with the interpreter's caches cold after a step, cost about 30 µs a step): the fields of
+/// `TaskInfo` in its order, poses as float64 arrays `[x, y, θ]`, `reward_terms` as a dict,
+/// the point lists as (n, 2) float64 arrays or None; `push` a dict as in the JSON form (its
+/// `status` the snake-case name). `pmet.envs.PMETPushEnv._info` finishes it.
+fn info_dict<'py>(py: Python<'py>, i: &TaskInfo) -> PyResult<Bound<'py, PyDict>> {
+    let pose = |p: &Pose| PyArray1::from_slice(py, &[p.x, p.y, p.theta]);
+    let points = |v: &Option<Vec<[f64; 2]>>| -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        v.as_ref()
+            .map(|v| {
+                let flat: Vec<f64> = v.iter().flatten().copied().collect();
+                PyArray1::from_vec(py, flat).reshape([v.len(), 2])
+            })
+            .transpose()
+    };
+    let d = PyDict::new(py);
+    d.set_item("is_success", i.is_success)?;
+    d.set_item("failure", i.failure.as_deref())?;
+    d.set_item("pushes", i.pushes)?;
+    d.set_item("true_max_error", i.true_max_error)?;
+    d.set_item("estimate_error", i.estimate_error)?;
+    d.set_item("estimated_rms_error", i.estimated_rms_error)?;
+    d.set_item("true_pose", pose(&i.true_pose))?;
+    d.set_item("estimated_pose", pose(&i.estimated_pose))?;
+    d.set_item("goal", pose(&i.goal))?;
+    d.set_item("robot_time", i.robot_time)?;
+    d.set_item("trial", i.trial)?;
+    d.set_item("iteration", i.iteration)?;
+    match &i.push {
+        Some(p) => {
+            let pd = PyDict::new(py);
+            pd.set_item("index", p.index)?;
+            pd.set_item("point", p.point.to_vec())?;
+            pd.set_item("direction", p.direction.to_vec())?;
+            pd.set_item("commanded_length", p.commanded_length)?;
+            pd.set_item("measured_length", p.measured_length)?;
+            pd.set_item("contact_found", p.contact_found)?;
+            let status = serde_json::to_value(p.status).expect("serialisable");
+            pd.set_item("status", status.as_str())?;
+            d.set_item("push", pd)?;
+        }
+        None => d.set_item("push", py.None())?,
+    }
+    let terms = PyDict::new(py);
+    for (k, v) in &i.reward_terms {
+        terms.set_item(k, v)?;
+    }
+    d.set_item("reward_terms", terms)?;
+    d.set_item("control_points", points(&i.control_points)?)?;
+    d.set_item("push_points", points(&i.push_points)?)?;
+    d.set_item("push_normals", points(&i.push_normals)?)?;
+    Ok(d)
 }
 
 /// The simulated PMET table of one scenario (low-level; see `pmet.Sim` for the Python API).
@@ -340,7 +400,7 @@ impl PyTask {
         self.inner.scenario().to_json()
     }
 
-    /// Reset; returns (observation float64 array, info JSON).
+    /// Reset; returns (observation float64 array, info dict).
     #[pyo3(signature = (seed=None, new_trial=false, goal=None, start_pose=None))]
     fn reset<'py>(
         &mut self,
@@ -349,36 +409,29 @@ impl PyTask {
         new_trial: bool,
         goal: Option<(f64, f64, f64)>,
         start_pose: Option<(f64, f64, f64)>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, String)> {
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyDict>)> {
         let opts = ResetOptions {
             new_trial,
             goal: pose3(goal),
             start_pose: pose3(start_pose),
         };
         let inner = &mut self.inner;
-        let (obs, info) = guarded(py, move || {
-            inner.reset(seed, &opts).map(|(o, i)| (o, json(&i)))
-        })?;
-        Ok((PyArray1::from_vec(py, obs), info))
+        let (obs, info) = guarded(py, move || inner.reset(seed, &opts))?;
+        Ok((PyArray1::from_vec(py, obs), info_dict(py, &info)?))
     }
 
-    /// One push from a continuous action; returns (obs, reward, terminated, info JSON).
+    /// One push from a continuous action; returns (obs, reward, terminated, info dict).
     fn step_continuous<'py>(
         &mut self,
         py: Python<'py>,
         a0: f64,
         a1: f64,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, String)> {
+    ) -> PyResult<StepOut<'py>> {
         self.step(py, Action::Continuous([a0, a1]))
     }
 
     /// One push from a discrete action.
-    fn step_discrete<'py>(
-        &mut self,
-        py: Python<'py>,
-        a0: i64,
-        a1: i64,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, String)> {
+    fn step_discrete<'py>(&mut self, py: Python<'py>, a0: i64, a1: i64) -> PyResult<StepOut<'py>> {
         self.step(py, Action::Discrete([a0, a1]))
     }
 
@@ -483,16 +536,10 @@ impl PyTask {
 }
 
 impl PyTask {
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        a: Action,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, bool, String)> {
+    fn step<'py>(&mut self, py: Python<'py>, a: Action) -> PyResult<StepOut<'py>> {
         let inner = &mut self.inner;
-        let (o, r, t, i) = guarded(py, move || {
-            inner.step(&a).map(|(o, r, t, i)| (o, r, t, json(&i)))
-        })?;
-        Ok((PyArray1::from_vec(py, o), r, t, i))
+        let (o, r, t, i) = guarded(py, move || inner.step(&a))?;
+        Ok((PyArray1::from_vec(py, o), r, t, info_dict(py, &i)?))
     }
 }
 
@@ -525,25 +572,25 @@ impl PyBatch {
     }
 
     /// Reset the envs `indices` (seeds may be None), writing their observation rows into
-    /// `obs` (N, d) float32 in place; returns their infos as JSON.
+    /// `obs` (N, d) float32 in place; returns their info dicts.
     fn reset_into<'py>(
         &mut self,
         py: Python<'py>,
         indices: Vec<usize>,
         seeds: Vec<Option<u64>>,
         mut obs: PyReadwriteArray2<'py, f32>,
-    ) -> PyResult<Vec<String>> {
+    ) -> PyResult<Vec<Bound<'py, PyDict>>> {
         let opts = vec![ResetOptions::default(); indices.len()];
         let obs = contiguous(obs.as_slice_mut(), "obs")?;
         let inner = &mut self.inner;
         let infos = guarded(py, move || inner.reset_into(&indices, &seeds, &opts, obs))?;
-        Ok(infos.iter().map(json).collect())
+        infos.iter().map(|i| info_dict(py, i)).collect()
     }
 
     /// Step the envs `indices` with actions (k, 2) (continuous, or the integer bins of the
     /// discrete mode as floats, already checked to be integral) and, in the same parallel pass,
     /// reset the envs `reset_indices` (the next-step autoreset), writing observations, rewards
-    /// and terminated flags into the (N, ...) buffers in place; returns the infos as JSON, the
+    /// and terminated flags into the (N, ...) buffers in place; returns the info dicts, the
     /// stepped envs' first.
     #[allow(clippy::too_many_arguments)] // mirrors the Python call
     fn step_into<'py>(
@@ -555,7 +602,7 @@ impl PyBatch {
         mut obs: PyReadwriteArray2<'py, f32>,
         mut reward: PyReadwriteArray1<'py, f64>,
         mut terminated: PyReadwriteArray1<'py, bool>,
-    ) -> PyResult<Vec<String>> {
+    ) -> PyResult<Vec<Bound<'py, PyDict>>> {
         let a = actions.as_array();
         let discrete =
             self.inner.task(0).settings().action_mode == pmet_env::task::ActionMode::Discrete;
@@ -582,7 +629,7 @@ impl PyBatch {
         let infos = guarded(py, move || {
             inner.run_into(&indices, &jobs, obs, reward, terminated)
         })?;
-        Ok(infos.iter().map(json).collect())
+        infos.iter().map(|i| info_dict(py, i)).collect()
     }
 
     /// Where the wall time of every env went (JSON of `Timings`, summed over the envs).

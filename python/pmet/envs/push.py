@@ -243,11 +243,14 @@ class PMETPushEnv(gym.Env):
         return {"observation": o32, "achieved_goal": achieved, "desired_goal": desired}
 
     @staticmethod
-    def _info(text) -> Dict[str, Any]:
-        info = json.loads(text) if isinstance(text, str) else dict(text)
+    def _info(raw) -> Dict[str, Any]:
+        """The info from the core's dict (poses already arrays) or from the server's JSON (text
+        or parsed: poses as {x, y, theta}, reward terms as pairs)."""
+        info = json.loads(raw) if isinstance(raw, str) else dict(raw)
         for k in ("true_pose", "estimated_pose", "goal"):
             p = info[k]
-            info[k] = np.array([p["x"], p["y"], p["theta"]])
+            if isinstance(p, dict):
+                info[k] = np.array([p["x"], p["y"], p["theta"]])
         info["reward_terms"] = dict(info["reward_terms"])
         parts = [info.pop(k, None) for k in ("control_points", "push_points", "push_normals")]
         if parts[0] is not None:

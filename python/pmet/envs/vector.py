@@ -78,7 +78,7 @@ class PMETPushVectorEnv(VectorEnv):
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._started = np.zeros(self.num_envs, dtype=bool)
 
-    def _infos(self, texts: List[str], idx: Sequence[int], base: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+    def _infos(self, texts: List[Dict[str, Any]], idx: Sequence[int], base: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
         infos: Dict[str, Any] = {} if base is None else base
         return self._merge_infos(infos, [PMETPushEnv._info(t) for t in texts], [int(i) for i in idx])
 
