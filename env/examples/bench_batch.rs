@@ -3,7 +3,8 @@
 //!
 //! Random actions on `peanut`, envs seeded 0..N, next-step autoreset after a goal or 50 steps
 //! (as `PMETPushVectorEnv`). For each N it prints:
-//! - the measured throughput of the batch on 1 and 2 threads (the same jobs on both);
+//! - the measured throughput of the batch on 1 and 2 threads (the same jobs on both, run in
+//!   alternating chunks);
 //! - from each job's wall time on one thread, the two-thread *scheduling bound*: the work over
 //!   twice the sum, over batch steps, of max(half the step's work, its longest job). No
 //!   schedule can beat it; its ratio is what the batch barrier leaves of a perfect 2×.
@@ -72,53 +73,83 @@ fn fresh(sc: &Scenario, n: usize, threads: usize) -> BatchTask {
     b
 }
 
-/// Wall time of the whole job list on a fresh batch, and (if `per_job`) each job's wall time,
-/// run one at a time on this thread.
-fn run(sc: &Scenario, jobs: &[Vec<Job>], threads: usize, per_job: bool) -> (f64, Vec<Vec<f64>>) {
+/// Each job's wall time, the jobs run one at a time on this thread on a fresh batch.
+fn job_costs(sc: &Scenario, jobs: &[Vec<Job>]) -> Vec<Vec<f64>> {
+    let n = jobs[0].len();
+    let mut b = fresh(sc, n, 1);
+    let d = b.task(0).obs_len();
+    let (mut obs, mut rew, mut term) = (vec![0.0; n * d], vec![0.0; n], vec![false; n]);
+    jobs.iter()
+        .map(|row| {
+            row.iter()
+                .enumerate()
+                .map(|(i, j)| {
+                    let t = Instant::now();
+                    b.run_into(&[i], std::slice::from_ref(j), &mut obs, &mut rew, &mut term)
+                        .unwrap();
+                    t.elapsed().as_secs_f64()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Wall time of the job list on a fresh batch of 1 thread and on one of 2, the two run in
+/// alternating chunks of a tenth of the rows (so that the shared machine's load changes fall
+/// on both alike).
+fn one_and_two_threads(sc: &Scenario, jobs: &[Vec<Job>]) -> (f64, f64) {
+    let n = jobs[0].len();
+    let mut batches = [fresh(sc, n, 1), fresh(sc, n, 2)];
+    let d = batches[0].task(0).obs_len();
+    let (mut obs, mut rew, mut term) = (vec![0.0; n * d], vec![0.0; n], vec![false; n]);
+    let all: Vec<usize> = (0..n).collect();
+    let mut walls = [0.0; 2];
+    for chunk in jobs.chunks(jobs.len().div_ceil(10)) {
+        for (b, w) in batches.iter_mut().zip(walls.iter_mut()) {
+            let t0 = Instant::now();
+            for row in chunk {
+                b.run_into(&all, row, &mut obs, &mut rew, &mut term)
+                    .unwrap();
+            }
+            *w += t0.elapsed().as_secs_f64();
+        }
+    }
+    (walls[0], walls[1])
+}
+
+/// Wall time of the whole job list on a fresh batch.
+fn run(sc: &Scenario, jobs: &[Vec<Job>], threads: usize) -> f64 {
     let n = jobs[0].len();
     let mut b = fresh(sc, n, threads);
     let d = b.task(0).obs_len();
     let (mut obs, mut rew, mut term) = (vec![0.0; n * d], vec![0.0; n], vec![false; n]);
-    let mut costs = vec![];
+    let all: Vec<usize> = (0..n).collect();
     let t0 = Instant::now();
     for row in jobs {
-        if per_job {
-            let mut c = Vec::with_capacity(n);
-            for (i, j) in row.iter().enumerate() {
-                let t = Instant::now();
-                b.run_into(&[i], std::slice::from_ref(j), &mut obs, &mut rew, &mut term)
-                    .unwrap();
-                c.push(t.elapsed().as_secs_f64());
-            }
-            costs.push(c);
-        } else {
-            let all: Vec<usize> = (0..n).collect();
-            b.run_into(&all, row, &mut obs, &mut rew, &mut term)
-                .unwrap();
-        }
+        b.run_into(&all, row, &mut obs, &mut rew, &mut term)
+            .unwrap();
     }
-    (t0.elapsed().as_secs_f64(), costs)
+    t0.elapsed().as_secs_f64()
 }
 
 /// Two threads each stepping its own env through the same jobs (env 0's), against one thread
-/// stepping both in turn.
+/// stepping two such envs in turn; the two sides alternate, five rounds each.
 fn machine_scaling(sc: &Scenario, jobs: &[Vec<Job>]) -> f64 {
     let col: Vec<Vec<Job>> = jobs.iter().map(|r| vec![r[0]]).collect();
-    let one = {
+    let (mut one, mut two) = (0.0, 0.0);
+    for _ in 0..5 {
         let t0 = Instant::now();
-        run(sc, &col, 1, false);
-        run(sc, &col, 1, false);
-        t0.elapsed().as_secs_f64()
-    };
-    let two = {
+        run(sc, &col, 1);
+        run(sc, &col, 1);
+        one += t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         std::thread::scope(|s| {
             for _ in 0..2 {
-                s.spawn(|| run(sc, &col, 1, false));
+                s.spawn(|| run(sc, &col, 1));
             }
         });
-        t0.elapsed().as_secs_f64()
-    };
+        two += t0.elapsed().as_secs_f64();
+    }
     one / two
 }
 
@@ -133,7 +164,7 @@ fn main() {
     for n in [2usize, 4, 8, 16, 32] {
         let rounds = (steps / n).max(20);
         let js = jobs(&sc, n, rounds);
-        let (_, costs) = run(&sc, &js, 1, true);
+        let costs = job_costs(&sc, &js);
         let work: f64 = costs.iter().flatten().sum();
         let bound: f64 = costs
             .iter()
@@ -143,8 +174,7 @@ fn main() {
                 (sum / 2.0).max(max)
             })
             .sum();
-        let (w1, _) = run(&sc, &js, 1, false);
-        let (w2, _) = run(&sc, &js, 2, false);
+        let (w1, w2) = one_and_two_threads(&sc, &js);
         let per_s = |w: f64| (rounds * n) as f64 / w;
         println!(
             "{n:3} envs: {:7.1} env steps/s on 1 thread, {:7.1} on 2 ({:.2}x); \

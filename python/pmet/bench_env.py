@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import os
 import time
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, Iterator, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -25,9 +25,34 @@ def rss_bytes() -> int:
     return 0
 
 
-def single_env(scenario: str, steps: int, seed: int) -> Dict[str, Any]:
-    """A Python loop over one env with random actions; the time split comes from the Rust
-    counters, and Python is the rest of the wall time."""
+CHUNKS = 10
+"""Each comparison runs its sides in turn, a tenth of the work at a time, so that the shared
+machine's load, which moves rates by up to 2x within minutes, falls on both sides alike."""
+
+
+def alternate(jobs: Dict[str, Iterator[bool]]) -> Dict[str, float]:
+    """Advance each generator in turn, one chunk at a time, until all are done; returns the wall
+    time each spent. A generator yields once when set up, then True after each chunk of its
+    work and False when the work is done; its set-up and what follows the False (collecting
+    figures, closing) are not timed."""
+    for g in jobs.values():
+        next(g)
+    walls = dict.fromkeys(jobs, 0.0)
+    live = dict(jobs)
+    while live:
+        for name, g in list(live.items()):
+            t0 = time.perf_counter()
+            more = next(g)
+            walls[name] += time.perf_counter() - t0
+            if not more:
+                next(g, None)
+                del live[name]
+    return walls
+
+
+def single_env(scenario: str, steps: int, seed: int, out: Dict[str, Any]) -> Iterator[bool]:
+    """A Python loop over one env with random actions, in chunks; the time split comes from the
+    Rust counters, and Python is the rest of the wall time. Fills ``out`` when done."""
     env = gym.make("PMETPush-v0", scenario=scenario)
     env.action_space.seed(seed)
     _, info = env.reset(seed=seed)
@@ -35,8 +60,8 @@ def single_env(scenario: str, steps: int, seed: int) -> Dict[str, Any]:
     core.clear_timings()
     robot, prev, trial = 0.0, info["robot_time"], info["trial"]
     idle = 0
-    t0 = time.perf_counter()
-    for _ in range(steps):
+    yield
+    for k in range(steps):
         _, _, term, trunc, info = env.step(env.action_space.sample())
         idle += info["push"]["status"] not in ("ok", "stalled")
         if term or trunc:
@@ -47,86 +72,100 @@ def single_env(scenario: str, steps: int, seed: int) -> Dict[str, Any]:
         else:
             robot += info["robot_time"] - prev
         prev, trial = info["robot_time"], info["trial"]
-    wall = time.perf_counter() - t0
+        if (k + 1) % max(steps // CHUNKS, 1) == 0:
+            yield True
+    yield False
     t = core.timings()
     dt = pmet.load_scenario(scenario)["physics"]["control_dt"]
     rapier_s = core._task.bench_rapier(20000, 0.02)
     env.close()
-    return {"steps": steps, "wall": wall, "timings": t, "robot_s": robot, "physics_s": t["ticks"] * dt, "idle": idle,
-            "rapier_bare_steps_per_s": 20000 / rapier_s, "dt": dt}
+    out.update({"steps": steps, "timings": t, "robot_s": robot, "physics_s": t["ticks"] * dt, "idle": idle,
+                "rapier_bare_steps_per_s": 20000 / rapier_s, "dt": dt})
 
 
-def vector_env(scenario: str, num: int, threads: int, steps: int, seed: int) -> Tuple[float, float]:
-    """Steps/s of a vector env with random actions, and the control ticks simulated per step
-    (the work: a push that misses or cannot be reached simulates none)."""
-    venv = PMETPushVectorEnv(num_envs=num, num_threads=threads, scenario=scenario)
-    venv.reset(seed=seed)
-    venv.clear_timings()
-    rng = np.random.default_rng(seed)
+def vector_env(scenario: str, num: int, steps: int, seed: int) -> Tuple[float, float, float]:
+    """Steps/s of a vector env with random actions on 1 and on 2 threads (the same seeds and
+    actions, run in alternating chunks), and the control ticks simulated per step (the work: a
+    push that misses or cannot be reached simulates none)."""
     rounds = max(steps // num, 4)
-    t0 = time.perf_counter()
-    for _ in range(rounds):
-        venv.step(rng.uniform(-1, 1, (num, 2)).astype(np.float32))
-    rate = rounds * num / (time.perf_counter() - t0)
-    ticks = venv.timings()["ticks"] / (rounds * num)
-    venv.close()
-    return rate, ticks
+    ticks = [0.0]
+
+    def run(threads: int) -> Iterator[bool]:
+        venv = PMETPushVectorEnv(num_envs=num, num_threads=threads, scenario=scenario)
+        venv.reset(seed=seed)
+        venv.clear_timings()
+        rng = np.random.default_rng(seed)
+        yield
+        for k in range(rounds):
+            venv.step(rng.uniform(-1, 1, (num, 2)).astype(np.float32))
+            if (k + 1) % max(rounds // CHUNKS, 1) == 0:
+                yield True
+        yield False
+        ticks[0] = venv.timings()["ticks"] / (rounds * num)
+        venv.close()
+
+    w = alternate({"1": run(1), "2": run(2)})
+    return rounds * num / w["1"], rounds * num / w["2"], ticks[0]
 
 
 def two_independent_envs(scenario: str, steps: int, seed: int) -> float:
     """Throughput of 2 Python threads each stepping its own env (the GIL is released in the
-    step) over 1 thread stepping both: the machine's own 2-core scaling on this workload, with
-    no batch barrier. The two envs have the same seed and actions, so the two threads have the
-    same work (envs with different seeds differ several-fold in it: a random push that cannot
-    be reached simulates nothing)."""
+    step) over 1 thread stepping two such envs in turn: the machine's own 2-core scaling on this
+    workload, with no batch barrier. All four envs have the same seed and actions, so every
+    thread has the same work (envs with different seeds differ several-fold in it: a random
+    push that cannot be reached simulates nothing); the two sides run in alternating chunks."""
     import threading
 
-    def run(envs, out, k):
-        n = 0
-        for e in envs:
-            rng = np.random.default_rng(seed)
-            for _ in range(steps // 2):
-                _, _, term, trunc, _ = e.step(rng.uniform(-1, 1, 2).astype(np.float32))
-                n += 1
-                if term or trunc:
-                    e.reset()
-        out[k] = n
+    per_chunk = max(steps // 2 // CHUNKS, 1)
 
-    rates = []
-    for threads in (1, 2):
-        envs = [gym.make("PMETPush-v0", scenario=scenario) for _ in range(2)]
-        for e in envs:
-            e.reset(seed=seed)
-        out = [0, 0]
-        groups = [envs] if threads == 1 else [[envs[0]], [envs[1]]]
-        ts = [threading.Thread(target=run, args=(g, out, k)) for k, g in enumerate(groups)]
-        t0 = time.perf_counter()
-        for t in ts:
-            t.start()
-        for t in ts:
-            t.join()
-        rates.append(sum(out) / (time.perf_counter() - t0))
-    return rates[1] / rates[0]
+    def make():
+        e = gym.make("PMETPush-v0", scenario=scenario)
+        e.reset(seed=seed)
+        return [e, np.random.default_rng(seed)]
+
+    def advance(state):
+        e, rng = state
+        for _ in range(per_chunk):
+            _, _, term, trunc, _ = e.step(rng.uniform(-1, 1, 2).astype(np.float32))
+            if term or trunc:
+                e.reset()
+
+    def side(threads: int) -> Iterator[bool]:
+        envs = [make(), make()]
+        yield
+        for _ in range(CHUNKS):
+            if threads == 1:
+                for st in envs:
+                    advance(st)
+            else:
+                ts = [threading.Thread(target=advance, args=(st,)) for st in envs]
+                for t in ts:
+                    t.start()
+                for t in ts:
+                    t.join()
+            yield True
+        yield False
+
+    w = alternate({"1": side(1), "2": side(2)})
+    return w["1"] / w["2"]
 
 
-def gym_pusht(steps: int, seed: int) -> Optional[Dict[str, float]]:
-    """gym-pusht's PushT-v0 with random actions, if installed: steps/s and the simulated
-    seconds per wall second (10 Hz control: 0.1 s per step)."""
-    try:
-        import gym_pusht  # noqa: F401
-    except ImportError:
-        return None
+def gym_pusht(steps: int, seed: int, out: Dict[str, float]) -> Iterator[bool]:
+    """gym-pusht's PushT-v0 with random actions, in chunks (run only if installed): fills
+    ``out`` with its steps (10 Hz control: 0.1 simulated s per step)."""
     env = gym.make("gym_pusht/PushT-v0", obs_type="state")
     env.reset(seed=seed)
     env.action_space.seed(seed)
-    t0 = time.perf_counter()
-    for _ in range(steps):
+    yield
+    for k in range(steps):
         _, _, term, trunc, _ = env.step(env.action_space.sample())
         if term or trunc:
             env.reset()
-    rate = steps / (time.perf_counter() - t0)
+        if (k + 1) % max(steps // CHUNKS, 1) == 0:
+            yield True
+    yield False
     env.close()
-    return {"steps_per_s": rate, "sim_s_per_s": rate * 0.1}
+    out["steps"] = steps
 
 
 def memory(scenario: str, num: int, growth_steps: int, seed: int) -> Dict[str, Any]:
@@ -154,7 +193,20 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
     print(f"PMETPush-v0 throughput, random actions on '{scenario}', {os.cpu_count()} cores "
           f"(one run; every figure below comes from it)")
     m = memory(scenario, 32, 0, seed)  # first, before other runs leave freed memory behind
-    s = single_env(scenario, steps, seed)
+    try:
+        import gym_pusht  # noqa: F401
+
+        has_pusht = True
+    except ImportError:
+        has_pusht = False
+    # the single env and gym-pusht in alternating chunks: their ratio is the target's
+    s: Dict[str, Any] = {}
+    p: Dict[str, float] = {}
+    jobs = {"pmet": single_env(scenario, steps, seed, s)}
+    if has_pusht:
+        jobs["pusht"] = gym_pusht(3 * steps, seed, p)
+    walls = alternate(jobs)
+    s["wall"] = walls["pmet"]
     t, wall = s["timings"], s["wall"]
     rust = sum(t[k] for k in ("rapier", "friction_and_tick", "push_other", "sensing", "fit", "task"))
     physics = t["rapier"] + t["friction_and_tick"]
@@ -178,22 +230,21 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
           f"contact, no friction model) {s['rapier_bare_steps_per_s']:,.0f} steps/s, i.e. at most "
           f"{s['rapier_bare_steps_per_s'] * s['dt']:.0f} simulated s per wall s at dt = {s['dt'] * 1e3:g} ms; "
           f"whole ticks run at {t['ticks'] / physics:,.0f} ticks/s")
-    for num in (2, 4, 8, 16):
+    for num in (2, 4, 8, 16, 32):
         # the same seeds and actions on 1 and 2 threads: the same work
-        (r1, ticks), (r2, _) = (vector_env(scenario, num, threads, max(2 * steps, 50 * num), seed)
-                                for threads in (1, 2))
+        r1, r2, ticks = vector_env(scenario, num, max(2 * steps, 50 * num), seed)
         print(f"vector env, {num} envs: {r1:6.1f} steps/s on 1 thread, {r2:6.1f} on 2 "
               f"({r2 / r1:.2f}×); {ticks:.0f} control ticks per step")
     ceiling = two_independent_envs(scenario, 2 * steps, seed)
     print(f"  the machine's own scaling on this workload (2 threads, each its own env, no batch barrier): "
           f"{ceiling:.2f}×")
-    p = gym_pusht(3000, seed)
-    if p is None:
+    if not has_pusht:
         print("gym-pusht: not installed (pip install gym-pusht to compare in the same run)")
     else:
-        ours = s["physics_s"] / wall
-        print(f"gym-pusht PushT-v0 (state obs): {p['steps_per_s']:.0f} steps/s = {p['sim_s_per_s']:.1f} simulated s "
-              f"per wall s; PMETPush-v0 {ours:.2f} ({ours / p['sim_s_per_s']:.2f}×)")
+        ours, theirs = s["physics_s"] / wall, p["steps"] * 0.1 / walls["pusht"]
+        print(f"gym-pusht PushT-v0 (state obs, run in alternating chunks with the single env above): "
+              f"{p['steps'] / walls['pusht']:.0f} steps/s = {theirs:.1f} simulated s per wall s; "
+              f"PMETPush-v0 {ours:.2f} ({ours / theirs:.2f}×)")
     print(f"memory: {m['per_env'] / 2**20:.2f} MiB RSS per env (32-env vector env after reset)")
     if growth_steps:
         m = memory(scenario, 32, growth_steps, seed)
