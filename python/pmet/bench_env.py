@@ -150,7 +150,7 @@ def two_independent_envs(scenario: str, steps: int, seed: int) -> float:
     return w["1"] / w["2"]
 
 
-def gym_pusht(steps: int, seed: int, out: Dict[str, float]) -> Iterator[bool]:
+def pusht_chunks(steps: int, seed: int, out: Dict[str, float]) -> Iterator[bool]:
     """gym-pusht's PushT-v0 with random actions, in chunks (run only if installed): fills
     ``out`` with its steps (10 Hz control: 0.1 simulated s per step)."""
     env = gym.make("gym_pusht/PushT-v0", obs_type="state")
@@ -204,7 +204,7 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
     p: Dict[str, float] = {}
     jobs = {"pmet": single_env(scenario, steps, seed, s)}
     if has_pusht:
-        jobs["pusht"] = gym_pusht(3 * steps, seed, p)
+        jobs["pusht"] = pusht_chunks(3 * steps, seed, p)
     walls = alternate(jobs)
     s["wall"] = walls["pmet"]
     t, wall = s["timings"], s["wall"]
