@@ -120,11 +120,13 @@ impl SupportFriction {
             self.rot = Some(rot);
         }
         if may_stick {
-            let us = self.implicit_step(&u0v, h);
-            let d = us - u0v;
-            let e_star = 0.5 * self.kinetic(&d) + h * self.dissipation(&us, 0.0);
-            if e0 <= e_star {
-                return FrictionAction::Stick;
+            // None: an iterate already beat e0, so the minimiser does too (see implicit_step)
+            if let Some(us) = self.implicit_step(&u0v, h, e0) {
+                let d = us - u0v;
+                let e_star = 0.5 * self.kinetic(&d) + h * self.dissipation(&us, 0.0);
+                if e0 <= e_star {
+                    return FrictionAction::Stick;
+                }
             }
         }
         let (fx, fy, tau) = self.wrench(u0);
@@ -167,8 +169,12 @@ impl SupportFriction {
         (total(fx), total(fy), total(tz))
     }
 
-    /// u* = argmin ½|u − u0|²_M + h Σ F_i sqrt(|v_i(u)|² + ε²) by damped Newton.
-    fn implicit_step(&self, u0: &Vector3<f64>, h: f64) -> Vector3<f64> {
+    /// u* = argmin ½|u − u0|²_M + h Σ F_i sqrt(|v_i(u)|² + ε²) by damped Newton, or None as
+    /// soon as an iterate's objective falls below `stop`. The stick test needs only whether
+    /// e* = ½|u* − u0|²_M + h Σ F_i |v_i(u*)| reaches e0; the line search only accepts
+    /// descent, and the ε term makes the objective at least e* at u*, so an iterate below e0
+    /// means e* < e0 (the body slides) and the remaining iterations cannot change that.
+    fn implicit_step(&self, u0: &Vector3<f64>, h: f64, stop: f64) -> Option<Vector3<f64>> {
         let m = Matrix3::from_diagonal(&Vector3::new(self.mass, self.mass, self.inertia));
         let e2 = self.eps * self.eps;
         let obj = |u: &Vector3<f64>| {
@@ -177,6 +183,9 @@ impl SupportFriction {
         };
         let mut u = *u0 * 0.5;
         let mut fu = obj(&u);
+        if fu < stop {
+            return None;
+        }
         for _ in 0..40 {
             let mut g = m * (u - u0);
             let mut hm = m;
@@ -237,11 +246,14 @@ impl SupportFriction {
                 }
                 t *= 0.5;
             }
+            if fu < stop {
+                return None;
+            }
             if !improved || (step * t).abs().max() < 1e-12 {
                 break;
             }
         }
-        u
+        Some(u)
     }
 }
 
@@ -328,5 +340,49 @@ mod tests {
             f.step(1.0, 0.0, [4.1e-3, 0.0, 0.0], 1e-3),
             FrictionAction::Slide { .. }
         ));
+    }
+
+    #[test]
+    fn early_exit_of_the_stick_test_never_changes_the_decision() {
+        // Random bodies (uneven cells, turned) and momenta around the stick threshold: the
+        // decision with the early exit equals the one from the full Newton solve.
+        let mut s = crate::rng::Stream::new(21, crate::rng::Purpose::Task);
+        let (mut exits, mut sticks, mut n) = (0, 0, 0);
+        for _ in 0..300 {
+            let k = 5 + (s.uniform() * 40.0) as usize;
+            let rx: Vec<f64> = (0..k).map(|_| s.range(-0.04, 0.04)).collect();
+            let ry: Vec<f64> = (0..k).map(|_| s.range(-0.02, 0.02)).collect();
+            let fs: Vec<f64> = (0..k).map(|_| s.range(0.005, 0.05)).collect();
+            let mut f = SupportFriction::new(rx, ry, fs, 0.15, 1e-4, 1e-5);
+            let (th, h) = (s.range(-3.0, 3.0), 0.0025);
+            let (c, sn) = (th.cos(), th.sin());
+            let scale = s.range(0.2, 1.5) * h * f.sum_f / f.mass;
+            let u0 = [
+                s.range(-1.0, 1.0) * scale,
+                s.range(-1.0, 1.0) * scale,
+                s.range(-1.0, 1.0) * scale / 0.03,
+            ];
+            let got = f.step(c, sn, u0, h);
+            let u0v = Vector3::new(u0[0], u0[1], u0[2]);
+            let p_lin = f.mass * u0[0].hypot(u0[1]);
+            let p_ang = f.inertia * u0[2].abs();
+            if !(p_lin <= h * f.sum_f && p_ang <= h * f.sum_fr) {
+                continue;
+            }
+            n += 1;
+            let e0 = 0.5 * f.kinetic(&u0v);
+            let full = f.implicit_step(&u0v, h, f64::NEG_INFINITY).unwrap();
+            let d = full - u0v;
+            let e_star = 0.5 * f.kinetic(&d) + h * f.dissipation(&full, 0.0);
+            let want_stick = e0 <= e_star;
+            exits += f.implicit_step(&u0v, h, e0).is_none() as usize;
+            sticks += want_stick as usize;
+            assert_eq!(got == FrictionAction::Stick, want_stick, "u0 {u0:?}");
+        }
+        // both outcomes and the early exit were exercised
+        assert!(
+            n > 100 && sticks > 10 && n - sticks > 10 && exits > 10,
+            "{n} {sticks} {exits}"
+        );
     }
 }

@@ -138,6 +138,9 @@ impl World {
             SpringCoefficients::new(ph.contact_frequency as f32, ph.contact_damping_ratio as f32);
         ip.static_contact_softness = ip.contact_softness;
         ip.num_solver_iterations = ph.solver_iterations as usize;
+        // no CCD: there are no fixed colliders, and the finger moves at most 0.05 mm a step
+        // (bit-identical results, 0.8 % fewer instructions per push under callgrind)
+        ip.max_ccd_substeps = 0;
         // Speculative contacts within 0.2 mm, ten steps of travel at the push speed. rapier's
         // default (2 cm) makes the ball meet tens of 1 mm polyline segments per step; the
         // contact solver dominates the step cost (measured per 20 mm push on `peanut`: 2 cm →

@@ -153,6 +153,8 @@ def two_independent_envs(scenario: str, steps: int, seed: int) -> float:
 def pusht_chunks(steps: int, seed: int, out: Dict[str, float]) -> Iterator[bool]:
     """gym-pusht's PushT-v0 with random actions, in chunks (run only if installed): fills
     ``out`` with its steps (10 Hz control: 0.1 simulated s per step)."""
+    import gym_pusht  # noqa: F401  (registers PushT-v0)
+
     env = gym.make("gym_pusht/PushT-v0", obs_type="state")
     env.reset(seed=seed)
     env.action_space.seed(seed)
