@@ -72,9 +72,10 @@ def test_timings_account_for_the_rust_time():
     assert all(v >= 0 for v in parts) and t["rapier"] > 0 and t["fit"] > 0
     assert sum(parts) <= wall  # Rust time is part of the Python loop's wall time
     assert t["ticks"] > 0 and t["rapier_steps"] >= t["ticks"]
-    # the bare rapier scene steps, and does not disturb the env
+    # the bare rapier scene steps with its contact loaded throughout, and does not disturb the env
     before = core.get_state()
-    assert core._task.bench_rapier(100, 0.02) > 0
+    wall, loaded = core._task.bench_rapier(500, 0.02)
+    assert wall > 0 and loaded == 1.0
     a = env.step(np.array([0.3, 0.2], np.float32))[0]
     core.set_state(before)
     b = env.step(np.array([0.3, 0.2], np.float32))[0]

@@ -361,12 +361,15 @@ impl World {
         self.time
     }
 
-    /// Wall time of `n` bare rapier steps of this scene, s: the object and the fingertip
-    /// colliders, the tip driven into the object's lowest point along +y at `speed` (m/s, its
-    /// velocity set before every step, so the contact persists), with no friction model, servo
-    /// or sensing. The physical limit of a control tick. Runs on a clone; this world is
-    /// untouched.
-    pub fn bench_rapier(&self, n: u32, speed: f64) -> f64 {
+    /// Wall time of `n` bare rapier steps of this scene, s, and the share of them with a contact
+    /// impulse: the object and the fingertip colliders, the tip driven into the object's lowest
+    /// point along +y at `speed` (m/s, its velocity set before every step) and the object
+    /// pressed against it by a constant force Σ μᵢpᵢ through its centre of mass, free to move
+    /// only along y (so the loaded contact stays where it is: free, the object turns off the
+    /// tip and flies; without the force it drifts away and the steps are contact-free). No
+    /// friction model, servo or sensing: rapier's own cost for this contact. Runs on a clone;
+    /// this world is untouched.
+    pub fn bench_rapier(&self, n: u32, speed: f64) -> (f64, f64) {
         let mut pw = self.pw.clone();
         let outline = self.outline_world();
         let low = outline
@@ -375,12 +378,23 @@ impl World {
             .cloned()
             .fold(outline.pts[0], |b, p| if p.y < b.y { p } else { b });
         pw.bodies[self.tip].set_translation(rv(low - v2(0.0, self.tip_radius)), true);
+        let ob = &mut pw.bodies[self.obj];
+        ob.lock_rotations(true, true);
+        ob.set_enabled_translations(false, true, true);
+        let press = rv(v2(0.0, -self.base_forces.iter().sum::<f64>()));
+        let mut loaded = 0u32;
         let t = std::time::Instant::now();
         for _ in 0..n {
             pw.bodies[self.tip].set_linvel(rv(v2(0.0, speed)), true);
+            let ob = &mut pw.bodies[self.obj];
+            ob.reset_forces(true);
+            ob.add_force(press, true);
             pw.step();
+            if let Some(p) = pw.narrow_phase.contact_pair(self.obj_col, self.tip_col) {
+                loaded += (p.total_impulse().length() > 0.0) as u32;
+            }
         }
-        t.elapsed().as_secs_f64()
+        (t.elapsed().as_secs_f64(), loaded as f64 / n.max(1) as f64)
     }
 
     /// rapier steps taken so far.

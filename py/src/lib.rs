@@ -499,9 +499,10 @@ impl PyTask {
         self.inner.clear_timings()
     }
 
-    /// Wall time of `n` bare rapier steps of the current scene (finger driven into the object
-    /// at `speed` m/s, no friction model), s; needs a reset first.
-    fn bench_rapier(&self, py: Python<'_>, n: u32, speed: f64) -> PyResult<f64> {
+    /// Wall time of `n` bare rapier steps of the current scene, s, and the share of them with a
+    /// loaded contact (finger driven into the object at `speed` m/s, the object pressed back,
+    /// no friction model: `World::bench_rapier`); needs a reset first.
+    fn bench_rapier(&self, py: Python<'_>, n: u32, speed: f64) -> PyResult<(f64, f64)> {
         let inner = &self.inner;
         guarded(py, move || {
             inner

@@ -50,11 +50,19 @@ def alternate(jobs: Dict[str, Iterator[bool]]) -> Dict[str, float]:
     return walls
 
 
+def random_actions(space: gym.spaces.Box, steps: int, seed: int) -> np.ndarray:
+    """``steps`` uniform random actions in a Box space, drawn beforehand with numpy: both envs'
+    loops then time the env and the Python loop, not gymnasium's ``Box.sample`` (about 37 us a
+    call here, 4 % of a PMETPush-v0 step and more of gym-pusht's)."""
+    rng = np.random.default_rng(seed)
+    return rng.uniform(space.low, space.high, (steps, *space.shape)).astype(space.dtype)
+
+
 def single_env(scenario: str, steps: int, seed: int, out: Dict[str, Any]) -> Iterator[bool]:
     """A Python loop over one env with random actions, in chunks; the time split comes from the
     Rust counters, and Python is the rest of the wall time. Fills ``out`` when done."""
     env = gym.make("PMETPush-v0", scenario=scenario)
-    env.action_space.seed(seed)
+    actions = random_actions(env.action_space, steps, seed)
     _, info = env.reset(seed=seed)
     core = env.unwrapped
     core.clear_timings()
@@ -62,7 +70,7 @@ def single_env(scenario: str, steps: int, seed: int, out: Dict[str, Any]) -> Ite
     idle = 0
     yield
     for k in range(steps):
-        _, _, term, trunc, info = env.step(env.action_space.sample())
+        _, _, term, trunc, info = env.step(actions[k])
         idle += info["push"]["status"] not in ("ok", "stalled")
         if term or trunc:
             robot += info["robot_time"] - prev
@@ -77,10 +85,10 @@ def single_env(scenario: str, steps: int, seed: int, out: Dict[str, Any]) -> Ite
     yield False
     t = core.timings()
     dt = pmet.load_scenario(scenario)["physics"]["control_dt"]
-    rapier_s = core._task.bench_rapier(20000, 0.02)
+    rapier_s, loaded = core._task.bench_rapier(20000, 0.02)
     env.close()
     out.update({"steps": steps, "timings": t, "robot_s": robot, "physics_s": t["ticks"] * dt, "idle": idle,
-                "rapier_bare_steps_per_s": 20000 / rapier_s, "dt": dt})
+                "rapier_bare_steps_per_s": 20000 / rapier_s, "rapier_bare_loaded": loaded, "dt": dt})
 
 
 def vector_env(scenario: str, num: int, steps: int, seed: int) -> Tuple[float, float, float]:
@@ -157,10 +165,10 @@ def pusht_chunks(steps: int, seed: int, out: Dict[str, float]) -> Iterator[bool]
 
     env = gym.make("gym_pusht/PushT-v0", obs_type="state")
     env.reset(seed=seed)
-    env.action_space.seed(seed)
+    actions = random_actions(env.action_space, steps, seed)
     yield
     for k in range(steps):
-        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        _, _, term, trunc, _ = env.step(actions[k])
         if term or trunc:
             env.reset()
         if (k + 1) % max(steps // CHUNKS, 1) == 0:
@@ -228,8 +236,9 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
     print(f"    {'physics (rapier + friction model + ticks)':42} {physics / steps * 1e3:7.2f} ms/step  "
           f"{physics / wall:6.1%}")
     in_env = t["rapier_steps"] / t["rapier"] if t["rapier"] else float("nan")
-    print(f"  rapier2d: {in_env:,.0f} steps/s inside the env; the bare scene (object + fingertip in "
-          f"contact, no friction model) {s['rapier_bare_steps_per_s']:,.0f} steps/s, i.e. at most "
+    print(f"  rapier2d: {in_env:,.0f} steps/s inside the env; the bare scene (object + fingertip, the contact "
+          f"loaded on {s['rapier_bare_loaded']:.0%} of its steps, no friction model) "
+          f"{s['rapier_bare_steps_per_s']:,.0f} steps/s, i.e. at most "
           f"{s['rapier_bare_steps_per_s'] * s['dt']:.0f} simulated s per wall s at dt = {s['dt'] * 1e3:g} ms; "
           f"whole ticks run at {t['ticks'] / physics:,.0f} ticks/s")
     for num in (2, 4, 8, 16, 32):
