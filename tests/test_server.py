@@ -137,7 +137,9 @@ def test_remote_env_equals_local_env_bitwise(server, kwargs):
     for k in range(40):
         np.testing.assert_array_equal(*(np.concatenate([np.ravel(v) for v in (x.values() if isinstance(x, dict) else [x])])
                                         for x in (lo, ro)))
-        assert ilo.keys() == iro.keys()
+        assert list(ilo) == list(iro)  # same keys in the same order
+        if "push" in ilo:
+            assert list(ilo["push"]) == list(iro["push"])
         for key in ilo:
             if key == "model":
                 np.testing.assert_array_equal(ilo[key].push_points, iro[key].push_points)

@@ -105,3 +105,26 @@ def test_seeded_runs_are_bit_identical_across_processes():
     here = {}
     exec(compile(_SCRIPT.replace("print(json.dumps(out))", "here['out'] = out"), "<s>", "exec"), {"here": here})
     assert json.loads(runs[0]) == here["out"]
+
+
+@pytest.mark.parametrize("name", ["disc", "peanut"])
+def test_contact_threshold_separates_approach_from_impact(name):
+    """At the default tick the accelerometer's contact threshold lies between the largest
+    reading of the approach before any contact impulse and the smallest impact peak (the
+    largest reading of the first three ticks with an impulse): the approach detects contact
+    from the dynamics, for pushes at up to ±0.3 rad from the normal."""
+    threshold = pmet.load_scenario(name)["push"]["contact_accel"]
+    sim = pmet.Sim(name, seed=0)
+    before, peaks = [], []
+    for k in range(14):
+        sim.set_object_pose((0.0, 0.0, 0.0))
+        p, n = sim.surface_point(k / 14)
+        tilt = (k % 7 - 3) * 0.1
+        c, s = np.cos(tilt), np.sin(tilt)
+        r = sim.push(p, (c * n[0] - s * n[1], s * n[0] + c * n[1]), 0.005, trace=True)
+        assert r.status == "ok"
+        a = np.hypot(*np.asarray(r.trace["accel"]).T)
+        first = np.flatnonzero(np.hypot(*np.asarray(r.trace["contact_force"]).T) > 0)[0]
+        before.append(a[:first].max() if first else 0.0)
+        peaks.append(a[first:first + 3].max())
+    assert max(before) < threshold < min(peaks), (max(before), min(peaks))

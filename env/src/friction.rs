@@ -170,10 +170,12 @@ impl SupportFriction {
     }
 
     /// u* = argmin ½|u − u0|²_M + h Σ F_i sqrt(|v_i(u)|² + ε²) by damped Newton, or None as
-    /// soon as an iterate's objective falls below `stop`. The stick test needs only whether
-    /// e* = ½|u* − u0|²_M + h Σ F_i |v_i(u*)| reaches e0; the line search only accepts
-    /// descent, and the ε term makes the objective at least e* at u*, so an iterate below e0
-    /// means e* < e0 (the body slides) and the remaining iterations cannot change that.
+    /// soon as an iterate's objective falls below `stop` (by more than a relative 1e-12). The
+    /// stick test needs only whether e* = ½|u* − u0|²_M + h Σ F_i |v_i(u*)| reaches e0; the
+    /// line search only accepts descent, and the ε term makes the objective at least e* at u*,
+    /// so an iterate below e0 means e* < e0 (the body slides) and the remaining iterations
+    /// cannot change that. The margin covers the two kinetic-energy expressions rounding
+    /// differently (a few ulps), which would matter only at ties much smaller than the ε term.
     fn implicit_step(&self, u0: &Vector3<f64>, h: f64, stop: f64) -> Option<Vector3<f64>> {
         let m = Matrix3::from_diagonal(&Vector3::new(self.mass, self.mass, self.inertia));
         let e2 = self.eps * self.eps;
@@ -183,7 +185,7 @@ impl SupportFriction {
         };
         let mut u = *u0 * 0.5;
         let mut fu = obj(&u);
-        if fu < stop {
+        if fu < stop * (1.0 - 1e-12) {
             return None;
         }
         for _ in 0..40 {
@@ -246,7 +248,7 @@ impl SupportFriction {
                 }
                 t *= 0.5;
             }
-            if fu < stop {
+            if fu < stop * (1.0 - 1e-12) {
                 return None;
             }
             if !improved || (step * t).abs().max() < 1e-12 {

@@ -328,9 +328,10 @@ pub struct PushConfig {
     /// Accelerometer threshold for contact, m/s². Default 2.5: at the 2.5 ms tick the impact
     /// peaks (the largest reading of the first three ticks with a contact impulse) measured
     /// 4.1–5.8 m/s² and the approach before contact at most 1.1 m/s² (finger servo and noise;
-    /// 96 pushes of 5 mm at up to ±0.3 rad from the normal on `disc` and `peanut`; at 2 ms
-    /// 5.4–7.3 and 1.05 m/s²). The peak falls as the tick grows (the same velocity change
-    /// over a longer tick).
+    /// 96 pushes of 5 mm at up to ±0.3 rad from the normal on `disc` and `peanut`; at 2 ms, by
+    /// the same definition, 5.4–7.3 and 1.05 m/s²; `tests/test_sim.py` checks the threshold
+    /// lies between the two). The peak falls as the tick grows (the same velocity change over
+    /// a longer tick).
     pub contact_accel: f64,
     /// Proximity reading below which contact is confirmed, m. Default 0.002.
     pub contact_proximity: f64,
@@ -361,9 +362,10 @@ pub struct PhysicsConfig {
     /// Control tick (servo, sensors, friction update), s. Default 0.0025: against a 0.5 ms tick
     /// with 4 solver iterations, 28 pushes of 10 mm on four scenarios end within 0.071 mm and
     /// 0.120° (2 ms: 0.083 mm, 0.091°; 1 ms: 0.021 mm, 0.012°; 4 ms: 0.37 mm, 0.52°, and 2 of
-    /// the 28 fail), at 40 % of the cost of 1 ms per simulated second (`pmet bench` prints this
-    /// check). Longer ticks gain little: from about 2.9 ms on `peanut` (μ = 0.35), the substep
-    /// rule of [`Self::min_substeps`] splits each tick in two.
+    /// the 28 fail), with 2.5× fewer ticks per simulated second than 1 ms (`pmet bench` prints
+    /// this check). Longer ticks lose: from about 2.9 ms on `peanut` (μ = 0.35), the substep
+    /// rule of [`Self::min_substeps`] splits each tick in two (at 3 ms, 667 rapier steps per
+    /// simulated second against 400 at 2.5 ms); the sticky-foot tables take two at 2.5 ms.
     pub control_dt: f64,
     /// Regularisation speed ε of the Coulomb friction, m/s (at least 1e-12). Default 1e-5.
     pub friction_epsilon: f64,
@@ -378,7 +380,8 @@ pub struct PhysicsConfig {
     /// rapier solver iterations (its internal substeps) per physics step. Default 1: against
     /// the quasi-static reference (`tests/test_oracle.py`, 13 pushes), at the 2.5 ms tick 1
     /// iteration agrees within 0.046 mm and 0.056°; at 2 ms 1 iteration within 0.068 mm and
-    /// 0.069° and 4 within 0.074 mm and 0.068°, and the rapier step costs about 40 % less.
+    /// 0.069° and 4 within 0.074 mm and 0.068°, and one iteration's rapier step costs about
+    /// 40 % less than four's.
     pub solver_iterations: u32,
     /// Lower bound on physics substeps per control tick. Default 1; the primitive uses
     /// max(this, ceil(2·dt·mu_mean·g / speed)).

@@ -138,8 +138,9 @@ impl World {
             SpringCoefficients::new(ph.contact_frequency as f32, ph.contact_damping_ratio as f32);
         ip.static_contact_softness = ip.contact_softness;
         ip.num_solver_iterations = ph.solver_iterations as usize;
-        // no CCD: there are no fixed colliders, and the finger moves at most 0.05 mm a step
-        // (bit-identical results, 0.8 % fewer instructions per push under callgrind)
+        // no CCD: rapier's CCD only sweeps fast bodies against fixed colliders (or bullets
+        // against all), and there are none, so it never acts (bit-identical results, 0.8 %
+        // fewer instructions per push under callgrind). A fixed collider added later gets none.
         ip.max_ccd_substeps = 0;
         // Speculative contacts within 0.2 mm, ten steps of travel at the push speed. rapier's
         // default (2 cm) makes the ball meet tens of 1 mm polyline segments per step; the
@@ -366,11 +367,16 @@ impl World {
     /// point along +y at `speed` (m/s, its velocity set before every step) and the object
     /// pressed against it by a constant force Σ μᵢpᵢ through its centre of mass, free to move
     /// only along y (so the loaded contact stays where it is: free, the object turns off the
-    /// tip and flies; without the force it drifts away and the steps are contact-free). No
-    /// friction model, servo or sensing: rapier's own cost for this contact. Runs on a clone;
-    /// this world is untouched.
+    /// tip and flies; without the force it drifts away and the steps are contact-free). Steps
+    /// of the control tick's length; no friction model, servo or sensing: rapier's own cost
+    /// for this contact (the timed loop also reads the contact pair, about 1 %). Runs on a
+    /// clone; this world is untouched.
     pub fn bench_rapier(&self, n: u32, speed: f64) -> (f64, f64) {
         let mut pw = self.pw.clone();
+        // one rapier step per control tick (the last push may have left substeps set), and
+        // no force left on the tip by the env's last servo update
+        pw.integration_parameters.dt = self.dt as f32;
+        pw.bodies[self.tip].reset_forces(true);
         let outline = self.outline_world();
         let low = outline
             .pts

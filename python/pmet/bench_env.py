@@ -231,7 +231,7 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
                                                       t["friction_and_tick"]),
                     ("push primitive outside the ticks", t["push_other"]), ("sensing (scan, trace)", t["sensing"]),
                     ("LM fits (shape, localization)", t["fit"]), ("task (trials, obs, info)", t["task"]),
-                    ("Python, bindings, JSON", wall - rust)]:
+                    ("Python, bindings, infos", wall - rust)]:
         print(f"    {name:42} {v / steps * 1e3:7.2f} ms/step  {v / wall:6.1%}")
     print(f"    {'physics (rapier + friction model + ticks)':42} {physics / steps * 1e3:7.2f} ms/step  "
           f"{physics / wall:6.1%}")
