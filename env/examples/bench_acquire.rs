@@ -4,7 +4,7 @@
 //! off, or a segment longer than 20 mm: a model cutting across the object) and prints the
 //! acquisitions that failed (the trace lost the object) and the time per acquisition (scan,
 //! two traced loops and the shape fit).
-use pmet_env::geometry::{v2, Polygon, Pose};
+use pmet_env::geometry::{v2, Polygon};
 use pmet_env::perception::outline_error;
 use pmet_env::rng::{Purpose, Stream};
 use pmet_env::{Scenario, Sim};
@@ -17,15 +17,10 @@ fn main() {
         .unwrap_or(1000);
     for name in Scenario::shipped_names() {
         let sc = Scenario::load(name).unwrap();
-        let t = sc.task.clone();
         let mut rng = Stream::new(0, Purpose::Task);
         let (mut bad, mut failed, mut wall) = (vec![], 0, 0.0);
         for seed in 0..n {
-            let start = Pose::new(
-                t.start_pose[0] + rng.range(-1.0, 1.0) * t.start_spread[0],
-                t.start_pose[1] + rng.range(-1.0, 1.0) * t.start_spread[1],
-                t.start_pose[2] + rng.range(-1.0, 1.0) * t.start_spread[2],
-            );
+            let start = sc.task.draw_start(&mut rng);
             let mut sim = Sim::new(sc.clone(), seed).unwrap();
             sim.set_object_pose(start).unwrap();
             let t0 = Instant::now();

@@ -6,7 +6,8 @@
 //! the field's dotted path; [`Scenario::validate`] checks every value against its range.
 
 use crate::error::{PmetError, Result};
-use crate::geometry::{sample_arcs, v2, Arc, Polygon, V2};
+use crate::geometry::{sample_arcs, v2, Arc, Polygon, Pose, V2};
+use crate::rng::Stream;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -438,6 +439,18 @@ pub struct TaskConfig {
     /// Success tolerance on every control point, m. Default 0.001.
     pub tolerance: f64,
 }
+impl TaskConfig {
+    /// A start pose drawn uniformly within `start_pose ± start_spread` (x, y, then θ from `rng`).
+    pub fn draw_start(&self, rng: &mut Stream) -> Pose {
+        let (p, d) = (self.start_pose, self.start_spread);
+        Pose::new(
+            p[0] + rng.range(-1.0, 1.0) * d[0],
+            p[1] + rng.range(-1.0, 1.0) * d[1],
+            p[2] + rng.range(-1.0, 1.0) * d[2],
+        )
+    }
+}
+
 impl Default for TaskConfig {
     fn default() -> Self {
         TaskConfig {

@@ -372,14 +372,9 @@ impl PushTask {
             let mut attempt = 0;
             let (sim, acq) = loop {
                 let trial_seed = (rng.uniform() * (u64::MAX as f64)) as u64;
-                let t = self.scenario.task.clone();
-                let start = opts.start_pose.unwrap_or_else(|| {
-                    Pose::new(
-                        t.start_pose[0] + rng.range(-1.0, 1.0) * t.start_spread[0],
-                        t.start_pose[1] + rng.range(-1.0, 1.0) * t.start_spread[1],
-                        t.start_pose[2] + rng.range(-1.0, 1.0) * t.start_spread[2],
-                    )
-                });
+                let start = opts
+                    .start_pose
+                    .unwrap_or_else(|| self.scenario.task.draw_start(&mut rng));
                 let field = if opts.start_pose.is_some() {
                     "options.start_pose"
                 } else {

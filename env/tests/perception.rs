@@ -221,14 +221,9 @@ fn acquisitions_from_random_start_poses_trace_the_whole_outline() {
     // shipped scenario over 1000 starts).
     for (name, starts) in [("peanut", 300), ("kidney", 300), ("ellipse", 50)] {
         let sc = Scenario::load(name).unwrap();
-        let t = sc.task.clone();
         let mut rng = Stream::new(0, Purpose::Task);
         for seed in 0..starts {
-            let start = Pose::new(
-                t.start_pose[0] + rng.range(-1.0, 1.0) * t.start_spread[0],
-                t.start_pose[1] + rng.range(-1.0, 1.0) * t.start_spread[1],
-                t.start_pose[2] + rng.range(-1.0, 1.0) * t.start_spread[2],
-            );
+            let start = sc.task.draw_start(&mut rng);
             let mut sim = Sim::new(sc.clone(), seed).unwrap();
             sim.set_object_pose(start).unwrap();
             let m = sim.acquire().unwrap().model;
