@@ -30,6 +30,11 @@ CHUNKS = 10
 machine's load, which moves rates by up to 2x within minutes, falls on both sides alike."""
 
 
+def chunk_ends(k: int, n: int) -> bool:
+    """Whether step k (0-based) of n ends one of the CHUNKS chunks."""
+    return (k + 1) % max(n // CHUNKS, 1) == 0
+
+
 def alternate(jobs: Dict[str, Iterator[bool]]) -> Dict[str, float]:
     """Advance each generator in turn, one chunk at a time, until all are done; returns the wall
     time each spent. A generator yields once when set up, then True after each chunk of its
@@ -80,7 +85,7 @@ def single_env(scenario: str, steps: int, seed: int, out: Dict[str, Any]) -> Ite
         else:
             robot += info["robot_time"] - prev
         prev, trial = info["robot_time"], info["trial"]
-        if (k + 1) % max(steps // CHUNKS, 1) == 0:
+        if chunk_ends(k, steps):
             yield True
     yield False
     t = core.timings()
@@ -106,7 +111,7 @@ def vector_env(scenario: str, num: int, steps: int, seed: int) -> Tuple[float, f
         yield
         for k in range(rounds):
             venv.step(rng.uniform(-1, 1, (num, 2)).astype(np.float32))
-            if (k + 1) % max(rounds // CHUNKS, 1) == 0:
+            if chunk_ends(k, rounds):
                 yield True
         yield False
         ticks[0] = venv.timings()["ticks"] / (rounds * num)
@@ -171,7 +176,7 @@ def pusht_chunks(steps: int, seed: int, out: Dict[str, float]) -> Iterator[bool]
         _, _, term, trunc, _ = env.step(actions[k])
         if term or trunc:
             env.reset()
-        if (k + 1) % max(steps // CHUNKS, 1) == 0:
+        if chunk_ends(k, steps):
             yield True
     yield False
     env.close()

@@ -78,9 +78,9 @@ class PMETPushVectorEnv(VectorEnv):
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._started = np.zeros(self.num_envs, dtype=bool)
 
-    def _infos(self, texts: List[Dict[str, Any]], idx: Sequence[int], base: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+    def _infos(self, raw: List[Dict[str, Any]], idx: Sequence[int], base: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
         infos: Dict[str, Any] = {} if base is None else base
-        return self._merge_infos(infos, [PMETPushEnv._info(t) for t in texts], [int(i) for i in idx])
+        return self._merge_infos(infos, [PMETPushEnv._info(r) for r in raw], [int(i) for i in idx])
 
     def _merge_infos(self, out: Dict[str, Any], infos: List[Dict[str, Any]], idx: List[int]) -> Dict[str, Any]:
         """What ``self._add_info(out, infos[k], idx[k])`` for k = 0, 1, ... gives, built one key
@@ -135,11 +135,11 @@ class PMETPushVectorEnv(VectorEnv):
             elif s is not None and not (isinstance(s, (int, np.integer)) and 0 <= int(s) < 2**63):
                 raise InvalidArgumentError(f"invalid argument `seed[{i}]` = {s!r}: must be an int in [0, 2**63)")
         idx = list(range(self.num_envs))
-        texts = self._batch.reset_into(idx, [None if s is None else int(s) for s in seeds], self._obs)
+        raw = self._batch.reset_into(idx, [None if s is None else int(s) for s in seeds], self._obs)
         self._started[:] = True
         self._steps[:] = 0
         self._autoreset[:] = False
-        return self._out(self._obs), self._infos(texts, idx)
+        return self._out(self._obs), self._infos(raw, idx)
 
     def _out(self, a: np.ndarray) -> np.ndarray:
         return a.copy() if self.copy else a
@@ -165,13 +165,13 @@ class PMETPushVectorEnv(VectorEnv):
             if self.action_mode == "discrete" and not np.issubdtype(sa.dtype, np.integer) and (
                     not np.all(np.isfinite(sa.astype(float))) or np.any(sa != np.round(sa))):
                 raise InvalidArgumentError("invalid argument `actions`: discrete actions are integers")
-            texts = self._batch.step_into(step_idx, np.ascontiguousarray(sa, dtype=np.float64), reset_idx, obs,
+            raw = self._batch.step_into(step_idx, np.ascontiguousarray(sa, dtype=np.float64), reset_idx, obs,
                                           rewards, terminated)
             self._steps[step_idx] += 1
             self._steps[reset_idx] = 0
             # as gymnasium's TimeLimit: truncated once the step budget is used, terminated or not
             truncated[step_idx] = self._steps[step_idx] >= self.max_episode_steps
-            infos = self._infos(texts, step_idx + reset_idx, infos)
+            infos = self._infos(raw, step_idx + reset_idx, infos)
         done = terminated | truncated
         if mode == AutoresetMode.SAME_STEP and done.any():
             idx = [int(i) for i in np.flatnonzero(done)]
@@ -180,9 +180,9 @@ class PMETPushVectorEnv(VectorEnv):
             for i in idx:
                 final_obs[i] = obs[i].copy()
             final_info = {k: v for k, v in infos.items()}
-            texts = self._batch.reset_into(idx, [None] * len(idx), obs)
+            raw = self._batch.reset_into(idx, [None] * len(idx), obs)
             self._steps[idx] = 0
-            infos = self._infos(texts, idx, {})
+            infos = self._infos(raw, idx, {})
             infos["final_obs"] = final_obs
             infos["final_info"] = final_info
             infos["_final_obs"] = done.copy()
@@ -205,4 +205,3 @@ class PMETPushVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs):
         pass
-
