@@ -64,6 +64,11 @@ def test_bad_scenarios_name_the_field():
     sc["object"]["support"]["regions"] = []
     with pytest.raises(ScenarioError, match=r"`object\.support\.regions`"):
         pmet.Sim(sc)
+    for bad in (0.0, -1e-4, float("nan")):
+        sc = pmet.load_scenario("peanut")
+        sc["physics"]["contact_prediction"] = bad
+        with pytest.raises(ScenarioError, match=r"`physics\.contact_prediction`"):
+            pmet.Sim(sc)
     with pytest.raises(ScenarioError, match="unknown scenario"):
         pmet.Sim("no-such-scenario")
     assert issubclass(ScenarioError, PmetError)

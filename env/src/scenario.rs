@@ -387,6 +387,15 @@ pub struct PhysicsConfig {
     /// Lower bound on physics substeps per control tick. Default 1; the primitive uses
     /// max(this, ceil(2·dt·mu_mean·g / speed)).
     pub min_substeps: u32,
+    /// Speculative contact distance (rapier's prediction distance), m. Default 0.0002: four
+    /// ticks of travel at the 20 mm/s push speed. rapier's default (2 cm) makes the fingertip
+    /// ball meet tens of 1 mm outline segments per step, and the contact solver dominates the
+    /// step. Smaller is cheaper and, on the tick check of `pmet bench`, no less accurate: 0.1 mm
+    /// cuts a 20 mm push's instructions by 8.7 % and 0.05 mm by 14.8 % (callgrind,
+    /// `bench_push peanut 30`; wall time 4–6 % in one alternating run), both within 0.071 mm
+    /// and 0.120° of the 0.5 ms reference, as 0.2 mm is; 0.03 mm gives 0.158°. Under one tick's
+    /// travel at the finger's speed a contact is met before it is predicted.
+    pub contact_prediction: f64,
 }
 impl Default for PhysicsConfig {
     fn default() -> Self {
@@ -398,6 +407,7 @@ impl Default for PhysicsConfig {
             contact_damping_ratio: 10.0,
             solver_iterations: 1,
             min_substeps: 1,
+            contact_prediction: 0.0002,
         }
     }
 }
@@ -731,6 +741,7 @@ impl Scenario {
         }
         pos("physics.gravity", ph.gravity)?;
         pos("physics.contact_frequency", ph.contact_frequency)?;
+        pos("physics.contact_prediction", ph.contact_prediction)?;
         nonneg("physics.contact_damping_ratio", ph.contact_damping_ratio)?;
         if ph.solver_iterations == 0 {
             return Err(self.err(

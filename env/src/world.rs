@@ -142,11 +142,11 @@ impl World {
         // against all), and there are none, so it never acts (bit-identical results, 0.8 %
         // fewer instructions per push under callgrind). A fixed collider added later gets none.
         ip.max_ccd_substeps = 0;
-        // Speculative contacts within 0.2 mm, ten steps of travel at the push speed. rapier's
-        // default (2 cm) makes the ball meet tens of 1 mm polyline segments per step; the
-        // contact solver dominates the step cost (measured per 20 mm push on `peanut`: 2 cm →
-        // 36 us/tick with 120 Hz contacts; at 480 Hz: 2 mm → 11.7 us, 0.5 mm → 9.6 us, 0.2 mm → 7.0 us).
-        ip.normalized_prediction_distance = 0.0002;
+        // speculative contacts within `physics.contact_prediction` (its doc has the trade-off);
+        // rapier's default (2 cm) made the ball meet tens of 1 mm polyline segments per step
+        // (measured per 20 mm push on `peanut`: 2 cm → 36 us/tick with 120 Hz contacts; at
+        // 480 Hz: 2 mm → 11.7 us, 0.5 mm → 9.6 us, 0.2 mm → 7.0 us).
+        ip.normalized_prediction_distance = ph.contact_prediction as f32;
 
         let start = sc.task.start_pose;
         let obj = pw.bodies.insert(

@@ -61,23 +61,25 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _tick_check() -> None:
-    """The control tick and rapier's solver iterations against a 0.5 ms tick with 4 iterations:
-    the largest change of a 10 mm push's outcome over 28 pushes (4 scenarios; 5 push points
-    along the normal, 2 tilted by 0.3 rad)."""
+    """The control tick, rapier's solver iterations and the speculative contact distance against
+    a 0.5 ms tick with 4 iterations: the largest change of a 10 mm push's outcome over 28 pushes
+    (4 scenarios; 5 push points along the normal, 2 tilted by 0.3 rad)."""
     cases = [(name, u, tilt) for name in ("peanut", "kidney", "ellipse", "peanut-sticky-small")
              for u, tilt in ((0.1, 0.0), (0.3, 0.0), (0.45, 0.0), (0.6, 0.0), (0.8, 0.0), (0.2, 0.3), (0.7, -0.3))]
     default = pmet.load_scenario("peanut")["physics"]
-    configs = [(0.0005, 4), (0.001, 4), (0.002, 4), (0.002, 1), (0.0025, 1), (0.004, 1)]
-    print(f"control tick and solver iterations: {len(cases)} pushes of 10 mm ({', '.join(dict.fromkeys(c[0] for c in cases))}) "
-          f"against a 0.5 ms tick with 4 iterations (default: {default['control_dt'] * 1e3:g} ms, "
-          f"{default['solver_iterations']} iteration(s)):")
+    pred = default["contact_prediction"]
+    configs = [(0.0005, 4, pred), (0.001, 4, pred), (0.002, 4, pred), (0.002, 1, pred), (0.0025, 1, pred),
+               (0.004, 1, pred), (0.0025, 1, 0.0001), (0.0025, 1, 0.00005), (0.0025, 1, 0.00003)]
+    print(f"control tick, solver iterations, speculative contact distance: {len(cases)} pushes of 10 mm "
+          f"({', '.join(dict.fromkeys(c[0] for c in cases))}) against a 0.5 ms tick with 4 iterations "
+          f"(default: {default['control_dt'] * 1e3:g} ms, {default['solver_iterations']} iteration(s), "
+          f"{pred * 1e3:g} mm):")
     moves = {}
-    for dt, iters in configs:
+    for dt, iters, p_ in configs:
         rows, bad = [], 0
         for name, u, tilt in cases:
             sc = pmet.load_scenario(name)
-            sc["physics"]["control_dt"] = dt
-            sc["physics"]["solver_iterations"] = iters
+            sc["physics"].update(control_dt=dt, solver_iterations=iters, contact_prediction=p_)
             tsim = pmet.Sim(sc, seed=4)
             tsim.set_object_pose((0.0, 0.0, 0.0))
             p, n = tsim.surface_point(u)
