@@ -82,6 +82,28 @@ def test_timings_account_for_the_rust_time():
     assert a.tobytes() == b.tobytes()
 
 
+def test_benchmark_sides_alternate_in_reversing_order():
+    from pmet import bench_env
+
+    log = []
+
+    def side(name, chunks):
+        log.append(f"{name} set up")
+        yield
+        for _ in range(chunks):
+            log.append(name)
+            yield True
+        log.append(f"{name} done")
+        yield False
+        log.append(f"{name} closed")
+
+    walls = bench_env.alternate({"a": side("a", 3), "b": side("b", 2)})
+    assert log == ["a set up", "b set up", "a", "b", "b", "a", "a", "b done", "b closed", "a done", "a closed"]
+    assert set(walls) == {"a", "b"} and all(w >= 0 for w in walls.values())
+    # a chunk ends every n // CHUNKS steps; the remainder runs before the final False
+    assert [k for k in range(25) if bench_env.chunk_ends(k, 25)] == [1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23]
+
+
 def test_same_step_autoreset_returns_final_obs():
     envs = PMETPushVectorEnv(num_envs=2, autoreset_mode=AutoresetMode.SAME_STEP, max_episode_steps=2)
     envs.reset(seed=1)

@@ -37,21 +37,23 @@ def chunk_ends(k: int, n: int) -> bool:
 
 def alternate(jobs: Dict[str, Iterator[bool]]) -> Dict[str, float]:
     """Advance each generator in turn, one chunk at a time, until all are done; returns the wall
-    time each spent. A generator yields once when set up, then True after each chunk of its
-    work and False when the work is done; its set-up and what follows the False (collecting
-    figures, closing) are not timed."""
+    time each spent. The order reverses every round (A B, B A, A B, ...), so that neither side
+    always runs first after the other. A generator yields once when set up, then True after
+    each chunk of its work and False when the work is done; its set-up and what follows the
+    False (collecting figures, closing) are not timed."""
     for g in jobs.values():
         next(g)
     walls = dict.fromkeys(jobs, 0.0)
-    live = dict(jobs)
-    while live:
-        for name, g in list(live.items()):
+    order = list(jobs)
+    while order:
+        for name in list(order):
             t0 = time.perf_counter()
-            more = next(g)
+            more = next(jobs[name])
             walls[name] += time.perf_counter() - t0
             if not more:
-                next(g, None)
-                del live[name]
+                next(jobs[name], None)
+                order.remove(name)
+        order.reverse()
     return walls
 
 
@@ -183,6 +185,15 @@ def pusht_chunks(steps: int, seed: int, out: Dict[str, float]) -> Iterator[bool]
     out["steps"] = steps
 
 
+def pusht_ratio(scenario: str, steps: int, seed: int) -> float:
+    """Simulated physics seconds per wall second of the single env over gym-pusht's, the two
+    run in alternating chunks with random actions drawn from `seed`."""
+    s: Dict[str, Any] = {}
+    p: Dict[str, float] = {}
+    w = alternate({"pmet": single_env(scenario, steps, seed, s), "pusht": pusht_chunks(3 * steps, seed, p)})
+    return (s["physics_s"] / w["pmet"]) / (p["steps"] * 0.1 / w["pusht"])
+
+
 def memory(scenario: str, num: int, growth_steps: int, seed: int) -> Dict[str, Any]:
     """RSS per env of a vector env of `num` envs after their first reset, and (if
     `growth_steps`) the RSS every tenth of `growth_steps` random-action steps."""
@@ -204,7 +215,8 @@ def memory(scenario: str, num: int, growth_steps: int, seed: int) -> Dict[str, A
     return {"per_env": per_env, "curve": curve}
 
 
-def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed: int = 0) -> int:
+def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed: int = 0,
+         ratio_seeds: int = 3) -> int:
     print(f"PMETPush-v0 throughput, random actions on '{scenario}', {os.cpu_count()} cores "
           f"(one run; every figure below comes from it)")
     m = memory(scenario, 32, 0, seed)  # first, before other runs leave freed memory behind
@@ -261,6 +273,11 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
         print(f"gym-pusht PushT-v0 (state obs, run in alternating chunks with the single env above): "
               f"{p['steps'] / walls['pusht']:.0f} steps/s = {theirs:.1f} simulated s per wall s; "
               f"PMETPush-v0 {ours:.2f} ({ours / theirs:.2f}×)")
+        if ratio_seeds:
+            # the random actions' mix of executed and idle pushes changes our rate with the seed
+            ratios = [ours / theirs] + [pusht_ratio(scenario, steps, seed + k) for k in range(1, ratio_seeds + 1)]
+            print(f"  the same comparison with seeds {seed}..{seed + ratio_seeds}: "
+                  + ", ".join(f"{r:.2f}×" for r in ratios) + f" (median {np.median(ratios):.2f}×)")
     print(f"memory: {m['per_env'] / 2**20:.2f} MiB RSS per env (32-env vector env after reset)")
     if growth_steps:
         m = memory(scenario, 32, growth_steps, seed)

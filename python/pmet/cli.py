@@ -87,10 +87,11 @@ def _tick_check() -> None:
             r = tsim.push(p, (c * n[0] - s_ * n[1], s_ * n[0] + c * n[1]), 0.01)
             rows.append(r.delta_table)
             bad += r.status != "ok"
-        moves[(dt, iters)] = np.array(rows)
-        d = moves[(dt, iters)] - moves[configs[0]]
-        print(f"  {dt * 1e3:g} ms, {iters} iteration(s): max |dpos| {np.hypot(d[:, 0], d[:, 1]).max() * 1e3:.3f} mm, "
-              f"max |dtheta| {np.degrees(np.abs(d[:, 2]).max()):.3f} deg; {bad} of {len(cases)} pushes not ok")
+        moves[(dt, iters, p_)] = np.array(rows)
+        d = moves[(dt, iters, p_)] - moves[configs[0]]
+        print(f"  {dt * 1e3:g} ms, {iters} iteration(s), {p_ * 1e3:g} mm: max |dpos| "
+              f"{np.hypot(d[:, 0], d[:, 1]).max() * 1e3:.3f} mm, max |dtheta| {np.degrees(np.abs(d[:, 2]).max()):.3f} deg; "
+              f"{bad} of {len(cases)} pushes not ok")
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -143,7 +144,7 @@ def _bench(args: argparse.Namespace) -> int:
     print()
     from pmet.bench_env import main as bench_env_main
 
-    return bench_env_main(args.scenario, args.steps, args.memory_steps)
+    return bench_env_main(args.scenario, args.steps, args.memory_steps, ratio_seeds=max(args.ratio_seeds, 0))
 
 
 def _eval(args: argparse.Namespace) -> int:
@@ -276,6 +277,8 @@ def main(argv=None) -> int:
     b.add_argument("--steps", type=int, default=500, help="env steps of the single-env throughput run")
     b.add_argument("--memory-steps", type=int, default=0,
                    help="also step a 32-env vector env this many steps, printing its RSS (e.g. 100000)")
+    b.add_argument("--ratio-seeds", type=int, default=3,
+                   help="repeat the gym-pusht comparison with this many more action seeds (0: none)")
     pe = sub.add_parser("perception", help="shape and localization accuracy and cost")
     pe.add_argument("--seeds", type=int, default=20)
     pe.add_argument("--poses", type=int, default=200)
