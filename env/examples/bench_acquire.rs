@@ -43,12 +43,17 @@ fn main() {
                 .fold(0.0, f64::max);
             let per = Polygon::new(fit).perimeter() / truth.perimeter();
             if mean > 0.0006 || max > 0.002 || (per - 1.0).abs() > 0.05 || longest > 0.02 {
-                bad.push(seed);
+                bad.push(format!(
+                    "seed {seed}: mean {:.2} mm, max {:.2} mm, perimeter x{per:.3}, longest {:.1} mm",
+                    mean * 1e3,
+                    max * 1e3,
+                    longest * 1e3
+                ));
             }
         }
         println!(
-            "{name}: {} of {n} models off the outline (table seeds {:?}), {failed} acquisitions \
-             failed; {:.2} ms per acquisition",
+            "{name}: {} of {n} models off the outline {:?}, {failed} acquisitions failed; {:.2} ms \
+             per acquisition",
             bad.len(),
             &bad[..bad.len().min(8)],
             wall / n as f64 * 1e3
