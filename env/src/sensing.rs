@@ -406,10 +406,13 @@ impl Sim {
             }
             // heading: the normal of the line through the recent points, or, when the object
             // has gone out of view, look back at the last point seen (the sensor then pivots
-            // around it: round a convex end, or back from a heading that overshot)
+            // around it: round a convex end, or back from a heading that overshot). The points
+            // are where the encoders put them, so the sensor's position is taken from the
+            // encoders too.
             let fwd = v2(a.y, -a.x);
             let a_new = if lost > 0 {
-                match last_hit.map(|z| z - s).filter(|v| v.norm() > 1e-6) {
+                let s_enc = self.encoder_position(s);
+                match last_hit.map(|z| z - s_enc).filter(|v| v.norm() > 1e-6) {
                     Some(back) => back.normalize(),
                     None => {
                         let (sn, c) = (0.04f64).sin_cos();
