@@ -64,7 +64,7 @@ def test_bad_scenarios_name_the_field():
     sc["object"]["support"]["regions"] = []
     with pytest.raises(ScenarioError, match=r"`object\.support\.regions`"):
         pmet.Sim(sc)
-    for bad in (0.0, -1e-4, float("nan")):
+    for bad in (0.0, -1e-4, float("nan")):  # NaN is refused when the scenario's JSON is parsed
         sc = pmet.load_scenario("peanut")
         sc["physics"]["contact_prediction"] = bad
         with pytest.raises(ScenarioError, match=r"`physics\.contact_prediction`"):

@@ -82,26 +82,37 @@ def test_timings_account_for_the_rust_time():
     assert a.tobytes() == b.tobytes()
 
 
-def test_benchmark_sides_alternate_in_reversing_order():
+def test_benchmark_sides_alternate_in_reversing_order(monkeypatch):
     from pmet import bench_env
 
+    # a fake clock: each side's chunk advances it by a known amount, its set-up and close by
+    # amounts that must not be counted
+    clock = [0.0]
+    monkeypatch.setattr(bench_env.time, "perf_counter", lambda: clock[0])
     log = []
 
-    def side(name, chunks):
+    def side(name, chunks, cost):
         log.append(f"{name} set up")
+        clock[0] += 100.0
         yield
         for _ in range(chunks):
             log.append(name)
+            clock[0] += cost
             yield True
         log.append(f"{name} done")
         yield False
         log.append(f"{name} closed")
+        clock[0] += 1000.0
 
-    walls = bench_env.alternate({"a": side("a", 3), "b": side("b", 2)})
+    walls = bench_env.alternate({"a": side("a", 3, 1.0), "b": side("b", 2, 10.0)})
     assert log == ["a set up", "b set up", "a", "b", "b", "a", "a", "b done", "b closed", "a done", "a closed"]
-    assert set(walls) == {"a", "b"} and all(w >= 0 for w in walls.values())
-    # a chunk ends every n // CHUNKS steps; the remainder runs before the final False
-    assert [k for k in range(25) if bench_env.chunk_ends(k, 25)] == [1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23]
+    assert walls == {"a": 3.0, "b": 20.0}
+    # exactly min(n, CHUNKS) chunks, the last ending at the last step
+    for n in (1, 7, 10, 25, 1000):
+        ends = [k for k in range(n) if bench_env.chunk_ends(k, n)]
+        assert len(ends) == min(n, bench_env.CHUNKS) and ends[-1] == n - 1
+    assert [k for k in range(25) if bench_env.chunk_ends(k, 25)] == [2, 4, 7, 9, 12, 14, 17, 19, 22, 24]
+    assert [k for k in range(1000) if bench_env.chunk_ends(k, 1000)] == list(range(99, 1000, 100))
 
 
 def test_same_step_autoreset_returns_final_obs():

@@ -3,7 +3,7 @@
 //! the true outline (mean distance above 0.6 mm, largest above 2 mm, perimeter more than 5 %
 //! off, or a segment longer than 20 mm: a model cutting across the object) and prints the
 //! acquisitions that failed (the trace lost the object) and the time per acquisition (scan,
-//! two traced loops and the shape fit).
+//! two traced loops and the shape fit). For the first 8 models off the outline it prints why.
 use pmet_env::geometry::{v2, Polygon};
 use pmet_env::perception::outline_error;
 use pmet_env::rng::{Purpose, Stream};
@@ -44,7 +44,7 @@ fn main() {
             let per = Polygon::new(fit).perimeter() / truth.perimeter();
             if mean > 0.0006 || max > 0.002 || (per - 1.0).abs() > 0.05 || longest > 0.02 {
                 bad.push(format!(
-                    "seed {seed}: mean {:.2} mm, max {:.2} mm, perimeter x{per:.3}, longest {:.1} mm",
+                    "seed {seed}: mean {:.3} mm, max {:.3} mm, perimeter x{per:.3}, longest {:.1} mm",
                     mean * 1e3,
                     max * 1e3,
                     longest * 1e3
@@ -52,10 +52,10 @@ fn main() {
             }
         }
         println!(
-            "{name}: {} of {n} models off the outline {:?}, {failed} acquisitions failed; {:.2} ms \
+            "{name}: {} of {n} models off the outline [{}], {failed} acquisitions failed; {:.2} ms \
              per acquisition",
             bad.len(),
-            &bad[..bad.len().min(8)],
+            bad[..bad.len().min(8)].join("; "),
             wall / n as f64 * 1e3
         );
     }

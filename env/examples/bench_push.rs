@@ -1,10 +1,15 @@
 //! Times 20 mm pushes on a scenario: `cargo run --release --example bench_push -- peanut 200`.
+//! `PRED=0.0001` overrides the speculative contact distance (`physics.contact_prediction`, m).
 use pmet_env::*;
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let name = a.get(1).cloned().unwrap_or("peanut".into());
     let n: usize = a.get(2).map(|s| s.parse().unwrap()).unwrap_or(100);
-    let mut sim = Sim::new(Scenario::load(&name).unwrap(), 0).unwrap();
+    let mut sc = Scenario::load(&name).unwrap();
+    if let Ok(v) = std::env::var("PRED") {
+        sc.physics.contact_prediction = v.parse().expect("PRED: a distance in m");
+    }
+    let mut sim = Sim::new(sc, 0).unwrap();
     let start = sim.object_pose();
     let (mut ticks, t0) = (0, std::time::Instant::now());
     for k in 0..n {

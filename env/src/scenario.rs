@@ -391,10 +391,11 @@ pub struct PhysicsConfig {
     /// ticks of travel at the 20 mm/s push speed. rapier's default (2 cm) makes the fingertip
     /// ball meet tens of 1 mm outline segments per step, and the contact solver dominates the
     /// step. Smaller is cheaper and, on the tick check of `pmet bench`, no less accurate: 0.1 mm
-    /// cuts a 20 mm push's instructions by 8.7 % and 0.05 mm by 14.8 % (callgrind,
-    /// `bench_push peanut 30`; wall time 4–6 % in one alternating run), both within 0.071 mm
-    /// and 0.120° of the 0.5 ms reference, as 0.2 mm is; 0.03 mm gives 0.158°. Under one tick's
-    /// travel at the finger's speed a contact is met before it is predicted.
+    /// cuts a 20 mm push's instructions by 8.9 % and 0.05 mm by 14.9 % (callgrind,
+    /// `PRED=0.0001 bench_push peanut 30`; wall time 4–6 % in one alternating run), and both
+    /// keep all 28 pushes of the check within the default's 0.071 mm and 0.120° of the 0.5 ms
+    /// reference; 0.03 mm gives 0.158°. Under one tick's travel at the finger's speed a
+    /// contact is met before it is predicted.
     pub contact_prediction: f64,
 }
 impl Default for PhysicsConfig {

@@ -31,14 +31,14 @@ machine's load, which moves rates by up to 2x within minutes, falls on both side
 
 
 def chunk_ends(k: int, n: int) -> bool:
-    """Whether step k (0-based) of n ends one of the CHUNKS chunks."""
-    return (k + 1) % max(n // CHUNKS, 1) == 0
+    """Whether step k (0-based) of n ends one of the min(n, CHUNKS) chunks, the last at k = n - 1."""
+    return (k + 1) * CHUNKS // n != k * CHUNKS // n
 
 
 def alternate(jobs: Dict[str, Iterator[bool]]) -> Dict[str, float]:
     """Advance each generator in turn, one chunk at a time, until all are done; returns the wall
     time each spent. The order reverses every round (A B, B A, A B, ...), so that neither side
-    always runs first after the other. A generator yields once when set up, then True after
+    always runs first in a round. A generator yields once when set up, then True after
     each chunk of its work and False when the work is done; its set-up and what follows the
     False (collecting figures, closing) are not timed."""
     for g in jobs.values():
@@ -65,9 +65,10 @@ def random_actions(space: gym.spaces.Box, steps: int, seed: int) -> np.ndarray:
     return rng.uniform(space.low, space.high, (steps, *space.shape)).astype(space.dtype)
 
 
-def single_env(scenario: str, steps: int, seed: int, out: Dict[str, Any]) -> Iterator[bool]:
+def single_env(scenario: str, steps: int, seed: int, out: Dict[str, Any], bare_rapier: bool = True) -> Iterator[bool]:
     """A Python loop over one env with random actions, in chunks; the time split comes from the
-    Rust counters, and Python is the rest of the wall time. Fills ``out`` when done."""
+    Rust counters, and Python is the rest of the wall time. Fills ``out`` when done (and, with
+    ``bare_rapier``, times the bare rapier scene afterwards, untimed by the caller)."""
     env = gym.make("PMETPush-v0", scenario=scenario)
     actions = random_actions(env.action_space, steps, seed)
     _, info = env.reset(seed=seed)
@@ -92,10 +93,11 @@ def single_env(scenario: str, steps: int, seed: int, out: Dict[str, Any]) -> Ite
     yield False
     t = core.timings()
     dt = pmet.load_scenario(scenario)["physics"]["control_dt"]
-    rapier_s, loaded = core._task.bench_rapier(20000, 0.02)
+    out.update({"steps": steps, "timings": t, "robot_s": robot, "physics_s": t["ticks"] * dt, "idle": idle, "dt": dt})
+    if bare_rapier:
+        rapier_s, loaded = core._task.bench_rapier(20000, 0.02)
+        out.update({"rapier_bare_steps_per_s": 20000 / rapier_s, "rapier_bare_loaded": loaded})
     env.close()
-    out.update({"steps": steps, "timings": t, "robot_s": robot, "physics_s": t["ticks"] * dt, "idle": idle,
-                "rapier_bare_steps_per_s": 20000 / rapier_s, "rapier_bare_loaded": loaded, "dt": dt})
 
 
 def vector_env(scenario: str, num: int, steps: int, seed: int) -> Tuple[float, float, float]:
@@ -190,7 +192,8 @@ def pusht_ratio(scenario: str, steps: int, seed: int) -> float:
     run in alternating chunks with random actions drawn from `seed`."""
     s: Dict[str, Any] = {}
     p: Dict[str, float] = {}
-    w = alternate({"pmet": single_env(scenario, steps, seed, s), "pusht": pusht_chunks(3 * steps, seed, p)})
+    w = alternate({"pmet": single_env(scenario, steps, seed, s, bare_rapier=False),
+                   "pusht": pusht_chunks(3 * steps, seed, p)})
     return (s["physics_s"] / w["pmet"]) / (p["steps"] * 0.1 / w["pusht"])
 
 

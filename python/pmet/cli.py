@@ -60,10 +60,19 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _count(text: str) -> int:
+    """argparse type: a non-negative integer."""
+    n = int(text)
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {n}")
+    return n
+
+
 def _tick_check() -> None:
     """The control tick, rapier's solver iterations and the speculative contact distance against
-    a 0.5 ms tick with 4 iterations: the largest change of a 10 mm push's outcome over 28 pushes
-    (4 scenarios; 5 push points along the normal, 2 tilted by 0.3 rad)."""
+    a 0.5 ms tick with 4 iterations and the default distance: the largest change of a 10 mm
+    push's outcome over 28 pushes (4 scenarios; 5 push points along the normal, 2 tilted by
+    0.3 rad)."""
     cases = [(name, u, tilt) for name in ("peanut", "kidney", "ellipse", "peanut-sticky-small")
              for u, tilt in ((0.1, 0.0), (0.3, 0.0), (0.45, 0.0), (0.6, 0.0), (0.8, 0.0), (0.2, 0.3), (0.7, -0.3))]
     default = pmet.load_scenario("peanut")["physics"]
@@ -144,7 +153,7 @@ def _bench(args: argparse.Namespace) -> int:
     print()
     from pmet.bench_env import main as bench_env_main
 
-    return bench_env_main(args.scenario, args.steps, args.memory_steps, ratio_seeds=max(args.ratio_seeds, 0))
+    return bench_env_main(args.scenario, args.steps, args.memory_steps, ratio_seeds=args.ratio_seeds)
 
 
 def _eval(args: argparse.Namespace) -> int:
@@ -271,13 +280,13 @@ def main(argv=None) -> int:
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--pushes", type=int, default=10)
     d.add_argument("--output", help="write the pushes as JSON to this file")
-    b = sub.add_parser("bench", help="physics cost, small-push overshoot, env and vector-env throughput")
+    b = sub.add_parser("bench", help="physics cost, small-push overshoot, the tick check, env and vector-env throughput")
     b.add_argument("--scenario", default="peanut")
     b.add_argument("--repeats", type=int, default=20)
     b.add_argument("--steps", type=int, default=500, help="env steps of the single-env throughput run")
     b.add_argument("--memory-steps", type=int, default=0,
                    help="also step a 32-env vector env this many steps, printing its RSS (e.g. 100000)")
-    b.add_argument("--ratio-seeds", type=int, default=3,
+    b.add_argument("--ratio-seeds", type=_count, default=3,
                    help="repeat the gym-pusht comparison with this many more action seeds (0: none)")
     pe = sub.add_parser("perception", help="shape and localization accuracy and cost")
     pe.add_argument("--seeds", type=int, default=20)
