@@ -101,10 +101,7 @@ impl SupportFriction {
     /// twist `u0` = (vx, vy, ω) at its centre of mass.
     pub fn step(&mut self, c: f64, s: f64, u0: [f64; 3], h: f64) -> FrictionAction {
         let u0v = Vector3::new(u0[0], u0[1], u0[2]);
-        // Necessary condition for sticking: the momentum must be absorbable in one step.
-        let p_lin = self.mass * u0[0].hypot(u0[1]);
-        let p_ang = self.inertia * u0[2].abs();
-        let may_stick = p_lin <= h * self.sum_f && p_ang <= h * self.sum_fr;
+        let may_stick = self.may_stick(u0, h);
         let e0 = 0.5 * self.kinetic(&u0v);
         if may_stick && e0 == 0.0 {
             return FrictionAction::Stick;
@@ -131,6 +128,13 @@ impl SupportFriction {
         }
         let (fx, fy, tau) = self.wrench(u0);
         FrictionAction::Slide { fx, fy, tau }
+    }
+
+    /// Necessary condition for sticking: the momentum must be absorbable in one step of `h`.
+    fn may_stick(&self, u0: [f64; 3], h: f64) -> bool {
+        let p_lin = self.mass * u0[0].hypot(u0[1]);
+        let p_ang = self.inertia * u0[2].abs();
+        p_lin <= h * self.sum_f && p_ang <= h * self.sum_fr
     }
 
     fn kinetic(&self, u: &Vector3<f64>) -> f64 {
@@ -183,9 +187,10 @@ impl SupportFriction {
             let d = u - u0;
             0.5 * (d.transpose() * m * d)[0] + h * self.dissipation(u, self.eps)
         };
+        let stop = stop * (1.0 - 1e-12);
         let mut u = *u0 * 0.5;
         let mut fu = obj(&u);
-        if fu < stop * (1.0 - 1e-12) {
+        if fu < stop {
             return None;
         }
         for _ in 0..40 {
@@ -248,7 +253,7 @@ impl SupportFriction {
                 }
                 t *= 0.5;
             }
-            if fu < stop * (1.0 - 1e-12) {
+            if fu < stop {
                 return None;
             }
             if !improved || (step * t).abs().max() < 1e-12 {
@@ -366,9 +371,7 @@ mod tests {
             ];
             let got = f.step(c, sn, u0, h);
             let u0v = Vector3::new(u0[0], u0[1], u0[2]);
-            let p_lin = f.mass * u0[0].hypot(u0[1]);
-            let p_ang = f.inertia * u0[2].abs();
-            if !(p_lin <= h * f.sum_f && p_ang <= h * f.sum_fr) {
+            if !f.may_stick(u0, h) {
                 continue;
             }
             n += 1;
