@@ -63,89 +63,88 @@ fn uniform(s: &mut u64) -> f64 {
     (*s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
 }
 
-fn fresh(sc: &Scenario, n: usize, threads: usize) -> BatchTask {
-    let mut b = BatchTask::new(sc.clone(), TaskSettings::default(), n, threads).unwrap();
-    let all: Vec<usize> = (0..n).collect();
-    let seeds: Vec<Option<u64>> = (0..n as u64).map(Some).collect();
-    let mut obs = vec![0.0; n * b.task(0).obs_len()];
-    b.reset_into(&all, &seeds, &vec![ResetOptions::default(); n], &mut obs)
-        .unwrap();
-    b
+/// A batch of `n` envs reset with seeds 0..n, and the output buffers of its steps.
+struct Bench {
+    b: BatchTask,
+    obs: Vec<f32>,
+    rew: Vec<f64>,
+    term: Vec<bool>,
+}
+
+impl Bench {
+    fn new(sc: &Scenario, n: usize, threads: usize) -> Bench {
+        let mut b = BatchTask::new(sc.clone(), TaskSettings::default(), n, threads).unwrap();
+        let all: Vec<usize> = (0..n).collect();
+        let seeds: Vec<Option<u64>> = (0..n as u64).map(Some).collect();
+        let mut obs = vec![0.0; n * b.task(0).obs_len()];
+        b.reset_into(&all, &seeds, &vec![ResetOptions::default(); n], &mut obs)
+            .unwrap();
+        Bench {
+            b,
+            obs,
+            rew: vec![0.0; n],
+            term: vec![false; n],
+        }
+    }
+
+    /// Run `jobs` on the envs `envs`, s of wall time.
+    fn run(&mut self, envs: &[usize], jobs: &[Job]) -> f64 {
+        let t = Instant::now();
+        self.b
+            .run_into(envs, jobs, &mut self.obs, &mut self.rew, &mut self.term)
+            .unwrap();
+        t.elapsed().as_secs_f64()
+    }
+
+    /// Run every row of `rows` on all the envs, s of wall time.
+    fn run_rows(&mut self, rows: &[Vec<Job>]) -> f64 {
+        let all: Vec<usize> = (0..rows[0].len()).collect();
+        rows.iter().map(|row| self.run(&all, row)).sum()
+    }
 }
 
 /// Each job's wall time, the jobs run one at a time on this thread on a fresh batch.
 fn job_costs(sc: &Scenario, jobs: &[Vec<Job>]) -> Vec<Vec<f64>> {
-    let n = jobs[0].len();
-    let mut b = fresh(sc, n, 1);
-    let d = b.task(0).obs_len();
-    let (mut obs, mut rew, mut term) = (vec![0.0; n * d], vec![0.0; n], vec![false; n]);
+    let mut b = Bench::new(sc, jobs[0].len(), 1);
     jobs.iter()
         .map(|row| {
             row.iter()
                 .enumerate()
-                .map(|(i, j)| {
-                    let t = Instant::now();
-                    b.run_into(&[i], std::slice::from_ref(j), &mut obs, &mut rew, &mut term)
-                        .unwrap();
-                    t.elapsed().as_secs_f64()
-                })
+                .map(|(i, j)| b.run(&[i], std::slice::from_ref(j)))
                 .collect()
         })
         .collect()
 }
 
 /// Wall time of the job list on a fresh batch of 1 thread and on one of 2, the two run in
-/// alternating chunks of a tenth of the rows (so that the shared machine's load changes fall
-/// on both alike).
+/// alternating chunks of a tenth of the rows, in reversing order (1 2, 2 1, ...), so that the
+/// shared machine's load changes fall on both alike.
 fn one_and_two_threads(sc: &Scenario, jobs: &[Vec<Job>]) -> (f64, f64) {
     let n = jobs[0].len();
-    let mut batches = [fresh(sc, n, 1), fresh(sc, n, 2)];
-    let d = batches[0].task(0).obs_len();
-    let (mut obs, mut rew, mut term) = (vec![0.0; n * d], vec![0.0; n], vec![false; n]);
-    let all: Vec<usize> = (0..n).collect();
+    let mut sides = [Bench::new(sc, n, 1), Bench::new(sc, n, 2)];
     let mut walls = [0.0; 2];
-    for chunk in jobs.chunks(jobs.len().div_ceil(10)) {
-        for (b, w) in batches.iter_mut().zip(walls.iter_mut()) {
-            let t0 = Instant::now();
-            for row in chunk {
-                b.run_into(&all, row, &mut obs, &mut rew, &mut term)
-                    .unwrap();
-            }
-            *w += t0.elapsed().as_secs_f64();
+    for (c, chunk) in jobs.chunks(jobs.len().div_ceil(10)).enumerate() {
+        for k in if c % 2 == 0 { [0, 1] } else { [1, 0] } {
+            walls[k] += sides[k].run_rows(chunk);
         }
     }
     (walls[0], walls[1])
 }
 
-/// Wall time of the whole job list on a fresh batch.
-fn run(sc: &Scenario, jobs: &[Vec<Job>], threads: usize) -> f64 {
-    let n = jobs[0].len();
-    let mut b = fresh(sc, n, threads);
-    let d = b.task(0).obs_len();
-    let (mut obs, mut rew, mut term) = (vec![0.0; n * d], vec![0.0; n], vec![false; n]);
-    let all: Vec<usize> = (0..n).collect();
-    let t0 = Instant::now();
-    for row in jobs {
-        b.run_into(&all, row, &mut obs, &mut rew, &mut term)
-            .unwrap();
-    }
-    t0.elapsed().as_secs_f64()
-}
-
 /// Two threads each stepping its own env through the same jobs (env 0's), against one thread
-/// stepping two such envs in turn; the two sides alternate, five rounds each.
+/// stepping two such envs in turn; the two sides alternate, five rounds each, the envs'
+/// set-up (their first reset) untimed.
 fn machine_scaling(sc: &Scenario, jobs: &[Vec<Job>]) -> f64 {
     let col: Vec<Vec<Job>> = jobs.iter().map(|r| vec![r[0]]).collect();
     let (mut one, mut two) = (0.0, 0.0);
     for _ in 0..5 {
-        let t0 = Instant::now();
-        run(sc, &col, 1);
-        run(sc, &col, 1);
-        one += t0.elapsed().as_secs_f64();
+        let mut envs = [Bench::new(sc, 1, 1), Bench::new(sc, 1, 1)];
+        one += envs.iter_mut().map(|b| b.run_rows(&col)).sum::<f64>();
+        let mut envs = [Bench::new(sc, 1, 1), Bench::new(sc, 1, 1)];
         let t0 = Instant::now();
         std::thread::scope(|s| {
-            for _ in 0..2 {
-                s.spawn(|| run(sc, &col, 1));
+            for b in envs.iter_mut() {
+                s.spawn(|| b.run_rows(&col));
             }
         });
         two += t0.elapsed().as_secs_f64();
