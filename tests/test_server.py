@@ -294,7 +294,9 @@ def test_flood_of_creates_past_the_limit_and_memory_returns(server):
 
 
 def test_token_limits_expiry_and_timeout():
-    # 2 ms: below an acquisition (a scan, two tracing loops and a shape fit: about 6 ms)
+    # 2 ms: below the first reset of seed 8 (a new trial's table, a scan, two tracing loops and
+    # a shape fit: 8 ms at best here). Unseeded, the reset drew a random trial, some of which
+    # (2-3 ms) finished before tokio's millisecond timer fired (about 1 run in 6, quiet machine).
     with ServerProcess(token="hunter2", idle_timeout=0.5, request_timeout=0.002) as srv:
         st, r = raw(srv.url, "GET", "/v1/envs/")
         assert st == 401 and "token" in r["message"]
@@ -318,7 +320,7 @@ def test_token_limits_expiry_and_timeout():
         iid = small("POST", "/v1/envs/", {"env_id": "PMETPush-v0"})["instance_id"]
         # an acquisition exceeds the 2 ms request limit: 503, and the server goes on
         with pytest.raises(ServerError, match="503.*time limit"):
-            c.request("POST", f"/v1/envs/{iid}/reset/", None)
+            c.request("POST", f"/v1/envs/{iid}/reset/", {"seed": 8})
         assert small("GET", "/v1/health/")["status"] == "ok"
         time.sleep(2.0)  # idle for 4× the idle timeout: expired
         assert small("GET", "/v1/envs/")["all_envs"] == {}
