@@ -17,20 +17,6 @@ from pmet.errors import InvalidArgumentError
 __all__ = ["PMETPushEnv", "TrialModel"]
 
 
-# The info's keys in the order of the core's `TaskInfo` and `PushInfo` (the order local infos have).
-_INFO_ORDER = ("is_success", "failure", "pushes", "true_max_error", "estimate_error", "estimated_rms_error",
-               "true_pose", "estimated_pose", "goal", "robot_time", "trial", "iteration", "push", "reward_terms",
-               "control_points", "push_points", "push_normals")
-_PUSH_ORDER = ("index", "point", "direction", "commanded_length", "measured_length", "contact_found", "status")
-
-
-def _in_order(d: Dict[str, Any], order: Tuple[str, ...]) -> Dict[str, Any]:
-    """`d` with the keys of `order` first, in that order, then any others as they came."""
-    out = {k: d[k] for k in order if k in d}
-    out.update((k, v) for k, v in d.items() if k not in out)
-    return out
-
-
 @dataclass(frozen=True)
 class TrialModel:
     """The acquired model at the start of a trial (frame M), in ``info["model"]``. One object,
@@ -258,13 +244,9 @@ class PMETPushEnv(gym.Env):
 
     @staticmethod
     def _info(raw) -> Dict[str, Any]:
-        """The info from the core's dict (poses already arrays) or from the server's JSON (text
-        or parsed: poses as {x, y, theta}, reward terms as pairs)."""
-        info = json.loads(raw) if isinstance(raw, str) else dict(raw)
-        if isinstance(info["true_pose"], dict):  # from JSON: the server's keys come sorted
-            info = _in_order(info, _INFO_ORDER)
-            if isinstance(info.get("push"), dict):
-                info["push"] = _in_order(info["push"], _PUSH_ORDER)
+        """The info from the core's dict (poses already arrays) or from the server's parsed JSON
+        (poses as {x, y, theta}, reward terms as pairs; its keys in the core's order)."""
+        info = dict(raw)
         for k in ("true_pose", "estimated_pose", "goal"):
             p = info[k]
             if isinstance(p, dict):
