@@ -276,10 +276,10 @@ class PMETPushEnv(gym.Env):
             seed = int(self.np_random.integers(0, 2**63 - 1))
         goal = self._pose_option(options, "goal")
         start = self._pose_option(options, "start_pose")
-        obs, info = self._task.reset(None if seed is None else int(seed), bool(options.get("new_trial", False)), goal, start)
+        args = (None if seed is None else int(seed), bool(options.get("new_trial", False)), goal, start)
+        obs, info = self._task.reset(*args)
         self._started = True
-        self._replay.reset((None if seed is None else int(seed), bool(options.get("new_trial", False)), goal, start),
-                           seeded=seed is not None)
+        self._replay.reset(args, seeded=seed is not None)
         return self._obs(obs), self._info(info)
 
     @staticmethod
