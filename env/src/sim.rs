@@ -37,8 +37,7 @@ pub struct PushRequest {
 }
 
 /// How a push ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum PushStatus {
     /// Executed: contact found, object pushed the commanded length, finger retracted.
@@ -52,6 +51,26 @@ pub enum PushStatus {
     OutOfWorkspace,
     /// The finger could not complete the travel (torque limits) within the time limit.
     Stalled,
+}
+
+impl PushStatus {
+    /// The snake-case name (`ok`, `no_contact`, `lineup_blocked`, `out_of_workspace`,
+    /// `stalled`), as it is serialised.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PushStatus::Ok => "ok",
+            PushStatus::NoContact => "no_contact",
+            PushStatus::LineupBlocked => "lineup_blocked",
+            PushStatus::OutOfWorkspace => "out_of_workspace",
+            PushStatus::Stalled => "stalled",
+        }
+    }
+}
+
+impl Serialize for PushStatus {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
 }
 
 /// Summary of a force signal over the pushing phase (start recorded → stop).

@@ -131,8 +131,7 @@ fn info_dict<'py>(py: Python<'py>, i: &TaskInfo) -> PyResult<Bound<'py, PyDict>>
             pd.set_item("commanded_length", p.commanded_length)?;
             pd.set_item("measured_length", p.measured_length)?;
             pd.set_item("contact_found", p.contact_found)?;
-            let status = serde_json::to_value(p.status).expect("serialisable");
-            pd.set_item("status", status.as_str())?;
+            pd.set_item("status", p.status.as_str())?;
             d.set_item("push", pd)?;
         }
         None => d.set_item("push", py.None())?,
