@@ -18,6 +18,7 @@ from typing import Any, Dict, Optional, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from pmet import _core
+from pmet.sim import NOT_EXECUTED
 
 __all__ = ["Policy", "ManipulationMap", "ManipulationMapAgent", "RandomAgent", "CallablePolicy", "SB3Policy",
            "MIN_PUSH", "MAX_PUSH"]
@@ -104,7 +105,6 @@ def _relative_change(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], after[2] - before[2]])
 
 
-_INFEASIBLE = ("out_of_workspace", "lineup_blocked", "no_contact")
 
 
 class ManipulationMapAgent:
@@ -140,11 +140,11 @@ class ManipulationMapAgent:
 
     def act(self, obs: Any, info: Dict[str, Any]):
         pose, goal = info["estimated_pose"], info["goal"]
-        if len(self._infeasible) >= len(self.map.push_points):
+        n = len(self.map.push_points)
+        if len(self._infeasible) >= n:
             self._infeasible.clear()
         k, length, _ = self.map.best_push(pose, goal, self.control_points, sorted(self._infeasible))
         self._before, self._planned = np.array(pose), k
-        n = len(self.map.push_points)
         if self.action_mode == "continuous":
             a0 = (k + 0.5) / n * 2.0 - 1.0
             a1 = (length - MIN_PUSH) / (MAX_PUSH - MIN_PUSH) * 2.0 - 1.0
@@ -160,7 +160,7 @@ class ManipulationMapAgent:
         # would be planned again from the same estimate: leave its point out until a push
         # moves the object. The planned point, which in discrete mode can differ from the one
         # its bin maps back to (the executed `index`), and the executed one.
-        if push["status"] in _INFEASIBLE:
+        if push["status"] in NOT_EXECUTED:
             self._infeasible.update((int(self._planned), int(push["index"])))
             return
         self._infeasible.clear()

@@ -15,7 +15,11 @@ import numpy as np
 
 from pmet import _core
 
-__all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario"]
+__all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario", "NOT_EXECUTED"]
+
+NOT_EXECUTED = ("out_of_workspace", "lineup_blocked", "no_contact")
+"""Push statuses of a push that moved nothing: its line-up or end out of reach, its line-up
+inside the object, or nothing met (all but a late ``no_contact`` simulate no tick)."""
 
 Vec2 = Tuple[float, float]
 
