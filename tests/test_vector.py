@@ -166,21 +166,21 @@ def test_batched_infos_equal_gymnasiums_add_info_env_by_env():
     already hold keys."""
     venv = PMETPushVectorEnv(num_envs=5, num_threads=2, scenario="disc")
     seen = []
-    texts_of = venv._batch
+    batch = venv._batch
 
     class Spy:
         def __getattr__(self, k):
-            return getattr(texts_of, k)
+            return getattr(batch, k)
 
         def step_into(self, *a):
-            t = texts_of.step_into(*a)
-            seen.append(t)
-            return t
+            r = batch.step_into(*a)
+            seen.append(r)
+            return r
 
         def reset_into(self, *a):
-            t = texts_of.reset_into(*a)
-            seen.append(t)
-            return t
+            r = batch.reset_into(*a)
+            seen.append(r)
+            return r
 
     venv._batch = Spy()
     venv.reset(seed=3)
@@ -188,12 +188,12 @@ def test_batched_infos_equal_gymnasiums_add_info_env_by_env():
     for _ in range(12):
         venv.step(rng.uniform(-1, 1, (5, 2)))
     assert any(t["control_points"] is not None for ts in seen for t in ts)
-    for texts in seen:
-        idx = [4, 0, 2, 1, 3][: len(texts)]
-        infos = [pmet.envs.PMETPushEnv._info(t) for t in texts]
+    for raw in seen:
+        idx = [4, 0, 2, 1, 3][: len(raw)]
+        infos = [pmet.envs.PMETPushEnv._info(t) for t in raw]
         want = {"extra": np.arange(5.0), "_extra": np.ones(5, dtype=bool)}
         for i, info in zip(idx, infos):
             want = venv._add_info(want, info, i)
         got = venv._merge_infos({"extra": np.arange(5.0), "_extra": np.ones(5, dtype=bool)},
-                                [pmet.envs.PMETPushEnv._info(t) for t in texts], idx)
+                                [pmet.envs.PMETPushEnv._info(t) for t in raw], idx)
         _same_tree(got, want)

@@ -14,6 +14,7 @@ import numpy as np
 
 import pmet
 from pmet.envs import PMETPushVectorEnv
+from pmet.sim import NOT_EXECUTED
 
 
 def rss_bytes() -> int:
@@ -79,7 +80,7 @@ def single_env(scenario: str, steps: int, seed: int, out: Dict[str, Any], bare_r
     yield
     for k in range(steps):
         _, _, term, trunc, info = env.step(actions[k])
-        idle += info["push"]["status"] not in ("ok", "stalled")
+        idle += info["push"]["status"] in NOT_EXECUTED
         if term or trunc:
             robot += info["robot_time"] - prev
             _, info = env.reset()
@@ -93,7 +94,7 @@ def single_env(scenario: str, steps: int, seed: int, out: Dict[str, Any], bare_r
     yield False
     t = core.timings()
     dt = pmet.load_scenario(scenario)["physics"]["control_dt"]
-    out.update({"steps": steps, "timings": t, "robot_s": robot, "physics_s": t["ticks"] * dt, "idle": idle, "dt": dt})
+    out.update({"timings": t, "robot_s": robot, "physics_s": t["ticks"] * dt, "idle": idle, "dt": dt})
     if bare_rapier:
         rapier_s, loaded = core._task.bench_rapier(20000, 0.02)
         out.update({"rapier_bare_steps_per_s": 20000 / rapier_s, "rapier_bare_loaded": loaded})
@@ -167,9 +168,9 @@ def two_independent_envs(scenario: str, steps: int, seed: int) -> float:
     return w["1"] / w["2"]
 
 
-def pusht_chunks(steps: int, seed: int, out: Dict[str, float]) -> Iterator[bool]:
-    """gym-pusht's PushT-v0 with random actions, in chunks (run only if installed): fills
-    ``out`` with its steps (10 Hz control: 0.1 simulated s per step)."""
+def pusht_chunks(steps: int, seed: int) -> Iterator[bool]:
+    """gym-pusht's PushT-v0 with random actions, in chunks (run only if installed; 10 Hz
+    control: 0.1 simulated s per step)."""
     import gym_pusht  # noqa: F401  (registers PushT-v0)
 
     env = gym.make("gym_pusht/PushT-v0", obs_type="state")
@@ -184,17 +185,30 @@ def pusht_chunks(steps: int, seed: int, out: Dict[str, float]) -> Iterator[bool]
             yield True
     yield False
     env.close()
-    out["steps"] = steps
+
+
+def versus_pusht(scenario: str, steps: int, seed: int, pusht: bool = True,
+                 bare_rapier: bool = True) -> Tuple[Dict[str, Any], float, float]:
+    """The single env (``steps`` steps) and, with ``pusht``, gym-pusht (three times as many)
+    in alternating chunks, random actions drawn from ``seed``: the single env's figures (see
+    :func:`single_env`, plus its ``wall``), gym-pusht's steps/s, and the single env's
+    simulated physics seconds per wall second over gym-pusht's (both NaN without it)."""
+    s: Dict[str, Any] = {}
+    jobs = {"pmet": single_env(scenario, steps, seed, s, bare_rapier)}
+    if pusht:
+        jobs["pusht"] = pusht_chunks(3 * steps, seed)
+    walls = alternate(jobs)
+    s["wall"] = walls["pmet"]
+    if not pusht:
+        return s, float("nan"), float("nan")
+    rate = 3 * steps / walls["pusht"]
+    return s, rate, (s["physics_s"] / s["wall"]) / (rate * 0.1)
 
 
 def pusht_ratio(scenario: str, steps: int, seed: int) -> float:
     """Simulated physics seconds per wall second of the single env over gym-pusht's, the two
     run in alternating chunks with random actions drawn from `seed`."""
-    s: Dict[str, Any] = {}
-    p: Dict[str, float] = {}
-    w = alternate({"pmet": single_env(scenario, steps, seed, s, bare_rapier=False),
-                   "pusht": pusht_chunks(3 * steps, seed, p)})
-    return (s["physics_s"] / w["pmet"]) / (p["steps"] * 0.1 / w["pusht"])
+    return versus_pusht(scenario, steps, seed, bare_rapier=False)[2]
 
 
 def memory(scenario: str, num: int, growth_steps: int, seed: int) -> Dict[str, Any]:
@@ -230,13 +244,7 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
     except ImportError:
         has_pusht = False
     # the single env and gym-pusht in alternating chunks: their ratio is the target's
-    s: Dict[str, Any] = {}
-    p: Dict[str, float] = {}
-    jobs = {"pmet": single_env(scenario, steps, seed, s)}
-    if has_pusht:
-        jobs["pusht"] = pusht_chunks(3 * steps, seed, p)
-    walls = alternate(jobs)
-    s["wall"] = walls["pmet"]
+    s, pusht_rate, ratio = versus_pusht(scenario, steps, seed, has_pusht)
     t, wall = s["timings"], s["wall"]
     rust = sum(t[k] for k in ("rapier", "friction_and_tick", "push_other", "sensing", "fit", "task"))
     physics = t["rapier"] + t["friction_and_tick"]
@@ -272,13 +280,12 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
     if not has_pusht:
         print("gym-pusht: not installed (pip install gym-pusht to compare in the same run)")
     else:
-        ours, theirs = s["physics_s"] / wall, p["steps"] * 0.1 / walls["pusht"]
         print(f"gym-pusht PushT-v0 (state obs, run in alternating chunks with the single env above): "
-              f"{p['steps'] / walls['pusht']:.0f} steps/s = {theirs:.1f} simulated s per wall s; "
-              f"PMETPush-v0 {ours:.2f} ({ours / theirs:.2f}×)")
+              f"{pusht_rate:.0f} steps/s = {pusht_rate * 0.1:.1f} simulated s per wall s; "
+              f"PMETPush-v0 {s['physics_s'] / wall:.2f} ({ratio:.2f}×)")
         if ratio_seeds:
             # the random actions' mix of executed and idle pushes changes our rate with the seed
-            ratios = [ours / theirs] + [pusht_ratio(scenario, steps, seed + k) for k in range(1, ratio_seeds + 1)]
+            ratios = [ratio] + [pusht_ratio(scenario, steps, seed + k) for k in range(1, ratio_seeds + 1)]
             print(f"  the same comparison with seeds {seed}..{seed + ratio_seeds}: "
                   + ", ".join(f"{r:.2f}×" for r in ratios) + f" (median {np.median(ratios):.2f}×)")
     print(f"memory: {m['per_env'] / 2**20:.2f} MiB RSS per env (32-env vector env after reset)")

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
 import sys
@@ -83,11 +84,12 @@ def _tick_check() -> None:
           f"({', '.join(dict.fromkeys(c[0] for c in cases))}) against a 0.5 ms tick with 4 iterations "
           f"(default: {default['control_dt'] * 1e3:g} ms, {default['solver_iterations']} iteration(s), "
           f"{pred * 1e3:g} mm):")
-    moves = {}
+    base = {name: pmet.load_scenario(name) for name, _, _ in cases}
+    ref = None  # the outcomes of the first configuration
     for dt, iters, p_ in configs:
         rows, bad = [], 0
         for name, u, tilt in cases:
-            sc = pmet.load_scenario(name)
+            sc = copy.deepcopy(base[name])
             sc["physics"].update(control_dt=dt, solver_iterations=iters, contact_prediction=p_)
             tsim = pmet.Sim(sc, seed=4)
             tsim.set_object_pose((0.0, 0.0, 0.0))
@@ -96,8 +98,9 @@ def _tick_check() -> None:
             r = tsim.push(p, (c * n[0] - s_ * n[1], s_ * n[0] + c * n[1]), 0.01)
             rows.append(r.delta_table)
             bad += r.status != "ok"
-        moves[(dt, iters, p_)] = np.array(rows)
-        d = moves[(dt, iters, p_)] - moves[configs[0]]
+        rows = np.array(rows)
+        ref = rows if ref is None else ref
+        d = rows - ref
         print(f"  {dt * 1e3:g} ms, {iters} iteration(s), {p_ * 1e3:g} mm: max |dpos| "
               f"{np.hypot(d[:, 0], d[:, 1]).max() * 1e3:.3f} mm, max |dtheta| {np.degrees(np.abs(d[:, 2]).max()):.3f} deg; "
               f"{bad} of {len(cases)} pushes not ok")
