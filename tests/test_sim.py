@@ -69,6 +69,10 @@ def test_bad_scenarios_name_the_field():
         sc["physics"]["contact_prediction"] = bad
         with pytest.raises(ScenarioError, match=r"`physics\.contact_prediction`"):
             pmet.Sim(sc)
+    sc = pmet.load_scenario("peanut")
+    sc["physics"]["finger_contact"] = "both"
+    with pytest.raises(ScenarioError, match=r"physics\.finger_contact.*both"):
+        pmet.Sim(sc)
     with pytest.raises(ScenarioError, match="unknown scenario"):
         pmet.Sim("no-such-scenario")
     assert issubclass(ScenarioError, PmetError)

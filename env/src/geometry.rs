@@ -411,6 +411,24 @@ impl Polygon {
             .collect()
     }
 
+    /// Does a disc of radius `d` outside the outline touch it in one place only, wherever it
+    /// touches? Checked at every vertex: the point `d` out along the vertex normal must be at
+    /// least 0.99 `d` from the whole outline. That fails where a concave pocket's radius of
+    /// curvature is under `d` (the disc would rest on its two sides) or where two parts of the
+    /// outline come within 2 `d` of each other outside (a narrow gap). The 1 % allows the
+    /// chords of a dense outline: a concave vertex of turn α sits α²/8 inside its circle.
+    pub fn touched_once_by_disc(&self, d: f64) -> bool {
+        let n = self.len();
+        let circles = SegmentCircles::new(&self.pts);
+        (0..n).all(|i| {
+            let t = self.pts[next(i, n)] - self.pts[(i + n - 1) % n];
+            let l = t.norm();
+            // counter-clockwise: the outward normal is the tangent turned by −90°
+            let c = self.pts[i] + v2(t.y, -t.x) * (d / l);
+            l > 0.0 && closest_on_closed_pruned(&self.pts, &circles, c, i).3 >= (0.99 * d).powi(2)
+        })
+    }
+
     /// First pair of non-adjacent edges that cross, if any (O(n²); for validation).
     pub fn self_intersection(&self) -> Option<(usize, usize)> {
         let n = self.len();
@@ -689,6 +707,53 @@ mod tests {
                 v2(r * a.cos(), 0.6 * r * a.sin())
             })
             .collect()
+    }
+
+    #[test]
+    fn a_disc_touches_once_unless_a_pocket_or_a_gap_is_tighter_than_it() {
+        // a disc of radius 30 mm with a smooth concave bite of radius 8 mm (joined by 4 mm
+        // convex fillets): a 6 mm disc fits the bite, a 10 mm one rests on both its sides
+        let (big, bite, fillet) = (0.03, 0.008, 0.004);
+        // fillet centres: at distance big − fillet from the origin, bite + fillet from the
+        // bite's centre (at (0, big + 0.002))
+        let cb = v2(0.0, big + 0.002);
+        let (r1, r2) = (big - fillet, bite + fillet);
+        let y = (r1 * r1 - r2 * r2 + cb.y * cb.y) / (2.0 * cb.y);
+        let x = (r1 * r1 - y * y).sqrt();
+        let (fl, fr) = (v2(-x, y), v2(x, y));
+        let ang = |v: V2| v.y.atan2(v.x);
+        // counter-clockwise: the big circle from the left fillet round to the right one, the
+        // right fillet, the bite (clockwise about its centre: concave), the left fillet
+        let arcs = [
+            Arc::between(v2(0.0, 0.0), big, ang(fl), ang(fr), true),
+            Arc::between(fr, fillet, ang(fr), ang(cb - fr), true),
+            Arc::between(cb, bite, ang(fr - cb), ang(fl - cb), false),
+            Arc::between(fl, fillet, ang(cb - fl), ang(fl), true),
+        ];
+        let poly = sample_arcs(&arcs, 0.001);
+        assert!(signed_area(&poly.pts) > 0.0 && poly.self_intersection().is_none());
+        assert!(poly.touched_once_by_disc(0.006));
+        assert!(poly.touched_once_by_disc(0.0079));
+        assert!(!poly.touched_once_by_disc(0.0081));
+        assert!(!poly.touched_once_by_disc(0.010));
+        // convex outlines admit any disc
+        let circle = sample_arcs(&[Arc::between(v2(0.0, 0.0), 0.02, 0.0, 0.0, true)], 0.001);
+        assert!(circle.touched_once_by_disc(0.05));
+        // a narrow gap: a thick ring (30 / 15 mm) cut open by a slot about 11.8 mm wide, which
+        // a 2 mm disc passes and a 6 mm one bridges
+        let mut c: Vec<V2> = (0..=300)
+            .map(|k| {
+                let a = 0.2 + (TAU - 0.4) * k as f64 / 300.0;
+                v2(a.cos(), a.sin()) * 0.03
+            })
+            .collect();
+        c.extend((0..=200).rev().map(|k| {
+            let a = 0.4 + (TAU - 0.8) * k as f64 / 200.0;
+            v2(a.cos(), a.sin()) * 0.015
+        }));
+        let ring = Polygon::new(c);
+        assert!(ring.touched_once_by_disc(0.002));
+        assert!(!ring.touched_once_by_disc(0.006));
     }
 
     #[test]

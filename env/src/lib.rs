@@ -14,6 +14,7 @@
 //! Units are SI throughout; see `DESIGN.md` for the frames.
 
 pub mod batch;
+pub mod contact;
 pub mod error;
 pub mod finger;
 pub mod friction;

@@ -397,7 +397,28 @@ pub struct PhysicsConfig {
     /// reference; 0.03 mm gives 0.158°. Under one tick's travel at the finger's speed a
     /// contact is met before it is predicted.
     pub contact_prediction: f64,
+    /// How the fingertip meets the outline. Default `single`: one contact at the outline's
+    /// closest point (see `pmet_env::contact`), wherever a disc of radius `finger.tip_radius` +
+    /// `contact_prediction` can touch the outline in one place only (no concave pocket of a
+    /// smaller radius, no narrower gap); other outlines fall back to `per_segment`.
+    /// `per_segment` is parry's default for a ball on a polyline: a contact for every outline
+    /// segment within `contact_prediction` (3.7 per step of a push on `peanut`, for one
+    /// physical contact). pmet used it before the single contact; it costs 1.6× the
+    /// instructions per push (callgrind, `bench_push peanut 30`).
+    pub finger_contact: FingerContact,
 }
+
+/// See [`PhysicsConfig::finger_contact`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FingerContact {
+    /// One contact at the closest point of the outline, where the outline admits it.
+    #[default]
+    Single,
+    /// parry's composite-shape contacts: one per outline segment near the fingertip.
+    PerSegment,
+}
+
 impl Default for PhysicsConfig {
     fn default() -> Self {
         PhysicsConfig {
@@ -409,6 +430,7 @@ impl Default for PhysicsConfig {
             solver_iterations: 1,
             min_substeps: 1,
             contact_prediction: 0.0002,
+            finger_contact: FingerContact::Single,
         }
     }
 }

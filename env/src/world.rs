@@ -6,12 +6,12 @@ use crate::finger::{Arm, Encoders, Servo};
 use crate::friction::{FrictionAction, SupportFriction};
 use crate::geometry::{v2, wrap_angle, Polygon, Pose, V2};
 use crate::rng::{Purpose, Stream};
-use crate::scenario::Scenario;
+use crate::scenario::{FingerContact, Scenario};
 use crate::support::ObjectModel;
 use rapier2d::math::{Pose as RPose, Vector as RVec};
 use rapier2d::prelude::{
-    ColliderBuilder, ColliderHandle, CollisionPipeline, MassProperties, PhysicsPipeline,
-    PhysicsWorld, RigidBodyBuilder, RigidBodyHandle, SpringCoefficients,
+    ColliderBuilder, ColliderHandle, CollisionPipeline, MassProperties, NarrowPhase,
+    PhysicsPipeline, PhysicsWorld, RigidBodyBuilder, RigidBodyHandle, SpringCoefficients,
 };
 
 /// What one control tick measured and did.
@@ -57,6 +57,8 @@ pub struct World {
     base_forces: Vec<f64>,
     /// The arm.
     pub arm: Arm,
+    /// Does the narrow phase make one finger contact ([`crate::contact::BallOnOutline`])?
+    single_contact: bool,
     /// Joint encoders.
     pub enc: Encoders,
     servo: Servo,
@@ -131,6 +133,15 @@ impl World {
         let ph = &sc.physics;
         let mut pw = PhysicsWorld::new();
         pw.gravity = RVec::ZERO;
+        // one contact per finger–object pair where a ball can only touch the outline once
+        // (the module doc of `contact`); parry's per-segment manifolds otherwise
+        let single_contact = ph.finger_contact == FingerContact::Single
+            && model
+                .outline
+                .touched_once_by_disc(sc.finger.tip_radius + ph.contact_prediction);
+        if single_contact {
+            pw.narrow_phase = NarrowPhase::with_query_dispatcher(crate::contact::BallOnOutline);
+        }
         let ip = &mut pw.integration_parameters;
         ip.dt = ph.control_dt as f32;
         ip.contact_recycling = false;
@@ -241,6 +252,7 @@ impl World {
             rapier_ns: 0,
             tick_ns: 0,
             stuck: true,
+            single_contact,
         };
         w.set_object_pose(Pose::new(start[0], start[1], start[2]));
         w.park_tip(home);
@@ -401,6 +413,12 @@ impl World {
             }
         }
         (t.elapsed().as_secs_f64(), loaded as f64 / n.max(1) as f64)
+    }
+
+    /// Does the finger meet the object in one contact (the outline admits it, see
+    /// [`crate::contact`]) rather than parry's one per outline segment?
+    pub fn single_contact(&self) -> bool {
+        self.single_contact
     }
 
     /// rapier steps taken so far.

@@ -190,6 +190,50 @@ fn the_default_tick_agrees_with_a_four_times_finer_one() {
 }
 
 #[test]
+fn the_single_finger_contact_agrees_with_parrys_per_segment_contacts() {
+    // the single closest-point contact (`physics.finger_contact = "single"`) against parry's
+    // own ball-polyline manifolds (one per segment near the ball) on the same pushes, the
+    // waist of the peanut and the concave side of the kidney included
+    let (mut worst_pos, mut worst_deg) = (0.0f64, 0.0f64);
+    for name in ["peanut", "kidney", "ellipse", "peanut-sticky-small"] {
+        for (u, tilt) in [
+            (0.1, 0.0),
+            (0.25, 0.0),
+            (0.45, 0.0),
+            (0.6, 0.3),
+            (0.75, -0.3),
+        ] {
+            let mut d = vec![];
+            for contact in ["single", "per_segment"] {
+                let sc = scenario_with(name, |v| v["physics"]["finger_contact"] = contact.into());
+                let mut sim = Sim::new(sc, 4).unwrap();
+                assert_eq!(sim.world().single_contact(), contact == "single", "{name}");
+                let r = push_at(&mut sim, u, tilt, 0.01, false);
+                assert_eq!(r.status, PushStatus::Ok, "{name} u={u} {contact}");
+                d.push(r.delta_table);
+            }
+            worst_pos = worst_pos.max((d[0][0] - d[1][0]).hypot(d[0][1] - d[1][1]));
+            worst_deg = worst_deg.max((d[0][2] - d[1][2]).abs().to_degrees());
+        }
+    }
+    // each agrees with the quasi-static reference within 0.05 mm (tests/test_oracle.py); the
+    // pushes turn the object by up to 12°, and the two differ by about 1 % of that at most
+    eprintln!(
+        "single vs per-segment contact: {:.4} mm, {worst_deg:.4} deg",
+        worst_pos * 1e3
+    );
+    assert!(
+        worst_pos < 1.5e-4 && worst_deg < 0.25,
+        "{:.4} mm, {worst_deg:.4} deg",
+        worst_pos * 1e3
+    );
+    // a fingertip wider than the peanut's 25 mm waist would rest on both of its sides: such a
+    // table keeps the per-segment contacts
+    let sc = scenario_with("peanut", |v| v["finger"]["tip_radius"] = 0.03.into());
+    assert!(!Sim::new(sc, 4).unwrap().world().single_contact());
+}
+
+#[test]
 fn sticky_foot_side_changes_the_rotation_of_the_same_push() {
     // push the waist from above, straight down through the middle of the peanut
     let mut rot = vec![];

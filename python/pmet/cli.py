@@ -78,19 +78,23 @@ def _tick_check() -> None:
              for u, tilt in ((0.1, 0.0), (0.3, 0.0), (0.45, 0.0), (0.6, 0.0), (0.8, 0.0), (0.2, 0.3), (0.7, -0.3))]
     default = pmet.load_scenario("peanut")["physics"]
     pred = default["contact_prediction"]
-    configs = [(0.0005, 4, pred), (0.001, 4, pred), (0.002, 4, pred), (0.002, 1, pred), (0.0025, 1, pred),
-               (0.004, 1, pred), (0.0025, 1, 0.0001), (0.0025, 1, 0.00005), (0.0025, 1, 0.00003)]
-    print(f"control tick, solver iterations, speculative contact distance: {len(cases)} pushes of 10 mm "
-          f"({', '.join(dict.fromkeys(c[0] for c in cases))}) against a 0.5 ms tick with 4 iterations "
+    one, per = default["finger_contact"], "per_segment"
+    configs = [(0.0005, 4, pred, one), (0.001, 4, pred, one), (0.002, 4, pred, one), (0.002, 1, pred, one),
+               (0.0025, 1, pred, one), (0.004, 1, pred, one), (0.0025, 1, 0.0001, one),
+               (0.0025, 1, 0.00005, one), (0.0025, 1, 0.00003, one), (0.0025, 1, pred, per),
+               (0.0005, 4, pred, per)]
+    print(f"control tick, solver iterations, speculative contact distance, finger contact: {len(cases)} pushes "
+          f"of 10 mm ({', '.join(dict.fromkeys(c[0] for c in cases))}) against a 0.5 ms tick with 4 iterations "
           f"(default: {default['control_dt'] * 1e3:g} ms, {default['solver_iterations']} iteration(s), "
-          f"{pred * 1e3:g} mm):")
+          f"{pred * 1e3:g} mm, {one} contact):")
     base = {name: pmet.load_scenario(name) for name, _, _ in cases}
     ref = None  # the outcomes of the first configuration
-    for dt, iters, p_ in configs:
+    for dt, iters, p_, contact in configs:
         rows, bad = [], 0
         for name, u, tilt in cases:
             sc = copy.deepcopy(base[name])
-            sc["physics"].update(control_dt=dt, solver_iterations=iters, contact_prediction=p_)
+            sc["physics"].update(control_dt=dt, solver_iterations=iters, contact_prediction=p_,
+                                 finger_contact=contact)
             tsim = pmet.Sim(sc, seed=4)
             tsim.set_object_pose((0.0, 0.0, 0.0))
             p, n = tsim.surface_point(u)
@@ -101,7 +105,7 @@ def _tick_check() -> None:
         rows = np.array(rows)
         ref = rows if ref is None else ref
         d = rows - ref
-        print(f"  {dt * 1e3:g} ms, {iters} iteration(s), {p_ * 1e3:g} mm: max |dpos| "
+        print(f"  {dt * 1e3:g} ms, {iters} iteration(s), {p_ * 1e3:g} mm, {contact}: max |dpos| "
               f"{np.hypot(d[:, 0], d[:, 1]).max() * 1e3:.3f} mm, max |dtheta| {np.degrees(np.abs(d[:, 2]).max()):.3f} deg; "
               f"{bad} of {len(cases)} pushes not ok")
 
