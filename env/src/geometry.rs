@@ -526,6 +526,67 @@ pub fn closest_on_closed_pruned(
     best
 }
 
+/// For each segment of a closed polyline, the segments (itself included, in increasing order)
+/// whose bounding circles come within `radius` of its own ([`SegmentCircles::each_near`]).
+/// A closest-point query whose hinted segment lies within `radius / 2` of the point then needs
+/// only the hint's list: every segment at least as close to the point as the hint has its
+/// circle within that distance of the point, and so within `radius` of the hint's circle.
+#[derive(Debug, Clone)]
+pub struct SegmentNeighbours {
+    radius: f64,
+    start: Vec<usize>,
+    list: Vec<usize>,
+}
+
+impl SegmentNeighbours {
+    /// The lists of the closed polyline `pts`, whose circles are `circles`.
+    pub fn new(pts: &[V2], circles: &SegmentCircles, radius: f64) -> SegmentNeighbours {
+        let n = pts.len();
+        let mut start = Vec::with_capacity(n + 1);
+        let mut list = Vec::with_capacity(6 * n);
+        start.push(0);
+        for h in 0..n {
+            let (a, b) = (pts[h], pts[next(h, n)]);
+            circles.each_near((a + b) * 0.5, radius + (b - a).norm() * 0.5, |j| {
+                list.push(j)
+            });
+            start.push(list.len());
+        }
+        SegmentNeighbours {
+            radius,
+            start,
+            list,
+        }
+    }
+
+    /// [`closest_on_closed_pruned`]'s answer (the full scan's, bit for bit): over the hint's
+    /// list when the hint is within `radius / 2` of `p` (with margins far above rounding),
+    /// else by the pruned search.
+    pub fn closest(
+        &self,
+        pts: &[V2],
+        circles: &SegmentCircles,
+        p: V2,
+        hint: usize,
+    ) -> (usize, f64, V2, f64) {
+        let h = hint % pts.len();
+        let d = closest_on_segment(pts, h, p).2.sqrt();
+        let within = 2.0 * d * (1.0 + 1e-9) + 1e-12 <= self.radius;
+        // (false for NaN: the pruned search)
+        if !within {
+            return closest_on_closed_pruned(pts, circles, p, hint);
+        }
+        let mut best = (0, 0.0, pts[0], f64::INFINITY);
+        for &i in &self.list[self.start[h]..self.start[h + 1]] {
+            let (t, q, d2) = closest_on_segment(pts, i, p);
+            if d2 < best.3 {
+                best = (i, t, q, d2);
+            }
+        }
+        best
+    }
+}
+
 /// Bounding circles (midpoint, half length) of the segments of a closed polyline, four
 /// segments per lane group, for [`closest_on_closed_pruned`].
 #[derive(Debug, Clone)]
@@ -757,29 +818,38 @@ mod tests {
     }
 
     #[test]
-    fn pruned_closest_point_is_the_full_scan_bit_for_bit() {
+    fn pruned_and_listed_closest_points_are_the_full_scan_bit_for_bit() {
         // a concave, uneven closed polyline (a peanut-like outline with jitter)
         let mut s = crate::rng::Stream::new(5, crate::rng::Purpose::Sensors);
         let pts = jittered_peanut(&mut s, 37, 0.35, 0.002);
         let circles = SegmentCircles::new(&pts);
+        // lists reaching 8 mm, so that the queries near the outline (within 4 mm of their
+        // hint) use them and the others fall back
+        let neighbours = SegmentNeighbours::new(&pts, &circles, 0.008);
         for k in 0..4000 {
             let p = v2(s.range(-0.08, 0.08), s.range(-0.06, 0.06));
-            // on-vertex and on-segment queries too (ties between neighbouring segments)
+            // on-vertex and on-segment queries too (ties between neighbouring segments), and
+            // queries within a few millimetres of a vertex (as cloud points are)
+            let near = v2(s.range(-0.004, 0.004), s.range(-0.004, 0.004));
             let p = match k % 4 {
                 0 => pts[k % pts.len()],
                 1 => (pts[k % pts.len()] + pts[(k + 1) % pts.len()]) * 0.5,
+                2 => pts[k % pts.len()] + near,
                 _ => p,
             };
             let full = closest_on_closed(&pts, p);
             for hint in [0, k % pts.len(), full.0, (full.0 + 18) % pts.len()] {
-                let pr = closest_on_closed_pruned(&pts, &circles, p, hint);
-                assert_eq!(pr.0, full.0);
-                assert_eq!(pr.1.to_bits(), full.1.to_bits());
-                assert_eq!(
-                    (pr.2.x.to_bits(), pr.2.y.to_bits()),
-                    (full.2.x.to_bits(), full.2.y.to_bits())
-                );
-                assert_eq!(pr.3.to_bits(), full.3.to_bits());
+                let pruned = closest_on_closed_pruned(&pts, &circles, p, hint);
+                let listed = neighbours.closest(&pts, &circles, p, hint);
+                for pr in [pruned, listed] {
+                    assert_eq!(pr.0, full.0);
+                    assert_eq!(pr.1.to_bits(), full.1.to_bits());
+                    assert_eq!(
+                        (pr.2.x.to_bits(), pr.2.y.to_bits()),
+                        (full.2.x.to_bits(), full.2.y.to_bits())
+                    );
+                    assert_eq!(pr.3.to_bits(), full.3.to_bits());
+                }
             }
         }
     }

@@ -153,8 +153,8 @@ fn lm_failed(t: &TerminationReason) -> bool {
 
 /// Closest point of the closed polyline `x` to `z`: (segment index, parameter t ∈ [0, 1]).
 /// Closest points of a fixed cloud on a changing closed polyline, for the LM problems: the
-/// search is pruned and seeded with each point's segment of the last call
-/// ([`crate::geometry::closest_on_closed_pruned`], bit-identical to the full scan), and a query
+/// search starts from each point's segment of the last call and looks only at the segments
+/// near it ([`crate::geometry::SegmentNeighbours`], bit-identical to the full scan), and a query
 /// for the same polyline as the last one (LM asks for the residuals and then the Jacobian at one
 /// point) is answered from the cache.
 struct Nearest {
@@ -165,6 +165,11 @@ struct Nearest {
 
 /// Segment index, parameter along it, and the closest point.
 type Closest = (usize, f64, V2);
+
+/// Reach of [`Nearest`]'s neighbour lists ([`crate::geometry::SegmentNeighbours`]), m: a cloud
+/// point within 4 mm of its last segment (the noise is bounded at 3 mm) is answered from that
+/// segment's list, 3–5 segments of a model's 34, instead of a pass over all of them.
+const NEAREST_LISTS: f64 = 0.008;
 
 impl Nearest {
     fn new(points: usize) -> Nearest {
@@ -179,14 +184,19 @@ impl Nearest {
         let same = same_bits(&self.last.borrow().0, poly);
         if !same {
             let circles = crate::geometry::SegmentCircles::new(poly);
+            let lists = crate::geometry::SegmentNeighbours::new(poly, &circles, NEAREST_LISTS);
             let mut hints = self.hints.borrow_mut();
             let mut last = self.last.borrow_mut();
             let (last_poly, out) = &mut *last;
+            // the first query has no answers to start from: each point starts from the one
+            // before it (clouds come in trace order)
+            let first = last_poly.is_empty();
+            let mut prev = 0;
             out.clear();
             out.extend(z.iter().zip(hints.iter_mut()).map(|(p, h)| {
-                let (i, t, q, _) =
-                    crate::geometry::closest_on_closed_pruned(poly, &circles, *p, *h);
+                let (i, t, q, _) = lists.closest(poly, &circles, *p, if first { prev } else { *h });
                 *h = i;
+                prev = i;
                 (i, t, q)
             }));
             last_poly.clear();
