@@ -99,8 +99,11 @@ fn principal_axis(xx: f64, xy: f64, yy: f64) -> Option<V2> {
     (n > 0.0 && n.is_finite()).then(|| v / n)
 }
 
-/// How far the sensor may move before its list of nearby edges is made again, m.
-const NEAR_MARGIN: f64 = 0.005;
+/// How far the sensor may move before its list of nearby edges is made again, m. 10 mm: at
+/// 5 mm the lists were remade on 4 in 10 readings, and a whole env step takes 1.9 % fewer
+/// instructions at 10 mm than at 5 mm (1.5 % at 20 mm, where the longer lists cost the ray
+/// casts more; `bench_step` under callgrind).
+const NEAR_MARGIN: f64 = 0.01;
 
 impl<'a> Proximity<'a> {
     /// A sensor looking at `outline`.
