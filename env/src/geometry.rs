@@ -617,12 +617,9 @@ impl SegmentCircles {
     /// Four circles are tested at a time.
     #[inline]
     pub fn each_near(&self, p: V2, r: f64, mut f: impl FnMut(usize)) {
-        let (px, py, r) = (f64x4::splat(p.x), f64x4::splat(p.y), f64x4::splat(r));
+        let at = (f64x4::splat(p.x), f64x4::splat(p.y), f64x4::splat(r));
         for g in 0..self.mx.len() {
-            let (dx, dy) = (px - self.mx[g], py - self.my[g]);
-            let reach = r + self.half[g] + f64x4::splat(1e-12);
-            let beyond = (dx * dx + dy * dy).simd_gt(reach * reach * f64x4::splat(1.0 + 1e-9));
-            let mut near = !beyond.to_bitmask() & 0b1111;
+            let mut near = self.near_lanes(g, at);
             while near != 0 {
                 let i = 4 * g + near.trailing_zeros() as usize;
                 near &= near - 1;
@@ -639,11 +636,23 @@ impl SegmentCircles {
     /// `reach` is in one of them.
     pub fn groups_within(&self, o: V2, reach: f64, out: &mut Vec<usize>) {
         out.clear();
-        self.each_near(o, reach, |i| {
-            if out.last() != Some(&(i / 4)) {
-                out.push(i / 4);
+        // each_near's test a group at a time (padding lanes are never near)
+        let at = (f64x4::splat(o.x), f64x4::splat(o.y), f64x4::splat(reach));
+        for g in 0..self.mx.len() {
+            if self.near_lanes(g, at) != 0 {
+                out.push(g);
             }
-        });
+        }
+    }
+
+    /// The lanes of group `g` whose circles come within `r` of `(px, py)` (all three splat),
+    /// as a 4-bit mask; conservative as [`each_near`](Self::each_near) says.
+    #[inline]
+    fn near_lanes(&self, g: usize, (px, py, r): (f64x4, f64x4, f64x4)) -> u32 {
+        let (dx, dy) = (px - self.mx[g], py - self.my[g]);
+        let reach = r + self.half[g] + f64x4::splat(1e-12);
+        let beyond = (dx * dx + dy * dy).simd_gt(reach * reach * f64x4::splat(1.0 + 1e-9));
+        !beyond.to_bitmask() & 0b1111
     }
 
     /// The segments (in increasing order) of the lane groups `groups` (increasing) whose
