@@ -9,6 +9,7 @@
 //! - [`friction`]: the support-friction model (stick test + regularised Coulomb).
 //! - [`finger`]: the 2-link arm, encoders and servo.
 //! - [`world`]: the rapier world stepped one control tick at a time.
+//! - [`contact`]: the one finger contact between the fingertip ball and the outline.
 //! - [`sim`]: [`Sim`], the table with the paper's push primitive.
 //!
 //! Units are SI throughout; see `DESIGN.md` for the frames.

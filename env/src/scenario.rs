@@ -361,10 +361,10 @@ impl Default for PushConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsConfig {
     /// Control tick (servo, sensors, friction update), s. Default 0.0025: against a 0.5 ms tick
-    /// with 4 solver iterations, 28 pushes of 10 mm on four scenarios end within 0.071 mm and
-    /// 0.120° (2 ms: 0.083 mm, 0.091°; 1 ms: 0.021 mm, 0.012°; 4 ms: 0.37 mm, 0.52°, and 2 of
-    /// the 28 fail), with 2.5× fewer ticks per simulated second than 1 ms (`pmet bench` prints
-    /// this check). Longer ticks lose: from about 2.9 ms on `peanut` (μ = 0.35), the substep
+    /// with 4 solver iterations, 28 pushes of 10 mm on four scenarios end within 0.033 mm and
+    /// 0.059° (2 ms: 0.090 mm, 0.084°; 1 ms: 0.021 mm, 0.014°, both with the iterations of
+    /// their rows in `pmet bench`; 4 ms: 0.38 mm, 0.47°, and 2 of the 28 fail), with 2.5× fewer
+    /// ticks per simulated second than 1 ms (`pmet bench` prints this check). Longer ticks lose: from about 2.9 ms on `peanut` (μ = 0.35), the substep
     /// rule of [`Self::min_substeps`] splits each tick in two (at 3 ms, 667 rapier steps per
     /// simulated second against 400 at 2.5 ms); the sticky-foot tables take two at 2.5 ms.
     pub control_dt: f64,
@@ -388,14 +388,13 @@ pub struct PhysicsConfig {
     /// max(this, ceil(2·dt·mu_mean·g / speed)).
     pub min_substeps: u32,
     /// Speculative contact distance (rapier's prediction distance), m. Default 0.0002: four
-    /// ticks of travel at the 20 mm/s push speed. rapier's default (2 cm) makes the fingertip
-    /// ball meet tens of 1 mm outline segments per step, and the contact solver dominates the
-    /// step. Smaller is cheaper and, on the tick check of `pmet bench`, no less accurate: 0.1 mm
-    /// cuts a 20 mm push's instructions by 8.9 % and 0.05 mm by 14.9 % (callgrind,
-    /// `PRED=0.0001 bench_push peanut 30`; wall time 4–6 % in one alternating run), and both
-    /// keep all 28 pushes of the check within the default's 0.071 mm and 0.120° of the 0.5 ms
-    /// reference; 0.03 mm gives 0.158°. Under one tick's travel at the finger's speed a
-    /// contact is met before it is predicted.
+    /// ticks of travel at the 20 mm/s push speed. rapier's default (2 cm) made the fingertip
+    /// ball meet tens of 1 mm outline segments per step with per-segment contacts (see
+    /// `finger_contact`). With the single contact the distance no longer changes the cost (a
+    /// 20 mm push: 450.6 M instructions at 0.2 mm, 450.7 M at 0.1 mm, 450.1 M at 0.05 mm;
+    /// callgrind, `PRED=0.0001 bench_push peanut 30`), and 0.1, 0.05 and 0.03 mm all keep the
+    /// 28 pushes of the tick check within 0.059 mm and 0.065° of the 0.5 ms reference. Under
+    /// one tick's travel at the finger's speed a contact is met before it is predicted.
     pub contact_prediction: f64,
     /// How the fingertip meets the outline. Default `single`: one contact at the outline's
     /// closest point (see `pmet_env::contact`), wherever a disc of radius `finger.tip_radius` +

@@ -188,8 +188,11 @@ class PMETPushEnv(gym.Env):
       control tick and one rapier solver iteration instead of 1 ms and four, contact threshold
       2.5 m/s²; then a 2.5 ms tick), the localization's fit took its point-to-line form, the contour follower
       stopped turning the wrong way when it lost the surface (1.5 % of `peanut` acquisitions, and
-      1–5 % on the other tables, had given a model off the outline), and a push that simulated nothing stopped being
-      followed by a localization: seeded runs made before that give other numbers.
+      1–5 % on the other tables, had given a model off the outline), a push that simulated nothing stopped being
+      followed by a localization, the follower's look-back took the encoder frame, and the
+      fingertip came to meet the outline in one contact at its closest point instead of one per
+      outline segment (`physics.finger_contact`; `"per_segment"` restores the earlier contact):
+      seeded runs made before any of these give other numbers.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
