@@ -416,7 +416,10 @@ impl Polygon {
     /// least 0.99 `d` from the whole outline. That fails where a concave pocket's radius of
     /// curvature is under `d` (the disc would rest on its two sides) or where two parts of the
     /// outline come within 2 `d` of each other outside (a narrow gap). The 1 % allows the
-    /// chords of a dense outline: a concave vertex of turn α sits α²/8 inside its circle.
+    /// chords of a dense outline: on a concave arc of radius R with a turn α per vertex, the
+    /// chords' midpoints lie R·α²/8 nearer the arc's centre than its vertices (0.35 % of R at
+    /// R = 6 mm and 1 mm chords). Checking vertices only is enough for an outline as dense as
+    /// the object's (1 mm against a disc of several millimetres).
     pub fn touched_once_by_disc(&self, d: f64) -> bool {
         let n = self.len();
         let circles = SegmentCircles::new(&self.pts);
@@ -835,6 +838,9 @@ mod tests {
         // lists reaching 8 mm, so that the queries near the outline (within 4 mm of their
         // hint) use them and the others fall back
         let neighbours = SegmentNeighbours::new(&pts, &circles, 0.008);
+        let far_pts: Vec<V2> = pts.iter().map(|p| p + v2(1.0, 0.0)).collect();
+        let far = SegmentCircles::new(&far_pts);
+        let mut listed_used = 0;
         for k in 0..4000 {
             let p = v2(s.range(-0.08, 0.08), s.range(-0.06, 0.06));
             // on-vertex and on-segment queries too (ties between neighbouring segments), and
@@ -850,7 +856,14 @@ mod tests {
             for hint in [0, k % pts.len(), full.0, (full.0 + 18) % pts.len()] {
                 let pruned = closest_on_closed_pruned(&pts, &circles, p, hint);
                 let listed = neighbours.closest(&pts, &circles, p, hint);
-                for pr in [pruned, listed] {
+                let mut answers = vec![pruned, listed];
+                // where the hint is within 4 mm, the list alone must give the answer: with the
+                // circles of a polyline 1 m away the pruned search would find nothing
+                if closest_on_segment(&pts, hint, p).2.sqrt() < 0.0039 {
+                    answers.push(neighbours.closest(&pts, &far, p, hint));
+                    listed_used += 1;
+                }
+                for pr in answers {
                     assert_eq!(pr.0, full.0);
                     assert_eq!(pr.1.to_bits(), full.1.to_bits());
                     assert_eq!(
@@ -861,6 +874,10 @@ mod tests {
                 }
             }
         }
+        assert!(
+            listed_used > 1000,
+            "{listed_used} queries within 4 mm of their hint"
+        );
     }
 
     #[test]

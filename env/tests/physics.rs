@@ -217,18 +217,21 @@ fn the_single_finger_contact_agrees_with_parrys_per_segment_contacts() {
         }
     }
     // each agrees with the quasi-static reference within 0.05 mm (tests/test_oracle.py); the
-    // pushes turn the object by up to 12°, and the two differ by about 1 % of that at most
+    // pushes turn the object by up to 12°, and the two differ by about 1 % of that at most;
+    // they do differ (the single contact is in use: with parry's contacts in both runs the
+    // outcomes would be the same bits)
     eprintln!(
         "single vs per-segment contact: {:.4} mm, {worst_deg:.4} deg",
         worst_pos * 1e3
     );
+    assert!(worst_pos > 0.0 && worst_deg > 0.0);
     assert!(
         worst_pos < 1.5e-4 && worst_deg < 0.25,
         "{:.4} mm, {worst_deg:.4} deg",
         worst_pos * 1e3
     );
-    // a fingertip wider than the peanut's 25 mm waist would rest on both of its sides: such a
-    // table keeps the per-segment contacts
+    // a fingertip of 30 mm radius, above the 25 mm radius of the peanut's concave waist, would
+    // rest on both of its sides: such a table keeps the per-segment contacts
     let sc = scenario_with("peanut", |v| v["finger"]["tip_radius"] = 0.03.into());
     assert!(!Sim::new(sc, 4).unwrap().world().single_contact());
 }
