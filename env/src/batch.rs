@@ -6,7 +6,6 @@ use crate::error::{PmetError, Result};
 use crate::profile::Timings;
 use crate::scenario::Scenario;
 use crate::task::{Action, PushTask, ResetOptions, TaskInfo, TaskSettings};
-use rayon::prelude::*;
 
 /// What one task of a batch does in a [`BatchTask::run_into`] pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -141,51 +140,75 @@ impl BatchTask {
         self.check_len("obs", obs.len(), d)?;
         self.check_len("reward", reward.len(), 1)?;
         self.check_len("terminated", terminated.len(), 1)?;
+        // the commanded push lengths, to start the longest pushes first (below)
+        let mut length = vec![f64::INFINITY; jobs.len()];
         for (k, &i) in which.iter().enumerate() {
             let Job::Step(a) = &jobs[k] else { continue };
-            self.tasks[i].check_step(a).map_err(|e| match e {
-                PmetError::InvalidArgument {
-                    field,
-                    value,
-                    reason,
-                } => PmetError::InvalidArgument {
-                    field: format!("{field}[{i}]"),
-                    value,
-                    reason,
-                },
-                e => e,
-            })?;
+            length[k] = self.tasks[i]
+                .check_step(a)
+                .map(|(_, l)| l)
+                .map_err(|e| match e {
+                    PmetError::InvalidArgument {
+                        field,
+                        value,
+                        reason,
+                    } => PmetError::InvalidArgument {
+                        field: format!("{field}[{i}]"),
+                        value,
+                        reason,
+                    },
+                    e => e,
+                })?;
         }
         let BatchTask { tasks, pool } = self;
         let outs: Vec<(&mut [f32], (&mut f64, &mut bool))> = rows(obs, d)
             .into_iter()
             .zip(reward.iter_mut().zip(terminated.iter_mut()))
             .collect();
-        let mut sel = selected(tasks, outs, which);
-        // every job runs (a failure does not leave a timing-dependent subset of the tasks
-        // moved); then the first error, if any, is returned
-        let results: Vec<Result<TaskInfo>> = pool.install(|| {
-            // one rayon job per task: a task's work ranges from nothing to a whole acquisition,
-            // so a thread that runs out must be able to take any task not yet started (with
-            // rayon's default splitting it could only take half-ranges, and waited on the rest)
-            sel.par_iter_mut()
-                .with_max_len(1)
-                .enumerate()
-                .map(|(k, (t, (row, (r, term))))| {
-                    let (o, rew, done, info) = match &jobs[k] {
-                        Job::Step(a) => t.step(a)?,
-                        Job::Reset(seed, opts) => {
-                            let (o, info) = t.reset(*seed, opts)?;
-                            (o, 0.0, false, info)
-                        }
-                    };
-                    write_row(row, &o);
-                    **r = rew;
-                    **term = done;
-                    Ok(info)
-                })
-                .collect()
+        let sel: Vec<std::sync::Mutex<_>> = selected(tasks, outs, which)
+            .into_iter()
+            .map(std::sync::Mutex::new)
+            .collect();
+        // Every job runs (a failure does not leave a timing-dependent subset of the tasks
+        // moved); then the first error, if any, is returned. A batch step waits for its last
+        // job, and a task's work ranges from nothing to a whole acquisition, so the long jobs
+        // go first: the pool's threads take the jobs one at a time from a shared counter,
+        // resets (which may acquire) first, then pushes by commanded length, longest first.
+        // The order decides only which thread runs a job, never what the job computes.
+        let mut order: Vec<usize> = (0..jobs.len()).collect();
+        order.sort_by(|&a, &b| length[b].total_cmp(&length[a]));
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let done: Vec<Vec<(usize, Result<TaskInfo>)>> = pool.broadcast(|_| {
+            let mut mine = Vec::new();
+            loop {
+                let j = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(&k) = order.get(j) else { break };
+                // each slot is taken by one thread only: the lock is never contended
+                let mut slot = sel[k].lock().unwrap_or_else(|e| e.into_inner());
+                let (t, (row, (r, term))) = &mut *slot;
+                let out = match &jobs[k] {
+                    Job::Step(a) => t.step(a),
+                    Job::Reset(seed, opts) => {
+                        t.reset(*seed, opts).map(|(o, info)| (o, 0.0, false, info))
+                    }
+                };
+                mine.push((
+                    k,
+                    out.map(|(o, rew, done, info)| {
+                        write_row(row, &o);
+                        **r = rew;
+                        **term = done;
+                        info
+                    }),
+                ));
+            }
+            mine
         });
+        let mut results: Vec<Option<Result<TaskInfo>>> = (0..jobs.len()).map(|_| None).collect();
+        for (k, r) in done.into_iter().flatten() {
+            results[k] = Some(r);
+        }
+        let results = results.into_iter().map(|r| r.expect("every job ran"));
         results.into_iter().collect()
     }
 
