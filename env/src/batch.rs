@@ -140,7 +140,8 @@ impl BatchTask {
         self.check_len("obs", obs.len(), d)?;
         self.check_len("reward", reward.len(), 1)?;
         self.check_len("terminated", terminated.len(), 1)?;
-        // the commanded push lengths, to start the longest pushes first (below)
+        // the commanded push lengths, to start the longest pushes first (below); a reset
+        // counts as longer than any push
         let mut length = vec![f64::INFINITY; jobs.len()];
         for (k, &i) in which.iter().enumerate() {
             let Job::Step(a) = &jobs[k] else { continue };
@@ -208,8 +209,10 @@ impl BatchTask {
         for (k, r) in done.into_iter().flatten() {
             results[k] = Some(r);
         }
-        let results = results.into_iter().map(|r| r.expect("every job ran"));
-        results.into_iter().collect()
+        results
+            .into_iter()
+            .map(|r| r.expect("every job ran"))
+            .collect()
     }
 
     /// Check that buffer `name` of `n` elements holds `per_task` values per task.
