@@ -80,7 +80,8 @@ def _tick_check() -> None:
     pred = default["contact_prediction"]
     one, per = default["finger_contact"], "per_segment"
     configs = [(0.0005, 4, pred, one), (0.001, 4, pred, one), (0.002, 4, pred, one), (0.002, 1, pred, one),
-               (0.0025, 1, pred, one), (0.004, 1, pred, one), (0.0025, 1, 0.0001, one),
+               (0.0025, 1, pred, one), (0.0028, 1, pred, one), (0.0029, 1, pred, one),
+               (0.004, 1, pred, one), (0.0025, 1, 0.0001, one),
                (0.0025, 1, 0.00005, one), (0.0025, 1, 0.00003, one), (0.0025, 1, pred, per),
                (0.0005, 4, pred, per)]
     print(f"control tick, solver iterations, speculative contact distance, finger contact: {len(cases)} pushes "
@@ -90,7 +91,7 @@ def _tick_check() -> None:
     base = {name: pmet.load_scenario(name) for name, _, _ in cases}
     ref = None  # the outcomes of the first configuration
     for dt, iters, p_, contact in configs:
-        rows, bad = [], 0
+        rows, bad, ticks = [], 0, 0
         for name, u, tilt in cases:
             sc = copy.deepcopy(base[name])
             sc["physics"].update(control_dt=dt, solver_iterations=iters, contact_prediction=p_,
@@ -102,12 +103,13 @@ def _tick_check() -> None:
             r = tsim.push(p, (c * n[0] - s_ * n[1], s_ * n[0] + c * n[1]), 0.01)
             rows.append(r.delta_table)
             bad += r.status != "ok"
+            ticks += r.ticks
         rows = np.array(rows)
         ref = rows if ref is None else ref
         d = rows - ref
         print(f"  {dt * 1e3:g} ms, {iters} iteration(s), {p_ * 1e3:g} mm, {contact}: max |dpos| "
               f"{np.hypot(d[:, 0], d[:, 1]).max() * 1e3:.3f} mm, max |dtheta| {np.degrees(np.abs(d[:, 2]).max()):.3f} deg; "
-              f"{bad} of {len(cases)} pushes not ok")
+              f"{bad} of {len(cases)} pushes not ok; {ticks} control ticks")
 
 
 def _bench(args: argparse.Namespace) -> int:
