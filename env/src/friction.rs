@@ -1,4 +1,4 @@
-//! The support-friction model (DESIGN §3): a stick test by a backward-Euler friction step,
+//! The support-friction model (`docs/design.md`, support friction): a stick test by a backward-Euler friction step,
 //! otherwise the explicit regularised Coulomb wrench over the support cells.
 
 use crate::geometry::lanes;

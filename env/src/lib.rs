@@ -11,13 +11,15 @@
 //! - [`world`]: the rapier world stepped one control tick at a time.
 //! - [`contact`]: the one finger contact between the fingertip ball and the outline.
 //! - [`sim`]: [`Sim`], the table with the paper's push primitive.
+//! - [`frame`]: the object frame C that learners see (trial-invariant actions and observations).
 //!
-//! Units are SI throughout; see `DESIGN.md` for the frames.
+//! Units are SI throughout; see `docs/design.md` for the frames.
 
 pub mod batch;
 pub mod contact;
 pub mod error;
 pub mod finger;
+pub mod frame;
 pub mod friction;
 pub mod geometry;
 pub mod perception;

@@ -7,6 +7,7 @@
 //! M in the goal region; the object stays where the last iteration left it.
 
 use crate::error::{PmetError, Result};
+use crate::frame::ObjectFrame;
 use crate::geometry::{v2, wrap_angle, Pose, V2};
 use crate::perception::ShapeModel;
 use crate::profile::Timings;
@@ -26,9 +27,12 @@ pub const LENGTH_BINS: usize = 60;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ActionMode {
-    /// `[position, length]` in [-1, 1]²: position along the push points, length 0.5–30 mm.
+    /// `[position, length]` in [-1, 1]²: the position on the outline, an arc-length fraction
+    /// `(a₀ + 1)/2` counter-clockwise from the start of the object frame C (the push point
+    /// nearest to it is pushed), and the length 0.5–30 mm.
     Continuous,
-    /// `[push point bin, length bin]`: `point_bins` bins over the push points × 60 lengths.
+    /// `[point bin, length bin]`: `point_bins` equal arcs of the outline from the start of C
+    /// (the push point nearest to the bin's centre) × 60 lengths.
     Discrete,
 }
 
@@ -61,10 +65,23 @@ pub struct TaskSettings {
     pub reward_mode: RewardMode,
     /// Add ground truth to the observation. Default false.
     pub privileged: bool,
-    /// Number of push-point bins of the discrete action (mapped proportionally onto the model's
-    /// push points, whose count depends on the acquired shape). Default: the true outline's
-    /// perimeter over 3 mm.
+    /// Number of push-point bins of the discrete action (equal arcs of the outline from the
+    /// start of the object frame C). Default: the true outline's perimeter over 3 mm, about
+    /// one bin per push point.
     pub point_bins: Option<usize>,
+    /// Ground-truth success tolerance, m: an iteration succeeds (and terminates) when every
+    /// control point is within it of its goal position; the goal-mode reward uses it too.
+    /// Default: the scenario's `task.tolerance` (1 mm, the paper's criterion). Looser values
+    /// are for training; evaluations report the whole tolerance ladder whatever it is.
+    pub success_tolerance: Option<f64>,
+    /// Points of the acquired shape appended to the vector observation, `x, y` each, in C at
+    /// equal arc lengths from C's start (a shape-generic policy's view of the object). Default
+    /// 0: none.
+    pub shape_points: usize,
+    /// Iterations after which a reset without a seed starts a new trial (a fresh table, start
+    /// pose and acquisition), as in the evaluation protocol's trials. Default None: the trial
+    /// goes on while the object stays in the workspace.
+    pub trial_iterations: Option<u64>,
 }
 
 impl Default for TaskSettings {
@@ -74,6 +91,9 @@ impl Default for TaskSettings {
             reward_mode: RewardMode::Sparse,
             privileged: false,
             point_bins: None,
+            success_tolerance: None,
+            shape_points: 0,
+            trial_iterations: None,
         }
     }
 }
@@ -128,6 +148,11 @@ pub struct TaskInfo {
     pub push_points: Option<Vec<[f64; 2]>>,
     /// At the start of a trial: the inward normals at the push points (frame M).
     pub push_normals: Option<Vec<[f64; 2]>>,
+    /// At the start of a trial: the pose of the object frame C in M.
+    pub object_frame: Option<Pose>,
+    /// At the start of a trial: each push point's outline position in C (the arc-length
+    /// fraction from C's start, in [0, 1); the continuous action `2u − 1` pushes there).
+    pub push_positions: Option<Vec<f64>>,
 }
 
 /// The push a step executed.
@@ -157,6 +182,8 @@ pub struct PushTask {
     point_bins: usize,
     sim: Option<Sim>,
     model: Option<ShapeModel>,
+    frame: Option<ObjectFrame>,
+    tolerance: f64,
     estimate: Pose,
     goal: Pose,
     rng: Option<Stream>,
@@ -183,12 +210,39 @@ impl PushTask {
             Some(n) => n,
             None => ((scenario.outline_polygon()?.perimeter() / 0.003).round() as usize).max(8),
         };
+        let tolerance = match settings.success_tolerance {
+            Some(t) if !(t.is_finite() && t > 0.0) => {
+                return Err(PmetError::arg(
+                    "success_tolerance",
+                    t,
+                    "must be a positive finite number of metres",
+                ))
+            }
+            Some(t) => t,
+            None => scenario.task.tolerance,
+        };
+        if settings.shape_points > 1000 {
+            return Err(PmetError::arg(
+                "shape_points",
+                settings.shape_points,
+                "must be at most 1000",
+            ));
+        }
+        if settings.trial_iterations == Some(0) {
+            return Err(PmetError::arg(
+                "trial_iterations",
+                0,
+                "must be positive (or None: no limit)",
+            ));
+        }
         Ok(PushTask {
             scenario,
             settings,
             point_bins,
             sim: None,
             model: None,
+            frame: None,
+            tolerance,
             estimate: Pose::default(),
             goal: Pose::default(),
             rng: None,
@@ -217,11 +271,17 @@ impl PushTask {
 
     /// Observation length of the vector observation.
     pub fn obs_len(&self) -> usize {
-        if self.settings.privileged {
-            16
-        } else {
-            12
-        }
+        (if self.settings.privileged { 16 } else { 12 }) + 2 * self.settings.shape_points
+    }
+
+    /// The success tolerance in force, m.
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    /// The object frame C of the current trial's model.
+    pub fn object_frame(&self) -> Option<&ObjectFrame> {
+        self.frame.as_ref()
     }
 
     /// Bounds `(low, high)` of the vector observation (the `Box` of `observation_space`):
@@ -233,6 +293,7 @@ impl PushTask {
         if self.settings.privileged {
             high.extend([0.5, 0.5, 1.0, 1.0]);
         }
+        high.extend(std::iter::repeat_n(0.25, 2 * self.settings.shape_points));
         let mut low: Vec<f64> = high.iter().map(|h| -h).collect();
         low[11] = 0.0;
         (low, high)
@@ -354,7 +415,12 @@ impl PushTask {
             .as_ref()
             .is_none_or(|s| !s.outline_in_workspace_now())
             || self.model.is_none();
-        let new_trial = seed.is_some() || opts.new_trial || opts.start_pose.is_some() || lost;
+        let trial_done = self
+            .settings
+            .trial_iterations
+            .is_some_and(|n| self.iteration >= n);
+        let new_trial =
+            seed.is_some() || opts.new_trial || opts.start_pose.is_some() || lost || trial_done;
         let mut trial_info = false;
         if new_trial {
             // build the new trial aside and commit it only if every step succeeds
@@ -407,6 +473,10 @@ impl PushTask {
             self.rng = Some(rng);
             self.estimate = acq.model.acquisition_pose;
             self.last_cloud = acq.trace.cloud.clone();
+            self.frame = Some(ObjectFrame::new(
+                &acq.model.control_points,
+                &acq.model.push_points,
+            ));
             self.model = Some(acq.model);
             // the trial's robot clock includes the acquisition
             self.trial_start_time = 0.0;
@@ -432,13 +502,16 @@ impl PushTask {
             info.control_points = Some(m.control_points.clone());
             info.push_points = Some(m.push_points.clone());
             info.push_normals = Some(m.push_normals.clone());
+            let f = self.frame.as_ref().expect("acquired");
+            info.object_frame = Some(f.in_model);
+            info.push_positions = Some(f.positions.clone());
         }
         Ok((self.observation(), info))
     }
 
     /// Decode an action into (push point index, length in m), validating it.
     pub fn decode(&self, action: &Action) -> Result<(usize, f64)> {
-        let k = self.model.as_ref().map_or(0, |m| m.push_points.len());
+        let point = |u: f64| self.frame.as_ref().map_or(0, |f| f.nearest_push_point(u));
         match *action {
             Action::Continuous(a) => {
                 if a.iter().any(|v| !v.is_finite() || v.abs() > 1.0) {
@@ -448,9 +521,10 @@ impl PushTask {
                         "must be finite and within [-1, 1] in both components (position, length)",
                     ));
                 }
-                let idx =
-                    (((a[0] + 1.0) / 2.0 * k as f64).floor() as usize).min(k.saturating_sub(1));
-                Ok((idx, MIN_PUSH + (a[1] + 1.0) / 2.0 * (MAX_PUSH - MIN_PUSH)))
+                Ok((
+                    point((a[0] + 1.0) / 2.0),
+                    MIN_PUSH + (a[1] + 1.0) / 2.0 * (MAX_PUSH - MIN_PUSH),
+                ))
             }
             Action::Discrete(a) => {
                 if a[0] < 0
@@ -467,11 +541,22 @@ impl PushTask {
                         ),
                     ));
                 }
-                let idx =
-                    ((a[0] as f64 + 0.5) / self.point_bins as f64 * k as f64).floor() as usize;
-                Ok((idx.min(k.saturating_sub(1)), (a[1] + 1) as f64 * 0.0005))
+                Ok((
+                    point((a[0] as f64 + 0.5) / self.point_bins as f64),
+                    (a[1] + 1) as f64 * 0.0005,
+                ))
             }
         }
+    }
+
+    /// Where push point `k` of the current model lies on the object, in the object's body frame
+    /// (from ground truth: the true pose of M), m. For validation and benchmarks; an agent has
+    /// no such thing.
+    pub fn push_point_in_body(&self, k: usize) -> Option<V2> {
+        let sim = self.sim.as_ref()?;
+        let p = self.model.as_ref()?.push_points.get(k)?;
+        let table = sim.true_model_pose()?.apply(v2(p[0], p[1]));
+        Some(sim.object_pose().inverse_apply(table))
     }
 
     /// Check that `action` can be stepped now (a reset ran, the episode is not over, the action
@@ -603,7 +688,7 @@ impl PushTask {
         let truth = sim.true_model_pose().expect("acquired");
         let true_max_error = self.max_point_distance(&truth, &self.goal);
         TaskInfo {
-            is_success: true_max_error <= self.scenario.task.tolerance,
+            is_success: true_max_error <= self.tolerance,
             failure: None,
             pushes: self.pushes,
             true_max_error,
@@ -620,16 +705,21 @@ impl PushTask {
             control_points: None,
             push_points: None,
             push_normals: None,
+            object_frame: None,
+            push_positions: None,
         }
     }
 
-    /// The vector observation (from estimates; ground truth appended when privileged):
-    /// `[x, y, cos θ, sin θ]` of the estimate, the same of the goal, the goal relative to the
-    /// estimate in the estimate's frame `[dx, dy, dθ]`, the estimated RMS control-point error;
-    /// privileged: `[x, y, cos θ, sin θ]` of the true pose.
+    /// The vector observation, poses of the object frame C (from estimates; ground truth
+    /// appended when privileged): `[x, y, cos θ, sin θ]` of the estimate, the same of the goal,
+    /// the goal relative to the estimate in C `[dx, dy, dθ]`, the estimated RMS control-point
+    /// error; privileged: `[x, y, cos θ, sin θ]` of the true pose; then `shape_points` points
+    /// of the model in C.
     pub fn observation(&self) -> Vec<f64> {
-        let e = self.estimate;
-        let g = self.goal;
+        let f = self.frame.as_ref();
+        let c = |p: &Pose| f.map_or(*p, |f| f.to_c(p));
+        let e = c(&self.estimate);
+        let g = c(&self.goal);
         let rel = e.inverse_apply(g.pos());
         let mut o = vec![
             e.x,
@@ -643,7 +733,7 @@ impl PushTask {
             rel.x,
             rel.y,
             wrap_angle(g.theta - e.theta),
-            self.rms_point_distance(&e, &g),
+            self.rms_point_distance(&self.estimate, &self.goal),
         ];
         if self.settings.privileged {
             let t = self
@@ -651,17 +741,30 @@ impl PushTask {
                 .as_ref()
                 .and_then(|s| s.true_model_pose())
                 .unwrap_or_default();
+            let t = c(&t);
             o.extend([t.x, t.y, t.theta.cos(), t.theta.sin()]);
+        }
+        if self.settings.shape_points > 0 {
+            match f {
+                Some(f) => o.extend(
+                    f.resample(self.settings.shape_points)
+                        .iter()
+                        .flat_map(|p| [p.x, p.y]),
+                ),
+                None => o.extend(std::iter::repeat_n(0.0, 2 * self.settings.shape_points)),
+            }
         }
         o
     }
 
-    /// Goal-conditioned reward for achieved and desired goals `[x, y, cos θ, sin θ]` of M: 0 if
-    /// every control point is within the tolerance, else −1.
+    /// Goal-conditioned reward for achieved and desired goals `[x, y, cos θ, sin θ]` of C (as
+    /// in the observation): 0 if every control point is within the success tolerance, else −1.
     pub fn goal_reward(&self, achieved: [f64; 4], desired: [f64; 4]) -> f64 {
-        let a = Pose::new(achieved[0], achieved[1], achieved[3].atan2(achieved[2]));
-        let d = Pose::new(desired[0], desired[1], desired[3].atan2(desired[2]));
-        if self.max_point_distance(&a, &d) <= self.scenario.task.tolerance {
+        let m = |g: [f64; 4]| {
+            let p = Pose::new(g[0], g[1], g[3].atan2(g[2]));
+            self.frame.as_ref().map_or(p, |f| f.to_m(&p))
+        };
+        if self.max_point_distance(&m(achieved), &m(desired)) <= self.tolerance {
             0.0
         } else {
             -1.0

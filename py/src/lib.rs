@@ -144,6 +144,13 @@ fn info_dict<'py>(py: Python<'py>, i: &TaskInfo) -> PyResult<Bound<'py, PyDict>>
     d.set_item("control_points", points(&i.control_points)?)?;
     d.set_item("push_points", points(&i.push_points)?)?;
     d.set_item("push_normals", points(&i.push_normals)?)?;
+    d.set_item("object_frame", i.object_frame.as_ref().map(pose))?;
+    d.set_item(
+        "push_positions",
+        i.push_positions
+            .as_ref()
+            .map(|v| PyArray1::from_slice(py, v)),
+    )?;
     Ok(d)
 }
 
@@ -441,19 +448,10 @@ impl PyTask {
         achieved: PyReadonlyArray2<'py, f64>,
         desired: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let (a, d) = (achieved.as_array(), desired.as_array());
-        if a.shape() != d.shape() || a.ncols() != 4 {
-            return Err(InvalidArgumentError::new_err(format!("invalid argument `achieved_goal`/`desired_goal`: need matching (N, 4) arrays, got {:?} and {:?}", a.shape(), d.shape())));
-        }
-        let r: Vec<f64> = (0..a.nrows())
-            .map(|i| {
-                self.inner.goal_reward(
-                    [a[(i, 0)], a[(i, 1)], a[(i, 2)], a[(i, 3)]],
-                    [d[(i, 0)], d[(i, 1)], d[(i, 2)], d[(i, 3)]],
-                )
-            })
-            .collect();
-        Ok(PyArray1::from_vec(py, r))
+        Ok(PyArray1::from_vec(
+            py,
+            goal_rewards_of(&self.inner, achieved, desired)?,
+        ))
     }
 
     /// RGB image (height, width, 3) uint8.
@@ -544,6 +542,26 @@ impl PyTask {
 }
 
 /// Many tasks stepped in parallel with the GIL released (see `pmet.envs.PMETPushVectorEnv`).
+/// The goal rewards of `task` for (N, 4) achieved and desired goals (poses of C).
+fn goal_rewards_of(
+    task: &PushTask,
+    achieved: PyReadonlyArray2<'_, f64>,
+    desired: PyReadonlyArray2<'_, f64>,
+) -> PyResult<Vec<f64>> {
+    let (a, d) = (achieved.as_array(), desired.as_array());
+    if a.shape() != d.shape() || a.ncols() != 4 {
+        return Err(InvalidArgumentError::new_err(format!("invalid argument `achieved_goal`/`desired_goal`: need matching (N, 4) arrays, got {:?} and {:?}", a.shape(), d.shape())));
+    }
+    Ok((0..a.nrows())
+        .map(|i| {
+            task.goal_reward(
+                [a[(i, 0)], a[(i, 1)], a[(i, 2)], a[(i, 3)]],
+                [d[(i, 0)], d[(i, 1)], d[(i, 2)], d[(i, 3)]],
+            )
+        })
+        .collect())
+}
+
 #[pyclass(module = "pmet._core", name = "Batch")]
 struct PyBatch {
     inner: pmet_env::batch::BatchTask,
@@ -630,6 +648,32 @@ impl PyBatch {
             inner.run_into(&indices, &jobs, obs, reward, terminated)
         })?;
         infos.iter().map(|i| info_dict(py, i)).collect()
+    }
+
+    /// Goal rewards of env `index` for (N, 4) achieved and desired goals (poses of C).
+    fn goal_rewards<'py>(
+        &self,
+        py: Python<'py>,
+        index: usize,
+        achieved: PyReadonlyArray2<'py, f64>,
+        desired: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        if index >= self.inner.len() {
+            return Err(InvalidArgumentError::new_err(format!(
+                "invalid argument `index` = {index}: must be below {}",
+                self.inner.len()
+            )));
+        }
+        let task = self.inner.task(index);
+        if task.model().is_none() {
+            return Err(InvalidArgumentError::new_err(
+                "compute_reward needs the acquired model: call reset() first",
+            ));
+        }
+        Ok(PyArray1::from_vec(
+            py,
+            goal_rewards_of(task, achieved, desired)?,
+        ))
     }
 
     /// Where the wall time of every env went (JSON of `Timings`, summed over the envs).

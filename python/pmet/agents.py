@@ -132,6 +132,7 @@ class ManipulationMapAgent:
 
     def reset_trial(self, info: Dict[str, Any]) -> None:
         model = info["model"]
+        self.model = model
         self.control_points = model.control_points
         self.map = ManipulationMap(model.push_points, model.push_normals, seed=self.seed * 1_000_003 + self._trials,
                                    **self.config)
@@ -146,10 +147,11 @@ class ManipulationMapAgent:
         k, length, _ = self.map.best_push(pose, goal, self.control_points, sorted(self._infeasible))
         self._before, self._planned = np.array(pose), k
         if self.action_mode == "continuous":
-            a0 = (k + 0.5) / n * 2.0 - 1.0
+            # the outline position of push point k, which the env maps back to k exactly
+            a0 = self.model.action_for(k)
             a1 = (length - MIN_PUSH) / (MAX_PUSH - MIN_PUSH) * 2.0 - 1.0
             return np.clip(np.array([a0, a1], dtype=np.float32), -1.0, 1.0)
-        b = int(np.clip(np.floor(k * self.point_bins / n + 0.5 * self.point_bins / n), 0, self.point_bins - 1))
+        b = self.model.bin_for(k, self.point_bins)
         return np.array([b, int(round(length / 0.0005)) - 1], dtype=np.int64)
 
     def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:

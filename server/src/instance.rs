@@ -57,6 +57,15 @@ pub struct EnvKwargs {
     /// Push-point bins of the discrete action. Default: the outline's perimeter over 3 mm.
     #[serde(default)]
     pub point_bins: Option<usize>,
+    /// Ground-truth success tolerance, m. Default: the scenario's (1 mm).
+    #[serde(default)]
+    pub success_tolerance: Option<f64>,
+    /// Points of the acquired shape appended to the observation. Default 0.
+    #[serde(default)]
+    pub shape_points: usize,
+    /// Iterations after which a reset starts a new trial. Default none.
+    #[serde(default)]
+    pub trial_iterations: Option<u64>,
     /// `TimeLimit` of the episode in pushes; `null` for none. Default 50 (as registered).
     #[serde(default = "default_steps")]
     pub max_episode_steps: Option<u32>,
@@ -212,6 +221,9 @@ impl EnvInstance {
             reward_mode: kwargs.reward_mode.unwrap_or(RewardMode::Sparse),
             privileged: kwargs.privileged,
             point_bins: kwargs.point_bins,
+            success_tolerance: kwargs.success_tolerance,
+            shape_points: kwargs.shape_points,
+            trial_iterations: kwargs.trial_iterations,
         };
         let task = PushTask::new(scenario, settings)?;
         let seed = req.seed.unwrap_or(entropy);

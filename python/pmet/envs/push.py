@@ -14,20 +14,36 @@ from gymnasium import spaces
 from pmet import _core
 from pmet.errors import InvalidArgumentError
 
-__all__ = ["PMETPushEnv", "TrialModel"]
+__all__ = ["PMETPushEnv", "PMETPushGoalEnv", "TrialModel", "task_settings"]
 
 
 @dataclass(frozen=True)
 class TrialModel:
-    """The acquired model at the start of a trial (frame M), in ``info["model"]``. One object,
-    not arrays, so that vector envs can carry models of different sizes."""
+    """The acquired model at the start of a trial, in ``info["model"]``: points in the model
+    frame M, and the object frame C that the observation and the action use. One object, not
+    arrays, so that vector envs can carry models of different sizes."""
 
     control_points: np.ndarray
-    """(n, 2) control points, m."""
+    """(n, 2) control points, frame M, m."""
     push_points: np.ndarray
-    """(k, 2) push points, m."""
+    """(k, 2) push points, frame M, m (counter-clockwise)."""
     push_normals: np.ndarray
-    """(k, 2) inward unit normals."""
+    """(k, 2) inward unit normals at the push points, frame M."""
+    frame: Optional[np.ndarray] = None
+    """Pose ``[x, y, θ]`` of the object frame C in M (m, rad): a pose ``p`` of M is the pose
+    ``p ∘ frame`` of C."""
+    push_positions: Optional[np.ndarray] = None
+    """(k,) outline position of each push point in C: the arc-length fraction in [0, 1)
+    counter-clockwise from C's start. The continuous action ``[2u − 1, ·]`` pushes at the push
+    point of position ``u``."""
+
+    def action_for(self, k: int) -> float:
+        """The continuous action component a₀ that pushes at push point ``k``."""
+        return float(2.0 * self.push_positions[int(k)] - 1.0)
+
+    def bin_for(self, k: int, point_bins: int) -> int:
+        """The discrete point bin whose arc holds push point ``k``."""
+        return int(min(np.floor(self.push_positions[int(k)] * point_bins), point_bins - 1))
 
 
 class _Replay:
@@ -96,40 +112,64 @@ class PMETPushEnv(gym.Env):
     trial, as in the paper. Physics: rapier2d with a support-friction model over ~200 support
     cells, a compliant finger servo, and the paper's push primitive.
 
+    ## Frames
+
+    The acquisition defines the *model frame* M (origin at the centroid of the fitted control
+    points, axes those of the table at the moment of acquisition); goals, the baseline and the
+    `info` poses speak of M. What a learner sees and does is expressed in the *object frame* C,
+    derived from the acquired model's own geometry so that it means the same part of the object
+    in every trial, whatever the start pose and wherever the contour trace began:
+
+    - origin at the area centroid of the model's outline;
+    - x axis along the major principal axis of its second moment of area;
+    - the sign from the more skewed principal axis (third moment of area): positive skew along
+      +x (peanut: towards the larger lobe's side) or along +y (kidney: the concave side's
+      direction), completed right-handed;
+    - outline positions `u ∈ [0, 1)`: arc-length fractions counter-clockwise from where C's +x
+      axis leaves the outline.
+
+    A half-turn-symmetric shape (ellipse) has C only up to a half turn, and a disc keeps M's axes.
+    `info["model"].frame` is the pose of C in M; `push_positions` the position of each push
+    point.
+
     ## Action Space
 
     `action_mode="continuous"` (default): `Box(-1, 1, (2,), float32)`.
 
     | Num | Action | Min | Max |
     |-----|--------|-----|-----|
-    | 0 | position along the model's push points (−1 = first, 1 = last) | -1 | 1 |
+    | 0 | position on the outline, `u = (a₀ + 1)/2` from C's start (the nearest push point) | -1 | 1 |
     | 1 | push length, mapped linearly to 0.5 mm … 30 mm | -1 | 1 |
 
-    `action_mode="discrete"`: `MultiDiscrete([point_bins, 60])` — a push-point bin (mapped
-    proportionally onto the acquired model's push points, about 3 mm apart) and a length bin
-    (0.5 mm × (bin + 1)), the baseline agent's own choice set. Every push is along the model's
-    inward normal at the push point, as in the paper.
+    `action_mode="discrete"`: `MultiDiscrete([point_bins, 60])` — a point bin (equal arcs of the
+    outline from C's start; the push point nearest to the bin's centre, push points being about
+    3 mm apart) and a length bin (0.5 mm × (bin + 1)), the baseline agent's own choice set. Every
+    push is along the model's inward normal at the push point, as in the paper.
+    `TrialModel.action_for(k)` / `bin_for(k, bins)` give the action of push point k.
 
     ## Observation Space
 
-    From estimates only (the localized model frame M), float32. `obs_mode="vector"` (default):
-    `Box(low, high, (12,))`, or `(16,)` with `privileged=True`; positions are bounded by ±0.5 m,
-    cos/sin by ±1, relative offsets by ±1 m, the angle by ±π, the error by [0, 1] m:
+    From estimates only (poses of the object frame C, localized after every push), float32.
+    `obs_mode="vector"` (default): `Box(low, high, (12 + 2·shape_points,))`, or 16 + … with
+    `privileged=True`; positions are bounded by ±0.5 m, cos/sin by ±1, relative offsets by ±1 m,
+    the angle by ±π, the error by [0, 1] m, shape points by ±0.25 m:
 
     | Num | Observation | Unit |
     |-----|-------------|------|
-    | 0–1 | estimated position of M (x, y) | m |
-    | 2–3 | cos, sin of the estimated orientation of M | |
-    | 4–5 | goal position of M | m |
-    | 6–7 | cos, sin of the goal orientation | |
-    | 8–9 | goal position relative to the estimate, in the estimate's frame | m |
+    | 0–1 | estimated position of C (x, y), table frame | m |
+    | 2–3 | cos, sin of the estimated orientation of C | |
+    | 4–5 | goal position of C | m |
+    | 6–7 | cos, sin of the goal orientation of C | |
+    | 8–9 | goal position relative to the estimate, in C | m |
     | 10 | goal orientation minus the estimate, wrapped to (−π, π] | rad |
     | 11 | estimated RMS control-point distance to the goal | m |
-    | 12–15 | (privileged only) true position and cos, sin of the true orientation of M | m |
+    | 12–15 | (privileged only) true position and cos, sin of the true orientation of C | m |
+    | then | (`shape_points` = n > 0) n outline points `x, y` of the model in C at positions j/n | m |
 
-    `obs_mode="goal"`: `Dict(observation=<the vector above>, achieved_goal=Box(4),
-    desired_goal=Box(4))`, goals as `[x, y, cos θ, sin θ]` of M, with a vectorised
-    `compute_reward(achieved_goal, desired_goal, info)` usable with HER.
+    `obs_mode="goal"` (class `PMETPushGoalEnv`): `Dict(observation=<the vector above>,
+    achieved_goal=Box(4), desired_goal=Box(4))`, goals as `[x, y, cos θ, sin θ]` of C, with a
+    vectorised `compute_reward(achieved_goal, desired_goal, info)` usable with HER. The vector
+    mode has no `compute_reward`, so that checkers do not take it for a goal env.
 
     ## Rewards
 
@@ -152,7 +192,7 @@ class PMETPushEnv(gym.Env):
     ## Episode End
 
     Terminated on success — ground truth, the paper's criterion: every model control point
-    within 1 mm of its goal position — or on failure (`info["failure"]`: the object left the
+    within `success_tolerance` (1 mm) of its goal position — or on failure (`info["failure"]`: the object left the
     workspace, or localization lost it; the next `reset()` then starts a new trial). Truncated
     by `max_episode_steps` (50 pushes, set at registration: `gymnasium.make` adds the
     `TimeLimit`; a `PMETPushEnv` built directly does not truncate).
@@ -162,14 +202,22 @@ class PMETPushEnv(gym.Env):
     ```python
     gymnasium.make("PMETPush-v0", scenario="peanut", action_mode="continuous", obs_mode="vector",
                    reward_mode="sparse", privileged=False, render_mode=None, width=480, height=480,
-                   point_bins=None)
+                   point_bins=None, success_tolerance=None, shape_points=0, trial_iterations=None)
     ```
 
-    `scenario` is a shipped name (`pmet.scenarios()`), a JSON path or a scenario dict. `info` has
-    `is_success`, `pushes`, `true_max_error`, `estimate_error`, `true_pose`, `estimated_pose`,
-    `goal`, `robot_time`, `trial`, `iteration`, the executed `push` (point, direction, commanded
-    and measured length, contact found, status), `failure`, `reward_terms`; at the start of a trial
-    also `model` (a :class:`TrialModel`: `control_points`, `push_points`, `push_normals`, frame M).
+    `scenario` is a shipped name (`pmet.scenarios()`), a JSON path or a scenario dict.
+    `success_tolerance` (m; None: the scenario's 1 mm) sets the success criterion and the goal
+    reward, for training with looser goals. `shape_points` appends the model's outline to the
+    observation. `trial_iterations` starts a new trial at the reset after that many iterations.
+
+    `info` has, from estimates and the robot's own records (an agent may use these):
+    `pushes`, `estimated_rms_error`, `estimated_pose`, `goal` (poses of M), `robot_time`,
+    `trial`, `iteration`, the executed `push` (point, direction, commanded and measured length,
+    contact found, status), `failure`, `reward_terms`; at the start of a trial also `model` (a
+    :class:`TrialModel`: `control_points`, `push_points`, `push_normals` in M, `frame`,
+    `push_positions`). **Ground truth, for scoring only — an agent must not read it:**
+    `is_success`, `true_max_error`, `true_pose`, `estimate_error`. Evaluations compute the
+    tolerance ladder from `true_max_error`.
 
     Rendering: `render_mode="rgb_array"` gives a uint8 `(height, width, 3)` image drawn in Rust
     (tiny-skia): the table, the true object (brown), the estimated outline (blue), the goal outline
@@ -184,22 +232,24 @@ class PMETPushEnv(gym.Env):
 
     ## Version History
 
-    - v0: initial release. Before the first release the physics defaults changed twice (2 ms
-      control tick and one rapier solver iteration instead of 1 ms and four, contact threshold
-      2.5 m/s²; then a 2.5 ms tick), the localization's fit took its point-to-line form, the contour follower
-      stopped turning the wrong way when it lost the surface (1.5 % of `peanut` acquisitions, and
-      1–5 % on the other tables, had given a model off the outline), a push that simulated nothing stopped being
-      followed by a localization, the follower's look-back took the encoder frame, and the
-      fingertip came to meet the outline in one contact at its closest point instead of one per
-      outline segment (`physics.finger_contact`; `"per_segment"` restores the earlier contact):
-      seeded runs made before any of these give other numbers.
+    - v0: initial release (unreleased; `CHANGELOG.md` lists the changes that alter seeded
+      results, among them the object frame C of the observation and the action).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
+    def __new__(cls, *args: Any, **kwargs: Any):
+        # obs_mode="goal" is the goal env (with compute_reward); the vector mode has none, so
+        # that checkers which look for compute_reward do not take it for a goal env
+        if cls is PMETPushEnv and kwargs.get("obs_mode", args[2] if len(args) > 2 else "vector") == "goal":
+            cls = PMETPushGoalEnv
+        return super().__new__(cls)
+
     def __init__(self, scenario: Any = "peanut", action_mode: str = "continuous", obs_mode: str = "vector",
                  reward_mode: str = "sparse", privileged: bool = False, render_mode: Optional[str] = None,
-                 width: int = 480, height: int = 480, point_bins: Optional[int] = None):
+                 width: int = 480, height: int = 480, point_bins: Optional[int] = None,
+                 success_tolerance: Optional[float] = None, shape_points: int = 0,
+                 trial_iterations: Optional[int] = None):
         for name, value, allowed in [("action_mode", action_mode, _ACTION_MODES), ("obs_mode", obs_mode, _OBS_MODES),
                                      ("reward_mode", reward_mode, _REWARD_MODES)]:
             if value not in allowed:
@@ -209,9 +259,10 @@ class PMETPushEnv(gym.Env):
                                        "('human' comes from gymnasium.make, which wraps the env in HumanRendering)")
         self._kwargs = dict(scenario=scenario, action_mode=action_mode, obs_mode=obs_mode, reward_mode=reward_mode,
                             privileged=privileged, render_mode=render_mode, width=width, height=height,
-                            point_bins=point_bins)
-        settings = json.dumps({"action_mode": action_mode, "reward_mode": reward_mode, "privileged": bool(privileged),
-                               "point_bins": point_bins})
+                            point_bins=point_bins, success_tolerance=success_tolerance, shape_points=shape_points,
+                            trial_iterations=trial_iterations)
+        settings = task_settings(action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points,
+                                 trial_iterations)
         if isinstance(scenario, dict):
             self._task = _core.Task(scenario.get("name", "<dict>"), settings, json.dumps(scenario))
         else:
@@ -258,8 +309,13 @@ class PMETPushEnv(gym.Env):
                 info[k] = np.asarray(p, dtype=np.float64)
         info["reward_terms"] = dict(info["reward_terms"])
         parts = [info.pop(k, None) for k in ("control_points", "push_points", "push_normals")]
+        frame, positions = info.pop("object_frame", None), info.pop("push_positions", None)
         if parts[0] is not None:
-            info["model"] = TrialModel(*(np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in parts))
+            if isinstance(frame, dict):
+                frame = [frame["x"], frame["y"], frame["theta"]]
+            info["model"] = TrialModel(*(np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in parts),
+                                       frame=np.asarray(frame, dtype=np.float64),
+                                       push_positions=np.asarray(positions, dtype=np.float64))
         if info.get("push") is None:
             info.pop("push", None)
         if info.get("failure") is None:
@@ -316,12 +372,10 @@ class PMETPushEnv(gym.Env):
         info = self._info(info)
         o = self._obs(obs)
         if self.obs_mode == "goal":
-            reward = float(self.compute_reward(o["achieved_goal"], o["desired_goal"], info))
+            reward = float(self._goal_rewards(o["achieved_goal"], o["desired_goal"]))
         return o, float(reward), bool(terminated), False, info
 
-    def compute_reward(self, achieved_goal, desired_goal, info=None):
-        """0 where every control point of `achieved_goal` lies within the tolerance of
-        `desired_goal` (both `[x, y, cos θ, sin θ]` of M, any leading batch shape), else −1."""
+    def _goal_rewards(self, achieved_goal, desired_goal):
         if not self._started:
             raise InvalidArgumentError("compute_reward needs the acquired model: call reset() first")
         a = np.asarray(achieved_goal, dtype=np.float64)
@@ -395,3 +449,40 @@ class PMETPushEnv(gym.Env):
             rng, _ = seeding.np_random(0)
             rng.bit_generator.state = state["np_random"]
             self._np_random = rng
+
+
+class PMETPushGoalEnv(PMETPushEnv):
+    """``PMETPush-v0`` with ``obs_mode="goal"``: the same env with a vectorised
+    ``compute_reward`` for hindsight experience replay. ``PMETPushEnv(obs_mode="goal")`` and
+    ``gymnasium.make("PMETPush-v0", obs_mode="goal")`` build it."""
+
+    def compute_reward(self, achieved_goal, desired_goal, info=None):
+        """0 where every control point of ``achieved_goal`` lies within the success tolerance of
+        ``desired_goal`` (both ``[x, y, cos θ, sin θ]`` of the object frame C, as in the
+        observation; any leading batch shape), else −1."""
+        return self._goal_rewards(achieved_goal, desired_goal)
+
+
+def task_settings(action_mode: str, reward_mode: str, privileged: bool, point_bins: Optional[int],
+                  success_tolerance: Optional[float], shape_points: int, trial_iterations: Optional[int]) -> str:
+    """The core's task settings (JSON) from env arguments, checking their types here so that
+    the error names the argument."""
+    if point_bins is not None and not (isinstance(point_bins, (int, np.integer)) and not isinstance(point_bins, bool)):
+        raise InvalidArgumentError(f"invalid argument `point_bins` = {point_bins!r}: must be a positive int or None")
+    if success_tolerance is not None:
+        ok = isinstance(success_tolerance, (int, float, np.floating, np.integer)) and not isinstance(success_tolerance, bool)
+        if not ok or not (np.isfinite(success_tolerance) and success_tolerance > 0):
+            raise InvalidArgumentError(f"invalid argument `success_tolerance` = {success_tolerance!r}: must be a "
+                                       "positive number of metres or None (the scenario's, 1 mm)")
+    if not (isinstance(shape_points, (int, np.integer)) and not isinstance(shape_points, bool)
+            and 0 <= shape_points <= 1000):
+        raise InvalidArgumentError(f"invalid argument `shape_points` = {shape_points!r}: must be an int in 0..=1000")
+    if trial_iterations is not None and not (isinstance(trial_iterations, (int, np.integer))
+                                             and not isinstance(trial_iterations, bool) and trial_iterations >= 1):
+        raise InvalidArgumentError(f"invalid argument `trial_iterations` = {trial_iterations!r}: must be a positive "
+                                   "int or None")
+    return json.dumps({"action_mode": action_mode, "reward_mode": reward_mode, "privileged": bool(privileged),
+                       "point_bins": None if point_bins is None else int(point_bins),
+                       "success_tolerance": None if success_tolerance is None else float(success_tolerance),
+                       "shape_points": int(shape_points),
+                       "trial_iterations": None if trial_iterations is None else int(trial_iterations)})

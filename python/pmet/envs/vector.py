@@ -13,7 +13,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from pmet import _core
-from pmet.envs.push import PMETPushEnv
+from pmet.envs.push import PMETPushEnv, task_settings
 from pmet.errors import InvalidArgumentError
 
 __all__ = ["PMETPushVectorEnv"]
@@ -23,8 +23,8 @@ class PMETPushVectorEnv(VectorEnv):
     """``num_envs`` copies of :class:`pmet.envs.PMETPushEnv` in one process.
 
     Args: those of :class:`PMETPushEnv` (``scenario``, ``action_mode``, ``obs_mode`` = "vector"
-    only, ``reward_mode``, ``privileged``, ``point_bins``, ``render_mode``, ``width``,
-    ``height``), plus ``num_envs``, ``num_threads`` (default: min(num_envs, 2)),
+    only, ``reward_mode``, ``privileged``, ``point_bins``, ``success_tolerance``,
+    ``shape_points``, ``trial_iterations``, ``render_mode``, ``width``, ``height``), plus ``num_envs``, ``num_threads`` (default: min(num_envs, 2)),
     ``max_episode_steps`` (default 50) and ``autoreset_mode`` (``AutoresetMode.NEXT_STEP``, the
     Gymnasium default, or ``SAME_STEP``, which returns ``final_obs`` / ``final_info`` in the infos).
     ``reset(seed=s)`` seeds env i with ``s + i``; ``reset(seed=[...])`` seeds each env.
@@ -40,7 +40,8 @@ class PMETPushVectorEnv(VectorEnv):
                  autoreset_mode: Union[str, AutoresetMode] = AutoresetMode.NEXT_STEP, scenario: Any = "peanut",
                  action_mode: str = "continuous", obs_mode: str = "vector", reward_mode: str = "sparse",
                  privileged: bool = False, render_mode: Optional[str] = None, width: int = 480, height: int = 480,
-                 point_bins: Optional[int] = None, copy: bool = True):
+                 point_bins: Optional[int] = None, copy: bool = True, success_tolerance: Optional[float] = None,
+                 shape_points: int = 0, trial_iterations: Optional[int] = None):
         if obs_mode != "vector":
             raise InvalidArgumentError(f"invalid argument `obs_mode` = {obs_mode!r}: the native vector env supports "
                                        "'vector' (use gymnasium's SyncVectorEnv/AsyncVectorEnv for 'goal')")
@@ -51,7 +52,8 @@ class PMETPushVectorEnv(VectorEnv):
             raise InvalidArgumentError(f"invalid argument `num_envs` = {num_envs!r}: must be a positive int")
         # one single env for the spaces (nothing is simulated until reset)
         proto = PMETPushEnv(scenario=scenario, action_mode=action_mode, obs_mode=obs_mode, reward_mode=reward_mode,
-                            privileged=privileged, point_bins=point_bins)
+                            privileged=privileged, point_bins=point_bins, success_tolerance=success_tolerance,
+                            shape_points=shape_points, trial_iterations=trial_iterations)
         self.num_envs = int(num_envs)
         self.single_observation_space = proto.observation_space
         self.single_action_space = proto.action_space
@@ -63,8 +65,8 @@ class PMETPushVectorEnv(VectorEnv):
         self.action_mode = action_mode
         self.max_episode_steps = int(max_episode_steps)
         threads = int(num_threads) if num_threads is not None else min(self.num_envs, 2)
-        settings = json.dumps({"action_mode": action_mode, "reward_mode": reward_mode, "privileged": bool(privileged),
-                               "point_bins": point_bins})
+        settings = task_settings(action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points,
+                                 trial_iterations)
         if isinstance(scenario, dict):
             self._batch = _core.Batch(scenario.get("name", "<dict>"), settings, self.num_envs, threads, json.dumps(scenario))
         else:
@@ -155,7 +157,6 @@ class PMETPushVectorEnv(VectorEnv):
         rewards[:] = 0.0
         terminated[:] = False
         truncated = np.zeros(n, dtype=bool)
-        infos: Dict[str, Any] = {}
         mode = self.metadata["autoreset_mode"]
         reset_idx = [int(i) for i in np.flatnonzero(self._autoreset)] if mode == AutoresetMode.NEXT_STEP else []
         step_idx = [i for i in range(n) if i not in reset_idx]
@@ -171,22 +172,29 @@ class PMETPushVectorEnv(VectorEnv):
             self._steps[reset_idx] = 0
             # as gymnasium's TimeLimit: truncated once the step budget is used, terminated or not
             truncated[step_idx] = self._steps[step_idx] >= self.max_episode_steps
-            infos = self._infos(raw, step_idx + reset_idx, infos)
+        else:
+            raw = []
         done = terminated | truncated
+        ran = step_idx + reset_idx
         if mode == AutoresetMode.SAME_STEP and done.any():
+            # as Gymnasium's vector envs: a finished env's info and observation move to
+            # final_info / final_obs, and its reset's take their place
             idx = [int(i) for i in np.flatnonzero(done)]
             final_obs = np.full(n, None, dtype=object)
-            final_info = {}
             for i in idx:
                 final_obs[i] = obs[i].copy()
-            final_info = {k: v for k, v in infos.items()}
-            raw = self._batch.reset_into(idx, [None] * len(idx), obs)
+            pos = {i: k for k, i in enumerate(ran)}
+            final_info = self._infos([raw[pos[i]] for i in idx], idx, {})
+            reset_raw = self._batch.reset_into(idx, [None] * len(idx), obs)
             self._steps[idx] = 0
-            infos = self._infos(raw, idx, {})
+            keep = [i for i in ran if not done[i]]
+            infos = self._infos([raw[pos[i]] for i in keep] + reset_raw, keep + idx, {})
             infos["final_obs"] = final_obs
             infos["final_info"] = final_info
             infos["_final_obs"] = done.copy()
             infos["_final_info"] = done.copy()
+        else:
+            infos = self._infos(raw, ran, {})
         self._autoreset = done if mode == AutoresetMode.NEXT_STEP else np.zeros(n, dtype=bool)
         return self._out(obs), self._out(rewards), self._out(terminated), truncated, infos
 
