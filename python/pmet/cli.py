@@ -3,8 +3,11 @@
 - ``pmet eval``: the seeded evaluation of an agent in the paper's protocol (the README's main
   job: the manipulation-map baseline on ``peanut``, 10 trials × 10 iterations).
 - ``pmet compare A B``: two agents on the same seeds, the paired difference with a CI.
-- ``pmet train ppo|sac-her``: train a Stable-Baselines3 learner (the ``rl`` extra; :mod:`pmet.rl`).
-- ``pmet benchmark-learners``: train both learners and compare them, random and the baseline.
+- ``pmet train ppo|sac-her|tqc-her``: train a Stable-Baselines3 learner (the ``rl`` extra;
+  :mod:`pmet.rl`), on one env or on the native vector env (``--num-envs``).
+- ``pmet bench-train``: PPO's training pushes per second, one env against the vector env.
+- ``pmet benchmark-learners``: train the learners at their budgets and compare them, random and
+  the baseline, on the tolerance ladder.
 - ``pmet demo``: a demonstration series of pushes on a scenario.
 - ``pmet bench``: physics cost and the small-push overshoot, printed as figures.
 - ``pmet perception``: shape and localization accuracy, noise degradation, cost.
@@ -61,12 +64,43 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _count(text: str) -> int:
-    """argparse type: a non-negative integer."""
-    n = int(text)
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {n}")
+def _int_at_least(low: int, what: str):
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+        if n < low:
+            raise argparse.ArgumentTypeError(f"must be {what}, got {n}")
+        return n
+
+    parse.__name__ = what  # argparse names the type in its messages
+    return parse
+
+
+_count = _int_at_least(0, "a non-negative integer")
+_positive = _int_at_least(1, "a positive integer")
+
+
+def _seed(text: str) -> int:
+    n = _count(text)
+    if n >= 2**63:
+        raise argparse.ArgumentTypeError(f"must be below 2**63, got {n}")
     return n
+
+
+def _scenario(text: str) -> str:
+    """argparse type: a shipped scenario name or a scenario JSON file that loads."""
+    if text in pmet.scenarios():
+        return text
+    if text.endswith(".json") and os.path.isfile(text):
+        try:
+            pmet.load_scenario(text)
+        except PmetError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+        return text
+    raise argparse.ArgumentTypeError(f"unknown scenario {text!r}: a shipped name ({', '.join(pmet.scenarios())}) "
+                                     "or a scenario JSON file")
 
 
 def _tick_check() -> None:
@@ -166,14 +200,13 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    import os
+    from pmet.evaluate import evaluate, print_table, results_name
 
-    from pmet.evaluate import evaluate, print_table
-
-    out = args.output or os.path.join("results", f"eval-{args.agent.replace(':', '_').replace('/', '_')}-{args.scenario}-seed{args.seed}.json")
+    out = args.output or os.path.join("results", results_name(args.agent, args.scenario, args.trials, args.iterations,
+                                                              args.seed, args.max_pushes, args.action_mode))
     os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
-    r = evaluate(args.agent, args.scenario, args.trials, args.iterations, args.seed, args.max_pushes, args.action_mode,
-                 output=out, progress=not args.quiet)
+    r = evaluate(args.agent, args.scenario, args.trials, args.iterations, args.seed, args.max_pushes,
+                 args.action_mode, output=out, progress=not args.quiet)
     print_table(r)
     print(f"wrote {out} (wall time {r['wall_time']:.1f} s, not in the file)")
     if args.plot:
@@ -197,7 +230,7 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from pmet.evaluate import evaluate, paired_difference, print_table
+    from pmet.evaluate import evaluate, ladder_difference, paired_difference, print_table
 
     docs = []
     for agent in (args.a, args.b):
@@ -209,6 +242,11 @@ def _compare(args: argparse.Namespace) -> int:
     lo, hi = d["ci95"]
     print(f"paired difference of mean pushes per iteration ({args.a} − {args.b}) over {args.trials} trials: "
           f"{d['mean_difference']:.2f} (95% CI {lo:.2f} to {hi:.2f})")
+    print(f"paired difference of the share of iterations reaching each tolerance ({args.a} − {args.b}), 95% CI "
+          "over trials:")
+    for rung in ladder_difference(docs[0], docs[1], args.seed):
+        lo, hi = rung["ci95"]
+        print(f"  {rung['tolerance_mm']:>3} mm: {rung['mean_difference']:+.0%} ({lo:+.0%} to {hi:+.0%})")
     return 0
 
 
@@ -224,83 +262,143 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _budgets(text: str):
+    """argparse type: comma-separated positive push budgets (empty: none)."""
+    out = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        out.append(_positive(part.replace("_", "")))
+    return tuple(sorted(set(out)))
+
+
+def _millimetres(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive number of millimetres, got {text!r}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number of millimetres, got {text}")
+    return v
+
+
 def _rl(args: argparse.Namespace) -> int:
     from pmet import rl
 
     if args.cmd == "train":
-        fn = rl.train_ppo if args.algo == "ppo" else rl.train_sac_her
         out = args.out or f"results/{args.algo.replace('-', '_')}-{args.scenario}-seed{args.seed}"
-        fn(args.scenario, args.pushes or (50_000 if args.algo == "ppo" else 25_000), args.seed, out, args.threads)
+        pushes = args.pushes or (50_000 if args.algo == "ppo" else 25_000)
+        rl.train(args.algo, args.scenario, pushes, args.seed, out, args.threads, args.num_envs, args.privileged,
+                 None if args.success_tolerance is None else args.success_tolerance * 1e-3,
+                 checkpoints=[c for c in args.checkpoints if c < pushes])
         print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario {args.scenario}")
         return 0
-    rl.benchmark_learners(args.scenario, args.ppo_pushes, args.sac_pushes, args.seed, args.eval_seed, args.trials,
-                          args.iterations, args.out, args.docs or None, args.threads, progress=not args.quiet,
+    if args.cmd == "bench-train":
+        rl.bench_train(args.scenario, args.num_envs, args.pushes, args.chunk, args.seed, args.threads)
+        return 0
+    runs = rl.default_runs(args.ppo_budgets, args.her_algo, args.her_budgets,
+                           None if args.her_tolerance is None else args.her_tolerance * 1e-3, args.privileged_budget)
+    rl.benchmark_learners(args.scenario, runs, args.seed, args.eval_seed, args.trials, args.iterations, args.out,
+                          args.docs or None, args.threads, args.num_envs, progress=not args.quiet,
                           reuse_models=args.reuse_models)
     return 0
 
 
-def _add_rl_parsers(sub) -> None:
-    t = sub.add_parser("train", help="train PPO or SAC+HER (needs pip install \"pmet[rl]\")")
-    t.add_argument("algo", choices=["ppo", "sac-her"])
-    t.add_argument("--scenario", default="peanut")
-    t.add_argument("--pushes", type=int, help="budget in env steps (default 50000 for ppo, 25000 for sac-her)")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--out", help="output directory (default results/ALGO-SCENARIO-seedN)")
-    t.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    b = sub.add_parser("benchmark-learners", help="train PPO and SAC+HER, evaluate them, random and the baseline")
-    b.add_argument("--scenario", default="peanut")
-    b.add_argument("--ppo-pushes", type=int, default=50_000)
-    b.add_argument("--sac-pushes", type=int, default=25_000)
-    b.add_argument("--seed", type=int, default=0, help="training seed")
-    b.add_argument("--eval-seed", type=int, default=0)
-    b.add_argument("--trials", type=int, default=10)
-    b.add_argument("--iterations", type=int, default=10)
-    b.add_argument("--out", default="results/learners")
-    b.add_argument("--docs", default="docs", help="where the results JSON and plot go ('' for none)")
-    b.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+def _add_rl_parsers(sub, fmt) -> None:
+    t = sub.add_parser("train", help="train PPO, SAC+HER or TQC+HER (needs pip install \"pmet[rl]\")",
+                       formatter_class=fmt)
+    t.add_argument("algo", choices=["ppo", "sac-her", "tqc-her"], help="the learner")
+    t.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
+    t.add_argument("--pushes", type=_positive, default=None,
+                   help="budget in env steps (default 50000 for ppo, 25000 for the HER learners)")
+    t.add_argument("--seed", type=_count, default=0, help="training seed (torch, numpy, the first trial)")
+    t.add_argument("--out", default=None, help="output directory (default results/ALGO-SCENARIO-seedN)")
+    t.add_argument("--threads", type=_positive, default=1, help="torch threads")
+    t.add_argument("--num-envs", type=_positive, default=1,
+                   help="envs stepped in parallel in Rust (1: one Gymnasium env in SB3's DummyVecEnv)")
+    t.add_argument("--privileged", action="store_true", help="add the true pose to the observation")
+    t.add_argument("--success-tolerance", type=_millimetres, default=None,
+                   help="training success tolerance, mm (default: the scenario's 1 mm)")
+    t.add_argument("--checkpoints", type=_budgets, default=(),
+                   help="also save the model at these budgets, comma-separated (model-N.zip)")
+    bt = sub.add_parser("bench-train", help="PPO training pushes/s: one env against the native vector env",
+                        formatter_class=fmt)
+    bt.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
+    bt.add_argument("--num-envs", type=_positive, default=8, help="envs of the vector side")
+    bt.add_argument("--pushes", type=_positive, default=16_384, help="training pushes per side")
+    bt.add_argument("--chunk", type=_positive, default=4096, help="pushes per alternating chunk")
+    bt.add_argument("--seed", type=_count, default=0, help="training seed")
+    bt.add_argument("--threads", type=_positive, default=1, help="torch threads")
+    b = sub.add_parser("benchmark-learners", formatter_class=fmt,
+                       help="train the learners at their budgets, evaluate them, random and the baseline on the ladder")
+    b.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
+    b.add_argument("--ppo-budgets", type=_budgets, default=(50_000, 200_000, 1_000_000),
+                   help="PPO budgets, comma-separated: one run of the largest, checkpoints at the others ('' none)")
+    b.add_argument("--her-algo", choices=["tqc-her", "sac-her"], default="tqc-her", help="the HER learner")
+    b.add_argument("--her-budgets", type=_budgets, default=(50_000, 100_000),
+                   help="HER learner budgets, comma-separated ('' none)")
+    b.add_argument("--her-tolerance", type=_millimetres, default=5.0,
+                   help="the HER learner's training success tolerance (and goal reward), mm")
+    b.add_argument("--privileged-budget", type=_count, default=200_000,
+                   help="budget of PPO with the privileged observation (0: none)")
+    b.add_argument("--num-envs", type=_positive, default=8, help="training envs stepped in parallel in Rust")
+    b.add_argument("--seed", type=_count, default=0, help="training seed")
+    b.add_argument("--eval-seed", type=_seed, default=0, help="evaluation seed (trial t: seed*10007 + t)")
+    b.add_argument("--trials", type=_positive, default=10, help="evaluation trials")
+    b.add_argument("--iterations", type=_positive, default=10, help="evaluation iterations per trial")
+    b.add_argument("--out", default="results/learners", help="where models and evaluation files go")
+    b.add_argument("--docs", default="docs", help="where the summary JSON and plots go ('' for none)")
+    b.add_argument("--threads", type=_positive, default=1, help="torch threads")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.add_argument("--reuse-models", action="store_true",
-                   help="evaluate the models already trained in --out (same budget and seed) instead of retraining")
+                   help="evaluate the models already trained in --out (same settings and seed) instead of retraining")
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="pmet", description="PMET pushing-table simulator")
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    ap = argparse.ArgumentParser(prog="pmet", description="PMET pushing-table simulator", formatter_class=fmt)
     sub = ap.add_subparsers(dest="cmd", required=True)
+    agent_help = ("manipulation_map, random, sb3:PATH (a pmet train directory), module:factory (from the current "
+                  "directory) or path/to/file.py:factory; a factory is called as factory(env, seed) per trial and "
+                  "returns a Policy")
     for name, help_ in [("eval", "evaluate an agent in the paper's protocol"), ("compare", "compare two agents")]:
-        e = sub.add_parser(name, help=help_)
+        e = sub.add_parser(name, help=help_, description=help_, formatter_class=fmt)
         if name == "eval":
-            e.add_argument("--agent", default="manipulation_map",
-                           help="manipulation_map, random, sb3:PATH (a pmet train directory) or module:callable")
-            e.add_argument("--output", help="results JSON (default results/eval-AGENT-SCENARIO-seedN.json)")
-            e.add_argument("--plot", help="write the learning curve (PNG)")
-            e.add_argument("--map-plot", help="write the final manipulation map as T glyphs (PNG)")
+            e.add_argument("--agent", default="manipulation_map", help=f"the agent: {agent_help}")
+            e.add_argument("--output", default=None,
+                           help="results JSON (default: results/eval-AGENT-SCENARIO-TRIALSxITERATIONS-seedSEED.json)")
+            e.add_argument("--plot", default=None, help="also write the learning curve and ladder to this PNG")
+            e.add_argument("--map-plot", default=None,
+                           help="also write the final manipulation map as T glyphs to this PNG (map agents)")
         else:
-            e.add_argument("a")
-            e.add_argument("b")
-        e.add_argument("--scenario", default="peanut")
-        e.add_argument("--trials", type=int, default=10)
-        e.add_argument("--iterations", type=int, default=10)
-        e.add_argument("--seed", type=int, default=0)
-        e.add_argument("--max-pushes", type=int, default=50)
-        e.add_argument("--action-mode", default="continuous", choices=["continuous", "discrete"])
+            e.add_argument("a", help=f"the first agent: {agent_help}")
+            e.add_argument("b", help="the second agent, the same forms (the difference is a − b)")
+        e.add_argument("--scenario", default="peanut", type=_scenario,
+                       help="a shipped scenario (pmet scenarios) or a scenario JSON file")
+        e.add_argument("--trials", type=_positive, default=10, help="trials: fresh tables, start poses and models")
+        e.add_argument("--iterations", type=_positive, default=10, help="iterations (goals) per trial")
+        e.add_argument("--seed", type=_seed, default=0, help="evaluation seed; trial t uses seed*10007 + t")
+        e.add_argument("--max-pushes", type=_positive, default=50, help="pushes before an iteration is truncated")
+        e.add_argument("--action-mode", default="continuous", choices=["continuous", "discrete"],
+                       help="the env's action mode")
         e.add_argument("--quiet", action="store_true", help="no progress bar")
-    d = sub.add_parser("demo", help="a demonstration series of pushes")
-    d.add_argument("--scenario", default="peanut")
-    d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--pushes", type=int, default=10)
-    d.add_argument("--output", help="write the pushes as JSON to this file")
-    b = sub.add_parser("bench", help="physics cost, small-push overshoot, the tick check, env and vector-env throughput")
-    b.add_argument("--scenario", default="peanut")
-    b.add_argument("--repeats", type=int, default=20)
-    b.add_argument("--steps", type=int, default=500, help="env steps of the single-env throughput run")
+    d = sub.add_parser("demo", help="a demonstration series of pushes", formatter_class=fmt)
+    d.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
+    d.add_argument("--seed", type=_seed, default=0, help="table seed")
+    d.add_argument("--pushes", type=_positive, default=10, help="number of pushes")
+    d.add_argument("--output", default=None, help="write the pushes as JSON to this file")
+    b = sub.add_parser("bench", help="physics cost, small-push overshoot, the tick check, env and vector-env throughput",
+                       formatter_class=fmt)
+    b.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
+    b.add_argument("--repeats", type=_positive, default=20, help="20 mm pushes timed")
+    b.add_argument("--steps", type=_positive, default=500, help="env steps of the single-env throughput run")
     b.add_argument("--memory-steps", type=int, default=0,
                    help="also step a 32-env vector env this many steps, printing its RSS (e.g. 100000)")
     b.add_argument("--ratio-seeds", type=_count, default=3,
                    help="repeat the gym-pusht comparison with this many more action seeds (0: none)")
-    pe = sub.add_parser("perception", help="shape and localization accuracy and cost")
-    pe.add_argument("--seeds", type=int, default=20)
-    pe.add_argument("--poses", type=int, default=200)
-    sv = sub.add_parser("serve", help="run the HTTP/JSON environment server (gym-http-api v1 compatible)")
+    pe = sub.add_parser("perception", help="shape and localization accuracy and cost", formatter_class=fmt)
+    pe.add_argument("--seeds", type=_positive, default=20, help="acquisitions per scenario")
+    pe.add_argument("--poses", type=_positive, default=200, help="localizations per scenario")
+    sv = sub.add_parser("serve", help="run the HTTP/JSON environment server (gym-http-api v1 compatible)",
+                        formatter_class=fmt)
     sv.add_argument("--host", default="127.0.0.1", help="bind address (default loopback; others need --token)")
     sv.add_argument("--port", type=int, default=5000, help="TCP port (0: a free one; the address is printed)")
     sv.add_argument("--token", default=os.environ.get("PMET_TOKEN"),
@@ -311,16 +409,25 @@ def main(argv=None) -> int:
     sv.add_argument("--body-limit", type=int, default=1 << 20, help="request body limit, bytes")
     sv.add_argument("--workers", type=int, default=0, help="env computations at once (0: the number of cores)")
     sv.add_argument("--log", action="store_true", help="log every request to stderr")
-    bs = sub.add_parser("bench-server", help="load benchmark of the server against in-process stepping")
-    bs.add_argument("--clients", type=int, default=32)
-    bs.add_argument("--steps", type=int, default=200)
-    bs.add_argument("--seed", type=int, default=0)
-    bs.add_argument("--url", help="an already running server (default: start one)")
-    _add_rl_parsers(sub)
-    sub.add_parser("scenarios", help="list the shipped scenarios")
-    s = sub.add_parser("scenario", help="print a scenario with every default written out")
-    s.add_argument("name")
+    bs = sub.add_parser("bench-server", help="load benchmark of the server against in-process stepping",
+                        formatter_class=fmt)
+    bs.add_argument("--clients", type=_positive, default=32, help="concurrent client threads")
+    bs.add_argument("--steps", type=_positive, default=200, help="steps per client")
+    bs.add_argument("--seed", type=_seed, default=0, help="first env seed")
+    bs.add_argument("--url", default=None, help="an already running server (default: start one)")
+    _add_rl_parsers(sub, fmt)
+    sub.add_parser("scenarios", help="list the shipped scenarios", formatter_class=fmt)
+    s = sub.add_parser("scenario", help="print a scenario with every default written out", formatter_class=fmt)
+    s.add_argument("name", type=_scenario, help="a shipped scenario or a JSON file")
     args = ap.parse_args(argv)
+    # an agent that cannot be loaded is a usage error: one line, exit 2, before any work or file
+    from pmet.evaluate import AgentSpecError, resolve_agent
+
+    try:
+        for spec in [args.agent] if args.cmd == "eval" else [args.a, args.b] if args.cmd == "compare" else []:
+            resolve_agent(spec)  # imported once here; evaluate finds it loaded
+    except AgentSpecError as e:
+        ap.exit(2, f"{ap.prog} {args.cmd}: error: {e}\n")
     try:
         if args.cmd == "demo":
             return _demo(args)
@@ -328,7 +435,7 @@ def main(argv=None) -> int:
             return _eval(args)
         if args.cmd == "compare":
             return _compare(args)
-        if args.cmd in ("train", "benchmark-learners"):
+        if args.cmd in ("train", "bench-train", "benchmark-learners"):
             return _rl(args)
         if args.cmd == "bench":
             return _bench(args)

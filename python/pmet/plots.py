@@ -3,7 +3,7 @@ manipulation map as T glyphs (Figs. 6, 8, 9)."""
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 
@@ -31,12 +31,26 @@ def fit_learning_curve(x: np.ndarray, y: np.ndarray):
 
 def learning_curve(doc: Dict[str, Any], path: str, title: Optional[str] = None) -> None:
     """Pushes per iteration, each run as points, with a fitted curve a + b·exp(−i/c) (the
-    paper's Fig. 7)."""
+    paper's Fig. 7); beside it, with a ladder in the document, the fraction of iterations within
+    1, 2, 5 and 10 mm after n pushes."""
     plt = _plt()
     runs = doc["runs"]
     it = np.array([[i["iteration"] for i in r["iterations"]] for r in runs], float)
     pushes = np.array([[i["pushes"] for i in r["iterations"]] for r in runs], float)
-    fig, ax = plt.subplots(figsize=(6, 4))
+    ladder = doc["summary"].get("ladder")
+    fig, axes = plt.subplots(1, 2 if ladder else 1, figsize=(11 if ladder else 6, 4))
+    ax = np.atleast_1d(axes)[0]
+    if ladder:
+        lad = np.atleast_1d(axes)[1]
+        for r in ladder["rungs"]:
+            w = r["within_after_pushes"]
+            lad.plot(range(len(w)), w, label=f"within {r['tolerance_mm']} mm")
+        lad.set_xlabel("pushes into the iteration")
+        lad.set_ylabel("fraction of iterations")
+        lad.set_ylim(-0.02, 1.02)
+        lad.grid(alpha=0.3)
+        lad.legend(fontsize=8, loc="lower right")
+        lad.set_title("tolerance ladder (ground truth)", fontsize=10)
     jitter = np.random.default_rng(0).uniform(-0.15, 0.15, it.shape)
     ax.scatter((it + jitter).ravel(), pushes.ravel(), s=14, alpha=0.6, label="one iteration of one trial")
     x, mean = it[0], pushes.mean(axis=0)
@@ -83,56 +97,63 @@ def manipulation_map(mmap, control_points, path: str, title: str = "", shift_by:
     plt.close(fig)
 
 
-def learners(doc: Dict[str, Any], curves: Dict[str, str], path: str) -> None:
-    """The learners-vs-baseline figure from a :func:`pmet.rl.benchmark_learners` document:
-    mean pushes to goal per iteration (95% CI band), success rate per iteration, and the
-    training curves (``curves``: name → ``curve.csv``; rolling mean over 50 episodes)."""
+def ladder_curves(summaries: Dict[str, Dict[str, Any]], path: str, title: str = "",
+                  tolerances: Sequence[int] = (1, 2, 5, 10)) -> None:
+    """The tolerance ladder of several evaluations (``summaries``: name → the ``summary`` of a
+    results document): for each tolerance, the fraction of iterations whose every control
+    point has come within it of the goal after n pushes, one line per agent."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(tolerances), figsize=(4 * len(tolerances), 3.6), sharey=True)
+    cmap = plt.get_cmap("tab10")
+    for j, (name, s) in enumerate(summaries.items()):
+        rungs = {r["tolerance_mm"]: r for r in s["ladder"]["rungs"]}
+        for ax, tol in zip(np.atleast_1d(axes), tolerances):
+            w = rungs[tol]["within_after_pushes"]
+            ax.plot(range(len(w)), w, color=cmap(j % 10), lw=1.5, label=name)
+    for ax, tol in zip(np.atleast_1d(axes), tolerances):
+        ax.set_title(f"within {tol} mm" + (" (the paper's criterion)" if tol == 1 else ""), fontsize=9)
+        ax.set_xlabel("pushes into the iteration")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel("fraction of iterations")
+    np.atleast_1d(axes)[-1].legend(fontsize=7, loc="lower right")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def training_curves(curves: Dict[str, str], path: str, window: int = 500) -> None:
+    """Learning curves on the ladder: for each training run (``curves``: name → its
+    ``curve.csv``), the fraction of the last ``window`` training episodes whose smallest
+    ground-truth error came within 5 and within 10 mm, against training pushes."""
     import csv
 
     plt = _plt()
-    labels = {"random": "random", "manipulation_map": "manipulation map", "ppo": "PPO", "sac_her": "SAC+HER"}
-    colors = {"random": "0.5", "manipulation_map": "tab:green", "ppo": "tab:blue", "sac_her": "tab:orange"}
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
-    for name, r in doc["results"].items():
-        per = r["summary"]["per_iteration"]
-        x = [p["iteration"] for p in per]
-        y = [p["mean_pushes"] for p in per]
-        lo, hi = [p["ci95"][0] for p in per], [p["ci95"][1] for p in per]
-        c = colors.get(name)
-        axes[0].plot(x, y, "o-", color=c, label=labels.get(name, name), ms=3)
-        axes[0].fill_between(x, lo, hi, color=c, alpha=0.2)
-        axes[1].plot(x, [p["success_rate"] for p in per], "o-", color=c, label=labels.get(name, name), ms=3)
-    axes[0].set_ylabel("pushes per iteration (mean, 95% CI)\n50 = timed out; failures (object lost) end early")
-    axes[1].set_ylabel("success rate")
-    axes[1].set_ylim(-0.03, 1.03)
-    for ax in axes[:2]:
-        ax.set_xlabel("iteration within a trial")
-        ax.legend(fontsize=8)
-    axes[0].set_title(f"{doc['scenario']}: {doc['trials']} trials × {doc['iterations']} iterations, eval seed "
-                      f"{doc['eval_seed']}", fontsize=9)
-    ax = axes[2]
-    ax2 = ax.twinx()
-    for name, p in curves.items():
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    cmap = plt.get_cmap("tab10")
+    for j, (name, p) in enumerate(curves.items()):
         with open(p) as f:
             rows = list(csv.DictReader(f))
         if not rows:
             continue
         t = np.array([float(r["pushes_total"]) for r in rows])
-        n = np.array([float(r["pushes"]) for r in rows])
-        s = np.array([float(r["success"]) for r in rows])
-        k = min(50, len(rows))
+        e = np.array([float(r["min_error_mm"]) for r in rows])
+        k = min(window, len(rows))
         kern = np.ones(k) / k
-        ax.plot(t[k - 1:], np.convolve(n, kern, "valid"), color=colors.get(name), label=f"{labels.get(name, name)} pushes")
-        ax2.plot(t[k - 1:], np.convolve(s, kern, "valid"), color=colors.get(name), ls="--",
-                 label=f"{labels.get(name, name)} success")
-    ax.set_xlabel("training pushes")
-    ax.set_ylabel("pushes per training episode (solid)")
-    ax2.set_ylabel("training success rate (dashed)")
-    ax2.set_ylim(-0.03, 1.03)
-    ax.set_title("training curves (rolling mean of 50 episodes)", fontsize=9)
-    h1, l1 = ax.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="center right")
+        for ax, tol in zip(axes, (5, 10)):
+            ax.plot(t[k - 1:], np.convolve((e <= tol).astype(float), kern, "valid"), color=cmap((j + 2) % 10),
+                    label=name)
+    for ax, tol in zip(axes, (5, 10)):
+        ax.set_title(f"training episodes reaching {tol} mm (rolling {window})", fontsize=9)
+        ax.set_xlabel("training pushes")
+        ax.set_xscale("log")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("fraction of episodes")
+    axes[1].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
+
+

@@ -1,0 +1,114 @@
+"""The tolerance ladder of the evaluation, on hand-made trajectories with known answers, and the
+paired differences of ``pmet compare``."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pmet.evaluate import (LADDER_MM, SCHEMA_VERSION, evaluate, ladder_difference, ladder_record, results_name,
+                           summarize)
+
+
+def test_ladder_record_finds_the_first_push_within_each_tolerance():
+    # true largest control-point errors (m) at the start and after each of 5 pushes
+    e = [0.030, 0.012, 0.004, 0.006, 0.0015, 0.0009]
+    r = ladder_record(e)
+    assert r["reached_mm"] == {"1": 5, "2": 4, "5": 2, "10": 2}
+    assert r["min_error_mm"] == pytest.approx(0.9)
+    # never within 1 mm; already within 10 mm at the start; a tolerance is inclusive
+    r = ladder_record([0.008, 0.005, 0.0030, 0.0021])
+    assert r["reached_mm"] == {"1": None, "2": None, "5": 1, "10": 0}
+    assert ladder_record([0.002])["reached_mm"]["2"] == 0
+
+
+def _iteration(reached, pushes, final_mm, outcome):
+    return {"iteration": 1, "pushes": pushes, "success": outcome == "success", "final_error_mm": final_mm,
+            "robot_time_s": 1.0, "failure": None, "outcome": outcome,
+            "reached_mm": {str(t): reached.get(t) for t in LADDER_MM}, "min_error_mm": final_mm}
+
+
+def test_summary_gives_rates_per_trial_and_the_curve_of_iterations_within_each_tolerance():
+    # trial 1: reaches 10 mm at push 2, 5 mm at 3, 1 mm at 4 (success); and 10 mm at 1, nothing else
+    # trial 2: 10 mm at push 4 then truncated; and nothing at all (truncated)
+    runs = [{"trial": 1, "seed": 0, "iterations": [_iteration({10: 2, 5: 3, 2: 4, 1: 4}, 4, 0.8, "success"),
+                                                    _iteration({10: 1}, 6, 7.0, "truncation")]},
+            {"trial": 2, "seed": 1, "iterations": [_iteration({10: 4}, 6, 9.0, "truncation"),
+                                                    _iteration({}, 6, 30.0, "truncation")]}]
+    for r in runs:
+        for k, it in enumerate(r["iterations"]):
+            it["iteration"] = k + 1
+    lad = summarize(runs, iterations=2, seed=0, max_pushes=6)["ladder"]
+    rungs = {r["tolerance_mm"]: r for r in lad["rungs"]}
+    assert rungs[1]["success_rate"] == 0.25 and rungs[10]["success_rate"] == 0.75
+    assert rungs[5]["success_rate"] == 0.25 and rungs[2]["mean_pushes_to_reach"] == 4
+    assert rungs[10]["mean_pushes_to_reach"] == pytest.approx((2 + 1 + 4) / 3)
+    # after n pushes: 10 mm reached by 0, 1, 2, 2, 3, 3, 3 of the 4 iterations
+    assert rungs[10]["within_after_pushes"] == [0.0, 0.25, 0.5, 0.5, 0.75, 0.75, 0.75]
+    assert rungs[1]["within_after_pushes"] == [0, 0, 0, 0, 0.25, 0.25, 0.25]
+    # the CI is over trials (0.5 and 1.0 reach 10 mm) and holds the mean
+    lo, hi = rungs[10]["ci95"]
+    assert 0.5 <= lo <= 0.75 <= hi <= 1.0
+    assert lad["outcomes"] == {"success": 1, "failure": 0, "truncation": 3}
+    assert lad["final_error_mm"]["median"] == pytest.approx(8.0)
+
+
+def test_ladder_difference_is_paired_by_trial():
+    a = {"runs": [{"seed": 0, "iterations": [_iteration({10: 1, 5: 2}, 2, 4, "truncation")]},
+                  {"seed": 1, "iterations": [_iteration({}, 2, 20, "truncation")]}]}
+    b = {"runs": [{"seed": 0, "iterations": [_iteration({}, 2, 20, "truncation")]},
+                  {"seed": 1, "iterations": [_iteration({}, 2, 20, "truncation")]}]}
+    d = {r["tolerance_mm"]: r for r in ladder_difference(a, b)}
+    assert d[10]["mean_difference"] == 0.5 and d[5]["mean_difference"] == 0.5 and d[1]["mean_difference"] == 0.0
+    assert d[10]["ci95"][0] <= 0.5 <= d[10]["ci95"][1]
+    b["runs"][1]["seed"] = 7
+    with pytest.raises(ValueError, match="same trial seeds"):
+        ladder_difference(a, b)
+
+
+def test_an_evaluation_records_the_ladder_from_ground_truth(tmp_path):
+    out = tmp_path / "r.json"
+    doc = evaluate("manipulation_map", "peanut", trials=2, iterations=2, seed=5, output=str(out), progress=False)
+    saved = json.loads(out.read_text())
+    assert saved["schema_version"] == SCHEMA_VERSION
+    for it in (i for r in saved["runs"] for i in r["iterations"]):
+        reached = it["reached_mm"]
+        # looser tolerances are reached no later; success at 1 mm is the push count
+        steps = [reached[str(t)] for t in LADDER_MM]
+        assert all(s is not None for s in steps[1:]) or steps[0] is None
+        assert all(a >= b for a, b in zip(steps, steps[1:]) if a is not None and b is not None)
+        assert it["success"] == (reached["1"] is not None) and (not it["success"] or reached["1"] == it["pushes"])
+        assert it["min_error_mm"] <= it["final_error_mm"] + 1e-9
+        assert it["outcome"] in ("success", "failure", "truncation")
+    rungs = doc["summary"]["ladder"]["rungs"]
+    assert rungs[0]["success_rate"] == doc["summary"]["success_rate"]
+    assert all(len(r["within_after_pushes"]) == 51 for r in rungs)
+
+
+def test_results_names_carry_the_protocol():
+    names = {results_name("manipulation_map", "peanut", 10, 10, 0), results_name("manipulation_map", "peanut", 2, 2, 0),
+             results_name("manipulation_map", "peanut", 10, 10, 1),
+             results_name("manipulation_map", "peanut", 10, 10, 0, action_mode="discrete"),
+             results_name("sb3:results/ppo", "peanut", 10, 10, 0), results_name("x.py:make", "kidney", 10, 10, 0)}
+    assert len(names) == 6
+    assert results_name("manipulation_map", "peanut", 10, 10, 0) == "eval-manipulation_map-peanut-10x10-seed0.json"
+    assert all("/" not in n for n in names)
+
+
+@pytest.mark.parametrize("kw, field", [({"trials": 0}, "trials"), ({"iterations": 0}, "iterations"),
+                                       ({"seed": -1}, "seed"), ({"max_pushes": 0}, "max_pushes"),
+                                       ({"trials": 1.5}, "trials")])
+def test_evaluate_rejects_values_that_make_no_sense(kw, field, tmp_path):
+    from pmet.errors import InvalidArgumentError
+
+    args = dict(trials=1, iterations=1, seed=0, progress=False, output=str(tmp_path / "x.json"))
+    with pytest.raises(InvalidArgumentError, match=field):
+        evaluate("random", "peanut", **{**args, **kw})
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_ladder_is_monotone_over_pushes():
+    doc = evaluate("random", "peanut", trials=1, iterations=2, seed=2, max_pushes=6, progress=False)
+    for r in doc["summary"]["ladder"]["rungs"]:
+        w = np.array(r["within_after_pushes"])
+        assert np.all(np.diff(w) >= 0) and len(w) == 7
