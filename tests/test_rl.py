@@ -19,12 +19,14 @@ TINY_PPO = dict(n_steps=128, batch_size=32, n_epochs=2)
 
 
 def _keys(x):
-    """The schema of a results document: nested keys (lists by their first element)."""
+    """The schema of a results document: nested keys (lists by their first element); a leaf
+    by its type, integers and nulls alike (the ladder's push counts are null where a tolerance
+    was never reached)."""
     if isinstance(x, dict):
         return {k: _keys(v) for k, v in x.items()}
     if isinstance(x, list) and x and isinstance(x[0], (dict, list)):
         return [_keys(x[0])]
-    return type(x).__name__ if x is not None else "none"
+    return "int or none" if x is None or type(x) is int else type(x).__name__
 
 
 @pytest.fixture(scope="module")
@@ -117,8 +119,8 @@ def test_training_wrappers_turn_failures_into_truncations_and_cut_trials():
 
     _, _, term, trunc, _ = rl.FailureAsTruncation(Failing()).step(np.zeros(1))
     assert trunc and not term
-    env = gym.make("PMETPush-v0", obs_mode="goal", max_episode_steps=1)
-    env = rl.ScaledObs(rl.NewTrialEvery(rl.FailureAsTruncation(env), iterations=2))
+    env = gym.make("PMETPush-v0", obs_mode="goal", max_episode_steps=1, trial_iterations=2)
+    env = rl.ScaledObs(rl.FailureAsTruncation(env))
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     # the scaled goals give the env's reward: a goal is reached by itself, not by another
@@ -130,3 +132,90 @@ def test_training_wrappers_turn_failures_into_truncations_and_cut_trials():
         obs, info = env.reset()
         trials.append((info["trial"], info["iteration"]))
     assert trials[0][0] == trials[1][0] - 1 == trials[2][0] - 1, trials
+
+
+def _weights(zip_path):
+    import io
+    import zipfile
+
+    with zipfile.ZipFile(zip_path) as z:
+        return torch.load(io.BytesIO(z.read("policy.pth")), weights_only=True)
+
+
+def _same_weights(a, b):
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+TINY_VEC_PPO = dict(n_steps=64, batch_size=32, n_epochs=2)
+
+
+def test_vector_env_training_is_deterministic_and_its_checkpoints_are_the_shorter_runs(tmp_path):
+    # two runs of 512 pushes on 2 native envs with a checkpoint at 256, and a run of 256
+    for name, pushes, checkpoints in [("a", 512, [256]), ("b", 512, [256]), ("short", 256, [])]:
+        rl.train("ppo", "peanut", pushes, seed=5, out=str(tmp_path / name), num_envs=2, checkpoints=checkpoints,
+                 report_every=0, params=TINY_VEC_PPO)
+    a, b = _weights(tmp_path / "a" / "model.zip"), _weights(tmp_path / "b" / "model.zip")
+    assert _same_weights(a, b)
+    assert (tmp_path / "a" / "curve.csv").read_text().split("\n")[1:] != []
+    strip = lambda t: [row.rsplit(",", 1)[0] for row in t.split("\n")]  # noqa: E731  (wall time last)
+    assert strip((tmp_path / "a" / "curve.csv").read_text()) == strip((tmp_path / "b" / "curve.csv").read_text())
+    # the checkpoint at 256 pushes is the model a 256-push run ends with, and training moved on after it
+    ck = _weights(tmp_path / "a" / "model-256.zip")
+    assert _same_weights(ck, _weights(tmp_path / "short" / "model.zip"))
+    assert not _same_weights(ck, a)
+    meta = json.loads((tmp_path / "a" / "meta.json").read_text())
+    assert meta["num_envs"] == 2 and meta["checkpoints"] == [256] and meta["pushes_done"] == 512
+    # a checkpoint evaluates like any model
+    r = evaluate(f"sb3:{tmp_path / 'a' / 'model-256.zip'}", "peanut", trials=1, iterations=1, max_pushes=3,
+                 progress=False)
+    assert r["runs"][0]["iterations"][0]["pushes"] <= 3
+
+
+def test_the_sb3_vec_env_follows_sb3_conventions():
+    venv = rl.PMETVecEnv(3, "peanut", "vector", "dense")
+    venv.seed(7)
+    obs = venv.reset()
+    assert obs.shape == (3, 12) and venv.observation_space.contains(obs[0])
+    ends = 0
+    for _ in range(60):
+        obs, rew, done, infos = venv.step(np.tile([1.0, 1.0], (3, 1)))  # long pushes at one place
+        assert obs.shape == (3, 12) and rew.shape == (3,) and len(infos) == 3
+        for d, info in zip(done, infos):
+            assert np.isfinite(info["true_max_error"])
+            if d:
+                ends += 1
+                assert info["terminal_observation"].shape == (12,) and "episode" in info
+                assert info["TimeLimit.truncated"] == (not info["is_success"])
+    assert ends >= 3  # every env's 50-push limit (or a failure) ended an episode
+    venv.close()
+    goal = rl.PMETVecEnv(2, "peanut", "goal", "sparse", success_tolerance=0.005)
+    goal.seed(1)
+    o = goal.reset()
+    r = goal.env_method("compute_reward", o["achieved_goal"], o["achieved_goal"], [{}, {}], indices=[0])[0]
+    assert r.shape == (2,) and np.all(r == 0)
+    r = goal.env_method("compute_reward", o["achieved_goal"], o["desired_goal"], [{}, {}], indices=[0])[0]
+    assert np.all(r == -1)
+
+
+@pytest.mark.parametrize("kw", [{}, {"action_mode": "discrete"}, {"obs_mode": "goal"}, {"privileged": True},
+                                {"shape_points": 8}, {"obs_mode": "goal", "action_mode": "discrete"}])
+def test_sb3_check_env_passes_without_warnings(kw):
+    import warnings
+
+    from stable_baselines3.common.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gym.make("PMETPush-v0", **kw).unwrapped)
+
+
+def test_privileged_and_tqc_models_train_and_evaluate(tmp_path):
+    rl.train("ppo", "peanut", 128, seed=1, out=str(tmp_path / "priv"), num_envs=2, privileged=True, report_every=0,
+             params=TINY_VEC_PPO)
+    rl.train("tqc-her", "peanut", 200, seed=1, out=str(tmp_path / "tqc"), num_envs=2, success_tolerance=0.005,
+             report_every=0, params=dict(learning_starts=110, batch_size=32))
+    for name in ("priv", "tqc"):
+        r = evaluate(f"sb3:{tmp_path / name}", "peanut", trials=1, iterations=1, max_pushes=3, progress=False)
+        assert r["runs"][0]["iterations"][0]["pushes"] <= 3
+    meta = json.loads((tmp_path / "tqc" / "meta.json").read_text())
+    assert meta["algo"] == "tqc-her" and meta["success_tolerance"] == 0.005 and meta["obs_mode"] == "goal"

@@ -72,7 +72,8 @@ import os
 import platform
 import sys
 import time
-from typing import Any, Dict, List, Optional
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -81,13 +82,18 @@ import pmet
 from pmet.agents import SB3Policy
 from pmet.errors import InvalidArgumentError
 
-__all__ = ["OBS_SCALE", "GOAL_SCALE", "PPO_PARAMS", "SAC_HER_PARAMS", "train_ppo", "train_sac_her", "load_agent",
-           "sb3_agent", "benchmark_learners", "make_train_env"]
+__all__ = ["OBS_SCALE", "GOAL_SCALE", "ALGOS", "PPO_PARAMS", "SAC_HER_PARAMS", "TQC_HER_PARAMS", "train",
+           "train_ppo", "train_sac_her", "train_tqc_her", "load_agent", "sb3_agent", "benchmark_learners",
+           "make_train_env", "PMETVecEnv", "obs_scale"]
 
 OBS_SCALE = np.array([20, 20, 1, 1, 20, 20, 1, 1, 100, 100, 1, 100], np.float32)
 """Fixed factors applied to the 12 vector observations before the network."""
+PRIVILEGED_SCALE = np.array([20, 20, 1, 1], np.float32)
+"""Factors of the 4 privileged observations (the true pose of C)."""
+SHAPE_SCALE = 20.0
+"""Factor of the shape points (m × 20: the object's ±5 cm become ±1)."""
 GOAL_SCALE = np.array([20, 20, 1, 1], np.float32)
-"""Fixed factors applied to ``achieved_goal`` / ``desired_goal`` ([x, y, cos θ, sin θ] of M)."""
+"""Fixed factors applied to ``achieved_goal`` / ``desired_goal`` ([x, y, cos θ, sin θ] of C)."""
 TRAIN_SEED_OFFSET = 1_000_000
 ITERATIONS_PER_TRIAL = 10
 
@@ -95,9 +101,20 @@ PPO_PARAMS: Dict[str, Any] = dict(n_steps=512, batch_size=64, n_epochs=10, gamma
                                   learning_rate=3e-4, clip_range=0.2, ent_coef=0.0,
                                   policy_kwargs=dict(net_arch=[64, 64], log_std_init=-0.5))
 SAC_HER_PARAMS: Dict[str, Any] = dict(gamma=0.95, tau=0.05, learning_rate=1e-3, batch_size=256, learning_starts=1000,
-                                      train_freq=1, gradient_steps=1, ent_coef="auto",
+                                      train_freq=1, gradient_steps=-1, ent_coef="auto",
                                       policy_kwargs=dict(net_arch=[128, 128]),
                                       replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"))
+TQC_HER_PARAMS: Dict[str, Any] = dict(gamma=0.95, tau=0.05, learning_rate=1e-3, batch_size=256, learning_starts=1000,
+                                      train_freq=1, gradient_steps=1, ent_coef="auto", top_quantiles_to_drop_per_net=2,
+                                      policy_kwargs=dict(net_arch=[128, 128], n_critics=2, n_quantiles=25),
+                                      replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"))
+
+ALGOS: Dict[str, Dict[str, Any]] = {
+    "ppo": dict(obs_mode="vector", reward_mode="dense", params=PPO_PARAMS),
+    "sac-her": dict(obs_mode="goal", reward_mode="sparse", params=SAC_HER_PARAMS),
+    "tqc-her": dict(obs_mode="goal", reward_mode="sparse", params=TQC_HER_PARAMS),
+}
+"""The learners: observation mode, reward mode and default hyperparameters of each."""
 
 
 def _sb3():
@@ -110,44 +127,71 @@ def _sb3():
     return stable_baselines3
 
 
+def _algo_class(algo: str):
+    sb3 = _sb3()
+    if algo == "ppo":
+        return sb3.PPO
+    if algo == "sac-her":
+        return sb3.SAC
+    if algo == "tqc-her":
+        try:
+            from sb3_contrib import TQC
+        except ImportError as e:  # pragma: no cover - exercised only without the extra
+            raise ImportError(f"tqc-her needs sb3-contrib ({e}); install it with pip install \"pmet[rl]\"") from e
+        return TQC
+    raise InvalidArgumentError(f"invalid argument `algo` = {algo!r}: must be one of {sorted(ALGOS)}")
+
+
 # -- observation scaling and training wrappers ---------------------------------------------
 
-def scale_vector(o: np.ndarray) -> np.ndarray:
-    return (np.asarray(o, np.float32) * OBS_SCALE).astype(np.float32)
+def obs_scale(n: int, privileged: bool = False) -> np.ndarray:
+    """The fixed factors of a vector observation of length ``n``: :data:`OBS_SCALE`, then
+    :data:`PRIVILEGED_SCALE` if privileged, then :data:`SHAPE_SCALE` for the shape points."""
+    base = np.concatenate([OBS_SCALE, PRIVILEGED_SCALE]) if privileged else OBS_SCALE
+    if n < len(base) or (n - len(base)) % 2:
+        raise InvalidArgumentError(f"a vector observation of {n} numbers does not fit privileged={privileged}")
+    return np.concatenate([base, np.full(n - len(base), SHAPE_SCALE, np.float32)]).astype(np.float32)
 
 
-def goal_obs_from_vector(o: np.ndarray) -> Dict[str, np.ndarray]:
-    """The scaled goal-mode observation from a (raw) vector observation."""
+def scale_vector(o: np.ndarray, scale: np.ndarray = OBS_SCALE) -> np.ndarray:
+    return (np.asarray(o, np.float32) * scale).astype(np.float32)
+
+
+def goal_obs_from_vector(o: np.ndarray, scale: np.ndarray = OBS_SCALE) -> Dict[str, np.ndarray]:
+    """The scaled goal-mode observation from a (raw) vector observation (or a batch of them)."""
     o = np.asarray(o, np.float32)
-    return {"observation": scale_vector(o), "achieved_goal": o[0:4] * GOAL_SCALE, "desired_goal": o[4:8] * GOAL_SCALE}
+    return {"observation": scale_vector(o, scale), "achieved_goal": (o[..., 0:4] * GOAL_SCALE).astype(np.float32),
+            "desired_goal": (o[..., 4:8] * GOAL_SCALE).astype(np.float32)}
+
+
+def _scaled_box(space: gym.spaces.Box, scale: np.ndarray) -> gym.spaces.Box:
+    return gym.spaces.Box(space.low * scale, space.high * scale, space.shape, np.float32)
 
 
 class ScaledObs(gym.ObservationWrapper):
-    """Multiplies observations by :data:`OBS_SCALE` / :data:`GOAL_SCALE`; in goal mode
+    """Multiplies observations by :func:`obs_scale` / :data:`GOAL_SCALE`; in goal mode
     ``compute_reward`` takes scaled goals (it unscales them for the env)."""
 
     def __init__(self, env):
         super().__init__(env)
         space = env.observation_space
+        privileged = bool(getattr(env.unwrapped, "_kwargs", {}).get("privileged", False))
         if isinstance(space, gym.spaces.Dict):
             v, g = space["observation"], space["achieved_goal"]
-            if v.shape != OBS_SCALE.shape:
-                raise InvalidArgumentError("pmet.rl supports privileged=False (12 observations)")
-            vs = gym.spaces.Box(v.low * OBS_SCALE, v.high * OBS_SCALE, v.shape, np.float32)
-            gs = gym.spaces.Box(g.low * GOAL_SCALE, g.high * GOAL_SCALE, g.shape, np.float32)
-            self.observation_space = gym.spaces.Dict({"observation": vs, "achieved_goal": gs, "desired_goal": gs})
+            self.scale = obs_scale(v.shape[0], privileged)
+            gs = _scaled_box(g, GOAL_SCALE)
+            self.observation_space = gym.spaces.Dict({"observation": _scaled_box(v, self.scale), "achieved_goal": gs,
+                                                      "desired_goal": gs})
         else:
-            if space.shape != OBS_SCALE.shape:
-                raise InvalidArgumentError("pmet.rl supports privileged=False (12 observations)")
-            self.observation_space = gym.spaces.Box(space.low * OBS_SCALE, space.high * OBS_SCALE, space.shape,
-                                                    np.float32)
+            self.scale = obs_scale(space.shape[0], privileged)
+            self.observation_space = _scaled_box(space, self.scale)
 
     def observation(self, obs):
         if isinstance(obs, dict):
-            return {"observation": scale_vector(obs["observation"]),
+            return {"observation": scale_vector(obs["observation"], self.scale),
                     "achieved_goal": (obs["achieved_goal"] * GOAL_SCALE).astype(np.float32),
                     "desired_goal": (obs["desired_goal"] * GOAL_SCALE).astype(np.float32)}
-        return scale_vector(obs)
+        return scale_vector(obs, self.scale)
 
     def compute_reward(self, achieved_goal, desired_goal, info=None):
         a = np.asarray(achieved_goal, np.float64) / GOAL_SCALE
@@ -166,52 +210,215 @@ class FailureAsTruncation(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
-class NewTrialEvery(gym.Wrapper):
-    """Starts a new trial after ``iterations`` iterations (the evaluation protocol's trial)."""
-
-    def __init__(self, env, iterations: int = ITERATIONS_PER_TRIAL):
-        super().__init__(env)
-        self.iterations, self._count = iterations, 0
-
-    def reset(self, *, seed=None, options=None):
-        options = dict(options or {})
-        if seed is None and self._count >= self.iterations:
-            options["new_trial"] = True
-        obs, info = self.env.reset(seed=seed, options=options)
-        self._count = 1 if "model" in info else self._count + 1
-        return obs, info
-
-
 def make_train_env(scenario: str = "peanut", obs_mode: str = "vector", reward_mode: str = "dense",
-                   max_pushes: int = 50):
-    """The single training env: ``PMETPush-v0`` (continuous actions) in the wrappers above."""
+                   max_pushes: int = 50, privileged: bool = False, success_tolerance: Optional[float] = None):
+    """The single training env: ``PMETPush-v0`` (continuous actions, a new trial every
+    :data:`ITERATIONS_PER_TRIAL` iterations) in the wrappers above."""
     env = gym.make("PMETPush-v0", scenario=scenario, action_mode="continuous", obs_mode=obs_mode,
-                   reward_mode=reward_mode, max_episode_steps=max_pushes)
-    return ScaledObs(NewTrialEvery(FailureAsTruncation(env)))
+                   reward_mode=reward_mode, max_episode_steps=max_pushes, privileged=privileged,
+                   success_tolerance=success_tolerance, trial_iterations=ITERATIONS_PER_TRIAL)
+    return ScaledObs(FailureAsTruncation(env))
+
+
+def _vec_env_base():
+    from stable_baselines3.common.vec_env import VecEnv
+
+    return VecEnv
+
+
+class PMETVecEnv:
+    """An SB3 ``VecEnv`` over the native :class:`~pmet.envs.PMETPushVectorEnv`: ``num_envs``
+    tasks stepped in parallel in Rust, with the training protocol of :func:`make_train_env`
+    (a new trial every :data:`ITERATIONS_PER_TRIAL` iterations, failures as truncations, the
+    fixed observation scaling, the goal ``Dict`` for HER) and SB3's conventions (autoreset in
+    the same step, ``terminal_observation``, ``TimeLimit.truncated``, Monitor-style
+    ``episode`` infos). Env i of ``seed(s)`` starts its first trial from seed ``s + i``. The
+    class is built on first use, so that importing :mod:`pmet.rl` needs no SB3."""
+
+    def __new__(cls, *args: Any, **kwargs: Any):
+        return _pmet_vec_env_class()(*args, **kwargs)
+
+
+_PMET_VEC_ENV = None
+
+
+def _pmet_vec_env_class():
+    global _PMET_VEC_ENV
+    if _PMET_VEC_ENV is not None:
+        return _PMET_VEC_ENV
+    from gymnasium.vector import AutoresetMode
+
+    from pmet.envs import PMETPushVectorEnv
+
+    class _PMETVecEnv(_vec_env_base()):
+        __doc__ = PMETVecEnv.__doc__
+
+        def __init__(self, num_envs: int, scenario: str = "peanut", obs_mode: str = "vector",
+                     reward_mode: str = "dense", privileged: bool = False, success_tolerance: Optional[float] = None,
+                     max_pushes: int = 50, num_threads: Optional[int] = None):
+            if obs_mode not in ("vector", "goal"):
+                raise InvalidArgumentError(f"invalid argument `obs_mode` = {obs_mode!r}: vector or goal")
+            self.venv = PMETPushVectorEnv(num_envs=num_envs, num_threads=num_threads, max_episode_steps=max_pushes,
+                                          autoreset_mode=AutoresetMode.SAME_STEP, scenario=scenario,
+                                          action_mode="continuous", reward_mode=reward_mode, privileged=privileged,
+                                          success_tolerance=success_tolerance, trial_iterations=ITERATIONS_PER_TRIAL)
+            single = self.venv.single_observation_space
+            self.scale = obs_scale(single.shape[0], privileged)
+            self.goal = obs_mode == "goal"
+            vec = _scaled_box(single, self.scale)
+            if self.goal:
+                gh = np.array([0.5, 0.5, 1, 1], np.float32) * GOAL_SCALE
+                g = gym.spaces.Box(-gh, gh, (4,), np.float32)
+                space = gym.spaces.Dict({"observation": vec, "achieved_goal": g, "desired_goal": g})
+            else:
+                space = vec
+            self.render_mode = None
+            super().__init__(num_envs, space, self.venv.single_action_space)
+            self._actions = np.zeros((num_envs, 2))
+            self._ret = np.zeros(num_envs)
+            self._len = np.zeros(num_envs, dtype=np.int64)
+            self._t0 = time.perf_counter()
+
+        def _obs(self, o: np.ndarray):
+            return goal_obs_from_vector(o, self.scale) if self.goal else scale_vector(o, self.scale)
+
+        def _one(self, o: Any, i: int):
+            return {k: v[i] for k, v in o.items()} if self.goal else o[i]
+
+        def reset(self):
+            seeds = [None if s is None else int(s) for s in self._seeds]
+            obs, _ = self.venv.reset(seed=seeds if any(s is not None for s in seeds) else None)
+            self._reset_seeds()
+            self._ret[:] = 0.0
+            self._len[:] = 0
+            return self._obs(obs)
+
+        def step_async(self, actions: np.ndarray) -> None:
+            self._actions = np.clip(np.asarray(actions, np.float64).reshape(self.num_envs, 2), -1.0, 1.0)
+
+        def step_wait(self):
+            obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+            n = self.num_envs
+            done = terminated | truncated
+            # a finished env's step info is in final_info (its reset's in infos)
+            final = infos.get("final_info", {})
+
+            def field(key: str, default: Any) -> List[Any]:
+                out = []
+                for i in range(n):
+                    src = final if done[i] else infos
+                    out.append(src[key][i] if src.get(f"_{key}", np.zeros(n, bool))[i] else default)
+                return out
+
+            success = np.array(field("is_success", False), bool)
+            failure = field("failure", None)
+            err = field("true_max_error", np.nan)
+            # failures end the episode as truncations (FailureAsTruncation)
+            term = terminated & ~np.array([f is not None and not success[i] for i, f in enumerate(failure)])
+            self._ret += rewards
+            self._len += 1
+            final_obs = infos.get("final_obs")
+            out: List[Dict[str, Any]] = []
+            for i in range(n):
+                info: Dict[str, Any] = {"is_success": bool(success[i]), "true_max_error": float(err[i])}
+                if failure[i] is not None:
+                    info["failure"] = failure[i]
+                if done[i]:
+                    info["TimeLimit.truncated"] = bool(not term[i])
+                    info["terminal_observation"] = self._one(self._obs(final_obs[i][None]), 0)
+                    info["episode"] = {"r": float(self._ret[i]), "l": int(self._len[i]),
+                                       "t": round(time.perf_counter() - self._t0, 6)}
+                    self._ret[i], self._len[i] = 0.0, 0
+                out.append(info)
+            return self._obs(obs), rewards.astype(np.float32), done, out
+
+        def close(self) -> None:
+            self.venv.close()
+
+        def get_attr(self, attr_name: str, indices=None):
+            return [getattr(self, attr_name)] * len(self._get_indices(indices))
+
+        def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+            setattr(self, attr_name, value)
+
+        def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+            if method_name != "compute_reward":
+                raise AttributeError(f"PMETVecEnv has no env method {method_name!r}")
+            achieved, desired = method_args[0], method_args[1]
+            a = np.asarray(achieved, np.float64) / GOAL_SCALE
+            d = np.asarray(desired, np.float64) / GOAL_SCALE
+            shape = a.shape[:-1]
+            # every env's model is the same object's acquisition; HER asks env 0 (as SB3's own
+            # vectorised envs do)
+            r = self.venv._batch.goal_rewards(0, np.ascontiguousarray(a.reshape(-1, 4)),
+                                              np.ascontiguousarray(d.reshape(-1, 4)))
+            return [r.reshape(shape).astype(np.float32) for _ in self._get_indices(indices)]
+
+        def env_is_wrapped(self, wrapper_class, indices=None):
+            return [False] * len(self._get_indices(indices))
+
+        def get_images(self):
+            return [None] * self.num_envs
+
+    _PMET_VEC_ENV = _PMETVecEnv
+    return _PMET_VEC_ENV
 
 
 # -- training -------------------------------------------------------------------------------
 
-def _curve_callback(out_rows: List[Dict[str, Any]], t0: float, report_every: int):
+CURVE_FIELDS = ["pushes_total", "episode", "return", "pushes", "success", "failure", "min_error_mm", "wall_s"]
+"""Columns of ``curve.csv``: one row per finished training episode. ``min_error_mm`` is the
+ground-truth smallest largest control-point error after any push of the episode, logged for the
+learning curves of the ladder (the learner never sees it)."""
+
+
+def _curve_callback(out_rows: List[Dict[str, Any]], t0: float, report_every: int,
+                    checkpoints: Sequence[int] = (), out: Optional[str] = None):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Curve(BaseCallback):
+        """Rows of curve.csv, progress lines, and the checkpoints: a model saved at the first
+        update boundary at or past each budget is the model a run of that budget ends with."""
+
+        def _on_training_start(self) -> None:
+            self.min_err = np.full(self.training_env.num_envs, np.inf)
+            self.pending = sorted(int(c) for c in checkpoints)
+            self.next_report = report_every
+
+        def _on_rollout_start(self) -> None:
+            # after the previous rollout's update: where learn(total_timesteps=c) would stop
+            while self.pending and self.num_timesteps >= self.pending[0]:
+                c = self.pending.pop(0)
+                self.model.save(os.path.join(out, f"model-{c}.zip"))
+
+        def _on_training_end(self) -> None:
+            # budgets the last update passed (a run of that budget would stop there too)
+            self._on_rollout_start()
+
         def _on_step(self) -> bool:
-            for done, info in zip(self.locals["dones"], self.locals["infos"]):
+            for i, (done, info) in enumerate(zip(self.locals["dones"], self.locals["infos"])):
+                if "true_max_error" in info:
+                    self.min_err[i] = min(self.min_err[i], float(info["true_max_error"]))
                 ep = info.get("episode")
                 if done and ep is not None:
                     out_rows.append({"pushes_total": int(self.num_timesteps), "episode": len(out_rows) + 1,
                                      "return": round(float(ep["r"]), 6), "pushes": int(ep["l"]),
                                      "success": int(bool(info.get("is_success"))),
                                      "failure": info.get("failure") or "",
+                                     "min_error_mm": round(float(self.min_err[i]) * 1e3, 3),
                                      "wall_s": round(time.perf_counter() - t0, 3)})
-            if report_every and self.num_timesteps % report_every == 0:
-                last = out_rows[-100:]
+                if done:
+                    self.min_err[i] = np.inf
+            if report_every and self.num_timesteps >= self.next_report:
+                self.next_report += report_every
+                last = out_rows[-200:]
                 if last:
+                    e = np.array([r["min_error_mm"] for r in last])
                     print(f"  {self.num_timesteps} pushes, {len(out_rows)} episodes; last {len(last)}: "
-                          f"{np.mean([r['pushes'] for r in last]):.1f} pushes, "
-                          f"{np.mean([r['success'] for r in last]):.0%} success, "
-                          f"{self.num_timesteps / (time.perf_counter() - t0):.0f} pushes/s", file=sys.stderr, flush=True)
+                          f"{np.mean([r['pushes'] for r in last]):.1f} pushes, reached 10 mm {np.mean(e <= 10):.0%}, "
+                          f"5 mm {np.mean(e <= 5):.0%}, 1 mm {np.mean([r['success'] for r in last]):.0%}; "
+                          f"{self.num_timesteps / (time.perf_counter() - t0):.0f} pushes/s", file=sys.stderr,
+                          flush=True)
             return True
 
     return Curve()
@@ -221,8 +428,15 @@ def _versions() -> Dict[str, str]:
     import stable_baselines3
     import torch
 
-    return {"pmet": pmet.__version__, "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
-            "numpy": np.__version__, "gymnasium": gym.__version__, "python": platform.python_version()}
+    v = {"pmet": pmet.__version__, "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
+         "numpy": np.__version__, "gymnasium": gym.__version__, "python": platform.python_version()}
+    try:
+        import sb3_contrib
+
+        v["sb3_contrib"] = sb3_contrib.__version__
+    except ImportError:  # pragma: no cover
+        pass
+    return v
 
 
 def _machine() -> Dict[str, Any]:
@@ -238,54 +452,95 @@ def _machine() -> Dict[str, Any]:
             "cpu_count": os.cpu_count(), "memory_gib": mem, "gpu": bool(torch.cuda.is_available())}
 
 
-def _train(algo: str, scenario: str, pushes: int, seed: int, out: str, threads: int, report_every: int,
-           params: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
-    sb3 = _sb3()
-    import torch
+def make_model(algo: str, venv, seed: int, pushes: int, params: Optional[Dict[str, Any]] = None):
+    """The SB3 model of ``algo`` on ``venv`` with :data:`ALGOS`' hyperparameters (``params``
+    override them); the replay buffer of the HER learners holds the whole budget. Returns
+    ``(model, hyperparameters)``."""
+    cls = _algo_class(algo)
+    hp = {**ALGOS[algo]["params"], **(params or {})}
+    if algo == "ppo":
+        return cls("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **hp), hp
+    from stable_baselines3 import HerReplayBuffer
+
+    hp = {**hp, "replay_buffer_kwargs": dict(hp.get("replay_buffer_kwargs", {}))}
+    hp.setdefault("buffer_size", max(int(pushes), 1000))
+    return cls("MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer, seed=seed, device="cpu", verbose=0,
+               **hp), hp
+
+
+def make_venv(algo: str, scenario: str, num_envs: int = 1, privileged: bool = False,
+              success_tolerance: Optional[float] = None):
+    """The training envs: one ``PMETPush-v0`` in SB3's ``DummyVecEnv`` (``num_envs=1``) or
+    :class:`PMETVecEnv` (the native vector env, ``num_envs`` > 1)."""
     from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    if not (isinstance(pushes, (int, np.integer)) and pushes > 0):
-        raise InvalidArgumentError(f"invalid argument `pushes` = {pushes!r}: must be a positive int")
+    a = ALGOS[algo]
+    if num_envs == 1:
+        return DummyVecEnv([lambda: Monitor(make_train_env(scenario, a["obs_mode"], a["reward_mode"],
+                                                           privileged=privileged, success_tolerance=success_tolerance),
+                                            info_keywords=("is_success",))])
+    return PMETVecEnv(num_envs, scenario, a["obs_mode"], a["reward_mode"], privileged, success_tolerance)
+
+
+def train(algo: str, scenario: str = "peanut", pushes: int = 50_000, seed: int = 0, out: str = "results/model",
+          threads: int = 1, num_envs: int = 1, privileged: bool = False, success_tolerance: Optional[float] = None,
+          checkpoints: Sequence[int] = (), report_every: int = 10_000,
+          params: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+    """Train ``algo`` (:data:`ALGOS`) for ``pushes`` env steps on ``num_envs`` envs (1: the
+    Gymnasium env in SB3's ``DummyVecEnv``; more: :class:`PMETVecEnv`, stepped in parallel in
+    Rust). Writes ``model.zip``, ``curve.csv``, ``meta.json`` and ``model-<c>.zip`` for each
+    budget c in ``checkpoints`` (the model a run of budget c ends with: the schedules are
+    constant) to ``out``; returns the metadata."""
+    _sb3()
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    if algo not in ALGOS:
+        raise InvalidArgumentError(f"invalid argument `algo` = {algo!r}: must be one of {sorted(ALGOS)}")
+    for name, v, low in (("pushes", pushes, 1), ("num_envs", num_envs, 1), ("threads", threads, 1)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+            raise InvalidArgumentError(f"invalid argument `{name}` = {v!r}: must be an int >= {low}")
     if not (isinstance(seed, (int, np.integer)) and 0 <= seed < 2**31):
         raise InvalidArgumentError(f"invalid argument `seed` = {seed!r}: must be an int in [0, 2**31)")
+    bad = [c for c in checkpoints if not (isinstance(c, (int, np.integer)) and 0 < c < pushes)]
+    if bad:
+        raise InvalidArgumentError(f"invalid argument `checkpoints` = {list(checkpoints)}: each must be an int in "
+                                   f"(0, pushes = {pushes})")
     torch.set_num_threads(threads)
     set_random_seed(seed)
     os.makedirs(out, exist_ok=True)
-    obs_mode, reward_mode = ("vector", "dense") if algo == "ppo" else ("goal", "sparse")
-    venv = DummyVecEnv([lambda: Monitor(make_train_env(scenario, obs_mode, reward_mode), info_keywords=("is_success",))])
-    if algo == "ppo":
-        hp = {**PPO_PARAMS, **(params or {})}
-        model = sb3.PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **hp)
-    else:
-        from stable_baselines3 import HerReplayBuffer
-
-        hp = {**SAC_HER_PARAMS, **(params or {})}
-        hp.setdefault("buffer_size", max(int(pushes), 1000))
-        model = sb3.SAC("MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer, seed=seed, device="cpu",
-                        verbose=0, **hp)
+    venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance)
+    model, hp = make_model(algo, venv, seed, pushes, params)
     train_seed = TRAIN_SEED_OFFSET + int(seed)
-    venv.seed(train_seed)  # the first reset of learn(); later trials draw from the env's seeded generator
+    venv.seed(train_seed)  # the first reset of learn(); later trials draw from the envs' seeded generators
     rows: List[Dict[str, Any]] = []
     t0 = time.perf_counter()
-    print(f"training {algo} on {scenario} for {pushes} pushes, seed {seed}", file=sys.stderr, flush=True)
-    model.learn(total_timesteps=int(pushes), callback=_curve_callback(rows, t0, report_every))
+    print(f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}", file=sys.stderr,
+          flush=True)
+    model.learn(total_timesteps=int(pushes), callback=_curve_callback(rows, t0, report_every, checkpoints, out))
     wall = time.perf_counter() - t0
     model.save(os.path.join(out, "model.zip"))
     with open(os.path.join(out, "curve.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, ["pushes_total", "episode", "return", "pushes", "success", "failure", "wall_s"])
+        w = csv.DictWriter(f, CURVE_FIELDS)
         w.writeheader()
         w.writerows(rows)
     last = rows[-100:]
+    a = ALGOS[algo]
     meta = {"algo": algo, "scenario": scenario, "pushes_budget": int(pushes), "pushes_done": int(model.num_timesteps),
-            "episodes": len(rows), "seed": int(seed), "train_env_seed": train_seed,
-            "iterations_per_trial": ITERATIONS_PER_TRIAL, "action_mode": "continuous", "obs_mode": obs_mode,
-            "reward_mode": reward_mode, "failure_as_truncation": True, "obs_scale": OBS_SCALE.tolist(),
+            "episodes": len(rows), "seed": int(seed), "train_env_seed": train_seed, "num_envs": int(num_envs),
+            "checkpoints": [int(c) for c in sorted(checkpoints)], "privileged": bool(privileged),
+            "success_tolerance": success_tolerance,
+            "iterations_per_trial": ITERATIONS_PER_TRIAL, "action_mode": "continuous", "obs_mode": a["obs_mode"],
+            "reward_mode": a["reward_mode"], "failure_as_truncation": True,
+            "obs_scale": obs_scale(int(np.prod(venv.observation_space["observation"].shape if a["obs_mode"] == "goal"
+                                                else venv.observation_space.shape)), privileged).tolist(),
             "goal_scale": GOAL_SCALE.tolist(), "hyperparameters": json.loads(json.dumps(hp, default=str)),
-            "torch_threads": threads, "last100_mean_pushes": float(np.mean([r["pushes"] for r in last])) if last else None,
+            "torch_threads": threads,
+            "last100_mean_pushes": float(np.mean([r["pushes"] for r in last])) if last else None,
             "last100_success_rate": float(np.mean([r["success"] for r in last])) if last else None,
-            "wall_time_s": round(wall, 1), "versions": _versions(), "machine": _machine()}
+            "wall_time_s": round(wall, 1), "pushes_per_s": round(model.num_timesteps / wall, 1),
+            "versions": _versions(), "machine": _machine()}
     with open(os.path.join(out, "meta.json"), "w") as f:
         json.dump(meta, f, indent=1)
         f.write("\n")
@@ -296,19 +551,24 @@ def _train(algo: str, scenario: str, pushes: int, seed: int, out: str, threads: 
 
 
 def train_ppo(scenario: str = "peanut", pushes: int = 50_000, seed: int = 0, out: str = "results/ppo",
-              threads: int = 1, report_every: int = 5000, **params: Any) -> Dict[str, Any]:
-    """Train PPO (continuous actions, vector observation, dense reward) for ``pushes`` env
-    steps (rounded up to a multiple of ``n_steps``); writes ``model.zip``, ``curve.csv`` and
-    ``meta.json`` to ``out`` and returns the metadata. ``params`` override :data:`PPO_PARAMS`."""
-    return _train("ppo", scenario, pushes, seed, out, threads, report_every, params)
+              threads: int = 1, report_every: int = 10_000, num_envs: int = 1, **params: Any) -> Dict[str, Any]:
+    """Train PPO (continuous actions, vector observation, dense reward); see :func:`train`.
+    ``params`` override :data:`PPO_PARAMS`."""
+    return train("ppo", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
 
 
 def train_sac_her(scenario: str = "peanut", pushes: int = 25_000, seed: int = 0, out: str = "results/sac_her",
-                  threads: int = 1, report_every: int = 5000, **params: Any) -> Dict[str, Any]:
-    """Train SAC + HER (continuous actions, goal observation, the goal env's 0/−1 reward) for
-    ``pushes`` env steps; writes ``model.zip``, ``curve.csv`` and ``meta.json`` to ``out`` and
-    returns the metadata. ``params`` override :data:`SAC_HER_PARAMS`."""
-    return _train("sac-her", scenario, pushes, seed, out, threads, report_every, params)
+                  threads: int = 1, report_every: int = 10_000, num_envs: int = 1, **params: Any) -> Dict[str, Any]:
+    """Train SAC + HER (goal observation, the goal env's 0/−1 reward); see :func:`train`.
+    ``params`` override :data:`SAC_HER_PARAMS`."""
+    return train("sac-her", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
+
+
+def train_tqc_her(scenario: str = "peanut", pushes: int = 25_000, seed: int = 0, out: str = "results/tqc_her",
+                  threads: int = 1, report_every: int = 10_000, num_envs: int = 1, **params: Any) -> Dict[str, Any]:
+    """Train TQC + HER (sb3-contrib; goal observation, the goal env's 0/−1 reward); see
+    :func:`train`. ``params`` override :data:`TQC_HER_PARAMS`."""
+    return train("tqc-her", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
 
 
 # -- evaluation -----------------------------------------------------------------------------
@@ -327,9 +587,17 @@ def _paths(path: str):
     return z, os.path.join(d, "meta.json")
 
 
+def check_model_path(path: str) -> None:
+    """Raise :class:`~pmet.errors.InvalidArgumentError` unless ``path`` (a training directory,
+    its ``model.zip`` or a checkpoint ``model-<c>.zip``) holds a model; needs neither torch nor
+    SB3."""
+    _paths(path)
+
+
 def load_model(path: str):
-    """The SB3 model and its metadata from a training directory (or its ``model.zip``); the
-    algorithm comes from ``meta.json``, or, without one, PPO then SAC is tried."""
+    """The SB3 model and its metadata from a training directory (or its ``model.zip``, or a
+    checkpoint ``model-<c>.zip`` beside the run's ``meta.json``); the algorithm comes from
+    ``meta.json``, or, without one, PPO then SAC is tried."""
     sb3 = _sb3()
     from stable_baselines3.common.buffers import DictReplayBuffer
 
@@ -340,16 +608,16 @@ def load_model(path: str):
     meta = json.load(open(m)) if os.path.exists(m) else {}
     algo = meta.get("algo")
     # HER needs an env to build its buffer; inference needs no buffer at all
-    sac_objects = {"replay_buffer_class": DictReplayBuffer, "replay_buffer_kwargs": {}, "buffer_size": 1}
-    if algo == "ppo":
+    her_objects = {"replay_buffer_class": DictReplayBuffer, "replay_buffer_kwargs": {}, "buffer_size": 1}
+    if algo in ("sac-her", "tqc-her"):
+        model = _algo_class(algo).load(z, device="cpu", custom_objects=her_objects)
+    elif algo == "ppo":
         model = sb3.PPO.load(z, device="cpu")
-    elif algo == "sac-her":
-        model = sb3.SAC.load(z, device="cpu", custom_objects=sac_objects)
     else:
         try:
             model = sb3.PPO.load(z, device="cpu")
         except Exception:
-            model = sb3.SAC.load(z, device="cpu", custom_objects=sac_objects)
+            model = sb3.SAC.load(z, device="cpu", custom_objects=her_objects)
     if not meta:
         meta = {"algo": "ppo" if isinstance(model, sb3.PPO) else "sac-her",
                 "obs_mode": "goal" if isinstance(model.observation_space, gym.spaces.Dict) else "vector"}
@@ -360,30 +628,42 @@ def load_model(path: str):
 class SB3Agent(SB3Policy):
     """A trained model of :mod:`pmet.rl` as a :class:`~pmet.agents.Policy`: the env's vector
     observation, scaled (and turned into the goal ``Dict`` for a goal-mode model), deterministic
-    actions. Works in a vector- or goal-mode env."""
+    actions. Works in a vector- or goal-mode env. A model trained with ``privileged=True`` gets
+    its ground-truth observations (the true pose of C) from ``info["true_pose"]`` and the
+    trial's frame, so that it runs in the same env as every other agent."""
 
-    def __init__(self, model, obs_mode: str, deterministic: bool = True):
+    def __init__(self, model, obs_mode: str, deterministic: bool = True, privileged: bool = False):
         super().__init__(model, deterministic)
-        self.obs_mode = obs_mode
+        self.obs_mode, self.privileged = obs_mode, privileged
+        self.scale = obs_scale(len(OBS_SCALE) + (4 if privileged else 0), privileged)
+        self._frame = np.zeros(3)
+
+    def reset_trial(self, info: Dict[str, Any]) -> None:
+        self._frame = np.asarray(info["model"].frame, dtype=float)
 
     def act(self, obs: Any, info: Dict[str, Any]):
-        o = obs["observation"] if isinstance(obs, dict) else obs
-        x = goal_obs_from_vector(o) if self.obs_mode == "goal" else scale_vector(o)
+        o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)[:len(OBS_SCALE)]
+        if self.privileged:
+            x, y, th = info["true_pose"]  # privileged: ground truth by design
+            fx, fy, fth = self._frame
+            c, s = np.cos(th), np.sin(th)
+            o = np.concatenate([o, np.array([x + c * fx - s * fy, y + s * fx + c * fy, np.cos(th + fth),
+                                             np.sin(th + fth)], np.float32)])
+        x = goal_obs_from_vector(o, self.scale) if self.obs_mode == "goal" else scale_vector(o, self.scale)
         action, _ = self.model.predict(x, deterministic=self.deterministic)
         return action
 
 
 def load_agent(path: str, env=None) -> SB3Agent:
     """A policy from a training directory (``pmet eval --agent sb3:PATH``); with ``env``, checks
-    that the env has the continuous actions and 12 observations the model needs."""
+    that the env has the continuous actions the model needs."""
     model, meta = load_model(path)
     if env is not None:
         u = env.unwrapped
-        n = u.observation_space["observation"].shape[0] if u.obs_mode == "goal" else u.observation_space.shape[0]
-        if u.action_mode != meta.get("action_mode", "continuous") or n != len(OBS_SCALE):
-            raise InvalidArgumentError(f"the model at {path!r} needs action_mode='continuous' and privileged=False, "
-                                       f"the env has action_mode={u.action_mode!r} and {n} observations")
-    return SB3Agent(model, meta.get("obs_mode", "vector"))
+        if u.action_mode != meta.get("action_mode", "continuous"):
+            raise InvalidArgumentError(f"the model at {path!r} needs action_mode='continuous', the env has "
+                                       f"action_mode={u.action_mode!r}")
+    return SB3Agent(model, meta.get("obs_mode", "vector"), privileged=bool(meta.get("privileged", False)))
 
 
 def sb3_agent(path: str, env, seed: int) -> SB3Agent:
@@ -394,102 +674,184 @@ def sb3_agent(path: str, env, seed: int) -> SB3Agent:
 
 # -- the whole comparison -------------------------------------------------------------------
 
-def benchmark_learners(scenario: str = "peanut", ppo_pushes: int = 50_000, sac_pushes: int = 25_000, seed: int = 0,
-                       eval_seed: int = 0, trials: int = 10, iterations: int = 10, out: str = "results/learners",
-                       docs: Optional[str] = "docs", threads: int = 1, progress: bool = True,
-                       reuse_models: bool = False) -> Dict[str, Any]:
-    """Train PPO and SAC+HER (``seed``), evaluate random, the manipulation map, PPO and SAC+HER
-    on the same trial seeds (``eval_seed``), and compute each one's paired difference of mean
-    pushes per iteration against the manipulation map. Writes the models and evaluation files
-    under ``out`` and, with ``docs``, ``learners_<scenario>.json`` and ``learners_<scenario>.png``
-    there. With ``reuse_models``, models already trained under ``out`` with the same budget and
-    seed are evaluated again instead of retrained (the evaluation files then come out
-    byte-identical). Returns the summary document."""
-    from pmet.evaluate import evaluate, paired_difference, print_table
+@dataclass(frozen=True)
+class LearnerRun:
+    """One training run of :func:`benchmark_learners` and the budgets evaluated from it (its
+    checkpoints and its end)."""
 
+    name: str
+    algo: str
+    budgets: Tuple[int, ...]
+    privileged: bool = False
+    success_tolerance: Optional[float] = None
+
+    @property
+    def pushes(self) -> int:
+        return max(self.budgets)
+
+
+def default_runs(ppo_budgets: Sequence[int] = (50_000, 200_000, 1_000_000), her_algo: str = "tqc-her",
+                 her_budgets: Sequence[int] = (50_000, 100_000), her_tolerance: Optional[float] = 0.005,
+                 privileged_budget: int = 200_000) -> List[LearnerRun]:
+    """The learner runs of the benchmark: PPO at each budget (one run, checkpoints at the
+    smaller budgets), the HER learner at each budget with a looser training tolerance, and PPO
+    with the privileged observation at one budget (0: none)."""
+    runs = []
+    if ppo_budgets:
+        runs.append(LearnerRun("ppo", "ppo", tuple(sorted(ppo_budgets))))
+    if her_budgets:
+        runs.append(LearnerRun(her_algo.replace("-", "_"), her_algo, tuple(sorted(her_budgets)),
+                               success_tolerance=her_tolerance))
+    if privileged_budget:
+        runs.append(LearnerRun("ppo_privileged", "ppo", (int(privileged_budget),), privileged=True))
+    return runs
+
+
+def _budget_label(n: int) -> str:
+    return f"{n // 1_000_000}M" if n % 1_000_000 == 0 else f"{n // 1000}k" if n % 1000 == 0 else str(n)
+
+
+def benchmark_learners(scenario: str = "peanut", runs: Optional[Sequence[LearnerRun]] = None, seed: int = 0,
+                       eval_seed: int = 0, trials: int = 10, iterations: int = 10, out: str = "results/learners",
+                       docs: Optional[str] = "docs", threads: int = 1, num_envs: int = 8, progress: bool = True,
+                       reuse_models: bool = False) -> Dict[str, Any]:
+    """Train each of ``runs`` (:func:`default_runs` by default; ``seed``) on ``num_envs`` envs,
+    evaluate random, the manipulation map and every budget of every run on the same trial
+    seeds (``eval_seed``) on the whole tolerance ladder, and compute the paired differences
+    against the manipulation map. Writes the models and evaluation files under ``out`` and,
+    with ``docs``, ``learners_<scenario>.json``, ``learners_<scenario>.png`` (the ladder
+    curves) and ``learners_training_<scenario>.png`` (success at 5 and 10 mm against training
+    pushes) there. With ``reuse_models``, runs already trained under ``out`` with the same
+    settings are evaluated again instead of retrained. Returns the summary document."""
+    from pmet.evaluate import evaluate, ladder_difference, paired_difference, print_table
+
+    runs = list(default_runs() if runs is None else runs)
     t_all = time.perf_counter()
     os.makedirs(out, exist_ok=True)
-    ppo_dir, sac_dir = os.path.join(out, f"ppo-seed{seed}"), os.path.join(out, f"sac_her-seed{seed}")
-    metas, reused = {}, []
-    for name, d, fn, budget in [("ppo", ppo_dir, train_ppo, ppo_pushes), ("sac_her", sac_dir, train_sac_her, sac_pushes)]:
+    metas, reused, agents, curves = {}, [], {"random": "random", "manipulation_map": "manipulation_map"}, {}
+    for run in runs:
+        d = os.path.join(out, f"{run.name}-seed{seed}")
         m = os.path.join(d, "meta.json")
         old = json.load(open(m)) if reuse_models and os.path.exists(m) else None
-        if old and old["pushes_budget"] == budget and old["seed"] == seed and old["scenario"] == scenario:
-            metas[name] = old
-            reused.append(name)
-            print(f"reusing the {name} model in {d} (trained in {old['wall_time_s']} s)", file=sys.stderr)
+        want = {"pushes_budget": run.pushes, "seed": seed, "scenario": scenario, "algo": run.algo,
+                "privileged": run.privileged, "success_tolerance": run.success_tolerance, "num_envs": num_envs,
+                "checkpoints": sorted(b for b in run.budgets if b < run.pushes)}
+        if old and all(old.get(k) == v for k, v in want.items()):
+            metas[run.name] = old
+            reused.append(run.name)
+            print(f"reusing the {run.name} model in {d} (trained in {old['wall_time_s']} s)", file=sys.stderr)
         else:
-            metas[name] = fn(scenario, budget, seed, d, threads)
-    agents = {"random": "random", "manipulation_map": "manipulation_map", "ppo": f"sb3:{ppo_dir}",
-              "sac_her": f"sb3:{sac_dir}"}
+            metas[run.name] = train(run.algo, scenario, run.pushes, seed, d, threads, num_envs, run.privileged,
+                                    run.success_tolerance, checkpoints=want["checkpoints"])
+        curves[run.name] = os.path.join(d, "curve.csv")
+        for b in run.budgets:
+            model = "model.zip" if b == run.pushes else f"model-{b}.zip"
+            agents[f"{run.name}@{_budget_label(b)}"] = f"sb3:{os.path.join(d, model)}"
     evals, eval_wall = {}, {}
     for name, spec in agents.items():
-        path = os.path.join(out, f"eval-{name}-{scenario}-seed{eval_seed}.json")
+        path = os.path.join(out, f"eval-{name.replace('@', '-')}-{scenario}-{trials}x{iterations}-seed{eval_seed}.json")
         r = evaluate(spec, scenario, trials, iterations, eval_seed, output=path, progress=progress)
         print_table(r)
         evals[name], eval_wall[name] = r, round(r["wall_time"], 1)
-    diffs = {name: paired_difference(evals[name], evals["manipulation_map"], eval_seed)
+    ref = evals["manipulation_map"]
+    diffs = {name: {"pushes": paired_difference(evals[name], ref, eval_seed),
+                    "ladder": ladder_difference(evals[name], ref, eval_seed)}
              for name in agents if name != "manipulation_map"}
     total = time.perf_counter() - t_all
+    keys = ("algo", "pushes_budget", "pushes_done", "checkpoints", "episodes", "num_envs", "train_env_seed",
+            "obs_mode", "reward_mode", "privileged", "success_tolerance", "hyperparameters", "last100_mean_pushes",
+            "last100_success_rate", "wall_time_s", "pushes_per_s")
     doc = {"scenario": scenario, "train_seed": seed, "eval_seed": eval_seed, "trials": trials, "iterations": iterations,
-           "eval_trial_seeds": [r["seed"] for r in evals["manipulation_map"]["runs"]],
-           "training": {k: {x: m[x] for x in ("pushes_budget", "pushes_done", "episodes", "train_env_seed", "obs_mode",
-                                              "reward_mode", "hyperparameters", "last100_mean_pushes",
-                                              "last100_success_rate", "wall_time_s")} for k, m in metas.items()},
-           "results": {k: {"agent": agents[k], "summary": r["summary"], **outcome_summary(r)} for k, r in evals.items()},
+           "eval_trial_seeds": [r["seed"] for r in ref["runs"]],
+           "training": {k: {x: m.get(x) for x in keys} for k, m in metas.items()},
+           "results": {k: {"agent": agents[k], "summary": r["summary"]} for k, r in evals.items()},
            "paired_difference_vs_manipulation_map": diffs,
-           "wall_time_s": {"train_ppo": metas["ppo"]["wall_time_s"], "train_sac_her": metas["sac_her"]["wall_time_s"],
+           "wall_time_s": {**{f"train_{k}": m["wall_time_s"] for k, m in metas.items()},
                            **{f"eval_{k}": v for k, v in eval_wall.items()}, "total": round(total, 1),
                            "total_with_training": round(total + sum(metas[k]["wall_time_s"] for k in reused), 1)},
            "reused_models": reused,
-           "versions": metas["ppo"]["versions"], "machine": metas["ppo"]["machine"], "torch_threads": threads}
+           "versions": next(iter(metas.values()))["versions"] if metas else None,
+           "machine": next(iter(metas.values()))["machine"] if metas else None, "torch_threads": threads}
     print(markdown_table(doc))
     if docs:
         os.makedirs(docs, exist_ok=True)
         with open(os.path.join(docs, f"learners_{scenario}.json"), "w") as f:
             json.dump(doc, f, indent=1)
             f.write("\n")
-        from pmet.plots import learners
+        from pmet.plots import ladder_curves, training_curves
 
-        learners(doc, {"ppo": os.path.join(ppo_dir, "curve.csv"), "sac_her": os.path.join(sac_dir, "curve.csv")},
-                 os.path.join(docs, f"learners_{scenario}.png"))
-        print(f"wrote {docs}/learners_{scenario}.json and .png (total wall time {total:.0f} s)")
+        ladder_curves({k: v["summary"] for k, v in doc["results"].items()},
+                      os.path.join(docs, f"learners_{scenario}.png"), title=f"{scenario}: {trials} trials × "
+                      f"{iterations} iterations, eval seed {eval_seed}")
+        training_curves(curves, os.path.join(docs, f"learners_training_{scenario}.png"))
+        print(f"wrote {docs}/learners_{scenario}.json, learners_{scenario}.png and learners_training_{scenario}.png "
+              f"(total wall time {total:.0f} s)")
     return doc
 
 
-def outcome_summary(r: Dict[str, Any]) -> Dict[str, Any]:
-    """How iterations ended: the true final error (median, quartiles, mm) and the failures."""
-    its = [i for run in r["runs"] for i in run["iterations"]]
-    e = np.array([i["final_error_mm"] for i in its])
-    return {"final_error_mm": {"median": round(float(np.median(e)), 2), "q25": round(float(np.percentile(e, 25)), 2),
-                               "q75": round(float(np.percentile(e, 75)), 2)},
-            "failures": int(sum(1 for i in its if i.get("failure")))}
-
-
-LABELS = {"random": "random", "manipulation_map": "manipulation map", "ppo": "PPO", "sac_her": "SAC+HER"}
-
-
 def markdown_table(doc: Dict[str, Any]) -> str:
-    """The README's table from a :func:`benchmark_learners` document."""
-    names = list(doc["results"])
-    its = doc["iterations"]
-    head = "| iteration | " + " | ".join(LABELS.get(n, n) for n in names) + " |"
-    lines = [head, "|---" * (len(names) + 1) + "|"]
-    for i in range(its):
-        cells = []
-        for n in names:
-            p = doc["results"][n]["summary"]["per_iteration"][i]
-            cells.append(f"{p['mean_pushes']:.1f} ({p['ci95'][0]:.1f}–{p['ci95'][1]:.1f}), {p['success_rate']:.0%}")
-        lines.append(f"| {i + 1} | " + " | ".join(cells) + " |")
-    cells = []
-    for n in names:
-        s = doc["results"][n]["summary"]
-        cells.append(f"**{s['mean_pushes']:.1f} ({s['mean_pushes_ci95'][0]:.1f}–{s['mean_pushes_ci95'][1]:.1f}), "
-                     f"{s['success_rate']:.0%}**")
-    lines.append("| all | " + " | ".join(cells) + " |")
-    if all("final_error_mm" in doc["results"][n] for n in names):
-        lines.append("| final error, mm (median, quartiles) | " + " | ".join(
-            "{median:.1f} ({q25:.1f}–{q75:.1f})".format(**doc["results"][n]["final_error_mm"]) for n in names) + " |")
-        lines.append("| iterations ended by failure | " + " | ".join(str(doc["results"][n]["failures"]) for n in names)
-                     + " |")
+    """The docs' table from a :func:`benchmark_learners` document: per agent, the mean pushes
+    per iteration and each rung's success rate with its 95% CI, the median final error, and
+    the paired difference of pushes against the map."""
+    from pmet.evaluate import LADDER_MM
+
+    head = ("| agent | pushes / iteration (95% CI) | " + " | ".join(f"≤ {t} mm" for t in LADDER_MM)
+            + " | final error, mm (median) | ended by failure | pushes − map (95% CI) |")
+    lines = [head, "|---" * (5 + len(LADDER_MM)) + "|"]
+    for name, r in doc["results"].items():
+        s = r["summary"]
+        rungs = {x["tolerance_mm"]: x for x in s["ladder"]["rungs"]}
+        cells = [f"{rungs[t]['success_rate']:.0%} ({rungs[t]['ci95'][0]:.0%}–{rungs[t]['ci95'][1]:.0%})"
+                 for t in LADDER_MM]
+        d = doc["paired_difference_vs_manipulation_map"].get(name)
+        diff = "—" if d is None else (f"{d['pushes']['mean_difference']:+.1f} ({d['pushes']['ci95'][0]:+.1f} to "
+                                      f"{d['pushes']['ci95'][1]:+.1f})")
+        lines.append(f"| {name} | {s['mean_pushes']:.1f} ({s['mean_pushes_ci95'][0]:.1f}–{s['mean_pushes_ci95'][1]:.1f}) "
+                     f"| " + " | ".join(cells) + f" | {s['ladder']['final_error_mm']['median']:.1f} "
+                     f"| {s['ladder']['outcomes']['failure'] / max(1, sum(s['ladder']['outcomes'].values())):.0%} "
+                     f"| {diff} |")
     return "\n".join(lines)
+
+
+# -- training throughput ----------------------------------------------------------------------
+
+def bench_train(scenario: str = "peanut", num_envs: int = 8, pushes: int = 16_384, chunk: int = 4096, seed: int = 0,
+                threads: int = 1) -> Dict[str, float]:
+    """PPO's training pushes per second with the same hyperparameters on one Gymnasium env
+    (SB3's ``DummyVecEnv``) and on :class:`PMETVecEnv` with ``num_envs`` envs, side by side:
+    each side trains ``chunk`` pushes at a time, alternating (the order reversing every round),
+    until each has trained ``pushes``. Prints and returns both rates and their ratio."""
+    _sb3()
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    from pmet.bench_env import alternate
+
+    torch.set_num_threads(threads)
+    sides = {"single env": 1, f"vector env ({num_envs})": num_envs}
+
+    def job(n_envs: int):
+        set_random_seed(seed)
+        venv = make_venv("ppo", scenario, n_envs)
+        model, _ = make_model("ppo", venv, seed, pushes)
+        venv.seed(TRAIN_SEED_OFFSET + seed)
+        yield
+        done = 0
+        while done < pushes:
+            model.learn(total_timesteps=chunk, reset_num_timesteps=done == 0)
+            done = int(model.num_timesteps)
+            yield True
+        job.done[n_envs] = done
+        yield False
+        venv.close()
+
+    job.done = {}
+    walls = alternate({name: job(n) for name, n in sides.items()})
+    rates = {name: job.done[n] / walls[name] for name, n in sides.items()}
+    single, vector = rates.values()
+    print(f"PPO training on '{scenario}' ({PPO_PARAMS['n_steps']} steps per env per update, torch threads {threads}), "
+          f"{pushes} pushes a side in alternating chunks of {chunk}:")
+    for name, r in rates.items():
+        print(f"  {name:>16}: {r:7.0f} pushes/s ({job.done[sides[name]]} pushes in {walls[name]:.1f} s)")
+    print(f"  vector / single: {vector / single:.2f}x (target >= 1.8x at 8 envs)")
+    return {**rates, "ratio": vector / single}
