@@ -87,3 +87,23 @@ fn the_observation_is_in_the_object_frame() {
     let off = pmet_env::Pose::new(goal_c.x + 0.002, goal_c.y, goal_c.theta);
     assert_eq!(task.goal_reward(g(off), g(goal_c)), -1.0);
 }
+
+#[test]
+fn every_push_point_has_an_action_that_pushes_exactly_there() {
+    // The baseline plans push-point indices and sends `2u − 1` (as float32, Gymnasium's Box
+    // dtype): it must come back as the same index, and the bin holding u as a nearby one.
+    let mut task = PushTask::new(Scenario::load("kidney").unwrap(), TaskSettings::default()).unwrap();
+    for seed in 0..5 {
+        task.reset(Some(seed), &ResetOptions::default()).unwrap();
+        let positions = task.object_frame().unwrap().positions.clone();
+        let bins = task.point_bins();
+        for (k, u) in positions.iter().enumerate() {
+            let a0 = (2.0 * u - 1.0) as f32 as f64;
+            assert_eq!(task.decode(&Action::Continuous([a0, 0.0])).unwrap().0, k);
+            let b = ((u * bins as f64).floor() as i64).min(bins as i64 - 1);
+            let (j, _) = task.decode(&Action::Discrete([b, 0])).unwrap();
+            let d = (positions[j] - u).abs();
+            assert!(d.min(1.0 - d) <= 1.0 / bins as f64, "bin {b} of {bins} for u {u}");
+        }
+    }
+}
