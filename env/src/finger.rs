@@ -1,5 +1,5 @@
-//! The 2-link finger: kinematics, joint limits, encoders, and the joint-space PD servo whose
-//! motor torques drive the fingertip and give the force estimate.
+//! The 2-link finger: kinematics, joint limits, encoders, and the Cartesian impedance servo
+//! whose motor torques (τ = Jᵀ F) drive the fingertip and give the force estimate.
 
 use crate::geometry::{v2, V2};
 use crate::scenario::FingerConfig;
