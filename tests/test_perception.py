@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import pmet
-from pmet.bench_perception import point_to_polyline
+from pmet.bench.perception import point_to_polyline
 from pmet.errors import InvalidArgumentError, SimulationError
 from pmet.perception import fit_shape, localize
 

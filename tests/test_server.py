@@ -13,7 +13,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import pmet
-from pmet.bench_server import load
+from pmet.bench.server import load
 from pmet.errors import InvalidArgumentError, ScenarioError, ServerError
 from pmet.remote import Client, RemoteEnv, ServerProcess
 

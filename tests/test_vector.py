@@ -83,7 +83,7 @@ def test_timings_account_for_the_rust_time():
 
 
 def test_benchmark_sides_alternate_in_reversing_order(monkeypatch):
-    from pmet import bench_env
+    from pmet.bench import env as bench_env
 
     # a fake clock: each side's chunk advances it by a known amount, its set-up and close by
     # amounts that must not be counted
