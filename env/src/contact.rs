@@ -2,10 +2,10 @@
 //!
 //! rapier's default dispatcher treats the closed-polyline outline as a composite shape: every
 //! segment whose box the ball's box overlaps gets its own manifold, and every segment within
-//! `physics.contact_prediction` of the ball gets a speculative contact (3.7 on average per
-//! step of a 20 mm push on `peanut`, for one physical contact). Each manifold costs the
-//! island solver as much as a real contact, and the one that carries the load changes (and
-//! loses its warm start) whenever the closest point crosses a vertex.
+//! `physics.contact_prediction` of the ball gets a speculative contact (several per step of a
+//! push, for one physical contact). Each manifold costs the island solver as much as a real
+//! contact, and the one that carries the load changes (and loses its warm start) whenever the
+//! closest point crosses a vertex.
 //!
 //! [`BallOnOutline`] makes one manifold per ball–outline pair instead, with one contact at the
 //! exact closest point of the outline (parry's polyline projection, through its segment
@@ -17,10 +17,9 @@
 //! scenario asks for it (`physics.finger_contact`, default `single`). Every other pair goes to
 //! parry's [`DefaultQueryDispatcher`].
 //!
-//! Cost: a 20 mm push on `peanut` takes 450 M instructions instead of 728 M (callgrind,
-//! `bench_push peanut 30`), 1.5 instead of 2.2 ms; against the quasi-static reference of
-//! `tests/test_oracle.py` both contacts agree within 0.05 mm and 0.06°, and with each other
-//! within 0.07 mm and 0.11° (`tests/physics.rs`).
+//! A push costs markedly less than with parry's contacts (docs/performance.md#a-push); both
+//! contacts agree with the quasi-static reference of `tests/test_oracle.py`, and with each
+//! other within the bounds `env/tests/physics.rs` asserts (docs/physics-validation.md).
 
 use rapier2d::geometry::{ContactData, ContactManifold, ContactManifoldData};
 use rapier2d::math::{Pose, Real, Vector};

@@ -467,8 +467,8 @@ fn solve_shape(
         last: RefCell::new(None),
     };
     // ftol 1e-3: the control points keep sliding along the outline (a nearly free direction
-    // of eqs. 1-3) long after the shape has settled; on `peanut` 1e-3 stops after about 15
-    // evaluations with the same outline error as 1e-5 after about 260.
+    // of eqs. 1-3) long after the shape has settled; 1e-3 stops far sooner than tighter
+    // tolerances, with the same outline error (docs/perception.md#how-the-fits-stay-cheap).
     let (problem, report) = LevenbergMarquardt::new()
         .with_ftol(1e-3)
         .with_xtol(1e-3)
@@ -503,8 +503,8 @@ pub fn fit_shape(cloud: &[V2], cfg: &PerceptionConfig) -> Result<ShapeModel> {
     if signed_area(&x0) < 0.0 {
         x0.reverse();
     }
-    // The compressed problem (the same steps; on `peanut` 96–113 ms → 6–8 ms per acquisition);
-    // the full one if JᵀJ ever fails to be positive definite on the way.
+    // The compressed problem (the same steps, far cheaper; see docs/perception.md, "How the
+    // fits stay cheap"); the full one if JᵀJ ever fails to be positive definite on the way.
     let (x, report) = match solve_shape(cloud, &x0, cfg, true) {
         (_, r) if matches!(r.termination, TerminationReason::User(_)) => {
             solve_shape(cloud, &x0, cfg, false)
@@ -617,9 +617,8 @@ impl PoseProblem<'_> {
     /// The sum of squares is eq. 4 itself. With the distance as the residual (point-to-line)
     /// the Jacobian is the distance's exact derivative; with the two components of z_j − g and
     /// g held at a fixed spline parameter (point-to-point, as ICP) Gauss–Newton crawls along the
-    /// outline. On `peanut` with random pushes: 6.7 evaluations per localization instead of
-    /// 44 (5.6 with the tolerances of [`solve_pose`]), same accuracy (0.100 mm / 0.156° RMS
-    /// over 60 random poses, against 0.101 mm / 0.159°).
+    /// outline: point-to-line needs several times fewer evaluations for the same accuracy
+    /// (docs/perception.md#how-the-fits-stay-cheap).
     /// `f` gets the squared distance too (the residual is its square root).
     fn rows(&self, mut f: impl FnMut(f64, f64, [f64; 3])) {
         let pose = Pose::new(self.p[0], self.p[1], self.p[2]);
@@ -741,9 +740,8 @@ fn solve_pose(
         compress,
         last: RefCell::new(Vec::new()),
     };
-    // tolerances 1e-6: well under a micrometre and a microradian, against the 0.1 mm and 0.2°
-    // the cloud's noise leaves (1e-9 took 6.7 evaluations per localization on `peanut`
-    // instead of 5.6, with the same errors to 4 digits)
+    // tolerances 1e-6: well under a micrometre and a microradian, far below the error the
+    // cloud's noise leaves; tighter ones only add evaluations
     let (problem, report) = LevenbergMarquardt::new()
         .with_ftol(1e-6)
         .with_xtol(1e-6)

@@ -326,13 +326,12 @@ pub struct PushConfig {
     pub transit_speed: f64,
     /// Distance before predicted contact where the simulated approach begins, m. Default 0.002.
     pub simulated_approach: f64,
-    /// Accelerometer threshold for contact, m/s². Default 2.5: at the 2.5 ms tick the impact
-    /// peaks (the largest reading of the first three ticks with a contact impulse) measured
-    /// 4.1–5.8 m/s² and the approach before contact at most 1.1 m/s² (finger servo and noise;
-    /// 96 pushes of 5 mm at up to ±0.3 rad from the normal on `disc` and `peanut`; at 2 ms, by
-    /// the same definition, 5.4–7.3 and 1.05 m/s²; `tests/test_sim.py` checks the threshold
-    /// lies between the two). The peak falls as the tick grows (the same velocity change over
-    /// a longer tick).
+    /// Accelerometer threshold for contact, m/s². Default 2.5: at the default tick it lies
+    /// between the largest reading of the approach before contact (finger servo and noise) and
+    /// the impact peaks, so contact is felt on impact and never before (`tests/test_sim.py`
+    /// checks this; the readings are in docs/design.md#7-design-decisions). The peak falls as
+    /// the tick grows (the same velocity change over a longer tick), so a longer tick may need
+    /// a lower threshold.
     pub contact_accel: f64,
     /// Proximity reading below which contact is confirmed, m. Default 0.002.
     pub contact_proximity: f64,
@@ -360,50 +359,49 @@ impl Default for PushConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsConfig {
-    /// Control tick (servo, sensors, friction update), s. Default 0.0025: against a 0.5 ms tick
-    /// with 4 solver iterations, 28 pushes of 10 mm on four scenarios end within 0.033 mm and
-    /// 0.059° (2 ms: 0.090 mm, 0.084°; 1 ms: 0.021 mm, 0.014°, both with the iterations of
-    /// their rows in `pmet bench`; 4 ms: 0.38 mm, 0.47°, and 2 of the 28 fail), with 2.5× fewer
-    /// ticks per simulated second than 1 ms (`pmet bench` prints this check). Longer ticks lose: from about 2.9 ms on `peanut` (μ = 0.35), the substep
-    /// rule of [`Self::min_substeps`] splits each tick in two (at 3 ms, 667 rapier steps per
-    /// simulated second against 400 at 2.5 ms); the sticky-foot tables take two at 2.5 ms.
+    /// Control tick (servo, sensors, friction update), s. Default 0.0025: pushes end as they do
+    /// with a much shorter tick (the tick check of `pmet bench`, against a 0.5 ms tick with four
+    /// solver iterations), with far fewer ticks per simulated second. Longer ticks lose: on
+    /// tables of higher mean μ the substep rule of [`Self::min_substeps`] then splits each tick
+    /// in two (the sticky-foot tables take two at 2.5 ms already). Figures:
+    /// docs/physics-validation.md#the-tick-check and docs/design.md#7-design-decisions.
     pub control_dt: f64,
     /// Regularisation speed ε of the Coulomb friction, m/s (at least 1e-12). Default 1e-5.
     pub friction_epsilon: f64,
     /// Gravity for the normal load, m/s². Default 9.81.
     pub gravity: f64,
-    /// Contact softness natural frequency, Hz. Default 480: at 120 Hz the soft finger contact
-    /// left a finger sliding along a curved outline 0.27–0.40 mm off the quasi-static reference;
-    /// 480 Hz brings it to 0.04–0.11 mm (tests/test_oracle.py).
+    /// Contact softness natural frequency, Hz. Default 480: a softer contact (the 120 Hz first
+    /// planned) lets a finger sliding along a curved outline drift off the quasi-static
+    /// reference of `tests/test_oracle.py`; at 480 Hz it stays well within the test's bound
+    /// (docs/physics-validation.md#agreement-with-the-quasi-static-reference).
     pub contact_frequency: f64,
     /// Contact softness damping ratio. Default 10 (rapier's).
     pub contact_damping_ratio: f64,
-    /// rapier solver iterations (its internal substeps) per physics step. Default 1: against
-    /// the quasi-static reference (`tests/test_oracle.py`, 13 pushes), at the 2.5 ms tick 1
-    /// iteration agrees within 0.046 mm and 0.056°; at 2 ms 1 iteration within 0.068 mm and
-    /// 0.069° and 4 within 0.074 mm and 0.068°, and one iteration's rapier step costs about
-    /// 40 % less than four's.
+    /// rapier solver iterations (its internal substeps) per physics step. Default 1: at the
+    /// default tick one iteration agrees with the quasi-static reference of
+    /// `tests/test_oracle.py` and with the tick check's reference as well as four do, and its
+    /// rapier step is markedly cheaper (docs/design.md#7-design-decisions,
+    /// docs/physics-validation.md).
     pub solver_iterations: u32,
     /// Lower bound on physics substeps per control tick. Default 1; the primitive uses
     /// max(this, ceil(2·dt·mu_mean·g / speed)).
     pub min_substeps: u32,
     /// Speculative contact distance (rapier's prediction distance), m. Default 0.0002: four
-    /// ticks of travel at the 20 mm/s push speed. rapier's default (2 cm) made the fingertip
+    /// ticks of travel at the 20 mm/s push speed; under one tick's travel at the finger's speed
+    /// a contact is met before it is predicted. rapier's default (2 cm) makes the fingertip
     /// ball meet tens of 1 mm outline segments per step with per-segment contacts (see
-    /// `finger_contact`). With the single contact the distance no longer changes the cost (a
-    /// 20 mm push: 450.6 M instructions at 0.2 mm, 450.7 M at 0.1 mm, 450.1 M at 0.05 mm;
-    /// callgrind, `PRED=0.0001 bench_push peanut 30`), and 0.1, 0.05 and 0.03 mm all keep the
-    /// 28 pushes of the tick check within 0.059 mm and 0.065° of the 0.5 ms reference. Under
-    /// one tick's travel at the finger's speed a contact is met before it is predicted.
+    /// `finger_contact`). With the single contact the distance hardly changes the cost, and
+    /// shorter distances pass the tick check as well (`pmet bench` runs 0.1, 0.05 and 0.03 mm;
+    /// docs/design.md#7-design-decisions, docs/physics-validation.md#the-tick-check).
     pub contact_prediction: f64,
     /// How the fingertip meets the outline. Default `single`: one contact at the outline's
     /// closest point (see `pmet_env::contact`), wherever a disc of radius `finger.tip_radius` +
     /// `contact_prediction` can touch the outline in one place only (no concave pocket of a
     /// smaller radius, no narrower gap); other outlines fall back to `per_segment`.
     /// `per_segment` is parry's default for a ball on a polyline: a contact for every outline
-    /// segment within `contact_prediction` (3.7 per step of a push on `peanut`, for one
-    /// physical contact). pmet used it before the single contact; it costs 1.6× the
-    /// instructions per push (callgrind, `bench_push peanut 30`).
+    /// segment within `contact_prediction` (several per step for one physical contact, each
+    /// paid for by the island solver), so a push costs markedly more
+    /// (docs/performance.md#a-push).
     pub finger_contact: FingerContact,
 }
 

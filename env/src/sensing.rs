@@ -99,10 +99,10 @@ fn principal_axis(xx: f64, xy: f64, yy: f64) -> Option<V2> {
     (n > 0.0 && n.is_finite()).then(|| v / n)
 }
 
-/// How far the sensor may move before its list of nearby edges is made again, m. 10 mm: at
-/// 5 mm the lists were remade on 4 in 10 readings, and a whole env step takes 1.9 % fewer
-/// instructions at 10 mm than at 5 mm (1.5 % at 20 mm, where the longer lists cost the ray
-/// casts more; `bench_step` under callgrind).
+/// How far the sensor may move before its list of nearby edges is made again, m. 10 mm: a
+/// smaller margin remakes the lists on many readings, a larger one makes them longer and the
+/// ray casts pay for it; 10 mm is the cheaper of 5, 10 and 20 mm for a whole env step
+/// (docs/performance.md#a-step). Any margin gives the same readings.
 const NEAR_MARGIN: f64 = 0.01;
 
 impl<'a> Proximity<'a> {

@@ -150,13 +150,13 @@ impl World {
         ip.static_contact_softness = ip.contact_softness;
         ip.num_solver_iterations = ph.solver_iterations as usize;
         // no CCD: rapier's CCD only sweeps fast bodies against fixed colliders (or bullets
-        // against all), and there are none, so it never acts (bit-identical results, 0.8 %
-        // fewer instructions per push under callgrind). A fixed collider added later gets none.
+        // against all), and there are none, so it never acts (bit-identical results without
+        // it, and a cheaper push: docs/performance.md#a-push). A fixed collider added later
+        // gets none.
         ip.max_ccd_substeps = 0;
         // speculative contacts within `physics.contact_prediction` (its doc has the trade-off);
         // rapier's default (2 cm) made the ball meet tens of 1 mm polyline segments per step
-        // (measured per 20 mm push on `peanut`: 2 cm → 36 us/tick with 120 Hz contacts; at
-        // 480 Hz: 2 mm → 11.7 us, 0.5 mm → 9.6 us, 0.2 mm → 7.0 us).
+        // (the cost: docs/design.md#7-design-decisions).
         ip.normalized_prediction_distance = ph.contact_prediction as f32;
 
         let start = sc.task.start_pose;
@@ -381,7 +381,7 @@ impl World {
     /// only along y (so the loaded contact stays where it is: free, the object turns off the
     /// tip and flies; without the force it drifts away and the steps are contact-free). Steps
     /// of the control tick's length; no friction model, servo or sensing: rapier's own cost
-    /// for this contact (the timed loop also reads the contact pair, about 1 %). Runs on a
+    /// for this contact (the timed loop also reads the contact pair, a small extra). Runs on a
     /// clone; this world is untouched.
     pub fn bench_rapier(&self, n: u32, speed: f64) -> (f64, f64) {
         let mut pw = self.pw.clone();

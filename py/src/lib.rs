@@ -94,8 +94,8 @@ fn json<T: serde::Serialize + ?Sized>(v: &T) -> String {
 /// What a step returns to Python: observation, reward, terminated, info.
 type StepOut<'py> = (Bound<'py, PyArray1<f64>>, f64, bool, Bound<'py, PyDict>);
 
-/// A step's or reset's info as a Python dict, built here instead of parsed from JSON (which,
-/// with the interpreter's caches cold after a step, cost about 30 µs a step): the fields of
+/// A step's or reset's info as a Python dict, built here instead of parsed from JSON (which
+/// cost a noticeable share of a step): the fields of
 /// `TaskInfo` in its order, poses as float64 arrays `[x, y, θ]`, `reward_terms` as a dict,
 /// the point lists as (n, 2) float64 arrays or None; `push` a dict as in the JSON form (its
 /// `status` the snake-case name). `pmet.envs.PMETPushEnv._info` finishes it.

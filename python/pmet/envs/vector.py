@@ -86,7 +86,7 @@ class PMETPushVectorEnv(VectorEnv):
 
     def _merge_infos(self, out: Dict[str, Any], infos: List[Dict[str, Any]], idx: List[int]) -> Dict[str, Any]:
         """What ``self._add_info(out, infos[k], idx[k])`` for k = 0, 1, ... gives, built one key
-        at a time instead of one env at a time (26 instead of 37 µs per env at 32 envs): each key's
+        at a time instead of one env at a time (cheaper with many envs): each key's
         array takes its type from the first env that has the key, and ``_key`` is its mask."""
         n = self.num_envs
         for key in dict.fromkeys(k for info in infos for k in info):
