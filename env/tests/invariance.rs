@@ -92,7 +92,8 @@ fn the_observation_is_in_the_object_frame() {
 fn every_push_point_has_an_action_that_pushes_exactly_there() {
     // The baseline plans push-point indices and sends `2u − 1` (as float32, Gymnasium's Box
     // dtype): it must come back as the same index, and the bin holding u as a nearby one.
-    let mut task = PushTask::new(Scenario::load("kidney").unwrap(), TaskSettings::default()).unwrap();
+    let mut task =
+        PushTask::new(Scenario::load("kidney").unwrap(), TaskSettings::default()).unwrap();
     for seed in 0..5 {
         task.reset(Some(seed), &ResetOptions::default()).unwrap();
         let positions = task.object_frame().unwrap().positions.clone();
@@ -103,7 +104,10 @@ fn every_push_point_has_an_action_that_pushes_exactly_there() {
             let b = ((u * bins as f64).floor() as i64).min(bins as i64 - 1);
             let (j, _) = task.decode(&Action::Discrete([b, 0])).unwrap();
             let d = (positions[j] - u).abs();
-            assert!(d.min(1.0 - d) <= 1.0 / bins as f64, "bin {b} of {bins} for u {u}");
+            assert!(
+                d.min(1.0 - d) <= 1.0 / bins as f64,
+                "bin {b} of {bins} for u {u}"
+            );
         }
     }
 }
