@@ -43,6 +43,54 @@ impl ObjectModel {
     }
 }
 
+/// The frame note of the support-region errors.
+const REGION_FRAME: &str = "regions are given in the outline frame (that of `object.outline`), \
+     while `support_cells()` reports the body frame (origin at the centre of mass)";
+
+/// Does a support region share area with the outline (both in the outline frame)? A footprint
+/// always does; a circle does if its centre is inside or the outline comes within its radius;
+/// a rectangle does if an outline edge meets it or it lies inside the outline.
+fn region_meets_outline(shape: &RegionShape, poly: &Polygon) -> bool {
+    match shape {
+        RegionShape::Footprint => true,
+        RegionShape::Circle { center, radius } => {
+            let c = v2(center[0], center[1]);
+            poly.contains(c) || poly.closest_point(c).1 <= *radius
+        }
+        RegionShape::Rectangle { min, max } => {
+            let (lo, hi) = (v2(min[0], min[1]), v2(max[0], max[1]));
+            poly.contains(lo)
+                || (0..poly.len()).any(|i| {
+                    let (a, b) = poly.edge(i);
+                    segment_meets_box(a, b, lo, hi)
+                })
+        }
+    }
+}
+
+/// Does the segment `a`–`b` meet the closed axis-aligned box `lo`–`hi`? (Liang–Barsky
+/// clipping of the segment's parameter range to each slab.)
+fn segment_meets_box(a: V2, b: V2, lo: V2, hi: V2) -> bool {
+    let d = b - a;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q, l, h) in [(a.x, d.x, lo.x, hi.x), (a.y, d.y, lo.y, hi.y)] {
+        if q == 0.0 {
+            if p < l || p > h {
+                return false;
+            }
+        } else {
+            let (u, v) = ((l - p) / q, (h - p) / q);
+            let (u, v) = if u <= v { (u, v) } else { (v, u) };
+            t0 = t0.max(u);
+            t1 = t1.min(v);
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
+}
+
 /// Support cells in the body frame. Structure of arrays for the friction loop.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SupportCells {
@@ -72,6 +120,16 @@ impl SupportCells {
         let poly = sc.outline_polygon()?;
         let com = poly.moments().centroid;
         let sup = &sc.object.support;
+        // A region that misses the outline would cover no cell and so silently do nothing
+        // (a sticky foot placed in the body frame instead of the outline frame, say).
+        for (k, r) in sup.regions.iter().enumerate() {
+            if !region_meets_outline(&r.shape, &poly) {
+                return Err(err(
+                    &format!("object.support.regions[{k}].shape"),
+                    format!("region lies wholly outside the outline, so it would cover no support cell; {REGION_FRAME}"),
+                ));
+            }
+        }
         let h = sup.cell_pitch;
         let (lo, hi) = poly.bounds();
         // Grid aligned on the centre of mass, so symmetric objects get symmetric cells.
@@ -124,7 +182,7 @@ impl SupportCells {
                             }
                             return Err(err(
                                 &format!("object.support.regions[{k}].shape"),
-                                format!("region extends outside the outline (point ({:.4}, {:.4}) of the outline frame)", p.x, p.y),
+                                format!("region extends outside the outline (point ({:.4}, {:.4}) of the outline frame); {REGION_FRAME}", p.x, p.y),
                             ));
                         }
                         match parts.iter_mut().find(|e| e.0 == k) {
@@ -274,4 +332,90 @@ pub fn field_factors(f: &MuField, rng: &mut Stream, x: &[f64], y: &[f64]) -> Vec
             (1.0 + f.amplitude * n).max(0.05)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    /// `peanut-sticky-small` with its sticky foot (region 2) given another shape.
+    fn sticky_with(shape: RegionShape) -> Result<SupportCells> {
+        let mut sc = Scenario::load("peanut-sticky-small").unwrap();
+        sc.object.support.regions[2].shape = shape;
+        SupportCells::build(&sc, 0)
+    }
+
+    #[test]
+    fn a_region_wholly_outside_the_outline_is_rejected() {
+        for shape in [
+            RegionShape::Circle {
+                center: [0.2, 0.0],
+                radius: 0.01,
+            },
+            // within the outline's bounds, below the waist: misses it, covers no sample point
+            RegionShape::Circle {
+                center: [0.0, -0.0235],
+                radius: 0.0005,
+            },
+            RegionShape::Rectangle {
+                min: [0.1, 0.1],
+                max: [0.12, 0.11],
+            },
+        ] {
+            let e = sticky_with(shape.clone()).unwrap_err().to_string();
+            assert!(
+                e.contains("`object.support.regions[2].shape`")
+                    && e.contains("wholly outside")
+                    && e.contains("outline frame")
+                    && e.contains("body frame"),
+                "{shape:?}: {e}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_region_partly_outside_is_rejected_and_one_inside_accepted() {
+        let e = sticky_with(RegionShape::Circle {
+            center: [-0.025, 0.0],
+            radius: 0.03,
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("`object.support.regions[2].shape`")
+                && e.contains("extends outside")
+                && e.contains("outline frame"),
+            "{e}"
+        );
+        // inside: a rectangle on the small lobe, a circle of the foot's size off-centre
+        for shape in [
+            RegionShape::Rectangle {
+                min: [-0.03, -0.005],
+                max: [-0.02, 0.005],
+            },
+            RegionShape::Circle {
+                center: [0.02, 0.002],
+                radius: 0.008,
+            },
+        ] {
+            let cells = sticky_with(shape.clone()).unwrap();
+            assert!(cells.region.contains(&2), "{shape:?}");
+        }
+    }
+
+    #[test]
+    fn segments_meet_boxes() {
+        let (lo, hi) = (v2(0.0, 0.0), v2(1.0, 1.0));
+        let meets =
+            |a: (f64, f64), b: (f64, f64)| segment_meets_box(v2(a.0, a.1), v2(b.0, b.1), lo, hi);
+        assert!(meets((-1.0, 0.5), (2.0, 0.5))); // across
+        assert!(meets((0.2, 0.2), (0.3, 0.3))); // inside
+        assert!(meets((-1.0, 0.5), (0.0, 0.5))); // touching an edge
+        assert!(meets((0.5, -1.0), (0.5, 0.1))); // vertical, ending inside
+        assert!(!meets((-1.0, 1.5), (2.0, 1.5))); // above
+        assert!(!meets((-1.0, 0.5), (-0.1, 3.0))); // beside
+        assert!(!meets((1.2, -1.0), (2.5, 0.4))); // past a corner
+        assert!(!meets((0.5, 1.1), (0.5, 2.0))); // vertical, above
+    }
 }
