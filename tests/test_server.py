@@ -72,6 +72,20 @@ def test_every_route(server):
         c.request("POST", f"/v1/envs/{iid}/step/", {"action": [0, 0]})
 
 
+def test_a_negative_seed_gets_the_python_envs_message(server):
+    with pytest.raises(InvalidArgumentError) as local:
+        gym.make("PMETPush-v0").reset(seed=-1)
+    c = Client(server.url)
+    with pytest.raises(InvalidArgumentError) as remote:
+        c.request("POST", "/v1/envs/", {"env_id": "PMETPush-v0", "seed": -1})
+    assert str(remote.value) == str(local.value) == "invalid argument `seed` = -1: must be an int in [0, 2**63)"
+    iid = c.request("POST", "/v1/envs/", {"env_id": "PMETPush-v0"})["instance_id"]
+    with pytest.raises(InvalidArgumentError) as remote:
+        c.request("POST", f"/v1/envs/{iid}/reset/", {"seed": -1})
+    assert str(remote.value) == str(local.value)
+    c.request("POST", f"/v1/envs/{iid}/close/")
+
+
 def test_old_gym_http_client_view(server):
     """Requests exactly as openai/gym-http-api's Python client sends them: JSON `null` bodies,
     only `env_id` at create, `render` in the step body, the 4-tuple keys in the answer."""

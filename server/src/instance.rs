@@ -100,15 +100,33 @@ pub fn parse<T: serde::de::DeserializeOwned>(text: &[u8], what: &str) -> Result<
     })
 }
 
+/// A request's `seed` as a u64: an integer in [0, 2**63), as the Python env takes, or an
+/// invalid argument with the Python env's message (`invalid argument `seed` = -1: must be an
+/// int in [0, 2**63)`). JSON `null` or no seed is `None`.
+pub fn seed_arg(v: &Option<Value>) -> Result<Option<u64>, ServerError> {
+    match v {
+        None | Some(Value::Null) => Ok(None),
+        Some(x) => match x.as_u64().filter(|s| *s < 1 << 63) {
+            Some(s) => Ok(Some(s)),
+            None => Err(ServerError::Env(pmet_env::PmetError::InvalidArgument {
+                field: "seed".into(),
+                value: x.to_string(),
+                reason: "must be an int in [0, 2**63)".into(),
+            })),
+        },
+    }
+}
+
 /// Body of `POST /v1/envs/`.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CreateRequest {
     /// `PMETPush-v0`.
     pub env_id: String,
-    /// Seed of the first reset (and of `action_space/sample`), unless a reset gives one.
+    /// Seed of the first reset (and of `action_space/sample`), unless a reset gives one: an
+    /// integer in [0, 2**63) (checked by [`seed_arg`]).
     #[serde(default)]
-    pub seed: Option<u64>,
+    pub seed: Option<Value>,
     /// Env kwargs.
     #[serde(default)]
     pub kwargs: Option<EnvKwargs>,
@@ -133,9 +151,10 @@ pub struct ResetOptionsBody {
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ResetRequest {
-    /// Seed: a new trial, deterministically.
+    /// Seed: a new trial, deterministically. An integer in [0, 2**63) (checked by
+    /// [`seed_arg`]).
     #[serde(default)]
-    pub seed: Option<u64>,
+    pub seed: Option<Value>,
     /// Reset options.
     #[serde(default)]
     pub options: Option<ResetOptionsBody>,
@@ -177,6 +196,7 @@ impl EnvInstance {
                 req.env_id
             )));
         }
+        let given_seed = seed_arg(&req.seed)?;
         let kwargs = req.kwargs.unwrap_or_default();
         if let Some(m) = kwargs.render_mode.as_deref() {
             if m != "rgb_array" {
@@ -226,13 +246,13 @@ impl EnvInstance {
             trial_iterations: kwargs.trial_iterations,
         };
         let task = PushTask::new(scenario, settings)?;
-        let seed = req.seed.unwrap_or(entropy);
+        let seed = given_seed.unwrap_or(entropy);
         Ok(EnvInstance {
             env_id: req.env_id,
             task,
             kwargs,
             action_mode,
-            pending_seed: req.seed,
+            pending_seed: given_seed,
             started: false,
             elapsed: 0,
             // the sampling stream is separate from the env's own streams
@@ -263,6 +283,7 @@ impl EnvInstance {
 
     /// Reset: `{"observation", "info"}`.
     pub fn reset(&mut self, req: ResetRequest, entropy: u64) -> Result<Value, ServerError> {
+        let given_seed = seed_arg(&req.seed)?;
         let o = req.options.unwrap_or_default();
         let pose = |p: Option<[f64; 3]>| p.map(|p| Pose::new(p[0], p[1], p[2]));
         let opts = ResetOptions {
@@ -271,8 +292,7 @@ impl EnvInstance {
             start_pose: pose(o.start_pose),
         };
         // as the Python env: the first reset without a seed seeds a new trial
-        let seed = req
-            .seed
+        let seed = given_seed
             .or_else(|| self.pending_seed.take())
             .or(if self.started { None } else { Some(entropy) });
         let (obs, info) = self.task.reset(seed, &opts)?;

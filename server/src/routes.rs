@@ -420,7 +420,7 @@ struct BatchStep {
 struct BatchResetItem {
     instance_id: String,
     #[serde(default)]
-    seed: Option<u64>,
+    seed: Option<Value>,
     #[serde(default)]
     options: Option<crate::instance::ResetOptionsBody>,
 }

@@ -131,6 +131,47 @@ async fn client_faults_are_json_4xx() {
 }
 
 #[tokio::test]
+async fn a_bad_seed_is_the_python_envs_invalid_argument() {
+    let app = app(ServerConfig::default());
+    for seed in ["-1", "9223372036854775808", "1.5", "\"7\""] {
+        let body = format!(r#"{{"env_id": "PMETPush-v0", "seed": {seed}}}"#);
+        let (s, v) = call(&app, "POST", "/v1/envs/", &body, None).await;
+        assert_eq!(s, StatusCode::BAD_REQUEST, "{seed}: {v}");
+        assert_eq!(v["kind"], "invalid_argument", "{seed}: {v}");
+        assert_eq!(
+            v["message"],
+            format!("invalid argument `seed` = {seed}: must be an int in [0, 2**63)")
+        );
+    }
+    let (_, v) = call(
+        &app,
+        "POST",
+        "/v1/envs/",
+        r#"{"env_id": "PMETPush-v0"}"#,
+        None,
+    )
+    .await;
+    let id = v["instance_id"].as_str().unwrap().to_string();
+    let (s, v) = call(
+        &app,
+        "POST",
+        &format!("/v1/envs/{id}/reset/"),
+        r#"{"seed": -1}"#,
+        None,
+    )
+    .await;
+    assert_eq!(s, StatusCode::BAD_REQUEST, "{v}");
+    assert_eq!(
+        v["message"],
+        "invalid argument `seed` = -1: must be an int in [0, 2**63)"
+    );
+    // the largest seed is taken
+    let body = r#"{"seed": 9223372036854775807}"#;
+    let (s, v) = call(&app, "POST", &format!("/v1/envs/{id}/reset/"), body, None).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+}
+
+#[tokio::test]
 async fn token_and_instance_limit() {
     let app = app(ServerConfig {
         token: Some("s3cret".into()),
