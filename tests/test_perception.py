@@ -5,7 +5,7 @@ import pytest
 
 import pmet
 from pmet.bench.perception import point_to_polyline
-from pmet.errors import InvalidArgumentError, SimulationError
+from pmet.errors import InvalidArgumentError, PerceptionError
 from pmet.perception import fit_shape, localize
 
 
@@ -51,7 +51,7 @@ def test_bad_clouds_raise_clear_errors():
     with pytest.raises(InvalidArgumentError, match=r"cloud\[5\]"):
         fit_shape(bad)
     model = fit_shape(circle)
-    with pytest.raises(SimulationError, match="badly"):
+    with pytest.raises(PerceptionError, match="badly"):
         localize(model.control_points * 0.5, circle, model.acquisition_pose)
 
 

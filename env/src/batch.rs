@@ -45,7 +45,7 @@ impl BatchTask {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
-            .map_err(|e| PmetError::Diverged(format!("thread pool: {e}")))?;
+            .map_err(|e| PmetError::Internal(format!("thread pool: {e}")))?;
         Ok(BatchTask { tasks, pool })
     }
 

@@ -38,10 +38,20 @@ pub enum PmetError {
         /// What the valid range is.
         reason: String,
     },
-    /// Numerical failure inside the simulation (non-finite state). The world is left as it was
-    /// before the call that failed.
+    /// Numerical failure inside the physics (non-finite state, the tip out of the arm's reach).
+    /// The world is left as it was before the call that failed.
     #[error("simulation diverged: {0}")]
     Diverged(String),
+    /// The robot's perception failed: the workspace scan found no object, contour following lost
+    /// the object or did not close its loop, or the shape fit or the localization did not
+    /// converge or explains the cloud badly. A failure of the simulated robot, not of the
+    /// numerics: the task redraws the table when an acquisition fails so.
+    #[error("perception failed: {0}")]
+    Perception(String),
+    /// A fault inside pmet that no input caused: a thread pool that could not start, an image
+    /// that could not be encoded.
+    #[error("internal error: {0}")]
+    Internal(String),
 }
 
 /// The message of a caught panic payload (for the fronts that turn panics into errors).

@@ -512,13 +512,13 @@ pub fn fit_shape(cloud: &[V2], cfg: &PerceptionConfig) -> Result<ShapeModel> {
         done => done,
     };
     if lm_failed(&report.termination) {
-        return Err(PmetError::Diverged(format!(
+        return Err(PmetError::Perception(format!(
             "shape fit did not converge: {:?}",
             report.termination
         )));
     }
     if x.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
-        return Err(PmetError::Diverged(
+        return Err(PmetError::Perception(
             "shape fit produced non-finite control points".into(),
         ));
     }
@@ -781,7 +781,7 @@ pub fn localize(
         };
         let pose = Pose::new(p[0], p[1], p[2]);
         if lm_failed(&report.termination) || !pose.is_finite() {
-            return Err(PmetError::Diverged(format!(
+            return Err(PmetError::Perception(format!(
                 "localization did not converge: {:?}",
                 report.termination
             )));
@@ -815,7 +815,7 @@ pub fn localize(
     };
     let rms = rms_of(&d2);
     if rms > cfg.max_residual {
-        return Err(PmetError::Diverged(format!(
+        return Err(PmetError::Perception(format!(
             "localization explains the cloud badly: RMS residual {:.2} mm exceeds {:.2} mm (object moved too far from the estimate, or lost)",
             rms * 1e3,
             cfg.max_residual * 1e3

@@ -1,6 +1,7 @@
 //! Rendering of the task to RGB pixels with tiny-skia (a maintained 2-D rasterizer). Reads the
 //! state only; the simulation never depends on it.
 
+use crate::error::{PmetError, Result};
 use crate::geometry::{v2, Pose, V2};
 use crate::task::PushTask;
 use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, Stroke, StrokeDash, Transform};
@@ -19,11 +20,11 @@ pub fn render(task: &PushTask, width: u32, height: u32) -> Vec<u8> {
     rgb(&draw(task, width, height))
 }
 
-/// The same image encoded as PNG.
-pub fn render_png(task: &PushTask, width: u32, height: u32) -> Result<Vec<u8>, String> {
+/// The same image encoded as PNG. A failed encoding is a [`PmetError::Internal`].
+pub fn render_png(task: &PushTask, width: u32, height: u32) -> Result<Vec<u8>> {
     draw(task, width, height)
         .encode_png()
-        .map_err(|e| e.to_string())
+        .map_err(|e| PmetError::Internal(format!("PNG encoding: {e}")))
 }
 
 fn draw(task: &PushTask, width: u32, height: u32) -> Pixmap {

@@ -329,7 +329,7 @@ impl Sim {
         }
         self.set_sensor_stream(rng);
         self.add_robot_time(path / pc.scan_speed);
-        Err(PmetError::Diverged(
+        Err(PmetError::Perception(
             "the workspace scan found no object".into(),
         ))
     }
@@ -400,7 +400,7 @@ impl Sim {
                         lost += 1;
                         if lost > 80 {
                             self.set_sensor_stream(rng);
-                            return Err(PmetError::Diverged(
+                            return Err(PmetError::Perception(
                                 "contour following lost the object".into(),
                             ));
                         }
@@ -458,7 +458,7 @@ impl Sim {
         }
         self.set_sensor_stream(rng);
         if !closed {
-            return Err(PmetError::Diverged(format!(
+            return Err(PmetError::Perception(format!(
                 "contour following did not close the loop (turned {turned:.2} rad in {:.0} mm)",
                 tr.path_length * 1e3
             )));
@@ -589,6 +589,23 @@ impl Sim {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_scan_that_finds_nothing_is_a_perception_error() {
+        // rows 200 mm apart: the first passes below the object out of range, the second above
+        let mut sc = crate::Scenario::load("peanut").unwrap();
+        sc.perception.scan_row_spacing = 0.2;
+        let mut sim = Sim::new(sc.clone(), 0).unwrap();
+        let e = sim.acquire().unwrap_err();
+        assert!(
+            matches!(&e, PmetError::Perception(m) if m.contains("found no object")),
+            "{e}"
+        );
+        // the task redraws the table on a perception failure, then reports the last one
+        let mut task = crate::task::PushTask::new(sc, Default::default()).unwrap();
+        let e = task.reset(Some(0), &Default::default()).unwrap_err();
+        assert!(matches!(e, PmetError::Perception(_)), "{e}");
+    }
 
     #[test]
     fn the_principal_axis_is_nalgebras_eigenvector() {

@@ -431,10 +431,12 @@ impl PushTask {
                     .clone()
                     .unwrap_or_else(|| Stream::new(0, Purpose::Task)),
             };
-            // A failed acquisition (the trace lost the object, or the fit failed) redraws the
-            // table and the start pose from the task stream, so that a long run of random
-            // actions never dies on a rare unlucky table; the first attempt's draws are those
-            // of a run where it succeeds. An explicit start pose is not redrawn.
+            // A failed acquisition (a perception error: the scan found nothing, the trace lost
+            // the object or did not close, or the fit failed; `acquire` ticks no physics, so
+            // it fails in no other way) redraws the table and the start pose from the task
+            // stream, so that a long run of random actions never dies on a rare unlucky table;
+            // the first attempt's draws are those of a run where it succeeds. An explicit start
+            // pose is not redrawn.
             let mut attempt = 0;
             let (sim, acq) = loop {
                 let trial_seed = (rng.uniform() * (u64::MAX as f64)) as u64;
@@ -459,7 +461,7 @@ impl PushTask {
                 })?;
                 match sim.acquire() {
                     Ok(acq) => break (sim, acq),
-                    Err(PmetError::Diverged(_)) if opts.start_pose.is_none() && attempt < 7 => {
+                    Err(PmetError::Perception(_)) if opts.start_pose.is_none() && attempt < 7 => {
                         attempt += 1;
                         self.retired.add(&sim.timings());
                     }

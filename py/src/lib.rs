@@ -10,43 +10,20 @@ use pmet_env::geometry::{v2, V2};
 use pmet_env::perception::{PerceptionConfig, ShapeModel};
 use pmet_env::task::{Action, PushTask, ResetOptions, TaskInfo, TaskSettings};
 use pmet_env::{PmetError as CoreError, Pose, PushRequest, Scenario, Sim as CoreSim};
-use pyo3::create_exception;
-use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-create_exception!(
-    pmet._core,
-    PmetError,
-    PyException,
-    "Base class of pmet's errors."
-);
-create_exception!(
-    pmet._core,
-    ScenarioError,
-    PmetError,
-    "A scenario file or value is invalid (the message names the field)."
-);
-create_exception!(
-    pmet._core,
-    InvalidArgumentError,
-    PmetError,
-    "An argument is out of range or not finite (the message names it)."
-);
-create_exception!(
-    pmet._core,
-    ServerError,
-    PmetError,
-    "The environment server could not start or run (bind failure, invalid server setting), or a \
-     remote call failed on the server's side."
-);
-create_exception!(
-    pmet._core,
-    SimulationError,
-    PmetError,
-    "The simulation failed (diverged or an internal error)."
-);
+// The exception classes are defined in Python (`pmet.errors`), where `ScenarioError` and
+// `InvalidArgumentError` can subclass both `PmetError` and `ValueError`; these are their
+// handles, imported on first use.
+pyo3::import_exception!(pmet.errors, PmetError);
+pyo3::import_exception!(pmet.errors, ScenarioError);
+pyo3::import_exception!(pmet.errors, InvalidArgumentError);
+pyo3::import_exception!(pmet.errors, SimulationError);
+pyo3::import_exception!(pmet.errors, PerceptionError);
+pyo3::import_exception!(pmet.errors, InternalError);
+pyo3::import_exception!(pmet.errors, ServerError);
 
 /// Map a core error to its Python exception: the one place where this happens.
 fn to_py(e: CoreError) -> PyErr {
@@ -56,6 +33,8 @@ fn to_py(e: CoreError) -> PyErr {
             ScenarioError::new_err(msg)
         }
         CoreError::InvalidArgument { .. } => InvalidArgumentError::new_err(msg),
+        CoreError::Perception(_) => PerceptionError::new_err(msg),
+        CoreError::Internal(_) => InternalError::new_err(msg),
         _ => SimulationError::new_err(msg),
     }
 }
@@ -69,12 +48,12 @@ fn server_to_py(e: pmet_server::ServerError) -> PyErr {
     }
 }
 
-/// Run `f` without the GIL, turning a Rust panic into a SimulationError.
+/// Run `f` without the GIL, turning a Rust panic into an InternalError.
 fn guarded<T: Send>(py: Python<'_>, f: impl FnOnce() -> pmet_env::Result<T> + Send) -> PyResult<T> {
     py.detach(|| catch_unwind(AssertUnwindSafe(f)))
         .map_err(|p| {
             let what = pmet_env::error::panic_message(p.as_ref());
-            SimulationError::new_err(format!("internal error (Rust panic): {what}"))
+            InternalError::new_err(format!("internal error (Rust panic): {what}"))
         })?
         .map_err(to_py)
 }
@@ -467,7 +446,7 @@ impl PyTask {
         })?;
         let (w, h) = (width.max(16) as usize, height.max(16) as usize);
         let arr = numpy::ndarray::Array3::from_shape_vec((h, w, 3), px)
-            .map_err(|e| SimulationError::new_err(e.to_string()))?;
+            .map_err(|e| InternalError::new_err(e.to_string()))?;
         Ok(numpy::PyArray3::from_owned_array(py, arr))
     }
 
@@ -481,7 +460,6 @@ impl PyTask {
         let inner = &self.inner;
         let png = guarded(py, move || {
             pmet_env::render::render_png(inner, width, height)
-                .map_err(pmet_env::PmetError::Diverged)
         })?;
         Ok(pyo3::types::PyBytes::new(py, &png))
     }
@@ -710,7 +688,7 @@ impl PyBatch {
         let px = pmet_env::render::render(self.inner.task(index), width, height);
         let (w, h) = (width.max(16) as usize, height.max(16) as usize);
         let arr = numpy::ndarray::Array3::from_shape_vec((h, w, 3), px)
-            .map_err(|e| SimulationError::new_err(e.to_string()))?;
+            .map_err(|e| InternalError::new_err(e.to_string()))?;
         Ok(numpy::PyArray3::from_owned_array(py, arr))
     }
 }
@@ -914,6 +892,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         py.get_type::<InvalidArgumentError>(),
     )?;
     m.add("SimulationError", py.get_type::<SimulationError>())?;
+    m.add("PerceptionError", py.get_type::<PerceptionError>())?;
+    m.add("InternalError", py.get_type::<InternalError>())?;
     m.add("ServerError", py.get_type::<ServerError>())?;
     Ok(())
 }

@@ -23,7 +23,7 @@ import numpy as np
 from gymnasium import spaces
 
 from pmet.envs.push import PMETPushEnv
-from pmet.errors import InvalidArgumentError, ScenarioError, ServerError, SimulationError
+from pmet.errors import InvalidArgumentError, PerceptionError, ScenarioError, ServerError, SimulationError
 
 __all__ = ["RemoteEnv", "ServerProcess", "Client", "space_from_json"]
 
@@ -46,7 +46,8 @@ def space_from_json(d: Dict[str, Any]) -> spaces.Space:
 class Client:
     """A minimal keep-alive HTTP/JSON client of the server (stdlib only). Errors become pmet
     exceptions: 400 → :class:`InvalidArgumentError` (or :class:`ScenarioError`), 5xx with a
-    simulation fault → :class:`SimulationError`, anything else (404, 401, 429, 503, a lost
+    simulation fault → :class:`SimulationError`, a perception failure →
+    :class:`PerceptionError`, anything else (404, 401, 429, 503, a lost
     connection) → :class:`ServerError`; the message is the server's."""
 
     def __init__(self, url: str = "http://127.0.0.1:5000", token: Optional[str] = None, timeout: float = 120.0):
@@ -109,6 +110,8 @@ class Client:
             return (ScenarioError if kind == "scenario" else InvalidArgumentError)(msg)
         if status >= 500 and kind == "simulation":
             return SimulationError(msg)
+        if status >= 500 and kind == "perception":
+            return PerceptionError(msg)
         return ServerError(f"{what}: HTTP {status}: {msg}")
 
     def close(self) -> None:

@@ -24,6 +24,14 @@ inside the object, or nothing met (all but a late ``no_contact`` simulate no tic
 Vec2 = Tuple[float, float]
 
 
+def scenario_label(scenario: Dict[str, Any]) -> str:
+    """How error messages name a scenario dict: its ``name`` if that is a string, else
+    ``"<dict>"`` (a ``name`` of another type is then a :class:`pmet.errors.ScenarioError`
+    naming the field, from the validation)."""
+    name = scenario.get("name")
+    return name if isinstance(name, str) else "<dict>"
+
+
 def scenarios() -> list:
     """Names of the shipped scenarios."""
     return list(_core.shipped_scenarios())
@@ -139,7 +147,7 @@ class Sim:
 
     def __init__(self, scenario: Union[str, Dict[str, Any]] = "peanut", seed: int = 0):
         if isinstance(scenario, dict):
-            self._sim = _core.Sim.from_json(json.dumps(scenario), seed, scenario.get("name", "<dict>"))
+            self._sim = _core.Sim.from_json(json.dumps(scenario), seed, scenario_label(scenario))
         else:
             self._sim = _core.Sim(str(scenario), seed)
         self.seed = seed

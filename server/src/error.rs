@@ -37,8 +37,9 @@ pub enum ServerError {
     /// The request took longer than the per-request limit (503).
     #[error("request exceeded the time limit of {0} s")]
     Timeout(f64),
-    /// The env rejected the call: an invalid argument or scenario (400), or its simulation
-    /// failed (500).
+    /// The env rejected the call: an invalid argument or scenario (400), or its simulation or
+    /// perception failed, or it hit an internal fault (500, kinds `simulation`, `perception`,
+    /// `internal`).
     #[error(transparent)]
     Env(#[from] PmetError),
     /// A fault inside the server (a panic in a computation, a lost worker): 500. The instance
@@ -66,6 +67,12 @@ impl ServerError {
             ServerError::Env(PmetError::Scenario { .. } | PmetError::UnknownScenario { .. }) => {
                 (StatusCode::BAD_REQUEST, "scenario")
             }
+            ServerError::Env(PmetError::Perception(_)) => {
+                (StatusCode::INTERNAL_SERVER_ERROR, "perception")
+            }
+            ServerError::Env(PmetError::Internal(_)) => {
+                (StatusCode::INTERNAL_SERVER_ERROR, "internal")
+            }
             ServerError::Env(_) => (StatusCode::INTERNAL_SERVER_ERROR, "simulation"),
             ServerError::Config(_) | ServerError::Io(_) | ServerError::Internal(_) => {
                 (StatusCode::INTERNAL_SERVER_ERROR, "internal")
@@ -89,5 +96,37 @@ impl IntoResponse for ServerError {
                 .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
         }
         r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn env_errors_map_to_statuses_by_kind() {
+        let env = |e: PmetError| ServerError::Env(e).status_kind();
+        assert_eq!(
+            env(PmetError::Perception(
+                "the workspace scan found no object".into()
+            )),
+            (StatusCode::INTERNAL_SERVER_ERROR, "perception")
+        );
+        assert_eq!(
+            env(PmetError::Internal("PNG encoding: x".into())),
+            (StatusCode::INTERNAL_SERVER_ERROR, "internal")
+        );
+        assert_eq!(
+            env(PmetError::Diverged("non-finite object or tip state".into())),
+            (StatusCode::INTERNAL_SERVER_ERROR, "simulation")
+        );
+        assert_eq!(
+            env(PmetError::InvalidArgument {
+                field: "seed".into(),
+                value: "-1".into(),
+                reason: "must be an int in [0, 2**63)".into(),
+            }),
+            (StatusCode::BAD_REQUEST, "invalid_argument")
+        );
     }
 }

@@ -345,7 +345,7 @@ async fn render(
             let b = if raw {
                 pmet_env::render::render(e.task(), w, h)
             } else {
-                pmet_env::render::render_png(e.task(), w, h).map_err(ServerError::Internal)?
+                pmet_env::render::render_png(e.task(), w, h)?
             };
             Ok((b, w, h))
         })

@@ -13,6 +13,7 @@ from gymnasium import spaces
 
 from pmet import _core
 from pmet.errors import InvalidArgumentError
+from pmet.sim import scenario_label
 
 __all__ = ["PMETPushEnv", "PMETPushGoalEnv", "TrialModel", "task_settings"]
 
@@ -264,7 +265,7 @@ class PMETPushEnv(gym.Env):
         settings = task_settings(action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points,
                                  trial_iterations)
         if isinstance(scenario, dict):
-            self._task = _core.Task(scenario.get("name", "<dict>"), settings, json.dumps(scenario))
+            self._task = _core.Task(scenario_label(scenario), settings, json.dumps(scenario))
         else:
             self._task = _core.Task(str(scenario), settings)
         self.action_mode, self.obs_mode, self.reward_mode = action_mode, obs_mode, reward_mode

@@ -15,6 +15,7 @@ from gymnasium.vector.utils import batch_space
 from pmet import _core
 from pmet.envs.push import PMETPushEnv, task_settings
 from pmet.errors import InvalidArgumentError
+from pmet.sim import scenario_label
 
 __all__ = ["PMETPushVectorEnv"]
 
@@ -68,7 +69,7 @@ class PMETPushVectorEnv(VectorEnv):
         settings = task_settings(action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points,
                                  trial_iterations)
         if isinstance(scenario, dict):
-            self._batch = _core.Batch(scenario.get("name", "<dict>"), settings, self.num_envs, threads, json.dumps(scenario))
+            self._batch = _core.Batch(scenario_label(scenario), settings, self.num_envs, threads, json.dumps(scenario))
         else:
             self._batch = _core.Batch(str(scenario), settings, self.num_envs, threads)
         self.copy = bool(copy)
