@@ -206,7 +206,7 @@ def _rl(args: argparse.Namespace) -> int:
         bench_train(args.scenario, args.num_envs, args.pushes, args.chunk, args.seed, args.threads)
         return 0
     runs = rl.default_runs(args.ppo_budgets, args.her_algo, args.her_budgets,
-                           None if args.her_tolerance is None else args.her_tolerance * 1e-3, args.privileged_budget)
+                           None if args.her_tolerance is None else args.her_tolerance * 1e-3, args.privileged_budgets)
     rl.benchmark_learners(args.scenario, runs, args.seed, args.eval_seed, args.trials, args.iterations, args.out,
                           args.docs or None, args.threads, args.num_envs, progress=not args.quiet,
                           reuse_models=args.reuse_models)
@@ -248,8 +248,8 @@ def _add_rl_parsers(sub, fmt) -> None:
                    help="HER learner budgets, comma-separated ('' none)")
     b.add_argument("--her-tolerance", type=_millimetres, default=5.0,
                    help="the HER learner's training success tolerance (and goal reward), mm")
-    b.add_argument("--privileged-budget", type=_count, default=200_000,
-                   help="budget of PPO with the privileged observation (0: none)")
+    b.add_argument("--privileged-budgets", type=_budgets, default=(200_000, 1_000_000),
+                   help="budgets of PPO with the privileged observation (true pose), comma-separated ('' none)")
     b.add_argument("--num-envs", type=_positive, default=8, help="training envs stepped in parallel in Rust")
     b.add_argument("--seed", type=_count, default=0, help="training seed")
     b.add_argument("--eval-seed", type=_seed, default=0, help="evaluation seed (trial t: seed*10007 + t)")

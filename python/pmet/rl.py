@@ -692,18 +692,18 @@ class LearnerRun:
 
 def default_runs(ppo_budgets: Sequence[int] = (50_000, 200_000, 1_000_000), her_algo: str = "tqc-her",
                  her_budgets: Sequence[int] = (50_000, 100_000), her_tolerance: Optional[float] = 0.005,
-                 privileged_budget: int = 200_000) -> List[LearnerRun]:
-    """The learner runs of the benchmark: PPO at each budget (one run, checkpoints at the
-    smaller budgets), the HER learner at each budget with a looser training tolerance, and PPO
-    with the privileged observation at one budget (0: none)."""
+                 privileged_budgets: Sequence[int] = (200_000, 1_000_000)) -> List[LearnerRun]:
+    """The learner runs of the benchmark, each one run to its largest budget with checkpoints at
+    the smaller ones: PPO, the HER learner with a looser training tolerance, and PPO with the
+    privileged observation (an empty list: no such run)."""
     runs = []
     if ppo_budgets:
         runs.append(LearnerRun("ppo", "ppo", tuple(sorted(ppo_budgets))))
     if her_budgets:
         runs.append(LearnerRun(her_algo.replace("-", "_"), her_algo, tuple(sorted(her_budgets)),
                                success_tolerance=her_tolerance))
-    if privileged_budget:
-        runs.append(LearnerRun("ppo_privileged", "ppo", (int(privileged_budget),), privileged=True))
+    if privileged_budgets:
+        runs.append(LearnerRun("ppo_privileged", "ppo", tuple(sorted(privileged_budgets)), privileged=True))
     return runs
 
 
