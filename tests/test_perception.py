@@ -69,6 +69,11 @@ def test_perception_settings_are_validated():
         fit_shape(circle, push_point_spacing=0.0)
     with pytest.raises(InvalidArgumentError, match="control_spacing"):
         fit_shape(circle, control_spacing=1e-9)
+    # settings cross as a dict; a value of the wrong type or an unknown field is named
+    with pytest.raises(InvalidArgumentError, match="field `control_spacing`"):
+        fit_shape(circle, control_spacing="1 mm")
+    with pytest.raises(InvalidArgumentError, match="unknown field `bogus`"):
+        fit_shape(circle, bogus=1.0)
     sc = pmet.load_scenario("disc")
     sc["perception"]["reading_spacing"] = 1e-9
     with pytest.raises(pmet.errors.ScenarioError, match=r"perception\.reading_spacing"):

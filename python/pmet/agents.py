@@ -12,7 +12,6 @@ the model frame, the goal and the acquired model — never ground truth.
 
 from __future__ import annotations
 
-import json
 from typing import Any, Dict, Optional, Protocol, Sequence, runtime_checkable
 
 import numpy as np
@@ -51,7 +50,7 @@ class ManipulationMap:
                  **config: Any):
         pts = np.asarray(push_points, dtype=float).reshape(-1, 2).tolist()
         nrm = np.asarray(normals, dtype=float).reshape(-1, 2).tolist()
-        self._m = _core.ManipulationMap(pts, nrm, int(seed), json.dumps(config))
+        self._m = _core.ManipulationMap(pts, nrm, int(seed), config)
 
     def update(self, k: int, length: float, delta: Sequence[float]) -> None:
         """Learn from a push at point ``k`` of measured travel ``length`` (m) that changed the pose

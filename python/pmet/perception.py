@@ -9,19 +9,15 @@ Levenberg–Marquardt on the paper's eqs. 1–3; localization is LM on eq. 4.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
-from typing import Any, Dict, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
 from pmet import _core
+from pmet._schema import arrays, build
 
 __all__ = ["ShapeModel", "Trace", "Acquisition", "PoseEstimate", "Localization", "fit_shape", "localize"]
-
-
-def _pose(p: Dict[str, float]) -> np.ndarray:
-    return np.array([p["x"], p["y"], p["theta"]])
 
 
 @dataclass(frozen=True)
@@ -40,12 +36,6 @@ class ShapeModel:
     """RMS distance of the acquisition cloud to the spline, m."""
     evaluations: int
 
-    @classmethod
-    def _from(cls, d: Dict[str, Any]) -> "ShapeModel":
-        arr = lambda k: np.asarray(d[k], dtype=float).reshape(-1, 2)  # noqa: E731
-        return cls(arr("control_points"), arr("push_points"), arr("push_normals"),
-                   _pose(d["acquisition_pose"]), d["residual_rms"], d["evaluations"])
-
 
 @dataclass(frozen=True)
 class Trace:
@@ -59,11 +49,6 @@ class Trace:
     dropouts: int
     path_length: float
     robot_time: float
-
-    @classmethod
-    def _from(cls, d: Dict[str, Any]) -> "Trace":
-        return cls(np.asarray(d["cloud"], float).reshape(-1, 2), np.asarray(d["sensor"], float).reshape(-1, 2),
-                   d["readings"], d["dropouts"], d["path_length"], d["robot_time"])
 
 
 @dataclass(frozen=True)
@@ -82,10 +67,6 @@ class PoseEstimate:
     """RMS distance of the cloud to the placed model, m."""
     evaluations: int
 
-    @classmethod
-    def _from(cls, d: Dict[str, Any]) -> "PoseEstimate":
-        return cls(_pose(d["pose"]), d["residual_rms"], d["evaluations"])
-
 
 @dataclass(frozen=True)
 class Localization:
@@ -93,16 +74,12 @@ class Localization:
     estimate: PoseEstimate
 
 
-def _cfg(config: Dict[str, Any]) -> str:
-    return json.dumps(config)
-
-
 def fit_shape(cloud: Sequence[Sequence[float]], **config: Any) -> ShapeModel:
     """Fit a shape model to a cloud in trace order (table frame). ``config`` overrides fields of
     the perception settings (``control_spacing``, ``curvature_weight``, ``push_point_spacing``, ...).
     An empty, collinear or non-finite cloud raises :class:`pmet.errors.InvalidArgumentError`."""
     pts = np.asarray(cloud, dtype=float).reshape(-1, 2).tolist()
-    return ShapeModel._from(json.loads(_core.fit_shape(pts, _cfg(config))))
+    return build(ShapeModel, arrays(_core.fit_shape(pts, config)))
 
 
 def localize(control_points: Sequence[Sequence[float]], cloud: Sequence[Sequence[float]],
@@ -112,4 +89,4 @@ def localize(control_points: Sequence[Sequence[float]], cloud: Sequence[Sequence
     cp = np.asarray(control_points, dtype=float).reshape(-1, 2).tolist()
     pts = np.asarray(cloud, dtype=float).reshape(-1, 2).tolist()
     x, y, t = (float(v) for v in init)
-    return PoseEstimate._from(json.loads(_core.localize(cp, pts, (x, y, t), _cfg(config))))
+    return build(PoseEstimate, arrays(_core.localize(cp, pts, (x, y, t), config)))

@@ -14,6 +14,7 @@ from typing import Any, Dict, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from pmet import _core
+from pmet._schema import arrays, build
 
 __all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario", "NOT_EXECUTED"]
 
@@ -96,35 +97,8 @@ class PushResult:
         return self.status == "ok"
 
     @classmethod
-    def _from_json(cls, text: str) -> "PushResult":
-        d = json.loads(text)
-        pose = lambda p: np.array([p["x"], p["y"], p["theta"]])  # noqa: E731
-        tr = d.pop("trace")
-        return cls(
-            status=d["status"],
-            detail=d["detail"],
-            direction=np.array(d["direction"]),
-            commanded_length=d["commanded_length"],
-            measured_length=d["measured_length"],
-            max_travel=d["max_travel"],
-            object_travel=d["object_travel"],
-            start_point=np.array([np.nan if v is None else v for v in d["start_point"]]),
-            contact_found=d["contact_found"],
-            pose_before=pose(d["pose_before"]),
-            pose_after=pose(d["pose_after"]),
-            delta_table=np.array(d["delta_table"]),
-            delta_body=np.array(d["delta_body"]),
-            force_est=ForceSummary(**d["force_est"]),
-            contact_force=ForceSummary(**d["contact_force"]),
-            robot_time=d["robot_time"],
-            simulated_time=d["simulated_time"],
-            ticks=d["ticks"],
-            physics_steps=d["physics_steps"],
-            substeps=d["substeps"],
-            saturated=d["saturated"],
-            object_in_workspace=d["object_in_workspace"],
-            trace=None if tr is None else {k: np.asarray(v) for k, v in tr.items()},
-        )
+    def _from(cls, d: Dict[str, Any]) -> "PushResult":
+        return build(cls, arrays(d))
 
 
 class Sim:
@@ -151,7 +125,7 @@ class Sim:
         else:
             self._sim = _core.Sim(str(scenario), seed)
         self.seed = seed
-        self._model = json.loads(self._sim.model_json())
+        self._model = arrays(self._sim.model())
 
     @property
     def scenario(self) -> Dict[str, Any]:
@@ -188,7 +162,7 @@ class Sim:
         record the start, push the length, retract at once."""
         p = (float(point[0]), float(point[1]))
         d = (float(direction[0]), float(direction[1]))
-        return PushResult._from_json(self._sim.push(p, d, float(length), bool(trace)))
+        return PushResult._from(self._sim.push(p, d, float(length), bool(trace)))
 
     def surface_point(self, u: float) -> Tuple[np.ndarray, np.ndarray]:
         """Point on the true outline at arc-length fraction ``u`` in [0, 1) and the inward unit
@@ -225,20 +199,19 @@ class Sim:
     def acquire(self) -> "Acquisition":
         """Find the object by a side-to-side scan, trace it with the proximity sensor and fit its
         shape (paper section II-A). Fixes the model frame M used by :attr:`true_model_pose`."""
-        from pmet.perception import Acquisition, ShapeModel, Trace
+        from pmet.perception import Acquisition
 
-        d = json.loads(self._sim.acquire())
-        return Acquisition(Trace._from(d["trace"]), ShapeModel._from(d["model"]), d["scan_time"])
+        return build(Acquisition, arrays(self._sim.acquire()))
 
     def localize(self, model: Any, estimate: Sequence[float]) -> "Localization":
         """Retrace the contour near ``estimate`` (a pose of M) and fit the pose of M (eq. 4).
         ``model`` is a :class:`pmet.perception.ShapeModel` or an (n, 2) array of control points."""
-        from pmet.perception import Localization, PoseEstimate, Trace
+        from pmet.perception import Localization
 
         cp = getattr(model, "control_points", model)
         x, y, t = (float(v) for v in estimate)
-        d = json.loads(self._sim.localize(np.asarray(cp, dtype=float).reshape(-1, 2).tolist(), (x, y, t)))
-        return Localization(Trace._from(d["trace"]), PoseEstimate._from(d["estimate"]))
+        d = self._sim.localize(np.asarray(cp, dtype=float).reshape(-1, 2).tolist(), (x, y, t))
+        return build(Localization, arrays(d))
 
     @property
     def true_model_pose(self) -> Optional[np.ndarray]:
@@ -249,5 +222,5 @@ class Sim:
     def support_cells(self) -> Dict[str, np.ndarray]:
         """The support cells in the body frame: ``x``, ``y`` (m), ``load`` (N), ``mu``,
         ``region`` and ``friction_force`` = mu·load with the last push's per-push variation (N)."""
-        cells = json.loads(self._sim.model_json())["cells"]
+        cells = self._sim.model()["cells"]
         return {k: np.asarray(v) for k, v in cells.items() if k != "pitch"}

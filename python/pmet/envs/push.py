@@ -12,6 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from pmet import _core
+from pmet._schema import arrays
 from pmet.errors import InvalidArgumentError
 from pmet.sim import scenario_label
 
@@ -90,6 +91,9 @@ class _Replay:
         self.actions = array("d")
         self.actions.frombytes(state["actions"])
 
+
+_MODEL_FIELDS = ("control_points", "push_points", "push_normals", "object_frame", "push_positions")
+"""The ``TaskInfo`` fields (at the start of a trial) that ``info["model"]`` gathers."""
 
 _ACTION_MODES = ("continuous", "discrete")
 _OBS_MODES = ("vector", "goal")
@@ -299,24 +303,18 @@ class PMETPushEnv(gym.Env):
 
     @staticmethod
     def _info(raw) -> Dict[str, Any]:
-        """The info from the core's dict (poses already arrays) or from the server's parsed JSON
-        (poses as {x, y, theta}, reward terms as pairs; its keys in the core's order)."""
-        info = dict(raw)
-        for k in ("true_pose", "estimated_pose", "goal"):
-            p = info[k]
-            if isinstance(p, dict):
-                info[k] = np.array([p["x"], p["y"], p["theta"]])
-            elif not isinstance(p, np.ndarray):
-                info[k] = np.asarray(p, dtype=np.float64)
+        """The info from the core's ``TaskInfo`` in its plain form, local (``pmet._core``) or
+        from the server's JSON: the same structure, finished the same way. Poses and point
+        lists become arrays (:func:`pmet._schema.arrays`), ``reward_terms`` a dict, the model
+        parts a :class:`TrialModel`; a ``push`` or ``failure`` of None is left out. Any other
+        field passes through as the core gives it."""
+        info = arrays(raw)
         info["reward_terms"] = dict(info["reward_terms"])
-        parts = [info.pop(k, None) for k in ("control_points", "push_points", "push_normals")]
-        frame, positions = info.pop("object_frame", None), info.pop("push_positions", None)
-        if parts[0] is not None:
-            if isinstance(frame, dict):
-                frame = [frame["x"], frame["y"], frame["theta"]]
-            info["model"] = TrialModel(*(np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in parts),
-                                       frame=np.asarray(frame, dtype=np.float64),
-                                       push_positions=np.asarray(positions, dtype=np.float64))
+        model = {k: info.pop(k, None) for k in _MODEL_FIELDS}
+        if model["control_points"] is not None:
+            info["model"] = TrialModel(*(np.asarray(model[k], dtype=np.float64).reshape(-1, 2) for k in _MODEL_FIELDS[:3]),
+                                       frame=np.asarray(model["object_frame"], dtype=np.float64),
+                                       push_positions=np.asarray(model["push_positions"], dtype=np.float64))
         if info.get("push") is None:
             info.pop("push", None)
         if info.get("failure") is None:
@@ -402,7 +400,7 @@ class PMETPushEnv(gym.Env):
         """Where the wall time of this env's resets and steps went on the Rust side, s:
         ``rapier``, ``friction_and_tick`` (the rest of the control ticks), ``push_other``,
         ``sensing``, ``fit``, ``task``, and the ``ticks`` / ``rapier_steps`` counts."""
-        return json.loads(self._task.timings())
+        return dict(self._task.timings())
 
     def clear_timings(self) -> None:
         """Zero the counters of :meth:`timings`."""
@@ -465,9 +463,9 @@ class PMETPushGoalEnv(PMETPushEnv):
 
 
 def task_settings(action_mode: str, reward_mode: str, privileged: bool, point_bins: Optional[int],
-                  success_tolerance: Optional[float], shape_points: int, trial_iterations: Optional[int]) -> str:
-    """The core's task settings (JSON) from env arguments, checking their types here so that
-    the error names the argument."""
+                  success_tolerance: Optional[float], shape_points: int, trial_iterations: Optional[int]) -> Dict[str, Any]:
+    """The core's task settings (a dict of ``TaskSettings`` fields) from env arguments, checking
+    their types here so that the error names the argument."""
     if point_bins is not None and not (isinstance(point_bins, (int, np.integer)) and not isinstance(point_bins, bool)):
         raise InvalidArgumentError(f"invalid argument `point_bins` = {point_bins!r}: must be a positive int or None")
     if success_tolerance is not None:
@@ -482,8 +480,8 @@ def task_settings(action_mode: str, reward_mode: str, privileged: bool, point_bi
                                              and not isinstance(trial_iterations, bool) and trial_iterations >= 1):
         raise InvalidArgumentError(f"invalid argument `trial_iterations` = {trial_iterations!r}: must be a positive "
                                    "int or None")
-    return json.dumps({"action_mode": action_mode, "reward_mode": reward_mode, "privileged": bool(privileged),
-                       "point_bins": None if point_bins is None else int(point_bins),
-                       "success_tolerance": None if success_tolerance is None else float(success_tolerance),
-                       "shape_points": int(shape_points),
-                       "trial_iterations": None if trial_iterations is None else int(trial_iterations)})
+    return {"action_mode": action_mode, "reward_mode": reward_mode, "privileged": bool(privileged),
+            "point_bins": None if point_bins is None else int(point_bins),
+            "success_tolerance": None if success_tolerance is None else float(success_tolerance),
+            "shape_points": int(shape_points),
+            "trial_iterations": None if trial_iterations is None else int(trial_iterations)}

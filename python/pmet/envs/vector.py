@@ -202,7 +202,7 @@ class PMETPushVectorEnv(VectorEnv):
     def timings(self) -> Dict[str, float]:
         """Where the wall time of the Rust side went, summed over the envs, s (see
         ``pmet_env::profile::Timings``)."""
-        return json.loads(self._batch.timings())
+        return dict(self._batch.timings())
 
     def clear_timings(self) -> None:
         self._batch.clear_timings()

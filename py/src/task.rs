@@ -1,0 +1,231 @@
+//! `pmet._core.Task`: the `PMETPush-v0` task (see `pmet.envs.PMETPushEnv`).
+
+use crate::convert::{settings, to_py};
+use crate::errors::{guarded, InternalError, InvalidArgumentError};
+use crate::scenario::scenario_from;
+use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
+use pmet_env::task::{Action, PushTask, ResetOptions, TaskSettings};
+use pmet_env::{PmetError as CoreError, Pose};
+use pyo3::prelude::*;
+
+/// What a step returns to Python: observation, reward, terminated, info (the `TaskInfo` in its
+/// serde form; `pmet.envs.PMETPushEnv._info` finishes it).
+type StepOut<'py> = (Bound<'py, PyArray1<f64>>, f64, bool, Bound<'py, PyAny>);
+
+/// The `PMETPush-v0` task (low-level; see `pmet.envs.PMETPushEnv`).
+#[pyclass(module = "pmet._core", name = "Task")]
+#[derive(Clone)]
+pub struct PyTask {
+    inner: PushTask,
+}
+
+fn pose3(p: Option<(f64, f64, f64)>) -> Option<Pose> {
+    p.map(crate::convert::pose)
+}
+
+/// The settings of a task from a dict of `TaskSettings` fields.
+pub fn task_settings(obj: Option<&Bound<'_, PyAny>>) -> PyResult<TaskSettings> {
+    settings(obj, "invalid env argument")
+}
+
+/// An RGB image (height, width, 3) from the renderer's pixels.
+pub fn rgb<'py>(
+    py: Python<'py>,
+    px: Vec<u8>,
+    width: u32,
+    height: u32,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let (w, h) = (width.max(16) as usize, height.max(16) as usize);
+    let arr = numpy::ndarray::Array3::from_shape_vec((h, w, 3), px)
+        .map_err(|e| InternalError::new_err(e.to_string()))?;
+    Ok(PyArray3::from_owned_array(py, arr))
+}
+
+/// The goal rewards of `task` for (N, 4) achieved and desired goals (poses of C).
+pub fn goal_rewards_of(
+    task: &PushTask,
+    achieved: PyReadonlyArray2<'_, f64>,
+    desired: PyReadonlyArray2<'_, f64>,
+) -> PyResult<Vec<f64>> {
+    let (a, d) = (achieved.as_array(), desired.as_array());
+    if a.shape() != d.shape() || a.ncols() != 4 {
+        return Err(InvalidArgumentError::new_err(format!("invalid argument `achieved_goal`/`desired_goal`: need matching (N, 4) arrays, got {:?} and {:?}", a.shape(), d.shape())));
+    }
+    Ok((0..a.nrows())
+        .map(|i| {
+            task.goal_reward(
+                [a[(i, 0)], a[(i, 1)], a[(i, 2)], a[(i, 3)]],
+                [d[(i, 0)], d[(i, 1)], d[(i, 2)], d[(i, 3)]],
+            )
+        })
+        .collect())
+}
+
+#[pymethods]
+impl PyTask {
+    /// `scenario`: shipped name or path; or `scenario_json` text. `settings`: a dict of
+    /// `TaskSettings` fields.
+    #[new]
+    #[pyo3(signature = (scenario, settings=None, scenario_json=None))]
+    fn new(
+        py: Python<'_>,
+        scenario: &str,
+        settings: Option<&Bound<'_, PyAny>>,
+        scenario_json: Option<&str>,
+    ) -> PyResult<Self> {
+        let settings = task_settings(settings)?;
+        let (name, text) = (scenario.to_string(), scenario_json.map(str::to_string));
+        let inner = guarded(py, move || {
+            let sc = scenario_from(&name, text.as_deref())?;
+            PushTask::new(sc, settings)
+        })?;
+        Ok(PyTask { inner })
+    }
+
+    fn obs_len(&self) -> usize {
+        self.inner.obs_len()
+    }
+
+    fn point_bins(&self) -> usize {
+        self.inner.point_bins()
+    }
+
+    /// (low, high) of the vector observation.
+    fn observation_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.inner.observation_bounds()
+    }
+
+    fn scenario_json(&self) -> String {
+        self.inner.scenario().to_json()
+    }
+
+    /// Reset; returns (observation float64 array, info).
+    #[pyo3(signature = (seed=None, new_trial=false, goal=None, start_pose=None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: Option<u64>,
+        new_trial: bool,
+        goal: Option<(f64, f64, f64)>,
+        start_pose: Option<(f64, f64, f64)>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>)> {
+        let opts = ResetOptions {
+            new_trial,
+            goal: pose3(goal),
+            start_pose: pose3(start_pose),
+        };
+        let inner = &mut self.inner;
+        let (obs, info) = guarded(py, move || inner.reset(seed, &opts))?;
+        Ok((PyArray1::from_vec(py, obs), to_py(py, &info)?))
+    }
+
+    /// One push from a continuous action; returns (obs, reward, terminated, info).
+    fn step_continuous<'py>(
+        &mut self,
+        py: Python<'py>,
+        a0: f64,
+        a1: f64,
+    ) -> PyResult<StepOut<'py>> {
+        self.step(py, Action::Continuous([a0, a1]))
+    }
+
+    /// One push from a discrete action.
+    fn step_discrete<'py>(&mut self, py: Python<'py>, a0: i64, a1: i64) -> PyResult<StepOut<'py>> {
+        self.step(py, Action::Discrete([a0, a1]))
+    }
+
+    /// Goal rewards for (N, 4) achieved and desired goals.
+    fn goal_rewards<'py>(
+        &self,
+        py: Python<'py>,
+        achieved: PyReadonlyArray2<'py, f64>,
+        desired: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_vec(
+            py,
+            goal_rewards_of(&self.inner, achieved, desired)?,
+        ))
+    }
+
+    /// RGB image (height, width, 3) uint8.
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        width: u32,
+        height: u32,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let inner = &self.inner;
+        let px = guarded(py, move || {
+            Ok(pmet_env::render::render(inner, width, height))
+        })?;
+        rgb(py, px, width, height)
+    }
+
+    /// The rendered image as PNG bytes.
+    fn render_png<'py>(
+        &self,
+        py: Python<'py>,
+        width: u32,
+        height: u32,
+    ) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        let inner = &self.inner;
+        let png = guarded(py, move || {
+            pmet_env::render::render_png(inner, width, height)
+        })?;
+        Ok(pyo3::types::PyBytes::new(py, &png))
+    }
+
+    /// Where this env's wall time went (the `Timings` fields).
+    fn timings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py(py, &self.inner.timings())
+    }
+
+    /// Zero the timing counters.
+    fn clear_timings(&mut self) {
+        self.inner.clear_timings()
+    }
+
+    /// Wall time of `n` bare rapier steps of the current scene, s, and the share of them with a
+    /// loaded contact (finger driven into the object at `speed` m/s, the object pressed back,
+    /// no friction model: `World::bench_rapier`); needs a reset first.
+    fn bench_rapier(&self, py: Python<'_>, n: u32, speed: f64) -> PyResult<(f64, f64)> {
+        let inner = &self.inner;
+        guarded(py, move || {
+            inner
+                .sim()
+                .map(|s| s.world().bench_rapier(n, speed))
+                .ok_or_else(|| CoreError::InvalidArgument {
+                    field: "bench_rapier".into(),
+                    value: "before reset".into(),
+                    reason: "call reset() first".into(),
+                })
+        })
+    }
+
+    /// A snapshot that continues bit-identically.
+    fn snapshot(&self) -> PyTask {
+        self.clone()
+    }
+
+    /// The model's control points (frame M), (n, 2), or None before the first reset.
+    fn control_points<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.inner.model().map(|m| {
+            PyArray2::from_vec2(
+                py,
+                &m.control_points
+                    .iter()
+                    .map(|p| p.to_vec())
+                    .collect::<Vec<_>>(),
+            )
+            .expect("rectangular")
+        })
+    }
+}
+
+impl PyTask {
+    fn step<'py>(&mut self, py: Python<'py>, a: Action) -> PyResult<StepOut<'py>> {
+        let inner = &mut self.inner;
+        let (o, r, t, i) = guarded(py, move || inner.step(&a))?;
+        Ok((PyArray1::from_vec(py, o), r, t, to_py(py, &i)?))
+    }
+}
