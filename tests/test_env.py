@@ -175,6 +175,14 @@ def test_render_rgb_array():
     assert ((img[..., 1] > 120) & (img[..., 0] < 80)).sum() > 20
 
 
+def test_human_render_mode_without_pygame_names_the_pmet_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "pygame", None)  # import pygame raises ImportError
+    with pytest.raises(gym.error.DependencyNotInstalled, match=r'pip install "pmet\[human\]"'):
+        gym.make("PMETPush-v0", render_mode="human")
+    # the other render modes are unaffected
+    assert type(gym.make("PMETPush-v0", render_mode="rgb_array").unwrapped) is PMETPushEnv
+
+
 def test_compute_reward_is_vectorised():
     env = gym.make("PMETPush-v0", obs_mode="goal").unwrapped
     obs, info = env.reset(seed=0)

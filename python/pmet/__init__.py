@@ -25,7 +25,7 @@ def _register() -> None:
     import gymnasium
 
     if "PMETPush-v0" not in gymnasium.registry:
-        gymnasium.register(id="PMETPush-v0", entry_point="pmet.envs:PMETPushEnv", max_episode_steps=50,
+        gymnasium.register(id="PMETPush-v0", entry_point="pmet.envs:make_env", max_episode_steps=50,
                            vector_entry_point="pmet.envs:PMETPushVectorEnv")
     if "PMETPushRemote-v0" not in gymnasium.registry:
         # the server applies the TimeLimit (kwarg max_episode_steps), so none is added here

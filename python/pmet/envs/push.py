@@ -10,13 +10,14 @@ from typing import Any, Dict, List, Optional, Tuple
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import DependencyNotInstalled
 
 from pmet import _core
 from pmet._schema import arrays
 from pmet.errors import InvalidArgumentError
 from pmet.sim import scenario_label
 
-__all__ = ["PMETPushEnv", "PMETPushGoalEnv", "TrialModel", "task_settings"]
+__all__ = ["PMETPushEnv", "PMETPushGoalEnv", "TrialModel", "make_env", "task_settings"]
 
 
 @dataclass(frozen=True)
@@ -228,7 +229,7 @@ class PMETPushEnv(gym.Env):
     (tiny-skia): the table, the true object (brown), the estimated outline (blue), the goal outline
     (green, dashed), the fingertip, the last push line and the last proximity cloud (red).
     `gymnasium.make(..., render_mode="human")` shows it in a window through Gymnasium's
-    `HumanRendering` wrapper (needs pygame).
+    `HumanRendering` wrapper (needs pygame: `pip install "pmet[human]"`).
 
     `get_state()` / `set_state(s)` snapshot and restore the whole simulation (bit-identical
     continuation); the env also pickles, by deterministic replay of its actions since the last
@@ -460,6 +461,25 @@ class PMETPushGoalEnv(PMETPushEnv):
         ``desired_goal`` (both ``[x, y, cos θ, sin θ]`` of the object frame C, as in the
         observation; any leading batch shape), else −1."""
         return self._goal_rewards(achieved_goal, desired_goal)
+
+
+def make_env(render_mode: Optional[str] = None, **kwargs: Any) -> gym.Env:
+    """The entry point of ``gymnasium.make("PMETPush-v0", ...)``: a :class:`PMETPushEnv` (or
+    :class:`PMETPushGoalEnv`), and for ``render_mode="human"`` one drawing ``rgb_array`` frames in
+    Gymnasium's ``HumanRendering`` window, which needs pygame: without it this raises
+    ``DependencyNotInstalled`` naming pmet's extra, ``pip install "pmet[human]"``."""
+    if render_mode != "human":
+        return PMETPushEnv(render_mode=render_mode, **kwargs)
+    try:
+        import pygame  # noqa: F401
+    except ImportError:
+        raise DependencyNotInstalled('render_mode="human" needs pygame, which is not installed: run '
+                                     '`pip install "pmet[human]"`') from None
+    return gym.wrappers.HumanRendering(PMETPushEnv(render_mode="rgb_array", **kwargs))
+
+
+# what gymnasium.make reads to route render modes: "human" comes here, not to its own wrapper
+make_env.metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 2}  # type: ignore[attr-defined]
 
 
 def task_settings(action_mode: str, reward_mode: str, privileged: bool, point_bins: Optional[int],
