@@ -416,7 +416,7 @@ def _curve_callback(out_rows: List[Dict[str, Any]], t0: float, report_every: int
                     e = np.array([r["min_error_mm"] for r in last])
                     print(f"  {self.num_timesteps} pushes, {len(out_rows)} episodes; last {len(last)}: "
                           f"{np.mean([r['pushes'] for r in last]):.1f} pushes, reached 10 mm {np.mean(e <= 10):.0%}, "
-                          f"5 mm {np.mean(e <= 5):.0%}, 1 mm {np.mean([r['success'] for r in last]):.0%}; "
+                          f"5 mm {np.mean(e <= 5):.0%}, success {np.mean([r['success'] for r in last]):.0%}; "
                           f"{self.num_timesteps / (time.perf_counter() - t0):.0f} pushes/s", file=sys.stderr,
                           flush=True)
             return True
