@@ -791,23 +791,22 @@ def benchmark_learners(scenario: str = "peanut", runs: Optional[Sequence[Learner
 
 def markdown_table(doc: Dict[str, Any]) -> str:
     """The docs' table from a :func:`benchmark_learners` document: per agent, the mean pushes
-    per iteration and each rung's success rate with its 95% CI, the median final error, and
-    the paired difference of pushes against the map."""
+    per iteration, each rung's success rate with its 95% CI, the mean pushes to reach 5 mm,
+    the median smallest and final errors, and the share of iterations ended by failure."""
     from pmet.evaluate import LADDER_MM
 
     head = ("| agent | pushes / iteration (95% CI) | " + " | ".join(f"≤ {t} mm" for t in LADDER_MM)
-            + " | final error, mm (median) | ended by failure | pushes − map (95% CI) |")
+            + " | pushes to 5 mm | error, mm: smallest / final (median) | ended by failure |")
     lines = [head, "|---" * (5 + len(LADDER_MM)) + "|"]
     for name, r in doc["results"].items():
         s = r["summary"]
-        rungs = {x["tolerance_mm"]: x for x in s["ladder"]["rungs"]}
+        lad = s["ladder"]
+        rungs = {x["tolerance_mm"]: x for x in lad["rungs"]}
         cells = [f"{rungs[t]['success_rate']:.0%} ({rungs[t]['ci95'][0]:.0%}–{rungs[t]['ci95'][1]:.0%})"
                  for t in LADDER_MM]
-        d = doc["paired_difference_vs_manipulation_map"].get(name)
-        diff = "—" if d is None else (f"{d['pushes']['mean_difference']:+.1f} ({d['pushes']['ci95'][0]:+.1f} to "
-                                      f"{d['pushes']['ci95'][1]:+.1f})")
+        to5 = rungs[5]["mean_pushes_to_reach"]
+        fails = lad["outcomes"]["failure"] / max(1, sum(lad["outcomes"].values()))
         lines.append(f"| {name} | {s['mean_pushes']:.1f} ({s['mean_pushes_ci95'][0]:.1f}–{s['mean_pushes_ci95'][1]:.1f}) "
-                     f"| " + " | ".join(cells) + f" | {s['ladder']['final_error_mm']['median']:.1f} "
-                     f"| {s['ladder']['outcomes']['failure'] / max(1, sum(s['ladder']['outcomes'].values())):.0%} "
-                     f"| {diff} |")
+                     f"| " + " | ".join(cells) + f" | {'—' if to5 is None else f'{to5:.1f}'} "
+                     f"| {lad['min_error_mm']['median']:.1f} / {lad['final_error_mm']['median']:.1f} | {fails:.0%} |")
     return "\n".join(lines)
