@@ -5,8 +5,6 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
-
-import pmet
 from pmet.agents import CallablePolicy, ManipulationMap, ManipulationMapAgent, Policy, RandomAgent, SB3Policy
 from pmet.errors import InvalidArgumentError
 from pmet.evaluate import evaluate, paired_difference
@@ -64,8 +62,12 @@ def test_a_push_that_moved_nothing_is_not_planned_again_until_the_object_moves()
     disc.act(obs, info)
     first = disc._planned
     other = (first + 1) % n
-    disc.observe(obs, -1.0, False, dict(info, push={"index": other, "status": "out_of_workspace",
-                                                    "contact_found": False, "measured_length": 0.0}))
+    disc.observe(
+        obs,
+        -1.0,
+        False,
+        dict(info, push={"index": other, "status": "out_of_workspace", "contact_found": False, "measured_length": 0.0}),
+    )
     disc.act(obs, info)
     assert disc._planned not in (first, other)
 
@@ -99,7 +101,10 @@ def test_results_file_is_byte_identical_for_the_same_seed(tmp_path):
         evaluate("manipulation_map", "kidney", trials=2, iterations=2, seed=5, output=str(p), progress=False)
     assert paths[0].read_bytes() == paths[1].read_bytes()
     doc = json.loads(paths[0].read_text())
-    assert "wall_time" not in doc and doc["summary"]["per_iteration"][0]["ci95"][0] <= doc["summary"]["per_iteration"][0]["mean_pushes"]
+    assert (
+        "wall_time" not in doc
+        and doc["summary"]["per_iteration"][0]["ci95"][0] <= doc["summary"]["per_iteration"][0]["mean_pushes"]
+    )
     d = paired_difference(doc, doc)
     assert d["mean_difference"] == 0.0
 
@@ -110,11 +115,19 @@ def test_adapters_let_callables_and_sb3_like_models_be_evaluated():
             return np.array([0.0, 0.5], np.float32), None
 
     assert isinstance(CallablePolicy(lambda o: o), Policy) and isinstance(SB3Policy(FakeSB3()), Policy)
-    r = evaluate(lambda env, seed: SB3Policy(FakeSB3()), "disc", trials=1, iterations=1, seed=0, max_pushes=3,
-                 progress=False)
+    r = evaluate(
+        lambda env, seed: SB3Policy(FakeSB3()), "disc", trials=1, iterations=1, seed=0, max_pushes=3, progress=False
+    )
     assert r["runs"][0]["iterations"][0]["pushes"] <= 3
-    r = evaluate(lambda env, seed: CallablePolicy(lambda o: np.array([0.5, -0.5], np.float32)), "disc", trials=1,
-                 iterations=1, seed=0, max_pushes=2, progress=False)
+    r = evaluate(
+        lambda env, seed: CallablePolicy(lambda o: np.array([0.5, -0.5], np.float32)),
+        "disc",
+        trials=1,
+        iterations=1,
+        seed=0,
+        max_pushes=2,
+        progress=False,
+    )
     assert r["runs"][0]["iterations"][0]["pushes"] <= 2
 
 
@@ -135,13 +148,33 @@ def test_module_callable_agents_are_imported_and_called_per_trial(tmp_path, monk
         "CALLS = []\n"
         "def make(env, seed):\n"
         "    CALLS.append(seed)\n"
-        "    return CallablePolicy(lambda obs: np.array([0.0, -1.0], np.float32))\n")
+        "    return CallablePolicy(lambda obs: np.array([0.0, -1.0], np.float32))\n"
+    )
     monkeypatch.syspath_prepend(str(tmp_path))
     out = tmp_path / "r.json"
     from pmet import cli
 
-    assert cli.main(["eval", "--agent", "my_pmet_agent:make", "--scenario", "disc", "--trials", "2", "--iterations", "1",
-                     "--max-pushes", "2", "--output", str(out), "--quiet"]) == 0
+    assert (
+        cli.main(
+            [
+                "eval",
+                "--agent",
+                "my_pmet_agent:make",
+                "--scenario",
+                "disc",
+                "--trials",
+                "2",
+                "--iterations",
+                "1",
+                "--max-pushes",
+                "2",
+                "--output",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     import my_pmet_agent
 
     doc = json.loads(out.read_text())

@@ -23,34 +23,72 @@ def pmet(*args, cwd):
 
 def test_the_example_agent_runs_from_its_folder_and_by_path(tmp_path):
     out = tmp_path / "a.json"
-    r = pmet("eval", "--agent", "my_agent:make", "--trials", "2", "--iterations", "2", "--output", str(out),
-             "--quiet", cwd=ROOT / "examples")
+    r = pmet(
+        "eval",
+        "--agent",
+        "my_agent:make",
+        "--trials",
+        "2",
+        "--iterations",
+        "2",
+        "--output",
+        str(out),
+        "--quiet",
+        cwd=ROOT / "examples",
+    )
     assert r.returncode == 0, r.stderr
     doc = json.loads(out.read_text())
     assert doc["agent"] == "my_agent:make" and len(doc["runs"]) == 2
     assert "tolerance ladder" in r.stdout
     # the same agent by file path, from elsewhere: the same results
-    r = pmet("eval", "--agent", str(ROOT / "examples" / "my_agent.py") + ":make", "--trials", "2", "--iterations", "2",
-             "--output", str(tmp_path / "b.json"), "--quiet", cwd=tmp_path)
+    r = pmet(
+        "eval",
+        "--agent",
+        str(ROOT / "examples" / "my_agent.py") + ":make",
+        "--trials",
+        "2",
+        "--iterations",
+        "2",
+        "--output",
+        str(tmp_path / "b.json"),
+        "--quiet",
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     assert json.loads((tmp_path / "b.json").read_text())["runs"] == doc["runs"]
 
 
 def test_default_results_file_names_keep_protocols_apart(tmp_path):
     for trials in ("1", "2"):
-        r = pmet("eval", "--agent", "random", "--trials", trials, "--iterations", "1", "--max-pushes", "2",
-                 "--quiet", cwd=tmp_path)
+        r = pmet(
+            "eval",
+            "--agent",
+            "random",
+            "--trials",
+            trials,
+            "--iterations",
+            "1",
+            "--max-pushes",
+            "2",
+            "--quiet",
+            cwd=tmp_path,
+        )
         assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in (tmp_path / "results").iterdir()) == [
-        "eval-random-peanut-1x1-max2-seed0.json", "eval-random-peanut-2x1-max2-seed0.json"]
+        "eval-random-peanut-1x1-max2-seed0.json",
+        "eval-random-peanut-2x1-max2-seed0.json",
+    ]
 
 
-@pytest.mark.parametrize("spec, says", [
-    ("no_such_agent_module:make", "no module named 'no_such_agent_module'"),
-    ("my_agent:nothing", "has no attribute 'nothing'"),
-    ("missing/agent.py:make", "no file"),
-    ("my_agent", "module:factory"),
-])
+@pytest.mark.parametrize(
+    "spec, says",
+    [
+        ("no_such_agent_module:make", "no module named 'no_such_agent_module'"),
+        ("my_agent:nothing", "has no attribute 'nothing'"),
+        ("missing/agent.py:make", "no file"),
+        ("my_agent", "module:factory"),
+    ],
+)
 def test_an_agent_that_cannot_be_loaded_is_one_line_and_exit_2(spec, says, tmp_path):
     (tmp_path / "my_agent.py").write_text("def make(env, seed):\n    raise AssertionError('never called')\n")
     r = pmet("eval", "--agent", spec, "--trials", "1", "--iterations", "1", cwd=tmp_path)
@@ -66,11 +104,19 @@ def test_a_missing_import_inside_the_agent_module_is_named(tmp_path):
     assert r.returncode == 2 and "importing 'needs_torch9' failed" in r.stderr and "torch9000" in r.stderr
 
 
-@pytest.mark.parametrize("args, says", [
-    (["--trials", "0"], "--trials"), (["--trials", "-1"], "--trials"), (["--iterations", "0"], "--iterations"),
-    (["--seed", "-1"], "--seed"), (["--max-pushes", "0"], "--max-pushes"), (["--scenario", "banana"], "banana"),
-    (["--trials", "two"], "--trials"), (["--action-mode", "joystick"], "--action-mode"),
-])
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["--trials", "0"], "--trials"),
+        (["--trials", "-1"], "--trials"),
+        (["--iterations", "0"], "--iterations"),
+        (["--seed", "-1"], "--seed"),
+        (["--max-pushes", "0"], "--max-pushes"),
+        (["--scenario", "banana"], "banana"),
+        (["--trials", "two"], "--trials"),
+        (["--action-mode", "joystick"], "--action-mode"),
+    ],
+)
 def test_bad_values_are_usage_errors_that_write_nothing(args, says, tmp_path):
     r = pmet("eval", *args, cwd=tmp_path)
     assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr, r.stderr
@@ -109,15 +155,30 @@ def test_every_option_has_a_help_line_with_its_default():
                 continue
             if not a.help:
                 missing.append(f"{name} {a.dest}")
-            elif a.option_strings and a.default is not None and not isinstance(a.default, bool) \
-                    and "default" not in p.formatter_class(p.prog)._get_help_string(a):
+            elif (
+                a.option_strings
+                and a.default is not None
+                and not isinstance(a.default, bool)
+                and "default" not in p.formatter_class(p.prog)._get_help_string(a)
+            ):
                 missing.append(f"{name} {a.dest} (default)")
     assert not missing, missing
 
 
 def test_compare_prints_the_paired_ladder(tmp_path):
-    r = pmet("compare", "manipulation_map", "random", "--trials", "2", "--iterations", "1", "--max-pushes", "5",
-             "--quiet", cwd=tmp_path)
+    r = pmet(
+        "compare",
+        "manipulation_map",
+        "random",
+        "--trials",
+        "2",
+        "--iterations",
+        "1",
+        "--max-pushes",
+        "5",
+        "--quiet",
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     assert "paired difference of the share of iterations reaching each tolerance" in r.stdout
     tail = r.stdout.split("reaching each tolerance")[1]

@@ -10,15 +10,20 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-
-import pmet
 from pmet.envs import PMETPushEnv
 from pmet.errors import InvalidArgumentError, ScenarioError
 
 
-@pytest.mark.parametrize("kw", [{}, {"action_mode": "discrete"}, {"obs_mode": "goal"},
-                                {"obs_mode": "goal", "action_mode": "discrete"},
-                                {"privileged": True, "reward_mode": "dense", "render_mode": "rgb_array"}])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},
+        {"action_mode": "discrete"},
+        {"obs_mode": "goal"},
+        {"obs_mode": "goal", "action_mode": "discrete"},
+        {"privileged": True, "reward_mode": "dense", "render_mode": "rgb_array"},
+    ],
+)
 def test_gymnasium_check_env_passes_without_warnings(kw):
     env = gym.make("PMETPush-v0", **kw)
     with warnings.catch_warnings():
@@ -87,16 +92,22 @@ print(json.dumps(out))
 
 def test_seeded_rollout_is_identical_across_processes():
     code = _ROLLOUT.replace("STEPS", "200")
-    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-            for _ in range(2)]
+    runs = [
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+        for _ in range(2)
+    ]
     assert runs[0] == runs[1] and len(json.loads(runs[0])) > 200
 
 
 def test_bad_input_is_a_clear_error_and_the_env_survives():
     env = gym.make("PMETPush-v0").unwrapped
     env.reset(seed=0)
-    for bad, match in [(np.array([np.nan, 0.0]), "finite"), (np.array([1.5, 0.0]), r"\[-1, 1\]"),
-                       (np.zeros(3), "shape"), (np.array([np.inf, 0.0]), "finite")]:
+    for bad, match in [
+        (np.array([np.nan, 0.0]), "finite"),
+        (np.array([1.5, 0.0]), r"\[-1, 1\]"),
+        (np.zeros(3), "shape"),
+        (np.array([np.inf, 0.0]), "finite"),
+    ]:
         with pytest.raises(InvalidArgumentError, match=match):
             env.step(bad)
     with pytest.raises(InvalidArgumentError, match="options"):
@@ -134,7 +145,11 @@ def test_snapshot_restore_and_pickle_continue_bit_identically():
 @pytest.mark.parametrize("mode", ["continuous", "discrete"])
 def test_pickling_replays_resets_and_steps_in_order_and_keeps_16_bytes_a_step(mode):
     env = gym.make("PMETPush-v0", action_mode=mode).unwrapped
-    act = (lambda x: np.array([x, 0.3], np.float32)) if mode == "continuous" else (lambda x: np.array([int(40 * (x + 1)), 9]))
+    act = (
+        (lambda x: np.array([x, 0.3], np.float32))
+        if mode == "continuous"
+        else (lambda x: np.array([int(40 * (x + 1)), 9]))
+    )
     env.reset(seed=2)
     env.step(act(0.1))
     env.reset()  # the next iteration, unseeded
@@ -146,7 +161,11 @@ def test_pickling_replays_resets_and_steps_in_order_and_keeps_16_bytes_a_step(mo
     twin = pickle.loads(pickle.dumps(env))
     for x in (-0.2, 0.5):
         a, b = env.step(act(x)), twin.step(act(x))
-        assert a[0].tobytes() == b[0].tobytes() and a[1] == b[1] and a[4]["estimated_pose"].tobytes() == b[4]["estimated_pose"].tobytes()
+        assert (
+            a[0].tobytes() == b[0].tobytes()
+            and a[1] == b[1]
+            and a[4]["estimated_pose"].tobytes() == b[4]["estimated_pose"].tobytes()
+        )
     env.reset(seed=3)  # a seeded reset forgets what came before
     assert len(env._replay.actions) == 0 and len(env._replay.resets) == 1
 
@@ -156,13 +175,21 @@ def test_a_pickle_with_the_old_event_list_still_loads():
     env.reset(seed=4)
     env.step(np.array([0.2, 0.1], np.float32))
     env.reset()
-    old = {"kwargs": env._kwargs, "np_random": None,
-           "history": [("reset", (4, False, None, None)), ("step", (float(np.float32(0.2)), float(np.float32(0.1)))),
-                       ("reset", (None, False, None, None))]}
+    old = {
+        "kwargs": env._kwargs,
+        "np_random": None,
+        "history": [
+            ("reset", (4, False, None, None)),
+            ("step", (float(np.float32(0.2)), float(np.float32(0.1)))),
+            ("reset", (None, False, None, None)),
+        ],
+    }
     twin = PMETPushEnv.__new__(PMETPushEnv)
     twin.__setstate__(old)
     a, b = env.step(np.array([-0.3, 0.4], np.float32)), twin.step(np.array([-0.3, 0.4], np.float32))
-    assert a[0].tobytes() == b[0].tobytes() and a[4]["trial"] == b[4]["trial"] and a[4]["iteration"] == b[4]["iteration"]
+    assert (
+        a[0].tobytes() == b[0].tobytes() and a[4]["trial"] == b[4]["trial"] and a[4]["iteration"] == b[4]["iteration"]
+    )
 
 
 def test_render_rgb_array():

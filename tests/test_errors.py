@@ -2,13 +2,19 @@
 
 import pickle
 
-import pytest
-
 import pmet
+import pytest
 from pmet import _core
 from pmet.envs import PMETPushEnv, PMETPushVectorEnv
-from pmet.errors import (InternalError, InvalidArgumentError, PerceptionError, PmetError, ScenarioError,
-                         ServerError, SimulationError)
+from pmet.errors import (
+    InternalError,
+    InvalidArgumentError,
+    PerceptionError,
+    PmetError,
+    ScenarioError,
+    ServerError,
+    SimulationError,
+)
 
 
 def test_the_hierarchy():
@@ -30,15 +36,18 @@ def test_errors_from_the_core_are_value_errors_and_pickle():
         pmet.Sim("disc").push((0.0, -0.05), (0.0, 1.0), -1.0)
     with pytest.raises(ValueError, match="unknown scenario"):
         pmet.Sim("no-such-table")
-    e = pickle.loads(pickle.dumps(ScenarioError("scenario \"x\": field `name`: bad")))
-    assert type(e) is ScenarioError and str(e) == "scenario \"x\": field `name`: bad"
+    e = pickle.loads(pickle.dumps(ScenarioError('scenario "x": field `name`: bad')))
+    assert type(e) is ScenarioError and str(e) == 'scenario "x": field `name`: bad'
 
 
 def test_a_scenario_whose_name_is_not_a_string_is_a_scenario_error():
     sc = pmet.load_scenario("disc")
     sc["name"] = 5
-    for make in (lambda: pmet.Sim(sc), lambda: PMETPushEnv(scenario=sc),
-                 lambda: PMETPushVectorEnv(num_envs=1, scenario=sc)):
+    for make in (
+        lambda: pmet.Sim(sc),
+        lambda: PMETPushEnv(scenario=sc),
+        lambda: PMETPushVectorEnv(num_envs=1, scenario=sc),
+    ):
         with pytest.raises(ScenarioError, match="field `name`"):
             make()
 

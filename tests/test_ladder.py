@@ -5,9 +5,7 @@ import json
 
 import numpy as np
 import pytest
-
-from pmet.evaluate import (LADDER_MM, SCHEMA_VERSION, evaluate, ladder_difference, ladder_record, results_name,
-                           summarize)
+from pmet.evaluate import LADDER_MM, SCHEMA_VERSION, evaluate, ladder_difference, ladder_record, results_name, summarize
 
 
 def test_ladder_record_finds_the_first_push_within_each_tolerance():
@@ -23,18 +21,37 @@ def test_ladder_record_finds_the_first_push_within_each_tolerance():
 
 
 def _iteration(reached, pushes, final_mm, outcome):
-    return {"iteration": 1, "pushes": pushes, "success": outcome == "success", "final_error_mm": final_mm,
-            "robot_time_s": 1.0, "failure": None, "outcome": outcome,
-            "reached_mm": {str(t): reached.get(t) for t in LADDER_MM}, "min_error_mm": final_mm}
+    return {
+        "iteration": 1,
+        "pushes": pushes,
+        "success": outcome == "success",
+        "final_error_mm": final_mm,
+        "robot_time_s": 1.0,
+        "failure": None,
+        "outcome": outcome,
+        "reached_mm": {str(t): reached.get(t) for t in LADDER_MM},
+        "min_error_mm": final_mm,
+    }
 
 
 def test_summary_gives_rates_per_trial_and_the_curve_of_iterations_within_each_tolerance():
     # trial 1: reaches 10 mm at push 2, 5 mm at 3, 1 mm at 4 (success); and 10 mm at 1, nothing else
     # trial 2: 10 mm at push 4 then truncated; and nothing at all (truncated)
-    runs = [{"trial": 1, "seed": 0, "iterations": [_iteration({10: 2, 5: 3, 2: 4, 1: 4}, 4, 0.8, "success"),
-                                                    _iteration({10: 1}, 6, 7.0, "truncation")]},
-            {"trial": 2, "seed": 1, "iterations": [_iteration({10: 4}, 6, 9.0, "truncation"),
-                                                    _iteration({}, 6, 30.0, "truncation")]}]
+    runs = [
+        {
+            "trial": 1,
+            "seed": 0,
+            "iterations": [
+                _iteration({10: 2, 5: 3, 2: 4, 1: 4}, 4, 0.8, "success"),
+                _iteration({10: 1}, 6, 7.0, "truncation"),
+            ],
+        },
+        {
+            "trial": 2,
+            "seed": 1,
+            "iterations": [_iteration({10: 4}, 6, 9.0, "truncation"), _iteration({}, 6, 30.0, "truncation")],
+        },
+    ]
     for r in runs:
         for k, it in enumerate(r["iterations"]):
             it["iteration"] = k + 1
@@ -54,10 +71,18 @@ def test_summary_gives_rates_per_trial_and_the_curve_of_iterations_within_each_t
 
 
 def test_ladder_difference_is_paired_by_trial():
-    a = {"runs": [{"seed": 0, "iterations": [_iteration({10: 1, 5: 2}, 2, 4, "truncation")]},
-                  {"seed": 1, "iterations": [_iteration({}, 2, 20, "truncation")]}]}
-    b = {"runs": [{"seed": 0, "iterations": [_iteration({}, 2, 20, "truncation")]},
-                  {"seed": 1, "iterations": [_iteration({}, 2, 20, "truncation")]}]}
+    a = {
+        "runs": [
+            {"seed": 0, "iterations": [_iteration({10: 1, 5: 2}, 2, 4, "truncation")]},
+            {"seed": 1, "iterations": [_iteration({}, 2, 20, "truncation")]},
+        ]
+    }
+    b = {
+        "runs": [
+            {"seed": 0, "iterations": [_iteration({}, 2, 20, "truncation")]},
+            {"seed": 1, "iterations": [_iteration({}, 2, 20, "truncation")]},
+        ]
+    }
     d = {r["tolerance_mm"]: r for r in ladder_difference(a, b)}
     assert d[10]["mean_difference"] == 0.5 and d[5]["mean_difference"] == 0.5 and d[1]["mean_difference"] == 0.0
     assert d[10]["ci95"][0] <= 0.5 <= d[10]["ci95"][1]
@@ -86,18 +111,29 @@ def test_an_evaluation_records_the_ladder_from_ground_truth(tmp_path):
 
 
 def test_results_names_carry_the_protocol():
-    names = {results_name("manipulation_map", "peanut", 10, 10, 0), results_name("manipulation_map", "peanut", 2, 2, 0),
-             results_name("manipulation_map", "peanut", 10, 10, 1),
-             results_name("manipulation_map", "peanut", 10, 10, 0, action_mode="discrete"),
-             results_name("sb3:results/ppo", "peanut", 10, 10, 0), results_name("x.py:make", "kidney", 10, 10, 0)}
+    names = {
+        results_name("manipulation_map", "peanut", 10, 10, 0),
+        results_name("manipulation_map", "peanut", 2, 2, 0),
+        results_name("manipulation_map", "peanut", 10, 10, 1),
+        results_name("manipulation_map", "peanut", 10, 10, 0, action_mode="discrete"),
+        results_name("sb3:results/ppo", "peanut", 10, 10, 0),
+        results_name("x.py:make", "kidney", 10, 10, 0),
+    }
     assert len(names) == 6
     assert results_name("manipulation_map", "peanut", 10, 10, 0) == "eval-manipulation_map-peanut-10x10-seed0.json"
     assert all("/" not in n for n in names)
 
 
-@pytest.mark.parametrize("kw, field", [({"trials": 0}, "trials"), ({"iterations": 0}, "iterations"),
-                                       ({"seed": -1}, "seed"), ({"max_pushes": 0}, "max_pushes"),
-                                       ({"trials": 1.5}, "trials")])
+@pytest.mark.parametrize(
+    "kw, field",
+    [
+        ({"trials": 0}, "trials"),
+        ({"iterations": 0}, "iterations"),
+        ({"seed": -1}, "seed"),
+        ({"max_pushes": 0}, "max_pushes"),
+        ({"trials": 1.5}, "trials"),
+    ],
+)
 def test_evaluate_rejects_values_that_make_no_sense(kw, field, tmp_path):
     from pmet.errors import InvalidArgumentError
 

@@ -16,10 +16,9 @@ Agreement is required within 1° and 0.15 mm at the end of contact, at 20 mm/s.
 """
 
 import numpy as np
+import pmet
 import pytest
 from scipy.optimize import minimize, minimize_scalar
-
-import pmet
 
 
 def _closest(outline, p):
@@ -70,8 +69,7 @@ class QuasiStatic:
         t = _perp(n)
         rel = self.cells @ R.T + pose[:2] - c  # cells relative to the contact point
         # sticking: the contact point moves with the finger; find the rotation
-        res = minimize_scalar(lambda w: self.power(rel, np.array([df[0], df[1], w])),
-                              bracket=(-1.0, 1.0), tol=1e-12)
+        res = minimize_scalar(lambda w: self.power(rel, np.array([df[0], df[1], w])), bracket=(-1.0, 1.0), tol=1e-12)
         u = np.array([df[0], df[1], res.x])
         fc = -self.friction_force(rel, u)  # contact force on the object
         fn, ft = fc @ n, fc @ t
@@ -86,8 +84,7 @@ class QuasiStatic:
             N = np.linalg.svd(W[None, :])[2][1:].T
             obj = lambda z: self.power(rel, W + N @ z)  # noqa: E731
             z0 = np.linalg.lstsq(N, u / max(u @ W, 1e-300) - W, rcond=None)[0]
-            z = minimize(obj, z0, method="Nelder-Mead",
-                         options={"xatol": 1e-13, "fatol": 1e-16, "maxiter": 4000}).x
+            z = minimize(obj, z0, method="Nelder-Mead", options={"xatol": 1e-13, "fatol": 1e-16, "maxiter": 4000}).x
             u = W + N @ z
             u *= (df @ n) / (u[:2] @ n)
         # u is the twist at the contact point; move the centre of mass accordingly
@@ -112,8 +109,13 @@ def _reference_vs_rapier(scenario, u, length, seed=0):
     contact = np.flatnonzero(tr["contact"])
     i0, i1 = contact[0], contact[-1]
     cells = sim.support_cells()
-    qs = QuasiStatic(sim.body_outline, np.stack([cells["x"], cells["y"]], axis=1),
-                     cells["friction_force"], sim.tip_radius, sim.scenario["object"]["finger_friction"])
+    qs = QuasiStatic(
+        sim.body_outline,
+        np.stack([cells["x"], cells["y"]], axis=1),
+        cells["friction_force"],
+        sim.tip_radius,
+        sim.scenario["object"]["finger_friction"],
+    )
     pose = r.pose_before.copy()
     tips = tr["tip"]
     # start from the tick before first contact, follow the tip to the last contact tick
@@ -124,12 +126,19 @@ def _reference_vs_rapier(scenario, u, length, seed=0):
 
 
 CASES = [
-    ("disc", 0.1), ("disc", 0.6),
-    ("ellipse", 0.05), ("ellipse", 0.3),
-    ("peanut", 0.1), ("peanut", 0.45), ("peanut", 0.8),
-    ("peanut-sticky-small", 0.25), ("peanut-sticky-small", 0.1),
-    ("peanut-sticky-large", 0.25), ("peanut-sticky-large", 0.6),
-    ("kidney", 0.15), ("kidney", 0.6),
+    ("disc", 0.1),
+    ("disc", 0.6),
+    ("ellipse", 0.05),
+    ("ellipse", 0.3),
+    ("peanut", 0.1),
+    ("peanut", 0.45),
+    ("peanut", 0.8),
+    ("peanut-sticky-small", 0.25),
+    ("peanut-sticky-small", 0.1),
+    ("peanut-sticky-large", 0.25),
+    ("peanut-sticky-large", 0.6),
+    ("kidney", 0.15),
+    ("kidney", 0.6),
 ]
 
 
@@ -139,8 +148,10 @@ def test_rapier_agrees_with_the_quasi_static_reference(scenario, u):
     dpos_mm = np.hypot(*(ref[:2] - got[:2])) * 1e3
     dth_deg = abs(np.degrees(ref[2] - got[2]))
     moved_deg = abs(np.degrees(got[2] - r.pose_before[2]))
-    print(f"{scenario} u={u}: rotation {moved_deg:.2f} deg; finger sliding {sliding:.0%} of the push; "
-          f"|dpos| {dpos_mm:.4f} mm, |dθ| {dth_deg:.4f} deg")
+    print(
+        f"{scenario} u={u}: rotation {moved_deg:.2f} deg; finger sliding {sliding:.0%} of the push; "
+        f"|dpos| {dpos_mm:.4f} mm, |dθ| {dth_deg:.4f} deg"
+    )
     assert dpos_mm < 0.15, f"position differs by {dpos_mm:.3f} mm"
     assert dth_deg < 1.0, f"rotation differs by {dth_deg:.3f} deg (object turned {moved_deg:.2f} deg)"
 
@@ -152,8 +163,13 @@ def test_reference_catches_a_wrong_friction_distribution():
     r = sim.push(p, n, 0.01, trace=True)
     cells = sim.support_cells()
     xy = np.stack([cells["x"], cells["y"]], axis=1)
-    wrong = QuasiStatic(sim.body_outline, xy * np.array([-1.0, 1.0]), cells["friction_force"],
-                        sim.tip_radius, sim.scenario["object"]["finger_friction"])
+    wrong = QuasiStatic(
+        sim.body_outline,
+        xy * np.array([-1.0, 1.0]),
+        cells["friction_force"],
+        sim.tip_radius,
+        sim.scenario["object"]["finger_friction"],
+    )
     tr = r.trace
     contact = np.flatnonzero(tr["contact"])
     pose = r.pose_before.copy()

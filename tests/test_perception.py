@@ -1,9 +1,8 @@
 """Perception from Python: arrays out, errors for bad clouds, determinism, accuracy."""
 
 import numpy as np
-import pytest
-
 import pmet
+import pytest
 from pmet.bench.perception import point_to_polyline
 from pmet.errors import InvalidArgumentError, PerceptionError
 from pmet.perception import fit_shape, localize

@@ -10,7 +10,6 @@ pytest.importorskip("stable_baselines3")
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-
 from pmet import cli, rl  # noqa: E402
 from pmet.errors import InvalidArgumentError  # noqa: E402
 from pmet.evaluate import evaluate, paired_difference  # noqa: E402
@@ -55,20 +54,60 @@ def test_sb3_agent_evaluates_through_the_cli_in_the_baseline_json_format(models,
     base = evaluate("manipulation_map", "peanut", trials=1, iterations=2, seed=1, max_pushes=4, progress=False)
     for name in ("ppo", "sac"):
         out = tmp_path / f"{name}.json"
-        assert cli.main(["eval", "--agent", f"sb3:{d / name}", "--trials", "1", "--iterations", "2", "--seed", "1",
-                         "--max-pushes", "4", "--output", str(out), "--quiet"]) == 0
+        assert (
+            cli.main(
+                [
+                    "eval",
+                    "--agent",
+                    f"sb3:{d / name}",
+                    "--trials",
+                    "1",
+                    "--iterations",
+                    "2",
+                    "--seed",
+                    "1",
+                    "--max-pushes",
+                    "4",
+                    "--output",
+                    str(out),
+                    "--quiet",
+                ]
+            )
+            == 0
+        )
         doc = json.loads(out.read_text())
         ref = {k: v for k, v in base.items() if k not in ("wall_time", "final_map", "final_control_points")}
         assert _keys(doc) == _keys(json.loads(json.dumps(ref)))
-        assert doc["agent"] == f"sb3:{d / name}" and [r["seed"] for r in doc["runs"]] == [r["seed"] for r in base["runs"]]
+        assert doc["agent"] == f"sb3:{d / name}" and [r["seed"] for r in doc["runs"]] == [
+            r["seed"] for r in base["runs"]
+        ]
         assert all(it["pushes"] <= 4 for it in doc["runs"][0]["iterations"])
         assert paired_difference(doc, base)["ci95"][0] <= paired_difference(doc, base)["mean_difference"]
     # the same model gives the same file; its zip path works as well as its directory
     for name, spec in [("again", d / "sac"), ("zip", d / "sac" / "model.zip")]:
-        cli.main(["eval", "--agent", f"sb3:{spec}", "--trials", "1", "--iterations", "2", "--seed", "1",
-                  "--max-pushes", "4", "--output", str(tmp_path / f"{name}.json"), "--quiet"])
+        cli.main(
+            [
+                "eval",
+                "--agent",
+                f"sb3:{spec}",
+                "--trials",
+                "1",
+                "--iterations",
+                "2",
+                "--seed",
+                "1",
+                "--max-pushes",
+                "4",
+                "--output",
+                str(tmp_path / f"{name}.json"),
+                "--quiet",
+            ]
+        )
     assert (tmp_path / "again.json").read_bytes() == (tmp_path / "sac.json").read_bytes()
-    assert json.loads((tmp_path / "zip.json").read_text())["runs"] == json.loads((tmp_path / "sac.json").read_text())["runs"]
+    assert (
+        json.loads((tmp_path / "zip.json").read_text())["runs"]
+        == json.loads((tmp_path / "sac.json").read_text())["runs"]
+    )
 
 
 def test_goal_model_sees_the_same_input_in_a_goal_mode_env(models):
@@ -91,8 +130,9 @@ def test_same_seed_gives_the_same_model_and_results(models, tmp_path):
     a = torch.load(_policy_pth(d / "ppo"), weights_only=True)
     b = torch.load(_policy_pth(tmp_path / "ppo2"), weights_only=True)
     assert all(torch.equal(a[k], b[k]) for k in a)
-    assert (d / "ppo" / "curve.csv").read_text().split("\n")[1].split(",")[:5] == \
-        (tmp_path / "ppo2" / "curve.csv").read_text().split("\n")[1].split(",")[:5]
+    assert (d / "ppo" / "curve.csv").read_text().split("\n")[1].split(",")[:5] == (
+        tmp_path / "ppo2" / "curve.csv"
+    ).read_text().split("\n")[1].split(",")[:5]
     r1 = evaluate(f"sb3:{d / 'ppo'}", "peanut", trials=1, iterations=1, seed=2, max_pushes=5, progress=False)
     r2 = evaluate(f"sb3:{tmp_path / 'ppo2'}", "peanut", trials=1, iterations=1, seed=2, max_pushes=5, progress=False)
     assert r1["runs"] == r2["runs"]
@@ -152,8 +192,17 @@ TINY_VEC_PPO = dict(n_steps=64, batch_size=32, n_epochs=2)
 def test_vector_env_training_is_deterministic_and_its_checkpoints_are_the_shorter_runs(tmp_path):
     # two runs of 512 pushes on 2 native envs with a checkpoint at 256, and a run of 256
     for name, pushes, checkpoints in [("a", 512, [256]), ("b", 512, [256]), ("short", 256, [])]:
-        rl.train("ppo", "peanut", pushes, seed=5, out=str(tmp_path / name), num_envs=2, checkpoints=checkpoints,
-                 report_every=0, params=TINY_VEC_PPO)
+        rl.train(
+            "ppo",
+            "peanut",
+            pushes,
+            seed=5,
+            out=str(tmp_path / name),
+            num_envs=2,
+            checkpoints=checkpoints,
+            report_every=0,
+            params=TINY_VEC_PPO,
+        )
     a, b = _weights(tmp_path / "a" / "model.zip"), _weights(tmp_path / "b" / "model.zip")
     assert _same_weights(a, b)
     assert (tmp_path / "a" / "curve.csv").read_text().split("\n")[1:] != []
@@ -166,8 +215,9 @@ def test_vector_env_training_is_deterministic_and_its_checkpoints_are_the_shorte
     meta = json.loads((tmp_path / "a" / "meta.json").read_text())
     assert meta["num_envs"] == 2 and meta["checkpoints"] == [256] and meta["pushes_done"] == 512
     # a checkpoint evaluates like any model
-    r = evaluate(f"sb3:{tmp_path / 'a' / 'model-256.zip'}", "peanut", trials=1, iterations=1, max_pushes=3,
-                 progress=False)
+    r = evaluate(
+        f"sb3:{tmp_path / 'a' / 'model-256.zip'}", "peanut", trials=1, iterations=1, max_pushes=3, progress=False
+    )
     assert r["runs"][0]["iterations"][0]["pushes"] <= 3
 
 
@@ -197,8 +247,17 @@ def test_the_sb3_vec_env_follows_sb3_conventions():
     assert np.all(r == -1)
 
 
-@pytest.mark.parametrize("kw", [{}, {"action_mode": "discrete"}, {"obs_mode": "goal"}, {"privileged": True},
-                                {"shape_points": 8}, {"obs_mode": "goal", "action_mode": "discrete"}])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},
+        {"action_mode": "discrete"},
+        {"obs_mode": "goal"},
+        {"privileged": True},
+        {"shape_points": 8},
+        {"obs_mode": "goal", "action_mode": "discrete"},
+    ],
+)
 def test_sb3_check_env_passes_without_warnings(kw):
     import warnings
 
@@ -210,10 +269,28 @@ def test_sb3_check_env_passes_without_warnings(kw):
 
 
 def test_privileged_and_tqc_models_train_and_evaluate(tmp_path):
-    rl.train("ppo", "peanut", 128, seed=1, out=str(tmp_path / "priv"), num_envs=2, privileged=True, report_every=0,
-             params=TINY_VEC_PPO)
-    rl.train("tqc-her", "peanut", 200, seed=1, out=str(tmp_path / "tqc"), num_envs=2, success_tolerance=0.005,
-             report_every=0, params=dict(learning_starts=110, batch_size=32))
+    rl.train(
+        "ppo",
+        "peanut",
+        128,
+        seed=1,
+        out=str(tmp_path / "priv"),
+        num_envs=2,
+        privileged=True,
+        report_every=0,
+        params=TINY_VEC_PPO,
+    )
+    rl.train(
+        "tqc-her",
+        "peanut",
+        200,
+        seed=1,
+        out=str(tmp_path / "tqc"),
+        num_envs=2,
+        success_tolerance=0.005,
+        report_every=0,
+        params=dict(learning_starts=110, batch_size=32),
+    )
     for name in ("priv", "tqc"):
         r = evaluate(f"sb3:{tmp_path / name}", "peanut", trials=1, iterations=1, max_pushes=3, progress=False)
         assert r["runs"][0]["iterations"][0]["pushes"] <= 3

@@ -5,7 +5,6 @@ from dataclasses import dataclass
 from typing import Dict, Optional
 
 import numpy as np
-
 import pmet
 from pmet import _core
 from pmet._schema import arrays, build
@@ -13,9 +12,19 @@ from pmet.envs import PMETPushEnv
 
 
 def test_arrays_converts_poses_and_point_lists_and_passes_the_rest():
-    d = arrays({"pose": {"x": 1.0, "y": 2.0, "theta": 0.5}, "pts": [(0.0, 1.0), [2.0, 3.0]],
-                "pair": (0.25, 0.5), "terms": [("push", -1.0)], "empty": [], "n": 3, "s": "ok", "none": None,
-                "new_field": {"nested": {"x": 0.0, "y": 0.0, "theta": 1.0}}})
+    d = arrays(
+        {
+            "pose": {"x": 1.0, "y": 2.0, "theta": 0.5},
+            "pts": [(0.0, 1.0), [2.0, 3.0]],
+            "pair": (0.25, 0.5),
+            "terms": [("push", -1.0)],
+            "empty": [],
+            "n": 3,
+            "s": "ok",
+            "none": None,
+            "new_field": {"nested": {"x": 0.0, "y": 0.0, "theta": 1.0}},
+        }
+    )
     assert d["pose"].dtype == np.float64 and d["pose"].tolist() == [1.0, 2.0, 0.5]
     assert d["pts"].shape == (2, 2) and d["pts"].dtype == np.float64
     assert d["pair"] == [0.25, 0.5] and d["terms"] == [["push", -1.0]] and d["empty"] == []
@@ -38,8 +47,10 @@ class _Outer:
 
 
 def test_build_makes_dataclasses_by_their_fields_and_ignores_undeclared_keys():
-    o = build(_Outer, arrays({"inner": {"a": [1.0, 2.0]}, "cloud": [], "count": 2, "per_tick": {"t": [0.0]},
-                              "not_declared": 1}))
+    o = build(
+        _Outer,
+        arrays({"inner": {"a": [1.0, 2.0]}, "cloud": [], "count": 2, "per_tick": {"t": [0.0]}, "not_declared": 1}),
+    )
     assert o.inner.a.tolist() == [1.0, 2.0] and o.cloud.shape == (0, 2) and o.count == 2
     assert isinstance(o.per_tick["t"], np.ndarray)
 

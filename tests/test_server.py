@@ -3,7 +3,6 @@ gym-http-api client's view, RemoteEnv's equivalence with the local env, load, an
 
 import json
 import socket
-import threading
 import time
 import urllib.parse
 
@@ -11,8 +10,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-
-import pmet
 from pmet.bench.server import load
 from pmet.errors import InvalidArgumentError, ScenarioError, ServerError
 from pmet.remote import Client, RemoteEnv, ServerProcess
@@ -35,11 +32,13 @@ def raw(url, method, path, body=None, headers=None):
     r = c.getresponse()
     data = r.read()
     c.close()
-    return r.status, (json.loads(data) if data and r.getheader("Content-Type", "").startswith("application/json")
-                      else data)
+    return r.status, (
+        json.loads(data) if data and r.getheader("Content-Type", "").startswith("application/json") else data
+    )
 
 
 # -- protocol ---------------------------------------------------------------------------------
+
 
 def test_every_route(server):
     c = Client(server.url)
@@ -111,32 +110,49 @@ def test_old_gym_http_client_view(server):
 
 def test_goal_mode_discrete_and_batch(server):
     c = Client(server.url)
-    ids = [c.request("POST", "/v1/envs/", {"env_id": "PMETPush-v0", "seed": s,
-                                           "kwargs": {"obs_mode": "goal", "action_mode": "discrete"}})["instance_id"]
-           for s in (1, 2)]
+    ids = [
+        c.request(
+            "POST",
+            "/v1/envs/",
+            {"env_id": "PMETPush-v0", "seed": s, "kwargs": {"obs_mode": "goal", "action_mode": "discrete"}},
+        )["instance_id"]
+        for s in (1, 2)
+    ]
     o = c.request("GET", f"/v1/envs/{ids[0]}/observation_space/")["info"]
     assert o["name"] == "Dict" and set(o["spaces"]) == {"observation", "achieved_goal", "desired_goal"}
     a = c.request("GET", f"/v1/envs/{ids[0]}/action_space/")["info"]
     assert a["name"] == "MultiDiscrete" and a["nvec"][1] == 60
     res = c.request("POST", "/v1/batch/reset/", {"resets": [{"instance_id": i, "seed": 7} for i in ids]})["results"]
     assert res[0]["observation"] == res[1]["observation"]  # same seed, same bits
-    res = c.request("POST", "/v1/batch/step/", {"steps": [{"instance_id": ids[0], "action": [3, 10]},
-                                                          {"instance_id": ids[1], "action": [3, 99]}]})["results"]
-    assert res[0]["reward"] in (-1.0, 0.0) and set(res[0]["observation"]) == {"observation", "achieved_goal",
-                                                                              "desired_goal"}
+    res = c.request(
+        "POST",
+        "/v1/batch/step/",
+        {"steps": [{"instance_id": ids[0], "action": [3, 10]}, {"instance_id": ids[1], "action": [3, 99]}]},
+    )["results"]
+    assert res[0]["reward"] in (-1.0, 0.0) and set(res[0]["observation"]) == {
+        "observation",
+        "achieved_goal",
+        "desired_goal",
+    }
     assert res[1]["error"]["status"] == 400 and "length bin" in res[1]["error"]["message"]
     with pytest.raises(InvalidArgumentError, match="twice"):
         c.request("POST", "/v1/batch/step/", {"steps": [{"instance_id": ids[0], "action": [0, 0]}] * 2})
     g = res[0]["observation"]
-    r = c.request("POST", f"/v1/envs/{ids[0]}/compute_reward/",
-                  {"achieved_goal": [g["desired_goal"], g["achieved_goal"]],
-                   "desired_goal": [g["desired_goal"], g["desired_goal"]]})["reward"]
+    r = c.request(
+        "POST",
+        f"/v1/envs/{ids[0]}/compute_reward/",
+        {
+            "achieved_goal": [g["desired_goal"], g["achieved_goal"]],
+            "desired_goal": [g["desired_goal"], g["desired_goal"]],
+        },
+    )["reward"]
     assert r[0] == 0.0
     for i in ids:
         c.request("POST", f"/v1/envs/{i}/close/")
 
 
 # -- RemoteEnv --------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("kwargs", [{}, {"obs_mode": "goal", "action_mode": "discrete", "reward_mode": "dense"}])
 def test_remote_env_equals_local_env_bitwise(server, kwargs):
@@ -149,8 +165,9 @@ def test_remote_env_equals_local_env_bitwise(server, kwargs):
     ro, iro = remote.reset(seed=11)
     steps = 0
     for k in range(40):
-        np.testing.assert_array_equal(*(np.concatenate([np.ravel(v) for v in (x.values() if isinstance(x, dict) else [x])])
-                                        for x in (lo, ro)))
+        np.testing.assert_array_equal(
+            *(np.concatenate([np.ravel(v) for v in (x.values() if isinstance(x, dict) else [x])]) for x in (lo, ro))
+        )
         assert list(ilo) == list(iro)  # same keys in the same order
         if "push" in ilo:
             assert list(ilo["push"]) == list(iro["push"])
@@ -220,16 +237,19 @@ def test_remote_env_errors_name_the_problem_and_keep_working(server):
 
 # -- load ---------------------------------------------------------------------------------------
 
+
 def test_32_concurrent_clients_200_steps_each(server):
     r = load(server.url, clients=32, steps=200, seed=5)
     assert r["errors"] == []
     assert r["steps"] == 32 * 200
-    print(f"\n32 clients × 200 steps: {r['steps_per_s']:.1f} steps/s, p50 {r['p50_ms']:.1f} ms, "
-          f"p99 {r['p99_ms']:.1f} ms")
+    print(
+        f"\n32 clients × 200 steps: {r['steps_per_s']:.1f} steps/s, p50 {r['p50_ms']:.1f} ms, p99 {r['p99_ms']:.1f} ms"
+    )
     assert Client(server.url).request("GET", "/v1/envs/")["all_envs"] == {}
 
 
 # -- faults ------------------------------------------------------------------------------------
+
 
 def test_malformed_truncated_oversize_and_unknown(server):
     for body, status, needle in [
@@ -260,12 +280,20 @@ def test_clients_that_disconnect_mid_request(server):
     c = Client(server.url)
     iid = c.request("POST", "/v1/envs/", {"env_id": "PMETPush-v0", "seed": 9})["instance_id"]
     # a body announced but never finished
-    _half_request(server.url, b"POST /v1/envs/ HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
-                              b"Content-Length: 1000\r\n\r\n{\"env_id\": ")
+    _half_request(
+        server.url,
+        b"POST /v1/envs/ HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+        b'Content-Length: 1000\r\n\r\n{"env_id": ',
+    )
     # a reset (an acquisition, ~0.1 s) whose client leaves before the answer
     body = b"{}"
-    _half_request(server.url, f"POST /v1/envs/{iid}/reset/ HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
-                              f"Content-Length: {len(body)}\r\n\r\n".encode() + body, 0.01)
+    _half_request(
+        server.url,
+        f"POST /v1/envs/{iid}/reset/ HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+        f"Content-Length: {len(body)}\r\n\r\n".encode()
+        + body,
+        0.01,
+    )
     # garbage instead of HTTP
     _half_request(server.url, b"\x00\x01 not http at all\r\n\r\n")
     # the server goes on serving, and the abandoned reset completed on its instance
@@ -303,7 +331,9 @@ def test_flood_of_creates_past_the_limit_and_memory_returns(server):
     for i in ids:
         c.request("POST", f"/v1/envs/{i}/close/")
     after = server.rss_bytes()
-    print(f"\nRSS: baseline {base / 2**20:.1f} MiB, 40 instances {peak / 2**20:.1f} MiB, closed {after / 2**20:.1f} MiB")
+    print(
+        f"\nRSS: baseline {base / 2**20:.1f} MiB, 40 instances {peak / 2**20:.1f} MiB, closed {after / 2**20:.1f} MiB"
+    )
     assert after <= base + 2 * 2**20, (base, peak, after)
 
 

@@ -5,14 +5,15 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
-
 import pmet
+import pytest
 from pmet.errors import InvalidArgumentError, PmetError, ScenarioError
 
 
 def test_shipped_scenarios_load_and_push():
-    assert {"peanut", "peanut-sticky-small", "peanut-sticky-large", "kidney", "disc", "ellipse"} <= set(pmet.scenarios())
+    assert {"peanut", "peanut-sticky-small", "peanut-sticky-large", "kidney", "disc", "ellipse"} <= set(
+        pmet.scenarios()
+    )
     for name in pmet.scenarios():
         sim = pmet.Sim(name, seed=1)
         p, n = sim.surface_point(0.3)
@@ -108,8 +109,10 @@ print(json.dumps(out))
 
 
 def test_seeded_runs_are_bit_identical_across_processes():
-    runs = [subprocess.run([sys.executable, "-c", _SCRIPT], capture_output=True, text=True, check=True).stdout
-            for _ in range(2)]
+    runs = [
+        subprocess.run([sys.executable, "-c", _SCRIPT], capture_output=True, text=True, check=True).stdout
+        for _ in range(2)
+    ]
     assert runs[0] == runs[1]
     here = {}
     exec(compile(_SCRIPT.replace("print(json.dumps(out))", "here['out'] = out"), "<s>", "exec"), {"here": here})
@@ -135,5 +138,5 @@ def test_contact_threshold_separates_approach_from_impact(name):
         a = np.hypot(*np.asarray(r.trace["accel"]).T)
         first = np.flatnonzero(np.hypot(*np.asarray(r.trace["contact_force"]).T) > 0)[0]
         before.append(a[:first].max() if first else 0.0)
-        peaks.append(a[first:first + 3].max())
+        peaks.append(a[first : first + 3].max())
     assert max(before) < threshold < min(peaks), (max(before), min(peaks))

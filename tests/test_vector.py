@@ -2,10 +2,9 @@
 
 import gymnasium as gym
 import numpy as np
+import pmet
 import pytest
 from gymnasium.vector import AutoresetMode
-
-import pmet
 from pmet.envs import PMETPushVectorEnv
 from pmet.errors import InvalidArgumentError
 
@@ -151,8 +150,10 @@ def _same_tree(a, b, path="infos"):
         if x.dtype == object:
             for u, v in zip(x, y):
                 if hasattr(u, "control_points"):  # TrialModel: three arrays
-                    assert all(np.array_equal(getattr(u, f), getattr(v, f))
-                               for f in ("control_points", "push_points", "push_normals")), f"{path}.{k}"
+                    assert all(
+                        np.array_equal(getattr(u, f), getattr(v, f))
+                        for f in ("control_points", "push_points", "push_normals")
+                    ), f"{path}.{k}"
                 else:
                     assert u == v, f"{path}.{k}: {u!r} vs {v!r}"
         else:
@@ -194,6 +195,9 @@ def test_batched_infos_equal_gymnasiums_add_info_env_by_env():
         want = {"extra": np.arange(5.0), "_extra": np.ones(5, dtype=bool)}
         for i, info in zip(idx, infos):
             want = venv._add_info(want, info, i)
-        got = venv._merge_infos({"extra": np.arange(5.0), "_extra": np.ones(5, dtype=bool)},
-                                [pmet.envs.PMETPushEnv._info(t) for t in raw], idx)
+        got = venv._merge_infos(
+            {"extra": np.arange(5.0), "_extra": np.ones(5, dtype=bool)},
+            [pmet.envs.PMETPushEnv._info(t) for t in raw],
+            idx,
+        )
         _same_tree(got, want)

@@ -11,8 +11,8 @@ is unknown and uneven — simulated in Rust on rapier2d.
 
 from pmet import agents, errors, perception
 from pmet._core import __version__
-from pmet.sim import ForceSummary, PushResult, Sim, load_scenario, scenarios
 from pmet.remote import RemoteEnv
+from pmet.sim import ForceSummary, PushResult, Sim, load_scenario, scenarios
 
 
 def evaluate(*args, **kwargs):
@@ -21,12 +21,17 @@ def evaluate(*args, **kwargs):
 
     return _evaluate(*args, **kwargs)
 
+
 def _register() -> None:
     import gymnasium
 
     if "PMETPush-v0" not in gymnasium.registry:
-        gymnasium.register(id="PMETPush-v0", entry_point="pmet.envs:make_env", max_episode_steps=50,
-                           vector_entry_point="pmet.envs:PMETPushVectorEnv")
+        gymnasium.register(
+            id="PMETPush-v0",
+            entry_point="pmet.envs:make_env",
+            max_episode_steps=50,
+            vector_entry_point="pmet.envs:PMETPushVectorEnv",
+        )
     if "PMETPushRemote-v0" not in gymnasium.registry:
         # the server applies the TimeLimit (kwarg max_episode_steps), so none is added here
         gymnasium.register(id="PMETPushRemote-v0", entry_point="pmet.remote:RemoteEnv")
@@ -34,4 +39,16 @@ def _register() -> None:
 
 _register()
 
-__all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario", "errors", "perception", "agents", "evaluate", "RemoteEnv", "__version__"]
+__all__ = [
+    "Sim",
+    "PushResult",
+    "ForceSummary",
+    "scenarios",
+    "load_scenario",
+    "errors",
+    "perception",
+    "agents",
+    "evaluate",
+    "RemoteEnv",
+    "__version__",
+]

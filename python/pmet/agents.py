@@ -19,8 +19,16 @@ import numpy as np
 from pmet import _core
 from pmet.sim import NOT_EXECUTED
 
-__all__ = ["Policy", "ManipulationMap", "ManipulationMapAgent", "RandomAgent", "CallablePolicy", "SB3Policy",
-           "MIN_PUSH", "MAX_PUSH"]
+__all__ = [
+    "Policy",
+    "ManipulationMap",
+    "ManipulationMapAgent",
+    "RandomAgent",
+    "CallablePolicy",
+    "SB3Policy",
+    "MIN_PUSH",
+    "MAX_PUSH",
+]
 
 MIN_PUSH = 0.0005
 MAX_PUSH = 0.030
@@ -46,8 +54,9 @@ class ManipulationMap:
     0.0005 m, ``min_max_length`` = 0.005 m, ``max_max_length`` = 0.030 m, ``full_length_weight`` =
     2.0: the weight at which the maximum candidate length reaches 30 mm)."""
 
-    def __init__(self, push_points: Sequence[Sequence[float]], normals: Sequence[Sequence[float]], seed: int = 0,
-                 **config: Any):
+    def __init__(
+        self, push_points: Sequence[Sequence[float]], normals: Sequence[Sequence[float]], seed: int = 0, **config: Any
+    ):
         pts = np.asarray(push_points, dtype=float).reshape(-1, 2).tolist()
         nrm = np.asarray(normals, dtype=float).reshape(-1, 2).tolist()
         self._m = _core.ManipulationMap(pts, nrm, int(seed), config)
@@ -62,8 +71,9 @@ class ManipulationMap:
         """The adjustments a_i of eq. 5 for a push of ``length`` at point ``k``."""
         return self._m.adjustments(int(k), float(length))
 
-    def best_push(self, pose: Sequence[float], goal: Sequence[float], control_points,
-                  exclude: Sequence[int] = ()) -> tuple:
+    def best_push(
+        self, pose: Sequence[float], goal: Sequence[float], control_points, exclude: Sequence[int] = ()
+    ) -> tuple:
         """The greedy push (index, length m, predicted metric m²) from ``pose`` towards ``goal``
         (poses of M): every push point not in ``exclude``, lengths every 0.5 mm up to its
         maximum."""
@@ -104,8 +114,6 @@ def _relative_change(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], after[2] - before[2]])
 
 
-
-
 class ManipulationMapAgent:
     """The paper's reference policy for ``PMETPush-v0``: plan the greedy push with the map,
     execute it, learn from the estimated pose change. Works in both action modes; the map lives
@@ -118,7 +126,9 @@ class ManipulationMapAgent:
         if action_mode not in ("continuous", "discrete"):
             from pmet.errors import InvalidArgumentError
 
-            raise InvalidArgumentError(f"invalid argument `action_mode` = {action_mode!r}: must be continuous or discrete")
+            raise InvalidArgumentError(
+                f"invalid argument `action_mode` = {action_mode!r}: must be continuous or discrete"
+            )
         self.action_mode, self.point_bins, self.seed, self.config = action_mode, point_bins, seed, config
         self.map: Optional[ManipulationMap] = None
         self._trials = 0
@@ -133,8 +143,9 @@ class ManipulationMapAgent:
         model = info["model"]
         self.model = model
         self.control_points = model.control_points
-        self.map = ManipulationMap(model.push_points, model.push_normals, seed=self.seed * 1_000_003 + self._trials,
-                                   **self.config)
+        self.map = ManipulationMap(
+            model.push_points, model.push_normals, seed=self.seed * 1_000_003 + self._trials, **self.config
+        )
         self._trials += 1
         self._infeasible: set = set()
 

@@ -33,10 +33,14 @@ from pmet.errors import PmetError
 def _demo(args: argparse.Namespace) -> int:
     sim = pmet.Sim(args.scenario, seed=args.seed)
     rng = np.random.default_rng(args.seed)
-    print(f"pmet {pmet.__version__}: {args.pushes} pushes on '{args.scenario}' (seed {args.seed}), "
-          f"{sim.mass * 1e3:.0f} g, {len(sim.support_cells()['x'])} support cells")
-    print(f"{'#':>3} {'u':>5} {'len mm':>7} {'status':>10} {'travel mm':>9} {'dx mm':>7} {'dy mm':>7} "
-          f"{'dth deg':>8} {'F mean N':>8} {'robot s':>7} {'wall ms':>7}")
+    print(
+        f"pmet {pmet.__version__}: {args.pushes} pushes on '{args.scenario}' (seed {args.seed}), "
+        f"{sim.mass * 1e3:.0f} g, {len(sim.support_cells()['x'])} support cells"
+    )
+    print(
+        f"{'#':>3} {'u':>5} {'len mm':>7} {'status':>10} {'travel mm':>9} {'dx mm':>7} {'dy mm':>7} "
+        f"{'dth deg':>8} {'F mean N':>8} {'robot s':>7} {'wall ms':>7}"
+    )
     rows = []
     for k in range(args.pushes):
         u = float(rng.uniform(0, 1))
@@ -45,17 +49,28 @@ def _demo(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         r = sim.push(p, n, length)
         wall = (time.perf_counter() - t0) * 1e3
-        print(f"{k:>3} {u:5.2f} {length * 1e3:7.1f} {r.status:>10} {r.object_travel * 1e3:9.3f} "
-              f"{r.delta_table[0] * 1e3:7.3f} {r.delta_table[1] * 1e3:7.3f} {np.degrees(r.delta_table[2]):8.3f} "
-              f"{r.force_est.mean:8.3f} {r.robot_time:7.3f} {wall:7.2f}")
-        rows.append({"u": u, "length": length, "status": r.status, "delta_table": r.delta_table.tolist(),
-                     "robot_time": r.robot_time})
+        print(
+            f"{k:>3} {u:5.2f} {length * 1e3:7.1f} {r.status:>10} {r.object_travel * 1e3:9.3f} "
+            f"{r.delta_table[0] * 1e3:7.3f} {r.delta_table[1] * 1e3:7.3f} {np.degrees(r.delta_table[2]):8.3f} "
+            f"{r.force_est.mean:8.3f} {r.robot_time:7.3f} {wall:7.2f}"
+        )
+        rows.append(
+            {
+                "u": u,
+                "length": length,
+                "status": r.status,
+                "delta_table": r.delta_table.tolist(),
+                "robot_time": r.robot_time,
+            }
+        )
         if not r.object_in_workspace:
             print("object left the workspace; stopping")
             break
     x, y, th = sim.object_pose
-    print(f"final pose: x={x * 1e3:.2f} mm  y={y * 1e3:.2f} mm  theta={np.degrees(th):.2f} deg; "
-          f"robot time {sim.robot_time:.2f} s")
+    print(
+        f"final pose: x={x * 1e3:.2f} mm  y={y * 1e3:.2f} mm  theta={np.degrees(th):.2f} deg; "
+        f"robot time {sim.robot_time:.2f} s"
+    )
     if args.output:
         with open(args.output, "w") as f:
             json.dump({"scenario": args.scenario, "seed": args.seed, "pushes": rows}, f, indent=2)
@@ -98,8 +113,9 @@ def _scenario(text: str) -> str:
         except PmetError as e:
             raise argparse.ArgumentTypeError(str(e)) from None
         return text
-    raise argparse.ArgumentTypeError(f"unknown scenario {text!r}: a shipped name ({', '.join(pmet.scenarios())}) "
-                                     "or a scenario JSON file")
+    raise argparse.ArgumentTypeError(
+        f"unknown scenario {text!r}: a shipped name ({', '.join(pmet.scenarios())}) or a scenario JSON file"
+    )
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -111,11 +127,24 @@ def _bench(args: argparse.Namespace) -> int:
 def _eval(args: argparse.Namespace) -> int:
     from pmet.evaluate import evaluate, print_table, results_name
 
-    out = args.output or os.path.join("results", results_name(args.agent, args.scenario, args.trials, args.iterations,
-                                                              args.seed, args.max_pushes, args.action_mode))
+    out = args.output or os.path.join(
+        "results",
+        results_name(
+            args.agent, args.scenario, args.trials, args.iterations, args.seed, args.max_pushes, args.action_mode
+        ),
+    )
     os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
-    r = evaluate(args.agent, args.scenario, args.trials, args.iterations, args.seed, args.max_pushes,
-                 args.action_mode, output=out, progress=not args.quiet)
+    r = evaluate(
+        args.agent,
+        args.scenario,
+        args.trials,
+        args.iterations,
+        args.seed,
+        args.max_pushes,
+        args.action_mode,
+        output=out,
+        progress=not args.quiet,
+    )
     print_table(r)
     print(f"wrote {out} (wall time {r['wall_time']:.1f} s, not in the file)")
     if args.plot:
@@ -126,15 +155,21 @@ def _eval(args: argparse.Namespace) -> int:
     if args.map_plot and r.get("final_map") is not None:
         from pmet.plots import manipulation_map
 
-        manipulation_map(r["final_map"], r["final_control_points"], args.map_plot,
-                         title=f"final map, {args.scenario}, trial {args.trials}")
+        manipulation_map(
+            r["final_map"],
+            r["final_control_points"],
+            args.map_plot,
+            title=f"final map, {args.scenario}, trial {args.trials}",
+        )
         print(f"wrote {args.map_plot}")
         m = r["final_map"]
         x = m.push_points[:, 0]
         rot = np.degrees(np.abs(m.q[:, 2]) * 1e-3)  # degrees per millimetre pushed
         parts = [("x < -20 mm", x < -0.02), ("|x| < 20 mm", np.abs(x) < 0.02), ("x > 20 mm", x > 0.02)]
-        print("final map, mean |rotation| per mm pushed (model frame): "
-              + ", ".join(f"{name}: {rot[sel].mean():.3f} deg/mm" for name, sel in parts if sel.any()))
+        print(
+            "final map, mean |rotation| per mm pushed (model frame): "
+            + ", ".join(f"{name}: {rot[sel].mean():.3f} deg/mm" for name, sel in parts if sel.any())
+        )
     return 0
 
 
@@ -143,16 +178,28 @@ def _compare(args: argparse.Namespace) -> int:
 
     docs = []
     for agent in (args.a, args.b):
-        r = evaluate(agent, args.scenario, args.trials, args.iterations, args.seed, args.max_pushes, args.action_mode,
-                     progress=not args.quiet)
+        r = evaluate(
+            agent,
+            args.scenario,
+            args.trials,
+            args.iterations,
+            args.seed,
+            args.max_pushes,
+            args.action_mode,
+            progress=not args.quiet,
+        )
         print_table(r)
         docs.append(r)
     d = paired_difference(docs[0], docs[1], args.seed)
     lo, hi = d["ci95"]
-    print(f"paired difference of mean pushes per iteration ({args.a} − {args.b}) over {args.trials} trials: "
-          f"{d['mean_difference']:.2f} (95% CI {lo:.2f} to {hi:.2f})")
-    print(f"paired difference of the share of iterations reaching each tolerance ({args.a} − {args.b}), 95% CI "
-          "over trials:")
+    print(
+        f"paired difference of mean pushes per iteration ({args.a} − {args.b}) over {args.trials} trials: "
+        f"{d['mean_difference']:.2f} (95% CI {lo:.2f} to {hi:.2f})"
+    )
+    print(
+        f"paired difference of the share of iterations reaching each tolerance ({args.a} − {args.b}), 95% CI "
+        "over trials:"
+    )
     for rung in ladder_difference(docs[0], docs[1], args.seed):
         lo, hi = rung["ci95"]
         print(f"  {rung['tolerance_mm']:>3} mm: {rung['mean_difference']:+.0%} ({lo:+.0%} to {hi:+.0%})")
@@ -160,9 +207,17 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    cfg = {"host": args.host, "port": args.port, "token": args.token or None, "max_envs": args.max_envs,
-           "idle_timeout_s": args.idle_timeout, "request_timeout_s": args.request_timeout,
-           "body_limit_bytes": args.body_limit, "workers": args.workers, "log_requests": args.log}
+    cfg = {
+        "host": args.host,
+        "port": args.port,
+        "token": args.token or None,
+        "max_envs": args.max_envs,
+        "idle_timeout_s": args.idle_timeout,
+        "request_timeout_s": args.request_timeout,
+        "body_limit_bytes": args.body_limit,
+        "workers": args.workers,
+        "log_requests": args.log,
+    }
     try:
         pmet._core.serve(json.dumps(cfg))
     except KeyboardInterrupt:
@@ -195,9 +250,18 @@ def _rl(args: argparse.Namespace) -> int:
     if args.cmd == "train":
         out = args.out or f"results/{args.algo.replace('-', '_')}-{args.scenario}-seed{args.seed}"
         pushes = args.pushes or (50_000 if args.algo == "ppo" else 25_000)
-        rl.train(args.algo, args.scenario, pushes, args.seed, out, args.threads, args.num_envs, args.privileged,
-                 None if args.success_tolerance is None else args.success_tolerance * 1e-3,
-                 checkpoints=[c for c in args.checkpoints if c < pushes])
+        rl.train(
+            args.algo,
+            args.scenario,
+            pushes,
+            args.seed,
+            out,
+            args.threads,
+            args.num_envs,
+            args.privileged,
+            None if args.success_tolerance is None else args.success_tolerance * 1e-3,
+            checkpoints=[c for c in args.checkpoints if c < pushes],
+        )
         print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario {args.scenario}")
         return 0
     if args.cmd == "bench-train":
@@ -205,51 +269,101 @@ def _rl(args: argparse.Namespace) -> int:
 
         bench_train(args.scenario, args.num_envs, args.pushes, args.chunk, args.seed, args.threads)
         return 0
-    runs = rl.default_runs(args.ppo_budgets, args.her_algo, args.her_budgets,
-                           None if args.her_tolerance is None else args.her_tolerance * 1e-3, args.privileged_budgets)
-    rl.benchmark_learners(args.scenario, runs, args.seed, args.eval_seed, args.trials, args.iterations, args.out,
-                          args.docs or None, args.threads, args.num_envs, progress=not args.quiet,
-                          reuse_models=args.reuse_models)
+    runs = rl.default_runs(
+        args.ppo_budgets,
+        args.her_algo,
+        args.her_budgets,
+        None if args.her_tolerance is None else args.her_tolerance * 1e-3,
+        args.privileged_budgets,
+    )
+    rl.benchmark_learners(
+        args.scenario,
+        runs,
+        args.seed,
+        args.eval_seed,
+        args.trials,
+        args.iterations,
+        args.out,
+        args.docs or None,
+        args.threads,
+        args.num_envs,
+        progress=not args.quiet,
+        reuse_models=args.reuse_models,
+    )
     return 0
 
 
 def _add_rl_parsers(sub, fmt) -> None:
-    t = sub.add_parser("train", help="train PPO, SAC+HER or TQC+HER (needs pip install \"pmet[rl]\")",
-                       formatter_class=fmt)
+    t = sub.add_parser(
+        "train", help='train PPO, SAC+HER or TQC+HER (needs pip install "pmet[rl]")', formatter_class=fmt
+    )
     t.add_argument("algo", choices=["ppo", "sac-her", "tqc-her"], help="the learner")
     t.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
-    t.add_argument("--pushes", type=_positive, default=None,
-                   help="budget in env steps (default 50000 for ppo, 25000 for the HER learners)")
+    t.add_argument(
+        "--pushes",
+        type=_positive,
+        default=None,
+        help="budget in env steps (default 50000 for ppo, 25000 for the HER learners)",
+    )
     t.add_argument("--seed", type=_count, default=0, help="training seed (torch, numpy, the first trial)")
     t.add_argument("--out", default=None, help="output directory (default results/ALGO-SCENARIO-seedN)")
     t.add_argument("--threads", type=_positive, default=1, help="torch threads")
-    t.add_argument("--num-envs", type=_positive, default=1,
-                   help="envs stepped in parallel in Rust (1: one Gymnasium env in SB3's DummyVecEnv)")
+    t.add_argument(
+        "--num-envs",
+        type=_positive,
+        default=1,
+        help="envs stepped in parallel in Rust (1: one Gymnasium env in SB3's DummyVecEnv)",
+    )
     t.add_argument("--privileged", action="store_true", help="add the true pose to the observation")
-    t.add_argument("--success-tolerance", type=_millimetres, default=None,
-                   help="training success tolerance, mm (default: the scenario's 1 mm)")
-    t.add_argument("--checkpoints", type=_budgets, default=(),
-                   help="also save the model at these budgets, comma-separated (model-N.zip)")
-    bt = sub.add_parser("bench-train", help="PPO training pushes/s: one env against the native vector env",
-                        formatter_class=fmt)
+    t.add_argument(
+        "--success-tolerance",
+        type=_millimetres,
+        default=None,
+        help="training success tolerance, mm (default: the scenario's 1 mm)",
+    )
+    t.add_argument(
+        "--checkpoints",
+        type=_budgets,
+        default=(),
+        help="also save the model at these budgets, comma-separated (model-N.zip)",
+    )
+    bt = sub.add_parser(
+        "bench-train", help="PPO training pushes/s: one env against the native vector env", formatter_class=fmt
+    )
     bt.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
     bt.add_argument("--num-envs", type=_positive, default=8, help="envs of the vector side")
     bt.add_argument("--pushes", type=_positive, default=16_384, help="training pushes per side")
     bt.add_argument("--chunk", type=_positive, default=4096, help="pushes per alternating chunk")
     bt.add_argument("--seed", type=_count, default=0, help="training seed")
     bt.add_argument("--threads", type=_positive, default=1, help="torch threads")
-    b = sub.add_parser("benchmark-learners", formatter_class=fmt,
-                       help="train the learners at their budgets, evaluate them, random and the baseline on the ladder")
+    b = sub.add_parser(
+        "benchmark-learners",
+        formatter_class=fmt,
+        help="train the learners at their budgets, evaluate them, random and the baseline on the ladder",
+    )
     b.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
-    b.add_argument("--ppo-budgets", type=_budgets, default=(50_000, 200_000, 1_000_000),
-                   help="PPO budgets, comma-separated: one run of the largest, checkpoints at the others ('' none)")
+    b.add_argument(
+        "--ppo-budgets",
+        type=_budgets,
+        default=(50_000, 200_000, 1_000_000),
+        help="PPO budgets, comma-separated: one run of the largest, checkpoints at the others ('' none)",
+    )
     b.add_argument("--her-algo", choices=["tqc-her", "sac-her"], default="tqc-her", help="the HER learner")
-    b.add_argument("--her-budgets", type=_budgets, default=(50_000, 100_000),
-                   help="HER learner budgets, comma-separated ('' none)")
-    b.add_argument("--her-tolerance", type=_millimetres, default=5.0,
-                   help="the HER learner's training success tolerance (and goal reward), mm")
-    b.add_argument("--privileged-budgets", type=_budgets, default=(200_000, 1_000_000),
-                   help="budgets of PPO with the privileged observation (true pose), comma-separated ('' none)")
+    b.add_argument(
+        "--her-budgets", type=_budgets, default=(50_000, 100_000), help="HER learner budgets, comma-separated ('' none)"
+    )
+    b.add_argument(
+        "--her-tolerance",
+        type=_millimetres,
+        default=5.0,
+        help="the HER learner's training success tolerance (and goal reward), mm",
+    )
+    b.add_argument(
+        "--privileged-budgets",
+        type=_budgets,
+        default=(200_000, 1_000_000),
+        help="budgets of PPO with the privileged observation (true pose), comma-separated ('' none)",
+    )
     b.add_argument("--num-envs", type=_positive, default=8, help="training envs stepped in parallel in Rust")
     b.add_argument("--seed", type=_count, default=0, help="training seed")
     b.add_argument("--eval-seed", type=_seed, default=0, help="evaluation seed (trial t: seed*10007 + t)")
@@ -259,69 +373,101 @@ def _add_rl_parsers(sub, fmt) -> None:
     b.add_argument("--docs", default="docs", help="where the summary JSON and plots go ('' for none)")
     b.add_argument("--threads", type=_positive, default=1, help="torch threads")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
-    b.add_argument("--reuse-models", action="store_true",
-                   help="evaluate the models already trained in --out (same settings and seed) instead of retraining")
+    b.add_argument(
+        "--reuse-models",
+        action="store_true",
+        help="evaluate the models already trained in --out (same settings and seed) instead of retraining",
+    )
 
 
 def main(argv=None) -> int:
     fmt = argparse.ArgumentDefaultsHelpFormatter
     ap = argparse.ArgumentParser(prog="pmet", description="PMET pushing-table simulator", formatter_class=fmt)
     sub = ap.add_subparsers(dest="cmd", required=True)
-    agent_help = ("manipulation_map, random, sb3:PATH (a pmet train directory), module:factory (from the current "
-                  "directory) or path/to/file.py:factory; a factory is called as factory(env, seed) per trial and "
-                  "returns a Policy")
+    agent_help = (
+        "manipulation_map, random, sb3:PATH (a pmet train directory), module:factory (from the current "
+        "directory) or path/to/file.py:factory; a factory is called as factory(env, seed) per trial and "
+        "returns a Policy"
+    )
     for name, help_ in [("eval", "evaluate an agent in the paper's protocol"), ("compare", "compare two agents")]:
         e = sub.add_parser(name, help=help_, description=help_, formatter_class=fmt)
         if name == "eval":
             e.add_argument("--agent", default="manipulation_map", help=f"the agent: {agent_help}")
-            e.add_argument("--output", default=None,
-                           help="results JSON (default: results/eval-AGENT-SCENARIO-TRIALSxITERATIONS-seedSEED.json)")
+            e.add_argument(
+                "--output",
+                default=None,
+                help="results JSON (default: results/eval-AGENT-SCENARIO-TRIALSxITERATIONS-seedSEED.json)",
+            )
             e.add_argument("--plot", default=None, help="also write the learning curve and ladder to this PNG")
-            e.add_argument("--map-plot", default=None,
-                           help="also write the final manipulation map as T glyphs to this PNG (map agents)")
+            e.add_argument(
+                "--map-plot",
+                default=None,
+                help="also write the final manipulation map as T glyphs to this PNG (map agents)",
+            )
         else:
             e.add_argument("a", help=f"the first agent: {agent_help}")
             e.add_argument("b", help="the second agent, the same forms (the difference is a − b)")
-        e.add_argument("--scenario", default="peanut", type=_scenario,
-                       help="a shipped scenario (pmet scenarios) or a scenario JSON file")
+        e.add_argument(
+            "--scenario",
+            default="peanut",
+            type=_scenario,
+            help="a shipped scenario (pmet scenarios) or a scenario JSON file",
+        )
         e.add_argument("--trials", type=_positive, default=10, help="trials: fresh tables, start poses and models")
         e.add_argument("--iterations", type=_positive, default=10, help="iterations (goals) per trial")
         e.add_argument("--seed", type=_seed, default=0, help="evaluation seed; trial t uses seed*10007 + t")
         e.add_argument("--max-pushes", type=_positive, default=50, help="pushes before an iteration is truncated")
-        e.add_argument("--action-mode", default="continuous", choices=["continuous", "discrete"],
-                       help="the env's action mode")
+        e.add_argument(
+            "--action-mode", default="continuous", choices=["continuous", "discrete"], help="the env's action mode"
+        )
         e.add_argument("--quiet", action="store_true", help="no progress bar")
     d = sub.add_parser("demo", help="a demonstration series of pushes", formatter_class=fmt)
     d.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
     d.add_argument("--seed", type=_seed, default=0, help="table seed")
     d.add_argument("--pushes", type=_positive, default=10, help="number of pushes")
     d.add_argument("--output", default=None, help="write the pushes as JSON to this file")
-    b = sub.add_parser("bench", help="physics cost, small-push overshoot, the tick check, env and vector-env throughput",
-                       formatter_class=fmt)
+    b = sub.add_parser(
+        "bench",
+        help="physics cost, small-push overshoot, the tick check, env and vector-env throughput",
+        formatter_class=fmt,
+    )
     b.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
     b.add_argument("--repeats", type=_positive, default=20, help="20 mm pushes timed")
     b.add_argument("--steps", type=_positive, default=500, help="env steps of the single-env throughput run")
-    b.add_argument("--memory-steps", type=int, default=0,
-                   help="also step a 32-env vector env this many steps, printing its RSS (e.g. 100000)")
-    b.add_argument("--ratio-seeds", type=_count, default=3,
-                   help="repeat the gym-pusht comparison with this many more action seeds (0: none)")
+    b.add_argument(
+        "--memory-steps",
+        type=int,
+        default=0,
+        help="also step a 32-env vector env this many steps, printing its RSS (e.g. 100000)",
+    )
+    b.add_argument(
+        "--ratio-seeds",
+        type=_count,
+        default=3,
+        help="repeat the gym-pusht comparison with this many more action seeds (0: none)",
+    )
     pe = sub.add_parser("perception", help="shape and localization accuracy and cost", formatter_class=fmt)
     pe.add_argument("--seeds", type=_positive, default=20, help="acquisitions per scenario")
     pe.add_argument("--poses", type=_positive, default=200, help="localizations per scenario")
-    sv = sub.add_parser("serve", help="run the HTTP/JSON environment server (gym-http-api v1 compatible)",
-                        formatter_class=fmt)
+    sv = sub.add_parser(
+        "serve", help="run the HTTP/JSON environment server (gym-http-api v1 compatible)", formatter_class=fmt
+    )
     sv.add_argument("--host", default="127.0.0.1", help="bind address (default loopback; others need --token)")
     sv.add_argument("--port", type=int, default=5000, help="TCP port (0: a free one; the address is printed)")
-    sv.add_argument("--token", default=os.environ.get("PMET_TOKEN"),
-                    help="bearer token required of every request (default: $PMET_TOKEN)")
+    sv.add_argument(
+        "--token",
+        default=os.environ.get("PMET_TOKEN"),
+        help="bearer token required of every request (default: $PMET_TOKEN)",
+    )
     sv.add_argument("--max-envs", type=int, default=64, help="live instance limit")
     sv.add_argument("--idle-timeout", type=float, default=600.0, help="close instances idle this long, s")
     sv.add_argument("--request-timeout", type=float, default=60.0, help="per-request time limit, s")
     sv.add_argument("--body-limit", type=int, default=1 << 20, help="request body limit, bytes")
     sv.add_argument("--workers", type=int, default=0, help="env computations at once (0: the number of cores)")
     sv.add_argument("--log", action="store_true", help="log every request to stderr")
-    bs = sub.add_parser("bench-server", help="load benchmark of the server against in-process stepping",
-                        formatter_class=fmt)
+    bs = sub.add_parser(
+        "bench-server", help="load benchmark of the server against in-process stepping", formatter_class=fmt
+    )
     bs.add_argument("--clients", type=_positive, default=32, help="concurrent client threads")
     bs.add_argument("--steps", type=_positive, default=200, help="steps per client")
     bs.add_argument("--seed", type=_seed, default=0, help="first env seed")

@@ -20,8 +20,15 @@ can subclass both ``PmetError`` and ``ValueError``; the core (``pmet._core``) ra
 classes and re-exports them.
 """
 
-__all__ = ["PmetError", "ScenarioError", "InvalidArgumentError", "SimulationError", "PerceptionError",
-           "InternalError", "ServerError"]
+__all__ = [
+    "PmetError",
+    "ScenarioError",
+    "InvalidArgumentError",
+    "SimulationError",
+    "PerceptionError",
+    "InternalError",
+    "ServerError",
+]
 
 
 class PmetError(Exception):

@@ -36,9 +36,21 @@ import pmet  # noqa: F401  (registers the env)
 from pmet.agents import ManipulationMapAgent, Policy, RandomAgent
 from pmet.errors import InvalidArgumentError
 
-__all__ = ["evaluate", "make_agent", "resolve_agent", "AgentSpecError", "bootstrap_ci", "summarize",
-           "paired_difference", "ladder_difference", "print_table", "print_ladder", "results_name", "LADDER_MM",
-           "SCHEMA_VERSION"]
+__all__ = [
+    "evaluate",
+    "make_agent",
+    "resolve_agent",
+    "AgentSpecError",
+    "bootstrap_ci",
+    "summarize",
+    "paired_difference",
+    "ladder_difference",
+    "print_table",
+    "print_ladder",
+    "results_name",
+    "LADDER_MM",
+    "SCHEMA_VERSION",
+]
 
 SCHEMA_VERSION = 2
 """Version of the results document's layout."""
@@ -55,8 +67,10 @@ def _load_factory(spec: str) -> Callable:
     ``python -m`` does) or ``path/to/file.py:attr``."""
     where, _, name = spec.rpartition(":")
     if not where or not name:
-        raise AgentSpecError(f"invalid argument `agent` = {spec!r}: use manipulation_map, random, sb3:PATH, "
-                             "module:factory or path/to/file.py:factory")
+        raise AgentSpecError(
+            f"invalid argument `agent` = {spec!r}: use manipulation_map, random, sb3:PATH, "
+            "module:factory or path/to/file.py:factory"
+        )
     if where.endswith(".py") or os.sep in where or "/" in where:
         path = os.path.abspath(where)
         if not os.path.isfile(path):
@@ -86,16 +100,20 @@ def _load_factory(spec: str) -> Callable:
             module = importlib.import_module(where)
         except ModuleNotFoundError as e:
             if e.name and (where == e.name or where.startswith(e.name + ".")):
-                raise AgentSpecError(f"invalid argument `agent` = {spec!r}: no module named {e.name!r} in the current "
-                                     f"directory ({cwd}) or on the Python path") from e
+                raise AgentSpecError(
+                    f"invalid argument `agent` = {spec!r}: no module named {e.name!r} in the current "
+                    f"directory ({cwd}) or on the Python path"
+                ) from e
             raise AgentSpecError(f"invalid argument `agent` = {spec!r}: importing {where!r} failed: {e}") from e
         except ImportError as e:
             raise AgentSpecError(f"invalid argument `agent` = {spec!r}: importing {where!r} failed: {e}") from e
     factory = getattr(module, name, None)
     if factory is None:
         public = sorted(k for k, v in vars(module).items() if callable(v) and not k.startswith("_"))
-        raise AgentSpecError(f"invalid argument `agent` = {spec!r}: {where} has no attribute {name!r}"
-                             + (f" (its callables: {', '.join(public)})" if public else ""))
+        raise AgentSpecError(
+            f"invalid argument `agent` = {spec!r}: {where} has no attribute {name!r}"
+            + (f" (its callables: {', '.join(public)})" if public else "")
+        )
     if not callable(factory):
         raise AgentSpecError(f"invalid argument `agent` = {spec!r}: {where}.{name} is not callable")
     return factory
@@ -115,8 +133,10 @@ def resolve_agent(spec: Union[str, Callable, Policy]) -> Union[str, Callable, Po
         check_model_path(spec[4:])
         return spec
     if ":" not in spec:
-        raise AgentSpecError(f"invalid argument `agent` = {spec!r}: use manipulation_map, random, sb3:PATH, "
-                             "module:factory or path/to/file.py:factory")
+        raise AgentSpecError(
+            f"invalid argument `agent` = {spec!r}: use manipulation_map, random, sb3:PATH, "
+            "module:factory or path/to/file.py:factory"
+        )
     return _load_factory(spec)
 
 
@@ -141,8 +161,10 @@ def make_agent(spec: Union[str, Callable, Policy], env, seed: int):
     pol = spec(env, seed)
     missing = [m for m in ("reset_trial", "act", "observe") if not callable(getattr(pol, m, None))]
     if missing:
-        raise AgentSpecError(f"the agent factory {getattr(spec, '__name__', spec)!r} returned {type(pol).__name__}, "
-                             f"which lacks {', '.join(missing)} of the Policy protocol (reset_trial, act, observe)")
+        raise AgentSpecError(
+            f"the agent factory {getattr(spec, '__name__', spec)!r} returned {type(pol).__name__}, "
+            f"which lacks {', '.join(missing)} of the Policy protocol (reset_trial, act, observe)"
+        )
     return pol
 
 
@@ -150,15 +172,26 @@ def _agent_label(agent: Union[str, Callable, Policy]) -> str:
     return agent if isinstance(agent, str) else getattr(agent, "__name__", type(agent).__name__)
 
 
-def results_name(agent: str, scenario: str, trials: int, iterations: int, seed: int, max_pushes: int = 50,
-                 action_mode: str = "continuous") -> str:
+def results_name(
+    agent: str,
+    scenario: str,
+    trials: int,
+    iterations: int,
+    seed: int,
+    max_pushes: int = 50,
+    action_mode: str = "continuous",
+) -> str:
     """The default results file name: agent, scenario, protocol and seed (the action mode and
     push limit only where they differ from the defaults), so that runs of different protocols
     never overwrite each other."""
     safe = lambda t: "".join(c if c.isalnum() or c in "-_." else "_" for c in str(t)).strip("_.")  # noqa: E731
-    extra = ("" if action_mode == "continuous" else f"-{action_mode}") + ("" if max_pushes == 50 else f"-max{max_pushes}")
-    return f"eval-{safe(agent)}-{safe(os.path.splitext(os.path.basename(str(scenario)))[0])}-{trials}x{iterations}" \
-           f"{extra}-seed{seed}.json"
+    extra = ("" if action_mode == "continuous" else f"-{action_mode}") + (
+        "" if max_pushes == 50 else f"-max{max_pushes}"
+    )
+    return (
+        f"eval-{safe(agent)}-{safe(os.path.splitext(os.path.basename(str(scenario)))[0])}-{trials}x{iterations}"
+        f"{extra}-seed{seed}.json"
+    )
 
 
 def ladder_record(errors_m: Sequence[float]) -> Dict[str, Any]:
@@ -179,18 +212,35 @@ def _ladder_summary(runs: List[Dict[str, Any]], max_pushes: int, seed: int) -> D
         key = str(tol)
         per_trial = np.array([np.mean([i["reached_mm"][key] is not None for i in r["iterations"]]) for r in runs])
         hits = [i["reached_mm"][key] for i in its if i["reached_mm"][key] is not None]
-        within = [float(np.mean([h is not None and h <= n for h in (i["reached_mm"][key] for i in its)]))
-                  for n in range(max_pushes + 1)]
-        rungs.append({"tolerance_mm": tol, "success_rate": float(per_trial.mean()),
-                      "ci95": bootstrap_ci(per_trial, seed + 7919 * (k + 1)),
-                      "mean_pushes_to_reach": float(np.mean(hits)) if hits else None,
-                      "within_after_pushes": [round(w, 6) for w in within]})
+        within = [
+            float(np.mean([h is not None and h <= n for h in (i["reached_mm"][key] for i in its)]))
+            for n in range(max_pushes + 1)
+        ]
+        rungs.append(
+            {
+                "tolerance_mm": tol,
+                "success_rate": float(per_trial.mean()),
+                "ci95": bootstrap_ci(per_trial, seed + 7919 * (k + 1)),
+                "mean_pushes_to_reach": float(np.mean(hits)) if hits else None,
+                "within_after_pushes": [round(w, 6) for w in within],
+            }
+        )
     e_min = np.array([i["min_error_mm"] for i in its])
     e_fin = np.array([i["final_error_mm"] for i in its])
-    q = lambda a: {"median": round(float(np.median(a)), 3), "q25": round(float(np.percentile(a, 25)), 3),  # noqa: E731
-                   "q75": round(float(np.percentile(a, 75)), 3)}
-    return {"rungs": rungs, "min_error_mm": q(e_min), "final_error_mm": q(e_fin),
-            "outcomes": {o: sum(i["outcome"] == o for i in its) for o in ("success", "failure", "truncation")}}
+
+    def q(a):
+        return {
+            "median": round(float(np.median(a)), 3),
+            "q25": round(float(np.percentile(a, 25)), 3),
+            "q75": round(float(np.percentile(a, 75)), 3),
+        }
+
+    return {
+        "rungs": rungs,
+        "min_error_mm": q(e_min),
+        "final_error_mm": q(e_fin),
+        "outcomes": {o: sum(i["outcome"] == o for i in its) for o in ("success", "failure", "truncation")},
+    }
 
 
 def bootstrap_ci(values: np.ndarray, seed: int, n: int = 2000, level: float = 0.95) -> List[float]:
@@ -209,22 +259,44 @@ def summarize(runs: List[Dict[str, Any]], iterations: int, seed: int, max_pushes
     success = np.array([[it["success"] for it in r["iterations"]] for r in runs], dtype=float)
     per_iter = []
     for i in range(iterations):
-        per_iter.append({"iteration": i + 1, "mean_pushes": float(pushes[:, i].mean()),
-                         "ci95": bootstrap_ci(pushes[:, i], seed + i), "success_rate": float(success[:, i].mean())})
-    out = {"mean_pushes": float(pushes.mean()), "mean_pushes_ci95": bootstrap_ci(pushes.ravel(), seed),
-           "success_rate": float(success.mean()), "per_iteration": per_iter}
+        per_iter.append(
+            {
+                "iteration": i + 1,
+                "mean_pushes": float(pushes[:, i].mean()),
+                "ci95": bootstrap_ci(pushes[:, i], seed + i),
+                "success_rate": float(success[:, i].mean()),
+            }
+        )
+    out = {
+        "mean_pushes": float(pushes.mean()),
+        "mean_pushes_ci95": bootstrap_ci(pushes.ravel(), seed),
+        "success_rate": float(success.mean()),
+        "per_iteration": per_iter,
+    }
     if all("reached_mm" in i for r in runs for i in r["iterations"]):
         out["ladder"] = _ladder_summary(runs, max_pushes, seed)
     return out
 
 
-def evaluate(agent: Union[str, Callable, Policy] = "manipulation_map", scenario: str = "peanut", trials: int = 10,
-             iterations: int = 10, seed: int = 0, max_pushes: int = 50, action_mode: str = "continuous",
-             output: Optional[str] = None, progress: bool = True) -> Dict[str, Any]:
+def evaluate(
+    agent: Union[str, Callable, Policy] = "manipulation_map",
+    scenario: str = "peanut",
+    trials: int = 10,
+    iterations: int = 10,
+    seed: int = 0,
+    max_pushes: int = 50,
+    action_mode: str = "continuous",
+    output: Optional[str] = None,
+    progress: bool = True,
+) -> Dict[str, Any]:
     """Run ``trials`` × ``iterations`` of the paper's protocol and return the results document
     (and write it as JSON to ``output``)."""
-    for name, value, low in (("trials", trials, 1), ("iterations", iterations, 1), ("seed", seed, 0),
-                             ("max_pushes", max_pushes, 1)):
+    for name, value, low in (
+        ("trials", trials, 1),
+        ("iterations", iterations, 1),
+        ("seed", seed, 0),
+        ("max_pushes", max_pushes, 1),
+    ):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise InvalidArgumentError(f"invalid argument `{name}` = {value!r}: must be an int >= {low}")
     agent_spec = resolve_agent(agent)
@@ -235,8 +307,7 @@ def evaluate(agent: Union[str, Callable, Policy] = "manipulation_map", scenario:
         try:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=trials * iterations, desc=f"{_agent_label(agent)} on {scenario}",
-                       unit="iter", leave=False)
+            bar = tqdm(total=trials * iterations, desc=f"{_agent_label(agent)} on {scenario}", unit="iter", leave=False)
         except ImportError:  # pragma: no cover
             bar = None
     for t in range(trials):
@@ -261,10 +332,18 @@ def evaluate(agent: Union[str, Callable, Policy] = "manipulation_map", scenario:
                 errors.append(float(info["true_max_error"]))
                 n += 1
             outcome = "success" if info["is_success"] else "failure" if info.get("failure") else "truncation"
-            its.append({"iteration": i + 1, "pushes": n, "success": bool(info["is_success"]),
-                        "final_error_mm": round(float(info["true_max_error"]) * 1e3, 6),
-                        "robot_time_s": round(float(info["robot_time"] - t_start), 6),
-                        "failure": info.get("failure"), "outcome": outcome, **ladder_record(errors)})
+            its.append(
+                {
+                    "iteration": i + 1,
+                    "pushes": n,
+                    "success": bool(info["is_success"]),
+                    "final_error_mm": round(float(info["true_max_error"]) * 1e3, 6),
+                    "robot_time_s": round(float(info["robot_time"] - t_start), 6),
+                    "failure": info.get("failure"),
+                    "outcome": outcome,
+                    **ladder_record(errors),
+                }
+            )
             if bar is not None:
                 bar.update(1)
         runs.append({"trial": t + 1, "seed": trial_seed, "iterations": its})
@@ -273,10 +352,19 @@ def evaluate(agent: Union[str, Callable, Policy] = "manipulation_map", scenario:
         env.close()
     if bar is not None:
         bar.close()
-    doc = {"schema_version": SCHEMA_VERSION, "agent": _agent_label(agent),
-           "scenario": scenario, "trials": trials, "iterations": iterations, "seed": seed, "max_pushes": max_pushes,
-           "action_mode": action_mode, "pmet_version": pmet.__version__, "runs": runs,
-           "summary": summarize(runs, iterations, seed, max_pushes)}
+    doc = {
+        "schema_version": SCHEMA_VERSION,
+        "agent": _agent_label(agent),
+        "scenario": scenario,
+        "trials": trials,
+        "iterations": iterations,
+        "seed": seed,
+        "max_pushes": max_pushes,
+        "action_mode": action_mode,
+        "pmet_version": pmet.__version__,
+        "runs": runs,
+        "summary": summarize(runs, iterations, seed, max_pushes),
+    }
     if output:
         with open(output, "w") as f:
             json.dump(doc, f, indent=1, sort_keys=True)
@@ -303,20 +391,27 @@ def ladder_difference(a: Dict[str, Any], b: Dict[str, Any], seed: int = 0) -> Li
     out = []
     for k, tol in enumerate(LADDER_MM):
         key = str(tol)
-        rate = lambda doc: np.array([np.mean([i["reached_mm"][key] is not None for i in r["iterations"]])  # noqa: E731
-                                     for r in doc["runs"]])
+
+        def rate(doc):
+            return np.array([np.mean([i["reached_mm"][key] is not None for i in r["iterations"]]) for r in doc["runs"]])
+
         d = rate(a) - rate(b)
-        out.append({"tolerance_mm": tol, "mean_difference": float(d.mean()),
-                    "ci95": bootstrap_ci(d, seed + 7919 * (k + 1))})
+        out.append(
+            {"tolerance_mm": tol, "mean_difference": float(d.mean()), "ci95": bootstrap_ci(d, seed + 7919 * (k + 1))}
+        )
     return out
 
 
 def print_table(doc: Dict[str, Any]) -> None:
     s = doc["summary"]
-    print(f"{doc['agent']} on {doc['scenario']}: {doc['trials']} trials × {doc['iterations']} iterations, seed {doc['seed']}")
+    print(
+        f"{doc['agent']} on {doc['scenario']}: {doc['trials']} trials × {doc['iterations']} iterations, seed {doc['seed']}"
+    )
     print(f"{'iteration':>9} {'mean pushes':>11} {'95% CI':>15} {'success':>8}")
     for p in s["per_iteration"]:
-        print(f"{p['iteration']:>9} {p['mean_pushes']:>11.2f} {p['ci95'][0]:>7.2f}–{p['ci95'][1]:<7.2f} {p['success_rate']:>8.0%}")
+        print(
+            f"{p['iteration']:>9} {p['mean_pushes']:>11.2f} {p['ci95'][0]:>7.2f}–{p['ci95'][1]:<7.2f} {p['success_rate']:>8.0%}"
+        )
     lo, hi = s["mean_pushes_ci95"]
     print(f"{'all':>9} {s['mean_pushes']:>11.2f} {lo:>7.2f}–{hi:<7.2f} {s['success_rate']:>8.0%}")
     if "ladder" in s:
@@ -330,10 +425,13 @@ def print_ladder(doc: Dict[str, Any]) -> None:
     print(f"{'tolerance':>9} {'reached':>8} {'95% CI':>13} {'mean pushes to reach':>21}")
     for r in lad["rungs"]:
         m = r["mean_pushes_to_reach"]
-        print(f"{r['tolerance_mm']:>6} mm {r['success_rate']:>8.0%} {r['ci95'][0]:>6.0%}–{r['ci95'][1]:<6.0%}"
-              f" {('%.1f' % m) if m is not None else '–':>21}")
+        print(
+            f"{r['tolerance_mm']:>6} mm {r['success_rate']:>8.0%} {r['ci95'][0]:>6.0%}–{r['ci95'][1]:<6.0%}"
+            f" {('%.1f' % m) if m is not None else '–':>21}"
+        )
     o, e, f = lad["outcomes"], lad["min_error_mm"], lad["final_error_mm"]
-    print(f"smallest error, mm: median {e['median']:.1f} ({e['q25']:.1f}–{e['q75']:.1f}); final error: median "
-          f"{f['median']:.1f} ({f['q25']:.1f}–{f['q75']:.1f}); ended by success {o['success']}, failure "
-          f"{o['failure']}, truncation {o['truncation']}")
-
+    print(
+        f"smallest error, mm: median {e['median']:.1f} ({e['q25']:.1f}–{e['q75']:.1f}); final error: median "
+        f"{f['median']:.1f} ({f['q25']:.1f}–{f['q75']:.1f}); ended by success {o['success']}, failure "
+        f"{o['failure']}, truncation {o['truncation']}"
+    )

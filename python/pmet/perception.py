@@ -82,8 +82,9 @@ def fit_shape(cloud: Sequence[Sequence[float]], **config: Any) -> ShapeModel:
     return build(ShapeModel, arrays(_core.fit_shape(pts, config)))
 
 
-def localize(control_points: Sequence[Sequence[float]], cloud: Sequence[Sequence[float]],
-             init: Sequence[float], **config: Any) -> PoseEstimate:
+def localize(
+    control_points: Sequence[Sequence[float]], cloud: Sequence[Sequence[float]], init: Sequence[float], **config: Any
+) -> PoseEstimate:
     """The pose of the model frame that best explains ``cloud`` (eq. 4), from ``init``. A fit that
     does not converge or explains the cloud badly raises :class:`pmet.errors.PerceptionError`."""
     cp = np.asarray(control_points, dtype=float).reshape(-1, 2).tolist()

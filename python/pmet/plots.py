@@ -66,8 +66,9 @@ def learning_curve(doc: Dict[str, Any], path: str, title: Optional[str] = None) 
     plt.close(fig)
 
 
-def manipulation_map(mmap, control_points, path: str, title: str = "", shift_by: float = 3.0,
-                     rotate_by: float = 40.0) -> None:
+def manipulation_map(
+    mmap, control_points, path: str, title: str = "", shift_by: float = 3.0, rotate_by: float = 40.0
+) -> None:
     """The map as T glyphs: at every other push point a T, moved by the predicted translation of
     the object centre per millimetre pushed (× `shift_by`, in mm) and turned by its rotation
     (× `rotate_by`), its size growing with the weight (paper Figs. 6, 8, 9)."""
@@ -97,8 +98,9 @@ def manipulation_map(mmap, control_points, path: str, title: str = "", shift_by:
     plt.close(fig)
 
 
-def ladder_curves(summaries: Dict[str, Dict[str, Any]], path: str, title: str = "",
-                  tolerances: Sequence[int] = (1, 2, 5, 10)) -> None:
+def ladder_curves(
+    summaries: Dict[str, Dict[str, Any]], path: str, title: str = "", tolerances: Sequence[int] = (1, 2, 5, 10)
+) -> None:
     """The tolerance ladder of several evaluations (``summaries``: name → the ``summary`` of a
     results document): for each tolerance, the fraction of iterations whose every control
     point has come within it of the goal after n pushes, one line per agent."""
@@ -143,8 +145,9 @@ def training_curves(curves: Dict[str, str], path: str, window: int = 500) -> Non
         k = min(window, len(rows))
         kern = np.ones(k) / k
         for ax, tol in zip(axes, (5, 10)):
-            ax.plot(t[k - 1:], np.convolve((e <= tol).astype(float), kern, "valid"), color=cmap((j + 2) % 10),
-                    label=name)
+            ax.plot(
+                t[k - 1 :], np.convolve((e <= tol).astype(float), kern, "valid"), color=cmap((j + 2) % 10), label=name
+            )
     for ax, tol in zip(axes, (5, 10)):
         ax.set_title(f"training episodes reaching {tol} mm (rolling {window})", fontsize=9)
         ax.set_xlabel("training pushes")
@@ -155,5 +158,3 @@ def training_curves(curves: Dict[str, str], path: str, window: int = 500) -> Non
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-

@@ -16,7 +16,7 @@ import sys
 import tempfile
 import time
 import urllib.parse
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, Optional
 
 import gymnasium as gym
 import numpy as np
@@ -160,8 +160,15 @@ class RemoteEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
-    def __init__(self, url: str = "http://127.0.0.1:5000", env_id: str = "PMETPush-v0", *,
-                 token: Optional[str] = None, timeout: float = 120.0, **kwargs: Any):
+    def __init__(
+        self,
+        url: str = "http://127.0.0.1:5000",
+        env_id: str = "PMETPush-v0",
+        *,
+        token: Optional[str] = None,
+        timeout: float = 120.0,
+        **kwargs: Any,
+    ):
         render_mode = kwargs.get("render_mode")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidArgumentError(f"invalid argument `render_mode` = {render_mode!r}: must be None or 'rgb_array'")
@@ -172,7 +179,9 @@ class RemoteEnv(gym.Env):
         self.instance_id = self.client.request("POST", "/v1/envs/", {"env_id": env_id, "kwargs": kwargs})["instance_id"]
         try:
             self.action_space = space_from_json(self.client.request("GET", self._path("action_space/"))["info"])
-            self.observation_space = space_from_json(self.client.request("GET", self._path("observation_space/"))["info"])
+            self.observation_space = space_from_json(
+                self.client.request("GET", self._path("observation_space/"))["info"]
+            )
         except BaseException:
             self.close()  # do not leave the instance behind on the server
             raise
@@ -185,8 +194,10 @@ class RemoteEnv(gym.Env):
 
     def _obs(self, o: Any):
         if self._goal:
-            return {k: np.asarray(o[k], np.float64).astype(np.float32) for k in ("observation", "achieved_goal",
-                                                                                 "desired_goal")}
+            return {
+                k: np.asarray(o[k], np.float64).astype(np.float32)
+                for k in ("observation", "achieved_goal", "desired_goal")
+            }
         return np.asarray(o, np.float64).astype(np.float32)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
@@ -197,16 +208,23 @@ class RemoteEnv(gym.Env):
         if seed is not None:
             body["seed"] = int(seed)
         if options:
-            body["options"] = {k: (np.asarray(v, np.float64).tolist() if k in ("goal", "start_pose") and v is not None
-                                   else v) for k, v in options.items()}
+            body["options"] = {
+                k: (np.asarray(v, np.float64).tolist() if k in ("goal", "start_pose") and v is not None else v)
+                for k, v in options.items()
+            }
         r = self.client.request("POST", self._path("reset/"), body)
         return self._obs(r["observation"]), PMETPushEnv._info(r["info"])
 
     def step(self, action):
         a = np.asarray(action)
         r = self.client.request("POST", self._path("step/"), {"action": a.tolist()})
-        return (self._obs(r["observation"]), float(r["reward"]), bool(r["terminated"]), bool(r["truncated"]),
-                PMETPushEnv._info(r["info"]))
+        return (
+            self._obs(r["observation"]),
+            float(r["reward"]),
+            bool(r["terminated"]),
+            bool(r["truncated"]),
+            PMETPushEnv._info(r["info"]),
+        )
 
     def compute_reward(self, achieved_goal, desired_goal, info=None):
         """As :meth:`pmet.envs.PMETPushEnv.compute_reward`, computed by the server."""
@@ -215,8 +233,11 @@ class RemoteEnv(gym.Env):
         shape = np.broadcast_shapes(a.shape, d.shape)[:-1]
         a2 = np.broadcast_to(a, shape + (4,)).reshape(-1, 4)
         d2 = np.broadcast_to(d, shape + (4,)).reshape(-1, 4)
-        r = np.array(self.client.request("POST", self._path("compute_reward/"),
-                                         {"achieved_goal": a2.tolist(), "desired_goal": d2.tolist()})["reward"])
+        r = np.array(
+            self.client.request(
+                "POST", self._path("compute_reward/"), {"achieved_goal": a2.tolist(), "desired_goal": d2.tolist()}
+            )["reward"]
+        )
         return r.reshape(shape) if shape else float(r[0])
 
     def render(self):

@@ -82,9 +82,24 @@ import pmet
 from pmet.agents import SB3Policy
 from pmet.errors import InvalidArgumentError
 
-__all__ = ["OBS_SCALE", "GOAL_SCALE", "ALGOS", "PPO_PARAMS", "SAC_HER_PARAMS", "TQC_HER_PARAMS", "train",
-           "train_ppo", "train_sac_her", "train_tqc_her", "load_agent", "sb3_agent", "benchmark_learners",
-           "make_train_env", "PMETVecEnv", "obs_scale"]
+__all__ = [
+    "OBS_SCALE",
+    "GOAL_SCALE",
+    "ALGOS",
+    "PPO_PARAMS",
+    "SAC_HER_PARAMS",
+    "TQC_HER_PARAMS",
+    "train",
+    "train_ppo",
+    "train_sac_her",
+    "train_tqc_her",
+    "load_agent",
+    "sb3_agent",
+    "benchmark_learners",
+    "make_train_env",
+    "PMETVecEnv",
+    "obs_scale",
+]
 
 OBS_SCALE = np.array([20, 20, 1, 1, 20, 20, 1, 1, 100, 100, 1, 100], np.float32)
 """Fixed factors applied to the 12 vector observations before the network."""
@@ -97,17 +112,42 @@ GOAL_SCALE = np.array([20, 20, 1, 1], np.float32)
 TRAIN_SEED_OFFSET = 1_000_000
 ITERATIONS_PER_TRIAL = 10
 
-PPO_PARAMS: Dict[str, Any] = dict(n_steps=512, batch_size=64, n_epochs=10, gamma=0.98, gae_lambda=0.95,
-                                  learning_rate=3e-4, clip_range=0.2, ent_coef=0.0,
-                                  policy_kwargs=dict(net_arch=[64, 64], log_std_init=-0.5))
-SAC_HER_PARAMS: Dict[str, Any] = dict(gamma=0.95, tau=0.05, learning_rate=1e-3, batch_size=256, learning_starts=1000,
-                                      train_freq=1, gradient_steps=-1, ent_coef="auto",
-                                      policy_kwargs=dict(net_arch=[128, 128]),
-                                      replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"))
-TQC_HER_PARAMS: Dict[str, Any] = dict(gamma=0.95, tau=0.05, learning_rate=1e-3, batch_size=256, learning_starts=1000,
-                                      train_freq=1, gradient_steps=1, ent_coef="auto", top_quantiles_to_drop_per_net=2,
-                                      policy_kwargs=dict(net_arch=[128, 128], n_critics=2, n_quantiles=25),
-                                      replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"))
+PPO_PARAMS: Dict[str, Any] = dict(
+    n_steps=512,
+    batch_size=64,
+    n_epochs=10,
+    gamma=0.98,
+    gae_lambda=0.95,
+    learning_rate=3e-4,
+    clip_range=0.2,
+    ent_coef=0.0,
+    policy_kwargs=dict(net_arch=[64, 64], log_std_init=-0.5),
+)
+SAC_HER_PARAMS: Dict[str, Any] = dict(
+    gamma=0.95,
+    tau=0.05,
+    learning_rate=1e-3,
+    batch_size=256,
+    learning_starts=1000,
+    train_freq=1,
+    gradient_steps=-1,
+    ent_coef="auto",
+    policy_kwargs=dict(net_arch=[128, 128]),
+    replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+)
+TQC_HER_PARAMS: Dict[str, Any] = dict(
+    gamma=0.95,
+    tau=0.05,
+    learning_rate=1e-3,
+    batch_size=256,
+    learning_starts=1000,
+    train_freq=1,
+    gradient_steps=1,
+    ent_coef="auto",
+    top_quantiles_to_drop_per_net=2,
+    policy_kwargs=dict(net_arch=[128, 128], n_critics=2, n_quantiles=25),
+    replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+)
 
 ALGOS: Dict[str, Dict[str, Any]] = {
     "ppo": dict(obs_mode="vector", reward_mode="dense", params=PPO_PARAMS),
@@ -122,8 +162,9 @@ def _sb3():
         import stable_baselines3
         import torch  # noqa: F401
     except ImportError as e:  # pragma: no cover - exercised only without the extra
-        raise ImportError(f"pmet.rl needs Stable-Baselines3 and torch ({e}); install them with "
-                          "pip install \"pmet[rl]\"") from e
+        raise ImportError(
+            f'pmet.rl needs Stable-Baselines3 and torch ({e}); install them with pip install "pmet[rl]"'
+        ) from e
     return stable_baselines3
 
 
@@ -137,12 +178,13 @@ def _algo_class(algo: str):
         try:
             from sb3_contrib import TQC
         except ImportError as e:  # pragma: no cover - exercised only without the extra
-            raise ImportError(f"tqc-her needs sb3-contrib ({e}); install it with pip install \"pmet[rl]\"") from e
+            raise ImportError(f'tqc-her needs sb3-contrib ({e}); install it with pip install "pmet[rl]"') from e
         return TQC
     raise InvalidArgumentError(f"invalid argument `algo` = {algo!r}: must be one of {sorted(ALGOS)}")
 
 
 # -- observation scaling and training wrappers ---------------------------------------------
+
 
 def obs_scale(n: int, privileged: bool = False) -> np.ndarray:
     """The fixed factors of a vector observation of length ``n``: :data:`OBS_SCALE`, then
@@ -160,8 +202,11 @@ def scale_vector(o: np.ndarray, scale: np.ndarray = OBS_SCALE) -> np.ndarray:
 def goal_obs_from_vector(o: np.ndarray, scale: np.ndarray = OBS_SCALE) -> Dict[str, np.ndarray]:
     """The scaled goal-mode observation from a (raw) vector observation (or a batch of them)."""
     o = np.asarray(o, np.float32)
-    return {"observation": scale_vector(o, scale), "achieved_goal": (o[..., 0:4] * GOAL_SCALE).astype(np.float32),
-            "desired_goal": (o[..., 4:8] * GOAL_SCALE).astype(np.float32)}
+    return {
+        "observation": scale_vector(o, scale),
+        "achieved_goal": (o[..., 0:4] * GOAL_SCALE).astype(np.float32),
+        "desired_goal": (o[..., 4:8] * GOAL_SCALE).astype(np.float32),
+    }
 
 
 def _scaled_box(space: gym.spaces.Box, scale: np.ndarray) -> gym.spaces.Box:
@@ -180,17 +225,20 @@ class ScaledObs(gym.ObservationWrapper):
             v, g = space["observation"], space["achieved_goal"]
             self.scale = obs_scale(v.shape[0], privileged)
             gs = _scaled_box(g, GOAL_SCALE)
-            self.observation_space = gym.spaces.Dict({"observation": _scaled_box(v, self.scale), "achieved_goal": gs,
-                                                      "desired_goal": gs})
+            self.observation_space = gym.spaces.Dict(
+                {"observation": _scaled_box(v, self.scale), "achieved_goal": gs, "desired_goal": gs}
+            )
         else:
             self.scale = obs_scale(space.shape[0], privileged)
             self.observation_space = _scaled_box(space, self.scale)
 
     def observation(self, obs):
         if isinstance(obs, dict):
-            return {"observation": scale_vector(obs["observation"], self.scale),
-                    "achieved_goal": (obs["achieved_goal"] * GOAL_SCALE).astype(np.float32),
-                    "desired_goal": (obs["desired_goal"] * GOAL_SCALE).astype(np.float32)}
+            return {
+                "observation": scale_vector(obs["observation"], self.scale),
+                "achieved_goal": (obs["achieved_goal"] * GOAL_SCALE).astype(np.float32),
+                "desired_goal": (obs["desired_goal"] * GOAL_SCALE).astype(np.float32),
+            }
         return scale_vector(obs, self.scale)
 
     def compute_reward(self, achieved_goal, desired_goal, info=None):
@@ -210,13 +258,27 @@ class FailureAsTruncation(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
-def make_train_env(scenario: str = "peanut", obs_mode: str = "vector", reward_mode: str = "dense",
-                   max_pushes: int = 50, privileged: bool = False, success_tolerance: Optional[float] = None):
+def make_train_env(
+    scenario: str = "peanut",
+    obs_mode: str = "vector",
+    reward_mode: str = "dense",
+    max_pushes: int = 50,
+    privileged: bool = False,
+    success_tolerance: Optional[float] = None,
+):
     """The single training env: ``PMETPush-v0`` (continuous actions, a new trial every
     :data:`ITERATIONS_PER_TRIAL` iterations) in the wrappers above."""
-    env = gym.make("PMETPush-v0", scenario=scenario, action_mode="continuous", obs_mode=obs_mode,
-                   reward_mode=reward_mode, max_episode_steps=max_pushes, privileged=privileged,
-                   success_tolerance=success_tolerance, trial_iterations=ITERATIONS_PER_TRIAL)
+    env = gym.make(
+        "PMETPush-v0",
+        scenario=scenario,
+        action_mode="continuous",
+        obs_mode=obs_mode,
+        reward_mode=reward_mode,
+        max_episode_steps=max_pushes,
+        privileged=privileged,
+        success_tolerance=success_tolerance,
+        trial_iterations=ITERATIONS_PER_TRIAL,
+    )
     return ScaledObs(FailureAsTruncation(env))
 
 
@@ -253,15 +315,31 @@ def _pmet_vec_env_class():
     class _PMETVecEnv(_vec_env_base()):
         __doc__ = PMETVecEnv.__doc__
 
-        def __init__(self, num_envs: int, scenario: str = "peanut", obs_mode: str = "vector",
-                     reward_mode: str = "dense", privileged: bool = False, success_tolerance: Optional[float] = None,
-                     max_pushes: int = 50, num_threads: Optional[int] = None):
+        def __init__(
+            self,
+            num_envs: int,
+            scenario: str = "peanut",
+            obs_mode: str = "vector",
+            reward_mode: str = "dense",
+            privileged: bool = False,
+            success_tolerance: Optional[float] = None,
+            max_pushes: int = 50,
+            num_threads: Optional[int] = None,
+        ):
             if obs_mode not in ("vector", "goal"):
                 raise InvalidArgumentError(f"invalid argument `obs_mode` = {obs_mode!r}: vector or goal")
-            self.venv = PMETPushVectorEnv(num_envs=num_envs, num_threads=num_threads, max_episode_steps=max_pushes,
-                                          autoreset_mode=AutoresetMode.SAME_STEP, scenario=scenario,
-                                          action_mode="continuous", reward_mode=reward_mode, privileged=privileged,
-                                          success_tolerance=success_tolerance, trial_iterations=ITERATIONS_PER_TRIAL)
+            self.venv = PMETPushVectorEnv(
+                num_envs=num_envs,
+                num_threads=num_threads,
+                max_episode_steps=max_pushes,
+                autoreset_mode=AutoresetMode.SAME_STEP,
+                scenario=scenario,
+                action_mode="continuous",
+                reward_mode=reward_mode,
+                privileged=privileged,
+                success_tolerance=success_tolerance,
+                trial_iterations=ITERATIONS_PER_TRIAL,
+            )
             single = self.venv.single_observation_space
             self.scale = obs_scale(single.shape[0], privileged)
             self.goal = obs_mode == "goal"
@@ -326,8 +404,11 @@ def _pmet_vec_env_class():
                 if done[i]:
                     info["TimeLimit.truncated"] = bool(not term[i])
                     info["terminal_observation"] = self._one(self._obs(final_obs[i][None]), 0)
-                    info["episode"] = {"r": float(self._ret[i]), "l": int(self._len[i]),
-                                       "t": round(time.perf_counter() - self._t0, 6)}
+                    info["episode"] = {
+                        "r": float(self._ret[i]),
+                        "l": int(self._len[i]),
+                        "t": round(time.perf_counter() - self._t0, 6),
+                    }
                     self._ret[i], self._len[i] = 0.0, 0
                 out.append(info)
             return self._obs(obs), rewards.astype(np.float32), done, out
@@ -350,8 +431,9 @@ def _pmet_vec_env_class():
             shape = a.shape[:-1]
             # every env's model is the same object's acquisition; HER asks env 0 (as SB3's own
             # vectorised envs do)
-            r = self.venv._batch.goal_rewards(0, np.ascontiguousarray(a.reshape(-1, 4)),
-                                              np.ascontiguousarray(d.reshape(-1, 4)))
+            r = self.venv._batch.goal_rewards(
+                0, np.ascontiguousarray(a.reshape(-1, 4)), np.ascontiguousarray(d.reshape(-1, 4))
+            )
             return [r.reshape(shape).astype(np.float32) for _ in self._get_indices(indices)]
 
         def env_is_wrapped(self, wrapper_class, indices=None):
@@ -372,8 +454,13 @@ ground-truth smallest largest control-point error after any push of the episode,
 learning curves of the ladder (the learner never sees it)."""
 
 
-def _curve_callback(out_rows: List[Dict[str, Any]], t0: float, report_every: int,
-                    checkpoints: Sequence[int] = (), out: Optional[str] = None):
+def _curve_callback(
+    out_rows: List[Dict[str, Any]],
+    t0: float,
+    report_every: int,
+    checkpoints: Sequence[int] = (),
+    out: Optional[str] = None,
+):
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Curve(BaseCallback):
@@ -401,12 +488,18 @@ def _curve_callback(out_rows: List[Dict[str, Any]], t0: float, report_every: int
                     self.min_err[i] = min(self.min_err[i], float(info["true_max_error"]))
                 ep = info.get("episode")
                 if done and ep is not None:
-                    out_rows.append({"pushes_total": int(self.num_timesteps), "episode": len(out_rows) + 1,
-                                     "return": round(float(ep["r"]), 6), "pushes": int(ep["l"]),
-                                     "success": int(bool(info.get("is_success"))),
-                                     "failure": info.get("failure") or "",
-                                     "min_error_mm": round(float(self.min_err[i]) * 1e3, 3),
-                                     "wall_s": round(time.perf_counter() - t0, 3)})
+                    out_rows.append(
+                        {
+                            "pushes_total": int(self.num_timesteps),
+                            "episode": len(out_rows) + 1,
+                            "return": round(float(ep["r"]), 6),
+                            "pushes": int(ep["l"]),
+                            "success": int(bool(info.get("is_success"))),
+                            "failure": info.get("failure") or "",
+                            "min_error_mm": round(float(self.min_err[i]) * 1e3, 3),
+                            "wall_s": round(time.perf_counter() - t0, 3),
+                        }
+                    )
                 if done:
                     self.min_err[i] = np.inf
             if report_every and self.num_timesteps >= self.next_report:
@@ -414,11 +507,14 @@ def _curve_callback(out_rows: List[Dict[str, Any]], t0: float, report_every: int
                 last = out_rows[-200:]
                 if last:
                     e = np.array([r["min_error_mm"] for r in last])
-                    print(f"  {self.num_timesteps} pushes, {len(out_rows)} episodes; last {len(last)}: "
-                          f"{np.mean([r['pushes'] for r in last]):.1f} pushes, reached 10 mm {np.mean(e <= 10):.0%}, "
-                          f"5 mm {np.mean(e <= 5):.0%}, success {np.mean([r['success'] for r in last]):.0%}; "
-                          f"{self.num_timesteps / (time.perf_counter() - t0):.0f} pushes/s", file=sys.stderr,
-                          flush=True)
+                    print(
+                        f"  {self.num_timesteps} pushes, {len(out_rows)} episodes; last {len(last)}: "
+                        f"{np.mean([r['pushes'] for r in last]):.1f} pushes, reached 10 mm {np.mean(e <= 10):.0%}, "
+                        f"5 mm {np.mean(e <= 5):.0%}, success {np.mean([r['success'] for r in last]):.0%}; "
+                        f"{self.num_timesteps / (time.perf_counter() - t0):.0f} pushes/s",
+                        file=sys.stderr,
+                        flush=True,
+                    )
             return True
 
     return Curve()
@@ -428,8 +524,14 @@ def _versions() -> Dict[str, str]:
     import stable_baselines3
     import torch
 
-    v = {"pmet": pmet.__version__, "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
-         "numpy": np.__version__, "gymnasium": gym.__version__, "python": platform.python_version()}
+    v = {
+        "pmet": pmet.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "gymnasium": gym.__version__,
+        "python": platform.python_version(),
+    }
     try:
         import sb3_contrib
 
@@ -448,8 +550,13 @@ def _machine() -> Dict[str, Any]:
         pass
     import torch
 
-    return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
-            "cpu_count": os.cpu_count(), "memory_gib": mem, "gpu": bool(torch.cuda.is_available())}
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "memory_gib": mem,
+        "gpu": bool(torch.cuda.is_available()),
+    }
 
 
 def make_model(algo: str, venv, seed: int, pushes: int, params: Optional[Dict[str, Any]] = None):
@@ -464,12 +571,14 @@ def make_model(algo: str, venv, seed: int, pushes: int, params: Optional[Dict[st
 
     hp = {**hp, "replay_buffer_kwargs": dict(hp.get("replay_buffer_kwargs", {}))}
     hp.setdefault("buffer_size", max(int(pushes), 1000))
-    return cls("MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer, seed=seed, device="cpu", verbose=0,
-               **hp), hp
+    return cls(
+        "MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer, seed=seed, device="cpu", verbose=0, **hp
+    ), hp
 
 
-def make_venv(algo: str, scenario: str, num_envs: int = 1, privileged: bool = False,
-              success_tolerance: Optional[float] = None):
+def make_venv(
+    algo: str, scenario: str, num_envs: int = 1, privileged: bool = False, success_tolerance: Optional[float] = None
+):
     """The training envs: one ``PMETPush-v0`` in SB3's ``DummyVecEnv`` (``num_envs=1``) or
     :class:`PMETVecEnv` (the native vector env, ``num_envs`` > 1)."""
     from stable_baselines3.common.monitor import Monitor
@@ -477,16 +586,37 @@ def make_venv(algo: str, scenario: str, num_envs: int = 1, privileged: bool = Fa
 
     a = ALGOS[algo]
     if num_envs == 1:
-        return DummyVecEnv([lambda: Monitor(make_train_env(scenario, a["obs_mode"], a["reward_mode"],
-                                                           privileged=privileged, success_tolerance=success_tolerance),
-                                            info_keywords=("is_success",))])
+        return DummyVecEnv(
+            [
+                lambda: Monitor(
+                    make_train_env(
+                        scenario,
+                        a["obs_mode"],
+                        a["reward_mode"],
+                        privileged=privileged,
+                        success_tolerance=success_tolerance,
+                    ),
+                    info_keywords=("is_success",),
+                )
+            ]
+        )
     return PMETVecEnv(num_envs, scenario, a["obs_mode"], a["reward_mode"], privileged, success_tolerance)
 
 
-def train(algo: str, scenario: str = "peanut", pushes: int = 50_000, seed: int = 0, out: str = "results/model",
-          threads: int = 1, num_envs: int = 1, privileged: bool = False, success_tolerance: Optional[float] = None,
-          checkpoints: Sequence[int] = (), report_every: int = 10_000,
-          params: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+def train(
+    algo: str,
+    scenario: str = "peanut",
+    pushes: int = 50_000,
+    seed: int = 0,
+    out: str = "results/model",
+    threads: int = 1,
+    num_envs: int = 1,
+    privileged: bool = False,
+    success_tolerance: Optional[float] = None,
+    checkpoints: Sequence[int] = (),
+    report_every: int = 10_000,
+    params: Optional[Dict[str, Any]] = None,
+) -> Dict[str, Any]:
     """Train ``algo`` (:data:`ALGOS`) for ``pushes`` env steps on ``num_envs`` envs (1: the
     Gymnasium env in SB3's ``DummyVecEnv``; more: :class:`PMETVecEnv`, stepped in parallel in
     Rust). Writes ``model.zip``, ``curve.csv``, ``meta.json`` and ``model-<c>.zip`` for each
@@ -505,8 +635,9 @@ def train(algo: str, scenario: str = "peanut", pushes: int = 50_000, seed: int =
         raise InvalidArgumentError(f"invalid argument `seed` = {seed!r}: must be an int in [0, 2**31)")
     bad = [c for c in checkpoints if not (isinstance(c, (int, np.integer)) and 0 < c < pushes)]
     if bad:
-        raise InvalidArgumentError(f"invalid argument `checkpoints` = {list(checkpoints)}: each must be an int in "
-                                   f"(0, pushes = {pushes})")
+        raise InvalidArgumentError(
+            f"invalid argument `checkpoints` = {list(checkpoints)}: each must be an int in (0, pushes = {pushes})"
+        )
     torch.set_num_threads(threads)
     set_random_seed(seed)
     os.makedirs(out, exist_ok=True)
@@ -516,8 +647,11 @@ def train(algo: str, scenario: str = "peanut", pushes: int = 50_000, seed: int =
     venv.seed(train_seed)  # the first reset of learn(); later trials draw from the envs' seeded generators
     rows: List[Dict[str, Any]] = []
     t0 = time.perf_counter()
-    print(f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}", file=sys.stderr,
-          flush=True)
+    print(
+        f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}",
+        file=sys.stderr,
+        flush=True,
+    )
     model.learn(total_timesteps=int(pushes), callback=_curve_callback(rows, t0, report_every, checkpoints, out))
     wall = time.perf_counter() - t0
     model.save(os.path.join(out, "model.zip"))
@@ -527,45 +661,96 @@ def train(algo: str, scenario: str = "peanut", pushes: int = 50_000, seed: int =
         w.writerows(rows)
     last = rows[-100:]
     a = ALGOS[algo]
-    meta = {"algo": algo, "scenario": scenario, "pushes_budget": int(pushes), "pushes_done": int(model.num_timesteps),
-            "episodes": len(rows), "seed": int(seed), "train_env_seed": train_seed, "num_envs": int(num_envs),
-            "checkpoints": [int(c) for c in sorted(checkpoints)], "privileged": bool(privileged),
-            "success_tolerance": success_tolerance,
-            "iterations_per_trial": ITERATIONS_PER_TRIAL, "action_mode": "continuous", "obs_mode": a["obs_mode"],
-            "reward_mode": a["reward_mode"], "failure_as_truncation": True,
-            "obs_scale": obs_scale(int(np.prod(venv.observation_space["observation"].shape if a["obs_mode"] == "goal"
-                                                else venv.observation_space.shape)), privileged).tolist(),
-            "goal_scale": GOAL_SCALE.tolist(), "hyperparameters": json.loads(json.dumps(hp, default=str)),
-            "torch_threads": threads,
-            "last100_mean_pushes": float(np.mean([r["pushes"] for r in last])) if last else None,
-            "last100_success_rate": float(np.mean([r["success"] for r in last])) if last else None,
-            "wall_time_s": round(wall, 1), "pushes_per_s": round(model.num_timesteps / wall, 1),
-            "versions": _versions(), "machine": _machine()}
+    meta = {
+        "algo": algo,
+        "scenario": scenario,
+        "pushes_budget": int(pushes),
+        "pushes_done": int(model.num_timesteps),
+        "episodes": len(rows),
+        "seed": int(seed),
+        "train_env_seed": train_seed,
+        "num_envs": int(num_envs),
+        "checkpoints": [int(c) for c in sorted(checkpoints)],
+        "privileged": bool(privileged),
+        "success_tolerance": success_tolerance,
+        "iterations_per_trial": ITERATIONS_PER_TRIAL,
+        "action_mode": "continuous",
+        "obs_mode": a["obs_mode"],
+        "reward_mode": a["reward_mode"],
+        "failure_as_truncation": True,
+        "obs_scale": obs_scale(
+            int(
+                np.prod(
+                    venv.observation_space["observation"].shape
+                    if a["obs_mode"] == "goal"
+                    else venv.observation_space.shape
+                )
+            ),
+            privileged,
+        ).tolist(),
+        "goal_scale": GOAL_SCALE.tolist(),
+        "hyperparameters": json.loads(json.dumps(hp, default=str)),
+        "torch_threads": threads,
+        "last100_mean_pushes": float(np.mean([r["pushes"] for r in last])) if last else None,
+        "last100_success_rate": float(np.mean([r["success"] for r in last])) if last else None,
+        "wall_time_s": round(wall, 1),
+        "pushes_per_s": round(model.num_timesteps / wall, 1),
+        "versions": _versions(),
+        "machine": _machine(),
+    }
     with open(os.path.join(out, "meta.json"), "w") as f:
         json.dump(meta, f, indent=1)
         f.write("\n")
     venv.close()
-    print(f"trained {algo}: {model.num_timesteps} pushes, {len(rows)} episodes in {wall:.0f} s; wrote {out}/model.zip, "
-          "curve.csv, meta.json", file=sys.stderr, flush=True)
+    print(
+        f"trained {algo}: {model.num_timesteps} pushes, {len(rows)} episodes in {wall:.0f} s; wrote {out}/model.zip, "
+        "curve.csv, meta.json",
+        file=sys.stderr,
+        flush=True,
+    )
     return meta
 
 
-def train_ppo(scenario: str = "peanut", pushes: int = 50_000, seed: int = 0, out: str = "results/ppo",
-              threads: int = 1, report_every: int = 10_000, num_envs: int = 1, **params: Any) -> Dict[str, Any]:
+def train_ppo(
+    scenario: str = "peanut",
+    pushes: int = 50_000,
+    seed: int = 0,
+    out: str = "results/ppo",
+    threads: int = 1,
+    report_every: int = 10_000,
+    num_envs: int = 1,
+    **params: Any,
+) -> Dict[str, Any]:
     """Train PPO (continuous actions, vector observation, dense reward); see :func:`train`.
     ``params`` override :data:`PPO_PARAMS`."""
     return train("ppo", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
 
 
-def train_sac_her(scenario: str = "peanut", pushes: int = 25_000, seed: int = 0, out: str = "results/sac_her",
-                  threads: int = 1, report_every: int = 10_000, num_envs: int = 1, **params: Any) -> Dict[str, Any]:
+def train_sac_her(
+    scenario: str = "peanut",
+    pushes: int = 25_000,
+    seed: int = 0,
+    out: str = "results/sac_her",
+    threads: int = 1,
+    report_every: int = 10_000,
+    num_envs: int = 1,
+    **params: Any,
+) -> Dict[str, Any]:
     """Train SAC + HER (goal observation, the goal env's 0/−1 reward); see :func:`train`.
     ``params`` override :data:`SAC_HER_PARAMS`."""
     return train("sac-her", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
 
 
-def train_tqc_her(scenario: str = "peanut", pushes: int = 25_000, seed: int = 0, out: str = "results/tqc_her",
-                  threads: int = 1, report_every: int = 10_000, num_envs: int = 1, **params: Any) -> Dict[str, Any]:
+def train_tqc_her(
+    scenario: str = "peanut",
+    pushes: int = 25_000,
+    seed: int = 0,
+    out: str = "results/tqc_her",
+    threads: int = 1,
+    report_every: int = 10_000,
+    num_envs: int = 1,
+    **params: Any,
+) -> Dict[str, Any]:
     """Train TQC + HER (sb3-contrib; goal observation, the goal env's 0/−1 reward); see
     :func:`train`. ``params`` override :data:`TQC_HER_PARAMS`."""
     return train("tqc-her", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
@@ -619,8 +804,10 @@ def load_model(path: str):
         except Exception:
             model = sb3.SAC.load(z, device="cpu", custom_objects=her_objects)
     if not meta:
-        meta = {"algo": "ppo" if isinstance(model, sb3.PPO) else "sac-her",
-                "obs_mode": "goal" if isinstance(model.observation_space, gym.spaces.Dict) else "vector"}
+        meta = {
+            "algo": "ppo" if isinstance(model, sb3.PPO) else "sac-her",
+            "obs_mode": "goal" if isinstance(model.observation_space, gym.spaces.Dict) else "vector",
+        }
     _MODELS[key] = (model, meta)
     return model, meta
 
@@ -642,13 +829,19 @@ class SB3Agent(SB3Policy):
         self._frame = np.asarray(info["model"].frame, dtype=float)
 
     def act(self, obs: Any, info: Dict[str, Any]):
-        o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)[:len(OBS_SCALE)]
+        o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)[: len(OBS_SCALE)]
         if self.privileged:
             x, y, th = info["true_pose"]  # privileged: ground truth by design
             fx, fy, fth = self._frame
             c, s = np.cos(th), np.sin(th)
-            o = np.concatenate([o, np.array([x + c * fx - s * fy, y + s * fx + c * fy, np.cos(th + fth),
-                                             np.sin(th + fth)], np.float32)])
+            o = np.concatenate(
+                [
+                    o,
+                    np.array(
+                        [x + c * fx - s * fy, y + s * fx + c * fy, np.cos(th + fth), np.sin(th + fth)], np.float32
+                    ),
+                ]
+            )
         x = goal_obs_from_vector(o, self.scale) if self.obs_mode == "goal" else scale_vector(o, self.scale)
         action, _ = self.model.predict(x, deterministic=self.deterministic)
         return action
@@ -661,8 +854,9 @@ def load_agent(path: str, env=None) -> SB3Agent:
     if env is not None:
         u = env.unwrapped
         if u.action_mode != meta.get("action_mode", "continuous"):
-            raise InvalidArgumentError(f"the model at {path!r} needs action_mode='continuous', the env has "
-                                       f"action_mode={u.action_mode!r}")
+            raise InvalidArgumentError(
+                f"the model at {path!r} needs action_mode='continuous', the env has action_mode={u.action_mode!r}"
+            )
     return SB3Agent(model, meta.get("obs_mode", "vector"), privileged=bool(meta.get("privileged", False)))
 
 
@@ -673,6 +867,7 @@ def sb3_agent(path: str, env, seed: int) -> SB3Agent:
 
 
 # -- the whole comparison -------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class LearnerRun:
@@ -690,9 +885,13 @@ class LearnerRun:
         return max(self.budgets)
 
 
-def default_runs(ppo_budgets: Sequence[int] = (50_000, 200_000, 1_000_000), her_algo: str = "tqc-her",
-                 her_budgets: Sequence[int] = (50_000, 100_000), her_tolerance: Optional[float] = 0.005,
-                 privileged_budgets: Sequence[int] = (200_000, 1_000_000)) -> List[LearnerRun]:
+def default_runs(
+    ppo_budgets: Sequence[int] = (50_000, 200_000, 1_000_000),
+    her_algo: str = "tqc-her",
+    her_budgets: Sequence[int] = (50_000, 100_000),
+    her_tolerance: Optional[float] = 0.005,
+    privileged_budgets: Sequence[int] = (200_000, 1_000_000),
+) -> List[LearnerRun]:
     """The learner runs of the benchmark, each one run to its largest budget with checkpoints at
     the smaller ones: PPO, the HER learner with a looser training tolerance, and PPO with the
     privileged observation (an empty list: no such run)."""
@@ -700,8 +899,11 @@ def default_runs(ppo_budgets: Sequence[int] = (50_000, 200_000, 1_000_000), her_
     if ppo_budgets:
         runs.append(LearnerRun("ppo", "ppo", tuple(sorted(ppo_budgets))))
     if her_budgets:
-        runs.append(LearnerRun(her_algo.replace("-", "_"), her_algo, tuple(sorted(her_budgets)),
-                               success_tolerance=her_tolerance))
+        runs.append(
+            LearnerRun(
+                her_algo.replace("-", "_"), her_algo, tuple(sorted(her_budgets)), success_tolerance=her_tolerance
+            )
+        )
     if privileged_budgets:
         runs.append(LearnerRun("ppo_privileged", "ppo", tuple(sorted(privileged_budgets)), privileged=True))
     return runs
@@ -711,10 +913,20 @@ def _budget_label(n: int) -> str:
     return f"{n // 1_000_000}M" if n % 1_000_000 == 0 else f"{n // 1000}k" if n % 1000 == 0 else str(n)
 
 
-def benchmark_learners(scenario: str = "peanut", runs: Optional[Sequence[LearnerRun]] = None, seed: int = 0,
-                       eval_seed: int = 0, trials: int = 10, iterations: int = 10, out: str = "results/learners",
-                       docs: Optional[str] = "docs", threads: int = 1, num_envs: int = 8, progress: bool = True,
-                       reuse_models: bool = False) -> Dict[str, Any]:
+def benchmark_learners(
+    scenario: str = "peanut",
+    runs: Optional[Sequence[LearnerRun]] = None,
+    seed: int = 0,
+    eval_seed: int = 0,
+    trials: int = 10,
+    iterations: int = 10,
+    out: str = "results/learners",
+    docs: Optional[str] = "docs",
+    threads: int = 1,
+    num_envs: int = 8,
+    progress: bool = True,
+    reuse_models: bool = False,
+) -> Dict[str, Any]:
     """Train each of ``runs`` (:func:`default_runs` by default; ``seed``) on ``num_envs`` envs,
     evaluate random, the manipulation map and every budget of every run on the same trial
     seeds (``eval_seed``) on the whole tolerance ladder, and compute the paired differences
@@ -733,16 +945,33 @@ def benchmark_learners(scenario: str = "peanut", runs: Optional[Sequence[Learner
         d = os.path.join(out, f"{run.name}-seed{seed}")
         m = os.path.join(d, "meta.json")
         old = json.load(open(m)) if reuse_models and os.path.exists(m) else None
-        want = {"pushes_budget": run.pushes, "seed": seed, "scenario": scenario, "algo": run.algo,
-                "privileged": run.privileged, "success_tolerance": run.success_tolerance, "num_envs": num_envs,
-                "checkpoints": sorted(b for b in run.budgets if b < run.pushes)}
+        want = {
+            "pushes_budget": run.pushes,
+            "seed": seed,
+            "scenario": scenario,
+            "algo": run.algo,
+            "privileged": run.privileged,
+            "success_tolerance": run.success_tolerance,
+            "num_envs": num_envs,
+            "checkpoints": sorted(b for b in run.budgets if b < run.pushes),
+        }
         if old and all(old.get(k) == v for k, v in want.items()):
             metas[run.name] = old
             reused.append(run.name)
             print(f"reusing the {run.name} model in {d} (trained in {old['wall_time_s']} s)", file=sys.stderr)
         else:
-            metas[run.name] = train(run.algo, scenario, run.pushes, seed, d, threads, num_envs, run.privileged,
-                                    run.success_tolerance, checkpoints=want["checkpoints"])
+            metas[run.name] = train(
+                run.algo,
+                scenario,
+                run.pushes,
+                seed,
+                d,
+                threads,
+                num_envs,
+                run.privileged,
+                run.success_tolerance,
+                checkpoints=want["checkpoints"],
+            )
         curves[run.name] = os.path.join(d, "curve.csv")
         for b in run.budgets:
             model = "model.zip" if b == run.pushes else f"model-{b}.zip"
@@ -754,24 +983,54 @@ def benchmark_learners(scenario: str = "peanut", runs: Optional[Sequence[Learner
         print_table(r)
         evals[name], eval_wall[name] = r, round(r["wall_time"], 1)
     ref = evals["manipulation_map"]
-    diffs = {name: {"pushes": paired_difference(evals[name], ref, eval_seed),
-                    "ladder": ladder_difference(evals[name], ref, eval_seed)}
-             for name in agents if name != "manipulation_map"}
+    diffs = {
+        name: {
+            "pushes": paired_difference(evals[name], ref, eval_seed),
+            "ladder": ladder_difference(evals[name], ref, eval_seed),
+        }
+        for name in agents
+        if name != "manipulation_map"
+    }
     total = time.perf_counter() - t_all
-    keys = ("algo", "pushes_budget", "pushes_done", "checkpoints", "episodes", "num_envs", "train_env_seed",
-            "obs_mode", "reward_mode", "privileged", "success_tolerance", "hyperparameters", "last100_mean_pushes",
-            "last100_success_rate", "wall_time_s", "pushes_per_s")
-    doc = {"scenario": scenario, "train_seed": seed, "eval_seed": eval_seed, "trials": trials, "iterations": iterations,
-           "eval_trial_seeds": [r["seed"] for r in ref["runs"]],
-           "training": {k: {x: m.get(x) for x in keys} for k, m in metas.items()},
-           "results": {k: {"agent": agents[k], "summary": r["summary"]} for k, r in evals.items()},
-           "paired_difference_vs_manipulation_map": diffs,
-           "wall_time_s": {**{f"train_{k}": m["wall_time_s"] for k, m in metas.items()},
-                           **{f"eval_{k}": v for k, v in eval_wall.items()}, "total": round(total, 1),
-                           "total_with_training": round(total + sum(metas[k]["wall_time_s"] for k in reused), 1)},
-           "reused_models": reused,
-           "versions": next(iter(metas.values()))["versions"] if metas else None,
-           "machine": next(iter(metas.values()))["machine"] if metas else None, "torch_threads": threads}
+    keys = (
+        "algo",
+        "pushes_budget",
+        "pushes_done",
+        "checkpoints",
+        "episodes",
+        "num_envs",
+        "train_env_seed",
+        "obs_mode",
+        "reward_mode",
+        "privileged",
+        "success_tolerance",
+        "hyperparameters",
+        "last100_mean_pushes",
+        "last100_success_rate",
+        "wall_time_s",
+        "pushes_per_s",
+    )
+    doc = {
+        "scenario": scenario,
+        "train_seed": seed,
+        "eval_seed": eval_seed,
+        "trials": trials,
+        "iterations": iterations,
+        "eval_trial_seeds": [r["seed"] for r in ref["runs"]],
+        "training": {k: {x: m.get(x) for x in keys} for k, m in metas.items()},
+        "results": {k: {"agent": agents[k], "summary": r["summary"]} for k, r in evals.items()},
+        "paired_difference_vs_manipulation_map": diffs,
+        "wall_time_s": {
+            **{f"train_{k}": m["wall_time_s"] for k, m in metas.items()},
+            **{f"eval_{k}": v for k, v in eval_wall.items()},
+            "total": round(total, 1),
+            "total_with_training": round(total + sum(metas[k]["wall_time_s"] for k in reused), 1),
+        },
+        "reused_models": reused,
+        "versions": next(iter(metas.values()))["versions"] if metas else None,
+        "machine": next(iter(metas.values()))["machine"] if metas else None,
+        "torch_threads": threads,
+    }
     print(markdown_table(doc))
     if docs:
         os.makedirs(docs, exist_ok=True)
@@ -780,12 +1039,16 @@ def benchmark_learners(scenario: str = "peanut", runs: Optional[Sequence[Learner
             f.write("\n")
         from pmet.plots import ladder_curves, training_curves
 
-        ladder_curves({k: v["summary"] for k, v in doc["results"].items()},
-                      os.path.join(docs, f"learners_{scenario}.png"), title=f"{scenario}: {trials} trials × "
-                      f"{iterations} iterations, eval seed {eval_seed}")
+        ladder_curves(
+            {k: v["summary"] for k, v in doc["results"].items()},
+            os.path.join(docs, f"learners_{scenario}.png"),
+            title=f"{scenario}: {trials} trials × {iterations} iterations, eval seed {eval_seed}",
+        )
         training_curves(curves, os.path.join(docs, f"learners_training_{scenario}.png"))
-        print(f"wrote {docs}/learners_{scenario}.json, learners_{scenario}.png and learners_training_{scenario}.png "
-              f"(total wall time {total:.0f} s)")
+        print(
+            f"wrote {docs}/learners_{scenario}.json, learners_{scenario}.png and learners_training_{scenario}.png "
+            f"(total wall time {total:.0f} s)"
+        )
     return doc
 
 
@@ -795,18 +1058,24 @@ def markdown_table(doc: Dict[str, Any]) -> str:
     the median smallest and final errors, and the share of iterations ended by failure."""
     from pmet.evaluate import LADDER_MM
 
-    head = ("| agent | pushes / iteration (95% CI) | " + " | ".join(f"≤ {t} mm" for t in LADDER_MM)
-            + " | pushes to 5 mm | error, mm: smallest / final (median) | ended by failure |")
+    head = (
+        "| agent | pushes / iteration (95% CI) | "
+        + " | ".join(f"≤ {t} mm" for t in LADDER_MM)
+        + " | pushes to 5 mm | error, mm: smallest / final (median) | ended by failure |"
+    )
     lines = [head, "|---" * (5 + len(LADDER_MM)) + "|"]
     for name, r in doc["results"].items():
         s = r["summary"]
         lad = s["ladder"]
         rungs = {x["tolerance_mm"]: x for x in lad["rungs"]}
-        cells = [f"{rungs[t]['success_rate']:.0%} ({rungs[t]['ci95'][0]:.0%}–{rungs[t]['ci95'][1]:.0%})"
-                 for t in LADDER_MM]
+        cells = [
+            f"{rungs[t]['success_rate']:.0%} ({rungs[t]['ci95'][0]:.0%}–{rungs[t]['ci95'][1]:.0%})" for t in LADDER_MM
+        ]
         to5 = rungs[5]["mean_pushes_to_reach"]
         fails = lad["outcomes"]["failure"] / max(1, sum(lad["outcomes"].values()))
-        lines.append(f"| {name} | {s['mean_pushes']:.1f} ({s['mean_pushes_ci95'][0]:.1f}–{s['mean_pushes_ci95'][1]:.1f}) "
-                     f"| " + " | ".join(cells) + f" | {'—' if to5 is None else f'{to5:.1f}'} "
-                     f"| {lad['min_error_mm']['median']:.1f} / {lad['final_error_mm']['median']:.1f} | {fails:.0%} |")
+        lines.append(
+            f"| {name} | {s['mean_pushes']:.1f} ({s['mean_pushes_ci95'][0]:.1f}–{s['mean_pushes_ci95'][1]:.1f}) "
+            f"| " + " | ".join(cells) + f" | {'—' if to5 is None else f'{to5:.1f}'} "
+            f"| {lad['min_error_mm']['median']:.1f} / {lad['final_error_mm']['median']:.1f} | {fails:.0%} |"
+        )
     return "\n".join(lines)

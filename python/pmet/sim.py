@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from typing import Any, Dict, Optional, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, Any, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from pmet import _core
 from pmet._schema import arrays, build
+
+if TYPE_CHECKING:  # perception imports this module: the names are for annotations only
+    from pmet.perception import Acquisition, Localization
 
 __all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario", "NOT_EXECUTED"]
 
@@ -155,7 +158,9 @@ class Sim:
     def pushes(self) -> int:
         return self._sim.pushes()
 
-    def push(self, point: Sequence[float], direction: Sequence[float], length: float, trace: bool = False) -> PushResult:
+    def push(
+        self, point: Sequence[float], direction: Sequence[float], length: float, trace: bool = False
+    ) -> PushResult:
         """Execute one push along ``direction`` on the line through ``point`` (table frame) for a
         commanded ``length`` (m, encoder travel after contact). The paper's procedure: line up
         20 mm out, approach until the accelerometer and the proximity sensor report contact,

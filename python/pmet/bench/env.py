@@ -187,8 +187,9 @@ def pusht_chunks(steps: int, seed: int) -> Iterator[bool]:
     env.close()
 
 
-def versus_pusht(scenario: str, steps: int, seed: int, pusht: bool = True,
-                 bare_rapier: bool = True) -> Tuple[Dict[str, Any], float, float]:
+def versus_pusht(
+    scenario: str, steps: int, seed: int, pusht: bool = True, bare_rapier: bool = True
+) -> Tuple[Dict[str, Any], float, float]:
     """The single env (``steps`` steps) and, with ``pusht``, gym-pusht (three times as many)
     in alternating chunks, random actions drawn from ``seed``: the single env's figures (see
     :func:`single_env`, plus its ``wall``), gym-pusht's steps/s, and the single env's
@@ -232,10 +233,11 @@ def memory(scenario: str, num: int, growth_steps: int, seed: int) -> Dict[str, A
     return {"per_env": per_env, "curve": curve}
 
 
-def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed: int = 0,
-         ratio_seeds: int = 3) -> int:
-    print(f"PMETPush-v0 throughput, random actions on '{scenario}', {os.cpu_count()} cores "
-          f"(one run; every figure below comes from it)")
+def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed: int = 0, ratio_seeds: int = 3) -> int:
+    print(
+        f"PMETPush-v0 throughput, random actions on '{scenario}', {os.cpu_count()} cores "
+        f"(one run; every figure below comes from it)"
+    )
     m = memory(scenario, 32, 0, seed)  # first, before other runs leave freed memory behind
     try:
         import gym_pusht  # noqa: F401
@@ -248,50 +250,73 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
     t, wall = s["timings"], s["wall"]
     rust = sum(t[k] for k in ("rapier", "friction_and_tick", "push_other", "sensing", "fit", "task"))
     physics = t["rapier"] + t["friction_and_tick"]
-    print(f"single env, 1 thread, Python loop: {steps / wall:.1f} steps/s; "
-          f"{s['robot_s'] / wall:.2f} robot-seconds per wall second (transit included), "
-          f"{s['physics_s'] / wall:.2f} simulated physics seconds per wall second")
-    print(f"  {s['idle'] / steps:.0%} of the random pushes were not executed (line-up or end out of reach, line-up "
-          f"blocked, or nothing met): most simulate nothing and are not followed by a localization; "
-          f"{t['ticks'] / steps:.0f} control ticks per step on average")
+    print(
+        f"single env, 1 thread, Python loop: {steps / wall:.1f} steps/s; "
+        f"{s['robot_s'] / wall:.2f} robot-seconds per wall second (transit included), "
+        f"{s['physics_s'] / wall:.2f} simulated physics seconds per wall second"
+    )
+    print(
+        f"  {s['idle'] / steps:.0%} of the random pushes were not executed (line-up or end out of reach, line-up "
+        f"blocked, or nothing met): most simulate nothing and are not followed by a localization; "
+        f"{t['ticks'] / steps:.0f} control ticks per step on average"
+    )
     print("  time split of the single-env run:")
-    for name, v in [("rapier2d steps", t["rapier"]), ("friction model, servo, rest of the ticks",
-                                                      t["friction_and_tick"]),
-                    ("push primitive outside the ticks", t["push_other"]), ("sensing (scan, trace)", t["sensing"]),
-                    ("LM fits (shape, localization)", t["fit"]), ("task (trials, obs, info)", t["task"]),
-                    ("Python, bindings, infos", wall - rust)]:
+    for name, v in [
+        ("rapier2d steps", t["rapier"]),
+        ("friction model, servo, rest of the ticks", t["friction_and_tick"]),
+        ("push primitive outside the ticks", t["push_other"]),
+        ("sensing (scan, trace)", t["sensing"]),
+        ("LM fits (shape, localization)", t["fit"]),
+        ("task (trials, obs, info)", t["task"]),
+        ("Python, bindings, infos", wall - rust),
+    ]:
         print(f"    {name:42} {v / steps * 1e3:7.2f} ms/step  {v / wall:6.1%}")
-    print(f"    {'physics (rapier + friction model + ticks)':42} {physics / steps * 1e3:7.2f} ms/step  "
-          f"{physics / wall:6.1%}")
+    print(
+        f"    {'physics (rapier + friction model + ticks)':42} {physics / steps * 1e3:7.2f} ms/step  "
+        f"{physics / wall:6.1%}"
+    )
     in_env = t["rapier_steps"] / t["rapier"] if t["rapier"] else float("nan")
-    print(f"  rapier2d: {in_env:,.0f} steps/s inside the env; the bare scene (object + fingertip, the contact "
-          f"loaded on {s['rapier_bare_loaded']:.0%} of its steps, no friction model) "
-          f"{s['rapier_bare_steps_per_s']:,.0f} steps/s, i.e. at most "
-          f"{s['rapier_bare_steps_per_s'] * s['dt']:.0f} simulated s per wall s at dt = {s['dt'] * 1e3:g} ms; "
-          f"whole ticks run at {t['ticks'] / physics:,.0f} ticks/s")
+    print(
+        f"  rapier2d: {in_env:,.0f} steps/s inside the env; the bare scene (object + fingertip, the contact "
+        f"loaded on {s['rapier_bare_loaded']:.0%} of its steps, no friction model) "
+        f"{s['rapier_bare_steps_per_s']:,.0f} steps/s, i.e. at most "
+        f"{s['rapier_bare_steps_per_s'] * s['dt']:.0f} simulated s per wall s at dt = {s['dt'] * 1e3:g} ms; "
+        f"whole ticks run at {t['ticks'] / physics:,.0f} ticks/s"
+    )
     for num in (2, 4, 8, 16, 32):
         # the same seeds and actions on 1 and 2 threads: the same work
         r1, r2, ticks = vector_env(scenario, num, max(2 * steps, 50 * num), seed)
-        print(f"vector env, {num} envs: {r1:6.1f} steps/s on 1 thread, {r2:6.1f} on 2 "
-              f"({r2 / r1:.2f}×); {ticks:.0f} control ticks per step")
+        print(
+            f"vector env, {num} envs: {r1:6.1f} steps/s on 1 thread, {r2:6.1f} on 2 "
+            f"({r2 / r1:.2f}×); {ticks:.0f} control ticks per step"
+        )
     ceiling = two_independent_envs(scenario, 2 * steps, seed)
-    print(f"  the machine's own scaling on this workload (2 threads, each its own env, no batch barrier): "
-          f"{ceiling:.2f}×")
+    print(
+        f"  the machine's own scaling on this workload (2 threads, each its own env, no batch barrier): {ceiling:.2f}×"
+    )
     if not has_pusht:
         print("gym-pusht: not installed (pip install gym-pusht to compare in the same run)")
     else:
-        print(f"gym-pusht PushT-v0 (state obs, run in alternating chunks with the single env above): "
-              f"{pusht_rate:.0f} steps/s = {pusht_rate * 0.1:.1f} simulated s per wall s; "
-              f"PMETPush-v0 {s['physics_s'] / wall:.2f} ({ratio:.2f}×)")
+        print(
+            f"gym-pusht PushT-v0 (state obs, run in alternating chunks with the single env above): "
+            f"{pusht_rate:.0f} steps/s = {pusht_rate * 0.1:.1f} simulated s per wall s; "
+            f"PMETPush-v0 {s['physics_s'] / wall:.2f} ({ratio:.2f}×)"
+        )
         if ratio_seeds:
             # the random actions' mix of executed and idle pushes changes our rate with the seed
             ratios = [ratio] + [pusht_ratio(scenario, steps, seed + k) for k in range(1, ratio_seeds + 1)]
-            print(f"  the same comparison with seeds {seed}..{seed + ratio_seeds}: "
-                  + ", ".join(f"{r:.2f}×" for r in ratios) + f" (median {np.median(ratios):.2f}×)")
+            print(
+                f"  the same comparison with seeds {seed}..{seed + ratio_seeds}: "
+                + ", ".join(f"{r:.2f}×" for r in ratios)
+                + f" (median {np.median(ratios):.2f}×)"
+            )
     print(f"memory: {m['per_env'] / 2**20:.2f} MiB RSS per env (32-env vector env after reset)")
     if growth_steps:
         m = memory(scenario, 32, growth_steps, seed)
         first = m["curve"][0][1]
-        print("  RSS over " + ", ".join(f"{n // 1000}k: {(r - first) / 2**20:+.1f}" for n, r in m["curve"])
-              + " MiB (relative to the first point)")
+        print(
+            "  RSS over "
+            + ", ".join(f"{n // 1000}k: {(r - first) / 2**20:+.1f}" for n, r in m["curve"])
+            + " MiB (relative to the first point)"
+        )
     return 0

@@ -5,7 +5,7 @@ degradation curve and the time per localization)."""
 from __future__ import annotations
 
 import time
-from typing import Dict, List
+from typing import Dict
 
 import numpy as np
 
@@ -42,8 +42,14 @@ def shape_errors(scenario, seed: int) -> Dict[str, float]:
     fit = acq.model.control_points + acq.model.acquisition_pose[:2]
     d = point_to_polyline(truth, fit)
     c = point_to_polyline(truth, _resample(truth, 0.01))
-    return {"mean": d.mean(), "max": d.max(), "chord_mean": c.mean(), "chord_max": c.max(),
-            "points": len(acq.trace.cloud), "dropouts": acq.trace.dropouts}
+    return {
+        "mean": d.mean(),
+        "max": d.max(),
+        "chord_mean": c.mean(),
+        "chord_max": c.max(),
+        "points": len(acq.trace.cloud),
+        "dropouts": acq.trace.dropouts,
+    }
 
 
 def localization_errors(scenario, seed: int, poses: int, rng: np.random.Generator) -> Dict[str, np.ndarray]:
@@ -69,7 +75,9 @@ def localization_errors(scenario, seed: int, poses: int, rng: np.random.Generato
             body_to_m = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], m_now[2] - b_now[2]])
         bt = gt - body_to_m[2]
         c, s = np.cos(bt), np.sin(bt)
-        bx, by = np.array([gx, gy]) - np.array([c * body_to_m[0] - s * body_to_m[1], s * body_to_m[0] + c * body_to_m[1]])
+        bx, by = np.array([gx, gy]) - np.array(
+            [c * body_to_m[0] - s * body_to_m[1], s * body_to_m[0] + c * body_to_m[1]]
+        )
         sim.set_object_pose((bx, by, bt))
         truth = sim.true_model_pose
         init = truth + np.array([*rng.uniform(-0.005, 0.005, 2), np.radians(rng.uniform(-5, 5))])
@@ -79,9 +87,11 @@ def localization_errors(scenario, seed: int, poses: int, rng: np.random.Generato
         e = est - truth
         pos.append(np.hypot(e[0], e[1]))
         ang.append(e[2])
+
         def place(p):
             c, s = np.cos(p[2]), np.sin(p[2])
             return cp @ np.array([[c, s], [-s, c]]) + p[:2]
+
         cpe.append(np.linalg.norm(place(est) - place(truth), axis=1).max())
     return {"pos": np.array(pos), "ang": np.array(ang), "cp": np.array(cpe), "time": np.array(times)}
 
@@ -97,28 +107,36 @@ def main(seeds: int = 20, poses: int = 200) -> int:
     rng = np.random.default_rng(0)
     print(f"pmet {pmet.__version__} perception benchmark ({seeds} seeds, {poses} poses)")
     print("\nshape error of the fitted spline vs the true outline (default noise: sd 0.8 mm, bound 3 mm)")
-    print(f"{'scenario':22} {'mean mm':>8} {'max mm':>8} {'worst mean':>10} {'chord mean':>10} {'chord max':>9} {'points':>6}")
+    print(
+        f"{'scenario':22} {'mean mm':>8} {'max mm':>8} {'worst mean':>10} {'chord mean':>10} {'chord max':>9} {'points':>6}"
+    )
     for name in pmet.scenarios():
         rows = [shape_errors(name, s) for s in range(seeds)]
         m = np.array([r["mean"] for r in rows]) * 1e3
         x = np.array([r["max"] for r in rows]) * 1e3
-        print(f"{name:22} {m.mean():8.3f} {x.max():8.3f} {m.max():10.3f} {rows[0]['chord_mean'] * 1e3:10.3f} "
-              f"{rows[0]['chord_max'] * 1e3:9.3f} {np.mean([r['points'] for r in rows]):6.0f}")
+        print(
+            f"{name:22} {m.mean():8.3f} {x.max():8.3f} {m.max():10.3f} {rows[0]['chord_mean'] * 1e3:10.3f} "
+            f"{rows[0]['chord_max'] * 1e3:9.3f} {np.mean([r['points'] for r in rows]):6.0f}"
+        )
     print(f"\nlocalization over {poses} random poses in the goal region (warm start off by ≤5 mm, ≤5°)")
     print(f"{'scenario':22} {'RMS mm':>7} {'p99 mm':>7} {'RMS deg':>8} {'p99 deg':>8} {'cp p99 mm':>9} {'ms/loc':>7}")
     for name in ["peanut", "peanut-sticky-small", "kidney", "ellipse", "disc"]:
         e = localization_errors(name, 0, poses, rng)
         deg = np.degrees(np.abs(e["ang"]))
         note = "  (orientation unobservable: circle)" if name == "disc" else ""
-        print(f"{name:22} {np.sqrt(np.mean(e['pos'] ** 2)) * 1e3:7.3f} {np.percentile(e['pos'], 99) * 1e3:7.3f} "
-              f"{np.sqrt(np.mean(deg ** 2)):8.3f} {np.percentile(deg, 99):8.3f} {np.percentile(e['cp'], 99) * 1e3:9.3f} "
-              f"{np.median(e['time']) * 1e3:7.2f}{note}")
+        print(
+            f"{name:22} {np.sqrt(np.mean(e['pos'] ** 2)) * 1e3:7.3f} {np.percentile(e['pos'], 99) * 1e3:7.3f} "
+            f"{np.sqrt(np.mean(deg**2)):8.3f} {np.percentile(deg, 99):8.3f} {np.percentile(e['cp'], 99) * 1e3:9.3f} "
+            f"{np.median(e['time']) * 1e3:7.2f}{note}"
+        )
     print("\ndegradation with sensor noise (bound; sd = bound × 0.8/3), peanut:")
     print(f"{'bound mm':>8} {'shape mean':>10} {'shape max':>9} {'loc RMS mm':>10} {'loc RMS deg':>11}")
     for bound in [0.0, 0.003, 0.005]:
         sc = _noise_scenario("peanut", bound)
         rows = [shape_errors(sc, s) for s in range(max(seeds // 4, 2))]
         e = localization_errors(sc, 0, max(poses // 4, 10), rng)
-        print(f"{bound * 1e3:8.0f} {np.mean([r['mean'] for r in rows]) * 1e3:10.3f} {np.max([r['max'] for r in rows]) * 1e3:9.3f} "
-              f"{np.sqrt(np.mean(e['pos'] ** 2)) * 1e3:10.3f} {np.sqrt(np.mean(np.degrees(e['ang']) ** 2)):11.3f}")
+        print(
+            f"{bound * 1e3:8.0f} {np.mean([r['mean'] for r in rows]) * 1e3:10.3f} {np.max([r['max'] for r in rows]) * 1e3:9.3f} "
+            f"{np.sqrt(np.mean(e['pos'] ** 2)) * 1e3:10.3f} {np.sqrt(np.mean(np.degrees(e['ang']) ** 2)):11.3f}"
+        )
     return 0

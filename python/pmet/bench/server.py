@@ -61,10 +61,17 @@ def load(url: str, clients: int = 32, steps: int = 200, seed: int = 0, token: Op
     wall = time.perf_counter() - t0
     lat = np.array([x for o in out for x in o["latencies"]])
     errors = [e for o in out for e in o["errors"]]
-    return {"clients": clients, "steps_per_client": steps, "steps": int(lat.size), "errors": errors,
-            "resets": sum(o["resets"] for o in out), "wall_s": wall, "steps_per_s": lat.size / wall,
-            "p50_ms": float(np.percentile(lat, 50) * 1e3) if lat.size else float("nan"),
-            "p99_ms": float(np.percentile(lat, 99) * 1e3) if lat.size else float("nan")}
+    return {
+        "clients": clients,
+        "steps_per_client": steps,
+        "steps": int(lat.size),
+        "errors": errors,
+        "resets": sum(o["resets"] for o in out),
+        "wall_s": wall,
+        "steps_per_s": lat.size / wall,
+        "p50_ms": float(np.percentile(lat, 50) * 1e3) if lat.size else float("nan"),
+        "p99_ms": float(np.percentile(lat, 99) * 1e3) if lat.size else float("nan"),
+    }
 
 
 def in_process(steps: int = 200, seed: int = 0) -> Dict[str, Any]:
@@ -83,15 +90,24 @@ def in_process(steps: int = 200, seed: int = 0) -> Dict[str, Any]:
     wall = time.perf_counter() - t0
     env.close()
     lat = np.array(lat)
-    return {"steps": steps, "wall_s": wall, "steps_per_s": steps / wall, "p50_ms": float(np.percentile(lat, 50) * 1e3),
-            "p99_ms": float(np.percentile(lat, 99) * 1e3)}
+    return {
+        "steps": steps,
+        "wall_s": wall,
+        "steps_per_s": steps / wall,
+        "p50_ms": float(np.percentile(lat, 50) * 1e3),
+        "p99_ms": float(np.percentile(lat, 99) * 1e3),
+    }
 
 
-def main(clients: int = 32, steps: int = 200, seed: int = 0, url: Optional[str] = None, token: Optional[str] = None) -> int:
+def main(
+    clients: int = 32, steps: int = 200, seed: int = 0, url: Optional[str] = None, token: Optional[str] = None
+) -> int:
     print(f"pmet {pmet.__version__} server benchmark: {clients} clients × {steps} random-action steps on peanut")
     ref = in_process(steps, seed)
-    print(f"in-process, 1 env, 1 thread:   {ref['steps_per_s']:7.1f} steps/s   "
-          f"p50 {ref['p50_ms']:6.1f} ms  p99 {ref['p99_ms']:6.1f} ms")
+    print(
+        f"in-process, 1 env, 1 thread:   {ref['steps_per_s']:7.1f} steps/s   "
+        f"p50 {ref['p50_ms']:6.1f} ms  p99 {ref['p99_ms']:6.1f} ms"
+    )
     srv = None
     if url is None:
         srv = ServerProcess().start()
@@ -101,14 +117,20 @@ def main(clients: int = 32, steps: int = 200, seed: int = 0, url: Optional[str] 
         cpu0 = srv.cpu_seconds() if srv else None
         r = load(url, clients, steps, seed, token)
         cores = (srv.cpu_seconds() - cpu0) / r["wall_s"] if srv else float("nan")
-        print(f"server, {clients} clients over HTTP:  {r['steps_per_s']:7.1f} steps/s   "
-              f"p50 {r['p50_ms']:6.1f} ms  p99 {r['p99_ms']:6.1f} ms   ({r['steps']} steps, {r['resets']} resets, "
-              f"{len(r['errors'])} errors, {r['wall_s']:.1f} s)")
-        print(f"server / in-process throughput: {r['steps_per_s'] / ref['steps_per_s']:.2f}×; the server used "
-              f"{cores:.2f} of {os.cpu_count()} cores")
+        print(
+            f"server, {clients} clients over HTTP:  {r['steps_per_s']:7.1f} steps/s   "
+            f"p50 {r['p50_ms']:6.1f} ms  p99 {r['p99_ms']:6.1f} ms   ({r['steps']} steps, {r['resets']} resets, "
+            f"{len(r['errors'])} errors, {r['wall_s']:.1f} s)"
+        )
+        print(
+            f"server / in-process throughput: {r['steps_per_s'] / ref['steps_per_s']:.2f}×; the server used "
+            f"{cores:.2f} of {os.cpu_count()} cores"
+        )
         if srv:
-            print(f"server RSS: {rss0 / 2**20:.1f} MiB at start, {srv.rss_bytes() / 2**20:.1f} MiB after the clients "
-                  "closed their instances")
+            print(
+                f"server RSS: {rss0 / 2**20:.1f} MiB at start, {srv.rss_bytes() / 2**20:.1f} MiB after the clients "
+                "closed their instances"
+            )
         for e in r["errors"][:10]:
             print("  error:", e)
         return 0 if not r["errors"] else 1

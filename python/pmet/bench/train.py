@@ -11,8 +11,14 @@ from pmet.bench.env import alternate
 __all__ = ["main"]
 
 
-def main(scenario: str = "peanut", num_envs: int = 8, pushes: int = 16_384, chunk: int = 4096, seed: int = 0,
-         threads: int = 1) -> Dict[str, float]:
+def main(
+    scenario: str = "peanut",
+    num_envs: int = 8,
+    pushes: int = 16_384,
+    chunk: int = 4096,
+    seed: int = 0,
+    threads: int = 1,
+) -> Dict[str, float]:
     """PPO's training pushes per second with the same hyperparameters on one Gymnasium env
     (SB3's ``DummyVecEnv``) and on :class:`pmet.rl.PMETVecEnv` with ``num_envs`` envs, side by side:
     each side trains ``chunk`` pushes at a time, alternating (the order reversing every round),
@@ -43,8 +49,10 @@ def main(scenario: str = "peanut", num_envs: int = 8, pushes: int = 16_384, chun
     walls = alternate({name: job(n) for name, n in sides.items()})
     rates = {name: job.done[n] / walls[name] for name, n in sides.items()}
     single, vector = rates.values()
-    print(f"PPO training on '{scenario}' ({rl.PPO_PARAMS['n_steps']} steps per env per update, torch threads {threads}), "
-          f"{pushes} pushes a side in alternating chunks of {chunk}:")
+    print(
+        f"PPO training on '{scenario}' ({rl.PPO_PARAMS['n_steps']} steps per env per update, torch threads {threads}), "
+        f"{pushes} pushes a side in alternating chunks of {chunk}:"
+    )
     for name, r in rates.items():
         print(f"  {name:>16}: {r:7.0f} pushes/s ({job.done[sides[name]]} pushes in {walls[name]:.1f} s)")
     print(f"  vector / single: {vector / single:.2f}x (target >= 1.8x at 8 envs)")

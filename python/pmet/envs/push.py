@@ -251,24 +251,50 @@ class PMETPushEnv(gym.Env):
             cls = PMETPushGoalEnv
         return super().__new__(cls)
 
-    def __init__(self, scenario: Any = "peanut", action_mode: str = "continuous", obs_mode: str = "vector",
-                 reward_mode: str = "sparse", privileged: bool = False, render_mode: Optional[str] = None,
-                 width: int = 480, height: int = 480, point_bins: Optional[int] = None,
-                 success_tolerance: Optional[float] = None, shape_points: int = 0,
-                 trial_iterations: Optional[int] = None):
-        for name, value, allowed in [("action_mode", action_mode, _ACTION_MODES), ("obs_mode", obs_mode, _OBS_MODES),
-                                     ("reward_mode", reward_mode, _REWARD_MODES)]:
+    def __init__(
+        self,
+        scenario: Any = "peanut",
+        action_mode: str = "continuous",
+        obs_mode: str = "vector",
+        reward_mode: str = "sparse",
+        privileged: bool = False,
+        render_mode: Optional[str] = None,
+        width: int = 480,
+        height: int = 480,
+        point_bins: Optional[int] = None,
+        success_tolerance: Optional[float] = None,
+        shape_points: int = 0,
+        trial_iterations: Optional[int] = None,
+    ):
+        for name, value, allowed in [
+            ("action_mode", action_mode, _ACTION_MODES),
+            ("obs_mode", obs_mode, _OBS_MODES),
+            ("reward_mode", reward_mode, _REWARD_MODES),
+        ]:
             if value not in allowed:
                 raise InvalidArgumentError(f"invalid argument `{name}` = {value!r}: must be one of {allowed}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise InvalidArgumentError(f"invalid argument `render_mode` = {render_mode!r}: must be None or 'rgb_array' "
-                                       "('human' comes from gymnasium.make, which wraps the env in HumanRendering)")
-        self._kwargs = dict(scenario=scenario, action_mode=action_mode, obs_mode=obs_mode, reward_mode=reward_mode,
-                            privileged=privileged, render_mode=render_mode, width=width, height=height,
-                            point_bins=point_bins, success_tolerance=success_tolerance, shape_points=shape_points,
-                            trial_iterations=trial_iterations)
-        settings = task_settings(action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points,
-                                 trial_iterations)
+            raise InvalidArgumentError(
+                f"invalid argument `render_mode` = {render_mode!r}: must be None or 'rgb_array' "
+                "('human' comes from gymnasium.make, which wraps the env in HumanRendering)"
+            )
+        self._kwargs = dict(
+            scenario=scenario,
+            action_mode=action_mode,
+            obs_mode=obs_mode,
+            reward_mode=reward_mode,
+            privileged=privileged,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+            point_bins=point_bins,
+            success_tolerance=success_tolerance,
+            shape_points=shape_points,
+            trial_iterations=trial_iterations,
+        )
+        settings = task_settings(
+            action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points, trial_iterations
+        )
         if isinstance(scenario, dict):
             self._task = _core.Task(scenario_label(scenario), settings, json.dumps(scenario))
         else:
@@ -313,9 +339,11 @@ class PMETPushEnv(gym.Env):
         info["reward_terms"] = dict(info["reward_terms"])
         model = {k: info.pop(k, None) for k in _MODEL_FIELDS}
         if model["control_points"] is not None:
-            info["model"] = TrialModel(*(np.asarray(model[k], dtype=np.float64).reshape(-1, 2) for k in _MODEL_FIELDS[:3]),
-                                       frame=np.asarray(model["object_frame"], dtype=np.float64),
-                                       push_positions=np.asarray(model["push_positions"], dtype=np.float64))
+            info["model"] = TrialModel(
+                *(np.asarray(model[k], dtype=np.float64).reshape(-1, 2) for k in _MODEL_FIELDS[:3]),
+                frame=np.asarray(model["object_frame"], dtype=np.float64),
+                push_positions=np.asarray(model["push_positions"], dtype=np.float64),
+            )
         if info.get("push") is None:
             info.pop("push", None)
         if info.get("failure") is None:
@@ -329,8 +357,9 @@ class PMETPushEnv(gym.Env):
         options = dict(options or {})
         unknown = set(options) - {"new_trial", "goal", "start_pose"}
         if unknown:
-            raise InvalidArgumentError(f"invalid argument `options`: unknown keys {sorted(unknown)}; "
-                                       "allowed: new_trial, goal, start_pose")
+            raise InvalidArgumentError(
+                f"invalid argument `options`: unknown keys {sorted(unknown)}; allowed: new_trial, goal, start_pose"
+            )
         if seed is None and not self._started:
             seed = int(self.np_random.integers(0, 2**63 - 1))
         goal = self._pose_option(options, "goal")
@@ -350,8 +379,9 @@ class PMETPushEnv(gym.Env):
         except (TypeError, ValueError):
             p = ()
         if len(p) != 3 or not np.all(np.isfinite(p)):
-            raise InvalidArgumentError(f"invalid argument `options.{key}` = {options[key]!r}: must be three finite "
-                                       "numbers (x, y, theta)")
+            raise InvalidArgumentError(
+                f"invalid argument `options.{key}` = {options[key]!r}: must be three finite numbers (x, y, theta)"
+            )
         return p
 
     def step(self, action):
@@ -365,7 +395,9 @@ class PMETPushEnv(gym.Env):
         else:
             if not np.issubdtype(a.dtype, np.integer):
                 if not np.all(np.isfinite(a.astype(float))) or np.any(a != np.round(a)):
-                    raise InvalidArgumentError(f"invalid argument `action` = {a.tolist()}: discrete actions are integers")
+                    raise InvalidArgumentError(
+                        f"invalid argument `action` = {a.tolist()}: discrete actions are integers"
+                    )
             ai = a.astype(np.int64)
             obs, reward, terminated, info = self._task.step_discrete(int(ai[0]), int(ai[1]))
             self._replay.step(float(ai[0]), float(ai[1]))
@@ -420,8 +452,11 @@ class PMETPushEnv(gym.Env):
         self._started = started
 
     def __getstate__(self):
-        return {"kwargs": self._kwargs, "replay": self._replay, "np_random": self.np_random.bit_generator.state
-                if self._np_random is not None else None}
+        return {
+            "kwargs": self._kwargs,
+            "replay": self._replay,
+            "np_random": self.np_random.bit_generator.state if self._np_random is not None else None,
+        }
 
     def __setstate__(self, state):
         self.__init__(**state["kwargs"])
@@ -473,8 +508,9 @@ def make_env(render_mode: Optional[str] = None, **kwargs: Any) -> gym.Env:
     try:
         import pygame  # noqa: F401
     except ImportError:
-        raise DependencyNotInstalled('render_mode="human" needs pygame, which is not installed: run '
-                                     '`pip install "pmet[human]"`') from None
+        raise DependencyNotInstalled(
+            'render_mode="human" needs pygame, which is not installed: run `pip install "pmet[human]"`'
+        ) from None
     return gym.wrappers.HumanRendering(PMETPushEnv(render_mode="rgb_array", **kwargs))
 
 
@@ -482,26 +518,46 @@ def make_env(render_mode: Optional[str] = None, **kwargs: Any) -> gym.Env:
 make_env.metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 2}  # type: ignore[attr-defined]
 
 
-def task_settings(action_mode: str, reward_mode: str, privileged: bool, point_bins: Optional[int],
-                  success_tolerance: Optional[float], shape_points: int, trial_iterations: Optional[int]) -> Dict[str, Any]:
+def task_settings(
+    action_mode: str,
+    reward_mode: str,
+    privileged: bool,
+    point_bins: Optional[int],
+    success_tolerance: Optional[float],
+    shape_points: int,
+    trial_iterations: Optional[int],
+) -> Dict[str, Any]:
     """The core's task settings (a dict of ``TaskSettings`` fields) from env arguments, checking
     their types here so that the error names the argument."""
     if point_bins is not None and not (isinstance(point_bins, (int, np.integer)) and not isinstance(point_bins, bool)):
         raise InvalidArgumentError(f"invalid argument `point_bins` = {point_bins!r}: must be a positive int or None")
     if success_tolerance is not None:
-        ok = isinstance(success_tolerance, (int, float, np.floating, np.integer)) and not isinstance(success_tolerance, bool)
+        ok = isinstance(success_tolerance, (int, float, np.floating, np.integer)) and not isinstance(
+            success_tolerance, bool
+        )
         if not ok or not (np.isfinite(success_tolerance) and success_tolerance > 0):
-            raise InvalidArgumentError(f"invalid argument `success_tolerance` = {success_tolerance!r}: must be a "
-                                       "positive number of metres or None (the scenario's, 1 mm)")
-    if not (isinstance(shape_points, (int, np.integer)) and not isinstance(shape_points, bool)
-            and 0 <= shape_points <= 1000):
+            raise InvalidArgumentError(
+                f"invalid argument `success_tolerance` = {success_tolerance!r}: must be a "
+                "positive number of metres or None (the scenario's, 1 mm)"
+            )
+    if not (
+        isinstance(shape_points, (int, np.integer)) and not isinstance(shape_points, bool) and 0 <= shape_points <= 1000
+    ):
         raise InvalidArgumentError(f"invalid argument `shape_points` = {shape_points!r}: must be an int in 0..=1000")
-    if trial_iterations is not None and not (isinstance(trial_iterations, (int, np.integer))
-                                             and not isinstance(trial_iterations, bool) and trial_iterations >= 1):
-        raise InvalidArgumentError(f"invalid argument `trial_iterations` = {trial_iterations!r}: must be a positive "
-                                   "int or None")
-    return {"action_mode": action_mode, "reward_mode": reward_mode, "privileged": bool(privileged),
-            "point_bins": None if point_bins is None else int(point_bins),
-            "success_tolerance": None if success_tolerance is None else float(success_tolerance),
-            "shape_points": int(shape_points),
-            "trial_iterations": None if trial_iterations is None else int(trial_iterations)}
+    if trial_iterations is not None and not (
+        isinstance(trial_iterations, (int, np.integer))
+        and not isinstance(trial_iterations, bool)
+        and trial_iterations >= 1
+    ):
+        raise InvalidArgumentError(
+            f"invalid argument `trial_iterations` = {trial_iterations!r}: must be a positive int or None"
+        )
+    return {
+        "action_mode": action_mode,
+        "reward_mode": reward_mode,
+        "privileged": bool(privileged),
+        "point_bins": None if point_bins is None else int(point_bins),
+        "success_tolerance": None if success_tolerance is None else float(success_tolerance),
+        "shape_points": int(shape_points),
+        "trial_iterations": None if trial_iterations is None else int(trial_iterations),
+    }

@@ -37,24 +37,50 @@ class PMETPushVectorEnv(VectorEnv):
     overwrites.
     """
 
-    def __init__(self, num_envs: int = 2, num_threads: Optional[int] = None, max_episode_steps: int = 50,
-                 autoreset_mode: Union[str, AutoresetMode] = AutoresetMode.NEXT_STEP, scenario: Any = "peanut",
-                 action_mode: str = "continuous", obs_mode: str = "vector", reward_mode: str = "sparse",
-                 privileged: bool = False, render_mode: Optional[str] = None, width: int = 480, height: int = 480,
-                 point_bins: Optional[int] = None, copy: bool = True, success_tolerance: Optional[float] = None,
-                 shape_points: int = 0, trial_iterations: Optional[int] = None):
+    def __init__(
+        self,
+        num_envs: int = 2,
+        num_threads: Optional[int] = None,
+        max_episode_steps: int = 50,
+        autoreset_mode: Union[str, AutoresetMode] = AutoresetMode.NEXT_STEP,
+        scenario: Any = "peanut",
+        action_mode: str = "continuous",
+        obs_mode: str = "vector",
+        reward_mode: str = "sparse",
+        privileged: bool = False,
+        render_mode: Optional[str] = None,
+        width: int = 480,
+        height: int = 480,
+        point_bins: Optional[int] = None,
+        copy: bool = True,
+        success_tolerance: Optional[float] = None,
+        shape_points: int = 0,
+        trial_iterations: Optional[int] = None,
+    ):
         if obs_mode != "vector":
-            raise InvalidArgumentError(f"invalid argument `obs_mode` = {obs_mode!r}: the native vector env supports "
-                                       "'vector' (use gymnasium's SyncVectorEnv/AsyncVectorEnv for 'goal')")
+            raise InvalidArgumentError(
+                f"invalid argument `obs_mode` = {obs_mode!r}: the native vector env supports "
+                "'vector' (use gymnasium's SyncVectorEnv/AsyncVectorEnv for 'goal')"
+            )
         mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
-            raise InvalidArgumentError(f"invalid argument `autoreset_mode` = {autoreset_mode!r}: NEXT_STEP or SAME_STEP")
+            raise InvalidArgumentError(
+                f"invalid argument `autoreset_mode` = {autoreset_mode!r}: NEXT_STEP or SAME_STEP"
+            )
         if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
             raise InvalidArgumentError(f"invalid argument `num_envs` = {num_envs!r}: must be a positive int")
         # one single env for the spaces (nothing is simulated until reset)
-        proto = PMETPushEnv(scenario=scenario, action_mode=action_mode, obs_mode=obs_mode, reward_mode=reward_mode,
-                            privileged=privileged, point_bins=point_bins, success_tolerance=success_tolerance,
-                            shape_points=shape_points, trial_iterations=trial_iterations)
+        proto = PMETPushEnv(
+            scenario=scenario,
+            action_mode=action_mode,
+            obs_mode=obs_mode,
+            reward_mode=reward_mode,
+            privileged=privileged,
+            point_bins=point_bins,
+            success_tolerance=success_tolerance,
+            shape_points=shape_points,
+            trial_iterations=trial_iterations,
+        )
         self.num_envs = int(num_envs)
         self.single_observation_space = proto.observation_space
         self.single_action_space = proto.action_space
@@ -66,8 +92,9 @@ class PMETPushVectorEnv(VectorEnv):
         self.action_mode = action_mode
         self.max_episode_steps = int(max_episode_steps)
         threads = int(num_threads) if num_threads is not None else min(self.num_envs, 2)
-        settings = task_settings(action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points,
-                                 trial_iterations)
+        settings = task_settings(
+            action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points, trial_iterations
+        )
         if isinstance(scenario, dict):
             self._batch = _core.Batch(scenario_label(scenario), settings, self.num_envs, threads, json.dumps(scenario))
         else:
@@ -81,7 +108,9 @@ class PMETPushVectorEnv(VectorEnv):
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._started = np.zeros(self.num_envs, dtype=bool)
 
-    def _infos(self, raw: List[Dict[str, Any]], idx: Sequence[int], base: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+    def _infos(
+        self, raw: List[Dict[str, Any]], idx: Sequence[int], base: Optional[Dict[str, Any]] = None
+    ) -> Dict[str, Any]:
         infos: Dict[str, Any] = {} if base is None else base
         return self._merge_infos(infos, [PMETPushEnv._info(r) for r in raw], [int(i) for i in idx])
 
@@ -150,7 +179,9 @@ class PMETPushVectorEnv(VectorEnv):
     def step(self, actions):
         a = np.asarray(actions)
         if a.shape != (self.num_envs, 2):
-            raise InvalidArgumentError(f"invalid argument `actions`: expected shape ({self.num_envs}, 2), got {a.shape}")
+            raise InvalidArgumentError(
+                f"invalid argument `actions`: expected shape ({self.num_envs}, 2), got {a.shape}"
+            )
         if not self._started.all():
             raise InvalidArgumentError("invalid call `step`: call reset() first")
         n = self.num_envs
@@ -164,11 +195,15 @@ class PMETPushVectorEnv(VectorEnv):
         if step_idx or reset_idx:
             sa = a[step_idx] if step_idx else np.zeros((0, 2))
             # the autoresets run in the same parallel pass as the steps
-            if self.action_mode == "discrete" and not np.issubdtype(sa.dtype, np.integer) and (
-                    not np.all(np.isfinite(sa.astype(float))) or np.any(sa != np.round(sa))):
+            if (
+                self.action_mode == "discrete"
+                and not np.issubdtype(sa.dtype, np.integer)
+                and (not np.all(np.isfinite(sa.astype(float))) or np.any(sa != np.round(sa)))
+            ):
                 raise InvalidArgumentError("invalid argument `actions`: discrete actions are integers")
-            raw = self._batch.step_into(step_idx, np.ascontiguousarray(sa, dtype=np.float64), reset_idx, obs,
-                                          rewards, terminated)
+            raw = self._batch.step_into(
+                step_idx, np.ascontiguousarray(sa, dtype=np.float64), reset_idx, obs, rewards, terminated
+            )
             self._steps[step_idx] += 1
             self._steps[reset_idx] = 0
             # as gymnasium's TimeLimit: truncated once the step budget is used, terminated or not
