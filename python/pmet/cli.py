@@ -361,7 +361,7 @@ def _add_rl_parsers(sub, fmt) -> None:
     b.add_argument(
         "--privileged-budgets",
         type=_budgets,
-        default=(200_000, 1_000_000),
+        default=(200_000,),
         help="budgets of PPO with the privileged observation (true pose), comma-separated ('' none)",
     )
     b.add_argument("--num-envs", type=_positive, default=8, help="training envs stepped in parallel in Rust")

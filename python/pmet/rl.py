@@ -890,7 +890,7 @@ def default_runs(
     her_algo: str = "tqc-her",
     her_budgets: Sequence[int] = (50_000, 100_000),
     her_tolerance: Optional[float] = 0.005,
-    privileged_budgets: Sequence[int] = (200_000, 1_000_000),
+    privileged_budgets: Sequence[int] = (200_000,),
 ) -> List[LearnerRun]:
     """The learner runs of the benchmark, each one run to its largest budget with checkpoints at
     the smaller ones: PPO, the HER learner with a looser training tolerance, and PPO with the
