@@ -92,7 +92,6 @@ __all__ = [
     "train",
     "train_ppo",
     "train_sac_her",
-    "train_tqc_her",
     "load_agent",
     "sb3_agent",
     "benchmark_learners",
@@ -739,21 +738,6 @@ def train_sac_her(
     """Train SAC + HER (goal observation, the goal env's 0/−1 reward); see :func:`train`.
     ``params`` override :data:`SAC_HER_PARAMS`."""
     return train("sac-her", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
-
-
-def train_tqc_her(
-    scenario: str = "peanut",
-    pushes: int = 25_000,
-    seed: int = 0,
-    out: str = "results/tqc_her",
-    threads: int = 1,
-    report_every: int = 10_000,
-    num_envs: int = 1,
-    **params: Any,
-) -> Dict[str, Any]:
-    """Train TQC + HER (sb3-contrib; goal observation, the goal env's 0/−1 reward); see
-    :func:`train`. ``params`` override :data:`TQC_HER_PARAMS`."""
-    return train("tqc-her", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
 
 
 # -- evaluation -----------------------------------------------------------------------------
