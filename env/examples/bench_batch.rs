@@ -11,7 +11,7 @@
 //!
 //! Then the machine's own two-thread scaling on the same work: two threads, each stepping its
 //! own copy of the same env with the same actions, no barrier.
-use pmet_env::batch::{BatchTask, Job};
+use pmet_env::task::batch::{BatchTask, Job};
 use pmet_env::task::{Action, PushTask, ResetOptions, TaskSettings};
 use pmet_env::Scenario;
 use std::time::Instant;

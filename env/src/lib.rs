@@ -4,34 +4,32 @@
 //! Manipulation Maps": one 2-DOF finger pushing one rigid object on a table whose support
 //! friction is unknown and uneven, on rapier2d.
 //!
-//! - [`scenario`]: scenario files (object, support friction, finger, physics, task).
-//! - [`support`]: the object model and its support cells.
-//! - [`friction`]: the support-friction model (stick test + regularised Coulomb).
-//! - [`finger`]: the 2-link arm, encoders and servo.
-//! - [`world`]: the rapier world stepped one control tick at a time.
-//! - [`contact`]: the one finger contact between the fingertip ball and the outline.
-//! - [`sim`]: [`Sim`], the table with the paper's push primitive.
-//! - [`frame`]: the object frame C that learners see (trial-invariant actions and observations).
+//! From the bottom up (each layer uses only the ones above it in this list):
+//! - base: [`rng`], [`error`], [`geometry`], [`profile`], and [`scenario`] (the scenario files:
+//!   object, support friction, finger, physics, task);
+//! - [`physics`]: the object model and its support cells, the support-friction model (stick
+//!   test + regularised Coulomb), the one finger contact, the rapier world stepped per tick;
+//! - [`robot`]: the 2-link arm, encoders and servo, and the proximity sensor;
+//! - [`perception`]: the shape fit and the localization fit on a proximity cloud;
+//! - [`sim`]: [`Sim`], the table with the paper's push primitive, and the acquisition and
+//!   localization procedures that drive the sensor around the object;
+//! - [`task`]: the episodic task behind `PMETPush-v0`, the object frame C that learners see,
+//!   and many tasks in parallel;
+//! - [`render`]: pictures of a task's state (reads state only).
 //!
 //! Units are SI throughout; see `docs/design.md` for the frames.
 
-pub mod batch;
-pub mod contact;
 pub mod error;
-pub mod finger;
-pub mod frame;
-pub mod friction;
 pub mod geometry;
 pub mod perception;
+pub mod physics;
 pub mod profile;
 pub mod render;
 pub mod rng;
+pub mod robot;
 pub mod scenario;
-pub mod sensing;
 pub mod sim;
-pub mod support;
 pub mod task;
-pub mod world;
 
 pub use error::{PmetError, Result};
 pub use geometry::{Pose, V2};

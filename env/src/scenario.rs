@@ -395,7 +395,7 @@ pub struct PhysicsConfig {
     /// docs/design.md#7-design-decisions, docs/physics-validation.md#the-tick-check).
     pub contact_prediction: f64,
     /// How the fingertip meets the outline. Default `single`: one contact at the outline's
-    /// closest point (see `pmet_env::contact`), wherever a disc of radius `finger.tip_radius` +
+    /// closest point (see `pmet_env::physics::contact`), wherever a disc of radius `finger.tip_radius` +
     /// `contact_prediction` can touch the outline in one place only (no concave pocket of a
     /// smaller radius, no narrower gap); other outlines fall back to `per_segment`.
     /// `per_segment` is parry's default for a ball on a polyline: a contact for every outline
@@ -535,8 +535,17 @@ impl Scenario {
 
     /// Parse and validate JSON text; `origin` names the source in errors.
     pub fn from_json(text: &str, origin: &str) -> Result<Scenario> {
-        let de = &mut serde_json::Deserializer::from_str(text);
-        let sc: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
+        let sc = Scenario::parse(&mut serde_json::Deserializer::from_str(text), origin)?;
+        sc.validate()?;
+        Ok(sc)
+    }
+
+    /// Read the fields from any serde deserializer (JSON text, a Python dict), *without* the
+    /// range and geometry checks of [`Scenario::validate`], which the caller must run before
+    /// using it. A field that is missing gets its default; a bad or unknown one is a
+    /// [`PmetError::Scenario`] naming its path, with `origin` naming the source.
+    pub fn parse<'de, D: serde::Deserializer<'de>>(de: D, origin: &str) -> Result<Scenario> {
+        serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             let inner = e.into_inner();
             PmetError::Scenario {
@@ -544,9 +553,7 @@ impl Scenario {
                 field: path,
                 message: inner.to_string(),
             }
-        })?;
-        sc.validate()?;
-        Ok(sc)
+        })
     }
 
     /// Serialise to pretty JSON (all defaults written out).
@@ -798,7 +805,7 @@ impl Scenario {
         nonneg("task.goal_angle_range", k.goal_angle_range)?;
         pos("task.tolerance", k.tolerance)?;
         // Support cells: inside the outline, pressure feasible.
-        crate::support::SupportCells::build(self, 0)?;
+        crate::physics::support::SupportCells::build(self, 0)?;
         Ok(())
     }
 

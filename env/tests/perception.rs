@@ -4,8 +4,8 @@
 use pmet_env::geometry::{v2, Polygon, Pose, V2};
 use pmet_env::perception::{localize, outline_error, PerceptionConfig};
 use pmet_env::rng::{Purpose, Stream};
+use pmet_env::robot::sensing::{Dropout, Proximity, Reading};
 use pmet_env::scenario::SensorConfig;
-use pmet_env::sensing::{Dropout, Proximity, Reading};
 use pmet_env::{Scenario, Sim};
 
 fn noiseless() -> SensorConfig {

@@ -2,12 +2,12 @@
 //! the fingertip as a dynamic disc driven by the arm's servo, stepped one control tick at a time.
 
 use crate::error::{PmetError, Result};
-use crate::finger::{Arm, Encoders, Servo};
-use crate::friction::{FrictionAction, SupportFriction};
 use crate::geometry::{v2, wrap_angle, Polygon, Pose, V2};
+use crate::physics::friction::{FrictionAction, SupportFriction};
+use crate::physics::support::ObjectModel;
 use crate::rng::{Purpose, Stream};
+use crate::robot::finger::{Arm, Encoders, Servo};
 use crate::scenario::{FingerContact, Scenario};
-use crate::support::ObjectModel;
 use rapier2d::math::{Pose as RPose, Vector as RVec};
 use rapier2d::prelude::{
     ColliderBuilder, ColliderHandle, CollisionPipeline, MassProperties, NarrowPhase,
@@ -57,7 +57,7 @@ pub struct World {
     base_forces: Vec<f64>,
     /// The arm.
     pub arm: Arm,
-    /// Does the narrow phase make one finger contact ([`crate::contact::BallOnOutline`])?
+    /// Does the narrow phase make one finger contact ([`crate::physics::contact::BallOnOutline`])?
     single_contact: bool,
     /// Joint encoders.
     pub enc: Encoders,
@@ -140,7 +140,8 @@ impl World {
                 .outline
                 .touched_once_by_disc(sc.finger.tip_radius + ph.contact_prediction);
         if single_contact {
-            pw.narrow_phase = NarrowPhase::with_query_dispatcher(crate::contact::BallOnOutline);
+            pw.narrow_phase =
+                NarrowPhase::with_query_dispatcher(crate::physics::contact::BallOnOutline);
         }
         let ip = &mut pw.integration_parameters;
         ip.dt = ph.control_dt as f32;
@@ -416,7 +417,7 @@ impl World {
     }
 
     /// Does the finger meet the object in one contact (the outline admits it, see
-    /// [`crate::contact`]) rather than parry's one per outline segment?
+    /// [`crate::physics::contact`]) rather than parry's one per outline segment?
     pub fn single_contact(&self) -> bool {
         self.single_contact
     }

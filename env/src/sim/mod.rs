@@ -15,12 +15,15 @@
 //! and the skipped time is added to the robot clock. The same holds for the end of the retract
 //! once the finger has left the object and the object has stopped.
 
+pub mod acquisition;
+
 use crate::error::{PmetError, Result};
 use crate::geometry::{v2, wrap_angle, Polygon, Pose, V2};
+use crate::physics::support::{field_factors, ObjectModel};
+use crate::physics::world::{TickSample, World};
 use crate::rng::{Purpose, Stream};
 use crate::scenario::Scenario;
-use crate::support::{field_factors, ObjectModel};
-use crate::world::{TickSample, World};
+pub use acquisition::{Acquisition, Localization, Trace};
 use serde::Serialize;
 
 /// A push to execute: along `direction` on the line through `point` (table frame).
@@ -421,10 +424,10 @@ impl Sim {
             && self.world.arm.ik(p).is_some()
     }
 
-    /// Proximity reading along `axis` from the tip (the sensor model of [`crate::sensing`]).
+    /// Proximity reading along `axis` from the tip (the sensor model of [`crate::robot::sensing`]).
     fn proximity(&mut self, outline: &Polygon, axis: V2) -> Option<f64> {
         let cfg = self.scenario.sensors.clone();
-        let sensor = crate::sensing::Proximity::new(
+        let sensor = crate::robot::sensing::Proximity::new(
             &cfg,
             outline,
             &self.world.model.vertex_radius,
@@ -432,8 +435,8 @@ impl Sim {
         );
         let tip = self.world.tip_position();
         match sensor.read(tip, axis, &mut self.world.sensor_rng) {
-            crate::sensing::Reading::Hit(d) => Some(d),
-            crate::sensing::Reading::Dropout(_) => None,
+            crate::robot::sensing::Reading::Hit(d) => Some(d),
+            crate::robot::sensing::Reading::Dropout(_) => None,
         }
     }
 

@@ -6,14 +6,17 @@
 //! pose, shape acquisition. An *iteration* (one episode) is one random goal for the model frame
 //! M in the goal region; the object stays where the last iteration left it.
 
+pub mod batch;
+pub mod frame;
+
 use crate::error::{PmetError, Result};
-use crate::frame::ObjectFrame;
 use crate::geometry::{v2, wrap_angle, Pose, V2};
 use crate::perception::ShapeModel;
 use crate::profile::Timings;
 use crate::rng::{Purpose, Stream};
 use crate::scenario::Scenario;
 use crate::sim::{PushRequest, PushResult, PushStatus, Sim};
+use crate::task::frame::ObjectFrame;
 use serde::{Deserialize, Serialize};
 
 /// Shortest and longest push, m.
