@@ -3,10 +3,10 @@
 
 use crate::convert::to_py;
 use crate::errors::{guarded, index_error, InvalidArgumentError};
-use crate::scenario::scenario_from;
+use crate::scenario::ScenarioArg;
 use crate::task::{goal_rewards_of, rgb, task_settings};
 use numpy::{PyArray1, PyArray3, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
-use pmet_env::batch::{BatchTask, Job};
+use pmet_env::task::batch::{BatchTask, Job};
 use pmet_env::task::{Action, ActionMode, ResetOptions, TaskInfo};
 use pyo3::prelude::*;
 
@@ -36,20 +36,18 @@ fn contiguous<'a, T>(
 impl PyBatch {
     /// `settings`: a dict of `TaskSettings` fields, as for `Task`.
     #[new]
-    #[pyo3(signature = (scenario, settings, num_envs, num_threads, scenario_json=None))]
+    #[pyo3(signature = (scenario, settings, num_envs, num_threads))]
     fn new(
         py: Python<'_>,
-        scenario: &str,
+        scenario: &Bound<'_, PyAny>,
         settings: Option<&Bound<'_, PyAny>>,
         num_envs: usize,
         num_threads: usize,
-        scenario_json: Option<&str>,
     ) -> PyResult<Self> {
         let settings = task_settings(settings)?;
-        let (name, text) = (scenario.to_string(), scenario_json.map(str::to_string));
+        let scenario = ScenarioArg::from_py(scenario)?;
         let inner = guarded(py, move || {
-            let sc = scenario_from(&name, text.as_deref())?;
-            BatchTask::new(sc, settings, num_envs, num_threads)
+            BatchTask::new(scenario.resolve()?, settings, num_envs, num_threads)
         })?;
         Ok(PyBatch { inner })
     }

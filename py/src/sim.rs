@@ -3,8 +3,9 @@
 use crate::convert::{pose, to_py};
 use crate::errors::{guarded, to_py as err};
 use crate::perception::model_from_points;
+use crate::scenario::{scenario_to_py, ScenarioArg};
 use pmet_env::geometry::v2;
-use pmet_env::{Pose, PushRequest, Scenario, Sim as CoreSim};
+use pmet_env::{Pose, PushRequest, Sim as CoreSim};
 use pyo3::prelude::*;
 use serde::Serialize;
 
@@ -39,28 +40,18 @@ struct ModelFacts<'a> {
 
 #[pymethods]
 impl PySim {
+    /// `scenario`: a shipped name, a path or a scenario dict.
     #[new]
     #[pyo3(signature = (scenario, seed=0))]
-    fn new(py: Python<'_>, scenario: &str, seed: u64) -> PyResult<Self> {
-        let scenario = scenario.to_string();
-        let inner = guarded(py, move || CoreSim::new(Scenario::load(&scenario)?, seed))?;
+    fn new(py: Python<'_>, scenario: &Bound<'_, PyAny>, seed: u64) -> PyResult<Self> {
+        let scenario = ScenarioArg::from_py(scenario)?;
+        let inner = guarded(py, move || CoreSim::new(scenario.resolve()?, seed))?;
         Ok(PySim { inner })
     }
 
-    /// Build from scenario JSON text.
-    #[staticmethod]
-    #[pyo3(signature = (text, seed=0, origin="<json>"))]
-    fn from_json(py: Python<'_>, text: &str, seed: u64, origin: &str) -> PyResult<Self> {
-        let (text, origin) = (text.to_string(), origin.to_string());
-        let inner = guarded(py, move || {
-            CoreSim::new(Scenario::from_json(&text, &origin)?, seed)
-        })?;
-        Ok(PySim { inner })
-    }
-
-    /// The scenario as JSON (all defaults written out).
-    fn scenario_json(&self) -> String {
-        self.inner.scenario().to_json()
+    /// The scenario in force, every default written out.
+    fn scenario<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        scenario_to_py(py, self.inner.scenario())
     }
 
     /// True object pose (x, y, theta) of the body frame (centre of mass).

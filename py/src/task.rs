@@ -2,7 +2,7 @@
 
 use crate::convert::{settings, to_py};
 use crate::errors::{guarded, InternalError, InvalidArgumentError};
-use crate::scenario::scenario_from;
+use crate::scenario::{scenario_to_py, ScenarioArg};
 use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
 use pmet_env::task::{Action, PushTask, ResetOptions, TaskSettings};
 use pmet_env::{PmetError as CoreError, Pose};
@@ -63,22 +63,18 @@ pub fn goal_rewards_of(
 
 #[pymethods]
 impl PyTask {
-    /// `scenario`: shipped name or path; or `scenario_json` text. `settings`: a dict of
+    /// `scenario`: a shipped name, a path or a scenario dict. `settings`: a dict of
     /// `TaskSettings` fields.
     #[new]
-    #[pyo3(signature = (scenario, settings=None, scenario_json=None))]
+    #[pyo3(signature = (scenario, settings=None))]
     fn new(
         py: Python<'_>,
-        scenario: &str,
+        scenario: &Bound<'_, PyAny>,
         settings: Option<&Bound<'_, PyAny>>,
-        scenario_json: Option<&str>,
     ) -> PyResult<Self> {
         let settings = task_settings(settings)?;
-        let (name, text) = (scenario.to_string(), scenario_json.map(str::to_string));
-        let inner = guarded(py, move || {
-            let sc = scenario_from(&name, text.as_deref())?;
-            PushTask::new(sc, settings)
-        })?;
+        let scenario = ScenarioArg::from_py(scenario)?;
+        let inner = guarded(py, move || PushTask::new(scenario.resolve()?, settings))?;
         Ok(PyTask { inner })
     }
 
@@ -95,8 +91,9 @@ impl PyTask {
         self.inner.observation_bounds()
     }
 
-    fn scenario_json(&self) -> String {
-        self.inner.scenario().to_json()
+    /// The scenario in force, every default written out.
+    fn scenario<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        scenario_to_py(py, self.inner.scenario())
     }
 
     /// Reset; returns (observation float64 array, info).

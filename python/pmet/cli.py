@@ -219,7 +219,7 @@ def _serve(args: argparse.Namespace) -> int:
         "log_requests": args.log,
     }
     try:
-        pmet._core.serve(json.dumps(cfg))
+        pmet._core.serve(cfg)
     except KeyboardInterrupt:
         pass
     print("pmet serve: stopped", flush=True)

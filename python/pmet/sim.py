@@ -7,7 +7,6 @@ robot, counter-clockwise angles positive).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Dict, Optional, Sequence, Tuple, Union
 
@@ -28,22 +27,16 @@ inside the object, or nothing met (all but a late ``no_contact`` simulate no tic
 Vec2 = Tuple[float, float]
 
 
-def scenario_label(scenario: Dict[str, Any]) -> str:
-    """How error messages name a scenario dict: its ``name`` if that is a string, else
-    ``"<dict>"`` (a ``name`` of another type is then a :class:`pmet.errors.ScenarioError`
-    naming the field, from the validation)."""
-    name = scenario.get("name")
-    return name if isinstance(name, str) else "<dict>"
-
-
 def scenarios() -> list:
     """Names of the shipped scenarios."""
     return list(_core.shipped_scenarios())
 
 
-def load_scenario(name: str) -> Dict[str, Any]:
-    """A shipped scenario (or a JSON file by path) as a dict with every default written out."""
-    return json.loads(_core.load_scenario(name))
+def load_scenario(scenario: Union[str, Dict[str, Any]]) -> Dict[str, Any]:
+    """A shipped scenario (by name), a JSON file (by path) or a scenario dict, validated, as a
+    dict with every default written out (the JSON data model: dicts in the file's field order,
+    lists, numbers, strings). A bad field is a :class:`pmet.errors.ScenarioError` naming it."""
+    return _core.load_scenario(scenario if isinstance(scenario, dict) else str(scenario))
 
 
 @dataclass(frozen=True)
@@ -123,17 +116,14 @@ class Sim:
     """
 
     def __init__(self, scenario: Union[str, Dict[str, Any]] = "peanut", seed: int = 0):
-        if isinstance(scenario, dict):
-            self._sim = _core.Sim.from_json(json.dumps(scenario), seed, scenario_label(scenario))
-        else:
-            self._sim = _core.Sim(str(scenario), seed)
+        self._sim = _core.Sim(scenario if isinstance(scenario, dict) else str(scenario), seed)
         self.seed = seed
         self._model = arrays(self._sim.model())
 
     @property
     def scenario(self) -> Dict[str, Any]:
         """The scenario in force, every default written out."""
-        return json.loads(self._sim.scenario_json())
+        return self._sim.scenario()
 
     @property
     def object_pose(self) -> np.ndarray:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from array import array
 from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Tuple
@@ -15,7 +14,6 @@ from gymnasium.error import DependencyNotInstalled
 from pmet import _core
 from pmet._schema import arrays
 from pmet.errors import InvalidArgumentError
-from pmet.sim import scenario_label
 
 __all__ = ["PMETPushEnv", "PMETPushGoalEnv", "TrialModel", "make_env", "task_settings"]
 
@@ -295,10 +293,7 @@ class PMETPushEnv(gym.Env):
         settings = task_settings(
             action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points, trial_iterations
         )
-        if isinstance(scenario, dict):
-            self._task = _core.Task(scenario_label(scenario), settings, json.dumps(scenario))
-        else:
-            self._task = _core.Task(str(scenario), settings)
+        self._task = _core.Task(scenario if isinstance(scenario, dict) else str(scenario), settings)
         self.action_mode, self.obs_mode, self.reward_mode = action_mode, obs_mode, reward_mode
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)

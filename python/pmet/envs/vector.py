@@ -5,7 +5,6 @@ single env with the same seed gives, for any thread count."""
 
 from __future__ import annotations
 
-import json
 from typing import Any, Dict, List, Optional, Sequence, Union
 
 import numpy as np
@@ -15,7 +14,6 @@ from gymnasium.vector.utils import batch_space
 from pmet import _core
 from pmet.envs.push import PMETPushEnv, task_settings
 from pmet.errors import InvalidArgumentError
-from pmet.sim import scenario_label
 
 __all__ = ["PMETPushVectorEnv"]
 
@@ -95,10 +93,8 @@ class PMETPushVectorEnv(VectorEnv):
         settings = task_settings(
             action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points, trial_iterations
         )
-        if isinstance(scenario, dict):
-            self._batch = _core.Batch(scenario_label(scenario), settings, self.num_envs, threads, json.dumps(scenario))
-        else:
-            self._batch = _core.Batch(str(scenario), settings, self.num_envs, threads)
+        scenario = scenario if isinstance(scenario, dict) else str(scenario)
+        self._batch = _core.Batch(scenario, settings, self.num_envs, threads)
         self.copy = bool(copy)
         d = self.single_observation_space.shape[0]
         self._obs = np.zeros((self.num_envs, d), dtype=np.float32)
