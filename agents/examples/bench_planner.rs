@@ -1,5 +1,6 @@
-//! Planner decision time: `cargo run --release -p pmet-agents --example bench_planner`.
-use pmet_agents::{ManipulationMap, MapConfig};
+//! Planner decision time, greedy and lookahead:
+//! `cargo run --release -p pmet-agents --example bench_planner`.
+use pmet_agents::{LookaheadConfig, ManipulationMap, MapConfig};
 use pmet_env::geometry::Pose;
 
 fn main() {
@@ -25,4 +26,24 @@ fn main() {
     }
     let us = t.elapsed().as_secs_f64() / reps as f64 * 1e6;
     println!("planner: {n} push points x 60 lengths ({} control points): {us:.1} us per decision (checksum {acc:.3e})", cp.len());
+    // the lookahead planner on the same map: at depth 1 it is the greedy planner
+    for (depth, beam, reps) in [(1, 64, 200), (2, 16, 20), (2, 64, 20), (3, 16, 5)] {
+        let cfg = LookaheadConfig {
+            depth,
+            beam,
+            ..Default::default()
+        };
+        let t = std::time::Instant::now();
+        let mut acc = 0.0;
+        for _ in 0..reps {
+            acc += m
+                .plan_lookahead(&pose, &goal, &cp, &[], &cfg)
+                .unwrap()
+                .metric;
+        }
+        let ms = t.elapsed().as_secs_f64() / reps as f64 * 1e3;
+        println!(
+            "lookahead depth {depth}, beam {beam}: {ms:.2} ms per decision (checksum {acc:.3e})"
+        );
+    }
 }

@@ -2,7 +2,8 @@
 //!
 //! Agents for the PMET table. [`ManipulationMap`] is the paper's memory-based model of how the
 //! object moves per unit push at each push point (section IV, eqs. 5–7) with its greedy
-//! one-step planner (section V). Agents see only what a real robot sees — the estimated shape
+//! one-step planner (section V), and the [`lookahead`](ManipulationMap::plan_lookahead)
+//! planner the paper names as its first improvement. Agents see only what a real robot sees — the estimated shape
 //! and pose of the model frame M — never the world.
 //!
 //! Units are SI: a map entry q_k = [dx, dy, dθ] is the pose change of M per metre of push,
@@ -13,6 +14,9 @@ use pmet_env::geometry::{v2, Pose, V2};
 use pmet_env::rng::{Purpose, Stream};
 use pmet_env::PmetError;
 use serde::{Deserialize, Serialize};
+
+mod lookahead;
+pub use lookahead::{LookaheadConfig, LookaheadPlan, LookaheadScore};
 
 /// Settings of the manipulation map and its planner.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -164,6 +168,28 @@ impl ManipulationMap {
         })
     }
 
+    /// Replace every entry: `q` (per metre of push, frame M) and the weights `w` — a prior
+    /// learned elsewhere in place of the paper's initial map. One row per push point; `q`
+    /// finite, `w` finite and positive.
+    pub fn set_entries(&mut self, q: Vec<[f64; 3]>, w: Vec<f64>) -> Result<(), PmetError> {
+        if q.len() != self.len() || w.len() != self.len() {
+            return Err(arg(
+                "q/w",
+                (q.len(), w.len()),
+                &format!("need one row per push point ({})", self.len()),
+            ));
+        }
+        if let Some(i) = q.iter().position(|r| r.iter().any(|v| !v.is_finite())) {
+            return Err(arg(&format!("q[{i}]"), q[i], "must be finite"));
+        }
+        if let Some(i) = w.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(arg(&format!("w[{i}]"), w[i], "must be a positive weight"));
+        }
+        self.q = q;
+        self.w = w;
+        Ok(())
+    }
+
     /// Number of push points.
     pub fn len(&self) -> usize {
         self.points.len()
@@ -265,6 +291,43 @@ impl ManipulationMap {
         control_points: &[[f64; 2]],
         excluded: &[usize],
     ) -> Result<PlannedPush, PmetError> {
+        let skip = self.plan_inputs(pose, goal, control_points, excluded)?;
+        let objective = Objective::new(goal, control_points);
+        let mut best = PlannedPush {
+            index: skip.iter().position(|&s| !s).expect("one point left"),
+            length: self.config.length_step,
+            metric: f64::INFINITY,
+        };
+        for k in (0..self.len()).filter(|&k| !skip[k]) {
+            for j in 1..=self.length_steps(k) {
+                let l = j as f64 * self.config.length_step;
+                let m = objective.metric(&self.predict(pose, k, l));
+                if m < best.metric {
+                    best = PlannedPush {
+                        index: k,
+                        length: l,
+                        metric: m,
+                    };
+                }
+            }
+        }
+        Ok(best)
+    }
+
+    /// Number of candidate lengths at point `k`: `length_step`, 2 `length_step`, ... up to
+    /// [`max_length`](Self::max_length).
+    pub(crate) fn length_steps(&self, k: usize) -> usize {
+        (self.max_length(k) / self.config.length_step + 1e-9).floor() as usize
+    }
+
+    /// Check a planning request; the push points left to plan over (`true`: skipped).
+    pub(crate) fn plan_inputs(
+        &self,
+        pose: &Pose,
+        goal: &Pose,
+        control_points: &[[f64; 2]],
+        excluded: &[usize],
+    ) -> Result<Vec<bool>, PmetError> {
         let mut skip = vec![false; self.len()];
         for (i, &k) in excluded.iter().enumerate() {
             if k >= self.len() {
@@ -289,10 +352,27 @@ impl ManipulationMap {
         if control_points.is_empty() {
             return Err(arg("control_points", 0, "need at least one control point"));
         }
-        // Σ_i |R(θ) x_i + p − g_i|² expands into sums over the control points computed once,
-        // so each candidate costs O(1) instead of O(n):
-        // Σ|x|² + n|p|² + Σ|g|² + 2 p·R Σx − 2 p·Σg − 2 (cos θ S1 + sin θ S2),
-        // with S1 = Σ g·x and S2 = Σ g·perp(x), g_i the goal positions of the control points.
+        Ok(skip)
+    }
+}
+
+/// The planners' objective: the sum over the control points x_i of |R(θ) x_i + p − g_i|², m²,
+/// for a pose (p, θ) of M, with g_i the goal positions of the control points. It expands into
+/// sums over the control points computed once, so each candidate pose costs O(1) instead of
+/// O(n): Σ|x|² + n|p|² + Σ|g|² + 2 p·R Σx − 2 p·Σg − 2 (cos θ S1 + sin θ S2), with S1 = Σ g·x
+/// and S2 = Σ g·perp(x).
+pub(crate) struct Objective {
+    n: f64,
+    x2: f64,
+    g2: f64,
+    s1: f64,
+    s2: f64,
+    sx: V2,
+    sg: V2,
+}
+
+impl Objective {
+    pub(crate) fn new(goal: &Pose, control_points: &[[f64; 2]]) -> Objective {
         let n = control_points.len() as f64;
         let (mut x2, mut g2, mut s1, mut s2) = (0.0, 0.0, 0.0, 0.0);
         let (mut sx, mut sg) = (V2::zeros(), V2::zeros());
@@ -306,34 +386,33 @@ impl ManipulationMap {
             sx += x;
             sg += g;
         }
-        let metric = |p: &Pose| -> f64 {
-            let (s, c) = p.theta.sin_cos();
-            let rsx = v2(c * sx.x - s * sx.y, s * sx.x + c * sx.y);
-            let pos = p.pos();
-            (x2 + n * pos.norm_squared() + g2 + 2.0 * pos.dot(&(rsx - sg))
-                - 2.0 * (c * s1 + s * s2))
-                .max(0.0)
-        };
-        let mut best = PlannedPush {
-            index: skip.iter().position(|&s| !s).expect("one point left"),
-            length: self.config.length_step,
-            metric: f64::INFINITY,
-        };
-        for k in (0..self.len()).filter(|&k| !skip[k]) {
-            let n = (self.max_length(k) / self.config.length_step + 1e-9).floor() as usize;
-            for j in 1..=n {
-                let l = j as f64 * self.config.length_step;
-                let m = metric(&self.predict(pose, k, l));
-                if m < best.metric {
-                    best = PlannedPush {
-                        index: k,
-                        length: l,
-                        metric: m,
-                    };
-                }
-            }
+        Objective {
+            n,
+            x2,
+            g2,
+            s1,
+            s2,
+            sx,
+            sg,
         }
-        Ok(best)
+    }
+
+    /// The objective at pose `p` of M, m² (never negative).
+    #[inline]
+    pub(crate) fn metric(&self, p: &Pose) -> f64 {
+        let (s, c) = p.theta.sin_cos();
+        self.metric_cs(p, c, s)
+    }
+
+    /// [`metric`](Self::metric) with cos θ and sin θ of the pose given.
+    #[inline]
+    pub(crate) fn metric_cs(&self, p: &Pose, c: f64, s: f64) -> f64 {
+        let sx = self.sx;
+        let rsx = v2(c * sx.x - s * sx.y, s * sx.x + c * sx.y);
+        let pos = p.pos();
+        (self.x2 + self.n * pos.norm_squared() + self.g2 + 2.0 * pos.dot(&(rsx - self.sg))
+            - 2.0 * (c * self.s1 + s * self.s2))
+            .max(0.0)
     }
 }
 

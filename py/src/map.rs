@@ -69,6 +69,32 @@ impl PyMap {
         Ok((b.index, b.length, b.metric))
     }
 
+    /// The lookahead plan (a dict of `LookaheadPlan`'s fields) from `pose` to `goal`;
+    /// `config`: a dict of `LookaheadConfig` fields. The GIL is released while it searches.
+    #[pyo3(signature = (pose, goal, control_points, exclude=vec![], config=None))]
+    fn plan_lookahead<'py>(
+        &self,
+        py: Python<'py>,
+        pose: (f64, f64, f64),
+        goal: (f64, f64, f64),
+        control_points: Vec<[f64; 2]>,
+        exclude: Vec<usize>,
+        config: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let cfg: pmet_agents::LookaheadConfig = settings(config, "invalid argument `lookahead`")?;
+        let m = &self.inner;
+        let (p, g) = (self::pose(pose), self::pose(goal));
+        let plan = guarded(py, move || {
+            m.plan_lookahead(&p, &g, &control_points, &exclude, &cfg)
+        })?;
+        crate::convert::to_py(py, &plan)
+    }
+
+    /// Replace every entry with a prior: `q` (n, 3) per metre of push, `w` (n,) weights.
+    fn set_entries(&mut self, q: Vec<[f64; 3]>, w: Vec<f64>) -> PyResult<()> {
+        self.inner.set_entries(q, w).map_err(to_py)
+    }
+
     fn predict(&self, pose: (f64, f64, f64), k: usize, length: f64) -> PyResult<(f64, f64, f64)> {
         if k >= self.inner.len() {
             return Err(index_error("k", k, self.inner.len()));
