@@ -2,6 +2,8 @@
 
 - :class:`ManipulationMap`: the paper's manipulation map (eqs. 5–7) and greedy planner, in Rust.
 - :class:`ManipulationMapAgent`: the reference policy; learns across the iterations of a trial.
+  With ``lookahead`` it plans several pushes ahead (``manipulation_map_lookahead``), with
+  ``prior`` it starts each trial from a map learned on other trials (:mod:`pmet.prior`).
 - :class:`RandomAgent`: uniformly random pushes.
 
 A :class:`Policy` has ``reset_trial(info)`` (called with the info of a trial's first reset, which
@@ -80,6 +82,34 @@ class ManipulationMap:
         cp = np.asarray(control_points, dtype=float).reshape(-1, 2).tolist()
         return self._m.best_push(tuple(map(float, pose)), tuple(map(float, goal)), cp, [int(k) for k in exclude])
 
+    def plan_lookahead(
+        self,
+        pose: Sequence[float],
+        goal: Sequence[float],
+        control_points,
+        exclude: Sequence[int] = (),
+        **config: Any,
+    ) -> Dict[str, Any]:
+        """The lookahead plan from ``pose`` towards ``goal`` (poses of M): a beam search over
+        push sequences through the map's predictions (see :class:`ManipulationMapAgent`).
+        ``config`` overrides fields of the Rust ``LookaheadConfig`` (``depth`` = 2 pushes,
+        ``beam`` = 64 sequences, ``per_point`` = 2, ``arrive_rms`` = 0.0005 m, ``score`` = ``"path"``:
+        the sum of the predicted errors after each push of a sequence, or ``"final"``: the error
+        after it). Returns a dict:
+        ``first`` (``index``, ``length`` m, ``metric`` m² after it: the push to make now),
+        ``pushes`` (the planned sequence of (index, length)), ``metric`` (predicted sum of
+        squared control-point distances after the sequence, m²) and ``arrives``."""
+        cp = np.asarray(control_points, dtype=float).reshape(-1, 2).tolist()
+        return self._m.plan_lookahead(
+            tuple(map(float, pose)), tuple(map(float, goal)), cp, [int(k) for k in exclude], config
+        )
+
+    def set_entries(self, q, w) -> None:
+        """Replace every entry with a prior: ``q`` (k, 3) per metre of push in frame M, ``w``
+        (k,) positive weights."""
+        q = np.asarray(q, dtype=float).reshape(-1, 3).tolist()
+        self._m.set_entries(q, np.asarray(w, dtype=float).reshape(-1).tolist())
+
     def predict(self, pose: Sequence[float], k: int, length: float) -> np.ndarray:
         return np.array(self._m.predict(tuple(map(float, pose)), int(k), float(length)))
 
@@ -120,9 +150,25 @@ class ManipulationMapAgent:
     for a trial and keeps learning across its iterations. A push point whose push could not be
     executed (status ``out_of_workspace``, ``lineup_blocked`` or ``no_contact``) is left out of
     the planning until a push moves the object: the env does not re-localize after a push that
-    simulated nothing, so the same estimate would plan the same push again."""
+    simulated nothing, so the same estimate would plan the same push again.
 
-    def __init__(self, action_mode: str = "continuous", point_bins: Optional[int] = None, seed: int = 0, **config: Any):
+    Beyond the paper (both off by default, which is the paper's agent):
+
+    - ``lookahead``: a dict of ``LookaheadConfig`` fields (``{}`` for the defaults: 2 pushes
+      ahead, a beam of 64). Each push is the first of the best planned sequence
+      (:meth:`ManipulationMap.plan_lookahead`), replanned after every push.
+    - ``prior``: a :class:`pmet.prior.MapPrior`; each trial's map starts from its q and weights
+      at the trial's push points instead of the paper's translation along the normal."""
+
+    def __init__(
+        self,
+        action_mode: str = "continuous",
+        point_bins: Optional[int] = None,
+        seed: int = 0,
+        lookahead: Optional[Dict[str, Any]] = None,
+        prior: Any = None,
+        **config: Any,
+    ):
         if action_mode not in ("continuous", "discrete"):
             from pmet.errors import InvalidArgumentError
 
@@ -130,14 +176,18 @@ class ManipulationMapAgent:
                 f"invalid argument `action_mode` = {action_mode!r}: must be continuous or discrete"
             )
         self.action_mode, self.point_bins, self.seed, self.config = action_mode, point_bins, seed, config
+        self.lookahead = None if lookahead is None else dict(lookahead)
+        self.prior = prior
         self.map: Optional[ManipulationMap] = None
         self._trials = 0
 
     @classmethod
-    def for_env(cls, env, seed: int = 0, **config: Any) -> "ManipulationMapAgent":
+    def for_env(
+        cls, env, seed: int = 0, lookahead: Optional[Dict[str, Any]] = None, prior: Any = None, **config: Any
+    ) -> "ManipulationMapAgent":
         u = env.unwrapped
         bins = int(u.action_space.nvec[0]) if u.action_mode == "discrete" else None
-        return cls(u.action_mode, bins, seed, **config)
+        return cls(u.action_mode, bins, seed, lookahead=lookahead, prior=prior, **config)
 
     def reset_trial(self, info: Dict[str, Any]) -> None:
         model = info["model"]
@@ -146,6 +196,8 @@ class ManipulationMapAgent:
         self.map = ManipulationMap(
             model.push_points, model.push_normals, seed=self.seed * 1_000_003 + self._trials, **self.config
         )
+        if self.prior is not None:
+            self.map.set_entries(*self.prior.entries_for(model))
         self._trials += 1
         self._infeasible: set = set()
 
@@ -154,7 +206,13 @@ class ManipulationMapAgent:
         n = len(self.map.push_points)
         if len(self._infeasible) >= n:
             self._infeasible.clear()
-        k, length, _ = self.map.best_push(pose, goal, self.control_points, sorted(self._infeasible))
+        if self.lookahead is None:
+            k, length, _ = self.map.best_push(pose, goal, self.control_points, sorted(self._infeasible))
+        else:
+            first = self.map.plan_lookahead(
+                pose, goal, self.control_points, sorted(self._infeasible), **self.lookahead
+            )["first"]
+            k, length = first["index"], first["length"]
         self._before, self._planned = np.array(pose), k
         if self.action_mode == "continuous":
             # the outline position of push point k, which the env maps back to k exactly

@@ -206,6 +206,31 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train_prior(args: argparse.Namespace) -> int:
+    from pmet.prior import train_prior
+
+    out = args.output or os.path.join("models", f"prior-{os.path.splitext(os.path.basename(args.scenario))[0]}.json")
+    t0 = time.perf_counter()
+    prior = train_prior(
+        args.scenario,
+        args.trials,
+        args.iterations,
+        args.seed,
+        args.validation_trials,
+        args.bandwidth * 1e-3,
+        progress=not args.quiet,
+    )
+    prior.save(out)
+    m = prior.meta
+    print(
+        f"trained on {m['maps']} maps of {args.trials} trials (harness seed {args.seed}); weight {prior.weight} "
+        f"chosen on {args.validation_trials} trials (seed {args.seed + 1}): mean pushes "
+        + ", ".join(f"{w}: {s:.2f}" for w, s in zip(m["weights"], m["validation_mean_pushes"]))
+    )
+    print(f"wrote {out} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
 def _serve(args: argparse.Namespace) -> int:
     cfg = {
         "host": args.host,
@@ -385,7 +410,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="pmet", description="PMET pushing-table simulator", formatter_class=fmt)
     sub = ap.add_subparsers(dest="cmd", required=True)
     agent_help = (
-        "manipulation_map, random, sb3:PATH (a pmet train directory), module:factory (from the current "
+        "manipulation_map, manipulation_map_lookahead, random, map_prior:PATH or map_prior_lookahead:PATH "
+        "(a pmet train-prior file), sb3:PATH (a pmet train directory), module:factory (from the current "
         "directory) or path/to/file.py:factory; a factory is called as factory(env, seed) per trial and "
         "returns a Policy"
     )
@@ -472,6 +498,37 @@ def main(argv=None) -> int:
     bs.add_argument("--steps", type=_positive, default=200, help="steps per client")
     bs.add_argument("--seed", type=_seed, default=0, help="first env seed")
     bs.add_argument("--url", default=None, help="an already running server (default: start one)")
+    tp = sub.add_parser(
+        "train-prior",
+        help="learn a manipulation-map prior across trials (the map_prior agents)",
+        description="Run the paper's agent on training trials, fit a map prior over outline positions in "
+        "frame C to their final maps, choose its weight on validation trials (harness seed SEED + 1) and "
+        "save it. Evaluate it with --agent map_prior:OUTPUT on other seeds.",
+        formatter_class=fmt,
+    )
+    tp.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
+    tp.add_argument("--trials", type=_positive, default=80, help="training trials")
+    tp.add_argument("--iterations", type=_positive, default=10, help="iterations (goals) per trial")
+    tp.add_argument("--validation-trials", type=_positive, default=20, help="trials that choose the weight")
+    tp.add_argument("--seed", type=_seed, default=1000, help="harness seed of the training trials")
+    tp.add_argument("--bandwidth", type=_millimetres, default=5.0, help="kernel width along the outline, mm")
+    tp.add_argument("--output", default=None, help="the prior JSON (default: models/prior-SCENARIO.json)")
+    tp.add_argument("--quiet", action="store_true", help="no progress bar")
+    ba = sub.add_parser(
+        "benchmark-agents",
+        help="train the priors and compare every map agent with the greedy map on four tables",
+        formatter_class=fmt,
+    )
+    ba.add_argument(
+        "--scenarios",
+        default="peanut,kidney,peanut-sticky-small,peanut-sticky-large",
+        help="comma-separated scenarios",
+    )
+    ba.add_argument("--seeds", default="0,1", help="comma-separated evaluation seeds")
+    ba.add_argument("--trials", type=_positive, default=10, help="evaluation trials per seed")
+    ba.add_argument("--iterations", type=_positive, default=10, help="iterations per trial")
+    ba.add_argument("--out", default="docs", help="where the JSON summary and the plot go")
+    ba.add_argument("--models", default="models", help="where the priors are saved (reused when present)")
     _add_rl_parsers(sub, fmt)
     sub.add_parser("scenarios", help="list the shipped scenarios", formatter_class=fmt)
     s = sub.add_parser("scenario", help="print a scenario with every default written out", formatter_class=fmt)
@@ -496,6 +553,12 @@ def main(argv=None) -> int:
             return _rl(args)
         if args.cmd == "bench":
             return _bench(args)
+        if args.cmd == "train-prior":
+            return _train_prior(args)
+        if args.cmd == "benchmark-agents":
+            from pmet.bench.agents import main as agents_main
+
+            return agents_main(args)
         if args.cmd == "perception":
             from pmet.bench.perception import main as perception_main
 

@@ -124,8 +124,17 @@ def resolve_agent(spec: Union[str, Callable, Policy]) -> Union[str, Callable, Po
     ``file.py:factory`` once: returns what :func:`make_agent` takes (a built-in name or an
     ``sb3:`` path as it was, a user factory as the callable). Raises :class:`AgentSpecError`
     with one line naming what is missing."""
-    if not isinstance(spec, str) or spec in ("manipulation_map", "mm", "random"):
+    if not isinstance(spec, str) or spec in ("manipulation_map", "mm", "random", "manipulation_map_lookahead"):
         return spec
+    for name in ("map_prior:", "map_prior_lookahead:"):
+        if spec.startswith(name):
+            from pmet.prior import MapPrior
+
+            try:
+                MapPrior.load(spec[len(name) :])
+            except InvalidArgumentError as e:
+                raise AgentSpecError(str(e)) from None
+            return spec
     if spec.startswith("sb3:"):
         from pmet.rl import _sb3, check_model_path
 
@@ -134,14 +143,16 @@ def resolve_agent(spec: Union[str, Callable, Policy]) -> Union[str, Callable, Po
         return spec
     if ":" not in spec:
         raise AgentSpecError(
-            f"invalid argument `agent` = {spec!r}: use manipulation_map, random, sb3:PATH, "
-            "module:factory or path/to/file.py:factory"
+            f"invalid argument `agent` = {spec!r}: use manipulation_map, manipulation_map_lookahead, random, "
+            "map_prior:PATH, map_prior_lookahead:PATH, sb3:PATH, module:factory or path/to/file.py:factory"
         )
     return _load_factory(spec)
 
 
 def make_agent(spec: Union[str, Callable, Policy], env, seed: int):
-    """An agent from a name (``manipulation_map``, ``random``), ``sb3:PATH`` (a model trained by
+    """An agent from a name (``manipulation_map``, ``manipulation_map_lookahead``, ``random``),
+    ``map_prior:PATH`` or ``map_prior_lookahead:PATH`` (the map agent started from a prior saved
+    by ``pmet train-prior``, greedy or with the lookahead), ``sb3:PATH`` (a model trained by
     :mod:`pmet.rl`: its directory or ``model.zip``; needs the ``rl`` extra), a
     ``module:factory`` or ``path/to/file.py:factory`` (imported once, the module from the
     current directory, and called as ``factory(env, seed)`` once per trial; it returns a
@@ -149,6 +160,13 @@ def make_agent(spec: Union[str, Callable, Policy], env, seed: int):
     if isinstance(spec, str):
         if spec in ("manipulation_map", "mm"):
             return ManipulationMapAgent.for_env(env, seed=seed)
+        if spec == "manipulation_map_lookahead":
+            return ManipulationMapAgent.for_env(env, seed=seed, lookahead={})
+        for name, lookahead in (("map_prior:", None), ("map_prior_lookahead:", {})):
+            if spec.startswith(name):
+                from pmet.prior import prior_agent
+
+                return prior_agent(spec[len(name) :], lookahead)(env, seed)
         if spec == "random":
             return RandomAgent.for_env(env, seed=seed)
         if spec.startswith("sb3:"):

@@ -158,3 +158,27 @@ def training_curves(curves: Dict[str, str], path: str, window: int = 500) -> Non
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def agent_curves(docs: Dict[str, Dict[str, Dict[str, Any]]], path: str) -> None:
+    """Learning curves of several agents on several tables (``docs``: scenario → agent label →
+    results document): mean pushes per iteration over the trials, with its 95 % interval
+    (normal approximation), one panel per table."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(docs), figsize=(4.2 * len(docs), 3.6), squeeze=False, sharey=True)
+    for ax, (sc, agents) in zip(axes[0], docs.items()):
+        for label, doc in agents.items():
+            y = np.array([[i["pushes"] for i in r["iterations"]] for r in doc["runs"]], float)
+            x = np.arange(1, y.shape[1] + 1)
+            m = y.mean(axis=0)
+            half = 1.96 * y.std(axis=0, ddof=1) / np.sqrt(len(y)) if len(y) > 1 else np.zeros_like(m)
+            ax.plot(x, m, marker="o", ms=3, label=label)
+            ax.fill_between(x, m - half, m + half, alpha=0.15)
+        ax.set_title(sc)
+        ax.set_xlabel("iteration")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("pushes to the 1 mm goal")
+    axes[0][-1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

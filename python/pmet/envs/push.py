@@ -315,6 +315,11 @@ class PMETPushEnv(gym.Env):
 
     # -- gymnasium API --------------------------------------------------------------------
 
+    @property
+    def scenario(self) -> Dict[str, Any]:
+        """The scenario in force (a dict, every default written out; ``name`` names it)."""
+        return self._task.scenario()
+
     def _obs(self, o: np.ndarray):
         o32 = o.astype(np.float32)
         if self.obs_mode == "vector":

@@ -1,0 +1,312 @@
+"""A manipulation-map prior learned across trials: the agent that carries knowledge from one
+trial of an object to the next.
+
+The paper's map starts every trial from scratch (q = translation along the normal, a random
+rotation), so the first iterations of a trial spend pushes learning what the last trial already
+knew. A :class:`MapPrior` is what many trials of the same table learned: for each place on the
+outline, the mean pose change per metre of push and how much evidence stands behind it.
+
+**Why this model.** The push points are resampled from every trial's acquired shape and the
+model frame M is where that trial's fit put it, so a map cannot be copied from one trial to the
+next. The object frame C is trial-invariant (its origin is the area centroid and its axes the
+principal axes, see ``docs/env.md``), and a push point's place is its outline position ``u`` in
+C (``TrialModel.push_positions``). A prior is therefore a function of ``u``: the velocity of C's
+origin per metre of push, expressed in C, and the turn per metre. It is a kernel regression
+(Gaussian in arc length, ``bandwidth`` m) of the final maps of the training trials, each entry
+weighted by the evidence its trial gathered (its weight above the initial one), on a grid of
+``u``. Per trial it is converted into frame M at that trial's push points and given the weight
+chosen on validation trials: the weight sets how far the first pushes go (the map's maximum push
+length grows with it) and how fast the trial's own pushes override the prior (eqs. 6–7).
+
+**Seeds.** Training uses the evaluation harness with its own seeds: ``seed`` for the trials it
+learns from and ``seed + 1`` for the ones that choose the weight (trial seeds ``s · 10007 + t``,
+as in :func:`pmet.evaluate.evaluate`). The defaults (1000, 1001) are disjoint from every
+evaluation seed below 1000; evaluating on a trial seed the prior trained on is an error.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+import pmet
+from pmet.agents import ManipulationMapAgent
+from pmet.errors import InvalidArgumentError
+
+__all__ = ["MapPrior", "train_prior", "prior_agent", "PRIOR_SCHEMA", "TRAIN_SEED"]
+
+PRIOR_SCHEMA = 1
+"""Version of the saved prior's layout."""
+TRAIN_SEED = 1000
+"""Default harness seed of the training trials (``TRAIN_SEED + 1``: the validation trials)."""
+GRID = 256
+"""Outline positions the prior is stored at (every 1/256 of the outline)."""
+TRIAL_STRIDE = 10_007
+"""Trial seeds of a harness seed ``s`` are ``s · TRIAL_STRIDE + t`` (see ``pmet.evaluate``)."""
+
+
+def _perp(v: np.ndarray) -> np.ndarray:
+    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+def _rot(v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+
+def to_frame_c(q: np.ndarray, frame: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Map entries q (k, 3) of frame M as (velocity of C's origin per metre, frame C; turn per
+    metre): a rigid motion whose M origin moves at v with turn ω moves C's origin, at ``f`` in
+    M, at v + ω perp(f)."""
+    f, phi = np.asarray(frame[:2], float), float(frame[2])
+    v_m = q[:, :2] + q[:, 2:3] * _perp(f)
+    return _rot(v_m, -phi), q[:, 2].copy()
+
+
+def to_frame_m(v_c: np.ndarray, omega: np.ndarray, frame: np.ndarray) -> np.ndarray:
+    """The inverse of :func:`to_frame_c`: entries q (k, 3) of frame M."""
+    f, phi = np.asarray(frame[:2], float), float(frame[2])
+    v_m = _rot(v_c, phi) - omega[:, None] * _perp(f)
+    return np.column_stack([v_m, omega])
+
+
+def _perimeter(points: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(points, axis=0, append=points[:1]), axis=1).sum())
+
+
+def _circular_interp(grid_values: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Linear interpolation of values on the grid ``i / GRID`` at positions ``u``, wrapping."""
+    x = np.mod(u, 1.0) * GRID
+    i0 = np.floor(x).astype(int) % GRID
+    t = (x - np.floor(x))[:, None] if grid_values.ndim == 2 else x - np.floor(x)
+    return grid_values[i0] * (1 - t) + grid_values[(i0 + 1) % GRID] * t
+
+
+@dataclass
+class MapPrior:
+    """A map prior over outline positions in frame C, for one scenario (see the module doc)."""
+
+    scenario: str
+    """The scenario it was trained on."""
+    velocity: np.ndarray
+    """(GRID, 2) velocity of C's origin per metre of push, frame C (m/m)."""
+    turn: np.ndarray
+    """(GRID,) turn per metre of push (rad/m)."""
+    evidence: np.ndarray
+    """(GRID,) kernel-weighted evidence behind each grid value (sum of weight gains)."""
+    weight: float
+    """Weight w_k given to the prior's entries (the paper's initial weight is 0.3)."""
+    min_evidence: float = 0.05
+    """Below this evidence a push point keeps the paper's initial entry (translation along the
+    normal, no turn) and weight."""
+    meta: Dict[str, Any] = field(default_factory=dict)
+    """Training record: scenario, seeds, trials, iterations, bandwidth, validation scores,
+    pmet version."""
+
+    def entries_for(self, model) -> Tuple[np.ndarray, np.ndarray]:
+        """The map entries (q (k, 3) in frame M, w (k,)) at the push points of a trial's acquired
+        ``model`` (a :class:`pmet.envs.TrialModel`)."""
+        u = np.asarray(model.push_positions, float)
+        v_c = _circular_interp(self.velocity, u)
+        omega = _circular_interp(self.turn, u)
+        ev = _circular_interp(self.evidence, u)
+        q = to_frame_m(v_c, omega, np.asarray(model.frame, float))
+        w = np.full(len(u), self.weight)
+        weak = ev < self.min_evidence
+        if weak.any():
+            n = np.asarray(model.push_normals, float)
+            q[weak] = np.column_stack([n[weak], np.zeros(weak.sum())])
+            w[weak] = 0.3
+        return q, w
+
+    def trained_trial_seeds(self) -> set:
+        """The trial seeds it learned from or was validated on."""
+        out = set()
+        for s, n in (
+            (self.meta.get("seed"), self.meta.get("trials")),
+            (self.meta.get("validation_seed"), self.meta.get("validation_trials")),
+        ):
+            if s is not None and n:
+                out.update(int(s) * TRIAL_STRIDE + t for t in range(int(n)))
+        return out
+
+    def to_json(self) -> Dict[str, Any]:
+        return {
+            "schema": PRIOR_SCHEMA,
+            "scenario": self.scenario,
+            "weight": self.weight,
+            "min_evidence": self.min_evidence,
+            "grid": GRID,
+            "velocity": np.round(self.velocity, 12).tolist(),
+            "turn": np.round(self.turn, 12).tolist(),
+            "evidence": np.round(self.evidence, 12).tolist(),
+            "meta": self.meta,
+        }
+
+    def save(self, path: str) -> None:
+        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+        with open(path, "w") as f:
+            json.dump(self.to_json(), f, indent=1, sort_keys=True)
+            f.write("\n")
+
+    @classmethod
+    def load(cls, path: str) -> "MapPrior":
+        try:
+            with open(path) as f:
+                d = json.load(f)
+        except (OSError, ValueError) as e:
+            raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: cannot read a map prior: {e}") from None
+        if not isinstance(d, dict) or d.get("schema") != PRIOR_SCHEMA or d.get("grid") != GRID:
+            raise InvalidArgumentError(
+                f"invalid argument `prior` = {path!r}: not a pmet map prior of schema {PRIOR_SCHEMA} "
+                f"(train one with `pmet train-prior`)"
+            )
+        return cls(
+            scenario=d["scenario"],
+            velocity=np.asarray(d["velocity"], float),
+            turn=np.asarray(d["turn"], float),
+            evidence=np.asarray(d["evidence"], float),
+            weight=float(d["weight"]),
+            min_evidence=float(d["min_evidence"]),
+            meta=d["meta"],
+        )
+
+
+class _Recorder(ManipulationMapAgent):
+    """The greedy map agent, keeping every trial's model and final map (a trial restarts when
+    the object leaves the workspace, so one evaluation trial can hold several)."""
+
+    def __init__(self, sink: List, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self._sink = sink
+
+    def reset_trial(self, info: Dict[str, Any]) -> None:
+        super().reset_trial(info)
+        self._sink.append((self.model, self.map))
+
+
+def fit_prior(
+    samples: Sequence[Tuple[Any, Any]], scenario: str, bandwidth: float, weight: float, initial_weight: float = 0.3
+) -> MapPrior:
+    """The kernel regression of the module doc over (model, final map) pairs."""
+    us, vs, ws, evs, per = [], [], [], [], []
+    for model, m in samples:
+        gain = np.asarray(m.w) - initial_weight
+        keep = gain > 1e-9
+        if not keep.any():
+            continue
+        v_c, omega = to_frame_c(np.asarray(m.q), np.asarray(model.frame, float))
+        us.append(np.asarray(model.push_positions)[keep])
+        vs.append(v_c[keep])
+        ws.append(omega[keep])
+        evs.append(gain[keep])
+        per.append(np.full(keep.sum(), _perimeter(np.asarray(model.push_points))))
+    if not us:
+        raise InvalidArgumentError("no training trial learned anything: cannot fit a map prior")
+    u, v, om, ev, p = (np.concatenate(a) for a in (us, vs, ws, evs, per))
+    grid = np.arange(GRID) / GRID
+    du = np.abs(grid[:, None] - u[None, :])
+    d = np.minimum(du, 1.0 - du) * p[None, :]  # arc length, m
+    k = np.exp(-0.5 * (d / bandwidth) ** 2) * ev[None, :]
+    s = k.sum(axis=1)
+    safe = np.where(s > 0, s, 1.0)
+    return MapPrior(
+        scenario=scenario,
+        velocity=(k @ v) / safe[:, None],
+        turn=(k @ om) / safe,
+        evidence=s,
+        weight=weight,
+    )
+
+
+def train_prior(
+    scenario: str = "peanut",
+    trials: int = 80,
+    iterations: int = 10,
+    seed: int = TRAIN_SEED,
+    validation_trials: int = 20,
+    bandwidth: float = 0.005,
+    weights: Sequence[float] = (0.3, 1.0, 2.0, 5.0, 10.0, 20.0),
+    progress: bool = True,
+) -> MapPrior:
+    """Train a :class:`MapPrior` on ``scenario``: run the paper's agent for ``trials`` ×
+    ``iterations`` (harness seed ``seed``), fit the prior to its final maps, then choose the
+    prior's weight among ``weights`` by the mean pushes per iteration of the prior-started agent
+    on ``validation_trials`` other trials (harness seed ``seed + 1``; the smaller weight on a
+    tie). Deterministic: the same arguments give the same prior, bit for bit."""
+    from pmet.evaluate import evaluate
+
+    for name, value, low in (("trials", trials, 1), ("iterations", iterations, 1), ("seed", seed, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise InvalidArgumentError(f"invalid argument `{name}` = {value!r}: must be an int >= {low}")
+    if not (isinstance(bandwidth, (int, float)) and math.isfinite(bandwidth) and bandwidth > 0):
+        raise InvalidArgumentError(f"invalid argument `bandwidth` = {bandwidth!r}: must be a length > 0 m")
+    if not weights or any(not (math.isfinite(w) and w > 0) for w in weights):
+        raise InvalidArgumentError(f"invalid argument `weights` = {weights!r}: must be positive weights")
+    samples: List = []
+    evaluate(
+        lambda env, s: _Recorder(samples, env.unwrapped.action_mode, seed=s),
+        scenario,
+        trials,
+        iterations,
+        seed,
+        progress=progress,
+    )
+    base = fit_prior(samples, scenario, bandwidth, weights[0])
+    scores = []
+    for w in weights:
+        prior = MapPrior(scenario, base.velocity, base.turn, base.evidence, float(w))
+        r = evaluate(
+            lambda env, s, p=prior: ManipulationMapAgent.for_env(env, seed=s, prior=p),
+            scenario,
+            validation_trials,
+            iterations,
+            seed + 1,
+            progress=progress,
+        )
+        scores.append(r["summary"]["mean_pushes"])
+    best = int(np.argmin(scores))
+    base.weight = float(weights[best])
+    base.meta = {
+        "algorithm": "kernel regression over outline position in frame C of the paper agent's final maps",
+        "scenario": scenario,
+        "seed": seed,
+        "trials": trials,
+        "iterations": iterations,
+        "validation_seed": seed + 1,
+        "validation_trials": validation_trials,
+        "bandwidth_m": bandwidth,
+        "weights": [float(w) for w in weights],
+        "validation_mean_pushes": [round(float(s), 6) for s in scores],
+        "maps": len(samples),
+        "pmet_version": pmet.__version__,
+    }
+    return base
+
+
+def prior_agent(path: str, lookahead: Optional[Dict[str, Any]] = None):
+    """An agent factory ``(env, seed) -> Policy`` for :func:`pmet.evaluate.evaluate`: the map
+    agent started from the prior saved at ``path`` (greedy, or with ``lookahead``). It refuses
+    a trial seed the prior was trained or validated on, and a scenario it was not trained on."""
+    prior = MapPrior.load(path)
+    trained = prior.trained_trial_seeds()
+
+    def make(env, seed: int):
+        name = env.unwrapped.scenario.get("name")
+        if name != prior.scenario:
+            raise InvalidArgumentError(
+                f"invalid argument `agent`: the map prior {path!r} was trained on {prior.scenario!r}, not {name!r}"
+            )
+        if int(seed) in trained:
+            raise InvalidArgumentError(
+                f"invalid argument `seed`: trial seed {seed} is one the map prior {path!r} was trained on; "
+                "evaluate on other seeds"
+            )
+        return ManipulationMapAgent.for_env(env, seed=seed, prior=prior, lookahead=lookahead)
+
+    return make

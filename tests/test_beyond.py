@@ -1,0 +1,124 @@
+"""The agents beyond the paper: the lookahead planner and the map prior learned across trials."""
+
+import json
+import os
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from pmet.agents import ManipulationMap
+from pmet.errors import InvalidArgumentError
+from pmet.evaluate import evaluate
+from pmet.prior import GRID, MapPrior, fit_prior, prior_agent, to_frame_c, to_frame_m, train_prior
+
+
+def trap():
+    """A and B translate M along x turning it ±5 rad/m, C translates without turning but at most
+    10 mm; the goal is 20 mm along x (the Rust unit test's case, through the Python API)."""
+    m = ManipulationMap([[0, -0.01], [0, 0.01], [0, 0]], [[1, 0]] * 3, seed=0)
+    m.set_entries([[1, 0, 5], [1, 0, -5], [1, 0, 0]], [2.0, 2.0, 0.3 + 0.2 * 1.7])
+    cp = [[0.01, 0], [-0.01, 0], [0, 0.01], [0, -0.01]]
+    return m, cp
+
+
+def test_lookahead_finds_the_two_push_plan_that_greedy_misses():
+    m, cp = trap()
+    k, length, metric = m.best_push((0, 0, 0), (0.02, 0, 0), cp)
+    assert (k, length) == (0, pytest.approx(0.02))
+    plan = m.plan_lookahead((0, 0, 0), (0.02, 0, 0), cp)
+    assert plan["first"]["index"] == 2 and plan["first"]["length"] == pytest.approx(0.01)
+    assert [p[0] for p in plan["pushes"]] == [2, 2] and plan["arrives"] and plan["metric"] < 1e-20
+    one = m.plan_lookahead((0, 0, 0), (0.02, 0, 0), cp, depth=1)
+    assert (one["first"]["index"], one["first"]["length"], one["first"]["metric"]) == (k, length, metric)
+
+
+def test_bad_lookahead_and_prior_entries_name_the_field():
+    m, cp = trap()
+    with pytest.raises(InvalidArgumentError, match="depth"):
+        m.plan_lookahead((0, 0, 0), (0.02, 0, 0), cp, depth=0)
+    with pytest.raises(InvalidArgumentError, match="bem"):
+        m.plan_lookahead((0, 0, 0), (0.02, 0, 0), cp, bem=3)
+    with pytest.raises(InvalidArgumentError, match=r"w\[1\]"):
+        m.set_entries(np.zeros((3, 3)), [1.0, 0.0, 1.0])
+    with pytest.raises(InvalidArgumentError, match="one row per push point"):
+        m.set_entries(np.zeros((2, 3)), [1.0, 1.0])
+
+
+def test_frame_c_conversion_is_the_rigid_motion_of_cs_origin():
+    rng = np.random.default_rng(0)
+    frame = np.array([0.013, -0.007, 0.9])
+    q = rng.normal(size=(50, 3))
+    v_c, om = to_frame_c(q, frame)
+    assert np.allclose(to_frame_m(v_c, om, frame), q)
+    # a pure turn about M's origin moves C's origin at ω × f, seen in C's axes
+    v_c, _ = to_frame_c(np.array([[0.0, 0.0, 2.0]]), frame)
+    f, phi = frame[:2], frame[2]
+    v_m = 2.0 * np.array([-f[1], f[0]])
+    c, s = np.cos(-phi), np.sin(-phi)
+    assert np.allclose(v_c[0], [c * v_m[0] - s * v_m[1], s * v_m[0] + c * v_m[1]])
+
+
+def test_a_prior_fitted_in_two_frames_gives_each_trial_the_same_motion_of_c():
+    # The truth, in C: C's origin moves along the inward normal of a circle with a turn that
+    # depends on the place. Two trials see it through different model frames M.
+    k = 120
+    u = (np.arange(k) + 0.5) / k
+    ang = 2 * np.pi * u
+    pts_c = 0.05 * np.column_stack([np.cos(ang), np.sin(ang)])
+    v_true = -np.column_stack([np.cos(ang), np.sin(ang)])
+    om_true = 8.0 * np.sin(ang)
+
+    def trial(frame):
+        # points in M: p_M = R(φ) p_C + f
+        c, s = np.cos(frame[2]), np.sin(frame[2])
+        pts_m = pts_c @ np.array([[c, s], [-s, c]]) + frame[:2]
+        model = SimpleNamespace(
+            frame=np.asarray(frame), push_positions=u, push_points=pts_m, push_normals=v_true @ [[c, s], [-s, c]]
+        )
+        m = SimpleNamespace(q=to_frame_m(v_true, om_true, np.asarray(frame)), w=np.full(k, 1.3))
+        return model, m
+
+    a, b = trial([0.01, 0.02, 0.4]), trial([-0.03, 0.005, -2.2])
+    prior = fit_prior([a, b], "circle", bandwidth=0.002, weight=1.0)
+    for model, m in (a, b):
+        q, w = prior.entries_for(model)
+        # the kernel smooths over ±2 mm of a 314 mm outline: the truth to within its curvature
+        assert np.allclose(q, m.q, atol=0.02), np.abs(q - m.q).max()
+        assert np.all(w == 1.0)
+
+
+def test_training_is_deterministic_and_seeds_are_kept_apart(tmp_path):
+    kw = dict(trials=2, iterations=2, seed=1000, validation_trials=1, weights=(0.3, 2.0), progress=False)
+    p1, p2 = train_prior("peanut", **kw), train_prior("peanut", **kw)
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    p1.save(str(a))
+    p2.save(str(b))
+    assert a.read_bytes() == b.read_bytes()
+    d = json.loads(a.read_text())
+    assert d["meta"]["seed"] == 1000 and d["meta"]["validation_seed"] == 1001 and len(d["turn"]) == GRID
+    assert MapPrior.load(str(a)).weight in (0.3, 2.0)
+    # evaluation on trial seeds it never saw works, in the protocol, from the saved file
+    r = evaluate(f"map_prior:{a}", "peanut", 1, 2, seed=0, progress=False)
+    assert r["summary"]["mean_pushes"] > 0 and r["agent"] == f"map_prior:{a}"
+    # its training trial seeds (1000 · 10007 + t) are refused, and so is another table
+    with pytest.raises(InvalidArgumentError, match="trained on"):
+        evaluate(prior_agent(str(a)), "peanut", 1, 1, seed=1000, progress=False)
+    with pytest.raises(InvalidArgumentError, match="trained on 'peanut'"):
+        evaluate(prior_agent(str(a)), "kidney", 1, 1, seed=0, progress=False)
+
+
+def test_a_bad_prior_path_is_one_error_line_and_exit_2(tmp_path):
+    bad = tmp_path / "nope.json"
+    bad.write_text("{}")
+    for spec in (f"map_prior:{tmp_path / 'missing.json'}", f"map_prior_lookahead:{bad}"):
+        r = subprocess.run(
+            [sys.executable, "-m", "pmet", "eval", "--agent", spec, "--trials", "1", "--iterations", "1"],
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+        )
+        assert r.returncode == 2, r.stderr
+        assert "map prior" in r.stderr and "Traceback" not in r.stderr
+        assert not os.path.exists(tmp_path / "results")
