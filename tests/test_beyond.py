@@ -122,3 +122,64 @@ def test_a_bad_prior_path_is_one_error_line_and_exit_2(tmp_path):
         assert r.returncode == 2, r.stderr
         assert "map prior" in r.stderr and "Traceback" not in r.stderr
         assert not os.path.exists(tmp_path / "results")
+
+
+def ellipse_model(a, b, frame, k=120):
+    """A TrialModel-like ellipse with semi-axes a, b (m) in C, seen through model frame ``frame``
+    (the pose of C in M): push points counter-clockwise, inward unit normals."""
+    from pmet.prior import _rot
+
+    t = 2 * np.pi * (np.arange(k) + 0.5) / k
+    p_c = np.column_stack([a * np.cos(t), b * np.sin(t)])
+    n_c = -np.column_stack([np.cos(t) / a, np.sin(t) / b])
+    n_c /= np.linalg.norm(n_c, axis=1, keepdims=True)
+    frame = np.asarray(frame, float)
+    return SimpleNamespace(
+        frame=frame,
+        push_positions=t / (2 * np.pi),
+        push_points=_rot(p_c, frame[2]) + frame[:2],
+        push_normals=_rot(n_c, frame[2]),
+    )
+
+
+def test_shape_features_of_a_disc_are_its_analytic_geometry():
+    from pmet.prior import shape_features
+
+    r = 0.04
+    x, n, t, size = shape_features(ellipse_model(r, r, [0.01, -0.02, 1.1], k=400))
+    # L = √(πR²) (the polygon's area, within its discretisation); the push line passes through
+    # the centre, the point lies R behind it along the inward normal, and κ = 1/R
+    assert size == pytest.approx(r * np.sqrt(np.pi), rel=1e-4)
+    assert np.allclose(x[:, 0], 0.0, atol=1e-9)
+    assert np.allclose(x[:, 1], -1 / np.sqrt(np.pi), rtol=1e-4)
+    assert np.allclose(x[:, 2], np.sqrt(np.pi), rtol=1e-3)
+    assert np.allclose(np.sum(n * t, axis=1), 0.0)
+
+
+def test_a_shape_prior_carries_a_geometric_law_to_an_object_it_never_saw():
+    # The law: C moves along the push normal at 1 m/m, across it at 0.3·(d/L), and turns at
+    # 4·(d/L)/L rad/m: a push off the centre turns the object in proportion to its moment arm.
+    from pmet.prior import fit_shape_prior, shape_features, to_frame_c
+
+    def maps(model):
+        x, n, t, size = shape_features(model)
+        d = x[:, 0]
+        v_c = n + (0.3 * d)[:, None] * t
+        return SimpleNamespace(q=to_frame_m(v_c, 4.0 * d / size, model.frame), w=np.full(len(d), 1.3))
+
+    # training objects of aspect ratios around the unseen one's, each in its own model frame
+    train = [
+        ellipse_model(0.06, 0.03, [0.002, 0.001, 0.3]),
+        ellipse_model(0.05, 0.035, [-0.01, 0.0, -2.0]),
+        ellipse_model(0.06, 0.05, [0.0, 0.01, 1.0]),
+        ellipse_model(0.07, 0.045, [0.004, -0.002, -0.7]),
+    ]
+    prior = fit_shape_prior([(m, maps(m)) for m in train], ["a", "b", "c", "d"], bandwidth=0.1, weight=1.0)
+    unseen = ellipse_model(0.055, 0.04, [0.005, -0.004, 2.5])
+    q, w = prior.entries_for(unseen)
+    truth = maps(unseen).q
+    v_got, om_got = to_frame_c(q, unseen.frame)
+    v_true, om_true = to_frame_c(truth, unseen.frame)
+    assert np.abs(v_got - v_true).max() < 0.05
+    assert np.abs(om_got - om_true).max() < 0.1 * np.abs(om_true).max(), np.abs(om_got - om_true).max()
+    assert np.all(w == 1.0)

@@ -118,6 +118,14 @@ def _scenario(text: str) -> str:
     )
 
 
+def _scenario_list(text: str) -> list:
+    """argparse type: comma-separated scenarios, each as :func:`_scenario`."""
+    names = [_scenario(s) for s in text.split(",") if s]
+    if not names:
+        raise argparse.ArgumentTypeError("need at least one scenario")
+    return names
+
+
 def _bench(args: argparse.Namespace) -> int:
     from pmet.bench.physics import main as bench_main
 
@@ -207,24 +215,44 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _train_prior(args: argparse.Namespace) -> int:
-    from pmet.prior import train_prior
+    from pmet.prior import train_prior, train_shape_prior
 
-    out = args.output or os.path.join("models", f"prior-{os.path.splitext(os.path.basename(args.scenario))[0]}.json")
     t0 = time.perf_counter()
+    if args.kind == "shape":
+        scenarios = args.scenarios
+        out = args.output or os.path.join("models", "prior-shape.json")
+        prior = train_shape_prior(
+            scenarios,
+            args.trials or 20,
+            args.iterations,
+            args.seed,
+            args.validation_trials or 5,
+            progress=not args.quiet,
+        )
+        prior.save(out)
+        m = prior.meta
+        print(
+            f"trained on {m['maps']} maps of {args.trials or 20} trials on each of {', '.join(scenarios)} "
+            f"(harness seed {args.seed}); {m['samples']} entries kept; bandwidth {prior.bandwidth}, weight "
+            f"{prior.weight} chosen on seed {args.seed + 1}"
+        )
+        print(f"wrote {out} ({time.perf_counter() - t0:.0f} s)")
+        return 0
+    out = args.output or os.path.join("models", f"prior-{os.path.splitext(os.path.basename(args.scenario))[0]}.json")
     prior = train_prior(
         args.scenario,
-        args.trials,
+        args.trials or 80,
         args.iterations,
         args.seed,
-        args.validation_trials,
+        args.validation_trials or 20,
         args.bandwidth * 1e-3,
         progress=not args.quiet,
     )
     prior.save(out)
     m = prior.meta
     print(
-        f"trained on {m['maps']} maps of {args.trials} trials (harness seed {args.seed}); weight {prior.weight} "
-        f"chosen on {args.validation_trials} trials (seed {args.seed + 1}): mean pushes "
+        f"trained on {m['maps']} maps of {m['trials']} trials (harness seed {args.seed}); weight {prior.weight} "
+        f"chosen on {m['validation_trials']} trials (seed {args.seed + 1}): mean pushes "
         + ", ".join(f"{w}: {s:.2f}" for w, s in zip(m["weights"], m["validation_mean_pushes"]))
     )
     print(f"wrote {out} ({time.perf_counter() - t0:.0f} s)")
@@ -506,13 +534,33 @@ def main(argv=None) -> int:
         "save it. Evaluate it with --agent map_prior:OUTPUT on other seeds.",
         formatter_class=fmt,
     )
-    tp.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
-    tp.add_argument("--trials", type=_positive, default=80, help="training trials")
+    tp.add_argument(
+        "--kind",
+        default="outline",
+        choices=["outline", "shape"],
+        help="outline: over outline position, for one table (--scenario); shape: over push-point geometry, "
+        "for any object, trained on several tables (--scenarios)",
+    )
+    tp.add_argument("--scenario", default="peanut", type=_scenario, help="the table of an outline prior")
+    tp.add_argument(
+        "--scenarios",
+        default="peanut,ellipse,peanut-sticky-small,peanut-sticky-large",
+        type=_scenario_list,
+        help="comma-separated tables of a shape prior",
+    )
+    tp.add_argument("--trials", type=_positive, default=None, help="training trials (per table); default 80 / 20")
     tp.add_argument("--iterations", type=_positive, default=10, help="iterations (goals) per trial")
-    tp.add_argument("--validation-trials", type=_positive, default=20, help="trials that choose the weight")
+    tp.add_argument(
+        "--validation-trials",
+        type=_positive,
+        default=None,
+        help="trials (per table) that choose the weight; default 20 / 5",
+    )
     tp.add_argument("--seed", type=_seed, default=1000, help="harness seed of the training trials")
     tp.add_argument("--bandwidth", type=_millimetres, default=5.0, help="kernel width along the outline, mm")
-    tp.add_argument("--output", default=None, help="the prior JSON (default: models/prior-SCENARIO.json)")
+    tp.add_argument(
+        "--output", default=None, help="the prior JSON (default: models/prior-SCENARIO.json, prior-shape.json)"
+    )
     tp.add_argument("--quiet", action="store_true", help="no progress bar")
     ba = sub.add_parser(
         "benchmark-agents",
@@ -522,6 +570,7 @@ def main(argv=None) -> int:
     ba.add_argument(
         "--scenarios",
         default="peanut,kidney,peanut-sticky-small,peanut-sticky-large",
+        type=_scenario_list,
         help="comma-separated scenarios",
     )
     ba.add_argument("--seeds", default="0,1", help="comma-separated evaluation seeds")

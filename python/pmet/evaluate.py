@@ -128,10 +128,10 @@ def resolve_agent(spec: Union[str, Callable, Policy]) -> Union[str, Callable, Po
         return spec
     for name in ("map_prior:", "map_prior_lookahead:"):
         if spec.startswith(name):
-            from pmet.prior import MapPrior
+            from pmet.prior import load_prior
 
             try:
-                MapPrior.load(spec[len(name) :])
+                load_prior(spec[len(name) :])
             except InvalidArgumentError as e:
                 raise AgentSpecError(str(e)) from None
             return spec

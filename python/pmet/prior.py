@@ -38,7 +38,16 @@ import pmet
 from pmet.agents import ManipulationMapAgent
 from pmet.errors import InvalidArgumentError
 
-__all__ = ["MapPrior", "train_prior", "prior_agent", "PRIOR_SCHEMA", "TRAIN_SEED"]
+__all__ = [
+    "MapPrior",
+    "ShapePrior",
+    "train_prior",
+    "train_shape_prior",
+    "prior_agent",
+    "load_prior",
+    "PRIOR_SCHEMA",
+    "TRAIN_SEED",
+]
 
 PRIOR_SCHEMA = 1
 """Version of the saved prior's layout."""
@@ -177,6 +186,145 @@ class MapPrior:
         )
 
 
+def _area(points: np.ndarray) -> float:
+    x, y = points[:, 0], points[:, 1]
+    return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def shape_features(model) -> Tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Per push point of a trial's model, what the push's effect should depend on if it depends
+    on the shape and not on the place: (k, 3) features ``[d/L, r/L, κL]`` with d the moment arm
+    of the push line about C's origin (the area centroid), r the push point's distance along its
+    normal from the origin, κ the outline's curvature there, and L = √area the object's size;
+    and the push points' inward normals and tangents in C, and L."""
+    frame = np.asarray(model.frame, float)
+    f, phi = frame[:2], float(frame[2])
+    p = _rot(np.asarray(model.push_points, float) - f, -phi)
+    n = _rot(np.asarray(model.push_normals, float), -phi)
+    t = _perp(n)
+    size = math.sqrt(_area(np.asarray(model.push_points, float)))
+    d = p[:, 0] * n[:, 1] - p[:, 1] * n[:, 0]
+    r = np.sum(p * n, axis=1)
+    # curvature: the turn of the normal between neighbours over the arc between them
+    ang = np.unwrap(np.arctan2(n[:, 1], n[:, 0]))
+    ds = np.linalg.norm(np.roll(p, -1, axis=0) - np.roll(p, 1, axis=0), axis=1)
+    turn = np.angle(np.exp(1j * (np.roll(ang, -1) - np.roll(ang, 1))))
+    kappa = turn / np.maximum(ds, 1e-9)  # positive where the outline is convex
+    return np.column_stack([d / size, r / size, kappa * size]), n, t, size
+
+
+@dataclass
+class ShapePrior:
+    """A map prior over push-point geometry rather than outline position: it applies to any
+    object, including one it never saw (the paper's "a map cannot be applied to any other
+    object"). Local linear regression, with a Gaussian kernel in the standardised features of
+    :func:`shape_features`, of the training maps' motion of C per push in the push's own axes:
+    along the normal, across it (both per metre of push) and the turn times L."""
+
+    scenarios: List[str]
+    """The scenarios it was trained on."""
+    features: np.ndarray
+    """(m, 3) training features."""
+    targets: np.ndarray
+    """(m, 3) training targets: [v·n, v·t, ωL]."""
+    evidence: np.ndarray
+    """(m,) weight gain of each training entry."""
+    scale: np.ndarray
+    """(3,) standard deviation of each feature (the kernel's units)."""
+    bandwidth: float
+    """Kernel width in standardised feature units."""
+    weight: float
+    """Weight w_k given to the prior's entries."""
+    meta: Dict[str, Any] = field(default_factory=dict)
+    """Training record, as :attr:`MapPrior.meta`."""
+
+    kind = "shape"
+
+    def entries_for(self, model) -> Tuple[np.ndarray, np.ndarray]:
+        """The map entries (q (k, 3) in frame M, w (k,)) at the push points of ``model``."""
+        x, n, t, size = shape_features(model)
+        z = (self.features[None, :, :] - x[:, None, :]) / self.scale  # (k, m, 3)
+        k = np.exp(-0.5 * np.sum(z * z, axis=2) / self.bandwidth**2) * self.evidence[None, :]
+        s = k.sum(axis=1)
+        # local linear regression: per push point, weighted least squares of the targets on
+        # [1, z], whose intercept is the prediction (less biased than a kernel average where the
+        # training features thin out, as they do on an object the prior never saw)
+        X = np.concatenate([np.ones(z.shape[:2] + (1,)), z], axis=2)  # (k, m, 4)
+        A = np.einsum("km,kmi,kmj->kij", k, X, X) + 1e-6 * s[:, None, None] * np.eye(4)
+        b = np.einsum("km,kmi,mj->kij", k, X, self.targets)
+        y = np.linalg.solve(A, b)[:, 0, :]
+        # never beyond what any training push did
+        y = np.clip(y, self.targets.min(axis=0), self.targets.max(axis=0))
+        v_c = y[:, 0:1] * n + y[:, 1:2] * t
+        q = to_frame_m(v_c, y[:, 2] / size, np.asarray(model.frame, float))
+        w = np.full(len(x), self.weight)
+        weak = s < 1e-6
+        if weak.any():
+            nm = np.asarray(model.push_normals, float)
+            q[weak] = np.column_stack([nm[weak], np.zeros(weak.sum())])
+            w[weak] = 0.3
+        return q, w
+
+    def trained_trial_seeds(self) -> set:
+        return MapPrior.trained_trial_seeds(self)  # type: ignore[arg-type]
+
+    def to_json(self) -> Dict[str, Any]:
+        return {
+            "schema": PRIOR_SCHEMA,
+            "kind": "shape",
+            "scenarios": self.scenarios,
+            "weight": self.weight,
+            "bandwidth": self.bandwidth,
+            "scale": np.round(self.scale, 12).tolist(),
+            "features": np.round(self.features, 12).tolist(),
+            "targets": np.round(self.targets, 12).tolist(),
+            "evidence": np.round(self.evidence, 12).tolist(),
+            "meta": self.meta,
+        }
+
+    save = MapPrior.save
+
+    @classmethod
+    def from_json(cls, d: Dict[str, Any]) -> "ShapePrior":
+        return cls(
+            scenarios=list(d["scenarios"]),
+            features=np.asarray(d["features"], float).reshape(-1, 3),
+            targets=np.asarray(d["targets"], float).reshape(-1, 3),
+            evidence=np.asarray(d["evidence"], float),
+            scale=np.asarray(d["scale"], float),
+            bandwidth=float(d["bandwidth"]),
+            weight=float(d["weight"]),
+            meta=d["meta"],
+        )
+
+
+def fit_shape_prior(
+    samples: Sequence[Tuple[Any, Any]],
+    scenarios: List[str],
+    bandwidth: float,
+    weight: float,
+    initial_weight: float = 0.3,
+) -> ShapePrior:
+    """The regression of :class:`ShapePrior` over (model, final map) pairs."""
+    xs, ys, evs = [], [], []
+    for model, m in samples:
+        gain = np.asarray(m.w) - initial_weight
+        keep = gain > 1e-9
+        if not keep.any():
+            continue
+        x, n, t, size = shape_features(model)
+        v_c, omega = to_frame_c(np.asarray(m.q), np.asarray(model.frame, float))
+        y = np.column_stack([np.sum(v_c * n, axis=1), np.sum(v_c * t, axis=1), omega * size])
+        xs.append(x[keep])
+        ys.append(y[keep])
+        evs.append(gain[keep])
+    if not xs:
+        raise InvalidArgumentError("no training trial learned anything: cannot fit a map prior")
+    x, y, ev = np.concatenate(xs), np.concatenate(ys), np.concatenate(evs)
+    scale = np.where(x.std(axis=0) > 0, x.std(axis=0), 1.0)
+    return ShapePrior(list(scenarios), x, y, ev, scale, bandwidth, weight)
+
+
 class _Recorder(ManipulationMapAgent):
     """The greedy map agent, keeping every trial's model and final map (a trial restarts when
     the object leaves the workspace, so one evaluation trial can hold several)."""
@@ -289,16 +437,97 @@ def train_prior(
     return base
 
 
+def train_shape_prior(
+    scenarios: Sequence[str] = ("peanut", "ellipse", "peanut-sticky-small", "peanut-sticky-large"),
+    trials: int = 20,
+    iterations: int = 10,
+    seed: int = TRAIN_SEED,
+    validation_trials: int = 5,
+    bandwidths: Sequence[float] = (0.25, 0.5),
+    weights: Sequence[float] = (0.3, 1.0, 2.0, 5.0),
+    max_samples: int = 3000,
+    progress: bool = True,
+) -> ShapePrior:
+    """Train a :class:`ShapePrior` on several tables (``trials`` × ``iterations`` of the paper's
+    agent on each, harness seed ``seed``), keeping at most ``max_samples`` entries (a seeded
+    draw), and choose its bandwidth and weight by the mean pushes per iteration over the same
+    tables' ``validation_trials`` (harness seed ``seed + 1``). Evaluate it on a table it never
+    saw. Deterministic."""
+    from pmet.evaluate import evaluate
+
+    samples: List = []
+    for sc in scenarios:
+        evaluate(
+            lambda env, s: _Recorder(samples, env.unwrapped.action_mode, seed=s),
+            sc,
+            trials,
+            iterations,
+            seed,
+            progress=progress,
+        )
+    best, scores = None, []
+    for bw in bandwidths:
+        base = fit_shape_prior(samples, list(scenarios), float(bw), 0.3)
+        if len(base.evidence) > max_samples:
+            keep = np.sort(np.random.default_rng(seed).choice(len(base.evidence), max_samples, replace=False))
+            base.features, base.targets, base.evidence = base.features[keep], base.targets[keep], base.evidence[keep]
+        for w in weights:
+            prior = ShapePrior(**{**base.__dict__, "weight": float(w)})
+            total = 0.0
+            for sc in scenarios:
+                r = evaluate(
+                    lambda env, s, p=prior: ManipulationMapAgent.for_env(env, seed=s, prior=p),
+                    sc,
+                    validation_trials,
+                    iterations,
+                    seed + 1,
+                    progress=progress,
+                )
+                total += r["summary"]["mean_pushes"]
+            scores.append({"bandwidth": float(bw), "weight": float(w), "mean_pushes": round(total / len(scenarios), 6)})
+            if best is None or total / len(scenarios) < scores[best[0]]["mean_pushes"] - 1e-12:
+                best = (len(scores) - 1, prior)
+    prior = best[1]
+    prior.meta = {
+        "algorithm": "local linear regression over push-point geometry (moment arm, normal offset, curvature) "
+        "of the paper agent's final maps",
+        "scenarios": list(scenarios),
+        "seed": seed,
+        "trials": trials,
+        "iterations": iterations,
+        "validation_seed": seed + 1,
+        "validation_trials": validation_trials,
+        "validation": scores,
+        "samples": int(len(prior.evidence)),
+        "maps": len(samples),
+        "pmet_version": pmet.__version__,
+    }
+    return prior
+
+
+def load_prior(path: str):
+    """A saved :class:`MapPrior` or :class:`ShapePrior`."""
+    try:
+        with open(path) as f:
+            d = json.load(f)
+    except (OSError, ValueError) as e:
+        raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: cannot read a map prior: {e}") from None
+    if isinstance(d, dict) and d.get("kind") == "shape" and d.get("schema") == PRIOR_SCHEMA:
+        return ShapePrior.from_json(d)
+    return MapPrior.load(path)
+
+
 def prior_agent(path: str, lookahead: Optional[Dict[str, Any]] = None):
     """An agent factory ``(env, seed) -> Policy`` for :func:`pmet.evaluate.evaluate`: the map
     agent started from the prior saved at ``path`` (greedy, or with ``lookahead``). It refuses
-    a trial seed the prior was trained or validated on, and a scenario it was not trained on."""
-    prior = MapPrior.load(path)
+    a trial seed the prior was trained or validated on, and, for a :class:`MapPrior`, a
+    scenario it was not trained on (a :class:`ShapePrior` applies to any object)."""
+    prior = load_prior(path)
     trained = prior.trained_trial_seeds()
 
     def make(env, seed: int):
         name = env.unwrapped.scenario.get("name")
-        if name != prior.scenario:
+        if isinstance(prior, MapPrior) and name != prior.scenario:
             raise InvalidArgumentError(
                 f"invalid argument `agent`: the map prior {path!r} was trained on {prior.scenario!r}, not {name!r}"
             )

@@ -6,7 +6,9 @@ own harness seeds (1000 and 1001, disjoint from the evaluation's), evaluates the
 lookahead, the prior-started map and the prior-started lookahead with
 :func:`pmet.evaluate.evaluate` on each evaluation seed, and reports each agent's paired
 difference from the greedy map (same trial seeds: same tables, start poses and goals) in
-pushes per iteration and on the tolerance ladder. It writes ``agents.json`` (every figure),
+pushes per iteration and on the tolerance ladder. On a table whose object the shape prior
+(trained on ``peanut``, ``ellipse`` and the sticky peanut tables) never saw, ``kidney`` by
+default, it also evaluates the shape-prior agents: the transfer test. It writes ``agents.json`` (every figure),
 ``agents_curves.png`` (pushes per iteration, all agents) and prints a Markdown table.
 """
 
@@ -28,6 +30,12 @@ AGENTS = (
     ("map prior + lookahead", "map_prior_lookahead:{prior}"),
 )
 """(label, agent spec) of the agents compared; ``{prior}`` is the scenario's prior file."""
+
+SHAPE_AGENTS = (
+    ("shape prior (object unseen)", "map_prior:{shape}"),
+    ("shape prior + lookahead (object unseen)", "map_prior_lookahead:{shape}"),
+)
+"""The agents of the transfer test, on every table whose object the shape prior never saw."""
 
 
 def _decision_ms(spec: str, scenario: str, seed: int, pushes: int = 200) -> float:
@@ -59,13 +67,24 @@ def _decision_ms(spec: str, scenario: str, seed: int, pushes: int = 200) -> floa
 def main(args) -> int:
     from pmet.evaluate import evaluate, ladder_difference, paired_difference
     from pmet.plots import agent_curves
-    from pmet.prior import MapPrior, train_prior
+    from pmet.prior import MapPrior, load_prior, train_prior, train_shape_prior
 
-    scenarios = [s for s in args.scenarios.split(",") if s]
+    scenarios = list(args.scenarios)
     seeds = [int(s) for s in args.seeds.split(",") if s]
     os.makedirs(args.out, exist_ok=True)
     os.makedirs(args.models, exist_ok=True)
     report: Dict[str, Any] = {"trials": args.trials, "iterations": args.iterations, "seeds": seeds, "scenarios": {}}
+    shape_path = os.path.join(args.models, "prior-shape.json")
+    t0 = time.perf_counter()
+    if os.path.exists(shape_path):
+        shape = load_prior(shape_path)
+        report["shape_train_seconds"] = None
+    else:
+        shape = train_shape_prior(progress=False)
+        shape.save(shape_path)
+        report["shape_train_seconds"] = round(time.perf_counter() - t0, 1)
+    report["shape_prior_meta"] = shape.meta
+    unseen_shape = {"peanut-sticky-small": "peanut", "peanut-sticky-large": "peanut"}
     for sc in scenarios:
         path = os.path.join(args.models, f"prior-{sc}.json")
         t0 = time.perf_counter()
@@ -83,8 +102,11 @@ def main(args) -> int:
             "train_seconds": train_s,
             "agents": {},
         }
-        for label, spec in AGENTS:
-            spec = spec.format(prior=path)
+        # the shape prior's object test: tables whose object (not only whose table) it never saw
+        seen = {unseen_shape.get(s, s) for s in shape.scenarios}
+        extra = SHAPE_AGENTS if unseen_shape.get(sc, sc) not in seen else ()
+        for label, spec in AGENTS + extra:
+            spec = spec.format(prior=path, shape=shape_path)
             per_seed = []
             for seed in seeds:
                 doc = evaluate(spec, sc, args.trials, args.iterations, seed, progress=False)
@@ -133,7 +155,9 @@ def main(args) -> int:
 def _compact(report: Dict[str, Any], decision: Dict[str, float]) -> Dict[str, Any]:
     """The report without the per-iteration runs: per scenario, agent and seed the summary
     figures and the paired differences from the greedy map."""
-    out: Dict[str, Any] = {k: report[k] for k in ("trials", "iterations", "seeds")}
+    out: Dict[str, Any] = {
+        k: report[k] for k in ("trials", "iterations", "seeds", "shape_train_seconds", "shape_prior_meta")
+    }
     out["decision_ms_peanut"] = decision
     out["scenarios"] = {}
     for sc, e in report["scenarios"].items():
