@@ -2,6 +2,7 @@
 a file, one-line errors with exit status 2 for bad values, nothing written on an error, and a
 help line for every option."""
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -183,3 +184,50 @@ def test_compare_prints_the_paired_ladder(tmp_path):
     assert "paired difference of the share of iterations reaching each tolerance" in r.stdout
     tail = r.stdout.split("reaching each tolerance")[1]
     assert [line.split(":")[0].strip() for line in tail.strip().splitlines()[1:]] == ["1 mm", "2 mm", "5 mm", "10 mm"]
+
+
+def test_a_sweep_writes_the_files_eval_writes_and_a_summary(tmp_path):
+    common = ["--trials", "1", "--iterations", "1", "--max-pushes", "3", "--quiet"]
+    r = pmet(
+        "sweep", "--agents", "random", "manipulation_map", "--seeds", "0", "2", "--out", "sw", *common, cwd=tmp_path
+    )
+    assert r.returncode == 0, r.stderr
+    names = sorted(p.name for p in (tmp_path / "sw").iterdir())
+    assert len(names) == 5 and "summary.md" in names
+    r = pmet("eval", "--agent", "manipulation_map", "--seed", "2", *common, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    (made,) = (tmp_path / "results").iterdir()
+    assert made.read_bytes() == (tmp_path / "sw" / made.name).read_bytes()
+    rows = (tmp_path / "sw" / "summary.md").read_text().splitlines()
+    assert len(rows) == 2 + 4 and rows[2].startswith("| random | peanut | 0 | 1 × 1 |")
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["sweep", "--agents", "random", "random", "--out", "o"], "the same results file"),
+        (["sweep", "--seeds", "-1", "--out", "o"], "--seeds"),
+        (["sweep", "--agents", "nowhere_module:make", "--out", "o"], "nowhere_module"),
+        (["eval", "--workers", "2"], "--workers"),
+        (["sweep", "--ray", "auto", "--workers", "2", "--out", "o"], "--workers"),
+    ],
+)
+def test_sweep_and_backend_errors_exit_2_and_write_nothing(args, says, tmp_path):
+    r = pmet(*args, "--trials", "1", "--iterations", "1", cwd=tmp_path)
+    assert r.returncode == 2 and says in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not (tmp_path / "o").exists() and not (tmp_path / "results").exists()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is not None, reason="Ray is installed")
+def test_ray_without_the_extra_says_how_to_install_it(tmp_path):
+    r = pmet("eval", "--ray", "--trials", "1", cwd=tmp_path)
+    assert r.returncode == 2 and 'pip install "pmet[ray]"' in r.stderr and not (tmp_path / "results").exists()
+
+
+def test_pmet_evaluate_stays_callable_after_its_module_is_imported():
+    import pmet
+    import pmet.evaluate  # binds the module to the package attribute
+
+    a = pmet.evaluate("random", trials=1, iterations=1, max_pushes=2, progress=False)
+    b = pmet.evaluate.evaluate("random", trials=1, iterations=1, max_pushes=2, progress=False)
+    assert a["runs"] == b["runs"]

@@ -3,6 +3,8 @@
 - ``pmet eval``: the seeded evaluation of an agent in the paper's protocol (the README's main
   job: the manipulation-map baseline on ``peanut``, 10 trials × 10 iterations).
 - ``pmet compare A B``: two agents on the same seeds, the paired difference with a CI.
+- ``pmet sweep``: agents × scenarios × seeds, one results file per run and a summary table;
+  with ``--ray`` (also on ``pmet eval``) the trials run as Ray tasks (:mod:`pmet.distributed`).
 - ``pmet train ppo|sac-her|tqc-her``: train a Stable-Baselines3 learner (the ``rl`` extra;
   :mod:`pmet.rl`), on one env or on the native vector env (``--num-envs``).
 - ``pmet bench-train``: PPO's training pushes per second, one env against the vector env.
@@ -144,6 +146,7 @@ def _eval(args: argparse.Namespace) -> int:
         args.action_mode,
         output=out,
         progress=not args.quiet,
+        **_backend(args),
     )
     print_table(r)
     print(f"wrote {out} (wall time {r['wall_time']:.1f} s, not in the file)")
@@ -171,6 +174,57 @@ def _eval(args: argparse.Namespace) -> int:
             + ", ".join(f"{name}: {rot[sel].mean():.3f} deg/mm" for name, sel in parts if sel.any())
         )
     return 0
+
+
+def _backend(args: argparse.Namespace) -> dict:
+    """The evaluate() arguments of ``--ray [ADDRESS]`` and ``--workers``."""
+    if args.ray is None:
+        return {}
+    return {"backend": "ray", "address": args.ray or None, "workers": args.workers}
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from pmet.distributed import sweep
+
+    t0 = time.perf_counter()
+    paths = sweep(
+        args.agents,
+        args.scenarios,
+        args.seeds,
+        args.trials,
+        args.iterations,
+        args.max_pushes,
+        args.action_mode,
+        out=args.out,
+        progress=not args.quiet,
+        **(_backend(args) or {"backend": "local"}),
+    )
+    with open(os.path.join(args.out, "summary.md")) as f:
+        print(f.read(), end="")
+    print(
+        f"wrote {len(paths)} results files and {os.path.join(args.out, 'summary.md')} "
+        f"(wall time {time.perf_counter() - t0:.1f} s, not in the files)"
+    )
+    return 0
+
+
+def _add_backend_options(p) -> None:
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ADDRESS",
+        help='run the trials as Ray tasks (needs pip install "pmet[ray]"): on the cluster at ADDRESS '
+        "('auto', 'ray://HOST:10001'), or without one on a local cluster started for this run; the results "
+        "file is the same bytes as without --ray (default: no Ray, trials one after the other here)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive,
+        default=None,
+        help="CPUs of the local Ray cluster, i.e. trials at once (default: all cores; --ray without ADDRESS only)",
+    )
 
 
 def _compare(args: argparse.Namespace) -> int:
@@ -421,6 +475,29 @@ def main(argv=None) -> int:
             "--action-mode", default="continuous", choices=["continuous", "discrete"], help="the env's action mode"
         )
         e.add_argument("--quiet", action="store_true", help="no progress bar")
+        if name == "eval":
+            _add_backend_options(e)
+    sw = sub.add_parser(
+        "sweep",
+        help="evaluate agents × scenarios × seeds (with --ray: every trial in one Ray submission)",
+        description="evaluate every agent on every scenario with every seed; one results file per run (the "
+        "file pmet eval writes for the same arguments) and a summary table, OUT/summary.md",
+        formatter_class=fmt,
+    )
+    sw.add_argument("--agents", nargs="+", default=["manipulation_map", "random"], help=f"agents, each {agent_help}")
+    sw.add_argument(
+        "--scenarios", nargs="+", type=_scenario, default=["peanut"], help="shipped scenarios or scenario JSON files"
+    )
+    sw.add_argument("--seeds", nargs="+", type=_seed, default=[0], help="evaluation seeds; trial t uses seed*10007 + t")
+    sw.add_argument("--trials", type=_positive, default=10, help="trials per run")
+    sw.add_argument("--iterations", type=_positive, default=10, help="iterations (goals) per trial")
+    sw.add_argument("--max-pushes", type=_positive, default=50, help="pushes before an iteration is truncated")
+    sw.add_argument(
+        "--action-mode", default="continuous", choices=["continuous", "discrete"], help="the env's action mode"
+    )
+    sw.add_argument("--out", default="results/sweep", help="directory of the results files and summary.md")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_backend_options(sw)
     d = sub.add_parser("demo", help="a demonstration series of pushes", formatter_class=fmt)
     d.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
     d.add_argument("--seed", type=_seed, default=0, help="table seed")
@@ -480,11 +557,22 @@ def main(argv=None) -> int:
     # an agent that cannot be loaded is a usage error: one line, exit 2, before any work or file
     from pmet.evaluate import AgentSpecError, resolve_agent
 
+    specs = {
+        "eval": lambda: [args.agent],
+        "compare": lambda: [args.a, args.b],
+        "sweep": lambda: args.agents,
+    }
     try:
-        for spec in [args.agent] if args.cmd == "eval" else [args.a, args.b] if args.cmd == "compare" else []:
+        for spec in specs.get(args.cmd, list)():
             resolve_agent(spec)  # imported once here; evaluate finds it loaded
     except AgentSpecError as e:
         ap.exit(2, f"{ap.prog} {args.cmd}: error: {e}\n")
+    if getattr(args, "workers", None) is not None and (args.ray is None or args.ray):
+        ap.exit(2, f"{ap.prog} {args.cmd}: error: argument --workers: applies to --ray without an ADDRESS only\n")
+    import importlib.util
+
+    if getattr(args, "ray", None) is not None and importlib.util.find_spec("ray") is None:
+        ap.exit(2, f'{ap.prog} {args.cmd}: error: argument --ray: Ray is not installed: pip install "pmet[ray]"\n')
     try:
         if args.cmd == "demo":
             return _demo(args)
@@ -492,6 +580,8 @@ def main(argv=None) -> int:
             return _eval(args)
         if args.cmd == "compare":
             return _compare(args)
+        if args.cmd == "sweep":
+            return _sweep(args)
         if args.cmd in ("train", "bench-train", "benchmark-learners"):
             return _rl(args)
         if args.cmd == "bench":

@@ -27,6 +27,7 @@ import json
 import os
 import sys
 import time
+import types
 from typing import Any, Callable, Dict, List, Optional, Sequence, Union
 
 import gymnasium as gym
@@ -48,6 +49,12 @@ __all__ = [
     "print_table",
     "print_ladder",
     "results_name",
+    "run_trial",
+    "trial_seed",
+    "document",
+    "write_document",
+    "check_protocol",
+    "BACKENDS",
     "LADDER_MM",
     "SCHEMA_VERSION",
 ]
@@ -278,19 +285,14 @@ def summarize(runs: List[Dict[str, Any]], iterations: int, seed: int, max_pushes
     return out
 
 
-def evaluate(
-    agent: Union[str, Callable, Policy] = "manipulation_map",
-    scenario: str = "peanut",
-    trials: int = 10,
-    iterations: int = 10,
-    seed: int = 0,
-    max_pushes: int = 50,
-    action_mode: str = "continuous",
-    output: Optional[str] = None,
-    progress: bool = True,
-) -> Dict[str, Any]:
-    """Run ``trials`` × ``iterations`` of the paper's protocol and return the results document
-    (and write it as JSON to ``output``)."""
+def trial_seed(seed: int, t: int) -> int:
+    """The seed of trial ``t`` (0-based) of an evaluation with ``seed``: ``seed * 10007 + t``."""
+    return int(seed) * 10_007 + int(t)
+
+
+def check_protocol(trials: int, iterations: int, seed: int, max_pushes: int) -> None:
+    """Raise :class:`InvalidArgumentError` naming the first protocol argument that is not an
+    int at or above its least value (trials, iterations and max_pushes 1, seed 0)."""
     for name, value, low in (
         ("trials", trials, 1),
         ("iterations", iterations, 1),
@@ -299,27 +301,40 @@ def evaluate(
     ):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise InvalidArgumentError(f"invalid argument `{name}` = {value!r}: must be an int >= {low}")
-    agent_spec = resolve_agent(agent)
-    t0 = time.perf_counter()
-    runs = []
-    bar = None
-    if progress:
-        try:
-            from tqdm.auto import tqdm
 
-            bar = tqdm(total=trials * iterations, desc=f"{_agent_label(agent)} on {scenario}", unit="iter", leave=False)
-        except ImportError:  # pragma: no cover
-            bar = None
-    for t in range(trials):
+
+def run_trial(
+    agent_spec: Union[str, Callable, Policy],
+    scenario: str,
+    iterations: int,
+    max_pushes: int,
+    action_mode: str,
+    t: int,
+    seed: int,
+    on_iteration: Optional[Callable[[], None]] = None,
+    env: Optional[gym.Env] = None,
+    reset_options: Optional[Dict[str, Any]] = None,
+):
+    """Trial ``t`` (0-based) of an evaluation with ``seed``: a fresh env and agent, the seeded
+    reset, ``iterations`` goals. Returns the trial's record (``{"trial", "seed",
+    "iterations"}``, a pure function of the arguments) and the agent, whose learnt state the
+    caller may read. ``agent_spec`` is what :func:`resolve_agent` returns; ``on_iteration`` is
+    called after each iteration (the progress bar). ``env``: the env to use instead of a new
+    ``PMETPush-v0`` of these arguments (e.g. one in a ``minari.DataCollector``; the caller
+    closes it), ``reset_options`` the options of the unseeded resets that start the later
+    iterations."""
+    own_env = env is None
+    if own_env:
         env = gym.make("PMETPush-v0", scenario=scenario, action_mode=action_mode, max_episode_steps=max_pushes)
-        trial_seed = seed * 10_007 + t
-        pol = make_agent(agent_spec, env, trial_seed)
-        obs, info = env.reset(seed=trial_seed)
+    s = trial_seed(seed, t)
+    try:
+        pol = make_agent(agent_spec, env, s)
+        obs, info = env.reset(seed=s)
         pol.reset_trial(info)
         its = []
         for i in range(iterations):
             if i > 0:
-                obs, info = env.reset()
+                obs, info = env.reset(options=reset_options)
                 if "model" in info:  # the object had left the workspace: a new trial began
                     pol.reset_trial(info)
             t_start = info["robot_time"]
@@ -344,17 +359,28 @@ def evaluate(
                     **ladder_record(errors),
                 }
             )
-            if bar is not None:
-                bar.update(1)
-        runs.append({"trial": t + 1, "seed": trial_seed, "iterations": its})
-        final_map = getattr(pol, "map", None)
-        final_cp = getattr(pol, "control_points", None)
-        env.close()
-    if bar is not None:
-        bar.close()
-    doc = {
+            if on_iteration is not None:
+                on_iteration()
+    finally:
+        if own_env:
+            env.close()
+    return {"trial": t + 1, "seed": s, "iterations": its}, pol
+
+
+def document(
+    agent: str,
+    scenario: str,
+    trials: int,
+    iterations: int,
+    seed: int,
+    max_pushes: int,
+    action_mode: str,
+    runs: List[Dict[str, Any]],
+) -> Dict[str, Any]:
+    """The results document from the trials' records (in trial order)."""
+    return {
         "schema_version": SCHEMA_VERSION,
-        "agent": _agent_label(agent),
+        "agent": agent,
         "scenario": scenario,
         "trials": trials,
         "iterations": iterations,
@@ -365,11 +391,88 @@ def evaluate(
         "runs": runs,
         "summary": summarize(runs, iterations, seed, max_pushes),
     }
+
+
+def write_document(doc: Dict[str, Any], path: str) -> None:
+    """Write a results document as the JSON file that is a pure function of its arguments
+    (one-space indent, sorted keys, a final newline; nothing that is not in ``doc``)."""
+    with open(path, "w") as f:
+        json.dump(doc, f, indent=1, sort_keys=True)
+        f.write("\n")
+
+
+BACKENDS = ("local", "ray")
+"""Where :func:`evaluate` runs its trials: in this process, or as Ray tasks (:mod:`pmet.distributed`)."""
+
+
+def evaluate(
+    agent: Union[str, Callable, Policy] = "manipulation_map",
+    scenario: str = "peanut",
+    trials: int = 10,
+    iterations: int = 10,
+    seed: int = 0,
+    max_pushes: int = 50,
+    action_mode: str = "continuous",
+    output: Optional[str] = None,
+    progress: bool = True,
+    backend: str = "local",
+    address: Optional[str] = None,
+    workers: Optional[int] = None,
+) -> Dict[str, Any]:
+    """Run ``trials`` × ``iterations`` of the paper's protocol and return the results document
+    (and write it as JSON to ``output``).
+
+    ``backend="local"`` (default) runs the trials one after the other in this process;
+    ``backend="ray"`` runs each trial as a Ray task (the ``ray`` extra, :mod:`pmet.distributed`)
+    on the cluster at ``address`` (None: the running Ray runtime, else a local one started with
+    ``workers`` CPUs, default all). Either gives the same file, byte for byte."""
+    check_protocol(trials, iterations, seed, max_pushes)
+    if backend not in BACKENDS:
+        raise InvalidArgumentError(f"invalid argument `backend` = {backend!r}: must be one of {BACKENDS}")
+    if backend == "ray":
+        from pmet.distributed import RunSpec, run_specs
+
+        t0 = time.perf_counter()
+        spec = RunSpec(agent, scenario, trials, iterations, seed, max_pushes, action_mode)
+        (doc,), final = run_specs([spec], address=address, workers=workers, progress=progress, final_map=True)
+        if output:
+            write_document(doc, output)
+        return {
+            **doc,
+            "wall_time": time.perf_counter() - t0,
+            "final_map": final.get("map"),
+            "final_control_points": final.get("control_points"),
+        }
+    if address is not None or workers is not None:
+        raise InvalidArgumentError("invalid arguments `address` / `workers`: they apply to backend='ray' only")
+    agent_spec = resolve_agent(agent)
+    t0 = time.perf_counter()
+    runs = []
+    bar = None
+    if progress:
+        try:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=trials * iterations, desc=f"{_agent_label(agent)} on {scenario}", unit="iter", leave=False)
+        except ImportError:  # pragma: no cover
+            bar = None
+    pol = None
+    for t in range(trials):
+        run, pol = run_trial(
+            agent_spec, scenario, iterations, max_pushes, action_mode, t, seed, bar.update if bar is not None else None
+        )
+        runs.append(run)
+    if bar is not None:
+        bar.close()
+    doc = document(_agent_label(agent), scenario, trials, iterations, seed, max_pushes, action_mode, runs)
     if output:
-        with open(output, "w") as f:
-            json.dump(doc, f, indent=1, sort_keys=True)
-            f.write("\n")
-    return {**doc, "wall_time": time.perf_counter() - t0, "final_map": final_map, "final_control_points": final_cp}
+        write_document(doc, output)
+    return {
+        **doc,
+        "wall_time": time.perf_counter() - t0,
+        "final_map": getattr(pol, "map", None),
+        "final_control_points": getattr(pol, "control_points", None),
+    }
 
 
 def paired_difference(a: Dict[str, Any], b: Dict[str, Any], seed: int = 0) -> Dict[str, Any]:
@@ -435,3 +538,16 @@ def print_ladder(doc: Dict[str, Any]) -> None:
         f"{f['median']:.1f} ({f['q25']:.1f}–{f['q75']:.1f}); ended by success {o['success']}, failure "
         f"{o['failure']}, truncation {o['truncation']}"
     )
+
+
+class _CallableModule(types.ModuleType):
+    """This module's type: calling it calls :func:`evaluate`. Importing ``pmet.evaluate`` binds
+    the module to the package attribute that ``pmet/__init__.py`` defines as the function, so
+    without this ``pmet.evaluate(...)`` would stop working after the first import of the
+    module."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Dict[str, Any]:
+        return evaluate(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

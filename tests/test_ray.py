@@ -1,0 +1,110 @@
+"""Distributed evaluation (``pmet.distributed``, ``pmet eval --ray``, ``pmet sweep --ray``) on a
+local Ray runtime of 2 CPUs: the same bytes as the local run, a progress bar of trials, and a
+worker killed mid-sweep retried to the same result. Skipped unless Ray is installed
+(``pip install ".[ray]"``)."""
+
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("ray")
+
+import numpy as np  # noqa: E402
+from pmet import cli  # noqa: E402
+from pmet.distributed import sweep  # noqa: E402
+from pmet.errors import InvalidArgumentError  # noqa: E402
+from pmet.evaluate import evaluate  # noqa: E402
+
+EXAMPLE = str(Path(__file__).resolve().parents[1] / "examples" / "my_agent.py") + ":make"
+
+
+def test_ray_results_files_are_the_local_bytes(ray_local, tmp_path):
+    args = ["--trials", "4", "--iterations", "2", "--seed", "3", "--quiet"]
+    for name, extra in (("local", []), ("ray", ["--ray"])):
+        assert cli.main(["eval", *args, "--output", str(tmp_path / f"{name}.json"), *extra]) == 0
+    assert (tmp_path / "ray.json").read_bytes() == (tmp_path / "local.json").read_bytes()
+    # a sweep of three agents (one a user's file) and two scenarios: 12 tasks over 2 workers
+    kw = dict(agents=["manipulation_map", "random", EXAMPLE], scenarios=["peanut", "kidney"], seeds=[0])
+    local = sweep(**kw, trials=2, iterations=2, out=str(tmp_path / "a"), backend="local", progress=False)
+    dist = sweep(**kw, trials=2, iterations=2, out=str(tmp_path / "b"), backend="ray", progress=False)
+    assert len(local) == 6 and len(os.listdir(tmp_path / "b")) == 7  # six results files and summary.md
+    for (pa, _), (pb, _) in zip(local, dist):
+        assert Path(pa).name == Path(pb).name and Path(pa).read_bytes() == Path(pb).read_bytes()
+    assert (tmp_path / "a" / "summary.md").read_bytes() == (tmp_path / "b" / "summary.md").read_bytes()
+    # the last trial's map comes back from its worker, the same arrays as the local one
+    a = evaluate("manipulation_map", "peanut", 2, 2, 3, progress=False)
+    b = evaluate("manipulation_map", "peanut", 2, 2, 3, progress=False, backend="ray")
+    for f in ("q", "w", "push_points", "normals"):
+        assert np.array_equal(getattr(a["final_map"], f), getattr(b["final_map"], f))
+
+
+def test_the_progress_bar_counts_completed_trials(ray_local, monkeypatch):
+    import tqdm.auto
+
+    seen = []
+
+    class Bar:
+        def __init__(self, total, unit, **kw):
+            seen.append({"total": total, "unit": unit, "n": 0})
+
+        def update(self, n=1):
+            seen[-1]["n"] += n
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(tqdm.auto, "tqdm", Bar)
+    evaluate("random", "peanut", trials=3, iterations=1, max_pushes=2, backend="ray", progress=True)
+    assert seen == [{"total": 3, "unit": "trial", "n": 3}]
+
+
+def _running_trial_pids():
+    pids = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                if f.read().startswith(b"ray::_trial_task"):  # Ray's title of a worker running a trial
+                    pids.append(int(pid))
+        except OSError:
+            pass
+    return pids
+
+
+def test_a_worker_killed_mid_sweep_is_retried_to_the_same_files(ray_local, tmp_path):
+    kw = dict(agents=["random"], scenarios=["peanut"], seeds=[0, 1], trials=3, iterations=4, progress=False)
+    local = sweep(**kw, out=str(tmp_path / "local"), backend="local")
+    killed, result = [], {}
+
+    def run():
+        result["paths"] = sweep(**kw, out=str(tmp_path / "ray"), backend="ray")
+
+    th = threading.Thread(target=run)
+    th.start()
+    deadline = time.monotonic() + 60
+    while not killed and th.is_alive() and time.monotonic() < deadline:
+        pids = _running_trial_pids()
+        if pids:
+            time.sleep(0.2)  # well into the trial
+            os.kill(pids[0], signal.SIGKILL)
+            killed.append(pids[0])
+        time.sleep(0.02)
+    th.join(timeout=120)
+    assert killed, "no worker was seen running a trial"
+    assert not th.is_alive() and "paths" in result
+    for (pa, _), (pb, _) in zip(local, result["paths"]):
+        assert Path(pa).read_bytes() == Path(pb).read_bytes()
+
+
+def test_a_ready_policy_is_refused_before_any_task(ray_local):
+    import gymnasium as gym
+    from pmet.agents import RandomAgent
+
+    pol = RandomAgent.for_env(gym.make("PMETPush-v0"), 0)
+    with pytest.raises(InvalidArgumentError, match="ready Policy"):
+        evaluate(pol, trials=1, iterations=1, backend="ray", progress=False)
+    with pytest.raises(InvalidArgumentError, match="already initialized"):
+        evaluate("random", trials=1, iterations=1, backend="ray", workers=2, progress=False)
