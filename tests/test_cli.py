@@ -224,6 +224,12 @@ def test_ray_without_the_extra_says_how_to_install_it(tmp_path):
     assert r.returncode == 2 and 'pip install "pmet[ray]"' in r.stderr and not (tmp_path / "results").exists()
 
 
+@pytest.mark.skipif(importlib.util.find_spec("minari") is not None, reason="Minari is installed")
+def test_collect_without_the_extra_says_how_to_install_it(tmp_path):
+    r = pmet("collect", "--dataset", "pmet/x-v0", cwd=tmp_path)
+    assert r.returncode == 2 and 'pip install "pmet[minari]"' in r.stderr
+
+
 def test_pmet_evaluate_stays_callable_after_its_module_is_imported():
     import pmet
     import pmet.evaluate  # binds the module to the package attribute

@@ -10,6 +10,8 @@
 - ``pmet bench-train``: PPO's training pushes per second, one env against the vector env.
 - ``pmet benchmark-learners``: train the learners at their budgets and compare them, random and
   the baseline, on the tolerance ladder.
+- ``pmet collect``: an agent's evaluation trials as a Minari dataset; ``pmet train-bc``:
+  behaviour cloning from one (:mod:`pmet.dataset`).
 - ``pmet demo``: a demonstration series of pushes on a scenario.
 - ``pmet bench``: physics cost and the small-push overshoot, printed as figures.
 - ``pmet perception``: shape and localization accuracy, noise degradation, cost.
@@ -208,6 +210,54 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _collect(args: argparse.Namespace) -> int:
+    from pmet.dataset import collect
+
+    t0 = time.perf_counter()
+    ds = collect(
+        args.dataset,
+        args.agent,
+        args.scenario,
+        args.trials,
+        args.iterations,
+        args.seed,
+        args.max_pushes,
+        args.action_mode,
+        reference_trials=args.reference_trials,
+        author=args.author,
+        progress=not args.quiet,
+    )
+    meta = ds.storage.metadata
+    print(
+        f"wrote Minari dataset {args.dataset}: {ds.total_episodes} episodes, {ds.total_steps} steps "
+        f"({ds.storage.data_path}; wall time {time.perf_counter() - t0:.1f} s)"
+    )
+    if "ref_min_score" in meta:
+        print(
+            f"reference scores (mean return per iteration, seed {args.seed + 1}): random {meta['ref_min_score']:.2f}, "
+            f"manipulation_map {meta['ref_max_score']:.2f}"
+        )
+    return 0
+
+
+def _train_bc(args: argparse.Namespace) -> int:
+    from pmet.dataset import train_bc
+
+    out = args.out or "results/bc-" + "".join(c if c.isalnum() or c in "-_." else "_" for c in args.dataset)
+    train_bc(
+        args.dataset,
+        out,
+        args.epochs,
+        args.seed,
+        args.batch_size,
+        args.learning_rate,
+        threads=args.threads,
+        progress=not args.quiet,
+    )
+    print(f"evaluate it with: pmet eval --agent sb3:{out} --seed SEED (a seed whose trials the dataset does not hold)")
+    return 0
+
+
 def _add_backend_options(p) -> None:
     p.add_argument(
         "--ray",
@@ -295,6 +345,16 @@ def _millimetres(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a positive number of millimetres, got {text!r}") from None
     if not (np.isfinite(v) and v > 0):
         raise argparse.ArgumentTypeError(f"must be a positive number of millimetres, got {text}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
     return v
 
 
@@ -498,6 +558,44 @@ def main(argv=None) -> int:
     sw.add_argument("--out", default="results/sweep", help="directory of the results files and summary.md")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_backend_options(sw)
+    co = sub.add_parser(
+        "collect",
+        help='record an agent\'s evaluation trials as a Minari dataset (needs pip install "pmet[minari]")',
+        description="record trials x iterations of an agent in the evaluation protocol (the same trial seeds) as "
+        "a Minari dataset, one episode per iteration, with reference scores of random and the map",
+        formatter_class=fmt,
+    )
+    co.add_argument("--dataset", required=True, help="the new dataset's Minari ID, (namespace/)name-vN")
+    co.add_argument("--agent", default="manipulation_map", help=f"the agent: {agent_help}")
+    co.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
+    co.add_argument("--trials", type=_positive, default=10, help="trials recorded")
+    co.add_argument("--iterations", type=_positive, default=10, help="iterations (episodes) per trial")
+    co.add_argument("--seed", type=_seed, default=0, help="trial t uses seed*10007 + t")
+    co.add_argument("--max-pushes", type=_positive, default=50, help="pushes before an iteration is truncated")
+    co.add_argument(
+        "--action-mode", default="continuous", choices=["continuous", "discrete"], help="the env's action mode"
+    )
+    co.add_argument(
+        "--reference-trials",
+        type=_count,
+        default=10,
+        help="trials of random and of the map, at seed SEED+1, for the reference scores (0: none)",
+    )
+    co.add_argument("--author", default=None, help="the dataset's author, in its metadata")
+    co.add_argument("--quiet", action="store_true", help="no progress bar")
+    bc = sub.add_parser(
+        "train-bc",
+        help="behaviour cloning from a Minari dataset of pmet collect (needs the minari and rl extras)",
+        formatter_class=fmt,
+    )
+    bc.add_argument("--dataset", required=True, help="a Minari dataset ID written by pmet collect")
+    bc.add_argument("--out", default=None, help="output directory (default results/bc-DATASET)")
+    bc.add_argument("--epochs", type=_positive, default=200, help="passes over the training transitions")
+    bc.add_argument("--seed", type=_count, default=0, help="torch, numpy and the held-out trials")
+    bc.add_argument("--batch-size", type=_positive, default=256, help="transitions per gradient step")
+    bc.add_argument("--learning-rate", type=_positive_float, default=1e-3, help="Adam's step size")
+    bc.add_argument("--threads", type=_positive, default=1, help="torch threads")
+    bc.add_argument("--quiet", action="store_true", help="no progress bar")
     d = sub.add_parser("demo", help="a demonstration series of pushes", formatter_class=fmt)
     d.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
     d.add_argument("--seed", type=_seed, default=0, help="table seed")
@@ -561,6 +659,7 @@ def main(argv=None) -> int:
         "eval": lambda: [args.agent],
         "compare": lambda: [args.a, args.b],
         "sweep": lambda: args.agents,
+        "collect": lambda: [args.agent],
     }
     try:
         for spec in specs.get(args.cmd, list)():
@@ -573,6 +672,8 @@ def main(argv=None) -> int:
 
     if getattr(args, "ray", None) is not None and importlib.util.find_spec("ray") is None:
         ap.exit(2, f'{ap.prog} {args.cmd}: error: argument --ray: Ray is not installed: pip install "pmet[ray]"\n')
+    if args.cmd in ("collect", "train-bc") and importlib.util.find_spec("minari") is None:
+        ap.exit(2, f'{ap.prog} {args.cmd}: error: Minari is not installed: pip install "pmet[minari]"\n')
     try:
         if args.cmd == "demo":
             return _demo(args)
@@ -582,6 +683,10 @@ def main(argv=None) -> int:
             return _compare(args)
         if args.cmd == "sweep":
             return _sweep(args)
+        if args.cmd == "collect":
+            return _collect(args)
+        if args.cmd == "train-bc":
+            return _train_bc(args)
         if args.cmd in ("train", "bench-train", "benchmark-learners"):
             return _rl(args)
         if args.cmd == "bench":

@@ -780,7 +780,7 @@ def load_model(path: str):
     her_objects = {"replay_buffer_class": DictReplayBuffer, "replay_buffer_kwargs": {}, "buffer_size": 1}
     if algo in ("sac-her", "tqc-her"):
         model = _algo_class(algo).load(z, device="cpu", custom_objects=her_objects)
-    elif algo == "ppo":
+    elif algo in ("ppo", "bc"):  # bc: a PPO policy fitted by behaviour cloning (pmet.dataset.train_bc)
         model = sb3.PPO.load(z, device="cpu")
     else:
         try:

@@ -193,7 +193,9 @@ class PMETPushEnv(gym.Env):
     sensor noise), the object at a random pose around the scenario's start pose, shape
     acquisition, a random goal. `reset()` without a seed starts the next iteration of the current
     trial (a new trial if none is running or the object left the workspace). `options`:
-    `{"new_trial": True}`, `{"goal": (x, y, θ)}` for M, `{"start_pose": (x, y, θ)}` for the body.
+    `{"new_trial": True}`, `{"goal": (x, y, θ)}` for M, `{"start_pose": (x, y, θ)}` for the body;
+    `minari_autoseed` (the option by which a `minari.DataCollector` continues a trial instead of
+    seeding every reset) is accepted and ignored.
 
     ## Episode End
 
@@ -355,6 +357,7 @@ class PMETPushEnv(gym.Env):
             raise InvalidArgumentError(f"invalid argument `seed` = {seed!r}: must be an int in [0, 2**63)")
         super().reset(seed=seed)
         options = dict(options or {})
+        options.pop("minari_autoseed", None)  # minari.DataCollector's own option, passed on to the env
         unknown = set(options) - {"new_trial", "goal", "start_pose"}
         if unknown:
             raise InvalidArgumentError(

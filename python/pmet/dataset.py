@@ -1,0 +1,444 @@
+"""Minari datasets of ``PMETPush-v0``: ``pmet collect`` records an agent's evaluation trials with
+``minari.DataCollector``; :func:`replay_episode` reproduces an episode exactly; :func:`train_bc`
+fits a behaviour-cloning policy to a dataset.
+
+Needs the ``minari`` extra (``pip install "pmet[minari]"``; :func:`train_bc` also the ``rl``
+extra); ``import pmet`` never imports Minari.
+
+**What an episode is.** One iteration of the paper's protocol, exactly as
+:func:`pmet.evaluate.evaluate` runs it: trial ``t`` starts from the seeded reset
+``seed * 10007 + t`` (the episode's Minari ``seed``), its later iterations from unseeded resets
+that continue the trial (same table, the object where the last push left it; Minari's
+``minari_autoseed=False``). Each step stores the observation, the action, the reward, the
+termination and truncation, and the infos of :data:`INFO_KEYS`, the ground truth among them
+(``true_pose``, ``true_max_error``, ``is_success``; for scoring and analysis, never an agent's
+input). Episode metadata adds ``trial``, ``trial_seed`` and ``iteration``.
+
+**Exact replay.** pmet is deterministic per seed, so an episode is reproduced bit for bit by
+replaying, in a fresh env, the recorded actions of its trial from the trial's seeded reset, the
+unseeded resets between the iterations included (:func:`replay_episode`; ``tests/test_minari.py``
+compares every observation). No state snapshot is stored.
+
+**Metadata.** Minari's own (``algorithm_name``, ``code_permalink``, ``requirements``,
+``ref_min_score``: random's mean episode return, ``ref_max_score``: the manipulation map's,
+both from :func:`pmet.evaluate.evaluate` on reference trials the dataset does not hold) and
+``pmet`` (version, agent, scenario, protocol, seeds and trial seeds, the reference evaluations'
+protocol and summaries, how to replay).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+import warnings
+from typing import Any, Dict, List, Optional, Sequence
+
+import gymnasium as gym
+import numpy as np
+
+import pmet
+from pmet.errors import InvalidArgumentError
+
+__all__ = ["collect", "replay_episode", "trial_episodes", "train_bc", "INFO_KEYS", "reference_seed"]
+
+INFO_KEYS = (
+    "is_success",
+    "pushes",
+    "true_max_error",
+    "estimate_error",
+    "estimated_rms_error",
+    "true_pose",
+    "estimated_pose",
+    "goal",
+    "robot_time",
+    "trial",
+    "iteration",
+)
+"""The info fields stored at every step (and at each reset): the env's estimates, the robot's
+records and the ground truth (``true_pose``, ``true_max_error``, ``is_success``,
+``estimate_error``). The acquired model (``info["model"]``, at a trial's start only) and the
+push's details are left out: Minari needs the same fields at every step."""
+
+
+def _minari():
+    try:
+        import minari
+    except ImportError as e:
+        raise ImportError(f'pmet datasets need Minari ({e}); install it with pip install "pmet[minari]"') from e
+    return minari
+
+
+def reference_seed(seed: int) -> int:
+    """The evaluation seed of the reference scores of a dataset collected with ``seed``:
+    ``seed + 1``, whose trial seeds (``(seed + 1) * 10007 + t``) no dataset of up to 10007
+    trials holds."""
+    return int(seed) + 1
+
+
+def _step_data_callback():
+    from minari import StepDataCallback
+
+    class PMETStepData(StepDataCallback):
+        """Keeps the infos of :data:`INFO_KEYS`, in plain numeric types."""
+
+        def __call__(self, env, obs, info, action=None, rew=None, terminated=None, truncated=None):
+            step = super().__call__(env, obs, info, action, rew, terminated, truncated)
+            kept = {}
+            for k in INFO_KEYS:
+                v = info[k]
+                kept[k] = np.asarray(v, dtype=np.float64) if isinstance(v, np.ndarray) else v
+            step["info"] = kept
+            return step
+
+    return PMETStepData
+
+
+def _code_version() -> str:
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        commit = subprocess.run(
+            ["git", "-C", here, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, check=True
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return f"pmet {pmet.__version__}" + (f", git {commit}" if commit else "")
+
+
+def _check_dataset_id(dataset_id: str) -> None:
+    minari = _minari()
+    from minari.dataset.minari_dataset import parse_dataset_id
+    from minari.storage.datasets_root_dir import get_dataset_path
+
+    if not isinstance(dataset_id, str):
+        raise InvalidArgumentError(f"invalid argument `dataset` = {dataset_id!r}: must be a string")
+    try:
+        parse_dataset_id(dataset_id)
+        ok = re.search(r"-v\d+$", dataset_id) is not None
+    except (ValueError, TypeError):
+        ok = False
+    if not ok:
+        raise InvalidArgumentError(
+            f"invalid argument `dataset` = {dataset_id!r}: a Minari ID is (namespace/)name-vN, e.g. pmet/peanut-mm-v0"
+        ) from None
+    path = get_dataset_path(dataset_id)
+    if os.path.exists(path):
+        raise InvalidArgumentError(
+            f"invalid argument `dataset` = {dataset_id!r}: a dataset with this ID exists at {path} "
+            f"(minari delete {dataset_id}, or another version)"
+        )
+    del minari
+
+
+def collect(
+    dataset_id: str,
+    agent: Any = "manipulation_map",
+    scenario: str = "peanut",
+    trials: int = 10,
+    iterations: int = 10,
+    seed: int = 0,
+    max_pushes: int = 50,
+    action_mode: str = "continuous",
+    reference_trials: int = 10,
+    author: Optional[str] = None,
+    progress: bool = True,
+):
+    """Record ``trials`` × ``iterations`` of ``agent`` on ``scenario`` (the protocol of
+    :func:`pmet.evaluate.evaluate`, the same trial seeds) as the Minari dataset ``dataset_id``
+    (in ``$MINARI_DATASETS_PATH``, default ``~/.minari/datasets``), with reference scores from
+    ``reference_trials`` × ``iterations`` of random and of the manipulation map at
+    :func:`reference_seed` (0: none). Returns the ``MinariDataset``. The ID must be new: an
+    existing dataset is never overwritten."""
+    minari = _minari()
+    from pmet.evaluate import _agent_label, check_protocol, evaluate, resolve_agent, run_trial, trial_seed
+
+    check_protocol(trials, iterations, seed, max_pushes)
+    if (
+        isinstance(reference_trials, bool)
+        or not isinstance(reference_trials, (int, np.integer))
+        or reference_trials < 0
+    ):
+        raise InvalidArgumentError(f"invalid argument `reference_trials` = {reference_trials!r}: must be an int >= 0")
+    if trials > 10_007:
+        raise InvalidArgumentError(
+            f"invalid argument `trials` = {trials}: at most 10007, so that no trial seed is a reference trial's"
+        )
+    _check_dataset_id(dataset_id)
+    agent_spec = resolve_agent(agent)
+    env = gym.make("PMETPush-v0", scenario=scenario, action_mode=action_mode, max_episode_steps=max_pushes)
+    collector = minari.DataCollector(env, step_data_callback=_step_data_callback(), record_infos=True)
+    episodes: List[Dict[str, Any]] = []
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=trials * iterations, desc=f"collecting {_agent_label(agent)}", unit="iter", leave=False)
+    try:
+        for t in range(trials):
+            run, _ = run_trial(
+                agent_spec,
+                scenario,
+                iterations,
+                max_pushes,
+                action_mode,
+                t,
+                seed,
+                on_iteration=bar.update if bar is not None else None,
+                env=collector,
+                reset_options={"minari_autoseed": False},
+            )
+            episodes += [
+                {"trial": t + 1, "trial_seed": trial_seed(seed, t), "iteration": i["iteration"]}
+                for i in run["iterations"]
+            ]
+        refs: Dict[str, Any] = {}
+        if reference_trials:
+            for name in ("random", "manipulation_map"):
+                r = evaluate(
+                    name,
+                    scenario,
+                    reference_trials,
+                    iterations,
+                    reference_seed(seed),
+                    max_pushes,
+                    action_mode,
+                    progress=progress,
+                )
+                s = r["summary"]
+                refs[name] = {
+                    "mean_pushes": s["mean_pushes"],
+                    "mean_pushes_ci95": s["mean_pushes_ci95"],
+                    "success_rate": s["success_rate"],
+                    "reached_mm": {str(x["tolerance_mm"]): x["success_rate"] for x in s["ladder"]["rungs"]},
+                }
+        label = _agent_label(agent)
+        meta = {
+            "pmet_version": pmet.__version__,
+            "code": _code_version(),
+            "agent": label,
+            "scenario": scenario,
+            "trials": trials,
+            "iterations": iterations,
+            "seed": seed,
+            "trial_seeds": [trial_seed(seed, t) for t in range(trials)],
+            "max_pushes": max_pushes,
+            "action_mode": action_mode,
+            "episode": "one iteration: trial t starts at the seeded reset seed*10007 + t, its later iterations at "
+            "unseeded resets that continue the trial",
+            "replay": "pmet.dataset.replay_episode: the trial's actions from its seeded reset, bit-identical",
+            "info_keys": list(INFO_KEYS),
+            "reference": {
+                "seed": reference_seed(seed),
+                "trials": reference_trials,
+                "iterations": iterations,
+                "score": "mean episode return (sparse reward: minus the pushes per iteration)",
+                "summaries": refs,
+            },
+        }
+        scores = {}
+        if reference_trials:
+            # the sparse reward is -1 per push: the mean return of an iteration is minus its pushes
+            env_kwargs = env.spec.kwargs if env.spec is not None else {}
+            if env_kwargs.get("reward_mode", "sparse") != "sparse":  # pragma: no cover - collect makes it sparse
+                raise InvalidArgumentError("reference scores assume the sparse reward")
+            scores = {
+                "ref_min_score": -refs["random"]["mean_pushes"],
+                "ref_max_score": -refs["manipulation_map"]["mean_pushes"],
+                "num_episodes_average_score": reference_trials * iterations,
+            }
+        with warnings.catch_warnings():
+            # author, e-mail and eval_env are optional; Minari warns of each
+            warnings.filterwarnings("ignore", message=r"`(author|author_email|eval_env)` is set to None")
+            dataset = collector.create_dataset(
+                dataset_id=dataset_id,
+                algorithm_name=label,
+                author=author,
+                code_permalink=meta["code"],
+                description=(
+                    f"{label} on PMETPush-v0 ({scenario}, {action_mode} actions): {trials} trials x {iterations} "
+                    f"iterations of the paper's protocol, trial seeds {seed}*10007 + t; one episode per iteration"
+                ),
+                requirements=[f"pmet=={pmet.__version__}"],
+                **scores,
+            )
+        dataset.storage.update_metadata({"pmet": meta})
+        dataset.storage.update_episode_metadata(episodes, range(len(episodes)))
+    finally:
+        if bar is not None:
+            bar.close()
+        collector.close()
+    return dataset
+
+
+def _episode_meta(dataset, indices: Sequence[int]) -> List[Dict[str, Any]]:
+    return list(dataset.storage.get_episode_metadata(indices))
+
+
+def trial_episodes(dataset, index: int) -> List[int]:
+    """The indices of the episodes from the start of the trial of episode ``index`` up to it."""
+    if not (isinstance(index, (int, np.integer)) and 0 <= index < dataset.total_episodes):
+        raise InvalidArgumentError(
+            f"invalid argument `index` = {index!r}: the dataset has episodes 0..{dataset.total_episodes - 1}"
+        )
+    meta = _episode_meta(dataset, range(index + 1))
+    trial = meta[index]["trial"]
+    first = index
+    while first > 0 and meta[first - 1]["trial"] == trial:
+        first -= 1
+    return list(range(first, index + 1))
+
+
+def replay_episode(dataset, index: int, env: Optional[gym.Env] = None) -> Dict[str, np.ndarray]:
+    """Reproduce episode ``index`` of a pmet dataset: from its trial's seeded reset (the Minari
+    ``seed`` of the trial's first episode), replay the recorded actions of the trial's episodes
+    up to it, each earlier one followed by the unseeded reset that continued the trial. Returns
+    the episode's ``observations`` (the reset's, then each step's), ``rewards``,
+    ``terminations`` and ``truncations`` as the env gave them; ``env`` defaults to
+    ``dataset.recover_environment()``."""
+    own = env is None
+    if own:
+        env = dataset.recover_environment()
+    ids = trial_episodes(dataset, index)
+    seed = _episode_meta(dataset, [ids[0]])[0].get("seed")
+    if seed is None:
+        raise InvalidArgumentError(f"episode {ids[0]} starts a trial but has no seed: not a pmet dataset")
+    try:
+        for k, ep_id in enumerate(ids):
+            ep = dataset[ep_id]
+            obs, _ = env.reset(seed=seed) if k == 0 else env.reset()
+            out = {"observations": [obs], "rewards": [], "terminations": [], "truncations": []}
+            for a in ep.actions:
+                obs, r, term, trunc, _ = env.step(a)
+                out["observations"].append(obs)
+                out["rewards"].append(r)
+                out["terminations"].append(term)
+                out["truncations"].append(trunc)
+    finally:
+        if own:
+            env.close()
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def train_bc(
+    dataset_id: str,
+    out: str,
+    epochs: int = 200,
+    seed: int = 0,
+    batch_size: int = 256,
+    learning_rate: float = 1e-3,
+    validation: float = 0.1,
+    threads: int = 1,
+    progress: bool = True,
+) -> Dict[str, Any]:
+    """Behaviour cloning: fit the policy network of :mod:`pmet.rl`'s PPO (an MLP of 2 × 64,
+    tanh, on the fixed-scaled vector observation, :func:`pmet.rl.obs_scale`) to the dataset's
+    (observation, action) pairs by mean squared error of its mean action, ``epochs`` passes in
+    minibatches of ``batch_size`` (Adam, ``learning_rate``), a ``validation`` share of the
+    trials held out for the reported loss. Writes ``model.zip`` (an SB3 PPO model: ``pmet eval
+    --agent sb3:OUT`` evaluates it) and ``meta.json`` (dataset, seeds, losses, versions) to
+    ``out``; returns the metadata. Needs the ``rl`` extra (torch, Stable-Baselines3)."""
+    minari = _minari()
+    from pmet import rl
+
+    rl._sb3()
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    for name, v, low in (("epochs", epochs, 1), ("batch_size", batch_size, 1), ("threads", threads, 1)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+            raise InvalidArgumentError(f"invalid argument `{name}` = {v!r}: must be an int >= {low}")
+    if not (0 <= validation < 1):
+        raise InvalidArgumentError(f"invalid argument `validation` = {validation!r}: must be in [0, 1)")
+    try:
+        dataset = minari.load_dataset(dataset_id)
+    except (FileNotFoundError, ValueError) as e:
+        raise InvalidArgumentError(f"invalid argument `dataset` = {dataset_id!r}: {e}") from None
+    meta_ds = dataset.storage.metadata.get("pmet", {})
+    if meta_ds.get("action_mode", "continuous") != "continuous":
+        raise InvalidArgumentError(
+            f"invalid argument `dataset` = {dataset_id!r}: behaviour cloning needs continuous actions"
+        )
+    torch.set_num_threads(threads)
+    set_random_seed(seed)
+    t0 = time.perf_counter()
+    trials_of = [m["trial"] for m in _episode_meta(dataset, range(dataset.total_episodes))]
+    rng = np.random.default_rng(seed)
+    trial_ids = sorted(set(trials_of))
+    held = set(rng.choice(trial_ids, size=int(round(validation * len(trial_ids))), replace=False).tolist())
+    xs: Dict[bool, List[np.ndarray]] = {False: [], True: []}
+    ys: Dict[bool, List[np.ndarray]] = {False: [], True: []}
+    for ep, trial in zip(dataset.iterate_episodes(), trials_of):
+        xs[trial in held].append(np.asarray(ep.observations[:-1], np.float32))
+        ys[trial in held].append(np.asarray(ep.actions, np.float32))
+    x_train, y_train = np.concatenate(xs[False]), np.concatenate(ys[False])
+    scale = rl.obs_scale(x_train.shape[1])
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    env = dataset.recover_environment()
+    venv = DummyVecEnv([lambda: rl.ScaledObs(env)])
+    model, hp = rl.make_model("ppo", venv, seed, 1)
+    policy = model.policy
+    opt = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+
+    def mean_action(x: np.ndarray):
+        obs = torch.as_tensor(rl.scale_vector(x, scale))
+        return policy.get_distribution(obs).distribution.mean
+
+    def loss_of(x, y) -> float:
+        with torch.no_grad():
+            return float(torch.mean((mean_action(x) - torch.as_tensor(y)) ** 2))
+
+    n = len(x_train)
+    steps = range(epochs)
+    if progress:
+        from tqdm.auto import tqdm
+
+        steps = tqdm(steps, desc="behaviour cloning", unit="epoch", leave=False)
+    for _ in steps:
+        order = rng.permutation(n)
+        for k in range(0, n, batch_size):
+            b = order[k : k + batch_size]
+            loss = torch.mean((mean_action(x_train[b]) - torch.as_tensor(y_train[b])) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    os.makedirs(out, exist_ok=True)
+    model.save(os.path.join(out, "model.zip"))
+    x_val = np.concatenate(xs[True]) if xs[True] else None
+    meta = {
+        "algo": "bc",
+        "dataset": dataset_id,
+        "dataset_trial_seeds": meta_ds.get("trial_seeds"),
+        "dataset_agent": meta_ds.get("agent"),
+        "scenario": meta_ds.get("scenario"),
+        "transitions": int(n),
+        "validation_trials": sorted(int(t) for t in held),
+        "epochs": int(epochs),
+        "batch_size": int(batch_size),
+        "learning_rate": float(learning_rate),
+        "seed": int(seed),
+        "train_mse": loss_of(x_train, y_train),
+        "validation_mse": loss_of(x_val, np.concatenate(ys[True])) if x_val is not None else None,
+        "action_mode": "continuous",
+        "obs_mode": "vector",
+        "privileged": False,
+        "obs_scale": scale.tolist(),
+        "policy": json.loads(json.dumps(hp.get("policy_kwargs", {}), default=str)),
+        "torch_threads": int(threads),
+        "wall_time_s": round(time.perf_counter() - t0, 1),
+        "versions": rl._versions(),
+        "machine": rl._machine(),
+    }
+    with open(os.path.join(out, "meta.json"), "w") as f:
+        json.dump(meta, f, indent=1)
+        f.write("\n")
+    venv.close()
+    print(
+        f"behaviour cloning: {n} transitions, {epochs} epochs in {meta['wall_time_s']} s; train MSE "
+        f"{meta['train_mse']:.4f}, validation MSE {meta['validation_mse']}; wrote {out}/model.zip, meta.json",
+        file=sys.stderr,
+    )
+    return meta

@@ -1,0 +1,95 @@
+"""Minari datasets (``pmet collect``, :mod:`pmet.dataset`): write a small dataset, load it,
+recover the env, replay episodes to the same bits; the metadata; errors before anything is
+written; behaviour cloning from it. Skipped unless Minari is installed (``pip install
+".[minari]"``; the behaviour-cloning test also needs ``.[rl]``)."""
+
+import json
+
+import pytest
+
+minari = pytest.importorskip("minari")
+
+import numpy as np  # noqa: E402
+from pmet import cli, dataset  # noqa: E402
+from pmet.evaluate import evaluate  # noqa: E402
+
+ID = "pmet/peanut-test-v0"
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    root = tmp_path_factory.mktemp("minari")
+    mp.setenv("MINARI_DATASETS_PATH", str(root))
+    args = ["collect", "--dataset", ID, "--trials", "2", "--iterations", "3", "--seed", "4"]
+    assert cli.main([*args, "--max-pushes", "20", "--reference-trials", "1", "--quiet"]) == 0
+    yield root
+    mp.undo()
+
+
+def test_the_dataset_holds_the_evaluation_and_replays_bit_for_bit(store):
+    ds = minari.load_dataset(ID)
+    ref = evaluate("manipulation_map", "peanut", trials=2, iterations=3, seed=4, max_pushes=20, progress=False)
+    pushes = [i["pushes"] for r in ref["runs"] for i in r["iterations"]]
+    assert ds.total_episodes == 6 and [len(ep.actions) for ep in ds.iterate_episodes()] == pushes
+    ep = ds[5]
+    assert set(ep.infos) == set(dataset.INFO_KEYS) and ep.infos["true_pose"].shape == (len(ep.actions) + 1, 3)
+    assert bool(ep.terminations[-1]) == ref["runs"][1]["iterations"][2]["success"]
+    env = ds.recover_environment()
+    assert env.spec.id == "PMETPush-v0" and env.spec.max_episode_steps == 20
+    assert env.spec.kwargs == {"scenario": "peanut", "action_mode": "continuous"}
+    for k in (0, 5):  # a trial's first episode (seeded reset) and its last (after two unseeded resets)
+        rep = dataset.replay_episode(ds, k, env)
+        ep = ds[k]
+        assert rep["observations"].tobytes() == np.asarray(ep.observations).tobytes()
+        assert np.array_equal(rep["rewards"], ep.rewards) and np.array_equal(rep["terminations"], ep.terminations)
+        assert np.array_equal(rep["truncations"], ep.truncations)
+    assert dataset.trial_episodes(ds, 5) == [3, 4, 5]
+
+
+def test_the_metadata_names_the_algorithm_version_seeds_and_reference_scores(store):
+    meta = minari.load_dataset(ID).storage.metadata
+    p = meta["pmet"]
+    assert meta["algorithm_name"] == "manipulation_map" and meta["requirements"] == [f"pmet=={p['pmet_version']}"]
+    assert p["trial_seeds"] == [4 * 10007, 4 * 10007 + 1] and p["reference"]["seed"] == 5
+    rand = evaluate("random", "peanut", trials=1, iterations=3, seed=5, max_pushes=20, progress=False)
+    assert meta["ref_min_score"] == -rand["summary"]["mean_pushes"] < meta["ref_max_score"]
+    eps = list(minari.load_dataset(ID).storage.get_episode_metadata([0, 1, 3]))
+    assert [e["seed"] if "seed" in e else None for e in eps] == [40028, None, 40029]
+
+
+def _exit_code(argv):
+    try:
+        return cli.main(argv)
+    except SystemExit as e:  # argparse's usage errors
+        return e.code
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [(["--dataset", "no-version"], "name-vN"), (["--dataset", ID], "exists"), (["--trials", "0"], "--trials")],
+)
+def test_bad_input_exits_2_and_writes_nothing(store, args, says, capsys):
+    before = sorted(str(p) for p in store.rglob("*"))
+    assert _exit_code(["collect", "--iterations", "1", "--quiet", "--dataset", "pmet/new-v0", *args]) == 2
+    assert says in capsys.readouterr().err
+    assert sorted(str(p) for p in store.rglob("*")) == before
+
+
+def test_behaviour_cloning_trains_from_the_dataset_and_evaluates(store, tmp_path):
+    pytest.importorskip("stable_baselines3")
+    out = tmp_path / "bc"
+    args = ["train-bc", "--dataset", ID, "--out", str(out), "--epochs", "5", "--quiet"]
+    assert cli.main(args) == 0
+    meta = json.loads((out / "meta.json").read_text())
+    # two trials: a tenth held out rounds to none, so every transition trains
+    assert meta["algo"] == "bc" and meta["validation_trials"] == []
+    assert meta["transitions"] == minari.load_dataset(ID).total_steps and meta["train_mse"] >= 0
+    res = tmp_path / "bc.json"
+    assert (
+        cli.main(
+            ["eval", "--agent", f"sb3:{out}", "--trials", "1", "--iterations", "1", "--output", str(res), "--quiet"]
+        )
+        == 0
+    )
+    assert json.loads(res.read_text())["agent"] == f"sb3:{out}"
