@@ -10,6 +10,7 @@
 - ``pmet bench-train``: PPO's training pushes per second, one env against the vector env.
 - ``pmet benchmark-learners``: train the learners at their budgets and compare them, random and
   the baseline, on the tolerance ladder.
+- ``pmet bench-sweep``: a sweep on 1 Ray worker against 2, and Ray's cost per task.
 - ``pmet collect``: an agent's evaluation trials as a Minari dataset; ``pmet train-bc``:
   behaviour cloning from one (:mod:`pmet.dataset`).
 - ``pmet demo``: a demonstration series of pushes on a scenario.
@@ -558,6 +559,18 @@ def main(argv=None) -> int:
     sw.add_argument("--out", default="results/sweep", help="directory of the results files and summary.md")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_backend_options(sw)
+    bsw = sub.add_parser(
+        "bench-sweep",
+        help="a sweep on 1 Ray worker against 2, side by side, and Ray's cost per task (needs pmet[ray])",
+        formatter_class=fmt,
+    )
+    bsw.add_argument("--agents", nargs="+", default=["manipulation_map", "random"], help="agents of the sweep")
+    bsw.add_argument("--scenarios", nargs="+", type=_scenario, default=["peanut", "kidney"], help="its scenarios")
+    bsw.add_argument("--seeds", nargs="+", type=_seed, default=[0, 1], help="its evaluation seeds")
+    bsw.add_argument("--trials", type=_positive, default=10, help="trials per run")
+    bsw.add_argument("--iterations", type=_positive, default=10, help="iterations per trial")
+    bsw.add_argument("--rounds", type=_positive, default=2, help="rounds of both sides, the order reversing")
+    bsw.add_argument("--tasks", type=_positive, default=2000, help="no-op tasks of the per-task cost")
     co = sub.add_parser(
         "collect",
         help='record an agent\'s evaluation trials as a Minari dataset (needs pip install "pmet[minari]")',
@@ -660,17 +673,20 @@ def main(argv=None) -> int:
         "compare": lambda: [args.a, args.b],
         "sweep": lambda: args.agents,
         "collect": lambda: [args.agent],
+        "bench-sweep": lambda: args.agents,
     }
     try:
         for spec in specs.get(args.cmd, list)():
             resolve_agent(spec)  # imported once here; evaluate finds it loaded
     except AgentSpecError as e:
         ap.exit(2, f"{ap.prog} {args.cmd}: error: {e}\n")
-    if getattr(args, "workers", None) is not None and (args.ray is None or args.ray):
+    if args.cmd in ("eval", "sweep") and args.workers is not None and (args.ray is None or args.ray):
         ap.exit(2, f"{ap.prog} {args.cmd}: error: argument --workers: applies to --ray without an ADDRESS only\n")
     import importlib.util
 
-    if getattr(args, "ray", None) is not None and importlib.util.find_spec("ray") is None:
+    if (getattr(args, "ray", None) is not None or args.cmd == "bench-sweep") and importlib.util.find_spec(
+        "ray"
+    ) is None:
         ap.exit(2, f'{ap.prog} {args.cmd}: error: argument --ray: Ray is not installed: pip install "pmet[ray]"\n')
     if args.cmd in ("collect", "train-bc") and importlib.util.find_spec("minari") is None:
         ap.exit(2, f'{ap.prog} {args.cmd}: error: Minari is not installed: pip install "pmet[minari]"\n')
@@ -685,6 +701,11 @@ def main(argv=None) -> int:
             return _sweep(args)
         if args.cmd == "collect":
             return _collect(args)
+        if args.cmd == "bench-sweep":
+            from pmet.bench.scaleout import main as bench_sweep
+
+            bench_sweep(args.agents, args.scenarios, args.seeds, args.trials, args.iterations, args.rounds, args.tasks)
+            return 0
         if args.cmd == "train-bc":
             return _train_bc(args)
         if args.cmd in ("train", "bench-train", "benchmark-learners"):
