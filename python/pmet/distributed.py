@@ -213,14 +213,15 @@ def run_specs(
         pending = list(refs)
         try:
             while pending:
-                done, pending = ray.wait(pending, num_returns=1)
-                for ref in done:
-                    run, fin = ray.get(ref)
+                # up to 64 results at a time, or whatever is done within a second: a call per
+                # result would make the driver's work grow with the square of the trial count
+                done, pending = ray.wait(pending, num_returns=min(len(pending), 64), timeout=1.0)
+                for ref, (run, fin) in zip(done, ray.get(done)):
                     records[where[ref]] = run
                     if fin is not None:
                         final = fin
-                    if bar is not None:
-                        bar.update(1)
+                if bar is not None and done:
+                    bar.update(len(done))
         except BaseException:
             for ref in pending:
                 ray.cancel(ref, force=True)
