@@ -93,3 +93,19 @@ def test_behaviour_cloning_trains_from_the_dataset_and_evaluates(store, tmp_path
         == 0
     )
     assert json.loads(res.read_text())["agent"] == f"sb3:{out}"
+
+
+def test_the_arrow_format_replays_too(store):
+    ds = dataset.collect(
+        "pmet/arrow-test-v0",
+        trials=1,
+        iterations=2,
+        seed=4,
+        max_pushes=20,
+        reference_trials=0,
+        progress=False,
+        data_format="arrow",
+    )
+    assert ds.storage.metadata["data_format"] == "arrow" and ds.total_episodes == 2
+    rep = dataset.replay_episode(ds, 1)
+    assert rep["observations"].tobytes() == np.asarray(ds[1].observations).tobytes()

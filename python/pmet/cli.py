@@ -227,6 +227,7 @@ def _collect(args: argparse.Namespace) -> int:
         reference_trials=args.reference_trials,
         author=args.author,
         progress=not args.quiet,
+        data_format=args.data_format,
     )
     meta = ds.storage.metadata
     print(
@@ -595,6 +596,12 @@ def main(argv=None) -> int:
         help="trials of random and of the map, at seed SEED+1, for the reference scores (0: none)",
     )
     co.add_argument("--author", default=None, help="the dataset's author, in its metadata")
+    co.add_argument(
+        "--data-format",
+        choices=["hdf5", "arrow"],
+        default="hdf5",
+        help="Minari's storage: HDF5 (Minari's default) or Apache Arrow (a few times smaller)",
+    )
     co.add_argument("--quiet", action="store_true", help="no progress bar")
     bc = sub.add_parser(
         "train-bc",

@@ -43,7 +43,7 @@ import numpy as np
 import pmet
 from pmet.errors import InvalidArgumentError
 
-__all__ = ["collect", "replay_episode", "trial_episodes", "train_bc", "INFO_KEYS", "reference_seed"]
+__all__ = ["DATA_FORMATS", "collect", "replay_episode", "trial_episodes", "train_bc", "INFO_KEYS", "reference_seed"]
 
 INFO_KEYS = (
     "is_success",
@@ -62,6 +62,10 @@ INFO_KEYS = (
 records and the ground truth (``true_pose``, ``true_max_error``, ``is_success``,
 ``estimate_error``). The acquired model (``info["model"]``, at a trial's start only) and the
 push's details are left out: Minari needs the same fields at every step."""
+
+
+DATA_FORMATS = ("hdf5", "arrow")
+"""Minari's storage formats: HDF5 (its default) and Apache Arrow."""
 
 
 def _minari():
@@ -145,13 +149,15 @@ def collect(
     reference_trials: int = 10,
     author: Optional[str] = None,
     progress: bool = True,
+    data_format: str = "hdf5",
 ):
     """Record ``trials`` × ``iterations`` of ``agent`` on ``scenario`` (the protocol of
     :func:`pmet.evaluate.evaluate`, the same trial seeds) as the Minari dataset ``dataset_id``
     (in ``$MINARI_DATASETS_PATH``, default ``~/.minari/datasets``), with reference scores from
     ``reference_trials`` × ``iterations`` of random and of the manipulation map at
-    :func:`reference_seed` (0: none). Returns the ``MinariDataset``. The ID must be new: an
-    existing dataset is never overwritten."""
+    :func:`reference_seed` (0: none), stored in Minari's ``data_format`` (``"hdf5"``, Minari's
+    default, or ``"arrow"``, a few times smaller). Returns the ``MinariDataset``. The ID must be
+    new: an existing dataset is never overwritten."""
     minari = _minari()
     from pmet.evaluate import _agent_label, check_protocol, evaluate, resolve_agent, run_trial, trial_seed
 
@@ -166,10 +172,14 @@ def collect(
         raise InvalidArgumentError(
             f"invalid argument `trials` = {trials}: at most 10007, so that no trial seed is a reference trial's"
         )
+    if data_format not in DATA_FORMATS:
+        raise InvalidArgumentError(f"invalid argument `data_format` = {data_format!r}: must be one of {DATA_FORMATS}")
     _check_dataset_id(dataset_id)
     agent_spec = resolve_agent(agent)
     env = gym.make("PMETPush-v0", scenario=scenario, action_mode=action_mode, max_episode_steps=max_pushes)
-    collector = minari.DataCollector(env, step_data_callback=_step_data_callback(), record_infos=True)
+    collector = minari.DataCollector(
+        env, step_data_callback=_step_data_callback(), record_infos=True, data_format=data_format
+    )
     episodes: List[Dict[str, Any]] = []
     bar = None
     if progress:
