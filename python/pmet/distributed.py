@@ -42,6 +42,7 @@ __all__ = [
     "run_specs",
     "sweep",
     "summary_table",
+    "write_sweep",
     "MAX_RETRIES",
 ]
 
@@ -294,7 +295,7 @@ def sweep(
     (:func:`pmet.evaluate.results_name`: the file ``pmet eval`` writes for the same arguments,
     byte for byte) and the summary table ``out/summary.md`` (:func:`summary_table`). Returns
     (path, document) per run, agents outermost, then scenarios, then seeds."""
-    from pmet.evaluate import BACKENDS, _agent_label, evaluate, results_name, write_document
+    from pmet.evaluate import BACKENDS, _agent_label, evaluate, results_name
 
     if backend not in BACKENDS:
         raise InvalidArgumentError(f"invalid argument `backend` = {backend!r}: must be one of {BACKENDS}")
@@ -325,9 +326,27 @@ def sweep(
                 s.agent, s.scenario, s.trials, s.iterations, s.seed, s.max_pushes, s.action_mode, progress=progress
             )
             docs.append({k: v for k, v in r.items() if k not in ("wall_time", "final_map", "final_control_points")})
+    return write_sweep(out, docs)
+
+
+def write_sweep(out: str, docs: Sequence[Dict[str, Any]]) -> List[Tuple[str, Dict[str, Any]]]:
+    """Write the results documents of a sweep to ``out`` (:func:`pmet.evaluate.results_name`
+    each) and their :func:`summary_table` to ``out/summary.md``; returns (path, document) per
+    run."""
+    from pmet.evaluate import results_name, write_document
+
     os.makedirs(out, exist_ok=True)
     paths = []
-    for name, doc in zip(names, docs):
+    for doc in docs:
+        name = results_name(
+            doc["agent"],
+            doc["scenario"],
+            doc["trials"],
+            doc["iterations"],
+            doc["seed"],
+            doc["max_pushes"],
+            doc["action_mode"],
+        )
         path = os.path.join(out, name)
         write_document(doc, path)
         paths.append((path, doc))

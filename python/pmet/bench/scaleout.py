@@ -52,8 +52,8 @@ def main(
     other (the round trip). Prints a table and returns the figures."""
     import ray
 
-    from pmet.distributed import RunSpec, sweep
-    from pmet.evaluate import resolve_agent, run_trial
+    from pmet.distributed import RunSpec, sweep, write_sweep
+    from pmet.evaluate import _agent_label, document, resolve_agent, run_trial
 
     kw = dict(agents=list(agents), scenarios=list(scenarios), seeds=list(seeds), trials=trials, iterations=iterations)
     specs = [RunSpec(a, sc, trials, iterations, sd) for a in agents for sc in scenarios for sd in seeds]
@@ -61,17 +61,23 @@ def main(
     work: Dict[str, list] = {a: [] for a in agents}
     sizes_json, sizes_pickle = [], []
     t0 = time.perf_counter()
+    docs = []
     for s in specs:
         spec = resolve_agent(s.agent)
+        runs = []
         for t in range(trials):
             t1 = time.perf_counter()
             rec, _ = run_trial(spec, s.scenario, iterations, s.max_pushes, s.action_mode, t, s.seed)
             work[s.agent].append(time.perf_counter() - t1)
             sizes_json.append(len(json.dumps(rec)))
             sizes_pickle.append(len(pickle.dumps(rec)))
+            runs.append(rec)
+        docs.append(
+            document(_agent_label(s.agent), s.scenario, trials, iterations, s.seed, s.max_pushes, s.action_mode, runs)
+        )
     serial = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
-        sweep(**kw, out=os.path.join(tmp, "local"), backend="local", progress=False)
+        write_sweep(os.path.join(tmp, "local"), docs)  # what pmet sweep without --ray writes
         reference = _files(os.path.join(tmp, "local"))
         times: Dict[int, list] = {1: [], 2: []}
         startup: Dict[int, list] = {1: [], 2: []}
