@@ -6,7 +6,9 @@ import pytest
 
 @pytest.fixture(scope="session")
 def ray_local():
-    ray = pytest.importorskip("ray")
+    pytest.importorskip("ray.util")  # not a bare directory named ray, such as Ray's /tmp/ray
+    import ray
+
     if ray.is_initialized():
         ray.shutdown()
     ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR", log_to_driver=False)

@@ -2,7 +2,6 @@
 a file, one-line errors with exit status 2 for bad values, nothing written on an error, and a
 help line for every option."""
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -10,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from pmet import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 PMET = [sys.executable, "-c", "import sys; from pmet.cli import main; sys.exit(main())"]
@@ -218,13 +218,13 @@ def test_sweep_and_backend_errors_exit_2_and_write_nothing(args, says, tmp_path)
     assert not (tmp_path / "o").exists() and not (tmp_path / "results").exists()
 
 
-@pytest.mark.skipif(importlib.util.find_spec("ray") is not None, reason="Ray is installed")
+@pytest.mark.skipif(cli._installed("ray"), reason="Ray is installed")
 def test_ray_without_the_extra_says_how_to_install_it(tmp_path):
     r = pmet("eval", "--ray", "--trials", "1", cwd=tmp_path)
     assert r.returncode == 2 and 'pip install "pmet[ray]"' in r.stderr and not (tmp_path / "results").exists()
 
 
-@pytest.mark.skipif(importlib.util.find_spec("minari") is not None, reason="Minari is installed")
+@pytest.mark.skipif(cli._installed("minari"), reason="Minari is installed")
 def test_collect_without_the_extra_says_how_to_install_it(tmp_path):
     r = pmet("collect", "--dataset", "pmet/x-v0", cwd=tmp_path)
     assert r.returncode == 2 and 'pip install "pmet[minari]"' in r.stderr

@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-minari = pytest.importorskip("minari")
-
+pytest.importorskip("minari.dataset")  # not a bare directory named minari
+import minari  # noqa: E402
 import numpy as np  # noqa: E402
 from pmet import cli, dataset  # noqa: E402
 from pmet.evaluate import evaluate  # noqa: E402

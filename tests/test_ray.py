@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("ray")
+pytest.importorskip("ray.util")  # not a bare directory named ray
 
 import numpy as np  # noqa: E402
 from pmet import cli  # noqa: E402

@@ -179,6 +179,15 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _installed(package: str) -> bool:
+    """Whether ``package`` is installed, without importing it: a module with a file (a directory
+    of that name without ``__init__.py``, such as Ray's ``/tmp/ray``, is only a namespace)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec(package)
+    return spec is not None and spec.origin is not None
+
+
 def _backend(args: argparse.Namespace) -> dict:
     """The evaluate() arguments of ``--ray [ADDRESS]`` and ``--workers``."""
     if args.ray is None:
@@ -689,13 +698,9 @@ def main(argv=None) -> int:
         ap.exit(2, f"{ap.prog} {args.cmd}: error: {e}\n")
     if args.cmd in ("eval", "sweep") and args.workers is not None and (args.ray is None or args.ray):
         ap.exit(2, f"{ap.prog} {args.cmd}: error: argument --workers: applies to --ray without an ADDRESS only\n")
-    import importlib.util
-
-    if (getattr(args, "ray", None) is not None or args.cmd == "bench-sweep") and importlib.util.find_spec(
-        "ray"
-    ) is None:
+    if (getattr(args, "ray", None) is not None or args.cmd == "bench-sweep") and not _installed("ray"):
         ap.exit(2, f'{ap.prog} {args.cmd}: error: argument --ray: Ray is not installed: pip install "pmet[ray]"\n')
-    if args.cmd in ("collect", "train-bc") and importlib.util.find_spec("minari") is None:
+    if args.cmd in ("collect", "train-bc") and not _installed("minari"):
         ap.exit(2, f'{ap.prog} {args.cmd}: error: Minari is not installed: pip install "pmet[minari]"\n')
     try:
         if args.cmd == "demo":
