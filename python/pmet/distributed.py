@@ -51,6 +51,10 @@ MAX_RETRIES = 3
 is also 3). Each retry repeats the whole trial, which is deterministic."""
 
 
+PATH_KINDS = ("sb3", "map_prior", "map_prior_lookahead")
+"""Agent specifications ``KIND:PATH`` whose path is made absolute before it travels to a worker."""
+
+
 def _ray():
     try:
         import ray
@@ -114,11 +118,12 @@ def init(address: Optional[str] = None, workers: Optional[int] = None) -> bool:
 def _portable(agent: Any) -> Any:
     """The agent as it travels to a worker: string specifications with absolute paths."""
     if isinstance(agent, str):
-        if agent.startswith("sb3:"):
-            return "sb3:" + os.path.abspath(agent[4:])
         where, _, name = agent.rpartition(":")
         if where and (where.endswith(".py") or "/" in where or os.sep in where):
-            return f"{os.path.abspath(where)}:{name}"
+            return f"{os.path.abspath(where)}:{name}"  # path/to/file.py:factory
+        kind, _, path = agent.partition(":")
+        if kind in PATH_KINDS and path:
+            return f"{kind}:{os.path.abspath(path)}"
         return agent
     from pmet.agents import Policy
 
