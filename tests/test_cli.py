@@ -188,9 +188,7 @@ def test_compare_prints_the_paired_ladder(tmp_path):
 
 def test_a_sweep_writes_the_files_eval_writes_and_a_summary(tmp_path):
     common = ["--trials", "1", "--iterations", "1", "--max-pushes", "3", "--quiet"]
-    r = pmet(
-        "sweep", "--agents", "random", "manipulation_map", "--seeds", "0", "2", "--out", "sw", *common, cwd=tmp_path
-    )
+    r = pmet("sweep", "--agents", "random,manipulation_map", "--seeds", "0,2", "--out", "sw", *common, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in (tmp_path / "sw").iterdir())
     assert len(names) == 5 and "summary.md" in names
@@ -205,8 +203,9 @@ def test_a_sweep_writes_the_files_eval_writes_and_a_summary(tmp_path):
 @pytest.mark.parametrize(
     "args, says",
     [
-        (["sweep", "--agents", "random", "random", "--out", "o"], "the same results file"),
-        (["sweep", "--seeds", "-1", "--out", "o"], "--seeds"),
+        (["sweep", "--agents", "random,random", "--out", "o"], "the same results file"),
+        (["sweep", "--seeds", ",", "--out", "o"], "need at least one seed"),
+        (["sweep", "--seeds", "0,-1", "--out", "o"], "--seeds"),
         (["sweep", "--agents", "nowhere_module:make", "--out", "o"], "nowhere_module"),
         (["eval", "--workers", "2"], "--workers"),
         (["sweep", "--ray", "auto", "--workers", "2", "--out", "o"], "--workers"),

@@ -123,6 +123,19 @@ def _scenario(text: str) -> str:
     )
 
 
+def _comma_list(parse, what: str):
+    """argparse type: comma-separated items, each parsed by ``parse``; at least one."""
+
+    def parse_list(text: str) -> list:
+        items = [parse(t.strip()) for t in text.split(",") if t.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError(f"need at least one {what}")
+        return items
+
+    parse_list.__name__ = f"comma-separated {what}s"
+    return parse_list
+
+
 def _bench(args: argparse.Namespace) -> int:
     from pmet.bench.physics import main as bench_main
 
@@ -555,11 +568,24 @@ def main(argv=None) -> int:
         "file pmet eval writes for the same arguments) and a summary table, OUT/summary.md",
         formatter_class=fmt,
     )
-    sw.add_argument("--agents", nargs="+", default=["manipulation_map", "random"], help=f"agents, each {agent_help}")
     sw.add_argument(
-        "--scenarios", nargs="+", type=_scenario, default=["peanut"], help="shipped scenarios or scenario JSON files"
+        "--agents",
+        type=_comma_list(str, "agent"),
+        default="manipulation_map,random",
+        help=f"comma-separated agents, each {agent_help}",
     )
-    sw.add_argument("--seeds", nargs="+", type=_seed, default=[0], help="evaluation seeds; trial t uses seed*10007 + t")
+    sw.add_argument(
+        "--scenarios",
+        type=_comma_list(_scenario, "scenario"),
+        default="peanut",
+        help="comma-separated shipped scenarios or scenario JSON files",
+    )
+    sw.add_argument(
+        "--seeds",
+        type=_comma_list(_seed, "seed"),
+        default="0",
+        help="comma-separated evaluation seeds; trial t uses seed*10007 + t",
+    )
     sw.add_argument("--trials", type=_positive, default=10, help="trials per run")
     sw.add_argument("--iterations", type=_positive, default=10, help="iterations (goals) per trial")
     sw.add_argument("--max-pushes", type=_positive, default=50, help="pushes before an iteration is truncated")
@@ -574,9 +600,13 @@ def main(argv=None) -> int:
         help="a sweep on 1 Ray worker against 2, side by side, and Ray's cost per task (needs pmet[ray])",
         formatter_class=fmt,
     )
-    bsw.add_argument("--agents", nargs="+", default=["manipulation_map", "random"], help="agents of the sweep")
-    bsw.add_argument("--scenarios", nargs="+", type=_scenario, default=["peanut", "kidney"], help="its scenarios")
-    bsw.add_argument("--seeds", nargs="+", type=_seed, default=[0, 1], help="its evaluation seeds")
+    bsw.add_argument(
+        "--agents", type=_comma_list(str, "agent"), default="manipulation_map,random", help="the sweep's agents"
+    )
+    bsw.add_argument(
+        "--scenarios", type=_comma_list(_scenario, "scenario"), default="peanut,kidney", help="its scenarios"
+    )
+    bsw.add_argument("--seeds", type=_comma_list(_seed, "seed"), default="0,1", help="its evaluation seeds")
     bsw.add_argument("--trials", type=_positive, default=10, help="trials per run")
     bsw.add_argument("--iterations", type=_positive, default=10, help="iterations per trial")
     bsw.add_argument("--rounds", type=_positive, default=2, help="rounds of both sides, the order reversing")
