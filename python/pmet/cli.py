@@ -3,11 +3,16 @@
 - ``pmet eval``: the seeded evaluation of an agent in the paper's protocol (the README's main
   job: the manipulation-map baseline on ``peanut``, 10 trials × 10 iterations).
 - ``pmet compare A B``: two agents on the same seeds, the paired difference with a CI.
+- ``pmet sweep``: agents × scenarios × seeds, one results file per run and a summary table;
+  with ``--ray`` (also on ``pmet eval``) the trials run as Ray tasks (:mod:`pmet.distributed`).
 - ``pmet train ppo|sac-her|tqc-her``: train a Stable-Baselines3 learner (the ``rl`` extra;
   :mod:`pmet.rl`), on one env or on the native vector env (``--num-envs``).
 - ``pmet bench-train``: PPO's training pushes per second, one env against the vector env.
 - ``pmet benchmark-learners``: train the learners at their budgets and compare them, random and
   the baseline, on the tolerance ladder.
+- ``pmet bench-sweep``: a sweep on 1 Ray worker against 2, and Ray's cost per task.
+- ``pmet collect``: an agent's evaluation trials as a Minari dataset; ``pmet train-bc``:
+  behaviour cloning from one (:mod:`pmet.dataset`).
 - ``pmet demo``: a demonstration series of pushes on a scenario.
 - ``pmet bench``: physics cost and the small-push overshoot, printed as figures.
 - ``pmet perception``: shape and localization accuracy, noise degradation, cost.
@@ -118,12 +123,21 @@ def _scenario(text: str) -> str:
     )
 
 
-def _scenario_list(text: str) -> list:
-    """argparse type: comma-separated scenarios, each as :func:`_scenario`."""
-    names = [_scenario(s) for s in text.split(",") if s]
-    if not names:
-        raise argparse.ArgumentTypeError("need at least one scenario")
-    return names
+def _comma_list(parse, what: str):
+    """argparse type: comma-separated items, each parsed by ``parse``; at least one."""
+
+    def parse_list(text: str) -> list:
+        items = [parse(t.strip()) for t in text.split(",") if t.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError(f"need at least one {what}")
+        return items
+
+    parse_list.__name__ = f"comma-separated {what}s"
+    return parse_list
+
+
+_scenario_list = _comma_list(_scenario, "scenario")
+"""argparse type: comma-separated scenarios, each as :func:`_scenario`."""
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -152,6 +166,7 @@ def _eval(args: argparse.Namespace) -> int:
         args.action_mode,
         output=out,
         progress=not args.quiet,
+        **_backend(args),
     )
     print_table(r)
     print(f"wrote {out} (wall time {r['wall_time']:.1f} s, not in the file)")
@@ -179,6 +194,115 @@ def _eval(args: argparse.Namespace) -> int:
             + ", ".join(f"{name}: {rot[sel].mean():.3f} deg/mm" for name, sel in parts if sel.any())
         )
     return 0
+
+
+def _installed(package: str) -> bool:
+    """Whether ``package`` is installed, without importing it: a module with a file (a directory
+    of that name without ``__init__.py``, such as Ray's ``/tmp/ray``, is only a namespace)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec(package)
+    return spec is not None and spec.origin is not None
+
+
+def _backend(args: argparse.Namespace) -> dict:
+    """The evaluate() arguments of ``--ray [ADDRESS]`` and ``--workers``."""
+    if args.ray is None:
+        return {}
+    return {"backend": "ray", "address": args.ray or None, "workers": args.workers}
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from pmet.distributed import sweep
+
+    t0 = time.perf_counter()
+    paths = sweep(
+        args.agents,
+        args.scenarios,
+        args.seeds,
+        args.trials,
+        args.iterations,
+        args.max_pushes,
+        args.action_mode,
+        out=args.out,
+        progress=not args.quiet,
+        **(_backend(args) or {"backend": "local"}),
+    )
+    with open(os.path.join(args.out, "summary.md")) as f:
+        print(f.read(), end="")
+    print(
+        f"wrote {len(paths)} results files and {os.path.join(args.out, 'summary.md')} "
+        f"(wall time {time.perf_counter() - t0:.1f} s, not in the files)"
+    )
+    return 0
+
+
+def _collect(args: argparse.Namespace) -> int:
+    from pmet.dataset import collect
+
+    t0 = time.perf_counter()
+    ds = collect(
+        args.dataset,
+        args.agent,
+        args.scenario,
+        args.trials,
+        args.iterations,
+        args.seed,
+        args.max_pushes,
+        args.action_mode,
+        reference_trials=args.reference_trials,
+        author=args.author,
+        progress=not args.quiet,
+        data_format=args.data_format,
+    )
+    meta = ds.storage.metadata
+    print(
+        f"wrote Minari dataset {args.dataset}: {ds.total_episodes} episodes, {ds.total_steps} steps "
+        f"({ds.storage.data_path}; wall time {time.perf_counter() - t0:.1f} s)"
+    )
+    if "ref_min_score" in meta:
+        print(
+            f"reference scores (mean return per iteration, seed {args.seed + 1}): random {meta['ref_min_score']:.2f}, "
+            f"manipulation_map {meta['ref_max_score']:.2f}"
+        )
+    return 0
+
+
+def _train_bc(args: argparse.Namespace) -> int:
+    from pmet.dataset import train_bc
+
+    out = args.out or "results/bc-" + "".join(c if c.isalnum() or c in "-_." else "_" for c in args.dataset)
+    train_bc(
+        args.dataset,
+        out,
+        args.epochs,
+        args.seed,
+        args.batch_size,
+        args.learning_rate,
+        threads=args.threads,
+        progress=not args.quiet,
+    )
+    print(f"evaluate it with: pmet eval --agent sb3:{out} --seed SEED (a seed whose trials the dataset does not hold)")
+    return 0
+
+
+def _add_backend_options(p) -> None:
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ADDRESS",
+        help='run the trials as Ray tasks (needs pip install "pmet[ray]"): on the cluster at ADDRESS '
+        "('auto', 'ray://HOST:10001'), or without one on a local cluster started for this run; the results "
+        "file is the same bytes as without --ray (default: no Ray, trials one after the other here)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive,
+        default=None,
+        help="CPUs of the local Ray cluster, i.e. trials at once (default: all cores; --ray without ADDRESS only)",
+    )
 
 
 def _compare(args: argparse.Namespace) -> int:
@@ -294,6 +418,16 @@ def _millimetres(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a positive number of millimetres, got {text!r}") from None
     if not (np.isfinite(v) and v > 0):
         raise argparse.ArgumentTypeError(f"must be a positive number of millimetres, got {text}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
     return v
 
 
@@ -475,6 +609,102 @@ def main(argv=None) -> int:
             "--action-mode", default="continuous", choices=["continuous", "discrete"], help="the env's action mode"
         )
         e.add_argument("--quiet", action="store_true", help="no progress bar")
+        if name == "eval":
+            _add_backend_options(e)
+    sw = sub.add_parser(
+        "sweep",
+        help="evaluate agents × scenarios × seeds (with --ray: every trial in one Ray submission)",
+        description="evaluate every agent on every scenario with every seed; one results file per run (the "
+        "file pmet eval writes for the same arguments) and a summary table, OUT/summary.md",
+        formatter_class=fmt,
+    )
+    sw.add_argument(
+        "--agents",
+        type=_comma_list(str, "agent"),
+        default="manipulation_map,random",
+        help=f"comma-separated agents, each {agent_help}",
+    )
+    sw.add_argument(
+        "--scenarios",
+        type=_comma_list(_scenario, "scenario"),
+        default="peanut",
+        help="comma-separated shipped scenarios or scenario JSON files",
+    )
+    sw.add_argument(
+        "--seeds",
+        type=_comma_list(_seed, "seed"),
+        default="0",
+        help="comma-separated evaluation seeds; trial t uses seed*10007 + t",
+    )
+    sw.add_argument("--trials", type=_positive, default=10, help="trials per run")
+    sw.add_argument("--iterations", type=_positive, default=10, help="iterations (goals) per trial")
+    sw.add_argument("--max-pushes", type=_positive, default=50, help="pushes before an iteration is truncated")
+    sw.add_argument(
+        "--action-mode", default="continuous", choices=["continuous", "discrete"], help="the env's action mode"
+    )
+    sw.add_argument("--out", default="results/sweep", help="directory of the results files and summary.md")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_backend_options(sw)
+    bsw = sub.add_parser(
+        "bench-sweep",
+        help="a sweep on 1 Ray worker against 2, side by side, and Ray's cost per task (needs pmet[ray])",
+        formatter_class=fmt,
+    )
+    bsw.add_argument(
+        "--agents", type=_comma_list(str, "agent"), default="manipulation_map,random", help="the sweep's agents"
+    )
+    bsw.add_argument(
+        "--scenarios", type=_comma_list(_scenario, "scenario"), default="peanut,kidney", help="its scenarios"
+    )
+    bsw.add_argument("--seeds", type=_comma_list(_seed, "seed"), default="0,1", help="its evaluation seeds")
+    bsw.add_argument("--trials", type=_positive, default=10, help="trials per run")
+    bsw.add_argument("--iterations", type=_positive, default=10, help="iterations per trial")
+    bsw.add_argument("--rounds", type=_positive, default=2, help="rounds of both sides, the order reversing")
+    bsw.add_argument("--tasks", type=_positive, default=2000, help="no-op tasks of the per-task cost")
+    co = sub.add_parser(
+        "collect",
+        help='record an agent\'s evaluation trials as a Minari dataset (needs pip install "pmet[minari]")',
+        description="record trials x iterations of an agent in the evaluation protocol (the same trial seeds) as "
+        "a Minari dataset, one episode per iteration, with reference scores of random and the map",
+        formatter_class=fmt,
+    )
+    co.add_argument("--dataset", required=True, help="the new dataset's Minari ID, (namespace/)name-vN")
+    co.add_argument("--agent", default="manipulation_map", help=f"the agent: {agent_help}")
+    co.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
+    co.add_argument("--trials", type=_positive, default=10, help="trials recorded")
+    co.add_argument("--iterations", type=_positive, default=10, help="iterations (episodes) per trial")
+    co.add_argument("--seed", type=_seed, default=0, help="trial t uses seed*10007 + t")
+    co.add_argument("--max-pushes", type=_positive, default=50, help="pushes before an iteration is truncated")
+    co.add_argument(
+        "--action-mode", default="continuous", choices=["continuous", "discrete"], help="the env's action mode"
+    )
+    co.add_argument(
+        "--reference-trials",
+        type=_count,
+        default=10,
+        help="trials of random and of the map, at seed SEED+1, for the reference scores (0: none)",
+    )
+    co.add_argument("--author", default=None, help="the dataset's author, in its metadata")
+    co.add_argument(
+        "--data-format",
+        choices=["hdf5", "arrow"],
+        default="hdf5",
+        help="Minari's storage: HDF5 (Minari's default) or Apache Arrow (a few times smaller)",
+    )
+    co.add_argument("--quiet", action="store_true", help="no progress bar")
+    bc = sub.add_parser(
+        "train-bc",
+        help="behaviour cloning from a Minari dataset of pmet collect (needs the minari and rl extras)",
+        formatter_class=fmt,
+    )
+    bc.add_argument("--dataset", required=True, help="a Minari dataset ID written by pmet collect")
+    bc.add_argument("--out", default=None, help="output directory (default results/bc-DATASET)")
+    bc.add_argument("--epochs", type=_positive, default=200, help="passes over the training transitions")
+    bc.add_argument("--seed", type=_count, default=0, help="torch, numpy and the held-out trials")
+    bc.add_argument("--batch-size", type=_positive, default=256, help="transitions per gradient step")
+    bc.add_argument("--learning-rate", type=_positive_float, default=1e-3, help="Adam's step size")
+    bc.add_argument("--threads", type=_positive, default=1, help="torch threads")
+    bc.add_argument("--quiet", action="store_true", help="no progress bar")
     d = sub.add_parser("demo", help="a demonstration series of pushes", formatter_class=fmt)
     d.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
     d.add_argument("--seed", type=_seed, default=0, help="table seed")
@@ -586,11 +816,24 @@ def main(argv=None) -> int:
     # an agent that cannot be loaded is a usage error: one line, exit 2, before any work or file
     from pmet.evaluate import AgentSpecError, resolve_agent
 
+    specs = {
+        "eval": lambda: [args.agent],
+        "compare": lambda: [args.a, args.b],
+        "sweep": lambda: args.agents,
+        "collect": lambda: [args.agent],
+        "bench-sweep": lambda: args.agents,
+    }
     try:
-        for spec in [args.agent] if args.cmd == "eval" else [args.a, args.b] if args.cmd == "compare" else []:
+        for spec in specs.get(args.cmd, list)():
             resolve_agent(spec)  # imported once here; evaluate finds it loaded
     except AgentSpecError as e:
         ap.exit(2, f"{ap.prog} {args.cmd}: error: {e}\n")
+    if args.cmd in ("eval", "sweep") and args.workers is not None and (args.ray is None or args.ray):
+        ap.exit(2, f"{ap.prog} {args.cmd}: error: argument --workers: applies to --ray without an ADDRESS only\n")
+    if (getattr(args, "ray", None) is not None or args.cmd == "bench-sweep") and not _installed("ray"):
+        ap.exit(2, f'{ap.prog} {args.cmd}: error: argument --ray: Ray is not installed: pip install "pmet[ray]"\n')
+    if args.cmd in ("collect", "train-bc") and not _installed("minari"):
+        ap.exit(2, f'{ap.prog} {args.cmd}: error: Minari is not installed: pip install "pmet[minari]"\n')
     try:
         if args.cmd == "demo":
             return _demo(args)
@@ -598,6 +841,17 @@ def main(argv=None) -> int:
             return _eval(args)
         if args.cmd == "compare":
             return _compare(args)
+        if args.cmd == "sweep":
+            return _sweep(args)
+        if args.cmd == "collect":
+            return _collect(args)
+        if args.cmd == "bench-sweep":
+            from pmet.bench.scaleout import main as bench_sweep
+
+            bench_sweep(args.agents, args.scenarios, args.seeds, args.trials, args.iterations, args.rounds, args.tasks)
+            return 0
+        if args.cmd == "train-bc":
+            return _train_bc(args)
         if args.cmd in ("train", "bench-train", "benchmark-learners"):
             return _rl(args)
         if args.cmd == "bench":
