@@ -183,3 +183,28 @@ def test_a_shape_prior_carries_a_geometric_law_to_an_object_it_never_saw():
     assert np.abs(v_got - v_true).max() < 0.05
     assert np.abs(om_got - om_true).max() < 0.1 * np.abs(om_true).max(), np.abs(om_got - om_true).max()
     assert np.all(w == 1.0)
+
+
+def test_benchmark_agents_reports_every_agent_against_the_greedy_map(tmp_path):
+    # the shipped priors, so nothing is trained here; one tiny evaluation per agent
+    from pmet.bench.agents import main
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    args = SimpleNamespace(
+        scenarios=["peanut", "kidney"],
+        seeds="0",
+        trials=1,
+        iterations=2,
+        out=str(tmp_path),
+        models=os.path.join(root, "models"),
+    )
+    assert main(args) == 0
+    d = json.loads((tmp_path / "agents.json").read_text())
+    assert (tmp_path / "agents_curves.png").stat().st_size > 0
+    peanut, kidney = d["scenarios"]["peanut"]["agents"], d["scenarios"]["kidney"]["agents"]
+    assert len(peanut) == 4 and len(kidney) == 6  # the shape prior never saw the kidney
+    assert peanut["map (paper, greedy)"]["seeds"][0]["vs_greedy"] is None
+    for a in list(peanut.values())[1:] + list(kidney.values())[1:]:
+        v = a["seeds"][0]["vs_greedy"]
+        assert set(v["ladder"]) == {"1", "2", "5", "10"} and len(v["pushes_ci95"]) == 2
+    assert all(ms > 0 for ms in d["decision_ms_peanut"].values())
