@@ -208,3 +208,44 @@ def test_benchmark_agents_reports_every_agent_against_the_greedy_map(tmp_path):
         v = a["seeds"][0]["vs_greedy"]
         assert set(v["ladder"]) == {"1", "2", "5", "10"} and len(v["pushes_ci95"]) == 2
     assert all(ms > 0 for ms in d["decision_ms_peanut"].values())
+
+
+def test_a_prior_trained_on_a_scenario_file_evaluates_on_that_file(tmp_path):
+    import pmet
+
+    sc = pmet.load_scenario("peanut")
+    sc["name"] = "my-peanut"
+    path = tmp_path / "my.json"
+    path.write_text(json.dumps(sc))
+    prior = train_prior(str(path), trials=1, iterations=2, validation_trials=1, weights=(1.0,), progress=False)
+    assert prior.scenario == "my-peanut"  # the table's own name, not the file's path
+    prior.save(str(tmp_path / "p.json"))
+    r = evaluate(f"map_prior:{tmp_path / 'p.json'}", str(path), 1, 1, seed=0, progress=False)
+    assert r["summary"]["mean_pushes"] > 0
+
+
+def test_a_shape_prior_far_from_its_training_falls_back_to_the_papers_entry():
+    from pmet.prior import ShapePrior
+
+    model = ellipse_model(0.05, 0.03, [0.0, 0.0, 0.4])
+    far = ShapePrior(
+        scenarios=["x"],
+        features=np.array([[50.0, 50.0, 50.0], [51.0, 49.0, 52.0]]),
+        targets=np.array([[1.0, 0.0, 0.0], [1.0, 0.1, 0.2]]),
+        evidence=np.array([1.0, 1.0]),
+        scale=np.array([0.1, 0.1, 0.1]),
+        bandwidth=0.25,
+        weight=5.0,
+    )
+    q, w = far.entries_for(model)
+    assert np.allclose(q[:, :2], model.push_normals) and np.all(q[:, 2] == 0) and np.all(w == 0.3)
+
+
+def test_a_damaged_prior_file_is_one_error(tmp_path):
+    from pmet.prior import load_prior
+
+    for body in ({"schema": 1, "grid": GRID}, {"schema": 1, "kind": "shape", "features": [1, 2]}):
+        p = tmp_path / "bad.json"
+        p.write_text(json.dumps(body))
+        with pytest.raises(InvalidArgumentError, match="damaged map prior"):
+            load_prior(str(p))

@@ -4,7 +4,7 @@ use pmet_agents::{LookaheadConfig, ManipulationMap, MapConfig};
 use pmet_env::geometry::Pose;
 
 fn main() {
-    // 100 push points on a 50 mm circle, 30 control points, every point at the 30 mm maximum
+    // 100 push points on a 50 mm circle, 34 control points, every point at the 30 mm maximum
     // (60 lengths each)
     let n = 100;
     let pts: Vec<[f64; 2]> = (0..n)

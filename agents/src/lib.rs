@@ -144,6 +144,16 @@ impl ManipulationMap {
                 return Err(arg(f, v, "must be positive"));
             }
         }
+        if config.min_max_length < config.length_step {
+            return Err(arg(
+                "min_max_length",
+                config.min_max_length,
+                &format!(
+                    "must be at least length_step ({}): a shorter maximum leaves no candidate push",
+                    config.length_step
+                ),
+            ));
+        }
         if config.full_length_weight <= config.initial_weight
             || config.max_max_length < config.min_max_length
         {
@@ -553,6 +563,12 @@ mod tests {
             ManipulationMap::new(vec![[0.0, 0.0]], vec![[0.0, 2.0]], 0, MapConfig::default())
                 .is_err()
         );
+        let short = MapConfig {
+            min_max_length: 0.0004,
+            ..MapConfig::default()
+        };
+        let e = ManipulationMap::new(vec![[0.0, 0.0]], vec![[0.0, 1.0]], 0, short).unwrap_err();
+        assert!(e.to_string().contains("min_max_length"), "{e}");
         let mut m = three();
         assert!(m.update(3, 0.01, [0.0; 3]).is_err());
         assert!(m.update(0, 0.0, [0.0; 3]).is_err());

@@ -175,6 +175,16 @@ class MapPrior:
                 f"invalid argument `prior` = {path!r}: not a pmet map prior of schema {PRIOR_SCHEMA} "
                 f"(train one with `pmet train-prior`)"
             )
+        try:
+            prior = cls._from_dict(d)
+        except (KeyError, TypeError, ValueError) as e:
+            raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a damaged map prior: {e!r}") from None
+        if prior.velocity.shape != (GRID, 2) or prior.turn.shape != (GRID,) or prior.evidence.shape != (GRID,):
+            raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a damaged map prior (array shapes)")
+        return prior
+
+    @classmethod
+    def _from_dict(cls, d: Dict[str, Any]) -> "MapPrior":
         return cls(
             scenario=d["scenario"],
             velocity=np.asarray(d["velocity"], float),
@@ -249,16 +259,17 @@ class ShapePrior:
         # local linear regression: per push point, weighted least squares of the targets on
         # [1, z], whose intercept is the prediction (less biased than a kernel average where the
         # training features thin out, as they do on an object the prior never saw)
+        weak = s < 1e-6  # no training push near: the paper's initial entry (below)
         X = np.concatenate([np.ones(z.shape[:2] + (1,)), z], axis=2)  # (k, m, 4)
         A = np.einsum("km,kmi,kmj->kij", k, X, X) + 1e-6 * s[:, None, None] * np.eye(4)
         b = np.einsum("km,kmi,mj->kij", k, X, self.targets)
+        A[weak] = np.eye(4)
         y = np.linalg.solve(A, b)[:, 0, :]
         # never beyond what any training push did
         y = np.clip(y, self.targets.min(axis=0), self.targets.max(axis=0))
         v_c = y[:, 0:1] * n + y[:, 1:2] * t
         q = to_frame_m(v_c, y[:, 2] / size, np.asarray(model.frame, float))
         w = np.full(len(x), self.weight)
-        weak = s < 1e-6
         if weak.any():
             nm = np.asarray(model.push_normals, float)
             q[weak] = np.column_stack([nm[weak], np.zeros(weak.sum())])
@@ -405,10 +416,12 @@ def train_prior(
         seed,
         progress=progress,
     )
-    base = fit_prior(samples, scenario, bandwidth, weights[0])
+    # the scenario's own name (a JSON path names its file, the env its `name`)
+    name = pmet.load_scenario(scenario)["name"]
+    base = fit_prior(samples, name, bandwidth, weights[0])
     scores = []
     for w in weights:
-        prior = MapPrior(scenario, base.velocity, base.turn, base.evidence, float(w))
+        prior = MapPrior(name, base.velocity, base.turn, base.evidence, float(w))
         r = evaluate(
             lambda env, s, p=prior: ManipulationMapAgent.for_env(env, seed=s, prior=p),
             scenario,
@@ -422,7 +435,7 @@ def train_prior(
     base.weight = float(weights[best])
     base.meta = {
         "algorithm": "kernel regression over outline position in frame C of the paper agent's final maps",
-        "scenario": scenario,
+        "scenario": name,
         "seed": seed,
         "trials": trials,
         "iterations": iterations,
@@ -513,7 +526,14 @@ def load_prior(path: str):
     except (OSError, ValueError) as e:
         raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: cannot read a map prior: {e}") from None
     if isinstance(d, dict) and d.get("kind") == "shape" and d.get("schema") == PRIOR_SCHEMA:
-        return ShapePrior.from_json(d)
+        try:
+            prior = ShapePrior.from_json(d)
+        except (KeyError, TypeError, ValueError) as e:
+            raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a damaged map prior: {e!r}") from None
+        m = len(prior.evidence)
+        if prior.features.shape != (m, 3) or prior.targets.shape != (m, 3) or prior.scale.shape != (3,) or m == 0:
+            raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a damaged map prior (array shapes)")
+        return prior
     return MapPrior.load(path)
 
 

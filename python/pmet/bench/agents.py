@@ -64,13 +64,36 @@ def _decision_ms(spec: str, scenario: str, seed: int, pushes: int = 200) -> floa
     return spent / n * 1e3
 
 
+def _check_defaults(path: str, meta: Dict[str, Any], keys, trainer) -> None:
+    """A reused prior must have been trained with the trainer's defaults, the ones the report
+    describes (a prior a user trained otherwise at the same path would pass for them)."""
+    import inspect
+
+    from pmet.errors import InvalidArgumentError
+
+    defaults = {k: p.default for k, p in inspect.signature(trainer).parameters.items()}
+    odd = {k: meta.get(k) for k in keys if k in defaults and meta.get(k) != defaults[k]}
+    if odd:
+        raise InvalidArgumentError(
+            f"the prior {path} was not trained with {trainer.__name__}'s defaults ({odd}): move it away "
+            "or use --models with another directory"
+        )
+
+
 def main(args) -> int:
     from pmet.evaluate import evaluate, ladder_difference, paired_difference
     from pmet.plots import agent_curves
     from pmet.prior import MapPrior, load_prior, train_prior, train_shape_prior
 
     scenarios = list(args.scenarios)
-    seeds = [int(s) for s in args.seeds.split(",") if s]
+    from pmet.errors import InvalidArgumentError
+
+    try:
+        seeds = [int(s) for s in str(args.seeds).split(",") if s.strip()]
+    except ValueError:
+        raise InvalidArgumentError(f"invalid argument `seeds` = {args.seeds!r}: comma-separated integers") from None
+    if not seeds or min(seeds) < 0:
+        raise InvalidArgumentError(f"invalid argument `seeds` = {args.seeds!r}: at least one seed, each >= 0")
     os.makedirs(args.out, exist_ok=True)
     os.makedirs(args.models, exist_ok=True)
     report: Dict[str, Any] = {"trials": args.trials, "iterations": args.iterations, "seeds": seeds, "scenarios": {}}
@@ -78,6 +101,9 @@ def main(args) -> int:
     t0 = time.perf_counter()
     if os.path.exists(shape_path):
         shape = load_prior(shape_path)
+        _check_defaults(
+            shape_path, shape.meta, ("seed", "trials", "iterations", "validation_trials"), train_shape_prior
+        )
         report["shape_train_seconds"] = None
     else:
         shape = train_shape_prior(progress=False)
@@ -86,10 +112,11 @@ def main(args) -> int:
     report["shape_prior_meta"] = shape.meta
     unseen_shape = {"peanut-sticky-small": "peanut", "peanut-sticky-large": "peanut"}
     for sc in scenarios:
-        path = os.path.join(args.models, f"prior-{sc}.json")
+        path = os.path.join(args.models, f"prior-{os.path.splitext(os.path.basename(sc))[0]}.json")
         t0 = time.perf_counter()
         if os.path.exists(path):
             prior = MapPrior.load(path)
+            _check_defaults(path, prior.meta, ("seed", "trials", "iterations", "validation_trials"), train_prior)
             train_s = None
         else:
             prior = train_prior(sc, progress=False)
