@@ -26,6 +26,7 @@ evaluation seed below 1000; evaluating on a trial seed the prior trained on is a
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -96,8 +97,50 @@ def _circular_interp(grid_values: np.ndarray, u: np.ndarray) -> np.ndarray:
     return grid_values[i0] * (1 - t) + grid_values[(i0 + 1) % GRID] * t
 
 
+PAPER_WEIGHT = 0.3
+"""The paper's initial weight w_k (``MapConfig.initial_weight``): a push point the prior knows
+nothing about keeps the paper's initial entry with it."""
+
+
+class _Prior:
+    """What both priors share: the training record, the seeds it used, the file."""
+
+    meta: Dict[str, Any]
+
+    def trained_trial_seeds(self) -> set:
+        """The trial seeds it learned from or was validated on."""
+        out = set()
+        for s, n in (
+            (self.meta.get("seed"), self.meta.get("trials")),
+            (self.meta.get("validation_seed"), self.meta.get("validation_trials")),
+        ):
+            if s is not None and n:
+                out.update(int(s) * TRIAL_STRIDE + t for t in range(int(n)))
+        return out
+
+    def to_json(self) -> Dict[str, Any]:  # pragma: no cover (each prior defines it)
+        raise NotImplementedError
+
+    def save(self, path: str) -> None:
+        """Write it as JSON (arrays rounded to 12 decimals, keys sorted: the same prior gives
+        the same bytes)."""
+        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+        with open(path, "w") as f:
+            json.dump(self.to_json(), f, indent=1, sort_keys=True)
+            f.write("\n")
+
+    @staticmethod
+    def _paper_entries(q: np.ndarray, w: np.ndarray, weak: np.ndarray, model) -> None:
+        """Give the push points ``weak`` the paper's initial entry, without its random turn:
+        translation along the inward normal, weight :data:`PAPER_WEIGHT`."""
+        if weak.any():
+            n = np.asarray(model.push_normals, float)
+            q[weak] = np.column_stack([n[weak], np.zeros(weak.sum())])
+            w[weak] = PAPER_WEIGHT
+
+
 @dataclass
-class MapPrior:
+class MapPrior(_Prior):
     """A map prior over outline positions in frame C, for one scenario (see the module doc)."""
 
     scenario: str
@@ -126,23 +169,8 @@ class MapPrior:
         ev = _circular_interp(self.evidence, u)
         q = to_frame_m(v_c, omega, np.asarray(model.frame, float))
         w = np.full(len(u), self.weight)
-        weak = ev < self.min_evidence
-        if weak.any():
-            n = np.asarray(model.push_normals, float)
-            q[weak] = np.column_stack([n[weak], np.zeros(weak.sum())])
-            w[weak] = 0.3
+        self._paper_entries(q, w, ev < self.min_evidence, model)
         return q, w
-
-    def trained_trial_seeds(self) -> set:
-        """The trial seeds it learned from or was validated on."""
-        out = set()
-        for s, n in (
-            (self.meta.get("seed"), self.meta.get("trials")),
-            (self.meta.get("validation_seed"), self.meta.get("validation_trials")),
-        ):
-            if s is not None and n:
-                out.update(int(s) * TRIAL_STRIDE + t for t in range(int(n)))
-        return out
 
     def to_json(self) -> Dict[str, Any]:
         return {
@@ -157,35 +185,12 @@ class MapPrior:
             "meta": self.meta,
         }
 
-    def save(self, path: str) -> None:
-        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-        with open(path, "w") as f:
-            json.dump(self.to_json(), f, indent=1, sort_keys=True)
-            f.write("\n")
-
     @classmethod
-    def load(cls, path: str) -> "MapPrior":
-        try:
-            with open(path) as f:
-                d = json.load(f)
-        except (OSError, ValueError) as e:
-            raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: cannot read a map prior: {e}") from None
-        if not isinstance(d, dict) or d.get("schema") != PRIOR_SCHEMA or d.get("grid") != GRID:
-            raise InvalidArgumentError(
-                f"invalid argument `prior` = {path!r}: not a pmet map prior of schema {PRIOR_SCHEMA} "
-                f"(train one with `pmet train-prior`)"
-            )
-        try:
-            prior = cls._from_dict(d)
-        except (KeyError, TypeError, ValueError) as e:
-            raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a damaged map prior: {e!r}") from None
-        if prior.velocity.shape != (GRID, 2) or prior.turn.shape != (GRID,) or prior.evidence.shape != (GRID,):
-            raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a damaged map prior (array shapes)")
-        return prior
-
-    @classmethod
-    def _from_dict(cls, d: Dict[str, Any]) -> "MapPrior":
-        return cls(
+    def from_json(cls, d: Dict[str, Any]) -> "MapPrior":
+        """From its JSON form; a missing key or a wrong shape is a KeyError or ValueError."""
+        if d.get("grid") != GRID:
+            raise ValueError(f"grid {d.get('grid')!r}, not {GRID}")
+        p = cls(
             scenario=d["scenario"],
             velocity=np.asarray(d["velocity"], float),
             turn=np.asarray(d["turn"], float),
@@ -194,6 +199,17 @@ class MapPrior:
             min_evidence=float(d["min_evidence"]),
             meta=d["meta"],
         )
+        if p.velocity.shape != (GRID, 2) or p.turn.shape != (GRID,) or p.evidence.shape != (GRID,):
+            raise ValueError("array shapes")
+        return p
+
+    @classmethod
+    def load(cls, path: str) -> "MapPrior":
+        """A saved outline prior (see :func:`load_prior`)."""
+        p = load_prior(path)
+        if not isinstance(p, cls):
+            raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a shape prior, not an outline prior")
+        return p
 
 
 def _area(points: np.ndarray) -> float:
@@ -224,7 +240,7 @@ def shape_features(model) -> Tuple[np.ndarray, np.ndarray, np.ndarray, float]:
 
 
 @dataclass
-class ShapePrior:
+class ShapePrior(_Prior):
     """A map prior over push-point geometry rather than outline position: it applies to any
     object, including one it never saw (the paper's "a map cannot be applied to any other
     object"). Local linear regression, with a Gaussian kernel in the standardised features of
@@ -270,14 +286,8 @@ class ShapePrior:
         v_c = y[:, 0:1] * n + y[:, 1:2] * t
         q = to_frame_m(v_c, y[:, 2] / size, np.asarray(model.frame, float))
         w = np.full(len(x), self.weight)
-        if weak.any():
-            nm = np.asarray(model.push_normals, float)
-            q[weak] = np.column_stack([nm[weak], np.zeros(weak.sum())])
-            w[weak] = 0.3
+        self._paper_entries(q, w, weak, model)
         return q, w
-
-    def trained_trial_seeds(self) -> set:
-        return MapPrior.trained_trial_seeds(self)  # type: ignore[arg-type]
 
     def to_json(self) -> Dict[str, Any]:
         return {
@@ -293,11 +303,10 @@ class ShapePrior:
             "meta": self.meta,
         }
 
-    save = MapPrior.save
-
     @classmethod
     def from_json(cls, d: Dict[str, Any]) -> "ShapePrior":
-        return cls(
+        """From its JSON form; a missing key or a wrong shape is a KeyError or ValueError."""
+        p = cls(
             scenarios=list(d["scenarios"]),
             features=np.asarray(d["features"], float).reshape(-1, 3),
             targets=np.asarray(d["targets"], float).reshape(-1, 3),
@@ -307,6 +316,21 @@ class ShapePrior:
             weight=float(d["weight"]),
             meta=d["meta"],
         )
+        m = len(p.evidence)
+        if m == 0 or p.features.shape != (m, 3) or p.targets.shape != (m, 3) or p.scale.shape != (3,):
+            raise ValueError("array shapes")
+        return p
+
+
+def _learned(samples: Sequence[Tuple[Any, Any]], initial_weight: float):
+    """Per (model, final map) pair whose map learned anything: the model, which entries learned
+    (weight gain above zero), their gains, and every entry as (velocity of C's origin in C, turn)."""
+    for model, m in samples:
+        gain = np.asarray(m.w) - initial_weight
+        keep = gain > 1e-9
+        if keep.any():
+            v_c, omega = to_frame_c(np.asarray(m.q), np.asarray(model.frame, float))
+            yield model, keep, gain[keep], v_c, omega
 
 
 def fit_shape_prior(
@@ -314,21 +338,16 @@ def fit_shape_prior(
     scenarios: List[str],
     bandwidth: float,
     weight: float,
-    initial_weight: float = 0.3,
+    initial_weight: float = PAPER_WEIGHT,
 ) -> ShapePrior:
     """The regression of :class:`ShapePrior` over (model, final map) pairs."""
     xs, ys, evs = [], [], []
-    for model, m in samples:
-        gain = np.asarray(m.w) - initial_weight
-        keep = gain > 1e-9
-        if not keep.any():
-            continue
+    for model, keep, gain, v_c, omega in _learned(samples, initial_weight):
         x, n, t, size = shape_features(model)
-        v_c, omega = to_frame_c(np.asarray(m.q), np.asarray(model.frame, float))
         y = np.column_stack([np.sum(v_c * n, axis=1), np.sum(v_c * t, axis=1), omega * size])
         xs.append(x[keep])
         ys.append(y[keep])
-        evs.append(gain[keep])
+        evs.append(gain)
     if not xs:
         raise InvalidArgumentError("no training trial learned anything: cannot fit a map prior")
     x, y, ev = np.concatenate(xs), np.concatenate(ys), np.concatenate(evs)
@@ -350,20 +369,19 @@ class _Recorder(ManipulationMapAgent):
 
 
 def fit_prior(
-    samples: Sequence[Tuple[Any, Any]], scenario: str, bandwidth: float, weight: float, initial_weight: float = 0.3
+    samples: Sequence[Tuple[Any, Any]],
+    scenario: str,
+    bandwidth: float,
+    weight: float,
+    initial_weight: float = PAPER_WEIGHT,
 ) -> MapPrior:
     """The kernel regression of the module doc over (model, final map) pairs."""
     us, vs, ws, evs, per = [], [], [], [], []
-    for model, m in samples:
-        gain = np.asarray(m.w) - initial_weight
-        keep = gain > 1e-9
-        if not keep.any():
-            continue
-        v_c, omega = to_frame_c(np.asarray(m.q), np.asarray(model.frame, float))
+    for model, keep, gain, v_c, omega in _learned(samples, initial_weight):
         us.append(np.asarray(model.push_positions)[keep])
         vs.append(v_c[keep])
         ws.append(omega[keep])
-        evs.append(gain[keep])
+        evs.append(gain)
         per.append(np.full(keep.sum(), _perimeter(np.asarray(model.push_points))))
     if not us:
         raise InvalidArgumentError("no training trial learned anything: cannot fit a map prior")
@@ -519,22 +537,31 @@ def train_shape_prior(
 
 
 def load_prior(path: str):
-    """A saved :class:`MapPrior` or :class:`ShapePrior`."""
+    """A saved :class:`MapPrior` or :class:`ShapePrior`. Read once per file version (path,
+    modification time, size): the evaluation makes its agent once per trial."""
+    try:
+        st = os.stat(path)
+    except OSError as e:
+        raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: cannot read a map prior: {e}") from None
+    return _read_prior(os.path.abspath(path), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=16)
+def _read_prior(path: str, mtime_ns: int, size: int):
     try:
         with open(path) as f:
             d = json.load(f)
     except (OSError, ValueError) as e:
         raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: cannot read a map prior: {e}") from None
-    if isinstance(d, dict) and d.get("kind") == "shape" and d.get("schema") == PRIOR_SCHEMA:
-        try:
-            prior = ShapePrior.from_json(d)
-        except (KeyError, TypeError, ValueError) as e:
-            raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a damaged map prior: {e!r}") from None
-        m = len(prior.evidence)
-        if prior.features.shape != (m, 3) or prior.targets.shape != (m, 3) or prior.scale.shape != (3,) or m == 0:
-            raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a damaged map prior (array shapes)")
-        return prior
-    return MapPrior.load(path)
+    if not isinstance(d, dict) or d.get("schema") != PRIOR_SCHEMA:
+        raise InvalidArgumentError(
+            f"invalid argument `prior` = {path!r}: not a pmet map prior of schema {PRIOR_SCHEMA} "
+            "(train one with `pmet train-prior`)"
+        )
+    try:
+        return (ShapePrior if d.get("kind") == "shape" else MapPrior).from_json(d)
+    except (KeyError, TypeError, ValueError) as e:
+        raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a damaged map prior: {e!r}") from None
 
 
 def prior_agent(path: str, lookahead: Optional[Dict[str, Any]] = None):
