@@ -6,11 +6,13 @@ Run it from this folder with::
     pmet eval --agent my_agent:make --trials 2 --iterations 3
     pmet eval --agent examples/my_agent.py:make      # from the repository root
 
-``make(env, seed)`` is called once per trial and returns a Policy: an object with
-``reset_trial(info)``, ``act(obs, info) -> action`` and ``observe(obs, reward, terminated,
-info)``. It may read the observation and the estimates in ``info`` (``estimated_pose``, ``goal``,
-``model``, ``push``); it must not read the ground truth (``is_success``, ``true_max_error``,
-``true_pose``, ``estimate_error``), which the evaluation uses for scoring.
+``make(ctx)`` is called once per trial with a ``pmet.agents.AgentContext`` (the observation and
+action spaces, the action mode, the scenario's name, the push budget and an agent seed for the
+agent's own random draws) and returns a Policy: an object with ``reset_trial(info)``,
+``act(obs, info) -> action`` and ``observe(obs, reward, terminated, info)``. It reads the
+observation and the estimates in ``info`` (``estimated_pose``, ``goal``, ``model``, ``push``);
+the evaluation keeps the ground truth (``pmet.envs.GROUND_TRUTH_KEYS``) out of ``info`` and
+scores with it.
 
 The rule: a push along the inward normal n at a point p of the outline moves the object roughly
 along n and turns it by about (p × n)/|p|² radians per metre. From the goal offset (observation
@@ -51,6 +53,7 @@ class GeometricPusher:
         pass  # this agent does not learn
 
 
-def make(env, seed):
-    """The factory ``pmet eval --agent my_agent:make`` calls once per trial."""
+def make(ctx):
+    """The factory ``pmet eval --agent my_agent:make`` calls once per trial (``ctx``: the
+    trial's ``AgentContext``; this agent needs nothing from it)."""
     return GeometricPusher()

@@ -5,9 +5,17 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
-from pmet.agents import CallablePolicy, ManipulationMap, ManipulationMapAgent, Policy, RandomAgent, SB3Policy
+from pmet.agents import (
+    CallablePolicy,
+    ManipulationMap,
+    ManipulationMapAgent,
+    Policy,
+    RandomAgent,
+    SB3Policy,
+    agent_seed,
+)
 from pmet.errors import InvalidArgumentError
-from pmet.evaluate import evaluate, paired_difference
+from pmet.evaluate import AgentSpecError, evaluate, paired_difference
 
 
 def test_map_api_follows_eqs_5_to_7():
@@ -86,13 +94,13 @@ def test_baseline_reaches_goals_in_both_action_modes(mode):
 
 def test_learning_is_real_and_the_baseline_beats_random():
     mm = evaluate("manipulation_map", "peanut", trials=10, iterations=10, seed=0, progress=False)
-    per = [p["mean_pushes"] for p in mm["summary"]["per_iteration"]]
+    per = [p["pushes_to_goal"] for p in mm["summary"]["per_iteration"]]
     early, late = np.mean(per[:3]), np.mean(per[7:])
-    print(f"mean pushes, iterations 1-3: {early:.2f}; 8-10: {late:.2f}")
+    print(f"mean pushes to goal, iterations 1-3: {early:.2f}; 8-10: {late:.2f}")
     assert late < 0.8 * early, (early, late)
     rnd = evaluate("random", "peanut", trials=3, iterations=2, seed=0, progress=False)
     assert rnd["summary"]["success_rate"] < 0.2 and mm["summary"]["success_rate"] > 0.9
-    assert rnd["summary"]["mean_pushes"] > 3 * mm["summary"]["mean_pushes"]
+    assert rnd["summary"]["pushes_to_goal"] > 3 * mm["summary"]["pushes_to_goal"]
 
 
 def test_results_file_is_byte_identical_for_the_same_seed(tmp_path):
@@ -103,7 +111,7 @@ def test_results_file_is_byte_identical_for_the_same_seed(tmp_path):
     doc = json.loads(paths[0].read_text())
     assert (
         "wall_time" not in doc
-        and doc["summary"]["per_iteration"][0]["ci95"][0] <= doc["summary"]["per_iteration"][0]["mean_pushes"]
+        and doc["summary"]["per_iteration"][0]["ci95"][0] <= doc["summary"]["per_iteration"][0]["pushes_to_goal"]
     )
     d = paired_difference(doc, doc)
     assert d["mean_difference"] == 0.0
@@ -115,12 +123,10 @@ def test_adapters_let_callables_and_sb3_like_models_be_evaluated():
             return np.array([0.0, 0.5], np.float32), None
 
     assert isinstance(CallablePolicy(lambda o: o), Policy) and isinstance(SB3Policy(FakeSB3()), Policy)
-    r = evaluate(
-        lambda env, seed: SB3Policy(FakeSB3()), "disc", trials=1, iterations=1, seed=0, max_pushes=3, progress=False
-    )
+    r = evaluate(lambda ctx: SB3Policy(FakeSB3()), "disc", trials=1, iterations=1, seed=0, max_pushes=3, progress=False)
     assert r["runs"][0]["iterations"][0]["pushes"] <= 3
     r = evaluate(
-        lambda env, seed: CallablePolicy(lambda o: np.array([0.5, -0.5], np.float32)),
+        lambda ctx: CallablePolicy(lambda o: np.array([0.5, -0.5], np.float32)),
         "disc",
         trials=1,
         iterations=1,
@@ -146,8 +152,8 @@ def test_module_callable_agents_are_imported_and_called_per_trial(tmp_path, monk
         "import numpy as np\n"
         "from pmet.agents import CallablePolicy\n"
         "CALLS = []\n"
-        "def make(env, seed):\n"
-        "    CALLS.append(seed)\n"
+        "def make(ctx):\n"
+        "    CALLS.append(ctx.seed)\n"
         "    return CallablePolicy(lambda obs: np.array([0.0, -1.0], np.float32))\n"
     )
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -178,7 +184,8 @@ def test_module_callable_agents_are_imported_and_called_per_trial(tmp_path, monk
     import my_pmet_agent
 
     doc = json.loads(out.read_text())
-    assert my_pmet_agent.CALLS == [0, 1] and doc["agent"] == "my_pmet_agent:make"
+    # the agent seeds: one-way from the trial seeds 0 and 1, which the agent never sees
+    assert my_pmet_agent.CALLS == [agent_seed(0), agent_seed(1)] and doc["agent"] == "my_pmet_agent:make"
     assert [r["seed"] for r in doc["runs"]] == [0, 1] and all(r["iterations"][0]["pushes"] <= 2 for r in doc["runs"])
 
 
@@ -190,5 +197,5 @@ def test_rl_module_imports_without_sb3_and_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)
     with pytest.raises(ImportError, match=r"pmet\[rl\]"):
         rl.train_ppo("peanut", 10)
-    with pytest.raises(ImportError, match=r"pmet\[rl\]"):
+    with pytest.raises(AgentSpecError, match=r"pmet\[rl\]"):
         evaluate("sb3:nowhere", "peanut", trials=1, iterations=1, progress=False)

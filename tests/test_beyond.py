@@ -101,7 +101,7 @@ def test_training_is_deterministic_and_seeds_are_kept_apart(tmp_path):
     assert MapPrior.load(str(a)).weight in (0.3, 2.0)
     # evaluation on trial seeds it never saw works, in the protocol, from the saved file
     r = evaluate(f"map_prior:{a}", "peanut", 1, 2, seed=0, progress=False)
-    assert r["summary"]["mean_pushes"] > 0 and r["agent"] == f"map_prior:{a}"
+    assert r["summary"]["pushes_to_goal"] > 0 and r["agent"] == f"map_prior:{a}"
     # its training trial seeds (1000 · 10007 + t) are refused, and so is another table
     with pytest.raises(InvalidArgumentError, match="trained on"):
         evaluate(prior_agent(str(a)), "peanut", 1, 1, seed=1000, progress=False)
@@ -197,7 +197,10 @@ def test_benchmark_agents_reports_every_agent_against_the_greedy_map(tmp_path):
         iterations=2,
         out=str(tmp_path),
         models=os.path.join(root, "models"),
+        validation_seed=1001,
     )
+    with pytest.raises(InvalidArgumentError, match="validation_seed"):
+        main(SimpleNamespace(**{**vars(args), "validation_seed": 0}))  # a choice made on the evaluation seed
     assert main(args) == 0
     d = json.loads((tmp_path / "agents.json").read_text())
     assert (tmp_path / "agents_curves.png").stat().st_size > 0
@@ -207,7 +210,13 @@ def test_benchmark_agents_reports_every_agent_against_the_greedy_map(tmp_path):
     for a in list(peanut.values())[1:] + list(kidney.values())[1:]:
         v = a["seeds"][0]["vs_greedy"]
         assert set(v["ladder"]) == {"1", "2", "5", "10"} and len(v["pushes_ci95"]) == 2
-    assert all(ms > 0 for ms in d["decision_ms_peanut"].values())
+    assert d["decision_ms"]["scenario"] == "peanut"
+    assert all(ms > 0 for k, ms in d["decision_ms"].items() if k != "scenario")
+    # the lookahead's settings were chosen on the validation seed, among every variant
+    from pmet.bench.agents import LOOKAHEAD_VARIANTS
+
+    assert d["validation_seed"] == 1001 and len(d["lookahead"]["validation"]) == len(LOOKAHEAD_VARIANTS)
+    assert d["lookahead"]["chosen"] in [c for _, c in LOOKAHEAD_VARIANTS]
 
 
 def test_a_prior_trained_on_a_scenario_file_evaluates_on_that_file(tmp_path):
@@ -221,7 +230,7 @@ def test_a_prior_trained_on_a_scenario_file_evaluates_on_that_file(tmp_path):
     assert prior.scenario == "my-peanut"  # the table's own name, not the file's path
     prior.save(str(tmp_path / "p.json"))
     r = evaluate(f"map_prior:{tmp_path / 'p.json'}", str(path), 1, 1, seed=0, progress=False)
-    assert r["summary"]["mean_pushes"] > 0
+    assert r["summary"]["pushes_to_goal"] > 0
 
 
 def test_a_shape_prior_far_from_its_training_falls_back_to_the_papers_entry():

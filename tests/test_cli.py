@@ -91,7 +91,7 @@ def test_default_results_file_names_keep_protocols_apart(tmp_path):
     ],
 )
 def test_an_agent_that_cannot_be_loaded_is_one_line_and_exit_2(spec, says, tmp_path):
-    (tmp_path / "my_agent.py").write_text("def make(env, seed):\n    raise AssertionError('never called')\n")
+    (tmp_path / "my_agent.py").write_text("def make(ctx):\n    raise AssertionError('never called')\n")
     r = pmet("eval", "--agent", spec, "--trials", "1", "--iterations", "1", cwd=tmp_path)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
@@ -100,7 +100,7 @@ def test_an_agent_that_cannot_be_loaded_is_one_line_and_exit_2(spec, says, tmp_p
 
 
 def test_a_missing_import_inside_the_agent_module_is_named(tmp_path):
-    (tmp_path / "needs_torch9.py").write_text("import torch9000\ndef make(env, seed):\n    pass\n")
+    (tmp_path / "needs_torch9.py").write_text("import torch9000\ndef make(ctx):\n    pass\n")
     r = pmet("eval", "--agent", "needs_torch9:make", cwd=tmp_path)
     assert r.returncode == 2 and "importing 'needs_torch9' failed" in r.stderr and "torch9000" in r.stderr
 
@@ -181,9 +181,10 @@ def test_compare_prints_the_paired_ladder(tmp_path):
         cwd=tmp_path,
     )
     assert r.returncode == 0, r.stderr
-    assert "paired difference of the share of iterations reaching each tolerance" in r.stdout
-    tail = r.stdout.split("reaching each tolerance")[1]
-    assert [line.split(":")[0].strip() for line in tail.strip().splitlines()[1:]] == ["1 mm", "2 mm", "5 mm", "10 mm"]
+    assert "paired difference of mean pushes to goal" in r.stdout
+    assert "the share of iterations reaching it, and the pushes to reach it" in r.stdout
+    tail = r.stdout.split("the pushes to reach it:")[1]
+    assert [line.split(":")[0].strip() for line in tail.strip().splitlines()] == ["1 mm", "2 mm", "5 mm", "10 mm"]
 
 
 def test_a_sweep_writes_the_files_eval_writes_and_a_summary(tmp_path):

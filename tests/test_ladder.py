@@ -58,8 +58,9 @@ def test_summary_gives_rates_per_trial_and_the_curve_of_iterations_within_each_t
     lad = summarize(runs, iterations=2, seed=0, max_pushes=6)["ladder"]
     rungs = {r["tolerance_mm"]: r for r in lad["rungs"]}
     assert rungs[1]["success_rate"] == 0.25 and rungs[10]["success_rate"] == 0.75
-    assert rungs[5]["success_rate"] == 0.25 and rungs[2]["mean_pushes_to_reach"] == 4
-    assert rungs[10]["mean_pushes_to_reach"] == pytest.approx((2 + 1 + 4) / 3)
+    # pushes to reach a rung count an iteration that never reached it as the whole budget (6)
+    assert rungs[5]["success_rate"] == 0.25 and rungs[2]["pushes_to_reach"] == pytest.approx((4 + 6 + 6 + 6) / 4)
+    assert rungs[10]["pushes_to_reach"] == pytest.approx((2 + 1 + 4 + 6) / 4)
     # after n pushes: 10 mm reached by 0, 1, 2, 2, 3, 3, 3 of the 4 iterations
     assert rungs[10]["within_after_pushes"] == [0.0, 0.25, 0.5, 0.5, 0.75, 0.75, 0.75]
     assert rungs[1]["within_after_pushes"] == [0, 0, 0, 0, 0.25, 0.25, 0.25]
@@ -72,16 +73,20 @@ def test_summary_gives_rates_per_trial_and_the_curve_of_iterations_within_each_t
 
 def test_ladder_difference_is_paired_by_trial():
     a = {
+        "schema_version": SCHEMA_VERSION,
+        "max_pushes": 2,
         "runs": [
             {"seed": 0, "iterations": [_iteration({10: 1, 5: 2}, 2, 4, "truncation")]},
             {"seed": 1, "iterations": [_iteration({}, 2, 20, "truncation")]},
-        ]
+        ],
     }
     b = {
+        "schema_version": SCHEMA_VERSION,
+        "max_pushes": 2,
         "runs": [
             {"seed": 0, "iterations": [_iteration({}, 2, 20, "truncation")]},
             {"seed": 1, "iterations": [_iteration({}, 2, 20, "truncation")]},
-        ]
+        ],
     }
     d = {r["tolerance_mm"]: r for r in ladder_difference(a, b)}
     assert d[10]["mean_difference"] == 0.5 and d[5]["mean_difference"] == 0.5 and d[1]["mean_difference"] == 0.0
@@ -148,3 +153,75 @@ def test_ladder_is_monotone_over_pushes():
     for r in doc["summary"]["ladder"]["rungs"]:
         w = np.array(r["within_after_pushes"])
         assert np.all(np.diff(w) >= 0) and len(w) == 7
+
+
+def test_pushes_to_goal_count_a_miss_as_the_whole_budget():
+    from pmet.evaluate import pushes_to_goal
+
+    failed = _iteration({10: 2}, 3, 40.0, "failure")  # lost the object after 3 pushes
+    truncated = _iteration({10: 30, 5: 45}, 50, 3.0, "truncation")  # pushed to the budget
+    succeeded = _iteration({10: 2, 5: 4, 2: 6, 1: 7}, 7, 0.9, "success")
+    assert [pushes_to_goal(i, 50) for i in (failed, truncated, succeeded)] == [50, 50, 7]
+    # every rung the same way: 5 mm missed by the failure, reached at 45 and 4 by the others
+    assert [pushes_to_goal(i, 50, 5) for i in (failed, truncated, succeeded)] == [50, 45, 4]
+    runs = [{"trial": 1, "seed": 0, "iterations": [failed, truncated, succeeded]}]
+    for k, it in enumerate(runs[0]["iterations"]):
+        it["iteration"] = k + 1
+    s = summarize(runs, iterations=3, seed=0, max_pushes=50)
+    assert s["pushes_to_goal"] == pytest.approx((50 + 50 + 7) / 3)
+    assert s["pushes_made"] == pytest.approx((3 + 50 + 7) / 3)
+    assert [p["pushes_to_goal"] for p in s["per_iteration"]] == [50, 50, 7]
+
+
+def _doc(iterations_per_trial, max_pushes=50, version=None):
+    runs = []
+    for t, its in enumerate(iterations_per_trial):
+        for k, it in enumerate(its):
+            it["iteration"] = k + 1
+        runs.append({"trial": t + 1, "seed": t, "iterations": its})
+    doc = {
+        "schema_version": SCHEMA_VERSION,
+        "agent": "x",
+        "trials": len(runs),
+        "iterations": len(runs[0]["iterations"]),
+        "seed": 0,
+        "max_pushes": max_pushes,
+        "runs": runs,
+    }
+    doc["summary"] = summarize(runs, doc["iterations"], 0, max_pushes)
+    if version is not None:
+        doc["schema_version"] = version
+    return doc
+
+
+def test_throwing_the_object_away_never_scores_better_than_pushing_on():
+    from pmet.evaluate import paired_difference
+
+    thrower = _doc([[_iteration({10: 1}, 3, 60.0, "failure")] * 2] * 3)
+    pusher = _doc([[_iteration({10: 20}, 50, 4.0, "truncation")] * 2] * 3)
+    assert thrower["summary"]["pushes_to_goal"] == pusher["summary"]["pushes_to_goal"] == 50
+    assert paired_difference(thrower, pusher)["mean_difference"] == 0.0
+    # ...while it makes fewer pushes, which the old headline counted
+    assert thrower["summary"]["pushes_made"] < pusher["summary"]["pushes_made"]
+
+
+def test_compare_upgrades_schema_2_and_refuses_what_it_cannot_pair():
+    from pmet.errors import InvalidArgumentError
+    from pmet.evaluate import paired_difference, upgrade
+
+    new = _doc([[_iteration({10: 2, 5: 3, 2: 4, 1: 4}, 4, 0.8, "success"), _iteration({}, 3, 50, "failure")]])
+    old = _doc([[_iteration({10: 2, 5: 3, 2: 4, 1: 4}, 4, 0.8, "success"), _iteration({}, 3, 50, "failure")]])
+    old["schema_version"] = 2
+    old["summary"] = {"mean_pushes": 3.5}  # the old headline: pushes made
+    up = upgrade(old)
+    assert up["schema_version"] == SCHEMA_VERSION and up["upgraded_from"] == 2
+    assert up["summary"]["pushes_to_goal"] == pytest.approx((4 + 50) / 2)
+    assert up["runs"][0]["iterations"][1]["pushes_to_goal"] == 50
+    assert paired_difference(up, new)["mean_difference"] == 0.0
+    assert paired_difference(old, new)["mean_difference"] == 0.0  # upgraded on the way
+    v1 = dict(new, schema_version=1)
+    with pytest.raises(InvalidArgumentError, match="schema_version 1"):
+        paired_difference(v1, new)
+    other_budget = _doc([[_iteration({}, 20, 9, "truncation")] * 2], max_pushes=20)
+    with pytest.raises(InvalidArgumentError, match="push budgets"):
+        paired_difference(other_budget, new)

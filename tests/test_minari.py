@@ -37,7 +37,7 @@ def test_the_dataset_holds_the_evaluation_and_replays_bit_for_bit(store):
     assert bool(ep.terminations[-1]) == ref["runs"][1]["iterations"][2]["success"]
     env = ds.recover_environment()
     assert env.spec.id == "PMETPush-v0" and env.spec.max_episode_steps == 20
-    assert env.spec.kwargs == {"scenario": "peanut", "action_mode": "continuous"}
+    assert env.spec.kwargs == {"scenario": "peanut", "action_mode": "continuous", "max_pushes": 20}
     for k in (0, 5):  # a trial's first episode (seeded reset) and its last (after two unseeded resets)
         rep = dataset.replay_episode(ds, k, env)
         ep = ds[k]
@@ -53,7 +53,9 @@ def test_the_metadata_names_the_algorithm_version_seeds_and_reference_scores(sto
     assert meta["algorithm_name"] == "manipulation_map" and meta["requirements"] == [f"pmet=={p['pmet_version']}"]
     assert p["trial_seeds"] == [4 * 10007, 4 * 10007 + 1] and p["reference"]["seed"] == 5
     rand = evaluate("random", "peanut", trials=1, iterations=3, seed=5, max_pushes=20, progress=False)
-    assert meta["ref_min_score"] == -rand["summary"]["mean_pushes"] < meta["ref_max_score"]
+    # the mean sparse return with the failure penalty: a failure costs the budget and one more
+    assert meta["ref_min_score"] == dataset.sparse_mean_return(rand) < meta["ref_max_score"]
+    assert meta["ref_min_score"] <= -rand["summary"]["pushes_made"]
     eps = list(minari.load_dataset(ID).storage.get_episode_metadata([0, 1, 3]))
     assert [e["seed"] if "seed" in e else None for e in eps] == [40028, None, 40029]
 

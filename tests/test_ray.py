@@ -42,6 +42,17 @@ def test_ray_results_files_are_the_local_bytes(ray_local, tmp_path):
         assert np.array_equal(getattr(a["final_map"], f), getattr(b["final_map"], f))
 
 
+def test_the_spy_sees_no_truth_on_ray_workers(ray_local, tmp_path, monkeypatch):
+    # the spy agent of tests/agents/spy.py fails its trial if a ground-truth key reaches it or
+    # its factory is handed the env, a trial seed or the scenario dict; on workers as here
+    monkeypatch.setenv("PMET_SPY_SEED", "3")
+    spy = str(Path(__file__).resolve().parent / "agents" / "spy.py") + ":make"
+    args = ["--agent", spy, "--trials", "3", "--iterations", "2", "--seed", "3", "--max-pushes", "8", "--quiet"]
+    for name, extra in (("local", []), ("ray", ["--ray"])):
+        assert cli.main(["eval", *args, "--output", str(tmp_path / f"{name}.json"), *extra]) == 0
+    assert (tmp_path / "ray.json").read_bytes() == (tmp_path / "local.json").read_bytes()
+
+
 def test_the_progress_bar_counts_completed_trials(ray_local, monkeypatch):
     import tqdm.auto
 

@@ -11,6 +11,7 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from pmet import cli, rl  # noqa: E402
+from pmet.envs import GROUND_TRUTH_KEYS  # noqa: E402
 from pmet.errors import InvalidArgumentError  # noqa: E402
 from pmet.evaluate import evaluate, paired_difference  # noqa: E402
 
@@ -146,21 +147,19 @@ def _policy_pth(d, tmp=None):
     return d / "unzipped" / "policy.pth"
 
 
-def test_training_wrappers_turn_failures_into_truncations_and_cut_trials():
-    class Failing(gym.Env):
-        observation_space = gym.spaces.Box(-1, 1, (1,))
-        action_space = gym.spaces.Box(-1, 1, (1,))
+def test_training_wrappers_keep_the_truth_away_and_cut_trials():
+    from pmet.envs import GROUND_TRUTH_KEYS
 
-        def reset(self, *, seed=None, options=None):
-            return np.zeros(1, np.float32), {}
-
-        def step(self, action):
-            return np.zeros(1, np.float32), -1.0, True, False, {"failure": "object_left_workspace", "is_success": False}
-
-    _, _, term, trunc, _ = rl.FailureAsTruncation(Failing()).step(np.zeros(1))
-    assert trunc and not term
-    env = gym.make("PMETPush-v0", obs_mode="goal", max_episode_steps=1, trial_iterations=2)
-    env = rl.ScaledObs(rl.FailureAsTruncation(env))
+    record = rl.EpisodeTruth(1)
+    env = rl.make_train_env("peanut", "goal", "sparse", max_pushes=1, record=record)
+    obs, info = env.reset(seed=0)
+    assert not set(GROUND_TRUTH_KEYS) & set(info)
+    _, _, term, trunc, info = env.step(np.zeros(2, np.float32))
+    # a one-push budget truncates in the task; the truth went to the record, not the info
+    assert trunc and not set(GROUND_TRUTH_KEYS) & set(info) and "failure_penalty" in info
+    assert record.finished[0] is not None and np.isfinite(record.finished[0]["min_error_m"])
+    env = gym.make("PMETPush-v0", obs_mode="goal", max_pushes=1, max_episode_steps=1, trial_iterations=2)
+    env = rl.ScaledObs(rl.WithholdTruth(env, rl.EpisodeTruth(1)))
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     # the scaled goals give the env's reward: a goal is reached by itself, not by another
@@ -230,12 +229,16 @@ def test_the_sb3_vec_env_follows_sb3_conventions():
     for _ in range(60):
         obs, rew, done, infos = venv.step(np.tile([1.0, 1.0], (3, 1)))  # long pushes at one place
         assert obs.shape == (3, 12) and rew.shape == (3,) and len(infos) == 3
-        for d, info in zip(done, infos):
-            assert np.isfinite(info["true_max_error"])
+        for i, (d, info) in enumerate(zip(done, infos)):
+            assert not set(GROUND_TRUTH_KEYS) & set(info)  # the learner never gets the truth
             if d:
                 ends += 1
                 assert info["terminal_observation"].shape == (12,) and "episode" in info
-                assert info["TimeLimit.truncated"] == (not info["is_success"])
+                fin = venv.truth.finished[i]  # the truth is in the env's own records
+                # a failure terminates (with its penalty), a success too; only the budget truncates
+                failed = "failure" in info
+                assert info["TimeLimit.truncated"] == (not fin["success"] and not failed)
+                assert (info["failure_penalty"] < 0) == failed
     assert ends >= 3  # every env's 50-push limit (or a failure) ended an episode
     venv.close()
     goal = rl.PMETVecEnv(2, "peanut", "goal", "sparse", success_tolerance=0.005)
@@ -294,5 +297,11 @@ def test_privileged_and_tqc_models_train_and_evaluate(tmp_path):
     for name in ("priv", "tqc"):
         r = evaluate(f"sb3:{tmp_path / name}", "peanut", trials=1, iterations=1, max_pushes=3, progress=False)
         assert r["runs"][0]["iterations"][0]["pushes"] <= 3
+        # the privileged model is in the privileged lane: given the truth, and said so in its file
+        assert r["privileged"] == (name == "priv")
+        # it declares the trial seeds its training envs started from (train seed 1, 2 envs)
+        assert rl.sb3_factory(str(tmp_path / name)).trained_trial_seeds == {1_000_001, 1_000_002}
+    with pytest.raises(InvalidArgumentError, match="privileged"):
+        rl.load_agent(str(tmp_path / "priv")).act(np.zeros(12, np.float32), {})  # no truth, no action
     meta = json.loads((tmp_path / "tqc" / "meta.json").read_text())
     assert meta["algo"] == "tqc-her" and meta["success_tolerance"] == 0.005 and meta["obs_mode"] == "goal"

@@ -163,7 +163,7 @@ impl ManipulationMap {
                 "must exceed initial_weight, and max_max_length must be at least min_max_length",
             ));
         }
-        let mut rng = Stream::new(seed, Purpose::Task);
+        let mut rng = Stream::new(seed, Purpose::Agent);
         let q = normals
             .iter()
             .map(|n| [n[0], n[1], rng.normal() * config.initial_rotation_sd])

@@ -44,7 +44,8 @@ fn jobs(sc: &Scenario, n: usize, rounds: usize) -> Vec<Vec<Job>> {
                 Job::Reset(None, ResetOptions::default())
             } else {
                 let a = Action::Continuous([uniform(&mut rng[i]), uniform(&mut rng[i])]);
-                let (_, _, done, _) = tasks[i].step(&a).unwrap();
+                let (_, _, term, trunc, _) = tasks[i].step(&a).unwrap();
+                let done = term || trunc;
                 steps[i] += 1;
                 reset[i] = done || steps[i] >= EPISODE;
                 Job::Step(a)
@@ -69,6 +70,7 @@ struct Bench {
     obs: Vec<f32>,
     rew: Vec<f64>,
     term: Vec<bool>,
+    trunc: Vec<bool>,
 }
 
 impl Bench {
@@ -84,6 +86,7 @@ impl Bench {
             obs,
             rew: vec![0.0; n],
             term: vec![false; n],
+            trunc: vec![false; n],
         }
     }
 
@@ -91,7 +94,13 @@ impl Bench {
     fn run(&mut self, envs: &[usize], jobs: &[Job]) -> f64 {
         let t = Instant::now();
         self.b
-            .run_into(envs, jobs, &mut self.obs, &mut self.rew, &mut self.term)
+            .run_into(
+                envs,
+                jobs,
+                &mut self.obs,
+                &mut self.rew,
+                (&mut self.term, &mut self.trunc),
+            )
             .unwrap();
         t.elapsed().as_secs_f64()
     }

@@ -26,7 +26,8 @@ fn main() {
             ((k * 37) % 100) as f64 / 50.0 - 1.0,
             ((k * 53) % 100) as f64 / 100.0 - 0.9,
         ];
-        let (obs, r, done, _) = task.step(&Action::Continuous(a)).unwrap();
+        let (obs, r, terminated, truncated, _) = task.step(&Action::Continuous(a)).unwrap();
+        let done = terminated || truncated;
         for v in obs.iter().chain([r].iter()) {
             fp = (fp ^ v.to_bits()).wrapping_mul(0x100_0000_01b3);
         }

@@ -16,6 +16,20 @@ pub enum Purpose {
     Sensors = 3,
     /// Task-level draws (start poses, goals).
     Task = 4,
+    /// An agent's own draws (the manipulation map's random initial turns), from the agent
+    /// seed: no stream of the env's, so an agent never replays the numbers that drew the table,
+    /// the start pose or the goals.
+    Agent = 5,
+}
+
+impl Purpose {
+    /// The purposes of the env's own streams (every one but [`Purpose::Agent`]).
+    pub const ENV: [Purpose; 4] = [
+        Purpose::Imperfection,
+        Purpose::PerPush,
+        Purpose::Sensors,
+        Purpose::Task,
+    ];
 }
 
 /// A reproducible random stream.
@@ -45,5 +59,30 @@ impl Stream {
         let u1 = 1.0 - self.uniform(); // (0, 1]
         let u2 = self.uniform();
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The agent's stream id is none of the env's, and its first draws for seed 0 are those of
+    /// ChaCha8 on stream 5 (computed here independently), different from every env stream's.
+    #[test]
+    fn agent_stream_is_its_own() {
+        let ids: Vec<u64> = Purpose::ENV.iter().map(|p| *p as u64).collect();
+        assert_eq!(ids, vec![1, 2, 3, 4]);
+        assert!(!ids.contains(&(Purpose::Agent as u64)));
+        let mut reference = ChaCha8Rng::seed_from_u64(0);
+        reference.set_stream(5);
+        let mut agent = Stream::new(0, Purpose::Agent);
+        let first: Vec<f64> = (0..4).map(|_| agent.uniform()).collect();
+        let want: Vec<f64> = (0..4).map(|_| reference.random::<f64>()).collect();
+        assert_eq!(first, want);
+        for p in Purpose::ENV {
+            let mut env = Stream::new(0, p);
+            let theirs: Vec<f64> = (0..4).map(|_| env.uniform()).collect();
+            assert_ne!(first, theirs, "{p:?}");
+        }
     }
 }

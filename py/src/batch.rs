@@ -71,7 +71,7 @@ impl PyBatch {
     /// Step the envs `indices` with actions (k, 2) (continuous, or the integer bins of the
     /// discrete mode as floats, already checked to be integral) and, in the same parallel pass,
     /// reset the envs `reset_indices` (the next-step autoreset), writing observations, rewards
-    /// and terminated flags into the (N, ...) buffers in place; returns the infos, the stepped
+    /// and terminated and truncated flags into the (N, ...) buffers in place; returns the infos, the stepped
     /// envs' first.
     #[allow(clippy::too_many_arguments)] // mirrors the Python call
     fn step_into<'py>(
@@ -83,6 +83,7 @@ impl PyBatch {
         mut obs: PyReadwriteArray2<'py, f32>,
         mut reward: PyReadwriteArray1<'py, f64>,
         mut terminated: PyReadwriteArray1<'py, bool>,
+        mut truncated: PyReadwriteArray1<'py, bool>,
     ) -> PyResult<Vec<Bound<'py, PyAny>>> {
         let a = actions.as_array();
         let discrete = self.inner.task(0).settings().action_mode == ActionMode::Discrete;
@@ -105,9 +106,10 @@ impl PyBatch {
         let obs = contiguous(obs.as_slice_mut(), "obs")?;
         let reward = contiguous(reward.as_slice_mut(), "reward")?;
         let terminated = contiguous(terminated.as_slice_mut(), "terminated")?;
+        let truncated = contiguous(truncated.as_slice_mut(), "truncated")?;
         let inner = &mut self.inner;
         let out = guarded(py, move || {
-            inner.run_into(&indices, &jobs, obs, reward, terminated)
+            inner.run_into(&indices, &jobs, obs, reward, (terminated, truncated))
         })?;
         infos(py, &out)
     }

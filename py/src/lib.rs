@@ -21,6 +21,7 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    task::add_constants(m)?;
     m.add_class::<sim::PySim>()?;
     m.add_class::<task::PyTask>()?;
     m.add_class::<map::PyMap>()?;

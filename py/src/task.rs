@@ -8,9 +8,15 @@ use pmet_env::task::{Action, PushTask, ResetOptions, TaskSettings};
 use pmet_env::{PmetError as CoreError, Pose};
 use pyo3::prelude::*;
 
-/// What a step returns to Python: observation, reward, terminated, info (the `TaskInfo` in its
-/// serde form; `pmet.envs.PMETPushEnv._info` finishes it).
-type StepOut<'py> = (Bound<'py, PyArray1<f64>>, f64, bool, Bound<'py, PyAny>);
+/// What a step returns to Python: observation, reward, terminated, truncated, info (the
+/// `TaskInfo` in its serde form; `pmet.envs.PMETPushEnv._info` finishes it).
+type StepOut<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    f64,
+    bool,
+    bool,
+    Bound<'py, PyAny>,
+);
 
 /// The `PMETPush-v0` task (low-level; see `pmet.envs.PMETPushEnv`).
 #[pyclass(module = "pmet._core", name = "Task")]
@@ -59,6 +65,20 @@ pub fn goal_rewards_of(
             )
         })
         .collect())
+}
+
+/// The task's contract constants, exported so that Python never types them again:
+/// `GROUND_TRUTH_KEYS` (the info keys an agent must not read), `MIN_PUSH` / `MAX_PUSH` (m),
+/// `LENGTH_BINS`, `DEFAULT_MAX_PUSHES`, `GOAL_HIGH` (the goal vectors' bound).
+pub fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    use pmet_env::task as t;
+    m.add("GROUND_TRUTH_KEYS", t::GROUND_TRUTH_KEYS.to_vec())?;
+    m.add("MIN_PUSH", t::MIN_PUSH)?;
+    m.add("MAX_PUSH", t::MAX_PUSH)?;
+    m.add("LENGTH_BINS", t::LENGTH_BINS)?;
+    m.add("DEFAULT_MAX_PUSHES", t::DEFAULT_MAX_PUSHES)?;
+    m.add("GOAL_HIGH", PushTask::GOAL_HIGH.to_vec())?;
+    Ok(())
 }
 
 #[pymethods]
@@ -116,7 +136,7 @@ impl PyTask {
         Ok((PyArray1::from_vec(py, obs), to_py(py, &info)?))
     }
 
-    /// One push from a continuous action; returns (obs, reward, terminated, info).
+    /// One push from a continuous action; returns (obs, reward, terminated, truncated, info).
     fn step_continuous<'py>(
         &mut self,
         py: Python<'py>,
@@ -222,7 +242,7 @@ impl PyTask {
 impl PyTask {
     fn step<'py>(&mut self, py: Python<'py>, a: Action) -> PyResult<StepOut<'py>> {
         let inner = &mut self.inner;
-        let (o, r, t, i) = guarded(py, move || inner.step(&a))?;
-        Ok((PyArray1::from_vec(py, o), r, t, to_py(py, &i)?))
+        let (o, r, te, tr, i) = guarded(py, move || inner.step(&a))?;
+        Ok((PyArray1::from_vec(py, o), r, te, tr, to_py(py, &i)?))
     }
 }

@@ -9,11 +9,20 @@
 A :class:`Policy` has ``reset_trial(info)`` (called with the info of a trial's first reset, which
 carries ``info["model"]``), ``act(obs, info) -> action`` and ``observe(obs, reward, terminated,
 info)`` (called after each step). Agents only use what the env observes: the estimated pose of
-the model frame, the goal and the acquired model — never ground truth.
+the model frame, the goal and the acquired model — never ground truth; an evaluation hands
+them infos without it.
+
+An agent factory takes one :class:`AgentContext` (the spaces, the action mode, the scenario's
+name, the push budget and an agent seed) and returns a Policy. A factory or policy marked
+:func:`privileged` is called with the ground truth as an extra, explicit ``truth`` argument and
+is ranked apart; ``trained_trial_seeds`` on a factory or policy names the trial seeds it
+learned from, which an evaluation then refuses to score it on.
 """
 
 from __future__ import annotations
 
+import hashlib
+from dataclasses import dataclass
 from typing import Any, Dict, Optional, Protocol, Sequence, runtime_checkable
 
 import numpy as np
@@ -28,12 +37,67 @@ __all__ = [
     "RandomAgent",
     "CallablePolicy",
     "SB3Policy",
+    "AgentContext",
+    "agent_seed",
+    "privileged",
+    "is_privileged",
     "MIN_PUSH",
     "MAX_PUSH",
 ]
 
-MIN_PUSH = 0.0005
-MAX_PUSH = 0.030
+MIN_PUSH: float = _core.MIN_PUSH
+"""Shortest push, m (``pmet_env::task::MIN_PUSH``)."""
+MAX_PUSH: float = _core.MAX_PUSH
+"""Longest push, m (``pmet_env::task::MAX_PUSH``)."""
+
+
+def agent_seed(trial_seed: int) -> int:
+    """The agent seed of a trial: the first 63 bits of SHA-256 of ``pmet-agent-seed:<trial
+    seed>``. One-way, so that an agent given it cannot recover the trial seed (and replay the
+    trial's table in an env of its own); an agent's random draws come from it."""
+    digest = hashlib.sha256(f"pmet-agent-seed:{int(trial_seed)}".encode()).digest()
+    return int.from_bytes(digest[:8], "little") >> 1
+
+
+@dataclass(frozen=True)
+class AgentContext:
+    """What an agent factory is given for one trial: enough to build a policy, nothing that
+    reveals the trial. Not the env (a live env hands over ground truth and a way to replay
+    the trial), not the trial seed (a shadow env reset with it replays the table), not the
+    scenario dict (it holds the support friction, which the agent must find out)."""
+
+    observation_space: Any
+    """The env's observation space."""
+    action_space: Any
+    """The env's action space (a fresh copy, the agent's to seed)."""
+    action_mode: str
+    """``continuous`` or ``discrete``."""
+    scenario: str
+    """The scenario's name (not its contents)."""
+    seed: int
+    """The agent seed (:func:`agent_seed` of the trial seed): for the agent's own draws."""
+    max_pushes: int = _core.DEFAULT_MAX_PUSHES
+    """The push budget of an iteration."""
+
+    @property
+    def point_bins(self) -> Optional[int]:
+        """The discrete mode's point bins (None in the continuous mode)."""
+        return int(self.action_space.nvec[0]) if self.action_mode == "discrete" else None
+
+
+def privileged(obj: Any) -> Any:
+    """Mark an agent factory (or policy) as privileged: an evaluation calls its policy's
+    ``reset_trial(info, truth)``, ``act(obs, info, truth)`` and ``observe(obs, reward,
+    terminated, info, truth)`` with the ground truth (a dict of the ``GROUND_TRUTH_KEYS``), its
+    results file says ``privileged: true``, and every table ranks it apart from the agents
+    that see estimates only. For reference planners and learners given the true state."""
+    obj.privileged = True
+    return obj
+
+
+def is_privileged(obj: Any) -> bool:
+    """Whether ``obj`` (a factory or policy) is marked :func:`privileged`."""
+    return getattr(obj, "privileged", False) is True
 
 
 @runtime_checkable
@@ -182,9 +246,17 @@ class ManipulationMapAgent:
         self._trials = 0
 
     @classmethod
+    def for_context(
+        cls, ctx: AgentContext, lookahead: Optional[Dict[str, Any]] = None, prior: Any = None, **config: Any
+    ) -> "ManipulationMapAgent":
+        """The agent for an evaluation's :class:`AgentContext` (its action mode and seed)."""
+        return cls(ctx.action_mode, ctx.point_bins, ctx.seed, lookahead=lookahead, prior=prior, **config)
+
+    @classmethod
     def for_env(
         cls, env, seed: int = 0, lookahead: Optional[Dict[str, Any]] = None, prior: Any = None, **config: Any
     ) -> "ManipulationMapAgent":
+        """The agent for an env of one's own (its action mode), with ``seed``."""
         u = env.unwrapped
         bins = int(u.action_space.nvec[0]) if u.action_mode == "discrete" else None
         return cls(u.action_mode, bins, seed, lookahead=lookahead, prior=prior, **config)
@@ -193,8 +265,9 @@ class ManipulationMapAgent:
         model = info["model"]
         self.model = model
         self.control_points = model.control_points
+        # the map's draws come from the agent's own stream (Purpose::Agent) of this seed
         self.map = ManipulationMap(
-            model.push_points, model.push_normals, seed=self.seed * 1_000_003 + self._trials, **self.config
+            model.push_points, model.push_normals, seed=(self.seed + 1_000_003 * self._trials) % 2**64, **self.config
         )
         if self.prior is not None:
             self.map.set_entries(*self.prior.entries_for(model))
@@ -220,7 +293,8 @@ class ManipulationMapAgent:
             a1 = (length - MIN_PUSH) / (MAX_PUSH - MIN_PUSH) * 2.0 - 1.0
             return np.clip(np.array([a0, a1], dtype=np.float32), -1.0, 1.0)
         b = self.model.bin_for(k, self.point_bins)
-        return np.array([b, int(round(length / 0.0005)) - 1], dtype=np.int64)
+        # the length bins are MIN_PUSH apart, bin 0 at MIN_PUSH (pmet_env::task::decode)
+        return np.array([b, int(round(length / MIN_PUSH)) - 1], dtype=np.int64)
 
     def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
         push = info.get("push")
@@ -252,6 +326,12 @@ class RandomAgent:
         import copy
 
         return cls(copy.deepcopy(env.action_space), seed)
+
+    @classmethod
+    def for_context(cls, ctx: AgentContext) -> "RandomAgent":
+        import copy
+
+        return cls(copy.deepcopy(ctx.action_space), ctx.seed)
 
     def reset_trial(self, info: Dict[str, Any]) -> None:
         pass

@@ -324,17 +324,24 @@ def _compare(args: argparse.Namespace) -> int:
         docs.append(r)
     d = paired_difference(docs[0], docs[1], args.seed)
     lo, hi = d["ci95"]
+    lanes = [f"{doc['agent']} is privileged (given the ground truth)" for doc in docs if doc.get("privileged")]
+    if lanes:
+        print("note: " + "; ".join(lanes) + ": it is ranked apart, not against the agents that see estimates only")
     print(
-        f"paired difference of mean pushes per iteration ({args.a} − {args.b}) over {args.trials} trials: "
-        f"{d['mean_difference']:.2f} (95% CI {lo:.2f} to {hi:.2f})"
+        f"paired difference of mean pushes to goal ({args.a} − {args.b}; a miss counts as the budget of "
+        f"{args.max_pushes}) over {args.trials} trials: {d['mean_difference']:.2f} (95% CI {lo:.2f} to {hi:.2f})"
     )
     print(
-        f"paired difference of the share of iterations reaching each tolerance ({args.a} − {args.b}), 95% CI "
-        "over trials:"
+        f"paired differences ({args.a} − {args.b}) on each tolerance, 95% CI over trials: the share of iterations "
+        "reaching it, and the pushes to reach it:"
     )
     for rung in ladder_difference(docs[0], docs[1], args.seed):
         lo, hi = rung["ci95"]
-        print(f"  {rung['tolerance_mm']:>3} mm: {rung['mean_difference']:+.0%} ({lo:+.0%} to {hi:+.0%})")
+        plo, phi = rung["pushes_ci95"]
+        print(
+            f"  {rung['tolerance_mm']:>3} mm: {rung['mean_difference']:+.0%} ({lo:+.0%} to {hi:+.0%}); "
+            f"{rung['pushes_difference']:+.2f} pushes ({plo:+.2f} to {phi:+.2f})"
+        )
     return 0
 
 
@@ -376,8 +383,8 @@ def _train_prior(args: argparse.Namespace) -> int:
     m = prior.meta
     print(
         f"trained on {m['maps']} maps of {m['trials']} trials (harness seed {args.seed}); weight {prior.weight} "
-        f"chosen on {m['validation_trials']} trials (seed {args.seed + 1}): mean pushes "
-        + ", ".join(f"{w}: {s:.2f}" for w, s in zip(m["weights"], m["validation_mean_pushes"]))
+        f"chosen on {m['validation_trials']} trials (seed {args.seed + 1}): pushes to goal "
+        + ", ".join(f"{w}: {s:.2f}" for w, s in zip(m["weights"], m["validation_pushes_to_goal"]))
     )
     print(f"wrote {out} ({time.perf_counter() - t0:.0f} s)")
     return 0
@@ -394,6 +401,8 @@ def _serve(args: argparse.Namespace) -> int:
         "body_limit_bytes": args.body_limit,
         "workers": args.workers,
         "log_requests": args.log,
+        "withhold_truth": args.withhold_truth,
+        "truth_log": args.truth_log,
     }
     try:
         pmet._core.serve(cfg)
@@ -749,6 +758,17 @@ def main(argv=None) -> int:
     sv.add_argument("--body-limit", type=int, default=1 << 20, help="request body limit, bytes")
     sv.add_argument("--workers", type=int, default=0, help="env computations at once (0: the number of cores)")
     sv.add_argument("--log", action="store_true", help="log every request to stderr")
+    sv.add_argument(
+        "--withhold-truth",
+        action="store_true",
+        help="keep the ground truth from the clients: no ground-truth key in any reply's info, privileged envs "
+        "and rendering refused (403), the truth appended to --truth-log for whoever runs the server",
+    )
+    sv.add_argument(
+        "--truth-log",
+        default="pmet-truth.jsonl",
+        help="the JSON-lines file the withheld truth goes to, one line per reset and step (--withhold-truth only)",
+    )
     bs = sub.add_parser(
         "bench-server", help="load benchmark of the server against in-process stepping", formatter_class=fmt
     )
@@ -804,7 +824,13 @@ def main(argv=None) -> int:
         help="comma-separated scenarios",
     )
     ba.add_argument("--seeds", default="0,1", help="comma-separated evaluation seeds")
-    ba.add_argument("--trials", type=_positive, default=10, help="evaluation trials per seed")
+    ba.add_argument(
+        "--validation-seed",
+        type=_seed,
+        default=1001,
+        help="the harness seed on which the lookahead's score and depth are chosen (never an evaluation seed)",
+    )
+    ba.add_argument("--trials", type=_positive, default=30, help="evaluation (and validation) trials per seed")
     ba.add_argument("--iterations", type=_positive, default=10, help="iterations per trial")
     ba.add_argument("--out", default="docs", help="where the JSON summary and the plot go")
     ba.add_argument("--models", default="models", help="where the priors are saved (reused when present)")

@@ -137,6 +137,19 @@ def _check_dataset_id(dataset_id: str) -> None:
     del minari
 
 
+def sparse_mean_return(doc: Dict[str, Any]) -> float:
+    """The mean episode return of a results document's iterations under the sparse reward with
+    the failure penalty: −pushes for a success, −B for a truncation, −B − 1 for a failure
+    (B the document's ``max_pushes``)."""
+    b = doc["max_pushes"]
+    returns = [
+        -(b + 1) if i["outcome"] == "failure" else -b if i["outcome"] == "truncation" else -i["pushes"]
+        for r in doc["runs"]
+        for i in r["iterations"]
+    ]
+    return float(np.mean(returns))
+
+
 def collect(
     dataset_id: str,
     agent: Any = "manipulation_map",
@@ -176,7 +189,9 @@ def collect(
         raise InvalidArgumentError(f"invalid argument `data_format` = {data_format!r}: must be one of {DATA_FORMATS}")
     _check_dataset_id(dataset_id)
     agent_spec = resolve_agent(agent)
-    env = gym.make("PMETPush-v0", scenario=scenario, action_mode=action_mode, max_episode_steps=max_pushes)
+    env = gym.make(
+        "PMETPush-v0", scenario=scenario, action_mode=action_mode, max_pushes=max_pushes, max_episode_steps=max_pushes
+    )
     collector = minari.DataCollector(
         env, step_data_callback=_step_data_callback(), record_infos=True, data_format=data_format
     )
@@ -219,8 +234,9 @@ def collect(
                 )
                 s = r["summary"]
                 refs[name] = {
-                    "mean_pushes": s["mean_pushes"],
-                    "mean_pushes_ci95": s["mean_pushes_ci95"],
+                    "mean_return": sparse_mean_return(r),
+                    "pushes_to_goal": s["pushes_to_goal"],
+                    "pushes_to_goal_ci95": s["pushes_to_goal_ci95"],
                     "success_rate": s["success_rate"],
                     "reached_mm": {str(x["tolerance_mm"]): x["success_rate"] for x in s["ladder"]["rungs"]},
                 }
@@ -244,19 +260,20 @@ def collect(
                 "seed": reference_seed(seed),
                 "trials": reference_trials,
                 "iterations": iterations,
-                "score": "mean episode return (sparse reward: minus the pushes per iteration)",
+                "score": "mean episode return (sparse reward with the failure penalty: minus the pushes of a "
+                "success, -max_pushes for a truncation, -max_pushes - 1 for a failure)",
                 "summaries": refs,
             },
         }
         scores = {}
         if reference_trials:
-            # the sparse reward is -1 per push: the mean return of an iteration is minus its pushes
+            # the sparse reward: -1 per push, a failure priced at the budget
             env_kwargs = env.spec.kwargs if env.spec is not None else {}
             if env_kwargs.get("reward_mode", "sparse") != "sparse":  # pragma: no cover - collect makes it sparse
                 raise InvalidArgumentError("reference scores assume the sparse reward")
             scores = {
-                "ref_min_score": -refs["random"]["mean_pushes"],
-                "ref_max_score": -refs["manipulation_map"]["mean_pushes"],
+                "ref_min_score": refs["random"]["mean_return"],
+                "ref_max_score": refs["manipulation_map"]["mean_return"],
                 "num_episodes_average_score": reference_trials * iterations,
             }
         with warnings.catch_warnings():

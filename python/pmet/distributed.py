@@ -186,14 +186,21 @@ def run_specs(
     the same arguments) and, with ``final_map``, the last trial's map of the first run
     (``{"map": MapSnapshot, "control_points": array}``, empty for an agent without one).
     ``address`` / ``workers``: as :func:`init`; a runtime this call started is shut down."""
-    from pmet.evaluate import _agent_label, check_protocol, document, resolve_agent
+    from pmet.evaluate import check_protocol, document, resolve_agent, trial_seed
 
     if not specs:
         raise InvalidArgumentError("invalid argument `specs`: no run to evaluate")
-    portable = []
+    portable, resolved = [], []
     for s in specs:
         check_protocol(s.trials, s.iterations, s.seed, s.max_pushes)
-        resolve_agent(s.agent)  # a bad specification fails here, before Ray starts
+        agent = resolve_agent(s.agent)  # a bad specification fails here, before Ray starts
+        bad = [t for t in range(s.trials) if trial_seed(s.seed, t) in agent.trained_trial_seeds]
+        if bad:
+            raise InvalidArgumentError(
+                f"invalid argument `seed` = {s.seed}: trial seed {trial_seed(s.seed, bad[0])} (trial {bad[0] + 1}) is "
+                f"one the agent {agent.label!r} trained on; evaluate on other seeds"
+            )
+        resolved.append(agent)
         portable.append(_portable(s.agent))
     ray = _ray()
     started = init(address, workers)
@@ -212,9 +219,7 @@ def run_specs(
         if progress:
             from tqdm.auto import tqdm
 
-            what = (
-                _agent_label(specs[0].agent) + f" on {specs[0].scenario}" if len(specs) == 1 else f"{len(specs)} runs"
-            )
+            what = resolved[0].label + f" on {specs[0].scenario}" if len(specs) == 1 else f"{len(specs)} runs"
             bar = tqdm(total=len(refs), desc=what, unit="trial", leave=False)
         pending = list(refs)
         try:
@@ -240,7 +245,7 @@ def run_specs(
             ray.shutdown()
     docs = [
         document(
-            _agent_label(s.agent),
+            resolved[r].label,
             s.scenario,
             s.trials,
             s.iterations,
@@ -248,6 +253,7 @@ def run_specs(
             s.max_pushes,
             s.action_mode,
             [records[(r, t)] for t in range(s.trials)],
+            resolved[r].privileged,
         )
         for r, s in enumerate(specs)
     ]
@@ -256,25 +262,27 @@ def run_specs(
 
 def summary_table(docs: Sequence[Dict[str, Any]]) -> str:
     """A Markdown table of results documents, one row a run: agent, scenario, seed, protocol,
-    mean pushes per iteration with its 95 % CI, each rung's success rate, the median smallest
-    error, and the share of iterations ended by failure. A pure function of the documents."""
+    mean pushes to goal (a miss counts as the budget) with its 95 % CI, each rung's success
+    rate, the median smallest error, and the share of iterations ended by failure; privileged
+    runs (given the ground truth) apart, below the others. A pure function of the documents."""
     from pmet.evaluate import LADDER_MM
 
     head = (
-        "| agent | scenario | seed | trials × iterations | pushes / iteration (95% CI) | "
+        "| agent | scenario | seed | trials × iterations | pushes to goal (95% CI) | "
         + " | ".join(f"≤ {t} mm" for t in LADDER_MM)
         + " | smallest error, mm (median) | ended by failure |"
     )
     lines = [head, "|---" * (7 + len(LADDER_MM)) + "|"]
-    for d in docs:
+    for d in sorted(docs, key=lambda d: bool(d.get("privileged"))):
         s = d["summary"]
         lad = s["ladder"]
         rungs = {x["tolerance_mm"]: x for x in lad["rungs"]}
         fails = lad["outcomes"]["failure"] / max(1, sum(lad["outcomes"].values()))
-        lo, hi = s["mean_pushes_ci95"]
+        lo, hi = s["pushes_to_goal_ci95"]
+        name = d["agent"] + (" (privileged)" if d.get("privileged") else "")
         lines.append(
-            f"| {d['agent']} | {d['scenario']} | {d['seed']} | {d['trials']} × {d['iterations']} "
-            f"| {s['mean_pushes']:.1f} ({lo:.1f}–{hi:.1f}) | "
+            f"| {name} | {d['scenario']} | {d['seed']} | {d['trials']} × {d['iterations']} "
+            f"| {s['pushes_to_goal']:.1f} ({lo:.1f}–{hi:.1f}) | "
             + " | ".join(f"{rungs[t]['success_rate']:.0%}" for t in LADDER_MM)
             + f" | {lad['min_error_mm']['median']:.1f} | {fails:.0%} |"
         )

@@ -1,6 +1,20 @@
 """Seeded evaluation of any policy on ``PMETPush-v0`` in the paper's protocol: trials of
 iterations, each iteration one random goal, counting pushes to the goal.
 
+**What an agent gets.** Its factory is called once per trial with an
+:class:`~pmet.agents.AgentContext` (the spaces, the action mode, the scenario's name, the push
+budget, an agent seed derived one-way from the trial seed): never the env, the trial seed or
+the scenario dict. Its ``reset_trial``, ``act`` and ``observe`` get infos without the
+ground-truth keys (:data:`pmet.envs.GROUND_TRUTH_KEYS`); the harness keeps those to score. An
+agent marked :func:`~pmet.agents.privileged` gets them as an explicit ``truth`` argument, and
+its results file says ``privileged: true``. An agent that declares ``trained_trial_seeds`` is
+not evaluated on any of them.
+
+**Pushes to goal** (the headline): per iteration, the push at which every control point first
+came within 1 mm of its goal (the paper's criterion), and the push budget ``max_pushes`` for an
+iteration that never did, whether it ended in failure or truncation; so losing the object never
+scores better than trying. Each rung of the ladder is counted the same way at its tolerance.
+
 The results document is a pure function of (agent, scenario, trials, iterations, seed,
 max_pushes, action_mode): the same arguments give a byte-identical JSON file. Wall-clock time
 is reported separately (``wall_time`` in the returned dict, never in the file).
@@ -16,32 +30,43 @@ gives each rung's success rate with a bootstrap CI over trials (iterations withi
 a table and a learning map, so trials are the independent units) and the fraction of
 iterations within each tolerance after n pushes.
 
-Schema: ``schema_version`` 2 (version 1 had no ladder fields and no schema_version).
+Schema: ``schema_version`` 3 (:data:`SCHEMA_VERSION`; ``CHANGELOG.md`` says what earlier
+versions held). :func:`upgrade` turns a version-2 document into version 3 from its
+per-iteration records; :func:`paired_difference` refuses to pair documents it cannot bring to
+one version or that differ in push budget.
 """
 
 from __future__ import annotations
 
+import copy
 import importlib
 import importlib.util
+import inspect
 import json
 import os
 import sys
 import time
 import types
-from typing import Any, Callable, Dict, List, Optional, Sequence, Union
+from dataclasses import dataclass
+from typing import Any, Callable, Dict, FrozenSet, List, Optional, Sequence, Tuple, Union
 
 import gymnasium as gym
 import numpy as np
 
 import pmet  # noqa: F401  (registers the env)
-from pmet.agents import ManipulationMapAgent, Policy, RandomAgent
+from pmet.agents import AgentContext, ManipulationMapAgent, Policy, RandomAgent, agent_seed, is_privileged
+from pmet.envs.push import split_truth
 from pmet.errors import InvalidArgumentError
 
 __all__ = [
     "evaluate",
     "make_agent",
     "resolve_agent",
+    "ResolvedAgent",
+    "agent_context",
     "AgentSpecError",
+    "pushes_to_goal",
+    "upgrade",
     "bootstrap_ci",
     "summarize",
     "paired_difference",
@@ -59,7 +84,7 @@ __all__ = [
     "SCHEMA_VERSION",
 ]
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 """Version of the results document's layout."""
 LADDER_MM = (1, 2, 5, 10)
 """The tolerance ladder, mm: 1 mm is the paper's criterion and the headline."""
@@ -126,74 +151,138 @@ def _load_factory(spec: str) -> Callable:
     return factory
 
 
-def resolve_agent(spec: Union[str, Callable, Policy]) -> Union[str, Callable, Policy]:
-    """Check an agent specification before anything runs, loading a ``module:factory`` or
-    ``file.py:factory`` once: returns what :func:`make_agent` takes (a built-in name or an
-    ``sb3:`` path as it was, a user factory as the callable). Raises :class:`AgentSpecError`
-    with one line naming what is missing."""
-    if not isinstance(spec, str) or spec in ("manipulation_map", "mm", "random", "manipulation_map_lookahead"):
-        return spec
-    for name in ("map_prior:", "map_prior_lookahead:"):
-        if spec.startswith(name):
-            from pmet.prior import load_prior
+@dataclass(frozen=True)
+class ResolvedAgent:
+    """An agent specification checked and loaded once: what :func:`run_trial` runs."""
 
-            try:
-                load_prior(spec[len(name) :])
-            except InvalidArgumentError as e:
-                raise AgentSpecError(str(e)) from None
-            return spec
-    if spec.startswith("sb3:"):
-        from pmet.rl import _sb3, check_model_path
+    label: str
+    """The name results files give it."""
+    factory: Callable[[AgentContext], Any]
+    """Called once per trial with the trial's :class:`~pmet.agents.AgentContext`; returns a
+    :class:`~pmet.agents.Policy`."""
+    privileged: bool = False
+    """It is given the ground truth (``truth=``) and ranked apart."""
+    trained_trial_seeds: FrozenSet[int] = frozenset()
+    """Trial seeds it learned from: evaluating on one of them is refused."""
 
-        _sb3()  # says how to install the rl extra where it is missing
-        check_model_path(spec[4:])
-        return spec
-    if ":" not in spec:
+
+def _factory_arity_check(f: Callable, what: str) -> None:
+    """Refuse a factory of the old ``(env, seed)`` form with a line saying what changed."""
+    try:
+        params = inspect.signature(f).parameters.values()
+    except (TypeError, ValueError):  # a builtin or C callable: called as it is
+        return
+    required = [
+        p
+        for p in params
+        if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) and p.default is inspect.Parameter.empty
+    ]
+    if len(required) > 1:
         raise AgentSpecError(
-            f"invalid argument `agent` = {spec!r}: use manipulation_map, manipulation_map_lookahead, random, "
-            "map_prior:PATH, map_prior_lookahead:PATH, sb3:PATH, module:factory or path/to/file.py:factory"
+            f"invalid argument `agent` = {what}: the factory takes {len(required)} arguments "
+            f"({', '.join(p.name for p in required)}); an agent factory takes one, an AgentContext "
+            "(observation_space, action_space, action_mode, scenario name, seed, max_pushes): "
+            "`def make(ctx)`. Agents are no longer handed the env or the trial seed"
         )
-    return _load_factory(spec)
 
 
-def make_agent(spec: Union[str, Callable, Policy], env, seed: int):
-    """An agent from a name (``manipulation_map``, ``manipulation_map_lookahead``, ``random``),
-    ``map_prior:PATH`` or ``map_prior_lookahead:PATH`` (the map agent started from a prior saved
-    by ``pmet train-prior``, greedy or with the lookahead), ``sb3:PATH`` (a model trained by
-    :mod:`pmet.rl`: its directory or ``model.zip``; needs the ``rl`` extra), a
+def _trained_seeds(obj: Any) -> FrozenSet[int]:
+    seeds = getattr(obj, "trained_trial_seeds", None)
+    if seeds is None:
+        return frozenset()
+    if callable(seeds):
+        seeds = seeds()
+    try:
+        return frozenset(int(s) for s in seeds)
+    except (TypeError, ValueError):
+        raise AgentSpecError(
+            f"invalid `trained_trial_seeds` = {seeds!r} on the agent: an iterable of ints (trial seeds)"
+        ) from None
+
+
+def _user_agent(label: str, factory: Callable, what: str) -> ResolvedAgent:
+    _factory_arity_check(factory, what)
+    return ResolvedAgent(label, factory, is_privileged(factory), _trained_seeds(factory))
+
+
+def resolve_agent(spec: Union[str, Callable, Policy, ResolvedAgent]) -> ResolvedAgent:
+    """Check an agent specification before anything runs and load it once: a built-in name
+    (``manipulation_map``, ``manipulation_map_lookahead``, ``random``), ``map_prior:PATH`` or
+    ``map_prior_lookahead:PATH`` (the map agent started from a prior saved by ``pmet
+    train-prior``), ``sb3:PATH`` (a model trained by :mod:`pmet.rl`; the ``rl`` extra), a
     ``module:factory`` or ``path/to/file.py:factory`` (imported once, the module from the
-    current directory, and called as ``factory(env, seed)`` once per trial; it returns a
-    :class:`Policy`), a factory, or a ready :class:`Policy`."""
+    current directory), a factory, or a ready :class:`Policy` (shared by the trials). Raises
+    :class:`AgentSpecError` with one line naming what is wrong."""
+    if isinstance(spec, ResolvedAgent):
+        return spec
     if isinstance(spec, str):
-        if spec in ("manipulation_map", "mm"):
-            return ManipulationMapAgent.for_env(env, seed=seed)
+        if spec == "manipulation_map":
+            return ResolvedAgent(spec, ManipulationMapAgent.for_context)
         if spec == "manipulation_map_lookahead":
-            return ManipulationMapAgent.for_env(env, seed=seed, lookahead={})
+            return ResolvedAgent(spec, lambda ctx: ManipulationMapAgent.for_context(ctx, lookahead={}))
+        if spec == "random":
+            return ResolvedAgent(spec, RandomAgent.for_context)
         for name, lookahead in (("map_prior:", None), ("map_prior_lookahead:", {})):
             if spec.startswith(name):
-                from pmet.prior import prior_agent
+                from pmet.prior import prior_factory
 
-                return prior_agent(spec[len(name) :], lookahead)(env, seed)
-        if spec == "random":
-            return RandomAgent.for_env(env, seed=seed)
+                try:
+                    f = prior_factory(spec[len(name) :], lookahead)
+                except InvalidArgumentError as e:
+                    raise AgentSpecError(str(e)) from None
+                return ResolvedAgent(spec, f, False, _trained_seeds(f))
         if spec.startswith("sb3:"):
-            from pmet.rl import sb3_agent
+            from pmet.rl import sb3_factory
 
-            return sb3_agent(spec[4:], env, seed)
-        spec = resolve_agent(spec)
-    if isinstance(spec, Policy):
-        return spec
-    pol = spec(env, seed)
+            try:
+                f = sb3_factory(spec[4:])
+            except (InvalidArgumentError, ImportError) as e:
+                raise AgentSpecError(f"invalid argument `agent` = {spec!r}: {e}") from None
+            return ResolvedAgent(spec, f, is_privileged(f), _trained_seeds(f))
+        if ":" not in spec:
+            raise AgentSpecError(
+                f"invalid argument `agent` = {spec!r}: use manipulation_map, manipulation_map_lookahead, random, "
+                "map_prior:PATH, map_prior_lookahead:PATH, sb3:PATH, module:factory or path/to/file.py:factory"
+            )
+        return _user_agent(spec, _load_factory(spec), repr(spec))
+    if isinstance(spec, Policy) and not isinstance(spec, type):
+        pol = spec
+        return ResolvedAgent(type(pol).__name__, lambda ctx: pol, is_privileged(pol), _trained_seeds(pol))
+    if callable(spec):
+        return _user_agent(getattr(spec, "__name__", type(spec).__name__), spec, repr(spec))
+    raise AgentSpecError(f"invalid argument `agent` = {spec!r}: a name, a specification string, a factory or a Policy")
+
+
+def agent_context(env: gym.Env, trial_seed: int, max_pushes: int) -> AgentContext:
+    """The :class:`~pmet.agents.AgentContext` of trial seed ``trial_seed`` in ``env``: its
+    spaces (the action space a copy), action mode, the scenario's name (its ``name`` field, not
+    its contents), the push budget and the agent seed."""
+    return AgentContext(
+        observation_space=env.observation_space,
+        action_space=copy.deepcopy(env.action_space),
+        action_mode=env.unwrapped.action_mode,
+        scenario=str(env.unwrapped.scenario.get("name", "")),
+        seed=agent_seed(trial_seed),
+        max_pushes=int(max_pushes),
+    )
+
+
+def make_agent(spec: Union[str, Callable, Policy, ResolvedAgent], ctx: AgentContext):
+    """The policy of ``spec`` (anything :func:`resolve_agent` takes) for one trial."""
+    agent = resolve_agent(spec)
+    pol = agent.factory(ctx)
     missing = [m for m in ("reset_trial", "act", "observe") if not callable(getattr(pol, m, None))]
     if missing:
         raise AgentSpecError(
-            f"the agent factory {getattr(spec, '__name__', spec)!r} returned {type(pol).__name__}, "
+            f"the agent factory {agent.label!r} returned {type(pol).__name__}, "
             f"which lacks {', '.join(missing)} of the Policy protocol (reset_trial, act, observe)"
         )
     return pol
 
 
-def _agent_label(agent: Union[str, Callable, Policy]) -> str:
+def _agent_label(agent: Union[str, Callable, Policy, ResolvedAgent]) -> str:
+    if isinstance(agent, ResolvedAgent):
+        return agent.label
     return agent if isinstance(agent, str) else getattr(agent, "__name__", type(agent).__name__)
 
 
@@ -230,13 +319,28 @@ def ladder_record(errors_m: Sequence[float]) -> Dict[str, Any]:
     return {"reached_mm": reached, "min_error_mm": round(float(e.min()) * 1e3, 6)}
 
 
+def pushes_to_goal(iteration: Dict[str, Any], max_pushes: int, tolerance_mm: int = 1) -> int:
+    """An iteration's pushes to goal at ``tolerance_mm`` (a rung of :data:`LADDER_MM`; 1 mm,
+    the paper's criterion, is the headline): the push at which it first came within the
+    tolerance, or the whole budget ``max_pushes`` if it never did, however it ended (a
+    failure after 3 pushes scores the budget, as a truncation does)."""
+    hit = iteration["reached_mm"][str(tolerance_mm)]
+    return int(max_pushes) if hit is None else int(hit)
+
+
+def _per_trial(runs: List[Dict[str, Any]], f: Callable[[Dict[str, Any]], float]) -> np.ndarray:
+    """The mean of ``f`` over each trial's iterations, one value per trial (trials are the
+    independent units: a trial's iterations share a table and a learning map)."""
+    return np.array([np.mean([f(i) for i in r["iterations"]]) for r in runs], dtype=float)
+
+
 def _ladder_summary(runs: List[Dict[str, Any]], max_pushes: int, seed: int) -> Dict[str, Any]:
     its = [i for r in runs for i in r["iterations"]]
     rungs = []
     for k, tol in enumerate(LADDER_MM):
         key = str(tol)
-        per_trial = np.array([np.mean([i["reached_mm"][key] is not None for i in r["iterations"]]) for r in runs])
-        hits = [i["reached_mm"][key] for i in its if i["reached_mm"][key] is not None]
+        per_trial = _per_trial(runs, lambda i: i["reached_mm"][key] is not None)
+        to_reach = _per_trial(runs, lambda i: pushes_to_goal(i, max_pushes, tol))
         within = [
             float(np.mean([h is not None and h <= n for h in (i["reached_mm"][key] for i in its)]))
             for n in range(max_pushes + 1)
@@ -246,7 +350,8 @@ def _ladder_summary(runs: List[Dict[str, Any]], max_pushes: int, seed: int) -> D
                 "tolerance_mm": tol,
                 "success_rate": float(per_trial.mean()),
                 "ci95": bootstrap_ci(per_trial, seed + 7919 * (k + 1)),
-                "mean_pushes_to_reach": float(np.mean(hits)) if hits else None,
+                "pushes_to_reach": float(to_reach.mean()),
+                "pushes_to_reach_ci95": bootstrap_ci(to_reach, seed + 7919 * (k + 1) + 1),
                 "within_after_pushes": [round(w, 6) for w in within],
             }
         )
@@ -280,26 +385,54 @@ def bootstrap_ci(values: np.ndarray, seed: int, n: int = 2000, level: float = 0.
 
 
 def summarize(runs: List[Dict[str, Any]], iterations: int, seed: int, max_pushes: int = 50) -> Dict[str, Any]:
-    pushes = np.array([[it["pushes"] for it in r["iterations"]] for r in runs], dtype=float)
+    """The summary of a results document from its trials' records: the headline pushes to goal
+    (:func:`pushes_to_goal` at 1 mm) with a bootstrap CI over trials, the same per iteration,
+    the success rate, the pushes actually made, and the whole ladder."""
+    goal = np.array([[pushes_to_goal(it, max_pushes) for it in r["iterations"]] for r in runs], dtype=float)
+    made = np.array([[it["pushes"] for it in r["iterations"]] for r in runs], dtype=float)
     success = np.array([[it["success"] for it in r["iterations"]] for r in runs], dtype=float)
     per_iter = []
     for i in range(iterations):
         per_iter.append(
             {
                 "iteration": i + 1,
-                "mean_pushes": float(pushes[:, i].mean()),
-                "ci95": bootstrap_ci(pushes[:, i], seed + i),
+                "pushes_to_goal": float(goal[:, i].mean()),
+                "ci95": bootstrap_ci(goal[:, i], seed + i),
                 "success_rate": float(success[:, i].mean()),
             }
         )
-    out = {
-        "mean_pushes": float(pushes.mean()),
-        "mean_pushes_ci95": bootstrap_ci(pushes.ravel(), seed),
+    return {
+        "pushes_to_goal": float(goal.mean()),
+        "pushes_to_goal_ci95": bootstrap_ci(goal.mean(axis=1), seed),
+        "pushes_made": float(made.mean()),
         "success_rate": float(success.mean()),
         "per_iteration": per_iter,
+        "ladder": _ladder_summary(runs, max_pushes, seed),
     }
-    if all("reached_mm" in i for r in runs for i in r["iterations"]):
-        out["ladder"] = _ladder_summary(runs, max_pushes, seed)
+
+
+def upgrade(doc: Dict[str, Any]) -> Dict[str, Any]:
+    """A results document in the current schema: a version-3 one as it is, a version-2 one
+    rebuilt from its per-iteration records (pushes to goal and every rung counted against
+    the budget; ``upgraded_from`` says so). Version 1 has no ladder records to count from and
+    is refused."""
+    v = doc.get("schema_version", 1)
+    if v == SCHEMA_VERSION:
+        return doc
+    if v != 2:
+        raise InvalidArgumentError(
+            f"a results file of schema_version {v} cannot be compared with schema {SCHEMA_VERSION}: it has no "
+            "per-iteration ladder records to count pushes to goal from; evaluate the agent again"
+        )
+    out = dict(doc)
+    out["schema_version"] = SCHEMA_VERSION
+    out["upgraded_from"] = v
+    out.setdefault("privileged", False)
+    out["runs"] = [
+        {**r, "iterations": [{**i, "pushes_to_goal": pushes_to_goal(i, doc["max_pushes"])} for i in r["iterations"]]}
+        for r in doc["runs"]
+    ]
+    out["summary"] = summarize(doc["runs"], doc["iterations"], doc["seed"], doc["max_pushes"])
     return out
 
 
@@ -322,7 +455,7 @@ def check_protocol(trials: int, iterations: int, seed: int, max_pushes: int) -> 
 
 
 def run_trial(
-    agent_spec: Union[str, Callable, Policy],
+    agent: Union[str, Callable, Policy, ResolvedAgent],
     scenario: str,
     iterations: int,
     max_pushes: int,
@@ -336,47 +469,69 @@ def run_trial(
     """Trial ``t`` (0-based) of an evaluation with ``seed``: a fresh env and agent, the seeded
     reset, ``iterations`` goals. Returns the trial's record (``{"trial", "seed",
     "iterations"}``, a pure function of the arguments) and the agent, whose learnt state the
-    caller may read. ``agent_spec`` is what :func:`resolve_agent` returns; ``on_iteration`` is
-    called after each iteration (the progress bar). ``env``: the env to use instead of a new
-    ``PMETPush-v0`` of these arguments (e.g. one in a ``minari.DataCollector``; the caller
-    closes it), ``reset_options`` the options of the unseeded resets that start the later
-    iterations."""
+    caller may read. ``agent`` is anything :func:`resolve_agent` takes (resolve it once for
+    many trials); its factory gets the trial's :func:`agent_context`, its policy infos without
+    the ground truth (a privileged one gets it as ``truth=``), and a trial seed it declares
+    it trained on is refused. ``on_iteration`` is called after each iteration (the progress
+    bar). ``env``: the env to use instead of a new ``PMETPush-v0`` of these arguments (e.g. one
+    in a ``minari.DataCollector``; the caller closes it), ``reset_options`` the options of the
+    unseeded resets that start the later iterations."""
+    agent = resolve_agent(agent)
+    s = trial_seed(seed, t)
+    if s in agent.trained_trial_seeds:
+        raise InvalidArgumentError(
+            f"invalid argument `seed` = {seed}: trial seed {s} (trial {t + 1}) is one the agent {agent.label!r} "
+            "trained on; evaluate on other seeds"
+        )
     own_env = env is None
     if own_env:
-        env = gym.make("PMETPush-v0", scenario=scenario, action_mode=action_mode, max_episode_steps=max_pushes)
-    s = trial_seed(seed, t)
+        env = gym.make(
+            "PMETPush-v0",
+            scenario=scenario,
+            action_mode=action_mode,
+            max_pushes=max_pushes,
+            max_episode_steps=max_pushes,
+        )
     try:
-        pol = make_agent(agent_spec, env, s)
+        pol = make_agent(agent, agent_context(env, s, max_pushes))
+        # the ground truth stays here: the policy gets `public`, a privileged one `truth` too
+        extra: Callable[[Dict[str, Any]], Dict[str, Any]] = (
+            (lambda truth: {"truth": truth}) if agent.privileged else (lambda truth: {})
+        )
         obs, info = env.reset(seed=s)
-        pol.reset_trial(info)
+        public, truth = split_truth(info)
+        pol.reset_trial(public, **extra(truth))
         its = []
         for i in range(iterations):
             if i > 0:
                 obs, info = env.reset(options=reset_options)
-                if "model" in info:  # the object had left the workspace: a new trial began
-                    pol.reset_trial(info)
-            t_start = info["robot_time"]
+                public, truth = split_truth(info)
+                if "model" in public:  # the object had left the workspace: a new trial began
+                    pol.reset_trial(public, **extra(truth))
+            t_start = public["robot_time"]
             n, terminated, truncated = 0, False, False
-            errors = [float(info["true_max_error"])]  # ground truth, for the ladder only
+            errors = [float(truth["true_max_error"])]
             while not (terminated or truncated):
-                action = pol.act(obs, info)
+                action = pol.act(obs, public, **extra(truth))
                 obs, reward, terminated, truncated, info = env.step(action)
-                pol.observe(obs, reward, terminated, info)
-                errors.append(float(info["true_max_error"]))
+                public, truth = split_truth(info)
+                pol.observe(obs, reward, terminated, public, **extra(truth))
+                errors.append(float(truth["true_max_error"]))
                 n += 1
-            outcome = "success" if info["is_success"] else "failure" if info.get("failure") else "truncation"
-            its.append(
-                {
-                    "iteration": i + 1,
-                    "pushes": n,
-                    "success": bool(info["is_success"]),
-                    "final_error_mm": round(float(info["true_max_error"]) * 1e3, 6),
-                    "robot_time_s": round(float(info["robot_time"] - t_start), 6),
-                    "failure": info.get("failure"),
-                    "outcome": outcome,
-                    **ladder_record(errors),
-                }
-            )
+            success = bool(truth["is_success"])
+            outcome = "success" if success else "failure" if public.get("failure") else "truncation"
+            record = {
+                "iteration": i + 1,
+                "pushes": n,
+                "success": success,
+                "final_error_mm": round(float(truth["true_max_error"]) * 1e3, 6),
+                "robot_time_s": round(float(public["robot_time"] - t_start), 6),
+                "failure": public.get("failure"),
+                "outcome": outcome,
+                **ladder_record(errors),
+            }
+            record["pushes_to_goal"] = pushes_to_goal(record, max_pushes)
+            its.append(record)
             if on_iteration is not None:
                 on_iteration()
     finally:
@@ -394,11 +549,13 @@ def document(
     max_pushes: int,
     action_mode: str,
     runs: List[Dict[str, Any]],
+    privileged: bool = False,
 ) -> Dict[str, Any]:
     """The results document from the trials' records (in trial order)."""
     return {
         "schema_version": SCHEMA_VERSION,
         "agent": agent,
+        "privileged": bool(privileged),
         "scenario": scenario,
         "trials": trials,
         "iterations": iterations,
@@ -463,7 +620,7 @@ def evaluate(
         }
     if address is not None or workers is not None:
         raise InvalidArgumentError("invalid arguments `address` / `workers`: they apply to backend='ray' only")
-    agent_spec = resolve_agent(agent)
+    resolved = resolve_agent(agent)
     t0 = time.perf_counter()
     runs = []
     bar = None
@@ -471,18 +628,20 @@ def evaluate(
         try:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=trials * iterations, desc=f"{_agent_label(agent)} on {scenario}", unit="iter", leave=False)
+            bar = tqdm(total=trials * iterations, desc=f"{resolved.label} on {scenario}", unit="iter", leave=False)
         except ImportError:  # pragma: no cover
             bar = None
     pol = None
     for t in range(trials):
         run, pol = run_trial(
-            agent_spec, scenario, iterations, max_pushes, action_mode, t, seed, bar.update if bar is not None else None
+            resolved, scenario, iterations, max_pushes, action_mode, t, seed, bar.update if bar is not None else None
         )
         runs.append(run)
     if bar is not None:
         bar.close()
-    doc = document(_agent_label(agent), scenario, trials, iterations, seed, max_pushes, action_mode, runs)
+    doc = document(
+        resolved.label, scenario, trials, iterations, seed, max_pushes, action_mode, runs, resolved.privileged
+    )
     if output:
         write_document(doc, output)
     return {
@@ -493,62 +652,86 @@ def evaluate(
     }
 
 
-def paired_difference(a: Dict[str, Any], b: Dict[str, Any], seed: int = 0) -> Dict[str, Any]:
-    """Paired difference of mean pushes per trial (a − b) over the same trial seeds, with a
-    bootstrap 95% CI over trials."""
+def _pair(a: Dict[str, Any], b: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    """Two results documents brought to the current schema, checked to be pairable: the same
+    trial seeds (the same tables, start poses and goals) and the same push budget."""
+    a, b = upgrade(a), upgrade(b)
     if [r["seed"] for r in a["runs"]] != [r["seed"] for r in b["runs"]]:
-        raise ValueError("the two evaluations did not use the same trial seeds")
-    pa = np.array([np.mean([i["pushes"] for i in r["iterations"]]) for r in a["runs"]])
-    pb = np.array([np.mean([i["pushes"] for i in r["iterations"]]) for r in b["runs"]])
+        raise InvalidArgumentError("the two evaluations did not use the same trial seeds")
+    if a["max_pushes"] != b["max_pushes"]:
+        raise InvalidArgumentError(
+            f"the two evaluations have different push budgets (max_pushes {a['max_pushes']} and {b['max_pushes']}): "
+            "their pushes to goal count a miss differently"
+        )
+    return a, b
+
+
+def paired_difference(a: Dict[str, Any], b: Dict[str, Any], seed: int = 0) -> Dict[str, Any]:
+    """Paired difference of the mean pushes to goal per trial (a − b) over the same trial
+    seeds, with a bootstrap 95% CI over trials. Schema-2 documents are upgraded first
+    (:func:`upgrade`)."""
+    a, b = _pair(a, b)
+    pa = _per_trial(a["runs"], lambda i: pushes_to_goal(i, a["max_pushes"]))
+    pb = _per_trial(b["runs"], lambda i: pushes_to_goal(i, b["max_pushes"]))
     d = pa - pb
     return {"mean_difference": float(d.mean()), "ci95": bootstrap_ci(d, seed), "per_trial": d.tolist()}
 
 
 def ladder_difference(a: Dict[str, Any], b: Dict[str, Any], seed: int = 0) -> List[Dict[str, Any]]:
     """For each rung of the ladder, the paired difference (a − b) of the per-trial success
-    rate over the same trial seeds, with a bootstrap 95% CI over trials."""
-    if [r["seed"] for r in a["runs"]] != [r["seed"] for r in b["runs"]]:
-        raise ValueError("the two evaluations did not use the same trial seeds")
+    rate and of the pushes to reach it, over the same trial seeds, with bootstrap 95% CIs over
+    trials."""
+    a, b = _pair(a, b)
     out = []
     for k, tol in enumerate(LADDER_MM):
         key = str(tol)
-
-        def rate(doc):
-            return np.array([np.mean([i["reached_mm"][key] is not None for i in r["iterations"]]) for r in doc["runs"]])
-
-        d = rate(a) - rate(b)
+        rate = _per_trial(a["runs"], lambda i: i["reached_mm"][key] is not None) - _per_trial(
+            b["runs"], lambda i: i["reached_mm"][key] is not None
+        )
+        to_reach = _per_trial(a["runs"], lambda i: pushes_to_goal(i, a["max_pushes"], tol)) - _per_trial(
+            b["runs"], lambda i: pushes_to_goal(i, b["max_pushes"], tol)
+        )
         out.append(
-            {"tolerance_mm": tol, "mean_difference": float(d.mean()), "ci95": bootstrap_ci(d, seed + 7919 * (k + 1))}
+            {
+                "tolerance_mm": tol,
+                "mean_difference": float(rate.mean()),
+                "ci95": bootstrap_ci(rate, seed + 7919 * (k + 1)),
+                "pushes_difference": float(to_reach.mean()),
+                "pushes_ci95": bootstrap_ci(to_reach, seed + 7919 * (k + 1) + 1),
+            }
         )
     return out
 
 
 def print_table(doc: Dict[str, Any]) -> None:
+    doc = upgrade(doc)
     s = doc["summary"]
+    lane = " (privileged: sees the ground truth)" if doc.get("privileged") else ""
     print(
-        f"{doc['agent']} on {doc['scenario']}: {doc['trials']} trials × {doc['iterations']} iterations, seed {doc['seed']}"
+        f"{doc['agent']}{lane} on {doc['scenario']}: {doc['trials']} trials × {doc['iterations']} iterations, "
+        f"seed {doc['seed']}, budget {doc['max_pushes']} pushes"
     )
-    print(f"{'iteration':>9} {'mean pushes':>11} {'95% CI':>15} {'success':>8}")
+    print(f"{'iteration':>9} {'pushes to goal':>14} {'95% CI':>15} {'success':>8}")
     for p in s["per_iteration"]:
         print(
-            f"{p['iteration']:>9} {p['mean_pushes']:>11.2f} {p['ci95'][0]:>7.2f}–{p['ci95'][1]:<7.2f} {p['success_rate']:>8.0%}"
+            f"{p['iteration']:>9} {p['pushes_to_goal']:>14.2f} {p['ci95'][0]:>7.2f}–{p['ci95'][1]:<7.2f}"
+            f" {p['success_rate']:>8.0%}"
         )
-    lo, hi = s["mean_pushes_ci95"]
-    print(f"{'all':>9} {s['mean_pushes']:>11.2f} {lo:>7.2f}–{hi:<7.2f} {s['success_rate']:>8.0%}")
-    if "ladder" in s:
-        print_ladder(doc)
+    lo, hi = s["pushes_to_goal_ci95"]
+    print(f"{'all':>9} {s['pushes_to_goal']:>14.2f} {lo:>7.2f}–{hi:<7.2f} {s['success_rate']:>8.0%}")
+    print(f"(a miss counts as the budget; pushes made per iteration: {s['pushes_made']:.2f})")
+    print_ladder(doc)
 
 
 def print_ladder(doc: Dict[str, Any]) -> None:
     """The tolerance ladder of a results document."""
-    lad = doc["summary"]["ladder"]
+    lad = upgrade(doc)["summary"]["ladder"]
     print("tolerance ladder (ground truth: every control point within the tolerance of its goal):")
-    print(f"{'tolerance':>9} {'reached':>8} {'95% CI':>13} {'mean pushes to reach':>21}")
+    print(f"{'tolerance':>9} {'reached':>8} {'95% CI':>13} {'pushes to reach':>16}")
     for r in lad["rungs"]:
-        m = r["mean_pushes_to_reach"]
         print(
             f"{r['tolerance_mm']:>6} mm {r['success_rate']:>8.0%} {r['ci95'][0]:>6.0%}–{r['ci95'][1]:<6.0%}"
-            f" {('%.1f' % m) if m is not None else '–':>21}"
+            f" {r['pushes_to_reach']:>16.2f}"
         )
     o, e, f = lad["outcomes"], lad["min_error_mm"], lad["final_error_mm"]
     print(

@@ -30,13 +30,16 @@ def fit_learning_curve(x: np.ndarray, y: np.ndarray):
 
 
 def learning_curve(doc: Dict[str, Any], path: str, title: Optional[str] = None) -> None:
-    """Pushes per iteration, each run as points, with a fitted curve a + b·exp(−i/c) (the
-    paper's Fig. 7); beside it, with a ladder in the document, the fraction of iterations within
+    """Pushes to goal per iteration (a miss counts as the budget), each run as points, with a
+    fitted curve a + b·exp(−i/c) (the paper's Fig. 7); beside it, with a ladder in the document, the fraction of iterations within
     1, 2, 5 and 10 mm after n pushes."""
     plt = _plt()
     runs = doc["runs"]
     it = np.array([[i["iteration"] for i in r["iterations"]] for r in runs], float)
-    pushes = np.array([[i["pushes"] for i in r["iterations"]] for r in runs], float)
+    b = doc["max_pushes"]
+    pushes = np.array(
+        [[b if i["reached_mm"]["1"] is None else i["reached_mm"]["1"] for i in r["iterations"]] for r in runs], float
+    )
     ladder = doc["summary"].get("ladder")
     fig, axes = plt.subplots(1, 2 if ladder else 1, figsize=(11 if ladder else 6, 4))
     ax = np.atleast_1d(axes)[0]
@@ -162,13 +165,21 @@ def training_curves(curves: Dict[str, str], path: str, window: int = 500) -> Non
 
 def agent_curves(docs: Dict[str, Dict[str, Dict[str, Any]]], path: str) -> None:
     """Learning curves of several agents on several tables (``docs``: scenario → agent label →
-    results document): mean pushes per iteration over the trials, with its 95 % interval
+    results document): mean pushes to goal per iteration over the trials (a miss counts as
+    the budget), with its 95 % interval
     (normal approximation), one panel per table."""
     plt = _plt()
     fig, axes = plt.subplots(1, len(docs), figsize=(4.2 * len(docs), 3.6), squeeze=False, sharey=True)
     for ax, (sc, agents) in zip(axes[0], docs.items()):
         for label, doc in agents.items():
-            y = np.array([[i["pushes"] for i in r["iterations"]] for r in doc["runs"]], float)
+            b = doc["max_pushes"]
+            y = np.array(
+                [
+                    [b if i["reached_mm"]["1"] is None else i["reached_mm"]["1"] for i in r["iterations"]]
+                    for r in doc["runs"]
+                ],
+                float,
+            )
             x = np.arange(1, y.shape[1] + 1)
             m = y.mean(axis=0)
             half = 1.96 * y.std(axis=0, ddof=1) / np.sqrt(len(y)) if len(y) > 1 else np.zeros_like(m)

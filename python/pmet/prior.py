@@ -21,7 +21,10 @@ length grows with it) and how fast the trial's own pushes override the prior (eq
 **Seeds.** Training uses the evaluation harness with its own seeds: ``seed`` for the trials it
 learns from and ``seed + 1`` for the ones that choose the weight (trial seeds ``s · 10007 + t``,
 as in :func:`pmet.evaluate.evaluate`). The defaults (1000, 1001) are disjoint from every
-evaluation seed below 1000; evaluating on a trial seed the prior trained on is an error.
+evaluation seed below 1000. The agent declares the trial seeds the prior learned from or was
+validated on (``trained_trial_seeds``), and the evaluation refuses to score it on them. The
+weight (and the shape prior's bandwidth) is the one with the fewest pushes to goal on the
+validation trials.
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ __all__ = [
     "ShapePrior",
     "train_prior",
     "train_shape_prior",
+    "prior_factory",
     "prior_agent",
     "load_prior",
     "PRIOR_SCHEMA",
@@ -413,7 +417,7 @@ def train_prior(
 ) -> MapPrior:
     """Train a :class:`MapPrior` on ``scenario``: run the paper's agent for ``trials`` ×
     ``iterations`` (harness seed ``seed``), fit the prior to its final maps, then choose the
-    prior's weight among ``weights`` by the mean pushes per iteration of the prior-started agent
+    prior's weight among ``weights`` by the mean pushes to goal of the prior-started agent
     on ``validation_trials`` other trials (harness seed ``seed + 1``; the smaller weight on a
     tie). Deterministic: the same arguments give the same prior, bit for bit."""
     from pmet.evaluate import evaluate
@@ -427,7 +431,7 @@ def train_prior(
         raise InvalidArgumentError(f"invalid argument `weights` = {weights!r}: must be positive weights")
     samples: List = []
     evaluate(
-        lambda env, s: _Recorder(samples, env.unwrapped.action_mode, seed=s),
+        lambda ctx: _Recorder(samples, ctx.action_mode, ctx.point_bins, seed=ctx.seed),
         scenario,
         trials,
         iterations,
@@ -441,14 +445,14 @@ def train_prior(
     for w in weights:
         prior = MapPrior(name, base.velocity, base.turn, base.evidence, float(w))
         r = evaluate(
-            lambda env, s, p=prior: ManipulationMapAgent.for_env(env, seed=s, prior=p),
+            lambda ctx, p=prior: ManipulationMapAgent.for_context(ctx, prior=p),
             scenario,
             validation_trials,
             iterations,
             seed + 1,
             progress=progress,
         )
-        scores.append(r["summary"]["mean_pushes"])
+        scores.append(r["summary"]["pushes_to_goal"])
     best = int(np.argmin(scores))
     base.weight = float(weights[best])
     base.meta = {
@@ -461,7 +465,7 @@ def train_prior(
         "validation_trials": validation_trials,
         "bandwidth_m": bandwidth,
         "weights": [float(w) for w in weights],
-        "validation_mean_pushes": [round(float(s), 6) for s in scores],
+        "validation_pushes_to_goal": [round(float(s), 6) for s in scores],
         "maps": len(samples),
         "pmet_version": pmet.__version__,
     }
@@ -481,7 +485,7 @@ def train_shape_prior(
 ) -> ShapePrior:
     """Train a :class:`ShapePrior` on several tables (``trials`` × ``iterations`` of the paper's
     agent on each, harness seed ``seed``), keeping at most ``max_samples`` entries (a seeded
-    draw), and choose its bandwidth and weight by the mean pushes per iteration over the same
+    draw), and choose its bandwidth and weight by the mean pushes to goal over the same
     tables' ``validation_trials`` (harness seed ``seed + 1``). Evaluate it on a table it never
     saw. Deterministic."""
     from pmet.evaluate import evaluate
@@ -489,7 +493,7 @@ def train_shape_prior(
     samples: List = []
     for sc in scenarios:
         evaluate(
-            lambda env, s: _Recorder(samples, env.unwrapped.action_mode, seed=s),
+            lambda ctx: _Recorder(samples, ctx.action_mode, ctx.point_bins, seed=ctx.seed),
             sc,
             trials,
             iterations,
@@ -507,16 +511,18 @@ def train_shape_prior(
             total = 0.0
             for sc in scenarios:
                 r = evaluate(
-                    lambda env, s, p=prior: ManipulationMapAgent.for_env(env, seed=s, prior=p),
+                    lambda ctx, p=prior: ManipulationMapAgent.for_context(ctx, prior=p),
                     sc,
                     validation_trials,
                     iterations,
                     seed + 1,
                     progress=progress,
                 )
-                total += r["summary"]["mean_pushes"]
-            scores.append({"bandwidth": float(bw), "weight": float(w), "mean_pushes": round(total / len(scenarios), 6)})
-            if best is None or total / len(scenarios) < scores[best[0]]["mean_pushes"] - 1e-12:
+                total += r["summary"]["pushes_to_goal"]
+            scores.append(
+                {"bandwidth": float(bw), "weight": float(w), "pushes_to_goal": round(total / len(scenarios), 6)}
+            )
+            if best is None or total / len(scenarios) < scores[best[0]]["pushes_to_goal"] - 1e-12:
                 best = (len(scores) - 1, prior)
     prior = best[1]
     prior.meta = {
@@ -564,25 +570,25 @@ def _read_prior(path: str, mtime_ns: int, size: int):
         raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a damaged map prior: {e!r}") from None
 
 
-def prior_agent(path: str, lookahead: Optional[Dict[str, Any]] = None):
-    """An agent factory ``(env, seed) -> Policy`` for :func:`pmet.evaluate.evaluate`: the map
-    agent started from the prior saved at ``path`` (greedy, or with ``lookahead``). It refuses
-    a trial seed the prior was trained or validated on, and, for a :class:`MapPrior`, a
-    scenario it was not trained on (a :class:`ShapePrior` applies to any object)."""
+def prior_factory(path: str, lookahead: Optional[Dict[str, Any]] = None):
+    """An agent factory ``(ctx) -> Policy`` for :func:`pmet.evaluate.evaluate`: the map agent
+    started from the prior saved at ``path`` (greedy, or with ``lookahead``). It declares the
+    trial seeds the prior was trained or validated on (``trained_trial_seeds``: the
+    evaluation refuses them), and, for a :class:`MapPrior`, refuses a scenario it was not
+    trained on (a :class:`ShapePrior` applies to any object)."""
     prior = load_prior(path)
-    trained = prior.trained_trial_seeds()
 
-    def make(env, seed: int):
-        name = env.unwrapped.scenario.get("name")
-        if isinstance(prior, MapPrior) and name != prior.scenario:
+    def make(ctx):
+        if isinstance(prior, MapPrior) and ctx.scenario != prior.scenario:
             raise InvalidArgumentError(
-                f"invalid argument `agent`: the map prior {path!r} was trained on {prior.scenario!r}, not {name!r}"
+                f"invalid argument `agent`: the map prior {path!r} was trained on {prior.scenario!r}, "
+                f"not {ctx.scenario!r}"
             )
-        if int(seed) in trained:
-            raise InvalidArgumentError(
-                f"invalid argument `seed`: trial seed {seed} is one the map prior {path!r} was trained on; "
-                "evaluate on other seeds"
-            )
-        return ManipulationMapAgent.for_env(env, seed=seed, prior=prior, lookahead=lookahead)
+        return ManipulationMapAgent.for_context(ctx, prior=prior, lookahead=lookahead)
 
+    make.trained_trial_seeds = frozenset(prior.trained_trial_seeds())
     return make
+
+
+prior_agent = prior_factory
+"""The old name of :func:`prior_factory`."""

@@ -22,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pmet.envs.push import PMETPushEnv
+from pmet.envs.push import PMETPushEnv, failure_penalties
 from pmet.errors import InvalidArgumentError, PerceptionError, ScenarioError, ServerError, SimulationError
 
 __all__ = ["RemoteEnv", "ServerProcess", "Client", "space_from_json"]
@@ -141,8 +141,10 @@ class RemoteEnv(gym.Env):
 
     The env kwargs are those of ``gymnasium.make("PMETPush-v0", ...)`` (see
     :class:`pmet.envs.PMETPushEnv`, whose docstring is the spec of spaces, rewards, termination
-    and info); ``max_episode_steps`` is the ``TimeLimit`` the server applies (default 50, as
-    registered; ``None`` for none). ``scenario`` is a shipped name or a whole scenario dict (the
+    and info); ``max_episode_steps`` is the push budget (default 50, as registered), which the
+    server's task truncates at and prices a failure against (``max_pushes`` of the local
+    env). A server started with ``--withhold-truth`` sends no ground-truth keys in the info
+    and refuses ``privileged`` and rendering. ``scenario`` is a shipped name or a whole scenario dict (the
     server reads no files). ``token`` is the server's bearer token.
 
     ## Equivalence
@@ -233,11 +235,10 @@ class RemoteEnv(gym.Env):
         shape = np.broadcast_shapes(a.shape, d.shape)[:-1]
         a2 = np.broadcast_to(a, shape + (4,)).reshape(-1, 4)
         d2 = np.broadcast_to(d, shape + (4,)).reshape(-1, 4)
-        r = np.array(
-            self.client.request(
-                "POST", self._path("compute_reward/"), {"achieved_goal": a2.tolist(), "desired_goal": d2.tolist()}
-            )["reward"]
-        )
+        body = {"achieved_goal": a2.tolist(), "desired_goal": d2.tolist()}
+        if info is not None:
+            body["failure_penalty"] = failure_penalties(info, len(a2)).tolist()
+        r = np.array(self.client.request("POST", self._path("compute_reward/"), body)["reward"])
         return r.reshape(shape) if shape else float(r[0])
 
     def render(self):

@@ -26,15 +26,19 @@ vector, ``achieved_goal`` = its items 0–3, ``desired_goal`` = items 4–7), it
 same vector-mode env as every other agent: the simulation does not depend on ``obs_mode``, so
 every agent meets the same tables, start poses and goals for the same seeds.
 
-**Training wrappers.** (1) A trial is cut after 10 iterations (``options={"new_trial": True}``),
-as in the evaluation protocol, so training sees fresh tables, acquisitions and start poses.
-(2) A *failure* (the object pushed out of the workspace, localization lost) is passed to the
-learner as a *truncation*, not a termination: with −1 per push, ending the episode early by
-pushing the object off the table would otherwise be the best thing a learner can find (it
-ends the stream of −1s); as a truncation the value is bootstrapped, so failing earns nothing.
-Success terminates, as in the env. Training trials are seeded with ``1_000_000 + seed``, far
-from the evaluation's trial seeds (``seed × 10007 + t``), so no evaluated table was seen in
-training.
+**Training wrappers.** (1) A trial is cut after 10 iterations (``trial_iterations``), as in the
+evaluation protocol, so training sees fresh tables, acquisitions and start poses. (2) A
+*failure* (the object pushed out of the workspace, localization lost) terminates the episode,
+as in the env, whose failure penalty (``failure_penalty``: −(B − n + 1) after n of B pushes)
+makes it return less than pushing on to the budget, in every reward mode and in HER's
+relabelled rewards (``compute_reward`` reads the penalty from the info). Success terminates.
+(3) **The ground truth stays out of the learner's reach**: the infos SB3 stores and hands to
+``compute_reward`` carry no ground-truth key (:data:`pmet.envs.GROUND_TRUTH_KEYS`); the
+training envs log the truth to their own episode records (:class:`EpisodeTruth`), which the
+learning curves (``curve.csv``: success, smallest error) read. A user's own training loop on
+``gymnasium.make("PMETPush-v0")`` does see the truth in the info. Training trials are seeded
+with ``1_000_000 + seed`` (env i of a vector env ``1_000_000 + seed + i``); a model declares
+those trial seeds (``trained_trial_seeds``) and the evaluation refuses them.
 
 **Hyperparameters** (chosen for ~50-push episodes and budgets of tens of thousands of pushes at
 ~15 ms each, one env, one torch thread; not tuned by search):
@@ -79,7 +83,9 @@ import gymnasium as gym
 import numpy as np
 
 import pmet
+from pmet import _core
 from pmet.agents import SB3Policy
+from pmet.envs.push import failure_penalties, split_truth
 from pmet.errors import InvalidArgumentError
 
 __all__ = [
@@ -94,6 +100,8 @@ __all__ = [
     "train_sac_her",
     "load_agent",
     "sb3_agent",
+    "sb3_factory",
+    "EpisodeTruth",
     "benchmark_learners",
     "make_train_env",
     "PMETVecEnv",
@@ -246,15 +254,41 @@ class ScaledObs(gym.ObservationWrapper):
         return self.env.unwrapped.compute_reward(a, d, info)
 
 
-class FailureAsTruncation(gym.Wrapper):
-    """A failure (object out of the workspace, localization lost) ends the episode as a
-    truncation, so that learners are not rewarded for ending episodes early by failing."""
+class EpisodeTruth:
+    """The ground truth of ``n`` training envs' episodes, kept beside the learner (never in
+    what it is given) for the learning curves: per env the smallest true error of the running
+    episode, and the record of its last finished one (``success``, ``min_error_m``)."""
+
+    def __init__(self, n: int):
+        self.min_err = np.full(n, np.inf)
+        self.finished: List[Optional[Dict[str, Any]]] = [None] * n
+
+    def step(self, i: int, truth: Dict[str, Any], done: bool) -> None:
+        """Log env ``i``'s step truth (a dict of the ground-truth keys); ``done`` ends its episode."""
+        if "true_max_error" in truth:
+            self.min_err[i] = min(self.min_err[i], float(truth["true_max_error"]))
+        if done:
+            self.finished[i] = {"success": bool(truth.get("is_success", False)), "min_error_m": float(self.min_err[i])}
+            self.min_err[i] = np.inf
+
+
+class WithholdTruth(gym.Wrapper):
+    """Moves the ground-truth keys out of every info into an :class:`EpisodeTruth` (env 0 of
+    it), so that the learner never gets them."""
+
+    def __init__(self, env, record: EpisodeTruth):
+        super().__init__(env)
+        self.record = record
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return obs, split_truth(info)[0]
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        if terminated and info.get("failure") and not info.get("is_success"):
-            terminated, truncated = False, True
-        return obs, reward, terminated, truncated, info
+        public, truth = split_truth(info)
+        self.record.step(0, truth, terminated or truncated)
+        return obs, reward, terminated, truncated, public
 
 
 def make_train_env(
@@ -264,21 +298,24 @@ def make_train_env(
     max_pushes: int = 50,
     privileged: bool = False,
     success_tolerance: Optional[float] = None,
+    record: Optional[EpisodeTruth] = None,
 ):
     """The single training env: ``PMETPush-v0`` (continuous actions, a new trial every
-    :data:`ITERATIONS_PER_TRIAL` iterations) in the wrappers above."""
+    :data:`ITERATIONS_PER_TRIAL` iterations, the budget ``max_pushes``) in the wrappers above;
+    its ground truth goes to ``record`` (a new one of one env if None)."""
     env = gym.make(
         "PMETPush-v0",
         scenario=scenario,
         action_mode="continuous",
         obs_mode=obs_mode,
         reward_mode=reward_mode,
+        max_pushes=max_pushes,
         max_episode_steps=max_pushes,
         privileged=privileged,
         success_tolerance=success_tolerance,
         trial_iterations=ITERATIONS_PER_TRIAL,
     )
-    return ScaledObs(FailureAsTruncation(env))
+    return ScaledObs(WithholdTruth(env, record if record is not None else EpisodeTruth(1)))
 
 
 def _vec_env_base():
@@ -290,11 +327,13 @@ def _vec_env_base():
 class PMETVecEnv:
     """An SB3 ``VecEnv`` over the native :class:`~pmet.envs.PMETPushVectorEnv`: ``num_envs``
     tasks stepped in parallel in Rust, with the training protocol of :func:`make_train_env`
-    (a new trial every :data:`ITERATIONS_PER_TRIAL` iterations, failures as truncations, the
-    fixed observation scaling, the goal ``Dict`` for HER) and SB3's conventions (autoreset in
-    the same step, ``terminal_observation``, ``TimeLimit.truncated``, Monitor-style
-    ``episode`` infos). Env i of ``seed(s)`` starts its first trial from seed ``s + i``. The
-    class is built on first use, so that importing :mod:`pmet.rl` needs no SB3."""
+    (a new trial every :data:`ITERATIONS_PER_TRIAL` iterations, failures terminating with the
+    env's penalty, the fixed observation scaling, the goal ``Dict`` for HER) and SB3's
+    conventions (autoreset in the same step, ``terminal_observation``, ``TimeLimit.truncated``,
+    Monitor-style ``episode`` infos). The infos it returns carry ``failure`` and
+    ``failure_penalty`` and no ground truth; the truth goes to its :class:`EpisodeTruth`
+    (``truth``). Env i of ``seed(s)`` starts its first trial from seed ``s + i``. The class is
+    built on first use, so that importing :mod:`pmet.rl` needs no SB3."""
 
     def __new__(cls, *args: Any, **kwargs: Any):
         return _pmet_vec_env_class()(*args, **kwargs)
@@ -324,6 +363,7 @@ def _pmet_vec_env_class():
             success_tolerance: Optional[float] = None,
             max_pushes: int = 50,
             num_threads: Optional[int] = None,
+            record: Optional[EpisodeTruth] = None,
         ):
             if obs_mode not in ("vector", "goal"):
                 raise InvalidArgumentError(f"invalid argument `obs_mode` = {obs_mode!r}: vector or goal")
@@ -344,7 +384,7 @@ def _pmet_vec_env_class():
             self.goal = obs_mode == "goal"
             vec = _scaled_box(single, self.scale)
             if self.goal:
-                gh = np.array([0.5, 0.5, 1, 1], np.float32) * GOAL_SCALE
+                gh = np.array(_core.GOAL_HIGH, np.float32) * GOAL_SCALE
                 g = gym.spaces.Box(-gh, gh, (4,), np.float32)
                 space = gym.spaces.Dict({"observation": vec, "achieved_goal": g, "desired_goal": g})
             else:
@@ -355,6 +395,7 @@ def _pmet_vec_env_class():
             self._ret = np.zeros(num_envs)
             self._len = np.zeros(num_envs, dtype=np.int64)
             self._t0 = time.perf_counter()
+            self.truth = record if record is not None else EpisodeTruth(num_envs)
 
         def _obs(self, o: np.ndarray):
             return goal_obs_from_vector(o, self.scale) if self.goal else scale_vector(o, self.scale)
@@ -387,21 +428,22 @@ def _pmet_vec_env_class():
                     out.append(src[key][i] if src.get(f"_{key}", np.zeros(n, bool))[i] else default)
                 return out
 
-            success = np.array(field("is_success", False), bool)
             failure = field("failure", None)
-            err = field("true_max_error", np.nan)
-            # failures end the episode as truncations (FailureAsTruncation)
-            term = terminated & ~np.array([f is not None and not success[i] for i, f in enumerate(failure)])
+            penalty = field("failure_penalty", 0.0)
+            # the ground truth goes to the episode records, never into the learner's infos
+            truth = {k: field(k, None) for k in ("is_success", "true_max_error")}
+            for i in range(n):
+                self.truth.step(i, {k: v[i] for k, v in truth.items() if v[i] is not None}, bool(done[i]))
             self._ret += rewards
             self._len += 1
             final_obs = infos.get("final_obs")
             out: List[Dict[str, Any]] = []
             for i in range(n):
-                info: Dict[str, Any] = {"is_success": bool(success[i]), "true_max_error": float(err[i])}
+                info: Dict[str, Any] = {"failure_penalty": float(penalty[i])}
                 if failure[i] is not None:
                     info["failure"] = failure[i]
                 if done[i]:
-                    info["TimeLimit.truncated"] = bool(not term[i])
+                    info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
                     info["terminal_observation"] = self._one(self._obs(final_obs[i][None]), 0)
                     info["episode"] = {
                         "r": float(self._ret[i]),
@@ -425,6 +467,7 @@ def _pmet_vec_env_class():
             if method_name != "compute_reward":
                 raise AttributeError(f"PMETVecEnv has no env method {method_name!r}")
             achieved, desired = method_args[0], method_args[1]
+            infos = method_args[2] if len(method_args) > 2 else method_kwargs.get("info")
             a = np.asarray(achieved, np.float64) / GOAL_SCALE
             d = np.asarray(desired, np.float64) / GOAL_SCALE
             shape = a.shape[:-1]
@@ -433,6 +476,7 @@ def _pmet_vec_env_class():
             r = self.venv._batch.goal_rewards(
                 0, np.ascontiguousarray(a.reshape(-1, 4)), np.ascontiguousarray(d.reshape(-1, 4))
             )
+            r = r + failure_penalties(infos, len(r))
             return [r.reshape(shape).astype(np.float32) for _ in self._get_indices(indices)]
 
         def env_is_wrapped(self, wrapper_class, indices=None):
@@ -448,9 +492,10 @@ def _pmet_vec_env_class():
 # -- training -------------------------------------------------------------------------------
 
 CURVE_FIELDS = ["pushes_total", "episode", "return", "pushes", "success", "failure", "min_error_mm", "wall_s"]
-"""Columns of ``curve.csv``: one row per finished training episode. ``min_error_mm`` is the
-ground-truth smallest largest control-point error after any push of the episode, logged for the
-learning curves of the ladder (the learner never sees it)."""
+"""Columns of ``curve.csv``: one row per finished training episode. ``success`` and
+``min_error_mm`` (the smallest largest control-point error after any push of the episode) are
+ground truth, read from the training envs' :class:`EpisodeTruth` for the learning curves of the
+ladder (the learner never sees them)."""
 
 
 def _curve_callback(
@@ -459,6 +504,7 @@ def _curve_callback(
     report_every: int,
     checkpoints: Sequence[int] = (),
     out: Optional[str] = None,
+    truth: Optional[EpisodeTruth] = None,
 ):
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -467,7 +513,6 @@ def _curve_callback(
         update boundary at or past each budget is the model a run of that budget ends with."""
 
         def _on_training_start(self) -> None:
-            self.min_err = np.full(self.training_env.num_envs, np.inf)
             self.pending = sorted(int(c) for c in checkpoints)
             self.next_report = report_every
 
@@ -483,24 +528,24 @@ def _curve_callback(
 
         def _on_step(self) -> bool:
             for i, (done, info) in enumerate(zip(self.locals["dones"], self.locals["infos"])):
-                if "true_max_error" in info:
-                    self.min_err[i] = min(self.min_err[i], float(info["true_max_error"]))
                 ep = info.get("episode")
                 if done and ep is not None:
+                    fin = (truth.finished[i] if truth is not None else None) or {
+                        "success": False,
+                        "min_error_m": np.nan,
+                    }
                     out_rows.append(
                         {
                             "pushes_total": int(self.num_timesteps),
                             "episode": len(out_rows) + 1,
                             "return": round(float(ep["r"]), 6),
                             "pushes": int(ep["l"]),
-                            "success": int(bool(info.get("is_success"))),
+                            "success": int(fin["success"]),
                             "failure": info.get("failure") or "",
-                            "min_error_mm": round(float(self.min_err[i]) * 1e3, 3),
+                            "min_error_mm": round(fin["min_error_m"] * 1e3, 3),
                             "wall_s": round(time.perf_counter() - t0, 3),
                         }
                     )
-                if done:
-                    self.min_err[i] = np.inf
             if report_every and self.num_timesteps >= self.next_report:
                 self.next_report += report_every
                 last = out_rows[-200:]
@@ -576,14 +621,21 @@ def make_model(algo: str, venv, seed: int, pushes: int, params: Optional[Dict[st
 
 
 def make_venv(
-    algo: str, scenario: str, num_envs: int = 1, privileged: bool = False, success_tolerance: Optional[float] = None
+    algo: str,
+    scenario: str,
+    num_envs: int = 1,
+    privileged: bool = False,
+    success_tolerance: Optional[float] = None,
+    record: Optional[EpisodeTruth] = None,
 ):
     """The training envs: one ``PMETPush-v0`` in SB3's ``DummyVecEnv`` (``num_envs=1``) or
-    :class:`PMETVecEnv` (the native vector env, ``num_envs`` > 1)."""
+    :class:`PMETVecEnv` (the native vector env, ``num_envs`` > 1); their ground truth goes to
+    ``record`` (an :class:`EpisodeTruth` of ``num_envs``)."""
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     a = ALGOS[algo]
+    record = record if record is not None else EpisodeTruth(num_envs)
     if num_envs == 1:
         return DummyVecEnv(
             [
@@ -594,12 +646,12 @@ def make_venv(
                         a["reward_mode"],
                         privileged=privileged,
                         success_tolerance=success_tolerance,
-                    ),
-                    info_keywords=("is_success",),
+                        record=record,
+                    )
                 )
             ]
         )
-    return PMETVecEnv(num_envs, scenario, a["obs_mode"], a["reward_mode"], privileged, success_tolerance)
+    return PMETVecEnv(num_envs, scenario, a["obs_mode"], a["reward_mode"], privileged, success_tolerance, record=record)
 
 
 def train(
@@ -640,7 +692,8 @@ def train(
     torch.set_num_threads(threads)
     set_random_seed(seed)
     os.makedirs(out, exist_ok=True)
-    venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance)
+    record = EpisodeTruth(num_envs)
+    venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record)
     model, hp = make_model(algo, venv, seed, pushes, params)
     train_seed = TRAIN_SEED_OFFSET + int(seed)
     venv.seed(train_seed)  # the first reset of learn(); later trials draw from the envs' seeded generators
@@ -651,7 +704,7 @@ def train(
         file=sys.stderr,
         flush=True,
     )
-    model.learn(total_timesteps=int(pushes), callback=_curve_callback(rows, t0, report_every, checkpoints, out))
+    model.learn(total_timesteps=int(pushes), callback=_curve_callback(rows, t0, report_every, checkpoints, out, record))
     wall = time.perf_counter() - t0
     model.save(os.path.join(out, "model.zip"))
     with open(os.path.join(out, "curve.csv"), "w", newline="") as f:
@@ -676,7 +729,8 @@ def train(
         "action_mode": "continuous",
         "obs_mode": a["obs_mode"],
         "reward_mode": a["reward_mode"],
-        "failure_as_truncation": True,
+        "failure_penalty": True,
+        "trained_trial_seeds": [train_seed + i for i in range(int(num_envs))],
         "obs_scale": obs_scale(
             int(
                 np.prod(
@@ -799,9 +853,10 @@ def load_model(path: str):
 class SB3Agent(SB3Policy):
     """A trained model of :mod:`pmet.rl` as a :class:`~pmet.agents.Policy`: the env's vector
     observation, scaled (and turned into the goal ``Dict`` for a goal-mode model), deterministic
-    actions. Works in a vector- or goal-mode env. A model trained with ``privileged=True`` gets
-    its ground-truth observations (the true pose of C) from ``info["true_pose"]`` and the
-    trial's frame, so that it runs in the same env as every other agent."""
+    actions. Works in a vector- or goal-mode env. A model trained with ``privileged=True`` is a
+    privileged agent: it gets its ground-truth observations (the true pose of C) from the
+    evaluation's ``truth`` argument and the trial's frame, so that it runs in the same env as
+    every other agent, and it is ranked apart."""
 
     def __init__(self, model, obs_mode: str, deterministic: bool = True, privileged: bool = False):
         super().__init__(model, deterministic)
@@ -809,13 +864,18 @@ class SB3Agent(SB3Policy):
         self.scale = obs_scale(len(OBS_SCALE) + (4 if privileged else 0), privileged)
         self._frame = np.zeros(3)
 
-    def reset_trial(self, info: Dict[str, Any]) -> None:
+    def reset_trial(self, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None) -> None:
         self._frame = np.asarray(info["model"].frame, dtype=float)
 
-    def act(self, obs: Any, info: Dict[str, Any]):
+    def act(self, obs: Any, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None):
         o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)[: len(OBS_SCALE)]
         if self.privileged:
-            x, y, th = info["true_pose"]  # privileged: ground truth by design
+            if truth is None:
+                raise InvalidArgumentError(
+                    "this model was trained with privileged=True: it needs the ground truth, which only a "
+                    "privileged evaluation hands it (pmet.evaluate does, for sb3:PATH)"
+                )
+            x, y, th = truth["true_pose"]  # privileged: ground truth by design
             fx, fy, fth = self._frame
             c, s = np.cos(th), np.sin(th)
             o = np.concatenate(
@@ -830,24 +890,60 @@ class SB3Agent(SB3Policy):
         action, _ = self.model.predict(x, deterministic=self.deterministic)
         return action
 
+    def observe(
+        self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None
+    ) -> None:
+        pass
+
 
 def load_agent(path: str, env=None) -> SB3Agent:
-    """A policy from a training directory (``pmet eval --agent sb3:PATH``); with ``env``, checks
-    that the env has the continuous actions the model needs."""
+    """A policy from a training directory (``pmet eval --agent sb3:PATH``); with ``env`` (or an
+    :class:`~pmet.agents.AgentContext`), checks that it has the continuous actions the model
+    needs."""
     model, meta = load_model(path)
     if env is not None:
-        u = env.unwrapped
-        if u.action_mode != meta.get("action_mode", "continuous"):
+        mode = getattr(env, "action_mode", None) or env.unwrapped.action_mode
+        if mode != meta.get("action_mode", "continuous"):
             raise InvalidArgumentError(
-                f"the model at {path!r} needs action_mode='continuous', the env has action_mode={u.action_mode!r}"
+                f"the model at {path!r} needs action_mode='continuous', the env has action_mode={mode!r}"
             )
     return SB3Agent(model, meta.get("obs_mode", "vector"), privileged=bool(meta.get("privileged", False)))
 
 
-def sb3_agent(path: str, env, seed: int) -> SB3Agent:
-    """The ``sb3:PATH`` agent factory of :func:`pmet.evaluate.make_agent` (the model is loaded
-    once per path; ``seed`` is unused, as actions are deterministic)."""
-    return load_agent(path, env)
+def _model_meta(path: str) -> Dict[str, Any]:
+    _, m = _paths(path)
+    if not os.path.exists(m):
+        return {}
+    try:
+        with open(m) as f:
+            return json.load(f)
+    except (OSError, ValueError) as e:
+        raise InvalidArgumentError(f"invalid argument `agent` = 'sb3:{path}': cannot read {m}: {e}") from None
+
+
+def sb3_factory(path: str):
+    """The ``sb3:PATH`` agent factory ``(ctx) -> SB3Agent`` (the model is loaded once per path,
+    on first use). It is privileged if the model was trained with ``privileged=True``, and
+    declares the trial seeds its training envs started from (``trained_trial_seeds``). Needs
+    the ``rl`` extra, and says how to install it where it is missing."""
+    _sb3()
+    meta = _model_meta(path)
+
+    def make(ctx):
+        return load_agent(path, ctx)
+
+    if meta.get("privileged"):
+        make.privileged = True
+    seeds = meta.get("trained_trial_seeds")
+    if seeds is None and "train_env_seed" in meta:  # a model trained before the list was recorded
+        seeds = [int(meta["train_env_seed"]) + i for i in range(int(meta.get("num_envs", 1)))]
+    make.trained_trial_seeds = frozenset(int(x) for x in seeds or ())
+    return make
+
+
+def sb3_agent(path: str, ctx) -> SB3Agent:
+    """One trial's policy of the ``sb3:PATH`` agent (see :func:`sb3_factory`)."""
+    return sb3_factory(path)(ctx)
 
 
 # -- the whole comparison -------------------------------------------------------------------
@@ -1002,7 +1098,10 @@ def benchmark_learners(
         "iterations": iterations,
         "eval_trial_seeds": [r["seed"] for r in ref["runs"]],
         "training": {k: {x: m.get(x) for x in keys} for k, m in metas.items()},
-        "results": {k: {"agent": agents[k], "summary": r["summary"]} for k, r in evals.items()},
+        "results": {
+            k: {"agent": agents[k], "privileged": bool(r.get("privileged")), "summary": r["summary"]}
+            for k, r in evals.items()
+        },
         "paired_difference_vs_manipulation_map": diffs,
         "wall_time_s": {
             **{f"train_{k}": m["wall_time_s"] for k, m in metas.items()},
@@ -1038,28 +1137,36 @@ def benchmark_learners(
 
 def markdown_table(doc: Dict[str, Any]) -> str:
     """The docs' table from a :func:`benchmark_learners` document: per agent, the mean pushes
-    per iteration, each rung's success rate with its 95% CI, the mean pushes to reach 5 mm,
-    the median smallest and final errors, and the share of iterations ended by failure."""
+    to goal (1 mm; a miss counts as the budget) with its 95% CI, each rung's success rate with
+    its CI, the pushes to 5 mm (counted the same way), the median smallest and final errors,
+    and the share of iterations ended by failure. Privileged agents (given the ground truth)
+    are ranked apart, below the others."""
     from pmet.evaluate import LADDER_MM
 
     head = (
-        "| agent | pushes / iteration (95% CI) | "
+        "| agent | pushes to goal (95% CI) | "
         + " | ".join(f"≤ {t} mm" for t in LADDER_MM)
         + " | pushes to 5 mm | error, mm: smallest / final (median) | ended by failure |"
     )
     lines = [head, "|---" * (5 + len(LADDER_MM)) + "|"]
-    for name, r in doc["results"].items():
+    results = sorted(doc["results"].items(), key=lambda kv: bool(kv[1].get("privileged")))
+    apart = False
+    for name, r in results:
+        if r.get("privileged") and not apart:
+            lines.append("| *privileged: given the ground truth* |" + " |" * (4 + len(LADDER_MM)))
+            apart = True
         s = r["summary"]
         lad = s["ladder"]
         rungs = {x["tolerance_mm"]: x for x in lad["rungs"]}
         cells = [
             f"{rungs[t]['success_rate']:.0%} ({rungs[t]['ci95'][0]:.0%}–{rungs[t]['ci95'][1]:.0%})" for t in LADDER_MM
         ]
-        to5 = rungs[5]["mean_pushes_to_reach"]
         fails = lad["outcomes"]["failure"] / max(1, sum(lad["outcomes"].values()))
+        lo, hi = s["pushes_to_goal_ci95"]
         lines.append(
-            f"| {name} | {s['mean_pushes']:.1f} ({s['mean_pushes_ci95'][0]:.1f}–{s['mean_pushes_ci95'][1]:.1f}) "
-            f"| " + " | ".join(cells) + f" | {'—' if to5 is None else f'{to5:.1f}'} "
+            f"| {name} | {s['pushes_to_goal']:.1f} ({lo:.1f}–{hi:.1f}) | "
+            + " | ".join(cells)
+            + f" | {rungs[5]['pushes_to_reach']:.1f} "
             f"| {lad['min_error_mm']['median']:.1f} / {lad['final_error_mm']['median']:.1f} | {fails:.0%} |"
         )
     return "\n".join(lines)

@@ -20,10 +20,11 @@ Needs the ``ray`` extra (``pip install "pmet[ray]"``: Ray with RLlib, and torch)
 ...)`` (``scenario``, ``action_mode``, ``obs_mode``, ``reward_mode``, ``privileged``,
 ``success_tolerance``, ``shape_points``, ``trial_iterations``, ...; an unknown key is an
 :class:`~pmet.errors.InvalidArgumentError` naming it). ``seed`` (int, default 0): the run's base
-seed. ``max_episode_steps`` (default 50): pushes before truncation. ``train_wrappers`` (default
-False): the training setup of :mod:`pmet.rl` — a failure ends the episode as a truncation and
-the observation is scaled by fixed factors (:class:`pmet.rl.FailureAsTruncation`,
-:class:`pmet.rl.ScaledObs`); with it ``trial_iterations`` defaults to 10, as there.
+seed. ``max_episode_steps`` (default 50): the push budget, the env's ``max_pushes`` (it truncates
+the episode and prices a failure). ``train_wrappers`` (default False): the training setup of
+:mod:`pmet.rl` — the ground truth moved out of the infos (:class:`pmet.rl.WithholdTruth`) and the
+observation scaled by fixed factors (:class:`pmet.rl.ScaledObs`); with it ``trial_iterations``
+defaults to 10, as there.
 
 **Seeding.** Copy ``vector_index`` of env runner ``worker_index`` (0: the driver's local runner)
 starts its first trial from :func:`copy_seed` ``(seed, worker_index, vector_index)``, a 63-bit
@@ -90,7 +91,8 @@ class SeedFirstReset(gym.Wrapper):
 def _env_kwargs() -> set:
     from pmet.envs import PMETPushEnv
 
-    return {p for p in inspect.signature(PMETPushEnv.__init__).parameters if p != "self"}
+    # max_pushes comes from max_episode_steps, so that one value sets the budget
+    return {p for p in inspect.signature(PMETPushEnv.__init__).parameters if p not in ("self", "max_pushes")}
 
 
 def env_creator(env_config: Mapping[str, Any]) -> gym.Env:
@@ -116,14 +118,16 @@ def env_creator(env_config: Mapping[str, Any]) -> gym.Env:
         vector = _made.get(worker, 0)
     _made[worker] = max(_made.get(worker, 0), vector + 1)
     s = copy_seed(seed, worker, vector)
+    # the budget truncates in the task and prices a failure there (max_pushes)
+    budget = {"max_pushes": int(max_steps), "max_episode_steps": int(max_steps)}
     if train:
-        from pmet.rl import ITERATIONS_PER_TRIAL, FailureAsTruncation, ScaledObs
+        from pmet.rl import ITERATIONS_PER_TRIAL, EpisodeTruth, ScaledObs, WithholdTruth
 
         cfg.setdefault("trial_iterations", ITERATIONS_PER_TRIAL)
-        env = gym.make("PMETPush-v0", max_episode_steps=int(max_steps), **cfg)
-        env = ScaledObs(FailureAsTruncation(env))
+        env = gym.make("PMETPush-v0", **budget, **cfg)
+        env = ScaledObs(WithholdTruth(env, EpisodeTruth(1)))
     else:
-        env = gym.make("PMETPush-v0", max_episode_steps=int(max_steps), **cfg)
+        env = gym.make("PMETPush-v0", **budget, **cfg)
     return SeedFirstReset(env, s)
 
 

@@ -34,6 +34,16 @@ pub struct ServerConfig {
     pub max_batch: usize,
     /// Print one line per request to stderr. Default false.
     pub log_requests: bool,
+    /// Keep the ground truth from the clients, so that a remote agent cannot read what scores
+    /// it: every reply's info goes without the ground-truth keys
+    /// (`pmet_env::task::GROUND_TRUTH_KEYS`), `privileged` envs and rendering (which draws the
+    /// true object) are refused with 403, and the truth goes to [`truth_log`](Self::truth_log).
+    /// Default false.
+    pub withhold_truth: bool,
+    /// The JSON-lines file the withheld truth is appended to (one line per reset and step),
+    /// for whoever runs the server. Used only with `withhold_truth`. Default
+    /// `pmet-truth.jsonl` in the working directory.
+    pub truth_log: String,
 }
 
 impl Default for ServerConfig {
@@ -49,6 +59,8 @@ impl Default for ServerConfig {
             workers: 0,
             max_batch: 1024,
             log_requests: false,
+            withhold_truth: false,
+            truth_log: "pmet-truth.jsonl".to_string(),
         }
     }
 }

@@ -28,6 +28,10 @@ pub enum ServerError {
     /// Missing or wrong bearer token (401).
     #[error("missing or wrong bearer token: send `Authorization: Bearer <token>`")]
     Unauthorized,
+    /// The server withholds the ground truth (`withhold_truth`) and the request would reveal
+    /// it: a privileged env, or a rendering of the true object (403).
+    #[error("{0}")]
+    TruthWithheld(String),
     /// The instance limit is reached (429).
     #[error("instance limit reached: {0} env instances are live (max_envs); close some first")]
     TooManyInstances(usize),
@@ -56,6 +60,7 @@ impl ServerError {
             ServerError::UnknownInstance(_) => (StatusCode::NOT_FOUND, "unknown_instance"),
             ServerError::NoRoute(_) => (StatusCode::NOT_FOUND, "no_route"),
             ServerError::Unauthorized => (StatusCode::UNAUTHORIZED, "unauthorized"),
+            ServerError::TruthWithheld(_) => (StatusCode::FORBIDDEN, "truth_withheld"),
             ServerError::TooManyInstances(_) => {
                 (StatusCode::TOO_MANY_REQUESTS, "too_many_instances")
             }

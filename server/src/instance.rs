@@ -1,13 +1,16 @@
-//! One env instance of the server: `PMETPush-v0` with Gymnasium's `TimeLimit`, on the same
-//! Rust task as the Python front, so a seeded run gives the same bits here and there.
+//! One env instance of the server: `PMETPush-v0` on the same Rust task as the Python front
+//! (its push budget, `max_episode_steps`, truncates in the task), so a seeded run gives the
+//! same bits here and there.
 
 use crate::error::ServerError;
+use crate::truth::{take_truth, TruthLog};
 use pmet_env::task::{Action, ActionMode, PushTask, ResetOptions, RewardMode, TaskSettings};
 use pmet_env::{Pose, Scenario};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 use serde_json::{json, Map, Value};
+use std::sync::Arc;
 
 /// The env ids this server makes (`pmet:PMETPush-v0` is the same env, as in `gymnasium.make`).
 pub const ENV_IDS: [&str; 2] = ["PMETPush-v0", "pmet:PMETPush-v0"];
@@ -31,6 +34,9 @@ fn default_steps() -> Option<u32> {
 }
 fn default_side() -> u32 {
     480
+}
+fn default_true() -> bool {
+    true
 }
 
 /// The env kwargs of a create request: the keyword arguments of
@@ -66,9 +72,13 @@ pub struct EnvKwargs {
     /// Iterations after which a reset starts a new trial. Default none.
     #[serde(default)]
     pub trial_iterations: Option<u64>,
-    /// `TimeLimit` of the episode in pushes; `null` for none. Default 50 (as registered).
+    /// The push budget of an episode (the task's `max_pushes`): it truncates the episode and
+    /// prices a failure. A positive integer; default 50 (as registered).
     #[serde(default = "default_steps")]
     pub max_episode_steps: Option<u32>,
+    /// Price a failure against the budget (the task's `failure_penalty`). Default true.
+    #[serde(default = "default_true")]
+    pub failure_penalty: bool,
     /// `None` or `"rgb_array"`; rendering is always available from the render route.
     #[serde(default)]
     pub render_mode: Option<String>,
@@ -182,14 +192,21 @@ pub struct EnvInstance {
     action_mode: ActionMode,
     pending_seed: Option<u64>,
     started: bool,
-    elapsed: u32,
     rng: ChaCha8Rng,
+    /// The instance id (set by the server once it is registered), for the truth record.
+    pub id: String,
+    /// With `withhold_truth`: where this instance's ground truth goes instead of its replies.
+    truth: Option<Arc<TruthLog>>,
 }
 
 impl EnvInstance {
     /// Make an instance from a create request. `entropy` seeds what the request leaves
-    /// unseeded.
-    pub fn create(req: CreateRequest, entropy: u64) -> Result<EnvInstance, ServerError> {
+    /// unseeded; `truth`, when the server withholds the ground truth, is where it goes.
+    pub fn create(
+        req: CreateRequest,
+        entropy: u64,
+        truth: Option<Arc<TruthLog>>,
+    ) -> Result<EnvInstance, ServerError> {
         if !ENV_IDS.contains(&req.env_id.as_str()) {
             return Err(ServerError::BadRequest(format!(
                 "unknown env_id {:?}: this server makes PMETPush-v0",
@@ -235,6 +252,25 @@ impl EnvInstance {
                 )))
             }
         };
+        if truth.is_some() && kwargs.privileged {
+            return Err(ServerError::TruthWithheld(
+                "invalid env kwarg `privileged` = true: this server withholds the ground truth \
+                 (withhold_truth), and a privileged observation is ground truth"
+                    .into(),
+            ));
+        }
+        let max_pushes = kwargs
+            .max_episode_steps
+            .filter(|n| *n >= 1)
+            .ok_or_else(|| {
+                ServerError::BadRequest(format!(
+                    "invalid env kwarg `max_episode_steps` = {}: must be a positive integer (the \
+                 push budget, which truncates the episode and prices a failure)",
+                    kwargs
+                        .max_episode_steps
+                        .map_or("null".to_string(), |n| n.to_string())
+                ))
+            })?;
         let action_mode = kwargs.action_mode.unwrap_or(ActionMode::Continuous);
         let settings = TaskSettings {
             action_mode,
@@ -244,6 +280,8 @@ impl EnvInstance {
             success_tolerance: kwargs.success_tolerance,
             shape_points: kwargs.shape_points,
             trial_iterations: kwargs.trial_iterations,
+            max_pushes,
+            failure_penalty: kwargs.failure_penalty,
         };
         let task = PushTask::new(scenario, settings)?;
         let seed = given_seed.unwrap_or(entropy);
@@ -254,10 +292,41 @@ impl EnvInstance {
             action_mode,
             pending_seed: given_seed,
             started: false,
-            elapsed: 0,
             // the sampling stream is separate from the env's own streams
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5A3F_1E00_0000),
+            id: String::new(),
+            truth,
         })
+    }
+
+    /// Whether this instance withholds the ground truth.
+    pub fn withholds_truth(&self) -> bool {
+        self.truth.is_some()
+    }
+
+    /// The info of a reply: the task's, without the ground truth when it is withheld (which
+    /// then goes to the truth record with what the step reported).
+    fn reply_info(
+        &self,
+        info: &pmet_env::task::TaskInfo,
+        event: &str,
+        ended: (bool, bool),
+    ) -> Result<Value, ServerError> {
+        let mut v =
+            serde_json::to_value(info).map_err(|e| ServerError::Internal(format!("info: {e}")))?;
+        if let Some(log) = &self.truth {
+            let mut line = take_truth(&mut v);
+            line.insert("instance_id".into(), json!(self.id));
+            line.insert("event".into(), json!(event));
+            line.insert("trial".into(), json!(info.trial));
+            line.insert("iteration".into(), json!(info.iteration));
+            line.insert("pushes".into(), json!(info.pushes));
+            line.insert("terminated".into(), json!(ended.0));
+            line.insert("truncated".into(), json!(ended.1));
+            line.insert("failure".into(), json!(info.failure));
+            log.append(&Value::Object(line))?;
+        }
+        Ok(v)
     }
 
     /// Render size (width, height) from the kwargs.
@@ -298,7 +367,7 @@ impl EnvInstance {
         let (obs, info) = self.task.reset(seed, &opts)?;
         self.pending_seed = None;
         self.started = true;
-        self.elapsed = 0;
+        let info = self.reply_info(&info, "reset", (false, false))?;
         Ok(json!({"observation": self.obs(&obs), "info": info}))
     }
 
@@ -343,17 +412,12 @@ impl EnvInstance {
             }));
         }
         let action = self.action(&req.action)?;
-        let (obs, mut reward, terminated, info) = self.task.step(&action)?;
+        let (obs, mut reward, terminated, truncated, info) = self.task.step(&action)?;
         if self.kwargs.obs_mode == ObsMode::Goal {
-            // as the Python env: the reward of the float32 goals
-            let f = |s: &[f64]| [0, 1, 2, 3].map(|i| s[i] as f32 as f64);
-            reward = self.task.goal_reward(f(&obs[0..4]), f(&obs[4..8]));
+            // as the Python env: the reward of the float32 goals, and the failure's penalty
+            reward = self.task.goal_step_reward(&obs, &info);
         }
-        self.elapsed += 1;
-        let truncated = self
-            .kwargs
-            .max_episode_steps
-            .is_some_and(|m| self.elapsed >= m);
+        let info = self.reply_info(&info, "step", (terminated, truncated))?;
         Ok(json!({
             "observation": self.obs(&obs),
             "reward": reward,
@@ -364,12 +428,23 @@ impl EnvInstance {
         }))
     }
 
-    /// Goal rewards of (N, 4) achieved and desired goals: `{"reward": [...]}`.
+    /// Goal rewards of (N, 4) achieved and desired goals, plus each row's failure penalty (the
+    /// infos' `failure_penalty`, none: 0): `{"reward": [...]}`.
     pub fn compute_reward(
         &self,
         achieved: &[[f64; 4]],
         desired: &[[f64; 4]],
+        failure_penalty: Option<&[f64]>,
     ) -> Result<Value, ServerError> {
+        if let Some(p) = failure_penalty {
+            if p.len() != achieved.len() {
+                return Err(ServerError::BadRequest(format!(
+                    "`failure_penalty` has {} rows and `achieved_goal` {}: they must match",
+                    p.len(),
+                    achieved.len()
+                )));
+            }
+        }
         if achieved.len() != desired.len() {
             return Err(ServerError::BadRequest(format!(
                 "`achieved_goal` has {} rows and `desired_goal` {}: they must match",
@@ -385,7 +460,10 @@ impl EnvInstance {
         let r: Vec<f64> = achieved
             .iter()
             .zip(desired)
-            .map(|(a, d)| self.task.goal_reward(*a, *d))
+            .enumerate()
+            .map(|(i, (a, d))| {
+                self.task.goal_reward(*a, *d) + failure_penalty.map_or(0.0, |p| p[i])
+            })
             .collect();
         Ok(json!({ "reward": r }))
     }

@@ -17,6 +17,7 @@ pub mod config;
 pub mod error;
 pub mod instance;
 mod routes;
+pub mod truth;
 
 pub use config::ServerConfig;
 pub use error::ServerError;
@@ -44,7 +45,7 @@ pub fn serve_blocking(
                 ServerError::Config(format!("could not bind {}:{}: {e}", cfg.host, cfg.port))
             })?;
         let addr = listener.local_addr()?;
-        let state = Arc::new(AppState::new(cfg));
+        let state = Arc::new(AppState::new(cfg)?);
         let app = router(state.clone());
         state.spawn_expiry();
         on_ready(addr);

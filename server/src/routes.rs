@@ -47,6 +47,8 @@ pub struct AppState {
     ids: RandomState,
     counter: AtomicU64,
     stop: Notify,
+    /// With `withhold_truth`: the record the withheld truth goes to.
+    truth: Option<Arc<crate::truth::TruthLog>>,
 }
 
 type Res = Result<Response, ServerError>;
@@ -56,14 +58,20 @@ fn ok(v: Value) -> Res {
 }
 
 impl AppState {
-    /// Fresh state for `cfg`.
-    pub fn new(cfg: ServerConfig) -> AppState {
+    /// Fresh state for `cfg`. Fails only if `withhold_truth` is on and its `truth_log` cannot
+    /// be opened.
+    pub fn new(cfg: ServerConfig) -> Result<AppState, ServerError> {
+        let truth = if cfg.withhold_truth {
+            Some(Arc::new(crate::truth::TruthLog::open(&cfg.truth_log)?))
+        } else {
+            None
+        };
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(cfg.worker_count())
             .thread_name(|i| format!("pmet-serve-batch-{i}"))
             .build()
             .expect("a thread pool");
-        AppState {
+        Ok(AppState {
             gate: Arc::new(Semaphore::new(cfg.worker_count())),
             pool: Arc::new(pool),
             cfg,
@@ -72,7 +80,8 @@ impl AppState {
             ids: RandomState::new(),
             counter: AtomicU64::new(0),
             stop: Notify::new(),
-        }
+            truth,
+        })
     }
 
     /// Number of live instances.
@@ -230,8 +239,9 @@ async fn create(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
         return Err(ServerError::TooManyInstances(max));
     }
     let entropy = st.entropy();
-    let env = st
-        .blocking(move || EnvInstance::create(req, entropy))
+    let truth = st.truth.clone();
+    let mut env = st
+        .blocking(move || EnvInstance::create(req, entropy, truth))
         .await?;
     let mut envs = st.lock_envs();
     if envs.len() >= max {
@@ -243,6 +253,7 @@ async fn create(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
             break id;
         }
     };
+    env.id = id.clone();
     envs.insert(
         id.clone(),
         Arc::new(Slot {
@@ -280,6 +291,9 @@ async fn step(State(st): State<Arc<AppState>>, Path(id): Path<String>, body: Byt
 struct RewardRequest {
     achieved_goal: Vec<[f64; 4]>,
     desired_goal: Vec<[f64; 4]>,
+    /// Each row's failure penalty (the infos' `failure_penalty`); none: 0.
+    #[serde(default)]
+    failure_penalty: Option<Vec<f64>>,
 }
 
 async fn compute_reward(
@@ -290,7 +304,11 @@ async fn compute_reward(
     let req: RewardRequest = parse(&body, "compute_reward")?;
     ok(st
         .with_env(&id, move |e| {
-            e.compute_reward(&req.achieved_goal, &req.desired_goal)
+            e.compute_reward(
+                &req.achieved_goal,
+                &req.desired_goal,
+                req.failure_penalty.as_deref(),
+            )
         })
         .await?)
 }
@@ -341,6 +359,13 @@ async fn render(
                 return Err(ServerError::BadRequest(format!(
                     "invalid render size {w}×{h}: width and height must be 16..4096"
                 )));
+            }
+            if e.withholds_truth() {
+                return Err(ServerError::TruthWithheld(
+                    "rendering is refused: this server withholds the ground truth \
+                     (withhold_truth), and the rendering draws the true object"
+                        .into(),
+                ));
             }
             let b = if raw {
                 pmet_env::render::render(e.task(), w, h)

@@ -38,7 +38,7 @@ async fn call(
 }
 
 fn app(cfg: ServerConfig) -> axum::Router {
-    router(Arc::new(AppState::new(cfg)))
+    router(Arc::new(AppState::new(cfg).unwrap()))
 }
 
 #[tokio::test]
@@ -216,4 +216,103 @@ fn non_loopback_bind_needs_a_token() {
         .unwrap_err()
         .to_string()
         .contains("request_timeout_s"));
+}
+
+#[tokio::test]
+async fn withhold_truth_keeps_the_truth_in_the_servers_record() {
+    let log = std::env::temp_dir().join(format!("pmet-truth-test-{}.jsonl", std::process::id()));
+    let _ = std::fs::remove_file(&log);
+    let app = app(ServerConfig {
+        withhold_truth: true,
+        truth_log: log.to_string_lossy().into_owned(),
+        ..ServerConfig::default()
+    });
+    // a privileged observation is ground truth: refused
+    let (s, v) = call(
+        &app,
+        "POST",
+        "/v1/envs/",
+        r#"{"env_id": "PMETPush-v0", "kwargs": {"privileged": true}}"#,
+        None,
+    )
+    .await;
+    assert_eq!(s, StatusCode::FORBIDDEN, "{v}");
+    assert_eq!(v["kind"], "truth_withheld");
+    let (_, v) = call(
+        &app,
+        "POST",
+        "/v1/envs/",
+        r#"{"env_id": "PMETPush-v0", "seed": 2}"#,
+        None,
+    )
+    .await;
+    let id = v["instance_id"].as_str().unwrap().to_string();
+    let (s, r) = call(&app, "POST", &format!("/v1/envs/{id}/reset/"), "", None).await;
+    assert_eq!(s, StatusCode::OK, "{r}");
+    let (s, st) = call(
+        &app,
+        "POST",
+        &format!("/v1/envs/{id}/step/"),
+        r#"{"action": [0.0, 0.0]}"#,
+        None,
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{st}");
+    for info in [&r["info"], &st["info"]] {
+        for k in pmet_env::task::GROUND_TRUTH_KEYS {
+            assert!(info.get(k).is_none(), "{k} in a reply");
+        }
+        assert!(info.get("estimated_pose").is_some());
+    }
+    let (s, v) = call(&app, "GET", &format!("/v1/envs/{id}/render/"), "", None).await;
+    assert_eq!(s, StatusCode::FORBIDDEN, "{v}");
+    let lines: Vec<Value> = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["event"], "reset");
+    assert_eq!(lines[1]["event"], "step");
+    for l in &lines {
+        assert_eq!(l["instance_id"], id);
+        for k in pmet_env::task::GROUND_TRUTH_KEYS {
+            assert!(l.get(k).is_some(), "{k} missing from the record");
+        }
+    }
+    let _ = std::fs::remove_file(&log);
+}
+
+#[tokio::test]
+async fn a_missing_budget_is_refused_and_the_task_truncates() {
+    let app = app(ServerConfig::default());
+    let (s, v) = call(
+        &app,
+        "POST",
+        "/v1/envs/",
+        r#"{"env_id": "PMETPush-v0", "kwargs": {"max_episode_steps": null}}"#,
+        None,
+    )
+    .await;
+    assert_eq!(s, StatusCode::BAD_REQUEST, "{v}");
+    assert!(v["message"].as_str().unwrap().contains("max_episode_steps"));
+    let (_, v) = call(
+        &app,
+        "POST",
+        "/v1/envs/",
+        r#"{"env_id": "PMETPush-v0", "seed": 4, "kwargs": {"max_episode_steps": 1}}"#,
+        None,
+    )
+    .await;
+    let id = v["instance_id"].as_str().unwrap().to_string();
+    call(&app, "POST", &format!("/v1/envs/{id}/reset/"), "", None).await;
+    let (_, st) = call(
+        &app,
+        "POST",
+        &format!("/v1/envs/{id}/step/"),
+        r#"{"action": [0.0, -1.0]}"#,
+        None,
+    )
+    .await;
+    assert!(st["truncated"].as_bool().unwrap() || st["terminated"].as_bool().unwrap());
 }

@@ -103,29 +103,31 @@ impl BatchTask {
             .map(|(s, o)| Job::Reset(*s, *o))
             .collect();
         let n = self.tasks.len();
-        self.run_into(which, &jobs, obs, &mut vec![0.0; n], &mut vec![false; n])
+        let flags = (&mut vec![false; n][..], &mut vec![false; n][..]);
+        self.run_into(which, &jobs, obs, &mut vec![0.0; n], flags)
     }
 
     /// Step the tasks `which` with `actions`, in parallel, writing each task's observation,
-    /// reward and terminated flag into its row of the caller's buffers (`obs`: row-major
-    /// `len() × obs_len` float32; `reward`, `terminated`: `len()`). Every action is checked
-    /// first, so a bad one fails the call before any task moves.
+    /// reward and terminated and truncated flags into its row of the caller's buffers (`obs`:
+    /// row-major `len() × obs_len` float32; `reward`, `done.0` terminated, `done.1`
+    /// truncated: `len()`). Every action is checked first, so a bad one fails the call before
+    /// any task moves.
     pub fn step_into(
         &mut self,
         which: &[usize],
         actions: &[Action],
         obs: &mut [f32],
         reward: &mut [f64],
-        terminated: &mut [bool],
+        done: (&mut [bool], &mut [bool]),
     ) -> Result<Vec<TaskInfo>> {
         let jobs: Vec<Job> = actions.iter().map(|a| Job::Step(*a)).collect();
-        self.run_into(which, &jobs, obs, reward, terminated)
+        self.run_into(which, &jobs, obs, reward, done)
     }
 
     /// Run one job per task of `which` (distinct indices) in one parallel pass: steps and
     /// resets together, so that a task's long reset (a new trial's acquisition) overlaps the
     /// others' steps instead of following them. Writes as [`step_into`](Self::step_into); a
-    /// reset writes its observation, reward 0 and terminated false. Every step's action is
+    /// reset writes its observation, reward 0 and both flags false. Every step's action is
     /// checked first, so a bad one fails the call before any task moves.
     pub fn run_into(
         &mut self,
@@ -133,13 +135,15 @@ impl BatchTask {
         jobs: &[Job],
         obs: &mut [f32],
         reward: &mut [f64],
-        terminated: &mut [bool],
+        done: (&mut [bool], &mut [bool]),
     ) -> Result<Vec<TaskInfo>> {
+        let (terminated, truncated) = done;
         self.check(which, jobs.len())?;
         let d = self.tasks[0].obs_len();
         self.check_len("obs", obs.len(), d)?;
         self.check_len("reward", reward.len(), 1)?;
         self.check_len("terminated", terminated.len(), 1)?;
+        self.check_len("truncated", truncated.len(), 1)?;
         // the commanded push lengths, to start the longest pushes first (below); a reset
         // counts as longer than any push
         let mut length = vec![f64::INFINITY; jobs.len()];
@@ -162,9 +166,14 @@ impl BatchTask {
                 })?;
         }
         let BatchTask { tasks, pool } = self;
-        let outs: Vec<(&mut [f32], (&mut f64, &mut bool))> = rows(obs, d)
+        type Slot<'a> = (&'a mut [f32], (&'a mut f64, (&'a mut bool, &'a mut bool)));
+        let outs: Vec<Slot> = rows(obs, d)
             .into_iter()
-            .zip(reward.iter_mut().zip(terminated.iter_mut()))
+            .zip(
+                reward
+                    .iter_mut()
+                    .zip(terminated.iter_mut().zip(truncated.iter_mut())),
+            )
             .collect();
         let sel: Vec<std::sync::Mutex<_>> = selected(tasks, outs, which)
             .into_iter()
@@ -186,19 +195,20 @@ impl BatchTask {
                 let Some(&k) = order.get(j) else { break };
                 // each slot is taken by one thread only: the lock is never contended
                 let mut slot = sel[k].lock().unwrap_or_else(|e| e.into_inner());
-                let (t, (row, (r, term))) = &mut *slot;
+                let (t, (row, (r, (term, trunc)))) = &mut *slot;
                 let out = match &jobs[k] {
                     Job::Step(a) => t.step(a),
-                    Job::Reset(seed, opts) => {
-                        t.reset(*seed, opts).map(|(o, info)| (o, 0.0, false, info))
-                    }
+                    Job::Reset(seed, opts) => t
+                        .reset(*seed, opts)
+                        .map(|(o, info)| (o, 0.0, false, false, info)),
                 };
                 mine.push((
                     k,
-                    out.map(|(o, rew, done, info)| {
+                    out.map(|(o, rew, te, tr, info)| {
                         write_row(row, &o);
                         **r = rew;
-                        **term = done;
+                        **term = te;
+                        **trunc = tr;
                         info
                     }),
                 ));

@@ -25,6 +25,20 @@ pub const MIN_PUSH: f64 = 0.0005;
 pub const MAX_PUSH: f64 = 0.030;
 /// Discrete push lengths: 0.5 mm to 30 mm every 0.5 mm.
 pub const LENGTH_BINS: usize = 60;
+/// Default push budget of an iteration (`TaskSettings::max_pushes`): 50 pushes, the
+/// registered `max_episode_steps` of `PMETPush-v0`.
+pub const DEFAULT_MAX_PUSHES: u32 = 50;
+
+/// The [`TaskInfo`] fields that are ground truth: what scores an agent, which an agent under
+/// evaluation must never read. Every front takes the list from here: the evaluation harness
+/// moves them out of the info it hands an agent, the server's `withhold_truth` removes them
+/// from its replies, and the docs list them.
+pub const GROUND_TRUTH_KEYS: [&str; 4] = [
+    "is_success",
+    "true_max_error",
+    "true_pose",
+    "estimate_error",
+];
 
 /// How actions are given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -85,6 +99,17 @@ pub struct TaskSettings {
     /// pose and acquisition), as in the evaluation protocol's trials. Default None: the trial
     /// goes on while the object stays in the workspace.
     pub trial_iterations: Option<u64>,
+    /// The push budget B of an iteration: the step that makes the B-th push without success
+    /// or failure is truncated. Default 50 ([`DEFAULT_MAX_PUSHES`]). Every front feeds it
+    /// from its `max_episode_steps`, so that one value truncates the episode and prices a
+    /// failure.
+    pub max_pushes: u32,
+    /// Price a failure against the budget: a failure at the n-th push of B adds
+    /// −(B − n + 1) to that push's reward, so that an iteration lost to failure returns less
+    /// than one that keeps pushing to the budget without progress (sparse: −B − 1 against
+    /// −B). Default true; false gives the push its usual reward only, so that ending an
+    /// iteration by failing can pay.
+    pub failure_penalty: bool,
 }
 
 impl Default for TaskSettings {
@@ -97,6 +122,8 @@ impl Default for TaskSettings {
             success_tolerance: None,
             shape_points: 0,
             trial_iterations: None,
+            max_pushes: DEFAULT_MAX_PUSHES,
+            failure_penalty: true,
         }
     }
 }
@@ -143,8 +170,12 @@ pub struct TaskInfo {
     pub iteration: u64,
     /// The executed push, after a step.
     pub push: Option<PushInfo>,
-    /// Reward terms (dense mode: `push`, `progress`).
+    /// Reward terms (`push`; dense mode: `progress`; a failure: `failure`).
     pub reward_terms: Vec<(String, f64)>,
+    /// The failure penalty of this step: −(B − n + 1) after a failure at the n-th push of the
+    /// budget B (with `failure_penalty` on), else 0. The goal mode's `compute_reward` adds it
+    /// from the info, so that a relabelled failure costs what the env's own reward does.
+    pub failure_penalty: f64,
     /// At the start of a trial: the model's control points (frame M).
     pub control_points: Option<Vec<[f64; 2]>>,
     /// At the start of a trial: the model's push points (frame M).
@@ -157,6 +188,9 @@ pub struct TaskInfo {
     /// fraction from C's start, in [0, 1); the continuous action `2u − 1` pushes there).
     pub push_positions: Option<Vec<f64>>,
 }
+
+/// What a step returns: observation, reward, terminated, truncated, info.
+pub type StepResult = (Vec<f64>, f64, bool, bool, TaskInfo);
 
 /// The push a step executed.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -229,6 +263,13 @@ impl PushTask {
                 "shape_points",
                 settings.shape_points,
                 "must be at most 1000",
+            ));
+        }
+        if settings.max_pushes == 0 {
+            return Err(PmetError::arg(
+                "max_pushes",
+                0,
+                "must be at least 1 (the push budget of an iteration)",
             ));
         }
         if settings.trial_iterations == Some(0) {
@@ -595,8 +636,10 @@ impl PushTask {
     }
 
     /// One push: execute it at the chosen push point of the estimated model, relocalize, score.
-    /// Returns (observation, reward, terminated, info).
-    pub fn step(&mut self, action: &Action) -> Result<(Vec<f64>, f64, bool, TaskInfo)> {
+    /// Returns (observation, reward, terminated, truncated, info): terminated on success or
+    /// failure, truncated when the push used the last of the budget `max_pushes` without
+    /// either.
+    pub fn step(&mut self, action: &Action) -> Result<StepResult> {
         let t = std::time::Instant::now();
         let r = self.step_inner(action);
         self.wall_ns += crate::profile::ns(t);
@@ -623,7 +666,18 @@ impl PushTask {
         }
     }
 
-    fn step_inner(&mut self, action: &Action) -> Result<(Vec<f64>, f64, bool, TaskInfo)> {
+    /// The reward term of a failure at the `pushes`-th push: −(B − n + 1) with the budget B
+    /// (0 with `failure_penalty` off). The push's own −1 comes on top, so a failed iteration
+    /// returns −B − 1 in sparse mode wherever it failed, below the −B of a truncation.
+    pub fn failure_penalty_at(&self, pushes: u32) -> f64 {
+        if self.settings.failure_penalty {
+            -(f64::from(self.settings.max_pushes.saturating_sub(pushes)) + 1.0)
+        } else {
+            0.0
+        }
+    }
+
+    fn step_inner(&mut self, action: &Action) -> Result<StepResult> {
         let (idx, length) = self.check_step(action)?;
         let m = self.model.as_ref().expect("acquired");
         let pp = m.push_points[idx];
@@ -671,6 +725,14 @@ impl PushTask {
         if self.settings.reward_mode == RewardMode::Dense {
             terms.push(("progress".to_string(), 100.0 * (before - after)));
         }
+        let penalty = if failure.is_some() {
+            self.failure_penalty_at(self.pushes)
+        } else {
+            0.0
+        };
+        if penalty != 0.0 {
+            terms.push(("failure".to_string(), penalty));
+        }
         let reward: f64 = terms.iter().map(|(_, v)| v).sum();
         let push = PushInfo {
             index: idx,
@@ -683,9 +745,11 @@ impl PushTask {
         };
         let mut info = self.info(Some(push), terms);
         info.failure = failure;
+        info.failure_penalty = penalty;
         let terminated = info.is_success || info.failure.is_some();
-        self.done = terminated;
-        Ok((self.observation(), reward, terminated, info))
+        let truncated = !terminated && self.pushes >= self.settings.max_pushes;
+        self.done = terminated || truncated;
+        Ok((self.observation(), reward, terminated, truncated, info))
     }
 
     fn info(&self, push: Option<PushInfo>, reward_terms: Vec<(String, f64)>) -> TaskInfo {
@@ -707,6 +771,7 @@ impl PushTask {
             iteration: self.iteration,
             push,
             reward_terms,
+            failure_penalty: 0.0,
             control_points: None,
             push_points: None,
             push_normals: None,
@@ -762,8 +827,17 @@ impl PushTask {
         o
     }
 
+    /// The goal mode's step reward from a step's vector observation and info: the goal reward
+    /// of its achieved and desired goals (items 0–3 and 4–7) as the float32 observation gives
+    /// them, plus the step's failure penalty.
+    pub fn goal_step_reward(&self, obs: &[f64], info: &TaskInfo) -> f64 {
+        let f = |s: &[f64]| [0, 1, 2, 3].map(|i| s[i] as f32 as f64);
+        self.goal_reward(f(&obs[0..4]), f(&obs[4..8])) + info.failure_penalty
+    }
+
     /// Goal-conditioned reward for achieved and desired goals `[x, y, cos θ, sin θ]` of C (as
     /// in the observation): 0 if every control point is within the success tolerance, else −1.
+    /// A failure's penalty is not in it: the caller adds the info's `failure_penalty`.
     pub fn goal_reward(&self, achieved: [f64; 4], desired: [f64; 4]) -> f64 {
         let m = |g: [f64; 4]| {
             let p = Pose::new(g[0], g[1], g[3].atan2(g[2]));

@@ -1,15 +1,25 @@
 """``pmet benchmark-agents``: the map agents beyond the paper against the paper's greedy map, in
 the same protocol, on four tables and several evaluation seeds.
 
-For every scenario it trains (or reuses) a map prior with :func:`pmet.prior.train_prior` on its
-own harness seeds (1000 and 1001, disjoint from the evaluation's), evaluates the greedy map, the
-lookahead, the prior-started map and the prior-started lookahead with
-:func:`pmet.evaluate.evaluate` on each evaluation seed, and reports each agent's paired
-difference from the greedy map (same trial seeds: same tables, start poses and goals) in
-pushes per iteration and on the tolerance ladder. On a table whose object the shape prior
-(trained on ``peanut``, ``ellipse`` and the sticky peanut tables) never saw, ``kidney`` by
-default, it also evaluates the shape-prior agents: the transfer test. It writes ``agents.json`` (every figure),
-``agents_curves.png`` (pushes per iteration, all agents) and prints a Markdown table.
+**Seeds.** Every choice among variants is made on validation seeds, and each figure is then
+reported once on the evaluation seeds:
+
+- the priors are trained with :func:`pmet.prior.train_prior` on harness seed 1000 and their
+  weight chosen on 1001 (:func:`pmet.prior.train_shape_prior` likewise);
+- the lookahead's ``score`` and ``depth`` are chosen here, on ``--validation-seed`` (1001): each
+  variant of :data:`LOOKAHEAD_VARIANTS` is evaluated on every table, and the one with the fewest
+  pushes to goal on average over the tables is the one evaluated (alone) on the evaluation
+  seeds, greedy and prior-started;
+- the evaluation seeds (``--seeds``, 0 and 1) are disjoint from both.
+
+For every scenario it evaluates the greedy map, the lookahead, the prior-started map and the
+prior-started lookahead with :func:`pmet.evaluate.evaluate` on each evaluation seed, and
+reports each agent's paired difference from the greedy map (same trial seeds: same tables,
+start poses and goals) in pushes to goal and on the tolerance ladder. On a table whose object
+the shape prior (trained on ``peanut``, ``ellipse`` and the sticky peanut tables) never saw,
+``kidney`` by default, it also evaluates the shape-prior agents: the transfer test. It writes
+``agents.json`` (every figure, the validation scores included), ``agents_curves.png`` (pushes
+to goal per iteration, all agents) and prints a Markdown table.
 """
 
 from __future__ import annotations
@@ -17,51 +27,102 @@ from __future__ import annotations
 import json
 import os
 import time
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Tuple
 
 import numpy as np
 
-__all__ = ["AGENTS", "main"]
+__all__ = ["AGENTS", "LOOKAHEAD_VARIANTS", "choose_lookahead", "main"]
 
 AGENTS = (
     ("map (paper, greedy)", "manipulation_map"),
-    ("map + lookahead", "manipulation_map_lookahead"),
+    ("map + lookahead", "lookahead"),
     ("map prior", "map_prior:{prior}"),
-    ("map prior + lookahead", "map_prior_lookahead:{prior}"),
+    ("map prior + lookahead", "prior_lookahead:{prior}"),
 )
-"""(label, agent spec) of the agents compared; ``{prior}`` is the scenario's prior file."""
+"""(label, agent) of the agents compared; ``{prior}`` is the scenario's prior file, and the
+lookahead agents use the configuration chosen on the validation seed."""
 
 SHAPE_AGENTS = (
     ("shape prior (object unseen)", "map_prior:{shape}"),
-    ("shape prior + lookahead (object unseen)", "map_prior_lookahead:{shape}"),
+    ("shape prior + lookahead (object unseen)", "prior_lookahead:{shape}"),
 )
 """The agents of the transfer test, on every table whose object the shape prior never saw."""
 
+LOOKAHEAD_VARIANTS: Tuple[Tuple[str, Dict[str, Any]], ...] = (
+    ("depth 2, beam 64, path", {"depth": 2, "beam": 64, "score": "path"}),
+    ("depth 2, beam 64, final", {"depth": 2, "beam": 64, "score": "final"}),
+    ("depth 3, beam 16, path", {"depth": 3, "beam": 16, "score": "path"}),
+    ("depth 3, beam 16, final", {"depth": 3, "beam": 16, "score": "final"}),
+)
+"""The lookahead configurations (``LookaheadConfig`` fields) chosen among on validation: the
+score of a planned sequence (the sum of its predicted errors, or the last) and how deep it
+plans, at a beam that keeps a decision within the 20 ms budget."""
 
-def _decision_ms(spec: str, scenario: str, seed: int, pushes: int = 200) -> float:
-    """Mean wall time of one decision (``act``) of an agent over its first pushes, ms."""
-    import gymnasium as gym
 
-    from pmet.evaluate import make_agent
+def _lookahead_agent(label: str, config: Dict[str, Any], prior_path: str = ""):
+    """The lookahead map agent with ``config`` (prior-started from ``prior_path`` if given), as
+    a resolved agent of :mod:`pmet.evaluate`."""
+    from pmet.agents import ManipulationMapAgent
+    from pmet.evaluate import ResolvedAgent
+    from pmet.prior import prior_factory
 
-    env = gym.make("PMETPush-v0", scenario=scenario)
-    pol = make_agent(spec, env, seed)
-    obs, info = env.reset(seed=seed)
-    pol.reset_trial(info)
-    spent, n = 0.0, 0
-    while n < pushes:
-        t = time.perf_counter()
-        action = pol.act(obs, info)
-        spent += time.perf_counter() - t
-        obs, reward, terminated, truncated, info = env.step(action)
-        pol.observe(obs, reward, terminated, info)
-        n += 1
-        if terminated or truncated:
-            obs, info = env.reset()
-            if "model" in info:
-                pol.reset_trial(info)
-    env.close()
-    return spent / n * 1e3
+    if prior_path:
+        f = prior_factory(prior_path, dict(config))
+        return ResolvedAgent(label, f, False, f.trained_trial_seeds)
+    return ResolvedAgent(label, lambda ctx: ManipulationMapAgent.for_context(ctx, lookahead=dict(config)))
+
+
+def choose_lookahead(
+    scenarios: List[str], seed: int, trials: int, iterations: int
+) -> Tuple[Dict[str, Any], List[Dict[str, Any]]]:
+    """The lookahead configuration of :data:`LOOKAHEAD_VARIANTS` with the fewest pushes to goal
+    on average over ``scenarios`` on harness seed ``seed`` (the first on a tie), and every
+    variant's scores."""
+    from pmet.evaluate import evaluate
+
+    scores = []
+    for label, config in LOOKAHEAD_VARIANTS:
+        per = {}
+        for sc in scenarios:
+            doc = evaluate(_lookahead_agent(label, config), sc, trials, iterations, seed, progress=False)
+            per[sc] = round(doc["summary"]["pushes_to_goal"], 4)
+        mean = float(np.mean(list(per.values())))
+        scores.append({"variant": label, "config": config, "pushes_to_goal": per, "mean": round(mean, 4)})
+        print(f"validation seed {seed}: lookahead {label:26} {mean:.3f} pushes to goal", flush=True)
+    best = min(range(len(scores)), key=lambda k: (scores[k]["mean"], k))
+    return dict(scores[best]["config"]), scores
+
+
+def _decision_ms(agent: Any, scenario: str, seed: int, iterations: int = 40) -> float:
+    """Mean wall time of one decision (``act``) of an agent over the pushes of one evaluation
+    trial (:func:`pmet.evaluate.run_trial`, so the agent is given what an evaluation gives it),
+    ms."""
+    from pmet.evaluate import ResolvedAgent, resolve_agent, run_trial
+
+    inner = resolve_agent(agent)
+    spent: List[float] = []
+
+    class Timed:
+        def __init__(self, pol):
+            self.pol = pol
+
+        def reset_trial(self, info, **truth):
+            self.pol.reset_trial(info, **truth)
+
+        def act(self, obs, info, **truth):
+            t = time.perf_counter()
+            a = self.pol.act(obs, info, **truth)
+            spent.append(time.perf_counter() - t)
+            return a
+
+        def observe(self, obs, reward, terminated, info, **truth):
+            self.pol.observe(obs, reward, terminated, info, **truth)
+
+    timed = ResolvedAgent(
+        inner.label, lambda ctx: Timed(inner.factory(ctx)), inner.privileged, inner.trained_trial_seeds
+    )
+    run_trial(timed, scenario, iterations, 50, "continuous", 0, seed)
+    return float(np.mean(spent)) * 1e3
 
 
 def _check_defaults(path: str, meta: Dict[str, Any], keys, trainer) -> None:
@@ -80,23 +141,43 @@ def _check_defaults(path: str, meta: Dict[str, Any], keys, trainer) -> None:
         )
 
 
+def _agent(spec: str, prior: str, shape: str, lookahead: Dict[str, Any], label: str):
+    """The agent of an :data:`AGENTS` entry: a specification string, or the lookahead with the
+    chosen configuration."""
+    if spec == "lookahead":
+        return _lookahead_agent(label, lookahead)
+    if spec.startswith("prior_lookahead:"):
+        return _lookahead_agent(label, lookahead, spec.partition(":")[2].format(prior=prior, shape=shape))
+    return spec.format(prior=prior, shape=shape)
+
+
 def main(args) -> int:
+    from pmet.errors import InvalidArgumentError
     from pmet.evaluate import evaluate, ladder_difference, paired_difference
     from pmet.plots import agent_curves
     from pmet.prior import MapPrior, load_prior, train_prior, train_shape_prior
 
     scenarios = list(args.scenarios)
-    from pmet.errors import InvalidArgumentError
-
     try:
         seeds = [int(s) for s in str(args.seeds).split(",") if s.strip()]
     except ValueError:
         raise InvalidArgumentError(f"invalid argument `seeds` = {args.seeds!r}: comma-separated integers") from None
     if not seeds or min(seeds) < 0:
         raise InvalidArgumentError(f"invalid argument `seeds` = {args.seeds!r}: at least one seed, each >= 0")
+    if args.validation_seed in seeds:
+        raise InvalidArgumentError(
+            f"invalid argument `validation_seed` = {args.validation_seed}: it is also an evaluation seed; "
+            "a choice made on the evaluation seeds would be reported on them"
+        )
     os.makedirs(args.out, exist_ok=True)
     os.makedirs(args.models, exist_ok=True)
-    report: Dict[str, Any] = {"trials": args.trials, "iterations": args.iterations, "seeds": seeds, "scenarios": {}}
+    report: Dict[str, Any] = {
+        "trials": args.trials,
+        "iterations": args.iterations,
+        "seeds": seeds,
+        "validation_seed": args.validation_seed,
+        "scenarios": {},
+    }
     shape_path = os.path.join(args.models, "prior-shape.json")
     t0 = time.perf_counter()
     if os.path.exists(shape_path):
@@ -110,9 +191,13 @@ def main(args) -> int:
         shape.save(shape_path)
         report["shape_train_seconds"] = round(time.perf_counter() - t0, 1)
     report["shape_prior_meta"] = shape.meta
+    lookahead, validation = choose_lookahead(scenarios, args.validation_seed, args.trials, args.iterations)
+    report["lookahead"] = {"chosen": lookahead, "validation": validation}
     unseen_shape = {"peanut-sticky-small": "peanut", "peanut-sticky-large": "peanut"}
+    priors = {}
     for sc in scenarios:
         path = os.path.join(args.models, f"prior-{os.path.splitext(os.path.basename(sc))[0]}.json")
+        priors[sc] = path
         t0 = time.perf_counter()
         if os.path.exists(path):
             prior = MapPrior.load(path)
@@ -133,10 +218,10 @@ def main(args) -> int:
         seen = {unseen_shape.get(s, s) for s in shape.scenarios}
         extra = SHAPE_AGENTS if unseen_shape.get(sc, sc) not in seen else ()
         for label, spec in AGENTS + extra:
-            spec = spec.format(prior=path, shape=shape_path)
+            agent = _agent(spec, path, shape_path, lookahead, label)
             per_seed = []
             for seed in seeds:
-                doc = evaluate(spec, sc, args.trials, args.iterations, seed, progress=False)
+                doc = evaluate(agent, sc, args.trials, args.iterations, seed, progress=False)
                 base = (
                     doc if spec == "manipulation_map" else entry["agents"]["map (paper, greedy)"]["docs"][len(per_seed)]
                 )
@@ -148,7 +233,7 @@ def main(args) -> int:
                     d, lad = None, None
                 s = doc["summary"]
                 print(
-                    f"{sc:20} seed {seed} {label:24} {s['mean_pushes']:.2f} pushes "
+                    f"{sc:20} seed {seed} {label:24} {s['pushes_to_goal']:.2f} pushes to goal "
                     + (
                         ""
                         if d is None
@@ -159,13 +244,12 @@ def main(args) -> int:
                 doc["_paired"] = {"pushes": d, "ladder": lad}
             entry["agents"][label] = {"spec": spec, "docs": per_seed}
         report["scenarios"][sc] = entry
-    # decision time of each planner on peanut, measured in the env (wall clock, this machine)
-    decision = {}
+    # decision time of each planner on the first table, measured in the env (wall clock, this machine)
     sc0 = scenarios[0]
-    for label, spec in AGENTS:
-        decision[label] = round(
-            _decision_ms(spec.format(prior=os.path.join(args.models, f"prior-{sc0}.json")), sc0, 0), 3
-        )
+    decision = {
+        label: round(_decision_ms(_agent(spec, priors[sc0], shape_path, lookahead, label), sc0, seeds[0]), 3)
+        for label, spec in AGENTS
+    }
     out = _compact(report, decision)
     with open(os.path.join(args.out, "agents.json"), "w") as f:
         json.dump(out, f, indent=1, sort_keys=True)
@@ -183,9 +267,18 @@ def _compact(report: Dict[str, Any], decision: Dict[str, float]) -> Dict[str, An
     """The report without the per-iteration runs: per scenario, agent and seed the summary
     figures and the paired differences from the greedy map."""
     out: Dict[str, Any] = {
-        k: report[k] for k in ("trials", "iterations", "seeds", "shape_train_seconds", "shape_prior_meta")
+        k: report[k]
+        for k in (
+            "trials",
+            "iterations",
+            "seeds",
+            "validation_seed",
+            "lookahead",
+            "shape_train_seconds",
+            "shape_prior_meta",
+        )
     }
-    out["decision_ms_peanut"] = decision
+    out["decision_ms"] = {"scenario": next(iter(report["scenarios"])), **decision}
     out["scenarios"] = {}
     for sc, e in report["scenarios"].items():
         agents = {}
@@ -197,11 +290,9 @@ def _compact(report: Dict[str, Any], decision: Dict[str, float]) -> Dict[str, An
                 rows.append(
                     {
                         "seed": doc["seed"],
-                        "mean_pushes": round(s["mean_pushes"], 4),
-                        "mean_pushes_ci95": [round(v, 4) for v in s["mean_pushes_ci95"]],
-                        "first_iteration_pushes": round(
-                            float(np.mean([r["iterations"][0]["pushes"] for r in doc["runs"]])), 4
-                        ),
+                        "pushes_to_goal": round(s["pushes_to_goal"], 4),
+                        "pushes_to_goal_ci95": [round(v, 4) for v in s["pushes_to_goal_ci95"]],
+                        "first_iteration_pushes_to_goal": round(s["per_iteration"][0]["pushes_to_goal"], 4),
                         "ladder": {str(r["tolerance_mm"]): round(r["success_rate"], 4) for r in s["ladder"]["rungs"]},
                         "vs_greedy": None
                         if p["pushes"] is None
@@ -229,10 +320,12 @@ def _compact(report: Dict[str, Any], decision: Dict[str, float]) -> Dict[str, An
 
 
 def markdown(out: Dict[str, Any]) -> str:
-    """One row per scenario and agent: pushes per iteration on each seed (with the paired
-    difference from the greedy map and its CI) and the success rate at 1 mm."""
+    """One row per scenario and agent: pushes to goal on each seed with its 95% CI and the
+    paired difference from the greedy map (with its CI), and the success rate at 1 mm."""
     lines = [
-        "| table | agent | " + " | ".join(f"seed {s}: pushes (vs greedy, 95% CI)" for s in out["seeds"]) + " | ≤1 mm |",
+        "| table | agent | "
+        + " | ".join(f"seed {s}: pushes to goal (95% CI); vs greedy (95% CI)" for s in out["seeds"])
+        + " | ≤1 mm |",
         "|---|---|" + "---|" * len(out["seeds"]) + "---|",
     ]
     for sc, e in out["scenarios"].items():
@@ -240,12 +333,13 @@ def markdown(out: Dict[str, Any]) -> str:
             cells = []
             for r in a["seeds"]:
                 v = r["vs_greedy"]
+                lo, hi = r["pushes_to_goal_ci95"]
                 cells.append(
-                    f"{r['mean_pushes']:.2f}"
+                    f"{r['pushes_to_goal']:.2f} ({lo:.2f}–{hi:.2f})"
                     + (
                         ""
                         if v is None
-                        else f" ({v['pushes']:+.2f}, {v['pushes_ci95'][0]:+.2f} to {v['pushes_ci95'][1]:+.2f})"
+                        else f"; {v['pushes']:+.2f} ({v['pushes_ci95'][0]:+.2f} to {v['pushes_ci95'][1]:+.2f})"
                     )
                 )
             ok = min(r["ladder"]["1"] for r in a["seeds"])

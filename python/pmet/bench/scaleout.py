@@ -53,7 +53,7 @@ def main(
     import ray
 
     from pmet.distributed import RunSpec, sweep, write_sweep
-    from pmet.evaluate import _agent_label, document, resolve_agent, run_trial
+    from pmet.evaluate import document, resolve_agent, run_trial
 
     kw = dict(agents=list(agents), scenarios=list(scenarios), seeds=list(seeds), trials=trials, iterations=iterations)
     specs = [RunSpec(a, sc, trials, iterations, sd) for a in agents for sc in scenarios for sd in seeds]
@@ -73,7 +73,9 @@ def main(
             sizes_pickle.append(len(pickle.dumps(rec)))
             runs.append(rec)
         docs.append(
-            document(_agent_label(s.agent), s.scenario, trials, iterations, s.seed, s.max_pushes, s.action_mode, runs)
+            document(
+                spec.label, s.scenario, trials, iterations, s.seed, s.max_pushes, s.action_mode, runs, spec.privileged
+            )
         )
     serial = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:

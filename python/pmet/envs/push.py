@@ -15,7 +15,26 @@ from pmet import _core
 from pmet._schema import arrays
 from pmet.errors import InvalidArgumentError
 
-__all__ = ["PMETPushEnv", "PMETPushGoalEnv", "TrialModel", "make_env", "task_settings"]
+__all__ = [
+    "PMETPushEnv",
+    "PMETPushGoalEnv",
+    "TrialModel",
+    "make_env",
+    "task_settings",
+    "GROUND_TRUTH_KEYS",
+    "split_truth",
+]
+
+GROUND_TRUTH_KEYS = tuple(_core.GROUND_TRUTH_KEYS)
+"""The info keys that are ground truth (``pmet_env::task::GROUND_TRUTH_KEYS``): what scores an
+agent, which an agent under evaluation never receives."""
+
+
+def split_truth(info: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    """``info`` without the ground-truth keys (a new dict: what an agent may read), and those
+    keys on their own (what the scorer reads)."""
+    public = {k: v for k, v in info.items() if k not in GROUND_TRUTH_KEYS}
+    return public, {k: info[k] for k in GROUND_TRUTH_KEYS if k in info}
 
 
 @dataclass(frozen=True)
@@ -181,9 +200,25 @@ class PMETPushEnv(gym.Env):
     - `reward_mode="dense"`: −1 per push plus 100 × the decrease of the estimated RMS
       control-point distance to the goal (in metres; +1 per centimetre of progress). The terms
       are in `info["reward_terms"]`.
-    - `obs_mode="goal"`: the step reward is `compute_reward(achieved_goal, desired_goal)`: 0 when
-      every control point of the achieved goal is within the 1 mm tolerance of the desired goal,
-      else −1 (from estimates); `reward_mode` does not apply.
+    - `obs_mode="goal"`: the step reward is `compute_reward(achieved_goal, desired_goal, info)`: 0
+      when every control point of the achieved goal is within the 1 mm tolerance of the desired
+      goal, else −1 (from estimates), plus the info's `failure_penalty`; `reward_mode` does not
+      apply.
+    - **A failure never pays** (`failure_penalty=True`, the default): a failure at the n-th
+      push of the budget B (`max_pushes`) adds −(B − n + 1) to that push's reward (the term
+      `failure` of `info["reward_terms"]`, and `info["failure_penalty"]`). The returns of the
+      three outcomes of an iteration of n pushes:
+
+      | outcome | sparse | dense | goal |
+      |---|---|---|---|
+      | success at push n | −n | −n + P | −(n − 1) |
+      | truncation (n = B) | −B | −B + P | −B |
+      | failure at push n | −B − 1 | −B − 1 + P | −B − 1 |
+
+      P is the dense mode's net progress (100 × the decrease of the estimated RMS error, m;
+      a failing push makes none, as the estimate stands). So failing returns 1 less than
+      pushing on to the budget from the same state with no net progress, in every mode.
+      `failure_penalty=False` gives the failing push its usual reward only.
 
     ## Starting State
 
@@ -198,31 +233,41 @@ class PMETPushEnv(gym.Env):
     ## Episode End
 
     Terminated on success — ground truth, the paper's criterion: every model control point
-    within `success_tolerance` (1 mm) of its goal position — or on failure (`info["failure"]`: the object left the
-    workspace, or localization lost it; the next `reset()` then starts a new trial). Truncated
-    by `max_episode_steps` (50 pushes, set at registration: `gymnasium.make` adds the
-    `TimeLimit`; a `PMETPushEnv` built directly does not truncate).
+    within `success_tolerance` (1 mm) of its goal position — or on failure (`info["failure"]`:
+    the object left the workspace, or localization lost it; the next `reset()` then starts a
+    new trial). Truncated by the env itself at the push budget `max_pushes` (default 50, the
+    registered `max_episode_steps`), which also prices a failure. `gymnasium.make` adds its
+    `TimeLimit` on top; as Gymnasium does not hand the env the `max_episode_steps` given to
+    `make`, pass the budget as `max_pushes` (`gymnasium.make("PMETPush-v0", max_pushes=20,
+    max_episode_steps=20)`): a shorter `max_episode_steps` alone truncates earlier while a
+    failure is still priced against `max_pushes`, which only makes failing cost more.
+    `make_vec`, the server and `pmet.rllib` feed their `max_episode_steps` into `max_pushes`.
 
     ## Arguments
 
     ```python
     gymnasium.make("PMETPush-v0", scenario="peanut", action_mode="continuous", obs_mode="vector",
                    reward_mode="sparse", privileged=False, render_mode=None, width=480, height=480,
-                   point_bins=None, success_tolerance=None, shape_points=0, trial_iterations=None)
+                   point_bins=None, success_tolerance=None, shape_points=0, trial_iterations=None,
+                   max_pushes=50, failure_penalty=True)
     ```
 
     `scenario` is a shipped name (`pmet.scenarios()`), a JSON path or a scenario dict.
     `success_tolerance` (m; None: the scenario's 1 mm) sets the success criterion and the goal
     reward, for training with looser goals. `shape_points` appends the model's outline to the
     observation. `trial_iterations` starts a new trial at the reset after that many iterations.
+    `max_pushes` is the push budget of an iteration; `failure_penalty` prices a failure against
+    it (see Rewards).
 
     `info` has, from estimates and the robot's own records (an agent may use these):
     `pushes`, `estimated_rms_error`, `estimated_pose`, `goal` (poses of M), `robot_time`,
     `trial`, `iteration`, the executed `push` (point, direction, commanded and measured length,
-    contact found, status), `failure`, `reward_terms`; at the start of a trial also `model` (a
-    :class:`TrialModel`: `control_points`, `push_points`, `push_normals` in M, `frame`,
-    `push_positions`). **Ground truth, for scoring only — an agent must not read it:**
-    `is_success`, `true_max_error`, `true_pose`, `estimate_error`. Evaluations compute the
+    contact found, status), `failure`, `reward_terms`, `failure_penalty`; at the start of a
+    trial also `model` (a :class:`TrialModel`: `control_points`, `push_points`, `push_normals`
+    in M, `frame`, `push_positions`). **Ground truth, for scoring only** (`GROUND_TRUTH_KEYS`,
+    the list the Rust task exports): `is_success`, `true_max_error`, `true_pose`,
+    `estimate_error`. The env hands them to whoever steps it (a training loop may log them);
+    `pmet.evaluate` moves them out of the info before an agent sees it and computes the
     tolerance ladder from `true_max_error`.
 
     Rendering: `render_mode="rgb_array"` gives a uint8 `(height, width, 3)` image drawn in Rust
@@ -265,6 +310,8 @@ class PMETPushEnv(gym.Env):
         success_tolerance: Optional[float] = None,
         shape_points: int = 0,
         trial_iterations: Optional[int] = None,
+        max_pushes: int = _core.DEFAULT_MAX_PUSHES,
+        failure_penalty: bool = True,
     ):
         for name, value, allowed in [
             ("action_mode", action_mode, _ACTION_MODES),
@@ -291,19 +338,30 @@ class PMETPushEnv(gym.Env):
             success_tolerance=success_tolerance,
             shape_points=shape_points,
             trial_iterations=trial_iterations,
+            max_pushes=max_pushes,
+            failure_penalty=failure_penalty,
         )
         settings = task_settings(
-            action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points, trial_iterations
+            action_mode,
+            reward_mode,
+            privileged,
+            point_bins,
+            success_tolerance,
+            shape_points,
+            trial_iterations,
+            max_pushes,
+            failure_penalty,
         )
         self._task = _core.Task(scenario if isinstance(scenario, dict) else str(scenario), settings)
         self.action_mode, self.obs_mode, self.reward_mode = action_mode, obs_mode, reward_mode
+        self.max_pushes = int(max_pushes)
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
         n = self._task.obs_len()
         low, high = (np.array(b, np.float32) for b in self._task.observation_bounds())
         vec = spaces.Box(low, high, (n,), np.float32)
         if obs_mode == "goal":
-            gh = np.array([0.5, 0.5, 1, 1], np.float32)
+            gh = np.array(_core.GOAL_HIGH, np.float32)
             g = spaces.Box(-gh, gh, (4,), np.float32)
             self.observation_space = spaces.Dict({"observation": vec, "achieved_goal": g, "desired_goal": g})
         else:
@@ -393,7 +451,7 @@ class PMETPushEnv(gym.Env):
             raise InvalidArgumentError(f"invalid argument `action`: expected shape (2,), got {a.shape}")
         if self.action_mode == "continuous":
             a = a.astype(np.float64)
-            obs, reward, terminated, info = self._task.step_continuous(float(a[0]), float(a[1]))
+            obs, reward, terminated, truncated, info = self._task.step_continuous(float(a[0]), float(a[1]))
             self._replay.step(float(a[0]), float(a[1]))
         else:
             if not np.issubdtype(a.dtype, np.integer):
@@ -402,15 +460,15 @@ class PMETPushEnv(gym.Env):
                         f"invalid argument `action` = {a.tolist()}: discrete actions are integers"
                     )
             ai = a.astype(np.int64)
-            obs, reward, terminated, info = self._task.step_discrete(int(ai[0]), int(ai[1]))
+            obs, reward, terminated, truncated, info = self._task.step_discrete(int(ai[0]), int(ai[1]))
             self._replay.step(float(ai[0]), float(ai[1]))
         info = self._info(info)
         o = self._obs(obs)
         if self.obs_mode == "goal":
-            reward = float(self._goal_rewards(o["achieved_goal"], o["desired_goal"]))
-        return o, float(reward), bool(terminated), False, info
+            reward = float(self._goal_rewards(o["achieved_goal"], o["desired_goal"], info))
+        return o, float(reward), bool(terminated), bool(truncated), info
 
-    def _goal_rewards(self, achieved_goal, desired_goal):
+    def _goal_rewards(self, achieved_goal, desired_goal, info=None):
         if not self._started:
             raise InvalidArgumentError("compute_reward needs the acquired model: call reset() first")
         a = np.asarray(achieved_goal, dtype=np.float64)
@@ -419,6 +477,7 @@ class PMETPushEnv(gym.Env):
         a2 = np.broadcast_to(a, shape + (4,)).reshape(-1, 4)
         d2 = np.broadcast_to(d, shape + (4,)).reshape(-1, 4)
         r = self._task.goal_rewards(np.ascontiguousarray(a2), np.ascontiguousarray(d2))
+        r = r + failure_penalties(info, len(r))
         return r.reshape(shape) if shape else float(r[0])
 
     def render(self):
@@ -497,8 +556,23 @@ class PMETPushGoalEnv(PMETPushEnv):
     def compute_reward(self, achieved_goal, desired_goal, info=None):
         """0 where every control point of ``achieved_goal`` lies within the success tolerance of
         ``desired_goal`` (both ``[x, y, cos θ, sin θ]`` of the object frame C, as in the
-        observation; any leading batch shape), else −1."""
-        return self._goal_rewards(achieved_goal, desired_goal)
+        observation; any leading batch shape), else −1; plus the ``failure_penalty`` of
+        ``info`` (one info dict, or one per row as HER passes them; None: no penalty), so that
+        a relabelled failure costs what the env's own reward does."""
+        return self._goal_rewards(achieved_goal, desired_goal, info)
+
+
+def failure_penalties(info, n: int) -> np.ndarray:
+    """The ``failure_penalty`` of each of ``n`` rows from ``info``: None (0), one info dict (its
+    penalty for every row), or a sequence or array of ``n`` info dicts (HER's)."""
+    if info is None:
+        return np.zeros(n)
+    if isinstance(info, dict):
+        return np.full(n, float(info.get("failure_penalty", 0.0)))
+    rows = list(np.ravel(np.asarray(info, dtype=object)))
+    if len(rows) != n:
+        raise InvalidArgumentError(f"invalid argument `info`: {len(rows)} infos for {n} goal pairs")
+    return np.array([float(i.get("failure_penalty", 0.0)) if isinstance(i, dict) else 0.0 for i in rows])
 
 
 def make_env(render_mode: Optional[str] = None, **kwargs: Any) -> gym.Env:
@@ -529,6 +603,8 @@ def task_settings(
     success_tolerance: Optional[float],
     shape_points: int,
     trial_iterations: Optional[int],
+    max_pushes: int = _core.DEFAULT_MAX_PUSHES,
+    failure_penalty: bool = True,
 ) -> Dict[str, Any]:
     """The core's task settings (a dict of ``TaskSettings`` fields) from env arguments, checking
     their types here so that the error names the argument."""
@@ -555,6 +631,12 @@ def task_settings(
         raise InvalidArgumentError(
             f"invalid argument `trial_iterations` = {trial_iterations!r}: must be a positive int or None"
         )
+    if isinstance(max_pushes, bool) or not isinstance(max_pushes, (int, np.integer)) or not 1 <= max_pushes < 2**32:
+        raise InvalidArgumentError(
+            f"invalid argument `max_pushes` = {max_pushes!r}: must be a positive int (the push budget of an iteration)"
+        )
+    if not isinstance(failure_penalty, (bool, np.bool_)):
+        raise InvalidArgumentError(f"invalid argument `failure_penalty` = {failure_penalty!r}: must be True or False")
     return {
         "action_mode": action_mode,
         "reward_mode": reward_mode,
@@ -563,4 +645,6 @@ def task_settings(
         "success_tolerance": None if success_tolerance is None else float(success_tolerance),
         "shape_points": int(shape_points),
         "trial_iterations": None if trial_iterations is None else int(trial_iterations),
+        "max_pushes": int(max_pushes),
+        "failure_penalty": bool(failure_penalty),
     }

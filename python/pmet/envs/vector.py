@@ -23,8 +23,11 @@ class PMETPushVectorEnv(VectorEnv):
 
     Args: those of :class:`PMETPushEnv` (``scenario``, ``action_mode``, ``obs_mode`` = "vector"
     only, ``reward_mode``, ``privileged``, ``point_bins``, ``success_tolerance``,
-    ``shape_points``, ``trial_iterations``, ``render_mode``, ``width``, ``height``), plus ``num_envs``, ``num_threads`` (default: min(num_envs, 2)),
-    ``max_episode_steps`` (default 50) and ``autoreset_mode`` (``AutoresetMode.NEXT_STEP``, the
+    ``shape_points``, ``trial_iterations``, ``failure_penalty``, ``render_mode``, ``width``,
+    ``height``), plus ``num_envs``, ``num_threads`` (default: min(num_envs, 2)),
+    ``max_episode_steps`` (default 50: the push budget, which ``make_vec`` passes from the
+    registration and which becomes every task's ``max_pushes``, so that it truncates in Rust
+    and prices a failure as in the single env) and ``autoreset_mode`` (``AutoresetMode.NEXT_STEP``, the
     Gymnasium default, or ``SAME_STEP``, which returns ``final_obs`` / ``final_info`` in the infos).
     ``reset(seed=s)`` seeds env i with ``s + i``; ``reset(seed=[...])`` seeds each env.
 
@@ -54,6 +57,7 @@ class PMETPushVectorEnv(VectorEnv):
         success_tolerance: Optional[float] = None,
         shape_points: int = 0,
         trial_iterations: Optional[int] = None,
+        failure_penalty: bool = True,
     ):
         if obs_mode != "vector":
             raise InvalidArgumentError(
@@ -78,6 +82,8 @@ class PMETPushVectorEnv(VectorEnv):
             success_tolerance=success_tolerance,
             shape_points=shape_points,
             trial_iterations=trial_iterations,
+            max_pushes=max_episode_steps,
+            failure_penalty=failure_penalty,
         )
         self.num_envs = int(num_envs)
         self.single_observation_space = proto.observation_space
@@ -91,7 +97,15 @@ class PMETPushVectorEnv(VectorEnv):
         self.max_episode_steps = int(max_episode_steps)
         threads = int(num_threads) if num_threads is not None else min(self.num_envs, 2)
         settings = task_settings(
-            action_mode, reward_mode, privileged, point_bins, success_tolerance, shape_points, trial_iterations
+            action_mode,
+            reward_mode,
+            privileged,
+            point_bins,
+            success_tolerance,
+            shape_points,
+            trial_iterations,
+            self.max_episode_steps,
+            failure_penalty,
         )
         scenario = scenario if isinstance(scenario, dict) else str(scenario)
         self._batch = _core.Batch(scenario, settings, self.num_envs, threads)
@@ -100,7 +114,7 @@ class PMETPushVectorEnv(VectorEnv):
         self._obs = np.zeros((self.num_envs, d), dtype=np.float32)
         self._rewards = np.zeros(self.num_envs, dtype=np.float64)
         self._terminated = np.zeros(self.num_envs, dtype=bool)
-        self._steps = np.zeros(self.num_envs, dtype=np.int64)
+        self._truncated = np.zeros(self.num_envs, dtype=bool)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._started = np.zeros(self.num_envs, dtype=bool)
 
@@ -165,7 +179,6 @@ class PMETPushVectorEnv(VectorEnv):
         idx = list(range(self.num_envs))
         raw = self._batch.reset_into(idx, [None if s is None else int(s) for s in seeds], self._obs)
         self._started[:] = True
-        self._steps[:] = 0
         self._autoreset[:] = False
         return self._out(self._obs), self._infos(raw, idx)
 
@@ -181,10 +194,10 @@ class PMETPushVectorEnv(VectorEnv):
         if not self._started.all():
             raise InvalidArgumentError("invalid call `step`: call reset() first")
         n = self.num_envs
-        obs, rewards, terminated = self._obs, self._rewards, self._terminated
+        obs, rewards, terminated, truncated = self._obs, self._rewards, self._terminated, self._truncated
         rewards[:] = 0.0
         terminated[:] = False
-        truncated = np.zeros(n, dtype=bool)
+        truncated[:] = False
         mode = self.metadata["autoreset_mode"]
         reset_idx = [int(i) for i in np.flatnonzero(self._autoreset)] if mode == AutoresetMode.NEXT_STEP else []
         step_idx = [i for i in range(n) if i not in reset_idx]
@@ -197,13 +210,10 @@ class PMETPushVectorEnv(VectorEnv):
                 and (not np.all(np.isfinite(sa.astype(float))) or np.any(sa != np.round(sa)))
             ):
                 raise InvalidArgumentError("invalid argument `actions`: discrete actions are integers")
+            # the tasks truncate themselves at their budget (max_pushes = max_episode_steps)
             raw = self._batch.step_into(
-                step_idx, np.ascontiguousarray(sa, dtype=np.float64), reset_idx, obs, rewards, terminated
+                step_idx, np.ascontiguousarray(sa, dtype=np.float64), reset_idx, obs, rewards, terminated, truncated
             )
-            self._steps[step_idx] += 1
-            self._steps[reset_idx] = 0
-            # as gymnasium's TimeLimit: truncated once the step budget is used, terminated or not
-            truncated[step_idx] = self._steps[step_idx] >= self.max_episode_steps
         else:
             raw = []
         done = terminated | truncated
@@ -218,7 +228,6 @@ class PMETPushVectorEnv(VectorEnv):
             pos = {i: k for k, i in enumerate(ran)}
             final_info = self._infos([raw[pos[i]] for i in idx], idx, {})
             reset_raw = self._batch.reset_into(idx, [None] * len(idx), obs)
-            self._steps[idx] = 0
             keep = [i for i in ran if not done[i]]
             infos = self._infos([raw[pos[i]] for i in keep] + reset_raw, keep + idx, {})
             infos["final_obs"] = final_obs
@@ -228,7 +237,7 @@ class PMETPushVectorEnv(VectorEnv):
         else:
             infos = self._infos(raw, ran, {})
         self._autoreset = done if mode == AutoresetMode.NEXT_STEP else np.zeros(n, dtype=bool)
-        return self._out(obs), self._out(rewards), self._out(terminated), truncated, infos
+        return self._out(obs), self._out(rewards), self._out(terminated), self._out(truncated), infos
 
     def timings(self) -> Dict[str, float]:
         """Where the wall time of the Rust side went, summed over the envs, s (see
