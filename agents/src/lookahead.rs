@@ -13,9 +13,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LookaheadConfig {
-    /// Pushes searched ahead, at least 1 (1 is the greedy planner). Default 2.
+    /// Pushes searched ahead, at least 1 (1 is the greedy planner). Default 3, with
+    /// [`beam`](Self::beam) 16: the configuration with the fewest pushes to goal on the
+    /// validation seed among depth 2 and 3 and both scores (`pmet benchmark-agents`), within
+    /// the 20 ms decision budget.
     pub depth: usize,
-    /// Push sequences kept at each level of the search but the last, at least 1. Default 64.
+    /// Push sequences kept at each level of the search but the last, at least 1. Default 16.
     pub beam: usize,
     /// Of those, at most this many end with a push at the same push point, at least 1.
     /// Default 2: the many lengths of the one push point that is best on its own would
@@ -48,8 +51,8 @@ pub enum LookaheadScore {
 impl Default for LookaheadConfig {
     fn default() -> Self {
         LookaheadConfig {
-            depth: 2,
-            beam: 64,
+            depth: 3,
+            beam: 16,
             per_point: 2,
             arrive_rms: 0.0005,
             score: LookaheadScore::Path,

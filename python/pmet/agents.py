@@ -156,8 +156,8 @@ class ManipulationMap:
     ) -> Dict[str, Any]:
         """The lookahead plan from ``pose`` towards ``goal`` (poses of M): a beam search over
         push sequences through the map's predictions (see :class:`ManipulationMapAgent`).
-        ``config`` overrides fields of the Rust ``LookaheadConfig`` (``depth`` = 2 pushes,
-        ``beam`` = 64 sequences, ``per_point`` = 2, ``arrive_rms`` = 0.0005 m, ``score`` = ``"path"``:
+        ``config`` overrides fields of the Rust ``LookaheadConfig`` (``depth`` = 3 pushes,
+        ``beam`` = 16 sequences, chosen on validation seeds by ``pmet benchmark-agents``, ``per_point`` = 2, ``arrive_rms`` = 0.0005 m, ``score`` = ``"path"``:
         the sum of the predicted errors after each push of a sequence, or ``"final"``: the error
         after it). Returns a dict:
         ``first`` (``index``, ``length`` m, ``metric`` m² after it: the push to make now),
@@ -218,8 +218,8 @@ class ManipulationMapAgent:
 
     Beyond the paper (both off by default, which is the paper's agent):
 
-    - ``lookahead``: a dict of ``LookaheadConfig`` fields (``{}`` for the defaults: 2 pushes
-      ahead, a beam of 64). Each push is the first of the best planned sequence
+    - ``lookahead``: a dict of ``LookaheadConfig`` fields (``{}`` for the defaults: 3 pushes
+      ahead, a beam of 16). Each push is the first of the best planned sequence
       (:meth:`ManipulationMap.plan_lookahead`), replanned after every push.
     - ``prior``: a :class:`pmet.prior.MapPrior`; each trial's map starts from its q and weights
       at the trial's push points instead of the paper's translation along the normal."""

@@ -218,6 +218,20 @@ fn non_loopback_bind_needs_a_token() {
         .contains("request_timeout_s"));
 }
 
+/// Create an instance from a create body, reset it, take one step of `action`: (instance id,
+/// the reset's reply, the step's reply).
+async fn create_reset_step(app: &axum::Router, body: &str, action: &str) -> (String, Value, Value) {
+    let (s, v) = call(app, "POST", "/v1/envs/", body, None).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let id = v["instance_id"].as_str().unwrap().to_string();
+    let (s, r) = call(app, "POST", &format!("/v1/envs/{id}/reset/"), "", None).await;
+    assert_eq!(s, StatusCode::OK, "{r}");
+    let step = format!(r#"{{"action": {action}}}"#);
+    let (s, st) = call(app, "POST", &format!("/v1/envs/{id}/step/"), &step, None).await;
+    assert_eq!(s, StatusCode::OK, "{st}");
+    (id, r, st)
+}
+
 #[tokio::test]
 async fn withhold_truth_keeps_the_truth_in_the_servers_record() {
     let log = std::env::temp_dir().join(format!("pmet-truth-test-{}.jsonl", std::process::id()));
@@ -238,26 +252,12 @@ async fn withhold_truth_keeps_the_truth_in_the_servers_record() {
     .await;
     assert_eq!(s, StatusCode::FORBIDDEN, "{v}");
     assert_eq!(v["kind"], "truth_withheld");
-    let (_, v) = call(
+    let (id, r, st) = create_reset_step(
         &app,
-        "POST",
-        "/v1/envs/",
         r#"{"env_id": "PMETPush-v0", "seed": 2}"#,
-        None,
+        "[0.0, 0.0]",
     )
     .await;
-    let id = v["instance_id"].as_str().unwrap().to_string();
-    let (s, r) = call(&app, "POST", &format!("/v1/envs/{id}/reset/"), "", None).await;
-    assert_eq!(s, StatusCode::OK, "{r}");
-    let (s, st) = call(
-        &app,
-        "POST",
-        &format!("/v1/envs/{id}/step/"),
-        r#"{"action": [0.0, 0.0]}"#,
-        None,
-    )
-    .await;
-    assert_eq!(s, StatusCode::OK, "{st}");
     for info in [&r["info"], &st["info"]] {
         for k in pmet_env::task::GROUND_TRUTH_KEYS {
             assert!(info.get(k).is_none(), "{k} in a reply");
@@ -296,23 +296,7 @@ async fn a_missing_budget_is_refused_and_the_task_truncates() {
     .await;
     assert_eq!(s, StatusCode::BAD_REQUEST, "{v}");
     assert!(v["message"].as_str().unwrap().contains("max_episode_steps"));
-    let (_, v) = call(
-        &app,
-        "POST",
-        "/v1/envs/",
-        r#"{"env_id": "PMETPush-v0", "seed": 4, "kwargs": {"max_episode_steps": 1}}"#,
-        None,
-    )
-    .await;
-    let id = v["instance_id"].as_str().unwrap().to_string();
-    call(&app, "POST", &format!("/v1/envs/{id}/reset/"), "", None).await;
-    let (_, st) = call(
-        &app,
-        "POST",
-        &format!("/v1/envs/{id}/step/"),
-        r#"{"action": [0.0, -1.0]}"#,
-        None,
-    )
-    .await;
+    let body = r#"{"env_id": "PMETPush-v0", "seed": 4, "kwargs": {"max_episode_steps": 1}}"#;
+    let (_, _, st) = create_reset_step(&app, body, "[0.0, -1.0]").await;
     assert!(st["truncated"].as_bool().unwrap() || st["terminated"].as_bool().unwrap());
 }

@@ -352,6 +352,7 @@ class PMETPushEnv(gym.Env):
             max_pushes,
             failure_penalty,
         )
+        self._settings = settings
         self._task = _core.Task(scenario if isinstance(scenario, dict) else str(scenario), settings)
         self.action_mode, self.obs_mode, self.reward_mode = action_mode, obs_mode, reward_mode
         self.max_pushes = int(max_pushes)
@@ -374,6 +375,11 @@ class PMETPushEnv(gym.Env):
         self._started = False
 
     # -- gymnasium API --------------------------------------------------------------------
+
+    @property
+    def settings(self) -> Dict[str, Any]:
+        """The task settings in force: the core's ``TaskSettings`` fields, as a new dict."""
+        return dict(self._settings)
 
     @property
     def scenario(self) -> Dict[str, Any]:

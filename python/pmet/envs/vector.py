@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from pmet import _core
-from pmet.envs.push import PMETPushEnv, task_settings
+from pmet.envs.push import PMETPushEnv
 from pmet.errors import InvalidArgumentError
 
 __all__ = ["PMETPushVectorEnv"]
@@ -96,17 +96,7 @@ class PMETPushVectorEnv(VectorEnv):
         self.action_mode = action_mode
         self.max_episode_steps = int(max_episode_steps)
         threads = int(num_threads) if num_threads is not None else min(self.num_envs, 2)
-        settings = task_settings(
-            action_mode,
-            reward_mode,
-            privileged,
-            point_bins,
-            success_tolerance,
-            shape_points,
-            trial_iterations,
-            self.max_episode_steps,
-            failure_penalty,
-        )
+        settings = proto.settings  # with max_pushes = max_episode_steps
         scenario = scenario if isinstance(scenario, dict) else str(scenario)
         self._batch = _core.Batch(scenario, settings, self.num_envs, threads)
         self.copy = bool(copy)
