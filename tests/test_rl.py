@@ -305,3 +305,24 @@ def test_privileged_and_tqc_models_train_and_evaluate(tmp_path):
         rl.load_agent(str(tmp_path / "priv")).act(np.zeros(12, np.float32), {})  # no truth, no action
     meta = json.loads((tmp_path / "tqc" / "meta.json").read_text())
     assert meta["algo"] == "tqc-her" and meta["success_tolerance"] == 0.005 and meta["obs_mode"] == "goal"
+
+
+def test_her_relabels_a_failure_with_its_penalty():
+    # the HER buffer hands compute_reward each transition's failure_penalty, so a relabelled
+    # failure costs what the env charged (SB3's own buffer would pass empty infos)
+    venv = rl.PMETVecEnv(2, "peanut", "goal", "sparse", max_pushes=4)
+    model, _ = rl.make_model("tqc-her", venv, 0, 1000, dict(learning_starts=10, batch_size=8))
+    buf = model.replay_buffer
+    assert buf.copy_info_dict
+    venv.seed(0)
+    obs = venv.reset()
+    infos = [{"failure_penalty": -3.0, "TimeLimit.truncated": False, "x": 1}, {"failure_penalty": 0.0}]
+    buf.add(obs, obs, np.zeros((2, 2)), np.array([-4.0, -1.0]), np.array([True, False]), infos)
+    assert buf.infos[0].tolist() == [
+        {"failure_penalty": -3.0, "TimeLimit.truncated": False},
+        {"failure_penalty": 0.0, "TimeLimit.truncated": False},
+    ]
+    a = obs["achieved_goal"]
+    r = venv.env_method("compute_reward", a, a, buf.infos[0], indices=[0])[0]
+    assert r.tolist() == [-3.0, 0.0]
+    venv.close()

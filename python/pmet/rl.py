@@ -611,13 +611,45 @@ def make_model(algo: str, venv, seed: int, pushes: int, params: Optional[Dict[st
     hp = {**ALGOS[algo]["params"], **(params or {})}
     if algo == "ppo":
         return cls("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **hp), hp
-    from stable_baselines3 import HerReplayBuffer
-
     hp = {**hp, "replay_buffer_kwargs": dict(hp.get("replay_buffer_kwargs", {}))}
     hp.setdefault("buffer_size", max(int(pushes), 1000))
     return cls(
-        "MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer, seed=seed, device="cpu", verbose=0, **hp
+        "MultiInputPolicy", venv, replay_buffer_class=her_buffer_class(), seed=seed, device="cpu", verbose=0, **hp
     ), hp
+
+
+_HER_BUFFER = None
+
+
+def her_buffer_class():
+    """SB3's ``HerReplayBuffer`` keeping of each transition's info the ``failure_penalty`` (and
+    SB3's ``TimeLimit.truncated``) only, and handing it to ``compute_reward`` when it relabels a goal (``copy_info_dict``), so that a
+    relabelled failure costs what the env charged (SB3's default passes empty infos). Built on
+    first use, so that importing :mod:`pmet.rl` needs no SB3."""
+    global _HER_BUFFER
+    if _HER_BUFFER is None:
+        from stable_baselines3 import HerReplayBuffer
+
+        class PenaltyHerReplayBuffer(HerReplayBuffer):
+            __doc__ = her_buffer_class.__doc__
+
+            def __init__(self, *args: Any, **kwargs: Any):
+                kwargs["copy_info_dict"] = True
+                super().__init__(*args, **kwargs)
+
+            def add(self, obs, next_obs, action, reward, done, infos) -> None:
+                # what compute_reward reads, and the timeout flag the buffer's own add reads
+                kept = [
+                    {
+                        "failure_penalty": float(i.get("failure_penalty", 0.0)),
+                        "TimeLimit.truncated": bool(i.get("TimeLimit.truncated", False)),
+                    }
+                    for i in infos
+                ]
+                super().add(obs, next_obs, action, reward, done, kept)
+
+        _HER_BUFFER = PenaltyHerReplayBuffer
+    return _HER_BUFFER
 
 
 def make_venv(
