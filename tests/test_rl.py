@@ -326,3 +326,66 @@ def test_her_relabels_a_failure_with_its_penalty():
     r = venv.env_method("compute_reward", a, a, buf.infos[0], indices=[0])[0]
     assert r.tolist() == [-3.0, 0.0]
     venv.close()
+
+
+@pytest.mark.parametrize("algo", ["tqc-her", "ppo"])
+def test_continuing_a_run_gives_the_weights_of_one_uninterrupted_curriculum(algo, tmp_path):
+    # two stages, 5 mm then 2 mm: once in one process (train_stages), once as two runs, the second
+    # continued from the first's directory (--init-from); the same weights, bit for bit
+    if algo == "tqc-her":
+        params = dict(learning_starts=110, batch_size=16, buffer_size=400)
+        stages = [(0.005, 160), (0.002, 160)]
+    else:
+        params = dict(TINY_VEC_PPO)
+        stages = [(0.005, 128), (0.002, 128)]
+    kw = dict(num_envs=2, report_every=0)
+    metas = rl.train_stages(algo, stages, "peanut", seed=4, out=str(tmp_path / "one"), params=params, **kw)
+    assert [m["success_tolerance"] for m in metas[-1]["stages"]] == [0.005, 0.002]
+    (t1, p1), (t2, p2) = stages
+    rl.train(algo, "peanut", p1, 4, str(tmp_path / "a"), success_tolerance=t1, params=params, **kw)
+    m = rl.train(algo, "peanut", p2, 4, str(tmp_path / "b"), success_tolerance=t2, init_from=str(tmp_path / "a"), **kw)
+    assert m["pushes_done"] == metas[-1]["pushes_done"] and m["stages"] == metas[-1]["stages"]
+    for stage, other in (("stage-1", "a"), ("stage-2", "b")):
+        a = torch.load(_policy_pth(tmp_path / "one" / stage), weights_only=True)
+        b = torch.load(_policy_pth(tmp_path / other), weights_only=True)
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), (algo, stage)
+    # a continued HER run learns from rewards at its own tolerance: the buffer was relabelled
+    if algo == "tqc-her":
+        venv = rl.PMETVecEnv(2, "peanut", "goal", "sparse", success_tolerance=t2)
+        venv.seed(0)
+        venv.reset()
+        model, _ = rl._load_for_continuing(algo, str(tmp_path / "b"), venv, None)
+        stored = model.replay_buffer.rewards[: model.replay_buffer.pos].copy()
+        assert model.replay_buffer.pos == p1 // 2 + p2 // 2
+        rl.relabel_buffer(model, venv)
+        assert np.array_equal(stored, model.replay_buffer.rewards[: model.replay_buffer.pos])
+
+
+def test_init_from_refuses_another_algo_and_a_missing_buffer(tmp_path, models):
+    d, _, _ = models
+    with pytest.raises(InvalidArgumentError, match="a ppo model, not tqc-her"):
+        rl.train("tqc-her", "peanut", 64, 0, str(tmp_path / "x"), init_from=str(d / "ppo"), report_every=0)
+
+
+def test_a_benchmark_over_seeds_reports_the_mean_the_range_and_each_seed(tmp_path):
+    runs = [rl.LearnerRun("ppo", "ppo", (512,))]
+    doc = rl.benchmark_learners(
+        "peanut",
+        runs,
+        eval_seed=0,
+        trials=1,
+        iterations=2,
+        out=str(tmp_path),
+        docs=None,
+        num_envs=2,
+        progress=False,
+        seeds=[0, 1],
+    )
+    a = doc["aggregates"]["ppo@512"]
+    assert a["members"] == ["ppo@512/seed0", "ppo@512/seed1"] and doc["train_seeds"] == [0, 1]
+    per = [doc["results"][m]["summary"]["pushes_to_goal"] for m in a["members"]]
+    assert a["pushes_to_goal"]["per_seed"] == [round(p, 4) for p in per]
+    assert a["pushes_to_goal"]["min"] <= a["pushes_to_goal"]["mean"] <= a["pushes_to_goal"]["max"]
+    assert a["pushes_to_goal"]["mean"] == pytest.approx(np.mean(per), abs=1e-4)
+    table = rl.seeds_table(doc)
+    assert "| ppo@512 (2) |" in table and set(doc["training"]) == {"ppo/seed0", "ppo/seed1"}

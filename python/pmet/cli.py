@@ -420,6 +420,19 @@ def _budgets(text: str):
     return tuple(sorted(set(out)))
 
 
+def _stages(text: str):
+    """argparse type: comma-separated TOLERANCE_MM:PUSHES curriculum stages, as (m, pushes)."""
+    out = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        tol, sep, pushes = part.partition(":")
+        if not sep:
+            raise argparse.ArgumentTypeError(f"stage {part!r}: use TOLERANCE_MM:PUSHES, e.g. 5:40000")
+        out.append((_millimetres(tol) * 1e-3, _positive(pushes.replace("_", ""))))
+    if not out:
+        raise argparse.ArgumentTypeError("need at least one stage")
+    return out
+
+
 def _millimetres(text: str) -> float:
     try:
         v = float(text)
@@ -457,8 +470,19 @@ def _rl(args: argparse.Namespace) -> int:
             args.privileged,
             None if args.success_tolerance is None else args.success_tolerance * 1e-3,
             checkpoints=[c for c in args.checkpoints if c < pushes],
+            init_from=args.init_from,
         )
         print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario {args.scenario}")
+        return 0
+    if args.cmd == "train-curriculum":
+        out = args.out or f"results/{args.algo.replace('-', '_')}-curriculum-{args.scenario}-seed{args.seed}"
+        metas = rl.train_stages(args.algo, args.stages, args.scenario, args.seed, out, args.threads, args.num_envs)
+        for k, m in enumerate(metas):
+            print(
+                f"stage {k + 1}: tolerance {m['success_tolerance']} m, {m['pushes_this_run']} pushes "
+                f"({m['pushes_done']} in all), {m['wall_time_s']} s: {out}/stage-{k + 1}"
+            )
+        print(f"evaluate a stage with: pmet eval --agent sb3:{out}/stage-{len(metas)} --scenario {args.scenario}")
         return 0
     if args.cmd == "bench-train":
         from pmet.bench.train import main as bench_train
@@ -485,6 +509,7 @@ def _rl(args: argparse.Namespace) -> int:
         args.num_envs,
         progress=not args.quiet,
         reuse_models=args.reuse_models,
+        seeds=args.seeds,
     )
     return 0
 
@@ -523,6 +548,30 @@ def _add_rl_parsers(sub, fmt) -> None:
         default=(),
         help="also save the model at these budgets, comma-separated (model-N.zip)",
     )
+    t.add_argument(
+        "--init-from",
+        default=None,
+        metavar="MODEL",
+        help="continue the model of this training directory (same algo) for --pushes more, at this run's settings: "
+        "a curriculum stage; a HER learner's buffer rewards are recomputed at the new tolerance",
+    )
+    tc = sub.add_parser(
+        "train-curriculum",
+        help="train one learner through stages of success tolerance (needs the rl extra)",
+        formatter_class=fmt,
+    )
+    tc.add_argument("algo", choices=["ppo", "sac-her", "tqc-her"], help="the learner")
+    tc.add_argument(
+        "--stages",
+        type=_stages,
+        default="5:40000,2:30000,1:30000",
+        help="comma-separated TOLERANCE_MM:PUSHES, trained in order, each stage saved to OUT/stage-K",
+    )
+    tc.add_argument("--scenario", default="peanut", type=_scenario, help="a shipped scenario or a JSON file")
+    tc.add_argument("--seed", type=_count, default=0, help="training seed")
+    tc.add_argument("--num-envs", type=_positive, default=8, help="training envs stepped in parallel in Rust")
+    tc.add_argument("--threads", type=_positive, default=1, help="torch threads")
+    tc.add_argument("--out", default=None, help="output directory (default results/ALGO-curriculum-SCENARIO-seedN)")
     bt = sub.add_parser(
         "bench-train", help="PPO training pushes/s: one env against the native vector env", formatter_class=fmt
     )
@@ -562,6 +611,13 @@ def _add_rl_parsers(sub, fmt) -> None:
     )
     b.add_argument("--num-envs", type=_positive, default=8, help="training envs stepped in parallel in Rust")
     b.add_argument("--seed", type=_count, default=0, help="training seed")
+    b.add_argument(
+        "--seeds",
+        type=_comma_list(_count, "training seed"),
+        default=None,
+        help="several training seeds, comma-separated: every run trained with each, the table the mean over them "
+        "with their range and the per-seed figures (default: --seed alone)",
+    )
     b.add_argument("--eval-seed", type=_seed, default=0, help="evaluation seed (trial t: seed*10007 + t)")
     b.add_argument("--trials", type=_positive, default=10, help="evaluation trials")
     b.add_argument("--iterations", type=_positive, default=10, help="evaluation iterations per trial")
@@ -878,7 +934,7 @@ def main(argv=None) -> int:
             return 0
         if args.cmd == "train-bc":
             return _train_bc(args)
-        if args.cmd in ("train", "bench-train", "benchmark-learners"):
+        if args.cmd in ("train", "train-curriculum", "bench-train", "benchmark-learners"):
             return _rl(args)
         if args.cmd == "bench":
             return _bench(args)

@@ -618,38 +618,12 @@ def make_model(algo: str, venv, seed: int, pushes: int, params: Optional[Dict[st
     ), hp
 
 
-_HER_BUFFER = None
-
-
 def her_buffer_class():
-    """SB3's ``HerReplayBuffer`` keeping of each transition's info the ``failure_penalty`` (and
-    SB3's ``TimeLimit.truncated``) only, and handing it to ``compute_reward`` when it relabels a goal (``copy_info_dict``), so that a
-    relabelled failure costs what the env charged (SB3's default passes empty infos). Built on
-    first use, so that importing :mod:`pmet.rl` needs no SB3."""
-    global _HER_BUFFER
-    if _HER_BUFFER is None:
-        from stable_baselines3 import HerReplayBuffer
+    """The HER learners' replay buffer, :class:`pmet.rl_her.PenaltyHerReplayBuffer` (imported on
+    first use, so that importing :mod:`pmet.rl` needs no SB3)."""
+    from pmet.rl_her import PenaltyHerReplayBuffer
 
-        class PenaltyHerReplayBuffer(HerReplayBuffer):
-            __doc__ = her_buffer_class.__doc__
-
-            def __init__(self, *args: Any, **kwargs: Any):
-                kwargs["copy_info_dict"] = True
-                super().__init__(*args, **kwargs)
-
-            def add(self, obs, next_obs, action, reward, done, infos) -> None:
-                # what compute_reward reads, and the timeout flag the buffer's own add reads
-                kept = [
-                    {
-                        "failure_penalty": float(i.get("failure_penalty", 0.0)),
-                        "TimeLimit.truncated": bool(i.get("TimeLimit.truncated", False)),
-                    }
-                    for i in infos
-                ]
-                super().add(obs, next_obs, action, reward, done, kept)
-
-        _HER_BUFFER = PenaltyHerReplayBuffer
-    return _HER_BUFFER
+    return PenaltyHerReplayBuffer
 
 
 def make_venv(
@@ -686,6 +660,148 @@ def make_venv(
     return PMETVecEnv(num_envs, scenario, a["obs_mode"], a["reward_mode"], privileged, success_tolerance, record=record)
 
 
+def _check_train_args(algo, pushes, seed, num_envs, threads, checkpoints) -> None:
+    if algo not in ALGOS:
+        raise InvalidArgumentError(f"invalid argument `algo` = {algo!r}: must be one of {sorted(ALGOS)}")
+    for name, v, low in (("pushes", pushes, 1), ("num_envs", num_envs, 1), ("threads", threads, 1)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+            raise InvalidArgumentError(f"invalid argument `{name}` = {v!r}: must be an int >= {low}")
+    if not (isinstance(seed, (int, np.integer)) and 0 <= seed < 2**31):
+        raise InvalidArgumentError(f"invalid argument `seed` = {seed!r}: must be an int in [0, 2**31)")
+    bad = [c for c in checkpoints if not (isinstance(c, (int, np.integer)) and 0 < c < pushes)]
+    if bad:
+        raise InvalidArgumentError(
+            f"invalid argument `checkpoints` = {list(checkpoints)}: each must be an int in (0, pushes = {pushes})"
+        )
+
+
+def relabel_buffer(model, venv) -> int:
+    """Recompute every stored reward of a HER model's replay buffer with ``venv``'s
+    ``compute_reward`` (its success tolerance, each transition's failure penalty), so that a
+    model continued at another tolerance learns from rewards of that tolerance only (HER
+    recomputes the relabelled ones when it samples; these are the others). Returns the
+    transitions recomputed."""
+    buf = model.replay_buffer
+    n = buf.buffer_size if buf.full else buf.pos
+    if n == 0:
+        return 0
+    a = buf.next_observations["achieved_goal"][:n].reshape(-1, 4)
+    d = buf.observations["desired_goal"][:n].reshape(-1, 4)
+    infos = buf.infos[:n].reshape(-1)
+    r = venv.env_method("compute_reward", a, d, infos, indices=[0])[0]
+    buf.rewards[:n] = np.asarray(r, np.float32).reshape(buf.rewards[:n].shape)
+    return int(a.shape[0])
+
+
+def _start_stage(model, venv, algo: str, seed: int) -> None:
+    """Put a model trained by an earlier stage on ``venv`` for the next one: the same in
+    memory (:func:`train_stages`) as after loading it (:func:`train` with ``init_from``), so
+    that both give the same weights. The random generators and the envs are seeded as at a
+    first stage; a HER buffer's unfinished episodes are closed and its rewards recomputed."""
+    import warnings
+
+    from stable_baselines3.common.utils import set_random_seed
+
+    if algo != "ppo":
+        buf = model.replay_buffer
+        buf.env = None  # HerReplayBuffer.set_env refuses to replace an env
+        buf.set_env(venv)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # SB3 warns that it closes the open episodes
+            buf.truncate_last_trajectory()
+        # the goal reward needs an acquired model: a seeded reset gives one, and the seeding
+        # below makes learn()'s own first reset the same trials again
+        venv.seed(TRAIN_SEED_OFFSET + int(seed))
+        venv.reset()
+        relabel_buffer(model, venv)
+    set_random_seed(seed)
+    model.set_random_seed(seed)
+    venv.seed(TRAIN_SEED_OFFSET + int(seed))
+
+
+def _load_for_continuing(algo: str, init_from: str, venv, params: Optional[Dict[str, Any]]):
+    """The model at ``init_from`` (a training directory of ``algo``) on ``venv``, with its
+    replay buffer for the HER learners."""
+    z, m = _paths(init_from)
+    meta = json.load(open(m)) if os.path.exists(m) else {}
+    if meta.get("algo", algo) != algo:
+        raise InvalidArgumentError(
+            f"invalid argument `init_from` = {init_from!r}: a {meta.get('algo')} model, not {algo}"
+        )
+    custom: Dict[str, Any] = {}
+    if algo != "ppo":
+        custom["replay_buffer_class"] = her_buffer_class()
+    model = _algo_class(algo).load(z, env=venv, device="cpu", custom_objects=custom)
+    if algo != "ppo":
+        rb = os.path.join(os.path.dirname(z), "replay_buffer.pkl")
+        if not os.path.exists(rb):
+            raise InvalidArgumentError(
+                f"invalid argument `init_from` = {init_from!r}: no replay_buffer.pkl beside {z} (a HER learner "
+                "continues from the run's directory, which pmet train writes it to)"
+            )
+        model.load_replay_buffer(rb, truncate_last_traj=False)  # _start_stage closes its episodes
+    return model, meta
+
+
+def _run_meta(algo, scenario, pushes, seed, num_envs, checkpoints, privileged, success_tolerance, venv, hp, model):
+    a = ALGOS[algo]
+    train_seed = TRAIN_SEED_OFFSET + int(seed)
+    n = int(
+        np.prod(
+            venv.observation_space["observation"].shape if a["obs_mode"] == "goal" else venv.observation_space.shape
+        )
+    )
+    return {
+        "algo": algo,
+        "scenario": scenario,
+        "pushes_budget": int(pushes),
+        "pushes_done": int(model.num_timesteps),
+        "seed": int(seed),
+        "train_env_seed": train_seed,
+        "num_envs": int(num_envs),
+        "checkpoints": [int(c) for c in sorted(checkpoints)],
+        "privileged": bool(privileged),
+        "success_tolerance": success_tolerance,
+        "iterations_per_trial": ITERATIONS_PER_TRIAL,
+        "action_mode": "continuous",
+        "obs_mode": a["obs_mode"],
+        "reward_mode": a["reward_mode"],
+        "failure_penalty": True,
+        "trained_trial_seeds": [train_seed + i for i in range(int(num_envs))],
+        "obs_scale": obs_scale(n, privileged).tolist(),
+        "goal_scale": GOAL_SCALE.tolist(),
+        "hyperparameters": json.loads(json.dumps(hp, default=str)),
+    }
+
+
+def _write_run(out: str, model, rows: List[Dict[str, Any]], meta: Dict[str, Any], wall: float, threads: int):
+    """``model.zip`` (and a HER learner's ``replay_buffer.pkl``, to continue from), ``curve.csv``
+    and ``meta.json`` of a run, with the wall-clock fields; returns the metadata."""
+    model.save(os.path.join(out, "model.zip"))
+    if meta["algo"] != "ppo":
+        model.save_replay_buffer(os.path.join(out, "replay_buffer.pkl"))
+    with open(os.path.join(out, "curve.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, CURVE_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    last = rows[-100:]
+    meta = {
+        **meta,
+        "episodes": len(rows),
+        "torch_threads": threads,
+        "last100_mean_pushes": float(np.mean([r["pushes"] for r in last])) if last else None,
+        "last100_success_rate": float(np.mean([r["success"] for r in last])) if last else None,
+        "wall_time_s": round(wall, 1),
+        "pushes_per_s": round(meta["pushes_this_run"] / wall, 1) if wall > 0 else None,
+        "versions": _versions(),
+        "machine": _machine(),
+    }
+    with open(os.path.join(out, "meta.json"), "w") as f:
+        json.dump(meta, f, indent=1)
+        f.write("\n")
+    return meta
+
+
 def train(
     algo: str,
     scenario: str = "peanut",
@@ -699,93 +815,69 @@ def train(
     checkpoints: Sequence[int] = (),
     report_every: int = 10_000,
     params: Optional[Dict[str, Any]] = None,
+    init_from: Optional[str] = None,
 ) -> Dict[str, Any]:
     """Train ``algo`` (:data:`ALGOS`) for ``pushes`` env steps on ``num_envs`` envs (1: the
     Gymnasium env in SB3's ``DummyVecEnv``; more: :class:`PMETVecEnv`, stepped in parallel in
-    Rust). Writes ``model.zip``, ``curve.csv``, ``meta.json`` and ``model-<c>.zip`` for each
-    budget c in ``checkpoints`` (the model a run of budget c ends with: the schedules are
-    constant) to ``out``; returns the metadata."""
+    Rust). Writes ``model.zip``, ``curve.csv``, ``meta.json`` (a HER learner also its
+    ``replay_buffer.pkl``) and ``model-<c>.zip`` for each budget c in ``checkpoints`` (the
+    model a run of budget c ends with: the schedules are constant) to ``out``; returns the
+    metadata.
+
+    ``init_from``: a training directory (or its ``model.zip``) of ``algo`` to continue for
+    ``pushes`` more, on envs of this call's settings (a curriculum stage: a new
+    ``success_tolerance``, say). The model, its optimizers and a HER learner's replay buffer
+    carry on; the buffer's stored rewards are recomputed at the new tolerance (HER's
+    relabelled ones are computed when sampled), its open episodes closed, and the random
+    generators and envs seeded as a first run's. The same stages give the same weights as
+    :func:`train_stages` in one process (tested). ``params`` then must be left out: the
+    hyperparameters are the model's."""
     _sb3()
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
-    if algo not in ALGOS:
-        raise InvalidArgumentError(f"invalid argument `algo` = {algo!r}: must be one of {sorted(ALGOS)}")
-    for name, v, low in (("pushes", pushes, 1), ("num_envs", num_envs, 1), ("threads", threads, 1)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
-            raise InvalidArgumentError(f"invalid argument `{name}` = {v!r}: must be an int >= {low}")
-    if not (isinstance(seed, (int, np.integer)) and 0 <= seed < 2**31):
-        raise InvalidArgumentError(f"invalid argument `seed` = {seed!r}: must be an int in [0, 2**31)")
-    bad = [c for c in checkpoints if not (isinstance(c, (int, np.integer)) and 0 < c < pushes)]
-    if bad:
+    _check_train_args(algo, pushes, seed, num_envs, threads, checkpoints)
+    if init_from is not None and (checkpoints or params):
         raise InvalidArgumentError(
-            f"invalid argument `checkpoints` = {list(checkpoints)}: each must be an int in (0, pushes = {pushes})"
+            "invalid arguments `init_from` with `checkpoints` or `params`: a continued run keeps the model's "
+            "hyperparameters and saves its end only"
         )
     torch.set_num_threads(threads)
     set_random_seed(seed)
     os.makedirs(out, exist_ok=True)
     record = EpisodeTruth(num_envs)
     venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record)
-    model, hp = make_model(algo, venv, seed, pushes, params)
-    train_seed = TRAIN_SEED_OFFSET + int(seed)
-    venv.seed(train_seed)  # the first reset of learn(); later trials draw from the envs' seeded generators
+    stages: List[Dict[str, Any]] = []
+    if init_from is None:
+        model, hp = make_model(algo, venv, seed, pushes, params)
+        venv.seed(TRAIN_SEED_OFFSET + int(seed))  # the first reset of learn(); later trials draw from the envs
+    else:
+        model, prev = _load_for_continuing(algo, init_from, venv, params)
+        hp = prev.get("hyperparameters", {})
+        stages = list(prev.get("stages", []))
+        _start_stage(model, venv, algo, seed)
+    start = int(model.num_timesteps)
     rows: List[Dict[str, Any]] = []
     t0 = time.perf_counter()
     print(
-        f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}",
+        f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}"
+        + (f", continuing {init_from} from {start} pushes" if init_from else ""),
         file=sys.stderr,
         flush=True,
     )
-    model.learn(total_timesteps=int(pushes), callback=_curve_callback(rows, t0, report_every, checkpoints, out, record))
+    model.learn(
+        total_timesteps=int(pushes),
+        callback=_curve_callback(rows, t0, report_every, checkpoints, out, record),
+        reset_num_timesteps=init_from is None,
+    )
     wall = time.perf_counter() - t0
-    model.save(os.path.join(out, "model.zip"))
-    with open(os.path.join(out, "curve.csv"), "w", newline="") as f:
-        w = csv.DictWriter(f, CURVE_FIELDS)
-        w.writeheader()
-        w.writerows(rows)
-    last = rows[-100:]
-    a = ALGOS[algo]
-    meta = {
-        "algo": algo,
-        "scenario": scenario,
-        "pushes_budget": int(pushes),
-        "pushes_done": int(model.num_timesteps),
-        "episodes": len(rows),
-        "seed": int(seed),
-        "train_env_seed": train_seed,
-        "num_envs": int(num_envs),
-        "checkpoints": [int(c) for c in sorted(checkpoints)],
-        "privileged": bool(privileged),
-        "success_tolerance": success_tolerance,
-        "iterations_per_trial": ITERATIONS_PER_TRIAL,
-        "action_mode": "continuous",
-        "obs_mode": a["obs_mode"],
-        "reward_mode": a["reward_mode"],
-        "failure_penalty": True,
-        "trained_trial_seeds": [train_seed + i for i in range(int(num_envs))],
-        "obs_scale": obs_scale(
-            int(
-                np.prod(
-                    venv.observation_space["observation"].shape
-                    if a["obs_mode"] == "goal"
-                    else venv.observation_space.shape
-                )
-            ),
-            privileged,
-        ).tolist(),
-        "goal_scale": GOAL_SCALE.tolist(),
-        "hyperparameters": json.loads(json.dumps(hp, default=str)),
-        "torch_threads": threads,
-        "last100_mean_pushes": float(np.mean([r["pushes"] for r in last])) if last else None,
-        "last100_success_rate": float(np.mean([r["success"] for r in last])) if last else None,
-        "wall_time_s": round(wall, 1),
-        "pushes_per_s": round(model.num_timesteps / wall, 1),
-        "versions": _versions(),
-        "machine": _machine(),
-    }
-    with open(os.path.join(out, "meta.json"), "w") as f:
-        json.dump(meta, f, indent=1)
-        f.write("\n")
+    meta = _run_meta(
+        algo, scenario, pushes, seed, num_envs, checkpoints, privileged, success_tolerance, venv, hp, model
+    )
+    meta["pushes_this_run"] = int(model.num_timesteps) - start
+    meta["init_from"] = None if init_from is None else os.path.abspath(init_from)
+    meta["stages"] = stages + [{"success_tolerance": success_tolerance, "pushes": int(pushes)}]
+    meta = _write_run(out, model, rows, meta, wall, threads)
     venv.close()
     print(
         f"trained {algo}: {model.num_timesteps} pushes, {len(rows)} episodes in {wall:.0f} s; wrote {out}/model.zip, "
@@ -794,6 +886,71 @@ def train(
         flush=True,
     )
     return meta
+
+
+def train_stages(
+    algo: str,
+    stages: Sequence[Tuple[Optional[float], int]],
+    scenario: str = "peanut",
+    seed: int = 0,
+    out: str = "results/curriculum",
+    threads: int = 1,
+    num_envs: int = 1,
+    report_every: int = 10_000,
+    params: Optional[Dict[str, Any]] = None,
+) -> List[Dict[str, Any]]:
+    """A curriculum in one process: ``stages`` of (success tolerance m, pushes), one model
+    trained through them in order (a HER learner's buffer holding every stage's pushes), each
+    stage's end written to ``out/stage-<k>`` as :func:`train` writes a run, so that each can be
+    evaluated and continued. Stage k starts as a continued :func:`train` (``init_from``) does,
+    so the two give the same weights. Returns the stages' metadata."""
+    _sb3()
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    if not stages:
+        raise InvalidArgumentError("invalid argument `stages`: at least one (tolerance, pushes)")
+    total = sum(int(p) for _, p in stages)
+    for tol, p in stages:
+        _check_train_args(algo, p, seed, num_envs, threads, ())
+        if tol is not None and not (np.isfinite(tol) and tol > 0):
+            raise InvalidArgumentError(f"invalid argument `stages`: tolerance {tol!r} must be a positive number of m")
+    torch.set_num_threads(threads)
+    params = dict(params or {})
+    if algo != "ppo":
+        params.setdefault("buffer_size", max(total, 1000))  # the whole curriculum's pushes
+    model, hp, metas, done = None, None, [], []
+    for k, (tol, pushes) in enumerate(stages):
+        out_k = os.path.join(out, f"stage-{k + 1}")
+        os.makedirs(out_k, exist_ok=True)
+        record = EpisodeTruth(num_envs)
+        if model is None:
+            set_random_seed(seed)
+        venv = make_venv(algo, scenario, num_envs, False, tol, record)
+        if model is None:
+            model, hp = make_model(algo, venv, seed, total, params)
+            venv.seed(TRAIN_SEED_OFFSET + int(seed))
+        else:
+            model.set_env(venv)
+            _start_stage(model, venv, algo, seed)
+        start = int(model.num_timesteps)
+        rows: List[Dict[str, Any]] = []
+        t0 = time.perf_counter()
+        print(f"stage {k + 1}: {algo}, tolerance {tol} m, {pushes} pushes", file=sys.stderr, flush=True)
+        model.learn(
+            total_timesteps=int(pushes),
+            callback=_curve_callback(rows, t0, report_every, (), out_k, record),
+            reset_num_timesteps=k == 0,
+        )
+        wall = time.perf_counter() - t0
+        meta = _run_meta(algo, scenario, pushes, seed, num_envs, (), False, tol, venv, hp, model)
+        meta["pushes_this_run"] = int(model.num_timesteps) - start
+        meta["init_from"] = None if k == 0 else os.path.abspath(os.path.join(out, f"stage-{k}"))
+        done.append({"success_tolerance": tol, "pushes": int(pushes)})
+        meta["stages"] = list(done)
+        metas.append(_write_run(out_k, model, rows, meta, wall, threads))
+        venv.close()
+    return metas
 
 
 def train_ppo(
@@ -1038,11 +1195,14 @@ def benchmark_learners(
     num_envs: int = 8,
     progress: bool = True,
     reuse_models: bool = False,
+    seeds: Optional[Sequence[int]] = None,
 ) -> Dict[str, Any]:
-    """Train each of ``runs`` (:func:`default_runs` by default; ``seed``) on ``num_envs`` envs,
-    evaluate random, the manipulation map and every budget of every run on the same trial
-    seeds (``eval_seed``) on the whole tolerance ladder, and compute the paired differences
-    against the manipulation map. Writes the models and evaluation files under ``out`` and,
+    """Train each of ``runs`` (:func:`default_runs` by default) with each training seed of
+    ``seeds`` (default: ``seed`` alone) on ``num_envs`` envs, evaluate random, the manipulation
+    map and every budget of every run and seed on the same trial seeds (``eval_seed``) on the
+    whole tolerance ladder, and compute the paired differences against the manipulation map;
+    with several seeds, ``aggregates`` gives each run and budget's mean over the seeds, their
+    spread (min, max, standard deviation) and the per-seed figures. Writes the models and evaluation files under ``out`` and,
     with ``docs``, ``learners_<scenario>.json``, ``learners_<scenario>.png`` (the ladder
     curves) and ``learners_training_<scenario>.png`` (success at 5 and 10 mm against training
     pushes) there. With ``reuse_models``, runs already trained under ``out`` with the same
@@ -1050,10 +1210,13 @@ def benchmark_learners(
     from pmet.evaluate import evaluate, ladder_difference, paired_difference, print_table
 
     runs = list(default_runs() if runs is None else runs)
+    seeds = [int(seed)] if seeds is None else [int(x) for x in seeds]
     t_all = time.perf_counter()
     os.makedirs(out, exist_ok=True)
     metas, reused, agents, curves = {}, [], {"random": "random", "manipulation_map": "manipulation_map"}, {}
-    for run in runs:
+    groups: Dict[str, List[str]] = {}
+    for run, seed in ((r, s) for r in runs for s in seeds):
+        key = run.name if len(seeds) == 1 else f"{run.name}/seed{seed}"
         d = os.path.join(out, f"{run.name}-seed{seed}")
         m = os.path.join(d, "meta.json")
         old = json.load(open(m)) if reuse_models and os.path.exists(m) else None
@@ -1068,11 +1231,11 @@ def benchmark_learners(
             "checkpoints": sorted(b for b in run.budgets if b < run.pushes),
         }
         if old and all(old.get(k) == v for k, v in want.items()):
-            metas[run.name] = old
-            reused.append(run.name)
-            print(f"reusing the {run.name} model in {d} (trained in {old['wall_time_s']} s)", file=sys.stderr)
+            metas[key] = old
+            reused.append(key)
+            print(f"reusing the {key} model in {d} (trained in {old['wall_time_s']} s)", file=sys.stderr)
         else:
-            metas[run.name] = train(
+            metas[key] = train(
                 run.algo,
                 scenario,
                 run.pushes,
@@ -1084,13 +1247,16 @@ def benchmark_learners(
                 run.success_tolerance,
                 checkpoints=want["checkpoints"],
             )
-        curves[run.name] = os.path.join(d, "curve.csv")
+        curves[key] = os.path.join(d, "curve.csv")
         for b in run.budgets:
             model = "model.zip" if b == run.pushes else f"model-{b}.zip"
-            agents[f"{run.name}@{_budget_label(b)}"] = f"sb3:{os.path.join(d, model)}"
+            name = f"{run.name}@{_budget_label(b)}"
+            agents[name if len(seeds) == 1 else f"{name}/seed{seed}"] = f"sb3:{os.path.join(d, model)}"
+            groups.setdefault(name, []).append(name if len(seeds) == 1 else f"{name}/seed{seed}")
     evals, eval_wall = {}, {}
     for name, spec in agents.items():
-        path = os.path.join(out, f"eval-{name.replace('@', '-')}-{scenario}-{trials}x{iterations}-seed{eval_seed}.json")
+        safe = name.replace("@", "-").replace("/", "-")
+        path = os.path.join(out, f"eval-{safe}-{scenario}-{trials}x{iterations}-seed{eval_seed}.json")
         r = evaluate(spec, scenario, trials, iterations, eval_seed, output=path, progress=progress)
         print_table(r)
         evals[name], eval_wall[name] = r, round(r["wall_time"], 1)
@@ -1124,7 +1290,8 @@ def benchmark_learners(
     )
     doc = {
         "scenario": scenario,
-        "train_seed": seed,
+        "train_seed": seeds[0],
+        "train_seeds": seeds,
         "eval_seed": eval_seed,
         "trials": trials,
         "iterations": iterations,
@@ -1135,6 +1302,9 @@ def benchmark_learners(
             for k, r in evals.items()
         },
         "paired_difference_vs_manipulation_map": diffs,
+        "aggregates": {g: seed_aggregate({m: evals[m] for m in members}) for g, members in groups.items()}
+        if len(seeds) > 1
+        else {},
         "wall_time_s": {
             **{f"train_{k}": m["wall_time_s"] for k, m in metas.items()},
             **{f"eval_{k}": v for k, v in eval_wall.items()},
@@ -1147,6 +1317,8 @@ def benchmark_learners(
         "torch_threads": threads,
     }
     print(markdown_table(doc))
+    if doc["aggregates"]:
+        print(seeds_table(doc))
     if docs:
         os.makedirs(docs, exist_ok=True)
         with open(os.path.join(docs, f"learners_{scenario}.json"), "w") as f:
@@ -1165,6 +1337,69 @@ def benchmark_learners(
             f"(total wall time {total:.0f} s)"
         )
     return doc
+
+
+def seed_aggregate(evals: Dict[str, Dict[str, Any]]) -> Dict[str, Any]:
+    """The figures of one run and budget over its training seeds (``evals``: label → results
+    document, one per seed): pushes to goal, pushes to 5 mm and each rung's success rate, each
+    as the mean over the seeds, their min, max and standard deviation (ddof 1), and the
+    per-seed values."""
+    from pmet.evaluate import LADDER_MM
+
+    def stat(values: List[float]) -> Dict[str, Any]:
+        a = np.asarray(values, float)
+        return {
+            "mean": round(float(a.mean()), 4),
+            "min": round(float(a.min()), 4),
+            "max": round(float(a.max()), 4),
+            "sd": round(float(a.std(ddof=1)), 4) if len(a) > 1 else 0.0,
+            "per_seed": [round(float(v), 4) for v in a],
+        }
+
+    rungs = lambda doc: {x["tolerance_mm"]: x for x in doc["summary"]["ladder"]["rungs"]}  # noqa: E731
+    docs = list(evals.values())
+    return {
+        "members": list(evals),
+        "pushes_to_goal": stat([d["summary"]["pushes_to_goal"] for d in docs]),
+        "pushes_to_5mm": stat([rungs(d)[5]["pushes_to_reach"] for d in docs]),
+        "success_rate": {str(t): stat([rungs(d)[t]["success_rate"] for d in docs]) for t in LADDER_MM},
+        "ended_by_failure": stat(
+            [
+                d["summary"]["ladder"]["outcomes"]["failure"] / max(1, sum(d["summary"]["ladder"]["outcomes"].values()))
+                for d in docs
+            ]
+        ),
+    }
+
+
+def seeds_table(doc: Dict[str, Any]) -> str:
+    """The Markdown table of a several-seed :func:`benchmark_learners` document: per run and
+    budget, the mean over the training seeds and their range (min–max) of pushes to goal, each
+    rung's success rate and pushes to 5 mm, and the per-seed pushes to goal."""
+    from pmet.evaluate import LADDER_MM
+
+    lines = [
+        "| agent (seeds) | pushes to goal, mean (min–max) | "
+        + " | ".join(f"≤ {t} mm" for t in LADDER_MM)
+        + " | pushes to 5 mm | ended by failure | per seed: pushes to goal |",
+        "|---" * (5 + len(LADDER_MM)) + "|",
+    ]
+    for name, a in doc.get("aggregates", {}).items():
+        g = a["pushes_to_goal"]
+        cells = [
+            f"{a['success_rate'][str(t)]['mean']:.0%} ({a['success_rate'][str(t)]['min']:.0%}–"
+            f"{a['success_rate'][str(t)]['max']:.0%})"
+            for t in LADDER_MM
+        ]
+        p5, f = a["pushes_to_5mm"], a["ended_by_failure"]
+        lines.append(
+            f"| {name} ({len(a['members'])}) | {g['mean']:.1f} ({g['min']:.1f}–{g['max']:.1f}) | "
+            + " | ".join(cells)
+            + f" | {p5['mean']:.1f} ({p5['min']:.1f}–{p5['max']:.1f}) | {f['mean']:.0%} | "
+            + ", ".join(f"{v:.1f}" for v in g["per_seed"])
+            + " |"
+        )
+    return "\n".join(lines)
 
 
 def markdown_table(doc: Dict[str, Any]) -> str:
