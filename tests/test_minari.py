@@ -111,3 +111,27 @@ def test_the_arrow_format_replays_too(store):
     assert ds.storage.metadata["data_format"] == "arrow" and ds.total_episodes == 2
     rep = dataset.replay_episode(ds, 1)
     assert rep["observations"].tobytes() == np.asarray(ds[1].observations).tobytes()
+
+
+def _episodes_digest(ds) -> str:
+    """sha256 of every episode's arrays and infos, in order (the metadata, which holds the
+    commit, is compared apart)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for ep in ds.iterate_episodes():
+        for a in (ep.observations, ep.actions, ep.rewards, ep.terminations, ep.truncations):
+            h.update(np.ascontiguousarray(a).tobytes())
+        for k in sorted(ep.infos):
+            h.update(k.encode())
+            h.update(np.ascontiguousarray(np.asarray(ep.infos[k], dtype=float)).tobytes())
+    return h.hexdigest()
+
+
+def test_the_collected_episodes_are_the_golden_bytes(store):
+    # `pmet collect --trials 2 --iterations 3 --seed 4 --max-pushes 20 --reference-trials 1`
+    assert _episodes_digest(minari.load_dataset(ID)) == GOLDEN_EPISODES
+
+
+GOLDEN_EPISODES = "cf1bc07d6e11a5e889922b427623140705667503d87f711f61254f619f9e4a38"
+"""Made on the code before the Python restructuring; a change to it changes results."""

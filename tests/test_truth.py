@@ -232,3 +232,27 @@ def test_the_server_withholds_the_truth_and_records_it(tmp_path):
     local = gym.make("PMETPush-v0", max_pushes=5, max_episode_steps=5)
     _, li = local.reset(seed=3)
     assert np.allclose(li["true_pose"], [mine[0]["true_pose"][k] for k in ("x", "y", "theta")], rtol=0, atol=0)
+
+
+def test_behaviour_clones_and_continued_models_declare_their_trials():
+    from pmet.rl import model_trial_seeds
+
+    # a behaviour clone learned from its dataset's trials; an old model from its envs' seeds
+    assert model_trial_seeds({"dataset_trial_seeds": [40028, 40029]}) == {40028, 40029}
+    assert model_trial_seeds({"train_env_seed": 1_000_000, "num_envs": 2}) == {1_000_000, 1_000_001}
+    assert model_trial_seeds({"trained_trial_seeds": [5], "train_env_seed": 9}) == {5}
+
+
+def test_a_local_evaluation_refuses_training_seeds_before_any_trial_runs():
+    ran = []
+
+    def make(ctx):
+        from pmet.agents import RandomAgent
+
+        ran.append(ctx.seed)
+        return RandomAgent.for_context(ctx)
+
+    make.trained_trial_seeds = {7 * 10_007 + 2}
+    with pytest.raises(InvalidArgumentError, match=r"trial 3\)"):
+        evaluate(make, "peanut", trials=3, iterations=1, seed=7, max_pushes=2, progress=False)
+    assert ran == []  # refused up front, not after two trials

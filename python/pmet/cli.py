@@ -639,8 +639,8 @@ def main(argv=None) -> int:
     agent_help = (
         "manipulation_map, manipulation_map_lookahead, random, map_prior:PATH or map_prior_lookahead:PATH "
         "(a pmet train-prior file), sb3:PATH (a pmet train directory), module:factory (from the current "
-        "directory) or path/to/file.py:factory; a factory is called as factory(env, seed) per trial and "
-        "returns a Policy"
+        "directory) or path/to/file.py:factory; a factory is called as factory(ctx) per trial, ctx a "
+        "pmet.agents.AgentContext, and returns a Policy"
     )
     for name, help_ in [("eval", "evaluate an agent in the paper's protocol"), ("compare", "compare two agents")]:
         e = sub.add_parser(name, help=help_, description=help_, formatter_class=fmt)

@@ -439,6 +439,8 @@ def train_bc(
         "algo": "bc",
         "dataset": dataset_id,
         "dataset_trial_seeds": meta_ds.get("trial_seeds"),
+        # the evaluation refuses to score the clone on the trials it copied
+        "trained_trial_seeds": list(meta_ds.get("trial_seeds") or ()),
         "dataset_agent": meta_ds.get("agent"),
         "scenario": meta_ds.get("scenario"),
         "transitions": int(n),

@@ -186,7 +186,7 @@ def run_specs(
     the same arguments) and, with ``final_map``, the last trial's map of the first run
     (``{"map": MapSnapshot, "control_points": array}``, empty for an agent without one).
     ``address`` / ``workers``: as :func:`init`; a runtime this call started is shut down."""
-    from pmet.evaluate import check_protocol, document, resolve_agent, trial_seed
+    from pmet.evaluate import check_protocol, check_trained_seeds, document, resolve_agent
 
     if not specs:
         raise InvalidArgumentError("invalid argument `specs`: no run to evaluate")
@@ -194,12 +194,7 @@ def run_specs(
     for s in specs:
         check_protocol(s.trials, s.iterations, s.seed, s.max_pushes)
         agent = resolve_agent(s.agent)  # a bad specification fails here, before Ray starts
-        bad = [t for t in range(s.trials) if trial_seed(s.seed, t) in agent.trained_trial_seeds]
-        if bad:
-            raise InvalidArgumentError(
-                f"invalid argument `seed` = {s.seed}: trial seed {trial_seed(s.seed, bad[0])} (trial {bad[0] + 1}) is "
-                f"one the agent {agent.label!r} trained on; evaluate on other seeds"
-            )
+        check_trained_seeds(agent, s.trials, s.seed)
         resolved.append(agent)
         portable.append(_portable(s.agent))
     ray = _ray()

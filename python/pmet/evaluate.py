@@ -79,6 +79,7 @@ __all__ = [
     "document",
     "write_document",
     "check_protocol",
+    "check_trained_seeds",
     "BACKENDS",
     "LADDER_MM",
     "SCHEMA_VERSION",
@@ -454,6 +455,17 @@ def check_protocol(trials: int, iterations: int, seed: int, max_pushes: int) -> 
             raise InvalidArgumentError(f"invalid argument `{name}` = {value!r}: must be an int >= {low}")
 
 
+def check_trained_seeds(agent: ResolvedAgent, trials: int, seed: int) -> None:
+    """Refuse, before any trial runs, an evaluation whose trial seeds include one ``agent``
+    declares it trained on."""
+    bad = [t for t in range(trials) if trial_seed(seed, t) in agent.trained_trial_seeds]
+    if bad:
+        raise InvalidArgumentError(
+            f"invalid argument `seed` = {seed}: trial seed {trial_seed(seed, bad[0])} (trial {bad[0] + 1}) is one "
+            f"the agent {agent.label!r} trained on; evaluate on other seeds"
+        )
+
+
 def run_trial(
     agent: Union[str, Callable, Policy, ResolvedAgent],
     scenario: str,
@@ -621,6 +633,7 @@ def evaluate(
     if address is not None or workers is not None:
         raise InvalidArgumentError("invalid arguments `address` / `workers`: they apply to backend='ray' only")
     resolved = resolve_agent(agent)
+    check_trained_seeds(resolved, trials, seed)
     t0 = time.perf_counter()
     runs = []
     bar = None
@@ -656,8 +669,12 @@ def _pair(a: Dict[str, Any], b: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[st
     """Two results documents brought to the current schema, checked to be pairable: the same
     trial seeds (the same tables, start poses and goals) and the same push budget."""
     a, b = upgrade(a), upgrade(b)
-    if [r["seed"] for r in a["runs"]] != [r["seed"] for r in b["runs"]]:
-        raise InvalidArgumentError("the two evaluations did not use the same trial seeds")
+    sa, sb = [r["seed"] for r in a["runs"]], [r["seed"] for r in b["runs"]]
+    if sa != sb:
+        raise InvalidArgumentError(
+            f"the two evaluations did not use the same trial seeds: {sa[:3]}... against {sb[:3]}... "
+            f"({len(sa)} and {len(sb)} trials)"
+        )
     if a["max_pushes"] != b["max_pushes"]:
         raise InvalidArgumentError(
             f"the two evaluations have different push budgets (max_pushes {a['max_pushes']} and {b['max_pushes']}): "

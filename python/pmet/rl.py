@@ -514,7 +514,8 @@ def _curve_callback(
 
         def _on_training_start(self) -> None:
             self.pending = sorted(int(c) for c in checkpoints)
-            self.next_report = report_every
+            self.start = int(self.num_timesteps)  # a continued run starts past 0
+            self.next_report = self.start + report_every
 
         def _on_rollout_start(self) -> None:
             # after the previous rollout's update: where learn(total_timesteps=c) would stop
@@ -555,7 +556,7 @@ def _curve_callback(
                         f"  {self.num_timesteps} pushes, {len(out_rows)} episodes; last {len(last)}: "
                         f"{np.mean([r['pushes'] for r in last]):.1f} pushes, reached 10 mm {np.mean(e <= 10):.0%}, "
                         f"5 mm {np.mean(e <= 5):.0%}, success {np.mean([r['success'] for r in last]):.0%}; "
-                        f"{self.num_timesteps / (time.perf_counter() - t0):.0f} pushes/s",
+                        f"{(self.num_timesteps - self.start) / (time.perf_counter() - t0):.0f} pushes/s",
                         file=sys.stderr,
                         flush=True,
                     )
@@ -693,11 +694,15 @@ def relabel_buffer(model, venv) -> int:
     return int(a.shape[0])
 
 
-def _start_stage(model, venv, algo: str, seed: int) -> None:
+def _start_stage(model, venv, algo: str, seed: int, relabel: bool) -> None:
     """Put a model trained by an earlier stage on ``venv`` for the next one: the same in
     memory (:func:`train_stages`) as after loading it (:func:`train` with ``init_from``), so
     that both give the same weights. The random generators and the envs are seeded as at a
-    first stage; a HER buffer's unfinished episodes are closed and its rewards recomputed."""
+    first stage; a HER buffer's unfinished episodes are closed and, with ``relabel`` (the
+    success tolerance changed), its rewards recomputed. The recomputed goal rewards use env
+    0's acquired model for every transition, as HER's own relabelling does; the env's rewards
+    they replace used each transition's own (acquisitions of one object differ by tenths of a
+    millimetre)."""
     import warnings
 
     from stable_baselines3.common.utils import set_random_seed
@@ -711,9 +716,10 @@ def _start_stage(model, venv, algo: str, seed: int) -> None:
             buf.truncate_last_trajectory()
         # the goal reward needs an acquired model: a seeded reset gives one, and the seeding
         # below makes learn()'s own first reset the same trials again
-        venv.seed(TRAIN_SEED_OFFSET + int(seed))
-        venv.reset()
-        relabel_buffer(model, venv)
+        if relabel:
+            venv.seed(TRAIN_SEED_OFFSET + int(seed))
+            venv.reset()
+            relabel_buffer(model, venv)
     set_random_seed(seed)
     model.set_random_seed(seed)
     venv.seed(TRAIN_SEED_OFFSET + int(seed))
@@ -839,8 +845,8 @@ def train(
     _check_train_args(algo, pushes, seed, num_envs, threads, checkpoints)
     if init_from is not None and (checkpoints or params):
         raise InvalidArgumentError(
-            "invalid arguments `init_from` with `checkpoints` or `params`: a continued run keeps the model's "
-            "hyperparameters and saves its end only"
+            f"invalid arguments `init_from` = {init_from!r} with `checkpoints` = {list(checkpoints)} or `params` = "
+            f"{params!r}: a continued run keeps the model's hyperparameters and saves its end only"
         )
     torch.set_num_threads(threads)
     set_random_seed(seed)
@@ -855,7 +861,8 @@ def train(
         model, prev = _load_for_continuing(algo, init_from, venv, params)
         hp = prev.get("hyperparameters", {})
         stages = list(prev.get("stages", []))
-        _start_stage(model, venv, algo, seed)
+        last = stages[-1]["success_tolerance"] if stages else prev.get("success_tolerance")
+        _start_stage(model, venv, algo, seed, relabel=last != success_tolerance)
     start = int(model.num_timesteps)
     rows: List[Dict[str, Any]] = []
     t0 = time.perf_counter()
@@ -877,6 +884,8 @@ def train(
     meta["pushes_this_run"] = int(model.num_timesteps) - start
     meta["init_from"] = None if init_from is None else os.path.abspath(init_from)
     meta["stages"] = stages + [{"success_tolerance": success_tolerance, "pushes": int(pushes)}]
+    if init_from is not None:  # the earlier stages' trials count too
+        meta["trained_trial_seeds"] = sorted(set(meta["trained_trial_seeds"]) | set(model_trial_seeds(prev)))
     meta = _write_run(out, model, rows, meta, wall, threads)
     venv.close()
     print(
@@ -932,7 +941,7 @@ def train_stages(
             venv.seed(TRAIN_SEED_OFFSET + int(seed))
         else:
             model.set_env(venv)
-            _start_stage(model, venv, algo, seed)
+            _start_stage(model, venv, algo, seed, relabel=stages[k - 1][0] != tol)
         start = int(model.num_timesteps)
         rows: List[Dict[str, Any]] = []
         t0 = time.perf_counter()
@@ -1096,7 +1105,9 @@ def load_agent(path: str, env=None) -> SB3Agent:
             raise InvalidArgumentError(
                 f"the model at {path!r} needs action_mode='continuous', the env has action_mode={mode!r}"
             )
-    return SB3Agent(model, meta.get("obs_mode", "vector"), privileged=bool(meta.get("privileged", False)))
+    agent = SB3Agent(model, meta.get("obs_mode", "vector"), privileged=bool(meta.get("privileged", False)))
+    agent.trained_trial_seeds = model_trial_seeds(meta)
+    return agent
 
 
 def _model_meta(path: str) -> Dict[str, Any]:
@@ -1123,11 +1134,20 @@ def sb3_factory(path: str):
 
     if meta.get("privileged"):
         make.privileged = True
-    seeds = meta.get("trained_trial_seeds")
-    if seeds is None and "train_env_seed" in meta:  # a model trained before the list was recorded
-        seeds = [int(meta["train_env_seed"]) + i for i in range(int(meta.get("num_envs", 1)))]
-    make.trained_trial_seeds = frozenset(int(x) for x in seeds or ())
+    make.trained_trial_seeds = model_trial_seeds(meta)
     return make
+
+
+def model_trial_seeds(meta: Dict[str, Any]) -> frozenset:
+    """The trial seeds a model of this metadata learned from: its ``trained_trial_seeds``, or
+    for a model that did not record them, its training envs' first seeds
+    (``train_env_seed`` + i) or a behaviour clone's dataset trials."""
+    seeds = meta.get("trained_trial_seeds")
+    if seeds is None and "train_env_seed" in meta:
+        seeds = [int(meta["train_env_seed"]) + i for i in range(int(meta.get("num_envs", 1)))]
+    if seeds is None:
+        seeds = meta.get("dataset_trial_seeds")
+    return frozenset(int(x) for x in seeds or ())
 
 
 def sb3_agent(path: str, ctx) -> SB3Agent:
@@ -1229,6 +1249,7 @@ def benchmark_learners(
             "success_tolerance": run.success_tolerance,
             "num_envs": num_envs,
             "checkpoints": sorted(b for b in run.budgets if b < run.pushes),
+            "failure_penalty": True,  # a model trained when failures passed as truncations is not reused
         }
         if old and all(old.get(k) == v for k, v in want.items()):
             metas[key] = old
@@ -1360,6 +1381,7 @@ def seed_aggregate(evals: Dict[str, Dict[str, Any]]) -> Dict[str, Any]:
     docs = list(evals.values())
     return {
         "members": list(evals),
+        "privileged": any(bool(d.get("privileged")) for d in docs),
         "pushes_to_goal": stat([d["summary"]["pushes_to_goal"] for d in docs]),
         "pushes_to_5mm": stat([rungs(d)[5]["pushes_to_reach"] for d in docs]),
         "success_rate": {str(t): stat([rungs(d)[t]["success_rate"] for d in docs]) for t in LADDER_MM},
@@ -1375,7 +1397,8 @@ def seed_aggregate(evals: Dict[str, Dict[str, Any]]) -> Dict[str, Any]:
 def seeds_table(doc: Dict[str, Any]) -> str:
     """The Markdown table of a several-seed :func:`benchmark_learners` document: per run and
     budget, the mean over the training seeds and their range (min–max) of pushes to goal, each
-    rung's success rate and pushes to 5 mm, and the per-seed pushes to goal."""
+    rung's success rate and pushes to 5 mm, and the per-seed pushes to goal; privileged runs
+    apart, below the others."""
     from pmet.evaluate import LADDER_MM
 
     lines = [
@@ -1384,7 +1407,11 @@ def seeds_table(doc: Dict[str, Any]) -> str:
         + " | pushes to 5 mm | ended by failure | per seed: pushes to goal |",
         "|---" * (5 + len(LADDER_MM)) + "|",
     ]
-    for name, a in doc.get("aggregates", {}).items():
+    apart = False
+    for name, a in sorted(doc.get("aggregates", {}).items(), key=lambda kv: bool(kv[1].get("privileged"))):
+        if a.get("privileged") and not apart:
+            lines.append("| *privileged: given the ground truth* |" + " |" * (4 + len(LADDER_MM)))
+            apart = True
         g = a["pushes_to_goal"]
         cells = [
             f"{a['success_rate'][str(t)]['mean']:.0%} ({a['success_rate'][str(t)]['min']:.0%}–"

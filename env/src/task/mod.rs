@@ -107,8 +107,9 @@ pub struct TaskSettings {
     /// Price a failure against the budget: a failure at the n-th push of B adds
     /// −(B − n + 1) to that push's reward, so that an iteration lost to failure returns less
     /// than one that keeps pushing to the budget without progress (sparse: −B − 1 against
-    /// −B). Default true; false gives the push its usual reward only, so that ending an
-    /// iteration by failing can pay.
+    /// −B). A localization lost with the object within the tolerance of its goal ends the
+    /// iteration as a success and is not priced. Default true; false gives the push its usual
+    /// reward only, so that ending an iteration by failing can pay.
     pub failure_penalty: bool,
 }
 
@@ -725,7 +726,13 @@ impl PushTask {
         if self.settings.reward_mode == RewardMode::Dense {
             terms.push(("progress".to_string(), 100.0 * (before - after)));
         }
-        let penalty = if failure.is_some() {
+        // a failure is priced unless the object is at its goal all the same (a localization
+        // lost at the goal ends the iteration as a success, as the evaluation scores it)
+        let at_goal = {
+            let truth = self.sim.as_ref().and_then(|s| s.true_model_pose());
+            truth.is_some_and(|t| self.max_point_distance(&t, &self.goal) <= self.tolerance)
+        };
+        let penalty = if failure.is_some() && !at_goal {
             self.failure_penalty_at(self.pushes)
         } else {
             0.0

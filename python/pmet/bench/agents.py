@@ -151,6 +151,16 @@ def _agent(spec: str, prior: str, shape: str, lookahead: Dict[str, Any], label: 
     return spec.format(prior=prior, shape=shape)
 
 
+def _spec_text(spec: str, prior: str, shape: str, lookahead: Dict[str, Any]) -> str:
+    """What an :data:`AGENTS` entry ran, as a runnable ``--agent`` (the lookahead entries with
+    the chosen configuration, which is ``LookaheadConfig``'s default when the validation picks
+    it)."""
+    name = {"lookahead": "manipulation_map_lookahead", "prior_lookahead": "map_prior_lookahead"}
+    kind, _, rest = spec.partition(":")
+    text = name.get(kind, kind) + (":" + rest.format(prior=prior, shape=shape) if rest else "")
+    return text + (f" (lookahead {json.dumps(lookahead, sort_keys=True)})" if kind in name else "")
+
+
 def main(args) -> int:
     from pmet.errors import InvalidArgumentError
     from pmet.evaluate import evaluate, ladder_difference, paired_difference
@@ -242,7 +252,7 @@ def main(args) -> int:
                     flush=True,
                 )
                 doc["_paired"] = {"pushes": d, "ladder": lad}
-            entry["agents"][label] = {"spec": spec, "docs": per_seed}
+            entry["agents"][label] = {"spec": _spec_text(spec, path, shape_path, lookahead), "docs": per_seed}
         report["scenarios"][sc] = entry
     # decision time of each planner on the first table, measured in the env (wall clock, this machine)
     sc0 = scenarios[0]

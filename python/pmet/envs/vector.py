@@ -71,6 +71,13 @@ class PMETPushVectorEnv(VectorEnv):
             )
         if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
             raise InvalidArgumentError(f"invalid argument `num_envs` = {num_envs!r}: must be a positive int")
+        if isinstance(max_episode_steps, bool) or not (
+            isinstance(max_episode_steps, (int, np.integer)) and max_episode_steps >= 1
+        ):
+            raise InvalidArgumentError(
+                f"invalid argument `max_episode_steps` = {max_episode_steps!r}: must be a positive int (the push "
+                "budget of every env)"
+            )
         # one single env for the spaces (nothing is simulated until reset)
         proto = PMETPushEnv(
             scenario=scenario,

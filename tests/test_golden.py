@@ -1,0 +1,79 @@
+"""Golden files: the sha256 of seeded outputs that a restructuring must keep, byte for byte.
+Each hash was made on the code before it; a change that alters one changes results and must
+say so in CHANGELOG.md (and update the hash here, with the reason in its commit)."""
+
+import hashlib
+import os
+
+import pytest
+from pmet.distributed import sweep
+from pmet.evaluate import evaluate
+from pmet.prior import train_prior
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+EVAL = {
+    ("manipulation_map", "peanut"): "aff676a4085eda11632c30ff1c086e204e4d48f152a1d188849e9400bb56ffbd",
+    ("manipulation_map", "kidney"): "6571108e2943386489dba3ccbc7997fa0632735b6f8780d25d401dab53bc7204",
+    ("manipulation_map_lookahead", "peanut"): "7281c51a7f33a2f5a6ca677891969e807cfbd578d7f25a43981c6e57fd6a1ea3",
+    ("manipulation_map_lookahead", "kidney"): "32deb887572ead13a3423b1aa130fea7f7cc9bbe78e387235aacce31a3729fe4",
+    (
+        "map_prior:models/prior-peanut.json",
+        "peanut",
+    ): "937c50019dfea79d46718b789fb5a5805ba4cdd4e7165a123867dc0c61cc3b26",
+    (
+        "map_prior:models/prior-kidney.json",
+        "kidney",
+    ): "e6b6ae438599aa441ed7561dcff528290ff0ecab435c7d89e87cfd62388e8c17",
+}
+"""`pmet eval --agent A --scenario S --trials 10 --iterations 10 --seed 0` (from the repository root)."""
+
+SWEEP = {
+    "eval-manipulation_map-peanut-2x2-seed0.json": "f07e8ae6ca80dfe18c3a8824eaf57e128315b36b40ddc5b56b15e3e92eb7702d",
+    "eval-manipulation_map-peanut-2x2-seed1.json": "2f76b1db44555687b4fb2893434728998f48854fdf80fa0c6b9123ccb2ca796e",
+    "eval-manipulation_map-kidney-2x2-seed0.json": "7035b551e75e68c2c5a297c58f43f546dcb7c41aa22dec90566dc8fce09028dc",
+    "eval-manipulation_map-kidney-2x2-seed1.json": "fe645169d3ba8a8e4ac777632b862f60ec7ce2340eff6fb60036ed0269b5da79",
+    "eval-random-peanut-2x2-seed0.json": "95e6810f40bc069bab787315c6ee1be12f5020a58f07553bcbf783e44365cabe",
+    "eval-random-peanut-2x2-seed1.json": "1b6f9c314296169bea3d7cf1ed95bd72f3bb716a4a399abe6c2152f13cd1aa8d",
+    "eval-random-kidney-2x2-seed0.json": "7034272bd5ae2a430ff3d3b9cc131818b90642a26532eed6dc2e25a3e1710516",
+    "eval-random-kidney-2x2-seed1.json": "cdc332a619c999888b9c7ebd00cafc1038fe75d64f10f0e7658d44234085b455",
+    "summary.md": "74e052cb7a5fb4857590ad997916b80613bc1b623db24f37fdbe45e5b7963c83",
+}
+"""`pmet sweep --agents manipulation_map,random --scenarios peanut,kidney --seeds 0,1 --trials 2
+--iterations 2`."""
+
+TRAIN_PRIOR_PEANUT = "7c68dff23db9e317af72d760ec6492741eb098cd4476b54c33bddf7ccad4a9e5"
+"""`pmet train-prior --scenario peanut`: the shipped `models/prior-peanut.json`."""
+
+
+def _sha(path) -> str:
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+@pytest.mark.parametrize("agent, scenario", sorted(EVAL))
+def test_eval_files_are_the_golden_bytes(agent, scenario, tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)  # the prior's path is written into the file as given
+    out = tmp_path / "r.json"
+    evaluate(agent, scenario, 10, 10, 0, output=str(out), progress=False)
+    assert _sha(out) == EVAL[(agent, scenario)]
+
+
+def test_a_sweep_writes_the_golden_files(tmp_path):
+    out = tmp_path / "sw"
+    sweep(
+        ["manipulation_map", "random"],
+        ["peanut", "kidney"],
+        [0, 1],
+        2,
+        2,
+        out=str(out),
+        backend="local",
+        progress=False,
+    )
+    assert {p.name: _sha(p) for p in out.iterdir()} == SWEEP
+
+
+def test_train_prior_gives_the_shipped_prior(tmp_path):
+    train_prior("peanut", progress=False).save(str(tmp_path / "p.json"))
+    assert _sha(tmp_path / "p.json") == TRAIN_PRIOR_PEANUT == _sha(os.path.join(ROOT, "models", "prior-peanut.json"))
