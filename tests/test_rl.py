@@ -139,6 +139,31 @@ def test_same_seed_gives_the_same_model_and_results(models, tmp_path):
     assert r1["runs"] == r2["runs"]
 
 
+WEIGHTS_DIGEST = {
+    ("2.16.0+cu132", "2.9.2"): "ee4ead16d8410d2d7356139a5c3b0ef0c744dad8f7dfba8ae2020701a029651e",
+}
+"""sha256 of the tiny PPO's policy weights (`models` fixture: 256 pushes, seed 3), made on the code
+before the Python restructuring, per (torch, Stable-Baselines3) version: torch promises the same
+floating-point results only on the same versions and machine."""
+
+
+def test_training_gives_the_golden_weights(models):
+    import hashlib
+
+    import stable_baselines3
+
+    d, _, _ = models
+    want = WEIGHTS_DIGEST.get((torch.__version__, stable_baselines3.__version__))
+    if want is None:
+        pytest.skip(f"no weight digest for torch {torch.__version__}, SB3 {stable_baselines3.__version__}")
+    sd = torch.load(_policy_pth(d / "ppo"), weights_only=True)
+    h = hashlib.sha256()
+    for k in sorted(sd):
+        h.update(k.encode())
+        h.update(sd[k].detach().cpu().numpy().tobytes())
+    assert h.hexdigest() == want
+
+
 def _policy_pth(d, tmp=None):
     import zipfile
 
@@ -389,3 +414,15 @@ def test_a_benchmark_over_seeds_reports_the_mean_the_range_and_each_seed(tmp_pat
     assert a["pushes_to_goal"]["mean"] == pytest.approx(np.mean(per), abs=1e-4)
     table = rl.seeds_table(doc)
     assert "| ppo@512 (2) |" in table and set(doc["training"]) == {"ppo/seed0", "ppo/seed1"}
+
+
+def test_train_curriculum_writes_every_stage_and_the_curves(tmp_path):
+    out = tmp_path / "cur"
+    args = ["train-curriculum", "tqc-her", "--stages", "5:200,2:200", "--num-envs", "2", "--out", str(out)]
+    assert cli.main(args) == 0
+    for k in (1, 2):
+        for f in ("model.zip", "replay_buffer.pkl", "curve.csv", "meta.json"):
+            assert (out / f"stage-{k}" / f).exists()
+    meta = json.loads((out / "stage-2" / "meta.json").read_text())
+    assert [s["success_tolerance"] for s in meta["stages"]] == [0.005, 0.002] and meta["pushes_done"] == 400
+    assert (out / "curves.png").stat().st_size > 0

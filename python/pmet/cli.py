@@ -482,6 +482,14 @@ def _rl(args: argparse.Namespace) -> int:
                 f"stage {k + 1}: tolerance {m['success_tolerance']} m, {m['pushes_this_run']} pushes "
                 f"({m['pushes_done']} in all), {m['wall_time_s']} s: {out}/stage-{k + 1}"
             )
+        from pmet.plots import training_curves
+
+        curves = {
+            f"stage {k + 1}, {m['success_tolerance'] * 1e3:g} mm": os.path.join(out, f"stage-{k + 1}", "curve.csv")
+            for k, m in enumerate(metas)
+        }
+        training_curves(curves, os.path.join(out, "curves.png"), window=200, tolerances=(1, 2, 5), log=False)
+        print(f"wrote {out}/curves.png (episodes reaching 1, 2 and 5 mm against training pushes)")
         print(f"evaluate a stage with: pmet eval --agent sb3:{out}/stage-{len(metas)} --scenario {args.scenario}")
         return 0
     if args.cmd == "bench-train":

@@ -129,14 +129,18 @@ def ladder_curves(
     plt.close(fig)
 
 
-def training_curves(curves: Dict[str, str], path: str, window: int = 500) -> None:
+def training_curves(
+    curves: Dict[str, str], path: str, window: int = 500, tolerances: Sequence[float] = (5, 10), log: bool = True
+) -> None:
     """Learning curves on the ladder: for each training run (``curves``: name → its
     ``curve.csv``), the fraction of the last ``window`` training episodes whose smallest
-    ground-truth error came within 5 and within 10 mm, against training pushes."""
+    ground-truth error came within each of ``tolerances`` (mm; one panel each), against
+    training pushes (on a log axis with ``log``)."""
     import csv
 
     plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    fig, axes = plt.subplots(1, len(tolerances), figsize=(5 * len(tolerances), 3.6), sharey=True, squeeze=False)
+    axes = axes[0]
     cmap = plt.get_cmap("tab10")
     for j, (name, p) in enumerate(curves.items()):
         with open(p) as f:
@@ -147,17 +151,18 @@ def training_curves(curves: Dict[str, str], path: str, window: int = 500) -> Non
         e = np.array([float(r["min_error_mm"]) for r in rows])
         k = min(window, len(rows))
         kern = np.ones(k) / k
-        for ax, tol in zip(axes, (5, 10)):
+        for ax, tol in zip(axes, tolerances):
             ax.plot(
                 t[k - 1 :], np.convolve((e <= tol).astype(float), kern, "valid"), color=cmap((j + 2) % 10), label=name
             )
-    for ax, tol in zip(axes, (5, 10)):
-        ax.set_title(f"training episodes reaching {tol} mm (rolling {window})", fontsize=9)
+    for ax, tol in zip(axes, tolerances):
+        ax.set_title(f"training episodes reaching {tol:g} mm (rolling {window})", fontsize=9)
         ax.set_xlabel("training pushes")
-        ax.set_xscale("log")
+        if log:
+            ax.set_xscale("log")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("fraction of episodes")
-    axes[1].legend(fontsize=8)
+    axes[-1].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
