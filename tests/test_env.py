@@ -227,3 +227,17 @@ def test_seed_and_compute_reward_misuse_are_clear_errors():
         env.reset(seed=-1)
     obs, info = env.reset(seed=2)
     assert info["trial"] == 1
+
+
+def test_the_task_contract_comes_from_rust():
+    from pmet import _core
+    from pmet.agents import MAX_PUSH, MIN_PUSH
+    from pmet.sim import NOT_EXECUTED
+
+    assert (MIN_PUSH, MAX_PUSH, _core.LENGTH_BINS) == (0.0005, 0.030, 60)
+    assert set(NOT_EXECUTED) == {"out_of_workspace", "lineup_blocked", "no_contact"}
+    assert set(NOT_EXECUTED) < set(_core.PUSH_STATUSES) and "ok" in _core.PUSH_STATUSES
+    env = gym.make("PMETPush-v0", action_mode="discrete").unwrapped
+    assert env.action_space.nvec[1] == _core.LENGTH_BINS
+    goal = gym.make("PMETPush-v0", obs_mode="goal").unwrapped
+    assert goal.observation_space["desired_goal"].high.tolist() == _core.GOAL_HIGH

@@ -69,7 +69,8 @@ pub fn goal_rewards_of(
 
 /// The task's contract constants, exported so that Python never types them again:
 /// `GROUND_TRUTH_KEYS` (the info keys an agent must not read), `MIN_PUSH` / `MAX_PUSH` (m),
-/// `LENGTH_BINS`, `DEFAULT_MAX_PUSHES`, `GOAL_HIGH` (the goal vectors' bound).
+/// `LENGTH_BINS`, `DEFAULT_MAX_PUSHES`, `GOAL_HIGH` (the goal vectors' bound), `PUSH_STATUSES`
+/// and `NOT_EXECUTED` (the statuses of a push that moved nothing).
 pub fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     use pmet_env::task as t;
     m.add("GROUND_TRUTH_KEYS", t::GROUND_TRUTH_KEYS.to_vec())?;
@@ -78,6 +79,16 @@ pub fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("LENGTH_BINS", t::LENGTH_BINS)?;
     m.add("DEFAULT_MAX_PUSHES", t::DEFAULT_MAX_PUSHES)?;
     m.add("GOAL_HIGH", PushTask::GOAL_HIGH.to_vec())?;
+    use pmet_env::sim::PushStatus;
+    let names = |f: fn(&PushStatus) -> bool| -> Vec<&'static str> {
+        PushStatus::ALL
+            .iter()
+            .filter(|s| f(s))
+            .map(|s| s.as_str())
+            .collect()
+    };
+    m.add("PUSH_STATUSES", names(|_| true))?;
+    m.add("NOT_EXECUTED", names(|s| s.moved_nothing()))?;
     Ok(())
 }
 

@@ -19,6 +19,8 @@ MAX_PUSH: float
 LENGTH_BINS: int
 DEFAULT_MAX_PUSHES: int
 GOAL_HIGH: List[float]
+PUSH_STATUSES: List[str]
+NOT_EXECUTED: List[str]
 
 # the exception classes of pmet.errors, re-exported
 class PmetError(Exception): ...

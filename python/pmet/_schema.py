@@ -19,6 +19,10 @@ from typing import Any, Dict, Type, TypeVar
 
 import numpy as np
 
+TRIAL_STRIDE = 10_007
+"""The evaluation protocol's trial seeds: trial t of harness seed s is seeded ``s · TRIAL_STRIDE
++ t``, so that two harness seeds' trial seeds never meet in runs of at most 10 007 trials."""
+
 __all__ = ["arrays", "build"]
 
 _POSE_KEYS = frozenset(("x", "y", "theta"))

@@ -41,6 +41,7 @@ import gymnasium as gym
 import numpy as np
 
 import pmet
+from pmet._schema import TRIAL_STRIDE
 from pmet.errors import InvalidArgumentError
 
 __all__ = ["DATA_FORMATS", "collect", "replay_episode", "trial_episodes", "train_bc", "INFO_KEYS", "reference_seed"]
@@ -181,9 +182,9 @@ def collect(
         or reference_trials < 0
     ):
         raise InvalidArgumentError(f"invalid argument `reference_trials` = {reference_trials!r}: must be an int >= 0")
-    if trials > 10_007:
+    if trials > TRIAL_STRIDE:
         raise InvalidArgumentError(
-            f"invalid argument `trials` = {trials}: at most 10007, so that no trial seed is a reference trial's"
+            f"invalid argument `trials` = {trials}: at most {TRIAL_STRIDE}, so that no trial seed is a reference trial's"
         )
     if data_format not in DATA_FORMATS:
         raise InvalidArgumentError(f"invalid argument `data_format` = {data_format!r}: must be one of {DATA_FORMATS}")

@@ -54,6 +54,7 @@ import gymnasium as gym
 import numpy as np
 
 import pmet  # noqa: F401  (registers the env)
+from pmet._schema import TRIAL_STRIDE
 from pmet.agents import AgentContext, ManipulationMapAgent, Policy, RandomAgent, agent_seed, is_privileged
 from pmet.envs.push import split_truth
 from pmet.errors import InvalidArgumentError
@@ -439,7 +440,7 @@ def upgrade(doc: Dict[str, Any]) -> Dict[str, Any]:
 
 def trial_seed(seed: int, t: int) -> int:
     """The seed of trial ``t`` (0-based) of an evaluation with ``seed``: ``seed * 10007 + t``."""
-    return int(seed) * 10_007 + int(t)
+    return int(seed) * TRIAL_STRIDE + int(t)
 
 
 def check_protocol(trials: int, iterations: int, seed: int, max_pushes: int) -> None:

@@ -39,6 +39,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 import pmet
+from pmet._schema import TRIAL_STRIDE
 from pmet.agents import ManipulationMapAgent
 from pmet.errors import InvalidArgumentError
 
@@ -60,8 +61,6 @@ TRAIN_SEED = 1000
 """Default harness seed of the training trials (``TRAIN_SEED + 1``: the validation trials)."""
 GRID = 256
 """Outline positions the prior is stored at (every 1/256 of the outline)."""
-TRIAL_STRIDE = 10_007
-"""Trial seeds of a harness seed ``s`` are ``s · TRIAL_STRIDE + t`` (see ``pmet.evaluate``)."""
 
 
 def _perp(v: np.ndarray) -> np.ndarray:

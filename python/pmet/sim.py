@@ -20,9 +20,9 @@ if TYPE_CHECKING:  # perception imports this module: the names are for annotatio
 
 __all__ = ["Sim", "PushResult", "ForceSummary", "scenarios", "load_scenario", "NOT_EXECUTED"]
 
-NOT_EXECUTED = ("out_of_workspace", "lineup_blocked", "no_contact")
-"""Push statuses of a push that moved nothing: its line-up or end out of reach, its line-up
-inside the object, or nothing met (all but a late ``no_contact`` simulate no tick)."""
+NOT_EXECUTED = tuple(_core.NOT_EXECUTED)
+"""Push statuses of a push that moved nothing (``pmet_env::sim::PushStatus::moved_nothing``):
+its line-up or end out of reach, its line-up inside the object, or nothing met."""
 
 Vec2 = Tuple[float, float]
 

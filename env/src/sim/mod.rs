@@ -57,6 +57,25 @@ pub enum PushStatus {
 }
 
 impl PushStatus {
+    /// Every status, in declaration order.
+    pub const ALL: [PushStatus; 5] = [
+        PushStatus::Ok,
+        PushStatus::NoContact,
+        PushStatus::LineupBlocked,
+        PushStatus::OutOfWorkspace,
+        PushStatus::Stalled,
+    ];
+
+    /// A push of this status moved nothing: its line-up or end out of reach, its line-up
+    /// inside the object, or nothing met (all but a late `no_contact` simulate no tick), so the
+    /// object is where it was and the env does not relocalize.
+    pub fn moved_nothing(self) -> bool {
+        matches!(
+            self,
+            PushStatus::NoContact | PushStatus::LineupBlocked | PushStatus::OutOfWorkspace
+        )
+    }
+
     /// The snake-case name (`ok`, `no_contact`, `lineup_blocked`, `out_of_workspace`,
     /// `stalled`), as it is serialised.
     pub fn as_str(self) -> &'static str {

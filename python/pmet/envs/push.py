@@ -370,7 +370,7 @@ class PMETPushEnv(gym.Env):
         if action_mode == "continuous":
             self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         else:
-            self.action_space = spaces.MultiDiscrete([self._task.point_bins(), 60])
+            self.action_space = spaces.MultiDiscrete([self._task.point_bins(), _core.LENGTH_BINS])
         self._replay = _Replay()
         self._started = False
 
