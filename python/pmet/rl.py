@@ -749,7 +749,10 @@ def _load_for_continuing(algo: str, init_from: str, venv, params: Optional[Dict[
     return model, meta
 
 
-def _run_meta(algo, scenario, pushes, seed, num_envs, checkpoints, privileged, success_tolerance, venv, hp, model):
+def _run_meta(run: Dict[str, Any], checkpoints, venv, hp, model) -> Dict[str, Any]:
+    """The settings part of a run's ``meta.json`` (``run`` as :func:`_learn_and_write` takes it)."""
+    algo, scenario, pushes, seed = run["algo"], run["scenario"], run["pushes"], run["seed"]
+    num_envs, privileged, success_tolerance = run["num_envs"], run["privileged"], run["success_tolerance"]
     a = ALGOS[algo]
     train_seed = TRAIN_SEED_OFFSET + int(seed)
     n = int(
@@ -808,6 +811,42 @@ def _write_run(out: str, model, rows: List[Dict[str, Any]], meta: Dict[str, Any]
     return meta
 
 
+def _learn_and_write(
+    model,
+    venv,
+    record: "EpisodeTruth",
+    hp: Dict[str, Any],
+    run: Dict[str, Any],
+    out: str,
+    threads: int,
+    report_every: int,
+    checkpoints: Sequence[int] = (),
+    init_from: Optional[str] = None,
+    earlier: Sequence[Dict[str, Any]] = (),
+    earlier_seeds: frozenset = frozenset(),
+) -> Dict[str, Any]:
+    """Learn ``run["pushes"]`` more (a continued run if ``init_from``) and write the run to
+    ``out`` (:func:`_write_run`): what :func:`train` and each stage of :func:`train_stages`
+    do alike. ``run``: ``algo``, ``scenario``, ``pushes``, ``seed``, ``num_envs``,
+    ``privileged``, ``success_tolerance``; ``earlier``: the stages before this one;
+    ``earlier_seeds``: the trial seeds they trained on."""
+    start = int(model.num_timesteps)
+    rows: List[Dict[str, Any]] = []
+    t0 = time.perf_counter()
+    model.learn(
+        total_timesteps=int(run["pushes"]),
+        callback=_curve_callback(rows, t0, report_every, checkpoints, out, record),
+        reset_num_timesteps=init_from is None,
+    )
+    wall = time.perf_counter() - t0
+    meta = _run_meta(run, checkpoints, venv, hp, model)
+    meta["pushes_this_run"] = int(model.num_timesteps) - start
+    meta["init_from"] = None if init_from is None else os.path.abspath(init_from)
+    meta["stages"] = list(earlier) + [{"success_tolerance": run["success_tolerance"], "pushes": int(run["pushes"])}]
+    meta["trained_trial_seeds"] = sorted(set(meta["trained_trial_seeds"]) | set(earlier_seeds))
+    return _write_run(out, model, rows, meta, wall, threads)
+
+
 def train(
     algo: str,
     scenario: str = "peanut",
@@ -853,44 +892,49 @@ def train(
     os.makedirs(out, exist_ok=True)
     record = EpisodeTruth(num_envs)
     venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record)
-    stages: List[Dict[str, Any]] = []
+    prev: Dict[str, Any] = {}
     if init_from is None:
         model, hp = make_model(algo, venv, seed, pushes, params)
         venv.seed(TRAIN_SEED_OFFSET + int(seed))  # the first reset of learn(); later trials draw from the envs
     else:
         model, prev = _load_for_continuing(algo, init_from, venv, params)
         hp = prev.get("hyperparameters", {})
-        stages = list(prev.get("stages", []))
-        last = stages[-1]["success_tolerance"] if stages else prev.get("success_tolerance")
+        earlier = prev.get("stages", [])
+        last = earlier[-1]["success_tolerance"] if earlier else prev.get("success_tolerance")
         _start_stage(model, venv, algo, seed, relabel=last != success_tolerance)
-    start = int(model.num_timesteps)
-    rows: List[Dict[str, Any]] = []
-    t0 = time.perf_counter()
     print(
         f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}"
-        + (f", continuing {init_from} from {start} pushes" if init_from else ""),
+        + (f", continuing {init_from} from {model.num_timesteps} pushes" if init_from else ""),
         file=sys.stderr,
         flush=True,
     )
-    model.learn(
-        total_timesteps=int(pushes),
-        callback=_curve_callback(rows, t0, report_every, checkpoints, out, record),
-        reset_num_timesteps=init_from is None,
+    run = dict(
+        algo=algo,
+        scenario=scenario,
+        pushes=pushes,
+        seed=seed,
+        num_envs=num_envs,
+        privileged=privileged,
+        success_tolerance=success_tolerance,
     )
-    wall = time.perf_counter() - t0
-    meta = _run_meta(
-        algo, scenario, pushes, seed, num_envs, checkpoints, privileged, success_tolerance, venv, hp, model
+    meta = _learn_and_write(
+        model,
+        venv,
+        record,
+        hp,
+        run,
+        out,
+        threads,
+        report_every,
+        checkpoints,
+        init_from,
+        prev.get("stages", []),
+        model_trial_seeds(prev) if prev else frozenset(),
     )
-    meta["pushes_this_run"] = int(model.num_timesteps) - start
-    meta["init_from"] = None if init_from is None else os.path.abspath(init_from)
-    meta["stages"] = stages + [{"success_tolerance": success_tolerance, "pushes": int(pushes)}]
-    if init_from is not None:  # the earlier stages' trials count too
-        meta["trained_trial_seeds"] = sorted(set(meta["trained_trial_seeds"]) | set(model_trial_seeds(prev)))
-    meta = _write_run(out, model, rows, meta, wall, threads)
     venv.close()
     print(
-        f"trained {algo}: {model.num_timesteps} pushes, {len(rows)} episodes in {wall:.0f} s; wrote {out}/model.zip, "
-        "curve.csv, meta.json",
+        f"trained {algo}: {model.num_timesteps} pushes, {meta['episodes']} episodes in {meta['wall_time_s']:.0f} s; "
+        f"wrote {out}/model.zip, curve.csv, meta.json",
         file=sys.stderr,
         flush=True,
     )
@@ -928,7 +972,7 @@ def train_stages(
     params = dict(params or {})
     if algo != "ppo":
         params.setdefault("buffer_size", max(total, 1000))  # the whole curriculum's pushes
-    model, hp, metas, done = None, None, [], []
+    model, hp, metas = None, None, []
     for k, (tol, pushes) in enumerate(stages):
         out_k = os.path.join(out, f"stage-{k + 1}")
         os.makedirs(out_k, exist_ok=True)
@@ -942,22 +986,21 @@ def train_stages(
         else:
             model.set_env(venv)
             _start_stage(model, venv, algo, seed, relabel=stages[k - 1][0] != tol)
-        start = int(model.num_timesteps)
-        rows: List[Dict[str, Any]] = []
-        t0 = time.perf_counter()
         print(f"stage {k + 1}: {algo}, tolerance {tol} m, {pushes} pushes", file=sys.stderr, flush=True)
-        model.learn(
-            total_timesteps=int(pushes),
-            callback=_curve_callback(rows, t0, report_every, (), out_k, record),
-            reset_num_timesteps=k == 0,
+        run = dict(
+            algo=algo,
+            scenario=scenario,
+            pushes=pushes,
+            seed=seed,
+            num_envs=num_envs,
+            privileged=False,
+            success_tolerance=tol,
         )
-        wall = time.perf_counter() - t0
-        meta = _run_meta(algo, scenario, pushes, seed, num_envs, (), False, tol, venv, hp, model)
-        meta["pushes_this_run"] = int(model.num_timesteps) - start
-        meta["init_from"] = None if k == 0 else os.path.abspath(os.path.join(out, f"stage-{k}"))
-        done.append({"success_tolerance": tol, "pushes": int(pushes)})
-        meta["stages"] = list(done)
-        metas.append(_write_run(out_k, model, rows, meta, wall, threads))
+        init_from = None if k == 0 else os.path.join(out, f"stage-{k}")
+        earlier = metas[-1]["stages"] if metas else []
+        metas.append(
+            _learn_and_write(model, venv, record, hp, run, out_k, threads, report_every, (), init_from, earlier)
+        )
         venv.close()
     return metas
 
