@@ -14,8 +14,10 @@ from pmet.agents import (
     SB3Policy,
     agent_seed,
 )
+from pmet.agents.registry import AgentSpecError
 from pmet.errors import InvalidArgumentError
-from pmet.evaluate import AgentSpecError, evaluate, paired_difference
+from pmet.evaluation.compare import paired_difference
+from pmet.evaluation.runner import evaluate
 
 
 def test_map_api_follows_eqs_5_to_7():
@@ -189,7 +191,7 @@ def test_module_callable_agents_are_imported_and_called_per_trial(tmp_path, monk
     assert [r["seed"] for r in doc["runs"]] == [0, 1] and all(r["iterations"][0]["pushes"] <= 2 for r in doc["runs"])
 
 
-def test_rl_module_imports_without_sb3_and_says_how_to_install_it(monkeypatch):
+def test_rl_module_imports_without_sb3_and_says_how_to_install_it(monkeypatch, tmp_path):
     import sys
 
     from pmet import rl  # no torch needed to import
@@ -198,4 +200,6 @@ def test_rl_module_imports_without_sb3_and_says_how_to_install_it(monkeypatch):
     with pytest.raises(ImportError, match=r"pmet\[rl\]"):
         rl.train_ppo("peanut", 10)
     with pytest.raises(AgentSpecError, match=r"pmet\[rl\]"):
+        evaluate(f"sb3:{tmp_path}", "peanut", trials=1, iterations=1, progress=False)
+    with pytest.raises(AgentSpecError, match=r"no file or directory"):  # checked before anything imports
         evaluate("sb3:nowhere", "peanut", trials=1, iterations=1, progress=False)

@@ -9,9 +9,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from pmet.agents import ManipulationMap
+from pmet.agents.prior import GRID, MapPrior, prior_agent, to_frame_c, to_frame_m
 from pmet.errors import InvalidArgumentError
-from pmet.evaluate import evaluate
-from pmet.prior import GRID, MapPrior, fit_prior, prior_agent, to_frame_c, to_frame_m, train_prior
+from pmet.evaluation.runner import evaluate
+from pmet.learn.prior import fit_prior, train_prior
 
 
 def trap():
@@ -127,7 +128,7 @@ def test_a_bad_prior_path_is_one_error_line_and_exit_2(tmp_path):
 def ellipse_model(a, b, frame, k=120):
     """A TrialModel-like ellipse with semi-axes a, b (m) in C, seen through model frame ``frame``
     (the pose of C in M): push points counter-clockwise, inward unit normals."""
-    from pmet.prior import _rot
+    from pmet.agents.prior import _rot
 
     t = 2 * np.pi * (np.arange(k) + 0.5) / k
     p_c = np.column_stack([a * np.cos(t), b * np.sin(t)])
@@ -143,7 +144,7 @@ def ellipse_model(a, b, frame, k=120):
 
 
 def test_shape_features_of_a_disc_are_its_analytic_geometry():
-    from pmet.prior import shape_features
+    from pmet.agents.prior import shape_features
 
     r = 0.04
     x, n, t, size = shape_features(ellipse_model(r, r, [0.01, -0.02, 1.1], k=400))
@@ -159,7 +160,8 @@ def test_shape_features_of_a_disc_are_its_analytic_geometry():
 def test_a_shape_prior_carries_a_geometric_law_to_an_object_it_never_saw():
     # The law: C moves along the push normal at 1 m/m, across it at 0.3·(d/L), and turns at
     # 4·(d/L)/L rad/m: a push off the centre turns the object in proportion to its moment arm.
-    from pmet.prior import fit_shape_prior, shape_features, to_frame_c
+    from pmet.agents.prior import shape_features, to_frame_c
+    from pmet.learn.prior import fit_shape_prior
 
     def maps(model):
         x, n, t, size = shape_features(model)
@@ -234,7 +236,7 @@ def test_a_prior_trained_on_a_scenario_file_evaluates_on_that_file(tmp_path):
 
 
 def test_a_shape_prior_far_from_its_training_falls_back_to_the_papers_entry():
-    from pmet.prior import ShapePrior
+    from pmet.agents.prior import ShapePrior
 
     model = ellipse_model(0.05, 0.03, [0.0, 0.0, 0.4])
     far = ShapePrior(
@@ -251,7 +253,7 @@ def test_a_shape_prior_far_from_its_training_falls_back_to_the_papers_entry():
 
 
 def test_a_damaged_prior_file_is_one_error(tmp_path):
-    from pmet.prior import load_prior
+    from pmet.agents.prior import load_prior
 
     for body in ({"schema": 1, "grid": GRID}, {"schema": 1, "kind": "shape", "features": [1, 2]}):
         p = tmp_path / "bad.json"

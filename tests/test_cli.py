@@ -230,10 +230,24 @@ def test_collect_without_the_extra_says_how_to_install_it(tmp_path):
     assert r.returncode == 2 and 'pip install "pmet[minari]"' in r.stderr
 
 
-def test_pmet_evaluate_stays_callable_after_its_module_is_imported():
+def test_pmet_evaluate_stays_the_function_and_its_old_module_path_imports():
     import pmet
-    import pmet.evaluate  # binds the module to the package attribute
+    import pmet.evaluate  # noqa: F401  (the old module path: already loaded, the name stays bound)
+    from pmet.evaluate import evaluate, upgrade  # noqa: F401
+    from pmet.evaluation import evaluate as new
 
+    assert pmet.evaluate is new and evaluate is new
     a = pmet.evaluate("random", trials=1, iterations=1, max_pushes=2, progress=False)
-    b = pmet.evaluate.evaluate("random", trials=1, iterations=1, max_pushes=2, progress=False)
+    b = evaluate("random", trials=1, iterations=1, max_pushes=2, progress=False)
     assert a["runs"] == b["runs"]
+
+
+def test_old_module_paths_stay_importable():
+    from pmet.dataset import collect  # noqa: F401
+    from pmet.distributed import RunSpec, sweep  # noqa: F401
+    from pmet.envs.push import make_env  # noqa: F401  (the Gymnasium entry point Minari records)
+    from pmet.prior import MapPrior, OutlinePrior, prior_agent, prior_factory, train_prior  # noqa: F401
+    from pmet.remote import RemoteEnv  # noqa: F401
+    from pmet.rl import benchmark_learners, sb3_factory, train  # noqa: F401
+
+    assert MapPrior is OutlinePrior and prior_agent is prior_factory

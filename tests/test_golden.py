@@ -6,9 +6,9 @@ import hashlib
 import os
 
 import pytest
-from pmet.distributed import sweep
-from pmet.evaluate import evaluate
-from pmet.prior import train_prior
+from pmet.evaluation.runner import evaluate
+from pmet.evaluation.sweep import sweep
+from pmet.learn.prior import train_prior
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -5,7 +5,10 @@ import json
 
 import numpy as np
 import pytest
-from pmet.evaluate import LADDER_MM, SCHEMA_VERSION, evaluate, ladder_difference, ladder_record, results_name, summarize
+from pmet.evaluation.compare import ladder_difference
+from pmet.evaluation.protocol import LADDER_MM, SCHEMA_VERSION, results_name
+from pmet.evaluation.results import ladder_record, summarize
+from pmet.evaluation.runner import evaluate
 
 
 def test_ladder_record_finds_the_first_push_within_each_tolerance():
@@ -156,7 +159,7 @@ def test_ladder_is_monotone_over_pushes():
 
 
 def test_pushes_to_goal_count_a_miss_as_the_whole_budget():
-    from pmet.evaluate import pushes_to_goal
+    from pmet.evaluation.results import pushes_to_goal
 
     failed = _iteration({10: 2}, 3, 40.0, "failure")  # lost the object after 3 pushes
     truncated = _iteration({10: 30, 5: 45}, 50, 3.0, "truncation")  # pushed to the budget
@@ -195,7 +198,7 @@ def _doc(iterations_per_trial, max_pushes=50, version=None):
 
 
 def test_throwing_the_object_away_never_scores_better_than_pushing_on():
-    from pmet.evaluate import paired_difference
+    from pmet.evaluation.compare import paired_difference
 
     thrower = _doc([[_iteration({10: 1}, 3, 60.0, "failure")] * 2] * 3)
     pusher = _doc([[_iteration({10: 20}, 50, 4.0, "truncation")] * 2] * 3)
@@ -207,7 +210,8 @@ def test_throwing_the_object_away_never_scores_better_than_pushing_on():
 
 def test_compare_upgrades_schema_2_and_refuses_what_it_cannot_pair():
     from pmet.errors import InvalidArgumentError
-    from pmet.evaluate import paired_difference, upgrade
+    from pmet.evaluation.compare import paired_difference
+    from pmet.evaluation.results import upgrade
 
     new = _doc([[_iteration({10: 2, 5: 3, 2: 4, 1: 4}, 4, 0.8, "success"), _iteration({}, 3, 50, "failure")]])
     old = _doc([[_iteration({10: 2, 5: 3, 2: 4, 1: 4}, 4, 0.8, "success"), _iteration({}, 3, 50, "failure")]])

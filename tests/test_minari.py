@@ -11,7 +11,7 @@ pytest.importorskip("minari.dataset")  # not a bare directory named minari
 import minari  # noqa: E402
 import numpy as np  # noqa: E402
 from pmet import cli, dataset  # noqa: E402
-from pmet.evaluate import evaluate  # noqa: E402
+from pmet.evaluation.runner import evaluate  # noqa: E402
 
 ID = "pmet/peanut-test-v0"
 

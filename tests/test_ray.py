@@ -15,9 +15,9 @@ pytest.importorskip("ray.util")  # not a bare directory named ray
 
 import numpy as np  # noqa: E402
 from pmet import cli  # noqa: E402
-from pmet.distributed import sweep  # noqa: E402
 from pmet.errors import InvalidArgumentError  # noqa: E402
-from pmet.evaluate import evaluate  # noqa: E402
+from pmet.evaluation.runner import evaluate  # noqa: E402
+from pmet.evaluation.sweep import sweep  # noqa: E402
 
 EXAMPLE = str(Path(__file__).resolve().parents[1] / "examples" / "my_agent.py") + ":make"
 

@@ -13,7 +13,10 @@ import torch  # noqa: E402
 from pmet import cli, rl  # noqa: E402
 from pmet.envs import GROUND_TRUTH_KEYS  # noqa: E402
 from pmet.errors import InvalidArgumentError  # noqa: E402
-from pmet.evaluate import evaluate, paired_difference  # noqa: E402
+from pmet.evaluation.compare import paired_difference  # noqa: E402
+from pmet.evaluation.runner import evaluate  # noqa: E402
+from pmet.learn import training as learn_train  # noqa: E402
+from pmet.learn.vecenv import PMETVecEnv  # noqa: E402
 
 TINY_PPO = dict(n_steps=128, batch_size=32, n_epochs=2)
 
@@ -121,8 +124,11 @@ def test_goal_model_sees_the_same_input_in_a_goal_mode_env(models):
     assert np.array_equal(agent.act(obs, info), agent.act(vobs, info))
     with pytest.raises(InvalidArgumentError, match="continuous"):
         rl.load_agent(str(d / "ppo"), gym.make("PMETPush-v0", action_mode="discrete"))
-    with pytest.raises(InvalidArgumentError, match="no model"):
+    with pytest.raises(InvalidArgumentError, match="no file or directory"):
         evaluate(f"sb3:{d / 'missing'}", "peanut", trials=1, iterations=1, progress=False)
+    (d / "empty").mkdir(exist_ok=True)
+    with pytest.raises(InvalidArgumentError, match="no model"):
+        evaluate(f"sb3:{d / 'empty'}", "peanut", trials=1, iterations=1, progress=False)
 
 
 def test_same_seed_gives_the_same_model_and_results(models, tmp_path):
@@ -246,7 +252,7 @@ def test_vector_env_training_is_deterministic_and_its_checkpoints_are_the_shorte
 
 
 def test_the_sb3_vec_env_follows_sb3_conventions():
-    venv = rl.PMETVecEnv(3, "peanut", "vector", "dense")
+    venv = PMETVecEnv(3, "peanut", "vector", "dense")
     venv.seed(7)
     obs = venv.reset()
     assert obs.shape == (3, 12) and venv.observation_space.contains(obs[0])
@@ -266,7 +272,7 @@ def test_the_sb3_vec_env_follows_sb3_conventions():
                 assert (info["failure_penalty"] < 0) == failed
     assert ends >= 3  # every env's 50-push limit (or a failure) ended an episode
     venv.close()
-    goal = rl.PMETVecEnv(2, "peanut", "goal", "sparse", success_tolerance=0.005)
+    goal = PMETVecEnv(2, "peanut", "goal", "sparse", success_tolerance=0.005)
     goal.seed(1)
     o = goal.reset()
     r = goal.env_method("compute_reward", o["achieved_goal"], o["achieved_goal"], [{}, {}], indices=[0])[0]
@@ -335,7 +341,7 @@ def test_privileged_and_tqc_models_train_and_evaluate(tmp_path):
 def test_her_relabels_a_failure_with_its_penalty():
     # the HER buffer hands compute_reward each transition's failure_penalty, so a relabelled
     # failure costs what the env charged (SB3's own buffer would pass empty infos)
-    venv = rl.PMETVecEnv(2, "peanut", "goal", "sparse", max_pushes=4)
+    venv = PMETVecEnv(2, "peanut", "goal", "sparse", max_pushes=4)
     model, _ = rl.make_model("tqc-her", venv, 0, 1000, dict(learning_starts=10, batch_size=8))
     buf = model.replay_buffer
     assert buf.copy_info_dict
@@ -376,10 +382,10 @@ def test_continuing_a_run_gives_the_weights_of_one_uninterrupted_curriculum(algo
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), (algo, stage)
     # a continued HER run learns from rewards at its own tolerance: the buffer was relabelled
     if algo == "tqc-her":
-        venv = rl.PMETVecEnv(2, "peanut", "goal", "sparse", success_tolerance=t2)
+        venv = PMETVecEnv(2, "peanut", "goal", "sparse", success_tolerance=t2)
         venv.seed(0)
         venv.reset()
-        model, _ = rl._load_for_continuing(algo, str(tmp_path / "b"), venv, None)
+        model, _ = learn_train._load_for_continuing(algo, str(tmp_path / "b"), venv, None)
         stored = model.replay_buffer.rewards[: model.replay_buffer.pos].copy()
         assert model.replay_buffer.pos == p1 // 2 + p2 // 2
         rl.relabel_buffer(model, venv)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 from pmet.bench.server import load
+from pmet.envs.remote import Client, RemoteEnv, ServerProcess
 from pmet.errors import InvalidArgumentError, ScenarioError, ServerError
-from pmet.remote import Client, RemoteEnv, ServerProcess
 
 
 @pytest.fixture(scope="module")

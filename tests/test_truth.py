@@ -9,9 +9,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from pmet.agents import agent_seed, privileged
+from pmet.agents.registry import AgentSpecError
 from pmet.envs import GROUND_TRUTH_KEYS
 from pmet.errors import InvalidArgumentError
-from pmet.evaluate import AgentSpecError, evaluate
+from pmet.evaluation.runner import evaluate
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SPY = os.path.join(HERE, "agents", "spy.py") + ":make"
@@ -89,7 +90,7 @@ def test_a_privileged_agent_gets_the_truth_apart_and_is_ranked_apart(tmp_path):
 
     doc = evaluate(make, "peanut", trials=1, iterations=1, max_pushes=2, progress=False)
     assert doc["privileged"] is True and seen and all(s == set(GROUND_TRUTH_KEYS) for s in seen)
-    from pmet.distributed import summary_table
+    from pmet.evaluation.report import summary_table
 
     honest = evaluate("random", "peanut", trials=1, iterations=1, max_pushes=2, progress=False)
     rows = summary_table([doc, honest]).splitlines()[2:]
@@ -204,8 +205,8 @@ def test_the_budget_truncates_in_every_front():
 
 
 def test_the_server_withholds_the_truth_and_records_it(tmp_path):
+    from pmet.envs.remote import RemoteEnv, ServerProcess
     from pmet.errors import ServerError
-    from pmet.remote import RemoteEnv, ServerProcess
 
     log = tmp_path / "truth.jsonl"
     with ServerProcess(withhold_truth=True, truth_log=str(log)) as srv:
@@ -235,7 +236,7 @@ def test_the_server_withholds_the_truth_and_records_it(tmp_path):
 
 
 def test_behaviour_clones_and_continued_models_declare_their_trials():
-    from pmet.rl import model_trial_seeds
+    from pmet.learn.models import model_trial_seeds
 
     # a behaviour clone learned from its dataset's trials; an old model from its envs' seeds
     assert model_trial_seeds({"dataset_trial_seeds": [40028, 40029]}) == {40028, 40029}

@@ -9,17 +9,16 @@ is unknown and uneven — simulated in Rust on rapier2d.
 - :mod:`pmet.errors`: the exceptions.
 """
 
-from pmet import agents, errors, perception
+from pmet import agents, errors, perception  # noqa: F401  (the shim first, see below)
+from pmet import evaluate as _evaluate_shim  # noqa: F401
 from pmet._core import __version__
-from pmet.remote import RemoteEnv
+from pmet.envs.remote import RemoteEnv
+from pmet.evaluation import evaluate
 from pmet.sim import ForceSummary, PushResult, Sim, load_scenario, scenarios
 
-
-def evaluate(*args, **kwargs):
-    """See :func:`pmet.evaluate.evaluate`."""
-    from pmet.evaluate import evaluate as _evaluate
-
-    return _evaluate(*args, **kwargs)
+# `pmet.evaluate` is the function. Its old module path stays importable (`from pmet.evaluate
+# import X`): the module is imported above, before the name is bound to the function, so a
+# later `import pmet.evaluate` finds it loaded and leaves the name alone.
 
 
 def _register() -> None:
@@ -34,7 +33,7 @@ def _register() -> None:
         )
     if "PMETPushRemote-v0" not in gymnasium.registry:
         # the server applies the TimeLimit (kwarg max_episode_steps), so none is added here
-        gymnasium.register(id="PMETPushRemote-v0", entry_point="pmet.remote:RemoteEnv")
+        gymnasium.register(id="PMETPushRemote-v0", entry_point="pmet.envs.remote:RemoteEnv")
 
 
 _register()

@@ -4,15 +4,15 @@
   job: the manipulation-map baseline on ``peanut``, 10 trials × 10 iterations).
 - ``pmet compare A B``: two agents on the same seeds, the paired difference with a CI.
 - ``pmet sweep``: agents × scenarios × seeds, one results file per run and a summary table;
-  with ``--ray`` (also on ``pmet eval``) the trials run as Ray tasks (:mod:`pmet.distributed`).
+  with ``--ray`` (also on ``pmet eval``) the trials run as Ray tasks (:mod:`pmet.scale.ray`).
 - ``pmet train ppo|sac-her|tqc-her``: train a Stable-Baselines3 learner (the ``rl`` extra;
-  :mod:`pmet.rl`), on one env or on the native vector env (``--num-envs``).
+  :mod:`pmet.learn`), on one env or on the native vector env (``--num-envs``).
 - ``pmet bench-train``: PPO's training pushes per second, one env against the vector env.
 - ``pmet benchmark-learners``: train the learners at their budgets and compare them, random and
   the baseline, on the tolerance ladder.
 - ``pmet bench-sweep``: a sweep on 1 Ray worker against 2, and Ray's cost per task.
 - ``pmet collect``: an agent's evaluation trials as a Minari dataset; ``pmet train-bc``:
-  behaviour cloning from one (:mod:`pmet.dataset`).
+  behaviour cloning from one (:mod:`pmet.scale.minari`).
 - ``pmet demo``: a demonstration series of pushes on a scenario.
 - ``pmet bench``: physics cost and the small-push overshoot, printed as figures.
 - ``pmet perception``: shape and localization accuracy, noise degradation, cost.
@@ -147,7 +147,9 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from pmet.evaluate import evaluate, print_table, results_name
+    from pmet.evaluation.protocol import results_name
+    from pmet.evaluation.report import print_table
+    from pmet.evaluation.runner import evaluate
 
     out = args.output or os.path.join(
         "results",
@@ -213,7 +215,7 @@ def _backend(args: argparse.Namespace) -> dict:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from pmet.distributed import sweep
+    from pmet.evaluation.sweep import sweep
 
     t0 = time.perf_counter()
     paths = sweep(
@@ -238,7 +240,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _collect(args: argparse.Namespace) -> int:
-    from pmet.dataset import collect
+    from pmet.scale.minari import collect
 
     t0 = time.perf_counter()
     ds = collect(
@@ -269,7 +271,7 @@ def _collect(args: argparse.Namespace) -> int:
 
 
 def _train_bc(args: argparse.Namespace) -> int:
-    from pmet.dataset import train_bc
+    from pmet.learn.bc import train_bc
 
     out = args.out or "results/bc-" + "".join(c if c.isalnum() or c in "-_." else "_" for c in args.dataset)
     train_bc(
@@ -306,7 +308,9 @@ def _add_backend_options(p) -> None:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from pmet.evaluate import evaluate, ladder_difference, paired_difference, print_table
+    from pmet.evaluation.compare import ladder_difference, paired_difference
+    from pmet.evaluation.report import print_table
+    from pmet.evaluation.runner import evaluate
 
     docs = []
     for agent in (args.a, args.b):
@@ -346,7 +350,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _train_prior(args: argparse.Namespace) -> int:
-    from pmet.prior import train_prior, train_shape_prior
+    from pmet.learn.prior import train_prior, train_shape_prior
 
     t0 = time.perf_counter()
     if args.kind == "shape":
@@ -904,7 +908,7 @@ def main(argv=None) -> int:
     s.add_argument("name", type=_scenario, help="a shipped scenario or a JSON file")
     args = ap.parse_args(argv)
     # an agent that cannot be loaded is a usage error: one line, exit 2, before any work or file
-    from pmet.evaluate import AgentSpecError, resolve_agent
+    from pmet.agents.registry import AgentSpecError, resolve_agent
 
     specs = {
         "eval": lambda: [args.agent],

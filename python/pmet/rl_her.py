@@ -1,31 +1,3 @@
-"""The HER replay buffer of :mod:`pmet.rl`. Importing this module imports Stable-Baselines3
-(the ``rl`` extra); :mod:`pmet.rl` imports it only when it builds a HER learner."""
+"""The old path of :mod:`pmet.learn.her` (models saved before name its buffer here), kept for one release."""
 
-from __future__ import annotations
-
-from typing import Any
-
-from stable_baselines3 import HerReplayBuffer
-
-__all__ = ["PenaltyHerReplayBuffer"]
-
-
-class PenaltyHerReplayBuffer(HerReplayBuffer):
-    """SB3's ``HerReplayBuffer`` keeping of each transition's info the ``failure_penalty`` (and
-    SB3's ``TimeLimit.truncated``, which the buffer's own ``add`` reads) only, and handing them
-    to ``compute_reward`` when it relabels a goal (``copy_info_dict``), so that a relabelled
-    failure costs what the env charged; SB3's default passes empty infos."""
-
-    def __init__(self, *args: Any, **kwargs: Any):
-        kwargs["copy_info_dict"] = True
-        super().__init__(*args, **kwargs)
-
-    def add(self, obs, next_obs, action, reward, done, infos) -> None:  # type: ignore[override]
-        kept = [
-            {
-                "failure_penalty": float(i.get("failure_penalty", 0.0)),
-                "TimeLimit.truncated": bool(i.get("TimeLimit.truncated", False)),
-            }
-            for i in infos
-        ]
-        super().add(obs, next_obs, action, reward, done, kept)
+from pmet.learn.her import *  # noqa: F401,F403

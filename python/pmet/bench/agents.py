@@ -4,8 +4,8 @@ the same protocol, on four tables and several evaluation seeds.
 **Seeds.** Every choice among variants is made on validation seeds, and each figure is then
 reported once on the evaluation seeds:
 
-- the priors are trained with :func:`pmet.prior.train_prior` on harness seed 1000 and their
-  weight chosen on 1001 (:func:`pmet.prior.train_shape_prior` likewise);
+- the priors are trained with :func:`pmet.learn.prior.train_prior` on harness seed 1000 and their
+  weight chosen on 1001 (:func:`pmet.learn.prior.train_shape_prior` likewise);
 - the lookahead's ``score`` and ``depth`` are chosen here, on ``--validation-seed`` (1001): each
   variant of :data:`LOOKAHEAD_VARIANTS` is evaluated on every table, and the one with the fewest
   pushes to goal on average over the tables is the one evaluated (alone) on the evaluation
@@ -13,7 +13,7 @@ reported once on the evaluation seeds:
 - the evaluation seeds (``--seeds``, 0 and 1) are disjoint from both.
 
 For every scenario it evaluates the greedy map, the lookahead, the prior-started map and the
-prior-started lookahead with :func:`pmet.evaluate.evaluate` on each evaluation seed, and
+prior-started lookahead with :func:`pmet.evaluation.evaluate` on each evaluation seed, and
 reports each agent's paired difference from the greedy map (same trial seeds: same tables,
 start poses and goals) in pushes to goal and on the tolerance ladder. On a table whose object
 the shape prior (trained on ``peanut``, ``ellipse`` and the sticky peanut tables) never saw,
@@ -61,10 +61,10 @@ plans, at a beam that keeps a decision within the 20 ms budget."""
 
 def _lookahead_agent(label: str, config: Dict[str, Any], prior_path: str = ""):
     """The lookahead map agent with ``config`` (prior-started from ``prior_path`` if given), as
-    a resolved agent of :mod:`pmet.evaluate`."""
+    a resolved agent of :mod:`pmet.agents.registry`."""
     from pmet.agents import ManipulationMapAgent
-    from pmet.evaluate import ResolvedAgent
-    from pmet.prior import prior_factory
+    from pmet.agents.prior import prior_factory
+    from pmet.agents.registry import ResolvedAgent
 
     if prior_path:
         f = prior_factory(prior_path, dict(config))
@@ -78,7 +78,7 @@ def choose_lookahead(
     """The lookahead configuration of :data:`LOOKAHEAD_VARIANTS` with the fewest pushes to goal
     on average over ``scenarios`` on harness seed ``seed`` (the first on a tie), and every
     variant's scores."""
-    from pmet.evaluate import evaluate
+    from pmet.evaluation.runner import evaluate
 
     scores = []
     for label, config in LOOKAHEAD_VARIANTS:
@@ -95,9 +95,10 @@ def choose_lookahead(
 
 def _decision_ms(agent: Any, scenario: str, seed: int, iterations: int = 40) -> float:
     """Mean wall time of one decision (``act``) of an agent over the pushes of one evaluation
-    trial (:func:`pmet.evaluate.run_trial`, so the agent is given what an evaluation gives it),
+    trial (:func:`pmet.evaluation.run_trial`, so the agent is given what an evaluation gives it),
     ms."""
-    from pmet.evaluate import ResolvedAgent, resolve_agent, run_trial
+    from pmet.agents.registry import ResolvedAgent, resolve_agent
+    from pmet.evaluation.runner import run_trial
 
     inner = resolve_agent(agent)
     spent: List[float] = []
@@ -162,10 +163,12 @@ def _spec_text(spec: str, prior: str, shape: str, lookahead: Dict[str, Any]) -> 
 
 
 def main(args) -> int:
+    from pmet.agents.prior import MapPrior, load_prior
     from pmet.errors import InvalidArgumentError
-    from pmet.evaluate import evaluate, ladder_difference, paired_difference
+    from pmet.evaluation.compare import ladder_difference, paired_difference
+    from pmet.evaluation.runner import evaluate
+    from pmet.learn.prior import train_prior, train_shape_prior
     from pmet.plots import agent_curves
-    from pmet.prior import MapPrior, load_prior, train_prior, train_shape_prior
 
     scenarios = list(args.scenarios)
     try:

@@ -22,8 +22,8 @@ def _noop(x: int) -> int:
 def _warm(hold_s: float) -> int:
     """Import what a trial needs and hold the worker a moment, so that each of the warm-up tasks
     lands on its own worker."""
-    import pmet.distributed  # noqa: F401
-    import pmet.evaluate  # noqa: F401
+    import pmet.evaluation  # noqa: F401
+    import pmet.scale.ray  # noqa: F401
 
     time.sleep(hold_s)
     return os.getpid()
@@ -52,8 +52,11 @@ def main(
     other (the round trip). Prints a table and returns the figures."""
     import ray
 
-    from pmet.distributed import RunSpec, sweep, write_sweep
-    from pmet.evaluate import document, resolve_agent, run_trial
+    from pmet.agents.registry import resolve_agent
+    from pmet.evaluation.results import document
+    from pmet.evaluation.runner import run_trial
+    from pmet.evaluation.sweep import sweep, write_sweep
+    from pmet.scale.ray import RunSpec
 
     kw = dict(agents=list(agents), scenarios=list(scenarios), seeds=list(seeds), trials=trials, iterations=iterations)
     specs = [RunSpec(a, sc, trials, iterations, sd) for a in agents for sc in scenarios for sd in seeds]

@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 
 import pmet
-from pmet.remote import Client, ServerProcess
+from pmet.envs.remote import Client, ServerProcess
 
 
 def _client_loop(url: str, index: int, steps: int, seed: int, token: Optional[str], out: List[Any]) -> None:

@@ -20,10 +20,10 @@ def main(
     threads: int = 1,
 ) -> Dict[str, float]:
     """PPO's training pushes per second with the same hyperparameters on one Gymnasium env
-    (SB3's ``DummyVecEnv``) and on :class:`pmet.rl.PMETVecEnv` with ``num_envs`` envs, side by side:
+    (SB3's ``DummyVecEnv``) and on :class:`pmet.learn.vecenv.PMETVecEnv` with ``num_envs`` envs, side by side:
     each side trains ``chunk`` pushes at a time, alternating (the order reversing every round),
     until each has trained ``pushes``. Prints and returns both rates and their ratio."""
-    rl._sb3()
+    rl.require_sb3()
     import torch
     from stable_baselines3.common.utils import set_random_seed
 

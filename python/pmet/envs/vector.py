@@ -236,6 +236,14 @@ class PMETPushVectorEnv(VectorEnv):
         self._autoreset = done if mode == AutoresetMode.NEXT_STEP else np.zeros(n, dtype=bool)
         return self._out(obs), self._out(rewards), self._out(terminated), self._out(truncated), infos
 
+    def goal_rewards(self, index: int, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
+        """The goal reward (0 within the success tolerance, else −1; no failure penalty) of each
+        row of ``achieved_goal`` / ``desired_goal`` ((n, 4) float64, ``[x, y, cos θ, sin θ]`` of
+        C), by the trial model of sub-env ``index``: what HER's ``compute_reward`` needs."""
+        return self._batch.goal_rewards(
+            int(index), np.ascontiguousarray(achieved_goal, np.float64), np.ascontiguousarray(desired_goal, np.float64)
+        )
+
     def timings(self) -> Dict[str, float]:
         """Where the wall time of the Rust side went, summed over the envs, s (see
         ``pmet_env::profile::Timings``)."""

@@ -1,112 +1,16 @@
-"""Agents for ``PMETPush-v0`` and the small protocol they share.
-
-- :class:`ManipulationMap`: the paper's manipulation map (eqs. 5–7) and greedy planner, in Rust.
-- :class:`ManipulationMapAgent`: the reference policy; learns across the iterations of a trial.
-  With ``lookahead`` it plans several pushes ahead (``manipulation_map_lookahead``), with
-  ``prior`` it starts each trial from a map learned on other trials (:mod:`pmet.prior`).
-- :class:`RandomAgent`: uniformly random pushes.
-
-A :class:`Policy` has ``reset_trial(info)`` (called with the info of a trial's first reset, which
-carries ``info["model"]``), ``act(obs, info) -> action`` and ``observe(obs, reward, terminated,
-info)`` (called after each step). Agents only use what the env observes: the estimated pose of
-the model frame, the goal and the acquired model — never ground truth; an evaluation hands
-them infos without it.
-
-An agent factory takes one :class:`AgentContext` (the spaces, the action mode, the scenario's
-name, the push budget and an agent seed) and returns a Policy. A factory or policy marked
-:func:`privileged` is called with the ground truth as an extra, explicit ``truth`` argument and
-is ranked apart; ``trained_trial_seeds`` on a factory or policy names the trial seeds it
-learned from, which an evaluation then refuses to score it on.
+"""The paper's manipulation map (eqs. 5-7) and the reference agent that learns it across the
+iterations of a trial, greedy or with a lookahead.
 """
 
 from __future__ import annotations
 
-import hashlib
-from dataclasses import dataclass
-from typing import Any, Dict, Optional, Protocol, Sequence, runtime_checkable
+from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 
 from pmet import _core
+from pmet.agents.base import MAX_PUSH, MIN_PUSH, AgentContext
 from pmet.sim import NOT_EXECUTED
-
-__all__ = [
-    "Policy",
-    "ManipulationMap",
-    "ManipulationMapAgent",
-    "RandomAgent",
-    "CallablePolicy",
-    "SB3Policy",
-    "AgentContext",
-    "agent_seed",
-    "privileged",
-    "is_privileged",
-    "MIN_PUSH",
-    "MAX_PUSH",
-]
-
-MIN_PUSH: float = _core.MIN_PUSH
-"""Shortest push, m (``pmet_env::task::MIN_PUSH``)."""
-MAX_PUSH: float = _core.MAX_PUSH
-"""Longest push, m (``pmet_env::task::MAX_PUSH``)."""
-
-
-def agent_seed(trial_seed: int) -> int:
-    """The agent seed of a trial: the first 63 bits of SHA-256 of ``pmet-agent-seed:<trial
-    seed>``. One-way, so that an agent given it cannot recover the trial seed (and replay the
-    trial's table in an env of its own); an agent's random draws come from it."""
-    digest = hashlib.sha256(f"pmet-agent-seed:{int(trial_seed)}".encode()).digest()
-    return int.from_bytes(digest[:8], "little") >> 1
-
-
-@dataclass(frozen=True)
-class AgentContext:
-    """What an agent factory is given for one trial: enough to build a policy, nothing that
-    reveals the trial. Not the env (a live env hands over ground truth and a way to replay
-    the trial), not the trial seed (a shadow env reset with it replays the table), not the
-    scenario dict (it holds the support friction, which the agent must find out)."""
-
-    observation_space: Any
-    """The env's observation space."""
-    action_space: Any
-    """The env's action space (a fresh copy, the agent's to seed)."""
-    action_mode: str
-    """``continuous`` or ``discrete``."""
-    scenario: str
-    """The scenario's name (not its contents)."""
-    seed: int
-    """The agent seed (:func:`agent_seed` of the trial seed): for the agent's own draws."""
-    max_pushes: int = _core.DEFAULT_MAX_PUSHES
-    """The push budget of an iteration."""
-
-    @property
-    def point_bins(self) -> Optional[int]:
-        """The discrete mode's point bins (None in the continuous mode)."""
-        return int(self.action_space.nvec[0]) if self.action_mode == "discrete" else None
-
-
-def privileged(obj: Any) -> Any:
-    """Mark an agent factory (or policy) as privileged: an evaluation calls its policy's
-    ``reset_trial(info, truth)``, ``act(obs, info, truth)`` and ``observe(obs, reward,
-    terminated, info, truth)`` with the ground truth (a dict of the ``GROUND_TRUTH_KEYS``), its
-    results file says ``privileged: true``, and every table ranks it apart from the agents
-    that see estimates only. For reference planners and learners given the true state."""
-    obj.privileged = True
-    return obj
-
-
-def is_privileged(obj: Any) -> bool:
-    """Whether ``obj`` (a factory or policy) is marked :func:`privileged`."""
-    return getattr(obj, "privileged", False) is True
-
-
-@runtime_checkable
-class Policy(Protocol):
-    def reset_trial(self, info: Dict[str, Any]) -> None: ...
-
-    def act(self, obs: Any, info: Dict[str, Any]) -> Any: ...
-
-    def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None: ...
 
 
 class ManipulationMap:
@@ -221,7 +125,7 @@ class ManipulationMapAgent:
     - ``lookahead``: a dict of ``LookaheadConfig`` fields (``{}`` for the defaults: 3 pushes
       ahead, a beam of 16). Each push is the first of the best planned sequence
       (:meth:`ManipulationMap.plan_lookahead`), replanned after every push.
-    - ``prior``: a :class:`pmet.prior.MapPrior`; each trial's map starts from its q and weights
+    - ``prior``: a :class:`pmet.agents.prior.OutlinePrior` or ShapePrior; each trial's map starts from its q and weights
       at the trial's push points instead of the paper's translation along the normal."""
 
     def __init__(
@@ -314,65 +218,6 @@ class ManipulationMapAgent:
         self.map.update(push["index"], push["measured_length"], delta)
 
 
-class RandomAgent:
-    """Uniformly random actions from the env's action space (seeded)."""
-
-    def __init__(self, action_space, seed: int = 0):
-        self.action_space = action_space
-        self.action_space.seed(seed)
-
-    @classmethod
-    def for_env(cls, env, seed: int = 0) -> "RandomAgent":
-        import copy
-
-        return cls(copy.deepcopy(env.action_space), seed)
-
-    @classmethod
-    def for_context(cls, ctx: AgentContext) -> "RandomAgent":
-        import copy
-
-        return cls(copy.deepcopy(ctx.action_space), ctx.seed)
-
-    def reset_trial(self, info: Dict[str, Any]) -> None:
-        pass
-
-    def act(self, obs: Any, info: Dict[str, Any]):
-        return self.action_space.sample()
-
-    def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
-        pass
-
-
-class CallablePolicy:
-    """Adapts a plain callable ``fn(obs) -> action`` (or ``fn(obs, info)`` with
-    ``with_info=True``) to the :class:`Policy` protocol; it does not learn."""
-
-    def __init__(self, fn, with_info: bool = False):
-        self.fn, self.with_info = fn, with_info
-
-    def reset_trial(self, info: Dict[str, Any]) -> None:
-        pass
-
-    def act(self, obs: Any, info: Dict[str, Any]):
-        return self.fn(obs, info) if self.with_info else self.fn(obs)
-
-    def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
-        pass
-
-
-class SB3Policy:
-    """Adapts a trained Stable-Baselines3 model (anything with ``predict(obs, deterministic)``)
-    to the :class:`Policy` protocol; evaluation does not train it."""
-
-    def __init__(self, model, deterministic: bool = True):
-        self.model, self.deterministic = model, deterministic
-
-    def reset_trial(self, info: Dict[str, Any]) -> None:
-        pass
-
-    def act(self, obs: Any, info: Dict[str, Any]):
-        action, _ = self.model.predict(obs, deterministic=self.deterministic)
-        return action
-
-    def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
-        pass
+def lookahead_factory(ctx: AgentContext) -> ManipulationMapAgent:
+    """The map agent with the default lookahead (``manipulation_map_lookahead``)."""
+    return ManipulationMapAgent.for_context(ctx, lookahead={})

@@ -1,0 +1,105 @@
+"""The learners and their hyperparameters (:data:`ALGOS`), and building an SB3 model."""
+
+from __future__ import annotations
+
+from typing import Any, Dict, Optional
+
+from pmet.errors import InvalidArgumentError
+
+PPO_PARAMS: Dict[str, Any] = dict(
+    n_steps=512,
+    batch_size=64,
+    n_epochs=10,
+    gamma=0.98,
+    gae_lambda=0.95,
+    learning_rate=3e-4,
+    clip_range=0.2,
+    ent_coef=0.0,
+    policy_kwargs=dict(net_arch=[64, 64], log_std_init=-0.5),
+)
+
+
+SAC_HER_PARAMS: Dict[str, Any] = dict(
+    gamma=0.95,
+    tau=0.05,
+    learning_rate=1e-3,
+    batch_size=256,
+    learning_starts=1000,
+    train_freq=1,
+    gradient_steps=-1,
+    ent_coef="auto",
+    policy_kwargs=dict(net_arch=[128, 128]),
+    replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+)
+
+
+TQC_HER_PARAMS: Dict[str, Any] = dict(
+    gamma=0.95,
+    tau=0.05,
+    learning_rate=1e-3,
+    batch_size=256,
+    learning_starts=1000,
+    train_freq=1,
+    gradient_steps=1,
+    ent_coef="auto",
+    top_quantiles_to_drop_per_net=2,
+    policy_kwargs=dict(net_arch=[128, 128], n_critics=2, n_quantiles=25),
+    replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
+)
+
+
+ALGOS: Dict[str, Dict[str, Any]] = {
+    "ppo": dict(obs_mode="vector", reward_mode="dense", params=PPO_PARAMS),
+    "sac-her": dict(obs_mode="goal", reward_mode="sparse", params=SAC_HER_PARAMS),
+    "tqc-her": dict(obs_mode="goal", reward_mode="sparse", params=TQC_HER_PARAMS),
+}
+"""The learners: observation mode, reward mode and default hyperparameters of each."""
+
+
+def require_sb3():
+    try:
+        import stable_baselines3
+        import torch  # noqa: F401
+    except ImportError as e:  # pragma: no cover - exercised only without the extra
+        raise ImportError(
+            f'pmet.learn needs Stable-Baselines3 and torch ({e}); install them with pip install "pmet[rl]"'
+        ) from e
+    return stable_baselines3
+
+
+def algo_class(algo: str):
+    sb3 = require_sb3()
+    if algo == "ppo":
+        return sb3.PPO
+    if algo == "sac-her":
+        return sb3.SAC
+    if algo == "tqc-her":
+        try:
+            from sb3_contrib import TQC
+        except ImportError as e:  # pragma: no cover - exercised only without the extra
+            raise ImportError(f'tqc-her needs sb3-contrib ({e}); install it with pip install "pmet[rl]"') from e
+        return TQC
+    raise InvalidArgumentError(f"invalid argument `algo` = {algo!r}: must be one of {sorted(ALGOS)}")
+
+
+def make_model(algo: str, venv, seed: int, pushes: int, params: Optional[Dict[str, Any]] = None):
+    """The SB3 model of ``algo`` on ``venv`` with :data:`ALGOS`' hyperparameters (``params``
+    override them); the replay buffer of the HER learners holds the whole budget. Returns
+    ``(model, hyperparameters)``."""
+    cls = algo_class(algo)
+    hp = {**ALGOS[algo]["params"], **(params or {})}
+    if algo == "ppo":
+        return cls("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **hp), hp
+    hp = {**hp, "replay_buffer_kwargs": dict(hp.get("replay_buffer_kwargs", {}))}
+    hp.setdefault("buffer_size", max(int(pushes), 1000))
+    return cls(
+        "MultiInputPolicy", venv, replay_buffer_class=her_buffer_class(), seed=seed, device="cpu", verbose=0, **hp
+    ), hp
+
+
+def her_buffer_class():
+    """The HER learners' replay buffer, :class:`pmet.learn.her.PenaltyHerReplayBuffer` (imported on
+    first use, so that importing :mod:`pmet.learn` needs no SB3)."""
+    from pmet.learn.her import PenaltyHerReplayBuffer
+
+    return PenaltyHerReplayBuffer

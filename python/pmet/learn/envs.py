@@ -1,0 +1,159 @@
+"""What a learner sees: the fixed observation scaling, the training wrappers and envs, and the
+ground truth kept to the learning curves.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, List, Optional
+
+import gymnasium as gym
+import numpy as np
+
+from pmet.envs.push import split_truth
+from pmet.errors import InvalidArgumentError
+
+OBS_SCALE = np.array([20, 20, 1, 1, 20, 20, 1, 1, 100, 100, 1, 100], np.float32)
+"""Fixed factors applied to the 12 vector observations before the network."""
+
+
+PRIVILEGED_SCALE = np.array([20, 20, 1, 1], np.float32)
+"""Factors of the 4 privileged observations (the true pose of C)."""
+
+
+SHAPE_SCALE = 20.0
+"""Factor of the shape points (m × 20: the object's ±5 cm become ±1)."""
+
+
+GOAL_SCALE = np.array([20, 20, 1, 1], np.float32)
+"""Fixed factors applied to ``achieved_goal`` / ``desired_goal`` ([x, y, cos θ, sin θ] of C)."""
+
+
+TRAIN_SEED_OFFSET = 1_000_000
+
+
+ITERATIONS_PER_TRIAL = 10
+
+
+def obs_scale(n: int, privileged: bool = False) -> np.ndarray:
+    """The fixed factors of a vector observation of length ``n``: :data:`OBS_SCALE`, then
+    :data:`PRIVILEGED_SCALE` if privileged, then :data:`SHAPE_SCALE` for the shape points."""
+    base = np.concatenate([OBS_SCALE, PRIVILEGED_SCALE]) if privileged else OBS_SCALE
+    if n < len(base) or (n - len(base)) % 2:
+        raise InvalidArgumentError(f"a vector observation of {n} numbers does not fit privileged={privileged}")
+    return np.concatenate([base, np.full(n - len(base), SHAPE_SCALE, np.float32)]).astype(np.float32)
+
+
+def scale_vector(o: np.ndarray, scale: np.ndarray = OBS_SCALE) -> np.ndarray:
+    return (np.asarray(o, np.float32) * scale).astype(np.float32)
+
+
+def goal_obs_from_vector(o: np.ndarray, scale: np.ndarray = OBS_SCALE) -> Dict[str, np.ndarray]:
+    """The scaled goal-mode observation from a (raw) vector observation (or a batch of them)."""
+    o = np.asarray(o, np.float32)
+    return {
+        "observation": scale_vector(o, scale),
+        "achieved_goal": (o[..., 0:4] * GOAL_SCALE).astype(np.float32),
+        "desired_goal": (o[..., 4:8] * GOAL_SCALE).astype(np.float32),
+    }
+
+
+def scaled_box(space: gym.spaces.Box, scale: np.ndarray) -> gym.spaces.Box:
+    return gym.spaces.Box(space.low * scale, space.high * scale, space.shape, np.float32)
+
+
+class ScaledObs(gym.ObservationWrapper):
+    """Multiplies observations by :func:`obs_scale` / :data:`GOAL_SCALE`; in goal mode
+    ``compute_reward`` takes scaled goals (it unscales them for the env)."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        space = env.observation_space
+        privileged = bool(getattr(env.unwrapped, "_kwargs", {}).get("privileged", False))
+        if isinstance(space, gym.spaces.Dict):
+            v, g = space["observation"], space["achieved_goal"]
+            self.scale = obs_scale(v.shape[0], privileged)
+            gs = scaled_box(g, GOAL_SCALE)
+            self.observation_space = gym.spaces.Dict(
+                {"observation": scaled_box(v, self.scale), "achieved_goal": gs, "desired_goal": gs}
+            )
+        else:
+            self.scale = obs_scale(space.shape[0], privileged)
+            self.observation_space = scaled_box(space, self.scale)
+
+    def observation(self, obs):
+        if isinstance(obs, dict):
+            return {
+                "observation": scale_vector(obs["observation"], self.scale),
+                "achieved_goal": (obs["achieved_goal"] * GOAL_SCALE).astype(np.float32),
+                "desired_goal": (obs["desired_goal"] * GOAL_SCALE).astype(np.float32),
+            }
+        return scale_vector(obs, self.scale)
+
+    def compute_reward(self, achieved_goal, desired_goal, info=None):
+        a = np.asarray(achieved_goal, np.float64) / GOAL_SCALE
+        d = np.asarray(desired_goal, np.float64) / GOAL_SCALE
+        return self.env.unwrapped.compute_reward(a, d, info)
+
+
+class EpisodeTruth:
+    """The ground truth of ``n`` training envs' episodes, kept beside the learner (never in
+    what it is given) for the learning curves: per env the smallest true error of the running
+    episode, and the record of its last finished one (``success``, ``min_error_m``)."""
+
+    def __init__(self, n: int):
+        self.min_err = np.full(n, np.inf)
+        self.finished: List[Optional[Dict[str, Any]]] = [None] * n
+
+    def step(self, i: int, truth: Dict[str, Any], done: bool) -> None:
+        """Log env ``i``'s step truth (a dict of the ground-truth keys); ``done`` ends its episode."""
+        if "true_max_error" in truth:
+            self.min_err[i] = min(self.min_err[i], float(truth["true_max_error"]))
+        if done:
+            self.finished[i] = {"success": bool(truth.get("is_success", False)), "min_error_m": float(self.min_err[i])}
+            self.min_err[i] = np.inf
+
+
+class WithholdTruth(gym.Wrapper):
+    """Moves the ground-truth keys out of every info into an :class:`EpisodeTruth` (env 0 of
+    it), so that the learner never gets them."""
+
+    def __init__(self, env, record: EpisodeTruth):
+        super().__init__(env)
+        self.record = record
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return obs, split_truth(info)[0]
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        public, truth = split_truth(info)
+        self.record.step(0, truth, terminated or truncated)
+        return obs, reward, terminated, truncated, public
+
+
+def make_train_env(
+    scenario: str = "peanut",
+    obs_mode: str = "vector",
+    reward_mode: str = "dense",
+    max_pushes: int = 50,
+    privileged: bool = False,
+    success_tolerance: Optional[float] = None,
+    record: Optional[EpisodeTruth] = None,
+):
+    """The single training env: ``PMETPush-v0`` (continuous actions, a new trial every
+    :data:`ITERATIONS_PER_TRIAL` iterations, the budget ``max_pushes``) in the wrappers above;
+    its ground truth goes to ``record`` (a new one of one env if None)."""
+    env = gym.make(
+        "PMETPush-v0",
+        scenario=scenario,
+        action_mode="continuous",
+        obs_mode=obs_mode,
+        reward_mode=reward_mode,
+        max_pushes=max_pushes,
+        max_episode_steps=max_pushes,
+        privileged=privileged,
+        success_tolerance=success_tolerance,
+        trial_iterations=ITERATIONS_PER_TRIAL,
+    )
+    return ScaledObs(WithholdTruth(env, record if record is not None else EpisodeTruth(1)))

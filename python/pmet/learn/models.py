@@ -1,0 +1,176 @@
+"""A trained model as an agent: loading, the policy, and the ``sb3:PATH`` factory."""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Dict, Optional
+
+import gymnasium as gym
+import numpy as np
+
+from pmet.agents import SB3Policy
+from pmet.errors import InvalidArgumentError
+from pmet.learn.algos import algo_class, require_sb3
+from pmet.learn.envs import OBS_SCALE, goal_obs_from_vector, obs_scale, scale_vector
+
+_MODELS: Dict[Any, Any] = {}
+"""Loaded models by file version, so that an evaluation loads a model once, not per trial."""
+
+
+def model_paths(path: str):
+    if os.path.isdir(path):
+        d, z = path, os.path.join(path, "model.zip")
+    else:
+        z = path if path.endswith(".zip") else path + ".zip"
+        d = os.path.dirname(z) or "."
+    if not os.path.exists(z):
+        raise InvalidArgumentError(f"invalid argument `agent` = 'sb3:{path}': no model at {z}")
+    return z, os.path.join(d, "meta.json")
+
+
+def check_model_path(path: str) -> None:
+    """Raise :class:`~pmet.errors.InvalidArgumentError` unless ``path`` (a training directory,
+    its ``model.zip`` or a checkpoint ``model-<c>.zip``) holds a model; needs neither torch nor
+    SB3."""
+    model_paths(path)
+
+
+def load_model(path: str):
+    """The SB3 model and its metadata from a training directory (or its ``model.zip``, or a
+    checkpoint ``model-<c>.zip`` beside the run's ``meta.json``); the algorithm comes from
+    ``meta.json``, or, without one, PPO then SAC is tried."""
+    sb3 = require_sb3()
+    from stable_baselines3.common.buffers import DictReplayBuffer
+
+    z, m = model_paths(path)
+    key = (os.path.abspath(z), os.path.getmtime(z))
+    if key in _MODELS:
+        return _MODELS[key]
+    meta = json.load(open(m)) if os.path.exists(m) else {}
+    algo = meta.get("algo")
+    # HER needs an env to build its buffer; inference needs no buffer at all
+    her_objects = {"replay_buffer_class": DictReplayBuffer, "replay_buffer_kwargs": {}, "buffer_size": 1}
+    if algo in ("sac-her", "tqc-her"):
+        model = algo_class(algo).load(z, device="cpu", custom_objects=her_objects)
+    elif algo in ("ppo", "bc"):  # bc: a PPO policy fitted by behaviour cloning (pmet.learn.bc.train_bc)
+        model = sb3.PPO.load(z, device="cpu")
+    else:
+        try:
+            model = sb3.PPO.load(z, device="cpu")
+        except Exception:
+            model = sb3.SAC.load(z, device="cpu", custom_objects=her_objects)
+    if not meta:
+        meta = {
+            "algo": "ppo" if isinstance(model, sb3.PPO) else "sac-her",
+            "obs_mode": "goal" if isinstance(model.observation_space, gym.spaces.Dict) else "vector",
+        }
+    _MODELS[key] = (model, meta)
+    return model, meta
+
+
+class SB3Agent(SB3Policy):
+    """A trained model of :mod:`pmet.learn` as a :class:`~pmet.agents.Policy`: the env's vector
+    observation, scaled (and turned into the goal ``Dict`` for a goal-mode model), deterministic
+    actions. Works in a vector- or goal-mode env. A model trained with ``privileged=True`` is a
+    privileged agent: it gets its ground-truth observations (the true pose of C) from the
+    evaluation's ``truth`` argument and the trial's frame, so that it runs in the same env as
+    every other agent, and it is ranked apart."""
+
+    def __init__(self, model, obs_mode: str, deterministic: bool = True, privileged: bool = False):
+        super().__init__(model, deterministic)
+        self.obs_mode, self.privileged = obs_mode, privileged
+        self.scale = obs_scale(len(OBS_SCALE) + (4 if privileged else 0), privileged)
+        self._frame = np.zeros(3)
+
+    def reset_trial(self, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None) -> None:
+        self._frame = np.asarray(info["model"].frame, dtype=float)
+
+    def act(self, obs: Any, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None):
+        o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)[: len(OBS_SCALE)]
+        if self.privileged:
+            if truth is None:
+                raise InvalidArgumentError(
+                    "this model was trained with privileged=True: it needs the ground truth, which only a "
+                    "privileged evaluation hands it (pmet.evaluate does, for sb3:PATH)"
+                )
+            x, y, th = truth["true_pose"]  # privileged: ground truth by design
+            fx, fy, fth = self._frame
+            c, s = np.cos(th), np.sin(th)
+            o = np.concatenate(
+                [
+                    o,
+                    np.array(
+                        [x + c * fx - s * fy, y + s * fx + c * fy, np.cos(th + fth), np.sin(th + fth)], np.float32
+                    ),
+                ]
+            )
+        x = goal_obs_from_vector(o, self.scale) if self.obs_mode == "goal" else scale_vector(o, self.scale)
+        action, _ = self.model.predict(x, deterministic=self.deterministic)
+        return action
+
+    def observe(
+        self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None
+    ) -> None:
+        pass
+
+
+def load_agent(path: str, env=None) -> SB3Agent:
+    """A policy from a training directory (``pmet eval --agent sb3:PATH``); with ``env`` (or an
+    :class:`~pmet.agents.AgentContext`), checks that it has the continuous actions the model
+    needs."""
+    model, meta = load_model(path)
+    if env is not None:
+        mode = getattr(env, "action_mode", None) or env.unwrapped.action_mode
+        if mode != meta.get("action_mode", "continuous"):
+            raise InvalidArgumentError(
+                f"the model at {path!r} needs action_mode='continuous', the env has action_mode={mode!r}"
+            )
+    agent = SB3Agent(model, meta.get("obs_mode", "vector"), privileged=bool(meta.get("privileged", False)))
+    agent.trained_trial_seeds = model_trial_seeds(meta)
+    return agent
+
+
+def _model_meta(path: str) -> Dict[str, Any]:
+    _, m = model_paths(path)
+    if not os.path.exists(m):
+        return {}
+    try:
+        with open(m) as f:
+            return json.load(f)
+    except (OSError, ValueError) as e:
+        raise InvalidArgumentError(f"invalid argument `agent` = 'sb3:{path}': cannot read {m}: {e}") from None
+
+
+def sb3_factory(path: str):
+    """The ``sb3:PATH`` agent factory ``(ctx) -> SB3Agent`` (the model is loaded once per path,
+    on first use). It is privileged if the model was trained with ``privileged=True``, and
+    declares the trial seeds its training envs started from (``trained_trial_seeds``). Needs
+    the ``rl`` extra, and says how to install it where it is missing."""
+    require_sb3()
+    meta = _model_meta(path)
+
+    def make(ctx):
+        return load_agent(path, ctx)
+
+    if meta.get("privileged"):
+        make.privileged = True
+    make.trained_trial_seeds = model_trial_seeds(meta)
+    return make
+
+
+def model_trial_seeds(meta: Dict[str, Any]) -> frozenset:
+    """The trial seeds a model of this metadata learned from: its ``trained_trial_seeds``, or
+    for a model that did not record them, its training envs' first seeds
+    (``train_env_seed`` + i) or a behaviour clone's dataset trials."""
+    seeds = meta.get("trained_trial_seeds")
+    if seeds is None and "train_env_seed" in meta:
+        seeds = [int(meta["train_env_seed"]) + i for i in range(int(meta.get("num_envs", 1)))]
+    if seeds is None:
+        seeds = meta.get("dataset_trial_seeds")
+    return frozenset(int(x) for x in seeds or ())
+
+
+def sb3_agent(path: str, ctx) -> SB3Agent:
+    """One trial's policy of the ``sb3:PATH`` agent (see :func:`sb3_factory`)."""
+    return sb3_factory(path)(ctx)

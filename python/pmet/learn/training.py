@@ -1,0 +1,610 @@
+"""Well-known learners on ``PMETPush-v0``, benchmarked against the manipulation map.
+
+Needs the ``rl`` extra (``pip install "pmet[rl]"``: Stable-Baselines3 and torch); everything
+here imports them lazily, so ``import pmet`` and the default tests never need torch.
+
+- :func:`train_ppo`: PPO on the continuous action mode (``obs_mode="vector"``, dense reward).
+- :func:`train_sac_her`: SAC with hindsight experience replay on ``obs_mode="goal"``.
+- :func:`load_agent` / ``pmet eval --agent sb3:DIR``: a trained model as a :class:`~pmet.agents.Policy`
+  for :func:`pmet.evaluation.evaluate` (same protocol, same seeds, same JSON as the baseline).
+- :func:`benchmark_learners` / ``pmet benchmark-learners``: train both, evaluate random, the
+  manipulation map, PPO and SAC+HER on the same seeds, paired differences against the map,
+  a results JSON and a plot.
+
+Each training run writes to its output directory ``model.zip`` (the SB3 model), ``curve.csv``
+(one row per training episode: cumulative pushes, return, pushes, success, failure, wall time)
+and ``meta.json`` (algorithm, scenario, budget, seeds, hyperparameters, wrappers, versions,
+machine, wall time).
+
+**What the learner sees.** Exactly the env's observation (estimates only), scaled by fixed
+factors so that the millimetre-scale quantities the task is about are of order one for the
+network (:data:`OBS_SCALE`: positions × 20, relative offsets and the error × 100, i.e. in cm,
+angles and cos/sin as they are). The scaling is a fixed function, not running statistics, so a
+saved model needs nothing else at evaluation. The SAC+HER model is trained on the goal-mode
+``Dict`` observation; as that is a pure function of the vector observation (``observation`` = the
+vector, ``achieved_goal`` = its items 0–3, ``desired_goal`` = items 4–7), it is evaluated in the
+same vector-mode env as every other agent: the simulation does not depend on ``obs_mode``, so
+every agent meets the same tables, start poses and goals for the same seeds.
+
+**Training wrappers.** (1) A trial is cut after 10 iterations (``trial_iterations``), as in the
+evaluation protocol, so training sees fresh tables, acquisitions and start poses. (2) A
+*failure* (the object pushed out of the workspace, localization lost) terminates the episode,
+as in the env, whose failure penalty (``failure_penalty``: −(B − n + 1) after n of B pushes)
+makes it return less than pushing on to the budget, in every reward mode and in HER's
+relabelled rewards (``compute_reward`` reads the penalty from the info). Success terminates.
+(3) **The ground truth stays out of the learner's reach**: the infos SB3 stores and hands to
+``compute_reward`` carry no ground-truth key (:data:`pmet.envs.GROUND_TRUTH_KEYS`); the
+training envs log the truth to their own episode records (:class:`EpisodeTruth`), which the
+learning curves (``curve.csv``: success, smallest error) read. A user's own training loop on
+``gymnasium.make("PMETPush-v0")`` does see the truth in the info. Training trials are seeded
+with ``1_000_000 + seed`` (env i of a vector env ``1_000_000 + seed + i``); a model declares
+those trial seeds (``trained_trial_seeds``) and the evaluation refuses them.
+
+**Hyperparameters** (chosen for ~50-push episodes and budgets of tens of thousands of pushes at
+~15 ms each, one env, one torch thread; not tuned by search):
+
+- PPO: ``reward_mode="dense"`` (−1 per push + 1 per centimetre of progress of the estimated
+  control-point error: the sparse reward gives PPO no signal, as random pushes essentially
+  never reach the 1 mm tolerance), ``n_steps=512`` (about 10 episodes per update, ~100 updates
+  in 50k pushes), ``batch_size=64``, ``n_epochs=10``, ``gamma=0.98`` (horizon ≈ 50 pushes),
+  ``gae_lambda=0.95``, ``learning_rate=3e-4``, ``clip_range=0.2``, ``ent_coef=0``, an MLP of 2 × 64
+  (tanh), ``log_std_init=-0.5`` (initial action std 0.6 rather than 1 on a [−1, 1] box, fewer
+  clipped actions).
+- SAC+HER: the goal env's own reward (0 within the 1 mm tolerance of the goal, else −1, from
+  estimates), HER with ``n_sampled_goal=4`` and the ``future`` strategy (80 % relabelled goals),
+  ``gamma=0.95``, ``tau=0.05``, ``learning_rate=1e-3``, ``batch_size=256``, ``learning_starts=1000``
+  (uniform random pushes first), ``train_freq=1`` with one gradient step per push,
+  ``ent_coef="auto"``, an MLP of 2 × 128 (ReLU; 2 × 256 doubles the 6 ms gradient step on one
+  thread), a replay buffer holding the whole budget.
+
+**Reproducibility.** Everything is seeded: ``set_random_seed(seed)`` (Python, numpy, torch), the
+algorithm's ``seed=``, the action space, and the env's first reset (``1_000_000 + seed``; later
+trials draw their seeds from the env's seeded generator). On CPU with one torch thread the same
+seed gives the same weights and the same evaluation, bit for bit, on the same machine and
+versions (``tests/test_rl.py`` checks this at a tiny budget). Torch does not promise identical
+floating-point results across versions, thread counts or CPUs (vectorised kernels differ), so
+on another machine a rerun can diverge after the first differing rounding and give different
+numbers of the same distribution; the evaluation of a given ``model.zip`` is deterministic
+(``deterministic=True`` actions) and its results file byte-identical.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+import sys
+import time
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import gymnasium as gym
+import numpy as np
+
+import pmet
+from pmet.errors import InvalidArgumentError
+from pmet.learn.algos import ALGOS, algo_class, her_buffer_class, make_model, require_sb3
+from pmet.learn.envs import GOAL_SCALE, ITERATIONS_PER_TRIAL, TRAIN_SEED_OFFSET, EpisodeTruth, make_train_env, obs_scale
+from pmet.learn.models import model_paths, model_trial_seeds
+
+CURVE_FIELDS = ["pushes_total", "episode", "return", "pushes", "success", "failure", "min_error_mm", "wall_s"]
+"""Columns of ``curve.csv``: one row per finished training episode. ``success`` and
+``min_error_mm`` (the smallest largest control-point error after any push of the episode) are
+ground truth, read from the training envs' :class:`EpisodeTruth` for the learning curves of the
+ladder (the learner never sees them)."""
+
+
+def _curve_callback(
+    out_rows: List[Dict[str, Any]],
+    t0: float,
+    report_every: int,
+    checkpoints: Sequence[int] = (),
+    out: Optional[str] = None,
+    truth: Optional[EpisodeTruth] = None,
+):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Curve(BaseCallback):
+        """Rows of curve.csv, progress lines, and the checkpoints: a model saved at the first
+        update boundary at or past each budget is the model a run of that budget ends with."""
+
+        def _on_training_start(self) -> None:
+            self.pending = sorted(int(c) for c in checkpoints)
+            self.start = int(self.num_timesteps)  # a continued run starts past 0
+            self.next_report = self.start + report_every
+
+        def _on_rollout_start(self) -> None:
+            # after the previous rollout's update: where learn(total_timesteps=c) would stop
+            while self.pending and self.num_timesteps >= self.pending[0]:
+                c = self.pending.pop(0)
+                self.model.save(os.path.join(out, f"model-{c}.zip"))
+
+        def _on_training_end(self) -> None:
+            # budgets the last update passed (a run of that budget would stop there too)
+            self._on_rollout_start()
+
+        def _on_step(self) -> bool:
+            for i, (done, info) in enumerate(zip(self.locals["dones"], self.locals["infos"])):
+                ep = info.get("episode")
+                if done and ep is not None:
+                    fin = (truth.finished[i] if truth is not None else None) or {
+                        "success": False,
+                        "min_error_m": np.nan,
+                    }
+                    out_rows.append(
+                        {
+                            "pushes_total": int(self.num_timesteps),
+                            "episode": len(out_rows) + 1,
+                            "return": round(float(ep["r"]), 6),
+                            "pushes": int(ep["l"]),
+                            "success": int(fin["success"]),
+                            "failure": info.get("failure") or "",
+                            "min_error_mm": round(fin["min_error_m"] * 1e3, 3),
+                            "wall_s": round(time.perf_counter() - t0, 3),
+                        }
+                    )
+            if report_every and self.num_timesteps >= self.next_report:
+                self.next_report += report_every
+                last = out_rows[-200:]
+                if last:
+                    e = np.array([r["min_error_mm"] for r in last])
+                    print(
+                        f"  {self.num_timesteps} pushes, {len(out_rows)} episodes; last {len(last)}: "
+                        f"{np.mean([r['pushes'] for r in last]):.1f} pushes, reached 10 mm {np.mean(e <= 10):.0%}, "
+                        f"5 mm {np.mean(e <= 5):.0%}, success {np.mean([r['success'] for r in last]):.0%}; "
+                        f"{(self.num_timesteps - self.start) / (time.perf_counter() - t0):.0f} pushes/s",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+            return True
+
+    return Curve()
+
+
+def library_versions() -> Dict[str, str]:
+    import stable_baselines3
+    import torch
+
+    v = {
+        "pmet": pmet.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "numpy": np.__version__,
+        "gymnasium": gym.__version__,
+        "python": platform.python_version(),
+    }
+    try:
+        import sb3_contrib
+
+        v["sb3_contrib"] = sb3_contrib.__version__
+    except ImportError:  # pragma: no cover
+        pass
+    return v
+
+
+def machine_info() -> Dict[str, Any]:
+    mem = None
+    try:
+        with open("/proc/meminfo") as f:
+            mem = round(int(f.readline().split()[1]) / 2**20, 1)
+    except OSError:
+        pass
+    import torch
+
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "memory_gib": mem,
+        "gpu": bool(torch.cuda.is_available()),
+    }
+
+
+def make_venv(
+    algo: str,
+    scenario: str,
+    num_envs: int = 1,
+    privileged: bool = False,
+    success_tolerance: Optional[float] = None,
+    record: Optional[EpisodeTruth] = None,
+):
+    """The training envs: one ``PMETPush-v0`` in SB3's ``DummyVecEnv`` (``num_envs=1``) or
+    :class:`PMETVecEnv` (the native vector env, ``num_envs`` > 1); their ground truth goes to
+    ``record`` (an :class:`EpisodeTruth` of ``num_envs``)."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    a = ALGOS[algo]
+    record = record if record is not None else EpisodeTruth(num_envs)
+    if num_envs == 1:
+        return DummyVecEnv(
+            [
+                lambda: Monitor(
+                    make_train_env(
+                        scenario,
+                        a["obs_mode"],
+                        a["reward_mode"],
+                        privileged=privileged,
+                        success_tolerance=success_tolerance,
+                        record=record,
+                    )
+                )
+            ]
+        )
+    from pmet.learn.vecenv import PMETVecEnv  # imports SB3
+
+    return PMETVecEnv(num_envs, scenario, a["obs_mode"], a["reward_mode"], privileged, success_tolerance, record=record)
+
+
+def _check_train_args(algo, pushes, seed, num_envs, threads, checkpoints) -> None:
+    if algo not in ALGOS:
+        raise InvalidArgumentError(f"invalid argument `algo` = {algo!r}: must be one of {sorted(ALGOS)}")
+    for name, v, low in (("pushes", pushes, 1), ("num_envs", num_envs, 1), ("threads", threads, 1)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+            raise InvalidArgumentError(f"invalid argument `{name}` = {v!r}: must be an int >= {low}")
+    if not (isinstance(seed, (int, np.integer)) and 0 <= seed < 2**31):
+        raise InvalidArgumentError(f"invalid argument `seed` = {seed!r}: must be an int in [0, 2**31)")
+    bad = [c for c in checkpoints if not (isinstance(c, (int, np.integer)) and 0 < c < pushes)]
+    if bad:
+        raise InvalidArgumentError(
+            f"invalid argument `checkpoints` = {list(checkpoints)}: each must be an int in (0, pushes = {pushes})"
+        )
+
+
+def relabel_buffer(model, venv) -> int:
+    """Recompute every stored reward of a HER model's replay buffer with ``venv``'s
+    ``compute_reward`` (its success tolerance, each transition's failure penalty), so that a
+    model continued at another tolerance learns from rewards of that tolerance only (HER
+    recomputes the relabelled ones when it samples; these are the others). Returns the
+    transitions recomputed."""
+    buf = model.replay_buffer
+    n = buf.buffer_size if buf.full else buf.pos
+    if n == 0:
+        return 0
+    a = buf.next_observations["achieved_goal"][:n].reshape(-1, 4)
+    d = buf.observations["desired_goal"][:n].reshape(-1, 4)
+    infos = buf.infos[:n].reshape(-1)
+    r = venv.env_method("compute_reward", a, d, infos, indices=[0])[0]
+    buf.rewards[:n] = np.asarray(r, np.float32).reshape(buf.rewards[:n].shape)
+    return int(a.shape[0])
+
+
+def _start_stage(model, venv, algo: str, seed: int, relabel: bool) -> None:
+    """Put a model trained by an earlier stage on ``venv`` for the next one: the same in
+    memory (:func:`train_stages`) as after loading it (:func:`train` with ``init_from``), so
+    that both give the same weights. The random generators and the envs are seeded as at a
+    first stage; a HER buffer's unfinished episodes are closed and, with ``relabel`` (the
+    success tolerance changed), its rewards recomputed. The recomputed goal rewards use env
+    0's acquired model for every transition, as HER's own relabelling does; the env's rewards
+    they replace used each transition's own (acquisitions of one object differ by tenths of a
+    millimetre)."""
+    import warnings
+
+    from stable_baselines3.common.utils import set_random_seed
+
+    if algo != "ppo":
+        buf = model.replay_buffer
+        buf.env = None  # HerReplayBuffer.set_env refuses to replace an env
+        buf.set_env(venv)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # SB3 warns that it closes the open episodes
+            buf.truncate_last_trajectory()
+        # the goal reward needs an acquired model: a seeded reset gives one, and the seeding
+        # below makes learn()'s own first reset the same trials again
+        if relabel:
+            venv.seed(TRAIN_SEED_OFFSET + int(seed))
+            venv.reset()
+            relabel_buffer(model, venv)
+    set_random_seed(seed)
+    model.set_random_seed(seed)
+    venv.seed(TRAIN_SEED_OFFSET + int(seed))
+
+
+def _load_for_continuing(algo: str, init_from: str, venv, params: Optional[Dict[str, Any]]):
+    """The model at ``init_from`` (a training directory of ``algo``) on ``venv``, with its
+    replay buffer for the HER learners."""
+    z, m = model_paths(init_from)
+    meta = json.load(open(m)) if os.path.exists(m) else {}
+    if meta.get("algo", algo) != algo:
+        raise InvalidArgumentError(
+            f"invalid argument `init_from` = {init_from!r}: a {meta.get('algo')} model, not {algo}"
+        )
+    custom: Dict[str, Any] = {}
+    if algo != "ppo":
+        custom["replay_buffer_class"] = her_buffer_class()
+    model = algo_class(algo).load(z, env=venv, device="cpu", custom_objects=custom)
+    if algo != "ppo":
+        rb = os.path.join(os.path.dirname(z), "replay_buffer.pkl")
+        if not os.path.exists(rb):
+            raise InvalidArgumentError(
+                f"invalid argument `init_from` = {init_from!r}: no replay_buffer.pkl beside {z} (a HER learner "
+                "continues from the run's directory, which pmet train writes it to)"
+            )
+        model.load_replay_buffer(rb, truncate_last_traj=False)  # _start_stage closes its episodes
+    return model, meta
+
+
+def _run_meta(run: Dict[str, Any], checkpoints, venv, hp, model) -> Dict[str, Any]:
+    """The settings part of a run's ``meta.json`` (``run`` as :func:`_learn_and_write` takes it)."""
+    algo, scenario, pushes, seed = run["algo"], run["scenario"], run["pushes"], run["seed"]
+    num_envs, privileged, success_tolerance = run["num_envs"], run["privileged"], run["success_tolerance"]
+    a = ALGOS[algo]
+    train_seed = TRAIN_SEED_OFFSET + int(seed)
+    n = int(
+        np.prod(
+            venv.observation_space["observation"].shape if a["obs_mode"] == "goal" else venv.observation_space.shape
+        )
+    )
+    return {
+        "algo": algo,
+        "scenario": scenario,
+        "pushes_budget": int(pushes),
+        "pushes_done": int(model.num_timesteps),
+        "seed": int(seed),
+        "train_env_seed": train_seed,
+        "num_envs": int(num_envs),
+        "checkpoints": [int(c) for c in sorted(checkpoints)],
+        "privileged": bool(privileged),
+        "success_tolerance": success_tolerance,
+        "iterations_per_trial": ITERATIONS_PER_TRIAL,
+        "action_mode": "continuous",
+        "obs_mode": a["obs_mode"],
+        "reward_mode": a["reward_mode"],
+        "failure_penalty": True,
+        "trained_trial_seeds": [train_seed + i for i in range(int(num_envs))],
+        "obs_scale": obs_scale(n, privileged).tolist(),
+        "goal_scale": GOAL_SCALE.tolist(),
+        "hyperparameters": json.loads(json.dumps(hp, default=str)),
+    }
+
+
+def _write_run(out: str, model, rows: List[Dict[str, Any]], meta: Dict[str, Any], wall: float, threads: int):
+    """``model.zip`` (and a HER learner's ``replay_buffer.pkl``, to continue from), ``curve.csv``
+    and ``meta.json`` of a run, with the wall-clock fields; returns the metadata."""
+    model.save(os.path.join(out, "model.zip"))
+    if meta["algo"] != "ppo":
+        model.save_replay_buffer(os.path.join(out, "replay_buffer.pkl"))
+    with open(os.path.join(out, "curve.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, CURVE_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    last = rows[-100:]
+    meta = {
+        **meta,
+        "episodes": len(rows),
+        "torch_threads": threads,
+        "last100_mean_pushes": float(np.mean([r["pushes"] for r in last])) if last else None,
+        "last100_success_rate": float(np.mean([r["success"] for r in last])) if last else None,
+        "wall_time_s": round(wall, 1),
+        "pushes_per_s": round(meta["pushes_this_run"] / wall, 1) if wall > 0 else None,
+        "versions": library_versions(),
+        "machine": machine_info(),
+    }
+    with open(os.path.join(out, "meta.json"), "w") as f:
+        json.dump(meta, f, indent=1)
+        f.write("\n")
+    return meta
+
+
+def _learn_and_write(
+    model,
+    venv,
+    record: "EpisodeTruth",
+    hp: Dict[str, Any],
+    run: Dict[str, Any],
+    out: str,
+    threads: int,
+    report_every: int,
+    checkpoints: Sequence[int] = (),
+    init_from: Optional[str] = None,
+    earlier: Sequence[Dict[str, Any]] = (),
+    earlier_seeds: frozenset = frozenset(),
+) -> Dict[str, Any]:
+    """Learn ``run["pushes"]`` more (a continued run if ``init_from``) and write the run to
+    ``out`` (:func:`_write_run`): what :func:`train` and each stage of :func:`train_stages`
+    do alike. ``run``: ``algo``, ``scenario``, ``pushes``, ``seed``, ``num_envs``,
+    ``privileged``, ``success_tolerance``; ``earlier``: the stages before this one;
+    ``earlier_seeds``: the trial seeds they trained on."""
+    start = int(model.num_timesteps)
+    rows: List[Dict[str, Any]] = []
+    t0 = time.perf_counter()
+    model.learn(
+        total_timesteps=int(run["pushes"]),
+        callback=_curve_callback(rows, t0, report_every, checkpoints, out, record),
+        reset_num_timesteps=init_from is None,
+    )
+    wall = time.perf_counter() - t0
+    meta = _run_meta(run, checkpoints, venv, hp, model)
+    meta["pushes_this_run"] = int(model.num_timesteps) - start
+    meta["init_from"] = None if init_from is None else os.path.abspath(init_from)
+    meta["stages"] = list(earlier) + [{"success_tolerance": run["success_tolerance"], "pushes": int(run["pushes"])}]
+    meta["trained_trial_seeds"] = sorted(set(meta["trained_trial_seeds"]) | set(earlier_seeds))
+    return _write_run(out, model, rows, meta, wall, threads)
+
+
+def train(
+    algo: str,
+    scenario: str = "peanut",
+    pushes: int = 50_000,
+    seed: int = 0,
+    out: str = "results/model",
+    threads: int = 1,
+    num_envs: int = 1,
+    privileged: bool = False,
+    success_tolerance: Optional[float] = None,
+    checkpoints: Sequence[int] = (),
+    report_every: int = 10_000,
+    params: Optional[Dict[str, Any]] = None,
+    init_from: Optional[str] = None,
+) -> Dict[str, Any]:
+    """Train ``algo`` (:data:`ALGOS`) for ``pushes`` env steps on ``num_envs`` envs (1: the
+    Gymnasium env in SB3's ``DummyVecEnv``; more: :class:`PMETVecEnv`, stepped in parallel in
+    Rust). Writes ``model.zip``, ``curve.csv``, ``meta.json`` (a HER learner also its
+    ``replay_buffer.pkl``) and ``model-<c>.zip`` for each budget c in ``checkpoints`` (the
+    model a run of budget c ends with: the schedules are constant) to ``out``; returns the
+    metadata.
+
+    ``init_from``: a training directory (or its ``model.zip``) of ``algo`` to continue for
+    ``pushes`` more, on envs of this call's settings (a curriculum stage: a new
+    ``success_tolerance``, say). The model, its optimizers and a HER learner's replay buffer
+    carry on; the buffer's stored rewards are recomputed at the new tolerance (HER's
+    relabelled ones are computed when sampled), its open episodes closed, and the random
+    generators and envs seeded as a first run's. The same stages give the same weights as
+    :func:`train_stages` in one process (tested). ``params`` then must be left out: the
+    hyperparameters are the model's."""
+    require_sb3()
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    _check_train_args(algo, pushes, seed, num_envs, threads, checkpoints)
+    if init_from is not None and (checkpoints or params):
+        raise InvalidArgumentError(
+            f"invalid arguments `init_from` = {init_from!r} with `checkpoints` = {list(checkpoints)} or `params` = "
+            f"{params!r}: a continued run keeps the model's hyperparameters and saves its end only"
+        )
+    torch.set_num_threads(threads)
+    set_random_seed(seed)
+    os.makedirs(out, exist_ok=True)
+    record = EpisodeTruth(num_envs)
+    venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record)
+    prev: Dict[str, Any] = {}
+    if init_from is None:
+        model, hp = make_model(algo, venv, seed, pushes, params)
+        venv.seed(TRAIN_SEED_OFFSET + int(seed))  # the first reset of learn(); later trials draw from the envs
+    else:
+        model, prev = _load_for_continuing(algo, init_from, venv, params)
+        hp = prev.get("hyperparameters", {})
+        earlier = prev.get("stages", [])
+        last = earlier[-1]["success_tolerance"] if earlier else prev.get("success_tolerance")
+        _start_stage(model, venv, algo, seed, relabel=last != success_tolerance)
+    print(
+        f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}"
+        + (f", continuing {init_from} from {model.num_timesteps} pushes" if init_from else ""),
+        file=sys.stderr,
+        flush=True,
+    )
+    run = dict(
+        algo=algo,
+        scenario=scenario,
+        pushes=pushes,
+        seed=seed,
+        num_envs=num_envs,
+        privileged=privileged,
+        success_tolerance=success_tolerance,
+    )
+    meta = _learn_and_write(
+        model,
+        venv,
+        record,
+        hp,
+        run,
+        out,
+        threads,
+        report_every,
+        checkpoints,
+        init_from,
+        prev.get("stages", []),
+        model_trial_seeds(prev) if prev else frozenset(),
+    )
+    venv.close()
+    print(
+        f"trained {algo}: {model.num_timesteps} pushes, {meta['episodes']} episodes in {meta['wall_time_s']:.0f} s; "
+        f"wrote {out}/model.zip, curve.csv, meta.json",
+        file=sys.stderr,
+        flush=True,
+    )
+    return meta
+
+
+def train_stages(
+    algo: str,
+    stages: Sequence[Tuple[Optional[float], int]],
+    scenario: str = "peanut",
+    seed: int = 0,
+    out: str = "results/curriculum",
+    threads: int = 1,
+    num_envs: int = 1,
+    report_every: int = 10_000,
+    params: Optional[Dict[str, Any]] = None,
+) -> List[Dict[str, Any]]:
+    """A curriculum in one process: ``stages`` of (success tolerance m, pushes), one model
+    trained through them in order (a HER learner's buffer holding every stage's pushes), each
+    stage's end written to ``out/stage-<k>`` as :func:`train` writes a run, so that each can be
+    evaluated and continued. Stage k starts as a continued :func:`train` (``init_from``) does,
+    so the two give the same weights. Returns the stages' metadata."""
+    require_sb3()
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    if not stages:
+        raise InvalidArgumentError("invalid argument `stages`: at least one (tolerance, pushes)")
+    total = sum(int(p) for _, p in stages)
+    for tol, p in stages:
+        _check_train_args(algo, p, seed, num_envs, threads, ())
+        if tol is not None and not (np.isfinite(tol) and tol > 0):
+            raise InvalidArgumentError(f"invalid argument `stages`: tolerance {tol!r} must be a positive number of m")
+    torch.set_num_threads(threads)
+    params = dict(params or {})
+    if algo != "ppo":
+        params.setdefault("buffer_size", max(total, 1000))  # the whole curriculum's pushes
+    model, hp, metas = None, None, []
+    for k, (tol, pushes) in enumerate(stages):
+        out_k = os.path.join(out, f"stage-{k + 1}")
+        os.makedirs(out_k, exist_ok=True)
+        record = EpisodeTruth(num_envs)
+        if model is None:
+            set_random_seed(seed)
+        venv = make_venv(algo, scenario, num_envs, False, tol, record)
+        if model is None:
+            model, hp = make_model(algo, venv, seed, total, params)
+            venv.seed(TRAIN_SEED_OFFSET + int(seed))
+        else:
+            model.set_env(venv)
+            _start_stage(model, venv, algo, seed, relabel=stages[k - 1][0] != tol)
+        print(f"stage {k + 1}: {algo}, tolerance {tol} m, {pushes} pushes", file=sys.stderr, flush=True)
+        run = dict(
+            algo=algo,
+            scenario=scenario,
+            pushes=pushes,
+            seed=seed,
+            num_envs=num_envs,
+            privileged=False,
+            success_tolerance=tol,
+        )
+        init_from = None if k == 0 else os.path.join(out, f"stage-{k}")
+        earlier = metas[-1]["stages"] if metas else []
+        metas.append(
+            _learn_and_write(model, venv, record, hp, run, out_k, threads, report_every, (), init_from, earlier)
+        )
+        venv.close()
+    return metas
+
+
+def train_ppo(
+    scenario: str = "peanut",
+    pushes: int = 50_000,
+    seed: int = 0,
+    out: str = "results/ppo",
+    threads: int = 1,
+    report_every: int = 10_000,
+    num_envs: int = 1,
+    **params: Any,
+) -> Dict[str, Any]:
+    """Train PPO (continuous actions, vector observation, dense reward); see :func:`train`.
+    ``params`` override :data:`PPO_PARAMS`."""
+    return train("ppo", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
+
+
+def train_sac_her(
+    scenario: str = "peanut",
+    pushes: int = 25_000,
+    seed: int = 0,
+    out: str = "results/sac_her",
+    threads: int = 1,
+    report_every: int = 10_000,
+    num_envs: int = 1,
+    **params: Any,
+) -> Dict[str, Any]:
+    """Train SAC + HER (goal observation, the goal env's 0/−1 reward); see :func:`train`.
+    ``params`` override :data:`SAC_HER_PARAMS`."""
+    return train("sac-her", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)

@@ -1,0 +1,167 @@
+"""The Stable-Baselines3 ``VecEnv`` over pmet's Rust vector env."""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Dict, List, Optional
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env import VecEnv
+
+from pmet import _core
+from pmet.envs import PMETPushVectorEnv
+from pmet.envs.push import failure_penalties
+from pmet.errors import InvalidArgumentError
+from pmet.learn.envs import (
+    GOAL_SCALE,
+    ITERATIONS_PER_TRIAL,
+    EpisodeTruth,
+    goal_obs_from_vector,
+    obs_scale,
+    scale_vector,
+    scaled_box,
+)
+
+
+class PMETVecEnv(VecEnv):
+    """An SB3 ``VecEnv`` over the native :class:`~pmet.envs.PMETPushVectorEnv`: ``num_envs``
+    tasks stepped in parallel in Rust, with the training protocol of :func:`make_train_env`
+    (a new trial every :data:`ITERATIONS_PER_TRIAL` iterations, failures terminating with the
+    env's penalty, the fixed observation scaling, the goal ``Dict`` for HER) and SB3's
+    conventions (autoreset in the same step, ``terminal_observation``, ``TimeLimit.truncated``,
+    Monitor-style ``episode`` infos). The infos it returns carry ``failure`` and
+    ``failure_penalty`` and no ground truth; the truth goes to its :class:`EpisodeTruth`
+    (``truth``). Env i of ``seed(s)`` starts its first trial from seed ``s + i``. This module
+    imports SB3; :mod:`pmet.learn` imports it only when training."""
+
+    def __init__(
+        self,
+        num_envs: int,
+        scenario: str = "peanut",
+        obs_mode: str = "vector",
+        reward_mode: str = "dense",
+        privileged: bool = False,
+        success_tolerance: Optional[float] = None,
+        max_pushes: int = 50,
+        num_threads: Optional[int] = None,
+        record: Optional[EpisodeTruth] = None,
+    ):
+        if obs_mode not in ("vector", "goal"):
+            raise InvalidArgumentError(f"invalid argument `obs_mode` = {obs_mode!r}: vector or goal")
+        self.venv = PMETPushVectorEnv(
+            num_envs=num_envs,
+            num_threads=num_threads,
+            max_episode_steps=max_pushes,
+            autoreset_mode=AutoresetMode.SAME_STEP,
+            scenario=scenario,
+            action_mode="continuous",
+            reward_mode=reward_mode,
+            privileged=privileged,
+            success_tolerance=success_tolerance,
+            trial_iterations=ITERATIONS_PER_TRIAL,
+        )
+        single = self.venv.single_observation_space
+        self.scale = obs_scale(single.shape[0], privileged)
+        self.goal = obs_mode == "goal"
+        vec = scaled_box(single, self.scale)
+        if self.goal:
+            gh = np.array(_core.GOAL_HIGH, np.float32) * GOAL_SCALE
+            g = gym.spaces.Box(-gh, gh, (4,), np.float32)
+            space = gym.spaces.Dict({"observation": vec, "achieved_goal": g, "desired_goal": g})
+        else:
+            space = vec
+        self.render_mode = None
+        super().__init__(num_envs, space, self.venv.single_action_space)
+        self._actions = np.zeros((num_envs, 2))
+        self._ret = np.zeros(num_envs)
+        self._len = np.zeros(num_envs, dtype=np.int64)
+        self._t0 = time.perf_counter()
+        self.truth = record if record is not None else EpisodeTruth(num_envs)
+
+    def _obs(self, o: np.ndarray):
+        return goal_obs_from_vector(o, self.scale) if self.goal else scale_vector(o, self.scale)
+
+    def _one(self, o: Any, i: int):
+        return {k: v[i] for k, v in o.items()} if self.goal else o[i]
+
+    def reset(self):
+        seeds = [None if s is None else int(s) for s in self._seeds]
+        obs, _ = self.venv.reset(seed=seeds if any(s is not None for s in seeds) else None)
+        self._reset_seeds()
+        self._ret[:] = 0.0
+        self._len[:] = 0
+        return self._obs(obs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.clip(np.asarray(actions, np.float64).reshape(self.num_envs, 2), -1.0, 1.0)
+
+    def step_wait(self):
+        obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        n = self.num_envs
+        done = terminated | truncated
+        # a finished env's step info is in final_info (its reset's in infos)
+        final = infos.get("final_info", {})
+
+        def field(key: str, default: Any) -> List[Any]:
+            out = []
+            for i in range(n):
+                src = final if done[i] else infos
+                out.append(src[key][i] if src.get(f"_{key}", np.zeros(n, bool))[i] else default)
+            return out
+
+        failure = field("failure", None)
+        penalty = field("failure_penalty", 0.0)
+        # the ground truth goes to the episode records, never into the learner's infos
+        truth = {k: field(k, None) for k in ("is_success", "true_max_error")}
+        for i in range(n):
+            self.truth.step(i, {k: v[i] for k, v in truth.items() if v[i] is not None}, bool(done[i]))
+        self._ret += rewards
+        self._len += 1
+        final_obs = infos.get("final_obs")
+        out: List[Dict[str, Any]] = []
+        for i in range(n):
+            info: Dict[str, Any] = {"failure_penalty": float(penalty[i])}
+            if failure[i] is not None:
+                info["failure"] = failure[i]
+            if done[i]:
+                info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                info["terminal_observation"] = self._one(self._obs(final_obs[i][None]), 0)
+                info["episode"] = {
+                    "r": float(self._ret[i]),
+                    "l": int(self._len[i]),
+                    "t": round(time.perf_counter() - self._t0, 6),
+                }
+                self._ret[i], self._len[i] = 0.0, 0
+            out.append(info)
+        return self._obs(obs), rewards.astype(np.float32), done, out
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices=None):
+        return [getattr(self, attr_name)] * len(self._get_indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
+        if method_name != "compute_reward":
+            raise AttributeError(f"PMETVecEnv has no env method {method_name!r}")
+        achieved, desired = method_args[0], method_args[1]
+        infos = method_args[2] if len(method_args) > 2 else method_kwargs.get("info")
+        a = np.asarray(achieved, np.float64) / GOAL_SCALE
+        d = np.asarray(desired, np.float64) / GOAL_SCALE
+        shape = a.shape[:-1]
+        # every env's model is the same object's acquisition; HER asks env 0 (as SB3's own
+        # vectorised envs do)
+        r = self.venv.goal_rewards(0, a.reshape(-1, 4), d.reshape(-1, 4))
+        r = r + failure_penalties(infos, len(r))
+        return [r.reshape(shape).astype(np.float32) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False] * len(self._get_indices(indices))
+
+    def get_images(self):
+        return [None] * self.num_envs

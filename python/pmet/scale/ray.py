@@ -1,0 +1,224 @@
+"""Evaluation trials as Ray tasks: ``pmet.evaluate(..., backend="ray")``, ``pmet eval --ray
+[ADDRESS]`` and ``pmet sweep`` (agents × scenarios × seeds in one submission).
+
+Needs the ``ray`` extra (``pip install "pmet[ray]"``); ``import pmet`` never imports Ray.
+
+**The unit of work is one trial** (:func:`pmet.evaluation.run_trial`): the iterations of a trial
+share a table and the agent's learnt map, so they run in order; trials are independent, each
+seeded ``seed * 10007 + t``. A task returns its trial's record, the driver puts the records in
+trial order and builds the document exactly as the local run does, so the results file is the
+same bytes whatever the worker count and whatever order the tasks finish in.
+
+**Failures.** A task whose worker process dies (killed, out of memory, a lost node) is run again
+by Ray, up to :data:`MAX_RETRIES` times (the task option ``max_retries``); since a trial is a
+pure function of its arguments, the retry gives the same record. An exception raised by the
+trial itself (a bad agent, a :class:`~pmet.errors.PmetError`) is not retried
+(``retry_exceptions=False``): it would fail again; it is raised in the driver.
+
+**Agents on workers.** An agent named by a string (``manipulation_map``, ``random``,
+``sb3:PATH``, ``module:factory``, ``file.py:factory``) is sent as the string, with paths made
+absolute and the driver's working directory put on the worker's ``sys.path``, and each worker
+loads it itself; on a cluster of several machines those files and modules must be on every node
+(Ray's ``runtime_env``, e.g. ``working_dir``). A factory callable is sent by pickling (it must
+be importable on the workers). A ready :class:`~pmet.agents.Policy` object is refused: a local
+run shares it between trials, which separate tasks cannot.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from pmet.agents import AgentRef, Policy, parse_agent, resolve_agent
+from pmet.errors import InvalidArgumentError
+from pmet.evaluation.protocol import RunSpec, check_protocol, check_trained_seeds
+from pmet.evaluation.results import document
+from pmet.evaluation.runner import run_trial
+
+MAX_RETRIES = 3
+"""How many times Ray runs a trial again whose worker died (Ray's ``max_retries``; its default
+is also 3). Each retry repeats the whole trial, which is deterministic."""
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError as e:
+        raise ImportError(f'distributed evaluation needs Ray ({e}); install it with pip install "pmet[ray]"') from e
+    return ray
+
+
+@dataclass(frozen=True)
+class MapSnapshot:
+    """The arrays of a :class:`~pmet.agents.ManipulationMap` that :func:`pmet.plots.manipulation_map`
+    draws, copied out of a worker (the map itself lives in Rust and does not pickle)."""
+
+    push_points: np.ndarray
+    normals: np.ndarray
+    q: np.ndarray
+    w: np.ndarray
+
+
+def init(address: Optional[str] = None, workers: Optional[int] = None) -> bool:
+    """Connect to Ray: to the cluster at ``address`` (``"auto"``: the one this machine belongs
+    to; ``ray://host:10001``: a Ray client), or, with ``address`` None, to the runtime already
+    initialized in this process, else a new local one with ``workers`` CPUs (default: all of
+    this machine's), no dashboard. Returns whether it started or connected (the caller then
+    shuts it down), False if a runtime was already up."""
+    ray = _ray()
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InvalidArgumentError(f"invalid argument `workers` = {workers!r}: must be a positive int or None")
+    if ray.is_initialized():
+        if address is not None or workers is not None:
+            raise InvalidArgumentError(
+                "invalid arguments `address` / `workers`: Ray is already initialized in this process; "
+                "pass neither, or call ray.shutdown() first"
+            )
+        return False
+    if address is None:
+        ray.init(num_cpus=workers, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+    else:
+        if workers is not None:
+            raise InvalidArgumentError(
+                "invalid argument `workers`: a cluster at an address has its own workers; use it for a local cluster only"
+            )
+        ray.init(address=address, logging_level="ERROR", log_to_driver=False)
+    return True
+
+
+def _portable(agent: Any) -> Any:
+    """The agent as it travels to a worker: a string parsed once (:func:`pmet.agents.parse_agent`,
+    its path made absolute), a user's ``file.py:factory`` with its file's absolute path."""
+    if isinstance(agent, str):
+        ref = parse_agent(agent)
+        where, _, name = agent.rpartition(":")
+        if ref.spec is None and (where.endswith(".py") or "/" in where or os.sep in where):
+            return AgentRef(f"{os.path.abspath(where)}:{name}", None)
+        return ref
+    if isinstance(agent, Policy) and not isinstance(agent, type):
+        raise InvalidArgumentError(
+            f"invalid argument `agent` = {type(agent).__name__} object: backend='ray' needs an agent name, "
+            "a specification string or a factory; a ready Policy is shared between the trials of a local run, "
+            "which separate tasks cannot share"
+        )
+    return agent
+
+
+def _trial_task(
+    agent: Any,
+    scenario: str,
+    iterations: int,
+    max_pushes: int,
+    action_mode: str,
+    t: int,
+    seed: int,
+    cwd: str,
+    want_map: bool,
+) -> Tuple[Dict[str, Any], Optional[Dict[str, Any]]]:
+    """The body of a Ray task: one trial (:func:`pmet.evaluation.run_trial`) and, if asked, the
+    agent's final map."""
+    if cwd not in sys.path:
+        sys.path.insert(0, cwd)  # module:factory agents resolve as they do in the driver
+
+    run, pol = run_trial(resolve_agent(agent), scenario, iterations, max_pushes, action_mode, t, seed)
+    final = None
+    if want_map and getattr(pol, "map", None) is not None:
+        m = pol.map
+        final = {
+            "map": MapSnapshot(m.push_points.copy(), m.normals.copy(), m.q.copy(), m.w.copy()),
+            "control_points": np.array(pol.control_points),
+        }
+    return run, final
+
+
+_REMOTE: Dict[str, Any] = {}
+
+
+def _remote():
+    if "trial" not in _REMOTE:
+        ray = _ray()
+        _REMOTE["trial"] = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False)(_trial_task)
+    return _REMOTE["trial"]
+
+
+def run_specs(
+    specs: Sequence[RunSpec],
+    address: Optional[str] = None,
+    workers: Optional[int] = None,
+    progress: bool = True,
+    final_map: bool = False,
+) -> Tuple[List[Dict[str, Any]], Dict[str, Any]]:
+    """Every trial of every run in ``specs`` as one submission of Ray tasks; returns the results
+    documents (in the order of ``specs``, each what :func:`pmet.evaluation.evaluate` gives for
+    the same arguments) and, with ``final_map``, the last trial's map of the first run
+    (``{"map": MapSnapshot, "control_points": array}``, empty for an agent without one).
+    ``address`` / ``workers``: as :func:`init`; a runtime this call started is shut down."""
+    if not specs:
+        raise InvalidArgumentError("invalid argument `specs`: no run to evaluate")
+    portable, resolved = [], []
+    for s in specs:
+        check_protocol(s.trials, s.iterations, s.seed, s.max_pushes)
+        agent = resolve_agent(s.agent)  # a bad specification fails here, before Ray starts
+        check_trained_seeds(agent, s.trials, s.seed)
+        resolved.append(agent)
+        portable.append(_portable(s.agent))
+    ray = _ray()
+    started = init(address, workers)
+    try:
+        task, cwd = _remote(), os.getcwd()
+        refs, where = [], {}
+        for r, (s, agent) in enumerate(zip(specs, portable)):
+            for t in range(s.trials):
+                want = final_map and r == 0 and t == s.trials - 1
+                ref = task.remote(agent, s.scenario, s.iterations, s.max_pushes, s.action_mode, t, s.seed, cwd, want)
+                refs.append(ref)
+                where[ref] = (r, t)
+        records: Dict[Tuple[int, int], Dict[str, Any]] = {}
+        final: Dict[str, Any] = {}
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            what = resolved[0].label + f" on {specs[0].scenario}" if len(specs) == 1 else f"{len(specs)} runs"
+            bar = tqdm(total=len(refs), desc=what, unit="trial", leave=False)
+        pending = list(refs)
+        try:
+            while pending:
+                # up to 64 results at a time, or whatever is done within a second: a call per
+                # result would make the driver's work grow with the square of the trial count
+                done, pending = ray.wait(pending, num_returns=min(len(pending), 64), timeout=1.0)
+                for ref, (run, fin) in zip(done, ray.get(done)):
+                    records[where[ref]] = run
+                    if fin is not None:
+                        final = fin
+                if bar is not None and done:
+                    bar.update(len(done))
+        except BaseException:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+    finally:
+        if started:
+            ray.shutdown()
+    docs = [
+        document(
+            resolved[r].label,
+            s.scenario,
+            s.trials,
+            s.iterations,
+            s.seed,
+            s.max_pushes,
+            s.action_mode,
+            [records[(r, t)] for t in range(s.trials)],
+            resolved[r].privileged,
+        )
+        for r, s in enumerate(specs)
+    ]
+    return docs, final
