@@ -6,7 +6,8 @@
 //!
 //! From the bottom up (each layer uses only the ones above it in this list):
 //! - base: [`rng`], [`error`], [`geometry`], [`profile`], and [`scenario`] (the scenario files:
-//!   object, support friction, finger, physics, task);
+//!   object, support friction, finger, physics, task), except [`Scenario::validate`] (and the
+//!   loaders that call it), which builds the support cells and so sits above [`physics`];
 //! - [`physics`]: the object model and its support cells, the support-friction model (stick
 //!   test + regularised Coulomb), the one finger contact, the rapier world stepped per tick;
 //! - [`robot`]: the 2-link arm, encoders and servo, and the proximity sensor;

@@ -3,7 +3,7 @@
 use crate::convert::{settings, to_py};
 use crate::errors::{guarded, InternalError, InvalidArgumentError};
 use crate::scenario::{scenario_to_py, ScenarioArg};
-use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
 use pmet_env::task::{Action, PushTask, ResetOptions, TaskSettings};
 use pmet_env::{PmetError as CoreError, Pose};
 use pyo3::prelude::*;
@@ -65,6 +65,33 @@ pub fn goal_rewards_of(
             )
         })
         .collect())
+}
+
+/// What `goal_observation` returns to Python: observation, achieved goal, desired goal.
+type GoalObsOut<'py> = (
+    Bound<'py, PyArray1<f32>>,
+    Bound<'py, PyArray1<f32>>,
+    Bound<'py, PyArray1<f32>>,
+);
+
+/// The goal mode's observation of a float64 vector observation `obs` (1-D, at least 8 items)
+/// as float32 arrays `(observation (n,), achieved_goal (4,), desired_goal (4,))`: the whole
+/// vector, items 0–3 and items 4–7 (`pmet_env::task::goal_observation`).
+#[pyfunction]
+pub fn goal_observation<'py>(
+    py: Python<'py>,
+    obs: PyReadonlyArray1<'py, f64>,
+) -> PyResult<GoalObsOut<'py>> {
+    let o = obs.as_array().to_vec();
+    if o.len() < 8 {
+        return Err(InvalidArgumentError::new_err(format!("invalid argument `obs`: need a vector observation of at least 8 items (the achieved and desired goals are items 0–3 and 4–7), got {}", o.len())));
+    }
+    let g = pmet_env::task::goal_observation(&o);
+    Ok((
+        PyArray1::from_vec(py, g.observation),
+        PyArray1::from_slice(py, &g.achieved_goal),
+        PyArray1::from_slice(py, &g.desired_goal),
+    ))
 }
 
 /// The task's contract constants, exported so that Python never types them again:

@@ -339,14 +339,20 @@ impl EnvInstance {
         &self.task
     }
 
+    /// The observation of a reply. The goal mode's split is the task's
+    /// ([`pmet_env::task::goals_of`]), sent in f64: the client rounds it to the float32
+    /// [`pmet_env::task::GoalObservation`] the Python env gives.
     fn obs(&self, o: &[f64]) -> Value {
         match self.kwargs.obs_mode {
             ObsMode::Vector => json!(o),
-            ObsMode::Goal => json!({
-                "observation": o,
-                "achieved_goal": &o[0..4],
-                "desired_goal": &o[4..8],
-            }),
+            ObsMode::Goal => {
+                let (achieved, desired) = pmet_env::task::goals_of(o);
+                json!({
+                    "observation": o,
+                    "achieved_goal": achieved,
+                    "desired_goal": desired,
+                })
+            }
         }
     }
 

@@ -22,7 +22,7 @@ use crate::geometry::{v2, wrap_angle, Polygon, Pose, V2};
 use crate::physics::support::{field_factors, ObjectModel};
 use crate::physics::world::{TickSample, World};
 use crate::rng::{Purpose, Stream};
-use crate::scenario::Scenario;
+use crate::scenario::{PushConfig, Scenario};
 pub use acquisition::{Acquisition, Localization, Trace};
 use serde::Serialize;
 
@@ -469,32 +469,289 @@ impl Sim {
     }
 
     fn push_inner(&mut self, req: &PushRequest) -> Result<PushResult> {
-        let p = req.point;
-        if !(p.x.is_finite() && p.y.is_finite()) {
-            return Err(PmetError::arg("point", [p.x, p.y], "must be finite"));
-        }
-        let dn = req.direction.norm();
-        if !(dn.is_finite() && dn > 1e-12) {
-            return Err(PmetError::arg(
-                "direction",
-                [req.direction.x, req.direction.y],
-                "must be a finite non-zero vector",
-            ));
-        }
-        if !(req.length.is_finite() && req.length > 0.0 && req.length <= 0.1) {
-            return Err(PmetError::arg(
-                "length",
-                req.length,
-                "must be within (0, 0.1] m",
-            ));
-        }
-        let d = req.direction / dn;
+        let d = push_direction(req)?;
         let cfg = self.scenario.push.clone();
+        let p0 = req.point - d * (cfg.lineup_distance + self.world.tip_radius());
+        let mut res = PushResult::not_executed(req, d, self.world.object_pose());
+        let Some(contact_travel) = self.line_up(req, d, p0, &cfg, &mut res) else {
+            return Ok(res);
+        };
+        let mut run = self.skip_to_approach(req, d, cfg, p0, contact_travel, &mut res);
+        let Some(start) = self.approach_contact(&mut run)? else {
+            res.status = PushStatus::NoContact;
+            res.detail =
+                "approach ended without the accelerometer and proximity sensor detecting contact"
+                    .into();
+            return self.finish(res, run, p0);
+        };
+        res.contact_found = true;
+        res.start_point = [start.x, start.y];
+        self.drive(&mut run, req.length, start, &mut res)?;
+        let rest = self.retract(&mut run, start, &mut res)?;
+        self.finish(res, run, rest)
+    }
+
+    /// Step 1, the line-up at `p0` (on the push line, `lineup_distance` before the object
+    /// along the unit direction `d`). Returns the travel from `p0` to contact, m; or `None`
+    /// when the push cannot be carried out, with the status and detail set in `res`: the
+    /// line-up point or the end of the push is out of reach, the line-up point overlaps the
+    /// object, or the line misses it (then the transit and the search travel are paid for,
+    /// and the finger waits at `p0`).
+    fn line_up(
+        &mut self,
+        req: &PushRequest,
+        d: V2,
+        p0: V2,
+        cfg: &PushConfig,
+        res: &mut PushResult,
+    ) -> Option<f64> {
         let r = self.world.tip_radius();
-        let pose_before = self.world.object_pose();
         let outline = self.world.outline_world();
-        let p0 = p - d * (cfg.lineup_distance + r);
-        let mut res = PushResult {
+        if !self.reachable(p0) {
+            res.status = PushStatus::OutOfWorkspace;
+            res.detail = format!(
+                "line-up point ({:.4}, {:.4}) is outside the workspace or the arm's reach",
+                p0.x, p0.y
+            );
+            return None;
+        }
+        let (_, d0, _, _) = outline.closest_point(p0);
+        if outline.contains(p0) || d0 < r {
+            res.status = PushStatus::LineupBlocked;
+            res.detail = format!(
+                "line-up point ({:.4}, {:.4}) overlaps the object",
+                p0.x, p0.y
+            );
+            return None;
+        }
+        let search = cfg.lineup_distance + cfg.contact_search;
+        let Some(hit) = outline.disc_cast(p0, d, r, search) else {
+            res.status = PushStatus::NoContact;
+            res.detail = format!(
+                "no contact within {:.1} mm of travel from the line-up point",
+                search * 1e3
+            );
+            // transit, then the search travel out and back
+            res.robot_time = (p0 - self.rest).norm() / cfg.transit_speed + 2.0 * search / cfg.speed;
+            self.robot_time += res.robot_time;
+            self.pushes += 1;
+            self.rest = p0;
+            self.world.park_tip(p0);
+            return None;
+        };
+        let p_end = p0 + d * (hit.t + req.length + 0.005);
+        if !self.reachable(p_end) {
+            res.status = PushStatus::OutOfWorkspace;
+            res.detail = format!(
+                "end of the push ({:.4}, {:.4}) is outside the workspace or the arm's reach",
+                p_end.x, p_end.y
+            );
+            return None;
+        }
+        Some(hit.t)
+    }
+
+    /// The contact-free part, not simulated: the transit to `p0` and the approach up to
+    /// `simulated_approach` before contact (`contact_travel` m from `p0` along `d`). Draws this
+    /// push's mu variation, sets the substeps (recorded in `res`) and places the tip in the
+    /// approach's steady state; the returned run starts the simulated part.
+    fn skip_to_approach(
+        &mut self,
+        req: &PushRequest,
+        d: V2,
+        cfg: PushConfig,
+        p0: V2,
+        contact_travel: f64,
+        res: &mut PushResult,
+    ) -> PushRun {
+        let s_pre = (contact_travel - cfg.simulated_approach).max(0.0);
+        let robot_time = (p0 - self.rest).norm() / cfg.transit_speed + s_pre / cfg.speed;
+        let factors = if self.scenario.object.support.per_push.amplitude > 0.0 {
+            let c = &self.world.model.cells;
+            Some(field_factors(
+                &self.scenario.object.support.per_push,
+                &mut self.push_rng,
+                &c.x,
+                &c.y,
+            ))
+        } else {
+            None
+        };
+        self.world.set_friction_factors(factors.as_deref());
+        let ph = &self.scenario.physics;
+        let mu_mean = self.world.model.cells.mean_mu();
+        let k = ((2.0 * ph.control_dt * mu_mean * ph.gravity / cfg.speed).ceil() as u32)
+            .max(ph.min_substeps);
+        self.world.set_substeps(k);
+        res.substeps = k;
+        self.world.place_tip(p0 + d * s_pre, d * cfg.speed);
+        PushRun {
+            d,
+            steps0: self.world.physics_steps(),
+            t0: self.world.time(),
+            trace: req.trace.then(PushTrace::default),
+            robot_time,
+            cfg,
+        }
+    }
+
+    /// Steps 2–3: approach until the accelerometer and the proximity sensor agree on contact; the
+    /// encoder tip position there (the recorded start), or `None` if the approach ends first.
+    fn approach_contact(&mut self, run: &mut PushRun) -> Result<Option<V2>> {
+        let dt = self.world.dt;
+        let max_approach =
+            ((run.cfg.simulated_approach + run.cfg.contact_search) / run.cfg.speed / dt).ceil()
+                as u64
+                + 10;
+        // The impact spike latches; the proximity sensor then confirms (on that tick or a
+        // later one, as its reading is noisy).
+        let mut impact = false;
+        for _ in 0..max_approach {
+            let s = self.world.tick()?;
+            run.record(&s, 0);
+            impact |= s.accel.norm() > run.cfg.contact_accel;
+            if impact {
+                let ol = self.world.outline_world();
+                if self
+                    .proximity(&ol, run.d)
+                    .is_some_and(|x| x < run.cfg.contact_proximity)
+                {
+                    return Ok(Some(s.tip_enc)); // 3. record the start
+                }
+            }
+        }
+        Ok(None)
+    }
+
+    /// Steps 4–5: push until the encoder travel from `start` reaches `length` (m). Fills in the
+    /// travel, the force summaries and saturation of `res`, and the `stalled` status if the
+    /// time limit comes first.
+    fn drive(
+        &mut self,
+        run: &mut PushRun,
+        length: f64,
+        start: V2,
+        res: &mut PushResult,
+    ) -> Result<()> {
+        let (d, dt) = (run.d, self.world.dt);
+        let proj = |p: V2| p.dot(&d);
+        let mut fe = Acc::default();
+        let mut fc = Acc::default();
+        let max_push = ((3.0 * length / run.cfg.speed + 0.5) / dt).ceil() as u64;
+        let mut stopped = false;
+        for _ in 0..max_push {
+            let s = self.world.tick()?;
+            run.record(&s, 1);
+            fe.add(s.force_est, d, dt);
+            fc.add(s.contact_force, d, dt);
+            res.saturated |= s.saturated;
+            let travel = proj(s.tip_enc - start);
+            res.max_travel = res.max_travel.max(travel);
+            if travel >= length {
+                res.measured_length = travel;
+                stopped = true;
+                break;
+            }
+        }
+        res.force_est = fe.summary();
+        res.contact_force = fc.summary();
+        if !stopped {
+            res.status = PushStatus::Stalled;
+            res.detail = format!(
+                "travel {:.2} mm of {:.2} mm after {:.2} s",
+                res.max_travel * 1e3,
+                length * 1e3,
+                max_push as f64 * dt
+            );
+        }
+        Ok(())
+    }
+
+    /// Step 6: retract at once; simulate until the finger is clear and the object has stopped, and
+    /// add the unsimulated rest of the retract to the run's robot time. Returns where the
+    /// finger comes to rest: `retract_distance` back from `start` along the push line.
+    fn retract(&mut self, run: &mut PushRun, start: V2, res: &mut PushResult) -> Result<V2> {
+        let (d, dt) = (run.d, self.world.dt);
+        let proj = |p: V2| p.dot(&d);
+        self.world
+            .set_reference_velocity(-d * run.cfg.retract_speed);
+        let mut quiet = 0;
+        let max_retract = (2.0 / dt) as u64;
+        for _ in 0..max_retract {
+            let s = self.world.tick()?;
+            run.record(&s, 2);
+            res.max_travel = res.max_travel.max(proj(s.tip_enc - start));
+            // clear: out of contact and backed off at least 0.5 mm from the furthest point
+            let backed_off = proj(s.tip_enc - start) < res.max_travel - 0.0005;
+            if !s.contact && s.stuck && backed_off {
+                quiet += 1;
+                if quiet >= 5 {
+                    break;
+                }
+            } else {
+                quiet = 0;
+            }
+        }
+        let rest = start - d * run.cfg.retract_distance;
+        run.robot_time += (rest - self.world.tip_position()).norm() / run.cfg.retract_speed;
+        Ok(rest)
+    }
+
+    /// Close the push: the simulated time and steps, the robot clock, the pose change, and the
+    /// finger parked at `rest`.
+    fn finish(&mut self, mut res: PushResult, run: PushRun, rest: V2) -> Result<PushResult> {
+        let sim_t = self.world.time() - run.t0;
+        res.simulated_time = sim_t;
+        res.ticks = (sim_t / self.world.dt).round() as u64;
+        res.physics_steps = self.world.physics_steps() - run.steps0;
+        res.robot_time = run.robot_time + sim_t;
+        self.robot_time += res.robot_time;
+        self.pushes += 1;
+        self.park_finger(rest);
+        let after = self.world.object_pose();
+        res.pose_after = after;
+        let dp = after.pos() - res.pose_before.pos();
+        let dth = after.theta - res.pose_before.theta;
+        res.delta_table = [dp.x, dp.y, dth];
+        let b = res.pose_before.inverse_apply(after.pos());
+        res.delta_body = [b.x, b.y, wrap_angle(dth)];
+        res.object_travel = dp.dot(&v2(res.direction[0], res.direction[1]));
+        res.object_in_workspace = self.outline_in_workspace(&self.world.outline_world());
+        res.trace = run.trace;
+        Ok(res)
+    }
+}
+
+/// The unit direction of a push, after checking the request's arguments: a finite point, a
+/// finite non-zero direction, a length within (0, 0.1] m.
+fn push_direction(req: &PushRequest) -> Result<V2> {
+    let p = req.point;
+    if !(p.x.is_finite() && p.y.is_finite()) {
+        return Err(PmetError::arg("point", [p.x, p.y], "must be finite"));
+    }
+    let dn = req.direction.norm();
+    if !(dn.is_finite() && dn > 1e-12) {
+        return Err(PmetError::arg(
+            "direction",
+            [req.direction.x, req.direction.y],
+            "must be a finite non-zero vector",
+        ));
+    }
+    if !(req.length.is_finite() && req.length > 0.0 && req.length <= 0.1) {
+        return Err(PmetError::arg(
+            "length",
+            req.length,
+            "must be within (0, 0.1] m",
+        ));
+    }
+    Ok(req.direction / dn)
+}
+
+impl PushResult {
+    /// The result of a push along unit `d` that has not (yet) moved anything: status `ok`,
+    /// zero travel and force, the object still at `pose_before`.
+    fn not_executed(req: &PushRequest, d: V2, pose_before: Pose) -> PushResult {
+        PushResult {
             status: PushStatus::Ok,
             detail: String::new(),
             direction: [d.x, d.y],
@@ -518,193 +775,33 @@ impl Sim {
             saturated: false,
             object_in_workspace: true,
             trace: None,
-        };
-        if !self.reachable(p0) {
-            res.status = PushStatus::OutOfWorkspace;
-            res.detail = format!(
-                "line-up point ({:.4}, {:.4}) is outside the workspace or the arm's reach",
-                p0.x, p0.y
-            );
-            return Ok(res);
         }
-        let (_, d0, _, _) = outline.closest_point(p0);
-        if outline.contains(p0) || d0 < r {
-            res.status = PushStatus::LineupBlocked;
-            res.detail = format!(
-                "line-up point ({:.4}, {:.4}) overlaps the object",
-                p0.x, p0.y
-            );
-            return Ok(res);
-        }
-        let search = cfg.lineup_distance + cfg.contact_search;
-        let Some(hit) = outline.disc_cast(p0, d, r, search) else {
-            res.status = PushStatus::NoContact;
-            res.detail = format!(
-                "no contact within {:.1} mm of travel from the line-up point",
-                search * 1e3
-            );
-            // transit, then the search travel out and back
-            res.robot_time = (p0 - self.rest).norm() / cfg.transit_speed + 2.0 * search / cfg.speed;
-            self.robot_time += res.robot_time;
-            self.pushes += 1;
-            self.rest = p0;
-            self.world.park_tip(p0);
-            return Ok(res);
-        };
-        let p_end = p0 + d * (hit.t + req.length + 0.005);
-        if !self.reachable(p_end) {
-            res.status = PushStatus::OutOfWorkspace;
-            res.detail = format!(
-                "end of the push ({:.4}, {:.4}) is outside the workspace or the arm's reach",
-                p_end.x, p_end.y
-            );
-            return Ok(res);
-        }
-
-        // Contact-free part: transit and the approach up to `simulated_approach` before contact.
-        let s_pre = (hit.t - cfg.simulated_approach).max(0.0);
-        let mut robot_time = (p0 - self.rest).norm() / cfg.transit_speed + s_pre / cfg.speed;
-        let factors = if self.scenario.object.support.per_push.amplitude > 0.0 {
-            let c = &self.world.model.cells;
-            Some(field_factors(
-                &self.scenario.object.support.per_push,
-                &mut self.push_rng,
-                &c.x,
-                &c.y,
-            ))
-        } else {
-            None
-        };
-        self.world.set_friction_factors(factors.as_deref());
-        let ph = &self.scenario.physics;
-        let mu_mean = self.world.model.cells.mean_mu();
-        let k = ((2.0 * ph.control_dt * mu_mean * ph.gravity / cfg.speed).ceil() as u32)
-            .max(ph.min_substeps);
-        self.world.set_substeps(k);
-        res.substeps = k;
-        self.world.place_tip(p0 + d * s_pre, d * cfg.speed);
-
-        let steps0 = self.world.physics_steps();
-        let t0 = self.world.time();
-        let mut trace = req.trace.then(PushTrace::default);
-        let mut fe = Acc::default();
-        let mut fc = Acc::default();
-        let dt = self.world.dt;
-        let proj = |p: V2| p.dot(&d);
-
-        // 2. approach until the accelerometer and the proximity sensor agree on contact
-        let max_approach =
-            ((cfg.simulated_approach + cfg.contact_search) / cfg.speed / dt).ceil() as u64 + 10;
-        // The impact spike latches; the proximity sensor then confirms (on that tick or a
-        // later one, as its reading is noisy).
-        let mut start: Option<V2> = None;
-        let mut impact = false;
-        for _ in 0..max_approach {
-            let s = self.world.tick()?;
-            record(&mut trace, &s, 0, robot_time + s.t - t0);
-            impact |= s.accel.norm() > cfg.contact_accel;
-            if impact {
-                let ol = self.world.outline_world();
-                if self
-                    .proximity(&ol, d)
-                    .is_some_and(|x| x < cfg.contact_proximity)
-                {
-                    start = Some(s.tip_enc); // 3. record the start
-                    break;
-                }
-            }
-        }
-        let Some(start) = start else {
-            res.status = PushStatus::NoContact;
-            res.detail =
-                "approach ended without the accelerometer and proximity sensor detecting contact"
-                    .into();
-            return self.finish(res, robot_time, t0, steps0, trace, p0);
-        };
-        res.contact_found = true;
-        res.start_point = [start.x, start.y];
-
-        // 4–5. push until the encoder travel reaches the length
-        let max_push = ((3.0 * req.length / cfg.speed + 0.5) / dt).ceil() as u64;
-        let mut stopped = false;
-        for _ in 0..max_push {
-            let s = self.world.tick()?;
-            record(&mut trace, &s, 1, robot_time + s.t - t0);
-            fe.add(s.force_est, d, dt);
-            fc.add(s.contact_force, d, dt);
-            res.saturated |= s.saturated;
-            let travel = proj(s.tip_enc - start);
-            res.max_travel = res.max_travel.max(travel);
-            if travel >= req.length {
-                res.measured_length = travel;
-                stopped = true;
-                break;
-            }
-        }
-        res.force_est = fe.summary();
-        res.contact_force = fc.summary();
-        if !stopped {
-            res.status = PushStatus::Stalled;
-            res.detail = format!(
-                "travel {:.2} mm of {:.2} mm after {:.2} s",
-                res.max_travel * 1e3,
-                req.length * 1e3,
-                max_push as f64 * dt
-            );
-        }
-
-        // 6. retract at once; simulate until the finger is clear and the object has stopped
-        self.world.set_reference_velocity(-d * cfg.retract_speed);
-        let mut quiet = 0;
-        let max_retract = (2.0 / dt) as u64;
-        for _ in 0..max_retract {
-            let s = self.world.tick()?;
-            record(&mut trace, &s, 2, robot_time + s.t - t0);
-            res.max_travel = res.max_travel.max(proj(s.tip_enc - start));
-            // clear: out of contact and backed off at least 0.5 mm from the furthest point
-            let backed_off = proj(s.tip_enc - start) < res.max_travel - 0.0005;
-            if !s.contact && s.stuck && backed_off {
-                quiet += 1;
-                if quiet >= 5 {
-                    break;
-                }
-            } else {
-                quiet = 0;
-            }
-        }
-        let rest = start - d * cfg.retract_distance;
-        robot_time += (rest - self.world.tip_position()).norm() / cfg.retract_speed;
-        self.finish(res, robot_time, t0, steps0, trace, rest)
     }
+}
 
-    fn finish(
-        &mut self,
-        mut res: PushResult,
-        robot_time: f64,
-        t0: f64,
-        steps0: u64,
-        trace: Option<PushTrace>,
-        rest: V2,
-    ) -> Result<PushResult> {
-        let sim_t = self.world.time() - t0;
-        res.simulated_time = sim_t;
-        res.ticks = (sim_t / self.world.dt).round() as u64;
-        res.physics_steps = self.world.physics_steps() - steps0;
-        res.robot_time = robot_time + sim_t;
-        self.robot_time += res.robot_time;
-        self.pushes += 1;
-        self.park_finger(rest);
-        let after = self.world.object_pose();
-        res.pose_after = after;
-        let dp = after.pos() - res.pose_before.pos();
-        let dth = after.theta - res.pose_before.theta;
-        res.delta_table = [dp.x, dp.y, dth];
-        let b = res.pose_before.inverse_apply(after.pos());
-        res.delta_body = [b.x, b.y, wrap_angle(dth)];
-        res.object_travel = dp.dot(&v2(res.direction[0], res.direction[1]));
-        res.object_in_workspace = self.outline_in_workspace(&self.world.outline_world());
-        res.trace = trace;
-        Ok(res)
+/// A push in its simulated part: its direction and settings, the robot time of its
+/// unsimulated part so far, where the simulation's clock and step count stood when the part
+/// began, and the per-tick trace.
+struct PushRun {
+    /// Unit push direction (table frame).
+    d: V2,
+    /// The scenario's push settings.
+    cfg: PushConfig,
+    /// Robot time outside the simulation (transit, skipped approach, end of the retract), s.
+    robot_time: f64,
+    /// Simulation time when the simulated part began, s.
+    t0: f64,
+    /// rapier steps taken before the simulated part.
+    steps0: u64,
+    /// Per-tick trace, if asked for.
+    trace: Option<PushTrace>,
+}
+
+impl PushRun {
+    /// Record tick `s` of `phase` (0 approach, 1 push, 2 retract) in the trace, if there is
+    /// one, at its time since the push started (robot clock).
+    fn record(&mut self, s: &TickSample, phase: u8) {
+        record(&mut self.trace, s, phase, self.robot_time + s.t - self.t0);
     }
 }
 

@@ -4,18 +4,22 @@
 //!
 //! All quantities are SI (metres, kilograms, seconds, radians). Unknown fields are rejected with
 //! the field's dotted path; [`Scenario::validate`] checks every value against its range.
+//!
+//! This module and `outline` (the outline forms sampled into the dense outline polygon) hold
+//! the configuration and use only the base layers (`error`, `geometry`, `rng`, `perception`'s
+//! settings). `validate` checks a scenario, and builds its support cells to do so: it alone sits
+//! above the physics layer (`physics::support`), which reads the configuration from here.
+
+mod outline;
+mod validate;
+
+pub use outline::{MIN_CURVATURE_RADIUS, OUTLINE_SPACING};
 
 use crate::error::{PmetError, Result};
-use crate::geometry::{sample_arcs, v2, Arc, Polygon, Pose, V2};
+use crate::geometry::Pose;
 use crate::rng::Stream;
 use serde::{Deserialize, Serialize};
-use std::f64::consts::{FRAC_PI_2, PI};
-
-/// Spacing of the dense outline polygon used for collision and sensing: 1 mm.
-pub const OUTLINE_SPACING: f64 = 0.001;
-/// Smallest radius of curvature allowed on an outline: 10 mm (the proximity sensor cannot read
-/// sharper corners).
-pub const MIN_CURVATURE_RADIUS: f64 = 0.010;
+use std::f64::consts::FRAC_PI_2;
 
 /// A complete scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -499,7 +503,7 @@ macro_rules! shipped {
     ($($name:literal),* $(,)?) => {
         /// Names and JSON text of the scenarios shipped with pmet.
         pub const SHIPPED: &[(&str, &str)] = &[
-            $(($name, include_str!(concat!("../../scenarios/", $name, ".json")))),*
+            $(($name, include_str!(concat!("../../../scenarios/", $name, ".json")))),*
         ];
     };
 }
@@ -516,28 +520,6 @@ impl Scenario {
     /// Names of the shipped scenarios.
     pub fn shipped_names() -> Vec<&'static str> {
         SHIPPED.iter().map(|(n, _)| *n).collect()
-    }
-
-    /// A shipped scenario by name, or a JSON file by path.
-    pub fn load(name_or_path: &str) -> Result<Scenario> {
-        if let Some((_, text)) = SHIPPED.iter().find(|(n, _)| *n == name_or_path) {
-            return Scenario::from_json(text, name_or_path);
-        }
-        match std::fs::read_to_string(name_or_path) {
-            Ok(text) => Scenario::from_json(&text, name_or_path),
-            Err(e) => Err(PmetError::UnknownScenario {
-                name: name_or_path.to_string(),
-                known: Scenario::shipped_names().join(", "),
-                reason: e.to_string(),
-            }),
-        }
-    }
-
-    /// Parse and validate JSON text; `origin` names the source in errors.
-    pub fn from_json(text: &str, origin: &str) -> Result<Scenario> {
-        let sc = Scenario::parse(&mut serde_json::Deserializer::from_str(text), origin)?;
-        sc.validate()?;
-        Ok(sc)
     }
 
     /// Read the fields from any serde deserializer (JSON text, a Python dict), *without* the
@@ -561,419 +543,13 @@ impl Scenario {
         serde_json::to_string_pretty(self).expect("scenario serialises")
     }
 
+    /// The error for a bad value of `field` (its dotted path) in this scenario, for the checks
+    /// in `outline` and `validate`.
     fn err(&self, field: &str, message: String) -> PmetError {
         PmetError::Scenario {
             scenario: self.name.clone(),
             field: field.to_string(),
             message,
         }
-    }
-
-    /// Check every value against its range, and the outline and support geometry.
-    pub fn validate(&self) -> Result<()> {
-        let pos = |f: &str, v: f64| -> Result<()> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(self.err(f, format!("must be a positive finite number, got {v}")))
-            }
-        };
-        let nonneg = |f: &str, v: f64| -> Result<()> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(self.err(f, format!("must be a non-negative finite number, got {v}")))
-            }
-        };
-        let finite = |f: &str, v: &[f64]| -> Result<()> {
-            if v.iter().all(|x| x.is_finite()) {
-                Ok(())
-            } else {
-                Err(self.err(f, format!("must be finite, got {v:?}")))
-            }
-        };
-        let o = &self.object;
-        pos("object.mass", o.mass)?;
-        nonneg("object.finger_friction", o.finger_friction)?;
-        self.outline_polygon()?;
-        let s = &o.support;
-        if s.regions.is_empty() {
-            return Err(self.err(
-                "object.support.regions",
-                "at least one support region is required, got an empty list".into(),
-            ));
-        }
-        for (i, r) in s.regions.iter().enumerate() {
-            pos(&format!("object.support.regions[{i}].mu"), r.mu)?;
-            match &r.shape {
-                RegionShape::Footprint => {}
-                RegionShape::Circle { center, radius } => {
-                    finite(
-                        &format!("object.support.regions[{i}].shape.circle.center"),
-                        center,
-                    )?;
-                    pos(
-                        &format!("object.support.regions[{i}].shape.circle.radius"),
-                        *radius,
-                    )?;
-                }
-                RegionShape::Rectangle { min, max } => {
-                    finite(
-                        &format!("object.support.regions[{i}].shape.rectangle.min"),
-                        min,
-                    )?;
-                    finite(
-                        &format!("object.support.regions[{i}].shape.rectangle.max"),
-                        max,
-                    )?;
-                    if !(max[0] > min[0] && max[1] > min[1]) {
-                        return Err(self.err(
-                            &format!("object.support.regions[{i}].shape.rectangle"),
-                            format!("max {max:?} must exceed min {min:?} in both axes"),
-                        ));
-                    }
-                }
-            }
-        }
-        pos("object.support.cell_pitch", s.cell_pitch)?;
-        if s.cell_pitch > 0.02 || s.cell_pitch < 0.0005 {
-            return Err(self.err(
-                "object.support.cell_pitch",
-                format!("must be within [0.0005, 0.02] m, got {}", s.cell_pitch),
-            ));
-        }
-        for (f, m) in [
-            ("object.support.imperfection", &s.imperfection),
-            ("object.support.per_push", &s.per_push),
-        ] {
-            nonneg(&format!("{f}.amplitude"), m.amplitude)?;
-            if m.amplitude > 1.0 {
-                return Err(self.err(
-                    &format!("{f}.amplitude"),
-                    format!("must be ≤ 1 (relative std of mu), got {}", m.amplitude),
-                ));
-            }
-            pos(&format!("{f}.wavelength"), m.wavelength)?;
-            if m.modes == 0 || m.modes > 64 {
-                return Err(self.err(
-                    &format!("{f}.modes"),
-                    format!("must be within 1..=64, got {}", m.modes),
-                ));
-            }
-        }
-        let f = &self.finger;
-        finite("finger.base", &f.base)?;
-        finite("finger.home", &f.home)?;
-        for (i, l) in f.link_lengths.iter().enumerate() {
-            pos(&format!("finger.link_lengths[{i}]"), *l)?;
-        }
-        for (n, lim) in [
-            ("finger.shoulder_limits", f.shoulder_limits),
-            ("finger.elbow_limits", f.elbow_limits),
-        ] {
-            finite(n, &lim)?;
-            if lim[0] >= lim[1] {
-                return Err(self.err(n, format!("min must be below max, got {lim:?}")));
-            }
-        }
-        if f.elbow_limits[0] < -PI || f.elbow_limits[1] > 0.0 || f.elbow_limits[1] > -0.05 {
-            return Err(self.err("finger.elbow_limits", format!("must lie within [-π, -0.05] (elbow-right, away from the straight-arm singularity), got {:?}", f.elbow_limits)));
-        }
-        pos("finger.tip_radius", f.tip_radius)?;
-        pos("finger.tip_mass", f.tip_mass)?;
-        pos("finger.stiffness", f.stiffness)?;
-        nonneg("finger.damping", f.damping)?;
-        for i in 0..2 {
-            pos(&format!("finger.torque_limits[{i}]"), f.torque_limits[i])?;
-        }
-        if f.encoder_counts < 64 {
-            return Err(self.err(
-                "finger.encoder_counts",
-                format!("must be at least 64, got {}", f.encoder_counts),
-            ));
-        }
-        pos("finger.velocity_filter_hz", f.velocity_filter_hz)?;
-        nonneg("finger.accel_noise", f.accel_noise)?;
-        let p = &self.push;
-        pos("push.lineup_distance", p.lineup_distance)?;
-        pos("push.speed", p.speed)?;
-        pos("push.retract_speed", p.retract_speed)?;
-        nonneg("push.retract_distance", p.retract_distance)?;
-        pos("push.transit_speed", p.transit_speed)?;
-        pos("push.simulated_approach", p.simulated_approach)?;
-        if p.simulated_approach > p.lineup_distance {
-            return Err(self.err(
-                "push.simulated_approach",
-                format!(
-                    "must not exceed push.lineup_distance ({}), got {}",
-                    p.lineup_distance, p.simulated_approach
-                ),
-            ));
-        }
-        pos("push.contact_accel", p.contact_accel)?;
-        pos("push.contact_proximity", p.contact_proximity)?;
-        nonneg("push.contact_search", p.contact_search)?;
-        let se = &self.sensors;
-        nonneg("sensors.proximity_noise", se.proximity_noise)?;
-        nonneg("sensors.proximity_noise_bound", se.proximity_noise_bound)?;
-        pos("sensors.proximity_range", se.proximity_range)?;
-        nonneg("sensors.proximity_beam", se.proximity_beam)?;
-        if se.proximity_beam > 1.0 {
-            return Err(self.err(
-                "sensors.proximity_beam",
-                format!("must be at most 1 rad, got {}", se.proximity_beam),
-            ));
-        }
-        pos("sensors.grazing_angle", se.grazing_angle)?;
-        nonneg("sensors.corner_radius", se.corner_radius)?;
-        if !(0.0..0.5).contains(&se.dropout_rate) {
-            return Err(self.err(
-                "sensors.dropout_rate",
-                format!("must be within [0, 0.5), got {}", se.dropout_rate),
-            ));
-        }
-        let pc = &self.perception;
-        pc.validate("perception.").map_err(|e| match e {
-            PmetError::InvalidArgument {
-                field,
-                value,
-                reason,
-            } => self.err(&field, format!("{reason}, got {value}")),
-            e => e,
-        })?;
-        if pc.standoff + 0.002 > se.proximity_range {
-            return Err(self.err(
-                "perception.standoff",
-                format!(
-                    "must be at least 2 mm inside sensors.proximity_range ({}), got {}",
-                    se.proximity_range, pc.standoff
-                ),
-            ));
-        }
-        let ph = &self.physics;
-        pos("physics.control_dt", ph.control_dt)?;
-        if ph.control_dt > 0.005 {
-            return Err(self.err(
-                "physics.control_dt",
-                format!("must be at most 0.005 s, got {}", ph.control_dt),
-            ));
-        }
-        pos("physics.friction_epsilon", ph.friction_epsilon)?;
-        // below this ε² underflows and a cell at rest would divide 0 by 0
-        if ph.friction_epsilon < 1e-12 {
-            return Err(self.err(
-                "physics.friction_epsilon",
-                format!("must be at least 1e-12 m/s, got {}", ph.friction_epsilon),
-            ));
-        }
-        pos("physics.gravity", ph.gravity)?;
-        pos("physics.contact_frequency", ph.contact_frequency)?;
-        pos("physics.contact_prediction", ph.contact_prediction)?;
-        nonneg("physics.contact_damping_ratio", ph.contact_damping_ratio)?;
-        if ph.solver_iterations == 0 {
-            return Err(self.err(
-                "physics.solver_iterations",
-                "must be at least 1, got 0".into(),
-            ));
-        }
-        if ph.min_substeps == 0 || ph.min_substeps > 64 {
-            return Err(self.err(
-                "physics.min_substeps",
-                format!("must be within 1..=64, got {}", ph.min_substeps),
-            ));
-        }
-        let t = &self.table;
-        finite("table.workspace_min", &t.workspace_min)?;
-        finite("table.workspace_max", &t.workspace_max)?;
-        if !(t.workspace_max[0] > t.workspace_min[0] && t.workspace_max[1] > t.workspace_min[1]) {
-            return Err(self.err(
-                "table",
-                format!(
-                    "workspace_max {:?} must exceed workspace_min {:?}",
-                    t.workspace_max, t.workspace_min
-                ),
-            ));
-        }
-        let k = &self.task;
-        finite("task.start_pose", &k.start_pose)?;
-        for (i, v) in k.start_spread.iter().enumerate() {
-            nonneg(&format!("task.start_spread[{i}]"), *v)?;
-        }
-        finite("task.goal_center", &k.goal_center)?;
-        pos("task.goal_size", k.goal_size)?;
-        finite("task.goal_angle", &[k.goal_angle])?;
-        nonneg("task.goal_angle_range", k.goal_angle_range)?;
-        pos("task.tolerance", k.tolerance)?;
-        // Support cells: inside the outline, pressure feasible.
-        crate::physics::support::SupportCells::build(self, 0)?;
-        Ok(())
-    }
-
-    /// The dense outline (1 mm spacing) in the outline frame, validated: closed, simple,
-    /// radii of curvature ≥ 10 mm, plausible size.
-    pub fn outline_polygon(&self) -> Result<Polygon> {
-        let f = "object.outline";
-        let bad = |field: &str, m: String| Err(self.err(field, m));
-        let poly = match &self.object.outline {
-            Outline::Circle { radius } => {
-                if !(radius.is_finite() && *radius > 0.0) {
-                    return bad(
-                        "object.outline.circle.radius",
-                        format!("must be positive, got {radius}"),
-                    );
-                }
-                sample_arcs(
-                    &[Arc {
-                        c: V2::zeros(),
-                        r: *radius,
-                        a0: 0.0,
-                        sweep: 2.0 * PI,
-                    }],
-                    OUTLINE_SPACING,
-                )
-            }
-            Outline::Ellipse { semi_axes: [a, b] } => {
-                if !(a.is_finite() && b.is_finite() && *a > 0.0 && *b > 0.0) {
-                    return bad(
-                        "object.outline.ellipse.semi_axes",
-                        format!("must be positive, got [{a}, {b}]"),
-                    );
-                }
-                let n = 4000;
-                Polygon::new(
-                    (0..n)
-                        .map(|k| {
-                            let t = 2.0 * PI * k as f64 / n as f64;
-                            v2(a * t.cos(), b * t.sin())
-                        })
-                        .collect(),
-                )
-                .resampled(OUTLINE_SPACING)
-            }
-            Outline::Peanut {
-                left_radius: r1,
-                right_radius: r2,
-                distance: d,
-                waist_radius: rf,
-            } => {
-                for (n, v) in [
-                    ("left_radius", r1),
-                    ("right_radius", r2),
-                    ("distance", d),
-                    ("waist_radius", rf),
-                ] {
-                    if !(v.is_finite() && *v > 0.0) {
-                        return bad(
-                            &format!("object.outline.peanut.{n}"),
-                            format!("must be positive, got {v}"),
-                        );
-                    }
-                }
-                let c1 = v2(-d / 2.0, 0.0);
-                let c2 = v2(d / 2.0, 0.0);
-                let (a1, a2) = (r1 + rf, r2 + rf);
-                let fx = (a1 * a1 - a2 * a2) / (2.0 * d);
-                let fy2 = a1 * a1 - (fx + d / 2.0).powi(2);
-                if fy2 <= rf * rf || *d <= (r1 - r2).abs() {
-                    return bad(f, format!("peanut lobes (radii {r1}, {r2} at distance {d}) and waist radius {rf} do not form a waist: the fillets would cross the axis or one lobe contains the other"));
-                }
-                let ft = v2(fx, fy2.sqrt());
-                let fb = v2(fx, -fy2.sqrt());
-                let ang = |p: V2, c: V2| (p.y - c.y).atan2(p.x - c.x);
-                // tangent points (on the lobe, towards the fillet centre)
-                let t1 = c1 + (ft - c1).normalize() * *r1;
-                let t2 = c2 + (ft - c2).normalize() * *r2;
-                let b1 = c1 + (fb - c1).normalize() * *r1;
-                let b2 = c2 + (fb - c2).normalize() * *r2;
-                sample_arcs(
-                    &[
-                        Arc::between(c2, *r2, ang(b2, c2), ang(t2, c2), true),
-                        Arc::between(ft, *rf, ang(t2, ft), ang(t1, ft), false),
-                        Arc::between(c1, *r1, ang(t1, c1), ang(b1, c1), true),
-                        Arc::between(fb, *rf, ang(b1, fb), ang(b2, fb), false),
-                    ],
-                    OUTLINE_SPACING,
-                )
-            }
-            Outline::Kidney {
-                spine_radius: rm,
-                end_radius: rc,
-                half_angle: al,
-            } => {
-                for (n, v) in [("spine_radius", rm), ("end_radius", rc), ("half_angle", al)] {
-                    if !(v.is_finite() && *v > 0.0) {
-                        return bad(
-                            &format!("object.outline.kidney.{n}"),
-                            format!("must be positive, got {v}"),
-                        );
-                    }
-                }
-                if rc >= rm || *al >= PI / 2.0 {
-                    return bad(f, format!("kidney needs end_radius < spine_radius and half_angle < π/2, got end_radius {rc}, spine_radius {rm}, half_angle {al}"));
-                }
-                let o = V2::zeros();
-                let (aright, aleft) = (FRAC_PI_2 - al, FRAC_PI_2 + al);
-                let e1 = v2(rm * aleft.cos(), rm * aleft.sin());
-                let e2 = v2(rm * aright.cos(), rm * aright.sin());
-                sample_arcs(
-                    &[
-                        Arc::between(o, rm + rc, aright, aleft, true),
-                        Arc::between(e1, *rc, aleft, aleft + PI, true),
-                        Arc::between(o, rm - rc, aleft, aright, false),
-                        Arc::between(e2, *rc, aright + PI, aright + 2.0 * PI, true),
-                    ],
-                    OUTLINE_SPACING,
-                )
-            }
-            Outline::Polygon { points } => {
-                if points.len() < 4 {
-                    return bad("object.outline.polygon.points", format!("a closed outline needs at least 3 distinct points plus the closing point, got {} points", points.len()));
-                }
-                for (i, p) in points.iter().enumerate() {
-                    if !(p[0].is_finite() && p[1].is_finite()) {
-                        return bad(
-                            &format!("object.outline.polygon.points[{i}]"),
-                            format!("must be finite, got {p:?}"),
-                        );
-                    }
-                }
-                let (first, last) = (points[0], points[points.len() - 1]);
-                if (first[0] - last[0]).hypot(first[1] - last[1]) > 1e-9 {
-                    return bad("object.outline.polygon.points", format!("outline is open: the last point {last:?} must repeat the first {first:?}"));
-                }
-                let raw = Polygon::new(
-                    points[..points.len() - 1]
-                        .iter()
-                        .map(|p| v2(p[0], p[1]))
-                        .collect(),
-                );
-                if let Some((i, j)) = raw.self_intersection() {
-                    return bad(
-                        "object.outline.polygon.points",
-                        format!("outline crosses itself (edges {i} and {j})"),
-                    );
-                }
-                raw.resampled(OUTLINE_SPACING)
-            }
-        };
-        if let Some((i, j)) = poly.self_intersection() {
-            return bad(f, format!("outline crosses itself (edges {i} and {j})"));
-        }
-        let (rmin, at) = poly.min_curvature_radius(OUTLINE_SPACING, 2);
-        if rmin < MIN_CURVATURE_RADIUS * 0.97 {
-            return bad(f, format!("radius of curvature {:.1} mm at ({:.4}, {:.4}) is below the 10 mm minimum (the proximity sensor cannot read sharper corners)", rmin * 1e3, at.x, at.y));
-        }
-        let (lo, hi) = poly.bounds();
-        let size = (hi - lo).max();
-        if !(0.02..=0.25).contains(&size) {
-            return bad(
-                f,
-                format!(
-                    "object size {:.1} mm is outside the table's 20–250 mm range",
-                    size * 1e3
-                ),
-            );
-        }
-        Ok(poly)
     }
 }
