@@ -25,8 +25,8 @@ def test_copies_are_built_from_env_config_and_seeded_by_their_indices():
     assert np.array_equal(oa, ob) and not np.array_equal(oa, oc)
     assert a.spec.max_episode_steps == 5
     d, _ = first_obs(1, 1, scenario="kidney", action_mode="discrete", train_wrappers=True)
-    assert d.unwrapped.action_mode == "discrete" and d.unwrapped._kwargs["scenario"] == "kidney"
-    assert d.unwrapped._kwargs["trial_iterations"] == 10  # the training setup of pmet.rl
+    assert d.unwrapped.action_mode == "discrete" and d.unwrapped.scenario["name"] == "kidney"
+    assert d.unwrapped.settings["trial_iterations"] == 10  # the training setup of pmet.learn
     with pytest.raises(InvalidArgumentError, match="unknown keys \\['scenery'\\]"):
         rllib.env_creator({"scenery": "peanut"})
 

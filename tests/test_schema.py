@@ -8,7 +8,7 @@ import numpy as np
 import pmet
 from pmet import _core
 from pmet._schema import arrays, build
-from pmet.envs import PMETPushEnv
+from pmet.envs.push import info_from_core
 
 
 def test_arrays_converts_poses_and_point_lists_and_passes_the_rest():
@@ -59,7 +59,7 @@ def test_the_core_info_is_the_plain_form_of_task_info_and_the_env_finishes_it():
     task = _core.Task("peanut", {"reward_mode": "dense"})
     _, raw = task.reset(0)
     assert isinstance(raw["true_pose"], dict) and list(raw["true_pose"]) == ["x", "y", "theta"]
-    info = PMETPushEnv._info(raw)
+    info = info_from_core(raw)
     assert isinstance(info["true_pose"], np.ndarray) and info["model"].control_points.shape[1] == 2
     assert info["true_pose"].tolist() == [raw["true_pose"][k] for k in ("x", "y", "theta")]
     assert pmet.Sim("disc").push((0.0, -0.2), (0.0, 1.0), 0.005).pose_after.shape == (3,)

@@ -2,10 +2,10 @@
 
 import gymnasium as gym
 import numpy as np
-import pmet
 import pytest
 from gymnasium.vector import AutoresetMode
 from pmet.envs import PMETPushVectorEnv
+from pmet.envs.push import info_from_core
 from pmet.errors import InvalidArgumentError
 
 
@@ -191,13 +191,13 @@ def test_batched_infos_equal_gymnasiums_add_info_env_by_env():
     assert any(t["control_points"] is not None for ts in seen for t in ts)
     for raw in seen:
         idx = [4, 0, 2, 1, 3][: len(raw)]
-        infos = [pmet.envs.PMETPushEnv._info(t) for t in raw]
+        infos = [info_from_core(t) for t in raw]
         want = {"extra": np.arange(5.0), "_extra": np.ones(5, dtype=bool)}
         for i, info in zip(idx, infos):
             want = venv._add_info(want, info, i)
         got = venv._merge_infos(
             {"extra": np.arange(5.0), "_extra": np.ones(5, dtype=bool)},
-            [pmet.envs.PMETPushEnv._info(t) for t in raw],
+            [info_from_core(t) for t in raw],
             idx,
         )
         _same_tree(got, want)

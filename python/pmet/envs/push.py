@@ -289,13 +289,6 @@ class PMETPushEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
-    def __new__(cls, *args: Any, **kwargs: Any):
-        # obs_mode="goal" is the goal env (with compute_reward); the vector mode has none, so
-        # that checkers which look for compute_reward do not take it for a goal env
-        if cls is PMETPushEnv and kwargs.get("obs_mode", args[2] if len(args) > 2 else "vector") == "goal":
-            cls = PMETPushGoalEnv
-        return super().__new__(cls)
-
     def __init__(
         self,
         scenario: Any = "peanut",
@@ -313,18 +306,7 @@ class PMETPushEnv(gym.Env):
         max_pushes: int = _core.DEFAULT_MAX_PUSHES,
         failure_penalty: bool = True,
     ):
-        for name, value, allowed in [
-            ("action_mode", action_mode, _ACTION_MODES),
-            ("obs_mode", obs_mode, _OBS_MODES),
-            ("reward_mode", reward_mode, _REWARD_MODES),
-        ]:
-            if value not in allowed:
-                raise InvalidArgumentError(f"invalid argument `{name}` = {value!r}: must be one of {allowed}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise InvalidArgumentError(
-                f"invalid argument `render_mode` = {render_mode!r}: must be None or 'rgb_array' "
-                "('human' comes from gymnasium.make, which wraps the env in HumanRendering)"
-            )
+        self._check_modes(action_mode, obs_mode, reward_mode, render_mode)
         self._kwargs = dict(
             scenario=scenario,
             action_mode=action_mode,
@@ -358,21 +340,45 @@ class PMETPushEnv(gym.Env):
         self.max_pushes = int(max_pushes)
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
+        self.observation_space, self.action_space = self._spaces()
+        self._replay = _Replay()
+        self._started = False
+
+    def _check_modes(self, action_mode: str, obs_mode: str, reward_mode: str, render_mode: Optional[str]) -> None:
+        """Refuse a mode that is not one of the env's, naming the argument and its value."""
+        for name, value, allowed in [
+            ("action_mode", action_mode, _ACTION_MODES),
+            ("obs_mode", obs_mode, _OBS_MODES),
+            ("reward_mode", reward_mode, _REWARD_MODES),
+        ]:
+            if value not in allowed:
+                raise InvalidArgumentError(f"invalid argument `{name}` = {value!r}: must be one of {allowed}")
+        if (obs_mode == "goal") != isinstance(self, PMETPushGoalEnv):
+            raise InvalidArgumentError(
+                f"invalid argument `obs_mode` = {obs_mode!r}: PMETPushGoalEnv is the goal env (it has "
+                "compute_reward) and PMETPushEnv the vector one; gymnasium.make('PMETPush-v0', obs_mode=...) "
+                "chooses the class"
+            )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise InvalidArgumentError(
+                f"invalid argument `render_mode` = {render_mode!r}: must be None or 'rgb_array' "
+                "('human' comes from gymnasium.make, which wraps the env in HumanRendering)"
+            )
+
+    def _spaces(self):
+        """The observation and action spaces of the task's modes (bounds from the core)."""
         n = self._task.obs_len()
         low, high = (np.array(b, np.float32) for b in self._task.observation_bounds())
         vec = spaces.Box(low, high, (n,), np.float32)
-        if obs_mode == "goal":
+        if self.obs_mode == "goal":
             gh = np.array(_core.GOAL_HIGH, np.float32)
             g = spaces.Box(-gh, gh, (4,), np.float32)
-            self.observation_space = spaces.Dict({"observation": vec, "achieved_goal": g, "desired_goal": g})
+            obs_space = spaces.Dict({"observation": vec, "achieved_goal": g, "desired_goal": g})
         else:
-            self.observation_space = vec
-        if action_mode == "continuous":
-            self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        else:
-            self.action_space = spaces.MultiDiscrete([self._task.point_bins(), _core.LENGTH_BINS])
-        self._replay = _Replay()
-        self._started = False
+            obs_space = vec
+        if self.action_mode == "continuous":
+            return obs_space, spaces.Box(-1.0, 1.0, (2,), np.float32)
+        return obs_space, spaces.MultiDiscrete([self._task.point_bins(), _core.LENGTH_BINS])
 
     # -- gymnasium API --------------------------------------------------------------------
 
@@ -387,34 +393,11 @@ class PMETPushEnv(gym.Env):
         return self._task.scenario()
 
     def _obs(self, o: np.ndarray):
-        o32 = o.astype(np.float32)
         if self.obs_mode == "vector":
-            return o32
-        achieved = np.array([o[0], o[1], o[2], o[3]], dtype=np.float32)
-        desired = np.array([o[4], o[5], o[6], o[7]], dtype=np.float32)
-        return {"observation": o32, "achieved_goal": achieved, "desired_goal": desired}
-
-    @staticmethod
-    def _info(raw) -> Dict[str, Any]:
-        """The info from the core's ``TaskInfo`` in its plain form, local (``pmet._core``) or
-        from the server's JSON: the same structure, finished the same way. Poses and point
-        lists become arrays (:func:`pmet._schema.arrays`), ``reward_terms`` a dict, the model
-        parts a :class:`TrialModel`; a ``push`` or ``failure`` of None is left out. Any other
-        field passes through as the core gives it."""
-        info = arrays(raw)
-        info["reward_terms"] = dict(info["reward_terms"])
-        model = {k: info.pop(k, None) for k in _MODEL_FIELDS}
-        if model["control_points"] is not None:
-            info["model"] = TrialModel(
-                *(np.asarray(model[k], dtype=np.float64).reshape(-1, 2) for k in _MODEL_FIELDS[:3]),
-                frame=np.asarray(model["object_frame"], dtype=np.float64),
-                push_positions=np.asarray(model["push_positions"], dtype=np.float64),
-            )
-        if info.get("push") is None:
-            info.pop("push", None)
-        if info.get("failure") is None:
-            info.pop("failure", None)
-        return info
+            return o.astype(np.float32)
+        # the core's split, the one the server and the goal reward use
+        observation, achieved, desired = _core.goal_observation(o)
+        return {"observation": observation, "achieved_goal": achieved, "desired_goal": desired}
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
         if seed is not None and not (isinstance(seed, (int, np.integer)) and 0 <= int(seed) < 2**63):
@@ -435,7 +418,7 @@ class PMETPushEnv(gym.Env):
         obs, info = self._task.reset(*args)
         self._started = True
         self._replay.reset(args, seeded=seed is not None)
-        return self._obs(obs), self._info(info)
+        return self._obs(obs), info_from_core(info)
 
     @staticmethod
     def _pose_option(options, key):
@@ -468,7 +451,7 @@ class PMETPushEnv(gym.Env):
             ai = a.astype(np.int64)
             obs, reward, terminated, truncated, info = self._task.step_discrete(int(ai[0]), int(ai[1]))
             self._replay.step(float(ai[0]), float(ai[1]))
-        info = self._info(info)
+        info = info_from_core(info)
         o = self._obs(obs)
         if self.obs_mode == "goal":
             reward = float(self._goal_rewards(o["achieved_goal"], o["desired_goal"], info))
@@ -556,8 +539,9 @@ class PMETPushEnv(gym.Env):
 
 class PMETPushGoalEnv(PMETPushEnv):
     """``PMETPush-v0`` with ``obs_mode="goal"``: the same env with a vectorised
-    ``compute_reward`` for hindsight experience replay. ``PMETPushEnv(obs_mode="goal")`` and
-    ``gymnasium.make("PMETPush-v0", obs_mode="goal")`` build it."""
+    ``compute_reward`` for hindsight experience replay. ``gymnasium.make("PMETPush-v0",
+    obs_mode="goal")`` builds it (:func:`make_env` chooses the class); a :class:`PMETPushEnv`
+    has no ``compute_reward`` and refuses ``obs_mode="goal"``."""
 
     def compute_reward(self, achieved_goal, desired_goal, info=None):
         """0 where every control point of ``achieved_goal`` lies within the success tolerance of
@@ -566,6 +550,28 @@ class PMETPushGoalEnv(PMETPushEnv):
         ``info`` (one info dict, or one per row as HER passes them; None: no penalty), so that
         a relabelled failure costs what the env's own reward does."""
         return self._goal_rewards(achieved_goal, desired_goal, info)
+
+
+def info_from_core(raw) -> Dict[str, Any]:
+    """The info from the core's ``TaskInfo`` in its plain form, local (``pmet._core``) or
+    from the server's JSON: the same structure, finished the same way. Poses and point
+    lists become arrays (:func:`pmet._schema.arrays`), ``reward_terms`` a dict, the model
+    parts a :class:`TrialModel`; a ``push`` or ``failure`` of None is left out. Any other
+    field passes through as the core gives it."""
+    info = arrays(raw)
+    info["reward_terms"] = dict(info["reward_terms"])
+    model = {k: info.pop(k, None) for k in _MODEL_FIELDS}
+    if model["control_points"] is not None:
+        info["model"] = TrialModel(
+            *(np.asarray(model[k], dtype=np.float64).reshape(-1, 2) for k in _MODEL_FIELDS[:3]),
+            frame=np.asarray(model["object_frame"], dtype=np.float64),
+            push_positions=np.asarray(model["push_positions"], dtype=np.float64),
+        )
+    if info.get("push") is None:
+        info.pop("push", None)
+    if info.get("failure") is None:
+        info.pop("failure", None)
+    return info
 
 
 def failure_penalties(info, n: int) -> np.ndarray:
@@ -586,15 +592,16 @@ def make_env(render_mode: Optional[str] = None, **kwargs: Any) -> gym.Env:
     :class:`PMETPushGoalEnv`), and for ``render_mode="human"`` one drawing ``rgb_array`` frames in
     Gymnasium's ``HumanRendering`` window, which needs pygame: without it this raises
     ``DependencyNotInstalled`` naming pmet's extra, ``pip install "pmet[human]"``."""
+    cls = PMETPushGoalEnv if kwargs.get("obs_mode") == "goal" else PMETPushEnv
     if render_mode != "human":
-        return PMETPushEnv(render_mode=render_mode, **kwargs)
+        return cls(render_mode=render_mode, **kwargs)
     try:
         import pygame  # noqa: F401
     except ImportError:
         raise DependencyNotInstalled(
             'render_mode="human" needs pygame, which is not installed: run `pip install "pmet[human]"`'
         ) from None
-    return gym.wrappers.HumanRendering(PMETPushEnv(render_mode="rgb_array", **kwargs))
+    return gym.wrappers.HumanRendering(cls(render_mode="rgb_array", **kwargs))
 
 
 # what gymnasium.make reads to route render modes: "human" comes here, not to its own wrapper

@@ -22,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pmet.envs.push import PMETPushEnv, failure_penalties
+from pmet.envs.push import failure_penalties, info_from_core
 from pmet.errors import InvalidArgumentError, PerceptionError, ScenarioError, ServerError, SimulationError
 
 __all__ = ["RemoteEnv", "ServerProcess", "Client", "space_from_json"]
@@ -215,7 +215,7 @@ class RemoteEnv(gym.Env):
                 for k, v in options.items()
             }
         r = self.client.request("POST", self._path("reset/"), body)
-        return self._obs(r["observation"]), PMETPushEnv._info(r["info"])
+        return self._obs(r["observation"]), info_from_core(r["info"])
 
     def step(self, action):
         a = np.asarray(action)
@@ -225,7 +225,7 @@ class RemoteEnv(gym.Env):
             float(r["reward"]),
             bool(r["terminated"]),
             bool(r["truncated"]),
-            PMETPushEnv._info(r["info"]),
+            info_from_core(r["info"]),
         )
 
     def compute_reward(self, achieved_goal, desired_goal, info=None):

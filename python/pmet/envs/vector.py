@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from pmet import _core
-from pmet.envs.push import PMETPushEnv
+from pmet.envs.push import PMETPushEnv, info_from_core
 from pmet.errors import InvalidArgumentError
 
 __all__ = ["PMETPushVectorEnv"]
@@ -119,7 +119,7 @@ class PMETPushVectorEnv(VectorEnv):
         self, raw: List[Dict[str, Any]], idx: Sequence[int], base: Optional[Dict[str, Any]] = None
     ) -> Dict[str, Any]:
         infos: Dict[str, Any] = {} if base is None else base
-        return self._merge_infos(infos, [PMETPushEnv._info(r) for r in raw], [int(i) for i in idx])
+        return self._merge_infos(infos, [info_from_core(r) for r in raw], [int(i) for i in idx])
 
     def _merge_infos(self, out: Dict[str, Any], infos: List[Dict[str, Any]], idx: List[int]) -> Dict[str, Any]:
         """What ``self._add_info(out, infos[k], idx[k])`` for k = 0, 1, ... gives, built one key

@@ -68,7 +68,7 @@ class ScaledObs(gym.ObservationWrapper):
     def __init__(self, env):
         super().__init__(env)
         space = env.observation_space
-        privileged = bool(getattr(env.unwrapped, "_kwargs", {}).get("privileged", False))
+        privileged = bool(getattr(env.unwrapped, "settings", {}).get("privileged", False))
         if isinstance(space, gym.spaces.Dict):
             v, g = space["observation"], space["achieved_goal"]
             self.scale = obs_scale(v.shape[0], privileged)
