@@ -192,9 +192,9 @@ def test_benchmark_agents_reports_every_agent_against_the_greedy_map(tmp_path):
     from pmet.bench.agents import main
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    args = SimpleNamespace(
+    args = dict(
         scenarios=["peanut", "kidney"],
-        seeds="0",
+        seeds=[0],
         trials=1,
         iterations=2,
         out=str(tmp_path),
@@ -202,8 +202,8 @@ def test_benchmark_agents_reports_every_agent_against_the_greedy_map(tmp_path):
         validation_seed=1001,
     )
     with pytest.raises(InvalidArgumentError, match="validation_seed"):
-        main(SimpleNamespace(**{**vars(args), "validation_seed": 0}))  # a choice made on the evaluation seed
-    assert main(args) == 0
+        main(**{**args, "validation_seed": 0})  # a choice made on the evaluation seed
+    assert main(**args) == 0
     d = json.loads((tmp_path / "agents.json").read_text())
     assert (tmp_path / "agents_curves.png").stat().st_size > 0
     peanut, kidney = d["scenarios"]["peanut"]["agents"], d["scenarios"]["kidney"]["agents"]

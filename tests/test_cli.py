@@ -18,7 +18,7 @@ PMET = [sys.executable, "-c", "import sys; from pmet.cli import main; sys.exit(m
 def pmet(*args, cwd):
     """Run the CLI in a fresh interpreter started in ``cwd`` (as the ``pmet`` script runs: the
     current directory is not on the path unless pmet puts it there)."""
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "python")}  # this tree's pmet, not an installed copy
     return subprocess.run(PMET + list(args), cwd=cwd, capture_output=True, text=True, env=env, timeout=300)
 
 
@@ -97,6 +97,90 @@ def test_an_agent_that_cannot_be_loaded_is_one_line_and_exit_2(spec, says, tmp_p
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and says in lines[0] and "Traceback" not in r.stderr, r.stderr
     assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["eval", "--agent", "sb3:/no/such/model"], "argument --agent: invalid argument"),
+        (["compare", "random", "map_prior:/no/such/prior.json"], "argument b: invalid argument"),
+        (["sweep", "--agents", "random,no_such_agent", "--out", "o"], "argument --agents: invalid argument"),
+        (["collect", "--dataset", "pmet/x-v0", "--agent", "sb3:"], "argument --agent: invalid argument"),
+        (["bench-sweep", "--agents", "random,map_prior:"], "argument --agents: invalid argument"),
+    ],
+)
+def test_a_bad_agent_string_is_one_argparse_line_before_any_work(args, says, tmp_path):
+    r = pmet(*args, cwd=tmp_path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    (line,) = r.stderr.strip().splitlines()
+    assert line.startswith(f"pmet {args[0]}: error: ") and says in line, line
+    assert not r.stdout and not (tmp_path / "results").exists() and not (tmp_path / "o").exists()
+
+
+def test_a_missing_model_path_names_the_path(tmp_path):
+    r = pmet("eval", "--agent", "sb3:/no/such/model", cwd=tmp_path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        "pmet eval: error: argument --agent: invalid argument `agent` = 'sb3:/no/such/model': "
+        "no file or directory /no/such/model"
+    ]
+
+
+def test_an_sb3_directory_without_a_model_is_one_line_at_loading(tmp_path):
+    (tmp_path / "empty").mkdir()
+    r = pmet("eval", "--agent", "sb3:empty", "--trials", "1", cwd=tmp_path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    (line,) = r.stderr.strip().splitlines()
+    assert line.startswith("pmet eval: error: invalid argument `agent` = ") and "no model" in line, line
+    assert not (tmp_path / "results").exists()
+
+
+def test_the_agents_are_loaded_once_and_passed_on(monkeypatch, tmp_path):
+    import importlib
+
+    from pmet.agents import ResolvedAgent
+
+    # the modules (pmet.evaluation's names `sweep` and `evaluate` are the functions)
+    runner = importlib.import_module("pmet.evaluation.runner")
+    sweep = importlib.import_module("pmet.evaluation.sweep")
+
+    seen = []
+
+    def fake_evaluate(agent, *args, **kw):
+        seen.append(agent)
+        raise SystemExit(0)
+
+    def fake_sweep(agents, *args, **kw):
+        seen.extend(agents)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(runner, "evaluate", fake_evaluate)
+    monkeypatch.setattr(sweep, "sweep", fake_sweep)
+    monkeypatch.chdir(tmp_path)
+    for argv in (["eval", "--agent", "random"], ["compare", "random", "manipulation_map"]):
+        with pytest.raises(SystemExit):
+            cli.main(argv)
+    with pytest.raises(SystemExit):
+        cli.main(["sweep", "--agents", "random,manipulation_map"])
+    assert [type(a) for a in seen] == [ResolvedAgent] * 4
+    assert [a.label for a in seen] == ["random", "random", "random", "manipulation_map"]
+
+
+def test_the_command_table_and_no_default_output_in_docs():
+    import importlib
+
+    ap, modules = cli.build_parser()
+    assert list(modules) == list(cli.COMMANDS)
+    for name, path in cli.COMMANDS.items():
+        mod = importlib.import_module(path)
+        assert mod.__doc__ and mod.HELP and "\n" not in mod.HELP and callable(mod.run), name
+    sub = next(a for a in ap._actions if a.dest == "cmd")
+    defaults = {
+        (name, a.dest): a.default for name, p in sub.choices.items() for a in p._actions if a.dest in ("out", "docs")
+    }
+    assert defaults[("benchmark-agents", "out")] == "results/agents"
+    assert defaults[("benchmark-learners", "docs")] is None
+    assert not [k for k, v in defaults.items() if isinstance(v, str) and v.split("/")[0] == "docs"], defaults
 
 
 def test_a_missing_import_inside_the_agent_module_is_named(tmp_path):

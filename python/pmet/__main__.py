@@ -1,3 +1,5 @@
+"""``python -m pmet``: the ``pmet`` command line (:func:`pmet.cli.main`)."""
+
 import sys
 
 from pmet.cli import main

@@ -25,9 +25,10 @@ to goal per iteration, all agents) and prints a Markdown table.
 from __future__ import annotations
 
 import json
+import operator
 import os
 import time
-from typing import Any, Dict, List, Tuple
+from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 
@@ -162,36 +163,11 @@ def _spec_text(spec: str, prior: str, shape: str, lookahead: Dict[str, Any]) -> 
     return text + (f" (lookahead {json.dumps(lookahead, sort_keys=True)})" if kind in name else "")
 
 
-def main(args) -> int:
-    from pmet.agents.prior import MapPrior, load_prior
-    from pmet.errors import InvalidArgumentError
-    from pmet.evaluation.compare import ladder_difference, paired_difference
-    from pmet.evaluation.runner import evaluate
-    from pmet.learn.prior import train_prior, train_shape_prior
-    from pmet.plots import agent_curves
+def _shape_prior(shape_path: str, report: Dict[str, Any]):
+    """The shape prior saved at ``shape_path``, trained and saved there when absent."""
+    from pmet.agents.prior import load_prior
+    from pmet.learn.prior import train_shape_prior
 
-    scenarios = list(args.scenarios)
-    try:
-        seeds = [int(s) for s in str(args.seeds).split(",") if s.strip()]
-    except ValueError:
-        raise InvalidArgumentError(f"invalid argument `seeds` = {args.seeds!r}: comma-separated integers") from None
-    if not seeds or min(seeds) < 0:
-        raise InvalidArgumentError(f"invalid argument `seeds` = {args.seeds!r}: at least one seed, each >= 0")
-    if args.validation_seed in seeds:
-        raise InvalidArgumentError(
-            f"invalid argument `validation_seed` = {args.validation_seed}: it is also an evaluation seed; "
-            "a choice made on the evaluation seeds would be reported on them"
-        )
-    os.makedirs(args.out, exist_ok=True)
-    os.makedirs(args.models, exist_ok=True)
-    report: Dict[str, Any] = {
-        "trials": args.trials,
-        "iterations": args.iterations,
-        "seeds": seeds,
-        "validation_seed": args.validation_seed,
-        "scenarios": {},
-    }
-    shape_path = os.path.join(args.models, "prior-shape.json")
     t0 = time.perf_counter()
     if os.path.exists(shape_path):
         shape = load_prior(shape_path)
@@ -204,22 +180,104 @@ def main(args) -> int:
         shape.save(shape_path)
         report["shape_train_seconds"] = round(time.perf_counter() - t0, 1)
     report["shape_prior_meta"] = shape.meta
-    lookahead, validation = choose_lookahead(scenarios, args.validation_seed, args.trials, args.iterations)
+    return shape
+
+
+def _map_prior(sc: str, path: str):
+    """The outline prior of ``sc`` saved at ``path`` (trained and saved there when absent) and
+    its training time (None when read)."""
+    from pmet.agents.prior import OutlinePrior
+    from pmet.learn.prior import train_prior
+
+    t0 = time.perf_counter()
+    if os.path.exists(path):
+        prior = OutlinePrior.load(path)
+        _check_defaults(path, prior.meta, ("seed", "trials", "iterations", "validation_trials"), train_prior)
+        train_s = None
+    else:
+        prior = train_prior(sc, progress=False)
+        prior.save(path)
+        train_s = time.perf_counter() - t0
+    return prior, train_s
+
+
+def _evaluate_seeds(agent, spec, label: str, sc: str, seeds, trials: int, iterations: int, entry) -> list:
+    """``agent`` on ``sc`` at every evaluation seed, each paired with the greedy map's document
+    of the same seed (``entry``'s, evaluated first)."""
+    from pmet.evaluation.compare import ladder_difference, paired_difference
+    from pmet.evaluation.runner import evaluate
+
+    per_seed = []
+    for seed in seeds:
+        doc = evaluate(agent, sc, trials, iterations, seed, progress=False)
+        base = doc if spec == "manipulation_map" else entry["agents"]["map (paper, greedy)"]["docs"][len(per_seed)]
+        per_seed.append(doc)
+        if doc is not base:
+            d = paired_difference(doc, base, seed)
+            lad = ladder_difference(doc, base, seed)
+        else:
+            d, lad = None, None
+        s = doc["summary"]
+        print(
+            f"{sc:20} seed {seed} {label:24} {s['pushes_to_goal']:.2f} pushes to goal "
+            + (
+                ""
+                if d is None
+                else f"({d['mean_difference']:+.2f} vs greedy, CI {d['ci95'][0]:+.2f}..{d['ci95'][1]:+.2f})"
+            ),
+            flush=True,
+        )
+        doc["_paired"] = {"pushes": d, "ladder": lad}
+    return per_seed
+
+
+def main(
+    scenarios: Sequence[str] = ("peanut", "kidney", "peanut-sticky-small", "peanut-sticky-large"),
+    seeds: Sequence[int] = (0, 1),
+    validation_seed: int = 1001,
+    trials: int = 30,
+    iterations: int = 10,
+    out: str = "results/agents",
+    models: str = "models",
+) -> int:
+    """Compare the map agents on ``scenarios``, each on every evaluation seed of ``seeds``
+    (``trials`` × ``iterations``), the lookahead chosen on ``validation_seed`` (never an
+    evaluation seed); the priors are read from ``models`` (trained and saved there when absent).
+    Writes ``agents.json`` and ``agents_curves.png`` to ``out`` and prints the table."""
+    from pmet.errors import InvalidArgumentError
+    from pmet.plots import agent_curves
+
+    scenarios = list(scenarios)
+    try:
+        seeds = [operator.index(s) for s in seeds]
+    except TypeError:
+        raise InvalidArgumentError(f"invalid argument `seeds` = {seeds!r}: a list of integers") from None
+    if not seeds or min(seeds) < 0:
+        raise InvalidArgumentError(f"invalid argument `seeds` = {seeds!r}: at least one seed, each >= 0")
+    if validation_seed in seeds:
+        raise InvalidArgumentError(
+            f"invalid argument `validation_seed` = {validation_seed}: it is also an evaluation seed; "
+            "a choice made on the evaluation seeds would be reported on them"
+        )
+    os.makedirs(out, exist_ok=True)
+    os.makedirs(models, exist_ok=True)
+    report: Dict[str, Any] = {
+        "trials": trials,
+        "iterations": iterations,
+        "seeds": seeds,
+        "validation_seed": validation_seed,
+        "scenarios": {},
+    }
+    shape_path = os.path.join(models, "prior-shape.json")
+    shape = _shape_prior(shape_path, report)
+    lookahead, validation = choose_lookahead(scenarios, validation_seed, trials, iterations)
     report["lookahead"] = {"chosen": lookahead, "validation": validation}
     unseen_shape = {"peanut-sticky-small": "peanut", "peanut-sticky-large": "peanut"}
     priors = {}
     for sc in scenarios:
-        path = os.path.join(args.models, f"prior-{os.path.splitext(os.path.basename(sc))[0]}.json")
+        path = os.path.join(models, f"prior-{os.path.splitext(os.path.basename(sc))[0]}.json")
         priors[sc] = path
-        t0 = time.perf_counter()
-        if os.path.exists(path):
-            prior = MapPrior.load(path)
-            _check_defaults(path, prior.meta, ("seed", "trials", "iterations", "validation_trials"), train_prior)
-            train_s = None
-        else:
-            prior = train_prior(sc, progress=False)
-            prior.save(path)
-            train_s = time.perf_counter() - t0
+        prior, train_s = _map_prior(sc, path)
         entry: Dict[str, Any] = {
             "prior": path,
             "prior_weight": prior.weight,
@@ -232,29 +290,7 @@ def main(args) -> int:
         extra = SHAPE_AGENTS if unseen_shape.get(sc, sc) not in seen else ()
         for label, spec in AGENTS + extra:
             agent = _agent(spec, path, shape_path, lookahead, label)
-            per_seed = []
-            for seed in seeds:
-                doc = evaluate(agent, sc, args.trials, args.iterations, seed, progress=False)
-                base = (
-                    doc if spec == "manipulation_map" else entry["agents"]["map (paper, greedy)"]["docs"][len(per_seed)]
-                )
-                per_seed.append(doc)
-                if doc is not base:
-                    d = paired_difference(doc, base, seed)
-                    lad = ladder_difference(doc, base, seed)
-                else:
-                    d, lad = None, None
-                s = doc["summary"]
-                print(
-                    f"{sc:20} seed {seed} {label:24} {s['pushes_to_goal']:.2f} pushes to goal "
-                    + (
-                        ""
-                        if d is None
-                        else f"({d['mean_difference']:+.2f} vs greedy, CI {d['ci95'][0]:+.2f}..{d['ci95'][1]:+.2f})"
-                    ),
-                    flush=True,
-                )
-                doc["_paired"] = {"pushes": d, "ladder": lad}
+            per_seed = _evaluate_seeds(agent, spec, label, sc, seeds, trials, iterations, entry)
             entry["agents"][label] = {"spec": _spec_text(spec, path, shape_path, lookahead), "docs": per_seed}
         report["scenarios"][sc] = entry
     # decision time of each planner on the first table, measured in the env (wall clock, this machine)
@@ -263,16 +299,16 @@ def main(args) -> int:
         label: round(_decision_ms(_agent(spec, priors[sc0], shape_path, lookahead, label), sc0, seeds[0]), 3)
         for label, spec in AGENTS
     }
-    out = _compact(report, decision)
-    with open(os.path.join(args.out, "agents.json"), "w") as f:
-        json.dump(out, f, indent=1, sort_keys=True)
+    summary = _compact(report, decision)
+    with open(os.path.join(out, "agents.json"), "w") as f:
+        json.dump(summary, f, indent=1, sort_keys=True)
         f.write("\n")
     agent_curves(
         {sc: {label: a["docs"][0] for label, a in e["agents"].items()} for sc, e in report["scenarios"].items()},
-        os.path.join(args.out, "agents_curves.png"),
+        os.path.join(out, "agents_curves.png"),
     )
-    print(markdown(out))
-    print(f"wrote {os.path.join(args.out, 'agents.json')} and {os.path.join(args.out, 'agents_curves.png')}")
+    print(markdown(summary))
+    print(f"wrote {os.path.join(out, 'agents.json')} and {os.path.join(out, 'agents_curves.png')}")
     return 0
 
 

@@ -1,0 +1,269 @@
+"""The argument types and option groups the ``pmet`` commands share.
+
+Every type is an argparse ``type=``: it returns the parsed value or raises
+:class:`argparse.ArgumentTypeError` with one line, which argparse prints as
+``pmet CMD: error: argument --OPTION: ...`` before exiting with status 2. The checks that
+need more than one argument, or a loaded agent, raise :class:`UsageError`, which
+:func:`pmet.cli.main` prints the same way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+from typing import Any, Callable, Dict, List, Tuple
+
+import numpy as np
+
+import pmet
+from pmet.agents.registry import AgentRef, AgentSpecError, agent_names, parse_agent, registry, resolve_agent
+from pmet.errors import PmetError
+
+FORMATTER = argparse.ArgumentDefaultsHelpFormatter
+"""The help formatter of every parser: each option's help ends with its default."""
+
+
+class UsageError(Exception):
+    """A usage error found after parsing: one line, printed as ``pmet CMD: error: LINE``, exit 2."""
+
+
+AGENT_ERROR = "invalid argument `agent`"
+"""How every :class:`~pmet.agents.AgentSpecError` message starts."""
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser (its subparsers are of this class too), except that a bad agent string
+    is one line, ``pmet CMD: error: argument --agent: ...``, without the usage above it: the
+    same line as an agent that parses but does not load (found after parsing)."""
+
+    def error(self, message: str):
+        if AGENT_ERROR in message:
+            self.exit(2, f"{self.prog}: error: {message}\n")
+        super().error(message)
+
+
+def int_at_least(low: int, what: str) -> Callable[[str], int]:
+    """argparse type: an integer >= ``low``, described as ``what`` in its errors."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+        if n < low:
+            raise argparse.ArgumentTypeError(f"must be {what}, got {n}")
+        return n
+
+    parse.__name__ = what  # argparse names the type in its messages
+    return parse
+
+
+count = int_at_least(0, "a non-negative integer")
+"""argparse type: an integer >= 0."""
+positive = int_at_least(1, "a positive integer")
+"""argparse type: an integer >= 1."""
+
+
+def seed(text: str) -> int:
+    """argparse type: a seed, a non-negative integer below 2**63."""
+    n = count(text)
+    if n >= 2**63:
+        raise argparse.ArgumentTypeError(f"must be below 2**63, got {n}")
+    return n
+
+
+def scenario(text: str) -> str:
+    """argparse type: a shipped scenario name or a scenario JSON file that loads."""
+    if text in pmet.scenarios():
+        return text
+    if text.endswith(".json") and os.path.isfile(text):
+        try:
+            pmet.load_scenario(text)
+        except PmetError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+        return text
+    raise argparse.ArgumentTypeError(
+        f"unknown scenario {text!r}: a shipped name ({', '.join(pmet.scenarios())}) or a scenario JSON file"
+    )
+
+
+def comma_list(parse: Callable[[str], Any], what: str) -> Callable[[str], list]:
+    """argparse type: comma-separated items, each parsed by ``parse``; at least one."""
+
+    def parse_list(text: str) -> list:
+        items = [parse(t.strip()) for t in text.split(",") if t.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError(f"need at least one {what}")
+        return items
+
+    parse_list.__name__ = f"comma-separated {what}s"
+    return parse_list
+
+
+scenario_list = comma_list(scenario, "scenario")
+"""argparse type: comma-separated scenarios, each as :func:`scenario`."""
+
+
+def budgets(text: str) -> Tuple[int, ...]:
+    """argparse type: comma-separated positive push budgets (empty: none), sorted, unique."""
+    out = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        out.append(positive(part.replace("_", "")))
+    return tuple(sorted(set(out)))
+
+
+def millimetres(text: str) -> float:
+    """argparse type: a positive, finite number of millimetres (returned in mm)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive number of millimetres, got {text!r}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number of millimetres, got {text}")
+    return v
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a positive, finite number."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return v
+
+
+def stages(text: str) -> List[Tuple[float, int]]:
+    """argparse type: comma-separated TOLERANCE_MM:PUSHES curriculum stages, as (m, pushes)."""
+    out = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        tol, sep, pushes = part.partition(":")
+        if not sep:
+            raise argparse.ArgumentTypeError(f"stage {part!r}: use TOLERANCE_MM:PUSHES, e.g. 5:40000")
+        out.append((millimetres(tol) * 1e-3, positive(pushes.replace("_", ""))))
+    if not out:
+        raise argparse.ArgumentTypeError("need at least one stage")
+    return out
+
+
+def agent(text: str) -> AgentRef:
+    """argparse type: an agent string parsed by :func:`pmet.agents.parse_agent` (a registered
+    name, ``NAME:PATH`` with the path checked to exist, ``module:factory`` or
+    ``path/to/file.py:factory``); nothing is imported yet."""
+    try:
+        return parse_agent(text)
+    except AgentSpecError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+agent.__name__ = "agent"
+agent_list = comma_list(agent, "agent")
+"""argparse type: comma-separated agents, each as :func:`agent`."""
+
+
+def agent_help() -> str:
+    """The accepted agent forms (:func:`pmet.agents.agent_names`) and what the registry says of
+    those that take a path."""
+    paths = [f"{s.name}: {s.description}" for s in registry.values() if s.takes_path and s.description]
+    return (
+        agent_names()
+        + (f" ({'; '.join(paths)})" if paths else "")
+        + "; a module:factory is imported from the current directory, and a factory is called as factory(ctx) "
+        "per trial, ctx a pmet.agents.AgentContext, and returns a Policy"
+    )
+
+
+def resolve_agents(args: argparse.Namespace, dest: str, portable: bool = False) -> None:
+    """Load the agent (an :class:`AgentRef`) or agents (a list of them) in ``args.<dest>`` once
+    (:func:`pmet.agents.resolve_agent`: an agent that cannot be loaded raises
+    :class:`AgentSpecError`, one line) and store the result back: the
+    :class:`~pmet.agents.ResolvedAgent`, which the evaluation runs as it is, or with ``portable``
+    (the trials run as Ray tasks, which load the agent in each worker) the agent's string."""
+
+    def load(ref: AgentRef) -> Any:
+        resolved = resolve_agent(ref)
+        return ref.text if portable else resolved
+
+    value = getattr(args, dest)
+    setattr(args, dest, [load(r) for r in value] if isinstance(value, list) else load(value))
+
+
+def installed(package: str) -> bool:
+    """Whether ``package`` is installed, without importing it: a module with a file (a directory
+    of that name without ``__init__.py``, such as Ray's ``/tmp/ray``, is only a namespace)."""
+    spec = importlib.util.find_spec(package)
+    return spec is not None and spec.origin is not None
+
+
+def require_ray() -> None:
+    """Refuse a command that needs Ray when Ray is not installed."""
+    if not installed("ray"):
+        raise UsageError('argument --ray: Ray is not installed: pip install "pmet[ray]"')
+
+
+def require_minari() -> None:
+    """Refuse a command that needs Minari when Minari is not installed."""
+    if not installed("minari"):
+        raise UsageError('Minari is not installed: pip install "pmet[minari]"')
+
+
+def add_protocol_options(p: argparse.ArgumentParser) -> None:
+    """The evaluation protocol of ``pmet eval`` and ``pmet compare``: scenario, trials,
+    iterations, seed, push budget, action mode, and ``--quiet``."""
+    p.add_argument(
+        "--scenario",
+        default="peanut",
+        type=scenario,
+        help="a shipped scenario (pmet scenarios) or a scenario JSON file",
+    )
+    p.add_argument("--trials", type=positive, default=10, help="trials: fresh tables, start poses and models")
+    p.add_argument("--iterations", type=positive, default=10, help="iterations (goals) per trial")
+    p.add_argument("--seed", type=seed, default=0, help="evaluation seed; trial t uses seed*10007 + t")
+    p.add_argument("--max-pushes", type=positive, default=50, help="pushes before an iteration is truncated")
+    add_action_mode(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def add_action_mode(p: argparse.ArgumentParser) -> None:
+    """``--action-mode``: the env's continuous or discrete actions."""
+    p.add_argument(
+        "--action-mode", default="continuous", choices=["continuous", "discrete"], help="the env's action mode"
+    )
+
+
+def add_backend_options(p: argparse.ArgumentParser) -> None:
+    """``--ray [ADDRESS]`` and ``--workers``: where the trials run (:func:`backend`)."""
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ADDRESS",
+        help='run the trials as Ray tasks (needs pip install "pmet[ray]"): on the cluster at ADDRESS '
+        "('auto', 'ray://HOST:10001'), or without one on a local cluster started for this run; the results "
+        "file is the same bytes as without --ray (default: no Ray, trials one after the other here)",
+    )
+    p.add_argument(
+        "--workers",
+        type=positive,
+        default=None,
+        help="CPUs of the local Ray cluster, i.e. trials at once (default: all cores; --ray without ADDRESS only)",
+    )
+
+
+def check_backend(args: argparse.Namespace) -> None:
+    """The checks of :func:`add_backend_options` that take both options: ``--workers`` only with
+    ``--ray`` without an address, and Ray installed when asked for."""
+    if args.workers is not None and (args.ray is None or args.ray):
+        raise UsageError("argument --workers: applies to --ray without an ADDRESS only")
+    if args.ray is not None:
+        require_ray()
+
+
+def backend(args: argparse.Namespace) -> Dict[str, Any]:
+    """The evaluate() arguments of ``--ray [ADDRESS]`` and ``--workers``."""
+    if args.ray is None:
+        return {}
+    return {"backend": "ray", "address": args.ray or None, "workers": args.workers}

@@ -1,0 +1,66 @@
+"""``pmet compare A B``: two agents evaluated on the same trial seeds, and their paired
+difference in pushes to goal and on each tolerance of the ladder, with 95% CIs."""
+
+from __future__ import annotations
+
+import argparse
+
+from pmet.cli._args import add_protocol_options, agent, agent_help, resolve_agents
+
+HELP = "compare two agents"
+DESCRIPTION = HELP
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("a", type=agent, help=f"the first agent: {agent_help()}")
+    p.add_argument("b", type=agent, help="the second agent, the same forms (the difference is a − b)")
+    add_protocol_options(p)
+
+
+def prepare(args: argparse.Namespace) -> None:
+    resolve_agents(args, "a")
+    resolve_agents(args, "b")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pmet.agents import agent_label
+    from pmet.evaluation.compare import ladder_difference, paired_difference
+    from pmet.evaluation.report import print_table
+    from pmet.evaluation.runner import evaluate
+
+    docs = []
+    for a in (args.a, args.b):
+        r = evaluate(
+            a,
+            args.scenario,
+            args.trials,
+            args.iterations,
+            args.seed,
+            args.max_pushes,
+            args.action_mode,
+            progress=not args.quiet,
+        )
+        print_table(r)
+        docs.append(r)
+    a, b = agent_label(args.a), agent_label(args.b)
+    d = paired_difference(docs[0], docs[1], args.seed)
+    lo, hi = d["ci95"]
+    lanes = [f"{doc['agent']} is privileged (given the ground truth)" for doc in docs if doc.get("privileged")]
+    if lanes:
+        print("note: " + "; ".join(lanes) + ": it is ranked apart, not against the agents that see estimates only")
+    print(
+        f"paired difference of mean pushes to goal ({a} − {b}; a miss counts as the budget of "
+        f"{args.max_pushes}) over {args.trials} trials: {d['mean_difference']:.2f} (95% CI {lo:.2f} to {hi:.2f})"
+    )
+    print(
+        f"paired differences ({a} − {b}) on each tolerance, 95% CI over trials: the share of iterations "
+        "reaching it, and the pushes to reach it:"
+    )
+    for rung in ladder_difference(docs[0], docs[1], args.seed):
+        lo, hi = rung["ci95"]
+        plo, phi = rung["pushes_ci95"]
+        print(
+            f"  {rung['tolerance_mm']:>3} mm: {rung['mean_difference']:+.0%} ({lo:+.0%} to {hi:+.0%}); "
+            f"{rung['pushes_difference']:+.2f} pushes ({plo:+.2f} to {phi:+.2f})"
+        )
+    return 0

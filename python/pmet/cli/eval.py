@@ -1,0 +1,101 @@
+"""``pmet eval``: the seeded evaluation of one agent in the paper's protocol, written as a
+results JSON file, with a table of the tolerance ladder and, if asked, its plots."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from pmet.cli._args import add_backend_options, add_protocol_options, agent, agent_help, check_backend, resolve_agents
+
+HELP = "evaluate an agent in the paper's protocol"
+DESCRIPTION = HELP
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--agent", type=agent, default="manipulation_map", help=f"the agent: {agent_help()}")
+    p.add_argument(
+        "--output",
+        default=None,
+        help="results JSON (default: results/eval-AGENT-SCENARIO-TRIALSxITERATIONS-seedSEED.json)",
+    )
+    p.add_argument("--plot", default=None, help="also write the learning curve and ladder to this PNG")
+    p.add_argument(
+        "--map-plot",
+        default=None,
+        help="also write the final manipulation map as T glyphs to this PNG (map agents)",
+    )
+    add_protocol_options(p)
+    add_backend_options(p)
+
+
+def prepare(args: argparse.Namespace) -> None:
+    resolve_agents(args, "agent", portable=args.ray is not None)
+    check_backend(args)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pmet.agents import agent_label
+    from pmet.cli._args import backend
+    from pmet.evaluation.protocol import results_name
+    from pmet.evaluation.report import print_table
+    from pmet.evaluation.runner import evaluate
+
+    out = args.output or os.path.join(
+        "results",
+        results_name(
+            agent_label(args.agent),
+            args.scenario,
+            args.trials,
+            args.iterations,
+            args.seed,
+            args.max_pushes,
+            args.action_mode,
+        ),
+    )
+    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
+    r = evaluate(
+        args.agent,
+        args.scenario,
+        args.trials,
+        args.iterations,
+        args.seed,
+        args.max_pushes,
+        args.action_mode,
+        output=out,
+        progress=not args.quiet,
+        **backend(args),
+    )
+    print_table(r)
+    print(f"wrote {out} (wall time {r['wall_time']:.1f} s, not in the file)")
+    if args.plot:
+        from pmet.plots import learning_curve
+
+        learning_curve(r, args.plot)
+        print(f"wrote {args.plot}")
+    if args.map_plot and r.get("final_map") is not None:
+        _map_plot(r, args)
+    return 0
+
+
+def _map_plot(r: dict, args: argparse.Namespace) -> None:
+    """The final map as T glyphs, and its mean rotation per millimetre pushed by region."""
+    import numpy as np
+
+    from pmet.plots import manipulation_map
+
+    manipulation_map(
+        r["final_map"],
+        r["final_control_points"],
+        args.map_plot,
+        title=f"final map, {args.scenario}, trial {args.trials}",
+    )
+    print(f"wrote {args.map_plot}")
+    m = r["final_map"]
+    x = m.push_points[:, 0]
+    rot = np.degrees(np.abs(m.q[:, 2]) * 1e-3)  # degrees per millimetre pushed
+    parts = [("x < -20 mm", x < -0.02), ("|x| < 20 mm", np.abs(x) < 0.02), ("x > 20 mm", x > 0.02)]
+    print(
+        "final map, mean |rotation| per mm pushed (model frame): "
+        + ", ".join(f"{name}: {rot[sel].mean():.3f} deg/mm" for name, sel in parts if sel.any())
+    )

@@ -1,0 +1,108 @@
+"""``pmet train-prior``: learn a manipulation-map prior across trials (the ``map_prior``
+agents): an outline prior for one table, or a shape prior over push-point geometry trained on
+several tables (:mod:`pmet.learn.prior`)."""
+
+from __future__ import annotations
+
+import argparse
+
+from pmet.cli._args import millimetres, positive, scenario, scenario_list, seed
+
+HELP = "learn a manipulation-map prior across trials (the map_prior agents)"
+DESCRIPTION = (
+    "Run the paper's agent on training trials, fit a map prior over outline positions in "
+    "frame C to their final maps, choose its weight on validation trials (harness seed SEED + 1) and "
+    "save it. Evaluate it with --agent map_prior:OUTPUT on other seeds."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--kind",
+        default="outline",
+        choices=["outline", "shape"],
+        help="outline: over outline position, for one table (--scenario); shape: over push-point geometry, "
+        "for any object, trained on several tables (--scenarios)",
+    )
+    p.add_argument("--scenario", default="peanut", type=scenario, help="the table of an outline prior")
+    p.add_argument(
+        "--scenarios",
+        default="peanut,ellipse,peanut-sticky-small,peanut-sticky-large",
+        type=scenario_list,
+        help="comma-separated tables of a shape prior",
+    )
+    p.add_argument("--trials", type=positive, default=None, help="training trials (per table); default 80 / 20")
+    p.add_argument("--iterations", type=positive, default=10, help="iterations (goals) per trial")
+    p.add_argument(
+        "--validation-trials",
+        type=positive,
+        default=None,
+        help="trials (per table) that choose the weight; default 20 / 5",
+    )
+    p.add_argument("--seed", type=seed, default=1000, help="harness seed of the training trials")
+    p.add_argument("--bandwidth", type=millimetres, default=5.0, help="kernel width along the outline, mm")
+    p.add_argument(
+        "--output", default=None, help="the prior JSON (default: models/prior-SCENARIO.json, prior-shape.json)"
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    import time
+
+    t0 = time.perf_counter()
+    out = _shape(args) if args.kind == "shape" else _outline(args)
+    print(f"wrote {out} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+def _shape(args: argparse.Namespace) -> str:
+    """Train and save a shape prior; returns its path."""
+    import os
+
+    from pmet.learn.prior import train_shape_prior
+
+    scenarios = args.scenarios
+    out = args.output or os.path.join("models", "prior-shape.json")
+    prior = train_shape_prior(
+        scenarios,
+        args.trials or 20,
+        args.iterations,
+        args.seed,
+        args.validation_trials or 5,
+        progress=not args.quiet,
+    )
+    prior.save(out)
+    m = prior.meta
+    print(
+        f"trained on {m['maps']} maps of {args.trials or 20} trials on each of {', '.join(scenarios)} "
+        f"(harness seed {args.seed}); {m['samples']} entries kept; bandwidth {prior.bandwidth}, weight "
+        f"{prior.weight} chosen on seed {args.seed + 1}"
+    )
+    return out
+
+
+def _outline(args: argparse.Namespace) -> str:
+    """Train and save an outline prior for ``args.scenario``; returns its path."""
+    import os
+
+    from pmet.learn.prior import train_prior
+
+    out = args.output or os.path.join("models", f"prior-{os.path.splitext(os.path.basename(args.scenario))[0]}.json")
+    prior = train_prior(
+        args.scenario,
+        args.trials or 80,
+        args.iterations,
+        args.seed,
+        args.validation_trials or 20,
+        args.bandwidth * 1e-3,
+        progress=not args.quiet,
+    )
+    prior.save(out)
+    m = prior.meta
+    print(
+        f"trained on {m['maps']} maps of {m['trials']} trials (harness seed {args.seed}); weight {prior.weight} "
+        f"chosen on {m['validation_trials']} trials (seed {args.seed + 1}): pushes to goal "
+        + ", ".join(f"{w}: {s:.2f}" for w, s in zip(m["weights"], m["validation_pushes_to_goal"]))
+    )
+    return out
