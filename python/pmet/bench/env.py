@@ -12,9 +12,8 @@ from typing import Any, Dict, Iterator, Tuple
 import gymnasium as gym
 import numpy as np
 
-import pmet
 from pmet.envs import PMETPushVectorEnv
-from pmet.sim import NOT_EXECUTED
+from pmet.sim import NOT_EXECUTED, load_scenario
 
 
 def rss_bytes() -> int:
@@ -93,7 +92,7 @@ def single_env(scenario: str, steps: int, seed: int, out: Dict[str, Any], bare_r
             yield True
     yield False
     t = core.timings()
-    dt = pmet.load_scenario(scenario)["physics"]["control_dt"]
+    dt = load_scenario(scenario)["physics"]["control_dt"]
     out.update({"timings": t, "robot_s": robot, "physics_s": t["ticks"] * dt, "idle": idle, "dt": dt})
     if bare_rapier:
         rapier_s, loaded = core._task.bench_rapier(20000, 0.02)
@@ -233,20 +232,8 @@ def memory(scenario: str, num: int, growth_steps: int, seed: int) -> Dict[str, A
     return {"per_env": per_env, "curve": curve}
 
 
-def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed: int = 0, ratio_seeds: int = 3) -> int:
-    print(
-        f"PMETPush-v0 throughput, random actions on '{scenario}', {os.cpu_count()} cores "
-        f"(one run; every figure below comes from it)"
-    )
-    m = memory(scenario, 32, 0, seed)  # first, before other runs leave freed memory behind
-    try:
-        import gym_pusht  # noqa: F401
-
-        has_pusht = True
-    except ImportError:
-        has_pusht = False
-    # the single env and gym-pusht in alternating chunks: their ratio is the target's
-    s, pusht_rate, ratio = versus_pusht(scenario, steps, seed, has_pusht)
+def _print_single_env(s: Dict[str, Any], steps: int) -> None:
+    """The single env's rates and its time split, from :func:`versus_pusht`'s run ``s``."""
     t, wall = s["timings"], s["wall"]
     rust = sum(t[k] for k in ("rapier", "friction_and_tick", "push_other", "sensing", "fit", "task"))
     physics = t["rapier"] + t["friction_and_tick"]
@@ -283,6 +270,10 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
         f"{s['rapier_bare_steps_per_s'] * s['dt']:.0f} simulated s per wall s at dt = {s['dt'] * 1e3:g} ms; "
         f"whole ticks run at {t['ticks'] / physics:,.0f} ticks/s"
     )
+
+
+def _print_vector_envs(scenario: str, steps: int, seed: int) -> None:
+    """The vector env's rates on 1 and 2 threads at 2 to 32 envs, and the machine's own scaling."""
     for num in (2, 4, 8, 16, 32):
         # the same seeds and actions on 1 and 2 threads: the same work
         r1, r2, ticks = vector_env(scenario, num, max(2 * steps, 50 * num), seed)
@@ -294,13 +285,19 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
     print(
         f"  the machine's own scaling on this workload (2 threads, each its own env, no batch barrier): {ceiling:.2f}×"
     )
+
+
+def _print_pusht(
+    s, has_pusht: bool, pusht_rate: float, ratio: float, ratio_seeds: int, scenario: str, steps: int, seed: int
+):
+    """gym-pusht's rate beside the single env's, over ``ratio_seeds`` more action seeds."""
     if not has_pusht:
         print("gym-pusht: not installed (pip install gym-pusht to compare in the same run)")
     else:
         print(
             f"gym-pusht PushT-v0 (state obs, run in alternating chunks with the single env above): "
             f"{pusht_rate:.0f} steps/s = {pusht_rate * 0.1:.1f} simulated s per wall s; "
-            f"PMETPush-v0 {s['physics_s'] / wall:.2f} ({ratio:.2f}×)"
+            f"PMETPush-v0 {s['physics_s'] / s['wall']:.2f} ({ratio:.2f}×)"
         )
         if ratio_seeds:
             # the random actions' mix of executed and idle pushes changes our rate with the seed
@@ -310,6 +307,25 @@ def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed
                 + ", ".join(f"{r:.2f}×" for r in ratios)
                 + f" (median {np.median(ratios):.2f}×)"
             )
+
+
+def main(scenario: str = "peanut", steps: int = 300, growth_steps: int = 0, seed: int = 0, ratio_seeds: int = 3) -> int:
+    print(
+        f"PMETPush-v0 throughput, random actions on '{scenario}', {os.cpu_count()} cores "
+        f"(one run; every figure below comes from it)"
+    )
+    m = memory(scenario, 32, 0, seed)  # first, before other runs leave freed memory behind
+    try:
+        import gym_pusht  # noqa: F401
+
+        has_pusht = True
+    except ImportError:
+        has_pusht = False
+    # the single env and gym-pusht in alternating chunks: their ratio is the target's
+    s, pusht_rate, ratio = versus_pusht(scenario, steps, seed, has_pusht)
+    _print_single_env(s, steps)
+    _print_vector_envs(scenario, steps, seed)
+    _print_pusht(s, has_pusht, pusht_rate, ratio, ratio_seeds, scenario, steps, seed)
     print(f"memory: {m['per_env'] / 2**20:.2f} MiB RSS per env (32-env vector env after reset)")
     if growth_steps:
         m = memory(scenario, 32, growth_steps, seed)

@@ -38,7 +38,7 @@ def default_runs(
     her_algo: str = "tqc-her",
     her_budgets: Sequence[int] = (50_000, 100_000),
     her_tolerance: Optional[float] = 0.005,
-    privileged_budgets: Sequence[int] = (200_000,),
+    privileged_budgets: Sequence[int] = (200_000, 1_000_000),
 ) -> List[LearnerRun]:
     """The learner runs of the benchmark, each one run to its largest budget with checkpoints at
     the smaller ones: PPO, the HER learner with a looser training tolerance, and PPO with the
@@ -61,39 +61,11 @@ def _budget_label(n: int) -> str:
     return f"{n // 1_000_000}M" if n % 1_000_000 == 0 else f"{n // 1000}k" if n % 1000 == 0 else str(n)
 
 
-def benchmark_learners(
-    scenario: str = "peanut",
-    runs: Optional[Sequence[LearnerRun]] = None,
-    seed: int = 0,
-    eval_seed: int = 0,
-    trials: int = 10,
-    iterations: int = 10,
-    out: str = "results/learners",
-    docs: Optional[str] = "docs",
-    threads: int = 1,
-    num_envs: int = 8,
-    progress: bool = True,
-    reuse_models: bool = False,
-    seeds: Optional[Sequence[int]] = None,
-) -> Dict[str, Any]:
-    """Train each of ``runs`` (:func:`default_runs` by default) with each training seed of
-    ``seeds`` (default: ``seed`` alone) on ``num_envs`` envs, evaluate random, the manipulation
-    map and every budget of every run and seed on the same trial seeds (``eval_seed``) on the
-    whole tolerance ladder, and compute the paired differences against the manipulation map;
-    with several seeds, ``aggregates`` gives each run and budget's mean over the seeds, their
-    spread (min, max, standard deviation) and the per-seed figures. Writes the models and evaluation files under ``out`` and,
-    with ``docs``, ``learners_<scenario>.json``, ``learners_<scenario>.png`` (the ladder
-    curves) and ``learners_training_<scenario>.png`` (success at 5 and 10 mm against training
-    pushes) there. With ``reuse_models``, runs already trained under ``out`` with the same
-    settings are evaluated again instead of retrained. Returns the summary document."""
-    from pmet.evaluation.compare import ladder_difference, paired_difference
-    from pmet.evaluation.report import print_table
-    from pmet.evaluation.runner import evaluate
-
-    runs = list(default_runs() if runs is None else runs)
-    seeds = [int(seed)] if seeds is None else [int(x) for x in seeds]
-    t_all = time.perf_counter()
-    os.makedirs(out, exist_ok=True)
+def _train_or_reuse(runs, seeds, scenario, out, reuse_models, threads, num_envs):
+    """Train every run with every seed under ``out`` (or, with ``reuse_models``, reuse a model
+    trained there with the same settings). Returns the runs' metadata, the reused keys, the
+    agents to evaluate (name → agent string; random and the map first), the training curves and
+    the per-seed members of each run and budget."""
     metas, reused, agents, curves = {}, [], {"random": "random", "manipulation_map": "manipulation_map"}, {}
     groups: Dict[str, List[str]] = {}
     for run, seed in ((r, s) for r in runs for s in seeds):
@@ -135,6 +107,14 @@ def benchmark_learners(
             name = f"{run.name}@{_budget_label(b)}"
             agents[name if len(seeds) == 1 else f"{name}/seed{seed}"] = f"sb3:{os.path.join(d, model)}"
             groups.setdefault(name, []).append(name if len(seeds) == 1 else f"{name}/seed{seed}")
+    return metas, reused, agents, curves, groups
+
+
+def _evaluate_all(agents, out, scenario, trials, iterations, eval_seed, progress):
+    """Evaluate every agent on the same trial seeds, writing each results file under ``out``."""
+    from pmet.evaluation.report import print_table
+    from pmet.evaluation.runner import evaluate
+
     evals, eval_wall = {}, {}
     for name, spec in agents.items():
         safe = name.replace("@", "-").replace("/", "-")
@@ -142,6 +122,37 @@ def benchmark_learners(
         r = evaluate(spec, scenario, trials, iterations, eval_seed, output=path, progress=progress)
         print_table(r)
         evals[name], eval_wall[name] = r, round(r["wall_time"], 1)
+    return evals, eval_wall
+
+
+_TRAINING_KEYS = (
+    "algo",
+    "pushes_budget",
+    "pushes_done",
+    "checkpoints",
+    "episodes",
+    "num_envs",
+    "train_env_seed",
+    "obs_mode",
+    "reward_mode",
+    "privileged",
+    "success_tolerance",
+    "hyperparameters",
+    "last100_mean_pushes",
+    "last100_success_rate",
+    "wall_time_s",
+    "pushes_per_s",
+)
+"""The training metadata the summary keeps of each run."""
+
+
+def _summary(
+    scenario, seeds, eval_seed, trials, iterations, metas, reused, agents, evals, eval_wall, groups, threads, total
+):
+    """The benchmark's summary document: training, results, paired differences from the map,
+    the aggregates over seeds, wall times, versions."""
+    from pmet.evaluation.compare import ladder_difference, paired_difference
+
     ref = evals["manipulation_map"]
     diffs = {
         name: {
@@ -151,26 +162,7 @@ def benchmark_learners(
         for name in agents
         if name != "manipulation_map"
     }
-    total = time.perf_counter() - t_all
-    keys = (
-        "algo",
-        "pushes_budget",
-        "pushes_done",
-        "checkpoints",
-        "episodes",
-        "num_envs",
-        "train_env_seed",
-        "obs_mode",
-        "reward_mode",
-        "privileged",
-        "success_tolerance",
-        "hyperparameters",
-        "last100_mean_pushes",
-        "last100_success_rate",
-        "wall_time_s",
-        "pushes_per_s",
-    )
-    doc = {
+    return {
         "scenario": scenario,
         "train_seed": seeds[0],
         "train_seeds": seeds,
@@ -178,7 +170,7 @@ def benchmark_learners(
         "trials": trials,
         "iterations": iterations,
         "eval_trial_seeds": [r["seed"] for r in ref["runs"]],
-        "training": {k: {x: m.get(x) for x in keys} for k, m in metas.items()},
+        "training": {k: {x: m.get(x) for x in _TRAINING_KEYS} for k, m in metas.items()},
         "results": {
             k: {"agent": agents[k], "privileged": bool(r.get("privileged")), "summary": r["summary"]}
             for k, r in evals.items()
@@ -198,26 +190,69 @@ def benchmark_learners(
         "machine": next(iter(metas.values()))["machine"] if metas else None,
         "torch_threads": threads,
     }
+
+
+def _write_docs(doc, docs: str, curves, total: float) -> None:
+    """Write the summary JSON, the ladder curves and the training curves into ``docs``."""
+    scenario, trials, iterations, eval_seed = doc["scenario"], doc["trials"], doc["iterations"], doc["eval_seed"]
+    os.makedirs(docs, exist_ok=True)
+    with open(os.path.join(docs, f"learners_{scenario}.json"), "w") as f:
+        json.dump(doc, f, indent=1)
+        f.write("\n")
+    from pmet.plots import ladder_curves, training_curves
+
+    ladder_curves(
+        {k: v["summary"] for k, v in doc["results"].items()},
+        os.path.join(docs, f"learners_{scenario}.png"),
+        title=f"{scenario}: {trials} trials × {iterations} iterations, eval seed {eval_seed}",
+    )
+    training_curves(curves, os.path.join(docs, f"learners_training_{scenario}.png"))
+    print(
+        f"wrote {docs}/learners_{scenario}.json, learners_{scenario}.png and learners_training_{scenario}.png "
+        f"(total wall time {total:.0f} s)"
+    )
+
+
+def benchmark_learners(
+    scenario: str = "peanut",
+    runs: Optional[Sequence[LearnerRun]] = None,
+    seed: int = 0,
+    eval_seed: int = 0,
+    trials: int = 10,
+    iterations: int = 10,
+    out: str = "results/learners",
+    docs: Optional[str] = None,
+    threads: int = 1,
+    num_envs: int = 8,
+    progress: bool = True,
+    reuse_models: bool = False,
+    seeds: Optional[Sequence[int]] = None,
+) -> Dict[str, Any]:
+    """Train each of ``runs`` (:func:`default_runs` by default) with each training seed of
+    ``seeds`` (default: ``seed`` alone) on ``num_envs`` envs, evaluate random, the manipulation
+    map and every budget of every run and seed on the same trial seeds (``eval_seed``) on the
+    whole tolerance ladder, and compute the paired differences against the manipulation map;
+    with several seeds, ``aggregates`` gives each run and budget's mean over the seeds, their
+    spread (min, max, standard deviation) and the per-seed figures. Writes the models and evaluation files under ``out`` and,
+    with ``docs``, ``learners_<scenario>.json``, ``learners_<scenario>.png`` (the ladder
+    curves) and ``learners_training_<scenario>.png`` (success at 5 and 10 mm against training
+    pushes) there. With ``reuse_models``, runs already trained under ``out`` with the same
+    settings are evaluated again instead of retrained. Returns the summary document."""
+    runs = list(default_runs() if runs is None else runs)
+    seeds = [int(seed)] if seeds is None else [int(x) for x in seeds]
+    t_all = time.perf_counter()
+    os.makedirs(out, exist_ok=True)
+    metas, reused, agents, curves, groups = _train_or_reuse(runs, seeds, scenario, out, reuse_models, threads, num_envs)
+    evals, eval_wall = _evaluate_all(agents, out, scenario, trials, iterations, eval_seed, progress)
+    total = time.perf_counter() - t_all
+    doc = _summary(
+        scenario, seeds, eval_seed, trials, iterations, metas, reused, agents, evals, eval_wall, groups, threads, total
+    )
     print(markdown_table(doc))
     if doc["aggregates"]:
         print(seeds_table(doc))
     if docs:
-        os.makedirs(docs, exist_ok=True)
-        with open(os.path.join(docs, f"learners_{scenario}.json"), "w") as f:
-            json.dump(doc, f, indent=1)
-            f.write("\n")
-        from pmet.plots import ladder_curves, training_curves
-
-        ladder_curves(
-            {k: v["summary"] for k, v in doc["results"].items()},
-            os.path.join(docs, f"learners_{scenario}.png"),
-            title=f"{scenario}: {trials} trials × {iterations} iterations, eval seed {eval_seed}",
-        )
-        training_curves(curves, os.path.join(docs, f"learners_training_{scenario}.png"))
-        print(
-            f"wrote {docs}/learners_{scenario}.json, learners_{scenario}.png and learners_training_{scenario}.png "
-            f"(total wall time {total:.0f} s)"
-        )
+        _write_docs(doc, docs, curves, total)
     return doc
 
 

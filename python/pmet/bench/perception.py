@@ -9,7 +9,8 @@ from typing import Dict
 
 import numpy as np
 
-import pmet
+from pmet._core import __version__ as pmet_version
+from pmet.sim import Sim, load_scenario, scenarios
 
 
 def point_to_polyline(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
@@ -36,7 +37,7 @@ def _resample(poly: np.ndarray, spacing: float) -> np.ndarray:
 def shape_errors(scenario, seed: int) -> Dict[str, float]:
     """Acquire once; distances from the true outline (1 mm) to the fitted spline, and of a
     1 cm polyline with its vertices on the true outline (the chord error alone)."""
-    sim = pmet.Sim(scenario, seed=seed)
+    sim = Sim(scenario, seed=seed)
     acq = sim.acquire()
     truth = sim.outline()
     fit = acq.model.control_points + acq.model.acquisition_pose[:2]
@@ -56,7 +57,7 @@ def localization_errors(scenario, seed: int, poses: int, rng: np.random.Generato
     """Localize at random poses in the goal region, warm-started from an estimate off by up to
     5 mm and 5° (a push's worth). Errors of the M pose, and the largest control-point
     displacement the estimate error causes (what the 1 mm success test sees)."""
-    sim = pmet.Sim(scenario, seed=seed)
+    sim = Sim(scenario, seed=seed)
     acq = sim.acquire()
     sc = sim.scenario
     task = sc["task"]
@@ -97,7 +98,7 @@ def localization_errors(scenario, seed: int, poses: int, rng: np.random.Generato
 
 
 def _noise_scenario(name: str, bound: float) -> dict:
-    sc = pmet.load_scenario(name)
+    sc = load_scenario(name)
     sc["sensors"]["proximity_noise_bound"] = bound
     sc["sensors"]["proximity_noise"] = bound * 0.8 / 3.0  # the default's ratio (0.8 mm sd, 3 mm bound)
     return sc
@@ -105,12 +106,12 @@ def _noise_scenario(name: str, bound: float) -> dict:
 
 def main(seeds: int = 20, poses: int = 200) -> int:
     rng = np.random.default_rng(0)
-    print(f"pmet {pmet.__version__} perception benchmark ({seeds} seeds, {poses} poses)")
+    print(f"pmet {pmet_version} perception benchmark ({seeds} seeds, {poses} poses)")
     print("\nshape error of the fitted spline vs the true outline (default noise: sd 0.8 mm, bound 3 mm)")
     print(
         f"{'scenario':22} {'mean mm':>8} {'max mm':>8} {'worst mean':>10} {'chord mean':>10} {'chord max':>9} {'points':>6}"
     )
-    for name in pmet.scenarios():
+    for name in scenarios():
         rows = [shape_errors(name, s) for s in range(seeds)]
         m = np.array([r["mean"] for r in rows]) * 1e3
         x = np.array([r["max"] for r in rows]) * 1e3

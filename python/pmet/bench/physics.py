@@ -9,7 +9,8 @@ import time
 
 import numpy as np
 
-import pmet
+from pmet._core import __version__ as pmet_version
+from pmet.sim import Sim, load_scenario
 
 __all__ = ["main", "tick_check"]
 
@@ -24,7 +25,7 @@ def tick_check() -> None:
         for name in ("peanut", "kidney", "ellipse", "peanut-sticky-small")
         for u, tilt in ((0.1, 0.0), (0.3, 0.0), (0.45, 0.0), (0.6, 0.0), (0.8, 0.0), (0.2, 0.3), (0.7, -0.3))
     ]
-    default = pmet.load_scenario("peanut")["physics"]
+    default = load_scenario("peanut")["physics"]
     pred = default["contact_prediction"]
     one, per = default["finger_contact"], "per_segment"
     configs = [
@@ -48,14 +49,14 @@ def tick_check() -> None:
         f"(default: {default['control_dt'] * 1e3:g} ms, {default['solver_iterations']} iteration(s), "
         f"{pred * 1e3:g} mm, {one} contact):"
     )
-    base = {name: pmet.load_scenario(name) for name, _, _ in cases}
+    base = {name: load_scenario(name) for name, _, _ in cases}
     ref = None  # the outcomes of the first configuration
     for dt, iters, p_, contact in configs:
         rows, bad, ticks = [], 0, 0
         for name, u, tilt in cases:
             sc = copy.deepcopy(base[name])
             sc["physics"].update(control_dt=dt, solver_iterations=iters, contact_prediction=p_, finger_contact=contact)
-            tsim = pmet.Sim(sc, seed=4)
+            tsim = Sim(sc, seed=4)
             tsim.set_object_pose((0.0, 0.0, 0.0))
             p, n = tsim.surface_point(u)
             c, s_ = np.cos(tilt), np.sin(tilt)
@@ -78,8 +79,8 @@ def main(
 ) -> int:
     """``pmet bench``: physics cost per tick and per 20 mm push, the overshoot of short pushes,
     the tick check, then the env and vector-env throughput (:mod:`pmet.bench.env`)."""
-    print(f"pmet {pmet.__version__} physics benchmark, scenario '{scenario}' ({repeats} repeats)")
-    sim = pmet.Sim(scenario, seed=0)
+    print(f"pmet {pmet_version} physics benchmark, scenario '{scenario}' ({repeats} repeats)")
+    sim = Sim(scenario, seed=0)
     start = sim.object_pose
     walls, ticks, steps = [], 0, 0
     for k in range(repeats):
@@ -113,7 +114,7 @@ def main(
     print()
     print("small-push overshoot on 'disc' through the centre (object travel vs commanded length):")
     print(f"{'length mm':>9} {'object mm':>9} {'overshoot %':>11} {'finger max mm':>13}")
-    disc = pmet.Sim("disc", seed=0)
+    disc = Sim("disc", seed=0)
     for length in [0.0005, 0.001, 0.002, 0.003, 0.005, 0.01, 0.02]:
         over = []
         fmax = []

@@ -11,7 +11,7 @@ from typing import Any, Dict, List, Optional
 import gymnasium as gym
 import numpy as np
 
-import pmet
+from pmet._core import __version__ as pmet_version
 from pmet.envs.remote import Client, ServerProcess
 
 
@@ -102,7 +102,7 @@ def in_process(steps: int = 200, seed: int = 0) -> Dict[str, Any]:
 def main(
     clients: int = 32, steps: int = 200, seed: int = 0, url: Optional[str] = None, token: Optional[str] = None
 ) -> int:
-    print(f"pmet {pmet.__version__} server benchmark: {clients} clients × {steps} random-action steps on peanut")
+    print(f"pmet {pmet_version} server benchmark: {clients} clients × {steps} random-action steps on peanut")
     ref = in_process(steps, seed)
     print(
         f"in-process, 1 env, 1 thread:   {ref['steps_per_s']:7.1f} steps/s   "

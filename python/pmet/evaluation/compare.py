@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Any, Dict, List, Tuple
 
-import pmet  # noqa: F401  (registers the env)
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.protocol import LADDER_MM
 from pmet.evaluation.results import pushes_to_goal, upgrade

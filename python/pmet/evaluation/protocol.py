@@ -10,7 +10,6 @@ from typing import Any, Dict
 
 import numpy as np
 
-import pmet  # noqa: F401  (registers the env)
 from pmet._schema import TRIAL_STRIDE
 from pmet.agents.registry import ResolvedAgent
 from pmet.errors import InvalidArgumentError

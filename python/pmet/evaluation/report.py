@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Any, Dict, Sequence
 
-import pmet  # noqa: F401  (registers the env)
 from pmet.evaluation.results import upgrade
 
 

@@ -24,7 +24,7 @@ from typing import Any, Dict, List, Sequence
 
 import numpy as np
 
-import pmet  # noqa: F401  (registers the env)
+from pmet._core import __version__ as pmet_version
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.protocol import LADDER_MM, SCHEMA_VERSION
 from pmet.evaluation.stats import bootstrap_ci, per_trial
@@ -163,7 +163,7 @@ def results_document(
         "seed": seed,
         "max_pushes": max_pushes,
         "action_mode": action_mode,
-        "pmet_version": pmet.__version__,
+        "pmet_version": pmet_version,
         "runs": runs,
         "summary": summarize(runs, iterations, seed, max_pushes),
     }

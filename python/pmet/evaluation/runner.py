@@ -28,7 +28,6 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import gymnasium as gym
 
-import pmet  # noqa: F401  (registers the env)
 from pmet.agents import AgentContext, Policy, agent_seed
 from pmet.agents.registry import ResolvedAgent, load_entry_point, make_agent, resolve_agent
 from pmet.envs.push import split_truth
@@ -105,36 +104,42 @@ def run_trial(
                 public, truth = split_truth(info)
                 if "model" in public:  # the object had left the workspace: a new trial began
                     pol.reset_trial(public, **extra(truth))
-            t_start = public["robot_time"]
-            n, terminated, truncated = 0, False, False
-            errors = [float(truth["true_max_error"])]
-            while not (terminated or truncated):
-                action = pol.act(obs, public, **extra(truth))
-                obs, reward, terminated, truncated, info = env.step(action)
-                public, truth = split_truth(info)
-                pol.observe(obs, reward, terminated, public, **extra(truth))
-                errors.append(float(truth["true_max_error"]))
-                n += 1
-            success = bool(truth["is_success"])
-            outcome = "success" if success else "failure" if public.get("failure") else "truncation"
-            record = {
-                "iteration": i + 1,
-                "pushes": n,
-                "success": success,
-                "final_error_mm": round(float(truth["true_max_error"]) * 1e3, 6),
-                "robot_time_s": round(float(public["robot_time"] - t_start), 6),
-                "failure": public.get("failure"),
-                "outcome": outcome,
-                **ladder_record(errors),
-            }
-            record["pushes_to_goal"] = pushes_to_goal(record, max_pushes)
-            its.append(record)
+            its.append(_run_iteration(env, pol, extra, obs, public, truth, i, max_pushes))
             if on_iteration is not None:
                 on_iteration()
     finally:
         if own_env:
             env.close()
     return {"trial": t + 1, "seed": s, "iterations": its}, pol
+
+
+def _run_iteration(env, pol, extra, obs, public, truth, i: int, max_pushes: int) -> Dict[str, Any]:
+    """Iteration ``i`` (0-based) of a trial from its reset's observation and split info: the
+    agent pushes until the env ends it; returns the iteration's record, scored on the truth."""
+    t_start = public["robot_time"]
+    n, terminated, truncated = 0, False, False
+    errors = [float(truth["true_max_error"])]
+    while not (terminated or truncated):
+        action = pol.act(obs, public, **extra(truth))
+        obs, reward, terminated, truncated, info = env.step(action)
+        public, truth = split_truth(info)
+        pol.observe(obs, reward, terminated, public, **extra(truth))
+        errors.append(float(truth["true_max_error"]))
+        n += 1
+    success = bool(truth["is_success"])
+    outcome = "success" if success else "failure" if public.get("failure") else "truncation"
+    record = {
+        "iteration": i + 1,
+        "pushes": n,
+        "success": success,
+        "final_error_mm": round(float(truth["true_max_error"]) * 1e3, 6),
+        "robot_time_s": round(float(public["robot_time"] - t_start), 6),
+        "failure": public.get("failure"),
+        "outcome": outcome,
+        **ladder_record(errors),
+    }
+    record["pushes_to_goal"] = pushes_to_goal(record, max_pushes)
+    return record
 
 
 def run_specs_local(

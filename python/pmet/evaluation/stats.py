@@ -8,8 +8,6 @@ from typing import Any, Callable, Dict, List
 
 import numpy as np
 
-import pmet  # noqa: F401  (registers the env)
-
 
 def per_trial(runs: List[Dict[str, Any]], f: Callable[[Dict[str, Any]], float]) -> np.ndarray:
     """The mean of ``f`` over each trial's iterations, one value per trial (trials are the

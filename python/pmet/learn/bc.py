@@ -11,6 +11,7 @@ from typing import Any, Dict, List
 import numpy as np
 
 from pmet.errors import InvalidArgumentError
+from pmet.learn.envs import ScaledObs, obs_scale, scale_vector
 from pmet.scale.minari import episode_meta, require_minari
 
 
@@ -34,39 +35,18 @@ def train_bc(
     ``out``; returns the metadata. Needs the ``rl`` extra (torch, Stable-Baselines3)."""
     minari = require_minari()
     from pmet.learn.algos import make_model, require_sb3
-    from pmet.learn.envs import ScaledObs, obs_scale, scale_vector
     from pmet.learn.training import library_versions, machine_info
 
     require_sb3()
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
-    for name, v, low in (("epochs", epochs, 1), ("batch_size", batch_size, 1), ("threads", threads, 1)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
-            raise InvalidArgumentError(f"invalid argument `{name}` = {v!r}: must be an int >= {low}")
-    if not (0 <= validation < 1):
-        raise InvalidArgumentError(f"invalid argument `validation` = {validation!r}: must be in [0, 1)")
-    try:
-        dataset = minari.load_dataset(dataset_id)
-    except (FileNotFoundError, ValueError) as e:
-        raise InvalidArgumentError(f"invalid argument `dataset` = {dataset_id!r}: {e}") from None
-    meta_ds = dataset.storage.metadata.get("pmet", {})
-    if meta_ds.get("action_mode", "continuous") != "continuous":
-        raise InvalidArgumentError(
-            f"invalid argument `dataset` = {dataset_id!r}: behaviour cloning needs continuous actions"
-        )
+    dataset, meta_ds = _load_dataset(minari, dataset_id, epochs, batch_size, threads, validation)
     torch.set_num_threads(threads)
     set_random_seed(seed)
     t0 = time.perf_counter()
-    trials_of = [m["trial"] for m in episode_meta(dataset, range(dataset.total_episodes))]
     rng = np.random.default_rng(seed)
-    trial_ids = sorted(set(trials_of))
-    held = set(rng.choice(trial_ids, size=int(round(validation * len(trial_ids))), replace=False).tolist())
-    xs: Dict[bool, List[np.ndarray]] = {False: [], True: []}
-    ys: Dict[bool, List[np.ndarray]] = {False: [], True: []}
-    for ep, trial in zip(dataset.iterate_episodes(), trials_of):
-        xs[trial in held].append(np.asarray(ep.observations[:-1], np.float32))
-        ys[trial in held].append(np.asarray(ep.actions, np.float32))
+    xs, ys, held = _split_by_trial(dataset, rng, validation)
     x_train, y_train = np.concatenate(xs[False]), np.concatenate(ys[False])
     scale = obs_scale(x_train.shape[1])
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -75,30 +55,8 @@ def train_bc(
     venv = DummyVecEnv([lambda: ScaledObs(env)])
     model, hp = make_model("ppo", venv, seed, 1)
     policy = model.policy
-    opt = torch.optim.Adam(policy.parameters(), lr=learning_rate)
-
-    def mean_action(x: np.ndarray):
-        obs = torch.as_tensor(scale_vector(x, scale))
-        return policy.get_distribution(obs).distribution.mean
-
-    def loss_of(x, y) -> float:
-        with torch.no_grad():
-            return float(torch.mean((mean_action(x) - torch.as_tensor(y)) ** 2))
-
+    loss_of = _fit(policy, x_train, y_train, scale, epochs, batch_size, learning_rate, rng, progress)
     n = len(x_train)
-    steps = range(epochs)
-    if progress:
-        from tqdm.auto import tqdm
-
-        steps = tqdm(steps, desc="behaviour cloning", unit="epoch", leave=False)
-    for _ in steps:
-        order = rng.permutation(n)
-        for k in range(0, n, batch_size):
-            b = order[k : k + batch_size]
-            loss = torch.mean((mean_action(x_train[b]) - torch.as_tensor(y_train[b])) ** 2)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
     os.makedirs(out, exist_ok=True)
     model.save(os.path.join(out, "model.zip"))
     x_val = np.concatenate(xs[True]) if xs[True] else None
@@ -128,13 +86,84 @@ def train_bc(
         "versions": library_versions(),
         "machine": machine_info(),
     }
+    _write_meta(out, meta, n, epochs)
+    venv.close()
+    return meta
+
+
+def _load_dataset(minari, dataset_id: str, epochs, batch_size, threads, validation):
+    """The dataset of ``dataset_id`` and its pmet metadata, after checking the arguments."""
+    for name, v, low in (("epochs", epochs, 1), ("batch_size", batch_size, 1), ("threads", threads, 1)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+            raise InvalidArgumentError(f"invalid argument `{name}` = {v!r}: must be an int >= {low}")
+    if not (0 <= validation < 1):
+        raise InvalidArgumentError(f"invalid argument `validation` = {validation!r}: must be in [0, 1)")
+    try:
+        dataset = minari.load_dataset(dataset_id)
+    except (FileNotFoundError, ValueError) as e:
+        raise InvalidArgumentError(f"invalid argument `dataset` = {dataset_id!r}: {e}") from None
+    meta_ds = dataset.storage.metadata.get("pmet", {})
+    if meta_ds.get("action_mode", "continuous") != "continuous":
+        raise InvalidArgumentError(
+            f"invalid argument `dataset` = {dataset_id!r}: behaviour cloning needs continuous actions"
+        )
+    return dataset, meta_ds
+
+
+def _split_by_trial(dataset, rng, validation: float):
+    """The (observation, action) arrays of the dataset's episodes, split by trial: ``xs[True]``
+    and ``ys[True]`` those of the held-out ``validation`` share of the trials (drawn from
+    ``rng``), ``xs[False]`` and ``ys[False]`` the rest. Returns them and the held-out trials."""
+    trials_of = [m["trial"] for m in episode_meta(dataset, range(dataset.total_episodes))]
+    trial_ids = sorted(set(trials_of))
+    held = set(rng.choice(trial_ids, size=int(round(validation * len(trial_ids))), replace=False).tolist())
+    xs: Dict[bool, List[np.ndarray]] = {False: [], True: []}
+    ys: Dict[bool, List[np.ndarray]] = {False: [], True: []}
+    for ep, trial in zip(dataset.iterate_episodes(), trials_of):
+        xs[trial in held].append(np.asarray(ep.observations[:-1], np.float32))
+        ys[trial in held].append(np.asarray(ep.actions, np.float32))
+    return xs, ys, held
+
+
+def _fit(policy, x_train, y_train, scale, epochs: int, batch_size: int, learning_rate: float, rng, progress: bool):
+    """Fit ``policy``'s mean action to ``y_train`` by mean squared error, ``epochs`` passes in
+    minibatches drawn from ``rng`` (Adam); returns the loss function ``loss_of(x, y)``."""
+    import torch
+
+    opt = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+
+    def mean_action(x: np.ndarray):
+        obs = torch.as_tensor(scale_vector(x, scale))
+        return policy.get_distribution(obs).distribution.mean
+
+    def loss_of(x, y) -> float:
+        with torch.no_grad():
+            return float(torch.mean((mean_action(x) - torch.as_tensor(y)) ** 2))
+
+    n = len(x_train)
+    steps = range(epochs)
+    if progress:
+        from tqdm.auto import tqdm
+
+        steps = tqdm(steps, desc="behaviour cloning", unit="epoch", leave=False)
+    for _ in steps:
+        order = rng.permutation(n)
+        for k in range(0, n, batch_size):
+            b = order[k : k + batch_size]
+            loss = torch.mean((mean_action(x_train[b]) - torch.as_tensor(y_train[b])) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    return loss_of
+
+
+def _write_meta(out: str, meta: Dict[str, Any], n: int, epochs: int) -> None:
+    """Write ``meta.json`` beside the model and say what was trained."""
     with open(os.path.join(out, "meta.json"), "w") as f:
         json.dump(meta, f, indent=1)
         f.write("\n")
-    venv.close()
     print(
         f"behaviour cloning: {n} transitions, {epochs} epochs in {meta['wall_time_s']} s; train MSE "
         f"{meta['train_mse']:.4f}, validation MSE {meta['validation_mse']}; wrote {out}/model.zip, meta.json",
         file=sys.stderr,
     )
-    return meta

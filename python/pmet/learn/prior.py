@@ -9,10 +9,11 @@ from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 
-import pmet
+from pmet._core import __version__ as pmet_version
 from pmet.agents.map import ManipulationMapAgent
 from pmet.agents.prior import GRID, PAPER_WEIGHT, OutlinePrior, ShapePrior, perimeter, shape_features, to_frame_c
 from pmet.errors import InvalidArgumentError
+from pmet.sim import load_scenario
 
 TRAIN_SEED = 1000
 """Default harness seed of the training trials (``TRAIN_SEED + 1``: the validation trials)."""
@@ -131,7 +132,7 @@ def train_prior(
         progress=progress,
     )
     # the scenario's own name (a JSON path names its file, the env its `name`)
-    name = pmet.load_scenario(scenario)["name"]
+    name = load_scenario(scenario)["name"]
     base = fit_prior(samples, name, bandwidth, weights[0])
     scores = []
     for w in weights:
@@ -159,7 +160,7 @@ def train_prior(
         "weights": [float(w) for w in weights],
         "validation_pushes_to_goal": [round(float(s), 6) for s in scores],
         "maps": len(samples),
-        "pmet_version": pmet.__version__,
+        "pmet_version": pmet_version,
     }
     return base
 
@@ -229,6 +230,6 @@ def train_shape_prior(
         "validation": scores,
         "samples": int(len(prior.evidence)),
         "maps": len(samples),
-        "pmet_version": pmet.__version__,
+        "pmet_version": pmet_version,
     }
     return prior

@@ -81,7 +81,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import gymnasium as gym
 import numpy as np
 
-import pmet
+from pmet._core import __version__ as pmet_version
 from pmet.errors import InvalidArgumentError
 from pmet.learn.algos import ALGOS, algo_class, her_buffer_class, make_model, require_sb3
 from pmet.learn.envs import GOAL_SCALE, ITERATIONS_PER_TRIAL, TRAIN_SEED_OFFSET, EpisodeTruth, make_train_env, obs_scale
@@ -166,7 +166,7 @@ def library_versions() -> Dict[str, str]:
     import torch
 
     v = {
-        "pmet": pmet.__version__,
+        "pmet": pmet_version,
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
         "numpy": np.__version__,
@@ -422,6 +422,22 @@ def _learn_and_write(
     return _write_run(out, model, rows, meta, wall, threads)
 
 
+def _model_for_run(algo, venv, seed, pushes, params, init_from, success_tolerance):
+    """The model a :func:`train` call learns on ``venv``: a new one (the envs seeded for the
+    first reset of ``learn``), or the one of ``init_from`` continued (the envs and generators
+    seeded as a first run's, the buffer relabelled if the tolerance changed). Returns the
+    model, its hyperparameters and the metadata of the run continued (empty for a new one)."""
+    if init_from is None:
+        model, hp = make_model(algo, venv, seed, pushes, params)
+        venv.seed(TRAIN_SEED_OFFSET + int(seed))  # the first reset of learn(); later trials draw from the envs
+        return model, hp, {}
+    model, prev = _load_for_continuing(algo, init_from, venv, params)
+    earlier = prev.get("stages", [])
+    last = earlier[-1]["success_tolerance"] if earlier else prev.get("success_tolerance")
+    _start_stage(model, venv, algo, seed, relabel=last != success_tolerance)
+    return model, prev.get("hyperparameters", {}), prev
+
+
 def train(
     algo: str,
     scenario: str = "peanut",
@@ -467,16 +483,7 @@ def train(
     os.makedirs(out, exist_ok=True)
     record = EpisodeTruth(num_envs)
     venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record)
-    prev: Dict[str, Any] = {}
-    if init_from is None:
-        model, hp = make_model(algo, venv, seed, pushes, params)
-        venv.seed(TRAIN_SEED_OFFSET + int(seed))  # the first reset of learn(); later trials draw from the envs
-    else:
-        model, prev = _load_for_continuing(algo, init_from, venv, params)
-        hp = prev.get("hyperparameters", {})
-        earlier = prev.get("stages", [])
-        last = earlier[-1]["success_tolerance"] if earlier else prev.get("success_tolerance")
-        _start_stage(model, venv, algo, seed, relabel=last != success_tolerance)
+    model, hp, prev = _model_for_run(algo, venv, seed, pushes, params, init_from, success_tolerance)
     print(
         f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}"
         + (f", continuing {init_from} from {model.num_timesteps} pushes" if init_from else ""),
@@ -492,19 +499,9 @@ def train(
         privileged=privileged,
         success_tolerance=success_tolerance,
     )
+    earlier, seen = prev.get("stages", []), model_trial_seeds(prev) if prev else frozenset()
     meta = _learn_and_write(
-        model,
-        venv,
-        record,
-        hp,
-        run,
-        out,
-        threads,
-        report_every,
-        checkpoints,
-        init_from,
-        prev.get("stages", []),
-        model_trial_seeds(prev) if prev else frozenset(),
+        model, venv, record, hp, run, out, threads, report_every, checkpoints, init_from, earlier, seen
     )
     venv.close()
     print(

@@ -37,7 +37,7 @@ from typing import Any, Dict, List, Optional, Sequence
 import gymnasium as gym
 import numpy as np
 
-import pmet
+from pmet._core import __version__ as pmet_version
 from pmet._schema import TRIAL_STRIDE
 from pmet.errors import InvalidArgumentError
 
@@ -105,7 +105,7 @@ def _code_version() -> str:
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = ""
-    return f"pmet {pmet.__version__}" + (f", git {commit}" if commit else "")
+    return f"pmet {pmet_version}" + (f", git {commit}" if commit else "")
 
 
 def _check_dataset_id(dataset_id: str) -> None:
@@ -146,6 +146,126 @@ def sparse_mean_return(doc: Dict[str, Any]) -> float:
     return float(np.mean(returns))
 
 
+def _check_collect_args(dataset_id, trials, iterations, seed, max_pushes, reference_trials, data_format) -> None:
+    """Refuse, before anything runs, a protocol argument, reference count, format or dataset ID
+    that :func:`collect` cannot use."""
+    from pmet.evaluation.protocol import check_protocol
+
+    check_protocol(trials, iterations, seed, max_pushes)
+    if (
+        isinstance(reference_trials, bool)
+        or not isinstance(reference_trials, (int, np.integer))
+        or reference_trials < 0
+    ):
+        raise InvalidArgumentError(f"invalid argument `reference_trials` = {reference_trials!r}: must be an int >= 0")
+    if trials > TRIAL_STRIDE:
+        raise InvalidArgumentError(
+            f"invalid argument `trials` = {trials}: at most {TRIAL_STRIDE}, so that no trial seed is a reference trial's"
+        )
+    if data_format not in DATA_FORMATS:
+        raise InvalidArgumentError(f"invalid argument `data_format` = {data_format!r}: must be one of {DATA_FORMATS}")
+    _check_dataset_id(dataset_id)
+
+
+def _record_trials(collector, agent, scenario, trials, iterations, seed, max_pushes, action_mode, bar):
+    """Run the evaluation trials in the Minari ``collector``; returns each episode's metadata."""
+    from pmet.evaluation.protocol import trial_seed
+    from pmet.evaluation.runner import run_trial
+
+    episodes: List[Dict[str, Any]] = []
+    for t in range(trials):
+        run, _ = run_trial(
+            agent,
+            scenario,
+            iterations,
+            max_pushes,
+            action_mode,
+            t,
+            seed,
+            on_iteration=bar.update if bar is not None else None,
+            env=collector,
+            reset_options={"minari_autoseed": False},
+        )
+        episodes += [
+            {"trial": t + 1, "trial_seed": trial_seed(seed, t), "iteration": i["iteration"]} for i in run["iterations"]
+        ]
+    return episodes
+
+
+def _reference_summaries(scenario, reference_trials, iterations, seed, max_pushes, action_mode, progress):
+    """Random's and the map's summaries at :func:`reference_seed` (none for 0 trials)."""
+    from pmet.evaluation.runner import evaluate
+
+    refs: Dict[str, Any] = {}
+    if reference_trials:
+        for name in ("random", "manipulation_map"):
+            r = evaluate(
+                name,
+                scenario,
+                reference_trials,
+                iterations,
+                reference_seed(seed),
+                max_pushes,
+                action_mode,
+                progress=progress,
+            )
+            s = r["summary"]
+            refs[name] = {
+                "mean_return": sparse_mean_return(r),
+                "pushes_to_goal": s["pushes_to_goal"],
+                "pushes_to_goal_ci95": s["pushes_to_goal_ci95"],
+                "success_rate": s["success_rate"],
+                "reached_mm": {str(x["tolerance_mm"]): x["success_rate"] for x in s["ladder"]["rungs"]},
+            }
+    return refs
+
+
+def _dataset_meta(label, scenario, trials, iterations, seed, max_pushes, action_mode, reference_trials, refs):
+    """The ``pmet`` metadata of a collected dataset."""
+    from pmet.evaluation.protocol import trial_seed
+
+    return {
+        "pmet_version": pmet_version,
+        "code": _code_version(),
+        "agent": label,
+        "scenario": scenario,
+        "trials": trials,
+        "iterations": iterations,
+        "seed": seed,
+        "trial_seeds": [trial_seed(seed, t) for t in range(trials)],
+        "max_pushes": max_pushes,
+        "action_mode": action_mode,
+        "episode": "one iteration: trial t starts at the seeded reset seed*10007 + t, its later iterations at "
+        "unseeded resets that continue the trial",
+        "replay": "pmet.dataset.replay_episode: the trial's actions from its seeded reset, bit-identical",
+        "info_keys": list(INFO_KEYS),
+        "reference": {
+            "seed": reference_seed(seed),
+            "trials": reference_trials,
+            "iterations": iterations,
+            "score": "mean episode return (sparse reward with the failure penalty: minus the pushes of a "
+            "success, -max_pushes for a truncation, -max_pushes - 1 for a failure)",
+            "summaries": refs,
+        },
+    }
+
+
+def _reference_scores(env, refs, reference_trials: int, iterations: int) -> Dict[str, Any]:
+    """Minari's reference scores from the summaries (none without reference trials)."""
+    scores = {}
+    if reference_trials:
+        # the sparse reward: -1 per push, a failure priced at the budget
+        env_kwargs = env.spec.kwargs if env.spec is not None else {}
+        if env_kwargs.get("reward_mode", "sparse") != "sparse":  # pragma: no cover - collect makes it sparse
+            raise InvalidArgumentError("reference scores assume the sparse reward")
+        scores = {
+            "ref_min_score": refs["random"]["mean_return"],
+            "ref_max_score": refs["manipulation_map"]["mean_return"],
+            "num_episodes_average_score": reference_trials * iterations,
+        }
+    return scores
+
+
 def collect(
     dataset_id: str,
     agent: Any = "manipulation_map",
@@ -169,23 +289,8 @@ def collect(
     new: an existing dataset is never overwritten."""
     minari = require_minari()
     from pmet.agents.registry import agent_label, resolve_agent
-    from pmet.evaluation.protocol import check_protocol, trial_seed
-    from pmet.evaluation.runner import evaluate, run_trial
 
-    check_protocol(trials, iterations, seed, max_pushes)
-    if (
-        isinstance(reference_trials, bool)
-        or not isinstance(reference_trials, (int, np.integer))
-        or reference_trials < 0
-    ):
-        raise InvalidArgumentError(f"invalid argument `reference_trials` = {reference_trials!r}: must be an int >= 0")
-    if trials > TRIAL_STRIDE:
-        raise InvalidArgumentError(
-            f"invalid argument `trials` = {trials}: at most {TRIAL_STRIDE}, so that no trial seed is a reference trial's"
-        )
-    if data_format not in DATA_FORMATS:
-        raise InvalidArgumentError(f"invalid argument `data_format` = {data_format!r}: must be one of {DATA_FORMATS}")
-    _check_dataset_id(dataset_id)
+    _check_collect_args(dataset_id, trials, iterations, seed, max_pushes, reference_trials, data_format)
     agent_spec = resolve_agent(agent)
     env = gym.make(
         "PMETPush-v0", scenario=scenario, action_mode=action_mode, max_pushes=max_pushes, max_episode_steps=max_pushes
@@ -193,87 +298,19 @@ def collect(
     collector = minari.DataCollector(
         env, step_data_callback=_step_data_callback(), record_infos=True, data_format=data_format
     )
-    episodes: List[Dict[str, Any]] = []
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=trials * iterations, desc=f"collecting {agent_label(agent)}", unit="iter", leave=False)
     try:
-        for t in range(trials):
-            run, _ = run_trial(
-                agent_spec,
-                scenario,
-                iterations,
-                max_pushes,
-                action_mode,
-                t,
-                seed,
-                on_iteration=bar.update if bar is not None else None,
-                env=collector,
-                reset_options={"minari_autoseed": False},
-            )
-            episodes += [
-                {"trial": t + 1, "trial_seed": trial_seed(seed, t), "iteration": i["iteration"]}
-                for i in run["iterations"]
-            ]
-        refs: Dict[str, Any] = {}
-        if reference_trials:
-            for name in ("random", "manipulation_map"):
-                r = evaluate(
-                    name,
-                    scenario,
-                    reference_trials,
-                    iterations,
-                    reference_seed(seed),
-                    max_pushes,
-                    action_mode,
-                    progress=progress,
-                )
-                s = r["summary"]
-                refs[name] = {
-                    "mean_return": sparse_mean_return(r),
-                    "pushes_to_goal": s["pushes_to_goal"],
-                    "pushes_to_goal_ci95": s["pushes_to_goal_ci95"],
-                    "success_rate": s["success_rate"],
-                    "reached_mm": {str(x["tolerance_mm"]): x["success_rate"] for x in s["ladder"]["rungs"]},
-                }
+        episodes = _record_trials(
+            collector, agent_spec, scenario, trials, iterations, seed, max_pushes, action_mode, bar
+        )
+        refs = _reference_summaries(scenario, reference_trials, iterations, seed, max_pushes, action_mode, progress)
         label = agent_label(agent)
-        meta = {
-            "pmet_version": pmet.__version__,
-            "code": _code_version(),
-            "agent": label,
-            "scenario": scenario,
-            "trials": trials,
-            "iterations": iterations,
-            "seed": seed,
-            "trial_seeds": [trial_seed(seed, t) for t in range(trials)],
-            "max_pushes": max_pushes,
-            "action_mode": action_mode,
-            "episode": "one iteration: trial t starts at the seeded reset seed*10007 + t, its later iterations at "
-            "unseeded resets that continue the trial",
-            "replay": "pmet.dataset.replay_episode: the trial's actions from its seeded reset, bit-identical",
-            "info_keys": list(INFO_KEYS),
-            "reference": {
-                "seed": reference_seed(seed),
-                "trials": reference_trials,
-                "iterations": iterations,
-                "score": "mean episode return (sparse reward with the failure penalty: minus the pushes of a "
-                "success, -max_pushes for a truncation, -max_pushes - 1 for a failure)",
-                "summaries": refs,
-            },
-        }
-        scores = {}
-        if reference_trials:
-            # the sparse reward: -1 per push, a failure priced at the budget
-            env_kwargs = env.spec.kwargs if env.spec is not None else {}
-            if env_kwargs.get("reward_mode", "sparse") != "sparse":  # pragma: no cover - collect makes it sparse
-                raise InvalidArgumentError("reference scores assume the sparse reward")
-            scores = {
-                "ref_min_score": refs["random"]["mean_return"],
-                "ref_max_score": refs["manipulation_map"]["mean_return"],
-                "num_episodes_average_score": reference_trials * iterations,
-            }
+        meta = _dataset_meta(label, scenario, trials, iterations, seed, max_pushes, action_mode, reference_trials, refs)
+        scores = _reference_scores(env, refs, reference_trials, iterations)
         with warnings.catch_warnings():
             # author, e-mail and eval_env are optional; Minari warns of each
             warnings.filterwarnings("ignore", message=r"`(author|author_email|eval_env)` is set to None")
@@ -286,7 +323,7 @@ def collect(
                     f"{label} on PMETPush-v0 ({scenario}, {action_mode} actions): {trials} trials x {iterations} "
                     f"iterations of the paper's protocol, trial seeds {seed}*10007 + t; one episode per iteration"
                 ),
-                requirements=[f"pmet=={pmet.__version__}"],
+                requirements=[f"pmet=={pmet_version}"],
                 **scores,
             )
         dataset.storage.update_metadata({"pmet": meta})

@@ -47,7 +47,6 @@ from typing import Any, Dict, Mapping, Optional
 import gymnasium as gym
 import numpy as np
 
-import pmet  # noqa: F401  (registers PMETPush-v0 in every process that builds a copy)
 from pmet.errors import InvalidArgumentError
 
 __all__ = ["ENV_NAME", "register", "env_creator", "copy_seed", "SeedFirstReset"]
