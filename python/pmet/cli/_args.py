@@ -113,26 +113,24 @@ def budgets(text: str) -> Tuple[int, ...]:
     return tuple(sorted(set(out)))
 
 
-def millimetres(text: str) -> float:
-    """argparse type: a positive, finite number of millimetres (returned in mm)."""
+def _positive_number(text: str, what: str) -> float:
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive number of millimetres, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"must be a positive {what}, got {text!r}") from None
     if not (np.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number of millimetres, got {text}")
+        raise argparse.ArgumentTypeError(f"must be a positive {what}, got {text}")
     return v
+
+
+def millimetres(text: str) -> float:
+    """argparse type: a positive, finite number of millimetres (returned in mm)."""
+    return _positive_number(text, "number of millimetres")
 
 
 def positive_float(text: str) -> float:
     """argparse type: a positive, finite number."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}") from None
-    if not (np.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return v
+    return _positive_number(text, "number")
 
 
 def stages(text: str) -> List[Tuple[float, int]]:
@@ -267,3 +265,10 @@ def backend(args: argparse.Namespace) -> Dict[str, Any]:
     if args.ray is None:
         return {}
     return {"backend": "ray", "address": args.ray or None, "workers": args.workers}
+
+
+def protocol(args: argparse.Namespace) -> Tuple[str, int, int, int, int, str]:
+    """The evaluation protocol of :func:`add_protocol_options`' arguments, in
+    :func:`pmet.evaluation.evaluate`'s order: scenario, trials, iterations, seed, max_pushes,
+    action_mode."""
+    return args.scenario, args.trials, args.iterations, args.seed, args.max_pushes, args.action_mode

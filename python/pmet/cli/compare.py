@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from pmet.cli._args import add_protocol_options, agent, agent_help, resolve_agents
+from pmet.cli._args import add_protocol_options, agent, agent_help, protocol, resolve_agents
 
 HELP = "compare two agents"
 DESCRIPTION = HELP
@@ -32,12 +32,7 @@ def run(args: argparse.Namespace) -> int:
     for a in (args.a, args.b):
         r = evaluate(
             a,
-            args.scenario,
-            args.trials,
-            args.iterations,
-            args.seed,
-            args.max_pushes,
-            args.action_mode,
+            *protocol(args),
             progress=not args.quiet,
         )
         print_table(r)

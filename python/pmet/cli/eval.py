@@ -6,7 +6,15 @@ from __future__ import annotations
 import argparse
 import os
 
-from pmet.cli._args import add_backend_options, add_protocol_options, agent, agent_help, check_backend, resolve_agents
+from pmet.cli._args import (
+    add_backend_options,
+    add_protocol_options,
+    agent,
+    agent_help,
+    check_backend,
+    protocol,
+    resolve_agents,
+)
 
 HELP = "evaluate an agent in the paper's protocol"
 DESCRIPTION = HELP
@@ -45,23 +53,13 @@ def run(args: argparse.Namespace) -> int:
         "results",
         results_name(
             agent_label(args.agent),
-            args.scenario,
-            args.trials,
-            args.iterations,
-            args.seed,
-            args.max_pushes,
-            args.action_mode,
+            *protocol(args),
         ),
     )
     os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
     r = evaluate(
         args.agent,
-        args.scenario,
-        args.trials,
-        args.iterations,
-        args.seed,
-        args.max_pushes,
-        args.action_mode,
+        *protocol(args),
         output=out,
         progress=not args.quiet,
         **backend(args),

@@ -205,23 +205,16 @@ def progress_bar(total: int, desc: str, unit: str):
     return tqdm(total=total, desc=desc, unit=unit, leave=False)
 
 
-def run_backend(
-    backend: str,
-    specs: Sequence[RunSpec],
-    address: Optional[str] = None,
-    workers: Optional[int] = None,
-    progress: bool = True,
-    final_map: bool = False,
-) -> Tuple[List[Dict[str, Any]], Dict[str, Any]]:
+def run_backend(backend: str, specs: Sequence[RunSpec], **options: Any) -> Tuple[List[Dict[str, Any]], Dict[str, Any]]:
     """Run ``specs`` on ``backend``, a name of :data:`BACKENDS`, whose entry point is imported
-    only now (the Ray backend needs the ``ray`` extra). Every backend gives the same documents,
-    byte for byte."""
+    only now (the Ray backend needs the ``ray`` extra), with its ``options`` (``address``,
+    ``workers``, ``progress``, ``final_map``: see :func:`run_specs_local`). Every backend gives
+    the same documents, byte for byte."""
     if backend not in BACKENDS:
         raise InvalidArgumentError(f"invalid argument `backend` = {backend!r}: must be one of {tuple(BACKENDS)}")
     if not specs:
         raise InvalidArgumentError("invalid argument `specs`: no run to evaluate")
-    run = load_entry_point(BACKENDS[backend])
-    return run(specs, address=address, workers=workers, progress=progress, final_map=final_map)
+    return load_entry_point(BACKENDS[backend])(specs, **options)
 
 
 def evaluate(
@@ -248,7 +241,7 @@ def evaluate(
     check_protocol(trials, iterations, seed, max_pushes)
     t0 = time.perf_counter()
     spec = RunSpec(agent, scenario, trials, iterations, seed, max_pushes, action_mode)
-    (doc,), final = run_backend(backend, [spec], address, workers, progress, final_map=True)
+    (doc,), final = run_backend(backend, [spec], address=address, workers=workers, progress=progress, final_map=True)
     if output:
         write_document(doc, output)
     return {

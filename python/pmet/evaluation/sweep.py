@@ -49,7 +49,7 @@ def sweep(
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise InvalidArgumentError(f"invalid arguments: runs would write the same results file ({', '.join(dup)})")
-    docs, _ = run_backend(backend, specs, address, workers, progress)
+    docs, _ = run_backend(backend, specs, address=address, workers=workers, progress=progress)
     return write_sweep(out, docs)
 
 

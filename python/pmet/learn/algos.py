@@ -19,33 +19,23 @@ PPO_PARAMS: Dict[str, Any] = dict(
 )
 
 
-SAC_HER_PARAMS: Dict[str, Any] = dict(
+_HER_COMMON: Dict[str, Any] = dict(
     gamma=0.95,
     tau=0.05,
     learning_rate=1e-3,
     batch_size=256,
     learning_starts=1000,
     train_freq=1,
-    gradient_steps=-1,
     ent_coef="auto",
-    policy_kwargs=dict(net_arch=[128, 128]),
     replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
 )
-
-
-TQC_HER_PARAMS: Dict[str, Any] = dict(
-    gamma=0.95,
-    tau=0.05,
-    learning_rate=1e-3,
-    batch_size=256,
-    learning_starts=1000,
-    train_freq=1,
-    gradient_steps=1,
-    ent_coef="auto",
-    top_quantiles_to_drop_per_net=2,
-    policy_kwargs=dict(net_arch=[128, 128], n_critics=2, n_quantiles=25),
-    replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future"),
-)
+SAC_HER_PARAMS: Dict[str, Any] = {**_HER_COMMON, "gradient_steps": -1, "policy_kwargs": dict(net_arch=[128, 128])}
+TQC_HER_PARAMS: Dict[str, Any] = {
+    **_HER_COMMON,
+    "gradient_steps": 1,
+    "top_quantiles_to_drop_per_net": 2,
+    "policy_kwargs": dict(net_arch=[128, 128], n_critics=2, n_quantiles=25),
+}
 
 
 ALGOS: Dict[str, Dict[str, Any]] = {

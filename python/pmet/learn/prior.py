@@ -13,6 +13,7 @@ from pmet._core import __version__ as pmet_version
 from pmet.agents.map import ManipulationMapAgent
 from pmet.agents.prior import GRID, PAPER_WEIGHT, OutlinePrior, ShapePrior, perimeter, shape_features, to_frame_c
 from pmet.errors import InvalidArgumentError
+from pmet.evaluation.runner import evaluate
 from pmet.sim import load_scenario
 
 TRAIN_SEED = 1000
@@ -98,6 +99,23 @@ def fit_prior(
     )
 
 
+def _validation_score(prior, scenarios, trials: int, iterations: int, seed: int, progress: bool) -> float:
+    """The prior-started greedy agent's pushes to goal on validation trials, summed over the
+    ``scenarios``: what a prior's weight (and bandwidth) is chosen by."""
+    total = 0.0
+    for sc in scenarios:
+        r = evaluate(
+            lambda ctx, p=prior: ManipulationMapAgent.for_context(ctx, prior=p),
+            sc,
+            trials,
+            iterations,
+            seed,
+            progress=progress,
+        )
+        total += r["summary"]["pushes_to_goal"]
+    return total
+
+
 def train_prior(
     scenario: str = "peanut",
     trials: int = 80,
@@ -113,7 +131,6 @@ def train_prior(
     prior's weight among ``weights`` by the mean pushes to goal of the prior-started agent
     on ``validation_trials`` other trials (harness seed ``seed + 1``; the smaller weight on a
     tie). Deterministic: the same arguments give the same prior, bit for bit."""
-    from pmet.evaluation.runner import evaluate
 
     for name, value, low in (("trials", trials, 1), ("iterations", iterations, 1), ("seed", seed, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
@@ -137,15 +154,7 @@ def train_prior(
     scores = []
     for w in weights:
         prior = OutlinePrior(name, base.velocity, base.turn, base.evidence, float(w))
-        r = evaluate(
-            lambda ctx, p=prior: ManipulationMapAgent.for_context(ctx, prior=p),
-            scenario,
-            validation_trials,
-            iterations,
-            seed + 1,
-            progress=progress,
-        )
-        scores.append(r["summary"]["pushes_to_goal"])
+        scores.append(_validation_score(prior, [scenario], validation_trials, iterations, seed + 1, progress))
     best = int(np.argmin(scores))
     base.weight = float(weights[best])
     base.meta = {
@@ -181,7 +190,6 @@ def train_shape_prior(
     draw), and choose its bandwidth and weight by the mean pushes to goal over the same
     tables' ``validation_trials`` (harness seed ``seed + 1``). Evaluate it on a table it never
     saw. Deterministic."""
-    from pmet.evaluation.runner import evaluate
 
     samples: List = []
     for sc in scenarios:
@@ -201,17 +209,7 @@ def train_shape_prior(
             base.features, base.targets, base.evidence = base.features[keep], base.targets[keep], base.evidence[keep]
         for w in weights:
             prior = ShapePrior(**{**base.__dict__, "weight": float(w)})
-            total = 0.0
-            for sc in scenarios:
-                r = evaluate(
-                    lambda ctx, p=prior: ManipulationMapAgent.for_context(ctx, prior=p),
-                    sc,
-                    validation_trials,
-                    iterations,
-                    seed + 1,
-                    progress=progress,
-                )
-                total += r["summary"]["pushes_to_goal"]
+            total = _validation_score(prior, scenarios, validation_trials, iterations, seed + 1, progress)
             scores.append(
                 {"bandwidth": float(bw), "weight": float(w), "pushes_to_goal": round(total / len(scenarios), 6)}
             )

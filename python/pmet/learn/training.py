@@ -422,6 +422,19 @@ def _learn_and_write(
     return _write_run(out, model, rows, meta, wall, threads)
 
 
+def _run_settings(algo, scenario, pushes, seed, num_envs, privileged, success_tolerance) -> Dict[str, Any]:
+    """The settings of one training run (or stage), as its metadata records them."""
+    return dict(
+        algo=algo,
+        scenario=scenario,
+        pushes=pushes,
+        seed=seed,
+        num_envs=num_envs,
+        privileged=privileged,
+        success_tolerance=success_tolerance,
+    )
+
+
 def _model_for_run(algo, venv, seed, pushes, params, init_from, success_tolerance):
     """The model a :func:`train` call learns on ``venv``: a new one (the envs seeded for the
     first reset of ``learn``), or the one of ``init_from`` continued (the envs and generators
@@ -490,15 +503,7 @@ def train(
         file=sys.stderr,
         flush=True,
     )
-    run = dict(
-        algo=algo,
-        scenario=scenario,
-        pushes=pushes,
-        seed=seed,
-        num_envs=num_envs,
-        privileged=privileged,
-        success_tolerance=success_tolerance,
-    )
+    run = _run_settings(algo, scenario, pushes, seed, num_envs, privileged, success_tolerance)
     earlier, seen = prev.get("stages", []), model_trial_seeds(prev) if prev else frozenset()
     meta = _learn_and_write(
         model, venv, record, hp, run, out, threads, report_every, checkpoints, init_from, earlier, seen
@@ -559,15 +564,7 @@ def train_stages(
             model.set_env(venv)
             _start_stage(model, venv, algo, seed, relabel=stages[k - 1][0] != tol)
         print(f"stage {k + 1}: {algo}, tolerance {tol} m, {pushes} pushes", file=sys.stderr, flush=True)
-        run = dict(
-            algo=algo,
-            scenario=scenario,
-            pushes=pushes,
-            seed=seed,
-            num_envs=num_envs,
-            privileged=False,
-            success_tolerance=tol,
-        )
+        run = _run_settings(algo, scenario, pushes, seed, num_envs, False, tol)
         init_from = None if k == 0 else os.path.join(out, f"stage-{k}")
         earlier = metas[-1]["stages"] if metas else []
         metas.append(
@@ -577,31 +574,28 @@ def train_stages(
     return metas
 
 
-def train_ppo(
-    scenario: str = "peanut",
-    pushes: int = 50_000,
-    seed: int = 0,
-    out: str = "results/ppo",
-    threads: int = 1,
-    report_every: int = 10_000,
-    num_envs: int = 1,
-    **params: Any,
-) -> Dict[str, Any]:
-    """Train PPO (continuous actions, vector observation, dense reward); see :func:`train`.
-    ``params`` override :data:`PPO_PARAMS`."""
-    return train("ppo", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
+def _trainer(algo: str, default_pushes: int, default_out: str, what: str, params_name: str):
+    """:func:`train` for one ``algo``, its budget and output directory defaulted."""
+
+    def run(
+        scenario: str = "peanut",
+        pushes: int = default_pushes,
+        seed: int = 0,
+        out: str = default_out,
+        threads: int = 1,
+        report_every: int = 10_000,
+        num_envs: int = 1,
+        **params: Any,
+    ) -> Dict[str, Any]:
+        return train(algo, scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
+
+    run.__doc__ = f"Train {what}; see :func:`train`. ``params`` override :data:`{params_name}`."
+    return run
 
 
-def train_sac_her(
-    scenario: str = "peanut",
-    pushes: int = 25_000,
-    seed: int = 0,
-    out: str = "results/sac_her",
-    threads: int = 1,
-    report_every: int = 10_000,
-    num_envs: int = 1,
-    **params: Any,
-) -> Dict[str, Any]:
-    """Train SAC + HER (goal observation, the goal env's 0/−1 reward); see :func:`train`.
-    ``params`` override :data:`SAC_HER_PARAMS`."""
-    return train("sac-her", scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
+train_ppo = _trainer(
+    "ppo", 50_000, "results/ppo", "PPO (continuous actions, vector observation, dense reward)", "PPO_PARAMS"
+)
+train_sac_her = _trainer(
+    "sac-her", 25_000, "results/sac_her", "SAC + HER (goal observation, the goal env's 0/−1 reward)", "SAC_HER_PARAMS"
+)
