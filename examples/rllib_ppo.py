@@ -5,7 +5,7 @@ docs/scale-out.md. Needs ``pip install "pmet[ray]"`` on the driver and on every 
     python examples/rllib_ppo.py --address auto --env-runners 62 --envs-per-runner 4 --iterations 500
 
 Each env runner is one Ray actor of one CPU stepping ``--envs-per-runner`` copies of the env;
-the learner (PPO's update) runs in the driver. Copies are seeded by pmet.rllib from
+the learner (PPO's update) runs in the driver. Copies are seeded by pmet.scale.rllib from
 (--seed, worker_index, vector_index), so a rerun with the same arguments meets the same tables.
 """
 
@@ -13,7 +13,7 @@ import argparse
 import json
 import time
 
-import pmet.rllib
+import pmet.scale.rllib
 import ray
 from ray.rllib.algorithms.ppo import PPOConfig
 
@@ -34,11 +34,11 @@ def main() -> None:
     config = (
         PPOConfig()
         .environment(
-            pmet.rllib.register(),
+            pmet.scale.rllib.register(),
             env_config={
                 "scenario": args.scenario,
                 "reward_mode": "dense",  # -1 per push, +1 per centimetre of estimated progress
-                "train_wrappers": True,  # pmet.rl's setup: failure as truncation, scaled observation
+                "train_wrappers": True,  # pmet.learn's setup: truth withheld, scaled observation
                 "seed": args.seed,
             },
         )
