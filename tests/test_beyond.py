@@ -121,7 +121,9 @@ def test_a_bad_prior_path_is_one_error_line_and_exit_2(tmp_path):
             cwd=tmp_path,
         )
         assert r.returncode == 2, r.stderr
-        assert "map prior" in r.stderr and "Traceback" not in r.stderr
+        # the missing file is refused as the argument is parsed, the damaged one as it is loaded
+        assert ("no file or directory" in r.stderr or "map prior" in r.stderr) and "Traceback" not in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert not os.path.exists(tmp_path / "results")
 
 

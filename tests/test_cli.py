@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pmet as pmet_package
 import pytest
 from pmet import cli
 
@@ -18,7 +19,9 @@ PMET = [sys.executable, "-c", "import sys; from pmet.cli import main; sys.exit(m
 def pmet(*args, cwd):
     """Run the CLI in a fresh interpreter started in ``cwd`` (as the ``pmet`` script runs: the
     current directory is not on the path unless pmet puts it there)."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "python")}  # this tree's pmet, not an installed copy
+    # the pmet this test process imported (an installed copy, or a tree on PYTHONPATH)
+    site = os.path.dirname(os.path.dirname(os.path.abspath(pmet_package.__file__)))
+    env = {**os.environ, "PYTHONPATH": site}
     return subprocess.run(PMET + list(args), cwd=cwd, capture_output=True, text=True, env=env, timeout=300)
 
 

@@ -420,6 +420,28 @@ def test_a_benchmark_over_seeds_reports_the_mean_the_range_and_each_seed(tmp_pat
     assert a["pushes_to_goal"]["mean"] == pytest.approx(np.mean(per), abs=1e-4)
     table = rl.seeds_table(doc)
     assert "| ppo@512 (2) |" in table and set(doc["training"]) == {"ppo/seed0", "ppo/seed1"}
+    # a table rebuilt from what is trained: seed 2 is left out, not trained, the rest evaluated again
+    again = rl.benchmark_learners(
+        "peanut",
+        runs,
+        eval_seed=0,
+        trials=1,
+        iterations=2,
+        out=str(tmp_path),
+        docs=None,
+        num_envs=2,
+        progress=False,
+        seeds=[0, 1, 2],
+        trained_only=True,
+    )
+    assert again["left_out"] == ["ppo/seed2"] and not (tmp_path / "ppo-seed2").exists()
+    assert sorted(again["reused_models"]) == ["ppo/seed0", "ppo/seed1"]
+    assert again["results"] == doc["results"] and again["aggregates"] == doc["aggregates"]
+
+
+def test_bench_train_runs_both_sides(capsys):
+    assert cli.main(["bench-train", "--num-envs", "2", "--pushes", "1024", "--chunk", "512"]) == 0
+    assert "vector / single" in capsys.readouterr().out
 
 
 def test_train_curriculum_writes_every_stage_and_the_curves(tmp_path):

@@ -61,18 +61,20 @@ def _budget_label(n: int) -> str:
     return f"{n // 1_000_000}M" if n % 1_000_000 == 0 else f"{n // 1000}k" if n % 1000 == 0 else str(n)
 
 
-def _train_or_reuse(runs, seeds, scenario, out, reuse_models, threads, num_envs):
+def _train_or_reuse(runs, seeds, scenario, out, reuse_models, threads, num_envs, trained_only=False):
     """Train every run with every seed under ``out`` (or, with ``reuse_models``, reuse a model
-    trained there with the same settings). Returns the runs' metadata, the reused keys, the
-    agents to evaluate (name → agent string; random and the map first), the training curves and
-    the per-seed members of each run and budget."""
+    trained there with the same settings; with ``trained_only``, leave out a run and seed that
+    has none). Returns the runs' metadata, the reused keys, the agents to evaluate (name → agent
+    string; random and the map first), the training curves, the per-seed members of each run
+    and budget, and the keys left out."""
     metas, reused, agents, curves = {}, [], {"random": "random", "manipulation_map": "manipulation_map"}, {}
     groups: Dict[str, List[str]] = {}
+    left_out: List[str] = []
     for run, seed in ((r, s) for r in runs for s in seeds):
         key = run.name if len(seeds) == 1 else f"{run.name}/seed{seed}"
         d = os.path.join(out, f"{run.name}-seed{seed}")
         m = os.path.join(d, "meta.json")
-        old = json.load(open(m)) if reuse_models and os.path.exists(m) else None
+        old = json.load(open(m)) if (reuse_models or trained_only) and os.path.exists(m) else None
         want = {
             "pushes_budget": run.pushes,
             "seed": seed,
@@ -88,6 +90,10 @@ def _train_or_reuse(runs, seeds, scenario, out, reuse_models, threads, num_envs)
             metas[key] = old
             reused.append(key)
             print(f"reusing the {key} model in {d} (trained in {old['wall_time_s']} s)", file=sys.stderr)
+        elif trained_only:
+            left_out.append(key)
+            print(f"leaving out {key}: no model trained with these settings in {d}", file=sys.stderr)
+            continue
         else:
             metas[key] = train(
                 run.algo,
@@ -107,7 +113,7 @@ def _train_or_reuse(runs, seeds, scenario, out, reuse_models, threads, num_envs)
             name = f"{run.name}@{_budget_label(b)}"
             agents[name if len(seeds) == 1 else f"{name}/seed{seed}"] = f"sb3:{os.path.join(d, model)}"
             groups.setdefault(name, []).append(name if len(seeds) == 1 else f"{name}/seed{seed}")
-    return metas, reused, agents, curves, groups
+    return metas, reused, agents, curves, groups, left_out
 
 
 def _evaluate_all(agents, out, scenario, trials, iterations, eval_seed, progress):
@@ -227,6 +233,7 @@ def benchmark_learners(
     progress: bool = True,
     reuse_models: bool = False,
     seeds: Optional[Sequence[int]] = None,
+    trained_only: bool = False,
 ) -> Dict[str, Any]:
     """Train each of ``runs`` (:func:`default_runs` by default) with each training seed of
     ``seeds`` (default: ``seed`` alone) on ``num_envs`` envs, evaluate random, the manipulation
@@ -237,17 +244,22 @@ def benchmark_learners(
     with ``docs``, ``learners_<scenario>.json``, ``learners_<scenario>.png`` (the ladder
     curves) and ``learners_training_<scenario>.png`` (success at 5 and 10 mm against training
     pushes) there. With ``reuse_models``, runs already trained under ``out`` with the same
-    settings are evaluated again instead of retrained. Returns the summary document."""
+    settings are evaluated again instead of retrained; with ``trained_only``, a run and seed not
+    trained there is left out (``left_out`` lists them) instead of trained, so that a table of
+    models trained across sessions is rebuilt without training. Returns the summary document."""
     runs = list(default_runs() if runs is None else runs)
     seeds = [int(seed)] if seeds is None else [int(x) for x in seeds]
     t_all = time.perf_counter()
     os.makedirs(out, exist_ok=True)
-    metas, reused, agents, curves, groups = _train_or_reuse(runs, seeds, scenario, out, reuse_models, threads, num_envs)
+    metas, reused, agents, curves, groups, left_out = _train_or_reuse(
+        runs, seeds, scenario, out, reuse_models, threads, num_envs, trained_only
+    )
     evals, eval_wall = _evaluate_all(agents, out, scenario, trials, iterations, eval_seed, progress)
     total = time.perf_counter() - t_all
     doc = _summary(
         scenario, seeds, eval_seed, trials, iterations, metas, reused, agents, evals, eval_wall, groups, threads, total
     )
+    doc["left_out"] = left_out
     print(markdown_table(doc))
     if doc["aggregates"]:
         print(seeds_table(doc))

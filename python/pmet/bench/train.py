@@ -5,8 +5,10 @@ from __future__ import annotations
 
 from typing import Dict
 
-from pmet import rl
 from pmet.bench.env import alternate
+from pmet.learn.algos import PPO_PARAMS, make_model, require_sb3
+from pmet.learn.envs import TRAIN_SEED_OFFSET
+from pmet.learn.training import make_venv
 
 __all__ = ["main"]
 
@@ -23,7 +25,7 @@ def main(
     (SB3's ``DummyVecEnv``) and on :class:`pmet.learn.vecenv.PMETVecEnv` with ``num_envs`` envs, side by side:
     each side trains ``chunk`` pushes at a time, alternating (the order reversing every round),
     until each has trained ``pushes``. Prints and returns both rates and their ratio."""
-    rl.require_sb3()
+    require_sb3()
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
@@ -32,9 +34,9 @@ def main(
 
     def job(n_envs: int):
         set_random_seed(seed)
-        venv = rl.make_venv("ppo", scenario, n_envs)
-        model, _ = rl.make_model("ppo", venv, seed, pushes)
-        venv.seed(rl.TRAIN_SEED_OFFSET + seed)
+        venv = make_venv("ppo", scenario, n_envs)
+        model, _ = make_model("ppo", venv, seed, pushes)
+        venv.seed(TRAIN_SEED_OFFSET + seed)
         yield
         done = 0
         while done < pushes:
@@ -50,7 +52,7 @@ def main(
     rates = {name: job.done[n] / walls[name] for name, n in sides.items()}
     single, vector = rates.values()
     print(
-        f"PPO training on '{scenario}' ({rl.PPO_PARAMS['n_steps']} steps per env per update, torch threads {threads}), "
+        f"PPO training on '{scenario}' ({PPO_PARAMS['n_steps']} steps per env per update, torch threads {threads}), "
         f"{pushes} pushes a side in alternating chunks of {chunk}:"
     )
     for name, r in rates.items():

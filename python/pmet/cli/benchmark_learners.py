@@ -62,19 +62,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="evaluate the models already trained in --out (same settings and seed) instead of retraining",
     )
+    p.add_argument(
+        "--trained-only",
+        action="store_true",
+        help="evaluate only the models already trained in --out: a run and seed without one is left out, not "
+        "trained (a table rebuilt from models trained in several sessions)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    from pmet import rl
+    from pmet.bench.learners import benchmark_learners, default_runs
 
-    runs = rl.default_runs(
+    runs = default_runs(
         args.ppo_budgets,
         args.her_algo,
         args.her_budgets,
         None if args.her_tolerance is None else args.her_tolerance * 1e-3,
         args.privileged_budgets,
     )
-    rl.benchmark_learners(
+    benchmark_learners(
         args.scenario,
         runs,
         args.seed,
@@ -88,5 +94,6 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         reuse_models=args.reuse_models,
         seeds=args.seeds,
+        trained_only=args.trained_only,
     )
     return 0

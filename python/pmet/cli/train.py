@@ -52,11 +52,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pmet import rl
+    from pmet.learn.training import train
 
     out = args.out or f"results/{args.algo.replace('-', '_')}-{args.scenario}-seed{args.seed}"
     pushes = args.pushes or (50_000 if args.algo == "ppo" else 25_000)
-    rl.train(
+    train(
         args.algo,
         args.scenario,
         pushes,

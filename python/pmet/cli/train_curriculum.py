@@ -29,11 +29,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import os
 
-    from pmet import rl
+    from pmet.learn.training import train_stages
     from pmet.plots import training_curves
 
     out = args.out or f"results/{args.algo.replace('-', '_')}-curriculum-{args.scenario}-seed{args.seed}"
-    metas = rl.train_stages(args.algo, args.stages, args.scenario, args.seed, out, args.threads, args.num_envs)
+    metas = train_stages(args.algo, args.stages, args.scenario, args.seed, out, args.threads, args.num_envs)
     for k, m in enumerate(metas):
         print(
             f"stage {k + 1}: tolerance {m['success_tolerance']} m, {m['pushes_this_run']} pushes "
