@@ -454,3 +454,35 @@ def test_train_curriculum_writes_every_stage_and_the_curves(tmp_path):
     meta = json.loads((out / "stage-2" / "meta.json").read_text())
     assert [s["success_tolerance"] for s in meta["stages"]] == [0.005, 0.002] and meta["pushes_done"] == 400
     assert (out / "curves.png").stat().st_size > 0
+
+
+def test_a_discounted_failure_price_costs_at_least_never_arriving():
+    from pmet.learn.envs import failure_floor, priced_failure
+
+    assert failure_floor("discounted", 0.98) == pytest.approx(50.0) and failure_floor("budget", 0.98) == 0.0
+    with pytest.raises(InvalidArgumentError, match="failure_price"):
+        failure_floor("free", 0.98)
+    late = {"failure": "object_left_workspace", "failure_penalty": -16.0}  # at push 35 of 50
+    assert priced_failure(-17.0, late, 50.0) == pytest.approx(-51.0) and late["failure_penalty"] == -50.0
+    early = {"failure": "object_left_workspace", "failure_penalty": -60.0}  # already costs more
+    assert priced_failure(-61.0, early, 50.0) == -61.0 and early["failure_penalty"] == -60.0
+    assert priced_failure(-1.0, {"failure_penalty": 0.0}, 50.0) == -1.0  # no failure, no change
+    # the training vector env reprices what the env charged, in the reward and the info alike
+    plain = PMETVecEnv(2, "peanut", "vector", "dense")
+    priced = PMETVecEnv(2, "peanut", "vector", "dense", failure_floor=50.0)
+    for v in (plain, priced):
+        v.seed(7)
+        v.reset()
+    rng, seen = np.random.default_rng(0), 0
+    for _ in range(400):
+        a = rng.uniform(-1, 1, (2, 2))
+        _, r0, _, i0 = plain.step(a)
+        _, r1, _, i1 = priced.step(a)
+        for k in range(2):
+            if "failure" in i0[k]:
+                seen += 1
+                p0, p1 = i0[k]["failure_penalty"], i1[k]["failure_penalty"]
+                assert p1 == min(p0, -50.0) and r1[k] == pytest.approx(r0[k] - p0 + p1, abs=1e-4)
+            else:
+                assert r1[k] == r0[k]
+    assert seen > 0

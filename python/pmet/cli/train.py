@@ -49,6 +49,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="continue the model of this training directory (same algo) for --pushes more, at this run's settings: "
         "a curriculum stage; a HER learner's buffer rewards are recomputed at the new tolerance",
     )
+    p.add_argument(
+        "--failure-price",
+        choices=["budget", "discounted"],
+        default="budget",
+        help="how training prices a failure: the env's penalty, or at least the learner's discounted cost of "
+        "never arriving, 1/(1 - gamma)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -68,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
         None if args.success_tolerance is None else args.success_tolerance * 1e-3,
         checkpoints=[c for c in args.checkpoints if c < pushes],
         init_from=args.init_from,
+        failure_price=args.failure_price,
     )
     print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario {args.scenario}")
     return 0

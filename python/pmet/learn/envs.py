@@ -132,6 +132,46 @@ class WithholdTruth(gym.Wrapper):
         return obs, reward, terminated, truncated, public
 
 
+FAILURE_PRICES = ("budget", "discounted")
+"""How training prices a failure: ``budget``, the env's own penalty (−(B − n + 1) after n of B
+pushes); ``discounted``, at least the discounted cost of never arriving, −1/(1 − γ)
+(:func:`failure_floor`)."""
+
+
+def failure_floor(failure_price: str, gamma: float) -> float:
+    """The least a failure must cost a learner of discount ``gamma`` under ``failure_price``
+    (0 for ``budget``). Why: a truncation at the budget is bootstrapped from the critic (SB3's
+    ``TimeLimit.truncated``), so to the learner the rest of an iteration that never arrives is
+    worth −1/(1 − γ), not −(B − n); a failure priced at the rest of the budget is cheaper than
+    that once n > B + 1 − 1/(1 − γ), and throwing the object away pays."""
+    if failure_price not in FAILURE_PRICES:
+        raise InvalidArgumentError(f"invalid argument `failure_price` = {failure_price!r}: one of {FAILURE_PRICES}")
+    return 1.0 / (1.0 - float(gamma)) if failure_price == "discounted" else 0.0
+
+
+def priced_failure(reward: float, info: Dict[str, Any], floor: float) -> float:
+    """``reward`` with a failure's penalty raised to at least ``floor`` (``info``'s
+    ``failure_penalty`` rewritten to match, so that HER's relabelled rewards agree)."""
+    if floor <= 0 or info.get("failure") is None:
+        return reward
+    old = float(info.get("failure_penalty", 0.0))
+    new = min(old, -floor)
+    info["failure_penalty"] = new
+    return reward - old + new
+
+
+class PriceFailure(gym.Wrapper):
+    """Raises a failure's penalty to at least ``floor`` (:func:`priced_failure`)."""
+
+    def __init__(self, env, floor: float):
+        super().__init__(env)
+        self.floor = float(floor)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, priced_failure(reward, info, self.floor), terminated, truncated, info
+
+
 def make_train_env(
     scenario: str = "peanut",
     obs_mode: str = "vector",
@@ -140,10 +180,12 @@ def make_train_env(
     privileged: bool = False,
     success_tolerance: Optional[float] = None,
     record: Optional[EpisodeTruth] = None,
+    failure_floor: float = 0.0,
 ):
     """The single training env: ``PMETPush-v0`` (continuous actions, a new trial every
     :data:`ITERATIONS_PER_TRIAL` iterations, the budget ``max_pushes``) in the wrappers above;
-    its ground truth goes to ``record`` (a new one of one env if None)."""
+    its ground truth goes to ``record`` (a new one of one env if None); a failure costs at least
+    ``failure_floor`` (0: the env's penalty)."""
     env = gym.make(
         "PMETPush-v0",
         scenario=scenario,
@@ -156,4 +198,5 @@ def make_train_env(
         success_tolerance=success_tolerance,
         trial_iterations=ITERATIONS_PER_TRIAL,
     )
-    return ScaledObs(WithholdTruth(env, record if record is not None else EpisodeTruth(1)))
+    env = WithholdTruth(env, record if record is not None else EpisodeTruth(1))
+    return ScaledObs(PriceFailure(env, failure_floor) if failure_floor > 0 else env)

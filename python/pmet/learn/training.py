@@ -84,7 +84,15 @@ import numpy as np
 from pmet._core import __version__ as pmet_version
 from pmet.errors import InvalidArgumentError
 from pmet.learn.algos import ALGOS, algo_class, her_buffer_class, make_model, require_sb3
-from pmet.learn.envs import GOAL_SCALE, ITERATIONS_PER_TRIAL, TRAIN_SEED_OFFSET, EpisodeTruth, make_train_env, obs_scale
+from pmet.learn.envs import (
+    GOAL_SCALE,
+    ITERATIONS_PER_TRIAL,
+    TRAIN_SEED_OFFSET,
+    EpisodeTruth,
+    failure_floor,
+    make_train_env,
+    obs_scale,
+)
 from pmet.learn.models import model_paths, model_trial_seeds
 
 CURVE_FIELDS = ["pushes_total", "episode", "return", "pushes", "success", "failure", "min_error_mm", "wall_s"]
@@ -207,10 +215,12 @@ def make_venv(
     privileged: bool = False,
     success_tolerance: Optional[float] = None,
     record: Optional[EpisodeTruth] = None,
+    failure_floor: float = 0.0,
 ):
     """The training envs: one ``PMETPush-v0`` in SB3's ``DummyVecEnv`` (``num_envs=1``) or
     :class:`PMETVecEnv` (the native vector env, ``num_envs`` > 1); their ground truth goes to
-    ``record`` (an :class:`EpisodeTruth` of ``num_envs``)."""
+    ``record`` (an :class:`EpisodeTruth` of ``num_envs``); a failure costs at least
+    ``failure_floor`` (:func:`pmet.learn.envs.failure_floor`; 0: the env's penalty)."""
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -227,13 +237,23 @@ def make_venv(
                         privileged=privileged,
                         success_tolerance=success_tolerance,
                         record=record,
+                        failure_floor=failure_floor,
                     )
                 )
             ]
         )
     from pmet.learn.vecenv import PMETVecEnv  # imports SB3
 
-    return PMETVecEnv(num_envs, scenario, a["obs_mode"], a["reward_mode"], privileged, success_tolerance, record=record)
+    return PMETVecEnv(
+        num_envs,
+        scenario,
+        a["obs_mode"],
+        a["reward_mode"],
+        privileged,
+        success_tolerance,
+        record=record,
+        failure_floor=failure_floor,
+    )
 
 
 def _check_train_args(algo, pushes, seed, num_envs, threads, checkpoints) -> None:
@@ -355,6 +375,7 @@ def _run_meta(run: Dict[str, Any], checkpoints, venv, hp, model) -> Dict[str, An
         "obs_scale": obs_scale(n, privileged).tolist(),
         "goal_scale": GOAL_SCALE.tolist(),
         "hyperparameters": json.loads(json.dumps(hp, default=str)),
+        **{k: run[k] for k in ("failure_price", "failure_floor") if k in run},
     }
 
 
@@ -465,6 +486,7 @@ def train(
     report_every: int = 10_000,
     params: Optional[Dict[str, Any]] = None,
     init_from: Optional[str] = None,
+    failure_price: str = "budget",
 ) -> Dict[str, Any]:
     """Train ``algo`` (:data:`ALGOS`) for ``pushes`` env steps on ``num_envs`` envs (1: the
     Gymnasium env in SB3's ``DummyVecEnv``; more: :class:`PMETVecEnv`, stepped in parallel in
@@ -480,7 +502,10 @@ def train(
     relabelled ones are computed when sampled), its open episodes closed, and the random
     generators and envs seeded as a first run's. The same stages give the same weights as
     :func:`train_stages` in one process (tested). ``params`` then must be left out: the
-    hyperparameters are the model's."""
+    hyperparameters are the model's.
+
+    ``failure_price``: ``budget`` (the env's penalty) or ``discounted`` (a failure costs the
+    learner at least 1/(1 − γ), :func:`pmet.learn.envs.failure_floor`)."""
     require_sb3()
     import torch
     from stable_baselines3.common.utils import set_random_seed
@@ -495,7 +520,9 @@ def train(
     set_random_seed(seed)
     os.makedirs(out, exist_ok=True)
     record = EpisodeTruth(num_envs)
-    venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record)
+    gamma = {**ALGOS[algo]["params"], **(params or {})}["gamma"]
+    floor = failure_floor(failure_price, gamma)
+    venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record, floor)
     model, hp, prev = _model_for_run(algo, venv, seed, pushes, params, init_from, success_tolerance)
     print(
         f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}"
@@ -504,6 +531,8 @@ def train(
         flush=True,
     )
     run = _run_settings(algo, scenario, pushes, seed, num_envs, privileged, success_tolerance)
+    if failure_price != "budget":  # recorded when not the default, so that older runs read the same
+        run.update(failure_price=failure_price, failure_floor=floor)
     earlier, seen = prev.get("stages", []), model_trial_seeds(prev) if prev else frozenset()
     meta = _learn_and_write(
         model, venv, record, hp, run, out, threads, report_every, checkpoints, init_from, earlier, seen

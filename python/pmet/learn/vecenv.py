@@ -20,6 +20,7 @@ from pmet.learn.envs import (
     EpisodeTruth,
     goal_obs_from_vector,
     obs_scale,
+    priced_failure,
     scale_vector,
     scaled_box,
 )
@@ -47,6 +48,7 @@ class PMETVecEnv(VecEnv):
         max_pushes: int = 50,
         num_threads: Optional[int] = None,
         record: Optional[EpisodeTruth] = None,
+        failure_floor: float = 0.0,
     ):
         if obs_mode not in ("vector", "goal"):
             raise InvalidArgumentError(f"invalid argument `obs_mode` = {obs_mode!r}: vector or goal")
@@ -79,6 +81,7 @@ class PMETVecEnv(VecEnv):
         self._len = np.zeros(num_envs, dtype=np.int64)
         self._t0 = time.perf_counter()
         self.truth = record if record is not None else EpisodeTruth(num_envs)
+        self.failure_floor = float(failure_floor)
 
     def _obs(self, o: np.ndarray):
         return goal_obs_from_vector(o, self.scale) if self.goal else scale_vector(o, self.scale)
@@ -113,6 +116,13 @@ class PMETVecEnv(VecEnv):
 
         failure = field("failure", None)
         penalty = field("failure_penalty", 0.0)
+        if self.failure_floor > 0:  # a failure costs the learner at least the floor
+            rewards = np.array(rewards, dtype=np.float64)
+            for i in range(n):
+                if failure[i] is not None:
+                    info_i = {"failure": failure[i], "failure_penalty": penalty[i]}
+                    rewards[i] = priced_failure(float(rewards[i]), info_i, self.failure_floor)
+                    penalty[i] = info_i["failure_penalty"]
         # the ground truth goes to the episode records, never into the learner's infos
         truth = {k: field(k, None) for k in ("is_success", "true_max_error")}
         for i in range(n):
