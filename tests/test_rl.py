@@ -16,7 +16,7 @@ from pmet.errors import InvalidArgumentError  # noqa: E402
 from pmet.evaluation.compare import paired_difference  # noqa: E402
 from pmet.evaluation.runner import evaluate  # noqa: E402
 from pmet.learn import training as learn_train  # noqa: E402
-from pmet.learn.vecenv import PMETVecEnv  # noqa: E402
+from pmet.learn.vecenv import SB3VecEnv  # noqa: E402
 
 TINY_PPO = dict(n_steps=128, batch_size=32, n_epochs=2)
 
@@ -252,7 +252,7 @@ def test_vector_env_training_is_deterministic_and_its_checkpoints_are_the_shorte
 
 
 def test_the_sb3_vec_env_follows_sb3_conventions():
-    venv = PMETVecEnv(3, "peanut", "vector", "dense")
+    venv = SB3VecEnv(3, "peanut", "vector", "dense")
     venv.seed(7)
     obs = venv.reset()
     assert obs.shape == (3, 12) and venv.observation_space.contains(obs[0])
@@ -272,7 +272,7 @@ def test_the_sb3_vec_env_follows_sb3_conventions():
                 assert (info["failure_penalty"] < 0) == failed
     assert ends >= 3  # every env's 50-push limit (or a failure) ended an episode
     venv.close()
-    goal = PMETVecEnv(2, "peanut", "goal", "sparse", success_tolerance=0.005)
+    goal = SB3VecEnv(2, "peanut", "goal", "sparse", success_tolerance=0.005)
     goal.seed(1)
     o = goal.reset()
     r = goal.env_method("compute_reward", o["achieved_goal"], o["achieved_goal"], [{}, {}], indices=[0])[0]
@@ -341,7 +341,7 @@ def test_privileged_and_tqc_models_train_and_evaluate(tmp_path):
 def test_her_relabels_a_failure_with_its_penalty():
     # the HER buffer hands compute_reward each transition's failure_penalty, so a relabelled
     # failure costs what the env charged (SB3's own buffer would pass empty infos)
-    venv = PMETVecEnv(2, "peanut", "goal", "sparse", max_pushes=4)
+    venv = SB3VecEnv(2, "peanut", "goal", "sparse", max_pushes=4)
     model, _ = rl.make_model("tqc-her", venv, 0, 1000, dict(learning_starts=10, batch_size=8))
     buf = model.replay_buffer
     assert buf.copy_info_dict
@@ -382,7 +382,7 @@ def test_continuing_a_run_gives_the_weights_of_one_uninterrupted_curriculum(algo
         assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), (algo, stage)
     # a continued HER run learns from rewards at its own tolerance: the buffer was relabelled
     if algo == "tqc-her":
-        venv = PMETVecEnv(2, "peanut", "goal", "sparse", success_tolerance=t2)
+        venv = SB3VecEnv(2, "peanut", "goal", "sparse", success_tolerance=t2)
         venv.seed(0)
         venv.reset()
         model, _ = learn_train._load_for_continuing(algo, str(tmp_path / "b"), venv, None)
@@ -468,8 +468,8 @@ def test_a_discounted_failure_price_costs_at_least_never_arriving():
     assert priced_failure(-61.0, early, 50.0) == -61.0 and early["failure_penalty"] == -60.0
     assert priced_failure(-1.0, {"failure_penalty": 0.0}, 50.0) == -1.0  # no failure, no change
     # the training vector env reprices what the env charged, in the reward and the info alike
-    plain = PMETVecEnv(2, "peanut", "vector", "dense")
-    priced = PMETVecEnv(2, "peanut", "vector", "dense", failure_floor=50.0)
+    plain = SB3VecEnv(2, "peanut", "vector", "dense")
+    priced = SB3VecEnv(2, "peanut", "vector", "dense", failure_floor=50.0)
     for v in (plain, priced):
         v.seed(7)
         v.reset()

@@ -5,8 +5,8 @@ from pmet.learn import *  # noqa: F401,F403
 
 
 def __getattr__(name: str):
-    if name == "PMETVecEnv":  # its module imports SB3: loaded on first use
-        from pmet.learn.vecenv import PMETVecEnv
+    if name in ("SB3VecEnv", "PMETVecEnv"):  # its module imports SB3: loaded on first use
+        from pmet.learn.vecenv import SB3VecEnv
 
-        return PMETVecEnv
+        return SB3VecEnv
     raise AttributeError(f"module 'pmet.rl' has no attribute {name!r}")

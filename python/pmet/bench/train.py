@@ -22,7 +22,7 @@ def main(
     threads: int = 1,
 ) -> Dict[str, float]:
     """PPO's training pushes per second with the same hyperparameters on one Gymnasium env
-    (SB3's ``DummyVecEnv``) and on :class:`pmet.learn.vecenv.PMETVecEnv` with ``num_envs`` envs, side by side:
+    (SB3's ``DummyVecEnv``) and on :class:`pmet.learn.vecenv.SB3VecEnv` with ``num_envs`` envs, side by side:
     each side trains ``chunk`` pushes at a time, alternating (the order reversing every round),
     until each has trained ``pushes``. Prints and returns both rates and their ratio."""
     require_sb3()

@@ -72,8 +72,7 @@ def _shape(args: argparse.Namespace) -> str:
         args.validation_trials or 5,
         progress=not args.quiet,
     )
-    prior.save(out)
-    m = prior.meta
+    m = _save(prior, out)
     print(
         f"trained on {m['maps']} maps of {args.trials or 20} trials on each of {', '.join(scenarios)} "
         f"(harness seed {args.seed}); {m['samples']} entries kept; bandwidth {prior.bandwidth}, weight "
@@ -98,11 +97,16 @@ def _outline(args: argparse.Namespace) -> str:
         args.bandwidth * 1e-3,
         progress=not args.quiet,
     )
-    prior.save(out)
-    m = prior.meta
+    m = _save(prior, out)
     print(
         f"trained on {m['maps']} maps of {m['trials']} trials (harness seed {args.seed}); weight {prior.weight} "
         f"chosen on {m['validation_trials']} trials (seed {args.seed + 1}): pushes to goal "
         + ", ".join(f"{w}: {s:.2f}" for w, s in zip(m["weights"], m["validation_pushes_to_goal"]))
     )
     return out
+
+
+def _save(prior, out: str):
+    """Save ``prior`` at ``out``; returns its training record."""
+    prior.save(out)
+    return prior.meta

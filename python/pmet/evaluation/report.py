@@ -84,7 +84,7 @@ def seeds_table(doc: Dict[str, Any]) -> str:
     lines = [
         "| agent (seeds) | pushes to goal, mean (min–max) | "
         + " | ".join(f"≤ {t} mm" for t in LADDER_MM)
-        + " | pushes to 5 mm | ended by failure | per seed: pushes to goal |",
+        + " | pushes to 5 mm | ended by failure, mean (min–max) | per seed: pushes to goal |",
         "|---" * (5 + len(LADDER_MM)) + "|",
     ]
     apart = False
@@ -102,7 +102,7 @@ def seeds_table(doc: Dict[str, Any]) -> str:
         lines.append(
             f"| {name} ({len(a['members'])}) | {g['mean']:.1f} ({g['min']:.1f}–{g['max']:.1f}) | "
             + " | ".join(cells)
-            + f" | {p5['mean']:.1f} ({p5['min']:.1f}–{p5['max']:.1f}) | {f['mean']:.0%} | "
+            + f" | {p5['mean']:.1f} ({p5['min']:.1f}–{p5['max']:.1f}) | {f['mean']:.0%} ({f['min']:.0%}–{f['max']:.0%}) | "
             + ", ".join(f"{v:.1f}" for v in g["per_seed"])
             + " |"
         )

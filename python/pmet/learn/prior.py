@@ -99,6 +99,21 @@ def fit_prior(
     )
 
 
+def _final_maps(scenarios, trials: int, iterations: int, seed: int, progress: bool) -> List:
+    """The (model, final map) pairs of the greedy map's training trials on every scenario."""
+    samples: List = []
+    for sc in scenarios:
+        evaluate(
+            lambda ctx: _Recorder(samples, ctx.action_mode, ctx.point_bins, seed=ctx.seed),
+            sc,
+            trials,
+            iterations,
+            seed,
+            progress=progress,
+        )
+    return samples
+
+
 def _validation_score(prior, scenarios, trials: int, iterations: int, seed: int, progress: bool) -> float:
     """The prior-started greedy agent's pushes to goal on validation trials, summed over the
     ``scenarios``: what a prior's weight (and bandwidth) is chosen by."""
@@ -139,15 +154,7 @@ def train_prior(
         raise InvalidArgumentError(f"invalid argument `bandwidth` = {bandwidth!r}: must be a length > 0 m")
     if not weights or any(not (math.isfinite(w) and w > 0) for w in weights):
         raise InvalidArgumentError(f"invalid argument `weights` = {weights!r}: must be positive weights")
-    samples: List = []
-    evaluate(
-        lambda ctx: _Recorder(samples, ctx.action_mode, ctx.point_bins, seed=ctx.seed),
-        scenario,
-        trials,
-        iterations,
-        seed,
-        progress=progress,
-    )
+    samples = _final_maps([scenario], trials, iterations, seed, progress)
     # the scenario's own name (a JSON path names its file, the env its `name`)
     name = load_scenario(scenario)["name"]
     base = fit_prior(samples, name, bandwidth, weights[0])
@@ -191,16 +198,7 @@ def train_shape_prior(
     tables' ``validation_trials`` (harness seed ``seed + 1``). Evaluate it on a table it never
     saw. Deterministic."""
 
-    samples: List = []
-    for sc in scenarios:
-        evaluate(
-            lambda ctx: _Recorder(samples, ctx.action_mode, ctx.point_bins, seed=ctx.seed),
-            sc,
-            trials,
-            iterations,
-            seed,
-            progress=progress,
-        )
+    samples = _final_maps(scenarios, trials, iterations, seed, progress)
     best, scores = None, []
     for bw in bandwidths:
         base = fit_shape_prior(samples, list(scenarios), float(bw), 0.3)

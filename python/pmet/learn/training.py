@@ -218,7 +218,7 @@ def make_venv(
     failure_floor: float = 0.0,
 ):
     """The training envs: one ``PMETPush-v0`` in SB3's ``DummyVecEnv`` (``num_envs=1``) or
-    :class:`PMETVecEnv` (the native vector env, ``num_envs`` > 1); their ground truth goes to
+    :class:`SB3VecEnv` (the native vector env, ``num_envs`` > 1); their ground truth goes to
     ``record`` (an :class:`EpisodeTruth` of ``num_envs``); a failure costs at least
     ``failure_floor`` (:func:`pmet.learn.envs.failure_floor`; 0: the env's penalty)."""
     from stable_baselines3.common.monitor import Monitor
@@ -242,9 +242,9 @@ def make_venv(
                 )
             ]
         )
-    from pmet.learn.vecenv import PMETVecEnv  # imports SB3
+    from pmet.learn.vecenv import SB3VecEnv  # imports SB3
 
-    return PMETVecEnv(
+    return SB3VecEnv(
         num_envs,
         scenario,
         a["obs_mode"],
@@ -489,7 +489,7 @@ def train(
     failure_price: str = "budget",
 ) -> Dict[str, Any]:
     """Train ``algo`` (:data:`ALGOS`) for ``pushes`` env steps on ``num_envs`` envs (1: the
-    Gymnasium env in SB3's ``DummyVecEnv``; more: :class:`PMETVecEnv`, stepped in parallel in
+    Gymnasium env in SB3's ``DummyVecEnv``; more: :class:`SB3VecEnv`, stepped in parallel in
     Rust). Writes ``model.zip``, ``curve.csv``, ``meta.json`` (a HER learner also its
     ``replay_buffer.pkl``) and ``model-<c>.zip`` for each budget c in ``checkpoints`` (the
     model a run of budget c ends with: the schedules are constant) to ``out``; returns the

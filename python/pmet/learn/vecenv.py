@@ -26,7 +26,7 @@ from pmet.learn.envs import (
 )
 
 
-class PMETVecEnv(VecEnv):
+class SB3VecEnv(VecEnv):
     """An SB3 ``VecEnv`` over the native :class:`~pmet.envs.PMETPushVectorEnv`: ``num_envs``
     tasks stepped in parallel in Rust, with the training protocol of :func:`make_train_env`
     (a new trial every :data:`ITERATIONS_PER_TRIAL` iterations, failures terminating with the
@@ -158,7 +158,7 @@ class PMETVecEnv(VecEnv):
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs):
         if method_name != "compute_reward":
-            raise AttributeError(f"PMETVecEnv has no env method {method_name!r}")
+            raise AttributeError(f"SB3VecEnv has no env method {method_name!r}")
         achieved, desired = method_args[0], method_args[1]
         infos = method_args[2] if len(method_args) > 2 else method_kwargs.get("info")
         a = np.asarray(achieved, np.float64) / GOAL_SCALE
@@ -175,3 +175,7 @@ class PMETVecEnv(VecEnv):
 
     def get_images(self):
         return [None] * self.num_envs
+
+
+PMETVecEnv = SB3VecEnv
+"""The old name of :class:`SB3VecEnv`, kept for one release."""
