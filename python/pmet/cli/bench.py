@@ -15,16 +15,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeats", type=positive, default=20, help="20 mm pushes timed")
     p.add_argument("--steps", type=positive, default=500, help="env steps of the single-env throughput run")
     p.add_argument(
-        "--memory-steps",
-        type=int,
-        default=0,
-        help="also step a 32-env vector env this many steps, printing its RSS (e.g. 100000)",
+        "--memory-steps", type=int, default=0, help="also step a 32-env vector env this many steps, printing RSS"
     )
     p.add_argument(
-        "--ratio-seeds",
-        type=count,
-        default=3,
-        help="repeat the gym-pusht comparison with this many more action seeds (0: none)",
+        "--ratio-seeds", type=count, default=3, help="more action seeds of the gym-pusht comparison (0: none)"
     )
 
 

@@ -14,20 +14,12 @@ HELP = 'train PPO, SAC+HER or TQC+HER (needs pip install "pmet[rl]")'
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("algo", choices=["ppo", "sac-her", "tqc-her"], help="the learner")
     p.add_argument("--scenario", default="peanut", type=scenario, help="a shipped scenario or a JSON file")
-    p.add_argument(
-        "--pushes",
-        type=positive,
-        default=None,
-        help="budget in env steps (default 50000 for ppo, 25000 for the HER learners)",
-    )
+    p.add_argument("--pushes", type=positive, default=None, help="budget in env steps (default: 50000 ppo, 25000 HER)")
     p.add_argument("--seed", type=count, default=0, help="training seed (torch, numpy, the first trial)")
     p.add_argument("--out", default=None, help="output directory (default results/ALGO-SCENARIO-seedN)")
     p.add_argument("--threads", type=positive, default=1, help="torch threads")
     p.add_argument(
-        "--num-envs",
-        type=positive,
-        default=1,
-        help="envs stepped in parallel in Rust (1: one Gymnasium env in SB3's DummyVecEnv)",
+        "--num-envs", type=positive, default=1, help="envs stepped in parallel in Rust (1: SB3's DummyVecEnv)"
     )
     p.add_argument("--privileged", action="store_true", help="add the true pose to the observation")
     p.add_argument(

@@ -34,10 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=positive, default=None, help="training trials (per table); default 80 / 20")
     p.add_argument("--iterations", type=positive, default=10, help="iterations (goals) per trial")
     p.add_argument(
-        "--validation-trials",
-        type=positive,
-        default=None,
-        help="trials (per table) that choose the weight; default 20 / 5",
+        "--validation-trials", type=positive, default=None, help="trials per table choosing the weight; 20 / 5"
     )
     p.add_argument("--seed", type=seed, default=1000, help="harness seed of the training trials")
     p.add_argument("--bandwidth", type=millimetres, default=5.0, help="kernel width along the outline, mm")

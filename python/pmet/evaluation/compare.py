@@ -7,7 +7,7 @@ from typing import Any, Dict, List, Tuple
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.protocol import LADDER_MM
 from pmet.evaluation.results import pushes_to_goal, upgrade
-from pmet.evaluation.stats import bootstrap_ci, per_trial
+from pmet.evaluation.stats import bootstrap_ci, per_trial, rung_cis
 
 
 def _pair(a: Dict[str, Any], b: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
@@ -53,13 +53,9 @@ def ladder_difference(a: Dict[str, Any], b: Dict[str, Any], seed: int = 0) -> Li
         to_reach = per_trial(a["runs"], lambda i: pushes_to_goal(i, a["max_pushes"], tol)) - per_trial(
             b["runs"], lambda i: pushes_to_goal(i, b["max_pushes"], tol)
         )
+        ci_rate, ci_pushes = rung_cis(rate, to_reach, seed, k)
         out.append(
-            {
-                "tolerance_mm": tol,
-                "mean_difference": float(rate.mean()),
-                "ci95": bootstrap_ci(rate, seed + 7919 * (k + 1)),
-                "pushes_difference": float(to_reach.mean()),
-                "pushes_ci95": bootstrap_ci(to_reach, seed + 7919 * (k + 1) + 1),
-            }
+            {"tolerance_mm": tol, "mean_difference": float(rate.mean()), "ci95": ci_rate}
+            | {"pushes_difference": float(to_reach.mean()), "pushes_ci95": ci_pushes}
         )
     return out

@@ -27,7 +27,7 @@ import numpy as np
 from pmet._core import __version__ as pmet_version
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.protocol import LADDER_MM, SCHEMA_VERSION
-from pmet.evaluation.stats import bootstrap_ci, per_trial
+from pmet.evaluation.stats import bootstrap_ci, per_trial, rung_cis
 
 
 def ladder_record(errors_m: Sequence[float]) -> Dict[str, Any]:
@@ -61,15 +61,11 @@ def _ladder_summary(runs: List[Dict[str, Any]], max_pushes: int, seed: int) -> D
             float(np.mean([h is not None and h <= n for h in (i["reached_mm"][key] for i in its)]))
             for n in range(max_pushes + 1)
         ]
+        ci_rate, ci_pushes = rung_cis(rate, to_reach, seed, k)
         rungs.append(
-            {
-                "tolerance_mm": tol,
-                "success_rate": float(rate.mean()),
-                "ci95": bootstrap_ci(rate, seed + 7919 * (k + 1)),
-                "pushes_to_reach": float(to_reach.mean()),
-                "pushes_to_reach_ci95": bootstrap_ci(to_reach, seed + 7919 * (k + 1) + 1),
-                "within_after_pushes": [round(w, 6) for w in within],
-            }
+            {"tolerance_mm": tol, "success_rate": float(rate.mean()), "ci95": ci_rate}
+            | {"pushes_to_reach": float(to_reach.mean()), "pushes_to_reach_ci95": ci_pushes}
+            | {"within_after_pushes": [round(w, 6) for w in within]}
         )
     e_min = np.array([i["min_error_mm"] for i in its])
     e_fin = np.array([i["final_error_mm"] for i in its])

@@ -24,3 +24,10 @@ def bootstrap_ci(values: np.ndarray, seed: int, n: int = 2000, level: float = 0.
     means = rng.choice(values, size=(n, len(values)), replace=True).mean(axis=1)
     lo, hi = np.percentile(means, [100 * (1 - level) / 2, 100 * (1 + level) / 2])
     return [float(lo), float(hi)]
+
+
+def rung_cis(values: np.ndarray, pushes: np.ndarray, seed: int, k: int):
+    """The bootstrap CIs of rung ``k`` (0-based) of the ladder: of its per-trial ``values``
+    (success rates, or their differences) and of its per-trial ``pushes`` to reach it, each
+    from its own seed, so that every rung's intervals are reproducible apart."""
+    return bootstrap_ci(values, seed + 7919 * (k + 1)), bootstrap_ci(pushes, seed + 7919 * (k + 1) + 1)

@@ -172,6 +172,19 @@ class PriceFailure(gym.Wrapper):
         return obs, priced_failure(reward, info, self.floor), terminated, truncated, info
 
 
+def training_task(scenario: str, reward_mode: str, privileged: bool, success_tolerance: Optional[float]):
+    """The env arguments every training env shares: continuous actions and a new trial every
+    :data:`ITERATIONS_PER_TRIAL` iterations, as in the evaluation protocol."""
+    return dict(
+        scenario=scenario,
+        action_mode="continuous",
+        reward_mode=reward_mode,
+        privileged=privileged,
+        success_tolerance=success_tolerance,
+        trial_iterations=ITERATIONS_PER_TRIAL,
+    )
+
+
 def make_train_env(
     scenario: str = "peanut",
     obs_mode: str = "vector",
@@ -186,17 +199,7 @@ def make_train_env(
     :data:`ITERATIONS_PER_TRIAL` iterations, the budget ``max_pushes``) in the wrappers above;
     its ground truth goes to ``record`` (a new one of one env if None); a failure costs at least
     ``failure_floor`` (0: the env's penalty)."""
-    env = gym.make(
-        "PMETPush-v0",
-        scenario=scenario,
-        action_mode="continuous",
-        obs_mode=obs_mode,
-        reward_mode=reward_mode,
-        max_pushes=max_pushes,
-        max_episode_steps=max_pushes,
-        privileged=privileged,
-        success_tolerance=success_tolerance,
-        trial_iterations=ITERATIONS_PER_TRIAL,
-    )
+    task = training_task(scenario, reward_mode, privileged, success_tolerance)
+    env = gym.make("PMETPush-v0", obs_mode=obs_mode, max_pushes=max_pushes, max_episode_steps=max_pushes, **task)
     env = WithholdTruth(env, record if record is not None else EpisodeTruth(1))
     return ScaledObs(PriceFailure(env, failure_floor) if failure_floor > 0 else env)

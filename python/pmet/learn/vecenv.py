@@ -16,13 +16,13 @@ from pmet.envs.push import failure_penalties
 from pmet.errors import InvalidArgumentError
 from pmet.learn.envs import (
     GOAL_SCALE,
-    ITERATIONS_PER_TRIAL,
     EpisodeTruth,
     goal_obs_from_vector,
     obs_scale,
     priced_failure,
     scale_vector,
     scaled_box,
+    training_task,
 )
 
 
@@ -52,17 +52,13 @@ class SB3VecEnv(VecEnv):
     ):
         if obs_mode not in ("vector", "goal"):
             raise InvalidArgumentError(f"invalid argument `obs_mode` = {obs_mode!r}: vector or goal")
+        task = training_task(scenario, reward_mode, privileged, success_tolerance)
         self.venv = PMETPushVectorEnv(
             num_envs=num_envs,
             num_threads=num_threads,
             max_episode_steps=max_pushes,
             autoreset_mode=AutoresetMode.SAME_STEP,
-            scenario=scenario,
-            action_mode="continuous",
-            reward_mode=reward_mode,
-            privileged=privileged,
-            success_tolerance=success_tolerance,
-            trial_iterations=ITERATIONS_PER_TRIAL,
+            **task,
         )
         single = self.venv.single_observation_space
         self.scale = obs_scale(single.shape[0], privileged)
