@@ -400,18 +400,8 @@ def test_init_from_refuses_another_algo_and_a_missing_buffer(tmp_path, models):
 
 def test_a_benchmark_over_seeds_reports_the_mean_the_range_and_each_seed(tmp_path):
     runs = [rl.LearnerRun("ppo", "ppo", (512,))]
-    doc = rl.benchmark_learners(
-        "peanut",
-        runs,
-        eval_seed=0,
-        trials=1,
-        iterations=2,
-        out=str(tmp_path),
-        docs=None,
-        num_envs=2,
-        progress=False,
-        seeds=[0, 1],
-    )
+    kw = dict(eval_seed=0, trials=1, iterations=2, out=str(tmp_path), docs=None, num_envs=2, progress=False)
+    doc = rl.benchmark_learners("peanut", runs, seeds=[0, 1], **kw)
     a = doc["aggregates"]["ppo@512"]
     assert a["members"] == ["ppo@512/seed0", "ppo@512/seed1"] and doc["train_seeds"] == [0, 1]
     per = [doc["results"][m]["summary"]["pushes_to_goal"] for m in a["members"]]
@@ -421,19 +411,7 @@ def test_a_benchmark_over_seeds_reports_the_mean_the_range_and_each_seed(tmp_pat
     table = rl.seeds_table(doc)
     assert "| ppo@512 (2) |" in table and set(doc["training"]) == {"ppo/seed0", "ppo/seed1"}
     # a table rebuilt from what is trained: seed 2 is left out, not trained, the rest evaluated again
-    again = rl.benchmark_learners(
-        "peanut",
-        runs,
-        eval_seed=0,
-        trials=1,
-        iterations=2,
-        out=str(tmp_path),
-        docs=None,
-        num_envs=2,
-        progress=False,
-        seeds=[0, 1, 2],
-        trained_only=True,
-    )
+    again = rl.benchmark_learners("peanut", runs, seeds=[0, 1, 2], trained_only=True, **kw)
     assert again["left_out"] == ["ppo/seed2"] and not (tmp_path / "ppo-seed2").exists()
     assert sorted(again["reused_models"]) == ["ppo/seed0", "ppo/seed1"]
     assert again["results"] == doc["results"] and again["aggregates"] == doc["aggregates"]
