@@ -4,6 +4,8 @@ say so in CHANGELOG.md (and update the hash here, with the reason in its commit)
 
 import hashlib
 import os
+import subprocess
+import sys
 
 import pytest
 from pmet.evaluation.runner import evaluate
@@ -42,6 +44,27 @@ SWEEP = {
 """`pmet sweep --agents manipulation_map,random --scenarios peanut,kidney --seeds 0,1 --trials 2
 --iterations 2`."""
 
+SCENARIOS = {
+    "peanut": "46695ee32cb01acbb90c8c656c2979d0ccdcc8b718a123efb80a7a719bac5fee",
+    "peanut-sticky-small": "97fb125d93d856ac118352dc11a28335b60bb4b5a1eb8e3e07d755b8cd2f04b2",
+    "peanut-sticky-large": "3e50d31bde94df7bdf4ad025ccb10505f20085d53d8c8678f5b05048ffac884a",
+    "kidney": "6e49c373ea83fb793aa88a0831db5dc812b735915c04555e0c93d7995a5ffc74",
+    "disc": "9fc1ab72516aae048c11ff3eb6e17d23f8c5b1fa82ea89105c2feea7fe811ae9",
+    "ellipse": "c0f6400cdd5c28d5b04f9166accad08a37c9d049826a58780b95bf3d47692a01",
+}
+"""`pmet scenario NAME` of the six shipped scenarios (made before the table suite)."""
+
+EVAL_SHIPPED = {
+    "peanut": "f07e8ae6ca80dfe18c3a8824eaf57e128315b36b40ddc5b56b15e3e92eb7702d",
+    "peanut-sticky-small": "b77470d04f2c7e31c62458379e2f6e61f357ef5df61a0411ea7b1ef0731333fe",
+    "peanut-sticky-large": "3b7d572c48a93cc5eaa47f2de01102db0cbf63c1612288b2a01f93e1a82339e5",
+    "kidney": "7035b551e75e68c2c5a297c58f43f546dcb7c41aa22dec90566dc8fce09028dc",
+    "disc": "d286223ebefe4e530a41df6446996e6e84964050fb1520ff3e3f8e26420f7005",
+    "ellipse": "d7c3f579382ea58a36266d28407c11793106d99305d2f3c62cbb53c32740844e",
+}
+"""`pmet eval --scenario NAME --trials 2 --iterations 2 --seed 0` of the six shipped scenarios
+(made before the table suite)."""
+
 TRAIN_PRIOR_PEANUT = "7c68dff23db9e317af72d760ec6492741eb098cd4476b54c33bddf7ccad4a9e5"
 """`pmet train-prior --scenario peanut`: the shipped `models/prior-peanut.json`."""
 
@@ -77,3 +100,16 @@ def test_a_sweep_writes_the_golden_files(tmp_path):
 def test_train_prior_gives_the_shipped_prior(tmp_path):
     train_prior("peanut", progress=False).save(str(tmp_path / "p.json"))
     assert _sha(tmp_path / "p.json") == TRAIN_PRIOR_PEANUT == _sha(os.path.join(ROOT, "models", "prior-peanut.json"))
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_the_shipped_scenarios_print_the_golden_bytes(name):
+    out = subprocess.run([sys.executable, "-m", "pmet", "scenario", name], capture_output=True, check=True).stdout
+    assert hashlib.sha256(out).hexdigest() == SCENARIOS[name]
+
+
+@pytest.mark.parametrize("name", sorted(EVAL_SHIPPED))
+def test_short_evaluations_of_every_shipped_scenario_are_the_golden_bytes(name, tmp_path):
+    out = tmp_path / "r.json"
+    evaluate("manipulation_map", name, 2, 2, 0, output=str(out), progress=False)
+    assert _sha(out) == EVAL_SHIPPED[name]

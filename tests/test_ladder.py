@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 from pmet.evaluation.compare import ladder_difference
-from pmet.evaluation.protocol import LADDER_MM, SCHEMA_VERSION, results_name
+from pmet.evaluation.protocol import LADDER_MM, SCENARIO_SCHEMA_VERSION, SCHEMA_VERSION, results_name
 from pmet.evaluation.results import ladder_record, summarize
 from pmet.evaluation.runner import evaluate
 
@@ -103,7 +103,7 @@ def test_an_evaluation_records_the_ladder_from_ground_truth(tmp_path):
     out = tmp_path / "r.json"
     doc = evaluate("manipulation_map", "peanut", trials=2, iterations=2, seed=5, output=str(out), progress=False)
     saved = json.loads(out.read_text())
-    assert saved["schema_version"] == SCHEMA_VERSION
+    assert saved["schema_version"] == SCENARIO_SCHEMA_VERSION  # one scenario: schema 3, as before the suite
     for it in (i for r in saved["runs"] for i in r["iterations"]):
         reached = it["reached_mm"]
         # looser tolerances are reached no later; success at 1 mm is the push count
@@ -218,7 +218,7 @@ def test_compare_upgrades_schema_2_and_refuses_what_it_cannot_pair():
     old["schema_version"] = 2
     old["summary"] = {"mean_pushes": 3.5}  # the old headline: pushes made
     up = upgrade(old)
-    assert up["schema_version"] == SCHEMA_VERSION and up["upgraded_from"] == 2
+    assert up["schema_version"] == SCENARIO_SCHEMA_VERSION and up["upgraded_from"] == 2
     assert up["summary"]["pushes_to_goal"] == pytest.approx((4 + 50) / 2)
     assert up["runs"][0]["iterations"][1]["pushes_to_goal"] == 50
     assert paired_difference(up, new)["mean_difference"] == 0.0

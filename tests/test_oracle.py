@@ -140,6 +140,19 @@ CASES = [
     ("kidney", 0.15),
     ("kidney", 0.6),
 ]
+# generated tables (docs/suite.md), so that the physics holds beyond the hand-written ones: one
+# of each family, on the whole footprint, 2 and 3 feet and sticky patches
+SUITE_SAMPLE = [
+    "suite:train/0",  # peanut, whole footprint
+    "suite:train/1",  # fourier, 2 feet
+    "suite:train/2",  # fourier, footprint and a sticky patch
+    "suite:train/3",  # kidney, 2 feet
+    "suite:train/5",  # fourier, 3 feet
+    "suite:test/0",  # kidney, 2 feet and a sticky patch
+    "suite:test/4",  # ellipse, 3 feet
+    "suite:test-novel/0",  # crescent, 2 feet and a sticky patch
+]
+CASES += [(name, (0.2, 0.65)[k % 2]) for k, name in enumerate(SUITE_SAMPLE)]
 
 
 @pytest.mark.parametrize("scenario,u", CASES)

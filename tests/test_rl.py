@@ -464,3 +464,42 @@ def test_a_discounted_failure_price_costs_at_least_never_arriving():
             else:
                 assert r1[k] == r0[k]
     assert seen > 0
+
+
+def test_her_relabels_each_transition_under_its_own_tables_model():
+    from pmet import _core
+    from pmet.learn.envs import GOAL_SCALE
+    from pmet.learn.vecenv import SB3VecEnv
+
+    venv = SB3VecEnv(2, scenario="suite:train", obs_mode="goal", reward_mode="sparse", success_tolerance=0.005)
+    venv.seed(3)
+    venv.reset()
+    assert venv.venv._batch.table(0) != venv.venv._batch.table(1)
+    venv.step_async(np.zeros((2, 2)))
+    obs, rewards, dones, infos = venv.step_wait()
+    a = obs["achieved_goal"].astype(np.float64)
+    models = [i["goal_model"] for i in infos]
+    assert not np.array_equal(models[0], models[1])
+    penalty = np.array([i["failure_penalty"] for i in infos])
+    np.testing.assert_array_equal(venv.env_method("compute_reward", a, a, infos, indices=[0])[0], penalty)
+
+    # goals turned about C's origin: find a turn that is within the tolerance on one table and
+    # not on the other (their control points lie at different distances), and check that each
+    # row is relabelled under its own table's model, not env 0's
+    def turned(dth):
+        g = a.copy()
+        th = np.arctan2(a[:, 3], a[:, 2]) + dth
+        g[:, 2], g[:, 3] = np.cos(th), np.sin(th)
+        return g
+
+    def under(model, g):
+        return _core.goal_rewards_with(model, a / GOAL_SCALE, g / GOAL_SCALE)
+
+    dth = next(
+        t for t in np.linspace(0.01, 0.5, 200) if under(models[0], turned(t))[1] != under(models[1], turned(t))[1]
+    )
+    g = turned(dth)
+    r = venv.env_method("compute_reward", a, g, infos, indices=[0])[0]
+    np.testing.assert_array_equal(r, [under(models[k], g)[k] + penalty[k] for k in range(2)])
+    assert r[1] - penalty[1] != under(models[0], g)[1]
+    venv.close()

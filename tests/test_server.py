@@ -154,7 +154,15 @@ def test_goal_mode_discrete_and_batch(server):
 # -- RemoteEnv --------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("kwargs", [{}, {"obs_mode": "goal", "action_mode": "discrete", "reward_mode": "dense"}])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"obs_mode": "goal", "action_mode": "discrete", "reward_mode": "dense"},
+        # a suite split: a table drawn at every trial (a trial per iteration), from the first 4
+        {"scenario": "suite:train", "num_tables": 4, "trial_iterations": 1},
+    ],
+)
 def test_remote_env_equals_local_env_bitwise(server, kwargs):
     local = gym.make("PMETPush-v0", **kwargs)
     remote = RemoteEnv(server.url, "PMETPush-v0", **kwargs)

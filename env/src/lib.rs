@@ -14,6 +14,8 @@
 //! - [`perception`]: the shape fit and the localization fit on a proximity cloud;
 //! - [`sim`]: [`Sim`], the table with the paper's push primitive, and the acquisition and
 //!   localization procedures that drive the sensor around the object;
+//! - [`suite`]: the generated tables of the suite's splits (a table's validity includes its
+//!   acquisition, so it sits above [`sim`]);
 //! - [`task`]: the episodic task behind `PMETPush-v0`, the object frame C that learners see,
 //!   and many tasks in parallel;
 //! - [`render`]: pictures of a task's state (reads state only).
@@ -30,6 +32,7 @@ pub mod rng;
 pub mod robot;
 pub mod scenario;
 pub mod sim;
+pub mod suite;
 pub mod task;
 
 pub use error::{PmetError, Result};

@@ -20,15 +20,19 @@ pub enum Purpose {
     /// seed: no stream of the env's, so an agent never replays the numbers that drew the table,
     /// the start pose or the goals.
     Agent = 5,
+    /// The suite generator's draws of a table, from the table's split and index
+    /// (`pmet_env::suite`).
+    Suite = 6,
 }
 
 impl Purpose {
     /// The purposes of the env's own streams (every one but [`Purpose::Agent`]).
-    pub const ENV: [Purpose; 4] = [
+    pub const ENV: [Purpose; 5] = [
         Purpose::Imperfection,
         Purpose::PerPush,
         Purpose::Sensors,
         Purpose::Task,
+        Purpose::Suite,
     ];
 }
 
@@ -71,7 +75,7 @@ mod tests {
     #[test]
     fn agent_stream_is_its_own() {
         let ids: Vec<u64> = Purpose::ENV.iter().map(|p| *p as u64).collect();
-        assert_eq!(ids, vec![1, 2, 3, 4]);
+        assert_eq!(ids, vec![1, 2, 3, 4, 6]);
         assert!(!ids.contains(&(Purpose::Agent as u64)));
         let mut reference = ChaCha8Rng::seed_from_u64(0);
         reference.set_stream(5);

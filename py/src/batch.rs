@@ -47,7 +47,7 @@ impl PyBatch {
         let settings = task_settings(settings)?;
         let scenario = ScenarioArg::from_py(scenario)?;
         let inner = guarded(py, move || {
-            BatchTask::new(scenario.resolve()?, settings, num_envs, num_threads)
+            BatchTask::new(scenario.resolve_source()?, settings, num_envs, num_threads)
         })?;
         Ok(PyBatch { inner })
     }
@@ -170,5 +170,35 @@ impl PyBatch {
         }
         let px = pmet_env::render::render(self.inner.task(index), width, height);
         rgb(py, px, width, height)
+    }
+
+    /// The current trial's goal model of env `index` (`GoalModel::to_flat`'s form).
+    fn goal_model<'py>(
+        &self,
+        py: Python<'py>,
+        index: usize,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        if index >= self.inner.len() {
+            return Err(index_error("index", index, self.inner.len()));
+        }
+        Ok(PyArray1::from_vec(
+            py,
+            self.inner.task(index).goal_model().to_flat(),
+        ))
+    }
+
+    /// The current table of env `index` on a suite split (`suite:SPLIT/INDEX`), or None on
+    /// one scenario. Ground truth.
+    fn table(&self, index: usize) -> PyResult<Option<String>> {
+        if index >= self.inner.len() {
+            return Err(InvalidArgumentError::new_err(format!(
+                "invalid argument `index` = {index}: below {}",
+                self.inner.len()
+            )));
+        }
+        Ok(self.inner.task(index).table().map(|(split, i)| match i {
+            Some(i) => pmet_env::suite::table_name(split, i),
+            None => format!("suite:{}", split.name()),
+        }))
     }
 }

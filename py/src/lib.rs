@@ -28,7 +28,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<batch::PyBatch>()?;
     m.add_function(wrap_pyfunction!(scenario::shipped_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::load_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario::suite_table, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario::suite_info, m)?)?;
     m.add_function(wrap_pyfunction!(task::goal_observation, m)?)?;
+    m.add_function(wrap_pyfunction!(task::goal_rewards_with, m)?)?;
     m.add_function(wrap_pyfunction!(perception::fit_shape, m)?)?;
     m.add_function(wrap_pyfunction!(perception::localize, m)?)?;
     m.add_function(wrap_pyfunction!(server::serve, m)?)?;

@@ -5,6 +5,7 @@
 
 use crate::convert::to_py;
 use crate::errors::{guarded, to_py as err, InternalError};
+use pmet_env::suite::{self, Split, TableSource};
 use pmet_env::Scenario;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
@@ -41,14 +42,24 @@ impl ScenarioArg {
             .map_err(err)
     }
 
-    /// The validated scenario (no GIL needed).
+    /// The validated scenario (no GIL needed): a shipped name, a path, a generated table
+    /// (`suite:SPLIT/INDEX`) or a dict; a whole split is an error.
     pub fn resolve(self) -> pmet_env::Result<Scenario> {
         match self {
-            ScenarioArg::Named(name) => Scenario::load(&name),
+            ScenarioArg::Named(name) => pmet_env::suite::load_scenario(&name),
             ScenarioArg::Given(sc) => {
                 sc.validate()?;
                 Ok(*sc)
             }
+        }
+    }
+
+    /// The validated table source (no GIL needed): a scenario as in [`Self::resolve`], or a
+    /// whole suite split (`suite:SPLIT`) for a task to draw its trials' tables from.
+    pub fn resolve_source(self) -> pmet_env::Result<TableSource> {
+        match self {
+            ScenarioArg::Named(name) => TableSource::load(&name),
+            given => given.resolve().map(TableSource::from),
         }
     }
 }
@@ -76,4 +87,44 @@ pub fn load_scenario<'py>(
     let arg = ScenarioArg::from_py(scenario)?;
     let sc = guarded(py, move || arg.resolve())?;
     scenario_to_py(py, &sc)
+}
+
+/// Table `index` of suite split `split` (`train`, `validation`, `test`, `test-novel`): a dict of
+/// `name` (`suite:SPLIT/INDEX`), `split`, `index`, `family`, `scenario` (its plain form),
+/// `measures` and `redraws`. Ground truth: the evaluation harness reads it, agents never.
+#[pyfunction]
+pub fn suite_table<'py>(py: Python<'py>, split: &str, index: i64) -> PyResult<Bound<'py, PyAny>> {
+    let split = Split::parse(split).map_err(err)?;
+    let index = u32::try_from(index)
+        .ok()
+        .filter(|i| *i <= suite::MAX_INDEX)
+        .ok_or_else(|| {
+            err(pmet_env::PmetError::InvalidArgument {
+                field: "index".into(),
+                value: index.to_string(),
+                reason: format!("must be an integer in 0..={}", suite::MAX_INDEX),
+            })
+        })?;
+    let table = guarded(py, move || suite::generate(split, index))?;
+    let mut value = serde_json::to_value(&table)
+        .map_err(|e| InternalError::new_err(format!("internal error (table form): {e}")))?;
+    value["name"] = suite::table_name(split, index).into();
+    to_py(py, &value)
+}
+
+/// The suite's constants: `version`, `splits`, `max_index`, `min_moment_spread`,
+/// `concavity_train_max`, `concavity_novel_min`, `max_draws`, `point_bins`.
+#[pyfunction]
+pub fn suite_info<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+    let value = serde_json::json!({
+        "version": suite::SUITE_VERSION,
+        "splits": Split::ALL.iter().map(|s| s.name()).collect::<Vec<_>>(),
+        "max_index": suite::MAX_INDEX,
+        "min_moment_spread": suite::MIN_MOMENT_SPREAD,
+        "concavity_train_max": suite::CONCAVITY_TRAIN_MAX,
+        "concavity_novel_min": suite::CONCAVITY_NOVEL_MIN,
+        "max_draws": suite::MAX_DRAWS,
+        "point_bins": pmet_env::task::SUITE_POINT_BINS,
+    });
+    to_py(py, &value)
 }

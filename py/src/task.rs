@@ -4,7 +4,7 @@ use crate::convert::{settings, to_py};
 use crate::errors::{guarded, InternalError, InvalidArgumentError};
 use crate::scenario::{scenario_to_py, ScenarioArg};
 use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
-use pmet_env::task::{Action, PushTask, ResetOptions, TaskSettings};
+use pmet_env::task::{Action, GoalModel, PushTask, ResetOptions, TaskSettings};
 use pmet_env::{PmetError as CoreError, Pose};
 use pyo3::prelude::*;
 
@@ -53,13 +53,39 @@ pub fn goal_rewards_of(
     achieved: PyReadonlyArray2<'_, f64>,
     desired: PyReadonlyArray2<'_, f64>,
 ) -> PyResult<Vec<f64>> {
+    rewards_under(&task.goal_model(), achieved, desired)
+}
+
+/// The goal rewards under goal model `model` (`GoalModel::to_flat`'s form: `[tolerance, frame
+/// x, y, θ, x₀, y₀, …]`) for (N, 4) achieved and desired goals (poses of C): a transition's
+/// reward under the trial (table) it came from.
+#[pyfunction]
+pub fn goal_rewards_with<'py>(
+    py: Python<'py>,
+    model: PyReadonlyArray1<'py, f64>,
+    achieved: PyReadonlyArray2<'py, f64>,
+    desired: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let model = GoalModel::from_flat(model.as_slice()?).map_err(crate::errors::to_py)?;
+    Ok(PyArray1::from_vec(
+        py,
+        rewards_under(&model, achieved, desired)?,
+    ))
+}
+
+/// The goal rewards under `model` for (N, 4) achieved and desired goals.
+fn rewards_under(
+    model: &GoalModel,
+    achieved: PyReadonlyArray2<'_, f64>,
+    desired: PyReadonlyArray2<'_, f64>,
+) -> PyResult<Vec<f64>> {
     let (a, d) = (achieved.as_array(), desired.as_array());
     if a.shape() != d.shape() || a.ncols() != 4 {
         return Err(InvalidArgumentError::new_err(format!("invalid argument `achieved_goal`/`desired_goal`: need matching (N, 4) arrays, got {:?} and {:?}", a.shape(), d.shape())));
     }
     Ok((0..a.nrows())
         .map(|i| {
-            task.goal_reward(
+            model.reward(
                 [a[(i, 0)], a[(i, 1)], a[(i, 2)], a[(i, 3)]],
                 [d[(i, 0)], d[(i, 1)], d[(i, 2)], d[(i, 3)]],
             )
@@ -132,7 +158,9 @@ impl PyTask {
     ) -> PyResult<Self> {
         let settings = task_settings(settings)?;
         let scenario = ScenarioArg::from_py(scenario)?;
-        let inner = guarded(py, move || PushTask::new(scenario.resolve()?, settings))?;
+        let inner = guarded(py, move || {
+            PushTask::from_source(scenario.resolve_source()?, settings)
+        })?;
         Ok(PyTask { inner })
     }
 
@@ -147,6 +175,21 @@ impl PyTask {
     /// (low, high) of the vector observation.
     fn observation_bounds(&self) -> (Vec<f64>, Vec<f64>) {
         self.inner.observation_bounds()
+    }
+
+    /// The current trial's goal model (`GoalModel::to_flat`'s form), for
+    /// `goal_rewards_with`.
+    fn goal_model<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.goal_model().to_flat())
+    }
+
+    /// The current trial's table on a suite split, `suite:SPLIT/INDEX` (`suite:SPLIT` before
+    /// the first trial), or None on one scenario. Ground truth.
+    fn table(&self) -> Option<String> {
+        self.inner.table().map(|(split, index)| match index {
+            Some(i) => pmet_env::suite::table_name(split, i),
+            None => format!("suite:{}", split.name()),
+        })
     }
 
     /// The scenario in force, every default written out.

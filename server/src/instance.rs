@@ -4,6 +4,7 @@
 
 use crate::error::ServerError;
 use crate::truth::{take_truth, TruthLog};
+use pmet_env::suite::TableSource;
 use pmet_env::task::{Action, ActionMode, PushTask, ResetOptions, RewardMode, TaskSettings};
 use pmet_env::{Pose, Scenario};
 use rand::{RngExt, SeedableRng};
@@ -44,8 +45,9 @@ fn default_true() -> bool {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EnvKwargs {
-    /// A shipped scenario name, or a whole scenario as a JSON object. Default `peanut`. (Paths
-    /// are not accepted: a remote caller may not make the server read files.)
+    /// A shipped scenario name, a suite split (`suite:SPLIT`: a table drawn at every trial) or
+    /// table (`suite:SPLIT/INDEX`), or a whole scenario as a JSON object. Default `peanut`.
+    /// (Paths are not accepted: a remote caller may not make the server read files.)
     #[serde(default = "default_scenario")]
     pub scenario: Value,
     /// `continuous` (default) or `discrete`.
@@ -79,6 +81,10 @@ pub struct EnvKwargs {
     /// Price a failure against the budget (the task's `failure_penalty`). Default true.
     #[serde(default = "default_true")]
     pub failure_penalty: bool,
+    /// On a suite split: draw from its first K tables only (the task's `num_tables`). Default
+    /// none: any table.
+    #[serde(default)]
+    pub num_tables: Option<u32>,
     /// `None` or `"rgb_array"`; rendering is always available from the render route.
     #[serde(default)]
     pub render_mode: Option<String>,
@@ -224,19 +230,21 @@ impl EnvInstance {
             }
         }
         let scenario = match &kwargs.scenario {
+            Value::String(name) if name.starts_with("suite:") => TableSource::load(name)?,
             Value::String(name) => {
                 if !Scenario::shipped_names().contains(&name.as_str()) {
                     return Err(ServerError::Env(pmet_env::PmetError::Scenario {
                         scenario: name.clone(),
                         field: "kwargs.scenario".into(),
                         message: format!(
-                            "not a shipped scenario ({}); send a whole scenario as a JSON \
-                             object instead (the server reads no files)",
+                            "not a shipped scenario ({}) or a suite table (suite:SPLIT, \
+                             suite:SPLIT/INDEX); send a whole scenario as a JSON object instead \
+                             (the server reads no files)",
                             Scenario::shipped_names().join(", ")
                         ),
                     }));
                 }
-                Scenario::load(name)?
+                Scenario::load(name)?.into()
             }
             Value::Object(_) => {
                 let origin = kwargs
@@ -244,7 +252,7 @@ impl EnvInstance {
                     .get("name")
                     .and_then(Value::as_str)
                     .unwrap_or("<inline>");
-                Scenario::from_json(&kwargs.scenario.to_string(), origin)?
+                Scenario::from_json(&kwargs.scenario.to_string(), origin)?.into()
             }
             other => {
                 return Err(ServerError::BadRequest(format!(
@@ -282,8 +290,9 @@ impl EnvInstance {
             trial_iterations: kwargs.trial_iterations,
             max_pushes,
             failure_penalty: kwargs.failure_penalty,
+            num_tables: kwargs.num_tables,
         };
-        let task = PushTask::new(scenario, settings)?;
+        let task = PushTask::from_source(scenario, settings)?;
         let seed = given_seed.unwrap_or(entropy);
         Ok(EnvInstance {
             env_id: req.env_id,

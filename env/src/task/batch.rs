@@ -4,7 +4,7 @@
 
 use crate::error::{PmetError, Result};
 use crate::profile::Timings;
-use crate::scenario::Scenario;
+use crate::suite::TableSource;
 use crate::task::{Action, PushTask, ResetOptions, TaskInfo, TaskSettings};
 
 /// What one task of a batch does in a [`BatchTask::run_into`] pass.
@@ -16,7 +16,7 @@ pub enum Job {
     Reset(Option<u64>, ResetOptions),
 }
 
-/// A batch of tasks on one scenario.
+/// A batch of tasks on one scenario or one suite split (each task then draws its own tables).
 pub struct BatchTask {
     tasks: Vec<PushTask>,
     pool: rayon::ThreadPool,
@@ -25,7 +25,7 @@ pub struct BatchTask {
 impl BatchTask {
     /// `n` tasks stepped on `threads` worker threads.
     pub fn new(
-        scenario: Scenario,
+        source: impl Into<TableSource>,
         settings: TaskSettings,
         n: usize,
         threads: usize,
@@ -40,7 +40,7 @@ impl BatchTask {
                 "must be within 1..=256",
             ));
         }
-        let first = PushTask::new(scenario, settings)?;
+        let first = PushTask::from_source(source.into(), settings)?;
         let tasks = vec![first; n];
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

@@ -16,8 +16,11 @@ use crate::profile::Timings;
 use crate::rng::{Purpose, Stream};
 use crate::scenario::Scenario;
 use crate::sim::{PushRequest, PushResult, PushStatus, Sim};
+use crate::suite::{Split, TableSource};
 use crate::task::frame::ObjectFrame;
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 
 /// Shortest and longest push, m.
 pub const MIN_PUSH: f64 = 0.0005;
@@ -28,6 +31,13 @@ pub const LENGTH_BINS: usize = 60;
 /// Default push budget of an iteration (`TaskSettings::max_pushes`): 50 pushes, the
 /// registered `max_episode_steps` of `PMETPush-v0`.
 pub const DEFAULT_MAX_PUSHES: u32 = 50;
+/// Default push-point bins of the discrete action on a suite split, whose tables differ in
+/// perimeter: one fixed count keeps the action space the same across tables (about one bin
+/// per 3 mm of a 300 mm outline).
+pub const SUITE_POINT_BINS: usize = 100;
+/// Most generated tables a task (and its clones) keeps in memory; the cache is emptied when
+/// full. A table is a pure function of its split and index, so the cache changes no result.
+const TABLE_CACHE: usize = 4096;
 
 /// The [`TaskInfo`] fields that are ground truth: what scores an agent, which an agent under
 /// evaluation must never read. Every front takes the list from here: the evaluation harness
@@ -111,6 +121,10 @@ pub struct TaskSettings {
     /// iteration as a success and is not priced. Default true; false gives the push its usual
     /// reward only, so that ending an iteration by failing can pay.
     pub failure_penalty: bool,
+    /// With a suite split as the table source (`suite:SPLIT`): draw each trial's table from its
+    /// first K tables only (indices 0..K), as Procgen's `num_levels` restricts its levels.
+    /// Default None: any table of the split. An error with one scenario.
+    pub num_tables: Option<u32>,
 }
 
 impl Default for TaskSettings {
@@ -125,6 +139,7 @@ impl Default for TaskSettings {
             trial_iterations: None,
             max_pushes: DEFAULT_MAX_PUSHES,
             failure_penalty: true,
+            num_tables: None,
         }
     }
 }
@@ -218,6 +233,12 @@ pub struct PushTask {
     scenario: Scenario,
     settings: TaskSettings,
     point_bins: usize,
+    /// The split the trials' tables come from (None: `scenario` always).
+    split: Option<Split>,
+    /// The current trial's table index in `split`.
+    table: Option<u32>,
+    /// Generated tables by index, shared by a task's clones.
+    tables: Arc<Mutex<HashMap<u32, Arc<Scenario>>>>,
     sim: Option<Sim>,
     model: Option<ShapeModel>,
     frame: Option<ObjectFrame>,
@@ -242,10 +263,35 @@ pub struct PushTask {
 impl PushTask {
     /// A task on `scenario` (nothing is simulated until the first reset).
     pub fn new(scenario: Scenario, settings: TaskSettings) -> Result<PushTask> {
-        scenario.validate()?;
+        PushTask::from_source(scenario.into(), settings)
+    }
+
+    /// A task on one scenario or on a suite split, whose trials each draw a table (nothing is
+    /// simulated until the first reset).
+    pub fn from_source(source: TableSource, settings: TaskSettings) -> Result<PushTask> {
+        let (scenario, split) = match source {
+            TableSource::Scenario(sc) => {
+                if let Some(k) = settings.num_tables {
+                    return Err(PmetError::arg(
+                        "num_tables",
+                        k,
+                        format!("restricts a suite split (scenario='suite:SPLIT'), not the one scenario {:?}", sc.name),
+                    ));
+                }
+                sc.validate()?;
+                (*sc, None)
+            }
+            TableSource::Split(split) => {
+                if settings.num_tables == Some(0) {
+                    return Err(PmetError::arg("num_tables", 0, "must be at least 1"));
+                }
+                (crate::suite::generate(split, 0)?.scenario, Some(split))
+            }
+        };
         let point_bins = match settings.point_bins {
             Some(0) => return Err(PmetError::arg("point_bins", 0, "must be positive")),
             Some(n) => n,
+            None if split.is_some() => SUITE_POINT_BINS,
             None => ((scenario.outline_polygon()?.perimeter() / 0.003).round() as usize).max(8),
         };
         let tolerance = match settings.success_tolerance {
@@ -284,6 +330,9 @@ impl PushTask {
             scenario,
             settings,
             point_bins,
+            split,
+            table: None,
+            tables: Arc::new(Mutex::new(HashMap::new())),
             sim: None,
             model: None,
             frame: None,
@@ -307,6 +356,26 @@ impl PushTask {
     /// Settings.
     pub fn settings(&self) -> &TaskSettings {
         &self.settings
+    }
+
+    /// The split the trials' tables come from and the current trial's table index (None on
+    /// one scenario). Ground truth: an agent that knew it could generate the table.
+    pub fn table(&self) -> Option<(Split, Option<u32>)> {
+        self.split.map(|s| (s, self.table))
+    }
+
+    /// Table `index` of the task's split, generated once.
+    fn suite_table(&self, split: Split, index: u32) -> Result<Arc<Scenario>> {
+        let mut cache = self.tables.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(sc) = cache.get(&index) {
+            return Ok(sc.clone());
+        }
+        let sc = Arc::new(crate::suite::generate(split, index)?.scenario);
+        if cache.len() >= TABLE_CACHE {
+            cache.clear();
+        }
+        cache.insert(index, sc.clone());
+        Ok(sc)
     }
 
     /// Bins of the discrete push-point action.
@@ -482,18 +551,33 @@ impl PushTask {
             // stream, so that a long run of random actions never dies on a rare unlucky table;
             // the first attempt's draws are those of a run where it succeeds. An explicit start
             // pose is not redrawn.
+            // on a split, the trial's table: an index from the task stream
+            let table = match self.split {
+                Some(split) => {
+                    let k = self
+                        .settings
+                        .num_tables
+                        .map_or(crate::suite::MAX_INDEX as f64 + 1.0, f64::from);
+                    let index = ((rng.uniform() * k) as u32).min(crate::suite::MAX_INDEX);
+                    Some((index, self.suite_table(split, index)?))
+                }
+                None => None,
+            };
+            let scenario = table
+                .as_ref()
+                .map_or_else(|| self.scenario.clone(), |(_, sc)| (**sc).clone());
             let mut attempt = 0;
             let (sim, acq) = loop {
                 let trial_seed = (rng.uniform() * (u64::MAX as f64)) as u64;
                 let start = opts
                     .start_pose
-                    .unwrap_or_else(|| self.scenario.task.draw_start(&mut rng));
+                    .unwrap_or_else(|| scenario.task.draw_start(&mut rng));
                 let field = if opts.start_pose.is_some() {
                     "options.start_pose"
                 } else {
                     "task.start_pose ± task.start_spread"
                 };
-                let mut sim = Sim::new(self.scenario.clone(), trial_seed)?;
+                let mut sim = Sim::new(scenario.clone(), trial_seed)?;
                 sim.set_object_pose(start).map_err(|e| match e {
                     PmetError::InvalidArgument { value, reason, .. } => {
                         PmetError::InvalidArgument {
@@ -518,6 +602,8 @@ impl PushTask {
                 self.trial = 0;
             }
             self.rng = Some(rng);
+            self.table = table.map(|(i, _)| i);
+            self.scenario = scenario;
             self.estimate = acq.model.acquisition_pose;
             self.last_cloud = acq.trace.cloud.clone();
             self.frame = Some(ObjectFrame::new(
@@ -846,15 +932,84 @@ impl PushTask {
     /// in the observation): 0 if every control point is within the success tolerance, else −1.
     /// A failure's penalty is not in it: the caller adds the info's `failure_penalty`.
     pub fn goal_reward(&self, achieved: [f64; 4], desired: [f64; 4]) -> f64 {
+        self.goal_model().reward(achieved, desired)
+    }
+
+    /// What the goal reward of the current trial depends on: its model's control points, the
+    /// object frame C in M and the success tolerance. A learner relabelling transitions of
+    /// many trials (tables) keeps each transition's own.
+    pub fn goal_model(&self) -> GoalModel {
+        GoalModel {
+            tolerance: self.tolerance,
+            frame: self.frame.as_ref().map(|f| f.in_model),
+            control_points: self
+                .model
+                .as_ref()
+                .map(|m| m.control_points.clone())
+                .unwrap_or_default(),
+        }
+    }
+}
+
+/// What a trial's goal reward depends on ([`PushTask::goal_model`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GoalModel {
+    /// Success tolerance, m.
+    pub tolerance: f64,
+    /// The pose of the object frame C in M (None before the first acquisition).
+    pub frame: Option<Pose>,
+    /// The model's control points in M, m.
+    pub control_points: Vec<[f64; 2]>,
+}
+
+impl GoalModel {
+    /// The goal reward of [`PushTask::goal_reward`] under this model.
+    pub fn reward(&self, achieved: [f64; 4], desired: [f64; 4]) -> f64 {
+        let inv = self.frame.map(|f| f.inverse());
         let m = |g: [f64; 4]| {
             let p = Pose::new(g[0], g[1], g[3].atan2(g[2]));
-            self.frame.as_ref().map_or(p, |f| f.to_m(&p))
+            inv.map_or(p, |i| p.compose(&i))
         };
-        if self.max_point_distance(&m(achieved), &m(desired)) <= self.tolerance {
+        let (a, b) = (m(achieved), m(desired));
+        let d = self
+            .control_points
+            .iter()
+            .map(|p| (a.apply(v2(p[0], p[1])) - b.apply(v2(p[0], p[1]))).norm())
+            .fold(0.0, f64::max);
+        if d <= self.tolerance {
             0.0
         } else {
             -1.0
         }
+    }
+
+    /// The flat form `[tolerance, frame x, y, θ, x₀, y₀, x₁, y₁, …]` (frame NaN if none): one
+    /// small array per trial, which a replay buffer can keep with each transition.
+    pub fn to_flat(&self) -> Vec<f64> {
+        let f = self.frame.map_or([f64::NAN; 3], |p| [p.x, p.y, p.theta]);
+        let mut v = vec![self.tolerance, f[0], f[1], f[2]];
+        v.extend(self.control_points.iter().flatten());
+        v
+    }
+
+    /// From [`GoalModel::to_flat`]'s form.
+    pub fn from_flat(v: &[f64]) -> Result<GoalModel> {
+        if v.len() < 4 || !v.len().is_multiple_of(2) || !(v[0].is_finite() && v[0] > 0.0) {
+            return Err(PmetError::arg(
+                "goal_model",
+                v.len(),
+                "must be [tolerance > 0, frame x, y, theta, x0, y0, ...] (an even length of at least 4)",
+            ));
+        }
+        let frame = v[1..4]
+            .iter()
+            .all(|x| x.is_finite())
+            .then(|| Pose::new(v[1], v[2], v[3]));
+        Ok(GoalModel {
+            tolerance: v[0],
+            frame,
+            control_points: v[4..].chunks(2).map(|c| [c[0], c[1]]).collect(),
+        })
     }
 }
 

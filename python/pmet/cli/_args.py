@@ -74,9 +74,17 @@ def seed(text: str) -> int:
 
 
 def scenario(text: str) -> str:
-    """argparse type: a shipped scenario name or a scenario JSON file that loads."""
+    """argparse type: a shipped scenario name, a scenario JSON file that loads, a suite table
+    (``suite:SPLIT/INDEX``) or a suite split (``suite:SPLIT``)."""
+    from pmet.suite import parse
+
     if text in pmet.scenarios():
         return text
+    try:
+        if parse(text) is not None:
+            return text
+    except PmetError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
     if text.endswith(".json") and os.path.isfile(text):
         try:
             pmet.load_scenario(text)
@@ -84,7 +92,8 @@ def scenario(text: str) -> str:
             raise argparse.ArgumentTypeError(str(e)) from None
         return text
     raise argparse.ArgumentTypeError(
-        f"unknown scenario {text!r}: a shipped name ({', '.join(pmet.scenarios())}) or a scenario JSON file"
+        f"unknown scenario {text!r}: a shipped name ({', '.join(pmet.scenarios())}), a scenario JSON file, "
+        "suite:SPLIT or suite:SPLIT/INDEX"
     )
 
 
@@ -214,9 +223,16 @@ def add_protocol_options(p: argparse.ArgumentParser) -> None:
         "--scenario",
         default="peanut",
         type=scenario,
-        help="a shipped scenario (pmet scenarios) or a scenario JSON file",
+        help="a shipped scenario (pmet scenarios), a scenario JSON file, a suite table suite:SPLIT/INDEX, or "
+        "a suite split suite:SPLIT (with --tables)",
     )
     p.add_argument("--trials", type=positive, default=10, help="trials: fresh tables, start poses and models")
+    p.add_argument(
+        "--tables",
+        type=positive,
+        default=None,
+        help="on a suite split: its tables 0..N-1, one trial each (in place of --trials)",
+    )
     p.add_argument("--iterations", type=positive, default=10, help="iterations (goals) per trial")
     p.add_argument("--seed", type=seed, default=0, help="evaluation seed; trial t uses seed*10007 + t")
     p.add_argument("--max-pushes", type=positive, default=50, help="pushes before an iteration is truncated")
@@ -270,5 +286,14 @@ def backend(args: argparse.Namespace) -> Dict[str, Any]:
 def protocol(args: argparse.Namespace) -> Tuple[str, int, int, int, int, str]:
     """The evaluation protocol of :func:`add_protocol_options`' arguments, in
     :func:`pmet.evaluation.evaluate`'s order: scenario, trials, iterations, seed, max_pushes,
-    action_mode."""
-    return args.scenario, args.trials, args.iterations, args.seed, args.max_pushes, args.action_mode
+    action_mode. On a suite split the trials are ``--tables``, one per table."""
+    from pmet.suite import split_of
+
+    trials, tables = args.trials, getattr(args, "tables", None)
+    if split_of(args.scenario) is not None:
+        if tables is None:
+            raise UsageError(f"--scenario {args.scenario} is a suite split: give --tables N (its tables 0..N-1)")
+        trials = tables
+    elif tables is not None:
+        raise UsageError(f"--tables applies to a suite split (--scenario suite:SPLIT), not to {args.scenario}")
+    return args.scenario, trials, args.iterations, args.seed, args.max_pushes, args.action_mode

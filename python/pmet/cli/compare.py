@@ -20,6 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def prepare(args: argparse.Namespace) -> None:
     resolve_agents(args, "a")
     resolve_agents(args, "b")
+    protocol(args)  # refuse a split without --tables (or --tables without one) before any work
 
 
 def run(args: argparse.Namespace) -> int:

@@ -40,6 +40,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def prepare(args: argparse.Namespace) -> None:
     resolve_agents(args, "agent", portable=args.ray is not None)
     check_backend(args)
+    protocol(args)  # refuse a split without --tables (or --tables without one) before any work
 
 
 def run(args: argparse.Namespace) -> int:

@@ -249,10 +249,15 @@ class PMETPushEnv(gym.Env):
     gymnasium.make("PMETPush-v0", scenario="peanut", action_mode="continuous", obs_mode="vector",
                    reward_mode="sparse", privileged=False, render_mode=None, width=480, height=480,
                    point_bins=None, success_tolerance=None, shape_points=0, trial_iterations=None,
-                   max_pushes=50, failure_penalty=True)
+                   max_pushes=50, failure_penalty=True, num_tables=None)
     ```
 
-    `scenario` is a shipped name (`pmet.scenarios()`), a JSON path or a scenario dict.
+    `scenario` is a shipped name (`pmet.scenarios()`), a JSON path, a scenario dict, a
+    generated table `"suite:SPLIT/INDEX"`, or a whole suite split `"suite:SPLIT"` (`train`,
+    `validation`, `test`, `test-novel`; docs/suite.md): each trial then draws its table by an
+    index from the task stream, and `num_tables=K` restricts the draws to the split's first K
+    tables (Procgen's `num_levels`). On a split the discrete action keeps 100 point bins on
+    every table, so that its space does not change.
     `success_tolerance` (m; None: the scenario's 1 mm) sets the success criterion and the goal
     reward, for training with looser goals. `shape_points` appends the model's outline to the
     observation. `trial_iterations` starts a new trial at the reset after that many iterations.
@@ -305,6 +310,7 @@ class PMETPushEnv(gym.Env):
         trial_iterations: Optional[int] = None,
         max_pushes: int = _core.DEFAULT_MAX_PUSHES,
         failure_penalty: bool = True,
+        num_tables: Optional[int] = None,
     ):
         self._check_modes(action_mode, obs_mode, reward_mode, render_mode)
         self._kwargs = dict(
@@ -322,6 +328,7 @@ class PMETPushEnv(gym.Env):
             trial_iterations=trial_iterations,
             max_pushes=max_pushes,
             failure_penalty=failure_penalty,
+            num_tables=num_tables,
         )
         settings = task_settings(
             action_mode,
@@ -333,6 +340,7 @@ class PMETPushEnv(gym.Env):
             trial_iterations,
             max_pushes,
             failure_penalty,
+            num_tables,
         )
         self._settings = settings
         self._task = _core.Task(scenario if isinstance(scenario, dict) else str(scenario), settings)
@@ -618,6 +626,7 @@ def task_settings(
     trial_iterations: Optional[int],
     max_pushes: int = _core.DEFAULT_MAX_PUSHES,
     failure_penalty: bool = True,
+    num_tables: Optional[int] = None,
 ) -> Dict[str, Any]:
     """The core's task settings (a dict of ``TaskSettings`` fields) from env arguments, checking
     their types here so that the error names the argument."""
@@ -650,6 +659,13 @@ def task_settings(
         )
     if not isinstance(failure_penalty, (bool, np.bool_)):
         raise InvalidArgumentError(f"invalid argument `failure_penalty` = {failure_penalty!r}: must be True or False")
+    if num_tables is not None and (
+        isinstance(num_tables, bool) or not isinstance(num_tables, (int, np.integer)) or not 1 <= num_tables < 2**31
+    ):
+        raise InvalidArgumentError(
+            f"invalid argument `num_tables` = {num_tables!r}: must be a positive int (the first K tables of "
+            "the suite split) or None"
+        )
     return {
         "action_mode": action_mode,
         "reward_mode": reward_mode,
@@ -660,4 +676,5 @@ def task_settings(
         "trial_iterations": None if trial_iterations is None else int(trial_iterations),
         "max_pushes": int(max_pushes),
         "failure_penalty": bool(failure_penalty),
+        "num_tables": None if num_tables is None else int(num_tables),
     }

@@ -23,7 +23,7 @@ class PMETPushVectorEnv(VectorEnv):
 
     Args: those of :class:`PMETPushEnv` (``scenario``, ``action_mode``, ``obs_mode`` = "vector"
     only, ``reward_mode``, ``privileged``, ``point_bins``, ``success_tolerance``,
-    ``shape_points``, ``trial_iterations``, ``failure_penalty``, ``render_mode``, ``width``,
+    ``shape_points``, ``trial_iterations``, ``failure_penalty``, ``num_tables``, ``render_mode``, ``width``,
     ``height``), plus ``num_envs``, ``num_threads`` (default: min(num_envs, 2)),
     ``max_episode_steps`` (default 50: the push budget, which ``make_vec`` passes from the
     registration and which becomes every task's ``max_pushes``, so that it truncates in Rust
@@ -58,6 +58,7 @@ class PMETPushVectorEnv(VectorEnv):
         shape_points: int = 0,
         trial_iterations: Optional[int] = None,
         failure_penalty: bool = True,
+        num_tables: Optional[int] = None,
     ):
         if obs_mode != "vector":
             raise InvalidArgumentError(
@@ -91,6 +92,7 @@ class PMETPushVectorEnv(VectorEnv):
             trial_iterations=trial_iterations,
             max_pushes=max_episode_steps,
             failure_penalty=failure_penalty,
+            num_tables=num_tables,
         )
         self.num_envs = int(num_envs)
         self.single_observation_space = proto.observation_space
@@ -243,6 +245,12 @@ class PMETPushVectorEnv(VectorEnv):
         return self._batch.goal_rewards(
             int(index), np.ascontiguousarray(achieved_goal, np.float64), np.ascontiguousarray(desired_goal, np.float64)
         )
+
+    def goal_model(self, index: int) -> np.ndarray:
+        """The goal model of sub-env ``index``'s current trial: ``[tolerance, x, y, θ of C in M,
+        control points in M...]`` (m, rad), under which ``pmet._core.goal_rewards_with`` gives
+        the goal rewards of that trial (its table) after the env has moved on."""
+        return self._batch.goal_model(int(index))
 
     def timings(self) -> Dict[str, float]:
         """Where the wall time of the Rust side went, summed over the envs, s (see

@@ -12,8 +12,14 @@ from pmet.evaluation.stats import bootstrap_ci, per_trial, rung_cis
 
 def _pair(a: Dict[str, Any], b: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
     """Two results documents brought to the current schema, checked to be pairable: the same
-    trial seeds (the same tables, start poses and goals) and the same push budget."""
+    trial seeds (the same tables, start poses and goals), the same push budget, and the same
+    suite version, split and tables (paired table by table) or none."""
     a, b = upgrade(a), upgrade(b)
+    if a.get("suite") != b.get("suite"):
+        raise InvalidArgumentError(
+            f"the two evaluations are on different tables: suite {a.get('suite')} against {b.get('suite')} "
+            "(figures of different suite versions, splits or table counts are never compared)"
+        )
     sa, sb = [r["seed"] for r in a["runs"]], [r["seed"] for r in b["runs"]]
     if sa != sb:
         raise InvalidArgumentError(

@@ -14,8 +14,14 @@ from pmet._schema import TRIAL_STRIDE
 from pmet.agents.registry import ResolvedAgent
 from pmet.errors import InvalidArgumentError
 
-SCHEMA_VERSION = 3
-"""Version of the results document's layout."""
+SCHEMA_VERSION = 4
+"""Version of the results document's layout: 4 is 3 plus the suite (a ``suite`` block with its
+version, split and table count, each trial's ``table`` and ``family``, the summary's
+``families``). A document of one scenario has none of these and is written as version 3
+(:data:`SCENARIO_SCHEMA_VERSION`), byte for byte as before."""
+
+SCENARIO_SCHEMA_VERSION = 3
+"""The schema version written for an evaluation on one scenario (not a suite split)."""
 
 
 LADDER_MM = (1, 2, 5, 10)

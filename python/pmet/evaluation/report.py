@@ -25,6 +25,21 @@ def print_table(doc: Dict[str, Any]) -> None:
     print(f"{'all':>9} {s['pushes_to_goal']:>14.2f} {lo:>7.2f}–{hi:<7.2f} {s['success_rate']:>8.0%}")
     print(f"(a miss counts as the budget; pushes made per iteration: {s['pushes_made']:.2f})")
     print_ladder(doc)
+    if "suite" in doc:
+        print_families(doc)
+
+
+def print_families(doc: Dict[str, Any]) -> None:
+    """The per-family figures of a suite evaluation."""
+    su = doc["suite"]
+    print(f"per family (suite v{su['version']}, split {su['split']}, tables 0..{su['tables'] - 1}):")
+    print(f"{'family':>9} {'tables':>6} {'pushes to goal':>14} {'95% CI':>15} {'1 mm':>6} {'10 mm':>6}")
+    for name, f in doc["summary"]["families"].items():
+        lo, hi = f["pushes_to_goal_ci95"]
+        print(
+            f"{name:>9} {f['tables']:>6} {f['pushes_to_goal']:>14.2f} {lo:>7.2f}–{hi:<7.2f}"
+            f" {f['success_rate']['1']:>6.0%} {f['success_rate']['10']:>6.0%}"
+        )
 
 
 def print_ladder(doc: Dict[str, Any]) -> None:

@@ -11,10 +11,16 @@ gives each rung's success rate with a bootstrap CI over trials (iterations withi
 a table and a learning map, so trials are the independent units) and the fraction of
 iterations within each tolerance after n pushes.
 
-Schema: ``schema_version`` 3 (:data:`SCHEMA_VERSION`; ``CHANGELOG.md`` says what earlier
-versions held). :func:`upgrade` turns a version-2 document into version 3 from its
-per-iteration records; :func:`paired_difference` refuses to pair documents it cannot bring to
-one version or that differ in push budget.
+Schema: ``schema_version`` 4 on a suite split, 3 on one scenario (:data:`SCHEMA_VERSION`;
+``CHANGELOG.md`` says what earlier versions held). :func:`upgrade` turns a version-2 document
+into version 3 from its per-iteration records; :func:`paired_difference` refuses to pair
+documents it cannot bring to one version, that differ in push budget, or that come from
+different suite versions or splits.
+
+**On a suite split** the document has a ``suite`` block (``version``, ``split``, ``tables``),
+each trial (one per table) its ``table`` and ``family``, and the summary ``families``: per
+family, its tables, pushes to goal with a bootstrap CI over its tables, and each rung's
+success rate. The overall figures are a bootstrap over tables, as trials are tables.
 """
 
 from __future__ import annotations
@@ -26,8 +32,10 @@ import numpy as np
 
 from pmet._core import __version__ as pmet_version
 from pmet.errors import InvalidArgumentError
-from pmet.evaluation.protocol import LADDER_MM, SCHEMA_VERSION
+from pmet.evaluation.protocol import LADDER_MM, SCENARIO_SCHEMA_VERSION, SCHEMA_VERSION
 from pmet.evaluation.stats import bootstrap_ci, per_trial, rung_cis
+from pmet.suite import VERSION as SUITE_VERSION
+from pmet.suite import split_of
 
 
 def ladder_record(errors_m: Sequence[float]) -> Dict[str, Any]:
@@ -118,7 +126,7 @@ def upgrade(doc: Dict[str, Any]) -> Dict[str, Any]:
     the budget; ``upgraded_from`` says so). Version 1 has no ladder records to count from and
     is refused."""
     v = doc.get("schema_version", 1)
-    if v == SCHEMA_VERSION:
+    if v in (SCENARIO_SCHEMA_VERSION, SCHEMA_VERSION):
         return doc
     if v != 2:
         raise InvalidArgumentError(
@@ -126,7 +134,7 @@ def upgrade(doc: Dict[str, Any]) -> Dict[str, Any]:
             "per-iteration ladder records to count pushes to goal from; evaluate the agent again"
         )
     out = dict(doc)
-    out["schema_version"] = SCHEMA_VERSION
+    out["schema_version"] = SCENARIO_SCHEMA_VERSION
     out["upgraded_from"] = v
     out.setdefault("privileged", False)
     out["runs"] = [
@@ -148,9 +156,12 @@ def results_document(
     runs: List[Dict[str, Any]],
     privileged: bool = False,
 ) -> Dict[str, Any]:
-    """The results document from the trials' records (in trial order)."""
-    return {
-        "schema_version": SCHEMA_VERSION,
+    """The results document from the trials' records (in trial order); on a suite split
+    (``scenario="suite:SPLIT"``, one trial per table) schema 4 with the suite block and the
+    families."""
+    split = split_of(scenario)
+    doc = {
+        "schema_version": SCENARIO_SCHEMA_VERSION if split is None else SCHEMA_VERSION,
         "agent": agent,
         "privileged": bool(privileged),
         "scenario": scenario,
@@ -163,6 +174,30 @@ def results_document(
         "runs": runs,
         "summary": summarize(runs, iterations, seed, max_pushes),
     }
+    if split is not None:
+        doc["suite"] = {"version": SUITE_VERSION, "split": split, "tables": trials}
+        doc["summary"]["families"] = family_summary(runs, seed, max_pushes)
+    return doc
+
+
+def family_summary(runs: List[Dict[str, Any]], seed: int, max_pushes: int) -> Dict[str, Any]:
+    """Per family of a suite evaluation's trials (one per table, each naming its ``family``):
+    the tables, the mean pushes to goal with a bootstrap CI over the family's tables, and each
+    rung's success rate."""
+    out: Dict[str, Any] = {}
+    for k, family in enumerate(sorted({r["family"] for r in runs})):
+        fr = [r for r in runs if r["family"] == family]
+        goal = per_trial(fr, lambda i: pushes_to_goal(i, max_pushes))
+        out[family] = {
+            "tables": len(fr),
+            "pushes_to_goal": float(goal.mean()),
+            "pushes_to_goal_ci95": bootstrap_ci(goal, seed + 104729 * (k + 1)),
+            "success_rate": {
+                str(tol): float(per_trial(fr, lambda i: i["reached_mm"][str(tol)] is not None).mean())
+                for tol in LADDER_MM
+            },
+        }
+    return out
 
 
 def write_document(doc: Dict[str, Any], path: str) -> None:

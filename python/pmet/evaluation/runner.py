@@ -15,6 +15,11 @@ came within 1 mm of its goal (the paper's criterion), and the push budget ``max_
 iteration that never did, whether it ended in failure or truncation; so losing the object never
 scores better than trying. Each rung of the ladder is counted the same way at its tolerance.
 
+**On a suite split** (``scenario="suite:SPLIT"``, docs/suite.md) trial ``t`` runs on table
+``t`` of the split (``suite:SPLIT/t``), so ``trials`` is the number of tables; the agent's
+context names the split, never the table, which is ground truth. Each trial's record names its
+table and family, and the summary adds the families.
+
 The results document is a pure function of (agent, scenario, trials, iterations, seed,
 max_pushes, action_mode): the same arguments give a byte-identical JSON file. Wall-clock time
 is reported separately (``wall_time`` in the returned dict, never in the file).
@@ -34,17 +39,20 @@ from pmet.envs.push import split_truth
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.protocol import BACKENDS, RunSpec, check_protocol, check_trained_seeds, trial_seed
 from pmet.evaluation.results import document, ladder_record, pushes_to_goal, write_document
+from pmet.suite import split_of, table, table_name
 
 
-def agent_context(env: gym.Env, trial_seed: int, max_pushes: int) -> AgentContext:
+def agent_context(env: gym.Env, trial_seed: int, max_pushes: int, scenario_name: Optional[str] = None) -> AgentContext:
     """The :class:`~pmet.agents.AgentContext` of trial seed ``trial_seed`` in ``env``: its
-    spaces (the action space a copy), action mode, the scenario's name (its ``name`` field, not
-    its contents), the push budget and the agent seed."""
+    spaces (the action space a copy), action mode, the scenario's name (``scenario_name``, else
+    its ``name`` field; never its contents; on a suite split the split's name, never the
+    table's), the push budget and the agent seed."""
+    name = scenario_name if scenario_name is not None else str(env.unwrapped.scenario.get("name", ""))
     return AgentContext(
         observation_space=env.observation_space,
         action_space=copy.deepcopy(env.action_space),
         action_mode=env.unwrapped.action_mode,
-        scenario=str(env.unwrapped.scenario.get("name", "")),
+        scenario=name,
         seed=agent_seed(trial_seed),
         max_pushes=int(max_pushes),
     )
@@ -71,8 +79,11 @@ def run_trial(
     it trained on is refused. ``on_iteration`` is called after each iteration (the progress
     bar). ``env``: the env to use instead of a new ``PMETPush-v0`` of these arguments (e.g. one
     in a ``minari.DataCollector``; the caller closes it), ``reset_options`` the options of the
-    unseeded resets that start the later iterations."""
+    unseeded resets that start the later iterations. On a suite split (``"suite:SPLIT"``) the
+    trial runs on table ``t`` of the split, and the record names it and its family."""
     agent = resolve_agent(agent)
+    split = split_of(scenario)
+    where = scenario if split is None else table_name(split, t)
     s = trial_seed(seed, t)
     if s in agent.trained_trial_seeds:
         raise InvalidArgumentError(
@@ -83,13 +94,13 @@ def run_trial(
     if own_env:
         env = gym.make(
             "PMETPush-v0",
-            scenario=scenario,
+            scenario=where,
             action_mode=action_mode,
             max_pushes=max_pushes,
             max_episode_steps=max_pushes,
         )
     try:
-        pol = make_agent(agent, agent_context(env, s, max_pushes))
+        pol = make_agent(agent, agent_context(env, s, max_pushes, None if split is None else scenario))
         # the ground truth stays here: the policy gets `public`, a privileged one `truth` too
         extra: Callable[[Dict[str, Any]], Dict[str, Any]] = (
             (lambda truth: {"truth": truth}) if agent.privileged else (lambda truth: {})
@@ -110,7 +121,10 @@ def run_trial(
     finally:
         if own_env:
             env.close()
-    return {"trial": t + 1, "seed": s, "iterations": its}, pol
+    record: Dict[str, Any] = {"trial": t + 1, "seed": s, "iterations": its}
+    if split is not None:
+        record |= {"table": where, "family": table(split, t)["family"]}
+    return record, pol
 
 
 def _run_iteration(env, pol, extra, obs, public, truth, i: int, max_pushes: int) -> Dict[str, Any]:

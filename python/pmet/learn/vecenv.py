@@ -24,6 +24,7 @@ from pmet.learn.envs import (
     scaled_box,
     training_task,
 )
+from pmet.suite import split_of
 
 
 class SB3VecEnv(VecEnv):
@@ -35,7 +36,13 @@ class SB3VecEnv(VecEnv):
     Monitor-style ``episode`` infos). The infos it returns carry ``failure`` and
     ``failure_penalty`` and no ground truth; the truth goes to its :class:`EpisodeTruth`
     (``truth``). Env i of ``seed(s)`` starts its first trial from seed ``s + i``. This module
-    imports SB3; :mod:`pmet.learn` imports it only when training."""
+    imports SB3; :mod:`pmet.learn` imports it only when training.
+
+    On a suite split (``scenario="suite:SPLIT"``, each env drawing its own tables; ``num_tables``
+    restricts them) every info also carries ``goal_model``, the goal model of the trial the
+    step was taken in, and ``compute_reward`` relabels each transition under its own: the
+    tables differ, so no one env's model is right for all. On one scenario every env's model is
+    the same object's acquisition and HER asks env 0, as SB3's own vectorised envs do."""
 
     def __init__(
         self,
@@ -49,6 +56,7 @@ class SB3VecEnv(VecEnv):
         num_threads: Optional[int] = None,
         record: Optional[EpisodeTruth] = None,
         failure_floor: float = 0.0,
+        **env_kwargs: Any,
     ):
         if obs_mode not in ("vector", "goal"):
             raise InvalidArgumentError(f"invalid argument `obs_mode` = {obs_mode!r}: vector or goal")
@@ -59,7 +67,10 @@ class SB3VecEnv(VecEnv):
             max_episode_steps=max_pushes,
             autoreset_mode=AutoresetMode.SAME_STEP,
             **task,
+            **env_kwargs,
         )
+        self._per_table = split_of(scenario) is not None
+        self._models: List[Optional[np.ndarray]] = [None] * num_envs
         single = self.venv.single_observation_space
         self.scale = obs_scale(single.shape[0], privileged)
         self.goal = obs_mode == "goal"
@@ -91,6 +102,8 @@ class SB3VecEnv(VecEnv):
         self._reset_seeds()
         self._ret[:] = 0.0
         self._len[:] = 0
+        if self._per_table:
+            self._models = [self.venv.goal_model(i) for i in range(self.num_envs)]
         return self._obs(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -131,6 +144,8 @@ class SB3VecEnv(VecEnv):
             info: Dict[str, Any] = {"failure_penalty": float(penalty[i])}
             if failure[i] is not None:
                 info["failure"] = failure[i]
+            if self._per_table:
+                info["goal_model"] = self._models[i]
             if done[i]:
                 info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
                 info["terminal_observation"] = self._one(self._obs(final_obs[i][None]), 0)
@@ -141,6 +156,9 @@ class SB3VecEnv(VecEnv):
                 }
                 self._ret[i], self._len[i] = 0.0, 0
             out.append(info)
+        if self._per_table:  # a done env may have begun a new trial on another table
+            for i in np.flatnonzero(done):
+                self._models[i] = self.venv.goal_model(int(i))
         return self._obs(obs), rewards.astype(np.float32), done, out
 
     def close(self) -> None:
@@ -160,11 +178,29 @@ class SB3VecEnv(VecEnv):
         a = np.asarray(achieved, np.float64) / GOAL_SCALE
         d = np.asarray(desired, np.float64) / GOAL_SCALE
         shape = a.shape[:-1]
-        # every env's model is the same object's acquisition; HER asks env 0 (as SB3's own
-        # vectorised envs do)
-        r = self.venv.goal_rewards(0, a.reshape(-1, 4), d.reshape(-1, 4))
+        a, d = a.reshape(-1, 4), d.reshape(-1, 4)
+        r = self._goal_rewards(a, d, infos)
         r = r + failure_penalties(infos, len(r))
         return [r.reshape(shape).astype(np.float32) for _ in self._get_indices(indices)]
+
+    def _goal_rewards(self, a: np.ndarray, d: np.ndarray, infos: Any) -> np.ndarray:
+        """The goal rewards of rows ``a`` / ``d`` ((n, 4) unscaled): each row under its info's
+        ``goal_model`` where it has one (a split), the others under env 0's current model."""
+        rows = list(np.asarray(infos, dtype=object).reshape(-1)) if infos is not None else []
+        models = [i.get("goal_model") if isinstance(i, dict) else None for i in rows]
+        if len(models) != len(a) or all(m is None for m in models):
+            return self.venv.goal_rewards(0, a, d)
+        r = np.empty(len(a))
+        groups: Dict[bytes, List[int]] = {}
+        for k, m in enumerate(models):
+            groups.setdefault(b"" if m is None else np.asarray(m, np.float64).tobytes(), []).append(k)
+        for key, ks in groups.items():
+            idx = np.array(ks)
+            if key == b"":
+                r[idx] = self.venv.goal_rewards(0, a[idx], d[idx])
+            else:
+                r[idx] = _core.goal_rewards_with(np.frombuffer(key, np.float64), a[idx], d[idx])
+        return r
 
     def env_is_wrapped(self, wrapper_class, indices=None):
         return [False] * len(self._get_indices(indices))
