@@ -27,6 +27,11 @@ def test_ray_results_files_are_the_local_bytes(ray_local, tmp_path):
     for name, extra in (("local", []), ("ray", ["--ray"])):
         assert cli.main(["eval", *args, "--output", str(tmp_path / f"{name}.json"), *extra]) == 0
     assert (tmp_path / "ray.json").read_bytes() == (tmp_path / "local.json").read_bytes()
+    # on a suite split: trial t on table t, the same on a worker
+    args = ["--scenario", "suite:test-novel", "--tables", "3", "--iterations", "2", "--quiet"]
+    for name, extra in (("suite-local", []), ("suite-ray", ["--ray"])):
+        assert cli.main(["eval", *args, "--output", str(tmp_path / f"{name}.json"), *extra]) == 0
+    assert (tmp_path / "suite-ray.json").read_bytes() == (tmp_path / "suite-local.json").read_bytes()
     # a sweep of three agents (one a user's file) and two scenarios: 12 tasks over 2 workers
     kw = dict(agents=["manipulation_map", "random", EXAMPLE], scenarios=["peanut", "kidney"], seeds=[0])
     local = sweep(**kw, trials=2, iterations=2, out=str(tmp_path / "a"), backend="local", progress=False)

@@ -207,3 +207,47 @@ def test_rllibs_creator_takes_a_split():
         env.reset()
         seen.add(env.unwrapped._task.table())
     assert seen <= {"suite:train/0", "suite:train/1"} and len(seen) == 2
+
+
+def _measures_numpy(outline):
+    """The moment-arm spread and the concavity of a closed outline ((n, 2), counter-clockwise),
+    computed here independently of the Rust generator (scipy's hull, numpy's arithmetic)."""
+    from scipy.spatial import ConvexHull
+
+    p = np.asarray(outline, float)
+    q = np.roll(p, -1, axis=0)
+    cr = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    area = cr.sum() / 2
+    c = np.array([((p[:, 0] + q[:, 0]) * cr).sum(), ((p[:, 1] + q[:, 1]) * cr).sum()]) / (6 * area)
+    t = np.roll(p, -1, axis=0) - np.roll(p, 1, axis=0)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    arm = np.einsum("ij,ij->i", p - c, t)
+    spread = np.sqrt(np.mean(arm**2)) / np.sqrt(area)
+    h = p[ConvexHull(p).vertices]
+    a, b = h, np.roll(h, -1, axis=0)
+    ab = b - a
+    s = np.clip(np.einsum("kij,ij->ki", p[:, None, :] - a[None], ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
+    d = np.linalg.norm(a[None] + s[..., None] * ab[None] - p[:, None, :], axis=2).min(axis=1)
+    return spread, d.max() / np.sqrt(area)
+
+
+@pytest.mark.parametrize("name", ["suite:train/0", "suite:train/1", "suite:test/0", "suite:test-novel/2"])
+def test_the_shape_measures_agree_with_an_independent_computation(name):
+    t = table(*parse(name))
+    sim = pmet.Sim(t["scenario"])
+    spread, concavity = _measures_numpy(sim.body_outline)
+    assert spread == pytest.approx(t["measures"]["moment_spread"], rel=1e-6)
+    assert concavity == pytest.approx(t["measures"]["concavity"], rel=1e-6, abs=1e-9)
+
+
+def test_benchmark_suite_describes_the_splits_and_writes_its_files(tmp_path, capsys):
+    from pmet import cli
+
+    args = ["--tables", "2", "--iterations", "1", "--stats-tables", "5", "--splits", "test-novel"]
+    assert cli.main(["benchmark-suite", *args, "--agents", "random", "--out", str(tmp_path), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "| test-novel | 5 | crescent 5 |" in out and "random on test-novel" in out
+    summary = json.loads((tmp_path / "suite.json").read_text())
+    assert summary["suite_version"] == VERSION and [s["split"] for s in summary["stats"]] == list(SPLITS)
+    doc = json.loads((tmp_path / "eval-random-suite_test-novel-2x1-seed0.json").read_text())
+    assert doc["suite"]["tables"] == 2 and (tmp_path / "suite.md").read_text() == out

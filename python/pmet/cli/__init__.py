@@ -58,6 +58,7 @@ COMMANDS: Dict[str, str] = {
     "train-curriculum": "pmet.cli.train_curriculum",
     "bench-train": "pmet.cli.bench_train",
     "benchmark-learners": "pmet.cli.benchmark_learners",
+    "benchmark-suite": "pmet.cli.benchmark_suite",
     "scenarios": "pmet.cli.scenarios",
     "scenario": "pmet.cli.scenario",
 }
