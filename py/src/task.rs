@@ -177,6 +177,41 @@ impl PyTask {
         self.inner.observation_bounds()
     }
 
+    /// Replace the trial's per-push friction and sensor noise streams with those of `seed`
+    /// (`PushTask::reseed_noise`): the same state and table meeting other noise.
+    fn reseed_noise(&mut self, seed: u64) -> PyResult<()> {
+        self.inner.reseed_noise(seed).map_err(crate::errors::to_py)
+    }
+
+    /// Continuous `actions` ((N, 2), each in [-1, 1]) tried on copies of the task with fresh
+    /// noise (`PushTask::try_pushes`): the true largest control-point error after each, m (NaN
+    /// where the push ended in failure). Ground truth, for privileged agents.
+    fn try_pushes<'py>(
+        &self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f64>,
+        noise_seed: u64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let a = actions.as_array();
+        if a.ncols() != 2 {
+            return Err(InvalidArgumentError::new_err(format!(
+                "invalid argument `actions`: need an (N, 2) array, got {:?}",
+                a.shape()
+            )));
+        }
+        let acts: Vec<Action> = a
+            .rows()
+            .into_iter()
+            .map(|r| Action::Continuous([r[0], r[1]]))
+            .collect();
+        let inner = &self.inner;
+        let out = guarded(py, move || inner.try_pushes(&acts, noise_seed))?;
+        Ok(PyArray1::from_vec(
+            py,
+            out.into_iter().map(|e| e.unwrap_or(f64::NAN)).collect(),
+        ))
+    }
+
     /// The current trial's goal model (`GoalModel::to_flat`'s form), for
     /// `goal_rewards_with`.
     fn goal_model<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {

@@ -935,6 +935,53 @@ impl PushTask {
         self.goal_model().reward(achieved, desired)
     }
 
+    /// Replace the current trial's per-push friction and sensor noise streams with those of
+    /// `seed` (see [`Sim::reseed_noise`]): the same state and table meeting other noise, for
+    /// what-if experiments. An error before the first trial.
+    pub fn reseed_noise(&mut self, seed: u64) -> Result<()> {
+        match self.sim.as_mut() {
+            Some(sim) => {
+                sim.reseed_noise(seed);
+                Ok(())
+            }
+            None => Err(PmetError::arg(
+                "reseed_noise",
+                seed,
+                "needs a trial: reset first",
+            )),
+        }
+    }
+
+    /// Each of `actions` tried on a copy of this task whose per-push friction and sensor noise
+    /// are drawn afresh (candidate k from `noise_seed + k`), never from this task's own future
+    /// draws: the largest true control-point distance to the goal after the push, m, or None
+    /// if the push ended the iteration in failure. Ground truth: what the greedy true-state
+    /// bound (a privileged agent) plans with. Candidates run in parallel (rayon); the result is
+    /// the same for any thread count.
+    pub fn try_pushes(&self, actions: &[Action], noise_seed: u64) -> Result<Vec<Option<f64>>> {
+        use rayon::prelude::*;
+        if self.sim.is_none() || self.done {
+            return Err(PmetError::arg(
+                "try_pushes",
+                actions.len(),
+                "needs a running iteration: reset first, and not after it ended",
+            ));
+        }
+        actions
+            .par_iter()
+            .enumerate()
+            .map(|(k, a)| {
+                let mut t = self.clone();
+                t.sim
+                    .as_mut()
+                    .expect("running")
+                    .reseed_noise(noise_seed.wrapping_add(k as u64));
+                let (_, _, _, _, info) = t.step(a)?;
+                Ok(info.failure.is_none().then_some(info.true_max_error))
+            })
+            .collect()
+    }
+
     /// What the goal reward of the current trial depends on: its model's control points, the
     /// object frame C in M and the success tolerance. A learner relabelling transitions of
     /// many trials (tables) keeps each transition's own.

@@ -57,7 +57,10 @@ def privileged(obj: Any) -> Any:
     ``reset_trial(info, truth)``, ``act(obs, info, truth)`` and ``observe(obs, reward,
     terminated, info, truth)`` with the ground truth (a dict of the ``GROUND_TRUTH_KEYS``), its
     results file says ``privileged: true``, and every table ranks it apart from the agents
-    that see estimates only. For reference planners and learners given the true state."""
+    that see estimates only. For reference planners and learners given the true state. Its
+    ``truth`` also holds ``simulation``, a snapshot of the task (a ``pmet._core.Task``: the
+    true state and the true table), on which ``try_pushes`` tries candidate pushes with fresh
+    noise (:class:`pmet.agents.oracle.GreedyTrueStateBound`)."""
     obj.privileged = True
     return obj
 

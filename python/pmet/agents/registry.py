@@ -174,6 +174,13 @@ for _name, _ep, _path, _kind, _what in (
     ),
     ("manipulation_map_lookahead", "pmet.agents.map:lookahead_factory", False, "builtin", "the map with a lookahead"),
     ("random", "pmet.agents.base:RandomAgent.for_context", False, "builtin", "uniformly random pushes"),
+    (
+        "greedy_true_state_bound",
+        "pmet.agents.oracle:make",
+        False,
+        "builtin",
+        "privileged: the best of 128 pushes tried on the true simulation with fresh noise",
+    ),
     ("map_prior", "pmet.agents.prior:prior_factory", True, "model", "the map started from a prior (pmet train-prior)"),
     ("map_prior_lookahead", "pmet.agents.prior:lookahead_prior_factory", True, "model", "the same with the lookahead"),
     ("sb3", "pmet.learn.models:sb3_factory", True, "model", "a model trained by pmet train (the rl extra)"),

@@ -43,6 +43,7 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 COMMANDS: Dict[str, str] = {
     "eval": "pmet.cli.eval",
     "compare": "pmet.cli.compare",
+    "leaderboard": "pmet.cli.leaderboard",
     "sweep": "pmet.cli.sweep",
     "bench-sweep": "pmet.cli.bench_sweep",
     "collect": "pmet.cli.collect",

@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         print("note: " + "; ".join(lanes) + ": it is ranked apart, not against the agents that see estimates only")
     print(
         f"paired difference of mean pushes to goal ({a} − {b}; a miss counts as the budget of "
-        f"{args.max_pushes}) over {args.trials} trials: {d['mean_difference']:.2f} (95% CI {lo:.2f} to {hi:.2f})"
+        f"{args.max_pushes}) over {len(d['per_trial'])} trials: {d['mean_difference']:.2f} (95% CI {lo:.2f} to {hi:.2f})"
     )
     print(
         f"paired differences ({a} − {b}) on each tolerance, 95% CI over trials: the share of iterations "

@@ -101,9 +101,12 @@ def run_trial(
         )
     try:
         pol = make_agent(agent, agent_context(env, s, max_pushes, None if split is None else scenario))
-        # the ground truth stays here: the policy gets `public`, a privileged one `truth` too
+        # the ground truth stays here: the policy gets `public`, a privileged one `truth` too,
+        # with a snapshot of the simulation (the true state and the true table)
         extra: Callable[[Dict[str, Any]], Dict[str, Any]] = (
-            (lambda truth: {"truth": truth}) if agent.privileged else (lambda truth: {})
+            (lambda truth: {"truth": {**truth, "simulation": env.unwrapped._task.snapshot()}})
+            if agent.privileged
+            else (lambda truth: {})
         )
         obs, info = env.reset(seed=s)
         public, truth = split_truth(info)

@@ -1,0 +1,23 @@
+"""``pmet leaderboard RESULTS...``: results files as one Markdown table and one self-contained
+HTML page (:mod:`pmet.evaluation.leaderboard`)."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "results files as a Markdown leaderboard and an HTML page with plots"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("results", nargs="+", help="results JSON files (pmet eval), one per agent and split")
+    p.add_argument("--out", default="results/leaderboard", help="where leaderboard.md and leaderboard.html go")
+    p.add_argument("--docs", default=None, help="also write the Markdown here, e.g. docs/leaderboard.md")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pmet.evaluation.leaderboard import write
+
+    md, page = write(args.results, args.out, args.docs)
+    print(open(md).read(), end="")
+    print(f"wrote {md} and {page}" + (f" and {args.docs}" if args.docs else ""))
+    return 0

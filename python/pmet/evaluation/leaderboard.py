@@ -1,0 +1,345 @@
+"""The leaderboard: results files of many agents on suite splits (or scenarios) as one Markdown
+table and one self-contained HTML page (``pmet leaderboard RESULTS...``; docs/leaderboard.md).
+
+- **Rows**: agents × splits (or scenarios), each with pushes to goal (1 mm; a miss counts as the
+  budget) and its bootstrap CI over tables, the ladder's success rates, the paired difference
+  from the greedy map on the same tables with its CI, and where the row comes from: its training
+  (a model's budget and seed, read beside the model), evaluation seed, command and versions.
+  Privileged rows (given the ground truth) are ranked apart, below the others.
+- **The page** adds the ladder curves, pushes to goal per table and per family as plots (PNG,
+  inlined), and the per-family table.
+- **Refusals**: files of different schemas or suite versions, or two files of one agent on one
+  split, are never put in one table.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+import os
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from pmet.errors import InvalidArgumentError
+from pmet.evaluation.compare import paired_difference
+from pmet.evaluation.protocol import LADDER_MM
+from pmet.evaluation.results import pushes_to_goal, upgrade
+from pmet.evaluation.stats import per_trial
+
+BASELINE = "manipulation_map"
+"""The agent every row's paired difference is taken from."""
+
+
+def load(paths: Sequence[str]) -> List[Dict[str, Any]]:
+    """The results documents at ``paths``, checked to belong in one table: one schema, one suite
+    version (or none), at most one file per agent and split."""
+    if not paths:
+        raise InvalidArgumentError("invalid argument `results`: no results file given")
+    docs = []
+    for p in paths:
+        try:
+            with open(p) as f:
+                doc = json.load(f)
+        except (OSError, ValueError) as e:
+            raise InvalidArgumentError(f"invalid argument `results`: {p}: {e}") from None
+        if not isinstance(doc, dict) or "runs" not in doc or "summary" not in doc:
+            raise InvalidArgumentError(f"invalid argument `results`: {p} is not a pmet results file")
+        doc = upgrade(doc)
+        doc["_path"] = p
+        docs.append(doc)
+    schemas = sorted({d["schema_version"] for d in docs})
+    if len(schemas) > 1:
+        raise InvalidArgumentError(
+            f"the results files have different schemas {schemas}: re-evaluate them with one pmet version "
+            "(a leaderboard never mixes them)"
+        )
+    suites = sorted({json.dumps(d.get("suite", {}).get("version")) for d in docs})
+    if len(suites) > 1:
+        raise InvalidArgumentError(
+            f"the results files come from different suite versions {suites}: their tables differ, so their "
+            "figures are never compared"
+        )
+    seen: Dict[Tuple[str, str], str] = {}
+    for d in docs:
+        key = (d["agent"], _where(d))
+        if key in seen:
+            raise InvalidArgumentError(
+                f"two results files of {key[0]} on {key[1]}: {seen[key]} and {d['_path']}; give one"
+            )
+        seen[key] = d["_path"]
+    return docs
+
+
+def _where(doc: Dict[str, Any]) -> str:
+    """The split (``test``) of a suite document, else its scenario."""
+    return doc["suite"]["split"] if "suite" in doc else str(doc["scenario"])
+
+
+def command(doc: Dict[str, Any]) -> str:
+    """The ``pmet eval`` command that reproduces ``doc``."""
+    where = f"--scenario {doc['scenario']} " + (
+        f"--tables {doc['suite']['tables']}" if "suite" in doc else f"--trials {doc['trials']}"
+    )
+    extra = "" if doc["max_pushes"] == 50 else f" --max-pushes {doc['max_pushes']}"
+    extra += "" if doc["action_mode"] == "continuous" else f" --action-mode {doc['action_mode']}"
+    return f"pmet eval --agent {doc['agent']} {where} --iterations {doc['iterations']} --seed {doc['seed']}{extra}"
+
+
+def training(doc: Dict[str, Any]) -> str:
+    """How the row's agent was trained: a model's budget, seed and scenario from the
+    ``meta.json`` beside it (``sb3:PATH``); the map agents learn within each trial."""
+    agent = str(doc["agent"])
+    if agent.startswith("sb3:"):
+        meta_path = os.path.join(os.path.dirname(agent[4:]), "meta.json")
+        try:
+            with open(meta_path) as f:
+                m = json.load(f)
+        except (OSError, ValueError):
+            return "a model (no meta.json beside it)"
+        extra = f", {m['num_tables']} tables" if m.get("num_tables") else ""
+        return (
+            f"{m.get('algo')} {m.get('pushes_budget', 0):,} pushes on {m.get('scenario')}{extra}, seed {m.get('seed')}"
+        )
+    if agent.startswith(("map_prior", "shape_prior")):
+        return "a prior learned offline, then online within each trial"
+    if agent.startswith("manipulation_map"):
+        return "none: learns within each trial"
+    return "—"
+
+
+def rows(docs: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
+    """One row per document: agent, split, privileged, tables, pushes to goal and CI, the
+    ladder's rates, the paired difference from the greedy map on the same split (None for the
+    map itself or without one), training, seed, command, versions. Sorted by split, then
+    non-privileged before privileged, then pushes to goal."""
+    base = {_where(d): d for d in docs if d["agent"] == BASELINE}
+    out = []
+    for d in docs:
+        s = d["summary"]
+        rungs = {r["tolerance_mm"]: r for r in s["ladder"]["rungs"]}
+        diff = None
+        b = base.get(_where(d))
+        if b is not None and d is not b:
+            pd = paired_difference(d, b, seed=d["seed"])
+            mean_b = float(b["summary"]["pushes_to_goal"])
+            diff = {
+                "pushes": pd["mean_difference"],
+                "ci95": pd["ci95"],
+                "relative": pd["mean_difference"] / mean_b if mean_b else float("nan"),
+            }
+        out.append(
+            {
+                "agent": d["agent"],
+                "where": _where(d),
+                "privileged": bool(d.get("privileged")),
+                "tables": d["trials"],
+                "iterations": d["iterations"],
+                "pushes_to_goal": s["pushes_to_goal"],
+                "ci95": s["pushes_to_goal_ci95"],
+                "rates": {t: rungs[t]["success_rate"] for t in LADDER_MM},
+                "vs_map": diff,
+                "training": training(d),
+                "seed": d["seed"],
+                "command": command(d),
+                "versions": f"pmet {d.get('pmet_version')}, schema {d['schema_version']}"
+                + (f", suite v{d['suite']['version']}" if "suite" in d else ""),
+            }
+        )
+    out.sort(key=lambda r: (r["where"], r["privileged"], r["pushes_to_goal"]))
+    return out
+
+
+def _vs(r: Dict[str, Any]) -> str:
+    v = r["vs_map"]
+    if v is None:
+        return "—"
+    lo, hi = v["ci95"]
+    return f"{v['pushes']:+.2f} ({lo:+.2f} to {hi:+.2f}), {v['relative']:+.0%}"
+
+
+def markdown(docs: Sequence[Dict[str, Any]]) -> str:
+    """The leaderboard as Markdown: the rows table (privileged rows apart), the per-family
+    table, and each row's provenance."""
+    rs = rows(docs)
+    head = (
+        "| split | agent | pushes to goal (95 % CI) | "
+        + " | ".join(f"≤ {t} mm" for t in LADDER_MM)
+        + " | vs the greedy map (95 % CI) |"
+    )
+    lines = [head, "|---" * (4 + len(LADDER_MM)) + "|"]
+    for where in sorted({r["where"] for r in rs}):
+        apart = False
+        for r in (r for r in rs if r["where"] == where):
+            if r["privileged"] and not apart:
+                lines.append(f"| {where} | *privileged: given the ground truth* |" + " |" * (2 + len(LADDER_MM)))
+                apart = True
+            lo, hi = r["ci95"]
+            cells = " | ".join(f"{r['rates'][t]:.0%}" for t in LADDER_MM)
+            lines.append(
+                f"| {where} | {r['agent']} | {r['pushes_to_goal']:.2f} ({lo:.2f}–{hi:.2f}) | {cells} | {_vs(r)} |"
+            )
+    fams = _family_lines(docs)
+    if fams:
+        lines += ["", "Pushes to goal per family (1 mm rate):", ""] + fams
+    lines += [
+        "",
+        "Where each row comes from:",
+        "",
+        "| split | agent | training | command | versions |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rs:
+        lines.append(f"| {r['where']} | {r['agent']} | {r['training']} | `{r['command']}` | {r['versions']} |")
+    return "\n".join(lines) + "\n"
+
+
+def _family_lines(docs: Sequence[Dict[str, Any]]) -> List[str]:
+    suite = [d for d in docs if "suite" in d]
+    if not suite:
+        return []
+    fams = sorted({f for d in suite for f in d["summary"]["families"]})
+    lines = ["| split | agent | " + " | ".join(fams) + " |", "|---|---|" + "---|" * len(fams)]
+    for d in sorted(suite, key=lambda d: (_where(d), bool(d.get("privileged")), d["summary"]["pushes_to_goal"])):
+        f = d["summary"]["families"]
+        cells = [
+            f"{f[k]['pushes_to_goal']:.2f} ({f[k]['success_rate']['1']:.0%}, {f[k]['tables']} tables)"
+            if k in f
+            else "—"
+            for k in fams
+        ]
+        lines.append(f"| {_where(d)} | {d['agent']} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    return base64.b64encode(buf.getvalue()).decode()
+
+
+def plots(docs: Sequence[Dict[str, Any]]) -> Dict[str, str]:
+    """The page's plots as base64 PNGs: ``ladder`` (success rate at each tolerance, per split),
+    ``tables`` (pushes to goal on each table, per split) and ``families`` (pushes to goal per
+    family, per split), one line or bar group per agent."""
+    from pmet.plots import _plt
+
+    plt = _plt()
+    wheres = sorted({_where(d) for d in docs})
+    out = {}
+    fig, axes = plt.subplots(1, len(wheres), figsize=(11, 3.6), squeeze=False)
+    for ax, w in zip(axes[0], wheres):
+        for d in (d for d in docs if _where(d) == w):
+            rates = [r["success_rate"] for r in d["summary"]["ladder"]["rungs"]]
+            ax.plot(LADDER_MM, rates, marker="o", label=d["agent"], linestyle="--" if d.get("privileged") else "-")
+        ax.set(xscale="log", xticks=LADDER_MM, xticklabels=[str(t) for t in LADDER_MM], ylim=(0, 1.05))
+        ax.set(title=w, xlabel="tolerance, mm", ylabel="iterations within it")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    out["ladder"] = _png(fig)
+    plt.close(fig)
+    fig, axes = plt.subplots(1, len(wheres), figsize=(11, 3.6), squeeze=False)
+    for ax, w in zip(axes[0], wheres):
+        for d in (d for d in docs if _where(d) == w):
+            per = per_trial(d["runs"], lambda i: pushes_to_goal(i, d["max_pushes"]))
+            ax.plot(np.arange(len(per)), per, marker=".", linewidth=0.8, label=d["agent"])
+        ax.set(title=w, xlabel="table (trial)", ylabel="pushes to goal")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    out["tables"] = _png(fig)
+    plt.close(fig)
+    suite = [d for d in docs if "suite" in d]
+    if suite:
+        fig, axes = plt.subplots(1, len(wheres), figsize=(11, 3.6), squeeze=False)
+        for ax, w in zip(axes[0], wheres):
+            ds = [d for d in suite if _where(d) == w]
+            fams = sorted({f for d in ds for f in d["summary"]["families"]})
+            width = 0.8 / max(1, len(ds))
+            for k, d in enumerate(ds):
+                f = d["summary"]["families"]
+                ax.bar(
+                    np.arange(len(fams)) + k * width,
+                    [f[x]["pushes_to_goal"] if x in f else 0 for x in fams],
+                    width,
+                    label=d["agent"],
+                )
+            ax.set(title=w, ylabel="pushes to goal", xticks=np.arange(len(fams)) + 0.4 - width / 2)
+            ax.set_xticklabels(fams)
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        out["families"] = _png(fig)
+        plt.close(fig)
+    return out
+
+
+PLOT_TOP_PX = 64
+"""Where the first plot starts on the page, px from the top (the header's height): the browser
+test looks for it there."""
+
+PLOT_HEIGHT_PX = 360
+"""The height of each plot on the page, px."""
+
+
+def page(docs: Sequence[Dict[str, Any]], title: str = "pmet leaderboard") -> str:
+    """The self-contained HTML page: the plots first (at :data:`PLOT_TOP_PX`, each
+    :data:`PLOT_HEIGHT_PX` tall), then the Markdown's tables as HTML tables."""
+    imgs = "".join(
+        f'<img alt="{k}" src="data:image/png;base64,{v}" style="display:block;width:1100px;height:{PLOT_HEIGHT_PX}px">'
+        for k, v in plots(docs).items()
+    )
+    body = []
+    for block in markdown(docs).split("\n\n"):
+        rows_ = [r for r in block.strip().split("\n") if r.startswith("|")]
+        if not rows_:
+            body.append(f"<p>{html.escape(block.strip())}</p>")
+            continue
+        cells = [
+            [html.escape(c.strip().strip("`")) for c in r.strip("|").split("|")]
+            for r in rows_
+            if not r.startswith("|---")
+        ]
+        head, rest = cells[0], cells[1:]
+        t = "<table><thead><tr>" + "".join(f"<th>{c}</th>" for c in head) + "</tr></thead><tbody>"
+        t += "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rest)
+        body.append(t + "</tbody></table>")
+    style = (
+        "body{margin:0;font-family:sans-serif;font-size:13px}"
+        f"header{{height:{PLOT_TOP_PX}px;box-sizing:border-box;padding:16px;font-size:20px;font-weight:bold}}"
+        "main{padding:0 16px}table{border-collapse:collapse;margin:12px 0}"
+        "td,th{border:1px solid #bbb;padding:3px 6px;text-align:left}th{background:#eee}"
+    )
+    return (
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+        f"<style>{style}</style></head><body><header>{html.escape(title)}</header>"
+        f"<section id='plots'>{imgs}</section><main>{''.join(body)}</main></body></html>\n"
+    )
+
+
+def html_path_of(out: str) -> str:
+    """The page's path in ``out``."""
+    return os.path.join(out, "leaderboard.html")
+
+
+def write(paths: Sequence[str], out: str, markdown_path: Optional[str] = None) -> Tuple[str, str]:
+    """Write ``leaderboard.md`` and ``leaderboard.html`` of the results at ``paths`` into
+    ``out`` (and the Markdown also to ``markdown_path``, e.g. ``docs/leaderboard.md``); returns
+    both paths. The Markdown opens with the command that made it."""
+    docs = load(paths)
+    os.makedirs(out, exist_ok=True)
+    cmd = "pmet leaderboard " + " ".join(paths) + (f" --docs {markdown_path}" if markdown_path else "")
+    md = (
+        "# Leaderboard\n\n"
+        f"Generated by `{cmd}`; the page with the plots is `{html_path_of(out)}`. Pushes to goal count "
+        "a miss as the budget; CIs are bootstraps over tables (trials), the difference from the greedy map "
+        "paired table by table.\n\n" + markdown(docs)
+    )
+    md_path, html_path = os.path.join(out, "leaderboard.md"), html_path_of(out)
+    files = [md_path] + ([markdown_path] if markdown_path else [])
+    for p in files:
+        with open(p, "w") as f:
+            f.write(md)
+    with open(html_path, "w") as f:
+        f.write(page(docs))
+    return md_path, html_path

@@ -1,0 +1,110 @@
+"""The leaderboard (``pmet leaderboard``): its table, its refusals, and its page as headless
+Chromium renders it (Debian's ``chromium``, which ``.ci/run`` installs)."""
+
+import json
+import os
+import shutil
+import subprocess
+
+import numpy as np
+import pmet
+import pytest
+from pmet.errors import InvalidArgumentError
+from pmet.evaluation import leaderboard as lb
+from pmet.evaluation.results import write_document
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("lb")
+    out = {}
+    for agent in ("manipulation_map", "random"):
+        for split in ("test", "test-novel"):
+            doc = pmet.evaluate(agent, f"suite:{split}", trials=3, iterations=2, seed=0, progress=False)
+            p = d / f"{agent}-{split}.json"
+            write_document(
+                {k: v for k, v in doc.items() if k not in ("wall_time", "final_map", "final_control_points")}, str(p)
+            )
+            out[(agent, split)] = str(p)
+    # a privileged row: the map's file under another name, marked privileged
+    doc = json.loads(open(out[("manipulation_map", "test")]).read())
+    doc |= {"agent": "peeker", "privileged": True}
+    out[("peeker", "test")] = str(d / "peeker.json")
+    write_document(doc, out[("peeker", "test")])
+    return out
+
+
+def test_the_table_ranks_privileged_rows_apart_and_pairs_with_the_map(files):
+    docs = lb.load(list(files.values()))
+    md = lb.markdown(docs)
+    test_rows = [line for line in md.splitlines() if line.startswith("| test |")]
+    names = [r.split("|")[2].strip() for r in test_rows]
+    assert names.index("*privileged: given the ground truth*") < names.index("peeker")
+    assert names.index("random") < names.index("*privileged: given the ground truth*")
+    rows = {(r["agent"], r["where"]): r for r in lb.rows(docs)}
+    # the paired difference from the map, table by table
+    a, m = (json.loads(open(files[(k, "test")]).read()) for k in ("random", "manipulation_map"))
+    per = [
+        np.mean([i["pushes_to_goal"] for i in ra["iterations"]])
+        - np.mean([i["pushes_to_goal"] for i in rm["iterations"]])
+        for ra, rm in zip(a["runs"], m["runs"])
+    ]
+    assert rows[("random", "test")]["vs_map"]["pushes"] == pytest.approx(np.mean(per))
+    assert rows[("manipulation_map", "test")]["vs_map"] is None
+    assert "`pmet eval --agent random --scenario suite:test --tables 3 --iterations 2 --seed 0`" in md
+    assert "suite v1" in md and "| test-novel | random |" in md
+
+
+def test_it_refuses_mixed_schemas_suite_versions_and_duplicates(files, tmp_path):
+    scen = pmet.evaluate("random", "peanut", trials=2, iterations=1, seed=0, progress=False)
+    p = tmp_path / "peanut.json"
+    write_document(
+        {k: v for k, v in scen.items() if k not in ("wall_time", "final_map", "final_control_points")}, str(p)
+    )
+    with pytest.raises(InvalidArgumentError, match="schemas"):
+        lb.load([files[("random", "test")], str(p)])
+    doc = json.loads(open(files[("random", "test-novel")]).read())
+    doc["suite"]["version"] += 1
+    q = tmp_path / "other-version.json"
+    write_document(doc, str(q))
+    with pytest.raises(InvalidArgumentError, match="suite versions"):
+        lb.load([files[("random", "test")], str(q)])
+    with pytest.raises(InvalidArgumentError, match="two results files"):
+        lb.load([files[("random", "test")], files[("random", "test")]])
+    with pytest.raises(InvalidArgumentError, match="not a pmet results file"):
+        (tmp_path / "x.json").write_text("{}")
+        lb.load([str(tmp_path / "x.json")])
+
+
+def _chromium():
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI installs Debian's chromium for this test (.ci/run), and it is missing")
+        pytest.skip("headless Chromium is not installed (apt-get install chromium)")
+    return [exe, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1200,1400"]
+
+
+def test_the_page_renders_its_table_and_plots_in_headless_chromium(files, tmp_path):
+    from matplotlib.image import imread
+
+    md_path, page = lb.write(list(files.values()), str(tmp_path / "out"), str(tmp_path / "docs.md"))
+    assert open(md_path).read() == open(tmp_path / "docs.md").read()
+    url = "file://" + os.path.abspath(page)
+    dom = subprocess.run([*_chromium(), "--dump-dom", url], capture_output=True, text=True, timeout=120).stdout
+    for text in ("manipulation_map", "random", "peeker", "privileged: given the ground truth", "vs the greedy map"):
+        assert text in dom
+    row = next(r for r in lb.rows(lb.load(list(files.values()))) if r["agent"] == "random" and r["where"] == "test")
+    assert f"{row['pushes_to_goal']:.2f}" in dom
+    shot = tmp_path / "shot.png"
+    subprocess.run([*_chromium(), f"--screenshot={shot}", url], capture_output=True, timeout=120, check=True)
+    img = imread(str(shot))[..., :3]
+    top, h = lb.PLOT_TOP_PX, lb.PLOT_HEIGHT_PX
+    plot = img[top + 10 : top + h - 10, 20:1000]
+    blank = img[top - 60 : top - 40, 600:1100]  # beside the title: nothing drawn
+    inked = np.mean(plot.min(axis=2) < 0.9)
+    assert inked > 0.03, f"only {inked:.1%} of the ladder plot's area is drawn"
+    # the lines are in colour, not only axes and text
+    colour = np.mean(plot.max(axis=2) - plot.min(axis=2) > 0.3)
+    assert colour > 0.002, f"no coloured line in the ladder plot ({colour:.2%})"
+    assert np.mean(blank.min(axis=2) < 0.9) < 0.01
