@@ -11,6 +11,7 @@ from typing import Any, Dict, List, Sequence
 
 import numpy as np
 
+from pmet.evaluation.protocol import results_name
 from pmet.evaluation.report import markdown_table
 from pmet.evaluation.results import write_document
 from pmet.evaluation.runner import evaluate
@@ -106,9 +107,8 @@ def main(
         for agent in agents:
             doc = evaluate(agent, f"suite:{split}", tables, iterations, seed, progress=progress)
             doc = {k: v for k, v in doc.items() if k not in ("wall_time", "final_map", "final_control_points")}
-            write_document(
-                doc, os.path.join(out, f"eval-{doc['agent']}-suite_{split}-{tables}x{iterations}-seed{seed}.json")
-            )
+            name = results_name(doc["agent"], f"suite:{split}", tables, iterations, seed)
+            write_document(doc, os.path.join(out, name))
             docs.append(doc)
     text = [f"suite v{VERSION}"]
     if stats:
