@@ -69,6 +69,10 @@ def test_the_agent_seed_is_one_way_and_its_own():
     assert agent_seed(0) == agent_seed(0) and agent_seed(0) not in range(1000)
 
 
+# a privileged agent's truth: the ground-truth keys and a snapshot of the simulation
+PRIVILEGED_TRUTH = set(GROUND_TRUTH_KEYS) | {"simulation"}
+
+
 def test_a_privileged_agent_gets_the_truth_apart_and_is_ranked_apart(tmp_path):
     seen = []
 
@@ -78,7 +82,7 @@ def test_a_privileged_agent_gets_the_truth_apart_and_is_ranked_apart(tmp_path):
             seen.append(set(truth))
 
         def act(self, obs, info, truth):
-            assert not set(GROUND_TRUTH_KEYS) & set(info) and set(truth) == set(GROUND_TRUTH_KEYS)
+            assert not set(GROUND_TRUTH_KEYS) & set(info) and set(truth) == PRIVILEGED_TRUTH
             return np.zeros(2, np.float32)
 
         def observe(self, obs, reward, terminated, info, truth):
@@ -89,7 +93,7 @@ def test_a_privileged_agent_gets_the_truth_apart_and_is_ranked_apart(tmp_path):
         return Oracle()
 
     doc = evaluate(make, "peanut", trials=1, iterations=1, max_pushes=2, progress=False)
-    assert doc["privileged"] is True and seen and all(s == set(GROUND_TRUTH_KEYS) for s in seen)
+    assert doc["privileged"] is True and seen and all(s == PRIVILEGED_TRUTH for s in seen)
     from pmet.evaluation.report import summary_table
 
     honest = evaluate("random", "peanut", trials=1, iterations=1, max_pushes=2, progress=False)
