@@ -241,3 +241,18 @@ def test_the_task_contract_comes_from_rust():
     assert env.action_space.nvec[1] == _core.LENGTH_BINS
     goal = gym.make("PMETPush-v0", obs_mode="goal").unwrapped
     assert goal.observation_space["desired_goal"].high.tolist() == _core.GOAL_HIGH
+
+
+@pytest.mark.parametrize("scenario", ["peanut", "kidney", "suite:train", "suite:test-novel"])
+def test_the_trial_model_gives_the_shape_points_the_observation_appends(scenario):
+    # an agent in an env without shape_points rebuilds them from info["model"]; the same
+    # points, up to float32 rounding of a coordinate that is zero by construction
+    env = gym.make("PMETPush-v0", scenario=scenario, shape_points=12)
+    for seed in range(3):
+        obs, info = env.reset(seed=seed)
+        pts = info["model"].shape_points(12)
+        assert pts.shape == (12, 2)
+        np.testing.assert_allclose(obs[12:], pts.ravel().astype(np.float32), rtol=0, atol=1e-12)
+        # the first point is where C's positive x axis leaves the outline
+        assert pts[0, 0] > 0 and abs(pts[0, 1]) < 1e-12
+    env.close()

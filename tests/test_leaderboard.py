@@ -108,3 +108,16 @@ def test_the_page_renders_its_table_and_plots_in_headless_chromium(files, tmp_pa
     colour = np.mean(plot.max(axis=2) - plot.min(axis=2) > 0.3)
     assert colour > 0.002, f"no coloured line in the ladder plot ({colour:.2%})"
     assert np.mean(blank.min(axis=2) < 0.9) < 0.01
+
+
+def test_a_models_row_says_its_budget_observation_and_seed(tmp_path):
+    from pmet.evaluation.leaderboard import training
+
+    d = tmp_path / "run"
+    d.mkdir()
+    meta = {"algo": "tqc-her", "pushes_budget": 200000, "scenario": "suite:train", "seed": 2}
+    (d / "meta.json").write_text(json.dumps({**meta, "env_kwargs": {"shape_points": 16}}))
+    assert training({"agent": f"sb3:{d}"}) == "tqc-her 200,000 pushes on suite:train, 16 shape points, seed 2"
+    # a checkpoint is the run at its own budget
+    assert training({"agent": f"sb3:{d}/model-50000.zip"}).startswith("tqc-her 50,000 pushes on suite:train")
+    assert training({"agent": f"sb3:{tmp_path}/none"}) == "a model (no meta.json beside it)"

@@ -503,3 +503,75 @@ def test_her_relabels_each_transition_under_its_own_tables_model():
     np.testing.assert_array_equal(r, [under(models[k], g)[k] + penalty[k] for k in range(2)])
     assert r[1] - penalty[1] != under(models[0], g)[1]
     venv.close()
+
+
+def test_her_keeps_each_transitions_table_model_for_relabelling():
+    # on a split the buffer keeps the trial's goal_model, so that the goals HER relabels when
+    # it samples are judged on the table the transition was taken on, not on env 0's
+    venv = SB3VecEnv(2, scenario="suite:train", obs_mode="goal", reward_mode="sparse", success_tolerance=0.005)
+    model, _ = rl.make_model("tqc-her", venv, 0, 1000, dict(learning_starts=10, batch_size=8))
+    venv.seed(3)
+    obs = venv.reset()
+    venv.step_async(np.zeros((2, 2)))
+    nxt, rewards, dones, infos = venv.step_wait()
+    model.replay_buffer.add(obs, nxt, np.zeros((2, 2)), rewards, dones, infos)
+    kept = model.replay_buffer.infos[0].tolist()
+    for k in range(2):
+        np.testing.assert_array_equal(kept[k]["goal_model"], infos[k]["goal_model"])
+    assert not np.array_equal(kept[0]["goal_model"], kept[1]["goal_model"])
+    venv.close()
+
+
+@pytest.mark.parametrize("scenario", ["peanut", "suite:train"])
+def test_the_goal_mode_stores_the_reward_her_would_relabel_it_with(scenario):
+    # the vector env's sparse reward is -1 for the push that reaches the goal; the goal mode
+    # stores what compute_reward gives for the reached goal (0 there), as HER relabels
+    venv = SB3VecEnv(2, scenario=scenario, obs_mode="goal", reward_mode="sparse", success_tolerance=0.2)
+    venv.seed(5)
+    venv.reset()
+    venv.step_async(np.array([[0.0, -1.0], [0.5, -1.0]]))  # the shortest pushes: within 20 cm of any goal
+    obs, rewards, dones, infos = venv.step_wait()
+    assert dones.all() and not any("failure" in i for i in infos)
+    assert rewards.tolist() == [0.0, 0.0]
+    reached = np.stack([i["terminal_observation"]["achieved_goal"] for i in infos])
+    desired = np.stack([i["terminal_observation"]["desired_goal"] for i in infos])
+    np.testing.assert_array_equal(rewards, venv.env_method("compute_reward", reached, desired, infos)[0])
+    venv.close()
+
+
+def test_a_shape_points_model_trains_on_a_split_and_evaluates_on_another(tmp_path):
+    out = tmp_path / "shape"
+    meta = rl.train(
+        "tqc-her",
+        "suite:train",
+        160,
+        seed=2,
+        out=str(out),
+        num_envs=2,
+        success_tolerance=0.005,
+        report_every=0,
+        params=dict(learning_starts=100, batch_size=16),
+        env_kwargs=dict(shape_points=8, num_tables=4),
+    )
+    assert meta["env_kwargs"] == {"shape_points": 8, "num_tables": 4}
+    assert meta["obs_scale"][-16:] == [20.0] * 16
+    agent = rl.load_agent(str(out))
+    assert agent.shape_points == 8
+    # the agent rebuilds the outline the training env observed from the trial's model
+    env = gym.make("PMETPush-v0", scenario="suite:test", shape_points=8)
+    obs, info = env.reset(seed=4)
+    plain = gym.make("PMETPush-v0", scenario="suite:test")
+    o12, info12 = plain.reset(seed=4)
+    agent.reset_trial(info12)
+    np.testing.assert_array_equal(o12, obs[:12])
+    np.testing.assert_allclose(agent._shape, obs[12:], rtol=0, atol=1e-12)
+    gs = np.array([20, 20, 1, 1], np.float32)  # the goal scale: positions in m × 20, cos and sin as they are
+    a_full = agent.model.predict(
+        {"observation": obs * agent.scale, "achieved_goal": obs[0:4] * gs, "desired_goal": obs[4:8] * gs},
+        deterministic=True,
+    )[0]
+    np.testing.assert_allclose(agent.act(o12, info12), a_full, rtol=0, atol=1e-6)
+    r = evaluate(f"sb3:{out}", "suite:test", trials=2, iterations=1, max_pushes=3, progress=False)
+    assert [t["table"] for t in r["runs"]] == ["suite:test/0", "suite:test/1"]
+    with pytest.raises(InvalidArgumentError, match="`env_kwargs`.*'obs_mode'"):
+        rl.train("ppo", "peanut", 64, out=str(tmp_path / "bad"), env_kwargs={"obs_mode": "goal"})

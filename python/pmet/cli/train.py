@@ -42,6 +42,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "a curriculum stage; a HER learner's buffer rewards are recomputed at the new tolerance",
     )
     p.add_argument(
+        "--shape-points",
+        type=count,
+        default=0,
+        help="add the acquired outline, this many points in C, to the observation (0: none); "
+        "pmet eval rebuilds it from the trial's model",
+    )
+    p.add_argument(
+        "--num-tables",
+        type=positive,
+        default=None,
+        help="on a suite split, train on its first N tables only (default: the whole split)",
+    )
+    p.add_argument(
         "--failure-price",
         choices=["budget", "discounted"],
         default="budget",
@@ -53,7 +66,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pmet.learn.training import train
 
-    out = args.out or f"results/{args.algo.replace('-', '_')}-{args.scenario}-seed{args.seed}"
+    out = args.out or f"results/{args.algo.replace('-', '_')}-{args.scenario.replace(':', '-')}-seed{args.seed}"
     pushes = args.pushes or (50_000 if args.algo == "ppo" else 25_000)
     train(
         args.algo,
@@ -68,6 +81,11 @@ def run(args: argparse.Namespace) -> int:
         checkpoints=[c for c in args.checkpoints if c < pushes],
         init_from=args.init_from,
         failure_price=args.failure_price,
+        env_kwargs={
+            k: v
+            for k, v in (("shape_points", args.shape_points), ("num_tables", args.num_tables))
+            if v not in (None, 0)
+        },
     )
     print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario {args.scenario}")
     return 0

@@ -65,6 +65,24 @@ class TrialModel:
         """The discrete point bin whose arc holds push point ``k``."""
         return int(min(np.floor(self.push_positions[int(k)] * point_bins), point_bins - 1))
 
+    def shape_points(self, n: int) -> np.ndarray:
+        """The ``(n, 2)`` outline points in C (m) that the observation's ``shape_points = n``
+        appends: the push-point polygon at outline positions ``j / n``, ``j = 0..n``, from C's
+        start, counter-clockwise. Why: an agent evaluated in an env without ``shape_points``
+        (as the evaluation harness builds it) rebuilds the same numbers from ``info["model"]``."""
+        fx, fy, fth = (float(v) for v in self.frame)
+        c, s = np.cos(fth), np.sin(fth)
+        d = self.push_points - np.array([fx, fy])
+        pts = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+        order = np.argsort(self.push_positions, kind="stable")
+        u, pts = self.push_positions[order], pts[order]
+        gap = 1.0 - u[-1] + u[0]  # C's start lies on the edge from the last point to the first
+        start = pts[-1] + (pts[0] - pts[-1]) * ((1.0 - u[-1]) / gap) if gap > 0 else pts[0]
+        u = np.concatenate([[0.0], u, [1.0]])
+        pts = np.vstack([start, pts, start])
+        s_j = np.arange(n) / n
+        return np.column_stack([np.interp(s_j, u, pts[:, 0]), np.interp(s_j, u, pts[:, 1])])
+
 
 class _Replay:
     """What a pickled env replays: the events since the last seeded reset, compactly. Resets

@@ -93,16 +93,19 @@ def training(doc: Dict[str, Any]) -> str:
     ``meta.json`` beside it (``sb3:PATH``); the map agents learn within each trial."""
     agent = str(doc["agent"])
     if agent.startswith("sb3:"):
-        meta_path = os.path.join(os.path.dirname(agent[4:]), "meta.json")
+        path = agent[4:]
+        meta_path = os.path.join(path if os.path.isdir(path) else os.path.dirname(path), "meta.json")
         try:
             with open(meta_path) as f:
                 m = json.load(f)
         except (OSError, ValueError):
             return "a model (no meta.json beside it)"
-        extra = f", {m['num_tables']} tables" if m.get("num_tables") else ""
-        return (
-            f"{m.get('algo')} {m.get('pushes_budget', 0):,} pushes on {m.get('scenario')}{extra}, seed {m.get('seed')}"
-        )
+        kw = m.get("env_kwargs", {})
+        extra = f", {kw['num_tables']} tables" if kw.get("num_tables") else ""
+        extra += f", {kw['shape_points']} shape points" if kw.get("shape_points") else ""
+        checkpoint = os.path.basename(path).removeprefix("model-").removesuffix(".zip")
+        pushes = int(checkpoint) if checkpoint.isdigit() else m.get("pushes_budget", 0)
+        return f"{m.get('algo')} {pushes:,} pushes on {m.get('scenario')}{extra}, seed {m.get('seed')}"
     if agent.startswith(("map_prior", "shape_prior")):
         return "a prior learned offline, then online within each trial"
     if agent.startswith("manipulation_map"):

@@ -194,12 +194,16 @@ def make_train_env(
     success_tolerance: Optional[float] = None,
     record: Optional[EpisodeTruth] = None,
     failure_floor: float = 0.0,
+    **env_kwargs: Any,
 ):
     """The single training env: ``PMETPush-v0`` (continuous actions, a new trial every
     :data:`ITERATIONS_PER_TRIAL` iterations, the budget ``max_pushes``) in the wrappers above;
     its ground truth goes to ``record`` (a new one of one env if None); a failure costs at least
-    ``failure_floor`` (0: the env's penalty)."""
+    ``failure_floor`` (0: the env's penalty); ``env_kwargs`` go to the env (``num_tables``,
+    ``shape_points``)."""
     task = training_task(scenario, reward_mode, privileged, success_tolerance)
-    env = gym.make("PMETPush-v0", obs_mode=obs_mode, max_pushes=max_pushes, max_episode_steps=max_pushes, **task)
+    env = gym.make(
+        "PMETPush-v0", obs_mode=obs_mode, max_pushes=max_pushes, max_episode_steps=max_pushes, **task, **env_kwargs
+    )
     env = WithholdTruth(env, record if record is not None else EpisodeTruth(1))
     return ScaledObs(PriceFailure(env, failure_floor) if failure_floor > 0 else env)

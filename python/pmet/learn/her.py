@@ -11,10 +11,13 @@ __all__ = ["PenaltyHerReplayBuffer"]
 
 
 class PenaltyHerReplayBuffer(HerReplayBuffer):
-    """SB3's ``HerReplayBuffer`` keeping of each transition's info the ``failure_penalty`` (and
-    SB3's ``TimeLimit.truncated``, which the buffer's own ``add`` reads) only, and handing them
-    to ``compute_reward`` when it relabels a goal (``copy_info_dict``), so that a relabelled
-    failure costs what the env charged; SB3's default passes empty infos."""
+    """SB3's ``HerReplayBuffer`` keeping of each transition's info the ``failure_penalty``, SB3's
+    ``TimeLimit.truncated`` (which the buffer's own ``add`` reads) and, on a suite split, the
+    ``goal_model`` of the trial's table, and handing them to ``compute_reward`` when it
+    relabels a goal (``copy_info_dict``), so that a relabelled failure costs what the env
+    charged and a relabelled goal is judged on its own table's model; SB3's default passes
+    empty infos. A trial's transitions share one ``goal_model`` array, so keeping it costs a
+    reference per transition."""
 
     def __init__(self, *args: Any, **kwargs: Any):
         kwargs["copy_info_dict"] = True
@@ -25,6 +28,7 @@ class PenaltyHerReplayBuffer(HerReplayBuffer):
             {
                 "failure_penalty": float(i.get("failure_penalty", 0.0)),
                 "TimeLimit.truncated": bool(i.get("TimeLimit.truncated", False)),
+                **({"goal_model": i["goal_model"]} if i.get("goal_model") is not None else {}),
             }
             for i in infos
         ]

@@ -75,16 +75,23 @@ class SB3Agent(SB3Policy):
     actions. Works in a vector- or goal-mode env. A model trained with ``privileged=True`` is a
     privileged agent: it gets its ground-truth observations (the true pose of C) from the
     evaluation's ``truth`` argument and the trial's frame, so that it runs in the same env as
-    every other agent, and it is ranked apart."""
+    every other agent, and it is ranked apart. A model trained with ``shape_points`` = n gets
+    its outline points from the trial's ``info["model"]`` (:meth:`TrialModel.shape_points`),
+    for the same reason."""
 
-    def __init__(self, model, obs_mode: str, deterministic: bool = True, privileged: bool = False):
+    def __init__(
+        self, model, obs_mode: str, deterministic: bool = True, privileged: bool = False, shape_points: int = 0
+    ):
         super().__init__(model, deterministic)
-        self.obs_mode, self.privileged = obs_mode, privileged
-        self.scale = obs_scale(len(OBS_SCALE) + (4 if privileged else 0), privileged)
+        self.obs_mode, self.privileged, self.shape_points = obs_mode, privileged, int(shape_points)
+        self.scale = obs_scale(len(OBS_SCALE) + (4 if privileged else 0) + 2 * self.shape_points, privileged)
         self._frame = np.zeros(3)
+        self._shape = np.zeros(2 * self.shape_points, np.float32)
 
     def reset_trial(self, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None) -> None:
         self._frame = np.asarray(info["model"].frame, dtype=float)
+        if self.shape_points:  # the trial's outline, as the training env's shape_points gave it
+            self._shape = info["model"].shape_points(self.shape_points).ravel().astype(np.float32)
 
     def act(self, obs: Any, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None):
         o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)[: len(OBS_SCALE)]
@@ -105,6 +112,8 @@ class SB3Agent(SB3Policy):
                     ),
                 ]
             )
+        if self.shape_points:
+            o = np.concatenate([o, self._shape])
         x = goal_obs_from_vector(o, self.scale) if self.obs_mode == "goal" else scale_vector(o, self.scale)
         action, _ = self.model.predict(x, deterministic=self.deterministic)
         return action
@@ -126,7 +135,12 @@ def load_agent(path: str, env=None) -> SB3Agent:
             raise InvalidArgumentError(
                 f"the model at {path!r} needs action_mode='continuous', the env has action_mode={mode!r}"
             )
-    agent = SB3Agent(model, meta.get("obs_mode", "vector"), privileged=bool(meta.get("privileged", False)))
+    agent = SB3Agent(
+        model,
+        meta.get("obs_mode", "vector"),
+        privileged=bool(meta.get("privileged", False)),
+        shape_points=int(meta.get("env_kwargs", {}).get("shape_points", 0)),
+    )
     agent.trained_trial_seeds = model_trial_seeds(meta)
     return agent
 

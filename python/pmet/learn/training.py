@@ -216,11 +216,15 @@ def make_venv(
     success_tolerance: Optional[float] = None,
     record: Optional[EpisodeTruth] = None,
     failure_floor: float = 0.0,
+    env_kwargs: Optional[Dict[str, Any]] = None,
 ):
     """The training envs: one ``PMETPush-v0`` in SB3's ``DummyVecEnv`` (``num_envs=1``) or
     :class:`SB3VecEnv` (the native vector env, ``num_envs`` > 1); their ground truth goes to
     ``record`` (an :class:`EpisodeTruth` of ``num_envs``); a failure costs at least
-    ``failure_floor`` (:func:`pmet.learn.envs.failure_floor`; 0: the env's penalty)."""
+    ``failure_floor`` (:func:`pmet.learn.envs.failure_floor`; 0: the env's penalty).
+    ``env_kwargs``: further env arguments (:data:`ENV_KWARGS`: ``num_tables``,
+    ``shape_points``)."""
+    env_kwargs = check_env_kwargs(env_kwargs)
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -238,6 +242,7 @@ def make_venv(
                         success_tolerance=success_tolerance,
                         record=record,
                         failure_floor=failure_floor,
+                        **env_kwargs,
                     )
                 )
             ]
@@ -253,7 +258,27 @@ def make_venv(
         success_tolerance,
         record=record,
         failure_floor=failure_floor,
+        **env_kwargs,
     )
+
+
+ENV_KWARGS = ("num_tables", "shape_points")
+"""The env arguments a training run may add to :func:`pmet.learn.envs.training_task`'s:
+``num_tables`` (a suite split's first tables only) and ``shape_points`` (the model's outline
+in the observation, which :class:`~pmet.learn.models.SB3Agent` rebuilds at evaluation from
+``info["model"]``). Every other env argument is the protocol's."""
+
+
+def check_env_kwargs(env_kwargs: Optional[Dict[str, Any]]) -> Dict[str, Any]:
+    """``env_kwargs`` as a dict, or :class:`~pmet.errors.InvalidArgumentError` naming a key
+    that is not one of :data:`ENV_KWARGS` (the env checks the values)."""
+    env_kwargs = dict(env_kwargs or {})
+    bad = sorted(set(env_kwargs) - set(ENV_KWARGS))
+    if bad:
+        raise InvalidArgumentError(
+            f"invalid argument `env_kwargs` = {env_kwargs!r}: {bad[0]!r} is not one of {list(ENV_KWARGS)}"
+        )
+    return env_kwargs
 
 
 def _check_train_args(algo, pushes, seed, num_envs, threads, checkpoints) -> None:
@@ -375,7 +400,7 @@ def _run_meta(run: Dict[str, Any], checkpoints, venv, hp, model) -> Dict[str, An
         "obs_scale": obs_scale(n, privileged).tolist(),
         "goal_scale": GOAL_SCALE.tolist(),
         "hyperparameters": json.loads(json.dumps(hp, default=str)),
-        **{k: run[k] for k in ("failure_price", "failure_floor") if k in run},
+        **{k: run[k] for k in ("failure_price", "failure_floor", "env_kwargs") if k in run},
     }
 
 
@@ -487,6 +512,7 @@ def train(
     params: Optional[Dict[str, Any]] = None,
     init_from: Optional[str] = None,
     failure_price: str = "budget",
+    env_kwargs: Optional[Dict[str, Any]] = None,
 ) -> Dict[str, Any]:
     """Train ``algo`` (:data:`ALGOS`) for ``pushes`` env steps on ``num_envs`` envs (1: the
     Gymnasium env in SB3's ``DummyVecEnv``; more: :class:`SB3VecEnv`, stepped in parallel in
@@ -505,12 +531,14 @@ def train(
     hyperparameters are the model's.
 
     ``failure_price``: ``budget`` (the env's penalty) or ``discounted`` (a failure costs the
-    learner at least 1/(1 − γ), :func:`pmet.learn.envs.failure_floor`)."""
+    learner at least 1/(1 − γ), :func:`pmet.learn.envs.failure_floor`). ``env_kwargs``: env
+    arguments beyond the protocol's (:data:`ENV_KWARGS`), recorded in ``meta.json``."""
     require_sb3()
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
     _check_train_args(algo, pushes, seed, num_envs, threads, checkpoints)
+    env_kwargs = check_env_kwargs(env_kwargs)
     if init_from is not None and (checkpoints or params):
         raise InvalidArgumentError(
             f"invalid arguments `init_from` = {init_from!r} with `checkpoints` = {list(checkpoints)} or `params` = "
@@ -522,7 +550,7 @@ def train(
     record = EpisodeTruth(num_envs)
     gamma = {**ALGOS[algo]["params"], **(params or {})}["gamma"]
     floor = failure_floor(failure_price, gamma)
-    venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record, floor)
+    venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record, floor, env_kwargs)
     model, hp, prev = _model_for_run(algo, venv, seed, pushes, params, init_from, success_tolerance)
     print(
         f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}"
@@ -533,6 +561,8 @@ def train(
     run = _run_settings(algo, scenario, pushes, seed, num_envs, privileged, success_tolerance)
     if failure_price != "budget":  # recorded when not the default, so that older runs read the same
         run.update(failure_price=failure_price, failure_floor=floor)
+    if env_kwargs:
+        run.update(env_kwargs=env_kwargs)
     earlier, seen = prev.get("stages", []), model_trial_seeds(prev) if prev else frozenset()
     meta = _learn_and_write(
         model, venv, record, hp, run, out, threads, report_every, checkpoints, init_from, earlier, seen

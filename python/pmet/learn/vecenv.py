@@ -156,10 +156,22 @@ class SB3VecEnv(VecEnv):
                 }
                 self._ret[i], self._len[i] = 0.0, 0
             out.append(info)
+        if self.goal:  # the stored reward is the one HER's relabelling would compute
+            rewards = self._stored_goal_rewards(obs, final_obs, done, out)
         if self._per_table:  # a done env may have begun a new trial on another table
             for i in np.flatnonzero(done):
                 self._models[i] = self.venv.goal_model(int(i))
         return self._obs(obs), rewards.astype(np.float32), done, out
+
+    def _stored_goal_rewards(self, obs: np.ndarray, final_obs: Any, done: np.ndarray, infos: List[Dict[str, Any]]):
+        """The goal mode's rewards of a step: :meth:`env_method` ``("compute_reward", ...)`` of
+        each env's reached (its final observation if done) and desired goals, as the HER
+        buffer stores and relabels them, the failure penalty included. Why: the vector env's
+        sparse reward is −1 for the push that reaches the goal, where the goal reward is 0, so
+        the transitions HER leaves unrelabelled would say that arriving costs as much as not."""
+        reached = np.array([final_obs[i] if done[i] else obs[i] for i in range(self.num_envs)], np.float64)
+        g = goal_obs_from_vector(reached, self.scale)
+        return self.env_method("compute_reward", g["achieved_goal"], g["desired_goal"], infos, indices=[0])[0]
 
     def close(self) -> None:
         self.venv.close()
