@@ -203,3 +203,32 @@ def test_rl_module_imports_without_sb3_and_says_how_to_install_it(monkeypatch, t
         evaluate(f"sb3:{tmp_path}", "peanut", trials=1, iterations=1, progress=False)
     with pytest.raises(AgentSpecError, match=r"no file or directory"):  # checked before anything imports
         evaluate("sb3:nowhere", "peanut", trials=1, iterations=1, progress=False)
+
+
+def test_a_map_configuration_file_is_the_agent_it_describes(tmp_path):
+    from pmet.agents.prior import write_map_config
+
+    path = tmp_path / "cfg" / "lookahead.json"
+    write_map_config(str(path), {"depth": 2, "beam": 8, "score": "final"}, None, chosen_on={"seed": 1001})
+    assert json.loads(path.read_text())["chosen_on"] == {"seed": 1001}
+    got = evaluate(f"map_config:{path}", "peanut", trials=1, iterations=2, seed=4, progress=False)
+    want = evaluate(
+        lambda ctx: ManipulationMapAgent.for_context(ctx, lookahead={"depth": 2, "beam": 8, "score": "final"}),
+        "peanut",
+        trials=1,
+        iterations=2,
+        seed=4,
+        progress=False,
+    )
+    assert got["runs"] == want["runs"]
+    greedy = tmp_path / "greedy.json"
+    write_map_config(str(greedy), None, None)
+    g = evaluate(f"map_config:{greedy}", "peanut", trials=1, iterations=2, seed=4, progress=False)
+    assert g["runs"] == evaluate("manipulation_map", "peanut", trials=1, iterations=2, seed=4, progress=False)["runs"]
+    # a wrong field is named, with the file
+    path.write_text(json.dumps({"lookahead": {"depth": 2, "breadth": 3}, "prior": None}))
+    with pytest.raises(AgentSpecError, match=r"lookahead\.breadth"):
+        evaluate(f"map_config:{path}", "peanut", trials=1, iterations=1, progress=False)
+    path.write_text(json.dumps({"prior": None}))
+    with pytest.raises(AgentSpecError, match="not a map configuration"):
+        evaluate(f"map_config:{path}", "peanut", trials=1, iterations=1, progress=False)

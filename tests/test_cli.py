@@ -338,3 +338,27 @@ def test_old_module_paths_stay_importable():
     from pmet.rl import benchmark_learners, sb3_factory, train  # noqa: F401
 
     assert MapPrior is OutlinePrior and prior_agent is prior_factory
+
+
+def test_settings_are_chosen_on_the_validation_split_and_saved_for_the_eval(tmp_path, capsys):
+    # a shape prior fitted on train tables with its settings chosen on validation tables, then
+    # the lookahead chosen on validation started from it: the map configuration names both
+    prior = tmp_path / "prior.json"
+    args = ["train-prior", "--kind", "shape", "--scenarios", "suite:train/0..1", "--trials", "1"]
+    args += ["--iterations", "2", "--validation-scenarios", "suite:validation", "--validation-trials", "2"]
+    args += ["--weights", "1,2", "--bandwidths", "0.5", "--output", str(prior), "--quiet"]
+    assert cli.main(args) == 0
+    meta = json.loads(prior.read_text())["meta"]
+    assert meta["scenarios"] == ["suite:train/0", "suite:train/1"]
+    assert meta["validation_scenarios"] == ["suite:validation"]
+    assert [v["weight"] for v in meta["validation"]] == [1.0, 2.0]
+    cfg = tmp_path / "cfg.json"
+    args = ["choose-lookahead", "--trials", "1", "--iterations", "1", "--seed", "1002"]
+    assert cli.main(args + ["--prior", str(prior), "--output", str(cfg)]) == 0
+    d = json.loads(cfg.read_text())
+    assert d["prior"] == "prior.json" and len(d["chosen_on"]["variants"]) == 4
+    best = min(d["chosen_on"]["variants"], key=lambda v: v["mean"])
+    assert d["lookahead"] == best["config"]
+    assert "chose" in capsys.readouterr().out
+    r = pmet_package.evaluate(f"map_config:{cfg}", "suite:test", trials=1, iterations=1, progress=False)
+    assert r["runs"][0]["table"] == "suite:test/0"

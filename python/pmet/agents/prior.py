@@ -369,5 +369,67 @@ def lookahead_prior_factory(path: str):
     return prior_factory(path, {})
 
 
+LOOKAHEAD_FIELDS = ("depth", "beam", "per_point", "arrive_rms", "score")
+"""The ``LookaheadConfig`` fields a map configuration file may set."""
+
+
+def load_map_config(path: str) -> Dict[str, Any]:
+    """A map configuration file (``map_config:PATH``): a JSON object with ``lookahead`` (a dict
+    of :data:`LOOKAHEAD_FIELDS`, or null for the greedy map) and ``prior`` (the path of a
+    prior saved by ``pmet train-prior``, relative to the file's directory, or null); any other
+    key (``pmet choose-lookahead`` writes ``chosen_on``, the validation it was chosen by) is a
+    record. Returns ``{"lookahead", "prior"}`` with the prior's path resolved. Raises
+    :class:`~pmet.errors.InvalidArgumentError` naming the field and value that is wrong."""
+    try:
+        with open(path) as f:
+            d = json.load(f)
+    except (OSError, ValueError) as e:
+        raise InvalidArgumentError(f"invalid argument `agent` = 'map_config:{path}': cannot read it: {e}") from None
+    if not isinstance(d, dict) or "lookahead" not in d:
+        raise InvalidArgumentError(
+            f"invalid argument `agent` = 'map_config:{path}': not a map configuration (a JSON object with "
+            "`lookahead` and `prior`; pmet choose-lookahead writes one)"
+        )
+    look = d["lookahead"]
+    if look is not None and not isinstance(look, dict):
+        raise InvalidArgumentError(f"invalid field `lookahead` = {look!r} in {path}: a dict of fields or null")
+    bad = sorted(set(look or {}) - set(LOOKAHEAD_FIELDS))
+    if bad:
+        raise InvalidArgumentError(
+            f"invalid field `lookahead.{bad[0]}` in {path}: not a lookahead setting (one of {list(LOOKAHEAD_FIELDS)})"
+        )
+    prior = d.get("prior")
+    if prior is not None and not isinstance(prior, str):
+        raise InvalidArgumentError(f"invalid field `prior` = {prior!r} in {path}: a path or null")
+    if prior is not None:
+        prior = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(path)), prior))
+    return {"lookahead": None if look is None else dict(look), "prior": prior}
+
+
+def config_factory(path: str):
+    """The agent factory of a map configuration file (``map_config:PATH``,
+    :func:`load_map_config`): the map agent with the file's lookahead, started from its prior
+    if it names one (declaring the prior's trial seeds, as :func:`prior_factory` does)."""
+    cfg = load_map_config(path)
+    if cfg["prior"] is not None:
+        return prior_factory(cfg["prior"], cfg["lookahead"])
+    look = cfg["lookahead"]
+
+    def make(ctx):
+        return ManipulationMapAgent.for_context(ctx, lookahead=look)
+
+    return make
+
+
+def write_map_config(path: str, lookahead: Optional[Dict[str, Any]], prior: Optional[str], **record: Any) -> None:
+    """Write a map configuration file that :func:`config_factory` reads, the prior's path made
+    relative to the file's directory, with ``record`` (how it was chosen) beside."""
+    rel = None if prior is None else os.path.relpath(os.path.abspath(prior), os.path.dirname(os.path.abspath(path)))
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, "w") as f:
+        json.dump({"lookahead": lookahead, "prior": rel, **record}, f, indent=1, sort_keys=True)
+        f.write("\n")
+
+
 prior_agent = prior_factory
 """The old name of :func:`prior_factory`, kept for one release."""

@@ -183,6 +183,13 @@ for _name, _ep, _path, _kind, _what in (
     ),
     ("map_prior", "pmet.agents.prior:prior_factory", True, "model", "the map started from a prior (pmet train-prior)"),
     ("map_prior_lookahead", "pmet.agents.prior:lookahead_prior_factory", True, "model", "the same with the lookahead"),
+    (
+        "map_config",
+        "pmet.agents.prior:config_factory",
+        True,
+        "model",
+        "the map with the lookahead and prior of a JSON file (pmet choose-lookahead)",
+    ),
     ("sb3", "pmet.learn.models:sb3_factory", True, "model", "a model trained by pmet train (the rl extra)"),
 ):
     register(_name, _ep, _path, _kind, _what)

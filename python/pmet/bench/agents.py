@@ -74,18 +74,19 @@ def _lookahead_agent(label: str, config: Dict[str, Any], prior_path: str = ""):
 
 
 def choose_lookahead(
-    scenarios: List[str], seed: int, trials: int, iterations: int
+    scenarios: List[str], seed: int, trials: int, iterations: int, prior_path: str = ""
 ) -> Tuple[Dict[str, Any], List[Dict[str, Any]]]:
     """The lookahead configuration of :data:`LOOKAHEAD_VARIANTS` with the fewest pushes to goal
     on average over ``scenarios`` on harness seed ``seed`` (the first on a tie), and every
-    variant's scores."""
+    variant's scores; with ``prior_path``, of the lookahead started from that prior. On a
+    suite split (``suite:validation``) ``trials`` is its first tables."""
     from pmet.evaluation.runner import evaluate
 
     scores = []
     for label, config in LOOKAHEAD_VARIANTS:
         per = {}
         for sc in scenarios:
-            doc = evaluate(_lookahead_agent(label, config), sc, trials, iterations, seed, progress=False)
+            doc = evaluate(_lookahead_agent(label, config, prior_path), sc, trials, iterations, seed, progress=False)
             per[sc] = round(doc["summary"]["pushes_to_goal"], 4)
         mean = float(np.mean(list(per.values())))
         scores.append({"variant": label, "config": config, "pushes_to_goal": per, "mean": round(mean, 4)})

@@ -110,8 +110,22 @@ def comma_list(parse: Callable[[str], Any], what: str) -> Callable[[str], list]:
     return parse_list
 
 
-scenario_list = comma_list(scenario, "scenario")
-"""argparse type: comma-separated scenarios, each as :func:`scenario`."""
+def _scenarios(text: str) -> List[str]:
+    """One item of :func:`scenario_list`: a scenario, or a range of suite tables
+    ``suite:SPLIT/A..B`` (A to B inclusive)."""
+    head, sep, tail = text.rpartition("/")
+    a, dots, b = tail.partition("..")
+    if sep and dots and head.startswith("suite:") and a.isdigit() and b.isdigit():
+        if int(b) < int(a):
+            raise argparse.ArgumentTypeError(f"empty table range {text!r}: {b} < {a}")
+        return [scenario(f"{head}/{i}") for i in range(int(a), int(b) + 1)]
+    return [scenario(text)]
+
+
+def scenario_list(text: str) -> List[str]:
+    """argparse type: comma-separated scenarios, each as :func:`scenario`, or a range of a
+    suite split's tables, ``suite:train/0..39``; at least one."""
+    return [s for item in comma_list(_scenarios, "scenario")(text) for s in item]
 
 
 def budgets(text: str) -> Tuple[int, ...]:

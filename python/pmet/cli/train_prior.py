@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 
-from pmet.cli._args import millimetres, positive, scenario, scenario_list, seed
+from pmet.cli._args import comma_list, millimetres, positive, positive_float, scenario, scenario_list, seed
 
 HELP = "learn a manipulation-map prior across trials (the map_prior agents)"
 DESCRIPTION = (
@@ -35,6 +35,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--iterations", type=positive, default=10, help="iterations (goals) per trial")
     p.add_argument(
         "--validation-trials", type=positive, default=None, help="trials per table choosing the weight; 20 / 5"
+    )
+    p.add_argument(
+        "--validation-scenarios",
+        default=None,
+        type=scenario_list,
+        help="shape prior: choose its bandwidth and weight on these tables (e.g. suite:validation, its first "
+        "--validation-trials tables) instead of other trials of --scenarios",
+    )
+    p.add_argument(
+        "--weights",
+        default=None,
+        type=comma_list(positive_float, "positive number"),
+        help="shape prior: the weights chosen among (default 0.3,1,2,5)",
+    )
+    p.add_argument(
+        "--bandwidths",
+        default=None,
+        type=comma_list(positive_float, "positive number"),
+        help="shape prior: the kernel bandwidths chosen among, in units of the scaled features (default 0.25,0.5)",
     )
     p.add_argument("--seed", type=seed, default=1000, help="harness seed of the training trials")
     p.add_argument("--bandwidth", type=millimetres, default=5.0, help="kernel width along the outline, mm")
@@ -68,12 +87,14 @@ def _shape(args: argparse.Namespace) -> str:
         args.seed,
         args.validation_trials or 5,
         progress=not args.quiet,
+        validation_scenarios=args.validation_scenarios,
+        **{k: tuple(v) for k, v in (("weights", args.weights), ("bandwidths", args.bandwidths)) if v},
     )
     m = _save(prior, out)
     print(
         f"trained on {m['maps']} maps of {args.trials or 20} trials on each of {', '.join(scenarios)} "
         f"(harness seed {args.seed}); {m['samples']} entries kept; bandwidth {prior.bandwidth}, weight "
-        f"{prior.weight} chosen on seed {args.seed + 1}"
+        f"{prior.weight} chosen on {', '.join(m['validation_scenarios'])} (seed {args.seed + 1})"
     )
     return out
 

@@ -5,7 +5,7 @@ weight (and the shape prior's bandwidth) chosen on validation trials.
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -191,13 +191,22 @@ def train_shape_prior(
     weights: Sequence[float] = (0.3, 1.0, 2.0, 5.0),
     max_samples: int = 3000,
     progress: bool = True,
+    validation_scenarios: Optional[Sequence[str]] = None,
 ) -> ShapePrior:
     """Train a :class:`ShapePrior` on several tables (``trials`` × ``iterations`` of the paper's
     agent on each, harness seed ``seed``), keeping at most ``max_samples`` entries (a seeded
     draw), and choose its bandwidth and weight by the mean pushes to goal over the same
     tables' ``validation_trials`` (harness seed ``seed + 1``). Evaluate it on a table it never
-    saw. Deterministic."""
+    saw. Deterministic.
 
+    ``validation_scenarios``: choose them on these tables instead (``validation_trials`` trials
+    each; on a suite split such as ``"suite:validation"``, its first ``validation_trials``
+    tables), so that a prior fitted on ``train`` tables has its settings chosen on the
+    ``validation`` split, as the benchmark's hygiene asks."""
+
+    if validation_scenarios is not None and not list(validation_scenarios):
+        raise InvalidArgumentError("invalid argument `validation_scenarios` = []: name at least one table")
+    chooser = list(scenarios if validation_scenarios is None else validation_scenarios)
     samples = _final_maps(scenarios, trials, iterations, seed, progress)
     best, scores = None, []
     for bw in bandwidths:
@@ -207,11 +216,11 @@ def train_shape_prior(
             base.features, base.targets, base.evidence = base.features[keep], base.targets[keep], base.evidence[keep]
         for w in weights:
             prior = ShapePrior(**{**base.__dict__, "weight": float(w)})
-            total = _validation_score(prior, scenarios, validation_trials, iterations, seed + 1, progress)
+            total = _validation_score(prior, chooser, validation_trials, iterations, seed + 1, progress)
             scores.append(
-                {"bandwidth": float(bw), "weight": float(w), "pushes_to_goal": round(total / len(scenarios), 6)}
+                {"bandwidth": float(bw), "weight": float(w), "pushes_to_goal": round(total / len(chooser), 6)}
             )
-            if best is None or total / len(scenarios) < scores[best[0]]["pushes_to_goal"] - 1e-12:
+            if best is None or total / len(chooser) < scores[best[0]]["pushes_to_goal"] - 1e-12:
                 best = (len(scores) - 1, prior)
     prior = best[1]
     prior.meta = {
@@ -223,6 +232,7 @@ def train_shape_prior(
         "iterations": iterations,
         "validation_seed": seed + 1,
         "validation_trials": validation_trials,
+        "validation_scenarios": chooser,
         "validation": scores,
         "samples": int(len(prior.evidence)),
         "maps": len(samples),
