@@ -121,3 +121,32 @@ def test_a_models_row_says_its_budget_observation_and_seed(tmp_path):
     # a checkpoint is the run at its own budget
     assert training({"agent": f"sb3:{d}/model-50000.zip"}).startswith("tqc-her 50,000 pushes on suite:train")
     assert training({"agent": f"sb3:{tmp_path}/none"}) == "a model (no meta.json beside it)"
+
+
+def test_a_split_at_two_scales_is_two_groups_each_paired_with_its_own_map(files, tmp_path):
+    small = {}
+    for agent in ("manipulation_map", "random"):
+        doc = pmet.evaluate(agent, "suite:test", trials=2, iterations=1, seed=0, progress=False)
+        small[agent] = str(tmp_path / f"{agent}-2x1.json")
+        write_document(
+            {k: v for k, v in doc.items() if k not in ("wall_time", "final_map", "final_control_points")},
+            small[agent],
+        )
+    docs = lb.load([files[("manipulation_map", "test")], files[("random", "test")], *small.values()])
+    rows = {(r["agent"], r["where"]): r for r in lb.rows(docs)}
+    assert set(rows) == {
+        ("manipulation_map", "test (3×2)"),
+        ("random", "test (3×2)"),
+        ("manipulation_map", "test (2×1)"),
+        ("random", "test (2×1)"),
+    }
+    # each random row is paired with the map's file of its own scale
+    m, r = (json.loads(open(small[k]).read()) for k in ("manipulation_map", "random"))
+    diff = np.mean(
+        [
+            a["iterations"][0]["pushes_to_goal"] - b["iterations"][0]["pushes_to_goal"]
+            for a, b in zip(r["runs"], m["runs"])
+        ]
+    )
+    assert rows[("random", "test (2×1)")]["vs_map"]["pushes"] == pytest.approx(diff)
+    assert "| test (2×1) | random |" in lb.markdown(docs)

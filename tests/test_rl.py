@@ -2,6 +2,7 @@
 (``pip install ".[rl]"``); a few hundred pushes each, about a minute in all."""
 
 import json
+import os
 
 import pytest
 
@@ -575,3 +576,32 @@ def test_a_shape_points_model_trains_on_a_split_and_evaluates_on_another(tmp_pat
     assert [t["table"] for t in r["runs"]] == ["suite:test/0", "suite:test/1"]
     with pytest.raises(InvalidArgumentError, match="`env_kwargs`.*'obs_mode'"):
         rl.train("ppo", "peanut", 64, out=str(tmp_path / "bad"), env_kwargs={"obs_mode": "goal"})
+
+
+def test_the_suite_learner_benchmark_trains_once_and_scores_held_out_tables(tmp_path, capsys):
+    from pmet.bench.suite_learners import benchmark_suite_learners
+
+    kw = dict(
+        pushes=160,
+        checkpoints=(120,),
+        shape_points=4,
+        num_envs=2,
+        tables=2,
+        iterations=1,
+        out=str(tmp_path / "runs"),
+        board=str(tmp_path / "board"),
+    )
+    doc = benchmark_suite_learners([3], docs=str(tmp_path / "docs"), **kw)
+    s = doc["seeds"]["3"]
+    assert [c["pushes"] for c in s["validation_curve"]] == [120, 160]
+    assert set(s) >= {"test", "test-novel"} and doc["validation"]["seed"] == 1002
+    files = sorted(os.listdir(tmp_path / "board"))
+    assert len(files) == 4 and all(f.startswith("eval-sb3_") for f in files)
+    for f in ("suite_learners.json", "suite_learners.png", "suite_learners_training.png"):
+        assert (tmp_path / "docs" / f).stat().st_size > 0
+    # the trained run is reused, not trained again, and gives the same figures
+    capsys.readouterr()
+    again = benchmark_suite_learners([3], trained_only=True, **kw)
+    assert "reusing" in capsys.readouterr().err
+    assert again["seeds"] == doc["seeds"]
+    assert benchmark_suite_learners([4], trained_only=True, **kw)["seeds"] == {}

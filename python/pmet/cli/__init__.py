@@ -60,6 +60,7 @@ COMMANDS: Dict[str, str] = {
     "bench-train": "pmet.cli.bench_train",
     "benchmark-learners": "pmet.cli.benchmark_learners",
     "benchmark-suite": "pmet.cli.benchmark_suite",
+    "benchmark-suite-learners": "pmet.cli.benchmark_suite_learners",
     "choose-lookahead": "pmet.cli.choose_lookahead",
     "scenarios": "pmet.cli.scenarios",
     "scenario": "pmet.cli.scenario",

@@ -9,7 +9,8 @@ table and one self-contained HTML page (``pmet leaderboard RESULTS...``; docs/le
 - **The page** adds the ladder curves, pushes to goal per table and per family as plots (PNG,
   inlined), and the per-family table.
 - **Refusals**: files of different schemas or suite versions, or two files of one agent on one
-  split, are never put in one table.
+  split at one scale, are never put in one table. Files of one split at several scales (tables ×
+  iterations) are grouped by scale, each group with its own map row.
 """
 
 from __future__ import annotations
@@ -62,6 +63,9 @@ def load(paths: Sequence[str]) -> List[Dict[str, Any]]:
             f"the results files come from different suite versions {suites}: their tables differ, so their "
             "figures are never compared"
         )
+    if len({(d["trials"], d["iterations"]) for d in docs}) > 1:  # a split at two scales: two groups
+        for d in docs:
+            d["_where"] = f"{_where(d)} ({d['trials']}×{d['iterations']})"
     seen: Dict[Tuple[str, str], str] = {}
     for d in docs:
         key = (d["agent"], _where(d))
@@ -74,7 +78,11 @@ def load(paths: Sequence[str]) -> List[Dict[str, Any]]:
 
 
 def _where(doc: Dict[str, Any]) -> str:
-    """The split (``test``) of a suite document, else its scenario."""
+    """The split (``test``) of a suite document, else its scenario; where :func:`load` found
+    files of more than one scale, with the document's tables × iterations (``test
+    (100×10)``), so that each row is compared with the map at its own scale."""
+    if "_where" in doc:
+        return doc["_where"]
     return doc["suite"]["split"] if "suite" in doc else str(doc["scenario"])
 
 
