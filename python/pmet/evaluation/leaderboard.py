@@ -171,48 +171,52 @@ def _vs(r: Dict[str, Any]) -> str:
     return f"{v['pushes']:+.2f} ({lo:+.2f} to {hi:+.2f}), {v['relative']:+.0%}"
 
 
-def markdown(docs: Sequence[Dict[str, Any]]) -> str:
-    """The leaderboard as Markdown: the rows table (privileged rows apart), the per-family
-    table, and each row's provenance."""
+Block = Tuple[str, List[str], List[List[str]]]
+"""One part of the leaderboard: a caption (may be empty), a table's header cells and its rows'
+cells, as Markdown text. :func:`markdown` and :func:`page` render the same blocks."""
+
+
+def blocks(docs: Sequence[Dict[str, Any]]) -> List[Block]:
+    """The leaderboard's parts: the rows table (privileged rows apart), the per-family table,
+    and each row's provenance."""
     rs = rows(docs)
-    head = (
-        "| split | agent | pushes to goal (95 % CI) | "
-        + " | ".join(f"≤ {t} mm" for t in LADDER_MM)
-        + " | vs the greedy map (95 % CI) |"
-    )
-    lines = [head, "|---" * (4 + len(LADDER_MM)) + "|"]
+    head = ["split", "agent", "pushes to goal (95 % CI)"] + [f"≤ {t} mm" for t in LADDER_MM]
+    head.append("vs the greedy map (95 % CI)")
+    body: List[List[str]] = []
     for where in sorted({r["where"] for r in rs}):
         apart = False
         for r in (r for r in rs if r["where"] == where):
             if r["privileged"] and not apart:
-                lines.append(f"| {where} | *privileged: given the ground truth* |" + " |" * (2 + len(LADDER_MM)))
+                body.append([where, "*privileged: given the ground truth*"] + [""] * (2 + len(LADDER_MM)))
                 apart = True
             lo, hi = r["ci95"]
-            cells = " | ".join(f"{r['rates'][t]:.0%}" for t in LADDER_MM)
-            lines.append(
-                f"| {where} | {r['agent']} | {r['pushes_to_goal']:.2f} ({lo:.2f}–{hi:.2f}) | {cells} | {_vs(r)} |"
-            )
-    fams = _family_lines(docs)
-    if fams:
-        lines += ["", "Pushes to goal per family (1 mm rate):", ""] + fams
-    lines += [
-        "",
-        "Where each row comes from:",
-        "",
-        "| split | agent | training | command | versions |",
-        "|---|---|---|---|---|",
-    ]
-    for r in rs:
-        lines.append(f"| {r['where']} | {r['agent']} | {r['training']} | `{r['command']}` | {r['versions']} |")
-    return "\n".join(lines) + "\n"
+            cells = [f"{r['rates'][t]:.0%}" for t in LADDER_MM]
+            body.append([where, r["agent"], f"{r['pushes_to_goal']:.2f} ({lo:.2f}–{hi:.2f})", *cells, _vs(r)])
+    out: List[Block] = [("", head, body)]
+    fams = _family_block(docs)
+    if fams is not None:
+        out.append(("Pushes to goal per family (1 mm rate):", *fams))
+    prov = [[r["where"], r["agent"], r["training"], f"`{r['command']}`", r["versions"]] for r in rs]
+    out.append(("Where each row comes from:", ["split", "agent", "training", "command", "versions"], prov))
+    return out
 
 
-def _family_lines(docs: Sequence[Dict[str, Any]]) -> List[str]:
+def markdown(docs: Sequence[Dict[str, Any]]) -> str:
+    """The leaderboard as Markdown (:func:`blocks`)."""
+    parts = []
+    for caption, head, body in blocks(docs):
+        table = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+        table += ["| " + " | ".join(r) + " |" for r in body]
+        parts.append((caption + "\n\n" if caption else "") + "\n".join(table))
+    return "\n\n".join(parts) + "\n"
+
+
+def _family_block(docs: Sequence[Dict[str, Any]]) -> Optional[Tuple[List[str], List[List[str]]]]:
     suite = [d for d in docs if "suite" in d]
     if not suite:
-        return []
+        return None
     fams = sorted({f for d in suite for f in d["summary"]["families"]})
-    lines = ["| split | agent | " + " | ".join(fams) + " |", "|---|---|" + "---|" * len(fams)]
+    body = []
     for d in sorted(suite, key=lambda d: (_where(d), bool(d.get("privileged")), d["summary"]["pushes_to_goal"])):
         f = d["summary"]["families"]
         cells = [
@@ -221,8 +225,8 @@ def _family_lines(docs: Sequence[Dict[str, Any]]) -> List[str]:
             else "—"
             for k in fams
         ]
-        lines.append(f"| {_where(d)} | {d['agent']} | " + " | ".join(cells) + " |")
-    return lines
+        body.append([_where(d), d["agent"], *cells])
+    return ["split", "agent", *fams], body
 
 
 def _png(fig) -> str:
@@ -295,25 +299,17 @@ PLOT_HEIGHT_PX = 360
 
 def page(docs: Sequence[Dict[str, Any]], title: str = "pmet leaderboard") -> str:
     """The self-contained HTML page: the plots first (at :data:`PLOT_TOP_PX`, each
-    :data:`PLOT_HEIGHT_PX` tall), then the Markdown's tables as HTML tables."""
+    :data:`PLOT_HEIGHT_PX` tall), then the tables of :func:`blocks`."""
     imgs = "".join(
         f'<img alt="{k}" src="data:image/png;base64,{v}" style="display:block;width:1100px;height:{PLOT_HEIGHT_PX}px">'
         for k, v in plots(docs).items()
     )
     body = []
-    for block in markdown(docs).split("\n\n"):
-        rows_ = [r for r in block.strip().split("\n") if r.startswith("|")]
-        if not rows_:
-            body.append(f"<p>{html.escape(block.strip())}</p>")
-            continue
-        cells = [
-            [html.escape(c.strip().strip("`")) for c in r.strip("|").split("|")]
-            for r in rows_
-            if not r.startswith("|---")
-        ]
-        head, rest = cells[0], cells[1:]
-        t = "<table><thead><tr>" + "".join(f"<th>{c}</th>" for c in head) + "</tr></thead><tbody>"
-        t += "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rest)
+    for caption, head, rows_ in blocks(docs):
+        if caption:
+            body.append(f"<p>{html.escape(caption)}</p>")
+        t = "<table><thead><tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in head) + "</tr></thead><tbody>"
+        t += "".join("<tr>" + "".join(f"<td>{html.escape(c.strip('`*'))}</td>" for c in r) + "</tr>" for r in rows_)
         body.append(t + "</tbody></table>")
     style = (
         "body{margin:0;font-family:sans-serif;font-size:13px}"
