@@ -595,8 +595,9 @@ def test_the_suite_learner_benchmark_trains_once_and_scores_held_out_tables(tmp_
     s = doc["seeds"]["3"]
     assert [c["pushes"] for c in s["validation_curve"]] == [120, 160]
     assert set(s) >= {"test", "test-novel"} and doc["validation"]["seed"] == 1002
-    files = sorted(os.listdir(tmp_path / "board"))
-    assert len(files) == 4 and all(f.startswith("eval-sb3_") for f in files)
+    files = sorted(os.listdir(tmp_path / "board"))  # the end on three splits; the checkpoint beside the runs
+    assert len(files) == 3 and all(f.startswith("eval-sb3_") for f in files)
+    assert len(os.listdir(tmp_path / "runs" / "curve")) == 1
     for f in ("suite_learners.json", "suite_learners.png", "suite_learners_training.png"):
         assert (tmp_path / "docs" / f).stat().st_size > 0
     # the trained run is reused, not trained again, and gives the same figures

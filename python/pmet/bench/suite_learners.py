@@ -6,9 +6,10 @@ results files the leaderboard reads (docs/learners.md).
 **Protocol.** Every seed trains the same run (:func:`pmet.learn.training.train` on
 ``suite:train``, the whole split, a new table every trial, ``shape_points`` in the observation,
 failures priced by the env) with checkpoints on the way. The learning curve is each checkpoint
-evaluated on the first ``tables`` validation tables (harness seed ``validation_seed``); nothing
-is chosen on it, since the budget is fixed in advance. The end of every seed is evaluated on
-``test`` and ``test-novel`` (harness seed ``eval_seed``), one results file per seed and split,
+evaluated on the first ``tables`` validation tables (harness seed ``validation_seed``; the
+checkpoints' files go to ``out/curve``, the end's to ``board``); nothing is chosen on it, since
+the budget is fixed in advance. The end of every seed is evaluated on ``test`` and
+``test-novel`` (harness seed ``eval_seed``), one results file per seed and split in ``board``,
 named as ``pmet eval`` names them.
 """
 
@@ -144,8 +145,10 @@ def benchmark_suite_learners(
         curves[f"seed {seed}"] = os.path.join(d, "curve.csv")
         curve = []
         for b in budgets:
-            model = os.path.join(d, "model.zip" if b == pushes else f"model-{b}.zip")
-            doc = _eval(f"sb3:{model}", "validation", tables, iterations, validation_seed, board, progress)
+            # the end is the agent the held-out rows name; checkpoints go beside the runs, not to the board
+            agent = f"sb3:{d}" if b == pushes else f"sb3:{os.path.join(d, f'model-{b}.zip')}"
+            where = board if b == pushes else os.path.join(out, "curve")
+            doc = _eval(agent, "validation", tables, iterations, validation_seed, where, progress)
             curve.append({"pushes": b, **_row(doc)})
             print(f"seed {seed} @ {b}: validation {curve[-1]['pushes_to_goal']:.2f} pushes to goal", file=sys.stderr)
         held = {sp: _row(_eval(f"sb3:{d}", sp, tables, iterations, eval_seed, board, progress)) for sp in SPLITS}
