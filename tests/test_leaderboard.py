@@ -150,3 +150,10 @@ def test_a_split_at_two_scales_is_two_groups_each_paired_with_its_own_map(files,
     )
     assert rows[("random", "test (2×1)")]["vs_map"]["pushes"] == pytest.approx(diff)
     assert "| test (2×1) | random |" in lb.markdown(docs)
+
+
+def test_the_quoted_command_names_a_whole_directory_by_its_pattern(files, tmp_path):
+    d = os.path.dirname(files[("random", "test")])
+    every = sorted(os.path.join(d, f) for f in os.listdir(d) if f.endswith(".json"))
+    assert lb._globbed(every) == [os.path.join(d, "*.json")]
+    assert lb._globbed(every[:2]) == every[:2]
