@@ -230,9 +230,26 @@ def _family_block(docs: Sequence[Dict[str, Any]]) -> Optional[Tuple[List[str], L
 
 
 def _png(fig) -> str:
+    """The figure as a base64 PNG, one legend for all its panels on the right (the panels are
+    too narrow for legends of their own)."""
+    seen: Dict[str, Any] = {}
+    for ax in fig.axes:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(label, h)
+    if seen:
+        fig.legend(list(seen.values()), list(seen), loc="center right", fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0, 0.8 if seen else 1, 1))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     return base64.b64encode(buf.getvalue()).decode()
+
+
+def _label(agent: str) -> str:
+    """A short plot label: ``NAME:PATH`` as ``NAME:`` and the path's last part, extension off."""
+    name, sep, path = agent.partition(":")
+    if not sep or not path:
+        return agent
+    return f"{name}:{os.path.splitext(os.path.basename(path.rstrip('/')))[0]}"
 
 
 def plots(docs: Sequence[Dict[str, Any]]) -> Dict[str, str]:
@@ -244,31 +261,46 @@ def plots(docs: Sequence[Dict[str, Any]]) -> Dict[str, str]:
     plt = _plt()
     wheres = sorted({_where(d) for d in docs})
     out = {}
-    fig, axes = plt.subplots(1, len(wheres), figsize=(11, 3.6), squeeze=False)
-    for ax, w in zip(axes[0], wheres):
+    # one colour per agent on every panel, so that the figure's one legend is right for all
+    agents = list(dict.fromkeys(d["agent"] for d in docs))
+    cmap = plt.get_cmap("tab10" if len(agents) <= 10 else "tab20")
+    colour = {a: cmap(k % cmap.N) for k, a in enumerate(agents)}
+
+    def panels():
+        """A figure of one panel per split, :data:`PANELS_PER_ROW` to a row (the rest hidden),
+        and its panels in order."""
+        rows_ = -(-len(wheres) // PANELS_PER_ROW)
+        cols = min(len(wheres), PANELS_PER_ROW)
+        fig, axes = plt.subplots(rows_, cols, figsize=(11, 3.6 * rows_), squeeze=False)
+        flat = list(axes.ravel())
+        for ax in flat[len(wheres) :]:
+            ax.set_visible(False)
+        return fig, flat
+
+    fig, axes = panels()
+    for ax, w in zip(axes, wheres):
         for d in (d for d in docs if _where(d) == w):
             rates = [r["success_rate"] for r in d["summary"]["ladder"]["rungs"]]
-            ax.plot(LADDER_MM, rates, marker="o", label=d["agent"], linestyle="--" if d.get("privileged") else "-")
+            style = "--" if d.get("privileged") else "-"
+            ax.plot(LADDER_MM, rates, marker="o", color=colour[d["agent"]], label=_label(d["agent"]), linestyle=style)
         ax.set(xscale="log", xticks=LADDER_MM, xticklabels=[str(t) for t in LADDER_MM], ylim=(0, 1.05))
         ax.set(title=w, xlabel="tolerance, mm", ylabel="iterations within it")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
     out["ladder"] = _png(fig)
     plt.close(fig)
-    fig, axes = plt.subplots(1, len(wheres), figsize=(11, 3.6), squeeze=False)
-    for ax, w in zip(axes[0], wheres):
+    fig, axes = panels()
+    for ax, w in zip(axes, wheres):
         for d in (d for d in docs if _where(d) == w):
             per = per_trial(d["runs"], lambda i: pushes_to_goal(i, d["max_pushes"]))
-            ax.plot(np.arange(len(per)), per, marker=".", linewidth=0.8, label=d["agent"])
+            ax.plot(
+                np.arange(len(per)), per, marker=".", linewidth=0.8, color=colour[d["agent"]], label=_label(d["agent"])
+            )
         ax.set(title=w, xlabel="table (trial)", ylabel="pushes to goal")
-        ax.legend(fontsize=7)
-    fig.tight_layout()
     out["tables"] = _png(fig)
     plt.close(fig)
     suite = [d for d in docs if "suite" in d]
     if suite:
-        fig, axes = plt.subplots(1, len(wheres), figsize=(11, 3.6), squeeze=False)
-        for ax, w in zip(axes[0], wheres):
+        fig, axes = panels()
+        for ax, w in zip(axes, wheres):
             ds = [d for d in suite if _where(d) == w]
             fams = sorted({f for d in ds for f in d["summary"]["families"]})
             width = 0.8 / max(1, len(ds))
@@ -278,12 +310,11 @@ def plots(docs: Sequence[Dict[str, Any]]) -> Dict[str, str]:
                     np.arange(len(fams)) + k * width,
                     [f[x]["pushes_to_goal"] if x in f else 0 for x in fams],
                     width,
-                    label=d["agent"],
+                    color=colour[d["agent"]],
+                    label=_label(d["agent"]),
                 )
             ax.set(title=w, ylabel="pushes to goal", xticks=np.arange(len(fams)) + 0.4 - width / 2)
-            ax.set_xticklabels(fams)
-            ax.legend(fontsize=7)
-        fig.tight_layout()
+            ax.set_xticklabels(fams, rotation=30, fontsize=8)
         out["families"] = _png(fig)
         plt.close(fig)
     return out
@@ -294,14 +325,19 @@ PLOT_TOP_PX = 64
 test looks for it there."""
 
 PLOT_HEIGHT_PX = 360
-"""The height of each plot on the page, px."""
+"""The height of one row of a plot's panels on the page, px."""
+
+PANELS_PER_ROW = 3
+"""Splits side by side in a plot; more go to further rows."""
 
 
 def page(docs: Sequence[Dict[str, Any]], title: str = "pmet leaderboard") -> str:
     """The self-contained HTML page: the plots first (at :data:`PLOT_TOP_PX`, each
-    :data:`PLOT_HEIGHT_PX` tall), then the tables of :func:`blocks`."""
+    :data:`PLOT_HEIGHT_PX` tall per row of panels), then the tables of :func:`blocks`."""
+    rows_ = -(-len({_where(d) for d in docs}) // PANELS_PER_ROW)
     imgs = "".join(
-        f'<img alt="{k}" src="data:image/png;base64,{v}" style="display:block;width:1100px;height:{PLOT_HEIGHT_PX}px">'
+        f'<img alt="{k}" src="data:image/png;base64,{v}" '
+        f'style="display:block;width:1100px;height:{PLOT_HEIGHT_PX * rows_}px">'
         for k, v in plots(docs).items()
     )
     body = []
