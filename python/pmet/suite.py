@@ -12,6 +12,7 @@ an agent gets the split's name only.
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Dict, Optional, Tuple
 
 from pmet import _core
@@ -58,6 +59,13 @@ def table(split: str, index: int) -> Dict[str, Any]:
     dict, as :func:`pmet.load_scenario` gives), ``measures`` (``concavity``,
     ``moment_spread``, ``area``, ``size``) and ``redraws`` (why earlier draws were redrawn)."""
     return dict(_core.suite_table(split, int(index)))
+
+
+@functools.lru_cache(maxsize=4096)
+def family(split: str, index: int) -> str:
+    """The family of table ``index`` of ``split``, the table generated once per process: the
+    harness names each trial's family, and generating a table runs its acquisition."""
+    return str(table(split, index)["family"])
 
 
 def table_name(split: str, index: int) -> str:

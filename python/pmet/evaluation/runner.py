@@ -39,7 +39,7 @@ from pmet.envs.push import split_truth
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.protocol import BACKENDS, RunSpec, check_protocol, check_trained_seeds, trial_seed
 from pmet.evaluation.results import document, ladder_record, pushes_to_goal, write_document
-from pmet.suite import split_of, table, table_name
+from pmet.suite import family, split_of, table_name
 
 
 def agent_context(env: gym.Env, trial_seed: int, max_pushes: int, scenario_name: Optional[str] = None) -> AgentContext:
@@ -126,7 +126,7 @@ def run_trial(
             env.close()
     record: Dict[str, Any] = {"trial": t + 1, "seed": s, "iterations": its}
     if split is not None:
-        record |= {"table": where, "family": table(split, t)["family"]}
+        record |= {"table": where, "family": family(split, t)}
     return record, pol
 
 
