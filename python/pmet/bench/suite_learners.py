@@ -23,6 +23,7 @@ from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
 
+from pmet.evaluation.protocol import results_name
 from pmet.evaluation.results import write_document
 from pmet.evaluation.runner import evaluate
 from pmet.learn.training import train
@@ -34,12 +35,6 @@ SPLITS = ("test", "test-novel")
 def run_dir(out: str, name: str, seed: int) -> str:
     """The training directory of ``name`` and ``seed`` under ``out``."""
     return os.path.join(out, f"{name}-seed{seed}")
-
-
-def board_name(agent: str, split: str, tables: int, iterations: int, seed: int) -> str:
-    """The results file name ``pmet eval`` gives an agent on a split (``/`` and ``:`` as ``_``)."""
-    safe = agent.replace("/", "_").replace(":", "_")
-    return f"eval-{safe}-suite_{split}-{tables}x{iterations}-seed{seed}.json"
 
 
 def _train_or_reuse(settings: Dict[str, Any], seed: int, d: str, trained_only: bool) -> Optional[Dict[str, Any]]:
@@ -83,7 +78,7 @@ def _eval(agent: str, split: str, tables: int, iterations: int, seed: int, board
     writes it; returns the document."""
     doc = evaluate(agent, f"suite:{split}", tables, iterations, seed, progress=progress)
     os.makedirs(board, exist_ok=True)
-    write_document(doc, os.path.join(board, board_name(agent, split, tables, iterations, seed)))
+    write_document(doc, os.path.join(board, results_name(agent, f"suite:{split}", tables, iterations, seed)))
     return doc
 
 
