@@ -51,6 +51,12 @@ def test_the_table_ranks_privileged_rows_apart_and_pairs_with_the_map(files):
     ]
     assert rows[("random", "test")]["vs_map"]["pushes"] == pytest.approx(np.mean(per))
     assert rows[("manipulation_map", "test")]["vs_map"] is None
+    # the misses: tables with an iteration that never came within 1 mm, and how iterations ended
+    for agent, doc in (("random", a), ("manipulation_map", m)):
+        missed = sum(any(i["reached_mm"]["1"] is None for i in r["iterations"]) for r in doc["runs"])
+        assert rows[(agent, "test")]["tables_missed"] == missed
+        ends = [i["outcome"] for r in doc["runs"] for i in r["iterations"]]
+        assert rows[(agent, "test")]["outcomes"]["truncation"] == ends.count("truncation")
     assert "`pmet eval --agent random --scenario suite:test --tables 3 --iterations 2 --seed 0`" in md
     assert "suite v1" in md and "| test-novel | random |" in md
 

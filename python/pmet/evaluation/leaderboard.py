@@ -123,7 +123,8 @@ def training(doc: Dict[str, Any]) -> str:
 
 def rows(docs: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
     """One row per document: agent, split, privileged, tables, pushes to goal and CI, the
-    ladder's rates, the paired difference from the greedy map on the same split (None for the
+    ladder's rates, the iterations' outcomes and the tables with an iteration that missed, the
+    paired difference from the greedy map on the same split (None for the
     map itself or without one), training, seed, command, versions. Sorted by split, then
     non-privileged before privileged, then pushes to goal."""
     base = {_where(d): d for d in docs if d["agent"] == BASELINE}
@@ -151,6 +152,8 @@ def rows(docs: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
                 "pushes_to_goal": s["pushes_to_goal"],
                 "ci95": s["pushes_to_goal_ci95"],
                 "rates": {t: rungs[t]["success_rate"] for t in LADDER_MM},
+                "outcomes": dict(s["ladder"]["outcomes"]),
+                "tables_missed": sum(any(i["reached_mm"]["1"] is None for i in r["iterations"]) for r in d["runs"]),
                 "vs_map": diff,
                 "training": training(d),
                 "seed": d["seed"],
@@ -181,17 +184,19 @@ def blocks(docs: Sequence[Dict[str, Any]]) -> List[Block]:
     and each row's provenance."""
     rs = rows(docs)
     head = ["split", "agent", "pushes to goal (95 % CI)"] + [f"≤ {t} mm" for t in LADDER_MM]
-    head.append("vs the greedy map (95 % CI)")
+    head += ["vs the greedy map (95 % CI)", "tables with a miss; iterations ended by failure / truncation"]
     body: List[List[str]] = []
     for where in sorted({r["where"] for r in rs}):
         apart = False
         for r in (r for r in rs if r["where"] == where):
             if r["privileged"] and not apart:
-                body.append([where, "*privileged: given the ground truth*"] + [""] * (2 + len(LADDER_MM)))
+                body.append([where, "*privileged: given the ground truth*"] + [""] * (3 + len(LADDER_MM)))
                 apart = True
             lo, hi = r["ci95"]
             cells = [f"{r['rates'][t]:.0%}" for t in LADDER_MM]
-            body.append([where, r["agent"], f"{r['pushes_to_goal']:.2f} ({lo:.2f}–{hi:.2f})", *cells, _vs(r)])
+            o = r["outcomes"]
+            misses = f"{r['tables_missed']} of {r['tables']}, {o.get('failure', 0)} / {o.get('truncation', 0)}"
+            body.append([where, r["agent"], f"{r['pushes_to_goal']:.2f} ({lo:.2f}–{hi:.2f})", *cells, _vs(r), misses])
     out: List[Block] = [("", head, body)]
     fams = _family_block(docs)
     if fams is not None:
