@@ -256,3 +256,28 @@ def test_the_trial_model_gives_the_shape_points_the_observation_appends(scenario
         # the first point is where C's positive x axis leaves the outline
         assert pts[0, 0] > 0 and abs(pts[0, 1]) < 1e-12
     env.close()
+
+
+def test_a_lost_localization_starts_a_new_trial_at_the_next_reset():
+    """After an iteration that ends with the localization lost, the estimate is known to be
+    wrong: the next reset starts a new trial (a fresh acquisition, handed to the agent as
+    ``info["model"]``) rather than a new goal from that estimate. The case: random pushes of
+    ``default_rng(14)`` on ``suite:test-novel/14``, seed 14, lose the localization at the third
+    push."""
+    env = gym.make("PMETPush-v0", scenario="suite:test-novel/14")
+    rng = np.random.default_rng(14)
+    _, info = env.reset(seed=14)
+    assert info["trial"] == 1 and "model" in info
+    for _ in range(50):
+        _, _, terminated, truncated, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        if terminated or truncated:
+            break
+    assert info["failure"].startswith("lost: "), info.get("failure")
+    assert info["trial"] == 1 and info["pushes"] == 3
+    _, info = env.reset()
+    assert info["trial"] == 2 and info["iteration"] == 1 and "model" in info
+    # the new trial starts from its own acquisition, not from the lost estimate
+    assert info["estimate_error"] < 1e-9
+    # and a further reset continues that trial
+    _, info = env.reset()
+    assert info["trial"] == 2 and info["iteration"] == 2 and "model" not in info

@@ -524,11 +524,14 @@ impl PushTask {
                 ));
             }
         }
-        let lost = self
-            .sim
-            .as_ref()
-            .is_none_or(|s| !s.outline_in_workspace_now())
-            || self.model.is_none();
+        // the object left the workspace, or the last iteration lost its localization: the
+        // estimate is known to be wrong, so the next iteration starts a new trial
+        let lost = self.lost
+            || self.model.is_none()
+            || self
+                .sim
+                .as_ref()
+                .is_none_or(|s| !s.outline_in_workspace_now());
         let trial_done = self
             .settings
             .trial_iterations
