@@ -26,6 +26,9 @@ def test_the_hierarchy():
     for cls in (SimulationError, PerceptionError, InternalError, ServerError):
         assert not issubclass(cls, ValueError)
     assert not issubclass(PerceptionError, SimulationError)
+    # the client's 401 and 403 are server errors of their own
+    for cls in (pmet.errors.AuthenticationError, pmet.errors.PermissionDeniedError):
+        assert issubclass(cls, ServerError) and cls is not ServerError
     # the core raises these very classes
     for name in pmet.errors.__all__:
         assert getattr(_core, name) is getattr(pmet.errors, name)

@@ -12,7 +12,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from pmet.bench.server import load
 from pmet.envs.remote import Client, RemoteEnv, ServerProcess
-from pmet.errors import InvalidArgumentError, ScenarioError, ServerError
+from pmet.errors import AuthenticationError, InvalidArgumentError, ScenarioError, ServerError
 
 
 @pytest.fixture(scope="module")
@@ -356,6 +356,10 @@ def test_token_limits_expiry_and_timeout():
         assert st == 401
         st, _ = raw(srv.url, "GET", "/v1/envs/", headers={"Authorization": "bearer hunter2"})
         assert st == 200  # the scheme is case-insensitive
+        # the client raises a 401 as its own class (a ServerError), without or with a wrong token
+        for token in (None, "hunter3"):
+            with pytest.raises(AuthenticationError, match="401.*token"):
+                Client(srv.url, token=token).request("GET", "/v1/envs/")
         c = Client(srv.url, token="hunter2")
 
         def small(method, path, body=None):

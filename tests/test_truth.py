@@ -210,7 +210,7 @@ def test_the_budget_truncates_in_every_front():
 
 def test_the_server_withholds_the_truth_and_records_it(tmp_path):
     from pmet.envs.remote import RemoteEnv, ServerProcess
-    from pmet.errors import ServerError
+    from pmet.errors import PermissionDeniedError, ServerError
 
     log = tmp_path / "truth.jsonl"
     with ServerProcess(withhold_truth=True, truth_log=str(log)) as srv:
@@ -221,11 +221,13 @@ def test_the_server_withholds_the_truth_and_records_it(tmp_path):
         for _ in range(2):
             _, _, _, _, info = env.step(np.array([0.0, 0.0], np.float32))
             assert not set(GROUND_TRUTH_KEYS) & set(info)
-        with pytest.raises(ServerError, match="403.*withholds the ground truth"):
+        # a 403 is its own class, still a ServerError for code that catches those
+        with pytest.raises(PermissionDeniedError, match="403.*withholds the ground truth"):
             RemoteEnv(srv.url, "PMETPush-v0", privileged=True)
+        assert issubclass(PermissionDeniedError, ServerError)
         render = RemoteEnv(srv.url, "PMETPush-v0", render_mode="rgb_array")
         render.reset(seed=0)
-        with pytest.raises(ServerError, match="403.*rendering"):
+        with pytest.raises(PermissionDeniedError, match="403.*rendering"):
             render.render()
         env.close()
         render.close()

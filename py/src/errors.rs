@@ -14,6 +14,8 @@ pyo3::import_exception!(pmet.errors, SimulationError);
 pyo3::import_exception!(pmet.errors, PerceptionError);
 pyo3::import_exception!(pmet.errors, InternalError);
 pyo3::import_exception!(pmet.errors, ServerError);
+pyo3::import_exception!(pmet.errors, AuthenticationError);
+pyo3::import_exception!(pmet.errors, PermissionDeniedError);
 
 /// Map a core error to its Python exception: the one place where this happens.
 pub fn to_py(e: CoreError) -> PyErr {
@@ -71,5 +73,12 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PerceptionError", py.get_type::<PerceptionError>())?;
     m.add("InternalError", py.get_type::<InternalError>())?;
     m.add("ServerError", py.get_type::<ServerError>())?;
+    // raised by the HTTP client (`pmet.envs.remote.Client`) for a 401 and a 403; re-exported so
+    // that every class of `pmet.errors` is also `pmet._core`'s
+    m.add("AuthenticationError", py.get_type::<AuthenticationError>())?;
+    m.add(
+        "PermissionDeniedError",
+        py.get_type::<PermissionDeniedError>(),
+    )?;
     Ok(())
 }

@@ -14,6 +14,11 @@ message names the offending field or argument and its value.
   start, an image that could not be encoded, a Rust panic).
 - ``ServerError``: the environment server could not start, or a remote call failed on the
   server's side (5xx, or the connection was lost).
+- ``AuthenticationError``: the server refused a remote call without a valid bearer token (HTTP
+  401). A ``ServerError``.
+- ``PermissionDeniedError``: the server refused a remote call that the token may not make (HTTP
+  403: another client's instance, a setting an evaluation server fixes, a shutdown without the
+  operator's token). A ``ServerError``.
 
 The classes are defined here, in Python, so that ``ScenarioError`` and ``InvalidArgumentError``
 can subclass both ``PmetError`` and ``ValueError``; the core (``pmet._core``) raises these very
@@ -28,6 +33,8 @@ __all__ = [
     "PerceptionError",
     "InternalError",
     "ServerError",
+    "AuthenticationError",
+    "PermissionDeniedError",
 ]
 
 
@@ -61,3 +68,13 @@ class InternalError(PmetError):
 class ServerError(PmetError):
     """The environment server could not start or run (bind failure, invalid server setting), or
     a remote call failed on the server's side."""
+
+
+class AuthenticationError(ServerError):
+    """The server refused a remote call: no bearer token, or not one it knows (HTTP 401)."""
+
+
+class PermissionDeniedError(ServerError):
+    """The server refused a remote call that this client's token may not make (HTTP 403): an
+    instance of another client, a setting or seed that an evaluation server fixes, a privileged
+    observation, or a shutdown without the operator's token."""

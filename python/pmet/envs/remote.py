@@ -23,7 +23,15 @@ import numpy as np
 from gymnasium import spaces
 
 from pmet.envs.push import failure_penalties, info_from_core
-from pmet.errors import InvalidArgumentError, PerceptionError, ScenarioError, ServerError, SimulationError
+from pmet.errors import (
+    AuthenticationError,
+    InvalidArgumentError,
+    PerceptionError,
+    PermissionDeniedError,
+    ScenarioError,
+    ServerError,
+    SimulationError,
+)
 
 __all__ = ["RemoteEnv", "ServerProcess", "Client", "space_from_json"]
 
@@ -47,8 +55,9 @@ class Client:
     """A minimal keep-alive HTTP/JSON client of the server (stdlib only). Errors become pmet
     exceptions: 400 → :class:`InvalidArgumentError` (or :class:`ScenarioError`), 5xx with a
     simulation fault → :class:`SimulationError`, a perception failure →
-    :class:`PerceptionError`, anything else (404, 401, 429, 503, a lost
-    connection) → :class:`ServerError`; the message is the server's."""
+    :class:`PerceptionError`, 401 → :class:`AuthenticationError`, 403 →
+    :class:`PermissionDeniedError` (both :class:`ServerError`), anything else (404, 429, 503, a
+    lost connection) → :class:`ServerError`; the message is the server's."""
 
     def __init__(self, url: str = "http://127.0.0.1:5000", token: Optional[str] = None, timeout: float = 120.0):
         u = urllib.parse.urlsplit(url)
@@ -112,6 +121,10 @@ class Client:
             return SimulationError(msg)
         if status >= 500 and kind == "perception":
             return PerceptionError(msg)
+        if status == 401:
+            return AuthenticationError(f"{what}: HTTP 401: {msg}")
+        if status == 403:
+            return PermissionDeniedError(f"{what}: HTTP 403: {msg}")
         return ServerError(f"{what}: HTTP {status}: {msg}")
 
     def close(self) -> None:
