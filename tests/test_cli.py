@@ -130,11 +130,18 @@ def test_a_missing_model_path_names_the_path(tmp_path):
 
 
 def test_an_sb3_directory_without_a_model_is_one_line_at_loading(tmp_path):
+    """The same one-line error with or without the ``rl`` extra, each saying what is wrong in
+    that case: without Stable-Baselines3, how to install it; with it, that the directory holds
+    no model."""
     (tmp_path / "empty").mkdir()
     r = pmet("eval", "--agent", "sb3:empty", "--trials", "1", cwd=tmp_path)
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     (line,) = r.stderr.strip().splitlines()
-    assert line.startswith("pmet eval: error: invalid argument `agent` = ") and "no model" in line, line
+    assert line.startswith("pmet eval: error: invalid argument `agent` = 'sb3:"), line
+    if cli.installed("stable_baselines3") and cli.installed("torch"):
+        assert f"no model at {tmp_path / 'empty' / 'model.zip'}" in line, line
+    else:
+        assert "needs Stable-Baselines3 and torch" in line and 'pip install "pmet[rl]"' in line, line
     assert not (tmp_path / "results").exists()
 
 

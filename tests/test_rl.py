@@ -146,29 +146,22 @@ def test_same_seed_gives_the_same_model_and_results(models, tmp_path):
     assert r1["runs"] == r2["runs"]
 
 
-WEIGHTS_DIGEST = {
-    ("2.16.0+cu132", "2.9.2"): "ee4ead16d8410d2d7356139a5c3b0ef0c744dad8f7dfba8ae2020701a029651e",
-}
-"""sha256 of the tiny PPO's policy weights (`models` fixture: 256 pushes, seed 3), made on the code
-before the Python restructuring, per (torch, Stable-Baselines3) version: torch promises the same
-floating-point results only on the same versions and machine."""
-
-
-def test_training_gives_the_golden_weights(models):
-    import hashlib
-
-    import stable_baselines3
+def test_training_in_another_process_gives_the_same_weights(models, tmp_path):
+    """Determinism across processes: the same tiny PPO trained in a fresh interpreter has the
+    same weights, bit for bit, as the `models` fixture's (torch promises this only for the same
+    versions and machine, which is the case here; a digest copied from another machine is not)."""
+    import subprocess
+    import sys
 
     d, _, _ = models
-    want = WEIGHTS_DIGEST.get((torch.__version__, stable_baselines3.__version__))
-    if want is None:
-        pytest.skip(f"no weight digest for torch {torch.__version__}, SB3 {stable_baselines3.__version__}")
-    sd = torch.load(_policy_pth(d / "ppo"), weights_only=True)
-    h = hashlib.sha256()
-    for k in sorted(sd):
-        h.update(k.encode())
-        h.update(sd[k].detach().cpu().numpy().tobytes())
-    assert h.hexdigest() == want
+    code = (
+        "import pmet.learn as rl; "
+        f"rl.train_ppo('peanut', 256, seed=3, out={str(tmp_path / 'ppo')!r}, report_every=0, **{TINY_PPO!r})"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=600)
+    a = torch.load(_policy_pth(d / "ppo"), weights_only=True)
+    b = torch.load(_policy_pth(tmp_path / "ppo"), weights_only=True)
+    assert sorted(a) == sorted(b) and all(torch.equal(a[k], b[k]) for k in a)
 
 
 def _policy_pth(d, tmp=None):
