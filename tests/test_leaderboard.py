@@ -84,9 +84,7 @@ def test_it_refuses_mixed_schemas_suite_versions_and_duplicates(files, tmp_path)
 
 def _chromium():
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
-    if exe is None:
-        if os.environ.get("CI"):
-            pytest.fail("CI installs Debian's chromium for this test (.ci/run), and it is missing")
+    if exe is None:  # a skip, which CI counts as a failure (tests/conftest.py): .ci/run installs it
         pytest.skip("headless Chromium is not installed (apt-get install chromium)")
     return [exe, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1200,1400"]
 
