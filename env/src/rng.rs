@@ -23,16 +23,21 @@ pub enum Purpose {
     /// The suite generator's draws of a table, from the table's split and index
     /// (`pmet_env::suite`).
     Suite = 6,
+    /// The suite generator's draws of a private table, from an evaluator's 64-bit table key
+    /// (`pmet_env::suite::generate_private`): a stream of its own, so that no public table
+    /// index gives the same draws.
+    PrivateSuite = 7,
 }
 
 impl Purpose {
     /// The purposes of the env's own streams (every one but [`Purpose::Agent`]).
-    pub const ENV: [Purpose; 5] = [
+    pub const ENV: [Purpose; 6] = [
         Purpose::Imperfection,
         Purpose::PerPush,
         Purpose::Sensors,
         Purpose::Task,
         Purpose::Suite,
+        Purpose::PrivateSuite,
     ];
 }
 
@@ -75,7 +80,7 @@ mod tests {
     #[test]
     fn agent_stream_is_its_own() {
         let ids: Vec<u64> = Purpose::ENV.iter().map(|p| *p as u64).collect();
-        assert_eq!(ids, vec![1, 2, 3, 4, 6]);
+        assert_eq!(ids, vec![1, 2, 3, 4, 6, 7]);
         assert!(!ids.contains(&(Purpose::Agent as u64)));
         let mut reference = ChaCha8Rng::seed_from_u64(0);
         reference.set_stream(5);

@@ -180,8 +180,8 @@ impl Redraws {
 pub struct Table {
     /// Its split.
     pub split: Split,
-    /// Its index in the split.
-    pub index: u32,
+    /// Its index in the split (None for a private table, [`generate_private`]).
+    pub index: Option<u32>,
     /// Its object family.
     pub family: Family,
     /// The scenario: valid, and its shape acquires at the mean start pose.
@@ -270,13 +270,48 @@ pub fn generate(split: Split, index: u32) -> Result<Table> {
         ));
     }
     let key = ((split as u64 + 1) << 32) | index as u64;
-    let mut rng = Stream::new(key, Purpose::Suite);
+    draw_table(
+        split,
+        Some(index),
+        Stream::new(key, Purpose::Suite),
+        format!("suite-v{SUITE_VERSION}-{}-{index}", split.name()),
+        table_name(split, index),
+    )
+}
+
+/// A private table of `split` (the sealed evaluation's, `pmet eval --secret`): drawn exactly
+/// as the split's own tables are, so from the same distribution, but from a 64-bit `key` (an
+/// HMAC of the evaluator's key) on the stream [`Purpose::PrivateSuite`], which no public index
+/// reaches. It has no index, so there is no public table to look it up by, and its 2⁶⁴ keys
+/// cannot be enumerated.
+pub fn generate_private(split: Split, key: u64) -> Result<Table> {
+    // each split its own stream of a key, as each has its own index space
+    let seed = key ^ (split as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    draw_table(
+        split,
+        None,
+        Stream::new(seed, Purpose::PrivateSuite),
+        format!("suite-v{SUITE_VERSION}-{}-private", split.name()),
+        format!("a private table of suite:{}", split.name()),
+    )
+}
+
+/// Draw a table of `split` from `rng` (a table's own stream): `name` is its scenario's name,
+/// `label` what its description calls it. Redraws until a draw is valid, within the bounds
+/// and acquires, at most [`MAX_DRAWS`] times.
+fn draw_table(
+    split: Split,
+    index: Option<u32>,
+    mut rng: Stream,
+    name: String,
+    label: String,
+) -> Result<Table> {
     let mut redraws = Redraws::default();
     for _ in 0..MAX_DRAWS {
         let family = pick(&mut rng, split.families());
         let outline = draw_outline(&mut rng, family);
         let mut sc = Scenario {
-            name: format!("suite-v{SUITE_VERSION}-{}-{index}", split.name()),
+            name: name.clone(),
             description: String::new(),
             object: ObjectConfig {
                 outline,
@@ -319,7 +354,7 @@ pub fn generate(split: Split, index: u32) -> Result<Table> {
         sc.object.support = support.config;
         sc.description = format!(
             "Generated table {} (suite v{SUITE_VERSION}): a {} object of {:.0} mm and {:.0} g on {}.",
-            table_name(split, index),
+            label,
             family.name(),
             measures.size * 1e3,
             sc.object.mass * 1e3,
@@ -344,8 +379,7 @@ pub fn generate(split: Split, index: u32) -> Result<Table> {
         });
     }
     Err(PmetError::Internal(format!(
-        "{} found no valid table in {MAX_DRAWS} draws ({redraws:?})",
-        table_name(split, index)
+        "{label} found no valid table in {MAX_DRAWS} draws ({redraws:?})"
     )))
 }
 
@@ -724,6 +758,38 @@ mod tests {
         assert_ne!(
             generate(Split::Train, 0).unwrap().scenario.object,
             generate(Split::Test, 0).unwrap().scenario.object
+        );
+    }
+
+    /// A private table is a pure function of its split and key, validates, keeps the split's
+    /// families and bounds, and is none of the split's first public tables (its stream is one
+    /// of its own).
+    #[test]
+    fn private_tables_are_pure_functions_of_their_key_and_not_public() {
+        let public: Vec<_> = (0..20)
+            .map(|i| generate(Split::Test, i).unwrap().scenario.object)
+            .collect();
+        for key in [0u64, 1, 0x9e37_79b9_7f4a_7c15, u64::MAX] {
+            let a = generate_private(Split::Test, key).unwrap();
+            let b = generate_private(Split::Test, key).unwrap();
+            assert_eq!(a.scenario.to_json(), b.scenario.to_json());
+            assert!(a.index.is_none() && a.scenario.name.ends_with("-private"));
+            assert!(a.scenario.validate().is_ok());
+            assert!(a.measures.moment_spread >= MIN_MOMENT_SPREAD);
+            assert!(a.measures.concavity < CONCAVITY_TRAIN_MAX);
+            assert!(!public.contains(&a.scenario.object), "key {key}");
+            // the public table whose stream key is this private key differs too
+            let k = (key & u64::from(MAX_INDEX)) as u32;
+            assert_ne!(
+                generate(Split::Test, k).unwrap().scenario.object,
+                a.scenario.object
+            );
+        }
+        let novel = generate_private(Split::TestNovel, 5).unwrap();
+        assert_eq!(novel.family, Family::Crescent);
+        assert_ne!(
+            generate_private(Split::Train, 5).unwrap().scenario.object,
+            generate_private(Split::Test, 5).unwrap().scenario.object
         );
     }
 

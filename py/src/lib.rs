@@ -29,6 +29,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenario::shipped_scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::load_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::suite_table, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario::suite_private_table, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::suite_info, m)?)?;
     m.add_function(wrap_pyfunction!(task::goal_observation, m)?)?;
     m.add_function(wrap_pyfunction!(task::goal_rewards_with, m)?)?;

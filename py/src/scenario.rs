@@ -112,6 +112,23 @@ pub fn suite_table<'py>(py: Python<'py>, split: &str, index: i64) -> PyResult<Bo
     to_py(py, &value)
 }
 
+/// A private table of suite split `split`, drawn from the 64-bit table `key` (an HMAC of the
+/// evaluator's key; `pmet eval --secret`): the same dict as [`suite_table`]'s, with `index`
+/// None and `name` `suite:SPLIT/private`. Ground truth, as every table is.
+#[pyfunction]
+pub fn suite_private_table<'py>(
+    py: Python<'py>,
+    split: &str,
+    key: u64,
+) -> PyResult<Bound<'py, PyAny>> {
+    let split = Split::parse(split).map_err(err)?;
+    let table = guarded(py, move || suite::generate_private(split, key))?;
+    let mut value = serde_json::to_value(&table)
+        .map_err(|e| InternalError::new_err(format!("internal error (table form): {e}")))?;
+    value["name"] = format!("suite:{}/private", split.name()).into();
+    to_py(py, &value)
+}
+
 /// The suite's constants: `version`, `splits`, `max_index`, `min_moment_spread`,
 /// `concavity_train_max`, `concavity_novel_min`, `max_draws`, `point_bins`.
 #[pyfunction]
