@@ -11,6 +11,9 @@ skips where what it needs is missing, and CI must not pass because of that:
   skip is a failure, so a test that imports a package the command does not install fails CI.
 - ``PMET_SKIPS=none``: the extras' venvs, each holding one extra's install. Every skip is a
   failure: a test that needs a package its extra lacks fails CI.
+
+A skip whose reason starts with :data:`MACHINE` is never a failure: what it needs is installed,
+but this machine cannot do it (bubblewrap without user namespaces, say).
 """
 
 import os
@@ -24,6 +27,9 @@ EXTRA_TESTS = {
     "test_minari.py": "minari",
 }
 """The test files of the optional extras, by file name: the extra whose venv runs them."""
+
+MACHINE = "not on this machine: "
+"""The start of a skip's reason that is about the machine, not a missing package."""
 
 
 def _skip_is_failure(path: str) -> bool:
@@ -49,7 +55,9 @@ def pytest_runtest_makereport(item, call):
     outcome = yield
     report = outcome.get_result()
     if report.skipped and not hasattr(report, "wasxfail") and _skip_is_failure(item.fspath):
-        _fail(report, item.nodeid)
+        reason = report.longrepr[-1] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+        if not str(reason).removeprefix("Skipped: ").startswith(MACHINE):
+            _fail(report, item.nodeid)
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -1,6 +1,7 @@
 """The manipulation-map agent and the evaluation harness."""
 
 import json
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -158,49 +159,36 @@ def test_module_callable_agents_are_imported_and_called_per_trial(tmp_path, monk
         "    CALLS.append(ctx.seed)\n"
         "    return CallablePolicy(lambda obs: np.array([0.0, -1.0], np.float32))\n"
     )
-    monkeypatch.syspath_prepend(str(tmp_path))
-    out = tmp_path / "r.json"
+    monkeypatch.syspath_prepend(str(tmp_path))  # found on the harness's path, sealed or not
     from pmet import cli
 
-    assert (
-        cli.main(
-            [
-                "eval",
-                "--agent",
-                "my_pmet_agent:make",
-                "--scenario",
-                "disc",
-                "--trials",
-                "2",
-                "--iterations",
-                "1",
-                "--max-pushes",
-                "2",
-                "--output",
-                str(out),
-                "--quiet",
-            ]
-        )
-        == 0
-    )
+    args = ["eval", "--agent", "my_pmet_agent:make", "--scenario", "disc", "--trials", "2", "--iterations", "1"]
+    args += ["--max-pushes", "2", "--quiet", "--output"]
+    # sealed (the default): imported in the agent's own process only, never in the harness's
+    assert cli.main(args + [str(tmp_path / "sealed.json")]) == 0
+    assert "my_pmet_agent" not in sys.modules
+    assert cli.main(args + [str(tmp_path / "r.json"), "--in-process"]) == 0
     import my_pmet_agent
 
-    doc = json.loads(out.read_text())
+    doc = json.loads((tmp_path / "r.json").read_text())
+    sealed = json.loads((tmp_path / "sealed.json").read_text())
     # the agent seeds: one-way from the trial seeds 0 and 1, which the agent never sees
     assert my_pmet_agent.CALLS == [agent_seed(0), agent_seed(1)] and doc["agent"] == "my_pmet_agent:make"
     assert [r["seed"] for r in doc["runs"]] == [0, 1] and all(r["iterations"][0]["pushes"] <= 2 for r in doc["runs"])
+    assert sealed["runs"] == doc["runs"] and sealed["sealed"] and not doc["sealed"]
 
 
 def test_rl_module_imports_without_sb3_and_says_how_to_install_it(monkeypatch, tmp_path):
     import sys
 
     from pmet import rl  # no torch needed to import
+    from pmet.evaluation.runner import Sealing
 
-    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # in this process only: in process
     with pytest.raises(ImportError, match=r"pmet\[rl\]"):
         rl.train_ppo("peanut", 10)
     with pytest.raises(AgentSpecError, match=r"pmet\[rl\]"):
-        evaluate(f"sb3:{tmp_path}", "peanut", trials=1, iterations=1, progress=False)
+        evaluate(f"sb3:{tmp_path}", "peanut", trials=1, iterations=1, progress=False, sealing=Sealing("in-process"))
     with pytest.raises(AgentSpecError, match=r"no file or directory"):  # checked before anything imports
         evaluate("sb3:nowhere", "peanut", trials=1, iterations=1, progress=False)
 

@@ -148,7 +148,7 @@ def test_an_sb3_directory_without_a_model_is_one_line_at_loading(tmp_path):
 def test_the_agents_are_loaded_once_and_passed_on(monkeypatch, tmp_path):
     import importlib
 
-    from pmet.agents import ResolvedAgent
+    from pmet.evaluation.runner import LoadedAgent
 
     # the modules (pmet.evaluation's names `sweep` and `evaluate` are the functions)
     runner = importlib.import_module("pmet.evaluation.runner")
@@ -172,8 +172,12 @@ def test_the_agents_are_loaded_once_and_passed_on(monkeypatch, tmp_path):
             cli.main(argv)
     with pytest.raises(SystemExit):
         cli.main(["sweep", "--agents", "random,manipulation_map"])
-    assert [type(a) for a in seen] == [ResolvedAgent] * 4
+    assert [type(a) for a in seen] == [LoadedAgent] * 4
     assert [a.label for a in seen] == ["random", "random", "random", "manipulation_map"]
+    # loaded sealed, each in a process of its own (closed by the evaluation they were given to)
+    assert all(a.sealed and a.host is not None for a in seen)
+    for a in seen:
+        a.close()
 
 
 def test_the_command_table_and_no_default_output_in_docs():

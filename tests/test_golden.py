@@ -1,13 +1,21 @@
 """Golden files: the sha256 of seeded outputs that a restructuring must keep, byte for byte.
 Each hash was made on the code before it; a change that alters one changes results and must
-say so in CHANGELOG.md (and update the hash here, with the reason in its commit)."""
+say so in CHANGELOG.md (and update the hash here, with the reason in its commit).
+
+A results file is hashed over its scored bytes (:func:`pmet.evaluation.results.scored_bytes`:
+the file without its provenance fields, ``sealed``, ``sandbox``, ``provenance`` and
+``signature``), which are the bytes whole files had before those fields existed: so the hashes
+below are the ones made before them, and the same evaluation sealed or in process, signed or
+not, holds them alike."""
 
 import hashlib
+import json
 import os
 import subprocess
 import sys
 
 import pytest
+from pmet.evaluation.results import scored_bytes
 from pmet.evaluation.runner import evaluate
 from pmet.evaluation.sweep import sweep
 from pmet.learn.prior import train_prior
@@ -70,8 +78,12 @@ TRAIN_PRIOR_PEANUT = "7c68dff23db9e317af72d760ec6492741eb098cd4476b54c33bddf7cca
 
 
 def _sha(path) -> str:
+    """The sha256 of a file, of a results file's scored bytes."""
     with open(path, "rb") as f:
-        return hashlib.sha256(f.read()).hexdigest()
+        data = f.read()
+    if str(path).endswith(".json") and data.startswith(b"{") and b'"schema_version"' in data:
+        data = scored_bytes(json.loads(data))
+    return hashlib.sha256(data).hexdigest()
 
 
 @pytest.mark.parametrize("agent, scenario", sorted(EVAL))

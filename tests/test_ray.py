@@ -1,7 +1,7 @@
-"""Distributed evaluation (``pmet.distributed``, ``pmet eval --ray``, ``pmet sweep --ray``) on a
-local Ray runtime of 2 CPUs: the same bytes as the local run, a progress bar of trials, and a
-worker killed mid-sweep retried to the same result. Skipped unless Ray is installed
-(``pip install ".[ray]"``)."""
+"""Distributed evaluation (``pmet eval --ray``, ``pmet sweep --ray``) on a local Ray runtime of 2
+CPUs: the same bytes as the local run, a progress bar of trials, a worker killed mid-sweep
+retried to the same result in process and scored as misses sealed, never rerun. Skipped unless
+Ray is installed (``pip install ".[ray]"``)."""
 
 import os
 import signal
@@ -16,7 +16,7 @@ pytest.importorskip("ray.util")  # not a bare directory named ray
 import numpy as np  # noqa: E402
 from pmet import cli  # noqa: E402
 from pmet.errors import InvalidArgumentError  # noqa: E402
-from pmet.evaluation.runner import evaluate  # noqa: E402
+from pmet.evaluation.runner import Sealing, evaluate  # noqa: E402
 from pmet.evaluation.sweep import sweep  # noqa: E402
 
 EXAMPLE = str(Path(__file__).resolve().parents[1] / "examples" / "my_agent.py") + ":make"
@@ -90,13 +90,15 @@ def _running_trial_pids():
     return pids
 
 
-def test_a_worker_killed_mid_sweep_is_retried_to_the_same_files(ray_local, tmp_path):
+def _kill_a_worker_mid_sweep(tmp_path, name, sealing):
+    """A sweep of random on Ray (2 seeds × 3 trials × 4 iterations) whose first worker seen
+    running a trial is killed; returns the local sweep's and this one's (path, doc) pairs."""
     kw = dict(agents=["random"], scenarios=["peanut"], seeds=[0, 1], trials=3, iterations=4, progress=False)
-    local = sweep(**kw, out=str(tmp_path / "local"), backend="local")
+    local = sweep(**kw, out=str(tmp_path / f"{name}-local"), backend="local", sealing=sealing)
     killed, result = [], {}
 
     def run():
-        result["paths"] = sweep(**kw, out=str(tmp_path / "ray"), backend="ray")
+        result["paths"] = sweep(**kw, out=str(tmp_path / name), backend="ray", sealing=sealing)
 
     th = threading.Thread(target=run)
     th.start()
@@ -111,8 +113,67 @@ def test_a_worker_killed_mid_sweep_is_retried_to_the_same_files(ray_local, tmp_p
     th.join(timeout=120)
     assert killed, "no worker was seen running a trial"
     assert not th.is_alive() and "paths" in result
-    for (pa, _), (pb, _) in zip(local, result["paths"]):
+    return local, result["paths"]
+
+
+def test_an_unsealed_trial_whose_worker_is_killed_is_retried_to_the_same_files(ray_local, tmp_path):
+    local, dist = _kill_a_worker_mid_sweep(tmp_path, "in-process", Sealing("in-process"))
+    for (pa, _), (pb, _) in zip(local, dist):
         assert Path(pa).read_bytes() == Path(pb).read_bytes()
+
+
+def test_a_sealed_trial_whose_worker_is_killed_is_scored_as_misses_never_rerun(ray_local, tmp_path):
+    local, dist = _kill_a_worker_mid_sweep(tmp_path, "sealed", None)
+    lost = []
+    for (_, a), (_, b) in zip(local, dist):
+        for ra, rb in zip(a["runs"], b["runs"]):
+            if "agent_error" in rb:
+                lost.append(rb)
+                assert "worker of this trial was lost" in rb["agent_error"]["reason"]
+                assert all(i["outcome"] == "agent_error" and i["pushes_to_goal"] == 50 for i in rb["iterations"])
+            else:
+                assert ra == rb
+    assert len(lost) == 1
+
+
+def _worker_killer(tmp_path):
+    """An agent that records each attempt at its trial, then kills the Ray worker running it: in
+    process the worker is its own process; sealed it is its fork server's parent."""
+    attempts = tmp_path / "attempts.txt"
+    (tmp_path / "killer.py").write_text(
+        "import os, signal, sys\n"
+        "from pmet.agents import RandomAgent\n"
+        f"ATTEMPTS = {str(attempts)!r}\n"
+        "def make(ctx):\n"
+        "    open(ATTEMPTS, 'a').write('attempt\\n')\n"
+        "    if getattr(sys.modules['__main__'], '__spec__', None) and "
+        "sys.modules['__main__'].__spec__.name == 'pmet.evaluation.host':\n"
+        "        server = os.getppid()\n"
+        "        worker = int(open(f'/proc/{server}/stat').read().rsplit(')', 1)[1].split()[1])\n"
+        "        os.kill(worker, signal.SIGKILL)\n"
+        "    else:\n"
+        "        os._exit(1)\n"
+        "    return RandomAgent.for_context(ctx)\n"
+    )
+    return f"{tmp_path / 'killer.py'}:make", attempts
+
+
+def test_best_of_n_is_impossible_sealed_and_possible_in_process(ray_local, tmp_path):
+    """Attack 6: an agent that knows its score could end its worker after a poor attempt and be
+    run again on the same seeds. In process Ray reruns the trial (here every time, 1 + 3 retries);
+    sealed, the trial is run once and scored as misses."""
+    from ray.exceptions import RayError
+
+    agent, attempts = _worker_killer(tmp_path)
+    doc = evaluate(agent, "peanut", trials=1, iterations=2, max_pushes=5, backend="ray", progress=False)
+    assert attempts.read_text().count("attempt") == 1
+    (run,) = doc["runs"]
+    assert "worker of this trial was lost" in run["agent_error"]["reason"] and doc["sealed"]
+    assert doc["summary"]["pushes_to_goal"] == 5
+    attempts.unlink()
+    with pytest.raises(RayError):
+        evaluate(agent, "peanut", 1, 2, 0, 5, backend="ray", progress=False, sealing=Sealing("in-process"))
+    assert attempts.read_text().count("attempt") == 4
 
 
 def test_a_ready_policy_is_refused_before_any_task(ray_local):

@@ -143,6 +143,9 @@ class AgentSpec:
     """``builtin``, ``model`` (a trained model or prior, from a path), or ``user``."""
     description: str = ""
     """One line for the help text."""
+    needs_simulation: bool = False
+    """The agent plans on the live simulation (a privileged reference planner): it runs in the
+    harness's process, not sealed, and its rows say so."""
 
 
 registry: Dict[str, AgentSpec] = {}
@@ -150,7 +153,12 @@ registry: Dict[str, AgentSpec] = {}
 
 
 def register(
-    name: str, entry_point: str, takes_path: bool = False, kind: str = "user", description: str = ""
+    name: str,
+    entry_point: str,
+    takes_path: bool = False,
+    kind: str = "user",
+    description: str = "",
+    needs_simulation: bool = False,
 ) -> AgentSpec:
     """Add an agent name to the :data:`registry` (``pmet eval --agent NAME`` then works). A
     package can also register its agents through the ``pmet.agents`` entry-point group (name →
@@ -159,7 +167,7 @@ def register(
         raise AgentSpecError(f"invalid argument `name` = {name!r}: an agent name has no ':' or '/'")
     if not isinstance(entry_point, str) or entry_point.count(":") != 1:
         raise AgentSpecError(f"invalid argument `entry_point` = {entry_point!r}: must be 'module:attr'")
-    spec = AgentSpec(name, entry_point, bool(takes_path), kind, description)
+    spec = AgentSpec(name, entry_point, bool(takes_path), kind, description, bool(needs_simulation))
     registry[name] = spec
     return spec
 
@@ -192,7 +200,7 @@ for _name, _ep, _path, _kind, _what in (
     ),
     ("sb3", "pmet.learn.models:sb3_factory", True, "model", "a model trained by pmet train (the rl extra)"),
 ):
-    register(_name, _ep, _path, _kind, _what)
+    register(_name, _ep, _path, _kind, _what, needs_simulation=_name == "greedy_true_state_bound")
 del _name, _ep, _path, _kind, _what
 
 _PLUGINS_LOADED = False
@@ -320,8 +328,9 @@ def make_agent(spec: Union[str, Callable, Policy, ResolvedAgent], ctx: AgentCont
 
 
 def agent_label(agent: Union[str, AgentRef, Callable, Policy, ResolvedAgent]) -> str:
-    """The name results files give ``agent``: its string, or its factory's or class's name."""
-    if isinstance(agent, ResolvedAgent):
+    """The name results files give ``agent``: its string, its ``label`` (a resolved or loaded
+    agent), or its factory's or class's name."""
+    if isinstance(getattr(agent, "label", None), str):
         return agent.label
     if isinstance(agent, AgentRef):
         return agent.text

@@ -3,6 +3,7 @@
 - ``pmet eval``: the seeded evaluation of an agent in the paper's protocol (the README's main
   job: the manipulation-map baseline on ``peanut``, 10 trials × 10 iterations).
 - ``pmet compare A B``: two agents on the same seeds, the paired difference with a CI.
+- ``pmet keygen PATH``: an evaluator key, for private seeds and tables (``--secret``).
 - ``pmet sweep``: agents × scenarios × seeds, one results file per run and a summary table;
   with ``--ray`` (also on ``pmet eval``) the trials run as Ray tasks (:mod:`pmet.scale.ray`).
 - ``pmet train ppo|sac-her|tqc-her``: train a Stable-Baselines3 learner (the ``rl`` extra;
@@ -44,6 +45,7 @@ COMMANDS: Dict[str, str] = {
     "eval": "pmet.cli.eval",
     "compare": "pmet.cli.compare",
     "leaderboard": "pmet.cli.leaderboard",
+    "keygen": "pmet.cli.keygen",
     "sweep": "pmet.cli.sweep",
     "bench-sweep": "pmet.cli.bench_sweep",
     "collect": "pmet.cli.collect",
@@ -53,6 +55,7 @@ COMMANDS: Dict[str, str] = {
     "perception": "pmet.cli.perception",
     "serve": "pmet.cli.serve",
     "bench-server": "pmet.cli.bench_server",
+    "bench-sealed": "pmet.cli.bench_sealed",
     "train-prior": "pmet.cli.train_prior",
     "benchmark-agents": "pmet.cli.benchmark_agents",
     "train": "pmet.cli.train",
@@ -105,6 +108,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         ap.exit(2, f"{ap.prog} {args.cmd}: error: {e}\n")
     try:
         return mod.run(args)
+    except AgentSpecError as e:  # an agent that only loads in the workers (--ray), as at prepare
+        ap.exit(2, f"{ap.prog} {args.cmd}: error: {e}\n")
     except PmetError as e:
         print(f"pmet: error: {e}", file=sys.stderr)
         return 2

@@ -17,7 +17,7 @@ from typing import Any, Callable, Dict, List, Tuple
 import numpy as np
 
 import pmet
-from pmet.agents.registry import AgentRef, AgentSpecError, agent_names, parse_agent, registry, resolve_agent
+from pmet.agents.registry import AgentRef, AgentSpecError, agent_names, parse_agent, registry
 from pmet.errors import PmetError
 
 FORMATTER = argparse.ArgumentDefaultsHelpFormatter
@@ -196,19 +196,83 @@ def agent_help() -> str:
     )
 
 
-def resolve_agents(args: argparse.Namespace, dest: str, portable: bool = False) -> None:
-    """Load the agent (an :class:`AgentRef`) or agents (a list of them) in ``args.<dest>`` once
-    (:func:`pmet.agents.resolve_agent`: an agent that cannot be loaded raises
-    :class:`AgentSpecError`, one line) and store the result back: the
-    :class:`~pmet.agents.ResolvedAgent`, which the evaluation runs as it is, or with ``portable``
-    (the trials run as Ray tasks, which load the agent in each worker) the agent's string."""
+def resolve_agents(args: argparse.Namespace, dest: str, portable: bool = False, sealing: Any = None) -> None:
+    """Load the agent (an :class:`AgentRef`) or agents (a list of them) in ``args.<dest>`` once,
+    under the command's sealing options (:func:`sealing`; or ``sealing``), and store the result
+    back: a :class:`~pmet.evaluation.runner.LoadedAgent` (sealed: its module imported in the
+    agent's own process only, never in this one), which the evaluation runs as it is. With
+    ``portable`` (the trials run as Ray tasks, each worker loading the agent itself) the agent's
+    string is kept, and the Ray backend checks that it loads. An agent that cannot be loaded
+    raises :class:`AgentSpecError`, one line."""
+    from pmet.evaluation.runner import load_agent
+
+    chosen = sealing if sealing is not None else sealing_of(args)
 
     def load(ref: AgentRef) -> Any:
-        resolved = resolve_agent(ref)
-        return ref.text if portable else resolved
+        return ref.text if portable else load_agent(ref, chosen)
 
     value = getattr(args, dest)
     setattr(args, dest, [load(r) for r in value] if isinstance(value, list) else load(value))
+
+
+def add_sealing_options(p: argparse.ArgumentParser) -> None:
+    """Where the agent runs, and the evaluator's key: ``--in-process``, ``--sandbox``,
+    ``--act-timeout``, ``--secret`` (:func:`sealing_of`, :func:`evaluator_key`)."""
+    p.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run the agent in this process, for debugging: it could reach what scores it, so its results file says "
+        "sealed: false and the leaderboard ranks it apart (default: sealed, the agent in a process of its own, "
+        "one fresh child per trial)",
+    )
+    p.add_argument(
+        "--sandbox",
+        action="store_true",
+        help="run the sealed agent's process under bubblewrap (Debian's bubblewrap): no network, a read-only "
+        "filesystem, its own /tmp; an error where bwrap cannot start",
+    )
+    p.add_argument(
+        "--act-timeout",
+        type=positive_float,
+        default=60.0,
+        help="seconds a sealed agent has for one push (a guard against hangs: a trial that runs out is scored as "
+        "misses and marked timed_out, which depends on the machine's speed)",
+    )
+    p.add_argument(
+        "--secret",
+        default=None,
+        metavar="KEYFILE",
+        help="an evaluator key (pmet keygen KEYFILE): private trial seeds, agent seeds and suite tables; the results "
+        "file records the key's SHA-256 commitment and no trial seed (default: the public seeds, seed*10007 + t)",
+    )
+
+
+def sealing_of(args: argparse.Namespace) -> Any:
+    """The :class:`~pmet.evaluation.runner.Sealing` of :func:`add_sealing_options`' arguments
+    (the default, sealed where possible, for a command without them)."""
+    from pmet.evaluation.runner import Sealing
+
+    if getattr(args, "in_process", False) and getattr(args, "sandbox", False):
+        raise UsageError("argument --sandbox: not with --in-process (the sandbox holds a sealed agent)")
+    masks = tuple(p for p in (getattr(args, "secret", None), getattr(args, "sign", None)) if p)
+    return Sealing(
+        "in-process" if getattr(args, "in_process", False) else "auto",
+        sandbox=bool(getattr(args, "sandbox", False)),
+        act_timeout=float(getattr(args, "act_timeout", 60.0)),
+        masks=masks,
+    )
+
+
+def evaluator_key(args: argparse.Namespace) -> Any:
+    """The evaluator key of ``--secret`` (loaded once into ``args.key``), or None."""
+    if getattr(args, "key", None) is None and getattr(args, "secret", None):
+        from pmet.evaluation.keys import load_key
+
+        try:
+            args.key = load_key(args.secret)
+        except PmetError as e:
+            raise UsageError(f"argument --secret: {e}") from None
+    return getattr(args, "key", None)
 
 
 def installed(package: str) -> bool:
@@ -291,10 +355,12 @@ def check_backend(args: argparse.Namespace) -> None:
 
 
 def backend(args: argparse.Namespace) -> Dict[str, Any]:
-    """The evaluate() arguments of ``--ray [ADDRESS]`` and ``--workers``."""
-    if args.ray is None:
-        return {}
-    return {"backend": "ray", "address": args.ray or None, "workers": args.workers}
+    """The evaluate() arguments of ``--ray [ADDRESS]`` and ``--workers``, and of the sealing
+    options (``sealing``, ``key``)."""
+    out: Dict[str, Any] = {"sealing": sealing_of(args), "key": evaluator_key(args)}
+    if getattr(args, "ray", None) is None:
+        return out
+    return out | {"backend": "ray", "address": args.ray or None, "workers": args.workers}
 
 
 def protocol(args: argparse.Namespace) -> Tuple[str, int, int, int, int, str]:

@@ -5,7 +5,16 @@ from __future__ import annotations
 
 import argparse
 
-from pmet.cli._args import add_protocol_options, agent, agent_help, protocol, resolve_agents
+from pmet.cli._args import (
+    add_protocol_options,
+    add_sealing_options,
+    agent,
+    agent_help,
+    backend,
+    evaluator_key,
+    protocol,
+    resolve_agents,
+)
 
 HELP = "compare two agents"
 DESCRIPTION = HELP
@@ -15,12 +24,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("a", type=agent, help=f"the first agent: {agent_help()}")
     p.add_argument("b", type=agent, help="the second agent, the same forms (the difference is a − b)")
     add_protocol_options(p)
+    add_sealing_options(p)
 
 
 def prepare(args: argparse.Namespace) -> None:
+    protocol(args)  # refuse a split without --tables (or --tables without one) before any work
+    evaluator_key(args)
     resolve_agents(args, "a")
     resolve_agents(args, "b")
-    protocol(args)  # refuse a split without --tables (or --tables without one) before any work
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,11 +42,7 @@ def run(args: argparse.Namespace) -> int:
 
     docs = []
     for a in (args.a, args.b):
-        r = evaluate(
-            a,
-            *protocol(args),
-            progress=not args.quiet,
-        )
+        r = evaluate(a, *protocol(args), progress=not args.quiet, **backend(args))
         print_table(r)
         docs.append(r)
     a, b = agent_label(args.a), agent_label(args.b)

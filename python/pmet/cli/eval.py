@@ -9,9 +9,11 @@ import os
 from pmet.cli._args import (
     add_backend_options,
     add_protocol_options,
+    add_sealing_options,
     agent,
     agent_help,
     check_backend,
+    evaluator_key,
     protocol,
     resolve_agents,
 )
@@ -35,12 +37,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     add_protocol_options(p)
     add_backend_options(p)
+    add_sealing_options(p)
 
 
 def prepare(args: argparse.Namespace) -> None:
-    resolve_agents(args, "agent", portable=args.ray is not None)
     check_backend(args)
     protocol(args)  # refuse a split without --tables (or --tables without one) before any work
+    evaluator_key(args)
+    resolve_agents(args, "agent", portable=args.ray is not None)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,7 +61,6 @@ def run(args: argparse.Namespace) -> int:
             *protocol(args),
         ),
     )
-    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
     r = evaluate(
         args.agent,
         *protocol(args),

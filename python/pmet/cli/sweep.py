@@ -9,10 +9,12 @@ import argparse
 from pmet.cli._args import (
     add_action_mode,
     add_backend_options,
+    add_sealing_options,
     agent_help,
     agent_list,
     check_backend,
     comma_list,
+    evaluator_key,
     positive,
     resolve_agents,
     scenario_list,
@@ -52,11 +54,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="results/sweep", help="directory of the results files and summary.md")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_backend_options(p)
+    add_sealing_options(p)
 
 
 def prepare(args: argparse.Namespace) -> None:
-    resolve_agents(args, "agents", portable=args.ray is not None)
     check_backend(args)
+    evaluator_key(args)
+    resolve_agents(args, "agents", portable=args.ray is not None)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -77,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         args.action_mode,
         out=args.out,
         progress=not args.quiet,
-        **(backend(args) or {"backend": "local"}),
+        **{"backend": "local", **backend(args)},
     )
     with open(os.path.join(args.out, "summary.md")) as f:
         print(f.read(), end="")

@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Any, Dict
+from typing import Any, Dict, Optional
 
 import numpy as np
 
 from pmet._schema import TRIAL_STRIDE
 from pmet.agents.registry import ResolvedAgent
 from pmet.errors import InvalidArgumentError
+from pmet.evaluation.keys import EvaluatorKey
 
 SCHEMA_VERSION = 4
 """Version of the results document's layout: 4 is 3 plus the suite (a ``suite`` block with its
@@ -98,3 +99,6 @@ class RunSpec:
     seed: int = 0
     max_pushes: int = 50
     action_mode: str = "continuous"
+    key: Optional[EvaluatorKey] = None
+    """The evaluator's key (``--secret``): private trial seeds, agent seeds and tables. None:
+    the public seeds ``seed * 10007 + t``."""

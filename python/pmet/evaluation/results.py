@@ -26,7 +26,8 @@ success rate. The overall figures are a bootstrap over tables, as trials are tab
 from __future__ import annotations
 
 import json
-from typing import Any, Dict, List, Sequence
+import os
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
@@ -36,6 +37,25 @@ from pmet.evaluation.protocol import LADDER_MM, SCENARIO_SCHEMA_VERSION, SCHEMA_
 from pmet.evaluation.stats import bootstrap_ci, per_trial, rung_cis
 from pmet.suite import VERSION as SUITE_VERSION
 from pmet.suite import split_of
+
+PROVENANCE_FIELDS = ("sealed", "sandbox", "provenance", "signature")
+"""The top-level fields of a results document that say how it was made, not what it scored:
+``sealed`` (the agent ran in a process of its own), ``sandbox`` (under bubblewrap),
+``provenance`` (the agent's artifact hash, the command, the versions) and ``signature``. The
+golden checks and ``pmet verify`` compare documents without them (:func:`scored_bytes`), so that
+the same evaluation run sealed or in process, signed or not, is the same result."""
+
+
+def scored_bytes(doc: Dict[str, Any]) -> bytes:
+    """The bytes :func:`write_document` writes for ``doc`` without its
+    :data:`PROVENANCE_FIELDS`: what the golden hashes are taken over, and what ``pmet verify``
+    compares."""
+    return dumps({k: v for k, v in doc.items() if k not in PROVENANCE_FIELDS})
+
+
+def dumps(doc: Dict[str, Any]) -> bytes:
+    """A results document as its file's bytes: one-space indent, sorted keys, a final newline."""
+    return (json.dumps(doc, indent=1, sort_keys=True) + "\n").encode()
 
 
 def ladder_record(errors_m: Sequence[float]) -> Dict[str, Any]:
@@ -89,8 +109,18 @@ def _ladder_summary(runs: List[Dict[str, Any]], max_pushes: int, seed: int) -> D
         "rungs": rungs,
         "min_error_mm": q(e_min),
         "final_error_mm": q(e_fin),
-        "outcomes": {o: sum(i["outcome"] == o for i in its) for o in ("success", "failure", "truncation")},
+        "outcomes": _outcomes(its),
     }
+
+
+def _outcomes(its: List[Dict[str, Any]]) -> Dict[str, int]:
+    """How many iterations ended each way; ``agent_error`` (a sealed agent's fault) only where
+    there was one, so that a clean document keeps its bytes."""
+    out = {o: sum(i["outcome"] == o for i in its) for o in ("success", "failure", "truncation")}
+    errors = sum(i["outcome"] == "agent_error" for i in its)
+    if errors:
+        out["agent_error"] = errors
+    return out
 
 
 def summarize(runs: List[Dict[str, Any]], iterations: int, seed: int, max_pushes: int = 50) -> Dict[str, Any]:
@@ -155,15 +185,22 @@ def results_document(
     action_mode: str,
     runs: List[Dict[str, Any]],
     privileged: bool = False,
+    sealed: bool = False,
+    sandbox: bool = False,
+    key_commitment: Optional[str] = None,
 ) -> Dict[str, Any]:
     """The results document from the trials' records (in trial order); on a suite split
     (``scenario="suite:SPLIT"``, one trial per table) schema 4 with the suite block and the
-    families."""
+    families. ``sealed`` / ``sandbox``: where the agent ran (:data:`PROVENANCE_FIELDS`);
+    ``key_commitment``: the SHA-256 of the evaluator's key of a private evaluation (whose
+    records list no trial seed or table)."""
     split = split_of(scenario)
     doc = {
         "schema_version": SCENARIO_SCHEMA_VERSION if split is None else SCHEMA_VERSION,
         "agent": agent,
         "privileged": bool(privileged),
+        "sealed": bool(sealed),
+        "sandbox": bool(sandbox),
         "scenario": scenario,
         "trials": trials,
         "iterations": iterations,
@@ -174,6 +211,8 @@ def results_document(
         "runs": runs,
         "summary": summarize(runs, iterations, seed, max_pushes),
     }
+    if key_commitment is not None:
+        doc["key_commitment"] = key_commitment
     if split is not None:
         doc["suite"] = {"version": SUITE_VERSION, "split": split, "tables": trials}
         doc["summary"]["families"] = family_summary(runs, seed, max_pushes)
@@ -203,9 +242,9 @@ def family_summary(runs: List[Dict[str, Any]], seed: int, max_pushes: int) -> Di
 def write_document(doc: Dict[str, Any], path: str) -> None:
     """Write a results document as the JSON file that is a pure function of its arguments
     (one-space indent, sorted keys, a final newline; nothing that is not in ``doc``)."""
-    with open(path, "w") as f:
-        json.dump(doc, f, indent=1, sort_keys=True)
-        f.write("\n")
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    with open(path, "wb") as f:
+        f.write(dumps(doc))
 
 
 document = results_document

@@ -1,65 +1,224 @@
 """Seeded evaluation of any policy on ``PMETPush-v0`` in the paper's protocol: trials of
 iterations, each iteration one random goal, counting pushes to the goal.
 
+**Where the agent runs.** An agent named by a string (a registered name, ``NAME:PATH``,
+``module:factory``, ``file.py:factory``) runs *sealed*: in a process of its own, one fresh
+child per trial (:mod:`pmet.evaluation.sealed`), which holds no reference to the env, the
+harness, the truth or the results file; optionally under bubblewrap (``sandbox``). A factory
+or a :class:`~pmet.agents.Policy` object given from Python, the privileged reference planners
+that plan on the live simulation, and any agent with ``sealing=Sealing("in-process")`` run in
+this process (the debugging path). The results file says which (``sealed``, ``sandbox``); an
+in-process agent could reach what scores it (docs/env.md).
+
 **What an agent gets.** Its factory is called once per trial with an
 :class:`~pmet.agents.AgentContext` (the spaces, the action mode, the scenario's name, the push
-budget, an agent seed derived one-way from the trial seed): never the env, the trial seed or
-the scenario dict. Its ``reset_trial``, ``act`` and ``observe`` get infos without the
-ground-truth keys (:data:`pmet.envs.GROUND_TRUTH_KEYS`); the harness keeps those to score. An
-agent marked :func:`~pmet.agents.privileged` gets them as an explicit ``truth`` argument, and
-its results file says ``privileged: true``. An agent that declares ``trained_trial_seeds`` is
-not evaluated on any of them.
+budget, the agent seed): never the env, the trial seed or the scenario dict. Its
+``reset_trial``, ``act`` and ``observe`` get infos without the ground-truth keys
+(:data:`pmet.envs.GROUND_TRUTH_KEYS`). An agent marked :func:`~pmet.agents.privileged` gets
+them as an explicit ``truth`` argument (in process also a snapshot of the simulation), and its
+results file says ``privileged: true``. An agent that declares ``trained_trial_seeds`` is not
+evaluated on any of them.
+
+**Private seeds and tables** (``key``, ``pmet eval --secret``; :mod:`pmet.evaluation.keys`):
+trial and agent seeds are HMACs under the evaluator's key, and on a suite split each trial
+runs on a private table of the split's distribution. The file records the key's commitment
+and lists no trial seed or table.
+
+**Faults.** A sealed agent that raises, sends a bad action, does not answer within its time
+or dies scores the rest of its trial as misses (``outcome: "agent_error"``), the trial records
+why (``agent_error``), and the evaluation goes on. In process, an agent's exception propagates,
+as debugging wants.
 
 **Pushes to goal** (the headline): per iteration, the push at which every control point first
 came within 1 mm of its goal (the paper's criterion), and the push budget ``max_pushes`` for an
-iteration that never did, whether it ended in failure or truncation; so losing the object never
-scores better than trying. Each rung of the ladder is counted the same way at its tolerance.
+iteration that never did, however it ended; so losing the object never scores better than
+trying. Each rung of the ladder is counted the same way at its tolerance.
 
 **On a suite split** (``scenario="suite:SPLIT"``, docs/suite.md) trial ``t`` runs on table
-``t`` of the split (``suite:SPLIT/t``), so ``trials`` is the number of tables; the agent's
-context names the split, never the table, which is ground truth. Each trial's record names its
-table and family, and the summary adds the families.
+``t`` of the split (``suite:SPLIT/t``), or on a private table under a key; the agent's context
+names the split, never the table. Each trial's record names its table and family.
 
 The results document is a pure function of (agent, scenario, trials, iterations, seed,
-max_pushes, action_mode): the same arguments give a byte-identical JSON file. Wall-clock time
-is reported separately (``wall_time`` in the returned dict, never in the file).
+max_pushes, action_mode, key): the same arguments give a byte-identical JSON file, sealed or
+not, apart from the provenance fields (:data:`pmet.evaluation.results.PROVENANCE_FIELDS`).
+Wall-clock time is reported separately (``wall_time`` in the returned dict, never in the file).
 """
 
 from __future__ import annotations
 
 import copy
+import sys
 import time
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, FrozenSet, List, Optional, Sequence, Tuple, Union
 
 import gymnasium as gym
 
+from pmet import _core
 from pmet.agents import AgentContext, Policy, agent_seed
-from pmet.agents.registry import ResolvedAgent, load_entry_point, make_agent, resolve_agent
+from pmet.agents.registry import AgentRef, ResolvedAgent, load_entry_point, make_agent, parse_agent, resolve_agent
 from pmet.envs.push import split_truth
 from pmet.errors import InvalidArgumentError
-from pmet.evaluation.protocol import BACKENDS, RunSpec, check_protocol, check_trained_seeds, trial_seed
-from pmet.evaluation.results import document, ladder_record, pushes_to_goal, write_document
+from pmet.evaluation.keys import EvaluatorKey
+from pmet.evaluation.protocol import BACKENDS, RunSpec, check_protocol, trial_seed
+from pmet.evaluation.results import ladder_record, pushes_to_goal, results_document, write_document
+from pmet.evaluation.sealed import DEFAULT_ACT_TIMEOUT, DEFAULT_SPIN, AgentFault, AgentHost
 from pmet.suite import family, split_of, table_name
 
+SEALING_MODES = ("auto", "sealed", "in-process")
+"""Where agents run: ``auto`` (sealed wherever the agent is named by a string and does not plan
+on the live simulation), ``sealed`` (refuse an agent that cannot be), ``in-process``."""
 
-def agent_context(env: gym.Env, trial_seed: int, max_pushes: int, scenario_name: Optional[str] = None) -> AgentContext:
-    """The :class:`~pmet.agents.AgentContext` of trial seed ``trial_seed`` in ``env``: its
-    spaces (the action space a copy), action mode, the scenario's name (``scenario_name``, else
-    its ``name`` field; never its contents; on a suite split the split's name, never the
-    table's), the push budget and the agent seed."""
+
+@dataclass(frozen=True)
+class Sealing:
+    """How an evaluation runs its agents (the options of ``pmet eval``): not part of what is
+    scored, but recorded in the results file (``sealed``, ``sandbox``)."""
+
+    mode: str = "auto"
+    """One of :data:`SEALING_MODES`. Default ``auto``."""
+    sandbox: bool = False
+    """Run the agent's process under bubblewrap (no network, a read-only filesystem, its own
+    ``/tmp``). Default false; needs ``bwrap``."""
+    act_timeout: float = DEFAULT_ACT_TIMEOUT
+    """Seconds an agent has for one decision (and to build its policy), default 60: a guard
+    against hangs; a trial that times out is marked ``timed_out``."""
+    masks: Tuple[str, ...] = ()
+    """Files the sandbox hides (the evaluator's key files)."""
+    spin: float = DEFAULT_SPIN
+    """Seconds the harness and the agent's process poll for each other's message before they
+    block (default 2 ms): it keeps a push's round trip at some 20 µs instead of 100 µs on a
+    virtual machine, at the price of a core; the Ray backend sets 0, its workers filling the
+    cores."""
+
+    def __post_init__(self) -> None:
+        if self.mode not in SEALING_MODES:
+            raise InvalidArgumentError(
+                f"invalid argument `sealing.mode` = {self.mode!r}: must be one of {SEALING_MODES}"
+            )
+        if not (isinstance(self.act_timeout, (int, float)) and self.act_timeout > 0):
+            raise InvalidArgumentError(
+                f"invalid argument `act_timeout` = {self.act_timeout!r}: must be a positive number of seconds"
+            )
+        if self.sandbox and self.mode == "in-process":
+            raise InvalidArgumentError(
+                "invalid arguments `sandbox` with `in_process`: the sandbox holds a sealed agent"
+            )
+
+
+@dataclass
+class LoadedAgent:
+    """An evaluation run's agent, loaded once: in this process (``resolved``) or in its own
+    (``host``); what the results file says of it, and how a trial gets its policy."""
+
+    label: str
+    privileged: bool
+    trained_trial_seeds: FrozenSet[int]
+    sealed: bool
+    sandbox: bool = False
+    resolved: Optional[ResolvedAgent] = None
+    host: Optional[AgentHost] = None
+    needs_simulation: bool = field(default=False)
+
+    def policy(self, ctx: AgentContext):
+        """The policy of one trial (sealed: a fresh child of the agent's process)."""
+        if self.host is not None:
+            return self.host.trial(ctx)
+        return make_agent(self.resolved, ctx)
+
+    def close(self) -> None:
+        if self.host is not None:
+            self.host.close()
+
+
+def _registry_text(agent: Any) -> Optional[str]:
+    if isinstance(agent, AgentRef):
+        return agent.text
+    return agent if isinstance(agent, str) else None
+
+
+def load_agent(agent: Any, sealing: Optional[Sealing] = None) -> LoadedAgent:
+    """Load ``agent`` once for a run under ``sealing`` (default :class:`Sealing`): sealed, its
+    module is imported in the agent's process only, never here; an agent that does not load
+    raises :class:`~pmet.agents.AgentSpecError` before any trial."""
+    sealing = sealing or Sealing()
+    if isinstance(agent, LoadedAgent):
+        return agent
+    text = _registry_text(agent)
+    ref = parse_agent(text) if text is not None else None
+    needs_sim = bool(ref is not None and ref.spec is not None and ref.spec.needs_simulation)
+    if sealing.mode == "in-process" or ref is None or needs_sim:
+        if sealing.mode == "sealed" or sealing.sandbox:
+            why = "it plans on the live simulation" if needs_sim else "it is a Python object, not an agent string"
+            raise InvalidArgumentError(f"invalid argument `agent` = {agent!r}: cannot run sealed: {why}")
+        r = resolve_agent(ref if ref is not None else agent)
+        return LoadedAgent(r.label, r.privileged, r.trained_trial_seeds, False, resolved=r, needs_simulation=needs_sim)
+    host = AgentHost(
+        ref, sandbox=sealing.sandbox, masks=sealing.masks, act_timeout=sealing.act_timeout, spin=sealing.spin
+    )
+    declared = host.start()
+    return LoadedAgent(
+        ref.text,
+        bool(declared.get("privileged", False)),
+        frozenset(int(s) for s in declared.get("trained_trial_seeds", ())),
+        True,
+        sandbox=sealing.sandbox,
+        host=host,
+    )
+
+
+@dataclass(frozen=True)
+class TrialPlan:
+    """What the harness alone knows of trial ``t``: its seeds and where it runs."""
+
+    t: int
+    seed: int
+    """The trial seed (the env's reset seed)."""
+    agent_seed: int
+    where: Union[str, Dict[str, Any]]
+    """The env's scenario: a name, or a private table's scenario dict."""
+    table: Optional[str] = None
+    """The record's table: ``suite:SPLIT/t``, ``private``, or None off the suite."""
+    family: Optional[str] = None
+    private: bool = False
+
+
+def plan_trial(scenario: str, seed: int, t: int, key: Optional[EvaluatorKey] = None) -> TrialPlan:
+    """Trial ``t`` of an evaluation on ``scenario`` with ``seed``: public (``seed * 10007 + t``,
+    table ``t`` of a split) or, under ``key``, private (HMAC seeds, a private table)."""
+    split = split_of(scenario)
+    if key is None:
+        s = trial_seed(seed, t)
+        if split is None:
+            return TrialPlan(t, s, agent_seed(s), scenario)
+        return TrialPlan(t, s, agent_seed(s), table_name(split, t), table_name(split, t), family(split, t))
+    s, a = key.trial_seed(seed, t), key.agent_seed(seed, t)
+    if split is None:
+        return TrialPlan(t, s, a, scenario, private=True)
+    tab = _core.suite_private_table(split, key.table_key(split, seed, t))
+    return TrialPlan(t, s, a, dict(tab["scenario"]), "private", str(tab["family"]), private=True)
+
+
+def agent_context(
+    env: gym.Env, trial_seed: int, max_pushes: int, scenario_name: Optional[str] = None, seed: Optional[int] = None
+) -> AgentContext:
+    """The :class:`~pmet.agents.AgentContext` of a trial in ``env``: its spaces (the action
+    space a copy), action mode, the scenario's name (``scenario_name``, else its ``name``
+    field; never its contents; on a suite split the split's name), the push budget and the agent
+    seed (``seed``, else the public :func:`~pmet.agents.agent_seed` of ``trial_seed``)."""
     name = scenario_name if scenario_name is not None else str(env.unwrapped.scenario.get("name", ""))
     return AgentContext(
         observation_space=env.observation_space,
         action_space=copy.deepcopy(env.action_space),
         action_mode=env.unwrapped.action_mode,
         scenario=name,
-        seed=agent_seed(trial_seed),
+        seed=agent_seed(trial_seed) if seed is None else int(seed),
         max_pushes=int(max_pushes),
     )
 
 
 def run_trial(
-    agent: Union[str, Callable, Policy, ResolvedAgent],
+    agent: Union[str, Callable, Policy, ResolvedAgent, LoadedAgent],
     scenario: str,
     iterations: int,
     max_pushes: int,
@@ -69,89 +228,137 @@ def run_trial(
     on_iteration: Optional[Callable[[], None]] = None,
     env: Optional[gym.Env] = None,
     reset_options: Optional[Dict[str, Any]] = None,
+    key: Optional[EvaluatorKey] = None,
+    want_map: bool = False,
 ):
-    """Trial ``t`` (0-based) of an evaluation with ``seed``: a fresh env and agent, the seeded
-    reset, ``iterations`` goals. Returns the trial's record (``{"trial", "seed",
-    "iterations"}``, a pure function of the arguments) and the agent, whose learnt state the
-    caller may read. ``agent`` is anything :func:`resolve_agent` takes (resolve it once for
-    many trials); its factory gets the trial's :func:`agent_context`, its policy infos without
-    the ground truth (a privileged one gets it as ``truth=``), and a trial seed it declares
-    it trained on is refused. ``on_iteration`` is called after each iteration (the progress
-    bar). ``env``: the env to use instead of a new ``PMETPush-v0`` of these arguments (e.g. one
-    in a ``minari.DataCollector``; the caller closes it), ``reset_options`` the options of the
-    unseeded resets that start the later iterations. On a suite split (``"suite:SPLIT"``) the
-    trial runs on table ``t`` of the split, and the record names it and its family."""
-    agent = resolve_agent(agent)
-    split = split_of(scenario)
-    where = scenario if split is None else table_name(split, t)
-    s = trial_seed(seed, t)
-    if s in agent.trained_trial_seeds:
+    """Trial ``t`` (0-based) of an evaluation with ``seed``: a fresh env and policy, the seeded
+    reset, ``iterations`` goals. Returns the trial's record (``{"trial", "seed", "iterations"}``,
+    a pure function of the arguments) and the policy (sealed: a proxy whose ``map`` is the final
+    map with ``want_map``). ``agent``: a :class:`LoadedAgent` (:func:`load_agent`), or anything
+    :func:`~pmet.agents.resolve_agent` takes, run in this process. ``on_iteration`` is called
+    after each iteration (the progress bar). ``env``: the env to use instead of a new
+    ``PMETPush-v0`` of these arguments (e.g. one in a ``minari.DataCollector``; the caller
+    closes it), ``reset_options`` the options of the unseeded resets that start the later
+    iterations; ``key``: private seeds and tables (:func:`plan_trial`)."""
+    if not isinstance(agent, LoadedAgent):
+        agent = load_agent(agent, Sealing("in-process"))
+    plan = plan_trial(scenario, seed, t, key)
+    if plan.seed in agent.trained_trial_seeds:
         raise InvalidArgumentError(
-            f"invalid argument `seed` = {seed}: trial seed {s} (trial {t + 1}) is one the agent {agent.label!r} "
-            "trained on; evaluate on other seeds"
+            f"invalid argument `seed` = {seed}: trial seed {plan.seed} (trial {t + 1}) is one the agent "
+            f"{agent.label!r} trained on; evaluate on other seeds"
         )
     own_env = env is None
     if own_env:
         env = gym.make(
             "PMETPush-v0",
-            scenario=where,
+            scenario=plan.where,
             action_mode=action_mode,
             max_pushes=max_pushes,
             max_episode_steps=max_pushes,
         )
     try:
-        pol = make_agent(agent, agent_context(env, s, max_pushes, None if split is None else scenario))
-        # the ground truth stays here: the policy gets `public`, a privileged one `truth` too,
-        # with a snapshot of the simulation (the true state and the true table)
-        extra: Callable[[Dict[str, Any]], Dict[str, Any]] = (
-            (lambda truth: {"truth": {**truth, "simulation": env.unwrapped._task.snapshot()}})
-            if agent.privileged
-            else (lambda truth: {})
+        ctx = agent_context(
+            env, plan.seed, max_pushes, None if split_of(scenario) is None else scenario, plan.agent_seed
         )
-        obs, info = env.reset(seed=s)
-        public, truth = split_truth(info)
-        pol.reset_trial(public, **extra(truth))
-        its = []
-        for i in range(iterations):
-            if i > 0:
-                obs, info = env.reset(options=reset_options)
-                public, truth = split_truth(info)
-                if "model" in public:  # the object had left the workspace: a new trial began
-                    pol.reset_trial(public, **extra(truth))
-            its.append(_run_iteration(env, pol, extra, obs, public, truth, i, max_pushes))
-            if on_iteration is not None:
-                on_iteration()
+        its, fault, pol = _run_iterations(agent, env, ctx, iterations, max_pushes, reset_options, on_iteration, plan)
+        if agent.sealed and pol is not None:
+            _end_remote(pol, fault, want_map)
     finally:
         if own_env:
             env.close()
-    record: Dict[str, Any] = {"trial": t + 1, "seed": s, "iterations": its}
-    if split is not None:
-        record |= {"table": where, "family": family(split, t)}
+    record: Dict[str, Any] = {"trial": t + 1, "seed": None if plan.private else plan.seed, "iterations": its}
+    if plan.table is not None:
+        record |= {"table": plan.table, "family": plan.family}
+    if fault is not None:
+        record["agent_error"] = fault
     return record, pol
 
 
-def _run_iteration(env, pol, extra, obs, public, truth, i: int, max_pushes: int) -> Dict[str, Any]:
-    """Iteration ``i`` (0-based) of a trial from its reset's observation and split info: the
-    agent pushes until the env ends it; returns the iteration's record, scored on the truth."""
-    t_start = public["robot_time"]
-    n, terminated, truncated = 0, False, False
-    errors = [float(truth["true_max_error"])]
-    while not (terminated or truncated):
-        action = pol.act(obs, public, **extra(truth))
-        obs, reward, terminated, truncated, info = env.step(action)
-        public, truth = split_truth(info)
-        pol.observe(obs, reward, terminated, public, **extra(truth))
-        errors.append(float(truth["true_max_error"]))
-        n += 1
-    success = bool(truth["is_success"])
-    outcome = "success" if success else "failure" if public.get("failure") else "truncation"
+def _end_remote(pol, fault: Optional[Dict[str, Any]], want_map: bool) -> None:
+    """End a sealed trial: the child's last calls and its exit (killed after a fault)."""
+    if fault is None:
+        try:
+            pol.end(want_map)
+        except AgentFault:
+            pass  # every iteration is scored: what the child does after them changes nothing
+    pol.close(killed=fault is not None)
+
+
+def _truth_extra(agent: LoadedAgent, env) -> Callable[[Dict[str, Any]], Dict[str, Any]]:
+    """The keyword arguments a policy call gets besides the public info: a privileged agent's
+    ``truth`` (in process also a snapshot of the simulation), nothing for any other."""
+    if not agent.privileged:
+        return lambda truth: {}
+    if agent.sealed:
+        return lambda truth: {"truth": dict(truth)}
+    return lambda truth: {"truth": {**truth, "simulation": env.unwrapped._task.snapshot()}}
+
+
+def _run_iterations(agent, env, ctx, iterations, max_pushes, reset_options, on_iteration, plan):
+    """The trial's iterations: the policy built, reset, pushed. Returns the records, the fault
+    (or None) and the policy. After a sealed agent's fault the rest are scored as misses."""
+    extra = _truth_extra(agent, env)
+    its: List[Dict[str, Any]] = []
+    pol, fault = None, None
+    try:
+        pol = agent.policy(ctx)  # sealed: the child forks while the env resets
+    except AgentFault as e:
+        fault = _fault_record(e, 0)
+    obs, info = env.reset(seed=plan.seed)
+    public, truth = split_truth(info)
+    if fault is None:
+        try:
+            pol.reset_trial(public, **extra(truth))
+        except AgentFault as e:
+            fault = _fault_record(e, 0)
+    for i in range(iterations):
+        if i > 0:
+            obs, info = env.reset(options=reset_options)
+            public, truth = split_truth(info)
+            if fault is None and "model" in public:  # a new trial began (object or localization lost)
+                try:
+                    pol.reset_trial(public, **extra(truth))
+                except AgentFault as e:
+                    fault = _fault_record(e, i)
+        if fault is not None:
+            unplayed = [float(truth["true_max_error"])]
+            its.append(_iteration_record(i, 0, unplayed, truth, public, public, max_pushes, agent_error=True))
+        else:
+            record, err = _run_iteration(env, pol, extra, obs, public, truth, i, max_pushes, agent.sealed)
+            its.append(record)
+            if err is not None:
+                fault = _fault_record(err, i)
+        if on_iteration is not None:
+            on_iteration()
+    return its, fault, pol
+
+
+def _fault_record(e: AgentFault, i: int) -> Dict[str, Any]:
+    """A trial's ``agent_error``: the iteration (1-based) it happened in, why, and whether a
+    time limit did it. The agent's traceback goes to stderr, not into the file."""
+    print(f"pmet: the agent failed in iteration {i + 1}: {e.reason}", file=sys.stderr)
+    if e.detail:
+        print(e.detail.rstrip(), file=sys.stderr)
+    return {"iteration": i + 1, "reason": e.reason, "timed_out": bool(e.timed_out)}
+
+
+def _iteration_record(i, n, errors, truth, public, start, max_pushes, agent_error=False) -> Dict[str, Any]:
+    """Iteration ``i``'s record from its pushes ``n``, its true errors at the start and after
+    each push, its last truth and public info, and its first public info (``start``); with
+    ``agent_error`` an iteration the agent's fault cut short or left unplayed (a miss)."""
+    success = bool(truth["is_success"]) and not agent_error
+    if agent_error:
+        outcome = "agent_error"
+    else:
+        outcome = "success" if success else "failure" if public.get("failure") else "truncation"
     record = {
         "iteration": i + 1,
         "pushes": n,
         "success": success,
         "final_error_mm": round(float(truth["true_max_error"]) * 1e3, 6),
-        "robot_time_s": round(float(public["robot_time"] - t_start), 6),
-        "failure": public.get("failure"),
+        "robot_time_s": round(float(public["robot_time"] - start["robot_time"]), 6),
+        "failure": None if agent_error else public.get("failure"),
         "outcome": outcome,
         **ladder_record(errors),
     }
@@ -159,58 +366,29 @@ def _run_iteration(env, pol, extra, obs, public, truth, i: int, max_pushes: int)
     return record
 
 
-def run_specs_local(
-    specs: Sequence[RunSpec],
-    address: Optional[str] = None,
-    workers: Optional[int] = None,
-    progress: bool = True,
-    final_map: bool = False,
-) -> Tuple[List[Dict[str, Any]], Dict[str, Any]]:
-    """The ``local`` backend: every run of ``specs`` in this process, trial after trial. Returns
-    the results documents (in the order of ``specs``) and, with ``final_map``, the first run's
-    last map (``{"map", "control_points"}``, empty for an agent without one)."""
-    if address is not None or workers is not None:
-        raise InvalidArgumentError("invalid arguments `address` / `workers`: they apply to backend='ray' only")
-    resolved = []
-    for s in specs:
-        check_protocol(s.trials, s.iterations, s.seed, s.max_pushes)
-        agent = resolve_agent(s.agent)
-        check_trained_seeds(agent, s.trials, s.seed)
-        resolved.append(agent)
-    docs, final = [], {}
-    for r, (s, agent) in enumerate(zip(specs, resolved)):
-        bar = progress_bar(s.trials * s.iterations, f"{agent.label} on {s.scenario}", "iter") if progress else None
-        runs, pol = [], None
-        for t in range(s.trials):
-            run, pol = run_trial(
-                agent,
-                s.scenario,
-                s.iterations,
-                s.max_pushes,
-                s.action_mode,
-                t,
-                s.seed,
-                bar.update if bar is not None else None,
-            )
-            runs.append(run)
-        if bar is not None:
-            bar.close()
-        if final_map and r == 0 and getattr(pol, "map", None) is not None:
-            final = {"map": pol.map, "control_points": getattr(pol, "control_points", None)}
-        docs.append(
-            document(
-                agent.label,
-                s.scenario,
-                s.trials,
-                s.iterations,
-                s.seed,
-                s.max_pushes,
-                s.action_mode,
-                runs,
-                agent.privileged,
-            )
-        )
-    return docs, final
+def _run_iteration(env, pol, extra, obs, public, truth, i: int, max_pushes: int, sealed: bool = False):
+    """Iteration ``i`` (0-based) of a trial from its reset's observation and split info: the
+    agent pushes until the env ends it. Returns the iteration's record, scored on the truth,
+    and the sealed agent's fault that cut it short (None if none)."""
+    start = public
+    n, terminated, truncated = 0, False, False
+    errors = [float(truth["true_max_error"])]
+    try:
+        while not (terminated or truncated):
+            action = pol.act(obs, public, **extra(truth))
+            try:
+                obs, reward, terminated, truncated, info = env.step(action)
+            except InvalidArgumentError as e:
+                if not sealed:
+                    raise
+                raise AgentFault(f"the agent sent a bad action: {e}") from None
+            public, truth = split_truth(info)
+            pol.observe(obs, reward, terminated, public, **extra(truth))
+            errors.append(float(truth["true_max_error"]))
+            n += 1
+    except AgentFault as e:
+        return _iteration_record(i, n, errors, truth, public, start, max_pushes, agent_error=True), e
+    return _iteration_record(i, n, errors, truth, public, start, max_pushes), None
 
 
 def progress_bar(total: int, desc: str, unit: str):
@@ -222,11 +400,108 @@ def progress_bar(total: int, desc: str, unit: str):
     return tqdm(total=total, desc=desc, unit=unit, leave=False)
 
 
+def check_run(spec: RunSpec, agent: LoadedAgent) -> None:
+    """Refuse, before any trial runs, a run whose trial seeds include one ``agent`` declares it
+    trained on (a public run's: a private one's cannot be known to any agent)."""
+    for t in range(spec.trials):
+        s = plan_trial_seed(spec, t)
+        if s in agent.trained_trial_seeds:
+            raise InvalidArgumentError(
+                f"invalid argument `seed` = {spec.seed}: trial seed {s} (trial {t + 1}) is one the agent "
+                f"{agent.label!r} trained on; evaluate on other seeds"
+            )
+
+
+def plan_trial_seed(spec: RunSpec, t: int) -> int:
+    """The trial seed of trial ``t`` of ``spec`` (private under its key)."""
+    return spec.key.trial_seed(spec.seed, t) if spec.key is not None else trial_seed(spec.seed, t)
+
+
+def run_document(spec: RunSpec, agent: LoadedAgent, runs: List[Dict[str, Any]]) -> Dict[str, Any]:
+    """The results document of ``spec``'s trial records, as every backend writes it."""
+    return results_document(
+        agent.label,
+        spec.scenario,
+        spec.trials,
+        spec.iterations,
+        spec.seed,
+        spec.max_pushes,
+        spec.action_mode,
+        runs,
+        agent.privileged,
+        sealed=agent.sealed,
+        sandbox=agent.sandbox,
+        key_commitment=None if spec.key is None else spec.key.commitment,
+    )
+
+
+def load_run_agents(specs: Sequence[RunSpec], sealing: Optional[Sealing]) -> List[LoadedAgent]:
+    """Every run's agent, loaded and checked before any trial runs (closed again on an error)."""
+    loaded: List[LoadedAgent] = []
+    try:
+        for s in specs:
+            check_protocol(s.trials, s.iterations, s.seed, s.max_pushes)
+            agent = load_agent(s.agent, sealing)
+            loaded.append(agent)
+            check_run(s, agent)
+    except BaseException:
+        for a in loaded:
+            a.close()
+        raise
+    return loaded
+
+
+def run_specs_local(
+    specs: Sequence[RunSpec],
+    address: Optional[str] = None,
+    workers: Optional[int] = None,
+    progress: bool = True,
+    final_map: bool = False,
+    sealing: Optional[Sealing] = None,
+) -> Tuple[List[Dict[str, Any]], Dict[str, Any]]:
+    """The ``local`` backend: every run of ``specs`` here, trial after trial (sealed agents in
+    their own processes). Returns the results documents (in the order of ``specs``) and, with
+    ``final_map``, the first run's last map (``{"map", "control_points"}``, empty for an agent
+    without one)."""
+    if address is not None or workers is not None:
+        raise InvalidArgumentError("invalid arguments `address` / `workers`: they apply to backend='ray' only")
+    loaded = load_run_agents(specs, sealing)
+    docs, final = [], {}
+    try:
+        for r, (s, agent) in enumerate(zip(specs, loaded)):
+            bar = progress_bar(s.trials * s.iterations, f"{agent.label} on {s.scenario}", "iter") if progress else None
+            runs, pol = [], None
+            for t in range(s.trials):
+                want = final_map and r == 0 and t == s.trials - 1
+                run, pol = run_trial(
+                    agent,
+                    s.scenario,
+                    s.iterations,
+                    s.max_pushes,
+                    s.action_mode,
+                    t,
+                    s.seed,
+                    bar.update if bar is not None else None,
+                    key=s.key,
+                    want_map=want,
+                )
+                runs.append(run)
+            if bar is not None:
+                bar.close()
+            if final_map and r == 0 and getattr(pol, "map", None) is not None:
+                final = {"map": pol.map, "control_points": getattr(pol, "control_points", None)}
+            docs.append(run_document(s, agent, runs))
+    finally:
+        for a in loaded:
+            a.close()
+    return docs, final
+
+
 def run_backend(backend: str, specs: Sequence[RunSpec], **options: Any) -> Tuple[List[Dict[str, Any]], Dict[str, Any]]:
     """Run ``specs`` on ``backend``, a name of :data:`BACKENDS`, whose entry point is imported
     only now (the Ray backend needs the ``ray`` extra), with its ``options`` (``address``,
-    ``workers``, ``progress``, ``final_map``: see :func:`run_specs_local`). Every backend gives
-    the same documents, byte for byte."""
+    ``workers``, ``progress``, ``final_map``, ``sealing``: see :func:`run_specs_local`). Every
+    backend gives the same documents, byte for byte."""
     if backend not in BACKENDS:
         raise InvalidArgumentError(f"invalid argument `backend` = {backend!r}: must be one of {tuple(BACKENDS)}")
     if not specs:
@@ -240,25 +515,31 @@ def evaluate(
     trials: int = 10,
     iterations: int = 10,
     seed: int = 0,
-    max_pushes: int = 50,
+    max_pushes: int = _core.DEFAULT_MAX_PUSHES,
     action_mode: str = "continuous",
     output: Optional[str] = None,
     progress: bool = True,
     backend: str = "local",
     address: Optional[str] = None,
     workers: Optional[int] = None,
+    sealing: Optional[Sealing] = None,
+    key: Optional[EvaluatorKey] = None,
 ) -> Dict[str, Any]:
     """Run ``trials`` × ``iterations`` of the paper's protocol and return the results document
     (and write it as JSON to ``output``).
 
-    ``backend="local"`` (default) runs the trials one after the other in this process;
-    ``backend="ray"`` runs each trial as a Ray task (the ``ray`` extra, :mod:`pmet.scale.ray`)
-    on the cluster at ``address`` (None: the running Ray runtime, else a local one started with
-    ``workers`` CPUs, default all). Either gives the same file, byte for byte."""
+    ``backend="local"`` (default) runs the trials one after the other here; ``backend="ray"``
+    runs each trial as a Ray task (the ``ray`` extra, :mod:`pmet.scale.ray`) on the cluster at
+    ``address`` (None: the running Ray runtime, else a local one started with ``workers`` CPUs,
+    default all). Either gives the same file, byte for byte. ``sealing`` (a :class:`Sealing`,
+    default ``auto``): where the agent runs. ``key`` (:func:`pmet.evaluation.keys.load_key`):
+    private seeds and tables."""
     check_protocol(trials, iterations, seed, max_pushes)
     t0 = time.perf_counter()
-    spec = RunSpec(agent, scenario, trials, iterations, seed, max_pushes, action_mode)
-    (doc,), final = run_backend(backend, [spec], address=address, workers=workers, progress=progress, final_map=True)
+    spec = RunSpec(agent, scenario, trials, iterations, seed, max_pushes, action_mode, key)
+    (doc,), final = run_backend(
+        backend, [spec], address=address, workers=workers, progress=progress, final_map=True, sealing=sealing
+    )
     if output:
         write_document(doc, output)
     return {

@@ -26,18 +26,21 @@ def sweep(
     address: Optional[str] = None,
     workers: Optional[int] = None,
     progress: bool = True,
+    sealing: Any = None,
+    key: Any = None,
 ) -> List[Tuple[str, Dict[str, Any]]]:
     """Evaluate every agent on every scenario with every seed — with ``backend="ray"`` all their
     trials in one submission — and write one results file per run to ``out``
     (:func:`pmet.evaluation.results_name`: the file ``pmet eval`` writes for the same arguments,
     byte for byte) and the summary table ``out/summary.md`` (:func:`summary_table`). Returns
-    (path, document) per run, agents outermost, then scenarios, then seeds."""
+    (path, document) per run, agents outermost, then scenarios, then seeds. ``sealing`` and
+    ``key``: as :func:`pmet.evaluation.evaluate`'s."""
 
     for name, values in (("agents", agents), ("scenarios", scenarios), ("seeds", seeds)):
         if isinstance(values, (str, bytes)) or len(values) == 0:
             raise InvalidArgumentError(f"invalid argument `{name}` = {values!r}: must be a non-empty list")
     specs = [
-        RunSpec(a, sc, trials, iterations, sd, max_pushes, action_mode)
+        RunSpec(a, sc, trials, iterations, sd, max_pushes, action_mode, key)
         for a in agents
         for sc in scenarios
         for sd in seeds
@@ -49,7 +52,7 @@ def sweep(
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise InvalidArgumentError(f"invalid arguments: runs would write the same results file ({', '.join(dup)})")
-    docs, _ = run_backend(backend, specs, address=address, workers=workers, progress=progress)
+    docs, _ = run_backend(backend, specs, address=address, workers=workers, progress=progress, sealing=sealing)
     return write_sweep(out, docs)
 
 

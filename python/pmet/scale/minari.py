@@ -288,10 +288,11 @@ def collect(
     default, or ``"arrow"``, a few times smaller). Returns the ``MinariDataset``. The ID must be
     new: an existing dataset is never overwritten."""
     minari = require_minari()
-    from pmet.agents.registry import agent_label, resolve_agent
+    from pmet.agents.registry import agent_label
+    from pmet.evaluation.runner import load_agent
 
     _check_collect_args(dataset_id, trials, iterations, seed, max_pushes, reference_trials, data_format)
-    agent_spec = resolve_agent(agent)
+    agent_spec = load_agent(agent)  # sealed, as pmet eval runs it, where it is named by a string
     env = gym.make(
         "PMETPush-v0", scenario=scenario, action_mode=action_mode, max_pushes=max_pushes, max_episode_steps=max_pushes
     )
@@ -332,6 +333,7 @@ def collect(
         if bar is not None:
             bar.close()
         collector.close()
+        agent_spec.close()
     return dataset
 
 

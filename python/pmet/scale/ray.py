@@ -9,9 +9,12 @@ seeded ``seed * 10007 + t``. A task returns its trial's record, the driver puts 
 trial order and builds the document exactly as the local run does, so the results file is the
 same bytes whatever the worker count and whatever order the tasks finish in.
 
-**Failures.** A task whose worker process dies (killed, out of memory, a lost node) is run again
-by Ray, up to :data:`MAX_RETRIES` times (the task option ``max_retries``); since a trial is a
-pure function of its arguments, the retry gives the same record. An exception raised by the
+**Failures.** A sealed trial is never run again: its agent has acted, and an agent that knows
+its score (from ``terminated``) could make its worker die after a poor attempt and keep its best
+of several. A sealed trial whose worker dies (killed, out of memory, a lost node) is scored as
+misses, with the reason (:func:`lost_trial`). An unsealed trial (an in-process agent, ranked
+apart) is run again by Ray, up to :data:`MAX_RETRIES` times (``max_retries``); since a trial is
+a pure function of its arguments, the retry gives the same record. An exception raised by the
 trial itself (a bad agent, a :class:`~pmet.errors.PmetError`) is not retried
 (``retry_exceptions=False``): it would fail again; it is raised in the driver.
 
@@ -26,6 +29,7 @@ run shares it between trials, which separate tasks cannot.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from dataclasses import dataclass
@@ -33,11 +37,12 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from pmet.agents import AgentRef, Policy, parse_agent, resolve_agent
+from pmet.agents import AgentRef, Policy, parse_agent
 from pmet.errors import InvalidArgumentError
-from pmet.evaluation.protocol import RunSpec, check_protocol, check_trained_seeds
-from pmet.evaluation.results import document
-from pmet.evaluation.runner import run_trial
+from pmet.evaluation.keys import EvaluatorKey
+from pmet.evaluation.protocol import RunSpec
+from pmet.evaluation.results import ladder_record, pushes_to_goal
+from pmet.evaluation.runner import LoadedAgent, Sealing, load_agent, load_run_agents, run_document, run_trial
 
 MAX_RETRIES = 3
 """How many times Ray runs a trial again whose worker died (Ray's ``max_retries``; its default
@@ -118,13 +123,16 @@ def _trial_task(
     seed: int,
     cwd: str,
     want_map: bool,
+    sealing: Optional[Sealing] = None,
+    key: Optional[EvaluatorKey] = None,
 ) -> Tuple[Dict[str, Any], Optional[Dict[str, Any]]]:
     """The body of a Ray task: one trial (:func:`pmet.evaluation.run_trial`) and, if asked, the
-    agent's final map."""
+    agent's final map. A sealed agent runs in a process of its own on the worker, started once
+    per worker and agent (:func:`_worker_agent`)."""
     if cwd not in sys.path:
         sys.path.insert(0, cwd)  # module:factory agents resolve as they do in the driver
-
-    run, pol = run_trial(resolve_agent(agent), scenario, iterations, max_pushes, action_mode, t, seed)
+    loaded = _worker_agent(agent, sealing, cwd)
+    run, pol = run_trial(loaded, scenario, iterations, max_pushes, action_mode, t, seed, key=key, want_map=want_map)
     final = None
     if want_map and getattr(pol, "map", None) is not None:
         m = pol.map
@@ -135,14 +143,83 @@ def _trial_task(
     return run, final
 
 
+_WORKER_AGENTS: Dict[Any, LoadedAgent] = {}
+"""A worker's loaded agents (and sealed agents' processes), by agent and sealing."""
+
+
+def _worker_agent(agent: Any, sealing: Optional[Sealing], cwd: str) -> LoadedAgent:
+    """The agent as this worker runs it: loaded once per worker process (in process, or in an
+    agent process of its own started from the driver's working directory ``cwd``)."""
+    k = (agent.text if isinstance(agent, AgentRef) else agent, sealing)
+    try:
+        hash(k)
+    except TypeError:
+        k = None
+    if k is not None and k in _WORKER_AGENTS and (_WORKER_AGENTS[k].host is None or _WORKER_AGENTS[k].host.alive()):
+        return _WORKER_AGENTS[k]
+    here = os.getcwd()
+    os.chdir(cwd)
+    try:
+        loaded = load_agent(agent, sealing)
+    finally:
+        os.chdir(here)
+    if k is not None:
+        _WORKER_AGENTS[k] = loaded
+    return loaded
+
+
 _REMOTE: Dict[str, Any] = {}
 
 
-def _remote():
-    if "trial" not in _REMOTE:
+def _remote(sealed: bool):
+    """The trial task: an unsealed trial is run again by Ray if its worker dies
+    (:data:`MAX_RETRIES`); a sealed one never (its agent has acted, and a rerun of the same seeds
+    would let it keep its best attempt): the driver scores it as misses."""
+    name = "sealed" if sealed else "trial"
+    if name not in _REMOTE:
         ray = _ray()
-        _REMOTE["trial"] = ray.remote(num_cpus=1, max_retries=MAX_RETRIES, retry_exceptions=False)(_trial_task)
-    return _REMOTE["trial"]
+        retries = 0 if sealed else MAX_RETRIES
+        _REMOTE[name] = ray.remote(num_cpus=1, max_retries=retries, retry_exceptions=False)(_trial_task)
+    return _REMOTE[name]
+
+
+def lost_trial(spec: RunSpec, t: int, reason: str) -> Dict[str, Any]:
+    """The record of trial ``t`` of ``spec`` whose worker was lost: every iteration a miss
+    (``agent_error``), its errors those of the env left where it started (the env run here,
+    without the agent, with the trial's own seeds)."""
+    import gymnasium as gym
+
+    from pmet.envs.push import split_truth
+    from pmet.evaluation.runner import plan_trial
+
+    plan = plan_trial(spec.scenario, spec.seed, t, spec.key)
+    env = gym.make("PMETPush-v0", scenario=plan.where, action_mode=spec.action_mode, max_pushes=spec.max_pushes)
+    its = []
+    try:
+        for i in range(spec.iterations):
+            _, info = env.reset(seed=plan.seed) if i == 0 else env.reset()
+            public, truth = split_truth(info)
+            e = float(truth["true_max_error"])
+            its.append(
+                {
+                    "iteration": i + 1,
+                    "pushes": 0,
+                    "success": False,
+                    "final_error_mm": round(e * 1e3, 6),
+                    "robot_time_s": 0.0,
+                    "failure": None,
+                    "outcome": "agent_error",
+                    **ladder_record([e]),
+                }
+            )
+            its[-1]["pushes_to_goal"] = pushes_to_goal(its[-1], spec.max_pushes)
+    finally:
+        env.close()
+    record: Dict[str, Any] = {"trial": t + 1, "seed": None if plan.private else plan.seed, "iterations": its}
+    if plan.table is not None:
+        record |= {"table": plan.table, "family": plan.family}
+    record["agent_error"] = {"iteration": 1, "reason": reason, "timed_out": False}
+    return record
 
 
 def run_specs(
@@ -151,74 +228,85 @@ def run_specs(
     workers: Optional[int] = None,
     progress: bool = True,
     final_map: bool = False,
+    sealing: Optional[Sealing] = None,
 ) -> Tuple[List[Dict[str, Any]], Dict[str, Any]]:
     """Every trial of every run in ``specs`` as one submission of Ray tasks; returns the results
     documents (in the order of ``specs``, each what :func:`pmet.evaluation.evaluate` gives for
     the same arguments) and, with ``final_map``, the last trial's map of the first run
     (``{"map": MapSnapshot, "control_points": array}``, empty for an agent without one).
-    ``address`` / ``workers``: as :func:`init`; a runtime this call started is shut down."""
+    ``address`` / ``workers``: as :func:`init`; a runtime this call started is shut down.
+    ``sealing``: as the local backend's; each worker starts its own agent process."""
     if not specs:
         raise InvalidArgumentError("invalid argument `specs`: no run to evaluate")
-    portable, resolved = [], []
-    for s in specs:
-        check_protocol(s.trials, s.iterations, s.seed, s.max_pushes)
-        agent = resolve_agent(s.agent)  # a bad specification fails here, before Ray starts
-        check_trained_seeds(agent, s.trials, s.seed)
-        resolved.append(agent)
-        portable.append(_portable(s.agent))
+    # the workers fill the cores: an agent process that polls for its messages would take one
+    sealing = dataclasses.replace(sealing or Sealing(), spin=0.0)
+    loaded = load_run_agents(specs, sealing)  # a bad agent fails here, before Ray starts
+    for a in loaded:
+        a.close()  # the workers start their own agent processes
+    portable = [_portable(s.agent) for s in specs]
     ray = _ray()
     started = init(address, workers)
     try:
-        task, cwd = _remote(), os.getcwd()
+        cwd = os.getcwd()
         refs, where = [], {}
         for r, (s, agent) in enumerate(zip(specs, portable)):
+            task = _remote(loaded[r].sealed)
             for t in range(s.trials):
                 want = final_map and r == 0 and t == s.trials - 1
-                ref = task.remote(agent, s.scenario, s.iterations, s.max_pushes, s.action_mode, t, s.seed, cwd, want)
+                args = (agent, s.scenario, s.iterations, s.max_pushes, s.action_mode, t, s.seed, cwd, want)
+                ref = task.remote(*args, sealing if loaded[r].sealed else Sealing("in-process"), s.key)
                 refs.append(ref)
                 where[ref] = (r, t)
-        records: Dict[Tuple[int, int], Dict[str, Any]] = {}
-        final: Dict[str, Any] = {}
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
-
-            what = resolved[0].label + f" on {specs[0].scenario}" if len(specs) == 1 else f"{len(specs)} runs"
-            bar = tqdm(total=len(refs), desc=what, unit="trial", leave=False)
-        pending = list(refs)
-        try:
-            while pending:
-                # up to 64 results at a time, or whatever is done within a second: a call per
-                # result would make the driver's work grow with the square of the trial count
-                done, pending = ray.wait(pending, num_returns=min(len(pending), 64), timeout=1.0)
-                for ref, (run, fin) in zip(done, ray.get(done)):
-                    records[where[ref]] = run
-                    if fin is not None:
-                        final = fin
-                if bar is not None and done:
-                    bar.update(len(done))
-        except BaseException:
-            for ref in pending:
-                ray.cancel(ref, force=True)
-            raise
-        finally:
-            if bar is not None:
-                bar.close()
+        records, final = _collect(ray, refs, where, specs, loaded, progress)
     finally:
         if started:
             ray.shutdown()
-    docs = [
-        document(
-            resolved[r].label,
-            s.scenario,
-            s.trials,
-            s.iterations,
-            s.seed,
-            s.max_pushes,
-            s.action_mode,
-            [records[(r, t)] for t in range(s.trials)],
-            resolved[r].privileged,
-        )
-        for r, s in enumerate(specs)
-    ]
+    docs = [run_document(s, loaded[r], [records[(r, t)] for t in range(s.trials)]) for r, s in enumerate(specs)]
     return docs, final
+
+
+def _collect(ray, refs, where, specs, loaded, progress: bool):
+    """The tasks' records by (run, trial) and the final map, as they finish; a sealed trial
+    whose worker was lost is scored as misses (:func:`lost_trial`)."""
+    from ray.exceptions import RayError, RayTaskError
+
+    records: Dict[Tuple[int, int], Dict[str, Any]] = {}
+    final: Dict[str, Any] = {}
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        what = loaded[0].label + f" on {specs[0].scenario}" if len(specs) == 1 else f"{len(specs)} runs"
+        bar = tqdm(total=len(refs), desc=what, unit="trial", leave=False)
+    pending = list(refs)
+    try:
+        while pending:
+            # up to 64 results at a time, or whatever is done within a second: a call per
+            # result would make the driver's work grow with the square of the trial count
+            done, pending = ray.wait(pending, num_returns=min(len(pending), 64), timeout=1.0)
+            for ref in done:
+                r, t = where[ref]
+                try:
+                    run, fin = ray.get(ref)
+                except RayTaskError:
+                    raise
+                except RayError as e:
+                    if not loaded[r].sealed:
+                        raise
+                    reason = (
+                        f"the Ray worker of this trial was lost ({type(e).__name__}); a sealed trial is never rerun"
+                    )
+                    run, fin = lost_trial(specs[r], t, reason), None
+                records[(r, t)] = run
+                if fin is not None:
+                    final = fin
+            if bar is not None and done:
+                bar.update(len(done))
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    return records, final
