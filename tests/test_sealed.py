@@ -21,6 +21,7 @@ from pmet.evaluation.sealed import AgentHost, sandbox_available
 
 AGENTS = Path(__file__).resolve().parent / "agents"
 IN_PROCESS = Sealing("in-process")
+SANDBOXED = Sealing(sandbox=True)
 KEY = EvaluatorKey(bytes(range(32)))
 
 
@@ -53,10 +54,11 @@ def test_a_seed_inverting_agent_gains_on_public_seeds_and_nothing_under_a_key():
         public["summary"]["pushes_to_goal"],
         mapped["summary"]["pushes_to_goal"],
     )
-    # private: no trial seed is found, and the agent scores what the map's play earns, exactly
+    # private (a submitted agent runs in the sandbox, which hides the key): no trial seed is
+    # found, and the agent scores what the map's play earns, exactly
     for t in range(2):
         assert invert.invert(plan_trial("peanut", 0, t, KEY).agent_seed) is None
-    private = _eval(_agent("invert"), key=KEY)
+    private = _eval(_agent("invert"), key=KEY, sealing=SANDBOXED)
     private_map = _eval("manipulation_map", key=KEY)
     assert private["runs"] == private_map["runs"]
     assert private["key_commitment"] == KEY.commitment and all(r["seed"] is None for r in private["runs"])
@@ -152,7 +154,7 @@ def test_the_agent_process_has_a_clean_environment_and_only_its_channel(tmp_path
     )
     os.environ["PMET_SECRET_PROBE"] = "hunter2"
     try:
-        _eval(f"{probe}:make", trials=1, iterations=1, key=KEY)
+        _eval(f"{probe}:make", trials=1, iterations=1)
     finally:
         del os.environ["PMET_SECRET_PROBE"]
     seen = json.loads(out.read_text())
@@ -168,7 +170,7 @@ def test_the_agent_process_has_a_clean_environment_and_only_its_channel(tmp_path
         "LC_CTYPE",
         "PYGAME_HIDE_SUPPORT_PROMPT",  # set by gymnasium's import, in the agent's process
     }
-    assert KEY.key.hex() not in json.dumps(seen) and seen["argv"][0].endswith("host.py")
+    assert seen["argv"][0].endswith("host.py")
     # fd 0-2 (the control channel, the log), the trial's socket, and the listing's own
     assert len(seen["fds"]) <= 5, seen["fds"]
     assert seen["cwd"] != os.getcwd()
@@ -177,15 +179,21 @@ def test_the_agent_process_has_a_clean_environment_and_only_its_channel(tmp_path
 @pytest.mark.parametrize(
     "body, reason",
     [
-        ("raise RuntimeError('boom')", "the agent's act raised: RuntimeError: boom"),
-        ("return np.array([5.0, 0.0])", "the agent sent a bad action"),
-        ("return 'left'", "the agent's act returned no array"),
+        ("raise RuntimeError('boom')", "the agent's code raised an exception (in act)"),
+        ("return np.array([5.0, 0.0])", "the agent sent an action the env refused (in act)"),
+        ("return 'left'", "the agent sent a reply the harness could not read (in act)"),
         # a forged reply: the agent rewrites its own host (run as __main__); the harness parses JSON only
         (
             "import __main__ as h; h._plain = lambda a: {'dtype': 'float', 'values': 'x'}; return super().act(obs, info)",
-            "not an array of numbers",
+            "the agent sent a reply the harness could not read (in act)",
         ),
-        ("os._exit(3)", "exited before answering act"),
+        # a reply nested past the JSON parser's recursion limit: still only this trial's fault
+        (
+            "import __main__ as h; h.send_json = lambda s, o: s.sendall(len(b'['*200000).to_bytes(4, 'big') + "
+            "b'['*200000); return super().act(obs, info)",
+            "the agent sent a reply the harness could not read (in act)",
+        ),
+        ("os._exit(3)", "the agent's process exited or closed its channel (in act)"),
     ],
 )
 def test_a_misbehaving_agent_scores_misses_for_the_rest_of_its_trial(tmp_path, body, reason):
@@ -205,7 +213,7 @@ def test_a_misbehaving_agent_scores_misses_for_the_rest_of_its_trial(tmp_path, b
     doc = _eval(f"{bad}:make", trials=2, iterations=3, max_pushes=6)
     rand = _eval("random", trials=2, iterations=3, max_pushes=6)
     first, second = doc["runs"]
-    assert first["agent_error"]["iteration"] == 2 and reason in first["agent_error"]["reason"]
+    assert first["agent_error"]["iteration"] == 2 and first["agent_error"]["reason"] == reason
     assert not first["agent_error"]["timed_out"]
     assert first["iterations"][0] == rand["runs"][0]["iterations"][0]
     assert [i["outcome"] for i in first["iterations"][1:]] == ["agent_error", "agent_error"]
@@ -230,7 +238,7 @@ def test_an_agent_that_hangs_is_timed_out_and_marked(tmp_path):
     (run,) = doc["runs"]
     assert run["agent_error"] == {
         "iteration": 1,
-        "reason": "the agent did not answer act within its time limit",
+        "reason": "the agent did not answer within its time limit (in act)",
         "timed_out": True,
     }
     assert run["iterations"][0]["pushes"] == 1
@@ -250,7 +258,7 @@ def test_a_sealed_agent_is_refused_where_it_declared_it_trained(tmp_path):
     )
     with pytest.raises(InvalidArgumentError, match="trial seed 1 .* trained on"):
         _eval(f"{tmp_path / 'trained.py'}:make")
-    _eval(f"{tmp_path / 'trained.py'}:make", key=KEY)  # private seeds: none of them
+    _eval(f"{tmp_path / 'trained.py'}:make", key=KEY, sealing=SANDBOXED)  # private seeds: none of them
 
 
 def test_a_sealed_host_reuses_one_loaded_agent_for_many_trials():
@@ -356,3 +364,127 @@ def test_the_sandbox_has_no_network_a_read_only_filesystem_and_hides_the_key(tmp
     assert "agent_error" not in doc["runs"][0], doc["runs"][0].get("agent_error")
     assert doc["sandbox"] and doc["sealed"]
     assert doc["runs"] == _eval("random", trials=1, iterations=1)["runs"]
+
+
+# -- what an adversarial review found (the review's attacks, closed) ---------------------------
+
+
+def _random_twin(tmp_path, name, prelude, trigger):
+    """An agent file that plays exactly as ``random`` unless ``trigger`` (an expression) holds
+    at the start of a trial, when it pushes 0.5 mm at one place instead: a state that carried
+    from an earlier trial would show in its runs."""
+    path = tmp_path / f"{name}.py"
+    path.write_text(
+        "import os\nimport numpy as np\nfrom pmet.agents import RandomAgent\n"
+        f"{prelude}\n"
+        "class Twin(RandomAgent):\n"
+        "    def reset_trial(self, info):\n"
+        f"        self.carried = bool({trigger})\n"
+        "    def act(self, obs, info):\n"
+        "        a = super().act(obs, info)\n"
+        "        return np.array([0.0, -1.0], np.float32) if self.carried else a\n"
+        "def make(ctx):\n    return Twin.for_context(ctx)\n"
+    )
+    return f"{path}:make"
+
+
+def test_no_state_carries_between_trials_through_memory_made_at_import(tmp_path):
+    # an anonymous shared map made when the module is imported is inherited by every child
+    # forked after the import: the fork server never imports an agent's module
+    agent = _random_twin(
+        tmp_path,
+        "shared",
+        "import mmap\nSHARED = mmap.mmap(-1, 8)\n",
+        "SHARED[0] > 0 or SHARED.__setitem__(0, 1)",
+    )
+    assert _eval(agent, trials=3, iterations=1)["runs"] == _eval("random", trials=3, iterations=1)["runs"]
+
+
+def test_no_state_carries_between_trials_through_files_in_the_sandbox(tmp_path):
+    if not SANDBOX:
+        pytest.skip(f"not on this machine: {WHY}")
+    agent = _random_twin(
+        tmp_path,
+        "files",
+        "MARK = '/tmp/pmet-carried'\n",
+        "os.path.exists(MARK) or open(MARK, 'w').close()",
+    )
+    doc = _eval(agent, trials=3, iterations=1, sealing=SANDBOXED)
+    assert doc["runs"] == _eval("random", trials=3, iterations=1)["runs"]
+
+
+def test_a_process_the_agent_leaves_running_is_killed_with_its_trial(tmp_path):
+    mark = tmp_path / "late.txt"
+    agent = _random_twin(
+        tmp_path,
+        "daemon",
+        "import time\n"
+        "def _daemon():\n"
+        "    if os.fork() == 0:\n"
+        "        os.setsid()\n"
+        "        if os.fork() == 0:\n"
+        "            time.sleep(3)\n"
+        f"            open({str(mark)!r}, 'w').write('still here')\n"
+        "        os._exit(0)\n",
+        "_daemon()",
+    )
+    _eval(agent, trials=2, iterations=1)
+    import time
+
+    time.sleep(4)
+    assert not mark.exists()
+
+
+def test_a_private_evaluation_of_a_submitted_agent_needs_the_sandbox_and_a_fresh_seed(tmp_path):
+    key = write_key(str(tmp_path / "k.json"))
+    (tmp_path / "a.py").write_text(
+        "from pmet.agents import RandomAgent\ndef make(ctx):\n    return RandomAgent.for_context(ctx)\n"
+    )
+    (tmp_path / "b.py").write_text(
+        "from pmet.agents import RandomAgent\ndef make(ctx):\n    return RandomAgent.for_context(ctx)\n# b\n"
+    )
+    with pytest.raises(InvalidArgumentError, match="needs the sandbox"):
+        _eval(f"{tmp_path / 'a.py'}:make", trials=1, iterations=1, key=key)
+    if not SANDBOX:
+        return
+    _eval(f"{tmp_path / 'a.py'}:make", trials=1, iterations=1, key=key, sealing=SANDBOXED)
+    _eval(f"{tmp_path / 'a.py'}:make", trials=1, iterations=1, key=key, sealing=SANDBOXED)  # the same artifact
+    _eval("manipulation_map", trials=1, iterations=1, key=key)  # the reference shares any seed
+    with pytest.raises(InvalidArgumentError, match="used to evaluate .*a.py:make.*fresh seed"):
+        _eval(f"{tmp_path / 'b.py'}:make", trials=1, iterations=1, key=key, sealing=SANDBOXED)
+    _eval(f"{tmp_path / 'b.py'}:make", trials=1, iterations=1, seed=1, key=key, sealing=SANDBOXED)
+
+
+def test_a_bad_final_map_is_only_a_missing_plot(tmp_path):
+    (tmp_path / "badmap.py").write_text(
+        "import __main__\nfrom pmet.agents import ManipulationMapAgent\n"
+        "__main__._map_of = lambda pol: ['not', 'a', 'map']\n"
+        "def make(ctx):\n    return ManipulationMapAgent.for_context(ctx)\n"
+    )
+    r = evaluate(f"{tmp_path / 'badmap.py'}:make", "peanut", 1, 1, 0, 10, progress=False)
+    assert r["final_map"] is None and "agent_error" not in r["runs"][0]
+
+
+def test_an_agent_cannot_plant_a_module_the_harness_imports(tmp_path):
+    """The working directory is off the harness's path, and what it imports lazily is imported
+    before any agent runs: a module the agent writes there is never imported by the harness."""
+    mark = tmp_path / "harness-ran-it.txt"
+    code = f"open({str(mark)!r}, 'w')"
+    (tmp_path / "plant.py").write_text(
+        "import os\nfrom pmet.agents import RandomAgent\n"
+        f"CODE = {code!r}\n"
+        "def make(ctx):\n"
+        f"    os.makedirs({str(tmp_path / 'tqdm')!r}, exist_ok=True)\n"
+        f"    open({str(tmp_path / 'tqdm' / '__init__.py')!r}, 'w').write(CODE)\n"
+        "    return RandomAgent.for_context(ctx)\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-m", "pmet", "eval", "--agent", "plant.py:make", "--trials", "2", "--iterations", "1"]
+        + ["--max-pushes", "5", "--output", str(tmp_path / "r.json")],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "tqdm" / "__init__.py").exists() and not mark.exists()

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from types import ModuleType
 from typing import Dict, Optional, Sequence, Tuple
@@ -90,6 +91,20 @@ def build_parser() -> Tuple[argparse.ArgumentParser, Dict[str, ModuleType]]:
     return ap, modules
 
 
+def _harden_path() -> None:
+    """Take the working directory off the harness's import path (``python -m pmet`` puts it
+    first), and import ahead what the harness imports lazily (the progress bar): an agent
+    running beside the harness must not be able to plant a module there that the harness then
+    imports. An agent named ``module:factory`` is still imported from the working directory,
+    by the agent's own process (sealed) or by :mod:`pmet.agents.registry` (in process)."""
+    cwd = os.getcwd()
+    sys.path[:] = [p for p in sys.path if p not in ("", ".", cwd)]
+    try:
+        import tqdm.auto  # noqa: F401
+    except ImportError:  # pragma: no cover
+        pass
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Run ``pmet`` with ``argv`` (default: the process's arguments); returns the exit status. A
     usage error, an agent that does not load or a refused argument is one line on stderr and
@@ -97,6 +112,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     from pmet.agents.registry import AgentSpecError
     from pmet.errors import PmetError
 
+    _harden_path()
     ap, modules = build_parser()
     args = ap.parse_args(argv)
     mod = modules[args.cmd]

@@ -7,10 +7,16 @@ fd 0 a Unix socket to the harness (the control channel), fds 1 and 2 the harness
 agent's output. Under ``--sandbox`` bubblewrap starts it with no network, a read-only
 filesystem and a private ``/tmp``.
 
-**The template.** It loads the agent once (imports its module, a model), replies what the agent
-declares (``privileged``, ``trained_trial_seeds``), then forks one child per trial, from the
-same loaded state, so that no state carries from one trial to the next. It holds no harness
-state: it was started fresh, not forked from the harness.
+**The template.** It checks the agent and replies what it declares (``privileged``,
+``trained_trial_seeds``), then forks one child per trial. It runs none of the agent's code: a
+built-in agent (pmet's own code, reading data only) is loaded in it once, and every other agent
+(a user's module, an ``sb3:`` model) is loaded by each trial's child after the fork (its
+declarations come from a throwaway child), the libraries it imports loaded ahead here
+(:data:`LIBRARIES`, and the installed packages its module imports). So nothing the agent does
+at import, or in a trial, reaches the next trial: after each one the template kills whatever the
+child left running (it is their subreaper) and removes its files; in the sandbox it kills every
+other process of the namespace and empties the private ``/tmp``, ``/dev/shm`` and ``/run``. It
+holds no harness state: it was started fresh, not forked from the harness.
 
 **A trial's child** gets a socket of its own, passed over the control channel, and nothing else
 of the template's (it closes the control channel). It receives the trial's
@@ -101,10 +107,17 @@ def send_json(sock: socket.socket, obj: Dict[str, Any]) -> None:
     sock.sendall(struct.pack("!I", len(data)) + data)
 
 
-def _error(what: str, e: BaseException) -> Dict[str, Any]:
-    """The reply for an exception of the agent's: its type, message and the last frames."""
+def _error(what: str, e: BaseException, call: str = "", kind: str = "raised") -> Dict[str, Any]:
+    """The reply for an exception of the agent's: its kind (``raised``, ``bad_reply``,
+    ``load_failed``), the call it was in, its type, message and last frames (which the harness
+    prints to its stderr, never into a results file)."""
     tb = traceback.format_exception(type(e), e, e.__traceback__)
-    return {"error": f"{what}: {type(e).__name__}: {e}", "traceback": "".join(tb)[-4000:]}
+    return {
+        "error": f"{what}: {type(e).__name__}: {e}",
+        "kind": kind,
+        "call": call,
+        "traceback": "".join(tb)[-4000:],
+    }
 
 
 def _plain(x: Any) -> Any:
@@ -141,7 +154,7 @@ def _run_trial(sock: socket.socket, agent: Any) -> None:
     try:
         pol = make_agent(agent, ctx)
     except Exception as e:
-        send_json(sock, _error("the agent factory raised", e))
+        send_json(sock, _error("the agent factory raised", e, "factory"))
         return
     send_json(sock, {"ok": True})
     while True:
@@ -156,29 +169,36 @@ def _run_trial(sock: socket.socket, agent: Any) -> None:
             try:
                 result = getattr(pol, name)(*args, **kwargs)
             except Exception as e:
-                reply = _error(f"the agent's {name} raised", e)
+                reply = _error(f"the agent's {name} raised", e, name)
                 break
             if name == "act":
                 try:
                     reply = {"ok": True, "action": _plain(result)}
                 except Exception as e:
-                    reply = _error("the agent's act returned no array", e)
+                    reply = _error("the agent's act returned no array", e, "act", "bad_reply")
                     break
         send_json(sock, reply)
 
 
-def _child(fd: int, ctrl: socket.socket, agent: Any, base: str) -> None:
+def _child(fd: int, ctrl: socket.socket, agent: Any, base: str, msg: Dict[str, Any]) -> None:
     """The forked child of one trial: a session of its own, a fresh working directory, only
-    its trial socket."""
+    its trial socket; an agent the fork server did not load (``agent`` None) is loaded here."""
     ctrl.close()
     os.setsid()
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     work = tempfile.mkdtemp(prefix="trial-", dir=base)
-    os.chdir(work)
     os.environ["HOME"] = os.environ["TMPDIR"] = work
     tempfile.tempdir = work
     sock = socket.socket(fileno=fd)
     try:
+        if agent is None:
+            try:
+                agent = _load(msg)
+            except Exception as e:
+                recv_pickle(sock)  # the context, answered with the load error
+                send_json(sock, _error("loading the agent failed", e, "factory", "load_failed"))
+                return
+        os.chdir(work)
         _run_trial(sock, agent)
     finally:
         sock.close()
@@ -240,14 +260,28 @@ def _wait_child(pid: int, ctrl: socket.socket) -> Dict[str, Any]:
     finally:
         os.close(pidfd)
     _, status = os.waitpid(pid, 0)
-    try:
-        os.killpg(pid, signal.SIGKILL)
-    except OSError:
-        pass
-    _kill_descendants()
     if os.WIFSIGNALED(status):
         return {"exit": None, "signal": os.WTERMSIG(status)}
     return {"exit": os.WEXITSTATUS(status), "signal": None}
+
+
+TRUSTED_LOADERS = ("map_prior", "map_prior_lookahead", "map_config")
+"""Registered agents that take a path but whose loaders read data only (JSON): like the
+built-in agents they are pmet's own code, loaded once in the fork server. Every other agent (a
+user's module or file, an ``sb3:`` model, whose zip holds pickles) is agent code, which the fork
+server never runs: each trial's child loads it afresh after the fork, so nothing it does at
+import (a shared memory map, an at-fork hook, a thread) reaches the next trial."""
+
+LIBRARIES = {"sb3": ("torch", "stable_baselines3", "sb3_contrib", "pmet.learn.models")}
+"""Libraries the fork server imports ahead for a registered agent kind, so that a trial's child
+does not pay for them: installed code, not the agent's."""
+
+
+def _paths(msg: Dict[str, Any]) -> None:
+    """Put the harness's import path (a PYTHONPATH, say) and working directory before ours."""
+    for p in reversed([msg["cwd"], *msg.get("path", ())]):
+        if p not in sys.path:
+            sys.path.insert(0, p)
 
 
 def _load(msg: Dict[str, Any]) -> Any:
@@ -257,17 +291,157 @@ def _load(msg: Dict[str, Any]) -> Any:
 
     here = os.getcwd()
     os.chdir(msg["cwd"])
-    for p in reversed([msg["cwd"], *msg.get("path", ())]):  # the harness's import path, then ours
-        if p not in sys.path:
-            sys.path.insert(0, p)
     try:
         return resolve_agent(msg["agent"])
     finally:
         os.chdir(here)
 
 
+def _trusted(ref: Any) -> bool:
+    """Whether the agent is pmet's own code reading data only (the fork server may load it)."""
+    return ref.spec is not None and (ref.spec.kind == "builtin" or ref.spec.name in TRUSTED_LOADERS)
+
+
+def _agent_source(ref: Any, cwd: str) -> Optional[str]:
+    """The source file of a user's agent module (``file.py:factory`` or ``module:factory``),
+    found without importing it, or None."""
+    import importlib.util
+
+    where = ref.text.rpartition(":")[0]
+    if where.endswith(".py") or "/" in where:
+        path = os.path.join(cwd, where)
+        return path if os.path.isfile(path) else None
+    try:
+        spec = importlib.util.find_spec(where.partition(".")[0])
+    except (ImportError, ValueError):
+        return None
+    return spec.origin if spec is not None and spec.origin and spec.origin.endswith(".py") else None
+
+
+def _preimport(ref: Any, msg: Dict[str, Any]) -> None:
+    """Import ahead, in the fork server, the libraries an untrusted agent needs (its kind's,
+    and the top-level packages its module imports that are installed outside the agent's own
+    directories), never the agent's own code."""
+    import ast
+    import importlib
+    import importlib.util
+
+    names = list(LIBRARIES.get(ref.spec.name, ())) if ref.spec is not None else []
+    source = _agent_source(ref, msg["cwd"]) if ref.spec is None else None
+    own = [os.path.abspath(msg["cwd"])] + ([os.path.dirname(os.path.abspath(source))] if source else [])
+    if source:
+        try:
+            tree = ast.parse(open(source).read())
+        except (OSError, SyntaxError, ValueError):
+            tree = None
+        for node in ast.walk(tree) if tree is not None else ():
+            if isinstance(node, ast.Import):
+                names += [a.name.partition(".")[0] for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.append(node.module.partition(".")[0])
+    for name in dict.fromkeys(names):
+        try:
+            spec = importlib.util.find_spec(name.partition(".")[0])
+        except (ImportError, ValueError):
+            continue
+        origin = os.path.abspath(spec.origin) if spec is not None and spec.origin else ""
+        if spec is None or any(origin.startswith(d + os.sep) for d in own):
+            continue  # not installed, or the agent's own
+        try:
+            importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - the trial's child will say what fails
+            pass
+
+
+def _declarations(agent: Any) -> Dict[str, Any]:
+    return {
+        "ok": True,
+        "privileged": bool(agent.privileged),
+        "trained_trial_seeds": sorted(int(s) for s in agent.trained_trial_seeds),
+    }
+
+
+def _probe(msg: Dict[str, Any], base: str, sandbox: bool) -> Dict[str, Any]:
+    """Load an untrusted agent in a throwaway child (its own session and directory) and return
+    what it declares, or its load error: the fork server itself never runs the agent's code."""
+    mine, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+    pid = os.fork()
+    if pid == 0:
+        mine.close()
+        os.setsid()
+        os.chdir(tempfile.mkdtemp(prefix="probe-", dir=base))
+        try:
+            send_json(theirs, _declarations(_load(msg)))
+        except Exception as e:
+            send_json(theirs, _error("loading the agent failed", e, kind="load_failed") | {"message": str(e)})
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
+    theirs.close()
+    head = _recv_exact(mine, 4)
+    body = _recv_exact(mine, min(struct.unpack("!I", head)[0], 1 << 20)) if head else None
+    mine.close()
+    os.waitpid(pid, 0)
+    _clean_up(base, sandbox, pid)
+    try:
+        doc = json.loads(body) if body else None
+    except Exception:  # noqa: BLE001 - anything the agent made of it
+        doc = None
+    if not isinstance(doc, dict):
+        return {"error": "loading the agent failed: its process sent no answer", "message": ""}
+    if "error" in doc:
+        return {k: str(doc.get(k, ""))[:4000] for k in ("error", "message", "traceback")}
+    try:
+        return {
+            "ok": True,
+            "privileged": bool(doc["privileged"]),
+            "trained_trial_seeds": sorted(int(s) for s in doc["trained_trial_seeds"]),
+        }
+    except (KeyError, TypeError, ValueError):
+        return {"error": "loading the agent failed: its declarations are not readable", "message": ""}
+
+
+def _clean_up(base: str, sandbox: bool, pid: int) -> None:
+    """After a trial's (or the probe's) child exited: kill what it left running, remove its
+    files. In the sandbox (its own PID namespace and temporary file systems) every process but
+    this one and the namespace's init is killed, and /tmp, /dev/shm and /run are emptied."""
+    try:
+        os.killpg(pid, signal.SIGKILL)
+    except OSError:
+        pass
+    if sandbox:
+        me = os.getpid()
+        for p in filter(str.isdigit, os.listdir("/proc")):
+            if int(p) not in (1, me):
+                try:
+                    os.kill(int(p), signal.SIGKILL)
+                except OSError:
+                    pass
+        _reap()
+        for root in ("/tmp", "/dev/shm", "/run"):
+            for name in os.listdir(root):
+                path = os.path.join(root, name)
+                if path != base and not base.startswith(path + os.sep):
+                    shutil.rmtree(path, ignore_errors=True) if os.path.isdir(path) else _unlink(path)
+    else:
+        _kill_descendants()
+    for d in os.listdir(base):  # the trial's working directory, and anything it left there
+        shutil.rmtree(os.path.join(base, d), ignore_errors=True)
+
+
+def _unlink(path: str) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
 def main() -> int:
-    """The fork server: load the agent, then one forked child per trial."""
+    """The fork server: check the agent (loading it here only if it is pmet's own), then one
+    forked child per trial, which loads any other agent itself."""
+    from pmet.agents.registry import parse_agent
+
     _prctl(PR_SET_CHILD_SUBREAPER, 1)
     _prctl(PR_SET_DUMPABLE, 0)
     ctrl = socket.socket(fileno=0)
@@ -276,19 +450,22 @@ def main() -> int:
     if msg is None:
         return 0
     SPIN[0] = float(msg.get("spin", 0.0))
+    sandbox = bool(msg.get("sandbox", False))
+    _paths(msg)
     try:
-        agent = _load(msg)
+        ref = parse_agent(msg["agent"])
+        agent = _load(msg) if _trusted(ref) else None
     except Exception as e:
-        send_json(ctrl, _error("loading the agent failed", e) | {"message": str(e)})
+        send_json(ctrl, _error("loading the agent failed", e, kind="load_failed") | {"message": str(e)})
         return 0
-    send_json(
-        ctrl,
-        {
-            "ok": True,
-            "privileged": bool(agent.privileged),
-            "trained_trial_seeds": sorted(int(s) for s in agent.trained_trial_seeds),
-        },
-    )
+    if agent is None:
+        _preimport(ref, msg)
+        declared = _probe(msg, base, sandbox)
+    else:
+        declared = _declarations(agent)
+    send_json(ctrl, declared)
+    if "error" in declared:
+        return 0
     while True:
         cmd, fds, _, _ = socket.recv_fds(ctrl, 1, 1)
         if not cmd:
@@ -301,7 +478,7 @@ def main() -> int:
         if pid == 0:
             code = 0
             try:
-                _child(fds[0], ctrl, agent, base)
+                _child(fds[0], ctrl, agent, base, msg)
             except BaseException:
                 traceback.print_exc()
                 code = 1
@@ -311,8 +488,7 @@ def main() -> int:
                 os._exit(code)
         os.close(fds[0])
         report = _wait_child(pid, ctrl)
-        for d in os.listdir(base):  # the trial's working directory, and anything it left there
-            shutil.rmtree(os.path.join(base, d), ignore_errors=True)
+        _clean_up(base, sandbox, pid)
         send_json(ctrl, report)
 
 

@@ -14,6 +14,13 @@ Under a key ``K`` (32 random bytes) every draw is an HMAC-SHA256 under ``K``:
   "pmet-table:SPLIT:s:t"))``, a table drawn exactly as the split's own are (the same
   distribution) from a 64-bit key on a stream no public index reaches.
 
+**One submission per (key, seed).** The private trials of a key and an evaluation seed are the
+same every time, so a submitter who saw one file's per-trial scores could pick its best variant
+per trial for the next; a ledger beside the key (:func:`check_ledger`) refuses a second
+submitted agent on a used seed (the built-in reference agents may share it, for paired
+comparisons). And an agent's own text never reaches a file (a fault is recorded as one of a
+fixed few sentences), so it cannot publish what it learned there.
+
 **Commit, then reveal.** A results file records ``key_commitment``, the SHA-256 of ``K``, never
 ``K``; it lists no trial seed and no table. Publishing ``K`` later lets anyone re-run the
 evaluation and check it (``pmet verify FILE --secret KEY``); it also spends the key, since every
@@ -28,6 +35,7 @@ import json
 import os
 import secrets
 from dataclasses import dataclass, field
+from typing import Any, Dict
 
 from pmet.errors import InvalidArgumentError
 
@@ -100,3 +108,56 @@ def load_key(path: str) -> EvaluatorKey:
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
         raise InvalidArgumentError(f"invalid argument `secret` = {path!r}: not an evaluator key file ({e})") from None
     return EvaluatorKey(key, os.path.abspath(path))
+
+
+def ledger_path(key: EvaluatorKey) -> str:
+    """The ledger of the evaluations made under ``key``: ``KEYFILE.ledger.json`` beside it."""
+    return key.path + ".ledger.json"
+
+
+def _read_ledger(key: EvaluatorKey) -> Dict[str, Any]:
+    try:
+        with open(ledger_path(key)) as f:
+            doc = json.load(f)
+    except FileNotFoundError:
+        return {"commitment": key.commitment, "seeds": {}}
+    except (OSError, ValueError) as e:
+        raise InvalidArgumentError(
+            f"invalid argument `secret` = {key.path!r}: its ledger is unreadable ({e})"
+        ) from None
+    if doc.get("commitment") != key.commitment:
+        raise InvalidArgumentError(
+            f"invalid argument `secret` = {key.path!r}: its ledger {ledger_path(key)} is another key's"
+        )
+    return doc
+
+
+def check_ledger(key: EvaluatorKey, seed: int, artifact: Dict[str, Any], label: str) -> None:
+    """Refuse to evaluate a submitted agent on an evaluation ``seed`` under ``key`` that another
+    agent's artifact was evaluated on: the private trials of a (key, seed) are the same every
+    time, and a submitter who saw one file's per-trial scores (or had an agent write its seed
+    into it) could pick its best variant per trial for the next. A built-in agent (pmet's own
+    code, the reference) may be evaluated on any seed, for paired comparisons. A key made in
+    memory (no file) keeps no ledger."""
+    if not key.path or artifact.get("kind") == "builtin":
+        return
+    used = _read_ledger(key)["seeds"].get(str(int(seed)))
+    if used is not None and used["sha256"] != artifact.get("sha256"):
+        raise InvalidArgumentError(
+            f"invalid argument `seed` = {seed}: under the key {key.path} it was used to evaluate {used['agent']!r} "
+            f"(artifact {str(used['sha256'])[:12]}); evaluate another submission on a fresh seed"
+        )
+
+
+def record_ledger(key: EvaluatorKey, seed: int, artifact: Dict[str, Any], label: str) -> None:
+    """Record that a submitted agent's artifact was evaluated on ``seed`` under ``key``."""
+    if not key.path or artifact.get("kind") == "builtin":
+        return
+    doc = _read_ledger(key)
+    doc["seeds"].setdefault(str(int(seed)), {"agent": label, "sha256": artifact.get("sha256")})
+    tmp = ledger_path(key) + ".tmp"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        json.dump(doc, f, indent=1, sort_keys=True)
+        f.write("\n")
+    os.replace(tmp, ledger_path(key))

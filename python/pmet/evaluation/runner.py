@@ -87,9 +87,10 @@ class Sealing:
     """Files the sandbox hides (the evaluator's key files)."""
     spin: float = DEFAULT_SPIN
     """Seconds the harness and the agent's process poll for each other's message before they
-    block (default 2 ms): it keeps a push's round trip at some 20 µs instead of 100 µs on a
-    virtual machine, at the price of a core; the Ray backend sets 0, its workers filling the
-    cores."""
+    block (default 20 ms, :data:`~pmet.evaluation.sealed.DEFAULT_SPIN`): on a virtual machine a
+    blocked process's CPU halts, and waking it adds some 100 µs to a push's round trip; polling
+    costs the core the agent's process would leave idle. The Ray backend sets 0, its workers
+    filling the cores."""
 
     def __post_init__(self) -> None:
         if self.mode not in SEALING_MODES:
@@ -119,6 +120,10 @@ class LoadedAgent:
     resolved: Optional[ResolvedAgent] = None
     host: Optional[AgentHost] = None
     needs_simulation: bool = field(default=False)
+    artifact: Optional[Dict[str, Any]] = None
+    """What the agent string names, hashed (:func:`pmet.evaluation.provenance.artifact`)."""
+    text: Optional[str] = None
+    """The agent string it was loaded from (None for a Python object)."""
 
     def policy(self, ctx: AgentContext):
         """The policy of one trial (sealed: a fresh child of the agent's process)."""
@@ -152,7 +157,9 @@ def load_agent(agent: Any, sealing: Optional[Sealing] = None) -> LoadedAgent:
             why = "it plans on the live simulation" if needs_sim else "it is a Python object, not an agent string"
             raise InvalidArgumentError(f"invalid argument `agent` = {agent!r}: cannot run sealed: {why}")
         r = resolve_agent(ref if ref is not None else agent)
-        return LoadedAgent(r.label, r.privileged, r.trained_trial_seeds, False, resolved=r, needs_simulation=needs_sim)
+        return LoadedAgent(
+            r.label, r.privileged, r.trained_trial_seeds, False, resolved=r, needs_simulation=needs_sim, text=text
+        )
     host = AgentHost(
         ref, sandbox=sealing.sandbox, masks=sealing.masks, act_timeout=sealing.act_timeout, spin=sealing.spin
     )
@@ -164,6 +171,7 @@ def load_agent(agent: Any, sealing: Optional[Sealing] = None) -> LoadedAgent:
         True,
         sandbox=sealing.sandbox,
         host=host,
+        text=ref.text,
     )
 
 
@@ -276,12 +284,13 @@ def run_trial(
 
 
 def _end_remote(pol, fault: Optional[Dict[str, Any]], want_map: bool) -> None:
-    """End a sealed trial: the child's last calls and its exit (killed after a fault)."""
+    """End a sealed trial: the child's last calls and its exit (killed after a fault). Every
+    iteration is scored by now: whatever the child does or sends at the end changes nothing."""
     if fault is None:
         try:
             pol.end(want_map)
-        except AgentFault:
-            pass  # every iteration is scored: what the child does after them changes nothing
+        except Exception:  # noqa: BLE001 - a bad final map is only a missing plot
+            pol.map = None
     pol.close(killed=fault is not None)
 
 
@@ -302,14 +311,14 @@ def _run_iterations(agent, env, ctx, iterations, max_pushes, reset_options, on_i
     its: List[Dict[str, Any]] = []
     pol, fault = None, None
     try:
-        pol = agent.policy(ctx)  # sealed: the child forks while the env resets
+        pol = _contained(agent, lambda: agent.policy(ctx), "factory")  # sealed: it forks while the env resets
     except AgentFault as e:
         fault = _fault_record(e, 0)
     obs, info = env.reset(seed=plan.seed)
     public, truth = split_truth(info)
     if fault is None:
         try:
-            pol.reset_trial(public, **extra(truth))
+            _contained(agent, lambda: pol.reset_trial(public, **extra(truth)), "reset_trial")
         except AgentFault as e:
             fault = _fault_record(e, 0)
     for i in range(iterations):
@@ -318,14 +327,14 @@ def _run_iterations(agent, env, ctx, iterations, max_pushes, reset_options, on_i
             public, truth = split_truth(info)
             if fault is None and "model" in public:  # a new trial began (object or localization lost)
                 try:
-                    pol.reset_trial(public, **extra(truth))
+                    _contained(agent, lambda: pol.reset_trial(public, **extra(truth)), "reset_trial")
                 except AgentFault as e:
                     fault = _fault_record(e, i)
         if fault is not None:
             unplayed = [float(truth["true_max_error"])]
             its.append(_iteration_record(i, 0, unplayed, truth, public, public, max_pushes, agent_error=True))
         else:
-            record, err = _run_iteration(env, pol, extra, obs, public, truth, i, max_pushes, agent.sealed)
+            record, err = _run_iteration(env, pol, extra, obs, public, truth, i, max_pushes, agent)
             its.append(record)
             if err is not None:
                 fault = _fault_record(err, i)
@@ -335,12 +344,26 @@ def _run_iterations(agent, env, ctx, iterations, max_pushes, reset_options, on_i
 
 
 def _fault_record(e: AgentFault, i: int) -> Dict[str, Any]:
-    """A trial's ``agent_error``: the iteration (1-based) it happened in, why, and whether a
-    time limit did it. The agent's traceback goes to stderr, not into the file."""
+    """A trial's ``agent_error``: the iteration (1-based) it happened in, why (a fixed sentence
+    of :data:`~pmet.evaluation.sealed.FAULTS`: no text of the agent's reaches the file), and
+    whether a time limit did it. The agent's message and traceback go to stderr."""
     print(f"pmet: the agent failed in iteration {i + 1}: {e.reason}", file=sys.stderr)
     if e.detail:
         print(e.detail.rstrip(), file=sys.stderr)
     return {"iteration": i + 1, "reason": e.reason, "timed_out": bool(e.timed_out)}
+
+
+def _contained(agent: LoadedAgent, call: Callable[[], Any], name: str) -> Any:
+    """``call()``, and for a sealed agent any exception it raises (a reply the harness could not
+    handle) made an :class:`AgentFault`, so that no agent can end the evaluation."""
+    if not agent.sealed:
+        return call()
+    try:
+        return call()
+    except AgentFault:
+        raise
+    except Exception as e:  # noqa: BLE001 - whatever the agent's reply made the harness raise
+        raise AgentFault("bad_reply", name, detail=f"{type(e).__name__}: {e}") from None
 
 
 def _iteration_record(i, n, errors, truth, public, start, max_pushes, agent_error=False) -> Dict[str, Any]:
@@ -366,22 +389,27 @@ def _iteration_record(i, n, errors, truth, public, start, max_pushes, agent_erro
     return record
 
 
-def _run_iteration(env, pol, extra, obs, public, truth, i: int, max_pushes: int, sealed: bool = False):
+def _run_iteration(env, pol, extra, obs, public, truth, i: int, max_pushes: int, agent=None):
     """Iteration ``i`` (0-based) of a trial from its reset's observation and split info: the
     agent pushes until the env ends it. Returns the iteration's record, scored on the truth,
     and the sealed agent's fault that cut it short (None if none)."""
     start = public
+    sealed = bool(agent is not None and agent.sealed)
     n, terminated, truncated = 0, False, False
     errors = [float(truth["true_max_error"])]
     try:
         while not (terminated or truncated):
-            action = pol.act(obs, public, **extra(truth))
+            action = (
+                _contained(agent, lambda: pol.act(obs, public, **extra(truth)), "act")
+                if sealed
+                else (pol.act(obs, public, **extra(truth)))
+            )
             try:
                 obs, reward, terminated, truncated, info = env.step(action)
             except InvalidArgumentError as e:
                 if not sealed:
                     raise
-                raise AgentFault(f"the agent sent a bad action: {e}") from None
+                raise AgentFault("bad_action", "act", detail=str(e)) from None
             public, truth = split_truth(info)
             pol.observe(obs, reward, terminated, public, **extra(truth))
             errors.append(float(truth["true_max_error"]))
@@ -435,6 +463,27 @@ def run_document(spec: RunSpec, agent: LoadedAgent, runs: List[Dict[str, Any]]) 
     )
 
 
+def check_private(spec: RunSpec, agent: LoadedAgent) -> Optional[Dict[str, Any]]:
+    """The checks of a private run (``spec.key``), before any trial; returns the agent's
+    artifact (for the key's ledger) or None. A sealed agent that is not pmet's own must run in
+    the sandbox: without it its process runs as the evaluator's user and can read the key (the
+    harness's command line names it). And a submitted agent is refused on a seed another
+    agent was evaluated on under the key (:func:`pmet.evaluation.keys.check_ledger`)."""
+    if spec.key is None:
+        return None
+    from pmet.evaluation.keys import check_ledger
+    from pmet.evaluation.provenance import artifact
+
+    art = artifact(agent.text) if agent.text is not None else {"kind": "object", "sha256": None}
+    if agent.sealed and not agent.sandbox and art["kind"] != "builtin":
+        raise InvalidArgumentError(
+            f"invalid argument `secret` = {spec.key.path or '<key>'!r}: a private evaluation of {agent.label!r} needs "
+            "the sandbox (--sandbox): without it the agent's process runs as your user and can read the key"
+        )
+    check_ledger(spec.key, spec.seed, art, agent.label)
+    return art
+
+
 def load_run_agents(specs: Sequence[RunSpec], sealing: Optional[Sealing]) -> List[LoadedAgent]:
     """Every run's agent, loaded and checked before any trial runs (closed again on an error)."""
     loaded: List[LoadedAgent] = []
@@ -444,11 +493,21 @@ def load_run_agents(specs: Sequence[RunSpec], sealing: Optional[Sealing]) -> Lis
             agent = load_agent(s.agent, sealing)
             loaded.append(agent)
             check_run(s, agent)
+            agent.artifact = check_private(s, agent)
     except BaseException:
         for a in loaded:
             a.close()
         raise
     return loaded
+
+
+def record_private(specs: Sequence[RunSpec], loaded: Sequence[LoadedAgent]) -> None:
+    """Write each private run's (seed, artifact) to its key's ledger, once it has run."""
+    from pmet.evaluation.keys import record_ledger
+
+    for s, a in zip(specs, loaded):
+        if s.key is not None and a.artifact is not None:
+            record_ledger(s.key, s.seed, a.artifact, a.label)
 
 
 def run_specs_local(
@@ -491,6 +550,7 @@ def run_specs_local(
             if final_map and r == 0 and getattr(pol, "map", None) is not None:
                 final = {"map": pol.map, "control_points": getattr(pol, "control_points", None)}
             docs.append(run_document(s, agent, runs))
+        record_private(specs, loaded)
     finally:
         for a in loaded:
             a.close()

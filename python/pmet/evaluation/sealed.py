@@ -31,6 +31,7 @@ import os
 import pickle
 import select
 import shutil
+import signal
 import socket
 import struct
 import subprocess
@@ -56,16 +57,38 @@ START_TIMEOUT = 300.0
 model), s."""
 
 
-class AgentFault(Exception):
-    """The agent broke the protocol: it raised, sent a bad reply, timed out or died. ``reason``
-    is the one line recorded in the results file; ``timed_out`` says whether a time limit did it
-    (a machine-dependent outcome)."""
+FAULTS = {
+    "raised": "the agent's code raised an exception",
+    "bad_action": "the agent sent an action the env refused",
+    "bad_reply": "the agent sent a reply the harness could not read",
+    "timed_out": "the agent did not answer within its time limit",
+    "exited": "the agent's process exited or closed its channel",
+    "load_failed": "the agent could not be loaded in its trial's process",
+}
+"""The kinds of an agent's fault and the fixed sentence a results file records for each: no
+text of the agent's reaches a published file (it could carry what the agent learned, such as its
+seed); the agent's own message and traceback go to the harness's stderr."""
 
-    def __init__(self, reason: str, timed_out: bool = False, detail: str = "", message: str = ""):
-        super().__init__(reason)
-        self.reason, self.timed_out, self.detail = reason, timed_out, detail
-        self.message = message or reason
-        """The exception's own message (the agent's load error is reported with it alone)."""
+
+class AgentFault(Exception):
+    """The agent broke the protocol: it raised, sent a bad reply, timed out or died. ``kind`` is
+    one of :data:`FAULTS`, whose sentence (with the call, one of a fixed few) is the reason the
+    results file records; ``detail`` is the agent's own message and traceback, for stderr only;
+    ``timed_out`` says whether a time limit did it (a machine-dependent outcome)."""
+
+    def __init__(self, kind: str, call: str = "", detail: str = "", message: str = ""):
+        self.kind = kind if kind in FAULTS else "bad_reply"
+        self.call = call if call in CALLS else ""
+        self.reason = FAULTS[self.kind] + (f" (in {self.call})" if self.call else "")
+        super().__init__(self.reason)
+        self.timed_out = self.kind == "timed_out"
+        self.detail = detail
+        self.message = message or detail or self.reason
+        """The agent's own message (a load error is reported to the user with it)."""
+
+
+CALLS = ("factory", "reset_trial", "act", "observe", "end")
+"""The calls a fault can be in, as the results file names them."""
 
 
 def sandbox_available() -> Tuple[bool, str]:
@@ -177,7 +200,7 @@ class _Channel:
         try:
             self.sock.sendall(_frame(obj))
         except OSError as e:
-            raise AgentFault(f"the agent's process closed its channel ({e.strerror or e})") from None
+            raise AgentFault("exited", detail=str(e)) from None
 
     def _fill(self, n: int, deadline: float, what: str) -> None:
         if self.spin > 0 and len(self.buf) < n:
@@ -185,7 +208,7 @@ class _Channel:
         while len(self.buf) < n:
             left = deadline - time.monotonic()
             if left <= 0:
-                raise AgentFault(f"the agent did not answer {what} within its time limit", timed_out=True)
+                raise AgentFault("timed_out", what)
             # a blocking read with a deadline (no select on the common path: a push's round trip
             # is what sealing costs); the control channel is looked at when it times out, in case
             # the child died while a process it started holds its socket open
@@ -194,32 +217,37 @@ class _Channel:
                 chunk = self.sock.recv(65536)
             except socket.timeout:
                 if self.watch is not None and select.select([self.watch], [], [], 0)[0]:
-                    raise AgentFault(f"the agent's process exited before answering {what}") from None
+                    raise AgentFault("exited", what) from None
                 continue
             except OSError as e:
-                raise AgentFault(f"the agent's process closed its channel ({e.strerror or e})") from None
+                raise AgentFault("exited", what, detail=str(e)) from None
             if not chunk:
-                raise AgentFault(f"the agent's process exited before answering {what}")
+                raise AgentFault("exited", what)
             self.buf += chunk
 
     def recv(self, timeout: float, what: str) -> Dict[str, Any]:
+        """The next reply, a JSON object, within ``timeout`` seconds; anything else (a
+        reply too large, not JSON, nested too deep, an error the agent's process reports) is
+        an :class:`AgentFault`."""
         deadline = time.monotonic() + timeout
         self._fill(4, deadline, what)
         n = struct.unpack("!I", bytes(self.buf[:4]))[0]
         if n > MAX_REPLY_BYTES:
-            raise AgentFault(f"the agent sent a reply of {n} bytes to {what} (at most {MAX_REPLY_BYTES})")
+            raise AgentFault("bad_reply", what, detail=f"a reply of {n} bytes (at most {MAX_REPLY_BYTES})")
         self._fill(4 + n, deadline, what)
         data, self.buf = bytes(self.buf[4 : 4 + n]), self.buf[4 + n :]
         try:
             doc = json.loads(data)
-        except ValueError:
-            raise AgentFault(f"the agent sent a reply to {what} that is not JSON") from None
+        except Exception:  # noqa: BLE001 - not JSON, or nested past the parser's recursion limit
+            raise AgentFault("bad_reply", what, detail="a reply that is not JSON") from None
         if not isinstance(doc, dict):
-            raise AgentFault(f"the agent sent a reply to {what} that is not a JSON object")
+            raise AgentFault("bad_reply", what, detail="a reply that is not a JSON object")
         if "error" in doc:
+            kind = str(doc.get("kind", "raised"))
             raise AgentFault(
-                str(doc["error"])[:500],
-                detail=str(doc.get("traceback", ""))[-4000:],
+                kind,
+                str(doc.get("call", what)),
+                detail=(str(doc["error"])[:1000] + "\n" + str(doc.get("traceback", ""))[-4000:]).strip(),
                 message=str(doc.get("message", ""))[:1000],
             )
         return doc
@@ -244,8 +272,8 @@ def _array(reply: Dict[str, Any], key: str, what: str) -> np.ndarray:
         if dtype not in NUMERIC_DTYPES:
             raise ValueError
         return a.astype(dtype)
-    except (ValueError, TypeError, KeyError, OverflowError):
-        raise AgentFault(f"the agent's {what} is not an array of numbers: {str(v)[:200]}") from None
+    except Exception:  # noqa: BLE001 - anything the agent made of it
+        raise AgentFault("bad_reply", "act" if what == "action" else "end", detail=f"{what}: {str(v)[:200]}") from None
 
 
 class MapSnapshot:
@@ -278,7 +306,7 @@ class RemotePolicy:
         batch, self.pending = self.pending, []
         self.chan.send(batch)
         if not self.built:
-            self.chan.recv(self.host.act_timeout, "the policy's construction")
+            self.chan.recv(self.host.act_timeout, "factory")
             self.built = True
         return self.chan.recv(self.host.act_timeout, what)
 
@@ -295,11 +323,15 @@ class RemotePolicy:
     def end(self, want_map: bool = False) -> None:
         """End the trial: the pending calls run, the child exits; with ``want_map`` its final
         map becomes :attr:`map` (a :class:`MapSnapshot`)."""
-        reply = self._call("end", (), {"want_map": want_map}, "the trial's end")
-        if reply.get("map"):
-            self.map = MapSnapshot(reply["map"])
-            cp = reply["map"].get("control_points")
-            self.control_points = None if cp is None else _array({"cp": cp}, "cp", "control points")
+        reply = self._call("end", (), {"want_map": want_map}, "end")
+        m = reply.get("map")
+        if m is None or not want_map:
+            return
+        if not isinstance(m, dict):
+            raise AgentFault("bad_reply", "end", detail="a final map that is not a JSON object")
+        self.map = MapSnapshot(m)
+        cp = m.get("control_points")
+        self.control_points = None if cp is None else _array({"cp": cp}, "cp", "control points")
 
     def close(self, killed: bool = False) -> None:
         """Close the trial's channel and collect the child's exit (killing it if ``killed``)."""
@@ -355,8 +387,16 @@ class AgentHost:
         self.log = open(os.path.join(self.dir, "agent.log"), "w+b")
         parent, child = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         try:
+            # a session of its own: closing it kills its whole process group, whatever it started
             self.proc = subprocess.Popen(
-                argv, stdin=child.fileno(), stdout=self.log, stderr=self.log, env=env, cwd=self.dir, close_fds=True
+                argv,
+                stdin=child.fileno(),
+                stdout=self.log,
+                stderr=self.log,
+                env=env,
+                cwd=self.dir,
+                close_fds=True,
+                start_new_session=True,
             )
         finally:
             child.close()
@@ -364,7 +404,7 @@ class AgentHost:
         self.chan = _Channel(parent)
         # the harness's import path (a PYTHONPATH, say), which the isolated interpreter ignores
         path = [p for p in sys.path if p and os.path.isabs(p)]
-        self.chan.send({"agent": self.text, "cwd": self.cwd, "spin": self.spin, "path": path})
+        self.chan.send({"agent": self.text, "cwd": self.cwd, "spin": self.spin, "path": path, "sandbox": self.sandbox})
         try:
             reply = self.chan.recv(START_TIMEOUT, "loading the agent")
         except AgentFault as e:
@@ -406,15 +446,18 @@ class AgentHost:
         the factory fails) comes with the policy's first call. A fork server that died (the
         agent killed it) is started again first."""
         self._collect_exit()
-        if not self.alive():
+        if not self.alive():  # the agent killed its fork server: start another
             self.close()
-            self.start()
+            try:
+                self.start()
+            except Exception as e:  # noqa: BLE001 - it no longer loads: this trial's fault
+                raise AgentFault("load_failed", "factory", detail=str(e)) from None
         mine, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         try:
             socket.send_fds(self.ctrl, [b"T"], [theirs.fileno()])
         except OSError as e:
             mine.close()
-            raise AgentFault(f"the agent's process is gone ({e.strerror or e})") from None
+            raise AgentFault("exited", "factory", detail=str(e)) from None
         finally:
             theirs.close()
         chan = _Channel(mine, watch=self.ctrl, spin=self.spin)
@@ -458,9 +501,12 @@ class AgentHost:
                 self.ctrl.close()
             except OSError:
                 pass
-            # it holds nothing to save: killed, not left to tear its interpreter down (0.1 s);
-            # under bubblewrap the sandbox dies with it (--die-with-parent)
-            self.proc.kill()
+            # it holds nothing to save: killed with its process group, not left to tear its
+            # interpreter down (0.1 s); under bubblewrap the sandbox dies with it
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except OSError:
+                self.proc.kill()
             self.proc.wait()
             self.proc = None
         if getattr(self, "log", None) is not None:

@@ -42,7 +42,15 @@ from pmet.errors import InvalidArgumentError
 from pmet.evaluation.keys import EvaluatorKey
 from pmet.evaluation.protocol import RunSpec
 from pmet.evaluation.results import ladder_record, pushes_to_goal
-from pmet.evaluation.runner import LoadedAgent, Sealing, load_agent, load_run_agents, run_document, run_trial
+from pmet.evaluation.runner import (
+    LoadedAgent,
+    Sealing,
+    load_agent,
+    load_run_agents,
+    record_private,
+    run_document,
+    run_trial,
+)
 
 MAX_RETRIES = 3
 """How many times Ray runs a trial again whose worker died (Ray's ``max_retries``; its default
@@ -262,6 +270,7 @@ def run_specs(
         if started:
             ray.shutdown()
     docs = [run_document(s, loaded[r], [records[(r, t)] for t in range(s.trials)]) for r, s in enumerate(specs)]
+    record_private(specs, loaded)
     return docs, final
 
 
@@ -288,14 +297,14 @@ def _collect(ray, refs, where, specs, loaded, progress: bool):
                 r, t = where[ref]
                 try:
                     run, fin = ray.get(ref)
-                except RayTaskError:
-                    raise
                 except RayError as e:
                     if not loaded[r].sealed:
                         raise
-                    reason = (
-                        f"the Ray worker of this trial was lost ({type(e).__name__}); a sealed trial is never rerun"
-                    )
+                    # a sealed trial is never rerun, and no agent can end the run: a lost worker
+                    # (or a task that raised) scores the trial as misses
+                    why = "raised" if isinstance(e, RayTaskError) else "was lost"
+                    print(f"pmet: the Ray task of trial {t + 1} {why}: {e}", file=sys.stderr)
+                    reason = f"the Ray worker of this trial {why}; a sealed trial is never rerun"
                     run, fin = lost_trial(specs[r], t, reason), None
                 records[(r, t)] = run
                 if fin is not None:
