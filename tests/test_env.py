@@ -43,7 +43,8 @@ def test_step_types_and_info():
     assert obs.dtype == np.float32 and env.observation_space.contains(obs)
     assert info["trial"] == 1 and info["iteration"] == 1 and info["model"].control_points.shape[1] == 2
     obs, r, term, trunc, info = env.step(np.array([0.3, 0.2], np.float32))
-    assert type(r) is float and r == -1.0 and type(term) is bool and type(trunc) is bool
+    # the sparse reward (version 2): 0 for a push that neither succeeds nor fails
+    assert type(r) is float and r == 0.0 and not term and type(term) is bool and type(trunc) is bool
     assert info["pushes"] == 1 and info["push"]["contact_found"] and info["push"]["status"] == "ok"
     assert info["estimate_error"] < 1e-3, "localization keeps the estimate within 1 mm"
     # next iteration keeps the object where it is
@@ -69,7 +70,7 @@ def test_async_vector_env_over_make():
         obs, info = envs.reset(seed=[1, 2])
         assert obs.shape == (2, 12)
         obs, r, term, trunc, info = envs.step(envs.action_space.sample())
-        assert r.shape == (2,) and np.all(r == -1.0)
+        assert r.shape == (2,) and np.all(r == 0.0)
     finally:
         envs.close()
 
@@ -216,7 +217,7 @@ def test_compute_reward_is_vectorised():
     a = np.stack([obs["desired_goal"], obs["achieved_goal"]])
     d = np.stack([obs["desired_goal"], obs["desired_goal"]])
     r = env.compute_reward(a, d, [info, info])
-    assert r.shape == (2,) and r[0] == 0.0 and r[1] == -1.0
+    assert r.shape == (2,) and r[0] == 1.0 and r[1] == 0.0
 
 
 def test_seed_and_compute_reward_misuse_are_clear_errors():

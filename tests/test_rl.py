@@ -52,6 +52,52 @@ def test_both_trainers_write_model_curve_and_metadata(models):
         rows = (d / name / "curve.csv").read_text().splitlines()
         assert rows[0].startswith("pushes_total,episode,return,pushes,success") and len(rows) > 2
     assert ppo["pushes_done"] == 256 and sac["pushes_done"] == 200
+    # the reward version, the normalization and the command are recorded; PPO keeps its
+    # VecNormalize statistics beside the model, as JSON
+    assert ppo["reward_version"] == sac["reward_version"] == 2 and ppo["normalize"] and not sac["normalize"]
+    assert (d / "ppo" / "obs_normalization.json").exists() and not (d / "sac" / "obs_normalization.json").exists()
+    assert ppo["shaping_gamma"] == 1.0 and sac["shaping_gamma"] is None and "command" in ppo
+    assert ppo["features"] and not sac["features"] and rl.load_agent(str(d / "ppo")).features
+
+
+def test_the_relative_features_resolve_the_last_millimetre():
+    """PPO's appended features (pmet.learn.envs.relative_features): the goal's direction as a unit
+    vector and its distance in logarithms, so 1 mm and 2 mm are as far apart as 1 cm and 2 cm."""
+    from pmet.learn.envs import FEATURES, relative_features
+
+    def obs(dx_mm, dy_mm, rms_mm=0.0, angle=0.0):
+        x = np.zeros(12, np.float32)
+        x[8:10] = [dx_mm / 10.0, dy_mm / 10.0]  # the scaled observation is in cm
+        x[10], x[11] = angle, rms_mm / 10.0
+        return x
+
+    near, near2, far, far2 = (relative_features(obs(d, 0.0))[12:] for d in (1.0, 2.0, 10.0, 20.0))
+    assert near.shape == (FEATURES,)
+    assert np.allclose(near[:2], [1.0, 0.0], atol=2e-3)
+    assert np.isclose(near2[2] - near[2], far2[2] - far[2], atol=1e-2) and np.isclose(
+        near2[2] - near[2], np.log(2), atol=1e-2
+    )
+    up = relative_features(obs(0.0, -3.0, rms_mm=4.0, angle=-0.5))[12:]
+    assert np.allclose(up[:2], [0.0, -1.0], atol=2e-3) and up[5] < -0.99 and up[3] > near[3]
+    batch = np.stack([obs(1.0, 0.0), obs(0.0, -3.0, 4.0, -0.5)])
+    assert np.array_equal(relative_features(batch)[:, 12:], np.stack([near, up]))  # a pure function, batched
+
+
+def test_a_model_of_another_reward_version_is_refused_naming_both(models, tmp_path):
+    import shutil
+
+    d, _, _ = models
+    old = tmp_path / "old"
+    shutil.copytree(d / "ppo", old)
+    meta = json.loads((old / "meta.json").read_text())
+    meta["reward_version"] = 1
+    (old / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(InvalidArgumentError, match="reward version 1, and this pmet's env has reward version 2"):
+        evaluate(f"sb3:{old}", "peanut", trials=1, iterations=1, progress=False)
+    del meta["reward_version"]  # a model from before versions were recorded: version 1
+    (old / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(InvalidArgumentError, match="reward version 1"):
+        evaluate(f"sb3:{old}", "peanut", trials=1, iterations=1, progress=False)
 
 
 def test_sb3_agent_evaluates_through_the_cli_in_the_baseline_json_format(models, tmp_path):
@@ -188,8 +234,8 @@ def test_training_wrappers_keep_the_truth_away_and_cut_trials():
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     # the scaled goals give the env's reward: a goal is reached by itself, not by another
-    assert env.compute_reward(obs["achieved_goal"], obs["achieved_goal"], None) == 0.0
-    assert env.compute_reward(obs["achieved_goal"], obs["desired_goal"], None) == -1.0
+    assert env.compute_reward(obs["achieved_goal"], obs["achieved_goal"], None) == 1.0
+    assert env.compute_reward(obs["achieved_goal"], obs["desired_goal"], None) == 0.0
     trials = []
     for _ in range(3):
         env.step(np.zeros(2, np.float32))
@@ -270,9 +316,9 @@ def test_the_sb3_vec_env_follows_sb3_conventions():
     goal.seed(1)
     o = goal.reset()
     r = goal.env_method("compute_reward", o["achieved_goal"], o["achieved_goal"], [{}, {}], indices=[0])[0]
-    assert r.shape == (2,) and np.all(r == 0)
+    assert r.shape == (2,) and np.all(r == 1)
     r = goal.env_method("compute_reward", o["achieved_goal"], o["desired_goal"], [{}, {}], indices=[0])[0]
-    assert np.all(r == -1)
+    assert np.all(r == 0)
 
 
 @pytest.mark.parametrize(
@@ -341,15 +387,16 @@ def test_her_relabels_a_failure_with_its_penalty():
     assert buf.copy_info_dict
     venv.seed(0)
     obs = venv.reset()
-    infos = [{"failure_penalty": -3.0, "TimeLimit.truncated": False, "x": 1}, {"failure_penalty": 0.0}]
-    buf.add(obs, obs, np.zeros((2, 2)), np.array([-4.0, -1.0]), np.array([True, False]), infos)
+    infos = [{"failure_penalty": -1.0, "TimeLimit.truncated": False, "x": 1}, {"failure_penalty": 0.0}]
+    buf.add(obs, obs, np.zeros((2, 2)), np.array([-1.0, 0.0]), np.array([True, False]), infos)
     assert buf.infos[0].tolist() == [
-        {"failure_penalty": -3.0, "TimeLimit.truncated": False},
+        {"failure_penalty": -1.0, "TimeLimit.truncated": False},
         {"failure_penalty": 0.0, "TimeLimit.truncated": False},
     ]
     a = obs["achieved_goal"]
     r = venv.env_method("compute_reward", a, a, buf.infos[0], indices=[0])[0]
-    assert r.tolist() == [-3.0, 0.0]
+    # relabelled onto the goal it reached: the success (+1) and the failure's own −1
+    assert r.tolist() == [1.0 - 1.0, 1.0]
     venv.close()
 
 
@@ -428,38 +475,6 @@ def test_train_curriculum_writes_every_stage_and_the_curves(tmp_path):
     assert (out / "curves.png").stat().st_size > 0
 
 
-def test_a_discounted_failure_price_costs_at_least_never_arriving():
-    from pmet.learn.envs import failure_floor, priced_failure
-
-    assert failure_floor("discounted", 0.98) == pytest.approx(50.0) and failure_floor("budget", 0.98) == 0.0
-    with pytest.raises(InvalidArgumentError, match="failure_price"):
-        failure_floor("free", 0.98)
-    late = {"failure": "object_left_workspace", "failure_penalty": -16.0}  # at push 35 of 50
-    assert priced_failure(-17.0, late, 50.0) == pytest.approx(-51.0) and late["failure_penalty"] == -50.0
-    early = {"failure": "object_left_workspace", "failure_penalty": -60.0}  # already costs more
-    assert priced_failure(-61.0, early, 50.0) == -61.0 and early["failure_penalty"] == -60.0
-    assert priced_failure(-1.0, {"failure_penalty": 0.0}, 50.0) == -1.0  # no failure, no change
-    # the training vector env reprices what the env charged, in the reward and the info alike
-    plain = SB3VecEnv(2, "peanut", "vector", "dense")
-    priced = SB3VecEnv(2, "peanut", "vector", "dense", failure_floor=50.0)
-    for v in (plain, priced):
-        v.seed(7)
-        v.reset()
-    rng, seen = np.random.default_rng(0), 0
-    for _ in range(400):
-        a = rng.uniform(-1, 1, (2, 2))
-        _, r0, _, i0 = plain.step(a)
-        _, r1, _, i1 = priced.step(a)
-        for k in range(2):
-            if "failure" in i0[k]:
-                seen += 1
-                p0, p1 = i0[k]["failure_penalty"], i1[k]["failure_penalty"]
-                assert p1 == min(p0, -50.0) and r1[k] == pytest.approx(r0[k] - p0 + p1, abs=1e-4)
-            else:
-                assert r1[k] == r0[k]
-    assert seen > 0
-
-
 def test_her_relabels_each_transition_under_its_own_tables_model():
     from pmet import _core
     from pmet.learn.envs import GOAL_SCALE
@@ -475,7 +490,7 @@ def test_her_relabels_each_transition_under_its_own_tables_model():
     models = [i["goal_model"] for i in infos]
     assert not np.array_equal(models[0], models[1])
     penalty = np.array([i["failure_penalty"] for i in infos])
-    np.testing.assert_array_equal(venv.env_method("compute_reward", a, a, infos, indices=[0])[0], penalty)
+    np.testing.assert_array_equal(venv.env_method("compute_reward", a, a, infos, indices=[0])[0], 1.0 + penalty)
 
     # goals turned about C's origin: find a turn that is within the tolerance on one table and
     # not on the other (their control points lie at different distances), and check that each
@@ -518,15 +533,15 @@ def test_her_keeps_each_transitions_table_model_for_relabelling():
 
 @pytest.mark.parametrize("scenario", ["peanut", "suite:train"])
 def test_the_goal_mode_stores_the_reward_her_would_relabel_it_with(scenario):
-    # the vector env's sparse reward is -1 for the push that reaches the goal; the goal mode
-    # stores what compute_reward gives for the reached goal (0 there), as HER relabels
+    # the goal mode stores what compute_reward gives for the reached goal (+1 there, from the
+    # estimates), as HER relabels, not the vector env's own reward (from the truth)
     venv = SB3VecEnv(2, scenario=scenario, obs_mode="goal", reward_mode="sparse", success_tolerance=0.2)
     venv.seed(5)
     venv.reset()
     venv.step_async(np.array([[0.0, -1.0], [0.5, -1.0]]))  # the shortest pushes: within 20 cm of any goal
     obs, rewards, dones, infos = venv.step_wait()
     assert dones.all() and not any("failure" in i for i in infos)
-    assert rewards.tolist() == [0.0, 0.0]
+    assert rewards.tolist() == [1.0, 1.0]
     reached = np.stack([i["terminal_observation"]["achieved_goal"] for i in infos])
     desired = np.stack([i["terminal_observation"]["desired_goal"] for i in infos])
     np.testing.assert_array_equal(rewards, venv.env_method("compute_reward", reached, desired, infos)[0])

@@ -48,7 +48,7 @@ def test_every_route(server):
     assert len(r["observation"]) == 12 and r["info"]["trial"] == 1 and r["info"]["control_points"]
     r = c.request("POST", f"/v1/envs/{iid}/step/", {"action": [0.1, -0.3]})
     assert set(r) == {"observation", "reward", "terminated", "truncated", "done", "info"}
-    assert r["done"] == (r["terminated"] or r["truncated"]) and r["reward"] == -1.0
+    assert r["done"] == (r["terminated"] or r["truncated"]) and r["reward"] == 0.0
     assert r["info"]["push"]["status"] in ("ok", "no_contact", "lineup_blocked", "out_of_workspace", "stalled")
     a = c.request("GET", f"/v1/envs/{iid}/action_space/")["info"]
     assert a == {"name": "Box", "shape": [2], "low": [-1.0, -1.0], "high": [1.0, 1.0], "dtype": "float32"}
@@ -96,7 +96,7 @@ def test_old_gym_http_client_view(server):
     st, r = raw(server.url, "POST", f"/v1/envs/{iid}/step/", json.dumps({"action": [0.0, 0.0], "render": False}))
     assert st == 200
     obs, reward, done, info = r["observation"], r["reward"], r["done"], r["info"]
-    assert len(obs) == 12 and reward == -1.0 and isinstance(done, bool) and isinstance(info, dict)
+    assert len(obs) == 12 and reward == 0.0 and isinstance(done, bool) and isinstance(info, dict)
     st, r = raw(server.url, "GET", f"/v1/envs/{iid}/action_space/")
     assert r["info"]["name"] == "Box"
     st, r = raw(server.url, "POST", f"/v1/envs/{iid}/monitor/start/", json.dumps({"directory": "/tmp/x"}))
@@ -129,7 +129,7 @@ def test_goal_mode_discrete_and_batch(server):
         "/v1/batch/step/",
         {"steps": [{"instance_id": ids[0], "action": [3, 10]}, {"instance_id": ids[1], "action": [3, 99]}]},
     )["results"]
-    assert res[0]["reward"] in (-1.0, 0.0) and set(res[0]["observation"]) == {
+    assert res[0]["reward"] in (0.0, 1.0, -1.0) and set(res[0]["observation"]) == {
         "observation",
         "achieved_goal",
         "desired_goal",
@@ -146,7 +146,7 @@ def test_goal_mode_discrete_and_batch(server):
             "desired_goal": [g["desired_goal"], g["desired_goal"]],
         },
     )["reward"]
-    assert r[0] == 0.0
+    assert r[0] == 1.0  # achieved = desired: a success (reward v2: 1, else 0)
     for i in ids:
         c.request("POST", f"/v1/envs/{i}/close/")
 

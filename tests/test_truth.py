@@ -113,46 +113,8 @@ def test_declared_training_seeds_are_refused():
     evaluate(make, "peanut", trials=1, iterations=1, seed=7, max_pushes=2, progress=False)  # trial 1 is fine
 
 
-# -- losing the object never pays -----------------------------------------------------------
-
-
-def _iteration_return(env, rng):
-    ret, n = 0.0, 0
-    while True:
-        _, r, term, trunc, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-        ret, n = ret + r, n + 1
-        if term or trunc:
-            return ret, n, info, trunc, r
-
-
-@pytest.mark.parametrize("mode", [dict(reward_mode="sparse"), dict(reward_mode="dense"), dict(obs_mode="goal")])
-def test_pushing_the_object_off_the_table_returns_less_than_never_arriving(mode):
-    budget = 20
-    env = gym.make("PMETPush-v0", max_pushes=budget, max_episode_steps=budget, **mode)
-    rng = np.random.default_rng(0)
-    fails, truncs = [], []
-    for seed in range(60):
-        env.reset(seed=seed)
-        ret, n, info, trunc, last = _iteration_return(env, rng)
-        if info.get("failure"):
-            fails.append((ret, n, info, last))
-        elif trunc:
-            truncs.append(ret)
-        if fails and truncs and len(fails) >= 2:
-            break
-    assert fails and truncs, (len(fails), len(truncs))
-    for ret, n, info, last in fails:
-        assert info["failure_penalty"] == -(budget - n + 1)
-        assert info["reward_terms"]["failure"] == -(budget - n + 1)
-        if mode.get("reward_mode") == "dense":
-            # from the state the failing push started in, pushing on to the budget with no net
-            # progress earns −(B − n + 1) more; the failing push earned less than that
-            assert info["reward_terms"]["progress"] == 0.0  # a lost object's estimate stands
-            assert last < -(budget - n + 1)
-        else:
-            assert ret == -budget - 1  # sparse and goal: −n for the pushes, −(B − n + 1) for the failure
-    if "reward_mode" not in mode or mode["reward_mode"] == "sparse":
-        assert all(r == -budget for r in truncs)
+# -- a relabelled failure costs what the env charged ---------------------------------------------
+# (the discounted values of failing against trying, in every reward mode: tests/test_reward.py)
 
 
 def test_a_relabelled_failure_costs_what_the_env_charged():
@@ -169,11 +131,12 @@ def test_a_relabelled_failure_costs_what_the_env_charged():
     assert info.get("failure"), "no failure in 200 random iterations"
     u = env.unwrapped
     a = obs["achieved_goal"]
-    # HER relabels the failed step with its own achieved goal: still −(B − n + 1)
-    assert u.compute_reward(a, a, info) == info["failure_penalty"] < -1
-    assert r == u.compute_reward(a, obs["desired_goal"], info)
+    # HER relabels the failed step with its own achieved goal: +1 for "reaching" it, −1 for the failure
+    assert info["failure_penalty"] == -1.0
+    assert u.compute_reward(a, a, info) == 1.0 + info["failure_penalty"] == 0.0
+    assert r == u.compute_reward(a, obs["desired_goal"], info) == -1.0
     batch = u.compute_reward(np.stack([a, a]), np.stack([a, a]), np.array([info, {}], dtype=object))
-    assert batch.tolist() == [info["failure_penalty"], 0.0]
+    assert batch.tolist() == [0.0, 1.0]
     off = gym.make("PMETPush-v0", failure_penalty=False).unwrapped
     with pytest.raises(InvalidArgumentError, match="failure_penalty"):
         gym.make("PMETPush-v0", failure_penalty="yes")

@@ -1,5 +1,6 @@
 //! The push budget and the failure penalty: one budget truncates, and losing the object never
-//! returns more than pushing on to the budget.
+//! returns more than pushing on to the budget (reward version 2: success +1, failure −1, else 0,
+//! plus the dense mode's potential-based shaping).
 
 use pmet_env::task::{Action, PushTask, ResetOptions, RewardMode, TaskSettings, GROUND_TRUTH_KEYS};
 use pmet_env::Scenario;
@@ -18,17 +19,15 @@ fn actions(seed: u64) -> impl FnMut() -> Action {
     }
 }
 
-/// One iteration of random pushes: (return, pushes, failed, truncated, the return before the
-/// last push).
+/// One iteration of random pushes: (return, pushes, failed, truncated, the last push's reward).
 fn iteration(task: &mut PushTask, act: &mut impl FnMut() -> Action) -> (f64, u32, bool, bool, f64) {
     let (mut ret, mut n) = (0.0, 0);
     loop {
         let (_, r, terminated, truncated, info) = task.step(&act()).unwrap();
-        let before = ret;
         ret += r;
         n += 1;
         if terminated || truncated {
-            return (ret, n, info.failure.is_some(), truncated, before);
+            return (ret, n, info.failure.is_some(), truncated, r);
         }
     }
 }
@@ -47,28 +46,23 @@ fn a_failure_returns_less_than_a_truncation() {
         for seed in 0..40u64 {
             task.reset(Some(seed), &ResetOptions::default()).unwrap();
             let mut act = actions(seed);
-            let (ret, n, failed, truncated, before) = iteration(&mut task, &mut act);
+            let (ret, n, failed, truncated, last) = iteration(&mut task, &mut act);
             assert!(n <= budget, "{n} pushes of a budget of {budget}");
             if truncated {
                 assert_eq!(n, budget);
                 truncations += 1;
                 if mode == RewardMode::Sparse {
-                    assert_eq!(ret, -f64::from(budget));
+                    assert_eq!(ret, 0.0, "a push that neither succeeds nor fails earns 0");
                 }
             }
             if failed {
                 failures += 1;
                 match mode {
-                    // −n for the pushes, −(B − n + 1) for the failure
-                    RewardMode::Sparse => assert_eq!(ret, -f64::from(budget) - 1.0),
-                    // below pushing on from the state before the failing push, without
-                    // progress, to the budget: −(B − n + 1) more
-                    RewardMode::Dense => {
-                        assert!(
-                            ret < before - f64::from(budget - n + 1),
-                            "{ret} vs {before}"
-                        )
-                    }
+                    // nothing for the pushes, −1 for the failure: below the 0 of a truncation
+                    RewardMode::Sparse => assert_eq!(ret, -1.0),
+                    // with γₛ = 1 the failing push's shaping is Φ(s) − Φ(s) = 0 (the estimate
+                    // stands): failing costs exactly 1 below a push that changes nothing
+                    RewardMode::Dense => assert_eq!(last, -1.0),
                 }
             }
             if failures > 0 && truncations > 0 {
@@ -84,16 +78,23 @@ fn a_failure_returns_less_than_a_truncation() {
 
 #[test]
 fn the_penalty_can_be_switched_off_and_the_budget_is_checked() {
-    let sc = Scenario::load("peanut").unwrap();
-    let off = TaskSettings {
-        failure_penalty: false,
-        ..TaskSettings::default()
+    use pmet_env::task::reward::{reward_terms, PushOutcome, FAILURE_REWARD};
+    let failed = PushOutcome {
+        success: false,
+        failure: true,
+        before: 0.02,
+        after: 0.02,
     };
-    let task = PushTask::new(sc.clone(), off).unwrap();
-    assert_eq!(task.failure_penalty_at(3), 0.0);
-    let on = PushTask::new(sc.clone(), TaskSettings::default()).unwrap();
-    assert_eq!(on.failure_penalty_at(3), -48.0);
-    assert_eq!(on.failure_penalty_at(50), -1.0);
+    let priced = |on: bool| -> f64 {
+        reward_terms(RewardMode::Sparse, 1.0, on, &failed)
+            .iter()
+            .filter(|(k, _)| k == "failure")
+            .map(|(_, v)| v)
+            .sum()
+    };
+    assert_eq!(priced(false), 0.0);
+    assert_eq!(priced(true), FAILURE_REWARD);
+    let sc = Scenario::load("peanut").unwrap();
     let zero = TaskSettings {
         max_pushes: 0,
         ..TaskSettings::default()

@@ -83,9 +83,9 @@ fn the_observation_is_in_the_object_frame() {
     assert!(o[16 + 2 * 2 + 1] > 0.0); // a quarter of the way round: +y side
                                       // the goal reward takes goals of C
     let g = |p: pmet_env::Pose| [p.x, p.y, p.theta.cos(), p.theta.sin()];
-    assert_eq!(task.goal_reward(g(goal_c), g(goal_c)), 0.0);
+    assert_eq!(task.goal_reward(g(goal_c), g(goal_c)), 1.0);
     let off = pmet_env::Pose::new(goal_c.x + 0.002, goal_c.y, goal_c.theta);
-    assert_eq!(task.goal_reward(g(off), g(goal_c)), -1.0);
+    assert_eq!(task.goal_reward(g(off), g(goal_c)), 0.0);
 }
 
 #[test]

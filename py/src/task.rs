@@ -123,7 +123,9 @@ pub fn goal_observation<'py>(
 /// The task's contract constants, exported so that Python never types them again:
 /// `GROUND_TRUTH_KEYS` (the info keys an agent must not read), `MIN_PUSH` / `MAX_PUSH` (m),
 /// `LENGTH_BINS`, `DEFAULT_MAX_PUSHES`, `GOAL_HIGH` (the goal vectors' bound), `PUSH_STATUSES`
-/// and `NOT_EXECUTED` (the statuses of a push that moved nothing).
+/// and `NOT_EXECUTED` (the statuses of a push that moved nothing), and the reward's
+/// `REWARD_VERSION`, `DEFAULT_SHAPING_GAMMA`, `SHAPING_SCALE` (m), `SUCCESS_REWARD` and
+/// `FAILURE_REWARD`.
 pub fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     use pmet_env::task as t;
     m.add("GROUND_TRUTH_KEYS", t::GROUND_TRUTH_KEYS.to_vec())?;
@@ -132,6 +134,11 @@ pub fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("LENGTH_BINS", t::LENGTH_BINS)?;
     m.add("DEFAULT_MAX_PUSHES", t::DEFAULT_MAX_PUSHES)?;
     m.add("GOAL_HIGH", PushTask::GOAL_HIGH.to_vec())?;
+    m.add("REWARD_VERSION", t::reward::REWARD_VERSION)?;
+    m.add("DEFAULT_SHAPING_GAMMA", t::reward::DEFAULT_SHAPING_GAMMA)?;
+    m.add("SHAPING_SCALE", t::reward::SHAPING_SCALE)?;
+    m.add("SUCCESS_REWARD", t::reward::SUCCESS_REWARD)?;
+    m.add("FAILURE_REWARD", t::reward::FAILURE_REWARD)?;
     use pmet_env::sim::PushStatus;
     let names = |f: fn(&PushStatus) -> bool| -> Vec<&'static str> {
         PushStatus::ALL

@@ -8,6 +8,7 @@
 
 pub mod batch;
 pub mod frame;
+pub mod reward;
 
 use crate::error::{PmetError, Result};
 use crate::geometry::{v2, wrap_angle, Pose, V2};
@@ -18,6 +19,7 @@ use crate::scenario::Scenario;
 use crate::sim::{PushRequest, PushResult, PushStatus, Sim};
 use crate::suite::{Split, TableSource};
 use crate::task::frame::ObjectFrame;
+use crate::task::reward::{PushOutcome, DEFAULT_SHAPING_GAMMA};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -63,13 +65,14 @@ pub enum ActionMode {
     Discrete,
 }
 
-/// Reward definition.
+/// Reward definition ([`reward`], version [`reward::REWARD_VERSION`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RewardMode {
-    /// −1 per push (the return is minus the number of pushes).
+    /// +1 for the push that succeeds, −1 for one that fails, else 0.
     Sparse,
-    /// −1 per push plus 100 × the decrease of the estimated RMS control-point error (m).
+    /// The sparse reward plus the potential-based shaping γₛΦ(s′) − Φ(s), Φ = −ln(1 + d/1 mm)
+    /// of the estimated RMS control-point error d.
     Dense,
 }
 
@@ -111,16 +114,20 @@ pub struct TaskSettings {
     pub trial_iterations: Option<u64>,
     /// The push budget B of an iteration: the step that makes the B-th push without success
     /// or failure is truncated. Default 50 ([`DEFAULT_MAX_PUSHES`]). Every front feeds it
-    /// from its `max_episode_steps`, so that one value truncates the episode and prices a
-    /// failure.
+    /// from its `max_episode_steps`, so that one value truncates the episode.
     pub max_pushes: u32,
-    /// Price a failure against the budget: a failure at the n-th push of B adds
-    /// −(B − n + 1) to that push's reward, so that an iteration lost to failure returns less
-    /// than one that keeps pushing to the budget without progress (sparse: −B − 1 against
-    /// −B). A localization lost with the object within the tolerance of its goal ends the
-    /// iteration as a success and is not priced. Default true; false gives the push its usual
-    /// reward only, so that ending an iteration by failing can pay.
+    /// Price a failure: the push that ends an iteration in failure earns
+    /// [`reward::FAILURE_REWARD`] (−1), below the 0 of never arriving for a learner of any
+    /// discount. A localization lost with the object within the tolerance of its goal ends the
+    /// iteration as a success and is not priced. Default true; false makes failing worth what
+    /// never arriving is.
     pub failure_penalty: bool,
+    /// The discount γₛ of the dense reward's shaping γₛΦ(s′) − Φ(s), in (0, 1]: the shaping is
+    /// exactly potential-based (it keeps the optimal policy) for a learner of this discount.
+    /// Default 1 ([`reward::DEFAULT_SHAPING_GAMMA`]): the progress Φ(s′) − Φ(s) itself, which a
+    /// discounted learner learns from faster ([`reward`]); the sparse and goal rewards do not
+    /// use it.
+    pub shaping_gamma: f64,
     /// With a suite split as the table source (`suite:SPLIT`): draw each trial's table from its
     /// first K tables only (indices 0..K), as Procgen's `num_levels` restricts its levels.
     /// Default None: any table of the split. An error with one scenario.
@@ -139,6 +146,7 @@ impl Default for TaskSettings {
             trial_iterations: None,
             max_pushes: DEFAULT_MAX_PUSHES,
             failure_penalty: true,
+            shaping_gamma: DEFAULT_SHAPING_GAMMA,
             num_tables: None,
         }
     }
@@ -186,11 +194,12 @@ pub struct TaskInfo {
     pub iteration: u64,
     /// The executed push, after a step.
     pub push: Option<PushInfo>,
-    /// Reward terms (`push`; dense mode: `progress`; a failure: `failure`).
+    /// Reward terms (`success`; dense mode: `progress`; a failure: `failure`); the reward is
+    /// their sum.
     pub reward_terms: Vec<(String, f64)>,
-    /// The failure penalty of this step: −(B − n + 1) after a failure at the n-th push of the
-    /// budget B (with `failure_penalty` on), else 0. The goal mode's `compute_reward` adds it
-    /// from the info, so that a relabelled failure costs what the env's own reward does.
+    /// The failure term of this step: −1 after a priced failure (with `failure_penalty` on),
+    /// else 0. The goal mode's `compute_reward` adds it from the info, so that a relabelled
+    /// failure costs what the env's own reward does.
     pub failure_penalty: f64,
     /// At the start of a trial: the model's control points (frame M).
     pub control_points: Option<Vec<[f64; 2]>>,
@@ -317,6 +326,13 @@ impl PushTask {
                 "max_pushes",
                 0,
                 "must be at least 1 (the push budget of an iteration)",
+            ));
+        }
+        if !(settings.shaping_gamma > 0.0 && settings.shaping_gamma <= 1.0) {
+            return Err(PmetError::arg(
+                "shaping_gamma",
+                settings.shaping_gamma,
+                "must be in (0, 1] (the learner's discount)",
             ));
         }
         if settings.trial_iterations == Some(0) {
@@ -756,17 +772,6 @@ impl PushTask {
         }
     }
 
-    /// The reward term of a failure at the `pushes`-th push: −(B − n + 1) with the budget B
-    /// (0 with `failure_penalty` off). The push's own −1 comes on top, so a failed iteration
-    /// returns −B − 1 in sparse mode wherever it failed, below the −B of a truncation.
-    pub fn failure_penalty_at(&self, pushes: u32) -> f64 {
-        if self.settings.failure_penalty {
-            -(f64::from(self.settings.max_pushes.saturating_sub(pushes)) + 1.0)
-        } else {
-            0.0
-        }
-    }
-
     fn step_inner(&mut self, action: &Action) -> Result<StepResult> {
         let (idx, length) = self.check_step(action)?;
         let m = self.model.as_ref().expect("acquired");
@@ -811,24 +816,28 @@ impl PushTask {
             }
         }
         let after = self.rms_point_distance(&self.estimate, &self.goal);
-        let mut terms = vec![("push".to_string(), -1.0)];
-        if self.settings.reward_mode == RewardMode::Dense {
-            terms.push(("progress".to_string(), 100.0 * (before - after)));
-        }
-        // a failure is priced unless the object is at its goal all the same (a localization
-        // lost at the goal ends the iteration as a success, as the evaluation scores it)
+        // a localization lost at the goal ends the iteration as a success, as the evaluation
+        // scores it, and is not priced as a failure
         let at_goal = {
             let truth = self.sim.as_ref().and_then(|s| s.true_model_pose());
             truth.is_some_and(|t| self.max_point_distance(&t, &self.goal) <= self.tolerance)
         };
-        let penalty = if failure.is_some() && !at_goal {
-            self.failure_penalty_at(self.pushes)
-        } else {
-            0.0
+        let outcome = PushOutcome {
+            success: at_goal,
+            failure: failure.is_some() && !at_goal,
+            before,
+            after,
         };
-        if penalty != 0.0 {
-            terms.push(("failure".to_string(), penalty));
-        }
+        let terms = reward::reward_terms(
+            self.settings.reward_mode,
+            self.settings.shaping_gamma,
+            self.settings.failure_penalty,
+            &outcome,
+        );
+        let penalty = terms
+            .iter()
+            .find(|(k, _)| k == "failure")
+            .map_or(0.0, |(_, v)| *v);
         let reward: f64 = terms.iter().map(|(_, v)| v).sum();
         let push = PushInfo {
             index: idx,
@@ -932,8 +941,9 @@ impl PushTask {
     }
 
     /// Goal-conditioned reward for achieved and desired goals `[x, y, cos θ, sin θ]` of C (as
-    /// in the observation): 0 if every control point is within the success tolerance, else −1.
-    /// A failure's penalty is not in it: the caller adds the info's `failure_penalty`.
+    /// in the observation): +1 if every control point is within the success tolerance, else 0
+    /// ([`reward::goal_reward`]). A failure's term is not in it: the caller adds the info's
+    /// `failure_penalty`.
     pub fn goal_reward(&self, achieved: [f64; 4], desired: [f64; 4]) -> f64 {
         self.goal_model().reward(achieved, desired)
     }
@@ -1026,11 +1036,7 @@ impl GoalModel {
             .iter()
             .map(|p| (a.apply(v2(p[0], p[1])) - b.apply(v2(p[0], p[1]))).norm())
             .fold(0.0, f64::max);
-        if d <= self.tolerance {
-            0.0
-        } else {
-            -1.0
-        }
+        reward::goal_reward(d, self.tolerance)
     }
 
     /// The flat form `[tolerance, frame x, y, θ, x₀, y₀, x₁, y₁, …]` (frame NaN if none): one

@@ -4,7 +4,6 @@ evaluated with the baseline on the same trial seeds, on the whole ladder.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import sys
@@ -14,6 +13,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from pmet.envs.args import REWARD_VERSION
 from pmet.evaluation.report import markdown_table, seeds_table
 from pmet.learn.training import train
 
@@ -28,8 +28,6 @@ class LearnerRun:
     budgets: Tuple[int, ...]
     privileged: bool = False
     success_tolerance: Optional[float] = None
-    failure_price: str = "budget"
-    """How training prices a failure (:data:`pmet.learn.envs.FAILURE_PRICES`)."""
 
     @property
     def pushes(self) -> int:
@@ -42,13 +40,10 @@ def default_runs(
     her_budgets: Sequence[int] = (50_000, 100_000),
     her_tolerance: Optional[float] = 0.005,
     privileged_budgets: Sequence[int] = (200_000, 1_000_000),
-    failure_price: str = "budget",
 ) -> List[LearnerRun]:
     """The learner runs of the benchmark, each one run to its largest budget with checkpoints at
     the smaller ones: PPO, the HER learner with a looser training tolerance, and PPO with the
-    privileged observation (an empty list: no such run); with ``failure_price="discounted"``
-    every run prices failures so (:func:`pmet.learn.envs.failure_floor`) and its name says
-    ``_discounted``."""
+    privileged observation (an empty list: no such run)."""
     runs = []
     if ppo_budgets:
         runs.append(LearnerRun("ppo", "ppo", tuple(sorted(ppo_budgets))))
@@ -60,8 +55,6 @@ def default_runs(
         )
     if privileged_budgets:
         runs.append(LearnerRun("ppo_privileged", "ppo", tuple(sorted(privileged_budgets)), privileged=True))
-    if failure_price != "budget":
-        runs = [dataclasses.replace(r, name=f"{r.name}_{failure_price}", failure_price=failure_price) for r in runs]
     return runs
 
 
@@ -92,11 +85,8 @@ def _train_or_reuse(runs, seeds, scenario, out, reuse_models, threads, num_envs,
             "success_tolerance": run.success_tolerance,
             "num_envs": num_envs,
             "checkpoints": sorted(b for b in run.budgets if b < run.pushes),
-            "failure_penalty": True,  # a model trained when failures passed as truncations is not reused
-            "failure_price": run.failure_price,
+            "reward_version": REWARD_VERSION,  # a model trained under another reward is not reused
         }
-        if old is not None:
-            old = {**old, "failure_price": old.get("failure_price", "budget")}  # recorded when not the default
         if old and all(old.get(k) == v for k, v in want.items()):
             metas[key] = old
             reused.append(key)
@@ -117,7 +107,6 @@ def _train_or_reuse(runs, seeds, scenario, out, reuse_models, threads, num_envs,
                 run.privileged,
                 run.success_tolerance,
                 checkpoints=want["checkpoints"],
-                failure_price=run.failure_price,
             )
         curves[key] = os.path.join(d, "curve.csv")
         for b in run.budgets:

@@ -63,13 +63,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="evaluate the models already trained in --out (same settings and seed) instead of retraining",
     )
     p.add_argument(
-        "--failure-price",
-        choices=["budget", "discounted"],
-        default="budget",
-        help="how training prices a failure: the env's penalty, or at least the learner's discounted cost of "
-        "never arriving, 1/(1 - gamma) (runs named NAME_discounted)",
-    )
-    p.add_argument(
         "--trained-only",
         action="store_true",
         help="evaluate only the models already trained in --out: a run and seed without one is left out, not "
@@ -86,7 +79,6 @@ def run(args: argparse.Namespace) -> int:
         args.her_budgets,
         None if args.her_tolerance is None else args.her_tolerance * 1e-3,
         args.privileged_budgets,
-        args.failure_price,
     )
     benchmark_learners(
         args.scenario,

@@ -5,10 +5,23 @@ evaluates (:mod:`pmet.learn`)."""
 from __future__ import annotations
 
 import argparse
+import json
 
 from pmet.cli._args import budgets, count, millimetres, positive, scenario
 
 HELP = 'train PPO, SAC+HER or TQC+HER (needs pip install "pmet[rl]")'
+
+
+def hyperparam(text: str):
+    """argparse type: ``KEY=VALUE``, the value JSON (``gamma=0.98``, ``policy_kwargs={"net_arch":
+    [64, 64]}``) or else a string."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.isidentifier():
+        raise argparse.ArgumentTypeError(f"must be KEY=VALUE, got {text!r}")
+    try:
+        return key, json.loads(value)
+    except ValueError:
+        return key, value
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -35,6 +48,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="also save the model at these budgets, comma-separated (model-N.zip)",
     )
     p.add_argument(
+        "--shaping-gamma",
+        type=float,
+        default=None,
+        help="the dense reward's shaping discount (the env's shaping_gamma; default: the env's, 1)",
+    )
+    p.add_argument(
+        "--hyperparams",
+        type=hyperparam,
+        nargs="+",
+        default=(),
+        metavar="KEY=VALUE",
+        help="override the learner's default hyperparameters (pmet.learn.algos; values in JSON), as rl-zoo's "
+        "--hyperparams: e.g. gamma=0.98 n_steps=512",
+    )
+    p.add_argument(
         "--init-from",
         default=None,
         metavar="MODEL",
@@ -53,13 +81,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=positive,
         default=None,
         help="on a suite split, train on its first N tables only (default: the whole split)",
-    )
-    p.add_argument(
-        "--failure-price",
-        choices=["budget", "discounted"],
-        default="budget",
-        help="how training prices a failure: the env's penalty, or at least the learner's discounted cost of "
-        "never arriving, 1/(1 - gamma)",
     )
 
 
@@ -80,10 +101,14 @@ def run(args: argparse.Namespace) -> int:
         None if args.success_tolerance is None else args.success_tolerance * 1e-3,
         checkpoints=[c for c in args.checkpoints if c < pushes],
         init_from=args.init_from,
-        failure_price=args.failure_price,
+        params=dict(args.hyperparams) or None,
         env_kwargs={
             k: v
-            for k, v in (("shape_points", args.shape_points), ("num_tables", args.num_tables))
+            for k, v in (
+                ("shape_points", args.shape_points),
+                ("num_tables", args.num_tables),
+                ("shaping_gamma", args.shaping_gamma),
+            )
             if v not in (None, 0)
         },
     )

@@ -13,6 +13,7 @@ from gymnasium.error import DependencyNotInstalled
 
 from pmet import _core
 from pmet._schema import arrays
+from pmet.envs.args import EnvArgs
 from pmet.errors import InvalidArgumentError
 
 __all__ = [
@@ -20,7 +21,6 @@ __all__ = [
     "PMETPushGoalEnv",
     "TrialModel",
     "make_env",
-    "task_settings",
     "GROUND_TRUTH_KEYS",
     "split_truth",
 ]
@@ -131,10 +131,6 @@ class _Replay:
 _MODEL_FIELDS = ("control_points", "push_points", "push_normals", "object_frame", "push_positions")
 """The ``TaskInfo`` fields (at the start of a trial) that ``info["model"]`` gathers."""
 
-_ACTION_MODES = ("continuous", "discrete")
-_OBS_MODES = ("vector", "goal")
-_REWARD_MODES = ("sparse", "dense")
-
 
 class PMETPushEnv(gym.Env):
     """
@@ -214,29 +210,31 @@ class PMETPushEnv(gym.Env):
 
     ## Rewards
 
-    - `reward_mode="sparse"` (default): −1 per push, so the return is minus the number of pushes.
-    - `reward_mode="dense"`: −1 per push plus 100 × the decrease of the estimated RMS
-      control-point distance to the goal (in metres; +1 per centimetre of progress). The terms
-      are in `info["reward_terms"]`.
-    - `obs_mode="goal"`: the step reward is `compute_reward(achieved_goal, desired_goal, info)`: 0
-      when every control point of the achieved goal is within the 1 mm tolerance of the desired
-      goal, else −1 (from estimates), plus the info's `failure_penalty`; `reward_mode` does not
-      apply.
-    - **A failure never pays** (`failure_penalty=True`, the default): a failure at the n-th
-      push of the budget B (`max_pushes`) adds −(B − n + 1) to that push's reward (the term
-      `failure` of `info["reward_terms"]`, and `info["failure_penalty"]`). The returns of the
-      three outcomes of an iteration of n pushes:
+    Reward version 2 (`pmet.envs.args.REWARD_VERSION`; results files and trained models record
+    it). Success-based, so that losing the object never pays a learner of any discount:
 
-      | outcome | sparse | dense | goal |
-      |---|---|---|---|
-      | success at push n | −n | −n + P | −(n − 1) |
-      | truncation (n = B) | −B | −B + P | −B |
-      | failure at push n | −B − 1 | −B − 1 + P | −B − 1 |
+    - `reward_mode="sparse"` (default): +1 for the push that ends the iteration in success
+      (ground truth), −1 for one that ends it in failure, 0 for every other push. The returns
+      are γⁿ⁻¹, 0 (never arriving, however long) and −γⁿ⁻¹: failing is below never arriving for
+      every discount γ < 1, and the discount alone prices the pushes.
+    - `reward_mode="dense"`: the sparse reward plus the potential-based shaping
+      `shaping_gamma · Φ(s′) − Φ(s)`, Φ = −ln(1 + d / 1 mm) of the estimated RMS control-point
+      distance to the goal d (item 11 of the observation; Φ = 0 after a success). The default
+      `shaping_gamma=1` pays the progress itself, at every distance down to the goal (halving d
+      earns about 0.69 far off, 0.41 from 2 mm to 1 mm), and nothing for a push that changes
+      nothing; for a learner whose discount is `shaping_gamma` the shaping keeps the optimal
+      policy exactly (Ng et al., 1999). A failing push's estimate stands, so it earns −1 plus
+      what a push that changes nothing earns.
+    - `obs_mode="goal"`: the step reward is `compute_reward(achieved_goal, desired_goal, info)`:
+      +1 when every control point of the achieved goal is within the success tolerance of the
+      desired goal, else 0 (from estimates), plus the info's `failure_penalty`; `reward_mode`
+      does not apply.
 
-      P is the dense mode's net progress (100 × the decrease of the estimated RMS error, m;
-      a failing push makes none, as the estimate stands). So failing returns 1 less than
-      pushing on to the budget from the same state with no net progress, in every mode.
-      `failure_penalty=False` gives the failing push its usual reward only.
+    The terms are in `info["reward_terms"]` (`success`, `progress`, `failure`), and the failure's
+    in `info["failure_penalty"]` too (−1, or 0), so that HER's relabelled rewards charge it.
+    `failure_penalty=False` makes failing worth what never arriving is. Why this design, and the
+    discounted values of failing against trying for γ = 0.9 … 0.999 in every mode:
+    docs/env.md.
 
     ## Starting State
 
@@ -254,7 +252,7 @@ class PMETPushEnv(gym.Env):
     within `success_tolerance` (1 mm) of its goal position — or on failure (`info["failure"]`:
     the object left the workspace, or localization lost it; the next `reset()` then starts a
     new trial). Truncated by the env itself at the push budget `max_pushes` (default 50, the
-    registered `max_episode_steps`), which also prices a failure. `gymnasium.make` adds its
+    registered `max_episode_steps`). `gymnasium.make` adds its
     `TimeLimit` on top; as Gymnasium does not hand the env the `max_episode_steps` given to
     `make`, pass the budget as `max_pushes` (`gymnasium.make("PMETPush-v0", max_pushes=20,
     max_episode_steps=20)`): a shorter `max_episode_steps` alone truncates earlier while a
@@ -267,8 +265,11 @@ class PMETPushEnv(gym.Env):
     gymnasium.make("PMETPush-v0", scenario="peanut", action_mode="continuous", obs_mode="vector",
                    reward_mode="sparse", privileged=False, render_mode=None, width=480, height=480,
                    point_bins=None, success_tolerance=None, shape_points=0, trial_iterations=None,
-                   max_pushes=50, failure_penalty=True, num_tables=None)
+                   max_pushes=50, failure_penalty=True, shaping_gamma=1.0, num_tables=None)
     ```
+
+    The task's arguments are :class:`pmet.envs.args.EnvArgs` (their one home, with each one's
+    unit and default); `render_mode`, `width` and `height` (px) are the env's own.
 
     `scenario` is a shipped name (`pmet.scenarios()`), a JSON path, a scenario dict, a
     generated table `"suite:SPLIT/INDEX"`, or a whole suite split `"suite:SPLIT"` (`train`,
@@ -279,8 +280,8 @@ class PMETPushEnv(gym.Env):
     `success_tolerance` (m; None: the scenario's 1 mm) sets the success criterion and the goal
     reward, for training with looser goals. `shape_points` appends the model's outline to the
     observation. `trial_iterations` starts a new trial at the reset after that many iterations.
-    `max_pushes` is the push budget of an iteration; `failure_penalty` prices a failure against
-    it (see Rewards).
+    `max_pushes` is the push budget of an iteration; `failure_penalty` prices a failure and
+    `shaping_gamma` is the dense shaping's discount (see Rewards).
 
     `info` has, from estimates and the robot's own records (an agent may use these):
     `pushes`, `estimated_rms_error`, `estimated_pose`, `goal` (poses of M), `robot_time`,
@@ -313,83 +314,41 @@ class PMETPushEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
     def __init__(
-        self,
-        scenario: Any = "peanut",
-        action_mode: str = "continuous",
-        obs_mode: str = "vector",
-        reward_mode: str = "sparse",
-        privileged: bool = False,
-        render_mode: Optional[str] = None,
-        width: int = 480,
-        height: int = 480,
-        point_bins: Optional[int] = None,
-        success_tolerance: Optional[float] = None,
-        shape_points: int = 0,
-        trial_iterations: Optional[int] = None,
-        max_pushes: int = _core.DEFAULT_MAX_PUSHES,
-        failure_penalty: bool = True,
-        num_tables: Optional[int] = None,
-    ):
-        self._check_modes(action_mode, obs_mode, reward_mode, render_mode)
-        self._kwargs = dict(
-            scenario=scenario,
-            action_mode=action_mode,
-            obs_mode=obs_mode,
-            reward_mode=reward_mode,
-            privileged=privileged,
-            render_mode=render_mode,
-            width=width,
-            height=height,
-            point_bins=point_bins,
-            success_tolerance=success_tolerance,
-            shape_points=shape_points,
-            trial_iterations=trial_iterations,
-            max_pushes=max_pushes,
-            failure_penalty=failure_penalty,
-            num_tables=num_tables,
-        )
-        settings = task_settings(
-            action_mode,
-            reward_mode,
-            privileged,
-            point_bins,
-            success_tolerance,
-            shape_points,
-            trial_iterations,
-            max_pushes,
-            failure_penalty,
-            num_tables,
-        )
-        self._settings = settings
-        self._task = _core.Task(scenario if isinstance(scenario, dict) else str(scenario), settings)
-        self.action_mode, self.obs_mode, self.reward_mode = action_mode, obs_mode, reward_mode
-        self.max_pushes = int(max_pushes)
-        self.render_mode = render_mode
-        self.width, self.height = int(width), int(height)
-        self.observation_space, self.action_space = self._spaces()
-        self._replay = _Replay()
-        self._started = False
-
-    def _check_modes(self, action_mode: str, obs_mode: str, reward_mode: str, render_mode: Optional[str]) -> None:
-        """Refuse a mode that is not one of the env's, naming the argument and its value."""
-        for name, value, allowed in [
-            ("action_mode", action_mode, _ACTION_MODES),
-            ("obs_mode", obs_mode, _OBS_MODES),
-            ("reward_mode", reward_mode, _REWARD_MODES),
-        ]:
-            if value not in allowed:
-                raise InvalidArgumentError(f"invalid argument `{name}` = {value!r}: must be one of {allowed}")
-        if (obs_mode == "goal") != isinstance(self, PMETPushGoalEnv):
-            raise InvalidArgumentError(
-                f"invalid argument `obs_mode` = {obs_mode!r}: PMETPushGoalEnv is the goal env (it has "
-                "compute_reward) and PMETPushEnv the vector one; gymnasium.make('PMETPush-v0', obs_mode=...) "
-                "chooses the class"
-            )
+        self, render_mode: Optional[str] = None, width: int = 480, height: int = 480, **kwargs: Any
+    ):  # the task's arguments: EnvArgs, their one home
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidArgumentError(
                 f"invalid argument `render_mode` = {render_mode!r}: must be None or 'rgb_array' "
                 "('human' comes from gymnasium.make, which wraps the env in HumanRendering)"
             )
+        try:
+            self.args = EnvArgs(**kwargs)
+        except TypeError:
+            unknown = sorted(set(kwargs) - set(EnvArgs.names()))
+            raise InvalidArgumentError(
+                f"invalid argument `{unknown[0]}` = {kwargs[unknown[0]]!r}: PMETPush-v0 takes "
+                f"{', '.join(EnvArgs.names() + ('render_mode', 'width', 'height'))}"
+            ) from None
+        if (self.args.obs_mode == "goal") != isinstance(self, PMETPushGoalEnv):
+            raise InvalidArgumentError(
+                f"invalid argument `obs_mode` = {self.args.obs_mode!r}: PMETPushGoalEnv is the goal env (it has "
+                "compute_reward) and PMETPushEnv the vector one; gymnasium.make('PMETPush-v0', obs_mode=...) "
+                "chooses the class"
+            )
+        self._kwargs = {**self.args.kwargs(), "render_mode": render_mode, "width": width, "height": height}
+        self._settings = self.args.task_settings()
+        self._task = _core.Task(self.args.core_scenario(), self._settings)
+        self.action_mode, self.obs_mode, self.reward_mode = (
+            self.args.action_mode,
+            self.args.obs_mode,
+            self.args.reward_mode,
+        )
+        self.max_pushes = int(self.args.max_pushes)
+        self.render_mode = render_mode
+        self.width, self.height = int(width), int(height)
+        self.observation_space, self.action_space = self._spaces()
+        self._replay = _Replay()
+        self._started = False
 
     def _spaces(self):
         """The observation and action spaces of the task's modes (bounds from the core)."""
@@ -570,11 +529,19 @@ class PMETPushGoalEnv(PMETPushEnv):
     has no ``compute_reward`` and refuses ``obs_mode="goal"``."""
 
     def compute_reward(self, achieved_goal, desired_goal, info=None):
-        """0 where every control point of ``achieved_goal`` lies within the success tolerance of
+        """+1 where every control point of ``achieved_goal`` lies within the success tolerance of
         ``desired_goal`` (both ``[x, y, cos θ, sin θ]`` of the object frame C, as in the
-        observation; any leading batch shape), else −1; plus the ``failure_penalty`` of
-        ``info`` (one info dict, or one per row as HER passes them; None: no penalty), so that
-        a relabelled failure costs what the env's own reward does."""
+        observation; any leading batch shape), else 0; plus the ``failure_penalty`` of ``info``
+        (one info dict, or one per row as HER passes them; None: no penalty), so that a
+        relabelled failure costs what the env's own reward does.
+
+        Args:
+            achieved_goal: ``(..., 4)`` achieved goals.
+            desired_goal: ``(..., 4)`` desired goals, broadcast against ``achieved_goal``.
+            info: None, an info dict, or one info per row.
+
+        Returns:
+            A float for one pair, else an array of the broadcast batch shape."""
         return self._goal_rewards(achieved_goal, desired_goal, info)
 
 
@@ -632,67 +599,3 @@ def make_env(render_mode: Optional[str] = None, **kwargs: Any) -> gym.Env:
 
 # what gymnasium.make reads to route render modes: "human" comes here, not to its own wrapper
 make_env.metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 2}  # type: ignore[attr-defined]
-
-
-def task_settings(
-    action_mode: str,
-    reward_mode: str,
-    privileged: bool,
-    point_bins: Optional[int],
-    success_tolerance: Optional[float],
-    shape_points: int,
-    trial_iterations: Optional[int],
-    max_pushes: int = _core.DEFAULT_MAX_PUSHES,
-    failure_penalty: bool = True,
-    num_tables: Optional[int] = None,
-) -> Dict[str, Any]:
-    """The core's task settings (a dict of ``TaskSettings`` fields) from env arguments, checking
-    their types here so that the error names the argument."""
-    if point_bins is not None and not (isinstance(point_bins, (int, np.integer)) and not isinstance(point_bins, bool)):
-        raise InvalidArgumentError(f"invalid argument `point_bins` = {point_bins!r}: must be a positive int or None")
-    if success_tolerance is not None:
-        ok = isinstance(success_tolerance, (int, float, np.floating, np.integer)) and not isinstance(
-            success_tolerance, bool
-        )
-        if not ok or not (np.isfinite(success_tolerance) and success_tolerance > 0):
-            raise InvalidArgumentError(
-                f"invalid argument `success_tolerance` = {success_tolerance!r}: must be a "
-                "positive number of metres or None (the scenario's, 1 mm)"
-            )
-    if not (
-        isinstance(shape_points, (int, np.integer)) and not isinstance(shape_points, bool) and 0 <= shape_points <= 1000
-    ):
-        raise InvalidArgumentError(f"invalid argument `shape_points` = {shape_points!r}: must be an int in 0..=1000")
-    if trial_iterations is not None and not (
-        isinstance(trial_iterations, (int, np.integer))
-        and not isinstance(trial_iterations, bool)
-        and trial_iterations >= 1
-    ):
-        raise InvalidArgumentError(
-            f"invalid argument `trial_iterations` = {trial_iterations!r}: must be a positive int or None"
-        )
-    if isinstance(max_pushes, bool) or not isinstance(max_pushes, (int, np.integer)) or not 1 <= max_pushes < 2**32:
-        raise InvalidArgumentError(
-            f"invalid argument `max_pushes` = {max_pushes!r}: must be a positive int (the push budget of an iteration)"
-        )
-    if not isinstance(failure_penalty, (bool, np.bool_)):
-        raise InvalidArgumentError(f"invalid argument `failure_penalty` = {failure_penalty!r}: must be True or False")
-    if num_tables is not None and (
-        isinstance(num_tables, bool) or not isinstance(num_tables, (int, np.integer)) or not 1 <= num_tables < 2**31
-    ):
-        raise InvalidArgumentError(
-            f"invalid argument `num_tables` = {num_tables!r}: must be a positive int (the first K tables of "
-            "the suite split) or None"
-        )
-    return {
-        "action_mode": action_mode,
-        "reward_mode": reward_mode,
-        "privileged": bool(privileged),
-        "point_bins": None if point_bins is None else int(point_bins),
-        "success_tolerance": None if success_tolerance is None else float(success_tolerance),
-        "shape_points": int(shape_points),
-        "trial_iterations": None if trial_iterations is None else int(trial_iterations),
-        "max_pushes": int(max_pushes),
-        "failure_penalty": bool(failure_penalty),
-        "num_tables": None if num_tables is None else int(num_tables),
-    }

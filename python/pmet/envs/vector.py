@@ -21,14 +21,13 @@ __all__ = ["PMETPushVectorEnv"]
 class PMETPushVectorEnv(VectorEnv):
     """``num_envs`` copies of :class:`pmet.envs.PMETPushEnv` in one process.
 
-    Args: those of :class:`PMETPushEnv` (``scenario``, ``action_mode``, ``obs_mode`` = "vector"
-    only, ``reward_mode``, ``privileged``, ``point_bins``, ``success_tolerance``,
-    ``shape_points``, ``trial_iterations``, ``failure_penalty``, ``num_tables``, ``render_mode``, ``width``,
-    ``height``), plus ``num_envs``, ``num_threads`` (default: min(num_envs, 2)),
+    Args: the task's arguments of :class:`PMETPushEnv` (:class:`~pmet.envs.args.EnvArgs`, with
+    ``obs_mode`` = "vector" only and ``max_pushes`` from ``max_episode_steps``), ``render_mode``,
+    ``width``, ``height``, plus ``num_envs``, ``num_threads`` (default: min(num_envs, 2)),
     ``max_episode_steps`` (default 50: the push budget, which ``make_vec`` passes from the
-    registration and which becomes every task's ``max_pushes``, so that it truncates in Rust
-    and prices a failure as in the single env) and ``autoreset_mode`` (``AutoresetMode.NEXT_STEP``, the
-    Gymnasium default, or ``SAME_STEP``, which returns ``final_obs`` / ``final_info`` in the infos).
+    registration and which becomes every task's ``max_pushes``, so that it truncates in Rust as
+    in the single env), ``autoreset_mode`` (``AutoresetMode.NEXT_STEP``, the Gymnasium default,
+    or ``SAME_STEP``, which returns ``final_obs`` / ``final_info`` in the infos) and ``copy``.
     ``reset(seed=s)`` seeds env i with ``s + i``; ``reset(seed=[...])`` seeds each env.
 
     Rust writes each step's observations (float32), rewards and terminated flags straight into
@@ -42,28 +41,23 @@ class PMETPushVectorEnv(VectorEnv):
         self,
         num_envs: int = 2,
         num_threads: Optional[int] = None,
-        max_episode_steps: int = 50,
+        max_episode_steps: int = _core.DEFAULT_MAX_PUSHES,
         autoreset_mode: Union[str, AutoresetMode] = AutoresetMode.NEXT_STEP,
-        scenario: Any = "peanut",
-        action_mode: str = "continuous",
-        obs_mode: str = "vector",
-        reward_mode: str = "sparse",
-        privileged: bool = False,
         render_mode: Optional[str] = None,
         width: int = 480,
         height: int = 480,
-        point_bins: Optional[int] = None,
         copy: bool = True,
-        success_tolerance: Optional[float] = None,
-        shape_points: int = 0,
-        trial_iterations: Optional[int] = None,
-        failure_penalty: bool = True,
-        num_tables: Optional[int] = None,
-    ):
-        if obs_mode != "vector":
+        **kwargs: Any,
+    ):  # the task's arguments: EnvArgs, their one home
+        if kwargs.get("obs_mode", "vector") != "vector":
             raise InvalidArgumentError(
-                f"invalid argument `obs_mode` = {obs_mode!r}: the native vector env supports "
+                f"invalid argument `obs_mode` = {kwargs['obs_mode']!r}: the native vector env supports "
                 "'vector' (use gymnasium's SyncVectorEnv/AsyncVectorEnv for 'goal')"
+            )
+        if "max_pushes" in kwargs:
+            raise InvalidArgumentError(
+                f"invalid argument `max_pushes` = {kwargs['max_pushes']!r}: the vector env's budget is "
+                "max_episode_steps, which becomes every task's max_pushes"
             )
         mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
@@ -80,20 +74,8 @@ class PMETPushVectorEnv(VectorEnv):
                 "budget of every env)"
             )
         # one single env for the spaces (nothing is simulated until reset)
-        proto = PMETPushEnv(
-            scenario=scenario,
-            action_mode=action_mode,
-            obs_mode=obs_mode,
-            reward_mode=reward_mode,
-            privileged=privileged,
-            point_bins=point_bins,
-            success_tolerance=success_tolerance,
-            shape_points=shape_points,
-            trial_iterations=trial_iterations,
-            max_pushes=max_episode_steps,
-            failure_penalty=failure_penalty,
-            num_tables=num_tables,
-        )
+        proto = PMETPushEnv(**kwargs, max_pushes=max_episode_steps)
+        self.args = proto.args
         self.num_envs = int(num_envs)
         self.single_observation_space = proto.observation_space
         self.single_action_space = proto.action_space
@@ -102,12 +84,10 @@ class PMETPushVectorEnv(VectorEnv):
         self.metadata = {"autoreset_mode": mode, "render_modes": ["rgb_array"], "render_fps": 2}
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
-        self.action_mode = action_mode
+        self.action_mode = self.args.action_mode
         self.max_episode_steps = int(max_episode_steps)
         threads = int(num_threads) if num_threads is not None else min(self.num_envs, 2)
-        settings = proto.settings  # with max_pushes = max_episode_steps
-        scenario = scenario if isinstance(scenario, dict) else str(scenario)
-        self._batch = _core.Batch(scenario, settings, self.num_envs, threads)
+        self._batch = _core.Batch(self.args.core_scenario(), proto.settings, self.num_envs, threads)
         self.copy = bool(copy)
         d = self.single_observation_space.shape[0]
         self._obs = np.zeros((self.num_envs, d), dtype=np.float32)

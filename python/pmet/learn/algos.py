@@ -15,8 +15,17 @@ PPO_PARAMS: Dict[str, Any] = dict(
     learning_rate=3e-4,
     clip_range=0.2,
     ent_coef=0.0,
+    vf_coef=0.5,
+    max_grad_norm=0.5,
     policy_kwargs=dict(net_arch=[64, 64], log_std_init=-0.5),
 )
+"""PPO's defaults: 512 steps × 8 envs a rollout, minibatches of 64, 10 epochs, γ 0.98, an MLP of
+2 × 64 (tanh), ``log_std_init=-0.5``, in ``VecNormalize`` (observations and returns) on the
+dense reward with the env's default shaping (γₛ = 1), on the vector observation with
+:func:`~pmet.learn.envs.relative_features`. Chosen on harness seeds 1001 and 1002 among eight
+variants at 300 000 pushes (docs/learners.md): 100 % of the evaluation iterations at 1 mm
+with the features, 7–9 % without them, and rl-zoo's 2 × 256 networks with 256-step rollouts
+and batches of 256 0 %."""
 
 
 _HER_COMMON: Dict[str, Any] = dict(
@@ -39,11 +48,15 @@ TQC_HER_PARAMS: Dict[str, Any] = {
 
 
 ALGOS: Dict[str, Dict[str, Any]] = {
-    "ppo": dict(obs_mode="vector", reward_mode="dense", params=PPO_PARAMS),
+    "ppo": dict(obs_mode="vector", reward_mode="dense", params=PPO_PARAMS, normalize=True, features=True),
     "sac-her": dict(obs_mode="goal", reward_mode="sparse", params=SAC_HER_PARAMS),
     "tqc-her": dict(obs_mode="goal", reward_mode="sparse", params=TQC_HER_PARAMS),
 }
-"""The learners: observation mode, reward mode and default hyperparameters of each."""
+"""The learners: observation mode, reward mode, default hyperparameters; ``normalize``, whether
+they train in SB3's ``VecNormalize`` (whose observation statistics a saved model keeps beside
+it, as JSON); ``features``, whether the vector observation gets
+:func:`pmet.learn.envs.relative_features` appended (the goal's direction and log distances: a
+pure function of the observation, so a model needs nothing else to act)."""
 
 
 def require_sb3():

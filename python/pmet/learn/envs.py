@@ -47,6 +47,35 @@ def scale_vector(o: np.ndarray, scale: np.ndarray = OBS_SCALE) -> np.ndarray:
     return (np.asarray(o, np.float32) * scale).astype(np.float32)
 
 
+FEATURES = 6
+"""Numbers :func:`relative_features` appends to a scaled vector observation."""
+
+
+def relative_features(x: np.ndarray) -> np.ndarray:
+    """A scaled vector observation (or a batch) with six numbers appended, a pure function of it:
+    the direction of the goal from the estimate in C (a unit vector), the logarithms of its
+    distance, of the estimated RMS error (both over 1 mm) and of the angle left (over 0.01 rad),
+    and that angle's sign. Why: the observation gives millimetre offsets on the scale of the
+    goal region's centimetres, which a network with normalized inputs resolves poorly near the
+    goal; in logarithms the last millimetre is as far from the next as the first centimetre."""
+    x = np.asarray(x, np.float32)
+    rel = x[..., 8:10].astype(np.float64) / 100.0  # m (the scale puts them in cm)
+    r = np.sqrt(np.sum(rel**2, axis=-1, keepdims=True))
+    d = x[..., 11:12].astype(np.float64) / 100.0
+    th = x[..., 10:11].astype(np.float64)
+    f = np.concatenate(
+        [
+            rel / (r + 1e-6),
+            np.log((r + 1e-5) / 1e-3),
+            np.log((d + 1e-5) / 1e-3),
+            np.log((np.abs(th) + 1e-4) / 1e-2),
+            th / (np.abs(th) + 1e-3),
+        ],
+        axis=-1,
+    )
+    return np.concatenate([x, f.astype(np.float32)], axis=-1)
+
+
 def goal_obs_from_vector(o: np.ndarray, scale: np.ndarray = OBS_SCALE) -> Dict[str, np.ndarray]:
     """The scaled goal-mode observation from a (raw) vector observation (or a batch of them)."""
     o = np.asarray(o, np.float32)
@@ -132,50 +161,17 @@ class WithholdTruth(gym.Wrapper):
         return obs, reward, terminated, truncated, public
 
 
-FAILURE_PRICES = ("budget", "discounted")
-"""How training prices a failure: ``budget``, the env's own penalty (−(B − n + 1) after n of B
-pushes); ``discounted``, at least the discounted cost of never arriving, −1/(1 − γ)
-(:func:`failure_floor`)."""
-
-
-def failure_floor(failure_price: str, gamma: float) -> float:
-    """The least a failure must cost a learner of discount ``gamma`` under ``failure_price``
-    (0 for ``budget``). Why: a truncation at the budget is bootstrapped from the critic (SB3's
-    ``TimeLimit.truncated``), so to the learner the rest of an iteration that never arrives is
-    worth −1/(1 − γ), not −(B − n); a failure priced at the rest of the budget is cheaper than
-    that once n > B + 1 − 1/(1 − γ), and throwing the object away pays."""
-    if failure_price not in FAILURE_PRICES:
-        raise InvalidArgumentError(f"invalid argument `failure_price` = {failure_price!r}: one of {FAILURE_PRICES}")
-    return 1.0 / (1.0 - float(gamma)) if failure_price == "discounted" else 0.0
-
-
-def priced_failure(reward: float, info: Dict[str, Any], floor: float) -> float:
-    """``reward`` with a failure's penalty raised to at least ``floor`` (``info``'s
-    ``failure_penalty`` rewritten to match, so that HER's relabelled rewards agree)."""
-    if floor <= 0 or info.get("failure") is None:
-        return reward
-    old = float(info.get("failure_penalty", 0.0))
-    new = min(old, -floor)
-    info["failure_penalty"] = new
-    return reward - old + new
-
-
-class PriceFailure(gym.Wrapper):
-    """Raises a failure's penalty to at least ``floor`` (:func:`priced_failure`)."""
-
-    def __init__(self, env, floor: float):
-        super().__init__(env)
-        self.floor = float(floor)
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        return obs, priced_failure(reward, info, self.floor), terminated, truncated, info
-
-
-def training_task(scenario: str, reward_mode: str, privileged: bool, success_tolerance: Optional[float]):
+def training_task(
+    scenario: str,
+    reward_mode: str,
+    privileged: bool,
+    success_tolerance: Optional[float],
+    shaping_gamma: Optional[float] = None,
+):
     """The env arguments every training env shares: continuous actions and a new trial every
-    :data:`ITERATIONS_PER_TRIAL` iterations, as in the evaluation protocol."""
-    return dict(
+    :data:`ITERATIONS_PER_TRIAL` iterations, as in the evaluation protocol; the dense shaping's
+    discount ``shaping_gamma`` is the learner's (None: the env's default)."""
+    task = dict(
         scenario=scenario,
         action_mode="continuous",
         reward_mode=reward_mode,
@@ -183,6 +179,9 @@ def training_task(scenario: str, reward_mode: str, privileged: bool, success_tol
         success_tolerance=success_tolerance,
         trial_iterations=ITERATIONS_PER_TRIAL,
     )
+    if shaping_gamma is not None:
+        task["shaping_gamma"] = float(shaping_gamma)
+    return task
 
 
 def make_train_env(
@@ -193,17 +192,16 @@ def make_train_env(
     privileged: bool = False,
     success_tolerance: Optional[float] = None,
     record: Optional[EpisodeTruth] = None,
-    failure_floor: float = 0.0,
+    shaping_gamma: Optional[float] = None,
     **env_kwargs: Any,
 ):
     """The single training env: ``PMETPush-v0`` (continuous actions, a new trial every
-    :data:`ITERATIONS_PER_TRIAL` iterations, the budget ``max_pushes``) in the wrappers above;
-    its ground truth goes to ``record`` (a new one of one env if None); a failure costs at least
-    ``failure_floor`` (0: the env's penalty); ``env_kwargs`` go to the env (``num_tables``,
-    ``shape_points``)."""
-    task = training_task(scenario, reward_mode, privileged, success_tolerance)
+    :data:`ITERATIONS_PER_TRIAL` iterations, the budget ``max_pushes``, the env's own reward
+    with the learner's discount as ``shaping_gamma``) in the wrappers above; its ground truth
+    goes to ``record`` (a new one of one env if None); ``env_kwargs`` go to the env
+    (``num_tables``, ``shape_points``)."""
+    task = training_task(scenario, reward_mode, privileged, success_tolerance, shaping_gamma)
     env = gym.make(
         "PMETPush-v0", obs_mode=obs_mode, max_pushes=max_pushes, max_episode_steps=max_pushes, **task, **env_kwargs
     )
-    env = WithholdTruth(env, record if record is not None else EpisodeTruth(1))
-    return ScaledObs(PriceFailure(env, failure_floor) if failure_floor > 0 else env)
+    return ScaledObs(WithholdTruth(env, record if record is not None else EpisodeTruth(1)))

@@ -10,9 +10,10 @@ import gymnasium as gym
 import numpy as np
 
 from pmet.agents import SB3Policy
+from pmet.envs.args import REWARD_VERSION
 from pmet.errors import InvalidArgumentError
 from pmet.learn.algos import algo_class, require_sb3
-from pmet.learn.envs import OBS_SCALE, goal_obs_from_vector, obs_scale, scale_vector
+from pmet.learn.envs import OBS_SCALE, goal_obs_from_vector, obs_scale, relative_features, scale_vector
 
 _MODELS: Dict[Any, Any] = {}
 """Loaded models by file version, so that an evaluation loads a model once, not per trial."""
@@ -27,6 +28,68 @@ def model_paths(path: str):
     if not os.path.exists(z):
         raise InvalidArgumentError(f"invalid argument `agent` = 'sb3:{path}': no model at {z}")
     return z, os.path.join(d, "meta.json")
+
+
+def normalization_path(zip_path: str) -> str:
+    """Where the observation statistics of ``model.zip`` (``model-<c>.zip``) are kept:
+    ``obs_normalization.json`` (``obs_normalization-<c>.json``) beside it."""
+    d, name = os.path.split(zip_path)
+    stem = os.path.splitext(name)[0]
+    suffix = stem[len("model") :] if stem.startswith("model") else f"-{stem}"
+    return os.path.join(d, f"obs_normalization{suffix}.json")
+
+
+def normalization_doc(venv) -> Optional[Dict[str, Any]]:
+    """The running statistics of a ``VecNormalize`` (None for any other env) as plain numbers:
+    the observations' mean and variance, their clip and epsilon (what inference applies), the
+    returns' variance and the counts (what a continued run starts from)."""
+    if not hasattr(venv, "obs_rms") or not hasattr(venv, "ret_rms"):
+        return None
+    return {
+        "obs_mean": venv.obs_rms.mean.tolist(),
+        "obs_var": venv.obs_rms.var.tolist(),
+        "obs_count": float(venv.obs_rms.count),
+        "ret_mean": float(np.asarray(venv.ret_rms.mean)),
+        "ret_var": float(np.asarray(venv.ret_rms.var)),
+        "ret_count": float(venv.ret_rms.count),
+        "clip_obs": float(venv.clip_obs),
+        "epsilon": float(venv.epsilon),
+    }
+
+
+def set_normalization(venv, doc: Optional[Dict[str, Any]]) -> None:
+    """Put the statistics of :func:`normalization_doc` into a ``VecNormalize`` (nothing if
+    ``doc`` or the env has none)."""
+    if doc is None or not hasattr(venv, "obs_rms"):
+        return
+    venv.obs_rms.mean = np.asarray(doc["obs_mean"], np.float64)
+    venv.obs_rms.var = np.asarray(doc["obs_var"], np.float64)
+    venv.obs_rms.count = float(doc["obs_count"])
+    venv.ret_rms.mean = np.float64(doc["ret_mean"])
+    venv.ret_rms.var = np.float64(doc["ret_var"])
+    venv.ret_rms.count = float(doc["ret_count"])
+
+
+def write_normalization(venv, zip_path: str) -> None:
+    """Write the statistics of ``venv`` (a ``VecNormalize``) beside ``zip_path``, as JSON: the
+    model's inference needs them, and JSON loads without running anything."""
+    doc = normalization_doc(venv)
+    if doc is not None:
+        with open(normalization_path(zip_path), "w") as f:
+            json.dump(doc, f)
+
+
+def load_normalization(venv, zip_path: str) -> Optional[Dict[str, Any]]:
+    """The statistics kept beside ``zip_path`` (None if there are none), put into ``venv`` if
+    it normalizes."""
+    p = normalization_path(zip_path)
+    if not os.path.exists(p):
+        return None
+    with open(p) as f:
+        doc = json.load(f)
+    if venv is not None:
+        set_normalization(venv, doc)
+    return doc
 
 
 def check_model_path(path: str) -> None:
@@ -80,11 +143,27 @@ class SB3Agent(SB3Policy):
     for the same reason."""
 
     def __init__(
-        self, model, obs_mode: str, deterministic: bool = True, privileged: bool = False, shape_points: int = 0
+        self,
+        model,
+        obs_mode: str,
+        deterministic: bool = True,
+        privileged: bool = False,
+        shape_points: int = 0,
+        normalization: Optional[Dict[str, Any]] = None,
+        features: bool = False,
     ):
         super().__init__(model, deterministic)
         self.obs_mode, self.privileged, self.shape_points = obs_mode, privileged, int(shape_points)
         self.scale = obs_scale(len(OBS_SCALE) + (4 if privileged else 0) + 2 * self.shape_points, privileged)
+        self.features = bool(features)
+        self.norm = None
+        if normalization is not None:  # VecNormalize's observation statistics, frozen
+            n = normalization
+            self.norm = (
+                np.asarray(n["obs_mean"], np.float64),
+                np.sqrt(np.asarray(n["obs_var"], np.float64) + n["epsilon"]),
+                float(n["clip_obs"]),
+            )
         self._frame = np.zeros(3)
         self._shape = np.zeros(2 * self.shape_points, np.float32)
 
@@ -115,6 +194,11 @@ class SB3Agent(SB3Policy):
         if self.shape_points:
             o = np.concatenate([o, self._shape])
         x = goal_obs_from_vector(o, self.scale) if self.obs_mode == "goal" else scale_vector(o, self.scale)
+        if self.features:
+            x = relative_features(x)
+        if self.norm is not None:
+            mean, std, clip = self.norm
+            x = np.clip((x - mean) / std, -clip, clip).astype(np.float32)
         action, _ = self.model.predict(x, deterministic=self.deterministic)
         return action
 
@@ -129,6 +213,12 @@ def load_agent(path: str, env=None) -> SB3Agent:
     :class:`~pmet.agents.AgentContext`), checks that it has the continuous actions the model
     needs."""
     model, meta = load_model(path)
+    version = int(meta.get("reward_version", 1))
+    if version != REWARD_VERSION:
+        raise InvalidArgumentError(
+            f"invalid argument `agent` = 'sb3:{path}': the model was trained under reward version {version}, and "
+            f"this pmet's env has reward version {REWARD_VERSION}; retrain it (docs/learners.md)"
+        )
     if env is not None:
         mode = getattr(env, "action_mode", None) or env.unwrapped.action_mode
         if mode != meta.get("action_mode", "continuous"):
@@ -140,6 +230,8 @@ def load_agent(path: str, env=None) -> SB3Agent:
         meta.get("obs_mode", "vector"),
         privileged=bool(meta.get("privileged", False)),
         shape_points=int(meta.get("env_kwargs", {}).get("shape_points", 0)),
+        normalization=load_normalization(None, model_paths(path)[0]),
+        features=bool(meta.get("features", False)),
     )
     agent.trained_trial_seeds = model_trial_seeds(meta)
     return agent
@@ -163,6 +255,7 @@ def sb3_factory(path: str):
     the ``rl`` extra, and says how to install it where it is missing."""
     require_sb3()
     meta = _model_meta(path)
+    load_agent(path)  # loaded (and its reward version checked) once: a sealed agent's children share it
 
     def make(ctx):
         return load_agent(path, ctx)

@@ -28,10 +28,10 @@ every agent meets the same tables, start poses and goals for the same seeds.
 
 **Training wrappers.** (1) A trial is cut after 10 iterations (``trial_iterations``), as in the
 evaluation protocol, so training sees fresh tables, acquisitions and start poses. (2) A
-*failure* (the object pushed out of the workspace, localization lost) terminates the episode,
-as in the env, whose failure penalty (``failure_penalty``: −(B − n + 1) after n of B pushes)
-makes it return less than pushing on to the budget, in every reward mode and in HER's
-relabelled rewards (``compute_reward`` reads the penalty from the info). Success terminates.
+*failure* (the object pushed out of the workspace, localization lost) terminates the episode
+with the env's own −1 (reward version 2), which is below never arriving for a learner of any
+discount, in every reward mode and in HER's relabelled rewards (``compute_reward`` reads it from
+the info); training adds no price of its own. Success terminates.
 (3) **The ground truth stays out of the learner's reach**: the infos SB3 stores and hands to
 ``compute_reward`` carry no ground-truth key (:data:`pmet.envs.GROUND_TRUTH_KEYS`); the
 training envs log the truth to their own episode records (:class:`EpisodeTruth`), which the
@@ -40,22 +40,22 @@ learning curves (``curve.csv``: success, smallest error) read. A user's own trai
 with ``1_000_000 + seed`` (env i of a vector env ``1_000_000 + seed + i``); a model declares
 those trial seeds (``trained_trial_seeds``) and the evaluation refuses them.
 
-**Hyperparameters** (chosen for ~50-push episodes and budgets of tens of thousands of pushes at
-~15 ms each, one env, one torch thread; not tuned by search):
+**Hyperparameters** (:mod:`pmet.learn.algos`; ``pmet train --hyperparams KEY=VALUE``
+overrides them):
 
-- PPO: ``reward_mode="dense"`` (−1 per push + 1 per centimetre of progress of the estimated
-  control-point error: the sparse reward gives PPO no signal, as random pushes essentially
-  never reach the 1 mm tolerance), ``n_steps=512`` (about 10 episodes per update, ~100 updates
-  in 50k pushes), ``batch_size=64``, ``n_epochs=10``, ``gamma=0.98`` (horizon ≈ 50 pushes),
-  ``gae_lambda=0.95``, ``learning_rate=3e-4``, ``clip_range=0.2``, ``ent_coef=0``, an MLP of 2 × 64
-  (tanh), ``log_std_init=-0.5`` (initial action std 0.6 rather than 1 on a [−1, 1] box, fewer
-  clipped actions).
-- SAC+HER: the goal env's own reward (0 within the 1 mm tolerance of the goal, else −1, from
-  estimates), HER with ``n_sampled_goal=4`` and the ``future`` strategy (80 % relabelled goals),
-  ``gamma=0.95``, ``tau=0.05``, ``learning_rate=1e-3``, ``batch_size=256``, ``learning_starts=1000``
-  (uniform random pushes first), ``train_freq=1`` with one gradient step per push,
-  ``ent_coef="auto"``, an MLP of 2 × 128 (ReLU; 2 × 256 doubles the 6 ms gradient step on one
-  thread), a replay buffer holding the whole budget.
+- PPO: ``reward_mode="dense"`` (the env's success reward with its shaping at the env's default
+  ``shaping_gamma`` of 1: the progress itself), in SB3's ``VecNormalize`` (running statistics of the
+  observations and returns; the observation statistics are saved beside the model as
+  ``obs_normalization.json`` and applied, frozen, at evaluation), rl-zoo's style for continuous
+  control: 2 × 256 networks, 256 steps × 8 envs a rollout, batches of 256, 10 epochs, γ 0.99,
+  λ 0.95, lr 3e-4, ``log_std_init=-1``; chosen on harness seeds 1001 and 1002
+  (docs/learners.md).
+- SAC+HER and TQC+HER: the goal env's own reward (+1 within the tolerance of the goal, else 0,
+  from estimates; −1 for a failure), HER with ``n_sampled_goal=4`` and the ``future`` strategy
+  (80 % relabelled goals), ``gamma=0.95``, ``tau=0.05``, ``learning_rate=1e-3``,
+  ``batch_size=256``, ``learning_starts=1000`` (uniform random pushes first), ``train_freq=1``
+  with one gradient step per push, ``ent_coef="auto"``, an MLP of 2 × 128 (ReLU), a replay
+  buffer holding the whole budget.
 
 **Reproducibility.** Everything is seeded: ``set_random_seed(seed)`` (Python, numpy, torch), the
 algorithm's ``seed=``, the action space, and the env's first reset (``1_000_000 + seed``; later
@@ -81,19 +81,28 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import gymnasium as gym
 import numpy as np
 
+from pmet import _core
 from pmet._core import __version__ as pmet_version
+from pmet.envs.args import REWARD_VERSION
 from pmet.errors import InvalidArgumentError
+from pmet.evaluation.provenance import command
 from pmet.learn.algos import ALGOS, algo_class, her_buffer_class, make_model, require_sb3
 from pmet.learn.envs import (
     GOAL_SCALE,
     ITERATIONS_PER_TRIAL,
     TRAIN_SEED_OFFSET,
     EpisodeTruth,
-    failure_floor,
     make_train_env,
     obs_scale,
 )
-from pmet.learn.models import model_paths, model_trial_seeds
+from pmet.learn.models import (
+    load_normalization,
+    model_paths,
+    model_trial_seeds,
+    normalization_doc,
+    set_normalization,
+    write_normalization,
+)
 
 CURVE_FIELDS = ["pushes_total", "episode", "return", "pushes", "success", "failure", "min_error_mm", "wall_s"]
 """Columns of ``curve.csv``: one row per finished training episode. ``success`` and
@@ -126,6 +135,7 @@ def _curve_callback(
             while self.pending and self.num_timesteps >= self.pending[0]:
                 c = self.pending.pop(0)
                 self.model.save(os.path.join(out, f"model-{c}.zip"))
+                write_normalization(self.model.get_env(), os.path.join(out, f"model-{c}.zip"))
 
         def _on_training_end(self) -> None:
             # budgets the last update passed (a run of that budget would stop there too)
@@ -215,23 +225,28 @@ def make_venv(
     privileged: bool = False,
     success_tolerance: Optional[float] = None,
     record: Optional[EpisodeTruth] = None,
-    failure_floor: float = 0.0,
     env_kwargs: Optional[Dict[str, Any]] = None,
+    gamma: Optional[float] = None,
 ):
     """The training envs: one ``PMETPush-v0`` in SB3's ``DummyVecEnv`` (``num_envs=1``) or
     :class:`SB3VecEnv` (the native vector env, ``num_envs`` > 1); their ground truth goes to
-    ``record`` (an :class:`EpisodeTruth` of ``num_envs``); a failure costs at least
-    ``failure_floor`` (:func:`pmet.learn.envs.failure_floor`; 0: the env's penalty).
-    ``env_kwargs``: further env arguments (:data:`ENV_KWARGS`: ``num_tables``,
-    ``shape_points``)."""
+    ``record`` (an :class:`EpisodeTruth` of ``num_envs``); the dense shaping's discount is the
+    env's default (1), or ``env_kwargs["shaping_gamma"]``; ``gamma`` is the learner's, which
+    ``VecNormalize`` discounts returns by (default: the learner's default γ). ``env_kwargs``:
+    further env arguments (:data:`ENV_KWARGS`: ``num_tables``, ``shape_points``,
+    ``shaping_gamma``). A learner whose :data:`ALGOS` entry says ``normalize`` gets them in
+    SB3's ``VecNormalize`` (running observation and return statistics)."""
     env_kwargs = check_env_kwargs(env_kwargs)
     from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     a = ALGOS[algo]
+    gamma = _gamma(algo, None, None) if gamma is None else gamma
     record = record if record is not None else EpisodeTruth(num_envs)
+    env_kwargs = dict(env_kwargs)
+    shaping = env_kwargs.pop("shaping_gamma", None) if a["reward_mode"] == "dense" else None
     if num_envs == 1:
-        return DummyVecEnv(
+        venv = DummyVecEnv(
             [
                 lambda: Monitor(
                     make_train_env(
@@ -241,28 +256,61 @@ def make_venv(
                         privileged=privileged,
                         success_tolerance=success_tolerance,
                         record=record,
-                        failure_floor=failure_floor,
+                        shaping_gamma=shaping,
                         **env_kwargs,
                     )
                 )
             ]
         )
-    from pmet.learn.vecenv import SB3VecEnv  # imports SB3
+    else:
+        from pmet.learn.vecenv import SB3VecEnv  # imports SB3
 
-    return SB3VecEnv(
-        num_envs,
-        scenario,
-        a["obs_mode"],
-        a["reward_mode"],
-        privileged,
-        success_tolerance,
-        record=record,
-        failure_floor=failure_floor,
-        **env_kwargs,
-    )
+        venv = SB3VecEnv(
+            num_envs,
+            scenario,
+            a["obs_mode"],
+            a["reward_mode"],
+            privileged,
+            success_tolerance,
+            record=record,
+            shaping_gamma=shaping,
+            **env_kwargs,
+        )
+    if a.get("features"):
+        venv = FeatureObs(venv)
+    if a.get("normalize"):
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=float(gamma), clip_obs=10.0)
+    return venv
 
 
-ENV_KWARGS = ("num_tables", "shape_points")
+def FeatureObs(venv):
+    """``venv`` whose vector observations carry :func:`pmet.learn.envs.relative_features`."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from pmet.learn.envs import FEATURES, relative_features
+
+    class _FeatureObs(VecEnvWrapper):
+        def __init__(self, v):
+            box = v.observation_space
+            big = np.full(FEATURES, np.inf, np.float32)
+            space = gym.spaces.Box(np.concatenate([box.low, -big]), np.concatenate([box.high, big]), dtype=np.float32)
+            super().__init__(v, observation_space=space)
+
+        def reset(self):
+            return relative_features(self.venv.reset())
+
+        def step_wait(self):
+            obs, rewards, dones, infos = self.venv.step_wait()
+            for info in infos:
+                if "terminal_observation" in info:
+                    info["terminal_observation"] = relative_features(info["terminal_observation"])
+            return relative_features(obs), rewards, dones, infos
+
+    return _FeatureObs(venv)
+
+
+ENV_KWARGS = ("num_tables", "shape_points", "shaping_gamma")
 """The env arguments a training run may add to :func:`pmet.learn.envs.training_task`'s:
 ``num_tables`` (a suite split's first tables only) and ``shape_points`` (the model's outline
 in the observation, which :class:`~pmet.learn.models.SB3Agent` rebuilds at evaluation from
@@ -345,6 +393,19 @@ def _start_stage(model, venv, algo: str, seed: int, relabel: bool) -> None:
     venv.seed(TRAIN_SEED_OFFSET + int(seed))
 
 
+def _gamma(algo: str, params: Optional[Dict[str, Any]], init_from: Optional[str]) -> float:
+    """The learner's discount: a continued run's own (its ``meta.json``), else the algorithm's
+    default or ``params``'."""
+    if init_from is not None:
+        _, m = model_paths(init_from)
+        if os.path.exists(m):
+            with open(m) as f:
+                hp = json.load(f).get("hyperparameters", {})
+            if "gamma" in hp:
+                return float(hp["gamma"])
+    return float({**ALGOS[algo]["params"], **(params or {})}["gamma"])
+
+
 def _load_for_continuing(algo: str, init_from: str, venv, params: Optional[Dict[str, Any]]):
     """The model at ``init_from`` (a training directory of ``algo``) on ``venv``, with its
     replay buffer for the HER learners."""
@@ -357,6 +418,7 @@ def _load_for_continuing(algo: str, init_from: str, venv, params: Optional[Dict[
     custom: Dict[str, Any] = {}
     if algo != "ppo":
         custom["replay_buffer_class"] = her_buffer_class()
+    load_normalization(venv, z)  # a learner trained with VecNormalize continues from its statistics
     model = algo_class(algo).load(z, env=venv, device="cpu", custom_objects=custom)
     if algo != "ppo":
         rb = os.path.join(os.path.dirname(z), "replay_buffer.pkl")
@@ -395,12 +457,20 @@ def _run_meta(run: Dict[str, Any], checkpoints, venv, hp, model) -> Dict[str, An
         "action_mode": "continuous",
         "obs_mode": a["obs_mode"],
         "reward_mode": a["reward_mode"],
+        "reward_version": REWARD_VERSION,
+        "shaping_gamma": (
+            float(run.get("env_kwargs", {}).get("shaping_gamma", _core.DEFAULT_SHAPING_GAMMA))
+            if a["reward_mode"] == "dense"
+            else None
+        ),
+        "normalize": bool(a.get("normalize", False)),
+        "features": bool(a.get("features", False)),
         "failure_penalty": True,
         "trained_trial_seeds": [train_seed + i for i in range(int(num_envs))],
         "obs_scale": obs_scale(n, privileged).tolist(),
         "goal_scale": GOAL_SCALE.tolist(),
         "hyperparameters": json.loads(json.dumps(hp, default=str)),
-        **{k: run[k] for k in ("failure_price", "failure_floor", "env_kwargs") if k in run},
+        **{k: run[k] for k in ("env_kwargs",) if k in run},
     }
 
 
@@ -408,6 +478,7 @@ def _write_run(out: str, model, rows: List[Dict[str, Any]], meta: Dict[str, Any]
     """``model.zip`` (and a HER learner's ``replay_buffer.pkl``, to continue from), ``curve.csv``
     and ``meta.json`` of a run, with the wall-clock fields; returns the metadata."""
     model.save(os.path.join(out, "model.zip"))
+    write_normalization(model.get_env(), os.path.join(out, "model.zip"))
     if meta["algo"] != "ppo":
         model.save_replay_buffer(os.path.join(out, "replay_buffer.pkl"))
     with open(os.path.join(out, "curve.csv"), "w", newline="") as f:
@@ -425,6 +496,7 @@ def _write_run(out: str, model, rows: List[Dict[str, Any]], meta: Dict[str, Any]
         "pushes_per_s": round(meta["pushes_this_run"] / wall, 1) if wall > 0 else None,
         "versions": library_versions(),
         "machine": machine_info(),
+        "command": command(),
     }
     with open(os.path.join(out, "meta.json"), "w") as f:
         json.dump(meta, f, indent=1)
@@ -511,7 +583,6 @@ def train(
     report_every: int = 10_000,
     params: Optional[Dict[str, Any]] = None,
     init_from: Optional[str] = None,
-    failure_price: str = "budget",
     env_kwargs: Optional[Dict[str, Any]] = None,
 ) -> Dict[str, Any]:
     """Train ``algo`` (:data:`ALGOS`) for ``pushes`` env steps on ``num_envs`` envs (1: the
@@ -530,9 +601,10 @@ def train(
     :func:`train_stages` in one process (tested). ``params`` then must be left out: the
     hyperparameters are the model's.
 
-    ``failure_price``: ``budget`` (the env's penalty) or ``discounted`` (a failure costs the
-    learner at least 1/(1 − γ), :func:`pmet.learn.envs.failure_floor`). ``env_kwargs``: env
-    arguments beyond the protocol's (:data:`ENV_KWARGS`), recorded in ``meta.json``."""
+    The env's own reward (version :data:`~pmet.envs.args.REWARD_VERSION`) prices a failure
+    below never arriving for any discount, so training adds no price of its own; a dense-reward
+    learner's shaping uses its own ``gamma``. ``env_kwargs``: env arguments beyond the
+    protocol's (:data:`ENV_KWARGS`), recorded in ``meta.json``."""
     require_sb3()
     import torch
     from stable_baselines3.common.utils import set_random_seed
@@ -548,9 +620,8 @@ def train(
     set_random_seed(seed)
     os.makedirs(out, exist_ok=True)
     record = EpisodeTruth(num_envs)
-    gamma = {**ALGOS[algo]["params"], **(params or {})}["gamma"]
-    floor = failure_floor(failure_price, gamma)
-    venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record, floor, env_kwargs)
+    gamma = _gamma(algo, params, init_from)
+    venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record, env_kwargs, gamma)
     model, hp, prev = _model_for_run(algo, venv, seed, pushes, params, init_from, success_tolerance)
     print(
         f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}"
@@ -559,8 +630,6 @@ def train(
         flush=True,
     )
     run = _run_settings(algo, scenario, pushes, seed, num_envs, privileged, success_tolerance)
-    if failure_price != "budget":  # recorded when not the default, so that older runs read the same
-        run.update(failure_price=failure_price, failure_floor=floor)
     if env_kwargs:
         run.update(env_kwargs=env_kwargs)
     earlier, seen = prev.get("stages", []), model_trial_seeds(prev) if prev else frozenset()
@@ -615,11 +684,13 @@ def train_stages(
         record = EpisodeTruth(num_envs)
         if model is None:
             set_random_seed(seed)
-        venv = make_venv(algo, scenario, num_envs, False, tol, record)
+        venv = make_venv(algo, scenario, num_envs, False, tol, record, gamma=_gamma(algo, params, None))
         if model is None:
             model, hp = make_model(algo, venv, seed, total, params)
             venv.seed(TRAIN_SEED_OFFSET + int(seed))
         else:
+            stats = normalization_doc(model.get_env())  # PPO's running statistics carry on
+            set_normalization(venv, stats)
             model.set_env(venv)
             _start_stage(model, venv, algo, seed, relabel=stages[k - 1][0] != tol)
         print(f"stage {k + 1}: {algo}, tolerance {tol} m, {pushes} pushes", file=sys.stderr, flush=True)
@@ -656,5 +727,5 @@ train_ppo = _trainer(
     "ppo", 50_000, "results/ppo", "PPO (continuous actions, vector observation, dense reward)", "PPO_PARAMS"
 )
 train_sac_her = _trainer(
-    "sac-her", 25_000, "results/sac_her", "SAC + HER (goal observation, the goal env's 0/−1 reward)", "SAC_HER_PARAMS"
+    "sac-her", 25_000, "results/sac_her", "SAC + HER (goal observation, the goal env's +1/0 reward)", "SAC_HER_PARAMS"
 )

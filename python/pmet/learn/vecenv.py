@@ -19,7 +19,6 @@ from pmet.learn.envs import (
     EpisodeTruth,
     goal_obs_from_vector,
     obs_scale,
-    priced_failure,
     scale_vector,
     scaled_box,
     training_task,
@@ -55,12 +54,12 @@ class SB3VecEnv(VecEnv):
         max_pushes: int = 50,
         num_threads: Optional[int] = None,
         record: Optional[EpisodeTruth] = None,
-        failure_floor: float = 0.0,
+        shaping_gamma: Optional[float] = None,
         **env_kwargs: Any,
     ):
         if obs_mode not in ("vector", "goal"):
             raise InvalidArgumentError(f"invalid argument `obs_mode` = {obs_mode!r}: vector or goal")
-        task = training_task(scenario, reward_mode, privileged, success_tolerance)
+        task = training_task(scenario, reward_mode, privileged, success_tolerance, shaping_gamma)
         self.venv = PMETPushVectorEnv(
             num_envs=num_envs,
             num_threads=num_threads,
@@ -88,7 +87,6 @@ class SB3VecEnv(VecEnv):
         self._len = np.zeros(num_envs, dtype=np.int64)
         self._t0 = time.perf_counter()
         self.truth = record if record is not None else EpisodeTruth(num_envs)
-        self.failure_floor = float(failure_floor)
 
     def _obs(self, o: np.ndarray):
         return goal_obs_from_vector(o, self.scale) if self.goal else scale_vector(o, self.scale)
@@ -125,13 +123,6 @@ class SB3VecEnv(VecEnv):
 
         failure = field("failure", None)
         penalty = field("failure_penalty", 0.0)
-        if self.failure_floor > 0:  # a failure costs the learner at least the floor
-            rewards = np.array(rewards, dtype=np.float64)
-            for i in range(n):
-                if failure[i] is not None:
-                    info_i = {"failure": failure[i], "failure_penalty": penalty[i]}
-                    rewards[i] = priced_failure(float(rewards[i]), info_i, self.failure_floor)
-                    penalty[i] = info_i["failure_penalty"]
         # the ground truth goes to the episode records, never into the learner's infos
         truth = {k: field(k, None) for k in ("is_success", "true_max_error")}
         for i in range(n):

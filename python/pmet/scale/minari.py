@@ -134,15 +134,11 @@ def _check_dataset_id(dataset_id: str) -> None:
 
 
 def sparse_mean_return(doc: Dict[str, Any]) -> float:
-    """The mean episode return of a results document's iterations under the sparse reward with
-    the failure penalty: −pushes for a success, −B for a truncation, −B − 1 for a failure
-    (B the document's ``max_pushes``)."""
-    b = doc["max_pushes"]
-    returns = [
-        -(b + 1) if i["outcome"] == "failure" else -b if i["outcome"] == "truncation" else -i["pushes"]
-        for r in doc["runs"]
-        for i in r["iterations"]
-    ]
+    """The mean episode return of a results document's iterations under the sparse reward
+    (version 2) with the failure penalty: +1 for a success, 0 for a truncation, −1 for a
+    failure."""
+    value = {"success": 1.0, "failure": -1.0}
+    returns = [value.get(i["outcome"], 0.0) for r in doc["runs"] for i in r["iterations"]]
     return float(np.mean(returns))
 
 
@@ -254,7 +250,7 @@ def _reference_scores(env, refs, reference_trials: int, iterations: int) -> Dict
     """Minari's reference scores from the summaries (none without reference trials)."""
     scores = {}
     if reference_trials:
-        # the sparse reward: -1 per push, a failure priced at the budget
+        # the sparse reward: +1 at success, -1 at failure
         env_kwargs = env.spec.kwargs if env.spec is not None else {}
         if env_kwargs.get("reward_mode", "sparse") != "sparse":  # pragma: no cover - collect makes it sparse
             raise InvalidArgumentError("reference scores assume the sparse reward")

@@ -41,7 +41,6 @@ for each ``worker_index`` in its process (0, 1, ...), which on the old stack equ
 
 from __future__ import annotations
 
-import inspect
 from typing import Any, Dict, Mapping, Optional
 
 import gymnasium as gym
@@ -88,10 +87,10 @@ class SeedFirstReset(gym.Wrapper):
 
 
 def _env_kwargs() -> set:
-    from pmet.envs import PMETPushEnv
+    from pmet.envs.args import EnvArgs
 
     # max_pushes comes from max_episode_steps, so that one value sets the budget
-    return {p for p in inspect.signature(PMETPushEnv.__init__).parameters if p not in ("self", "max_pushes")}
+    return (set(EnvArgs.names()) | {"render_mode", "width", "height"}) - {"max_pushes"}
 
 
 def env_creator(env_config: Mapping[str, Any]) -> gym.Env:
