@@ -294,7 +294,12 @@ def test_a_sweep_writes_the_files_eval_writes_and_a_summary(tmp_path):
     r = pmet("eval", "--agent", "manipulation_map", "--seed", "2", *common, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     (made,) = (tmp_path / "results").iterdir()
-    assert made.read_bytes() == (tmp_path / "sw" / made.name).read_bytes()
+    from pmet.evaluation.results import scored_bytes
+
+    # the same scored bytes; only the provenance (the command that ran) differs
+    swept = json.loads((tmp_path / "sw" / made.name).read_text())
+    assert scored_bytes(json.loads(made.read_text())) == scored_bytes(swept)
+    assert swept["provenance"]["command"][:3] == ["pmet", "sweep", "--agents"]
     rows = (tmp_path / "sw" / "summary.md").read_text().splitlines()
     assert len(rows) == 2 + 4 and rows[2].startswith("| random | peanut | 0 | 1 × 1 |")
 

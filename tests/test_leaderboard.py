@@ -58,6 +58,7 @@ def test_the_table_ranks_privileged_rows_apart_and_pairs_with_the_map(files):
         ends = [i["outcome"] for r in doc["runs"] for i in r["iterations"]]
         assert rows[(agent, "test")]["outcomes"]["truncation"] == ends.count("truncation")
     assert "`pmet eval --agent random --scenario suite:test --tables 3 --iterations 2 --seed 0`" in md
+    assert "| test | random | sealed | no |" in md  # how it ran, and unsigned
     assert "suite v1" in md and "| test-novel | random |" in md
 
 
@@ -73,7 +74,8 @@ def test_it_refuses_mixed_schemas_suite_versions_and_duplicates(files, tmp_path)
     doc["suite"]["version"] += 1
     q = tmp_path / "other-version.json"
     write_document(doc, str(q))
-    with pytest.raises(InvalidArgumentError, match="suite versions"):
+    # a suite version this pmet does not know: its tables cannot be checked (or compared)
+    with pytest.raises(InvalidArgumentError, match=r"other-version\.json: field `suite`"):
         lb.load([files[("random", "test")], str(q)])
     with pytest.raises(InvalidArgumentError, match="two results files"):
         lb.load([files[("random", "test")], files[("random", "test")]])

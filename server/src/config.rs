@@ -44,6 +44,10 @@ pub struct ServerConfig {
     /// for whoever runs the server. Used only with `withhold_truth`. Default
     /// `pmet-truth.jsonl` in the working directory.
     pub truth_log: String,
+    /// The evaluation mode ([`crate::evaluation`]): the trials, settings and client tokens of
+    /// one evaluation, which the server fixes (it then withholds the truth, and `token` is the
+    /// operator's). Default none: an ordinary server.
+    pub evaluation: Option<crate::evaluation::EvaluationPlan>,
 }
 
 impl Default for ServerConfig {
@@ -61,6 +65,7 @@ impl Default for ServerConfig {
             log_requests: false,
             withhold_truth: false,
             truth_log: "pmet-truth.jsonl".to_string(),
+            evaluation: None,
         }
     }
 }
@@ -79,6 +84,9 @@ impl ServerConfig {
                 ))
             })?
         };
+        if let Some(plan) = &self.evaluation {
+            plan.check(self.token.as_deref())?;
+        }
         if !ip.is_loopback() && self.token.as_deref().is_none_or(str::is_empty) {
             return Err(ServerError::Config(format!(
                 "`host` = {:?} is not a loopback address: a non-loopback bind requires a token \

@@ -32,6 +32,10 @@ pub enum ServerError {
     /// it: a privileged env, or a rendering of the true object (403).
     #[error("{0}")]
     TruthWithheld(String),
+    /// The request is not this caller's to make (403): another client's instance, a setting or
+    /// seed an evaluation server fixes, a shutdown without the operator's token.
+    #[error("{0}")]
+    Forbidden(String),
     /// The instance limit is reached (429).
     #[error("instance limit reached: {0} env instances are live (max_envs); close some first")]
     TooManyInstances(usize),
@@ -61,6 +65,7 @@ impl ServerError {
             ServerError::NoRoute(_) => (StatusCode::NOT_FOUND, "no_route"),
             ServerError::Unauthorized => (StatusCode::UNAUTHORIZED, "unauthorized"),
             ServerError::TruthWithheld(_) => (StatusCode::FORBIDDEN, "truth_withheld"),
+            ServerError::Forbidden(_) => (StatusCode::FORBIDDEN, "forbidden"),
             ServerError::TooManyInstances(_) => {
                 (StatusCode::TOO_MANY_REQUESTS, "too_many_instances")
             }

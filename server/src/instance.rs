@@ -9,7 +9,7 @@ use pmet_env::task::{Action, ActionMode, PushTask, ResetOptions, RewardMode, Tas
 use pmet_env::{Pose, Scenario};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use serde_json::{json, Map, Value};
 use std::sync::Arc;
 
@@ -17,7 +17,7 @@ use std::sync::Arc;
 pub const ENV_IDS: [&str; 2] = ["PMETPush-v0", "pmet:PMETPush-v0"];
 
 /// Observation layout.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ObsMode {
     /// The flat vector (`Box`).
@@ -40,9 +40,13 @@ fn default_true() -> bool {
     true
 }
 
+fn default_shaping_gamma() -> f64 {
+    pmet_env::task::reward::DEFAULT_SHAPING_GAMMA
+}
+
 /// The env kwargs of a create request: the keyword arguments of
 /// `gymnasium.make("PMETPush-v0", ...)` that make sense remotely.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EnvKwargs {
     /// A shipped scenario name, a suite split (`suite:SPLIT`: a table drawn at every trial) or
@@ -78,9 +82,12 @@ pub struct EnvKwargs {
     /// prices a failure. A positive integer; default 50 (as registered).
     #[serde(default = "default_steps")]
     pub max_episode_steps: Option<u32>,
-    /// Price a failure against the budget (the task's `failure_penalty`). Default true.
+    /// Price a failure (the task's `failure_penalty`: −1 for the failing push). Default true.
     #[serde(default = "default_true")]
     pub failure_penalty: bool,
+    /// The dense reward's shaping discount (the task's `shaping_gamma`), in (0, 1]. Default 1.
+    #[serde(default = "default_shaping_gamma")]
+    pub shaping_gamma: f64,
     /// On a suite split: draw from its first K tables only (the task's `num_tables`). Default
     /// none: any table.
     #[serde(default)]
@@ -203,6 +210,21 @@ pub struct EnvInstance {
     pub id: String,
     /// With `withhold_truth`: where this instance's ground truth goes instead of its replies.
     truth: Option<Arc<TruthLog>>,
+    /// In the evaluation mode: the trial this instance plays.
+    trial: Option<EvalTrial>,
+}
+
+/// The trial an instance of an evaluation plays ([`crate::evaluation`]).
+#[derive(Debug, Clone, Copy)]
+pub struct EvalTrial {
+    /// Its index in the plan.
+    pub index: usize,
+    /// Iterations in the trial.
+    pub iterations: u64,
+    /// Resets made (iterations started).
+    pub started: u64,
+    /// The last iteration has ended.
+    pub done: bool,
 }
 
 impl EnvInstance {
@@ -290,6 +312,7 @@ impl EnvInstance {
             trial_iterations: kwargs.trial_iterations,
             max_pushes,
             failure_penalty: kwargs.failure_penalty,
+            shaping_gamma: kwargs.shaping_gamma,
             num_tables: kwargs.num_tables,
         };
         let task = PushTask::from_source(scenario, settings)?;
@@ -305,7 +328,51 @@ impl EnvInstance {
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5A3F_1E00_0000),
             id: String::new(),
             truth,
+            trial: None,
         })
+    }
+
+    /// Make this the instance of trial `index` of an evaluation of `iterations` iterations:
+    /// its resets then take no seed or options, the first starts the trial from its seed, and
+    /// after `iterations` the trial is over. Its creation goes to the truth record with the
+    /// trial's seed and settings.
+    pub fn for_trial(
+        &mut self,
+        index: usize,
+        iterations: u64,
+        seed: u64,
+    ) -> Result<(), ServerError> {
+        self.trial = Some(EvalTrial {
+            index,
+            iterations,
+            started: 0,
+            done: false,
+        });
+        if let Some(log) = &self.truth {
+            let kwargs = serde_json::to_value(&self.kwargs)
+                .map_err(|e| ServerError::Internal(format!("kwargs: {e}")))?;
+            log.append(&json!({
+                "instance_id": self.id,
+                "event": "create",
+                "trial_index": index,
+                "seed": seed,
+                "settings": kwargs,
+            }))?;
+        }
+        Ok(())
+    }
+
+    /// Whether the evaluation trial of this instance has just had its last iteration end
+    /// (once: the flag is taken).
+    pub fn take_trial_done(&mut self) -> bool {
+        match &mut self.trial {
+            Some(t) if t.done => {
+                t.done = false;
+                t.started = u64::MAX; // counted once, and no further reset
+                true
+            }
+            _ => false,
+        }
     }
 
     /// Whether this instance withholds the ground truth.
@@ -320,6 +387,7 @@ impl EnvInstance {
         info: &pmet_env::task::TaskInfo,
         event: &str,
         ended: (bool, bool),
+        action: Option<&Value>,
     ) -> Result<Value, ServerError> {
         let mut v =
             serde_json::to_value(info).map_err(|e| ServerError::Internal(format!("info: {e}")))?;
@@ -327,6 +395,12 @@ impl EnvInstance {
             let mut line = take_truth(&mut v);
             line.insert("instance_id".into(), json!(self.id));
             line.insert("event".into(), json!(event));
+            if let Some(t) = &self.trial {
+                line.insert("trial_index".into(), json!(t.index));
+            }
+            if let Some(a) = action {
+                line.insert("action".into(), a.clone());
+            }
             line.insert("trial".into(), json!(info.trial));
             line.insert("iteration".into(), json!(info.iteration));
             line.insert("pushes".into(), json!(info.pushes));
@@ -367,6 +441,20 @@ impl EnvInstance {
 
     /// Reset: `{"observation", "info"}`.
     pub fn reset(&mut self, req: ResetRequest, entropy: u64) -> Result<Value, ServerError> {
+        if let Some(t) = &mut self.trial {
+            if !matches!(req.seed, None | Some(Value::Null)) || req.options.is_some() {
+                return Err(ServerError::Forbidden(
+                    "this evaluation fixes the seeds and the goals: a reset takes no seed and no options".into(),
+                ));
+            }
+            if t.started >= t.iterations {
+                return Err(ServerError::Forbidden(format!(
+                    "this trial's {} iterations are done: close the instance and create another for the next trial",
+                    t.iterations
+                )));
+            }
+            t.started += 1;
+        }
         let given_seed = seed_arg(&req.seed)?;
         let o = req.options.unwrap_or_default();
         let pose = |p: Option<[f64; 3]>| p.map(|p| Pose::new(p[0], p[1], p[2]));
@@ -382,7 +470,7 @@ impl EnvInstance {
         let (obs, info) = self.task.reset(seed, &opts)?;
         self.pending_seed = None;
         self.started = true;
-        let info = self.reply_info(&info, "reset", (false, false))?;
+        let info = self.reply_info(&info, "reset", (false, false), None)?;
         Ok(json!({"observation": self.obs(&obs), "info": info}))
     }
 
@@ -432,7 +520,12 @@ impl EnvInstance {
             // as the Python env: the reward of the float32 goals, and the failure's penalty
             reward = self.task.goal_step_reward(&obs, &info);
         }
-        let info = self.reply_info(&info, "step", (terminated, truncated))?;
+        let info = self.reply_info(&info, "step", (terminated, truncated), Some(&req.action))?;
+        if let Some(t) = &mut self.trial {
+            if (terminated || truncated) && t.started == t.iterations {
+                t.done = true;
+            }
+        }
         Ok(json!({
             "observation": self.obs(&obs),
             "reward": reward,

@@ -15,6 +15,7 @@
 
 pub mod config;
 pub mod error;
+pub mod evaluation;
 pub mod instance;
 mod routes;
 pub mod truth;

@@ -2,9 +2,10 @@
 
 use crate::config::ServerConfig;
 use crate::error::ServerError;
+use crate::evaluation::{Caller, Evaluation};
 use crate::instance::{parse, CreateRequest, EnvInstance, ResetRequest, StepRequest};
 use axum::body::Bytes;
-use axum::extract::{DefaultBodyLimit, Path, Query, Request, State};
+use axum::extract::{DefaultBodyLimit, Extension, Path, Query, Request, State};
 use axum::http::{header, HeaderValue, Method, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
@@ -49,6 +50,8 @@ pub struct AppState {
     stop: Notify,
     /// With `withhold_truth`: the record the withheld truth goes to.
     truth: Option<Arc<crate::truth::TruthLog>>,
+    /// The evaluation mode's state ([`crate::evaluation`]).
+    eval: Option<Evaluation>,
 }
 
 type Res = Result<Response, ServerError>;
@@ -60,7 +63,12 @@ fn ok(v: Value) -> Res {
 impl AppState {
     /// Fresh state for `cfg`. Fails only if `withhold_truth` is on and its `truth_log` cannot
     /// be opened.
-    pub fn new(cfg: ServerConfig) -> Result<AppState, ServerError> {
+    pub fn new(mut cfg: ServerConfig) -> Result<AppState, ServerError> {
+        if let Some(plan) = &cfg.evaluation {
+            plan.check(cfg.token.as_deref())?;
+            cfg.withhold_truth = true; // an evaluation never hands out its truth
+        }
+        let eval = cfg.evaluation.clone().map(Evaluation::new);
         let truth = if cfg.withhold_truth {
             Some(Arc::new(crate::truth::TruthLog::open(&cfg.truth_log)?))
         } else {
@@ -81,6 +89,7 @@ impl AppState {
             counter: AtomicU64::new(0),
             stop: Notify::new(),
             truth,
+            eval,
         })
     }
 
@@ -107,6 +116,16 @@ impl AppState {
     fn entropy(&self) -> u64 {
         self.ids
             .hash_one(self.counter.fetch_add(1, Ordering::Relaxed))
+    }
+
+    /// Refuse `caller` an instance of another client's (the evaluation mode).
+    fn check_owner(&self, id: &str, caller: Caller) -> Result<(), ServerError> {
+        match &self.eval {
+            Some(ev) if !ev.may_use(id, caller) => Err(ServerError::Forbidden(format!(
+                "instance {id:?} is not this client's: each token sees only the instances it created"
+            ))),
+            _ => Ok(()),
+        }
     }
 
     fn slot(&self, id: &str) -> Result<Arc<Slot>, ServerError> {
@@ -149,8 +168,10 @@ impl AppState {
     async fn with_env<T: Send + 'static>(
         self: &Arc<Self>,
         id: &str,
+        caller: Caller,
         f: impl FnOnce(&mut EnvInstance) -> Result<T, ServerError> + Send + 'static,
     ) -> Result<T, ServerError> {
+        self.check_owner(id, caller)?;
         let slot = self.slot(id)?;
         let mut guard: EnvGuard = slot.env.clone().lock_owned().await;
         let r = self.blocking(move || f(&mut guard)).await;
@@ -232,8 +253,53 @@ fn optional_body<T: serde::de::DeserializeOwned + Default>(
     }
 }
 
-async fn create(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
-    let req: CreateRequest = parse(&body, "create")?;
+/// An evaluation's create: the given request refused if it sets a seed or another setting,
+/// then the request the server makes itself for the next trial, and that trial's index.
+fn planned_create(
+    ev: &Evaluation,
+    caller: Caller,
+    body: &[u8],
+) -> Result<(CreateRequest, usize), ServerError> {
+    if caller == Caller::Operator {
+        return Err(ServerError::Forbidden(
+            "the operator's token does not play: clients create the evaluation's instances".into(),
+        ));
+    }
+    let raw: Value = parse(body, "create")?;
+    let given: CreateRequest = parse(body, "create")?;
+    if !matches!(given.seed, None | Some(Value::Null)) {
+        return Err(ServerError::Forbidden(
+            "this evaluation fixes the seeds: a create takes no seed".into(),
+        ));
+    }
+    ev.check_kwargs(&raw.get("kwargs").cloned())?;
+    let k = ev.take_trial()?;
+    let trial = &ev.plan.trials[k];
+    let mut kwargs = ev.plan.kwargs.clone();
+    kwargs.insert("scenario".into(), trial.scenario.clone());
+    let req = CreateRequest {
+        env_id: given.env_id,
+        seed: Some(json!(trial.seed)),
+        kwargs: Some(parse(
+            &serde_json::to_vec(&kwargs).unwrap_or_default(),
+            "the plan's kwargs",
+        )?),
+    };
+    Ok((req, k))
+}
+
+async fn create(
+    State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
+    body: Bytes,
+) -> Res {
+    let (req, trial) = match &st.eval {
+        Some(ev) => {
+            let (r, k) = planned_create(ev, caller, &body)?;
+            (r, Some(k))
+        }
+        None => (parse(&body, "create")?, None),
+    };
     let max = st.cfg.max_envs;
     if st.len() >= max {
         return Err(ServerError::TooManyInstances(max));
@@ -254,6 +320,21 @@ async fn create(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
         }
     };
     env.id = id.clone();
+    let mut reply = json!({ "instance_id": id });
+    if let (Some(k), Some(ev)) = (trial, &st.eval) {
+        let t = &ev.plan.trials[k];
+        env.for_trial(k, ev.plan.iterations, t.seed)?;
+        ev.own(&id, caller);
+        reply = json!({
+            "instance_id": id,
+            "trial": k + 1,
+            "trials": ev.plan.trials.len(),
+            "iterations": ev.plan.iterations,
+            "agent_seed": t.agent_seed,
+            "scenario": ev.plan.scenario_name,
+            "kwargs": ev.plan.kwargs,
+        });
+    }
     envs.insert(
         id.clone(),
         Arc::new(Slot {
@@ -263,27 +344,66 @@ async fn create(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
         }),
     );
     drop(envs);
-    ok(json!({ "instance_id": id }))
+    ok(reply)
 }
 
-async fn list(State(st): State<Arc<AppState>>) -> Res {
+async fn list(State(st): State<Arc<AppState>>, Extension(caller): Extension<Caller>) -> Res {
     let envs = st.lock_envs();
     let all: Map<String, Value> = envs
         .iter()
+        .filter(|(k, _)| st.eval.as_ref().is_none_or(|ev| ev.may_use(k, caller)))
         .map(|(k, s)| (k.clone(), Value::String(s.env_id.clone())))
         .collect();
     ok(json!({ "all_envs": all }))
 }
 
-async fn reset(State(st): State<Arc<AppState>>, Path(id): Path<String>, body: Bytes) -> Res {
+async fn reset(
+    State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
+    Path(id): Path<String>,
+    body: Bytes,
+) -> Res {
     let req: ResetRequest = optional_body(&body, "reset")?;
     let entropy = st.entropy();
-    ok(st.with_env(&id, move |e| e.reset(req, entropy)).await?)
+    ok(st
+        .with_env(&id, caller, move |e| e.reset(req, entropy))
+        .await?)
 }
 
-async fn step(State(st): State<Arc<AppState>>, Path(id): Path<String>, body: Bytes) -> Res {
+impl AppState {
+    /// After a step: count the evaluation trial whose last iteration it ended; once every
+    /// trial has, stop the server when the last instance closes or after
+    /// [`crate::evaluation::CLOSE_GRACE`].
+    fn after_step(self: &Arc<Self>, done: bool) {
+        if let (true, Some(ev)) = (done, &self.eval) {
+            if ev.finish_trial() {
+                let weak = Arc::downgrade(self);
+                tokio::spawn(async move {
+                    tokio::time::sleep(crate::evaluation::CLOSE_GRACE).await;
+                    if let Some(st) = weak.upgrade() {
+                        st.stop.notify_one();
+                    }
+                });
+            }
+        }
+    }
+}
+
+async fn step(
+    State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
+    Path(id): Path<String>,
+    body: Bytes,
+) -> Res {
     let req: StepRequest = parse(&body, "step")?;
-    ok(st.with_env(&id, move |e| e.step(&req)).await?)
+    let (v, done) = st
+        .with_env(&id, caller, move |e| {
+            let v = e.step(&req)?;
+            Ok((v, e.take_trial_done()))
+        })
+        .await?;
+    st.after_step(done);
+    ok(v)
 }
 
 #[derive(Deserialize)]
@@ -298,12 +418,13 @@ struct RewardRequest {
 
 async fn compute_reward(
     State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
     Path(id): Path<String>,
     body: Bytes,
 ) -> Res {
     let req: RewardRequest = parse(&body, "compute_reward")?;
     ok(st
-        .with_env(&id, move |e| {
+        .with_env(&id, caller, move |e| {
             e.compute_reward(
                 &req.achieved_goal,
                 &req.desired_goal,
@@ -313,20 +434,36 @@ async fn compute_reward(
         .await?)
 }
 
-async fn action_space(State(st): State<Arc<AppState>>, Path(id): Path<String>) -> Res {
-    ok(json!({ "info": st.with_env(&id, |e| Ok(e.action_space())).await? }))
+async fn action_space(
+    State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
+    Path(id): Path<String>,
+) -> Res {
+    ok(json!({ "info": st.with_env(&id, caller, |e| Ok(e.action_space())).await? }))
 }
 
-async fn observation_space(State(st): State<Arc<AppState>>, Path(id): Path<String>) -> Res {
-    ok(json!({ "info": st.with_env(&id, |e| Ok(e.observation_space())).await? }))
+async fn observation_space(
+    State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
+    Path(id): Path<String>,
+) -> Res {
+    ok(json!({ "info": st.with_env(&id, caller, |e| Ok(e.observation_space())).await? }))
 }
 
-async fn sample(State(st): State<Arc<AppState>>, Path(id): Path<String>) -> Res {
-    ok(json!({ "action": st.with_env(&id, |e| Ok(e.sample())).await? }))
+async fn sample(
+    State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
+    Path(id): Path<String>,
+) -> Res {
+    ok(json!({ "action": st.with_env(&id, caller, |e| Ok(e.sample())).await? }))
 }
 
-async fn contains(State(st): State<Arc<AppState>>, Path((id, x)): Path<(String, String)>) -> Res {
-    ok(json!({ "member": st.with_env(&id, move |e| Ok(e.contains(&x))).await? }))
+async fn contains(
+    State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
+    Path((id, x)): Path<(String, String)>,
+) -> Res {
+    ok(json!({ "member": st.with_env(&id, caller, move |e| Ok(e.contains(&x))).await? }))
 }
 
 #[derive(Deserialize)]
@@ -339,6 +476,7 @@ struct RenderQuery {
 
 async fn render(
     State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
     Path(id): Path<String>,
     Query(q): Query<RenderQuery>,
 ) -> Res {
@@ -352,7 +490,7 @@ async fn render(
         }
     };
     let (bytes, w, h) = st
-        .with_env(&id, move |e| {
+        .with_env(&id, caller, move |e| {
             let (dw, dh) = e.render_size();
             let (w, h) = (q.width.unwrap_or(dw), q.height.unwrap_or(dh));
             if !(16..=4096).contains(&w) || !(16..=4096).contains(&h) {
@@ -397,13 +535,21 @@ async fn render(
         .into_response())
 }
 
-async fn close(State(st): State<Arc<AppState>>, Path(id): Path<String>) -> Res {
+async fn close(
+    State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
+    Path(id): Path<String>,
+) -> Res {
+    st.check_owner(&id, caller)?;
     let slot = st
         .lock_envs()
         .remove(&id)
         .ok_or(ServerError::UnknownInstance(id))?;
     drop(slot); // freed here unless a computation still holds it
     release_memory();
+    if st.eval.as_ref().is_some_and(Evaluation::all_finished) && st.lock_envs().is_empty() {
+        st.stop.notify_one(); // the evaluation is over and its last instance closed
+    }
     Ok(StatusCode::NO_CONTENT.into_response())
 }
 
@@ -461,10 +607,12 @@ impl AppState {
     fn batch_slots<'a>(
         &self,
         ids: impl Iterator<Item = &'a str>,
+        caller: Caller,
     ) -> Result<Vec<(String, Arc<Slot>)>, ServerError> {
         let mut seen = HashSet::new();
         let mut out = Vec::new();
         for id in ids {
+            self.check_owner(id, caller)?;
             if !seen.insert(id) {
                 return Err(ServerError::BadRequest(format!(
                     "instance_id {id:?} appears twice in one batch"
@@ -532,9 +680,13 @@ impl AppState {
     }
 }
 
-async fn batch_step(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
+async fn batch_step(
+    State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
+    body: Bytes,
+) -> Res {
     let req: BatchStep = parse(&body, "batch step")?;
-    let slots = st.batch_slots(req.steps.iter().map(|s| s.instance_id.as_str()))?;
+    let slots = st.batch_slots(req.steps.iter().map(|s| s.instance_id.as_str()), caller)?;
     let items: Vec<StepRequest> = req
         .steps
         .into_iter()
@@ -543,13 +695,36 @@ async fn batch_step(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
             render: None,
         })
         .collect();
-    let results = st.run_batch(slots, items, |e, r| e.step(&r)).await?;
+    let results = st
+        .run_batch(slots, items, |e, r| {
+            let mut v = e.step(&r)?;
+            if e.take_trial_done() {
+                v["_trial_done"] = json!(true);
+            }
+            Ok(v)
+        })
+        .await?;
+    let results: Vec<Value> = results
+        .into_iter()
+        .map(|mut v| {
+            if let Some(o) = v.as_object_mut() {
+                if o.remove("_trial_done").is_some() {
+                    st.after_step(true);
+                }
+            }
+            v
+        })
+        .collect();
     ok(json!({ "results": results }))
 }
 
-async fn batch_reset(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
+async fn batch_reset(
+    State(st): State<Arc<AppState>>,
+    Extension(caller): Extension<Caller>,
+    body: Bytes,
+) -> Res {
     let req: BatchReset = parse(&body, "batch reset")?;
-    let slots = st.batch_slots(req.resets.iter().map(|s| s.instance_id.as_str()))?;
+    let slots = st.batch_slots(req.resets.iter().map(|s| s.instance_id.as_str()), caller)?;
     let items: Vec<(ResetRequest, u64)> = req
         .resets
         .into_iter()
@@ -569,19 +744,33 @@ async fn batch_reset(State(st): State<Arc<AppState>>, body: Bytes) -> Res {
     ok(json!({ "results": results }))
 }
 
-async fn shutdown(State(st): State<Arc<AppState>>) -> Res {
+async fn shutdown(State(st): State<Arc<AppState>>, Extension(caller): Extension<Caller>) -> Res {
+    if st.eval.is_some() && caller != Caller::Operator {
+        return Err(ServerError::Forbidden(
+            "only the operator's token shuts an evaluation server down".into(),
+        ));
+    }
     st.stop.notify_one();
     ok(json!({ "message": "Server shutting down" }))
 }
 
 async fn health(State(st): State<Arc<AppState>>) -> Res {
-    ok(json!({
+    let mut v = json!({
         "status": "ok",
         "version": env!("CARGO_PKG_VERSION"),
         "instances": st.len(),
         "max_envs": st.cfg.max_envs,
         "workers": st.cfg.worker_count(),
-    }))
+    });
+    if let Some(ev) = &st.eval {
+        v["evaluation"] = json!({
+            "scenario": ev.plan.scenario_name,
+            "trials": ev.plan.trials.len(),
+            "iterations": ev.plan.iterations,
+            "finished": ev.finished(),
+        });
+    }
+    ok(v)
 }
 
 async fn openapi() -> Response {
@@ -610,7 +799,8 @@ async fn wrong_method(method: Method, uri: axum::http::Uri) -> Response {
 // -- middleware ----------------------------------------------------------------------------
 
 /// Bearer-token check (constant-time), when a token is configured.
-async fn auth(State(st): State<Arc<AppState>>, req: Request, next: Next) -> Response {
+async fn auth(State(st): State<Arc<AppState>>, mut req: Request, next: Next) -> Response {
+    let mut caller = Caller::Anyone;
     if let Some(token) = st.cfg.token.as_deref() {
         // the scheme is case-insensitive (RFC 7235)
         let given = req
@@ -625,10 +815,15 @@ async fn auth(State(st): State<Arc<AppState>>, req: Request, next: Next) -> Resp
         // digests of equal length, compared in constant time: neither the content nor the
         // length of the token leaks through timing
         let digest = |s: &str| Sha256::digest(s.as_bytes());
-        if !bool::from(digest(given).as_slice().ct_eq(digest(token).as_slice())) {
+        if bool::from(digest(given).as_slice().ct_eq(digest(token).as_slice())) {
+            caller = Caller::Operator;
+        } else if let Some(k) = st.eval.as_ref().and_then(|ev| ev.client_of(given)) {
+            caller = Caller::Client(k);
+        } else {
             return ServerError::Unauthorized.into_response();
         }
     }
+    req.extensions_mut().insert(caller);
     next.run(req).await
 }
 

@@ -85,7 +85,7 @@ async fn create_reset_step_close() {
         v["done"],
         json!(v["terminated"].as_bool().unwrap() || v["truncated"].as_bool().unwrap())
     );
-    assert_eq!(v["reward"], -1.0);
+    assert_eq!(v["reward"], 0.0); // reward version 2: a push that neither succeeds nor fails
     let (s, _) = call(&app, "POST", &format!("/v1/envs/{id}/close/"), "", None).await;
     assert_eq!(s, StatusCode::NO_CONTENT);
     let (s, v) = call(&app, "POST", &format!("/v1/envs/{id}/reset/"), "", None).await;
@@ -299,4 +299,154 @@ async fn a_missing_budget_is_refused_and_the_task_truncates() {
     let body = r#"{"env_id": "PMETPush-v0", "seed": 4, "kwargs": {"max_episode_steps": 1}}"#;
     let (_, _, st) = create_reset_step(&app, body, "[0.0, -1.0]").await;
     assert!(st["truncated"].as_bool().unwrap() || st["terminated"].as_bool().unwrap());
+}
+
+/// An evaluation server of 2 trials × 1 iteration of 3 pushes on peanut, two clients.
+fn evaluation(log: &std::path::Path) -> axum::Router {
+    let plan = json!({
+        "scenario_name": "peanut",
+        "kwargs": {"max_episode_steps": 3},
+        "trials": [
+            {"scenario": "peanut", "seed": 11, "agent_seed": 101},
+            {"scenario": "peanut", "seed": 12, "agent_seed": 102},
+        ],
+        "iterations": 1,
+        "client_tokens": ["alice", "bob"],
+    });
+    let cfg = ServerConfig {
+        token: Some("operator".into()),
+        truth_log: log.to_string_lossy().into_owned(),
+        evaluation: Some(serde_json::from_value(plan).unwrap()),
+        ..ServerConfig::default()
+    };
+    app(cfg)
+}
+
+/// The evaluation mode fixes the settings and the seeds, keeps each client to its own
+/// instances and the shutdown to the operator, withholds the truth and logs it with each
+/// instance's seed and settings and each step's action.
+#[tokio::test]
+async fn an_evaluation_server_fixes_every_setting_and_seed() {
+    let dir = std::env::temp_dir().join(format!("pmet-eval-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("truth.jsonl");
+    let app = evaluation(&log);
+    let create = |body: &'static str, token: &'static str| {
+        let app = app.clone();
+        async move { call(&app, "POST", "/v1/envs/", body, Some(token)).await }
+    };
+    // a setting, a seed, a privileged env: refused, naming what the evaluation fixes
+    for body in [
+        r#"{"env_id": "PMETPush-v0", "kwargs": {"success_tolerance": 0.05}}"#,
+        r#"{"env_id": "PMETPush-v0", "seed": 3}"#,
+        r#"{"env_id": "PMETPush-v0", "kwargs": {"privileged": true}}"#,
+        r#"{"env_id": "PMETPush-v0", "kwargs": {"scenario": "kidney"}}"#,
+    ] {
+        let (s, v) = create(body, "alice").await;
+        assert_eq!(s, StatusCode::FORBIDDEN, "{body}: {v}");
+        assert_eq!(v["kind"], "forbidden");
+    }
+    // repeating a fixed setting is fine; the reply names the trial and the agent seed
+    let (s, a) = create(
+        r#"{"env_id": "PMETPush-v0", "kwargs": {"max_episode_steps": 3, "scenario": "peanut"}}"#,
+        "alice",
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{a}");
+    assert_eq!(
+        (a["trial"].as_u64(), a["agent_seed"].as_u64()),
+        (Some(1), Some(101))
+    );
+    let (_, b) = create(r#"{"env_id": "PMETPush-v0"}"#, "bob").await;
+    assert_eq!(b["trial"], 2);
+    let (s, _) = create(r#"{"env_id": "PMETPush-v0"}"#, "bob").await;
+    assert_eq!(s, StatusCode::FORBIDDEN); // every trial handed out
+    let (ia, ib) = (
+        a["instance_id"].as_str().unwrap(),
+        b["instance_id"].as_str().unwrap(),
+    );
+    // each client sees and touches only its own
+    let (_, v) = call(&app, "GET", "/v1/envs/", "", Some("alice")).await;
+    assert_eq!(v["all_envs"].as_object().unwrap().len(), 1);
+    assert!(v["all_envs"].get(ia).is_some());
+    for (m, route) in [
+        ("POST", "reset/"),
+        ("POST", "close/"),
+        ("GET", "action_space/"),
+    ] {
+        let (s, _) = call(
+            &app,
+            m,
+            &format!("/v1/envs/{ib}/{route}"),
+            "",
+            Some("alice"),
+        )
+        .await;
+        assert_eq!(s, StatusCode::FORBIDDEN, "{route}");
+    }
+    // a reset takes no seed and no options
+    let (s, _) = call(
+        &app,
+        "POST",
+        &format!("/v1/envs/{ia}/reset/"),
+        r#"{"seed": 5}"#,
+        Some("alice"),
+    )
+    .await;
+    assert_eq!(s, StatusCode::FORBIDDEN);
+    let (s, r) = call(
+        &app,
+        "POST",
+        &format!("/v1/envs/{ia}/reset/"),
+        "",
+        Some("alice"),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{r}");
+    assert!(r["info"].get("true_max_error").is_none() && r["info"].get("is_success").is_none());
+    for _ in 0..3 {
+        let (s, r) = call(
+            &app,
+            "POST",
+            &format!("/v1/envs/{ia}/step/"),
+            r#"{"action": [0.0, -1.0]}"#,
+            Some("alice"),
+        )
+        .await;
+        assert_eq!(s, StatusCode::OK, "{r}");
+        if r["done"].as_bool().unwrap() {
+            break;
+        }
+    }
+    // the trial's one iteration is done: no further reset
+    let (s, _) = call(
+        &app,
+        "POST",
+        &format!("/v1/envs/{ia}/reset/"),
+        "",
+        Some("alice"),
+    )
+    .await;
+    assert_eq!(s, StatusCode::FORBIDDEN);
+    // only the operator shuts it down
+    let (s, _) = call(&app, "POST", "/v1/shutdown/", "", Some("alice")).await;
+    assert_eq!(s, StatusCode::FORBIDDEN);
+    let (s, _) = call(&app, "POST", "/v1/shutdown/", "", Some("operator")).await;
+    assert_eq!(s, StatusCode::OK);
+    let (s, _) = call(&app, "GET", "/v1/envs/", "", Some("mallory")).await;
+    assert_eq!(s, StatusCode::UNAUTHORIZED);
+    // the truth log: the creation with its seed and settings, the reset, the steps' actions
+    let lines: Vec<Value> = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let mine: Vec<&Value> = lines.iter().filter(|l| l["instance_id"] == ia).collect();
+    assert_eq!(mine[0]["event"], "create");
+    assert_eq!(mine[0]["seed"], 11);
+    assert_eq!(mine[0]["settings"]["max_episode_steps"], 3);
+    assert_eq!(mine[1]["event"], "reset");
+    assert!(mine[1].get("true_max_error").is_some());
+    assert_eq!(mine[2]["action"], json!([0.0, -1.0]));
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -3,7 +3,9 @@
 - ``pmet eval``: the seeded evaluation of an agent in the paper's protocol (the README's main
   job: the manipulation-map baseline on ``peanut``, 10 trials × 10 iterations).
 - ``pmet compare A B``: two agents on the same seeds, the paired difference with a CI.
-- ``pmet keygen PATH``: an evaluator key, for private seeds and tables (``--secret``).
+- ``pmet keygen PATH``: an evaluator key, for private seeds and tables (``--secret``), or with
+  ``--signing`` a key pair that signs results files (``--sign``).
+- ``pmet verify FILE``: check a results file and re-run its evaluation for the same bytes.
 - ``pmet sweep``: agents × scenarios × seeds, one results file per run and a summary table;
   with ``--ray`` (also on ``pmet eval``) the trials run as Ray tasks (:mod:`pmet.scale.ray`).
 - ``pmet train ppo|sac-her|tqc-her``: train a Stable-Baselines3 learner (the ``rl`` extra;
@@ -47,6 +49,7 @@ COMMANDS: Dict[str, str] = {
     "compare": "pmet.cli.compare",
     "leaderboard": "pmet.cli.leaderboard",
     "keygen": "pmet.cli.keygen",
+    "verify": "pmet.cli.verify",
     "sweep": "pmet.cli.sweep",
     "bench-sweep": "pmet.cli.bench_sweep",
     "collect": "pmet.cli.collect",
@@ -111,8 +114,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     status 2, before any work or file."""
     from pmet.agents.registry import AgentSpecError
     from pmet.errors import PmetError
+    from pmet.evaluation.provenance import set_cli_argv
 
     _harden_path()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    set_cli_argv(argv)
     ap, modules = build_parser()
     args = ap.parse_args(argv)
     mod = modules[args.cmd]

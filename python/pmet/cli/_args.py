@@ -239,6 +239,13 @@ def add_sealing_options(p: argparse.ArgumentParser) -> None:
         "misses and marked timed_out, which depends on the machine's speed)",
     )
     p.add_argument(
+        "--sign",
+        default=None,
+        metavar="SIGNING_KEY",
+        help="sign the results file with this Ed25519 key (pmet keygen --signing SIGNING_KEY), which pmet "
+        "leaderboard --trust checks",
+    )
+    p.add_argument(
         "--secret",
         default=None,
         metavar="KEYFILE",
@@ -358,6 +365,13 @@ def backend(args: argparse.Namespace) -> Dict[str, Any]:
     """The evaluate() arguments of ``--ray [ADDRESS]`` and ``--workers``, and of the sealing
     options (``sealing``, ``key``)."""
     out: Dict[str, Any] = {"sealing": sealing_of(args), "key": evaluator_key(args)}
+    if getattr(args, "sign", None):
+        from pmet.evaluation.verify import load_signing_key
+
+        try:
+            out["signer"] = load_signing_key(args.sign)
+        except PmetError as e:
+            raise UsageError(f"argument --sign: {e}") from None
     if getattr(args, "ray", None) is None:
         return out
     return out | {"backend": "ray", "address": args.ray or None, "workers": args.workers}

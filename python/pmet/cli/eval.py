@@ -7,6 +7,7 @@ import argparse
 import os
 
 from pmet.cli._args import (
+    UsageError,
     add_backend_options,
     add_protocol_options,
     add_sealing_options,
@@ -38,16 +39,41 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_protocol_options(p)
     add_backend_options(p)
     add_sealing_options(p)
+    p.add_argument(
+        "--remote",
+        default=None,
+        metavar="URL",
+        help="play the trials of an evaluation server (pmet serve --evaluate) at URL with this agent, in this "
+        "process; the server fixes the protocol and writes the results file",
+    )
+    p.add_argument("--token", default=None, help="the client token the evaluation server gave (--remote)")
 
 
 def prepare(args: argparse.Namespace) -> None:
+    if args.remote is not None:
+        if not args.token:
+            raise UsageError("argument --remote: needs --token T, the client token of the evaluation server")
+        resolve_agents(args, "agent", sealing=_in_process())
+        return
     check_backend(args)
     protocol(args)  # refuse a split without --tables (or --tables without one) before any work
     evaluator_key(args)
     resolve_agents(args, "agent", portable=args.ray is not None)
 
 
+def _in_process():
+    from pmet.evaluation.runner import Sealing
+
+    return Sealing("in-process")
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.remote is not None:
+        from pmet.evaluation.served import run_remote
+
+        n = run_remote(args.agent, args.remote, args.token, progress=not args.quiet)
+        print(f"played {n} trial(s) of the evaluation at {args.remote}; its server writes the results file")
+        return 0
     from pmet.agents import agent_label
     from pmet.cli._args import backend
     from pmet.evaluation.protocol import results_name

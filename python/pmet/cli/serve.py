@@ -1,10 +1,15 @@
 """``pmet serve``: the HTTP/JSON environment server in Rust (gym-http-api v1 compatible), run
-until interrupted."""
+until interrupted; with ``--evaluate``, an evaluation server that fixes every setting, seed and
+table of one evaluation and writes its results file when the trials are done
+(:mod:`pmet.evaluation.served`)."""
 
 from __future__ import annotations
 
 import argparse
 import os
+
+from pmet.cli._args import UsageError, positive, scenario, seed
+from pmet.errors import PmetError
 
 HELP = "run the HTTP/JSON environment server (gym-http-api v1 compatible)"
 
@@ -31,13 +36,80 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--truth-log",
-        default="pmet-truth.jsonl",
-        help="the JSON-lines file the withheld truth goes to, one line per reset and step (--withhold-truth only)",
+        default=None,
+        help="the JSON-lines file the withheld truth goes to, one line per reset and step (default pmet-truth.jsonl; "
+        "with --evaluate, OUT.truth.jsonl)",
     )
+    g = p.add_argument_group(
+        "evaluation server",
+        "with --evaluate the server fixes every setting, seed and table of one evaluation (drawn from --secret), "
+        "gives each client token only its own instances, withholds the truth, and writes --out when every trial "
+        "has ended",
+    )
+    g.add_argument("--evaluate", default=None, type=scenario, metavar="SCENARIO", help="a scenario or suite:SPLIT")
+    g.add_argument("--trials", type=positive, default=10, help="trials (on a suite split: use --tables)")
+    g.add_argument("--tables", type=positive, default=None, help="on a suite split: its trials, one table each")
+    g.add_argument("--iterations", type=positive, default=10, help="iterations per trial")
+    g.add_argument("--seed", type=seed, default=0, help="evaluation seed")
+    g.add_argument("--max-pushes", type=positive, default=50, help="the push budget of an iteration")
+    g.add_argument("--secret", default=None, metavar="KEYFILE", help="the evaluator key (pmet keygen): required")
+    g.add_argument("--out", default=None, help="the results file to write (required)")
+    g.add_argument("--sign", default=None, metavar="SIGNING_KEY", help="sign the results file (pmet keygen --signing)")
+    g.add_argument("--clients", type=positive, default=1, help="client tokens to make (each sees its own instances)")
+    g.add_argument("--tokens-file", default=None, help="also write the tokens here (readable by its owner only)")
+    g.add_argument("--label", default="remote", help="the agent's name in the results file")
+
+
+def prepare(args: argparse.Namespace) -> None:
+    if args.evaluate is None:
+        return
+    from pmet.evaluation.keys import load_key
+    from pmet.suite import split_of
+
+    if not args.secret or not args.out:
+        raise UsageError("--evaluate needs --secret KEYFILE (private seeds and tables) and --out RESULTS")
+    if split_of(args.evaluate) is not None:
+        if args.tables is None:
+            raise UsageError(f"--evaluate {args.evaluate} is a suite split: give --tables N")
+        args.trials = args.tables
+    try:
+        args.key = load_key(args.secret)
+    except PmetError as e:
+        raise UsageError(f"argument --secret: {e}") from None
+    args.signer = None
+    if args.sign:
+        from pmet.evaluation.verify import load_signing_key
+
+        try:
+            args.signer = load_signing_key(args.sign)
+        except PmetError as e:
+            raise UsageError(f"argument --sign: {e}") from None
 
 
 def run(args: argparse.Namespace) -> int:
     import pmet
+
+    if args.evaluate is not None:
+        from pmet.evaluation.served import serve_evaluation
+
+        serve_evaluation(
+            args.evaluate,
+            args.trials,
+            args.iterations,
+            args.seed,
+            args.out,
+            key=args.key,
+            max_pushes=args.max_pushes,
+            host=args.host,
+            port=args.port,
+            clients=args.clients,
+            label=args.label,
+            signer=args.signer,
+            truth_log=args.truth_log,
+            tokens_file=args.tokens_file,
+            idle_timeout=args.idle_timeout,
+        )
+        return 0
 
     cfg = {
         "host": args.host,
@@ -50,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
         "workers": args.workers,
         "log_requests": args.log,
         "withhold_truth": args.withhold_truth,
-        "truth_log": args.truth_log,
+        "truth_log": args.truth_log or "pmet-truth.jsonl",
     }
     try:
         pmet._core.serve(cfg)

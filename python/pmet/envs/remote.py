@@ -191,7 +191,11 @@ class RemoteEnv(gym.Env):
         self.env_id, self.kwargs = env_id, dict(kwargs)
         self.render_mode = render_mode
         self.instance_id: Optional[str] = None
-        self.instance_id = self.client.request("POST", "/v1/envs/", {"env_id": env_id, "kwargs": kwargs})["instance_id"]
+        self.created: Dict[str, Any] = self.client.request("POST", "/v1/envs/", {"env_id": env_id, "kwargs": kwargs})
+        """The server's reply to the create: ``instance_id``, and from an evaluation server the
+        trial it handed out (``trial``, ``trials``, ``iterations``, ``agent_seed``, ``scenario``,
+        ``kwargs``)."""
+        self.instance_id = self.created["instance_id"]
         try:
             self.action_space = space_from_json(self.client.request("GET", self._path("action_space/"))["info"])
             self.observation_space = space_from_json(

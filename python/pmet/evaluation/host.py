@@ -453,7 +453,11 @@ def main() -> int:
     sandbox = bool(msg.get("sandbox", False))
     _paths(msg)
     try:
-        ref = parse_agent(msg["agent"])
+        os.chdir(msg["cwd"])  # the agent's string is the harness's: its paths are relative to its directory
+        try:
+            ref = parse_agent(msg["agent"])
+        finally:
+            os.chdir(base)
         agent = _load(msg) if _trusted(ref) else None
     except Exception as e:
         send_json(ctrl, _error("loading the agent failed", e, kind="load_failed") | {"message": str(e)})

@@ -8,6 +8,11 @@ table and one self-contained HTML page (``pmet leaderboard RESULTS...``; docs/le
   Privileged rows (given the ground truth) are ranked apart, below the others.
 - **The page** adds the ladder curves, pushes to goal per table and per family as plots (PNG,
   inlined), and the per-family table.
+- **Checks**: every file is checked against its own records (:mod:`pmet.evaluation.verify`): a
+  summary, CI, ladder, seed, table or protocol that disagrees with the per-iteration records, or
+  a file without ``privileged`` or ``sealed``, is refused; with ``--trust`` only files signed by
+  the trusted keys are accepted, and each row shows its signature. Rows of agents that ran in
+  process are ranked apart; a row is paired with the greedy map of its own key and seed only.
 - **Refusals**: files of different schemas or suite versions, or two files of one agent on one
   split at one scale, are never put in one table. Files of one split at several scales (tables ×
   iterations) are grouped by scale, each group with its own map row.
@@ -27,19 +32,23 @@ import numpy as np
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.compare import paired_difference
 from pmet.evaluation.protocol import LADDER_MM
-from pmet.evaluation.results import pushes_to_goal, upgrade
+from pmet.evaluation.results import pushes_to_goal
 from pmet.evaluation.stats import per_trial
 
 BASELINE = "manipulation_map"
 """The agent every row's paired difference is taken from."""
 
 
-def load(paths: Sequence[str]) -> List[Dict[str, Any]]:
-    """The results documents at ``paths``, checked to belong in one table: one schema, one suite
-    version (or none), at most one file per agent and split."""
+def load(paths: Sequence[str], trust: Sequence[str] = ()) -> List[Dict[str, Any]]:
+    """The results documents at ``paths``, each checked against its own records
+    (:func:`pmet.evaluation.verify.check_document`: a hand-edited file, or one without
+    ``privileged`` or ``sealed``, is refused, naming the file and the field), with ``trust``
+    (public keys) each signed by one of them, and together checked to belong in one table: one
+    schema, one suite version (or none), at most one file per agent and split."""
+    from pmet.evaluation.verify import load_checked
+
     if not paths:
         raise InvalidArgumentError("invalid argument `results`: no results file given")
-    docs = []
     for p in paths:
         try:
             with open(p) as f:
@@ -48,9 +57,9 @@ def load(paths: Sequence[str]) -> List[Dict[str, Any]]:
             raise InvalidArgumentError(f"invalid argument `results`: {p}: {e}") from None
         if not isinstance(doc, dict) or "runs" not in doc or "summary" not in doc:
             raise InvalidArgumentError(f"invalid argument `results`: {p} is not a pmet results file")
-        doc = upgrade(doc)
+    docs = load_checked(paths, trust)
+    for doc, p in zip(docs, paths):
         doc["_path"] = p
-        docs.append(doc)
     schemas = sorted({d["schema_version"] for d in docs})
     if len(schemas) > 1:
         raise InvalidArgumentError(
@@ -93,6 +102,8 @@ def command(doc: Dict[str, Any]) -> str:
     )
     extra = "" if doc["max_pushes"] == 50 else f" --max-pushes {doc['max_pushes']}"
     extra += "" if doc["action_mode"] == "continuous" else f" --action-mode {doc['action_mode']}"
+    extra += " --sandbox" if doc.get("sandbox") else "" if doc.get("sealed") else " --in-process"
+    extra += " --secret KEY" if doc.get("key_commitment") else ""
     return f"pmet eval --agent {doc['agent']} {where} --iterations {doc['iterations']} --seed {doc['seed']}{extra}"
 
 
@@ -127,13 +138,16 @@ def rows(docs: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
     paired difference from the greedy map on the same split (None for the
     map itself or without one), training, seed, command, versions. Sorted by split, then
     non-privileged before privileged, then pushes to goal."""
-    base = {_where(d): d for d in docs if d["agent"] == BASELINE}
+    base = {(_where(d), d.get("key_commitment")): d for d in docs if d["agent"] == BASELINE}
     out = []
     for d in docs:
         s = d["summary"]
         rungs = {r["tolerance_mm"]: r for r in s["ladder"]["rungs"]}
         diff = None
-        b = base.get(_where(d))
+        # paired only on the same trials: the same key (or none), seed and scale
+        b = base.get((_where(d), d.get("key_commitment")))
+        if b is not None and b["seed"] != d["seed"]:
+            b = None
         if b is not None and d is not b:
             pd = paired_difference(d, b, seed=d["seed"])
             mean_b = float(b["summary"]["pushes_to_goal"])
@@ -147,6 +161,10 @@ def rows(docs: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
                 "agent": d["agent"],
                 "where": _where(d),
                 "privileged": bool(d.get("privileged")),
+                "sealed": bool(d.get("sealed")),
+                "ran": _ran(d),
+                "verified": d.get("_verified"),
+                "key": d.get("key_commitment"),
                 "tables": d["trials"],
                 "iterations": d["iterations"],
                 "pushes_to_goal": s["pushes_to_goal"],
@@ -162,8 +180,15 @@ def rows(docs: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
                 + (f", suite v{d['suite']['version']}" if "suite" in d else ""),
             }
         )
-    out.sort(key=lambda r: (r["where"], r["privileged"], r["pushes_to_goal"]))
+    out.sort(key=lambda r: (r["where"], r["privileged"], not r["sealed"], r["pushes_to_goal"]))
     return out
+
+
+def _ran(doc: Dict[str, Any]) -> str:
+    """How the row's agent ran: in the sandbox, sealed, or in process (which could reach what
+    scored it), and on public or private seeds."""
+    how = "sandbox" if doc.get("sandbox") else "sealed" if doc.get("sealed") else "in process"
+    return how + (f", private key {doc['key_commitment'][:8]}" if doc.get("key_commitment") else "")
 
 
 def _vs(r: Dict[str, Any]) -> str:
@@ -187,11 +212,14 @@ def blocks(docs: Sequence[Dict[str, Any]]) -> List[Block]:
     head += ["vs the greedy map (95 % CI)", "tables with a miss; iterations ended by failure / truncation"]
     body: List[List[str]] = []
     for where in sorted({r["where"] for r in rs}):
-        apart = False
+        apart = unsealed = False
         for r in (r for r in rs if r["where"] == where):
             if r["privileged"] and not apart:
                 body.append([where, "*privileged: given the ground truth*"] + [""] * (3 + len(LADDER_MM)))
                 apart = True
+            if not r["privileged"] and not r["sealed"] and not unsealed:
+                body.append([where, "*in process: could reach what scored it*"] + [""] * (3 + len(LADDER_MM)))
+                unsealed = True
             lo, hi = r["ci95"]
             cells = [f"{r['rates'][t]:.0%}" for t in LADDER_MM]
             o = r["outcomes"]
@@ -201,15 +229,35 @@ def blocks(docs: Sequence[Dict[str, Any]]) -> List[Block]:
     fams = _family_block(docs)
     if fams is not None:
         out.append(("Pushes to goal per family (1 mm rate):", *fams))
-    prov = [[r["where"], r["agent"], r["training"], f"`{r['command']}`", r["versions"]] for r in rs]
-    out.append(("Where each row comes from:", ["split", "agent", "training", "command", "versions"], prov))
+    prov = [
+        [r["where"], r["agent"], r["ran"], _signed(r), r["training"], f"`{r['command']}`", r["versions"]] for r in rs
+    ]
+    head = ["split", "agent", "ran", "signed", "training", "command", "versions"]
+    out.append(("Where each row comes from:", head, prov))
+    keys = {r["key"] for r in rs}
+    if len(keys) > 1:
+        out.append(
+            (
+                "Rows on different keys (or public and private) ran on different trials: each is paired with the "
+                "greedy map of its own key and seed only.",
+                [],
+                [],
+            )
+        )
     return out
+
+
+def _signed(r: Dict[str, Any]) -> str:
+    return f"yes, {r['verified'][:12]}" if r["verified"] else "no"
 
 
 def markdown(docs: Sequence[Dict[str, Any]]) -> str:
     """The leaderboard as Markdown (:func:`blocks`)."""
     parts = []
     for caption, head, body in blocks(docs):
+        if not head:
+            parts.append(caption)
+            continue
         table = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
         table += ["| " + " | ".join(r) + " |" for r in body]
         parts.append((caption + "\n\n" if caption else "") + "\n".join(table))
@@ -349,6 +397,8 @@ def page(docs: Sequence[Dict[str, Any]], title: str = "pmet leaderboard") -> str
     for caption, head, rows_ in blocks(docs):
         if caption:
             body.append(f"<p>{html.escape(caption)}</p>")
+        if not head:
+            continue
         t = "<table><thead><tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in head) + "</tr></thead><tbody>"
         t += "".join("<tr>" + "".join(f"<td>{html.escape(c.strip('`*'))}</td>" for c in r) + "</tr>" for r in rows_)
         body.append(t + "</tbody></table>")
@@ -389,13 +439,17 @@ def _globbed(paths: Sequence[str]) -> List[str]:
     return out
 
 
-def write(paths: Sequence[str], out: str, markdown_path: Optional[str] = None) -> Tuple[str, str]:
+def write(
+    paths: Sequence[str], out: str, markdown_path: Optional[str] = None, trust: Sequence[str] = ()
+) -> Tuple[str, str]:
     """Write ``leaderboard.md`` and ``leaderboard.html`` of the results at ``paths`` into
     ``out`` (and the Markdown also to ``markdown_path``, e.g. ``docs/leaderboard.md``); returns
-    both paths. The Markdown opens with the command that made it."""
-    docs = load(paths)
+    both paths. Every file is checked (:func:`load`), with ``trust`` signed by a trusted key.
+    The Markdown opens with the command that made it."""
+    docs = load(paths, trust)
     os.makedirs(out, exist_ok=True)
     cmd = "pmet leaderboard " + " ".join(_globbed(paths)) + (f" --docs {markdown_path}" if markdown_path else "")
+    cmd += "".join(f" --trust {t}" for t in trust)
     md = (
         "# Leaderboard\n\n"
         f"Generated by `{cmd}`; the page with the plots is `{html_path_of(out)}`. Pushes to goal count "

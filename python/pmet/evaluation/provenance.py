@@ -16,7 +16,7 @@ import importlib.util
 import os
 import platform
 import sys
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Sequence
 
 from pmet import _core
 
@@ -107,8 +107,21 @@ def versions() -> Dict[str, str]:
     return out
 
 
+_CLI_ARGV: Optional[List[str]] = None
+"""The arguments ``pmet`` 's command line ran with (set by :func:`pmet.cli.main`), or None."""
+
+
+def set_cli_argv(argv: Sequence[str]) -> None:
+    """Record the arguments of the ``pmet`` command this process runs, for :func:`command`."""
+    global _CLI_ARGV
+    _CLI_ARGV = [str(a) for a in argv]
+
+
 def command() -> List[str]:
-    """The command line of this process (``pmet eval ...`` as typed, or the Python program)."""
+    """The command line of this process: ``pmet ARGS`` when it runs the CLI (whatever started
+    the interpreter), else the Python program's ``sys.argv``."""
+    if _CLI_ARGV is not None:
+        return ["pmet", *_CLI_ARGV]
     argv = list(sys.argv)
     if argv and os.path.basename(argv[0]) in ("pmet", "__main__.py"):
         argv[0] = "pmet"

@@ -445,9 +445,22 @@ def plan_trial_seed(spec: RunSpec, t: int) -> int:
     return spec.key.trial_seed(spec.seed, t) if spec.key is not None else trial_seed(spec.seed, t)
 
 
+def run_provenance(agent: LoadedAgent) -> Dict[str, Any]:
+    """Where a run's results come from (a provenance field, left out of the scored bytes): the
+    reward version of the env, the agent's artifact (what its string names, hashed), the command
+    and the resolved versions of pmet and its key dependencies."""
+    from pmet.envs.args import REWARD_VERSION
+    from pmet.evaluation.provenance import artifact, command, versions
+
+    art = agent.artifact
+    if art is None:
+        art = artifact(agent.text) if agent.text is not None else {"kind": "object", "sha256": None}
+    return {"reward_version": REWARD_VERSION, "agent_artifact": art, "command": command(), "versions": versions()}
+
+
 def run_document(spec: RunSpec, agent: LoadedAgent, runs: List[Dict[str, Any]]) -> Dict[str, Any]:
     """The results document of ``spec``'s trial records, as every backend writes it."""
-    return results_document(
+    doc = results_document(
         agent.label,
         spec.scenario,
         spec.trials,
@@ -461,6 +474,8 @@ def run_document(spec: RunSpec, agent: LoadedAgent, runs: List[Dict[str, Any]]) 
         sandbox=agent.sandbox,
         key_commitment=None if spec.key is None else spec.key.commitment,
     )
+    doc["provenance"] = run_provenance(agent)
+    return doc
 
 
 def check_private(spec: RunSpec, agent: LoadedAgent) -> Optional[Dict[str, Any]]:
@@ -584,9 +599,11 @@ def evaluate(
     workers: Optional[int] = None,
     sealing: Optional[Sealing] = None,
     key: Optional[EvaluatorKey] = None,
+    signer: Any = None,
 ) -> Dict[str, Any]:
     """Run ``trials`` × ``iterations`` of the paper's protocol and return the results document
-    (and write it as JSON to ``output``).
+    (and write it as JSON to ``output``), signed by ``signer`` (an Ed25519 private key,
+    :func:`pmet.evaluation.verify.load_signing_key`) if given.
 
     ``backend="local"`` (default) runs the trials one after the other here; ``backend="ray"``
     runs each trial as a Ray task (the ``ray`` extra, :mod:`pmet.scale.ray`) on the cluster at
@@ -600,6 +617,10 @@ def evaluate(
     (doc,), final = run_backend(
         backend, [spec], address=address, workers=workers, progress=progress, final_map=True, sealing=sealing
     )
+    if signer is not None:
+        from pmet.evaluation.verify import sign_document
+
+        doc = sign_document(doc, signer)
     if output:
         write_document(doc, output)
     return {

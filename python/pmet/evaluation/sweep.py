@@ -28,13 +28,14 @@ def sweep(
     progress: bool = True,
     sealing: Any = None,
     key: Any = None,
+    signer: Any = None,
 ) -> List[Tuple[str, Dict[str, Any]]]:
     """Evaluate every agent on every scenario with every seed — with ``backend="ray"`` all their
     trials in one submission — and write one results file per run to ``out``
     (:func:`pmet.evaluation.results_name`: the file ``pmet eval`` writes for the same arguments,
     byte for byte) and the summary table ``out/summary.md`` (:func:`summary_table`). Returns
-    (path, document) per run, agents outermost, then scenarios, then seeds. ``sealing`` and
-    ``key``: as :func:`pmet.evaluation.evaluate`'s."""
+    (path, document) per run, agents outermost, then scenarios, then seeds. ``sealing``, ``key``
+    and ``signer``: as :func:`pmet.evaluation.evaluate`'s."""
 
     for name, values in (("agents", agents), ("scenarios", scenarios), ("seeds", seeds)):
         if isinstance(values, (str, bytes)) or len(values) == 0:
@@ -53,6 +54,10 @@ def sweep(
     if dup:
         raise InvalidArgumentError(f"invalid arguments: runs would write the same results file ({', '.join(dup)})")
     docs, _ = run_backend(backend, specs, address=address, workers=workers, progress=progress, sealing=sealing)
+    if signer is not None:
+        from pmet.evaluation.verify import sign_document
+
+        docs = [sign_document(d, signer) for d in docs]
     return write_sweep(out, docs)
 
 
