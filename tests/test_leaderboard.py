@@ -158,8 +158,63 @@ def test_a_split_at_two_scales_is_two_groups_each_paired_with_its_own_map(files,
     assert "| test (2×1) | random |" in lb.markdown(docs)
 
 
+def test_each_submission_is_paired_with_the_maps_run_on_its_own_seed(files, tmp_path):
+    """Under a key each submitted agent gets a seed of its own, so the map runs once per seed:
+    every run of it is a row, and each other row is paired with the one on its seed only."""
+    paths = {}
+    for agent, seed in (("manipulation_map", 0), ("manipulation_map", 5), ("random", 5)):
+        doc = pmet.evaluate(agent, "suite:test", trials=2, iterations=1, seed=seed, progress=False)
+        paths[(agent, seed)] = str(tmp_path / f"{agent}-{seed}.json")
+        write_document(
+            {k: v for k, v in doc.items() if k not in ("wall_time", "final_map", "final_control_points")},
+            paths[(agent, seed)],
+        )
+    docs = lb.load(list(paths.values()))
+    rows = {(r["agent"], r["seed"]): r for r in lb.rows(docs)}
+    assert set(rows) == {("manipulation_map", 0), ("manipulation_map", 5), ("random", 5)}
+    m, r = (json.loads(open(paths[k]).read()) for k in (("manipulation_map", 5), ("random", 5)))
+    diff = np.mean(
+        [
+            a["iterations"][0]["pushes_to_goal"] - b["iterations"][0]["pushes_to_goal"]
+            for a, b in zip(r["runs"], m["runs"])
+        ]
+    )
+    assert rows[("random", 5)]["vs_map"]["pushes"] == pytest.approx(diff)
+    assert "| test | random | 5 |" in lb.markdown(docs)
+    with pytest.raises(InvalidArgumentError, match="two results files of manipulation_map"):
+        lb.load([paths[("manipulation_map", 5)], paths[("manipulation_map", 5)]])
+
+
 def test_the_quoted_command_names_a_whole_directory_by_its_pattern(files, tmp_path):
     d = os.path.dirname(files[("random", "test")])
     every = sorted(os.path.join(d, f) for f in os.listdir(d) if f.endswith(".json"))
     assert lb._globbed(every) == [os.path.join(d, "*.json")]
     assert lb._globbed(every[:2]) == every[:2]
+
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BOARD = os.path.join(ROOT, "leaderboard")
+
+
+def test_the_committed_page_is_rebuilt_from_the_committed_results():
+    """docs/leaderboard.md is what ``pmet leaderboard`` makes of the files in leaderboard/results/
+    (each checked against its records and signed by the board's key in leaderboard/keys/): a
+    new row is a file added there, and a page edited by hand, or a file edited, fails here."""
+    import glob
+
+    paths = sorted(glob.glob(os.path.join(BOARD, "results", "*.json")))
+    keys = sorted(glob.glob(os.path.join(BOARD, "keys", "*.pub")))
+    assert paths and keys
+    cwd = os.getcwd()
+    os.chdir(ROOT)  # the page quotes the paths as the command in its first line gives them
+    try:
+        rel = [os.path.relpath(p, ROOT) for p in paths]
+        trust = [os.path.relpath(k, ROOT) for k in keys]
+        md = lb.render(lb.load(rel, trust), rel, lb.DEFAULT_OUT, "docs/leaderboard.md", trust)
+    finally:
+        os.chdir(cwd)
+    with open(os.path.join(ROOT, "docs", "leaderboard.md")) as f:
+        committed = f.read()
+    assert md == committed, "docs/leaderboard.md is stale: rebuild it with the command in its first line"
+    total = sum(os.path.getsize(p) for p in paths)
+    assert total < 20e6, f"leaderboard/results holds {total / 1e6:.1f} MB: too much for git"

@@ -124,8 +124,9 @@ def test_rows_are_paired_only_on_the_same_key(docs, tmp_path):
     private_map = _doc("manipulation_map", key=key)
     paths = [_write(tmp_path, n, d) for n, d in (("map", docs["map"]), ("random", docs["random"]))]
     paths.append(_write(tmp_path, "pmap", private_map))
-    with pytest.raises(InvalidArgumentError, match="two results files of manipulation_map"):
-        lb.load(paths)
+    # the public and the private map are two evaluations: both are rows, each its key's baseline
+    rows = {(r["agent"], r["key"] or ""): r for r in lb.rows(lb.load(paths))}
+    assert len(rows) == 3 and rows[("random", "")]["vs_map"] is not None
     rows = lb.rows(lb.load(paths[1:]))  # random (public) and the private map: not paired
     assert all(r["vs_map"] is None for r in rows)
     rows = lb.rows(lb.load(paths[:2]))

@@ -366,7 +366,7 @@ def backend(args: argparse.Namespace) -> Dict[str, Any]:
     options (``sealing``, ``key``)."""
     out: Dict[str, Any] = {"sealing": sealing_of(args), "key": evaluator_key(args)}
     if getattr(args, "sign", None):
-        from pmet.evaluation.verify import load_signing_key
+        from pmet.evaluation.signing import load_signing_key
 
         try:
             out["signer"] = load_signing_key(args.sign)

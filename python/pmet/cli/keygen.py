@@ -27,7 +27,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.signing:
-        from pmet.evaluation.verify import write_signing_key
+        from pmet.evaluation.signing import write_signing_key
 
         pub = write_signing_key(args.path)
         print(f"wrote the signing key {args.path} and its public key {args.path}.pub ({pub})")

@@ -10,7 +10,9 @@ HELP = "results files as a Markdown leaderboard and an HTML page with plots"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("results", nargs="+", help="results JSON files (pmet eval), one per agent and split")
-    p.add_argument("--out", default="results/leaderboard", help="where leaderboard.md and leaderboard.html go")
+    p.add_argument(
+        "--out", default="results/leaderboard", help="where leaderboard.md and leaderboard.html go"
+    )  # DEFAULT_OUT
     p.add_argument("--docs", default=None, help="also write the Markdown here, e.g. docs/leaderboard.md")
     p.add_argument(
         "--trust",

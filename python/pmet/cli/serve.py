@@ -78,7 +78,7 @@ def prepare(args: argparse.Namespace) -> None:
         raise UsageError(f"argument --secret: {e}") from None
     args.signer = None
     if args.sign:
-        from pmet.evaluation.verify import load_signing_key
+        from pmet.evaluation.signing import load_signing_key
 
         try:
             args.signer = load_signing_key(args.sign)

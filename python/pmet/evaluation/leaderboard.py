@@ -13,6 +13,8 @@ table and one self-contained HTML page (``pmet leaderboard RESULTS...``; docs/le
   a file without ``privileged`` or ``sealed``, is refused; with ``--trust`` only files signed by
   the trusted keys are accepted, and each row shows its signature. Rows of agents that ran in
   process are ranked apart; a row is paired with the greedy map of its own key and seed only.
+  Under a key, each submitted agent gets a seed of its own (:func:`pmet.evaluation.keys.check_ledger`),
+  so the map may run once per seed: each of its runs is a row, with its seed.
 - **Refusals**: files of different schemas or suite versions, or two files of one agent on one
   split at one scale, are never put in one table. Files of one split at several scales (tables ×
   iterations) are grouped by scale, each group with its own map row.
@@ -75,9 +77,10 @@ def load(paths: Sequence[str], trust: Sequence[str] = ()) -> List[Dict[str, Any]
     if len({(d["trials"], d["iterations"]) for d in docs}) > 1:  # a split at two scales: two groups
         for d in docs:
             d["_where"] = f"{_where(d)} ({d['trials']}×{d['iterations']})"
-    seen: Dict[Tuple[str, str], str] = {}
+    seen: Dict[Tuple[Any, ...], str] = {}
     for d in docs:
-        key = (d["agent"], _where(d))
+        # the map may run once per evaluation seed (each submission's own trials, to pair with)
+        key = (d["agent"], _where(d)) + ((d["seed"], d.get("key_commitment")) if d["agent"] == BASELINE else ())
         if key in seen:
             raise InvalidArgumentError(
                 f"two results files of {key[0]} on {key[1]}: {seen[key]} and {d['_path']}; give one"
@@ -138,16 +141,14 @@ def rows(docs: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
     paired difference from the greedy map on the same split (None for the
     map itself or without one), training, seed, command, versions. Sorted by split, then
     non-privileged before privileged, then pushes to goal."""
-    base = {(_where(d), d.get("key_commitment")): d for d in docs if d["agent"] == BASELINE}
+    base = {(_where(d), d.get("key_commitment"), d["seed"]): d for d in docs if d["agent"] == BASELINE}
     out = []
     for d in docs:
         s = d["summary"]
         rungs = {r["tolerance_mm"]: r for r in s["ladder"]["rungs"]}
         diff = None
         # paired only on the same trials: the same key (or none), seed and scale
-        b = base.get((_where(d), d.get("key_commitment")))
-        if b is not None and b["seed"] != d["seed"]:
-            b = None
+        b = base.get((_where(d), d.get("key_commitment"), d["seed"]))
         if b is not None and d is not b:
             pd = paired_difference(d, b, seed=d["seed"])
             mean_b = float(b["summary"]["pushes_to_goal"])
@@ -180,7 +181,7 @@ def rows(docs: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
                 + (f", suite v{d['suite']['version']}" if "suite" in d else ""),
             }
         )
-    out.sort(key=lambda r: (r["where"], r["privileged"], not r["sealed"], r["pushes_to_goal"]))
+    out.sort(key=lambda r: (r["where"], r["privileged"], not r["sealed"], r["pushes_to_goal"], r["seed"]))
     return out
 
 
@@ -208,23 +209,24 @@ def blocks(docs: Sequence[Dict[str, Any]]) -> List[Block]:
     """The leaderboard's parts: the rows table (privileged rows apart), the per-family table,
     and each row's provenance."""
     rs = rows(docs)
-    head = ["split", "agent", "pushes to goal (95 % CI)"] + [f"≤ {t} mm" for t in LADDER_MM]
-    head += ["vs the greedy map (95 % CI)", "tables with a miss; iterations ended by failure / truncation"]
+    head = ["split", "agent", "seed", "pushes to goal (95 % CI)"] + [f"≤ {t} mm" for t in LADDER_MM]
+    head += ["vs the greedy map, same trials (95 % CI)", "tables with a miss; iterations ended by failure / truncation"]
     body: List[List[str]] = []
     for where in sorted({r["where"] for r in rs}):
         apart = unsealed = False
         for r in (r for r in rs if r["where"] == where):
             if r["privileged"] and not apart:
-                body.append([where, "*privileged: given the ground truth*"] + [""] * (3 + len(LADDER_MM)))
+                body.append([where, "*privileged: given the ground truth*"] + [""] * (4 + len(LADDER_MM)))
                 apart = True
             if not r["privileged"] and not r["sealed"] and not unsealed:
-                body.append([where, "*in process: could reach what scored it*"] + [""] * (3 + len(LADDER_MM)))
+                body.append([where, "*in process: could reach what scored it*"] + [""] * (4 + len(LADDER_MM)))
                 unsealed = True
             lo, hi = r["ci95"]
             cells = [f"{r['rates'][t]:.0%}" for t in LADDER_MM]
             o = r["outcomes"]
             misses = f"{r['tables_missed']} of {r['tables']}, {o.get('failure', 0)} / {o.get('truncation', 0)}"
-            body.append([where, r["agent"], f"{r['pushes_to_goal']:.2f} ({lo:.2f}–{hi:.2f})", *cells, _vs(r), misses])
+            ptg = f"{r['pushes_to_goal']:.2f} ({lo:.2f}–{hi:.2f})"
+            body.append([where, r["agent"], str(r["seed"]), ptg, *cells, _vs(r), misses])
     out: List[Block] = [("", head, body)]
     fams = _family_block(docs)
     if fams is not None:
@@ -270,7 +272,8 @@ def _family_block(docs: Sequence[Dict[str, Any]]) -> Optional[Tuple[List[str], L
         return None
     fams = sorted({f for d in suite for f in d["summary"]["families"]})
     body = []
-    for d in sorted(suite, key=lambda d: (_where(d), bool(d.get("privileged")), d["summary"]["pushes_to_goal"])):
+    order = lambda d: (_where(d), bool(d.get("privileged")), d["summary"]["pushes_to_goal"], d["seed"])  # noqa: E731
+    for d in sorted(suite, key=order):
         f = d["summary"]["families"]
         cells = [
             f"{f[k]['pushes_to_goal']:.2f} ({f[k]['success_rate']['1']:.0%}, {f[k]['tables']} tables)"
@@ -278,8 +281,8 @@ def _family_block(docs: Sequence[Dict[str, Any]]) -> Optional[Tuple[List[str], L
             else "—"
             for k in fams
         ]
-        body.append([_where(d), d["agent"], *cells])
-    return ["split", "agent", *fams], body
+        body.append([_where(d), d["agent"], str(d["seed"]), *cells])
+    return ["split", "agent", "seed", *fams], body
 
 
 def _png(fig) -> str:
@@ -439,23 +442,42 @@ def _globbed(paths: Sequence[str]) -> List[str]:
     return out
 
 
-def write(
-    paths: Sequence[str], out: str, markdown_path: Optional[str] = None, trust: Sequence[str] = ()
-) -> Tuple[str, str]:
-    """Write ``leaderboard.md`` and ``leaderboard.html`` of the results at ``paths`` into
-    ``out`` (and the Markdown also to ``markdown_path``, e.g. ``docs/leaderboard.md``); returns
-    both paths. Every file is checked (:func:`load`), with ``trust`` signed by a trusted key.
-    The Markdown opens with the command that made it."""
-    docs = load(paths, trust)
-    os.makedirs(out, exist_ok=True)
+def render(
+    docs: Sequence[Dict[str, Any]],
+    paths: Sequence[str],
+    out: str,
+    markdown_path: Optional[str] = None,
+    trust: Sequence[str] = (),
+) -> str:
+    """The leaderboard's Markdown of checked ``docs`` (:func:`load` of ``paths``), opening with
+    the ``pmet leaderboard`` command that makes it (``out``, ``markdown_path`` and ``trust`` as
+    :func:`write` takes them): a pure function of the files, so a committed page can be checked
+    against its committed results."""
     cmd = "pmet leaderboard " + " ".join(_globbed(paths)) + (f" --docs {markdown_path}" if markdown_path else "")
+    cmd += f" --out {out}" if out != DEFAULT_OUT else ""
     cmd += "".join(f" --trust {t}" for t in trust)
-    md = (
+    return (
         "# Leaderboard\n\n"
         f"Generated by `{cmd}`; the page with the plots is `{html_path_of(out)}`. Pushes to goal count "
         "a miss as the budget; CIs are bootstraps over tables (trials), the difference from the greedy map "
         "paired table by table.\n\n" + markdown(docs)
     )
+
+
+DEFAULT_OUT = "results/leaderboard"
+"""Where ``pmet leaderboard`` writes ``leaderboard.md`` and ``leaderboard.html`` by default."""
+
+
+def write(
+    paths: Sequence[str], out: str = DEFAULT_OUT, markdown_path: Optional[str] = None, trust: Sequence[str] = ()
+) -> Tuple[str, str]:
+    """Write ``leaderboard.md`` and ``leaderboard.html`` of the results at ``paths`` into
+    ``out`` (and the Markdown also to ``markdown_path``, e.g. ``docs/leaderboard.md``); returns
+    both paths. Every file is checked (:func:`load`), with ``trust`` signed by a trusted key.
+    The Markdown (:func:`render`) opens with the command that made it."""
+    docs = load(paths, trust)
+    os.makedirs(out, exist_ok=True)
+    md = render(docs, paths, out, markdown_path, trust)
     md_path, html_path = os.path.join(out, "leaderboard.md"), html_path_of(out)
     files = [md_path] + ([markdown_path] if markdown_path else [])
     for p in files:

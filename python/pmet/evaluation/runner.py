@@ -603,7 +603,7 @@ def evaluate(
 ) -> Dict[str, Any]:
     """Run ``trials`` × ``iterations`` of the paper's protocol and return the results document
     (and write it as JSON to ``output``), signed by ``signer`` (an Ed25519 private key,
-    :func:`pmet.evaluation.verify.load_signing_key`) if given.
+    :func:`pmet.evaluation.signing.load_signing_key`) if given.
 
     ``backend="local"`` (default) runs the trials one after the other here; ``backend="ray"``
     runs each trial as a Ray task (the ``ray`` extra, :mod:`pmet.scale.ray`) on the cluster at
@@ -618,7 +618,7 @@ def evaluate(
         backend, [spec], address=address, workers=workers, progress=progress, final_map=True, sealing=sealing
     )
     if signer is not None:
-        from pmet.evaluation.verify import sign_document
+        from pmet.evaluation.signing import sign_document
 
         doc = sign_document(doc, signer)
     if output:

@@ -221,7 +221,7 @@ def serve_evaluation(
     spec = RunSpec(label, scenario, trials, iterations, seed, max_pushes, action_mode, key)
     doc = results_from_log(log, spec, plans, label, f"http://{host}")
     if signer is not None:
-        from pmet.evaluation.verify import sign_document
+        from pmet.evaluation.signing import sign_document
 
         doc = sign_document(doc, signer)
     write_document(doc, out)

@@ -55,7 +55,7 @@ def sweep(
         raise InvalidArgumentError(f"invalid arguments: runs would write the same results file ({', '.join(dup)})")
     docs, _ = run_backend(backend, specs, address=address, workers=workers, progress=progress, sealing=sealing)
     if signer is not None:
-        from pmet.evaluation.verify import sign_document
+        from pmet.evaluation.signing import sign_document
 
         docs = [sign_document(d, signer) for d in docs]
     return write_sweep(out, docs)

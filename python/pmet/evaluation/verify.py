@@ -5,7 +5,8 @@
   against the protocol (a public file's seeds are ``seed · 10007 + t`` and its tables ``t``); the
   fields every file must have (``privileged``, ``sealed``). A file edited by hand fails here,
   naming the file and the field.
-- :func:`sign_document` / :func:`verify_signature`: an Ed25519 signature over the file's
+- :func:`sign_document` / :func:`verify_signature` (from :mod:`pmet.evaluation.signing`, re-exported
+  here): an Ed25519 signature over the file's
   canonical bytes (the file as pmet writes it, without its ``signature``), with the
   ``cryptography`` package (pyca's, the maintained binding of OpenSSL's Ed25519). A consistent
   forgery (a file rebuilt with pmet's own code from made-up records) passes
@@ -17,12 +18,21 @@
 from __future__ import annotations
 
 import json
-import os
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence
 
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.protocol import SCENARIO_SCHEMA_VERSION, SCHEMA_VERSION, trial_seed
-from pmet.evaluation.results import PROVENANCE_FIELDS, dumps, family_summary, pushes_to_goal, scored_bytes, summarize
+from pmet.evaluation.results import PROVENANCE_FIELDS, family_summary, pushes_to_goal, scored_bytes, summarize
+from pmet.evaluation.signing import (  # noqa: F401  (re-exported: the verification's API)
+    SIGNATURE_ALGORITHM,
+    canonical_bytes,
+    load_public_key,
+    load_signing_key,
+    public_hex,
+    sign_document,
+    verify_signature,
+    write_signing_key,
+)
 from pmet.suite import VERSION as SUITE_VERSION
 from pmet.suite import family, split_of, table_name
 
@@ -42,8 +52,6 @@ REQUIRED = (
 )
 """The fields every checked results file has (a file of before the sealed evaluation, which has
 no ``sealed``, is refused: re-evaluate it)."""
-
-SIGNATURE_ALGORITHM = "ed25519"
 
 
 def _bad(path: str, field: str, why: str) -> InvalidArgumentError:
@@ -136,101 +144,6 @@ def check_document(doc: Dict[str, Any], path: str = "<document>") -> None:
     for k in sorted(set(summary) | set(stored)):
         if _canon(summary.get(k)) != _canon(stored.get(k)):
             raise _bad(path, f"summary.{k}", "disagrees with the per-iteration records it summarizes")
-
-
-# -- signatures -----------------------------------------------------------------------------------
-
-
-def _crypto():
-    try:
-        from cryptography.hazmat.primitives import serialization
-        from cryptography.hazmat.primitives.asymmetric import ed25519
-    except ImportError as e:  # pragma: no cover - a dependency of pmet
-        raise ImportError(f"signing results needs the cryptography package ({e}): pip install cryptography") from e
-    return serialization, ed25519
-
-
-def canonical_bytes(doc: Dict[str, Any]) -> bytes:
-    """What a signature covers: the file's bytes as :func:`~pmet.evaluation.results.write_document`
-    writes them, without ``signature`` (the other provenance fields included)."""
-    return dumps({k: v for k, v in doc.items() if k != "signature"})
-
-
-def write_signing_key(path: str) -> str:
-    """Write a new Ed25519 key pair: the private key to ``path`` (PEM, readable by its owner only,
-    never overwritten) and the public key to ``path.pub`` (hex); returns the public key's hex."""
-    serialization, ed25519 = _crypto()
-    key = ed25519.Ed25519PrivateKey.generate()
-    pem = key.private_bytes(serialization.Encoding.PEM, serialization.PrivateFormat.PKCS8, serialization.NoEncryption())
-    try:
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    except FileExistsError:
-        raise InvalidArgumentError(f"invalid argument `path` = {path!r}: the file exists; a key is never overwritten")
-    with os.fdopen(fd, "wb") as f:
-        f.write(pem)
-    pub = public_hex(key)
-    with open(path + ".pub", "w") as f:
-        f.write(pub + "\n")
-    return pub
-
-
-def public_hex(key: Any) -> str:
-    serialization, _ = _crypto()
-    return key.public_key().public_bytes(serialization.Encoding.Raw, serialization.PublicFormat.Raw).hex()
-
-
-def load_signing_key(path: str) -> Any:
-    """The private key written by :func:`write_signing_key`."""
-    serialization, ed25519 = _crypto()
-    try:
-        with open(path, "rb") as f:
-            key = serialization.load_pem_private_key(f.read(), password=None)
-    except (OSError, ValueError, TypeError) as e:
-        raise InvalidArgumentError(f"invalid argument `sign` = {path!r}: not a signing key ({e})") from None
-    if not isinstance(key, ed25519.Ed25519PrivateKey):
-        raise InvalidArgumentError(f"invalid argument `sign` = {path!r}: not an Ed25519 key")
-    return key
-
-
-def load_public_key(text: str) -> str:
-    """A trusted public key given as its hex or as a ``.pub`` file holding it; returns the hex."""
-    value = text
-    if os.path.isfile(text):
-        with open(text) as f:
-            value = f.read().strip()
-    try:
-        if len(bytes.fromhex(value)) != 32:
-            raise ValueError
-    except ValueError:
-        raise InvalidArgumentError(
-            f"invalid argument `trust` = {text!r}: an Ed25519 public key (64 hex digits) or its .pub file"
-        ) from None
-    return value.lower()
-
-
-def sign_document(doc: Dict[str, Any], key: Any) -> Dict[str, Any]:
-    """``doc`` with its ``signature``: ``{"algorithm": "ed25519", "public_key", "value"}`` (hex)
-    over :func:`canonical_bytes`."""
-    out = {k: v for k, v in doc.items() if k != "signature"}
-    sig = key.sign(canonical_bytes(out))
-    out["signature"] = {"algorithm": SIGNATURE_ALGORITHM, "public_key": public_hex(key), "value": sig.hex()}
-    return out
-
-
-def verify_signature(doc: Dict[str, Any]) -> Tuple[bool, Optional[str]]:
-    """Whether ``doc`` carries a valid signature, and by which public key (hex; None unsigned)."""
-    serialization, ed25519 = _crypto()
-    sig = doc.get("signature")
-    if not isinstance(sig, dict):
-        return False, None
-    try:
-        if sig.get("algorithm") != SIGNATURE_ALGORITHM:
-            return False, None
-        pub = ed25519.Ed25519PublicKey.from_public_bytes(bytes.fromhex(sig["public_key"]))
-        pub.verify(bytes.fromhex(sig["value"]), canonical_bytes(doc))
-    except Exception:  # noqa: BLE001 - any malformed or wrong signature is simply not valid
-        return False, str(sig.get("public_key")) if isinstance(sig.get("public_key"), str) else None
-    return True, str(sig["public_key"]).lower()
 
 
 # -- re-running a file ----------------------------------------------------------------------------
