@@ -322,6 +322,39 @@ fn evaluation(log: &std::path::Path) -> axum::Router {
     app(cfg)
 }
 
+/// Client `alice` (instance `ia`) lists only her own instance and is refused every route of
+/// bob's (`ib`).
+async fn assert_each_client_sees_only_its_own(app: &axum::Router, ia: &str, ib: &str) {
+    let (_, v) = call(app, "GET", "/v1/envs/", "", Some("alice")).await;
+    assert_eq!(v["all_envs"].as_object().unwrap().len(), 1);
+    assert!(v["all_envs"].get(ia).is_some());
+    for (m, route) in [
+        ("POST", "reset/"),
+        ("POST", "close/"),
+        ("GET", "action_space/"),
+    ] {
+        let (s, _) = call(app, m, &format!("/v1/envs/{ib}/{route}"), "", Some("alice")).await;
+        assert_eq!(s, StatusCode::FORBIDDEN, "{route}");
+    }
+}
+
+/// The truth log of the evaluation server holds, for instance `ia`: its creation with its seed
+/// and settings, the reset with the truth, then the steps' actions.
+fn assert_truth_log(log: &std::path::Path, ia: &str) {
+    let lines: Vec<Value> = std::fs::read_to_string(log)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let mine: Vec<&Value> = lines.iter().filter(|l| l["instance_id"] == ia).collect();
+    assert_eq!(mine[0]["event"], "create");
+    assert_eq!(mine[0]["seed"], 11);
+    assert_eq!(mine[0]["settings"]["max_episode_steps"], 3);
+    assert_eq!(mine[1]["event"], "reset");
+    assert!(mine[1].get("true_max_error").is_some());
+    assert_eq!(mine[2]["action"], json!([0.0, -1.0]));
+}
+
 /// The evaluation mode fixes the settings and the seeds, keeps each client to its own
 /// instances and the shutdown to the operator, withholds the truth and logs it with each
 /// instance's seed and settings and each step's action.
@@ -365,25 +398,7 @@ async fn an_evaluation_server_fixes_every_setting_and_seed() {
         a["instance_id"].as_str().unwrap(),
         b["instance_id"].as_str().unwrap(),
     );
-    // each client sees and touches only its own
-    let (_, v) = call(&app, "GET", "/v1/envs/", "", Some("alice")).await;
-    assert_eq!(v["all_envs"].as_object().unwrap().len(), 1);
-    assert!(v["all_envs"].get(ia).is_some());
-    for (m, route) in [
-        ("POST", "reset/"),
-        ("POST", "close/"),
-        ("GET", "action_space/"),
-    ] {
-        let (s, _) = call(
-            &app,
-            m,
-            &format!("/v1/envs/{ib}/{route}"),
-            "",
-            Some("alice"),
-        )
-        .await;
-        assert_eq!(s, StatusCode::FORBIDDEN, "{route}");
-    }
+    assert_each_client_sees_only_its_own(&app, ia, ib).await;
     // a reset takes no seed and no options
     let (s, _) = call(
         &app,
@@ -435,18 +450,6 @@ async fn an_evaluation_server_fixes_every_setting_and_seed() {
     assert_eq!(s, StatusCode::OK);
     let (s, _) = call(&app, "GET", "/v1/envs/", "", Some("mallory")).await;
     assert_eq!(s, StatusCode::UNAUTHORIZED);
-    // the truth log: the creation with its seed and settings, the reset, the steps' actions
-    let lines: Vec<Value> = std::fs::read_to_string(&log)
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
-    let mine: Vec<&Value> = lines.iter().filter(|l| l["instance_id"] == ia).collect();
-    assert_eq!(mine[0]["event"], "create");
-    assert_eq!(mine[0]["seed"], 11);
-    assert_eq!(mine[0]["settings"]["max_episode_steps"], 3);
-    assert_eq!(mine[1]["event"], "reset");
-    assert!(mine[1].get("true_max_error").is_some());
-    assert_eq!(mine[2]["action"], json!([0.0, -1.0]));
+    assert_truth_log(&log, ia);
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -108,6 +108,95 @@ pub struct SupportCells {
     pub pitch: f64,
 }
 
+/// The support cells of `sc`'s regions on a grid of its pitch aligned on the centre of mass
+/// `com` (so symmetric objects get symmetric cells), without loads, and each cell's area
+/// fraction of its grid square. Each grid square is sampled 4×4; a cell is made for every
+/// region owning part of the square, at the centroid of its part, weighted by the part's area
+/// fraction. Cells thus follow region boundaries closely and results converge with the pitch.
+/// An error if a region other than the footprint extends outside the outline.
+fn grid_cells(sc: &Scenario, poly: &Polygon, com: V2) -> Result<(SupportCells, Vec<f64>)> {
+    let sup = &sc.object.support;
+    let h = sup.cell_pitch;
+    let (lo, hi) = poly.bounds();
+    let i0 = ((lo.x - com.x) / h).floor() as i64;
+    let i1 = ((hi.x - com.x) / h).ceil() as i64;
+    let j0 = ((lo.y - com.y) / h).floor() as i64;
+    let j1 = ((hi.y - com.y) / h).ceil() as i64;
+    let mut cells = SupportCells {
+        x: vec![],
+        y: vec![],
+        load: vec![],
+        mu: vec![],
+        region: vec![],
+        pitch: h,
+    };
+    const SUB: usize = 4;
+    let inside_region = |k: usize, p: V2| match &sup.regions[k].shape {
+        RegionShape::Footprint => true,
+        RegionShape::Circle { center, radius } => (p - v2(center[0], center[1])).norm() <= *radius,
+        RegionShape::Rectangle { min, max } => {
+            p.x >= min[0] && p.x <= max[0] && p.y >= min[1] && p.y <= max[1]
+        }
+    };
+    let mut area = vec![];
+    let offset = |k: usize| (k as f64 + 0.5) / SUB as f64 - 0.5;
+    for j in j0..=j1 {
+        // the sample rows of this grid row: every square's samples lie on them
+        let rows: Vec<Vec<f64>> = (0..SUB)
+            .map(|sj| poly.row_crossings(com.y + j as f64 * h + offset(sj) * h))
+            .collect();
+        for i in i0..=i1 {
+            let centre = com + v2(i as f64 * h, j as f64 * h);
+            let mut parts: Vec<(usize, V2, usize)> = vec![]; // (region, sum of points, count)
+            for (sj, row) in rows.iter().enumerate() {
+                for si in 0..SUB {
+                    let off = v2(offset(si), offset(sj)) * h;
+                    let p = centre + off;
+                    let Some(k) = (0..sup.regions.len()).rev().find(|&k| inside_region(k, p))
+                    else {
+                        continue;
+                    };
+                    if !Polygon::contains_on_row(row, p.x) {
+                        if matches!(sup.regions[k].shape, RegionShape::Footprint) {
+                            continue;
+                        }
+                        return Err(scenario_error(
+                                sc,
+                            &format!("object.support.regions[{k}].shape"),
+                            format!("region extends outside the outline (point ({:.4}, {:.4}) of the outline frame); {REGION_FRAME}", p.x, p.y),
+                        ));
+                    }
+                    match parts.iter_mut().find(|e| e.0 == k) {
+                        Some(e) => {
+                            e.1 += p;
+                            e.2 += 1;
+                        }
+                        None => parts.push((k, p, 1)),
+                    }
+                }
+            }
+            for (k, sum, cnt) in parts {
+                let b = sum / cnt as f64 - com;
+                cells.x.push(b.x);
+                cells.y.push(b.y);
+                cells.mu.push(sup.regions[k].mu);
+                cells.region.push(k as u16);
+                area.push(cnt as f64 / (SUB * SUB) as f64);
+            }
+        }
+    }
+    Ok((cells, area))
+}
+
+/// An error in scenario `sc`'s field `field`.
+fn scenario_error(sc: &Scenario, field: &str, message: String) -> PmetError {
+    PmetError::Scenario {
+        scenario: sc.name.clone(),
+        field: field.to_string(),
+        message,
+    }
+}
+
 impl SupportCells {
     /// Grid the support regions at the scenario's pitch, spread the weight by its pressure
     /// model, and apply the seeded imperfection field.
@@ -131,79 +220,7 @@ impl SupportCells {
             }
         }
         let h = sup.cell_pitch;
-        let (lo, hi) = poly.bounds();
-        // Grid aligned on the centre of mass, so symmetric objects get symmetric cells.
-        let i0 = ((lo.x - com.x) / h).floor() as i64;
-        let i1 = ((hi.x - com.x) / h).ceil() as i64;
-        let j0 = ((lo.y - com.y) / h).floor() as i64;
-        let j1 = ((hi.y - com.y) / h).ceil() as i64;
-        let mut cells = SupportCells {
-            x: vec![],
-            y: vec![],
-            load: vec![],
-            mu: vec![],
-            region: vec![],
-            pitch: h,
-        };
-        // Each grid square is sampled 4×4; a cell is made for every region owning part of the
-        // square, at the centroid of its part, weighted by the part's area fraction. Cells
-        // thus follow region boundaries closely and results converge with the pitch.
-        const SUB: usize = 4;
-        let inside_region = |k: usize, p: V2| match &sup.regions[k].shape {
-            RegionShape::Footprint => true,
-            RegionShape::Circle { center, radius } => {
-                (p - v2(center[0], center[1])).norm() <= *radius
-            }
-            RegionShape::Rectangle { min, max } => {
-                p.x >= min[0] && p.x <= max[0] && p.y >= min[1] && p.y <= max[1]
-            }
-        };
-        let mut area = vec![];
-        let offset = |k: usize| (k as f64 + 0.5) / SUB as f64 - 0.5;
-        for j in j0..=j1 {
-            // the sample rows of this grid row: every square's samples lie on them
-            let rows: Vec<Vec<f64>> = (0..SUB)
-                .map(|sj| poly.row_crossings(com.y + j as f64 * h + offset(sj) * h))
-                .collect();
-            for i in i0..=i1 {
-                let centre = com + v2(i as f64 * h, j as f64 * h);
-                let mut parts: Vec<(usize, V2, usize)> = vec![]; // (region, sum of points, count)
-                for (sj, row) in rows.iter().enumerate() {
-                    for si in 0..SUB {
-                        let off = v2(offset(si), offset(sj)) * h;
-                        let p = centre + off;
-                        let Some(k) = (0..sup.regions.len()).rev().find(|&k| inside_region(k, p))
-                        else {
-                            continue;
-                        };
-                        if !Polygon::contains_on_row(row, p.x) {
-                            if matches!(sup.regions[k].shape, RegionShape::Footprint) {
-                                continue;
-                            }
-                            return Err(err(
-                                &format!("object.support.regions[{k}].shape"),
-                                format!("region extends outside the outline (point ({:.4}, {:.4}) of the outline frame); {REGION_FRAME}", p.x, p.y),
-                            ));
-                        }
-                        match parts.iter_mut().find(|e| e.0 == k) {
-                            Some(e) => {
-                                e.1 += p;
-                                e.2 += 1;
-                            }
-                            None => parts.push((k, p, 1)),
-                        }
-                    }
-                }
-                for (k, sum, cnt) in parts {
-                    let b = sum / cnt as f64 - com;
-                    cells.x.push(b.x);
-                    cells.y.push(b.y);
-                    cells.mu.push(sup.regions[k].mu);
-                    cells.region.push(k as u16);
-                    area.push(cnt as f64 / (SUB * SUB) as f64);
-                }
-            }
-        }
+        let (mut cells, area) = grid_cells(sc, &poly, com)?;
         let n = cells.x.len();
         if n < 3 {
             return Err(err(

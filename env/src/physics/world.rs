@@ -126,88 +126,116 @@ fn fv(p: RVec) -> V2 {
     v2(p.x as f64, p.y as f64)
 }
 
+/// rapier's world for `sc` without bodies: no gravity (a table seen from above), the control
+/// step, soft contacts and the solver of `sc.physics`, and, where a ball can only touch the
+/// outline once, one contact per finger–object pair (the module doc of `contact`). Returns it
+/// and whether that single contact is in force.
+fn physics_world(sc: &Scenario, model: &ObjectModel) -> (PhysicsWorld, bool) {
+    let ph = &sc.physics;
+    let mut pw = PhysicsWorld::new();
+    pw.gravity = RVec::ZERO;
+    // one contact per finger–object pair where a ball can only touch the outline once
+    // (the module doc of `contact`); parry's per-segment manifolds otherwise
+    let single_contact = ph.finger_contact == FingerContact::Single
+        && model
+            .outline
+            .touched_once_by_disc(sc.finger.tip_radius + ph.contact_prediction);
+    if single_contact {
+        pw.narrow_phase =
+            NarrowPhase::with_query_dispatcher(crate::physics::contact::BallOnOutline);
+    }
+    let ip = &mut pw.integration_parameters;
+    ip.dt = ph.control_dt as f32;
+    ip.contact_recycling = false;
+    ip.contact_softness =
+        SpringCoefficients::new(ph.contact_frequency as f32, ph.contact_damping_ratio as f32);
+    ip.static_contact_softness = ip.contact_softness;
+    ip.num_solver_iterations = ph.solver_iterations as usize;
+    // no CCD: rapier's CCD only sweeps fast bodies against fixed colliders (or bullets
+    // against all), and there are none, so it never acts (bit-identical results without
+    // it, and a cheaper push: docs/performance.md#a-push). A fixed collider added later
+    // gets none.
+    ip.max_ccd_substeps = 0;
+    // speculative contacts within `physics.contact_prediction` (its doc has the trade-off);
+    // rapier's default (2 cm) made the ball meet tens of 1 mm polyline segments per step
+    // (the cost: docs/design.md#7-design-decisions).
+    ip.normalized_prediction_distance = ph.contact_prediction as f32;
+    (pw, single_contact)
+}
+
+/// The object: a dynamic body at the scenario's start pose with the model's mass and inertia
+/// (its colliders weigh nothing), and the exact outline as a closed polyline collider. Concave
+/// parts stay exact (a convex decomposition approximates them), and the finger is a ball that
+/// never gets inside.
+fn insert_object(
+    pw: &mut PhysicsWorld,
+    sc: &Scenario,
+    model: &ObjectModel,
+) -> (RigidBodyHandle, ColliderHandle) {
+    let start = sc.task.start_pose;
+    let obj = pw.bodies.insert(
+        RigidBodyBuilder::dynamic()
+            .pose(RPose::new(
+                RVec::new(start[0] as f32, start[1] as f32),
+                start[2] as f32,
+            ))
+            .can_sleep(false)
+            .additional_mass_properties(MassProperties::new(
+                RVec::ZERO,
+                model.mass as f32,
+                model.inertia as f32,
+            )),
+    );
+    let verts: Vec<RVec> = model.outline.pts.iter().map(|p| rv(*p)).collect();
+    let n = verts.len() as u32;
+    let idx: Vec<[u32; 2]> = (0..n).map(|i| [i, (i + 1) % n]).collect();
+    let obj_col = pw.colliders.insert_with_parent(
+        ColliderBuilder::polyline(verts, Some(idx))
+            .density(0.0)
+            .friction(sc.object.finger_friction as f32)
+            .restitution(0.0),
+        obj,
+        &mut pw.bodies,
+    );
+    (obj, obj_col)
+}
+
+/// The fingertip: a dynamic ball at `home` that does not rotate, of the finger's tip mass.
+fn insert_finger(
+    pw: &mut PhysicsWorld,
+    sc: &Scenario,
+    home: V2,
+) -> (RigidBodyHandle, ColliderHandle) {
+    let f = &sc.finger;
+    let tip = pw.bodies.insert(
+        RigidBodyBuilder::dynamic()
+            .translation(rv(home))
+            .lock_rotations()
+            .can_sleep(false)
+            .additional_mass_properties(MassProperties::new(RVec::ZERO, f.tip_mass as f32, 1.0)),
+    );
+    let tip_col = pw.colliders.insert_with_parent(
+        ColliderBuilder::ball(f.tip_radius as f32)
+            .density(0.0)
+            .friction(sc.object.finger_friction as f32)
+            .restitution(0.0),
+        tip,
+        &mut pw.bodies,
+    );
+    (tip, tip_col)
+}
+
 impl World {
     /// Build the world for a validated scenario; `seed` draws the imperfection and sensor noise.
     pub fn new(sc: &Scenario, seed: u64) -> Result<World> {
         let model = ObjectModel::build(sc, seed)?;
         let ph = &sc.physics;
-        let mut pw = PhysicsWorld::new();
-        pw.gravity = RVec::ZERO;
-        // one contact per finger–object pair where a ball can only touch the outline once
-        // (the module doc of `contact`); parry's per-segment manifolds otherwise
-        let single_contact = ph.finger_contact == FingerContact::Single
-            && model
-                .outline
-                .touched_once_by_disc(sc.finger.tip_radius + ph.contact_prediction);
-        if single_contact {
-            pw.narrow_phase =
-                NarrowPhase::with_query_dispatcher(crate::physics::contact::BallOnOutline);
-        }
-        let ip = &mut pw.integration_parameters;
-        ip.dt = ph.control_dt as f32;
-        ip.contact_recycling = false;
-        ip.contact_softness =
-            SpringCoefficients::new(ph.contact_frequency as f32, ph.contact_damping_ratio as f32);
-        ip.static_contact_softness = ip.contact_softness;
-        ip.num_solver_iterations = ph.solver_iterations as usize;
-        // no CCD: rapier's CCD only sweeps fast bodies against fixed colliders (or bullets
-        // against all), and there are none, so it never acts (bit-identical results without
-        // it, and a cheaper push: docs/performance.md#a-push). A fixed collider added later
-        // gets none.
-        ip.max_ccd_substeps = 0;
-        // speculative contacts within `physics.contact_prediction` (its doc has the trade-off);
-        // rapier's default (2 cm) made the ball meet tens of 1 mm polyline segments per step
-        // (the cost: docs/design.md#7-design-decisions).
-        ip.normalized_prediction_distance = ph.contact_prediction as f32;
-
+        let (mut pw, single_contact) = physics_world(sc, &model);
         let start = sc.task.start_pose;
-        let obj = pw.bodies.insert(
-            RigidBodyBuilder::dynamic()
-                .pose(RPose::new(
-                    RVec::new(start[0] as f32, start[1] as f32),
-                    start[2] as f32,
-                ))
-                .can_sleep(false)
-                .additional_mass_properties(MassProperties::new(
-                    RVec::ZERO,
-                    model.mass as f32,
-                    model.inertia as f32,
-                )),
-        );
-        // The exact outline as a closed polyline: concave parts stay exact (a convex
-        // decomposition approximates them), and the finger is a ball that never gets inside.
-        let verts: Vec<RVec> = model.outline.pts.iter().map(|p| rv(*p)).collect();
-        let n = verts.len() as u32;
-        let idx: Vec<[u32; 2]> = (0..n).map(|i| [i, (i + 1) % n]).collect();
-        let obj_col = pw.colliders.insert_with_parent(
-            ColliderBuilder::polyline(verts, Some(idx))
-                .density(0.0)
-                .friction(sc.object.finger_friction as f32)
-                .restitution(0.0),
-            obj,
-            &mut pw.bodies,
-        );
+        let (obj, obj_col) = insert_object(&mut pw, sc, &model);
         let f = &sc.finger;
         let home = v2(f.home[0], f.home[1]);
-        let tip = pw.bodies.insert(
-            RigidBodyBuilder::dynamic()
-                .translation(rv(home))
-                .lock_rotations()
-                .can_sleep(false)
-                .additional_mass_properties(MassProperties::new(
-                    RVec::ZERO,
-                    f.tip_mass as f32,
-                    1.0,
-                )),
-        );
-        let tip_col = pw.colliders.insert_with_parent(
-            ColliderBuilder::ball(f.tip_radius as f32)
-                .density(0.0)
-                .friction(sc.object.finger_friction as f32)
-                .restitution(0.0),
-            tip,
-            &mut pw.bodies,
-        );
+        let (tip, tip_col) = insert_finger(&mut pw, sc, home);
         let base_forces: Vec<f64> = model
             .cells
             .mu

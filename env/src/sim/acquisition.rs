@@ -221,32 +221,11 @@ impl Sim {
             // around it: round a convex end, or back from a heading that overshot). The points
             // are where the encoders put them, so the sensor's position is taken from the
             // encoders too.
-            let fwd = v2(a.y, -a.x);
             let a_new = if lost > 0 {
                 let s_enc = self.encoder_position(s);
-                match last_hit.map(|z| z - s_enc).filter(|v| v.norm() > 1e-6) {
-                    Some(back) => back.normalize(),
-                    None => {
-                        let (sn, c) = (0.04f64).sin_cos();
-                        v2(c * a.x - sn * a.y, sn * a.x + c * a.y)
-                    }
-                }
-            } else if window.len() >= 5 {
-                let m = window.iter().sum::<V2>() / window.len() as f64;
-                let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-                for p in &window {
-                    let d = p - m;
-                    sxx += d.x * d.x;
-                    sxy += d.x * d.y;
-                    syy += d.y * d.y;
-                }
-                let mut tau = principal_axis(sxx, sxy, syy).unwrap_or(fwd);
-                if tau.dot(&fwd) < 0.0 {
-                    tau = -tau;
-                }
-                (a + (perp(tau) - a) * 0.3).normalize()
+                look_back(a, last_hit.map(|z| z - s_enc))
             } else {
-                a
+                follow_surface(a, &window)
             };
             turned += (a.x * a_new.y - a.y * a_new.x).atan2(a.dot(&a_new));
             a = a_new;
@@ -393,6 +372,42 @@ impl Sim {
         self.set_sensor_stream(rng);
         found
     }
+}
+
+/// The sensor's next heading when the object has gone out of view: towards the last point seen
+/// (`back`, from the sensor's encoder position), so that it pivots around it (round a convex
+/// end, or back from a heading that overshot); without one, 0.04 rad further round.
+fn look_back(a: V2, back: Option<V2>) -> V2 {
+    match back.filter(|v| v.norm() > 1e-6) {
+        Some(back) => back.normalize(),
+        None => {
+            let (sn, c) = (0.04f64).sin_cos();
+            v2(c * a.x - sn * a.y, sn * a.x + c * a.y)
+        }
+    }
+}
+
+/// The sensor's next heading while it sees the surface: 30 % of the way from `a` towards the
+/// normal of the line through the recent points `window` (its principal axis, oriented along
+/// the direction of travel), once there are 5 of them; `a` before.
+fn follow_surface(a: V2, window: &VecDeque<V2>) -> V2 {
+    if window.len() < 5 {
+        return a;
+    }
+    let fwd = v2(a.y, -a.x);
+    let m = window.iter().sum::<V2>() / window.len() as f64;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in window {
+        let d = p - m;
+        sxx += d.x * d.x;
+        sxy += d.x * d.y;
+        syy += d.y * d.y;
+    }
+    let mut tau = principal_axis(sxx, sxy, syy).unwrap_or(fwd);
+    if tau.dot(&fwd) < 0.0 {
+        tau = -tau;
+    }
+    (a + (perp(tau) - a) * 0.3).normalize()
 }
 
 #[cfg(test)]
