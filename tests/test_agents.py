@@ -181,12 +181,12 @@ def test_module_callable_agents_are_imported_and_called_per_trial(tmp_path, monk
 def test_rl_module_imports_without_sb3_and_says_how_to_install_it(monkeypatch, tmp_path):
     import sys
 
-    from pmet import rl  # no torch needed to import
+    from pmet import learn  # no torch needed to import
     from pmet.evaluation.runner import Sealing
 
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # in this process only: in process
     with pytest.raises(ImportError, match=r"pmet\[rl\]"):
-        rl.train_ppo("peanut", 10)
+        learn.train_ppo("peanut", 10)
     with pytest.raises(AgentSpecError, match=r"pmet\[rl\]"):
         evaluate(f"sb3:{tmp_path}", "peanut", trials=1, iterations=1, progress=False, sealing=Sealing("in-process"))
     with pytest.raises(AgentSpecError, match=r"no file or directory"):  # checked before anything imports

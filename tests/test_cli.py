@@ -333,27 +333,24 @@ def test_collect_without_the_extra_says_how_to_install_it(tmp_path):
     assert r.returncode == 2 and 'pip install "pmet[minari]"' in r.stderr
 
 
-def test_pmet_evaluate_stays_the_function_and_its_old_module_path_imports():
+def test_pmet_evaluate_is_the_function():
     import pmet
-    import pmet.evaluate  # noqa: F401  (the old module path: already loaded, the name stays bound)
-    from pmet.evaluate import evaluate, upgrade  # noqa: F401
-    from pmet.evaluation import evaluate as new
+    from pmet.evaluation import evaluate
 
-    assert pmet.evaluate is new and evaluate is new
+    assert pmet.evaluate is evaluate
     a = pmet.evaluate("random", trials=1, iterations=1, max_pushes=2, progress=False)
     b = evaluate("random", trials=1, iterations=1, max_pushes=2, progress=False)
     assert a["runs"] == b["runs"]
 
 
-def test_old_module_paths_stay_importable():
-    from pmet.dataset import collect  # noqa: F401
-    from pmet.distributed import RunSpec, sweep  # noqa: F401
-    from pmet.envs.push import make_env  # noqa: F401  (the Gymnasium entry point Minari records)
-    from pmet.prior import MapPrior, OutlinePrior, prior_agent, prior_factory, train_prior  # noqa: F401
-    from pmet.remote import RemoteEnv  # noqa: F401
-    from pmet.rl import benchmark_learners, sb3_factory, train  # noqa: F401
+@pytest.mark.parametrize("old", ["evaluate", "rl", "prior", "distributed", "dataset", "remote", "rllib", "rl_her"])
+def test_the_old_module_paths_are_gone(old):
+    import importlib
 
-    assert MapPrior is OutlinePrior and prior_agent is prior_factory
+    from pmet.envs.push import make_env  # noqa: F401  (the Gymnasium entry point Minari records)
+
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module(f"pmet.{old}")
 
 
 def test_settings_are_chosen_on_the_validation_split_and_saved_for_the_eval(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""Minari datasets (``pmet collect``, :mod:`pmet.dataset`): write a small dataset, load it,
+"""Minari datasets (``pmet collect``, :mod:`pmet.scale.minari`): write a small dataset, load it,
 recover the env, replay episodes to the same bits; the metadata; errors before anything is
 written; behaviour cloning from it. Skipped unless Minari is installed (``pip install
 ".[minari]"``; the behaviour-cloning test also needs ``.[rl]``)."""
@@ -10,8 +10,9 @@ import pytest
 pytest.importorskip("minari.dataset")  # not a bare directory named minari
 import minari  # noqa: E402
 import numpy as np  # noqa: E402
-from pmet import cli, dataset  # noqa: E402
+from pmet import cli  # noqa: E402
 from pmet.evaluation.runner import evaluate  # noqa: E402
+from pmet.scale import minari as dataset  # noqa: E402
 
 ID = "pmet/peanut-test-v0"
 

@@ -1,4 +1,4 @@
-"""Smoke tests of the learners (pmet.rl): skipped unless Stable-Baselines3 is installed
+"""Smoke tests of the learners (pmet.learn): skipped unless Stable-Baselines3 is installed
 (``pip install ".[rl]"``); a few hundred pushes each, about a minute in all."""
 
 import json
@@ -11,10 +11,13 @@ pytest.importorskip("stable_baselines3")
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-from pmet import cli, rl  # noqa: E402
+from pmet import cli, learn  # noqa: E402
+from pmet.bench import learners  # noqa: E402
 from pmet.envs import GROUND_TRUTH_KEYS  # noqa: E402
 from pmet.errors import InvalidArgumentError  # noqa: E402
 from pmet.evaluation.compare import paired_difference  # noqa: E402
+from pmet.evaluation.report import seeds_table  # noqa: E402
+from pmet.evaluation.results import scored_bytes  # noqa: E402
 from pmet.evaluation.runner import evaluate  # noqa: E402
 from pmet.learn import training as learn_train  # noqa: E402
 from pmet.learn.vecenv import SB3VecEnv  # noqa: E402
@@ -36,8 +39,8 @@ def _keys(x):
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
     d = tmp_path_factory.mktemp("rl")
-    ppo = rl.train_ppo("peanut", 256, seed=3, out=str(d / "ppo"), report_every=0, **TINY_PPO)
-    sac = rl.train_sac_her("peanut", 200, seed=3, out=str(d / "sac"), report_every=0, learning_starts=100)
+    ppo = learn.train_ppo("peanut", 256, seed=3, out=str(d / "ppo"), report_every=0, **TINY_PPO)
+    sac = learn.train_sac_her("peanut", 200, seed=3, out=str(d / "sac"), report_every=0, learning_starts=100)
     return d, ppo, sac
 
 
@@ -57,7 +60,7 @@ def test_both_trainers_write_model_curve_and_metadata(models):
     assert ppo["reward_version"] == sac["reward_version"] == 2 and ppo["normalize"] and not sac["normalize"]
     assert (d / "ppo" / "obs_normalization.json").exists() and not (d / "sac" / "obs_normalization.json").exists()
     assert ppo["shaping_gamma"] == 1.0 and sac["shaping_gamma"] is None and "command" in ppo
-    assert ppo["features"] and not sac["features"] and rl.load_agent(str(d / "ppo")).features
+    assert ppo["features"] and not sac["features"] and learn.load_agent(str(d / "ppo")).features
 
 
 def test_the_relative_features_resolve_the_last_millimetre():
@@ -128,7 +131,12 @@ def test_sb3_agent_evaluates_through_the_cli_in_the_baseline_json_format(models,
         )
         doc = json.loads(out.read_text())
         ref = {k: v for k, v in base.items() if k not in ("wall_time", "final_map", "final_control_points")}
-        assert _keys(doc) == _keys(json.loads(json.dumps(ref)))
+        ref = json.loads(json.dumps(ref))
+        # a built-in agent's artifact has no path or hash (pmet's version names its code), a
+        # model's has both: the same fields, of other types
+        arts = [d_["provenance"].pop("agent_artifact") for d_ in (doc, ref)]
+        assert set(arts[0]) == set(arts[1]) and arts[0]["kind"] == "path" and arts[1]["kind"] == "builtin"
+        assert _keys(doc) == _keys(ref)
         assert doc["agent"] == f"sb3:{d / name}" and [r["seed"] for r in doc["runs"]] == [
             r["seed"] for r in base["runs"]
         ]
@@ -154,7 +162,9 @@ def test_sb3_agent_evaluates_through_the_cli_in_the_baseline_json_format(models,
                 "--quiet",
             ]
         )
-    assert (tmp_path / "again.json").read_bytes() == (tmp_path / "sac.json").read_bytes()
+    # the same bytes but the provenance (whose command names the output file)
+    again, first = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("again", "sac"))
+    assert scored_bytes(again) == scored_bytes(first)
     assert (
         json.loads((tmp_path / "zip.json").read_text())["runs"]
         == json.loads((tmp_path / "sac.json").read_text())["runs"]
@@ -163,14 +173,14 @@ def test_sb3_agent_evaluates_through_the_cli_in_the_baseline_json_format(models,
 
 def test_goal_model_sees_the_same_input_in_a_goal_mode_env(models):
     d, _, _ = models
-    agent = rl.load_agent(str(d / "sac"))
+    agent = learn.load_agent(str(d / "sac"))
     env = gym.make("PMETPush-v0", obs_mode="goal")
     obs, info = env.reset(seed=4)
     venv = gym.make("PMETPush-v0")
     vobs, _ = venv.reset(seed=4)
     assert np.array_equal(agent.act(obs, info), agent.act(vobs, info))
     with pytest.raises(InvalidArgumentError, match="continuous"):
-        rl.load_agent(str(d / "ppo"), gym.make("PMETPush-v0", action_mode="discrete"))
+        learn.load_agent(str(d / "ppo"), gym.make("PMETPush-v0", action_mode="discrete"))
     with pytest.raises(InvalidArgumentError, match="no file or directory"):
         evaluate(f"sb3:{d / 'missing'}", "peanut", trials=1, iterations=1, progress=False)
     (d / "empty").mkdir(exist_ok=True)
@@ -180,7 +190,7 @@ def test_goal_model_sees_the_same_input_in_a_goal_mode_env(models):
 
 def test_same_seed_gives_the_same_model_and_results(models, tmp_path):
     d, _, _ = models
-    rl.train_ppo("peanut", 256, seed=3, out=str(tmp_path / "ppo2"), report_every=0, **TINY_PPO)
+    learn.train_ppo("peanut", 256, seed=3, out=str(tmp_path / "ppo2"), report_every=0, **TINY_PPO)
     a = torch.load(_policy_pth(d / "ppo"), weights_only=True)
     b = torch.load(_policy_pth(tmp_path / "ppo2"), weights_only=True)
     assert all(torch.equal(a[k], b[k]) for k in a)
@@ -201,8 +211,8 @@ def test_training_in_another_process_gives_the_same_weights(models, tmp_path):
 
     d, _, _ = models
     code = (
-        "import pmet.learn as rl; "
-        f"rl.train_ppo('peanut', 256, seed=3, out={str(tmp_path / 'ppo')!r}, report_every=0, **{TINY_PPO!r})"
+        "import pmet.learn as learn; "
+        f"learn.train_ppo('peanut', 256, seed=3, out={str(tmp_path / 'ppo')!r}, report_every=0, **{TINY_PPO!r})"
     )
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=600)
     a = torch.load(_policy_pth(d / "ppo"), weights_only=True)
@@ -221,8 +231,8 @@ def _policy_pth(d, tmp=None):
 def test_training_wrappers_keep_the_truth_away_and_cut_trials():
     from pmet.envs import GROUND_TRUTH_KEYS
 
-    record = rl.EpisodeTruth(1)
-    env = rl.make_train_env("peanut", "goal", "sparse", max_pushes=1, record=record)
+    record = learn.EpisodeTruth(1)
+    env = learn.make_train_env("peanut", "goal", "sparse", max_pushes=1, record=record)
     obs, info = env.reset(seed=0)
     assert not set(GROUND_TRUTH_KEYS) & set(info)
     _, _, term, trunc, info = env.step(np.zeros(2, np.float32))
@@ -230,7 +240,7 @@ def test_training_wrappers_keep_the_truth_away_and_cut_trials():
     assert trunc and not set(GROUND_TRUTH_KEYS) & set(info) and "failure_penalty" in info
     assert record.finished[0] is not None and np.isfinite(record.finished[0]["min_error_m"])
     env = gym.make("PMETPush-v0", obs_mode="goal", max_pushes=1, max_episode_steps=1, trial_iterations=2)
-    env = rl.ScaledObs(rl.WithholdTruth(env, rl.EpisodeTruth(1)))
+    env = learn.ScaledObs(learn.WithholdTruth(env, learn.EpisodeTruth(1)))
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     # the scaled goals give the env's reward: a goal is reached by itself, not by another
@@ -262,7 +272,7 @@ TINY_VEC_PPO = dict(n_steps=64, batch_size=32, n_epochs=2)
 def test_vector_env_training_is_deterministic_and_its_checkpoints_are_the_shorter_runs(tmp_path):
     # two runs of 512 pushes on 2 native envs with a checkpoint at 256, and a run of 256
     for name, pushes, checkpoints in [("a", 512, [256]), ("b", 512, [256]), ("short", 256, [])]:
-        rl.train(
+        learn.train(
             "ppo",
             "peanut",
             pushes,
@@ -343,7 +353,7 @@ def test_sb3_check_env_passes_without_warnings(kw):
 
 
 def test_privileged_and_tqc_models_train_and_evaluate(tmp_path):
-    rl.train(
+    learn.train(
         "ppo",
         "peanut",
         128,
@@ -354,7 +364,7 @@ def test_privileged_and_tqc_models_train_and_evaluate(tmp_path):
         report_every=0,
         params=TINY_VEC_PPO,
     )
-    rl.train(
+    learn.train(
         "tqc-her",
         "peanut",
         200,
@@ -371,9 +381,9 @@ def test_privileged_and_tqc_models_train_and_evaluate(tmp_path):
         # the privileged model is in the privileged lane: given the truth, and said so in its file
         assert r["privileged"] == (name == "priv")
         # it declares the trial seeds its training envs started from (train seed 1, 2 envs)
-        assert rl.sb3_factory(str(tmp_path / name)).trained_trial_seeds == {1_000_001, 1_000_002}
+        assert learn.sb3_factory(str(tmp_path / name)).trained_trial_seeds == {1_000_001, 1_000_002}
     with pytest.raises(InvalidArgumentError, match="privileged"):
-        rl.load_agent(str(tmp_path / "priv")).act(np.zeros(12, np.float32), {})  # no truth, no action
+        learn.load_agent(str(tmp_path / "priv")).act(np.zeros(12, np.float32), {})  # no truth, no action
     meta = json.loads((tmp_path / "tqc" / "meta.json").read_text())
     assert meta["algo"] == "tqc-her" and meta["success_tolerance"] == 0.005 and meta["obs_mode"] == "goal"
 
@@ -382,7 +392,7 @@ def test_her_relabels_a_failure_with_its_penalty():
     # the HER buffer hands compute_reward each transition's failure_penalty, so a relabelled
     # failure costs what the env charged (SB3's own buffer would pass empty infos)
     venv = SB3VecEnv(2, "peanut", "goal", "sparse", max_pushes=4)
-    model, _ = rl.make_model("tqc-her", venv, 0, 1000, dict(learning_starts=10, batch_size=8))
+    model, _ = learn.make_model("tqc-her", venv, 0, 1000, dict(learning_starts=10, batch_size=8))
     buf = model.replay_buffer
     assert buf.copy_info_dict
     venv.seed(0)
@@ -411,11 +421,13 @@ def test_continuing_a_run_gives_the_weights_of_one_uninterrupted_curriculum(algo
         params = dict(TINY_VEC_PPO)
         stages = [(0.005, 128), (0.002, 128)]
     kw = dict(num_envs=2, report_every=0)
-    metas = rl.train_stages(algo, stages, "peanut", seed=4, out=str(tmp_path / "one"), params=params, **kw)
+    metas = learn.train_stages(algo, stages, "peanut", seed=4, out=str(tmp_path / "one"), params=params, **kw)
     assert [m["success_tolerance"] for m in metas[-1]["stages"]] == [0.005, 0.002]
     (t1, p1), (t2, p2) = stages
-    rl.train(algo, "peanut", p1, 4, str(tmp_path / "a"), success_tolerance=t1, params=params, **kw)
-    m = rl.train(algo, "peanut", p2, 4, str(tmp_path / "b"), success_tolerance=t2, init_from=str(tmp_path / "a"), **kw)
+    learn.train(algo, "peanut", p1, 4, str(tmp_path / "a"), success_tolerance=t1, params=params, **kw)
+    m = learn.train(
+        algo, "peanut", p2, 4, str(tmp_path / "b"), success_tolerance=t2, init_from=str(tmp_path / "a"), **kw
+    )
     assert m["pushes_done"] == metas[-1]["pushes_done"] and m["stages"] == metas[-1]["stages"]
     for stage, other in (("stage-1", "a"), ("stage-2", "b")):
         a = torch.load(_policy_pth(tmp_path / "one" / stage), weights_only=True)
@@ -429,30 +441,30 @@ def test_continuing_a_run_gives_the_weights_of_one_uninterrupted_curriculum(algo
         model, _ = learn_train._load_for_continuing(algo, str(tmp_path / "b"), venv, None)
         stored = model.replay_buffer.rewards[: model.replay_buffer.pos].copy()
         assert model.replay_buffer.pos == p1 // 2 + p2 // 2
-        rl.relabel_buffer(model, venv)
+        learn.relabel_buffer(model, venv)
         assert np.array_equal(stored, model.replay_buffer.rewards[: model.replay_buffer.pos])
 
 
 def test_init_from_refuses_another_algo_and_a_missing_buffer(tmp_path, models):
     d, _, _ = models
     with pytest.raises(InvalidArgumentError, match="a ppo model, not tqc-her"):
-        rl.train("tqc-her", "peanut", 64, 0, str(tmp_path / "x"), init_from=str(d / "ppo"), report_every=0)
+        learn.train("tqc-her", "peanut", 64, 0, str(tmp_path / "x"), init_from=str(d / "ppo"), report_every=0)
 
 
 def test_a_benchmark_over_seeds_reports_the_mean_the_range_and_each_seed(tmp_path):
-    runs = [rl.LearnerRun("ppo", "ppo", (512,))]
+    runs = [learners.LearnerRun("ppo", "ppo", (512,))]
     kw = dict(eval_seed=0, trials=1, iterations=2, out=str(tmp_path), docs=None, num_envs=2, progress=False)
-    doc = rl.benchmark_learners("peanut", runs, seeds=[0, 1], **kw)
+    doc = learners.benchmark_learners("peanut", runs, seeds=[0, 1], **kw)
     a = doc["aggregates"]["ppo@512"]
     assert a["members"] == ["ppo@512/seed0", "ppo@512/seed1"] and doc["train_seeds"] == [0, 1]
     per = [doc["results"][m]["summary"]["pushes_to_goal"] for m in a["members"]]
     assert a["pushes_to_goal"]["per_seed"] == [round(p, 4) for p in per]
     assert a["pushes_to_goal"]["min"] <= a["pushes_to_goal"]["mean"] <= a["pushes_to_goal"]["max"]
     assert a["pushes_to_goal"]["mean"] == pytest.approx(np.mean(per), abs=1e-4)
-    table = rl.seeds_table(doc)
+    table = seeds_table(doc)
     assert "| ppo@512 (2) |" in table and set(doc["training"]) == {"ppo/seed0", "ppo/seed1"}
     # a table rebuilt from what is trained: seed 2 is left out, not trained, the rest evaluated again
-    again = rl.benchmark_learners("peanut", runs, seeds=[0, 1, 2], trained_only=True, **kw)
+    again = learners.benchmark_learners("peanut", runs, seeds=[0, 1, 2], trained_only=True, **kw)
     assert again["left_out"] == ["ppo/seed2"] and not (tmp_path / "ppo-seed2").exists()
     assert sorted(again["reused_models"]) == ["ppo/seed0", "ppo/seed1"]
     assert again["results"] == doc["results"] and again["aggregates"] == doc["aggregates"]
@@ -518,7 +530,7 @@ def test_her_keeps_each_transitions_table_model_for_relabelling():
     # on a split the buffer keeps the trial's goal_model, so that the goals HER relabels when
     # it samples are judged on the table the transition was taken on, not on env 0's
     venv = SB3VecEnv(2, scenario="suite:train", obs_mode="goal", reward_mode="sparse", success_tolerance=0.005)
-    model, _ = rl.make_model("tqc-her", venv, 0, 1000, dict(learning_starts=10, batch_size=8))
+    model, _ = learn.make_model("tqc-her", venv, 0, 1000, dict(learning_starts=10, batch_size=8))
     venv.seed(3)
     obs = venv.reset()
     venv.step_async(np.zeros((2, 2)))
@@ -550,7 +562,7 @@ def test_the_goal_mode_stores_the_reward_her_would_relabel_it_with(scenario):
 
 def test_a_shape_points_model_trains_on_a_split_and_evaluates_on_another(tmp_path):
     out = tmp_path / "shape"
-    meta = rl.train(
+    meta = learn.train(
         "tqc-her",
         "suite:train",
         160,
@@ -564,7 +576,7 @@ def test_a_shape_points_model_trains_on_a_split_and_evaluates_on_another(tmp_pat
     )
     assert meta["env_kwargs"] == {"shape_points": 8, "num_tables": 4}
     assert meta["obs_scale"][-16:] == [20.0] * 16
-    agent = rl.load_agent(str(out))
+    agent = learn.load_agent(str(out))
     assert agent.shape_points == 8
     # the agent rebuilds the outline the training env observed from the trial's model
     env = gym.make("PMETPush-v0", scenario="suite:test", shape_points=8)
@@ -583,7 +595,7 @@ def test_a_shape_points_model_trains_on_a_split_and_evaluates_on_another(tmp_pat
     r = evaluate(f"sb3:{out}", "suite:test", trials=2, iterations=1, max_pushes=3, progress=False)
     assert [t["table"] for t in r["runs"]] == ["suite:test/0", "suite:test/1"]
     with pytest.raises(InvalidArgumentError, match="`env_kwargs`.*'obs_mode'"):
-        rl.train("ppo", "peanut", 64, out=str(tmp_path / "bad"), env_kwargs={"obs_mode": "goal"})
+        learn.train("ppo", "peanut", 64, out=str(tmp_path / "bad"), env_kwargs={"obs_mode": "goal"})
 
 
 def test_the_suite_learner_benchmark_trains_once_and_scores_held_out_tables(tmp_path, capsys):
@@ -614,3 +626,66 @@ def test_the_suite_learner_benchmark_trains_once_and_scores_held_out_tables(tmp_
     assert "reusing" in capsys.readouterr().err
     assert again["seeds"] == doc["seeds"]
     assert benchmark_suite_learners([4], trained_only=True, **kw)["seeds"] == {}
+
+
+def _as_saved_before_the_move(run_dir):
+    """Rewrite a HER run's ``model.zip`` and ``replay_buffer.pkl`` as the code before the move
+    saved them: their buffer class named ``pmet.rl_her.PenaltyHerReplayBuffer``."""
+    import base64
+    import pickle
+    import sys
+    import types
+    import zipfile
+
+    import cloudpickle
+    from pmet.learn.her import PenaltyHerReplayBuffer
+
+    old = types.ModuleType("pmet.rl_her")
+    legacy = type("PenaltyHerReplayBuffer", (PenaltyHerReplayBuffer,), {"__module__": "pmet.rl_her"})
+    old.PenaltyHerReplayBuffer = legacy
+    sys.modules["pmet.rl_her"] = old
+    try:
+        z = run_dir / "model.zip"
+        with zipfile.ZipFile(z) as f:
+            files = {n: f.read(n) for n in f.namelist()}
+        data = json.loads(files["data"])
+        data["replay_buffer_class"][":serialized:"] = base64.b64encode(cloudpickle.dumps(legacy)).decode()
+        files["data"] = json.dumps(data).encode()
+        with zipfile.ZipFile(z, "w") as f:
+            for n, b in files.items():
+                f.writestr(n, b)
+        rb = run_dir / "replay_buffer.pkl"
+        buffer = pickle.loads(rb.read_bytes())
+        buffer.__class__ = legacy
+        rb.write_bytes(pickle.dumps(buffer, protocol=pickle.HIGHEST_PROTOCOL))
+    finally:
+        del sys.modules["pmet.rl_her"]
+
+
+def test_a_her_run_saved_under_the_old_module_path_still_loads_and_continues(tmp_path):
+    """Saved HER runs name their buffer class under ``pmet.rl_her``, a module that is gone: the
+    loaders read them (``custom_objects`` for the zip, ``MOVED_MODULES`` for the buffer)."""
+    import pickle
+
+    from pmet.learn.her import PenaltyHerReplayBuffer
+
+    params = dict(learning_starts=110, batch_size=16, buffer_size=400)
+    kw = dict(num_envs=2, report_every=0, params=params)
+    learn.train("tqc-her", "peanut", 160, 4, str(tmp_path / "a"), success_tolerance=0.005, **kw)
+    _as_saved_before_the_move(tmp_path / "a")
+    with pytest.raises(ModuleNotFoundError, match="pmet.rl_her"):  # the artifact names the old path
+        pickle.loads((tmp_path / "a" / "replay_buffer.pkl").read_bytes())
+    assert b"pmet.rl_her" in (tmp_path / "a" / "replay_buffer.pkl").read_bytes()
+    agent = learn.load_agent(str(tmp_path / "a"))
+    assert agent.act is not None
+    venv = SB3VecEnv(2, "peanut", "goal", "sparse", success_tolerance=0.002)
+    venv.seed(0)
+    venv.reset()
+    model, _ = learn_train._load_for_continuing("tqc-her", str(tmp_path / "a"), venv, None)
+    assert type(model.replay_buffer) is PenaltyHerReplayBuffer and model.replay_buffer.pos == 80
+    m = learn.train(
+        "tqc-her", "peanut", 160, 4, str(tmp_path / "b"), init_from=str(tmp_path / "a"), num_envs=2, report_every=0
+    )
+    assert m["pushes_done"] == 320
+    venv.close()
+

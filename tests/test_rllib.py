@@ -1,4 +1,4 @@
-"""``pmet.rllib``: the env creator for Ray's ``register_env`` (env_config, per-copy seeds from
+"""``pmet.scale.rllib``: the env creator for Ray's ``register_env`` (env_config, per-copy seeds from
 worker_index and vector_index) and a smoke run of RLlib's PPO with two env runners. Skipped
 unless RLlib is installed (``pip install ".[ray]"``)."""
 
@@ -7,8 +7,8 @@ import pytest
 pytest.importorskip("ray.rllib")
 
 import numpy as np  # noqa: E402
-from pmet import rllib  # noqa: E402
 from pmet.errors import InvalidArgumentError  # noqa: E402
+from pmet.scale import rllib  # noqa: E402
 from ray.rllib.env.env_context import EnvContext  # noqa: E402
 
 

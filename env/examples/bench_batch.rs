@@ -75,7 +75,8 @@ struct Bench {
 
 impl Bench {
     fn new(sc: &Scenario, n: usize, threads: usize) -> Bench {
-        let mut b = BatchTask::new(sc.clone(), TaskSettings::default(), n, threads).unwrap();
+        let sc = pmet_env::ValidScenario::new(sc.clone()).unwrap();
+        let mut b = BatchTask::new(sc, TaskSettings::default(), n, threads).unwrap();
         let all: Vec<usize> = (0..n).collect();
         let seeds: Vec<Option<u64>> = (0..n as u64).map(Some).collect();
         let mut obs = vec![0.0; n * b.task(0).obs_len()];

@@ -13,8 +13,9 @@
 //! - [`physics`]: the object model and its support cells, the support-friction model (stick
 //!   test + regularised Coulomb), the one finger contact, the rapier world with the arm stepped
 //!   per tick;
-//! - validation: [`Scenario::validate`] and the loaders that call it (`scenario::validate`),
-//!   above [`physics`], whose support cells reject a region that covers none;
+//! - [`validation`]: [`Scenario::validate`], the loaders that call it, and [`ValidScenario`]
+//!   (what [`Sim`] takes: checked once, its support cells built once), above [`physics`],
+//!   whose support cells reject a region that covers none;
 //! - [`sim`]: [`Sim`], the table with the paper's push primitive, and the acquisition and
 //!   localization procedures that drive the sensor around the object;
 //! - [`suite`]: the generated tables of the suite's splits (a table's validity includes its
@@ -37,8 +38,10 @@ pub mod scenario;
 pub mod sim;
 pub mod suite;
 pub mod task;
+pub mod validation;
 
 pub use error::{PmetError, Result};
 pub use geometry::{Pose, V2};
 pub use scenario::Scenario;
 pub use sim::{PushRequest, PushResult, PushStatus, Sim};
+pub use validation::ValidScenario;

@@ -27,6 +27,7 @@ use crate::scenario::{
     SupportRegion,
 };
 use crate::sim::Sim;
+use crate::validation::ValidScenario;
 use serde::Serialize;
 use std::f64::consts::PI;
 
@@ -185,7 +186,7 @@ pub struct Table {
     /// Its object family.
     pub family: Family,
     /// The scenario: valid, and its shape acquires at the mean start pose.
-    pub scenario: Scenario,
+    pub scenario: ValidScenario,
     /// The outline's measures.
     pub measures: Measures,
     /// The draws redrawn before this one.
@@ -221,36 +222,36 @@ pub fn parse_name(name: &str) -> Option<Result<(Split, Option<u32>)>> {
 /// every trial).
 #[derive(Debug, Clone, PartialEq)]
 pub enum TableSource {
-    /// One scenario for every trial.
-    Scenario(Box<Scenario>),
+    /// One scenario for every trial, validated.
+    Scenario(ValidScenario),
     /// A table of the split at every trial, by an index from the task stream.
     Split(Split),
 }
 
-impl From<Scenario> for TableSource {
-    fn from(sc: Scenario) -> Self {
-        TableSource::Scenario(Box::new(sc))
+impl From<ValidScenario> for TableSource {
+    fn from(sc: ValidScenario) -> Self {
+        TableSource::Scenario(sc)
     }
 }
 
 impl TableSource {
     /// `suite:SPLIT` (a split), `suite:SPLIT/INDEX` (that table), a shipped scenario's name or
-    /// a scenario file's path.
+    /// a scenario file's path: the one loader of every scenario name (each validated once).
     pub fn load(name: &str) -> Result<TableSource> {
         match parse_name(name) {
             Some(Ok((split, None))) => Ok(TableSource::Split(split)),
             Some(Ok((split, Some(i)))) => Ok(generate(split, i)?.scenario.into()),
             Some(Err(e)) => Err(e),
-            None => Ok(Scenario::load(name)?.into()),
+            None => Ok(ValidScenario::load(name)?.into()),
         }
     }
 }
 
 /// A scenario by name: `suite:SPLIT/INDEX` (a generated table), a shipped name or a path. A
 /// split without an index is an error here: it is many tables, which only a task draws from.
-pub fn load_scenario(name: &str) -> Result<Scenario> {
+pub fn load_scenario(name: &str) -> Result<ValidScenario> {
     match TableSource::load(name)? {
-        TableSource::Scenario(sc) => Ok(*sc),
+        TableSource::Scenario(sc) => Ok(sc),
         TableSource::Split(_) => Err(PmetError::arg(
             "scenario",
             name,
@@ -360,12 +361,12 @@ fn draw_table(
             sc.object.mass * 1e3,
             support.summary
         );
-        if sc.validate().is_err() {
+        let Ok(valid) = ValidScenario::new(sc.clone()) else {
             redraws.invalid += 1;
             continue;
-        }
+        };
         let acquisition_seed = (rng.uniform() * (u64::MAX as f64)) as u64;
-        if !acquires(&sc, acquisition_seed) {
+        if !acquires(&valid, acquisition_seed) {
             redraws.acquisition += 1;
             continue;
         }
@@ -373,7 +374,7 @@ fn draw_table(
             split,
             index,
             family,
-            scenario: sc,
+            scenario: valid,
             measures,
             redraws,
         });
@@ -384,8 +385,8 @@ fn draw_table(
 }
 
 /// Does the shape of `sc` acquire at the mean start pose, with the sim seeded by `seed`?
-fn acquires(sc: &Scenario, seed: u64) -> bool {
-    let Ok(mut sim) = Sim::new(sc.clone(), seed) else {
+fn acquires(sc: &ValidScenario, seed: u64) -> bool {
+    let Ok(mut sim) = Sim::from_valid(sc.clone(), seed) else {
         return false;
     };
     let p = sc.task.start_pose;
@@ -750,7 +751,7 @@ mod tests {
                 let b = generate(split, i).unwrap();
                 assert_eq!(a.scenario.to_json(), b.scenario.to_json());
                 let back = Scenario::from_json(&a.scenario.to_json(), "back").unwrap();
-                assert_eq!(back, a.scenario);
+                assert_eq!(back, *a.scenario);
                 let other = generate(split, i + 1).unwrap();
                 assert_ne!(a.scenario.object, other.scenario.object);
             }
@@ -767,7 +768,7 @@ mod tests {
     #[test]
     fn private_tables_are_pure_functions_of_their_key_and_not_public() {
         let public: Vec<_> = (0..20)
-            .map(|i| generate(Split::Test, i).unwrap().scenario.object)
+            .map(|i| generate(Split::Test, i).unwrap().scenario.object.clone())
             .collect();
         for key in [0u64, 1, 0x9e37_79b9_7f4a_7c15, u64::MAX] {
             let a = generate_private(Split::Test, key).unwrap();

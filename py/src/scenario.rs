@@ -6,7 +6,7 @@
 use crate::convert::to_py;
 use crate::errors::{guarded, to_py as err, InternalError};
 use pmet_env::suite::{self, Split, TableSource};
-use pmet_env::Scenario;
+use pmet_env::{Scenario, ValidScenario};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
@@ -44,13 +44,10 @@ impl ScenarioArg {
 
     /// The validated scenario (no GIL needed): a shipped name, a path, a generated table
     /// (`suite:SPLIT/INDEX`) or a dict; a whole split is an error.
-    pub fn resolve(self) -> pmet_env::Result<Scenario> {
+    pub fn resolve(self) -> pmet_env::Result<ValidScenario> {
         match self {
             ScenarioArg::Named(name) => pmet_env::suite::load_scenario(&name),
-            ScenarioArg::Given(sc) => {
-                sc.validate()?;
-                Ok(*sc)
-            }
+            ScenarioArg::Given(sc) => ValidScenario::new(*sc),
         }
     }
 

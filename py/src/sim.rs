@@ -45,7 +45,7 @@ impl PySim {
     #[pyo3(signature = (scenario, seed=0))]
     fn new(py: Python<'_>, scenario: &Bound<'_, PyAny>, seed: u64) -> PyResult<Self> {
         let scenario = ScenarioArg::from_py(scenario)?;
-        let inner = guarded(py, move || CoreSim::new(scenario.resolve()?, seed))?;
+        let inner = guarded(py, move || CoreSim::from_valid(scenario.resolve()?, seed))?;
         Ok(PySim { inner })
     }
 

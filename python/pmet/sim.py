@@ -28,14 +28,27 @@ Vec2 = Tuple[float, float]
 
 
 def scenarios() -> list:
-    """Names of the shipped scenarios."""
+    """The shipped scenarios.
+
+    Returns:
+        Their names, for :func:`load_scenario` and ``scenario=``.
+    """
     return list(_core.shipped_scenarios())
 
 
 def load_scenario(scenario: Union[str, Dict[str, Any]]) -> Dict[str, Any]:
-    """A shipped scenario (by name), a JSON file (by path) or a scenario dict, validated, as a
-    dict with every default written out (the JSON data model: dicts in the file's field order,
-    lists, numbers, strings). A bad field is a :class:`pmet.errors.ScenarioError` naming it."""
+    """Load and validate a scenario.
+
+    Args:
+        scenario: a shipped scenario's name, a JSON file's path, or a scenario dict.
+
+    Returns:
+        The scenario as a dict with every default written out (the JSON data model: dicts in the
+        file's field order, lists, numbers, strings).
+
+    Raises:
+        ScenarioError: a bad field, naming it (:class:`pmet.errors.ScenarioError`).
+    """
     return _core.load_scenario(scenario if isinstance(scenario, dict) else str(scenario))
 
 
@@ -90,6 +103,7 @@ class PushResult:
 
     @property
     def ok(self) -> bool:
+        """Whether ``status`` is ``"ok"``."""
         return self.status == "ok"
 
     @classmethod
@@ -106,6 +120,9 @@ class Sim:
             scenario dict (validated; unknown fields are errors naming the field).
         seed: fixes the surface imperfection, the per-push variation and the sensor noise. The
             same scenario and seed give bit-identical results in any process.
+
+    Raises:
+        ScenarioError: a bad scenario field, naming it.
 
     Example::
 
@@ -131,12 +148,17 @@ class Sim:
         return np.array(self._sim.object_pose())
 
     def set_object_pose(self, pose: Sequence[float]) -> None:
-        """Place the object at rest at ``pose`` = (x, y, theta)."""
+        """Place the object at rest.
+
+        Args:
+            pose: (x, y, theta) of the body frame, table frame (m, rad).
+        """
         x, y, theta = (float(v) for v in pose)
         self._sim.set_object_pose(x, y, theta)
 
     @property
     def finger_position(self) -> np.ndarray:
+        """The fingertip's position (x, y), table frame, m."""
         return np.array(self._sim.finger_position())
 
     @property
@@ -146,31 +168,56 @@ class Sim:
 
     @property
     def pushes(self) -> int:
+        """The pushes executed so far."""
         return self._sim.pushes()
 
     def push(
         self, point: Sequence[float], direction: Sequence[float], length: float, trace: bool = False
     ) -> PushResult:
-        """Execute one push along ``direction`` on the line through ``point`` (table frame) for a
-        commanded ``length`` (m, encoder travel after contact). The paper's procedure: line up
-        20 mm out, approach until the accelerometer and the proximity sensor report contact,
-        record the start, push the length, retract at once."""
+        """Execute one push by the paper's procedure: line up 20 mm out, approach until the
+        accelerometer and the proximity sensor report contact, record the start, push the
+        length, retract at once.
+
+        Args:
+            point: a point of the push line, table frame (m).
+            direction: the push direction, table frame.
+            length: the commanded length, m (encoder travel after contact).
+            trace: also record the per-tick arrays (:attr:`PushResult.trace`).
+
+        Returns:
+            What the push did: a :class:`PushResult` (its ``status`` says whether it ran).
+        """
         p = (float(point[0]), float(point[1]))
         d = (float(direction[0]), float(direction[1]))
         return PushResult._from(self._sim.push(p, d, float(length), bool(trace)))
 
     def surface_point(self, u: float) -> Tuple[np.ndarray, np.ndarray]:
-        """Point on the true outline at arc-length fraction ``u`` in [0, 1) and the inward unit
-        normal there (table frame)."""
+        """A point of the true outline.
+
+        Args:
+            u: arc-length fraction along the outline, in [0, 1).
+
+        Returns:
+            point: the point, table frame (m).
+            normal: the inward unit normal there, table frame.
+        """
         p, n = self._sim.surface_point(float(u))
         return np.array(p), np.array(n)
 
     def idle(self, duration: float) -> None:
-        """Let ``duration`` seconds pass with the finger parked (the object should not creep)."""
+        """Let time pass with the finger parked (the object should not creep).
+
+        Args:
+            duration: s.
+        """
         self._sim.idle(float(duration))
 
     def outline(self) -> np.ndarray:
-        """The true outline at the current pose, (N, 2)."""
+        """The true outline at the current pose.
+
+        Returns:
+            (N, 2) points, table frame (m).
+        """
         return np.array(self._sim.outline_world())
 
     @property
@@ -180,6 +227,7 @@ class Sim:
 
     @property
     def mass(self) -> float:
+        """The object's mass, kg."""
         return self._model["mass"]
 
     @property
@@ -189,18 +237,37 @@ class Sim:
 
     @property
     def tip_radius(self) -> float:
+        """The fingertip's radius, m."""
         return self._model["tip_radius"]
 
     def acquire(self) -> "Acquisition":
         """Find the object by a side-to-side scan, trace it with the proximity sensor and fit its
-        shape (paper section II-A). Fixes the model frame M used by :attr:`true_model_pose`."""
+        shape (paper section II-A). Fixes the model frame M used by :attr:`true_model_pose`.
+
+        Returns:
+            The :class:`pmet.perception.Acquisition`: the contour trace, the fitted shape model
+            and the scan's robot time.
+
+        Raises:
+            PerceptionError: the scan found no object, the trace lost it, or the fit failed.
+        """
         from pmet.perception import Acquisition
 
         return build(Acquisition, arrays(self._sim.acquire()))
 
     def localize(self, model: Any, estimate: Sequence[float]) -> "Localization":
-        """Retrace the contour near ``estimate`` (a pose of M) and fit the pose of M (eq. 4).
-        ``model`` is a :class:`pmet.perception.ShapeModel` or an (n, 2) array of control points."""
+        """Retrace the contour near an estimate and fit the pose of M (eq. 4).
+
+        Args:
+            model: a :class:`pmet.perception.ShapeModel` or an (n, 2) array of control points (M).
+            estimate: the estimated pose (x, y, θ) of M, table frame.
+
+        Returns:
+            The :class:`pmet.perception.Localization`: the retrace and the pose estimate.
+
+        Raises:
+            PerceptionError: the trace lost the object or the fit failed.
+        """
         from pmet.perception import Localization
 
         cp = getattr(model, "control_points", model)
@@ -215,7 +282,11 @@ class Sim:
         return None if p is None else np.array(p)
 
     def support_cells(self) -> Dict[str, np.ndarray]:
-        """The support cells in the body frame: ``x``, ``y`` (m), ``load`` (N), ``mu``,
-        ``region`` and ``friction_force`` = mu·load with the last push's per-push variation (N)."""
+        """The support cells in the body frame.
+
+        Returns:
+            Arrays per cell: ``x``, ``y`` (m), ``load`` (N), ``mu``, ``region`` and
+            ``friction_force`` = mu·load with the last push's per-push variation (N).
+        """
         cells = self._sim.model()["cells"]
         return {k: np.asarray(v) for k, v in cells.items() if k != "pitch"}

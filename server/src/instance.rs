@@ -6,7 +6,7 @@ use crate::error::ServerError;
 use crate::truth::{take_truth, TruthLog};
 use pmet_env::suite::TableSource;
 use pmet_env::task::{Action, ActionMode, PushTask, ResetOptions, RewardMode, TaskSettings};
-use pmet_env::{Pose, Scenario};
+use pmet_env::{Pose, Scenario, ValidScenario};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -266,7 +266,7 @@ impl EnvInstance {
                         ),
                     }));
                 }
-                Scenario::load(name)?.into()
+                ValidScenario::load(name)?.into()
             }
             Value::Object(_) => {
                 let origin = kwargs
@@ -274,7 +274,7 @@ impl EnvInstance {
                     .get("name")
                     .and_then(Value::as_str)
                     .unwrap_or("<inline>");
-                Scenario::from_json(&kwargs.scenario.to_string(), origin)?.into()
+                ValidScenario::from_json(&kwargs.scenario.to_string(), origin)?.into()
             }
             other => {
                 return Err(ServerError::BadRequest(format!(

@@ -25,8 +25,10 @@ pub struct ObjectModel {
 }
 
 impl ObjectModel {
-    /// Build from a (validated) scenario; `seed` draws the surface imperfection.
-    pub fn build(sc: &Scenario, seed: u64) -> Result<ObjectModel> {
+    /// Build from a validated scenario and its seed-free support cells (as
+    /// [`SupportCells::grid`] makes them, which validation keeps); `seed` draws the surface
+    /// imperfection.
+    pub fn build(sc: &Scenario, cells: &SupportCells, seed: u64) -> Result<ObjectModel> {
         let poly = sc.outline_polygon()?;
         let m = poly.moments();
         let outline = poly.translated(-m.centroid);
@@ -37,7 +39,7 @@ impl ObjectModel {
             com_in_outline: m.centroid,
             mass,
             inertia: mass * m.polar_moment / m.area,
-            cells: SupportCells::build(sc, seed)?,
+            cells: cells.with_imperfection(sc, seed),
             vertex_radius,
         })
     }
@@ -199,8 +201,36 @@ fn scenario_error(sc: &Scenario, field: &str, message: String) -> PmetError {
 
 impl SupportCells {
     /// Grid the support regions at the scenario's pitch, spread the weight by its pressure
-    /// model, and apply the seeded imperfection field.
+    /// model, and apply the seeded imperfection field ([`SupportCells::grid`], then
+    /// [`SupportCells::with_imperfection`]).
     pub fn build(sc: &Scenario, seed: u64) -> Result<SupportCells> {
+        Ok(SupportCells::grid(sc)?.with_imperfection(sc, seed))
+    }
+
+    /// `self` (cells as [`SupportCells::grid`] makes them) with the imperfection field of
+    /// `seed` applied to the coefficients: the cells of one table of `sc`.
+    pub fn with_imperfection(&self, sc: &Scenario, seed: u64) -> SupportCells {
+        let mut cells = self.clone();
+        let imperfection = &sc.object.support.imperfection;
+        if imperfection.amplitude > 0.0 {
+            let f = field_factors(
+                imperfection,
+                &mut Stream::new(seed, Purpose::Imperfection),
+                &cells.x,
+                &cells.y,
+            );
+            for (mu, k) in cells.mu.iter_mut().zip(f) {
+                *mu *= k;
+            }
+        }
+        cells
+    }
+
+    /// Grid the support regions at the scenario's pitch and spread the weight by its pressure
+    /// model, without the imperfection: the seed-free part of a table's cells, which
+    /// validation builds (and checks: every region inside the outline, at least 3 and at most
+    /// 20 000 cells, the pressure feasible).
+    pub fn grid(sc: &Scenario) -> Result<SupportCells> {
         let err = |field: &str, message: String| PmetError::Scenario {
             scenario: sc.name.clone(),
             field: field.to_string(),
@@ -247,17 +277,6 @@ impl SupportCells {
                 )
             })?,
         };
-        if sup.imperfection.amplitude > 0.0 {
-            let f = field_factors(
-                &sup.imperfection,
-                &mut Stream::new(seed, Purpose::Imperfection),
-                &cells.x,
-                &cells.y,
-            );
-            for (mu, k) in cells.mu.iter_mut().zip(f) {
-                *mu *= k;
-            }
-        }
         Ok(cells)
     }
 

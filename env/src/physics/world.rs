@@ -4,7 +4,7 @@
 use crate::error::{PmetError, Result};
 use crate::geometry::{v2, wrap_angle, Polygon, Pose, V2};
 use crate::physics::friction::{FrictionAction, SupportFriction};
-use crate::physics::support::ObjectModel;
+use crate::physics::support::{ObjectModel, SupportCells};
 use crate::rng::{Purpose, Stream};
 use crate::robot::finger::{Arm, Encoders, Servo};
 use crate::scenario::{FingerContact, Scenario};
@@ -226,9 +226,11 @@ fn insert_finger(
 }
 
 impl World {
-    /// Build the world for a validated scenario; `seed` draws the imperfection and sensor noise.
-    pub fn new(sc: &Scenario, seed: u64) -> Result<World> {
-        let model = ObjectModel::build(sc, seed)?;
+    /// Build the world for a validated scenario and its seed-free support cells
+    /// ([`crate::validation::ValidScenario`] holds both); `seed` draws the imperfection and
+    /// sensor noise.
+    pub fn new(sc: &Scenario, cells: &SupportCells, seed: u64) -> Result<World> {
+        let model = ObjectModel::build(sc, cells, seed)?;
         let ph = &sc.physics;
         let (mut pw, single_contact) = physics_world(sc, &model);
         let start = sc.task.start_pose;

@@ -7,11 +7,11 @@
 //!
 //! This module and `outline` (the outline forms sampled into the dense outline polygon) hold
 //! the configuration and use only the base layers (`error`, `geometry`, `rng`, `perception`'s
-//! settings). `validate` checks a scenario, and builds its support cells to do so: it alone sits
-//! above the physics layer (`physics::support`), which reads the configuration from here.
+//! settings). Checking a scenario builds its support cells, so it lives in its own layer above
+//! the physics: [`crate::validation`] ([`Scenario::validate`], the loaders, and
+//! [`crate::validation::ValidScenario`], what the simulation takes).
 
 mod outline;
-mod validate;
 
 pub use outline::{MIN_CURVATURE_RADIUS, OUTLINE_SPACING};
 
@@ -545,7 +545,7 @@ impl Scenario {
 
     /// The error for a bad value of `field` (its dotted path) in this scenario, for the checks
     /// in `outline` and `validate`.
-    fn err(&self, field: &str, message: String) -> PmetError {
+    pub(crate) fn err(&self, field: &str, message: String) -> PmetError {
         PmetError::Scenario {
             scenario: self.name.clone(),
             field: field.to_string(),

@@ -23,6 +23,7 @@ use crate::physics::support::{field_factors, ObjectModel};
 use crate::physics::world::{TickSample, World};
 use crate::rng::{Purpose, Stream};
 use crate::scenario::{PushConfig, Scenario};
+use crate::validation::ValidScenario;
 pub use acquisition::{Acquisition, Localization, Trace};
 use serde::Serialize;
 
@@ -187,7 +188,7 @@ pub struct PushResult {
 /// The simulated table of one scenario. `Clone` is a snapshot that continues bit-identically.
 #[derive(Clone)]
 pub struct Sim {
-    scenario: Scenario,
+    scenario: ValidScenario,
     world: World,
     push_rng: Stream,
     rest: V2,
@@ -198,11 +199,16 @@ pub struct Sim {
 }
 
 impl Sim {
-    /// A table for `scenario` (validated again here); `seed` fixes the surface imperfection,
-    /// the per-push variation and the sensor noise.
+    /// A table for `scenario` (validated here: [`ValidScenario::new`]); `seed` fixes the surface
+    /// imperfection, the per-push variation and the sensor noise.
     pub fn new(scenario: Scenario, seed: u64) -> Result<Sim> {
-        scenario.validate()?;
-        let world = World::new(&scenario, seed)?;
+        Sim::from_valid(ValidScenario::new(scenario)?, seed)
+    }
+
+    /// A table for an already validated scenario (nothing is checked or built again but the
+    /// seeded imperfection of its support cells); `seed` as in [`Sim::new`].
+    pub fn from_valid(scenario: ValidScenario, seed: u64) -> Result<Sim> {
+        let world = World::new(&scenario, scenario.cells(), seed)?;
         let home = v2(scenario.finger.home[0], scenario.finger.home[1]);
         if world.arm.ik(home).is_none() {
             return Err(PmetError::Scenario {
@@ -264,6 +270,11 @@ impl Sim {
 
     /// The scenario.
     pub fn scenario(&self) -> &Scenario {
+        self.scenario.scenario()
+    }
+
+    /// The validated scenario, shared.
+    pub fn valid_scenario(&self) -> &ValidScenario {
         &self.scenario
     }
 

@@ -29,6 +29,7 @@ use crate::sim::{PushRequest, PushResult, PushStatus, Sim};
 use crate::suite::{Split, TableSource};
 use crate::task::frame::ObjectFrame;
 use crate::task::reward::{PushOutcome, DEFAULT_SHAPING_GAMMA};
+use crate::validation::ValidScenario;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -97,7 +98,8 @@ pub enum Action {
 /// The task. `Clone` gives a snapshot that continues bit-identically.
 #[derive(Clone)]
 pub struct PushTask {
-    scenario: Scenario,
+    /// The scenario of the current trial (the one scenario, or the trial's table of a split).
+    scenario: ValidScenario,
     settings: TaskSettings,
     point_bins: usize,
     /// The split the trials' tables come from (None: `scenario` always).
@@ -105,7 +107,7 @@ pub struct PushTask {
     /// The current trial's table index in `split`.
     table: Option<u32>,
     /// Generated tables by index, shared by a task's clones.
-    tables: Arc<Mutex<HashMap<u32, Arc<Scenario>>>>,
+    tables: Arc<Mutex<HashMap<u32, ValidScenario>>>,
     sim: Option<Sim>,
     model: Option<ShapeModel>,
     frame: Option<ObjectFrame>,
@@ -130,7 +132,7 @@ pub struct PushTask {
 impl PushTask {
     /// A task on `scenario` (nothing is simulated until the first reset).
     pub fn new(scenario: Scenario, settings: TaskSettings) -> Result<PushTask> {
-        PushTask::from_source(scenario.into(), settings)
+        PushTask::from_source(ValidScenario::new(scenario)?.into(), settings)
     }
 
     /// Settings.
@@ -145,12 +147,12 @@ impl PushTask {
     }
 
     /// Table `index` of the task's split, generated once.
-    fn suite_table(&self, split: Split, index: u32) -> Result<Arc<Scenario>> {
+    fn suite_table(&self, split: Split, index: u32) -> Result<ValidScenario> {
         let mut cache = self.tables.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(sc) = cache.get(&index) {
             return Ok(sc.clone());
         }
-        let sc = Arc::new(crate::suite::generate(split, index)?.scenario);
+        let sc = crate::suite::generate(split, index)?.scenario;
         if cache.len() >= TABLE_CACHE {
             cache.clear();
         }
@@ -199,7 +201,7 @@ impl PushTask {
 
     /// The scenario.
     pub fn scenario(&self) -> &Scenario {
-        &self.scenario
+        self.scenario.scenario()
     }
 
     /// The simulated table, once a trial runs.

@@ -13,8 +13,8 @@ const ACQUISITION_ATTEMPTS: u32 = 8;
 /// A new trial built aside: its stream (after its draws), table, simulation and acquisition.
 struct NewTrial {
     rng: Stream,
-    table: Option<(u32, Arc<Scenario>)>,
-    scenario: Scenario,
+    table: Option<u32>,
+    scenario: ValidScenario,
     sim: Sim,
     acquisition: Acquisition,
 }
@@ -92,7 +92,7 @@ impl PushTask {
 
     /// On a split, the trial's table: an index drawn from the task stream (within the first
     /// `num_tables` if set), generated once.
-    fn draw_table(&self, rng: &mut Stream) -> Result<Option<(u32, Arc<Scenario>)>> {
+    fn draw_table(&self, rng: &mut Stream) -> Result<Option<(u32, ValidScenario)>> {
         let Some(split) = self.split else {
             return Ok(None);
         };
@@ -114,10 +114,10 @@ impl PushTask {
                 .clone()
                 .unwrap_or_else(|| Stream::new(0, Purpose::Task)),
         };
-        let table = self.draw_table(&mut rng)?;
-        let scenario = table
-            .as_ref()
-            .map_or_else(|| self.scenario.clone(), |(_, sc)| (**sc).clone());
+        let (table, scenario) = match self.draw_table(&mut rng)? {
+            Some((index, sc)) => (Some(index), sc),
+            None => (None, self.scenario.clone()),
+        };
         let (sim, acquisition) = self.acquire_trial(&scenario, &mut rng, opts.start_pose)?;
         Ok(NewTrial {
             rng,
@@ -137,7 +137,7 @@ impl PushTask {
     /// succeeds. An explicit start pose is not redrawn.
     fn acquire_trial(
         &mut self,
-        scenario: &Scenario,
+        scenario: &ValidScenario,
         rng: &mut Stream,
         start_pose: Option<Pose>,
     ) -> Result<(Sim, Acquisition)> {
@@ -150,7 +150,7 @@ impl PushTask {
         loop {
             let trial_seed = (rng.uniform() * (u64::MAX as f64)) as u64;
             let start = start_pose.unwrap_or_else(|| scenario.task.draw_start(rng));
-            let mut sim = Sim::new(scenario.clone(), trial_seed)?;
+            let mut sim = Sim::from_valid(scenario.clone(), trial_seed)?;
             sim.set_object_pose(start).map_err(|e| match e {
                 PmetError::InvalidArgument { value, reason, .. } => PmetError::InvalidArgument {
                     field: field.into(),
@@ -186,7 +186,7 @@ impl PushTask {
             self.trial = 0;
         }
         self.rng = Some(rng);
-        self.table = table.map(|(i, _)| i);
+        self.table = table;
         self.scenario = scenario;
         self.estimate = acq.model.acquisition_pose;
         self.last_cloud = acq.trace.cloud.clone();

@@ -144,8 +144,7 @@ impl PushTask {
                         format!("restricts a suite split (scenario='suite:SPLIT'), not the one scenario {:?}", sc.name),
                     ));
                 }
-                sc.validate()?;
-                (*sc, None)
+                (sc, None)
             }
             TableSource::Split(split) => {
                 if settings.num_tables == Some(0) {

@@ -21,7 +21,14 @@ MAX_PUSH: float = _core.MAX_PUSH
 def agent_seed(trial_seed: int) -> int:
     """The agent seed of a trial: the first 63 bits of SHA-256 of ``pmet-agent-seed:<trial
     seed>``. One-way, so that an agent given it cannot recover the trial seed (and replay the
-    trial's table in an env of its own); an agent's random draws come from it."""
+    trial's table in an env of its own); an agent's random draws come from it.
+
+    Args:
+        trial_seed: the trial's seed.
+
+    Returns:
+        The agent seed, in [0, 2**63).
+    """
     digest = hashlib.sha256(f"pmet-agent-seed:{int(trial_seed)}".encode()).digest()
     return int.from_bytes(digest[:8], "little") >> 1
 
@@ -60,23 +67,67 @@ def privileged(obj: Any) -> Any:
     that see estimates only. For reference planners and learners given the true state. Its
     ``truth`` also holds ``simulation``, a snapshot of the task (a ``pmet._core.Task``: the
     true state and the true table), on which ``try_pushes`` tries candidate pushes with fresh
-    noise (:class:`pmet.agents.oracle.GreedyTrueStateBound`)."""
+    noise (:class:`pmet.agents.oracle.GreedyTrueStateBound`).
+
+    Args:
+        obj: an agent factory or policy (an object that can take a ``privileged`` attribute).
+
+    Returns:
+        ``obj`` itself, marked (so that this works as a decorator).
+    """
     obj.privileged = True
     return obj
 
 
 def is_privileged(obj: Any) -> bool:
-    """Whether ``obj`` (a factory or policy) is marked :func:`privileged`."""
+    """Whether an agent is privileged.
+
+    Args:
+        obj: a factory or policy.
+
+    Returns:
+        True if it is marked :func:`privileged`.
+    """
     return getattr(obj, "privileged", False) is True
 
 
 @runtime_checkable
 class Policy(Protocol):
-    def reset_trial(self, info: Dict[str, Any]) -> None: ...
+    """What an agent implements: the three calls an evaluation makes, in this order in a trial:
+    ``reset_trial`` once, then per push ``act`` and ``observe``. A :func:`privileged` agent's
+    calls also take ``truth``, a dict of the ground-truth keys, as their last argument."""
 
-    def act(self, obs: Any, info: Dict[str, Any]) -> Any: ...
+    def reset_trial(self, info: Dict[str, Any]) -> None:
+        """Start a trial.
 
-    def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None: ...
+        Args:
+            info: the info of the trial's first reset, without ground truth; it carries
+                ``info["model"]``, the acquired :class:`~pmet.envs.TrialModel`.
+        """
+        ...
+
+    def act(self, obs: Any, info: Dict[str, Any]) -> Any:
+        """Choose the next push.
+
+        Args:
+            obs: the env's observation.
+            info: the last info, without ground truth.
+
+        Returns:
+            An action of the env's action space.
+        """
+        ...
+
+    def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
+        """Learn from the push just made (called after each step).
+
+        Args:
+            obs: the observation after the push.
+            reward: the env's reward.
+            terminated: the iteration ended (success, unless ``info`` has a ``failure``).
+            info: the step's info, without ground truth.
+        """
+        ...
 
 
 class RandomAgent:

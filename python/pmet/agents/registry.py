@@ -162,7 +162,23 @@ def register(
 ) -> AgentSpec:
     """Add an agent name to the :data:`registry` (``pmet eval --agent NAME`` then works). A
     package can also register its agents through the ``pmet.agents`` entry-point group (name →
-    ``"module:attr"``), loaded on first use."""
+    ``"module:attr"``), loaded on first use.
+
+    Args:
+        name: the agent's name, without ``:`` or ``/``.
+        entry_point: ``"module:attr"`` of the factory (see :attr:`AgentSpec.entry_point`);
+            imported only when the agent is resolved.
+        takes_path: the name is written ``NAME:PATH``, and the entry point is called with the path.
+        kind: ``"user"`` (default), ``"builtin"`` or ``"model"``.
+        description: one line for the help text.
+        needs_simulation: the agent plans on the live simulation (it then runs in process).
+
+    Returns:
+        The :class:`AgentSpec` registered (it replaces one of the same name).
+
+    Raises:
+        AgentSpecError: a bad name or entry point.
+    """
     if not isinstance(name, str) or not name or ":" in name or "/" in name or name.endswith(".py"):
         raise AgentSpecError(f"invalid argument `name` = {name!r}: an agent name has no ':' or '/'")
     if not isinstance(entry_point, str) or entry_point.count(":") != 1:
@@ -220,7 +236,12 @@ def _load_plugins() -> None:
 
 
 def agent_names() -> str:
-    """The accepted agent forms, for help texts and errors."""
+    """The accepted agent forms, for help texts and errors.
+
+    Returns:
+        The registered names (``NAME:PATH`` for those taking a path) and the user forms, as one
+        comma-separated line.
+    """
     _load_plugins()
     forms = [f"{s.name}:PATH" if s.takes_path else s.name for s in registry.values()]
     return ", ".join(forms + ["module:factory", "path/to/file.py:factory"])
@@ -240,9 +261,18 @@ class AgentRef:
 
 
 def parse_agent(text: str) -> AgentRef:
-    """Parse an agent string into an :class:`AgentRef`: a registered name, ``NAME:PATH`` (the
-    path checked to exist), or a user's ``module:factory`` / ``path/to/file.py:factory``.
-    Raises :class:`AgentSpecError` with one line naming what is wrong; nothing is imported."""
+    """Parse an agent string; nothing is imported.
+
+    Args:
+        text: a registered name, ``NAME:PATH`` (the path checked to exist), or a user's
+            ``module:factory`` / ``path/to/file.py:factory``.
+
+    Returns:
+        The :class:`AgentRef`.
+
+    Raises:
+        AgentSpecError: one line naming what is wrong.
+    """
     if not isinstance(text, str) or not text:
         raise AgentSpecError(f"invalid argument `agent` = {text!r}: use {agent_names()}")
     _load_plugins()
@@ -265,7 +295,18 @@ def parse_agent(text: str) -> AgentRef:
 
 
 def load_entry_point(entry_point: str) -> Any:
-    """The object named by ``"module:attr"`` (``attr`` may be dotted)."""
+    """Import the object an entry point names.
+
+    Args:
+        entry_point: ``"module:attr"`` (``attr`` may be dotted).
+
+    Returns:
+        The object.
+
+    Raises:
+        ImportError: the module does not import.
+        AttributeError: it has no such attribute.
+    """
     mod, _, attr = entry_point.partition(":")
     obj: Any = importlib.import_module(mod)
     for part in attr.split("."):
@@ -292,14 +333,25 @@ def _resolve_ref(ref: AgentRef) -> ResolvedAgent:
 
 
 def resolve_agent(spec: Union[str, AgentRef, Callable, Policy, ResolvedAgent]) -> ResolvedAgent:
-    """Check an agent specification before anything runs and load it once: an agent string
-    (:func:`parse_agent`: a registered name such as ``manipulation_map``,
-    ``manipulation_map_lookahead`` and ``random``, ``map_prior:PATH`` or
-    ``map_prior_lookahead:PATH`` (the map agent started from a prior saved by ``pmet
-    train-prior``), ``sb3:PATH`` (a model trained by :mod:`pmet.learn`; the ``rl`` extra), a
-    ``module:factory`` or ``path/to/file.py:factory`` (imported once, the module from the
-    current directory)), an :class:`AgentRef`, a factory, or a ready :class:`Policy` (shared by
-    the trials). Raises :class:`AgentSpecError` with one line naming what is wrong."""
+    """Check an agent specification before anything runs and load it once.
+
+    Args:
+        spec: an agent string (:func:`parse_agent`: a registered name such as
+            ``manipulation_map``, ``manipulation_map_lookahead`` and ``random``,
+            ``map_prior:PATH`` or ``map_prior_lookahead:PATH`` (the map agent started from a
+            prior saved by ``pmet train-prior``), ``sb3:PATH`` (a model trained by
+            :mod:`pmet.learn`; the ``rl`` extra), a ``module:factory`` or
+            ``path/to/file.py:factory`` (imported once, the module from the current
+            directory)), an :class:`AgentRef`, a factory, a ready :class:`Policy` (shared by the
+            trials), or a :class:`ResolvedAgent` (returned as it is).
+
+    Returns:
+        The :class:`ResolvedAgent`: its label, factory, privilege and declared training seeds.
+
+    Raises:
+        AgentSpecError: one line naming what is wrong (a factory of the old ``(env, seed)``
+            form among them).
+    """
     if isinstance(spec, ResolvedAgent):
         return spec
     if isinstance(spec, str):
@@ -315,7 +367,19 @@ def resolve_agent(spec: Union[str, AgentRef, Callable, Policy, ResolvedAgent]) -
 
 
 def make_agent(spec: Union[str, Callable, Policy, ResolvedAgent], ctx: AgentContext):
-    """The policy of ``spec`` (anything :func:`resolve_agent` takes) for one trial."""
+    """Build one trial's policy.
+
+    Args:
+        spec: anything :func:`resolve_agent` takes.
+        ctx: the trial's :class:`~pmet.agents.AgentContext`.
+
+    Returns:
+        The policy the factory returns for ``ctx``.
+
+    Raises:
+        AgentSpecError: ``spec`` does not resolve, or the factory returned no :class:`Policy`
+            (``reset_trial``, ``act``, ``observe``).
+    """
     agent = resolve_agent(spec)
     pol = agent.factory(ctx)
     missing = [m for m in ("reset_trial", "act", "observe") if not callable(getattr(pol, m, None))]
@@ -328,8 +392,14 @@ def make_agent(spec: Union[str, Callable, Policy, ResolvedAgent], ctx: AgentCont
 
 
 def agent_label(agent: Union[str, AgentRef, Callable, Policy, ResolvedAgent]) -> str:
-    """The name results files give ``agent``: its string, its ``label`` (a resolved or loaded
-    agent), or its factory's or class's name."""
+    """The name results files give an agent.
+
+    Args:
+        agent: an agent string, :class:`AgentRef`, factory, policy or :class:`ResolvedAgent`.
+
+    Returns:
+        Its string, its ``label`` (a resolved or loaded agent), or its factory's or class's name.
+    """
     if isinstance(getattr(agent, "label", None), str):
         return agent.label
     if isinstance(agent, AgentRef):

@@ -32,6 +32,8 @@ from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 
+from pmet._core import DEFAULT_MAX_PUSHES
+
 __all__ = ["AGENTS", "LOOKAHEAD_VARIANTS", "choose_lookahead", "main"]
 
 AGENTS = (
@@ -124,7 +126,7 @@ def _decision_ms(agent: Any, scenario: str, seed: int, iterations: int = 40) -> 
     timed = ResolvedAgent(
         inner.label, lambda ctx: Timed(inner.factory(ctx)), inner.privileged, inner.trained_trial_seeds
     )
-    run_trial(timed, scenario, iterations, 50, "continuous", 0, seed)
+    run_trial(timed, scenario, iterations, DEFAULT_MAX_PUSHES, "continuous", 0, seed)
     return float(np.mean(spent)) * 1e3
 
 

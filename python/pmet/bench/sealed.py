@@ -10,6 +10,7 @@ from typing import Any, Dict, List
 import gymnasium as gym
 import numpy as np
 
+from pmet._core import DEFAULT_MAX_PUSHES
 from pmet.agents import RandomAgent
 from pmet.envs.push import split_truth
 from pmet.evaluation.runner import Sealing, agent_context, evaluate
@@ -24,7 +25,7 @@ def round_trip(calls: int = 2000, seed: int = 0) -> Dict[str, float]:
     obs, info = env.reset(seed=seed)
     obs, reward, terminated, _, info = env.step(np.zeros(2, np.float32))
     public, _ = split_truth(info)
-    ctx = agent_context(env, seed, 50)
+    ctx = agent_context(env, seed, DEFAULT_MAX_PUSHES)
     local = RandomAgent.for_context(ctx)
     t0 = time.perf_counter()
     for _ in range(calls):

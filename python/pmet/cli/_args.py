@@ -16,9 +16,10 @@ from typing import Any, Callable, Dict, List, Tuple
 
 import numpy as np
 
-import pmet
+from pmet._core import DEFAULT_MAX_PUSHES
 from pmet.agents.registry import AgentRef, AgentSpecError, agent_names, parse_agent, registry
 from pmet.errors import PmetError
+from pmet.sim import load_scenario, scenarios
 
 FORMATTER = argparse.ArgumentDefaultsHelpFormatter
 """The help formatter of every parser: each option's help ends with its default."""
@@ -78,7 +79,7 @@ def scenario(text: str) -> str:
     (``suite:SPLIT/INDEX``) or a suite split (``suite:SPLIT``)."""
     from pmet.suite import parse
 
-    if text in pmet.scenarios():
+    if text in scenarios():
         return text
     try:
         if parse(text) is not None:
@@ -87,12 +88,12 @@ def scenario(text: str) -> str:
         raise argparse.ArgumentTypeError(str(e)) from None
     if text.endswith(".json") and os.path.isfile(text):
         try:
-            pmet.load_scenario(text)
+            load_scenario(text)
         except PmetError as e:
             raise argparse.ArgumentTypeError(str(e)) from None
         return text
     raise argparse.ArgumentTypeError(
-        f"unknown scenario {text!r}: a shipped name ({', '.join(pmet.scenarios())}), a scenario JSON file, "
+        f"unknown scenario {text!r}: a shipped name ({', '.join(scenarios())}), a scenario JSON file, "
         "suite:SPLIT or suite:SPLIT/INDEX"
     )
 
@@ -320,7 +321,9 @@ def add_protocol_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--iterations", type=positive, default=10, help="iterations (goals) per trial")
     p.add_argument("--seed", type=seed, default=0, help="evaluation seed; trial t uses seed*10007 + t")
-    p.add_argument("--max-pushes", type=positive, default=50, help="pushes before an iteration is truncated")
+    p.add_argument(
+        "--max-pushes", type=positive, default=DEFAULT_MAX_PUSHES, help="pushes before an iteration is truncated"
+    )
     add_action_mode(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 

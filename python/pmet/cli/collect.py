@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 
+from pmet._core import DEFAULT_MAX_PUSHES
 from pmet.cli._args import (
     add_action_mode,
     agent,
@@ -33,7 +34,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=positive, default=10, help="trials recorded")
     p.add_argument("--iterations", type=positive, default=10, help="iterations (episodes) per trial")
     p.add_argument("--seed", type=seed, default=0, help="trial t uses seed*10007 + t")
-    p.add_argument("--max-pushes", type=positive, default=50, help="pushes before an iteration is truncated")
+    p.add_argument(
+        "--max-pushes", type=positive, default=DEFAULT_MAX_PUSHES, help="pushes before an iteration is truncated"
+    )
     add_action_mode(p)
     p.add_argument(
         "--reference-trials",

@@ -22,12 +22,13 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    import pmet
+    from pmet._core import __version__
+    from pmet.sim import Sim
 
-    sim = pmet.Sim(args.scenario, seed=args.seed)
+    sim = Sim(args.scenario, seed=args.seed)
     rng = np.random.default_rng(args.seed)
     print(
-        f"pmet {pmet.__version__}: {args.pushes} pushes on '{args.scenario}' (seed {args.seed}), "
+        f"pmet {__version__}: {args.pushes} pushes on '{args.scenario}' (seed {args.seed}), "
         f"{sim.mass * 1e3:.0f} g, {len(sim.support_cells()['x'])} support cells"
     )
     print(

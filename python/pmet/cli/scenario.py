@@ -16,7 +16,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    import pmet
+    from pmet.sim import load_scenario
 
-    print(json.dumps(pmet.load_scenario(args.name), indent=2))
+    print(json.dumps(load_scenario(args.name), indent=2))
     return 0

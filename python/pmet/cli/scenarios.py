@@ -8,8 +8,8 @@ HELP = "list the shipped scenarios"
 
 
 def run(args: argparse.Namespace) -> int:
-    import pmet
+    from pmet.sim import load_scenario, scenarios
 
-    for name in pmet.scenarios():
-        print(f"{name:22} {pmet.load_scenario(name)['description']}")
+    for name in scenarios():
+        print(f"{name:22} {load_scenario(name)['description']}")
     return 0

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from pmet._core import DEFAULT_MAX_PUSHES
 from pmet.cli._args import UsageError, positive, scenario, seed
 from pmet.errors import PmetError
 
@@ -51,7 +52,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--tables", type=positive, default=None, help="on a suite split: its trials, one table each")
     g.add_argument("--iterations", type=positive, default=10, help="iterations per trial")
     g.add_argument("--seed", type=seed, default=0, help="evaluation seed")
-    g.add_argument("--max-pushes", type=positive, default=50, help="the push budget of an iteration")
+    g.add_argument("--max-pushes", type=positive, default=DEFAULT_MAX_PUSHES, help="the push budget of an iteration")
     g.add_argument("--secret", default=None, metavar="KEYFILE", help="the evaluator key (pmet keygen): required")
     g.add_argument("--out", default=None, help="the results file to write (required)")
     g.add_argument("--sign", default=None, metavar="SIGNING_KEY", help="sign the results file (pmet keygen --signing)")
@@ -87,7 +88,7 @@ def prepare(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import pmet
+    from pmet import _core
 
     if args.evaluate is not None:
         from pmet.evaluation.served import serve_evaluation
@@ -125,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
         "truth_log": args.truth_log or "pmet-truth.jsonl",
     }
     try:
-        pmet._core.serve(cfg)
+        _core.serve(cfg)
     except KeyboardInterrupt:
         pass
     print("pmet serve: stopped", flush=True)

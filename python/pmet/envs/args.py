@@ -39,8 +39,12 @@ def _is_number(v: Any) -> bool:
 @dataclass(frozen=True)
 class EnvArgs:
     """The arguments that define a ``PMETPush-v0`` task (everything but the rendering), checked
-    when made: a bad one raises :class:`~pmet.errors.InvalidArgumentError` naming it and its
-    value. ``EnvArgs(**kwargs).task_settings()`` is the Rust task's settings dict."""
+    when made. ``EnvArgs(**kwargs).task_settings()`` is the Rust task's settings dict. Each
+    field's unit and default is in its own docstring below.
+
+    Raises:
+        InvalidArgumentError: a bad argument, naming it and its value.
+    """
 
     scenario: Any = "peanut"
     """A shipped name, a JSON path, a scenario dict, ``suite:SPLIT/INDEX`` or ``suite:SPLIT``.
@@ -109,23 +113,49 @@ class EnvArgs:
 
     @classmethod
     def names(cls) -> tuple:
-        """The argument names, in order."""
+        """The argument names.
+
+        Returns:
+            The field names, in order.
+        """
         return tuple(f.name for f in dataclasses.fields(cls))
 
     def replace(self, **changes: Any) -> "EnvArgs":
-        """These arguments with ``changes`` (checked again)."""
+        """These arguments with some changed.
+
+        Args:
+            **changes: new values of fields.
+
+        Returns:
+            A new :class:`EnvArgs`, checked again.
+
+        Raises:
+            InvalidArgumentError: a bad new value.
+        """
         return dataclasses.replace(self, **changes)
 
     def kwargs(self) -> Dict[str, Any]:
-        """The arguments as keyword arguments of ``gymnasium.make("PMETPush-v0", ...)``."""
+        """The arguments as keyword arguments.
+
+        Returns:
+            A dict for ``gymnasium.make("PMETPush-v0", **kwargs)``.
+        """
         return {n: getattr(self, n) for n in self.names()}
 
     def core_scenario(self) -> Any:
-        """The scenario as the Rust task takes it: a dict, or a name or path as a string."""
+        """The scenario as the Rust task takes it.
+
+        Returns:
+            A dict, or a name or path as a string.
+        """
         return self.scenario if isinstance(self.scenario, dict) else str(self.scenario)
 
     def task_settings(self) -> Dict[str, Any]:
-        """The Rust task's settings (a dict of ``TaskSettings`` fields)."""
+        """The Rust task's settings.
+
+        Returns:
+            A dict of ``TaskSettings`` fields (everything but the scenario).
+        """
         return {
             "action_mode": self.action_mode,
             "reward_mode": self.reward_mode,

@@ -31,8 +31,15 @@ agent, which an agent under evaluation never receives."""
 
 
 def split_truth(info: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
-    """``info`` without the ground-truth keys (a new dict: what an agent may read), and those
-    keys on their own (what the scorer reads)."""
+    """Split an info into what an agent may read and the ground truth.
+
+    Args:
+        info: a step's or reset's info.
+
+    Returns:
+        public: ``info`` without the :data:`GROUND_TRUTH_KEYS` (a new dict: what an agent may read).
+        truth: those keys on their own (what the scorer reads).
+    """
     public = {k: v for k, v in info.items() if k not in GROUND_TRUTH_KEYS}
     return public, {k: info[k] for k in GROUND_TRUTH_KEYS if k in info}
 
@@ -58,18 +65,40 @@ class TrialModel:
     point of position ``u``."""
 
     def action_for(self, k: int) -> float:
-        """The continuous action component a₀ that pushes at push point ``k``."""
+        """The continuous action component a₀ that pushes at a push point.
+
+        Args:
+            k: the push point's index (in :attr:`push_points`).
+
+        Returns:
+            a₀ = 2u − 1 of the point's outline position u, in [-1, 1).
+        """
         return float(2.0 * self.push_positions[int(k)] - 1.0)
 
     def bin_for(self, k: int, point_bins: int) -> int:
-        """The discrete point bin whose arc holds push point ``k``."""
+        """The discrete point bin whose arc holds a push point.
+
+        Args:
+            k: the push point's index (in :attr:`push_points`).
+            point_bins: the discrete action's point bins (``action_space.nvec[0]``).
+
+        Returns:
+            The bin, in [0, point_bins).
+        """
         return int(min(np.floor(self.push_positions[int(k)] * point_bins), point_bins - 1))
 
     def shape_points(self, n: int) -> np.ndarray:
-        """The ``(n, 2)`` outline points in C (m) that the observation's ``shape_points = n``
-        appends: the push-point polygon at outline positions ``j / n``, ``j = 0..n``, from C's
-        start, counter-clockwise. Why: an agent evaluated in an env without ``shape_points``
-        (as the evaluation harness builds it) rebuilds the same numbers from ``info["model"]``."""
+        """The outline points that the observation's ``shape_points = n`` appends: the push-point
+        polygon at outline positions ``j / n``, ``j = 0..n``, from C's start, counter-clockwise.
+        Why: an agent evaluated in an env without ``shape_points`` (as the evaluation harness
+        builds it) rebuilds the same numbers from ``info["model"]``.
+
+        Args:
+            n: the number of points.
+
+        Returns:
+            ``(n, 2)`` points in C, m.
+        """
         fx, fy, fth = (float(v) for v in self.frame)
         c, s = np.cos(fth), np.sin(fth)
         d = self.push_points - np.array([fx, fy])
@@ -137,37 +166,14 @@ class PMETPushEnv(gym.Env):
     ## Description
 
     The Probabilistic Manipulation Experiment Table of *Pushing Using Learned Manipulation Maps*:
-    a 2-DOF robot finger pushes one rigid wooden object (a peanut by default) on a table whose
-    support friction is unknown and uneven, towards a goal position and orientation. The robot
-    never sees the object: at the start of a *trial* it finds it by a side-to-side scan, traces it
-    with a proximity sensor and fits its shape; after every push it retraces it and localizes it
-    (a push that simulated nothing — its line-up or end out of reach or blocked, or nothing in its
-    path — leaves the object where it was, and the estimate stands: no retrace and no retrace
-    time).
-    An episode is one *iteration*: one random goal in the goal region (a 4 cm square and a 90°
-    range). The object stays where the last iteration left it, so learning carries over within a
-    trial, as in the paper. Physics: rapier2d with a support-friction model over ~200 support
-    cells, a compliant finger servo, and the paper's push primitive.
-
-    ## Frames
-
-    The acquisition defines the *model frame* M (origin at the centroid of the fitted control
-    points, axes those of the table at the moment of acquisition); goals, the baseline and the
-    `info` poses speak of M. What a learner sees and does is expressed in the *object frame* C,
-    derived from the acquired model's own geometry so that it means the same part of the object
-    in every trial, whatever the start pose and wherever the contour trace began:
-
-    - origin at the area centroid of the model's outline;
-    - x axis along the major principal axis of its second moment of area;
-    - the sign from the more skewed principal axis (third moment of area): positive skew along
-      +x (peanut: towards the larger lobe's side) or along +y (kidney: the concave side's
-      direction), completed right-handed;
-    - outline positions `u ∈ [0, 1)`: arc-length fractions counter-clockwise from where C's +x
-      axis leaves the outline.
-
-    A half-turn-symmetric shape (ellipse) has C only up to a half turn, and a disc keeps M's axes.
-    `info["model"].frame` is the pose of C in M; `push_positions` the position of each push
-    point.
+    a 2-DOF robot finger pushes one rigid wooden object (a peanut by default), which it never
+    sees, to a goal pose on a table whose support friction is unknown and uneven. At the start of
+    a *trial* the robot scans for the object, traces it with a proximity sensor and fits its
+    shape; after every push it retraces and localizes it. An episode is one *iteration*: one
+    random goal in the goal region (a 4 cm square, a 90° range); the object stays where the last
+    one left it, so learning carries over within a trial. Goals and `info` poses are of the model
+    frame M (fixed by the acquisition), observations and actions of the object frame C, which
+    means the same part of the object in every trial. The user guide: docs/env.md.
 
     ## Action Space
 
@@ -178,18 +184,14 @@ class PMETPushEnv(gym.Env):
     | 0 | position on the outline, `u = (a₀ + 1)/2` from C's start (the nearest push point) | -1 | 1 |
     | 1 | push length, mapped linearly to 0.5 mm … 30 mm | -1 | 1 |
 
-    `action_mode="discrete"`: `MultiDiscrete([point_bins, 60])` — a point bin (equal arcs of the
-    outline from C's start; the push point nearest to the bin's centre, push points being about
-    3 mm apart) and a length bin (0.5 mm × (bin + 1)), the baseline agent's own choice set. Every
-    push is along the model's inward normal at the push point, as in the paper.
-    `TrialModel.action_for(k)` / `bin_for(k, bins)` give the action of push point k.
+    `action_mode="discrete"`: `MultiDiscrete([point_bins, 60])`: a point bin (equal arcs of the
+    outline from C's start) and a length bin (0.5 mm × (bin + 1)). Every push is along the model's
+    inward normal; `TrialModel.action_for(k)` / `bin_for(k, bins)` give push point k's action.
 
     ## Observation Space
 
-    From estimates only (poses of the object frame C, localized after every push), float32.
-    `obs_mode="vector"` (default): `Box(low, high, (12 + 2·shape_points,))`, or 16 + … with
-    `privileged=True`; positions are bounded by ±0.5 m, cos/sin by ±1, relative offsets by ±1 m,
-    the angle by ±π, the error by [0, 1] m, shape points by ±0.25 m:
+    From estimates only (poses of C, localized after every push), float32. `obs_mode="vector"`
+    (default): `Box(low, high, (12 + 2·shape_points,))`, or 16 + … with `privileged=True`:
 
     | Num | Observation | Unit |
     |-----|-------------|------|
@@ -205,59 +207,35 @@ class PMETPushEnv(gym.Env):
 
     `obs_mode="goal"` (class `PMETPushGoalEnv`): `Dict(observation=<the vector above>,
     achieved_goal=Box(4), desired_goal=Box(4))`, goals as `[x, y, cos θ, sin θ]` of C, with a
-    vectorised `compute_reward(achieved_goal, desired_goal, info)` usable with HER. The vector
-    mode has no `compute_reward`, so that checkers do not take it for a goal env.
+    vectorised `compute_reward` for HER (the vector mode has none: checkers see no goal env).
 
     ## Rewards
 
-    Reward version 2 (`pmet.envs.args.REWARD_VERSION`; results files and trained models record
-    it). Success-based, so that losing the object never pays a learner of any discount:
+    Reward version 2 (`pmet.envs.args.REWARD_VERSION`), success-based, so that losing the object
+    never pays a learner of any discount; the terms are in `info["reward_terms"]`:
 
     - `reward_mode="sparse"` (default): +1 for the push that ends the iteration in success
-      (ground truth), −1 for one that ends it in failure, 0 for every other push. The returns
-      are γⁿ⁻¹, 0 (never arriving, however long) and −γⁿ⁻¹: failing is below never arriving for
-      every discount γ < 1, and the discount alone prices the pushes.
-    - `reward_mode="dense"`: the sparse reward plus the potential-based shaping
-      `shaping_gamma · Φ(s′) − Φ(s)`, Φ = −ln(1 + d / 1 mm) of the estimated RMS control-point
-      distance to the goal d (item 11 of the observation; Φ = 0 after a success). The default
-      `shaping_gamma=1` pays the progress itself, at every distance down to the goal (halving d
-      earns about 0.69 far off, 0.41 from 2 mm to 1 mm), and nothing for a push that changes
-      nothing; for a learner whose discount is `shaping_gamma` the shaping keeps the optimal
-      policy exactly (Ng et al., 1999). A failing push's estimate stands, so it earns −1 plus
-      what a push that changes nothing earns.
-    - `obs_mode="goal"`: the step reward is `compute_reward(achieved_goal, desired_goal, info)`:
-      +1 when every control point of the achieved goal is within the success tolerance of the
-      desired goal, else 0 (from estimates), plus the info's `failure_penalty`; `reward_mode`
-      does not apply.
-
-    The terms are in `info["reward_terms"]` (`success`, `progress`, `failure`), and the failure's
-    in `info["failure_penalty"]` too (−1, or 0), so that HER's relabelled rewards charge it.
-    `failure_penalty=False` makes failing worth what never arriving is. Why this design, and the
-    discounted values of failing against trying for γ = 0.9 … 0.999 in every mode:
-    docs/env.md.
+      (ground truth), −1 for one that ends it in failure, 0 for every other push.
+    - `reward_mode="dense"`: that plus the potential-based shaping `shaping_gamma · Φ(s′) − Φ(s)`,
+      Φ = −ln(1 + d / 1 mm) of the estimated RMS control-point distance d (observation item 11).
+    - `obs_mode="goal"`: `compute_reward(achieved_goal, desired_goal, info)` (see there), plus
+      the info's `failure_penalty` (−1, or 0); `reward_mode` does not apply.
 
     ## Starting State
 
     `reset(seed=s)` starts a new trial deterministically: a fresh table (support imperfection,
     sensor noise), the object at a random pose around the scenario's start pose, shape
-    acquisition, a random goal. `reset()` without a seed starts the next iteration of the current
-    trial (a new trial if none is running or the object left the workspace). `options`:
-    `{"new_trial": True}`, `{"goal": (x, y, θ)}` for M, `{"start_pose": (x, y, θ)}` for the body;
-    `minari_autoseed` (the option by which a `minari.DataCollector` continues a trial instead of
-    seeding every reset) is accepted and ignored.
+    acquisition, a random goal. `reset()` starts the next iteration of the trial (a new trial if
+    none is running or the object left the workspace). `options`: see :meth:`reset`.
 
     ## Episode End
 
-    Terminated on success — ground truth, the paper's criterion: every model control point
-    within `success_tolerance` (1 mm) of its goal position — or on failure (`info["failure"]`:
-    the object left the workspace, or localization lost it; the next `reset()` then starts a
-    new trial). Truncated by the env itself at the push budget `max_pushes` (default 50, the
-    registered `max_episode_steps`). `gymnasium.make` adds its
-    `TimeLimit` on top; as Gymnasium does not hand the env the `max_episode_steps` given to
-    `make`, pass the budget as `max_pushes` (`gymnasium.make("PMETPush-v0", max_pushes=20,
-    max_episode_steps=20)`): a shorter `max_episode_steps` alone truncates earlier while a
-    failure is still priced against `max_pushes`, which only makes failing cost more.
-    `make_vec`, the server and `pmet.rllib` feed their `max_episode_steps` into `max_pushes`.
+    Terminated on success (ground truth, the paper's criterion: every model control point within
+    `success_tolerance`, 1 mm, of its goal position) or on failure (`info["failure"]`: the object
+    left the workspace, or localization lost it). Truncated by the env itself at the push budget
+    `max_pushes` (default 50, the registered `max_episode_steps`, which `gymnasium.make` does not
+    pass on: give another budget as `max_pushes`). Ground truth (`GROUND_TRUTH_KEYS`) is in the
+    info for scoring only; `pmet.evaluate` keeps it from agents.
 
     ## Arguments
 
@@ -268,42 +246,9 @@ class PMETPushEnv(gym.Env):
                    max_pushes=50, failure_penalty=True, shaping_gamma=1.0, num_tables=None)
     ```
 
-    The task's arguments are :class:`pmet.envs.args.EnvArgs` (their one home, with each one's
-    unit and default); `render_mode`, `width` and `height` (px) are the env's own.
-
-    `scenario` is a shipped name (`pmet.scenarios()`), a JSON path, a scenario dict, a
-    generated table `"suite:SPLIT/INDEX"`, or a whole suite split `"suite:SPLIT"` (`train`,
-    `validation`, `test`, `test-novel`; docs/suite.md): each trial then draws its table by an
-    index from the task stream, and `num_tables=K` restricts the draws to the split's first K
-    tables (Procgen's `num_levels`). On a split the discrete action keeps 100 point bins on
-    every table, so that its space does not change.
-    `success_tolerance` (m; None: the scenario's 1 mm) sets the success criterion and the goal
-    reward, for training with looser goals. `shape_points` appends the model's outline to the
-    observation. `trial_iterations` starts a new trial at the reset after that many iterations.
-    `max_pushes` is the push budget of an iteration; `failure_penalty` prices a failure and
-    `shaping_gamma` is the dense shaping's discount (see Rewards).
-
-    `info` has, from estimates and the robot's own records (an agent may use these):
-    `pushes`, `estimated_rms_error`, `estimated_pose`, `goal` (poses of M), `robot_time`,
-    `trial`, `iteration`, the executed `push` (point, direction, commanded and measured length,
-    contact found, status), `failure`, `reward_terms`, `failure_penalty`; at the start of a
-    trial also `model` (a :class:`TrialModel`: `control_points`, `push_points`, `push_normals`
-    in M, `frame`, `push_positions`). **Ground truth, for scoring only** (`GROUND_TRUTH_KEYS`,
-    the list the Rust task exports): `is_success`, `true_max_error`, `true_pose`,
-    `estimate_error`. The env hands them to whoever steps it (a training loop may log them);
-    `pmet.evaluate` moves them out of the info before an agent sees it and computes the
-    tolerance ladder from `true_max_error`.
-
-    Rendering: `render_mode="rgb_array"` gives a uint8 `(height, width, 3)` image drawn in Rust
-    (tiny-skia): the table, the true object (brown), the estimated outline (blue), the goal outline
-    (green, dashed), the fingertip, the last push line and the last proximity cloud (red).
-    `gymnasium.make(..., render_mode="human")` shows it in a window through Gymnasium's
-    `HumanRendering` wrapper (needs pygame: `pip install "pmet[human]"`).
-
-    `get_state()` / `set_state(s)` snapshot and restore the whole simulation (bit-identical
-    continuation); the env also pickles, by deterministic replay of its actions since the last
-    seeded reset, which it keeps for that: 16 bytes per step (1.6 MB per 100 000 steps without a
-    seeded reset; the vector env keeps none).
+    The task's arguments are :class:`pmet.envs.args.EnvArgs` (their one home, with units and
+    defaults; docs/env.md#arguments); `render_mode` (None, `"rgb_array"`; `gymnasium.make` also
+    takes `"human"`), `width` and `height` (px) are the env's own.
 
     ## Version History
 
@@ -369,7 +314,8 @@ class PMETPushEnv(gym.Env):
 
     @property
     def settings(self) -> Dict[str, Any]:
-        """The task settings in force: the core's ``TaskSettings`` fields, as a new dict."""
+        """The task settings in force: the core's ``TaskSettings`` fields
+        (:meth:`pmet.envs.args.EnvArgs.task_settings`), as a new dict."""
         return dict(self._settings)
 
     @property
@@ -385,6 +331,28 @@ class PMETPushEnv(gym.Env):
         return {"observation": observation, "achieved_goal": achieved, "desired_goal": desired}
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        """Start the next iteration of the trial, or with a seed a new trial (see Starting State).
+
+        Args:
+            seed: None: the next iteration (a new trial if none is running, the object left the
+                workspace, or ``trial_iterations`` are done; the first one seeded from the env's
+                ``np_random``). An int in [0, 2**63): a new trial, deterministically.
+            options: ``{"new_trial": True}`` starts a new trial without a seed;
+                ``{"goal": (x, y, θ)}`` sets the goal, a pose of M (m, rad);
+                ``{"start_pose": (x, y, θ)}`` starts a new trial with the body at that pose.
+                ``minari_autoseed`` (the option by which a ``minari.DataCollector`` continues a
+                trial instead of seeding every reset) is accepted and ignored.
+
+        Returns:
+            observation: the first observation of the iteration (see Observation Space).
+            info: the info (docs/env.md#info); at the start of a trial it has ``model``, the
+                acquired :class:`TrialModel`.
+
+        Raises:
+            InvalidArgumentError: a seed out of range, an unknown option, or a pose option that is
+                not three finite numbers.
+            PerceptionError: the acquisition failed after the task's redraws of the table.
+        """
         if seed is not None and not (isinstance(seed, (int, np.integer)) and 0 <= int(seed) < 2**63):
             raise InvalidArgumentError(f"invalid argument `seed` = {seed!r}: must be an int in [0, 2**63)")
         super().reset(seed=seed)
@@ -420,6 +388,25 @@ class PMETPushEnv(gym.Env):
         return p
 
     def step(self, action):
+        """Execute one push, then retrace and localize the object.
+
+        Args:
+            action: shape ``(2,)``: ``[a₀, a₁]`` in [-1, 1] (continuous), or integer
+                ``[point bin, length bin]`` (discrete); see Action Space.
+
+        Returns:
+            observation: after the push, from the new estimate (see Observation Space).
+            reward: see Rewards (in ``obs_mode="goal"``, :meth:`PMETPushGoalEnv.compute_reward`).
+            terminated: the iteration ended in success or in failure (``info["failure"]``).
+            truncated: the push budget ``max_pushes`` is spent.
+            info: the executed ``push`` (point, direction, commanded and measured length,
+                contact found, status), ``reward_terms``, ``failure_penalty``, the estimates and
+                the ground truth (docs/env.md#info).
+
+        Raises:
+            InvalidArgumentError: an action not of shape ``(2,)``, or a discrete one that is not
+                integers.
+        """
         a = np.asarray(action)
         if a.shape != (2,):
             raise InvalidArgumentError(f"invalid argument `action`: expected shape (2,), got {a.shape}")
@@ -455,20 +442,37 @@ class PMETPushEnv(gym.Env):
         return r.reshape(shape) if shape else float(r[0])
 
     def render(self):
+        """Draw the table in Rust (tiny-skia): the table, the true object (brown), the estimated
+        outline (blue), the goal outline (green, dashed), the fingertip, the last push line and
+        the last proximity cloud (red). ``gymnasium.make(..., render_mode="human")`` shows the
+        frames in Gymnasium's ``HumanRendering`` window (pygame: ``pip install "pmet[human]"``).
+
+        Returns:
+            A uint8 ``(height, width, 3)`` image with ``render_mode="rgb_array"``; None, with a
+            warning, without a render mode.
+        """
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; make the env with render_mode='rgb_array'")
             return None
         return self._task.render(self.width, self.height)
 
     def save_png(self, path: str) -> None:
-        """Write the current rendering (width × height) to a PNG file."""
+        """Write the current rendering (width × height) to a PNG file.
+
+        Args:
+            path: the file to write.
+        """
         with open(path, "wb") as f:
             f.write(self._task.render_png(self.width, self.height))
 
     def timings(self) -> Dict[str, float]:
-        """Where the wall time of this env's resets and steps went on the Rust side, s:
-        ``rapier``, ``friction_and_tick`` (the rest of the control ticks), ``push_other``,
-        ``sensing``, ``fit``, ``task``, and the ``ticks`` / ``rapier_steps`` counts."""
+        """Where the wall time of this env's resets and steps went on the Rust side.
+
+        Returns:
+            Seconds in ``rapier``, ``friction_and_tick`` (the rest of the control ticks),
+            ``push_other``, ``sensing``, ``fit``, ``task``, and the ``ticks`` / ``rapier_steps``
+            counts.
+        """
         return dict(self._task.timings())
 
     def clear_timings(self) -> None:
@@ -478,10 +482,20 @@ class PMETPushEnv(gym.Env):
     # -- snapshots and pickling ----------------------------------------------------------
 
     def get_state(self):
-        """An opaque snapshot of the whole simulation; `set_state` continues bit-identically."""
+        """Snapshot the whole simulation. (The env also pickles: by deterministic replay of its
+        actions since the last seeded reset, 16 bytes a step.)
+
+        Returns:
+            An opaque state, from which :meth:`set_state` continues bit-identically.
+        """
         return (self._task.snapshot(), self._replay.copy(), self._started)
 
     def set_state(self, state) -> None:
+        """Restore a snapshot: the env then continues bit-identically to the one it was taken of.
+
+        Args:
+            state: a :meth:`get_state` of an env made with the same arguments.
+        """
         task, replay, started = state
         self._task = task.snapshot()
         self._replay = replay.copy()
@@ -529,28 +543,38 @@ class PMETPushGoalEnv(PMETPushEnv):
     has no ``compute_reward`` and refuses ``obs_mode="goal"``."""
 
     def compute_reward(self, achieved_goal, desired_goal, info=None):
-        """+1 where every control point of ``achieved_goal`` lies within the success tolerance of
-        ``desired_goal`` (both ``[x, y, cos θ, sin θ]`` of the object frame C, as in the
-        observation; any leading batch shape), else 0; plus the ``failure_penalty`` of ``info``
-        (one info dict, or one per row as HER passes them; None: no penalty), so that a
-        relabelled failure costs what the env's own reward does.
+        """The goal reward: +1 where every control point of ``achieved_goal`` lies within the
+        success tolerance of ``desired_goal``, else 0; plus the ``failure_penalty`` of ``info``,
+        so that a relabelled failure costs what the env's own reward does.
 
         Args:
-            achieved_goal: ``(..., 4)`` achieved goals.
+            achieved_goal: ``(..., 4)`` achieved goals, ``[x, y, cos θ, sin θ]`` of the object
+                frame C as in the observation (any leading batch shape).
             desired_goal: ``(..., 4)`` desired goals, broadcast against ``achieved_goal``.
-            info: None, an info dict, or one info per row.
+            info: None (no penalty), one info dict, or one per row (as HER passes them).
 
         Returns:
-            A float for one pair, else an array of the broadcast batch shape."""
+            A float for one pair, else an array of the broadcast batch shape.
+
+        Raises:
+            InvalidArgumentError: called before the first :meth:`reset` (the reward needs the
+                acquired model), or a number of infos that is not the number of goal pairs.
+        """
         return self._goal_rewards(achieved_goal, desired_goal, info)
 
 
 def info_from_core(raw) -> Dict[str, Any]:
     """The info from the core's ``TaskInfo`` in its plain form, local (``pmet._core``) or
-    from the server's JSON: the same structure, finished the same way. Poses and point
-    lists become arrays (:func:`pmet._schema.arrays`), ``reward_terms`` a dict, the model
-    parts a :class:`TrialModel`; a ``push`` or ``failure`` of None is left out. Any other
-    field passes through as the core gives it."""
+    from the server's JSON: the same structure, finished the same way.
+
+    Args:
+        raw: the ``TaskInfo`` as a dict.
+
+    Returns:
+        The info: poses and point lists as arrays (:func:`pmet._schema.arrays`),
+        ``reward_terms`` a dict, the model parts a :class:`TrialModel`; a ``push`` or
+        ``failure`` of None is left out. Any other field passes through as the core gives it.
+    """
     info = arrays(raw)
     info["reward_terms"] = dict(info["reward_terms"])
     model = {k: info.pop(k, None) for k in _MODEL_FIELDS}
@@ -568,8 +592,19 @@ def info_from_core(raw) -> Dict[str, Any]:
 
 
 def failure_penalties(info, n: int) -> np.ndarray:
-    """The ``failure_penalty`` of each of ``n`` rows from ``info``: None (0), one info dict (its
-    penalty for every row), or a sequence or array of ``n`` info dicts (HER's)."""
+    """The ``failure_penalty`` of each of ``n`` goal pairs.
+
+    Args:
+        info: None (0), one info dict (its penalty for every row), or a sequence or array of
+            ``n`` info dicts (HER's).
+        n: the number of rows.
+
+    Returns:
+        ``(n,)`` penalties (−1 or 0).
+
+    Raises:
+        InvalidArgumentError: a sequence of infos whose length is not ``n``.
+    """
     if info is None:
         return np.zeros(n)
     if isinstance(info, dict):
@@ -581,10 +616,22 @@ def failure_penalties(info, n: int) -> np.ndarray:
 
 
 def make_env(render_mode: Optional[str] = None, **kwargs: Any) -> gym.Env:
-    """The entry point of ``gymnasium.make("PMETPush-v0", ...)``: a :class:`PMETPushEnv` (or
-    :class:`PMETPushGoalEnv`), and for ``render_mode="human"`` one drawing ``rgb_array`` frames in
-    Gymnasium's ``HumanRendering`` window, which needs pygame: without it this raises
-    ``DependencyNotInstalled`` naming pmet's extra, ``pip install "pmet[human]"``."""
+    """The entry point of ``gymnasium.make("PMETPush-v0", ...)``.
+
+    Args:
+        render_mode: None, ``"rgb_array"``, or ``"human"``: an env drawing ``rgb_array`` frames
+            in Gymnasium's ``HumanRendering`` window.
+        **kwargs: the task's arguments (:class:`~pmet.envs.args.EnvArgs`), ``width`` and
+            ``height``; ``obs_mode="goal"`` chooses :class:`PMETPushGoalEnv`.
+
+    Returns:
+        A :class:`PMETPushEnv` or :class:`PMETPushGoalEnv`, for ``"human"`` in ``HumanRendering``.
+
+    Raises:
+        DependencyNotInstalled: ``render_mode="human"`` without pygame; it names pmet's extra,
+            ``pip install "pmet[human]"``.
+        InvalidArgumentError: a bad or unknown argument, naming it.
+    """
     cls = PMETPushGoalEnv if kwargs.get("obs_mode") == "goal" else PMETPushEnv
     if render_mode != "human":
         return cls(render_mode=render_mode, **kwargs)

@@ -152,13 +152,18 @@ class RemoteEnv(gym.Env):
 
     Also registered: ``gymnasium.make("PMETPushRemote-v0", url=..., **kwargs)``.
 
-    The env kwargs are those of ``gymnasium.make("PMETPush-v0", ...)`` (see
-    :class:`pmet.envs.PMETPushEnv`, whose docstring is the spec of spaces, rewards, termination
-    and info); ``max_episode_steps`` is the push budget (default 50, as registered), which the
-    server's task truncates at and prices a failure against (``max_pushes`` of the local
-    env). A server started with ``--withhold-truth`` sends no ground-truth keys in the info
-    and refuses ``privileged`` and rendering. ``scenario`` is a shipped name or a whole scenario dict (the
-    server reads no files). ``token`` is the server's bearer token.
+    Args:
+        url: the server's address.
+        env_id: the registered env to make on the server.
+        token: the server's bearer token.
+        timeout: seconds to wait for a reply.
+        **kwargs: those of ``gymnasium.make("PMETPush-v0", ...)`` (see
+            :class:`pmet.envs.PMETPushEnv`, whose docstring is the spec of spaces, rewards,
+            termination and info); ``max_episode_steps`` is the push budget (default 50, as
+            registered), which the server's task truncates at and prices a failure against
+            (``max_pushes`` of the local env). ``scenario`` is a shipped name or a whole scenario
+            dict (the server reads no files). A server started with ``--withhold-truth`` sends
+            no ground-truth keys in the info and refuses ``privileged`` and rendering.
 
     ## Equivalence
 
@@ -220,6 +225,20 @@ class RemoteEnv(gym.Env):
         return np.asarray(o, np.float64).astype(np.float32)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None):
+        """As :meth:`pmet.envs.PMETPushEnv.reset`, run by the server.
+
+        Args:
+            seed: None (the next iteration) or an int in [0, 2**63) (a new trial).
+            options: ``new_trial``, ``goal``, ``start_pose``, as the local env takes them.
+
+        Returns:
+            observation: the first observation of the iteration.
+            info: the info, finished as the local env's (:func:`pmet.envs.push.info_from_core`).
+
+        Raises:
+            InvalidArgumentError: a bad seed or option (the server's message).
+            ServerError: the server or the instance is gone.
+        """
         if seed is not None and not (isinstance(seed, (int, np.integer)) and 0 <= int(seed) < 2**63):
             raise InvalidArgumentError(f"invalid argument `seed` = {seed!r}: must be an int in [0, 2**63)")
         super().reset(seed=seed)
@@ -235,6 +254,18 @@ class RemoteEnv(gym.Env):
         return self._obs(r["observation"]), info_from_core(r["info"])
 
     def step(self, action):
+        """As :meth:`pmet.envs.PMETPushEnv.step`, run by the server.
+
+        Args:
+            action: an action of :attr:`action_space`.
+
+        Returns:
+            observation, reward, terminated, truncated, info: bit for bit the local env's.
+
+        Raises:
+            InvalidArgumentError: a bad action (the server's message).
+            ServerError: the server or the instance is gone.
+        """
         a = np.asarray(action)
         r = self.client.request("POST", self._path("step/"), {"action": a.tolist()})
         return (
@@ -246,7 +277,16 @@ class RemoteEnv(gym.Env):
         )
 
     def compute_reward(self, achieved_goal, desired_goal, info=None):
-        """As :meth:`pmet.envs.PMETPushEnv.compute_reward`, computed by the server."""
+        """As :meth:`pmet.envs.PMETPushGoalEnv.compute_reward`, computed by the server.
+
+        Args:
+            achieved_goal: ``(..., 4)`` achieved goals.
+            desired_goal: ``(..., 4)`` desired goals, broadcast against ``achieved_goal``.
+            info: None (no penalty), one info dict, or one per row.
+
+        Returns:
+            A float for one pair, else an array of the broadcast batch shape.
+        """
         a = np.asarray(achieved_goal, np.float64)
         d = np.asarray(desired_goal, np.float64)
         shape = np.broadcast_shapes(a.shape, d.shape)[:-1]
@@ -259,6 +299,14 @@ class RemoteEnv(gym.Env):
         return r.reshape(shape) if shape else float(r[0])
 
     def render(self):
+        """The server's rendering (see :meth:`pmet.envs.PMETPushEnv.render`).
+
+        Returns:
+            A uint8 ``(height, width, 3)`` image; None, with a warning, without a render mode.
+
+        Raises:
+            PermissionDeniedError: a server that withholds the truth (rendering draws it).
+        """
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; make the env with render_mode='rgb_array'")
             return None
@@ -269,6 +317,7 @@ class RemoteEnv(gym.Env):
         return np.frombuffer(raw, np.uint8).reshape(int(h["x-height"]), int(h["x-width"]), 3).copy()
 
     def close(self):
+        """Close the instance on the server (if the server is still there) and the connection."""
         if self.instance_id is not None:
             try:
                 self.client.request("POST", self._path("close/"))

@@ -21,20 +21,28 @@ __all__ = ["PMETPushVectorEnv"]
 class PMETPushVectorEnv(VectorEnv):
     """``num_envs`` copies of :class:`pmet.envs.PMETPushEnv` in one process.
 
-    Args: the task's arguments of :class:`PMETPushEnv` (:class:`~pmet.envs.args.EnvArgs`, with
-    ``obs_mode`` = "vector" only and ``max_pushes`` from ``max_episode_steps``), ``render_mode``,
-    ``width``, ``height``, plus ``num_envs``, ``num_threads`` (default: min(num_envs, 2)),
-    ``max_episode_steps`` (default 50: the push budget, which ``make_vec`` passes from the
-    registration and which becomes every task's ``max_pushes``, so that it truncates in Rust as
-    in the single env), ``autoreset_mode`` (``AutoresetMode.NEXT_STEP``, the Gymnasium default,
-    or ``SAME_STEP``, which returns ``final_obs`` / ``final_info`` in the infos) and ``copy``.
-    ``reset(seed=s)`` seeds env i with ``s + i``; ``reset(seed=[...])`` seeds each env.
-
     Rust writes each step's observations (float32), rewards and terminated flags straight into
-    preallocated numpy buffers of this object, in parallel and without the GIL. With
-    ``copy=True`` (the default, as Gymnasium's vector envs) ``step`` and ``reset`` return copies
-    of them; with ``copy=False`` they return the buffers themselves, which the next call
-    overwrites.
+    preallocated numpy buffers of this object, in parallel and without the GIL. Env i equals a
+    single env with the same seed bit for bit; the vector env keeps no replay log (docs/env.md).
+
+    Args:
+        num_envs: the number of envs.
+        num_threads: the thread pool's size. Default None: min(num_envs, 2).
+        max_episode_steps: the push budget (default 50), which ``make_vec`` passes from the
+            registration and which becomes every task's ``max_pushes``, so that it truncates in
+            Rust as in the single env.
+        autoreset_mode: ``AutoresetMode.NEXT_STEP`` (the Gymnasium default), or ``SAME_STEP``,
+            which returns ``final_obs`` / ``final_info`` in the infos.
+        render_mode: None or ``"rgb_array"``.
+        width: the rendered image's width, px.
+        height: the rendered image's height, px.
+        copy: True (the default, as Gymnasium's vector envs): ``step`` and ``reset`` return
+            copies of the buffers; False: the buffers themselves, which the next call overwrites.
+        **kwargs: the task's arguments of :class:`PMETPushEnv` (:class:`~pmet.envs.args.EnvArgs`),
+            with ``obs_mode`` = "vector" only and no ``max_pushes`` (it is ``max_episode_steps``).
+
+    Raises:
+        InvalidArgumentError: a bad argument, naming it.
     """
 
     def __init__(
@@ -139,6 +147,20 @@ class PMETPushVectorEnv(VectorEnv):
         return out
 
     def reset(self, *, seed: Optional[Union[int, Sequence[Optional[int]]]] = None, options: Optional[dict] = None):
+        """Reset every env: as :meth:`PMETPushEnv.reset` each.
+
+        Args:
+            seed: None (each env's next iteration), an int ``s`` (env i gets ``s + i``), or a
+                sequence of ``num_envs`` seeds or Nones.
+            options: none are taken.
+
+        Returns:
+            observations: ``(num_envs, obs_len)`` float32.
+            infos: the infos in Gymnasium's vector form (each key an array, ``_key`` its mask).
+
+        Raises:
+            InvalidArgumentError: options, a seed out of range, or a seed list of the wrong length.
+        """
         super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
         if options:
             raise InvalidArgumentError("invalid argument `options`: the native vector env takes no reset options")
@@ -165,6 +187,24 @@ class PMETPushVectorEnv(VectorEnv):
         return a.copy() if self.copy else a
 
     def step(self, actions):
+        """Step every env (or reset the ones that finished, under ``NEXT_STEP``) in one parallel
+        pass.
+
+        Args:
+            actions: ``(num_envs, 2)``, one action of the single env's action space per env.
+
+        Returns:
+            observations: ``(num_envs, obs_len)`` float32.
+            rewards: ``(num_envs,)`` float64.
+            terminations: ``(num_envs,)`` bool.
+            truncations: ``(num_envs,)`` bool: the push budget ``max_episode_steps`` is spent.
+            infos: the infos in Gymnasium's vector form; under ``SAME_STEP`` also ``final_obs``
+                and ``final_info`` of the envs that finished.
+
+        Raises:
+            InvalidArgumentError: actions of the wrong shape, discrete actions that are not
+                integers, or a step before :meth:`reset`.
+        """
         a = np.asarray(actions)
         if a.shape != (self.num_envs, 2):
             raise InvalidArgumentError(
@@ -219,28 +259,53 @@ class PMETPushVectorEnv(VectorEnv):
         return self._out(obs), self._out(rewards), self._out(terminated), self._out(truncated), infos
 
     def goal_rewards(self, index: int, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
-        """The goal reward (0 within the success tolerance, else −1; no failure penalty) of each
-        row of ``achieved_goal`` / ``desired_goal`` ((n, 4) float64, ``[x, y, cos θ, sin θ]`` of
-        C), by the trial model of sub-env ``index``: what HER's ``compute_reward`` needs."""
+        """The goal reward by the trial model of one sub-env: what HER's ``compute_reward`` needs.
+
+        Args:
+            index: the sub-env.
+            achieved_goal: ``(n, 4)`` float64, ``[x, y, cos θ, sin θ]`` of C.
+            desired_goal: ``(n, 4)`` float64, the same.
+
+        Returns:
+            ``(n,)``: 0 within the success tolerance, else −1 (no failure penalty).
+        """
         return self._batch.goal_rewards(
             int(index), np.ascontiguousarray(achieved_goal, np.float64), np.ascontiguousarray(desired_goal, np.float64)
         )
 
     def goal_model(self, index: int) -> np.ndarray:
-        """The goal model of sub-env ``index``'s current trial: ``[tolerance, x, y, θ of C in M,
-        control points in M...]`` (m, rad), under which ``pmet._core.goal_rewards_with`` gives
-        the goal rewards of that trial (its table) after the env has moved on."""
+        """The goal model of a sub-env's current trial, under which
+        ``pmet._core.goal_rewards_with`` gives the goal rewards of that trial (its table) after the
+        env has moved on.
+
+        Args:
+            index: the sub-env.
+
+        Returns:
+            ``[tolerance, x, y, θ of C in M, control points in M...]`` (m, rad).
+        """
         return self._batch.goal_model(int(index))
 
     def timings(self) -> Dict[str, float]:
-        """Where the wall time of the Rust side went, summed over the envs, s (see
-        ``pmet_env::profile::Timings``)."""
+        """Where the wall time of the Rust side went.
+
+        Returns:
+            Seconds per part, summed over the envs (see ``pmet_env::profile::Timings`` and
+            :meth:`PMETPushEnv.timings`).
+        """
         return dict(self._batch.timings())
 
     def clear_timings(self) -> None:
+        """Zero the counters of :meth:`timings`."""
         self._batch.clear_timings()
 
     def render(self):
+        """Draw every env, as :meth:`PMETPushEnv.render`.
+
+        Returns:
+            A tuple of ``num_envs`` uint8 ``(height, width, 3)`` images with
+            ``render_mode="rgb_array"``, else None.
+        """
         if self.render_mode != "rgb_array":
             return None
         return tuple(self._batch.render(i, self.width, self.height) for i in range(self.num_envs))

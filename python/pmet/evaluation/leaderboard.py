@@ -31,6 +31,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from pmet._core import DEFAULT_MAX_PUSHES
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.compare import paired_difference
 from pmet.evaluation.protocol import LADDER_MM
@@ -103,7 +104,7 @@ def command(doc: Dict[str, Any]) -> str:
     where = f"--scenario {doc['scenario']} " + (
         f"--tables {doc['suite']['tables']}" if "suite" in doc else f"--trials {doc['trials']}"
     )
-    extra = "" if doc["max_pushes"] == 50 else f" --max-pushes {doc['max_pushes']}"
+    extra = "" if doc["max_pushes"] == DEFAULT_MAX_PUSHES else f" --max-pushes {doc['max_pushes']}"
     extra += "" if doc["action_mode"] == "continuous" else f" --action-mode {doc['action_mode']}"
     extra += " --sandbox" if doc.get("sandbox") else "" if doc.get("sealed") else " --in-process"
     extra += " --secret KEY" if doc.get("key_commitment") else ""

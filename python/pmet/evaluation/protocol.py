@@ -10,6 +10,7 @@ from typing import Any, Dict, Optional
 
 import numpy as np
 
+from pmet._core import DEFAULT_MAX_PUSHES
 from pmet._schema import TRIAL_STRIDE
 from pmet.agents.registry import ResolvedAgent
 from pmet.errors import InvalidArgumentError
@@ -35,7 +36,7 @@ def results_name(
     trials: int,
     iterations: int,
     seed: int,
-    max_pushes: int = 50,
+    max_pushes: int = DEFAULT_MAX_PUSHES,
     action_mode: str = "continuous",
 ) -> str:
     """The default results file name: agent, scenario, protocol and seed (the action mode and
@@ -43,7 +44,7 @@ def results_name(
     never overwrite each other."""
     safe = lambda t: "".join(c if c.isalnum() or c in "-_." else "_" for c in str(t)).strip("_.")  # noqa: E731
     extra = ("" if action_mode == "continuous" else f"-{action_mode}") + (
-        "" if max_pushes == 50 else f"-max{max_pushes}"
+        "" if max_pushes == DEFAULT_MAX_PUSHES else f"-max{max_pushes}"
     )
     return (
         f"eval-{safe(agent)}-{safe(os.path.splitext(os.path.basename(str(scenario)))[0])}-{trials}x{iterations}"
@@ -97,7 +98,7 @@ class RunSpec:
     trials: int = 10
     iterations: int = 10
     seed: int = 0
-    max_pushes: int = 50
+    max_pushes: int = DEFAULT_MAX_PUSHES
     action_mode: str = "continuous"
     key: Optional[EvaluatorKey] = None
     """The evaluator's key (``--secret``): private trial seeds, agent seeds and tables. None:

@@ -31,6 +31,7 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
+from pmet._core import DEFAULT_MAX_PUSHES
 from pmet._core import __version__ as pmet_version
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.protocol import LADDER_MM, SCENARIO_SCHEMA_VERSION, SCHEMA_VERSION
@@ -123,7 +124,9 @@ def _outcomes(its: List[Dict[str, Any]]) -> Dict[str, int]:
     return out
 
 
-def summarize(runs: List[Dict[str, Any]], iterations: int, seed: int, max_pushes: int = 50) -> Dict[str, Any]:
+def summarize(
+    runs: List[Dict[str, Any]], iterations: int, seed: int, max_pushes: int = DEFAULT_MAX_PUSHES
+) -> Dict[str, Any]:
     """The summary of a results document from its trials' records: the headline pushes to goal
     (:func:`pushes_to_goal` at 1 mm) with a bootstrap CI over trials, the same per iteration,
     the success rate, the pushes actually made, and the whole ladder."""

@@ -601,16 +601,37 @@ def evaluate(
     key: Optional[EvaluatorKey] = None,
     signer: Any = None,
 ) -> Dict[str, Any]:
-    """Run ``trials`` × ``iterations`` of the paper's protocol and return the results document
-    (and write it as JSON to ``output``), signed by ``signer`` (an Ed25519 private key,
-    :func:`pmet.evaluation.signing.load_signing_key`) if given.
+    """Run ``trials`` × ``iterations`` of the paper's protocol on an agent.
 
-    ``backend="local"`` (default) runs the trials one after the other here; ``backend="ray"``
-    runs each trial as a Ray task (the ``ray`` extra, :mod:`pmet.scale.ray`) on the cluster at
-    ``address`` (None: the running Ray runtime, else a local one started with ``workers`` CPUs,
-    default all). Either gives the same file, byte for byte. ``sealing`` (a :class:`Sealing`,
-    default ``auto``): where the agent runs. ``key`` (:func:`pmet.evaluation.keys.load_key`):
-    private seeds and tables."""
+    Args:
+        agent: an agent name or specification string, a factory ``(AgentContext) -> Policy``,
+            or a :class:`~pmet.agents.Policy` (anything :func:`pmet.agents.resolve_agent` takes).
+        scenario: a shipped scenario's name, or a suite split ``"suite:SPLIT"``.
+        trials: trials, each a fresh table and shape acquisition.
+        iterations: iterations (goals) per trial.
+        seed: the evaluation seed, from which the trial seeds come.
+        max_pushes: the push budget of an iteration.
+        action_mode: ``"continuous"`` or ``"discrete"``.
+        output: write the results document as JSON to this path. Default None: do not write.
+        progress: show a progress bar (tqdm, where installed).
+        backend: ``"local"`` (default) runs the trials one after the other here; ``"ray"`` runs
+            each trial as a Ray task (the ``ray`` extra, :mod:`pmet.scale.ray`). Either gives
+            the same file, byte for byte.
+        address: the Ray cluster. Default None: the running Ray runtime, else a local one.
+        workers: the CPUs of a local Ray runtime started here. Default None: all.
+        sealing: where the agent runs (a :class:`Sealing`). Default None: ``auto``.
+        key: an evaluator key (:func:`pmet.evaluation.keys.load_key`): private seeds and tables.
+        signer: an Ed25519 private key (:func:`pmet.evaluation.signing.load_signing_key`) that
+            signs the document.
+
+    Returns:
+        The results document, with ``wall_time`` (s) and, of a map agent, the last trial's
+        ``final_map`` and ``final_control_points`` added (else None; not in the written file).
+
+    Raises:
+        InvalidArgumentError: a protocol argument out of range, or an agent that cannot be
+            resolved (:class:`~pmet.agents.AgentSpecError`).
+    """
     check_protocol(trials, iterations, seed, max_pushes)
     t0 = time.perf_counter()
     spec = RunSpec(agent, scenario, trials, iterations, seed, max_pushes, action_mode, key)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
+from pmet._core import DEFAULT_MAX_PUSHES
 from pmet.agents import agent_label
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.protocol import RunSpec, results_name
@@ -19,7 +20,7 @@ def sweep(
     seeds: Sequence[int] = (0,),
     trials: int = 10,
     iterations: int = 10,
-    max_pushes: int = 50,
+    max_pushes: int = DEFAULT_MAX_PUSHES,
     action_mode: str = "continuous",
     out: str = "results/sweep",
     backend: str = "ray",

@@ -86,9 +86,20 @@ def algo_class(algo: str):
 
 
 def make_model(algo: str, venv, seed: int, pushes: int, params: Optional[Dict[str, Any]] = None):
-    """The SB3 model of ``algo`` on ``venv`` with :data:`ALGOS`' hyperparameters (``params``
-    override them); the replay buffer of the HER learners holds the whole budget. Returns
-    ``(model, hyperparameters)``."""
+    """The SB3 model of a learner, with :data:`ALGOS`' hyperparameters; the replay buffer of the
+    HER learners holds the whole budget.
+
+    Args:
+        algo: a key of :data:`ALGOS`.
+        venv: the SB3 ``VecEnv`` it learns on.
+        seed: the model's seed.
+        pushes: the training budget, env steps (a HER learner's buffer size, at least 1000).
+        params: hyperparameters that override :data:`ALGOS`'.
+
+    Returns:
+        model: the SB3 model (on the CPU).
+        hyperparameters: the ones it was built with.
+    """
     cls = algo_class(algo)
     hp = {**ALGOS[algo]["params"], **(params or {})}
     if algo == "ppo":

@@ -6,13 +6,27 @@ import json
 import os
 import sys
 import time
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Sequence
 
 import numpy as np
 
 from pmet.errors import InvalidArgumentError
 from pmet.learn.envs import ScaledObs, obs_scale, scale_vector
-from pmet.scale.minari import episode_meta, require_minari
+
+
+def require_minari():
+    """The ``minari`` module, or an ImportError that says how to install it (the ``minari``
+    extra). Here, below :mod:`pmet.scale.minari`, which writes the datasets that BC reads."""
+    try:
+        import minari
+    except ImportError as e:
+        raise ImportError(f'pmet datasets need Minari ({e}); install it with pip install "pmet[minari]"') from e
+    return minari
+
+
+def episode_meta(dataset, indices: Sequence[int]) -> List[Dict[str, Any]]:
+    """The episode metadata of a Minari ``dataset``'s episodes ``indices``, as a list."""
+    return list(dataset.storage.get_episode_metadata(indices))
 
 
 def train_bc(

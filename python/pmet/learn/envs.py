@@ -9,6 +9,7 @@ from typing import Any, Dict, List, Optional
 import gymnasium as gym
 import numpy as np
 
+from pmet._core import DEFAULT_MAX_PUSHES
 from pmet.envs.push import split_truth
 from pmet.errors import InvalidArgumentError
 
@@ -35,8 +36,16 @@ ITERATIONS_PER_TRIAL = 10
 
 
 def obs_scale(n: int, privileged: bool = False) -> np.ndarray:
-    """The fixed factors of a vector observation of length ``n``: :data:`OBS_SCALE`, then
-    :data:`PRIVILEGED_SCALE` if privileged, then :data:`SHAPE_SCALE` for the shape points."""
+    """The fixed factors of a vector observation.
+
+    Args:
+        n: the observation's length.
+        privileged: it has the privileged items 12–15.
+
+    Returns:
+        ``(n,)`` factors: :data:`OBS_SCALE`, then :data:`PRIVILEGED_SCALE` if privileged, then
+        :data:`SHAPE_SCALE` for the shape points.
+    """
     base = np.concatenate([OBS_SCALE, PRIVILEGED_SCALE]) if privileged else OBS_SCALE
     if n < len(base) or (n - len(base)) % 2:
         raise InvalidArgumentError(f"a vector observation of {n} numbers does not fit privileged={privileged}")
@@ -188,7 +197,7 @@ def make_train_env(
     scenario: str = "peanut",
     obs_mode: str = "vector",
     reward_mode: str = "dense",
-    max_pushes: int = 50,
+    max_pushes: int = DEFAULT_MAX_PUSHES,
     privileged: bool = False,
     success_tolerance: Optional[float] = None,
     record: Optional[EpisodeTruth] = None,
@@ -196,10 +205,22 @@ def make_train_env(
     **env_kwargs: Any,
 ):
     """The single training env: ``PMETPush-v0`` (continuous actions, a new trial every
-    :data:`ITERATIONS_PER_TRIAL` iterations, the budget ``max_pushes``, the env's own reward
-    with the learner's discount as ``shaping_gamma``) in the wrappers above; its ground truth
-    goes to ``record`` (a new one of one env if None); ``env_kwargs`` go to the env
-    (``num_tables``, ``shape_points``)."""
+    :data:`ITERATIONS_PER_TRIAL` iterations, the env's own reward) in the wrappers above.
+
+    Args:
+        scenario: the scenario (as ``PMETPush-v0`` takes it).
+        obs_mode: ``"vector"`` or ``"goal"``.
+        reward_mode: ``"dense"`` (default) or ``"sparse"``.
+        max_pushes: the push budget of an iteration.
+        privileged: the observation has the true pose of C.
+        success_tolerance: m; None: the scenario's.
+        record: where the ground truth goes (an :class:`EpisodeTruth`; None: a new one of one env).
+        shaping_gamma: the learner's discount, as the dense shaping's; None: the env's default.
+        **env_kwargs: further env arguments (``num_tables``, ``shape_points``).
+
+    Returns:
+        The wrapped env.
+    """
     task = training_task(scenario, reward_mode, privileged, success_tolerance, shaping_gamma)
     env = gym.make(
         "PMETPush-v0", obs_mode=obs_mode, max_pushes=max_pushes, max_episode_steps=max_pushes, **task, **env_kwargs

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import pickle
 from typing import Any, Dict, Optional
 
 import gymnasium as gym
@@ -14,6 +16,34 @@ from pmet.envs.args import REWARD_VERSION
 from pmet.errors import InvalidArgumentError
 from pmet.learn.algos import algo_class, require_sb3
 from pmet.learn.envs import OBS_SCALE, goal_obs_from_vector, obs_scale, relative_features, scale_vector
+
+MOVED_MODULES = {"pmet.rl_her": "pmet.learn.her"}
+"""Where the modules that saved artifacts name now live: a HER run saved before the move names
+its buffer class ``pmet.rl_her.PenaltyHerReplayBuffer``, in its ``model.zip`` (which the
+loaders here override with ``custom_objects``) and in its ``replay_buffer.pkl``
+(:func:`load_replay_buffer` reads it through this map). ``pmet.rl_her`` itself is gone."""
+
+
+class _MovedUnpickler(pickle.Unpickler):
+    """An unpickler that finds the classes of :data:`MOVED_MODULES` at their new paths."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        return super().find_class(MOVED_MODULES.get(module, module), name)
+
+
+def load_replay_buffer(model, path: str, truncate_last_traj: bool = False) -> None:
+    """``model.load_replay_buffer(path)``, also for a buffer saved under a module path of
+    :data:`MOVED_MODULES`: that one is read with the map and handed to SB3 as it is now."""
+    try:
+        model.load_replay_buffer(path, truncate_last_traj=truncate_last_traj)
+    except ModuleNotFoundError as e:
+        if e.name not in MOVED_MODULES:
+            raise
+        with open(path, "rb") as f:
+            buffer = _MovedUnpickler(f).load()
+        data = io.BytesIO(pickle.dumps(buffer, protocol=pickle.HIGHEST_PROTOCOL))
+        model.load_replay_buffer(data, truncate_last_traj=truncate_last_traj)
+
 
 _MODELS: Dict[Any, Any] = {}
 """Loaded models by file version, so that an evaluation loads a model once, not per trial."""
@@ -100,9 +130,20 @@ def check_model_path(path: str) -> None:
 
 
 def load_model(path: str):
-    """The SB3 model and its metadata from a training directory (or its ``model.zip``, or a
-    checkpoint ``model-<c>.zip`` beside the run's ``meta.json``); the algorithm comes from
-    ``meta.json``, or, without one, PPO then SAC is tried."""
+    """Load a trained model (once per file version); the algorithm comes from ``meta.json``, or,
+    without one, PPO then SAC is tried.
+
+    Args:
+        path: a training directory, its ``model.zip``, or a checkpoint ``model-<c>.zip`` beside
+            the run's ``meta.json``.
+
+    Returns:
+        model: the SB3 model, on the CPU (a HER model without its replay buffer).
+        meta: its ``meta.json`` (without one: the ``algo`` and ``obs_mode`` found).
+
+    Raises:
+        ImportError: without the ``rl`` extra, saying how to install it.
+    """
     sb3 = require_sb3()
     from stable_baselines3.common.buffers import DictReplayBuffer
 
@@ -209,9 +250,20 @@ class SB3Agent(SB3Policy):
 
 
 def load_agent(path: str, env=None) -> SB3Agent:
-    """A policy from a training directory (``pmet eval --agent sb3:PATH``); with ``env`` (or an
-    :class:`~pmet.agents.AgentContext`), checks that it has the continuous actions the model
-    needs."""
+    """A trained model as a policy (``pmet eval --agent sb3:PATH``).
+
+    Args:
+        path: a training directory (or a model file, as :func:`load_model` takes).
+        env: None, or an env or :class:`~pmet.agents.AgentContext` to check: it must have the
+            action mode the model needs.
+
+    Returns:
+        The :class:`SB3Agent`, with ``trained_trial_seeds``.
+
+    Raises:
+        InvalidArgumentError: a model of another reward version, or an env of another action
+            mode.
+    """
     model, meta = load_model(path)
     version = int(meta.get("reward_version", 1))
     if version != REWARD_VERSION:
@@ -249,10 +301,20 @@ def _model_meta(path: str) -> Dict[str, Any]:
 
 
 def sb3_factory(path: str):
-    """The ``sb3:PATH`` agent factory ``(ctx) -> SB3Agent`` (the model is loaded once per path,
-    on first use). It is privileged if the model was trained with ``privileged=True``, and
-    declares the trial seeds its training envs started from (``trained_trial_seeds``). Needs
-    the ``rl`` extra, and says how to install it where it is missing."""
+    """The ``sb3:PATH`` agent factory (the model is loaded once per path, here).
+
+    Args:
+        path: a training directory.
+
+    Returns:
+        A factory ``(ctx) -> SB3Agent``: privileged if the model was trained with
+        ``privileged=True``, declaring the trial seeds its training envs started from
+        (``trained_trial_seeds``).
+
+    Raises:
+        ImportError: without the ``rl`` extra, saying how to install it.
+        InvalidArgumentError: an unreadable ``meta.json``, or a model of another reward version.
+    """
     require_sb3()
     meta = _model_meta(path)
     load_agent(path)  # loaded (and its reward version checked) once: a sealed agent's children share it
@@ -267,9 +329,15 @@ def sb3_factory(path: str):
 
 
 def model_trial_seeds(meta: Dict[str, Any]) -> frozenset:
-    """The trial seeds a model of this metadata learned from: its ``trained_trial_seeds``, or
-    for a model that did not record them, its training envs' first seeds
-    (``train_env_seed`` + i) or a behaviour clone's dataset trials."""
+    """The trial seeds a model learned from.
+
+    Args:
+        meta: the model's ``meta.json``.
+
+    Returns:
+        Its ``trained_trial_seeds``, or for a model that did not record them, its training envs'
+        first seeds (``train_env_seed`` + i) or a behaviour clone's dataset trials.
+    """
     seeds = meta.get("trained_trial_seeds")
     if seeds is None and "train_env_seed" in meta:
         seeds = [int(meta["train_env_seed"]) + i for i in range(int(meta.get("num_envs", 1)))]
@@ -279,5 +347,13 @@ def model_trial_seeds(meta: Dict[str, Any]) -> frozenset:
 
 
 def sb3_agent(path: str, ctx) -> SB3Agent:
-    """One trial's policy of the ``sb3:PATH`` agent (see :func:`sb3_factory`)."""
+    """One trial's policy of the ``sb3:PATH`` agent (see :func:`sb3_factory`).
+
+    Args:
+        path: a training directory.
+        ctx: the trial's :class:`~pmet.agents.AgentContext`.
+
+    Returns:
+        The :class:`SB3Agent`.
+    """
     return sb3_factory(path)(ctx)

@@ -66,6 +66,15 @@ floating-point results across versions, thread counts or CPUs (vectorised kernel
 on another machine a rerun can diverge after the first differing rounding and give different
 numbers of the same distribution; the evaluation of a given ``model.zip`` is deterministic
 (``deterministic=True`` actions) and its results file byte-identical.
+
+**Continuing a run** (:func:`train`'s ``init_from``: a training directory, or its
+``model.zip``, of the same algorithm, continued for ``pushes`` more on envs of the new call's
+settings: a curriculum stage, a new ``success_tolerance`` say). The model, its optimizers and a
+HER learner's replay buffer carry on; the buffer's stored rewards are recomputed at the new
+tolerance (:func:`relabel_buffer`; HER's relabelled ones are computed when sampled), its open
+episodes closed, and the random generators and envs seeded as a first run's. The same stages
+give the same weights as :func:`train_stages` in one process (tested). ``params`` then must be
+left out: the hyperparameters are the model's.
 """
 
 from __future__ import annotations
@@ -97,6 +106,7 @@ from pmet.learn.envs import (
 )
 from pmet.learn.models import (
     load_normalization,
+    load_replay_buffer,
     model_paths,
     model_trial_seeds,
     normalization_doc,
@@ -348,8 +358,15 @@ def relabel_buffer(model, venv) -> int:
     """Recompute every stored reward of a HER model's replay buffer with ``venv``'s
     ``compute_reward`` (its success tolerance, each transition's failure penalty), so that a
     model continued at another tolerance learns from rewards of that tolerance only (HER
-    recomputes the relabelled ones when it samples; these are the others). Returns the
-    transitions recomputed."""
+    recomputes the relabelled ones when it samples; these are the others).
+
+    Args:
+        model: a HER model (SAC or TQC with :class:`~pmet.learn.her.PenaltyHerReplayBuffer`).
+        venv: the ``VecEnv`` whose ``compute_reward`` prices the transitions.
+
+    Returns:
+        The number of transitions recomputed.
+    """
     buf = model.replay_buffer
     n = buf.buffer_size if buf.full else buf.pos
     if n == 0:
@@ -427,7 +444,7 @@ def _load_for_continuing(algo: str, init_from: str, venv, params: Optional[Dict[
                 f"invalid argument `init_from` = {init_from!r}: no replay_buffer.pkl beside {z} (a HER learner "
                 "continues from the run's directory, which pmet train writes it to)"
             )
-        model.load_replay_buffer(rb, truncate_last_traj=False)  # _start_stage closes its episodes
+        load_replay_buffer(model, rb, truncate_last_traj=False)  # _start_stage closes its episodes
     return model, meta
 
 
@@ -585,26 +602,29 @@ def train(
     init_from: Optional[str] = None,
     env_kwargs: Optional[Dict[str, Any]] = None,
 ) -> Dict[str, Any]:
-    """Train ``algo`` (:data:`ALGOS`) for ``pushes`` env steps on ``num_envs`` envs (1: the
-    Gymnasium env in SB3's ``DummyVecEnv``; more: :class:`SB3VecEnv`, stepped in parallel in
-    Rust). Writes ``model.zip``, ``curve.csv``, ``meta.json`` (a HER learner also its
-    ``replay_buffer.pkl``) and ``model-<c>.zip`` for each budget c in ``checkpoints`` (the
-    model a run of budget c ends with: the schedules are constant) to ``out``; returns the
-    metadata.
+    """Train a learner on the env's own reward (no price of its own; a dense learner's shaping
+    uses its ``gamma``) and write ``model.zip``, ``curve.csv``, ``meta.json`` (a HER learner also
+    ``replay_buffer.pkl``) to ``out``.
 
-    ``init_from``: a training directory (or its ``model.zip``) of ``algo`` to continue for
-    ``pushes`` more, on envs of this call's settings (a curriculum stage: a new
-    ``success_tolerance``, say). The model, its optimizers and a HER learner's replay buffer
-    carry on; the buffer's stored rewards are recomputed at the new tolerance (HER's
-    relabelled ones are computed when sampled), its open episodes closed, and the random
-    generators and envs seeded as a first run's. The same stages give the same weights as
-    :func:`train_stages` in one process (tested). ``params`` then must be left out: the
-    hyperparameters are the model's.
+    Args:
+        algo: a key of :data:`ALGOS`.
+        scenario: the scenario, as ``PMETPush-v0`` takes it.
+        pushes: the budget, env steps.
+        seed: the training seed (the model's; the envs' from ``TRAIN_SEED_OFFSET + seed`` on).
+        out: the run's directory.
+        threads: torch's threads.
+        num_envs: 1: the env in SB3's ``DummyVecEnv``; more: :class:`SB3VecEnv`, stepped in Rust.
+        privileged: the observation has the true pose of C.
+        success_tolerance: m; None: the scenario's.
+        checkpoints: budgets c to save ``model-<c>.zip`` at (schedules are constant).
+        report_every: print progress to stderr every this many pushes.
+        params: hyperparameters over :data:`ALGOS`'; not with ``init_from`` (the model's stay).
+        init_from: a run of ``algo`` to continue for ``pushes`` more (the module's "Continuing a run").
+        env_kwargs: env arguments beyond the protocol's (:data:`ENV_KWARGS`), in ``meta.json``.
 
-    The env's own reward (version :data:`~pmet.envs.args.REWARD_VERSION`) prices a failure
-    below never arriving for any discount, so training adds no price of its own; a dense-reward
-    learner's shaping uses its own ``gamma``. ``env_kwargs``: env arguments beyond the
-    protocol's (:data:`ENV_KWARGS`), recorded in ``meta.json``."""
+    Returns:
+        The run's metadata (``meta.json``); a bad argument raises InvalidArgumentError naming it.
+    """
     require_sb3()
     import torch
     from stable_baselines3.common.utils import set_random_seed
@@ -657,11 +677,24 @@ def train_stages(
     report_every: int = 10_000,
     params: Optional[Dict[str, Any]] = None,
 ) -> List[Dict[str, Any]]:
-    """A curriculum in one process: ``stages`` of (success tolerance m, pushes), one model
-    trained through them in order (a HER learner's buffer holding every stage's pushes), each
-    stage's end written to ``out/stage-<k>`` as :func:`train` writes a run, so that each can be
-    evaluated and continued. Stage k starts as a continued :func:`train` (``init_from``) does,
-    so the two give the same weights. Returns the stages' metadata."""
+    """A curriculum in one process: one model trained through the stages in order (a HER
+    learner's buffer holding every stage's pushes), each stage's end written to
+    ``out/stage-<k>`` as :func:`train` writes a run, so that each can be evaluated and
+    continued. Stage k starts as a continued :func:`train` (``init_from``) does, so the two give
+    the same weights.
+
+    Args:
+        algo: a key of :data:`ALGOS`.
+        stages: (success tolerance m, or None for the scenario's; pushes) per stage.
+        scenario, seed, threads, num_envs, report_every, params: as :func:`train` takes them.
+        out: the directory of the ``stage-<k>`` runs.
+
+    Returns:
+        The stages' metadata, in order.
+
+    Raises:
+        InvalidArgumentError: a bad argument, naming it.
+    """
     require_sb3()
     import torch
     from stable_baselines3.common.utils import set_random_seed
@@ -719,7 +752,16 @@ def _trainer(algo: str, default_pushes: int, default_out: str, what: str, params
     ) -> Dict[str, Any]:
         return train(algo, scenario, pushes, seed, out, threads, num_envs, report_every=report_every, params=params)
 
-    run.__doc__ = f"Train {what}; see :func:`train`. ``params`` override :data:`{params_name}`."
+    run.__doc__ = f"""Train {what}; see :func:`train`.
+
+    Args:
+        scenario, pushes, seed, out, threads, report_every, num_envs: as :func:`train` takes them
+            (``pushes`` default {default_pushes:_}, ``out`` default ``{default_out}``).
+        **params: hyperparameters that override :data:`{params_name}`.
+
+    Returns:
+        The run's metadata (what ``meta.json`` holds).
+    """
     return run
 
 

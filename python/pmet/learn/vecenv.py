@@ -51,7 +51,7 @@ class SB3VecEnv(VecEnv):
         reward_mode: str = "dense",
         privileged: bool = False,
         success_tolerance: Optional[float] = None,
-        max_pushes: int = 50,
+        max_pushes: int = _core.DEFAULT_MAX_PUSHES,
         num_threads: Optional[int] = None,
         record: Optional[EpisodeTruth] = None,
         shaping_gamma: Optional[float] = None,
@@ -68,6 +68,7 @@ class SB3VecEnv(VecEnv):
             **task,
             **env_kwargs,
         )
+        self.args = self.venv.args  # the task's arguments (EnvArgs), as every env class keeps them
         self._per_table = split_of(scenario) is not None
         self._models: List[Optional[np.ndarray]] = [None] * num_envs
         single = self.venv.single_observation_space

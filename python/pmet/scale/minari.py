@@ -32,14 +32,16 @@ import os
 import re
 import subprocess
 import warnings
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional
 
 import gymnasium as gym
 import numpy as np
 
+from pmet._core import DEFAULT_MAX_PUSHES
 from pmet._core import __version__ as pmet_version
 from pmet._schema import TRIAL_STRIDE
 from pmet.errors import InvalidArgumentError
+from pmet.learn.bc import episode_meta, require_minari
 
 INFO_KEYS = (
     "is_success",
@@ -62,14 +64,6 @@ push's details are left out: Minari needs the same fields at every step."""
 
 DATA_FORMATS = ("hdf5", "arrow")
 """Minari's storage formats: HDF5 (its default) and Apache Arrow."""
-
-
-def require_minari():
-    try:
-        import minari
-    except ImportError as e:
-        raise ImportError(f'pmet datasets need Minari ({e}); install it with pip install "pmet[minari]"') from e
-    return minari
 
 
 def reference_seed(seed: int) -> int:
@@ -233,7 +227,7 @@ def _dataset_meta(label, scenario, trials, iterations, seed, max_pushes, action_
         "action_mode": action_mode,
         "episode": "one iteration: trial t starts at the seeded reset seed*10007 + t, its later iterations at "
         "unseeded resets that continue the trial",
-        "replay": "pmet.dataset.replay_episode: the trial's actions from its seeded reset, bit-identical",
+        "replay": "pmet.scale.minari.replay_episode: the trial's actions from its seeded reset, bit-identical",
         "info_keys": list(INFO_KEYS),
         "reference": {
             "seed": reference_seed(seed),
@@ -269,7 +263,7 @@ def collect(
     trials: int = 10,
     iterations: int = 10,
     seed: int = 0,
-    max_pushes: int = 50,
+    max_pushes: int = DEFAULT_MAX_PUSHES,
     action_mode: str = "continuous",
     reference_trials: int = 10,
     author: Optional[str] = None,
@@ -331,10 +325,6 @@ def collect(
         collector.close()
         agent_spec.close()
     return dataset
-
-
-def episode_meta(dataset, indices: Sequence[int]) -> List[Dict[str, Any]]:
-    return list(dataset.storage.get_episode_metadata(indices))
 
 
 def trial_episodes(dataset, index: int) -> List[int]:

@@ -5,12 +5,12 @@ Needs the ``ray`` extra (``pip install "pmet[ray]"``: Ray with RLlib, and torch)
 
 .. code-block:: python
 
-    import pmet.rllib
+    import pmet.scale.rllib
     from ray.rllib.algorithms.ppo import PPOConfig
 
     config = (
         PPOConfig()
-        .environment(pmet.rllib.register(), env_config={"scenario": "peanut", "seed": 0})
+        .environment(pmet.scale.rllib.register(), env_config={"scenario": "peanut", "seed": 0})
         .env_runners(num_env_runners=2)
     )
     algo = config.build_algo()
@@ -46,6 +46,7 @@ from typing import Any, Dict, Mapping, Optional
 import gymnasium as gym
 import numpy as np
 
+from pmet._core import DEFAULT_MAX_PUSHES
 from pmet.errors import InvalidArgumentError
 
 __all__ = ["ENV_NAME", "register", "env_creator", "copy_seed", "SeedFirstReset"]
@@ -99,7 +100,7 @@ def env_creator(env_config: Mapping[str, Any]) -> gym.Env:
     docstring for the keys and the seeding. Ray's ``register_env`` takes it as it is."""
     cfg = dict(env_config or {})
     seed = cfg.pop("seed", 0)
-    max_steps = cfg.pop("max_episode_steps", 50)
+    max_steps = cfg.pop("max_episode_steps", DEFAULT_MAX_PUSHES)
     train = cfg.pop("train_wrappers", False)
     unknown = sorted(set(cfg) - _env_kwargs())
     if unknown:
@@ -135,6 +136,8 @@ def register(name: str = ENV_NAME) -> str:
     try:
         from ray.tune.registry import register_env
     except ImportError as e:
-        raise ImportError(f'pmet.rllib needs Ray with RLlib ({e}); install it with pip install "pmet[ray]"') from e
+        raise ImportError(
+            f'pmet.scale.rllib needs Ray with RLlib ({e}); install it with pip install "pmet[ray]"'
+        ) from e
     register_env(name, env_creator)
     return name

@@ -1,23 +1,76 @@
-//! Scenario checks: [`Scenario::validate`], one step per section of the scenario, and the
-//! constructors that validate what they read ([`Scenario::load`], [`Scenario::from_json`]).
+//! The validation layer: [`Scenario::validate`], one step per section of the scenario; the
+//! constructors that validate what they read ([`Scenario::load`], [`Scenario::from_json`]);
+//! and [`ValidScenario`], a scenario that passed, with the support cells its check built.
 //!
-//! The last check builds the support cells, so this module sits above
-//! [`crate::physics::support`] (which reads the configuration of the parent module); the
-//! configuration and the outline geometry do not depend on the physics.
+//! The last check builds the support cells, so this layer sits above
+//! [`crate::physics::support`] (which reads the configuration in [`crate::scenario`]); the
+//! configuration and the outline geometry do not depend on the physics. The simulation and the
+//! task take a [`ValidScenario`], so a scenario is checked and its cells are built once,
+//! however many trials and copies it serves.
 
-use super::{MuField, RegionShape, Scenario, SupportRegion, SHIPPED};
 use crate::error::{PmetError, Result};
 use crate::physics::support::SupportCells;
+use crate::scenario::{MuField, RegionShape, Scenario, SupportRegion, SHIPPED};
 use std::f64::consts::PI;
+use std::sync::Arc;
 
-impl Scenario {
-    /// A shipped scenario by name, or a JSON file by path.
-    pub fn load(name_or_path: &str) -> Result<Scenario> {
+/// A scenario that passed [`Scenario::validate`], with its support cells as the check built
+/// them, before a table's seeded imperfection (which [`crate::physics::World::new`] applies).
+/// Shared: a clone is a reference count, so every trial, copy and snapshot of a table shares
+/// one. The only way to get one is [`ValidScenario::new`], which validates.
+#[derive(Debug, Clone)]
+pub struct ValidScenario {
+    inner: Arc<(Scenario, SupportCells)>,
+}
+
+impl ValidScenario {
+    /// Validate `scenario` ([`Scenario::validate`]), keeping the support cells it builds.
+    pub fn new(scenario: Scenario) -> Result<ValidScenario> {
+        let cells = scenario.check()?;
+        Ok(ValidScenario {
+            inner: Arc::new((scenario, cells)),
+        })
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.inner.0
+    }
+
+    /// The support cells before the imperfection (grid, loads, region coefficients).
+    pub fn cells(&self) -> &SupportCells {
+        &self.inner.1
+    }
+
+    /// Whether `self` and `other` are one validation (clones of one [`ValidScenario::new`]).
+    pub fn shares(&self, other: &ValidScenario) -> bool {
+        Arc::ptr_eq(&self.inner, &other.inner)
+    }
+}
+
+/// Equal when the scenarios are (the cells are a function of the scenario).
+impl PartialEq for ValidScenario {
+    fn eq(&self, other: &ValidScenario) -> bool {
+        Arc::ptr_eq(&self.inner, &other.inner) || self.scenario() == other.scenario()
+    }
+}
+
+impl std::ops::Deref for ValidScenario {
+    type Target = Scenario;
+    fn deref(&self) -> &Scenario {
+        &self.inner.0
+    }
+}
+
+impl ValidScenario {
+    /// A shipped scenario by name, or a JSON file by path, validated. (A suite table's name is
+    /// [`crate::suite::TableSource::load`]'s: the one loader of every name.)
+    pub fn load(name_or_path: &str) -> Result<ValidScenario> {
         if let Some((_, text)) = SHIPPED.iter().find(|(n, _)| *n == name_or_path) {
-            return Scenario::from_json(text, name_or_path);
+            return ValidScenario::from_json(text, name_or_path);
         }
         match std::fs::read_to_string(name_or_path) {
-            Ok(text) => Scenario::from_json(&text, name_or_path),
+            Ok(text) => ValidScenario::from_json(&text, name_or_path),
             Err(e) => Err(PmetError::UnknownScenario {
                 name: name_or_path.to_string(),
                 known: Scenario::shipped_names().join(", "),
@@ -27,15 +80,42 @@ impl Scenario {
     }
 
     /// Parse and validate JSON text; `origin` names the source in errors.
+    pub fn from_json(text: &str, origin: &str) -> Result<ValidScenario> {
+        ValidScenario::new(Scenario::parse(
+            &mut serde_json::Deserializer::from_str(text),
+            origin,
+        )?)
+    }
+}
+
+impl serde::Serialize for ValidScenario {
+    /// As its scenario.
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        self.scenario().serialize(s)
+    }
+}
+
+impl Scenario {
+    /// A shipped scenario by name, or a JSON file by path, validated
+    /// ([`ValidScenario::load`], without its cells).
+    pub fn load(name_or_path: &str) -> Result<Scenario> {
+        ValidScenario::load(name_or_path).map(|v| v.scenario().clone())
+    }
+
+    /// Parse and validate JSON text; `origin` names the source in errors.
     pub fn from_json(text: &str, origin: &str) -> Result<Scenario> {
-        let sc = Scenario::parse(&mut serde_json::Deserializer::from_str(text), origin)?;
-        sc.validate()?;
-        Ok(sc)
+        ValidScenario::from_json(text, origin).map(|v| v.scenario().clone())
     }
 
     /// Check every value against its range, and the outline and support geometry. The sections
     /// are checked in the order of the scenario file, and the first bad value is the error.
+    /// ([`ValidScenario::new`] checks and keeps the result.)
     pub fn validate(&self) -> Result<()> {
+        self.check().map(drop)
+    }
+
+    /// [`Scenario::validate`], returning the support cells the last check builds.
+    fn check(&self) -> Result<SupportCells> {
         self.validate_object()?;
         self.validate_support()?;
         self.validate_finger()?;
@@ -46,8 +126,7 @@ impl Scenario {
         self.validate_table()?;
         self.validate_task()?;
         // Support cells: inside the outline, pressure feasible.
-        SupportCells::build(self, 0)?;
-        Ok(())
+        SupportCells::grid(self)
     }
 
     /// `v` at `field` must be positive and finite.
@@ -350,5 +429,46 @@ impl Scenario {
         self.non_negative("task.goal_angle_range", k.goal_angle_range)?;
         self.positive("task.tolerance", k.tolerance)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::{PushTask, ResetOptions, TaskSettings};
+    use crate::Sim;
+
+    /// A task validates its scenario once: every trial's simulation shares the one
+    /// validation (and its support cells), through new trials and reseeds.
+    #[test]
+    fn a_tasks_trials_share_one_validation() {
+        let sc = Scenario::load("peanut-sticky-small").unwrap();
+        let mut task = PushTask::new(sc, TaskSettings::default()).unwrap();
+        task.reset(Some(0), &ResetOptions::default()).unwrap();
+        let first = task.sim().unwrap().valid_scenario().clone();
+        for seed in [1, 2] {
+            task.reset(Some(seed), &ResetOptions::default()).unwrap();
+            assert!(first.shares(task.sim().unwrap().valid_scenario()));
+        }
+        let other = ValidScenario::new(first.scenario().clone()).unwrap();
+        assert!(!first.shares(&other) && first == other);
+    }
+
+    /// A table's cells from the kept seed-free grid are those built from scratch for its
+    /// seed: the grid, then that seed's imperfection.
+    #[test]
+    fn a_tables_cells_are_the_validations_grid_with_its_seeds_imperfection() {
+        let sc = Scenario::load("peanut-sticky-small").unwrap();
+        assert!(sc.object.support.imperfection.amplitude > 0.0);
+        let valid = ValidScenario::new(sc.clone()).unwrap();
+        for seed in [0, 7, 123_456_789] {
+            let sim = Sim::from_valid(valid.clone(), seed).unwrap();
+            assert_eq!(sim.model().cells, SupportCells::build(&sc, seed).unwrap());
+        }
+        let (a, b) = (
+            Sim::from_valid(valid.clone(), 7).unwrap(),
+            Sim::from_valid(valid, 8).unwrap(),
+        );
+        assert_ne!(a.model().cells.mu, b.model().cells.mu);
     }
 }
