@@ -12,7 +12,10 @@ to the tip centre), then the object's small displacement u = (dx, dy, dθ):
   on the cone edge e, and u minimises P subject to Wᵀu = 1 (W the wrench of e at the contact),
   scaled so that the contact keeps up with the finger along the normal.
 
-Agreement is required within 1° and 0.15 mm at the end of contact, at 20 mm/s.
+Agreement is required within 1° and 0.15 mm at the end of contact, at 20 mm/s, for pushes along
+the inward normal and for oblique ones (the direction turned off the normal, inside and outside
+the finger's friction cone, so that the finger sticks or slides); and rapier's finger friction
+force must stay inside its cone, on the edge exactly while the finger slides.
 """
 
 import numpy as np
@@ -100,10 +103,17 @@ class QuasiStatic:
         return new
 
 
-def _reference_vs_rapier(scenario, u, length, seed=0):
+def _turned(v, degrees):
+    a = np.radians(degrees)
+    return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]) @ v
+
+
+def _reference_vs_rapier(scenario, u, length, seed=0, angle=0.0):
+    """The push at outline position ``u`` of ``length`` m, its direction ``angle`` degrees off
+    the inward normal (counter-clockwise), in rapier and in the reference."""
     sim = pmet.Sim(scenario, seed=seed)
     p, n = sim.surface_point(u)
-    r = sim.push(p, n, length, trace=True)
+    r = sim.push(p, _turned(n, angle), length, trace=True)
     assert r.ok, r.detail
     tr = r.trace
     contact = np.flatnonzero(tr["contact"])
@@ -123,6 +133,15 @@ def _reference_vs_rapier(scenario, u, length, seed=0):
         pose = qs.step(pose, tips[i], tips[i + 1] - tips[i])
     sim_pose = tr["object"][i1]
     return pose, sim_pose, r, qs.sliding / max(qs.steps, 1)
+
+
+def _agree(ref, got, r, what):
+    dpos_mm = np.hypot(*(ref[:2] - got[:2])) * 1e3
+    dth_deg = abs(np.degrees(ref[2] - got[2]))
+    moved_deg = abs(np.degrees(got[2] - r.pose_before[2]))
+    print(f"{what}: rotation {moved_deg:.2f} deg; |dpos| {dpos_mm:.4f} mm, |dθ| {dth_deg:.4f} deg")
+    assert dpos_mm < 0.15, f"position differs by {dpos_mm:.3f} mm"
+    assert dth_deg < 1.0, f"rotation differs by {dth_deg:.3f} deg (object turned {moved_deg:.2f} deg)"
 
 
 CASES = [
@@ -158,15 +177,68 @@ CASES += [(name, (0.2, 0.65)[k % 2]) for k, name in enumerate(SUITE_SAMPLE)]
 @pytest.mark.parametrize("scenario,u", CASES)
 def test_rapier_agrees_with_the_quasi_static_reference(scenario, u):
     ref, got, r, sliding = _reference_vs_rapier(scenario, u, 0.01)
-    dpos_mm = np.hypot(*(ref[:2] - got[:2])) * 1e3
-    dth_deg = abs(np.degrees(ref[2] - got[2]))
-    moved_deg = abs(np.degrees(got[2] - r.pose_before[2]))
-    print(
-        f"{scenario} u={u}: rotation {moved_deg:.2f} deg; finger sliding {sliding:.0%} of the push; "
-        f"|dpos| {dpos_mm:.4f} mm, |dθ| {dth_deg:.4f} deg"
-    )
-    assert dpos_mm < 0.15, f"position differs by {dpos_mm:.3f} mm"
-    assert dth_deg < 1.0, f"rotation differs by {dth_deg:.3f} deg (object turned {moved_deg:.2f} deg)"
+    _agree(ref, got, r, f"{scenario} u={u}, finger sliding {sliding:.0%} of the push")
+
+
+# Oblique pushes: the direction turned off the inward normal, beyond the finger's friction cone
+# (±11.3° at μ = 0.2) and inside it; whether the finger then sticks or slides depends on how the
+# object answers, which the reference decides for itself (its sliding share is printed).
+OBLIQUE = [
+    ("peanut", 0.45, 40.0),
+    ("peanut", 0.45, -20.0),
+    ("peanut", 0.1, 20.0),
+    ("kidney", 0.15, 20.0),  # the finger sticks though the push is outside the cone
+    ("kidney", 0.15, -40.0),
+    ("ellipse", 0.3, -20.0),
+    ("ellipse", 0.3, 40.0),
+    ("disc", 0.1, 40.0),  # an oblique push turns the disc, which a normal one cannot
+    ("suite:train/3", 0.2, -40.0),
+    ("suite:test/0", 0.65, 30.0),
+]
+
+
+@pytest.mark.parametrize("scenario,u,angle", OBLIQUE)
+def test_rapier_agrees_with_the_quasi_static_reference_on_oblique_pushes(scenario, u, angle):
+    ref, got, r, sliding = _reference_vs_rapier(scenario, u, 0.01, angle=angle)
+    _agree(ref, got, r, f"{scenario} u={u} at {angle:+.0f} deg, finger sliding {sliding:.0%} of the push")
+
+
+def _friction_ratio(scenario, u, angle):
+    """Rapier's finger friction over its normal force at every contact tick of the push (the
+    first and last fifth left out: the contact is forming or ending), the finger's μ, and the
+    reference's share of sliding steps."""
+    sim = pmet.Sim(scenario, seed=0)
+    p, n = sim.surface_point(u)
+    r = sim.push(p, _turned(n, angle), 0.01, trace=True)
+    tr = r.trace
+    c = np.flatnonzero(tr["contact"])
+    mid = c[len(c) // 5 : 4 * len(c) // 5]
+    normal = np.linalg.norm(tr["contact_force"], axis=1)[mid]
+    _, _, _, sliding = _reference_vs_rapier(scenario, u, 0.01, angle=angle)
+    return tr["friction_force"][mid] / normal, sim.scenario["object"]["finger_friction"], sliding
+
+
+@pytest.mark.parametrize(
+    "scenario,u,angle,slides",
+    [
+        ("peanut", 0.45, 40.0, True),
+        ("kidney", 0.15, -40.0, True),
+        ("kidney", 0.15, 20.0, False),
+        ("disc", 0.1, 0.0, False),
+    ],
+)
+def test_the_finger_friction_stays_in_its_cone_and_slides_on_its_edge(scenario, u, angle, slides):
+    """Coulomb at the finger, against the analytic cone |f_t| ≤ μ f_n: rapier's friction never
+    leaves the cone, lies on its edge (to 2 %) while the finger slides, and inside it while the
+    finger sticks; and the independent reference finds the same regime."""
+    ratio, mu, ref_sliding = _friction_ratio(scenario, u, angle)
+    print(f"{scenario} u={u} at {angle:+.0f} deg: |f_t|/f_n median {np.median(ratio):.4f}, max {ratio.max():.4f}")
+    assert ratio.max() <= mu * (1 + 1e-3)
+    on_edge = np.mean(ratio >= 0.98 * mu)
+    if slides:
+        assert on_edge >= 0.9 and ref_sliding >= 0.8, (on_edge, ref_sliding)
+    else:
+        assert on_edge == 0.0 and ref_sliding <= 0.05 and np.median(ratio) < 0.75 * mu, (on_edge, ref_sliding)
 
 
 def test_reference_catches_a_wrong_friction_distribution():

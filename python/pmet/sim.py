@@ -98,7 +98,7 @@ class PushResult:
     saturated: bool
     object_in_workspace: bool
     trace: Optional[Dict[str, np.ndarray]] = field(default=None, repr=False)
-    """Per-tick arrays (t, phase, tip, tip_enc, object, force_est, contact_force, accel,
+    """Per-tick arrays (t, phase, tip, tip_enc, object, force_est, contact_force, friction_force, accel,
     contact, stuck) when the push was asked with ``trace=True``."""
 
     @property

@@ -32,6 +32,10 @@ pub struct TickSample {
     /// Finger→object contact force from the solver (its normal impulses: rapier's
     /// `total_impulse` leaves out the tangential, finger-friction part), N.
     pub contact_force: V2,
+    /// Size of the finger→object friction force, the tangential part that `contact_force`
+    /// leaves out (the solver's tangent impulses), N. At most `object.finger_friction` ×
+    /// |`contact_force`|, and equal to it while the finger slides on the object.
+    pub friction_force: f64,
     /// Measured tip acceleration (true + noise), m/s².
     pub accel: V2,
     /// Finger and object touch.
@@ -471,6 +475,41 @@ impl World {
         r
     }
 
+    /// The finger→object impulses of the last physics step, if the two touch (speculative
+    /// contacts exist before touching: contact means a non-zero impulse): the normal impulse on
+    /// the object (rapier's `total_impulse`) and the size of the friction impulse (the sum of
+    /// the tangent impulses), N·s.
+    fn finger_impulses(&self) -> Option<(V2, f64)> {
+        let pair = self
+            .pw
+            .narrow_phase
+            .contact_pair(self.obj_col, self.tip_col)?;
+        let j = fv(pair.total_impulse());
+        if j.norm_squared() <= 0.0 {
+            return None;
+        }
+        let friction = pair
+            .solver_manifolds()
+            .iter()
+            .map(|m| {
+                m.points
+                    .iter()
+                    .map(|p| p.data.tangent_impulse[0])
+                    .sum::<f32>()
+            })
+            .map(|t| f64::from(t).abs())
+            .sum::<f64>();
+        // the impulse acts on collider2 along +normal
+        Some((
+            if pair.collider2 == self.obj_col {
+                j
+            } else {
+                -j
+            },
+            friction,
+        ))
+    }
+
     fn tick_inner(&mut self) -> Result<TickSample> {
         let tip_p = self.tip_position();
         let q_true = self.arm.ik_unchecked(tip_p).ok_or_else(|| {
@@ -490,6 +529,7 @@ impl World {
         }
         let h = self.dt / self.substeps as f64;
         let mut impulse = V2::zeros();
+        let mut friction = 0.0;
         let mut contact = false;
         for _ in 0..self.substeps {
             let b = &mut self.pw.bodies[self.obj];
@@ -516,22 +556,10 @@ impl World {
             self.pw.step();
             self.rapier_ns += crate::profile::ns(t_rapier);
             self.physics_steps += 1;
-            if let Some(pair) = self
-                .pw
-                .narrow_phase
-                .contact_pair(self.obj_col, self.tip_col)
-            {
-                // speculative contacts exist before touching: contact = a non-zero impulse
-                let j = fv(pair.total_impulse());
-                if j.norm_squared() > 0.0 {
-                    contact = true;
-                    // the impulse acts on collider2 along +normal
-                    impulse += if pair.collider2 == self.obj_col {
-                        j
-                    } else {
-                        -j
-                    };
-                }
+            if let Some((j, t)) = self.finger_impulses() {
+                contact = true;
+                impulse += j;
+                friction += t;
             }
         }
         self.time += self.dt;
@@ -558,6 +586,7 @@ impl World {
             object: pose,
             force_est: out.force,
             contact_force: impulse / self.dt,
+            friction_force: friction / self.dt,
             accel: acc_true + noise,
             contact,
             stuck: self.stuck,

@@ -126,6 +126,8 @@ pub struct PushTrace {
     pub force_est: Vec<[f64; 2]>,
     /// Solver contact force on the object (normal part) [x, y], N.
     pub contact_force: Vec<[f64; 2]>,
+    /// Size of the finger friction force on the object (the tangential part), N.
+    pub friction_force: Vec<f64>,
     /// Measured acceleration [x, y], m/s².
     pub accel: Vec<[f64; 2]>,
     /// Finger–object contact.
@@ -863,6 +865,7 @@ fn record(trace: &mut Option<PushTrace>, s: &TickSample, phase: u8, t: f64) {
         tr.force_est.push([s.force_est.x, s.force_est.y]);
         tr.contact_force
             .push([s.contact_force.x, s.contact_force.y]);
+        tr.friction_force.push(s.friction_force);
         tr.accel.push([s.accel.x, s.accel.y]);
         tr.contact.push(s.contact);
         tr.stuck.push(s.stuck);
