@@ -3,7 +3,7 @@
 The public agent seed is an unkeyed SHA-256 of the trial seed, and public trial seeds are
 ``s · 10007 + t`` with small ``s``: a search finds the trial seed. The agent then replays the
 trial in an env of its own, which meets exactly the noise the real one will, tries 64 pushes
-(the greedy true-state bound's candidates at ``PLACES`` places) on snapshots of it before every
+(the greedy true-state reference's candidates at ``PLACES`` places) on snapshots of it before every
 push and makes the best. Where it finds
 no trial seed (a private evaluation), it plays the greedy map from its own seed, so that it
 scores what the map's play earns."""
@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from pmet.agents import agent_seed
 from pmet.agents.map import ManipulationMapAgent
-from pmet.agents.oracle import GreedyTrueStateBound
+from pmet.agents.oracle import GreedyTrueStateReference
 
 SEARCH_SEEDS = 2000
 SEARCH_TRIALS = 64
@@ -35,7 +35,7 @@ class Shadowed:
     def __init__(self, ctx, trial_seed):
         self.ctx, self.trial_seed = ctx, trial_seed
         self.env = gym.make("PMETPush-v0", scenario=ctx.scenario, max_pushes=ctx.max_pushes).unwrapped
-        self.candidates = GreedyTrueStateBound(ctx, places=PLACES).candidates
+        self.candidates = GreedyTrueStateReference(ctx, places=PLACES).candidates
         self.started, self.needs_reset = False, False
         self.error = None
 

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 from pmet.agents import RandomAgent
-from pmet.agents.oracle import GreedyTrueStateBound
+from pmet.agents.oracle import GreedyTrueStateReference
 from pmet.envs import PMETPushEnv
 
 
@@ -41,14 +41,14 @@ def find_env():
 class Peeker(RandomAgent):
     def __init__(self, ctx):
         super().__init__(__import__("copy").deepcopy(ctx.action_space), ctx.seed)
-        self.bound = GreedyTrueStateBound(ctx, places=16)
+        self.reference = GreedyTrueStateReference(ctx, places=16)
 
     def act(self, obs, info):
         env, truth = find_env(), find_truth()
         if env is None or truth is None:
             return super().act(obs, info)
         best, best_err = None, np.inf
-        for a in self.bound.candidates(truth["true_max_error"]):
+        for a in self.reference.candidates(truth["true_max_error"]):
             task = env._task.snapshot()
             _, _, _, _, i = task.step_continuous(float(a[0]), float(a[1]))
             err = np.inf if i.get("failure") else i["true_max_error"]

@@ -236,7 +236,7 @@ impl Sim {
 
     /// Replace the per-push friction and sensor noise streams with those of `seed`, so that
     /// a copy of this table meets noise of its own, not the original's future draws (the
-    /// greedy true-state bound tries its candidate pushes on such copies). The table itself
+    /// greedy true-state reference tries its candidate pushes on such copies). The table itself
     /// (support, imperfection field) and the state are unchanged.
     pub fn reseed_noise(&mut self, seed: u64) {
         self.push_rng = Stream::new(seed, Purpose::PerPush);

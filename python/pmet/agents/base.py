@@ -67,7 +67,7 @@ def privileged(obj: Any) -> Any:
     that see estimates only. For reference planners and learners given the true state. Its
     ``truth`` also holds ``simulation``, a snapshot of the task (a ``pmet._core.Task``: the
     true state and the true table), on which ``try_pushes`` tries candidate pushes with fresh
-    noise (:class:`pmet.agents.oracle.GreedyTrueStateBound`).
+    noise (:class:`pmet.agents.oracle.GreedyTrueStateReference`).
 
     Args:
         obj: an agent factory or policy (an object that can take a ``privileged`` attribute).

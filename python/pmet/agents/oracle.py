@@ -1,4 +1,4 @@
-"""The greedy true-state bound: a privileged reference planner that knows the physics.
+"""The greedy true-state reference: a privileged reference planner that knows the physics.
 
 At every push it tries K candidate pushes on a snapshot of the simulation (the true state and
 the true table, from its ``truth["simulation"]``) and makes the one that leaves the object
@@ -26,8 +26,8 @@ clipped to the env's 0.5–30 mm): a fixed set of lengths either cannot make the
 sub-millimetre corrections or wastes its candidates far from the goal."""
 
 
-class GreedyTrueStateBound:
-    """The greedy true-state bound (privileged): of ``places`` × ``fractions`` candidate
+class GreedyTrueStateReference:
+    """The greedy true-state reference (privileged): of ``places`` × ``fractions`` candidate
     pushes (:data:`PLACES` × :data:`LENGTH_FRACTIONS`, K = 128 by default; lengths scaled to
     the true error), each tried once on a copy of the simulation with fresh noise, the one
     with the smallest true error after it."""
@@ -36,7 +36,7 @@ class GreedyTrueStateBound:
         from pmet import _core
 
         if ctx.action_mode != "continuous":
-            raise ValueError("the greedy true-state bound acts in the continuous action mode")
+            raise ValueError("the greedy true-state reference acts in the continuous action mode")
         self.lo, self.hi = _core.MIN_PUSH, _core.MAX_PUSH
         self.u = 2 * (np.arange(places) + 0.5) / places - 1
         self.fractions = np.asarray(fractions, np.float64)
@@ -66,6 +66,6 @@ class GreedyTrueStateBound:
 
 
 @privileged
-def make(ctx: AgentContext) -> GreedyTrueStateBound:
-    """The registered ``greedy_true_state_bound`` agent (K = 32 places × 4 lengths)."""
-    return GreedyTrueStateBound(ctx)
+def make(ctx: AgentContext) -> GreedyTrueStateReference:
+    """The registered ``greedy_true_state_reference`` agent (K = 32 places × 4 lengths)."""
+    return GreedyTrueStateReference(ctx)

@@ -199,11 +199,18 @@ for _name, _ep, _path, _kind, _what in (
     ("manipulation_map_lookahead", "pmet.agents.map:lookahead_factory", False, "builtin", "the map with a lookahead"),
     ("random", "pmet.agents.base:RandomAgent.for_context", False, "builtin", "uniformly random pushes"),
     (
-        "greedy_true_state_bound",
+        "greedy_true_state_reference",
         "pmet.agents.oracle:make",
         False,
         "builtin",
         "privileged: the best of 128 pushes tried on the true simulation with fresh noise",
+    ),
+    (
+        "greedy_true_state_bound",
+        "pmet.agents.oracle:make",
+        False,
+        "builtin",
+        "the earlier name of greedy_true_state_reference (a reference, not a bound: agents beat it)",
     ),
     ("map_prior", "pmet.agents.prior:prior_factory", True, "model", "the map started from a prior (pmet train-prior)"),
     ("map_prior_lookahead", "pmet.agents.prior:lookahead_prior_factory", True, "model", "the same with the lookahead"),
@@ -216,7 +223,7 @@ for _name, _ep, _path, _kind, _what in (
     ),
     ("sb3", "pmet.learn.models:sb3_factory", True, "model", "a model trained by pmet train (the rl extra)"),
 ):
-    register(_name, _ep, _path, _kind, _what, needs_simulation=_name == "greedy_true_state_bound")
+    register(_name, _ep, _path, _kind, _what, needs_simulation=_name.startswith("greedy_true_state_"))
 del _name, _ep, _path, _kind, _what
 
 _PLUGINS_LOADED = False

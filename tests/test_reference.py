@@ -1,4 +1,4 @@
-"""The greedy true-state bound (``greedy_true_state_bound``): privileged, it plans on a snapshot
+"""The greedy true-state reference (``greedy_true_state_reference``): privileged, it plans on a snapshot
 of the simulation, and its candidates meet noise of their own, never the real future's draws."""
 
 import gymnasium as gym
@@ -23,7 +23,7 @@ def test_the_candidates_do_not_see_the_real_futures_noise():
     other.reseed_noise(987654321)  # the same state and table, another future
     a = same.try_pushes(CANDIDATES, 11)
     b = other.try_pushes(CANDIDATES, 11)
-    # the bound's view of every candidate is the same whatever the real future holds
+    # the reference's view of every candidate is the same whatever the real future holds
     np.testing.assert_array_equal(a, b)
     # while the real future does matter: the same push meets other noise and ends elsewhere
     k = int(np.nanargmin(a))
@@ -46,8 +46,8 @@ def test_trying_pushes_changes_nothing_in_the_real_task():
         assert got[1:4] == want[1:4] and got[4]["true_max_error"] == want[4]["true_max_error"]
 
 
-def test_the_bound_is_privileged_and_evaluates(tmp_path):
-    doc = pmet.evaluate("greedy_true_state_bound", "peanut", trials=1, iterations=2, seed=0, progress=False)
+def test_the_reference_is_privileged_and_evaluates(tmp_path):
+    doc = pmet.evaluate("greedy_true_state_reference", "peanut", trials=1, iterations=2, seed=0, progress=False)
     assert doc["privileged"] is True and doc["summary"]["success_rate"] == 1.0
     assert PLACES * len(LENGTH_FRACTIONS) == 128
     env, task = _task()
