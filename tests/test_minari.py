@@ -56,7 +56,9 @@ def test_the_metadata_names_the_algorithm_version_seeds_and_reference_scores(sto
     rand = evaluate("random", "peanut", trials=1, iterations=3, seed=5, max_pushes=20, progress=False)
     # the mean sparse return with the failure penalty: a failure costs the budget and one more
     assert meta["ref_min_score"] == dataset.sparse_mean_return(rand) < meta["ref_max_score"]
-    assert meta["ref_min_score"] <= -rand["summary"]["pushes_made"]
+    # reward version 2: +1 a success, -1 a failure, 0 else, so the mean is their difference's share
+    o = rand["summary"]["ladder"]["outcomes"]
+    assert meta["ref_min_score"] == (o.get("success", 0) - o.get("failure", 0)) / sum(o.values())
     eps = list(minari.load_dataset(ID).storage.get_episode_metadata([0, 1, 3]))
     assert [e["seed"] if "seed" in e else None for e in eps] == [40028, None, 40029]
 
@@ -88,6 +90,7 @@ def test_behaviour_cloning_trains_from_the_dataset_and_evaluates(store, tmp_path
     # two trials: a tenth held out rounds to none, so every transition trains
     assert meta["algo"] == "bc" and meta["validation_trials"] == []
     assert meta["transitions"] == minari.load_dataset(ID).total_steps and meta["train_mse"] >= 0
+    assert meta["reward_version"] is None  # learnt from actions: sb3: loads it under any reward
     res = tmp_path / "bc.json"
     assert (
         cli.main(
@@ -131,8 +134,16 @@ def _episodes_digest(ds) -> str:
 
 def test_the_collected_episodes_are_the_golden_bytes(store):
     # `pmet collect --trials 2 --iterations 3 --seed 4 --max-pushes 20 --reference-trials 1`
-    assert _episodes_digest(minari.load_dataset(ID)) == GOLDEN_EPISODES
+    ds = minari.load_dataset(ID)
+    for ep in ds.iterate_episodes():  # the rewards are reward version 2's: +1 success, -1 failure, else 0
+        want = np.zeros(len(ep.rewards))
+        if ep.terminations[-1]:
+            want[-1] = 1.0 if ep.infos["is_success"][-1] else -1.0
+        assert np.array_equal(ep.rewards, want)
+    assert _episodes_digest(ds) == GOLDEN_EPISODES
 
 
-GOLDEN_EPISODES = "cf1bc07d6e11a5e889922b427623140705667503d87f711f61254f619f9e4a38"
-"""Made on the code before the Python restructuring; a change to it changes results."""
+GOLDEN_EPISODES = "443471234ecdeccf4d871c2c566dee52b23aadda6d7fa58094f55671e90c484a"
+"""Made under reward version 2, which changed the rewards and the reward infos of every episode
+(the observations and actions are those tests/test_golden.py's observation fingerprint holds);
+a change to it changes results."""

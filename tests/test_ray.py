@@ -3,6 +3,7 @@ CPUs: the same bytes as the local run, a progress bar of trials, a worker killed
 retried to the same result in process and scored as misses sealed, never rerun. Skipped unless
 Ray is installed (``pip install ".[ray]"``)."""
 
+import json
 import os
 import signal
 import threading
@@ -16,22 +17,29 @@ pytest.importorskip("ray.util")  # not a bare directory named ray
 import numpy as np  # noqa: E402
 from pmet import cli  # noqa: E402
 from pmet.errors import InvalidArgumentError  # noqa: E402
+from pmet.evaluation.results import scored_bytes  # noqa: E402
 from pmet.evaluation.runner import Sealing, evaluate  # noqa: E402
 from pmet.evaluation.sweep import sweep  # noqa: E402
 
 EXAMPLE = str(Path(__file__).resolve().parents[1] / "examples" / "my_agent.py") + ":make"
 
 
+def _scored(path):
+    """A results file's bytes without its provenance (whose command names the output file and
+    the backend's flag)."""
+    return scored_bytes(json.loads(Path(path).read_text()))
+
+
 def test_ray_results_files_are_the_local_bytes(ray_local, tmp_path):
     args = ["--trials", "4", "--iterations", "2", "--seed", "3", "--quiet"]
     for name, extra in (("local", []), ("ray", ["--ray"])):
         assert cli.main(["eval", *args, "--output", str(tmp_path / f"{name}.json"), *extra]) == 0
-    assert (tmp_path / "ray.json").read_bytes() == (tmp_path / "local.json").read_bytes()
+    assert _scored(tmp_path / "ray.json") == _scored(tmp_path / "local.json")
     # on a suite split: trial t on table t, the same on a worker
     args = ["--scenario", "suite:test-novel", "--tables", "3", "--iterations", "2", "--quiet"]
     for name, extra in (("suite-local", []), ("suite-ray", ["--ray"])):
         assert cli.main(["eval", *args, "--output", str(tmp_path / f"{name}.json"), *extra]) == 0
-    assert (tmp_path / "suite-ray.json").read_bytes() == (tmp_path / "suite-local.json").read_bytes()
+    assert _scored(tmp_path / "suite-ray.json") == _scored(tmp_path / "suite-local.json")
     # a sweep of three agents (one a user's file) and two scenarios: 12 tasks over 2 workers
     kw = dict(agents=["manipulation_map", "random", EXAMPLE], scenarios=["peanut", "kidney"], seeds=[0])
     local = sweep(**kw, trials=2, iterations=2, out=str(tmp_path / "a"), backend="local", progress=False)
@@ -55,7 +63,7 @@ def test_the_spy_sees_no_truth_on_ray_workers(ray_local, tmp_path, monkeypatch):
     args = ["--agent", spy, "--trials", "3", "--iterations", "2", "--seed", "3", "--max-pushes", "8", "--quiet"]
     for name, extra in (("local", []), ("ray", ["--ray"])):
         assert cli.main(["eval", *args, "--output", str(tmp_path / f"{name}.json"), *extra]) == 0
-    assert (tmp_path / "ray.json").read_bytes() == (tmp_path / "local.json").read_bytes()
+    assert _scored(tmp_path / "ray.json") == _scored(tmp_path / "local.json")
 
 
 def test_the_progress_bar_counts_completed_trials(ray_local, monkeypatch):

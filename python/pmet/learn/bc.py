@@ -76,6 +76,7 @@ def train_bc(
     x_val = np.concatenate(xs[True]) if xs[True] else None
     meta = {
         "algo": "bc",
+        "reward_version": None,  # learnt from the dataset's actions, under no reward
         "dataset": dataset_id,
         "dataset_trial_seeds": meta_ds.get("trial_seeds"),
         # the evaluation refuses to score the clone on the trials it copied

@@ -265,7 +265,8 @@ def load_agent(path: str, env=None) -> SB3Agent:
             mode.
     """
     model, meta = load_model(path)
-    version = int(meta.get("reward_version", 1))
+    # behaviour cloning learns from a dataset's actions, under no reward (its meta says None)
+    version = meta.get("reward_version", 1) if meta.get("algo") != "bc" else REWARD_VERSION
     if version != REWARD_VERSION:
         raise InvalidArgumentError(
             f"invalid argument `agent` = 'sb3:{path}': the model was trained under reward version {version}, and "
