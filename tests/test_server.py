@@ -346,9 +346,8 @@ def test_flood_of_creates_past_the_limit_and_memory_returns(server):
 
 
 def test_token_limits_expiry_and_timeout():
-    # 2 ms: below the first reset of seed 8 (a new trial's table, a scan, two tracing loops and
-    # a shape fit: 8 ms at best here). Unseeded, the reset drew a random trial, some of which
-    # (2-3 ms) finished before tokio's millisecond timer fired (about 1 run in 6, quiet machine).
+    # 2 ms: far below a batch of eight new trials (a single trial's reset, 2-4 ms since a trial
+    # no longer validates its scenario, finished before a busy machine's timer fired)
     with ServerProcess(token="hunter2", idle_timeout=0.5, request_timeout=0.002) as srv:
         st, r = raw(srv.url, "GET", "/v1/envs/")
         assert st == 401 and "token" in r["message"]
@@ -373,10 +372,13 @@ def test_token_limits_expiry_and_timeout():
                     time.sleep(0.05)
             raise AssertionError(f"the server no longer answers {method} {path}")
 
-        iid = small("POST", "/v1/envs/", {"env_id": "PMETPush-v0"})["instance_id"]
-        # an acquisition exceeds the 2 ms request limit: 503, and the server goes on
+        ids = [small("POST", "/v1/envs/", {"env_id": "PMETPush-v0"})["instance_id"] for _ in range(8)]
+        # eight new trials in one batch (a scan, two tracing loops and a shape fit each, 2-4 ms
+        # apiece here) exceed the 2 ms request limit many times over, however late a busy
+        # machine fires the timer: 503, and the server goes on
+        resets = [{"instance_id": iid, "seed": 8 + k} for k, iid in enumerate(ids)]
         with pytest.raises(ServerError, match="503.*time limit"):
-            c.request("POST", f"/v1/envs/{iid}/reset/", {"seed": 8})
+            c.request("POST", "/v1/batch/reset/", {"resets": resets})
         assert small("GET", "/v1/health/")["status"] == "ok"
         time.sleep(2.0)  # idle for 4× the idle timeout: expired
         assert small("GET", "/v1/envs/")["all_envs"] == {}
