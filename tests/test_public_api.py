@@ -92,6 +92,7 @@ COMMANDS = {
     "train": "--checkpoints --hyperparams --init-from --num-envs --num-tables --out --privileged --pushes --scenario "
     "--seed --shape-points --shaping-gamma --success-tolerance --threads <algo>",
     "train-curriculum": "--num-envs --out --scenario --seed --stages --threads <algo>",
+    "ship-model": "--name --out --results <run>",
     "bench-train": "--chunk --num-envs --pushes --scenario --seed --threads",
     "benchmark-learners": "--docs --eval-seed --her-algo --her-budgets --her-tolerance --iterations --num-envs --out "
     "--ppo-budgets --privileged-budgets --quiet --reuse-models --scenario --seed --seeds --threads --trained-only "

@@ -689,3 +689,38 @@ def test_a_her_run_saved_under_the_old_module_path_still_loads_and_continues(tmp
     assert m["pushes_done"] == 320
     venv.close()
 
+
+def test_a_shipped_model_scores_as_its_run_and_its_card_says_how_it_was_made(models, tmp_path):
+    from pmet.learn.card import ship_model
+
+    d, _, _ = models
+    run = str(d / "ppo")
+    first = evaluate(f"sb3:{run}", "peanut", 1, 2, 5, max_pushes=4, progress=False, output=str(tmp_path / "r.json"))
+    card = ship_model(run, str(tmp_path / "ppo-tiny"), [str(tmp_path / "r.json")])
+    assert sorted(os.listdir(tmp_path / "ppo-tiny")) == [
+        "README.md",
+        "meta.json",
+        "model.zip",
+        "obs_normalization.json",
+    ]
+    again = evaluate(f"sb3:{tmp_path / 'ppo-tiny'}", "peanut", 1, 2, 5, max_pushes=4, progress=False)
+    assert again["runs"] == first["runs"]
+    text = open(card).read()
+    meta = json.load(open(d / "ppo" / "meta.json"))
+    assert f"reward version {meta['reward_version']}" in text and f"{meta['pushes_budget']:,} pushes" in text
+    assert f"{first['summary']['pushes_to_goal']:.2f}" in text and "| peanut | 5 | 1×2 |" in text
+    # an evaluation of another model is refused, naming the file
+    other = evaluate("random", "peanut", 1, 1, 5, max_pushes=2, progress=False, output=str(tmp_path / "o.json"))
+    assert other["agent"] == "random"
+    with pytest.raises(InvalidArgumentError, match="o.json.*not of this model"):
+        ship_model(run, str(tmp_path / "x"), [str(tmp_path / "o.json")])
+
+
+def test_every_shipped_learner_loads_and_acts():
+    root = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "models")
+    dirs = [os.path.join(root, n) for n in sorted(os.listdir(root)) if os.path.isdir(os.path.join(root, n))]
+    assert dirs, "no shipped learner"
+    for d in dirs:
+        learn.load_agent(d)  # refuses a model of another reward version
+        r = evaluate(f"sb3:{d}", json.load(open(os.path.join(d, "meta.json")))["scenario"], 1, 1, 3, progress=False)
+        assert r["summary"]["pushes_made"] >= 1, d

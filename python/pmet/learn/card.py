@@ -1,0 +1,162 @@
+"""Shipped models: a training run's final model copied out of ``results/`` with a model card.
+
+``pmet ship-model RUN --out models/NAME [--results FILE ...]`` copies what ``sb3:`` needs to
+load and act (``model.zip``, ``meta.json`` and, for a learner trained in ``VecNormalize``, its
+``obs_normalization.json``; never the replay buffer) and writes ``README.md``: what the model is,
+how to score it, the training command, budget, training seed and trial seeds, wall time, reward
+version and versions, and the figures of the results files given (evaluations of the model,
+each named by its seeds and command). The card is made from those files alone, so it says
+nothing that was not measured.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from typing import Any, Dict, List, Optional, Sequence
+
+from pmet.errors import InvalidArgumentError
+
+MODEL_FILES = ("model.zip", "meta.json", "obs_normalization.json")
+"""What a shipped model holds besides its card (``obs_normalization.json`` only if the run has
+one)."""
+
+
+def _sha256(path: str) -> str:
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+def _rung(doc: Dict[str, Any], mm: int) -> Optional[float]:
+    for r in doc["summary"]["ladder"]["rungs"]:
+        if r["tolerance_mm"] == mm:
+            return r["success_rate"]
+    return None
+
+
+def _figure_row(doc: Dict[str, Any]) -> str:
+    s = doc["summary"]
+    lo, hi = s["pushes_to_goal_ci95"]
+    outcomes = s["ladder"].get("outcomes", {})
+    n = sum(outcomes.values()) or 1
+    rates = " | ".join(f"{100 * (_rung(doc, mm) or 0):.0f} %" for mm in (1, 2, 5, 10))
+    cmd = doc.get("provenance", {}).get("command")
+    cmd = " ".join(cmd) if cmd else "(not recorded)"
+    return (
+        f"| {doc['scenario']} | {doc['seed']} | {doc['trials']}×{doc['iterations']} | "
+        f"{s['pushes_to_goal']:.2f} ({lo:.2f}–{hi:.2f}) | {rates} | "
+        f"{100 * outcomes.get('failure', 0) / n:.0f} % | `{cmd}` |"
+    )
+
+
+def model_card(name: str, meta: Dict[str, Any], results: Sequence[Dict[str, Any]], sha256: str) -> str:
+    """The Markdown model card of model ``name`` from its run's ``meta.json`` and the results
+    documents of its evaluations."""
+    seed = meta["seed"]
+    hp = meta.get("hyperparameters", {})
+    stages = meta.get("stages") or []
+    curriculum = " → ".join(f"{1e3 * (st['success_tolerance'] or 0.001):g} mm for {st['pushes']:,}" for st in stages)
+    lines: List[str] = [
+        f"# {name}",
+        "",
+        f"A {meta['algo']} policy for `PMETPush-v0` on `{meta['scenario']}`, trained by pmet "
+        f"{meta.get('versions', {}).get('pmet', '?')} under reward version {meta.get('reward_version')} "
+        f"({meta['obs_mode']} observation, {meta['reward_mode']} reward, {meta['action_mode']} actions"
+        f"{', privileged' if meta.get('privileged') else ''}"
+        f"{'; the relative features appended' if meta.get('features') else ''}"
+        f"{'; observations normalized by the statistics in obs_normalization.json' if meta.get('normalize') else ''}"
+        f"). `model.zip` has SHA-256 `{sha256[:16]}…`.",
+        "",
+        "Score it on any seed (the evaluation protocol: fresh trials, the tolerance ladder, pushes to goal "
+        "counting a miss as the budget):",
+        "",
+        "```bash",
+        f"pmet eval --agent sb3:models/{name} --scenario {meta['scenario']} --trials 10 --iterations 10 --seed 0",
+        "```",
+        "",
+        "## Training",
+        "",
+        "| | |",
+        "|---|---|",
+        f"| command | `{' '.join(meta['command']) if meta.get('command') else '(not recorded)'}` |",
+        f"| budget | {meta['pushes_budget']:,} pushes ({meta.get('episodes', '?'):,} episodes) on "
+        f"{meta['num_envs']} envs |",
+        f"| training seed | {seed} (trial seeds from {meta.get('train_env_seed')}, never an evaluation's) |",
+        f"| training success tolerance | {1e3 * (meta.get('success_tolerance') or 0.001):g} mm"
+        f"{'; stages ' + curriculum if len(stages) > 1 else ''} |",
+        f"| wall time | {meta.get('wall_time_s')} s ({meta.get('pushes_per_s')} pushes/s, "
+        f"{meta.get('torch_threads', 1)} torch thread) |",
+        f"| reward version | {meta.get('reward_version')}"
+        + (f" (shaping γₛ {meta['shaping_gamma']:g})" if meta.get("shaping_gamma") is not None else "")
+        + " |",
+        f"| last 100 training episodes | {meta.get('last100_mean_pushes')} pushes, "
+        f"{100 * (meta.get('last100_success_rate') or 0):.0f} % success |",
+        f"| versions | {', '.join(f'{k} {v}' for k, v in meta.get('versions', {}).items())} |",
+        "",
+        f"Hyperparameters: `{json.dumps(hp, sort_keys=True)}`.",
+        "",
+        "## Figures",
+        "",
+    ]
+    if results:
+        lines += [
+            "Each row is one results file of this model, by the command beside it (which names the training "
+            "directory this model was copied from: the same files). Pushes to goal with a bootstrap 95 % CI over "
+            "trials; the rates are the shares of iterations within each tolerance.",
+            "",
+            "| scenario | evaluation seed | trials × iterations | pushes to goal (95 % CI) | ≤ 1 mm | ≤ 2 mm "
+            "| ≤ 5 mm | ≤ 10 mm | ended by failure | command |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        lines += [_figure_row(d) for d in results]
+    else:
+        lines.append("No evaluation was given when this card was written.")
+    return "\n".join(lines) + "\n"
+
+
+def ship_model(run: str, out: str, results: Sequence[str] = (), name: Optional[str] = None) -> str:
+    """Copy training run ``run``'s final model (:data:`MODEL_FILES`) to ``out`` and write its
+    model card ``README.md`` there, with the figures of the results files ``results`` (each an
+    evaluation of this very model: its ``agent`` must name ``run`` or ``out``).
+
+    Args:
+        run: the training directory (``pmet train --out RUN``), holding ``model.zip`` and
+            ``meta.json``.
+        out: the directory to write (created; a model there is replaced).
+        results: results files of the model's evaluations (``pmet eval --agent sb3:RUN``).
+        name: the model's name in the card (default: ``out``'s last component).
+
+    Returns:
+        The card's path.
+    """
+    for f in ("model.zip", "meta.json"):
+        if not os.path.isfile(os.path.join(run, f)):
+            raise InvalidArgumentError(f"invalid argument `run` = {run!r}: no {f} (a pmet train directory)")
+    with open(os.path.join(run, "meta.json")) as f:
+        meta = json.load(f)
+    docs = []
+    targets = {os.path.abspath(p) for p in (run, out, os.path.join(run, "model.zip"), os.path.join(out, "model.zip"))}
+    for p in results:
+        with open(p) as f:
+            d = json.load(f)
+        agent = str(d.get("agent", ""))
+        if not (agent.startswith("sb3:") and os.path.abspath(agent[4:]) in targets):
+            raise InvalidArgumentError(
+                f"invalid argument `results` = {p!r}: an evaluation of {agent!r}, not of this model ({run})"
+            )
+        docs.append(d)
+    os.makedirs(out, exist_ok=True)
+    for f in MODEL_FILES:
+        src = os.path.join(run, f)
+        if os.path.isfile(src):
+            shutil.copyfile(src, os.path.join(out, f))
+    card = os.path.join(out, "README.md")
+    with open(card, "w") as f:
+        f.write(
+            model_card(
+                name or os.path.basename(os.path.normpath(out)), meta, docs, _sha256(os.path.join(out, "model.zip"))
+            )
+        )
+    return card
