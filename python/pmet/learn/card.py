@@ -81,13 +81,14 @@ def model_card(name: str, meta: Dict[str, Any], results: Sequence[Dict[str, Any]
         "| | |",
         "|---|---|",
         f"| command | `{' '.join(meta['command']) if meta.get('command') else '(not recorded)'}` |",
-        f"| budget | {meta['pushes_budget']:,} pushes ({meta.get('episodes', '?'):,} episodes) on "
-        f"{meta['num_envs']} envs |",
+        f"| budget | {meta.get('pushes_done', meta['pushes_budget']) if len(stages) > 1 else meta['pushes_budget']:,} "
+        f"pushes{' in all' if len(stages) > 1 else ''} ({meta.get('episodes', '?'):,} episodes"
+        f"{' in the last stage' if len(stages) > 1 else ''}) on {meta['num_envs']} envs |",
         f"| training seed | {seed} (trial seeds from {meta.get('train_env_seed')}, never an evaluation's) |",
         f"| training success tolerance | {1e3 * (meta.get('success_tolerance') or 0.001):g} mm"
         f"{'; stages ' + curriculum if len(stages) > 1 else ''} |",
-        f"| wall time | {meta.get('wall_time_s')} s ({meta.get('pushes_per_s')} pushes/s, "
-        f"{meta.get('torch_threads', 1)} torch thread) |",
+        f"| wall time | {meta.get('wall_time_s')} s{' (the last stage)' if len(stages) > 1 else ''} "
+        f"({meta.get('pushes_per_s')} pushes/s, {meta.get('torch_threads', 1)} torch thread) |",
         f"| reward version | {meta.get('reward_version')}"
         + (f" (shaping γₛ {meta['shaping_gamma']:g})" if meta.get("shaping_gamma") is not None else "")
         + " |",
