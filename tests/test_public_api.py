@@ -25,6 +25,7 @@ ENV_ARGUMENTS = (
     "point_bins",
     "success_tolerance",
     "shape_points",
+    "history",
     "trial_iterations",
     "max_pushes",
     "failure_penalty",
@@ -43,6 +44,7 @@ ENV_DEFAULTS = dict(
     point_bins=None,
     success_tolerance=None,
     shape_points=0,
+    history=0,
     trial_iterations=None,
     max_pushes=50,
     failure_penalty=True,
@@ -89,9 +91,10 @@ COMMANDS = {
     "train-prior": "--bandwidth --bandwidths --iterations --kind --output --quiet --scenario --scenarios --seed "
     "--trials --validation-scenarios --validation-trials --weights",
     "benchmark-agents": "--iterations --models --out --scenarios --seeds --trials --validation-seed",
-    "train": "--checkpoints --hyperparams --init-from --num-envs --num-tables --out --privileged --pushes --scenario "
-    "--seed --shape-points --shaping-gamma --success-tolerance --threads <algo>",
-    "train-curriculum": "--num-envs --out --scenario --seed --stages --threads <algo>",
+    "train": "--checkpoints --history --hyperparams --init-from --num-envs --num-tables --out --privileged --pushes "
+    "--scenario --seed --shape-points --shaping-gamma --success-tolerance --threads <algo>",
+    "train-curriculum": "--history --num-envs --num-tables --out --scenario --seed --shape-points --stages --threads "
+    "<algo>",
     "ship-model": "--name --out --results <run>",
     "bench-train": "--chunk --num-envs --pushes --scenario --seed --threads",
     "benchmark-learners": "--docs --eval-seed --her-algo --her-budgets --her-tolerance --iterations --num-envs --out "

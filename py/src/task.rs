@@ -122,7 +122,8 @@ pub fn goal_observation<'py>(
 
 /// The task's contract constants, exported so that Python never types them again:
 /// `GROUND_TRUTH_KEYS` (the info keys an agent must not read), `MIN_PUSH` / `MAX_PUSH` (m),
-/// `LENGTH_BINS`, `DEFAULT_MAX_PUSHES`, `GOAL_HIGH` (the goal vectors' bound), `PUSH_STATUSES`
+/// `LENGTH_BINS`, `DEFAULT_MAX_PUSHES`, `HISTORY_WIDTH` / `MAX_HISTORY` (the history
+/// observation's slot width and most slots), `GOAL_HIGH` (the goal vectors' bound), `PUSH_STATUSES`
 /// and `NOT_EXECUTED` (the statuses of a push that moved nothing), and the reward's
 /// `REWARD_VERSION`, `DEFAULT_SHAPING_GAMMA`, `SHAPING_SCALE` (m), `SUCCESS_REWARD` and
 /// `FAILURE_REWARD`.
@@ -133,6 +134,8 @@ pub fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_PUSH", t::MAX_PUSH)?;
     m.add("LENGTH_BINS", t::LENGTH_BINS)?;
     m.add("DEFAULT_MAX_PUSHES", t::DEFAULT_MAX_PUSHES)?;
+    m.add("HISTORY_WIDTH", t::HISTORY_WIDTH)?;
+    m.add("MAX_HISTORY", t::MAX_HISTORY)?;
     m.add("GOAL_HIGH", PushTask::GOAL_HIGH.to_vec())?;
     m.add("REWARD_VERSION", t::reward::REWARD_VERSION)?;
     m.add("DEFAULT_SHAPING_GAMMA", t::reward::DEFAULT_SHAPING_GAMMA)?;

@@ -18,6 +18,8 @@ MIN_PUSH: float
 MAX_PUSH: float
 LENGTH_BINS: int
 DEFAULT_MAX_PUSHES: int
+HISTORY_WIDTH: int
+MAX_HISTORY: int
 GOAL_HIGH: List[float]
 PUSH_STATUSES: List[str]
 NOT_EXECUTED: List[str]

@@ -75,6 +75,10 @@ pub struct EnvKwargs {
     /// Points of the acquired shape appended to the observation. Default 0.
     #[serde(default)]
     pub shape_points: usize,
+    /// Pushes of the trial's history appended to the observation (the task's `history`).
+    /// Default 0.
+    #[serde(default)]
+    pub history: usize,
     /// Iterations after which a reset starts a new trial. Default none.
     #[serde(default)]
     pub trial_iterations: Option<u64>,
@@ -309,6 +313,7 @@ impl EnvInstance {
             point_bins: kwargs.point_bins,
             success_tolerance: kwargs.success_tolerance,
             shape_points: kwargs.shape_points,
+            history: kwargs.history,
             trial_iterations: kwargs.trial_iterations,
             max_pushes,
             failure_penalty: kwargs.failure_penalty,

@@ -111,7 +111,7 @@ impl PushTask {
     /// appended when privileged): `[x, y, cos θ, sin θ]` of the estimate, the same of the goal,
     /// the goal relative to the estimate in C `[dx, dy, dθ]`, the estimated RMS control-point
     /// error; privileged: `[x, y, cos θ, sin θ]` of the true pose; then `shape_points` points
-    /// of the model in C.
+    /// of the model in C; then the `history` slots ([`super::history`]).
     pub fn observation(&self) -> Vec<f64> {
         let f = self.frame.as_ref();
         let c = |p: &Pose| f.map_or(*p, |f| f.to_c(p));
@@ -151,6 +151,7 @@ impl PushTask {
                 None => o.extend(std::iter::repeat_n(0.0, 2 * self.settings.shape_points)),
             }
         }
+        self.history.extend_observation(&mut o);
         o
     }
 }

@@ -9,6 +9,7 @@
 pub mod batch;
 pub mod frame;
 mod goal;
+pub mod history;
 mod info;
 mod reset;
 pub mod reward;
@@ -16,6 +17,7 @@ mod settings;
 mod step;
 
 pub use goal::{goal_observation, goals_of, GoalModel, GoalObservation};
+pub use history::{History, HistoryEntry, HISTORY_WIDTH, MAX_HISTORY};
 pub use info::{PushInfo, StepResult, TaskInfo};
 pub use settings::{ResetOptions, TaskSettings};
 
@@ -121,6 +123,8 @@ pub struct PushTask {
     trial_start_time: f64,
     last_push: Option<(V2, V2)>,
     last_cloud: Vec<[f64; 2]>,
+    /// The trial's last pushes, for the history observation.
+    history: History,
     done: bool,
     lost: bool,
     /// Wall time of all resets and steps, ns, and the timings of the trials' finished sims
@@ -167,7 +171,9 @@ impl PushTask {
 
     /// Observation length of the vector observation.
     pub fn obs_len(&self) -> usize {
-        (if self.settings.privileged { 16 } else { 12 }) + 2 * self.settings.shape_points
+        (if self.settings.privileged { 16 } else { 12 })
+            + 2 * self.settings.shape_points
+            + HISTORY_WIDTH * self.settings.history
     }
 
     /// The success tolerance in force, m.
@@ -182,7 +188,8 @@ impl PushTask {
 
     /// Bounds `(low, high)` of the vector observation (the `Box` of `observation_space`):
     /// positions within ±0.5 m of the table origin, unit cos/sin, relative offsets within ±1 m,
-    /// the angle difference within ±π, the RMS error within [0, 1] m.
+    /// the angle difference within ±π, the RMS error within [0, 1] m; the shape points within
+    /// ±0.25 m; the history slots within [`history::HISTORY_HIGH`], flags in [0, 1].
     pub fn observation_bounds(&self) -> (Vec<f64>, Vec<f64>) {
         use std::f64::consts::PI;
         let mut high = vec![0.5, 0.5, 1.0, 1.0, 0.5, 0.5, 1.0, 1.0, 1.0, 1.0, PI, 1.0];
@@ -190,8 +197,15 @@ impl PushTask {
             high.extend([0.5, 0.5, 1.0, 1.0]);
         }
         high.extend(std::iter::repeat_n(0.25, 2 * self.settings.shape_points));
+        let slots = high.len();
+        for _ in 0..self.settings.history {
+            high.extend(history::HISTORY_HIGH);
+        }
         let mut low: Vec<f64> = high.iter().map(|h| -h).collect();
         low[11] = 0.0;
+        for flag in (slots + HISTORY_WIDTH - 1..low.len()).step_by(HISTORY_WIDTH) {
+            low[flag] = 0.0;
+        }
         (low, high)
     }
 

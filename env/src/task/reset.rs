@@ -203,6 +203,7 @@ impl PushTask {
         self.trial += 1;
         self.iteration = 0;
         self.last_push = None;
+        self.history.clear();
         self.lost = false;
     }
 

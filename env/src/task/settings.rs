@@ -26,6 +26,13 @@ pub struct TaskSettings {
     /// equal arc lengths from C's start (a shape-generic policy's view of the object). Default
     /// 0: none.
     pub shape_points: usize,
+    /// Pushes of the trial's history appended to the vector observation after the shape
+    /// points, newest first: per push, the action as the continuous mode gives it, the
+    /// estimated pose change of C it produced `[dx, dy, dθ]` (m, m, rad, in C before the push)
+    /// and a 1 ([`history`](super::history); zeros for a slot with no push yet). It spans the
+    /// trial's iterations, so that a policy can adapt to the table as the map does. Default 0:
+    /// none; at most [`MAX_HISTORY`].
+    pub history: usize,
     /// Iterations after which a reset without a seed starts a new trial (a fresh table, start
     /// pose and acquisition), as in the evaluation protocol's trials. Default None: the trial
     /// goes on while the object stays in the workspace.
@@ -61,6 +68,7 @@ impl Default for TaskSettings {
             point_bins: None,
             success_tolerance: None,
             shape_points: 0,
+            history: 0,
             trial_iterations: None,
             max_pushes: DEFAULT_MAX_PUSHES,
             failure_penalty: true,
@@ -91,6 +99,13 @@ impl TaskSettings {
                 "shape_points",
                 self.shape_points,
                 "must be at most 1000",
+            ));
+        }
+        if self.history > MAX_HISTORY {
+            return Err(PmetError::arg(
+                "history",
+                self.history,
+                format!("must be at most {MAX_HISTORY} pushes"),
             ));
         }
         if self.max_pushes == 0 {
@@ -161,6 +176,7 @@ impl PushTask {
         let tolerance = settings
             .success_tolerance
             .unwrap_or(scenario.task.tolerance);
+        let history = History::new(settings.history);
         Ok(PushTask {
             scenario,
             settings,
@@ -181,6 +197,7 @@ impl PushTask {
             trial_start_time: 0.0,
             last_push: None,
             last_cloud: vec![],
+            history,
             done: false,
             lost: false,
             wall_ns: 0,

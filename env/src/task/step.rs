@@ -103,6 +103,7 @@ impl PushTask {
         let point = self.estimate.apply(v2(pp[0], pp[1]));
         let dir = self.estimate.apply_vec(v2(pn[0], pn[1]));
         let before = self.rms_point_distance(&self.estimate, &self.goal);
+        let c_before = self.estimate_of_c();
         let sim = self.sim.as_mut().expect("trial");
         let r: PushResult = sim.push(&PushRequest {
             point,
@@ -139,6 +140,11 @@ impl PushTask {
             }
         }
         let after = self.rms_point_distance(&self.estimate, &self.goal);
+        let entry = HistoryEntry {
+            action: self.continuous_action(action),
+            change: history::pose_change(&c_before, &self.estimate_of_c()),
+        };
+        self.history.record(entry);
         // a localization lost at the goal ends the iteration as a success, as the evaluation
         // scores it, and is not priced as a failure
         let at_goal = {

@@ -394,3 +394,36 @@ def protocol(args: argparse.Namespace) -> Tuple[str, int, int, int, int, str]:
     elif tables is not None:
         raise UsageError(f"--tables applies to a suite split (--scenario suite:SPLIT), not to {args.scenario}")
     return args.scenario, trials, args.iterations, args.seed, args.max_pushes, args.action_mode
+
+
+def add_observation_arguments(p: argparse.ArgumentParser) -> None:
+    """The training env's observation options (``pmet train``, ``pmet train-curriculum``):
+    ``--shape-points``, ``--history`` and ``--num-tables``, each rebuilt or checked by
+    ``pmet eval`` for the trained model."""
+    p.add_argument(
+        "--shape-points",
+        type=count,
+        default=0,
+        help="add the acquired outline, this many points in C, to the observation (0: none); "
+        "pmet eval rebuilds it from the trial's model",
+    )
+    p.add_argument(
+        "--history",
+        type=count,
+        default=0,
+        help="add the trial's last K pushes (action and estimated pose change in C) to the observation "
+        "(0: none); pmet eval rebuilds it from the agent's own actions and observations",
+    )
+    p.add_argument(
+        "--num-tables",
+        type=positive,
+        default=None,
+        help="on a suite split, train on its first N tables only (default: the whole split)",
+    )
+
+
+def observation_kwargs(args: argparse.Namespace, **more: Any) -> Dict[str, Any]:
+    """The env arguments of :func:`add_observation_arguments` (and ``more``) that differ from
+    the env's defaults, as a training run's ``env_kwargs``."""
+    given = {"shape_points": args.shape_points, "history": args.history, "num_tables": args.num_tables, **more}
+    return {k: v for k, v in given.items() if v not in (None, 0)}

@@ -7,7 +7,15 @@ from __future__ import annotations
 import argparse
 import json
 
-from pmet.cli._args import budgets, count, millimetres, positive, scenario
+from pmet.cli._args import (
+    add_observation_arguments,
+    budgets,
+    count,
+    millimetres,
+    observation_kwargs,
+    positive,
+    scenario,
+)
 
 HELP = 'train PPO, SAC+HER or TQC+HER (needs pip install "pmet[rl]")'
 
@@ -69,19 +77,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="continue the model of this training directory (same algo) for --pushes more, at this run's settings: "
         "a curriculum stage; a HER learner's buffer rewards are recomputed at the new tolerance",
     )
-    p.add_argument(
-        "--shape-points",
-        type=count,
-        default=0,
-        help="add the acquired outline, this many points in C, to the observation (0: none); "
-        "pmet eval rebuilds it from the trial's model",
-    )
-    p.add_argument(
-        "--num-tables",
-        type=positive,
-        default=None,
-        help="on a suite split, train on its first N tables only (default: the whole split)",
-    )
+    add_observation_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -102,15 +98,7 @@ def run(args: argparse.Namespace) -> int:
         checkpoints=[c for c in args.checkpoints if c < pushes],
         init_from=args.init_from,
         params=dict(args.hyperparams) or None,
-        env_kwargs={
-            k: v
-            for k, v in (
-                ("shape_points", args.shape_points),
-                ("num_tables", args.num_tables),
-                ("shaping_gamma", args.shaping_gamma),
-            )
-            if v not in (None, 0)
-        },
+        env_kwargs=observation_kwargs(args, shaping_gamma=args.shaping_gamma),
     )
     print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario {args.scenario}")
     return 0

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 
-from pmet.cli._args import count, positive, scenario, stages
+from pmet.cli._args import add_observation_arguments, count, observation_kwargs, positive, scenario, stages
 
 HELP = "train one learner through stages of success tolerance (needs the rl extra)"
 
@@ -24,6 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--num-envs", type=positive, default=8, help="training envs stepped in parallel in Rust")
     p.add_argument("--threads", type=positive, default=1, help="torch threads")
     p.add_argument("--out", default=None, help="output directory (default results/ALGO-curriculum-SCENARIO-seedN)")
+    add_observation_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -32,8 +33,18 @@ def run(args: argparse.Namespace) -> int:
     from pmet.learn.training import train_stages
     from pmet.plots import training_curves
 
-    out = args.out or f"results/{args.algo.replace('-', '_')}-curriculum-{args.scenario}-seed{args.seed}"
-    metas = train_stages(args.algo, args.stages, args.scenario, args.seed, out, args.threads, args.num_envs)
+    name = args.scenario.replace(":", "-")
+    out = args.out or f"results/{args.algo.replace('-', '_')}-curriculum-{name}-seed{args.seed}"
+    metas = train_stages(
+        args.algo,
+        args.stages,
+        args.scenario,
+        args.seed,
+        out,
+        args.threads,
+        args.num_envs,
+        env_kwargs=observation_kwargs(args),
+    )
     for k, m in enumerate(metas):
         print(
             f"stage {k + 1}: tolerance {m['success_tolerance']} m, {m['pushes_this_run']} pushes "

@@ -64,6 +64,12 @@ class EnvArgs:
     """Success tolerance, m. Default None: the scenario's, 1 mm."""
     shape_points: int = 0
     """Outline points appended to the vector observation, 0..=1000. Default 0."""
+    history: int = 0
+    """Pushes of the trial's history appended to the vector observation after the shape points,
+    newest first, 0..=64: per push the action as the continuous mode gives it, the estimated pose
+    change of C it produced ``[dx, dy, dθ]`` (m, m, rad, in C before the push) and a 1 (a slot
+    with no push yet is zeros). It spans the trial's iterations, so that a policy can adapt to
+    the table as the map does. Default 0: none."""
     trial_iterations: Optional[int] = None
     """Iterations after which a reset starts a new trial. Default None: no limit."""
     max_pushes: int = _core.DEFAULT_MAX_PUSHES
@@ -97,6 +103,8 @@ class EnvArgs:
             bad = ("success_tolerance", "must be a positive number of metres or None (the scenario's, 1 mm)")
         elif not (_is_int(self.shape_points) and 0 <= self.shape_points <= 1000):
             bad = ("shape_points", "must be an int in 0..=1000")
+        elif not (_is_int(self.history) and 0 <= self.history <= _core.MAX_HISTORY):
+            bad = ("history", f"must be an int in 0..={_core.MAX_HISTORY} (pushes)")
         elif self.trial_iterations is not None and not (_is_int(self.trial_iterations) and self.trial_iterations >= 1):
             bad = ("trial_iterations", "must be a positive int or None")
         elif not (_is_int(self.max_pushes) and 1 <= self.max_pushes < 2**32):
@@ -163,6 +171,7 @@ class EnvArgs:
             "point_bins": None if self.point_bins is None else int(self.point_bins),
             "success_tolerance": None if self.success_tolerance is None else float(self.success_tolerance),
             "shape_points": int(self.shape_points),
+            "history": int(self.history),
             "trial_iterations": None if self.trial_iterations is None else int(self.trial_iterations),
             "max_pushes": int(self.max_pushes),
             "failure_penalty": bool(self.failure_penalty),

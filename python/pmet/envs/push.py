@@ -191,7 +191,7 @@ class PMETPushEnv(gym.Env):
     ## Observation Space
 
     From estimates only (poses of C, localized after every push), float32. `obs_mode="vector"`
-    (default): `Box(low, high, (12 + 2·shape_points,))`, or 16 + … with `privileged=True`:
+    (default): `Box(low, high, (12 + 2·shape_points + 6·history,))`, or 16 + … with `privileged=True`:
 
     | Num | Observation | Unit |
     |-----|-------------|------|
@@ -204,6 +204,7 @@ class PMETPushEnv(gym.Env):
     | 11 | estimated RMS control-point distance to the goal | m |
     | 12–15 | (privileged only) true position and cos, sin of the true orientation of C | m |
     | then | (`shape_points` = n > 0) n outline points `x, y` of the model in C at positions j/n | m |
+    | then | (`history` = k > 0) k pushes of the trial, newest first: `a₀, a₁`, the estimated pose change `dx, dy, dθ` of C in C before it, 1 (0: no push yet) | m, rad |
 
     `obs_mode="goal"` (class `PMETPushGoalEnv`): `Dict(observation=<the vector above>,
     achieved_goal=Box(4), desired_goal=Box(4))`, goals as `[x, y, cos θ, sin θ]` of C, with a
@@ -242,7 +243,7 @@ class PMETPushEnv(gym.Env):
     ```python
     gymnasium.make("PMETPush-v0", scenario="peanut", action_mode="continuous", obs_mode="vector",
                    reward_mode="sparse", privileged=False, render_mode=None, width=480, height=480,
-                   point_bins=None, success_tolerance=None, shape_points=0, trial_iterations=None,
+                   point_bins=None, success_tolerance=None, shape_points=0, history=0, trial_iterations=None,
                    max_pushes=50, failure_penalty=True, shaping_gamma=1.0, num_tables=None)
     ```
 

@@ -35,21 +35,34 @@ TRAIN_SEED_OFFSET = 1_000_000
 ITERATIONS_PER_TRIAL = 10
 
 
-def obs_scale(n: int, privileged: bool = False) -> np.ndarray:
+HISTORY_SCALE = np.array([1, 1, 100, 100, 10, 1], np.float32)
+"""Factors of one history slot (``history``): the action's components as they are, the pose
+change in cm (× 100) and in 0.1 rad (× 10), the flag; its length is ``_core.HISTORY_WIDTH``."""
+
+
+def obs_scale(n: int, privileged: bool = False, history: int = 0) -> np.ndarray:
     """The fixed factors of a vector observation.
 
     Args:
         n: the observation's length.
         privileged: it has the privileged items 12–15.
+        history: its history slots (the env's ``history``).
 
     Returns:
         ``(n,)`` factors: :data:`OBS_SCALE`, then :data:`PRIVILEGED_SCALE` if privileged, then
-        :data:`SHAPE_SCALE` for the shape points.
+        :data:`SHAPE_SCALE` for the shape points, then :data:`HISTORY_SCALE` per history slot.
+
+    Raises:
+        InvalidArgumentError: a length that does not fit them.
     """
     base = np.concatenate([OBS_SCALE, PRIVILEGED_SCALE]) if privileged else OBS_SCALE
-    if n < len(base) or (n - len(base)) % 2:
-        raise InvalidArgumentError(f"a vector observation of {n} numbers does not fit privileged={privileged}")
-    return np.concatenate([base, np.full(n - len(base), SHAPE_SCALE, np.float32)]).astype(np.float32)
+    tail = np.tile(HISTORY_SCALE, int(history))
+    shape = n - len(base) - len(tail)
+    if shape < 0 or shape % 2:
+        raise InvalidArgumentError(
+            f"a vector observation of {n} numbers does not fit privileged={privileged}, history={history}"
+        )
+    return np.concatenate([base, np.full(shape, SHAPE_SCALE, np.float32), tail]).astype(np.float32)
 
 
 def scale_vector(o: np.ndarray, scale: np.ndarray = OBS_SCALE) -> np.ndarray:
@@ -106,16 +119,17 @@ class ScaledObs(gym.ObservationWrapper):
     def __init__(self, env):
         super().__init__(env)
         space = env.observation_space
-        privileged = bool(getattr(env.unwrapped, "settings", {}).get("privileged", False))
+        settings = getattr(env.unwrapped, "settings", {})
+        privileged, history = bool(settings.get("privileged", False)), int(settings.get("history", 0))
         if isinstance(space, gym.spaces.Dict):
             v, g = space["observation"], space["achieved_goal"]
-            self.scale = obs_scale(v.shape[0], privileged)
+            self.scale = obs_scale(v.shape[0], privileged, history)
             gs = scaled_box(g, GOAL_SCALE)
             self.observation_space = gym.spaces.Dict(
                 {"observation": scaled_box(v, self.scale), "achieved_goal": gs, "desired_goal": gs}
             )
         else:
-            self.scale = obs_scale(space.shape[0], privileged)
+            self.scale = obs_scale(space.shape[0], privileged, history)
             self.observation_space = scaled_box(space, self.scale)
 
     def observation(self, obs):

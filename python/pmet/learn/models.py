@@ -6,11 +6,12 @@ import io
 import json
 import os
 import pickle
-from typing import Any, Dict, Optional
+from typing import Any, Dict, List, Optional
 
 import gymnasium as gym
 import numpy as np
 
+from pmet import _core
 from pmet.agents import SB3Policy
 from pmet.envs.args import REWARD_VERSION
 from pmet.errors import InvalidArgumentError
@@ -173,6 +174,52 @@ def load_model(path: str):
     return model, meta
 
 
+class PushHistory:
+    """The env's ``history`` observation rebuilt by an agent from what it sees: the pose of C in
+    the observation before each of its pushes and after it, and its own action, newest first
+    (``pmet_env::task::history``; equal to the env's items to float32 rounding, as
+    ``tests/test_history.py`` checks).
+
+    Args:
+        capacity: the slots (the training env's ``history``).
+    """
+
+    def __init__(self, capacity: int):
+        self.capacity = int(capacity)
+        self.size = self.capacity * _core.HISTORY_WIDTH
+        self._slots: List[np.ndarray] = []
+        self._pending: Optional[tuple] = None
+
+    def clear(self) -> None:
+        """Forget every push (a new trial)."""
+        self._slots, self._pending = [], None
+
+    def before(self, obs: Any, action: Any) -> None:
+        """Note the observation a push starts from and the action that makes it."""
+        o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)
+        self._pending = (o[:4].astype(np.float64), np.asarray(action, np.float32).astype(np.float64).ravel())
+
+    def after(self, obs: Any) -> None:
+        """Record the push just made, from the observation that follows it."""
+        if self._pending is None or not self.capacity:
+            return
+        (x0, y0, c0, s0), action = self._pending
+        o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)
+        x1, y1, c1, s1 = o[:4].astype(np.float64)
+        dx, dy = x1 - x0, y1 - y0
+        change = [c0 * dx + s0 * dy, -s0 * dx + c0 * dy, np.arctan2(s1 * c0 - c1 * s0, c1 * c0 + s1 * s0)]
+        self._slots.insert(0, np.concatenate([action, change, [1.0]]))
+        del self._slots[self.capacity :]
+        self._pending = None
+
+    def observation(self) -> np.ndarray:
+        """The history items, ``capacity × HISTORY_WIDTH`` float32, empty slots zero."""
+        out = np.zeros(self.size, np.float32)
+        for k, slot in enumerate(self._slots):
+            out[k * _core.HISTORY_WIDTH : (k + 1) * _core.HISTORY_WIDTH] = slot
+        return out
+
+
 class SB3Agent(SB3Policy):
     """A trained model of :mod:`pmet.learn` as a :class:`~pmet.agents.Policy`: the env's vector
     observation, scaled (and turned into the goal ``Dict`` for a goal-mode model), deterministic
@@ -181,7 +228,8 @@ class SB3Agent(SB3Policy):
     evaluation's ``truth`` argument and the trial's frame, so that it runs in the same env as
     every other agent, and it is ranked apart. A model trained with ``shape_points`` = n gets
     its outline points from the trial's ``info["model"]`` (:meth:`TrialModel.shape_points`),
-    for the same reason."""
+    for the same reason; one trained with ``history`` = k rebuilds the trial's last k pushes
+    from its own actions and the observations before and after each (:class:`PushHistory`)."""
 
     def __init__(
         self,
@@ -192,10 +240,13 @@ class SB3Agent(SB3Policy):
         shape_points: int = 0,
         normalization: Optional[Dict[str, Any]] = None,
         features: bool = False,
+        history: int = 0,
     ):
         super().__init__(model, deterministic)
         self.obs_mode, self.privileged, self.shape_points = obs_mode, privileged, int(shape_points)
-        self.scale = obs_scale(len(OBS_SCALE) + (4 if privileged else 0) + 2 * self.shape_points, privileged)
+        self.history = PushHistory(int(history))
+        n = len(OBS_SCALE) + (4 if privileged else 0) + 2 * self.shape_points + self.history.size
+        self.scale = obs_scale(n, privileged, int(history))
         self.features = bool(features)
         self.norm = None
         if normalization is not None:  # VecNormalize's observation statistics, frozen
@@ -210,6 +261,7 @@ class SB3Agent(SB3Policy):
 
     def reset_trial(self, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None) -> None:
         self._frame = np.asarray(info["model"].frame, dtype=float)
+        self.history.clear()
         if self.shape_points:  # the trial's outline, as the training env's shape_points gave it
             self._shape = info["model"].shape_points(self.shape_points).ravel().astype(np.float32)
 
@@ -234,6 +286,8 @@ class SB3Agent(SB3Policy):
             )
         if self.shape_points:
             o = np.concatenate([o, self._shape])
+        if self.history.capacity:
+            o = np.concatenate([o, self.history.observation()])
         x = goal_obs_from_vector(o, self.scale) if self.obs_mode == "goal" else scale_vector(o, self.scale)
         if self.features:
             x = relative_features(x)
@@ -241,12 +295,13 @@ class SB3Agent(SB3Policy):
             mean, std, clip = self.norm
             x = np.clip((x - mean) / std, -clip, clip).astype(np.float32)
         action, _ = self.model.predict(x, deterministic=self.deterministic)
+        self.history.before(obs, action)
         return action
 
     def observe(
         self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None
     ) -> None:
-        pass
+        self.history.after(obs)
 
 
 def load_agent(path: str, env=None) -> SB3Agent:
@@ -285,6 +340,7 @@ def load_agent(path: str, env=None) -> SB3Agent:
         shape_points=int(meta.get("env_kwargs", {}).get("shape_points", 0)),
         normalization=load_normalization(None, model_paths(path)[0]),
         features=bool(meta.get("features", False)),
+        history=int(meta.get("env_kwargs", {}).get("history", 0)),
     )
     agent.trained_trial_seeds = model_trial_seeds(meta)
     return agent

@@ -97,6 +97,7 @@ from pmet.errors import InvalidArgumentError
 from pmet.evaluation.provenance import command
 from pmet.learn.algos import ALGOS, algo_class, her_buffer_class, make_model, require_sb3
 from pmet.learn.envs import (
+    FEATURES,
     GOAL_SCALE,
     ITERATIONS_PER_TRIAL,
     TRAIN_SEED_OFFSET,
@@ -320,11 +321,12 @@ def FeatureObs(venv):
     return _FeatureObs(venv)
 
 
-ENV_KWARGS = ("num_tables", "shape_points", "shaping_gamma")
+ENV_KWARGS = ("num_tables", "shape_points", "history", "shaping_gamma")
 """The env arguments a training run may add to :func:`pmet.learn.envs.training_task`'s:
-``num_tables`` (a suite split's first tables only) and ``shape_points`` (the model's outline
+``num_tables`` (a suite split's first tables only), ``shape_points`` (the model's outline
 in the observation, which :class:`~pmet.learn.models.SB3Agent` rebuilds at evaluation from
-``info["model"]``). Every other env argument is the protocol's."""
+``info["model"]``) and ``history`` (the trial's last pushes, which it rebuilds from its own
+actions and observations). Every other env argument is the protocol's."""
 
 
 def check_env_kwargs(env_kwargs: Optional[Dict[str, Any]]) -> Dict[str, Any]:
@@ -458,7 +460,7 @@ def _run_meta(run: Dict[str, Any], checkpoints, venv, hp, model) -> Dict[str, An
         np.prod(
             venv.observation_space["observation"].shape if a["obs_mode"] == "goal" else venv.observation_space.shape
         )
-    )
+    ) - (FEATURES if a.get("features") else 0)  # the env's own observation, before the features
     return {
         "algo": algo,
         "scenario": scenario,
@@ -484,7 +486,7 @@ def _run_meta(run: Dict[str, Any], checkpoints, venv, hp, model) -> Dict[str, An
         "features": bool(a.get("features", False)),
         "failure_penalty": True,
         "trained_trial_seeds": [train_seed + i for i in range(int(num_envs))],
-        "obs_scale": obs_scale(n, privileged).tolist(),
+        "obs_scale": obs_scale(n, privileged, int(run.get("env_kwargs", {}).get("history", 0))).tolist(),
         "goal_scale": GOAL_SCALE.tolist(),
         "hyperparameters": json.loads(json.dumps(hp, default=str)),
         **{k: run[k] for k in ("env_kwargs",) if k in run},
@@ -676,6 +678,7 @@ def train_stages(
     num_envs: int = 1,
     report_every: int = 10_000,
     params: Optional[Dict[str, Any]] = None,
+    env_kwargs: Optional[Dict[str, Any]] = None,
 ) -> List[Dict[str, Any]]:
     """A curriculum in one process: one model trained through the stages in order (a HER
     learner's buffer holding every stage's pushes), each stage's end written to
@@ -686,7 +689,8 @@ def train_stages(
     Args:
         algo: a key of :data:`ALGOS`.
         stages: (success tolerance m, or None for the scenario's; pushes) per stage.
-        scenario, seed, threads, num_envs, report_every, params: as :func:`train` takes them.
+        scenario, seed, threads, num_envs, report_every, params, env_kwargs: as :func:`train`
+            takes them (every stage has the same env arguments).
         out: the directory of the ``stage-<k>`` runs.
 
     Returns:
@@ -706,6 +710,7 @@ def train_stages(
         _check_train_args(algo, p, seed, num_envs, threads, ())
         if tol is not None and not (np.isfinite(tol) and tol > 0):
             raise InvalidArgumentError(f"invalid argument `stages`: tolerance {tol!r} must be a positive number of m")
+    env_kwargs = check_env_kwargs(env_kwargs)
     torch.set_num_threads(threads)
     params = dict(params or {})
     if algo != "ppo":
@@ -717,7 +722,7 @@ def train_stages(
         record = EpisodeTruth(num_envs)
         if model is None:
             set_random_seed(seed)
-        venv = make_venv(algo, scenario, num_envs, False, tol, record, gamma=_gamma(algo, params, None))
+        venv = make_venv(algo, scenario, num_envs, False, tol, record, env_kwargs, gamma=_gamma(algo, params, None))
         if model is None:
             model, hp = make_model(algo, venv, seed, total, params)
             venv.seed(TRAIN_SEED_OFFSET + int(seed))
@@ -728,6 +733,8 @@ def train_stages(
             _start_stage(model, venv, algo, seed, relabel=stages[k - 1][0] != tol)
         print(f"stage {k + 1}: {algo}, tolerance {tol} m, {pushes} pushes", file=sys.stderr, flush=True)
         run = _run_settings(algo, scenario, pushes, seed, num_envs, False, tol)
+        if env_kwargs:
+            run.update(env_kwargs=env_kwargs)
         init_from = None if k == 0 else os.path.join(out, f"stage-{k}")
         earlier = metas[-1]["stages"] if metas else []
         metas.append(

@@ -72,7 +72,7 @@ class SB3VecEnv(VecEnv):
         self._per_table = split_of(scenario) is not None
         self._models: List[Optional[np.ndarray]] = [None] * num_envs
         single = self.venv.single_observation_space
-        self.scale = obs_scale(single.shape[0], privileged)
+        self.scale = obs_scale(single.shape[0], privileged, self.args.history)
         self.goal = obs_mode == "goal"
         vec = scaled_box(single, self.scale)
         if self.goal:
