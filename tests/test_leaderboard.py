@@ -218,3 +218,27 @@ def test_the_committed_page_is_rebuilt_from_the_committed_results():
     assert md == committed, "docs/leaderboard.md is stale: rebuild it with the command in its first line"
     total = sum(os.path.getsize(p) for p in paths)
     assert total < 20e6, f"leaderboard/results holds {total / 1e6:.1f} MB: too much for git"
+
+
+def test_each_row_has_its_share_of_the_gap_to_the_headroom_planner(files, tmp_path):
+    small = {}
+    for agent in ("manipulation_map", "random", lb.HEADROOM):
+        doc = pmet.evaluate(agent, "suite:test", trials=2, iterations=2, seed=0, progress=False)
+        small[agent] = str(tmp_path / f"{agent}-2x2.json")
+        write_document(
+            {k: v for k, v in doc.items() if k not in ("wall_time", "final_map", "final_control_points")},
+            small[agent],
+        )
+    docs = lb.load([files[("manipulation_map", "test")], files[("random", "test")], *small.values()])
+    rows = {(r["agent"], r["where"]): r for r in lb.rows(docs)}
+    planner = rows[(lb.HEADROOM, "test (2×2)")]
+    assert planner["privileged"] and planner["vs_map"]["relative"] < 0  # it beats the map
+    gap = -planner["vs_map"]["relative"]
+    # every row of the split, at either scale, is measured against the planner's reduction
+    for where in ("test (2×2)", "test (3×2)"):
+        r = rows[("random", where)]
+        assert r["share_of_gap"] == pytest.approx(-r["vs_map"]["relative"] / gap)
+        assert r["share_of_gap"] < 0  # random is worse than the map
+        assert rows[("manipulation_map", where)]["share_of_gap"] is None
+    md = lb.markdown(docs)
+    assert f"({lb.HEADROOM}, privileged" in md and "on 2 tables × 2 iterations" in md

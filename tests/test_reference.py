@@ -53,3 +53,43 @@ def test_the_reference_is_privileged_and_evaluates(tmp_path):
     env, task = _task()
     with pytest.raises(pmet.errors.InvalidArgumentError, match="actions"):
         task.try_pushes(np.zeros((3, 3)), 0)
+
+
+def test_a_lookahead_branch_continues_from_the_very_outcome_its_candidate_was_scored_at():
+    """The lookahead reference follows a first push by replaying it on a snapshot with the
+    candidate's own noise: the replay must end where ``try_pushes`` said, bit for bit."""
+    env, task = _task()
+    errors = task.try_pushes(CANDIDATES, 40)
+    for k in (0, 7, 13):
+        branch = task.snapshot()
+        branch.reseed_noise(40 + k)
+        info = branch.step_continuous(*CANDIDATES[k])[4]
+        want = errors[k]
+        assert (np.isnan(want) and info["failure"]) or info["true_max_error"] == want
+
+
+def test_the_lookahead_reference_is_privileged_deterministic_and_looks_past_the_greedy_choice():
+    from pmet.agents.base import AgentContext
+    from pmet.agents.oracle import GreedyTrueStateReference, LookaheadTrueStateReference
+
+    docs = [
+        pmet.evaluate("lookahead_true_state_reference", "peanut", trials=1, iterations=2, seed=0, progress=False)
+        for _ in range(2)
+    ]
+    assert docs[0]["privileged"] is True and docs[0]["summary"]["success_rate"] == 1.0
+    assert docs[0]["runs"] == docs[1]["runs"]
+    # it chooses among the greedy reference's candidates, and its choice is not always the greedy one
+    env, task = _task(seed=8)
+    ctx = AgentContext(env.observation_space, env.action_space, "continuous", "peanut", seed=3)
+    greedy, ahead = GreedyTrueStateReference(ctx), LookaheadTrueStateReference(ctx)
+    obs, info = env.reset(seed=8)
+    differ = 0
+    for _ in range(4):
+        truth = {"true_max_error": info["true_max_error"], "simulation": env.unwrapped._task.snapshot()}
+        a, g = ahead.act(obs, info, truth), greedy.act(obs, info, truth)
+        assert any(np.allclose(a, c) for c in ahead.candidates(truth["true_max_error"]).astype(np.float32))
+        differ += not np.allclose(a, g)
+        obs, _, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    assert differ >= 1

@@ -206,6 +206,13 @@ for _name, _ep, _path, _kind, _what in (
         "privileged: the best of 128 pushes tried on the true simulation with fresh noise",
     ),
     (
+        "lookahead_true_state_reference",
+        "pmet.agents.oracle:make_lookahead",
+        False,
+        "builtin",
+        "privileged: two pushes ahead on the true simulation (260 simulated pushes a decision)",
+    ),
+    (
         "greedy_true_state_bound",
         "pmet.agents.oracle:make",
         False,
@@ -223,7 +230,9 @@ for _name, _ep, _path, _kind, _what in (
     ),
     ("sb3", "pmet.learn.models:sb3_factory", True, "model", "a model trained by pmet train (the rl extra)"),
 ):
-    register(_name, _ep, _path, _kind, _what, needs_simulation=_name.startswith("greedy_true_state_"))
+    register(
+        _name, _ep, _path, _kind, _what, needs_simulation=_name.endswith(("true_state_reference", "true_state_bound"))
+    )
 del _name, _ep, _path, _kind, _what
 
 _PLUGINS_LOADED = False

@@ -41,6 +41,30 @@ from pmet.evaluation.stats import per_trial
 BASELINE = "manipulation_map"
 """The agent every row's paired difference is taken from."""
 
+HEADROOM = "lookahead_true_state_reference"
+"""The privileged planner whose reduction from the map is the gap that each row's share is of:
+how far the physics lets an agent go (:mod:`pmet.agents.oracle`)."""
+
+
+def _split_of(doc: Dict[str, Any]) -> str:
+    """The split (or scenario) of a document, at any scale."""
+    return doc["suite"]["split"] if "suite" in doc else str(doc["scenario"])
+
+
+def _add_shares(out: List[Dict[str, Any]]) -> None:
+    """Give each row its share of the gap between the map and the :data:`HEADROOM` planner on
+    its split: its relative reduction from its own map over the planner's (each paired with the
+    map on its own trials, at its own scale). None without a planner row that beats the map."""
+    gaps = {
+        r["split"]: (-r["vs_map"]["relative"], r)
+        for r in out
+        if r["agent"] == HEADROOM and r["vs_map"] is not None and r["vs_map"]["relative"] < 0
+    }
+    for r in out:
+        gap = gaps.get(r["split"])
+        ok = gap is not None and r["vs_map"] is not None and r["agent"] != HEADROOM
+        r["share_of_gap"] = -r["vs_map"]["relative"] / gap[0] if ok else None
+
 
 def load(paths: Sequence[str], trust: Sequence[str] = ()) -> List[Dict[str, Any]]:
     """The results documents at ``paths``, each checked against its own records
@@ -94,9 +118,7 @@ def _where(doc: Dict[str, Any]) -> str:
     """The split (``test``) of a suite document, else its scenario; where :func:`load` found
     files of more than one scale, with the document's tables × iterations (``test
     (100×10)``), so that each row is compared with the map at its own scale."""
-    if "_where" in doc:
-        return doc["_where"]
-    return doc["suite"]["split"] if "suite" in doc else str(doc["scenario"])
+    return doc["_where"] if "_where" in doc else _split_of(doc)
 
 
 def command(doc: Dict[str, Any]) -> str:
@@ -162,6 +184,7 @@ def rows(docs: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
             {
                 "agent": d["agent"],
                 "where": _where(d),
+                "split": _split_of(d),
                 "privileged": bool(d.get("privileged")),
                 "sealed": bool(d.get("sealed")),
                 "ran": _ran(d),
@@ -182,6 +205,7 @@ def rows(docs: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
                 + (f", suite v{d['suite']['version']}" if "suite" in d else ""),
             }
         )
+    _add_shares(out)
     out.sort(key=lambda r: (r["where"], r["privileged"], not r["sealed"], r["pushes_to_goal"], r["seed"]))
     return out
 
@@ -211,24 +235,44 @@ def blocks(docs: Sequence[Dict[str, Any]]) -> List[Block]:
     and each row's provenance."""
     rs = rows(docs)
     head = ["split", "agent", "seed", "pushes to goal (95 % CI)"] + [f"≤ {t} mm" for t in LADDER_MM]
-    head += ["vs the greedy map, same trials (95 % CI)", "tables with a miss; iterations ended by failure / truncation"]
+    head += [
+        "vs the greedy map, same trials (95 % CI)",
+        "share of the gap to the headroom planner",
+        "tables with a miss; iterations ended by failure / truncation",
+    ]
     body: List[List[str]] = []
     for where in sorted({r["where"] for r in rs}):
         apart = unsealed = False
         for r in (r for r in rs if r["where"] == where):
             if r["privileged"] and not apart:
-                body.append([where, "*privileged: given the ground truth*"] + [""] * (4 + len(LADDER_MM)))
+                body.append([where, "*privileged: given the ground truth*"] + [""] * (5 + len(LADDER_MM)))
                 apart = True
             if not r["privileged"] and not r["sealed"] and not unsealed:
-                body.append([where, "*in process: could reach what scored it*"] + [""] * (4 + len(LADDER_MM)))
+                body.append([where, "*in process: could reach what scored it*"] + [""] * (5 + len(LADDER_MM)))
                 unsealed = True
             lo, hi = r["ci95"]
             cells = [f"{r['rates'][t]:.0%}" for t in LADDER_MM]
             o = r["outcomes"]
             misses = f"{r['tables_missed']} of {r['tables']}, {o.get('failure', 0)} / {o.get('truncation', 0)}"
             ptg = f"{r['pushes_to_goal']:.2f} ({lo:.2f}–{hi:.2f})"
-            body.append([where, r["agent"], str(r["seed"]), ptg, *cells, _vs(r), misses])
+            share = "—" if r["share_of_gap"] is None else f"{r['share_of_gap']:.0%}"
+            body.append([where, r["agent"], str(r["seed"]), ptg, *cells, _vs(r), share, misses])
     out: List[Block] = [("", head, body)]
+    planners = [r for r in rs if r["agent"] == HEADROOM and r["vs_map"] is not None]
+    if planners:
+        said = "; ".join(
+            f"{r['split']}: {r['vs_map']['relative']:+.0%} on {r['tables']} tables × {r['iterations']} iterations"
+            for r in planners
+        )
+        out.append(
+            (
+                f"The share of the gap is a row's relative difference from its map over the headroom planner's "
+                f"({HEADROOM}, privileged: two pushes ahead on the true simulation; {said}), each paired with the "
+                "map on its own trials.",
+                [],
+                [],
+            )
+        )
     fams = _family_block(docs)
     if fams is not None:
         out.append(("Pushes to goal per family (1 mm rate):", *fams))
