@@ -125,3 +125,34 @@ def test_short_evaluations_of_every_shipped_scenario_are_the_golden_bytes(name, 
     out = tmp_path / "r.json"
     evaluate("manipulation_map", name, 2, 2, 0, output=str(out), progress=False)
     assert _sha(out) == EVAL_SHIPPED[name]
+
+
+SUITE_V1_TABLES = {
+    "train": "930dbd1d363d78769def8c4f4f457d3d4c6d783e6c923d12c76383a70968486e",
+    "validation": "eb0f3c046db15b0b712efb0367114170fbe899f2765151b547193231b5a5f0d8",
+    "test": "871d1056fb41d4f0ed89e4905deab8db770df87ec449efb5f40cf79dd7010bb2",
+    "test-novel": "d335641baae08ab06af4fd0711a49f5bc7c40d93aba2da13922305d1cabfd019",
+}
+"""Suite version 1: the sha256 of tables 0–49 of each split, each ``pmet.suite.table(split, i)``
+as JSON with sorted keys, one after the other (made before any change to the generator)."""
+
+SUITE_V1_EVAL = "3636bf5ec037e18a58279c1e0dfdc922f05aac35b383365328eba5d08baf6731"
+"""Suite version 1: `pmet eval --agent manipulation_map --scenario suite:test --tables 5
+--iterations 2 --seed 0`."""
+
+
+@pytest.mark.parametrize("split", sorted(SUITE_V1_TABLES))
+def test_suite_version_1_tables_are_the_golden_bytes(split):
+    from pmet import suite
+
+    h = hashlib.sha256()
+    for i in range(50):
+        h.update(json.dumps(suite.table(split, i), sort_keys=True).encode())
+    assert h.hexdigest() == SUITE_V1_TABLES[split]
+
+
+def test_a_suite_version_1_evaluation_is_the_golden_bytes(tmp_path):
+    out = tmp_path / "r.json"
+    evaluate("manipulation_map", "suite:test", 5, 2, 0, output=str(out), progress=False)
+    assert json.loads(out.read_text())["suite"]["version"] == 1
+    assert _sha(out) == SUITE_V1_EVAL
