@@ -7,7 +7,7 @@ use crate::scenario::ScenarioArg;
 use crate::task::{goal_rewards_of, rgb, task_settings};
 use numpy::{PyArray1, PyArray3, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
 use pmet_env::task::batch::{BatchTask, Job};
-use pmet_env::task::{Action, ActionMode, ResetOptions, TaskInfo};
+use pmet_env::task::{Action, ResetOptions, TaskInfo};
 use pyo3::prelude::*;
 
 #[pyclass(module = "pmet._core", name = "Batch")]
@@ -68,7 +68,7 @@ impl PyBatch {
         infos(py, &out)
     }
 
-    /// Step the envs `indices` with actions (k, 2) (continuous, or the integer bins of the
+    /// Step the envs `indices` with actions (k, 2), or (k, 3) with `push_angles` (continuous, or the integer bins of the
     /// discrete mode as floats, already checked to be integral) and, in the same parallel pass,
     /// reset the envs `reset_indices` (the next-step autoreset), writing observations, rewards
     /// and terminated and truncated flags into the (N, ...) buffers in place; returns the infos, the stepped
@@ -86,17 +86,30 @@ impl PyBatch {
         mut truncated: PyReadwriteArray1<'py, bool>,
     ) -> PyResult<Vec<Bound<'py, PyAny>>> {
         let a = actions.as_array();
-        let discrete = self.inner.task(0).settings().action_mode == ActionMode::Discrete;
-        let mut jobs: Vec<Job> = (0..a.nrows())
-            .map(|i| {
-                let (a0, a1) = (a[(i, 0)], a[(i, 1)]);
-                Job::Step(if discrete {
-                    Action::Discrete([a0 as i64, a1 as i64])
-                } else {
-                    Action::Continuous([a0, a1])
-                })
+        let settings = self.inner.task(0).settings();
+        let (mode, angled) = (settings.action_mode, settings.push_angles);
+        let mut jobs: Vec<Job> = a
+            .rows()
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| {
+                Action::from_numbers(mode, angled, &r.to_vec())
+                    .map(Job::Step)
+                    .map_err(|e| match e {
+                        pmet_env::PmetError::InvalidArgument {
+                            field,
+                            value,
+                            reason,
+                        } => pmet_env::PmetError::InvalidArgument {
+                            field: format!("{field}[{i}]"),
+                            value,
+                            reason,
+                        },
+                        e => e,
+                    })
             })
-            .collect();
+            .collect::<Result<_, _>>()
+            .map_err(crate::errors::to_py)?;
         jobs.extend(
             reset_indices
                 .iter()

@@ -4,7 +4,7 @@ use crate::convert::{settings, to_py};
 use crate::errors::{guarded, InternalError, InvalidArgumentError};
 use crate::scenario::{scenario_to_py, ScenarioArg};
 use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
-use pmet_env::task::{Action, GoalModel, PushTask, ResetOptions, TaskSettings};
+use pmet_env::task::{Action, ActionMode, GoalModel, PushTask, ResetOptions, TaskSettings};
 use pmet_env::{PmetError as CoreError, Pose};
 use pyo3::prelude::*;
 
@@ -122,7 +122,7 @@ pub fn goal_observation<'py>(
 
 /// The task's contract constants, exported so that Python never types them again:
 /// `GROUND_TRUTH_KEYS` (the info keys an agent must not read), `MIN_PUSH` / `MAX_PUSH` (m),
-/// `LENGTH_BINS`, `DEFAULT_MAX_PUSHES`, `HISTORY_WIDTH` / `MAX_HISTORY` (the history
+/// `LENGTH_BINS`, `MAX_PUSH_ANGLE` (rad) and `ANGLE_BINS` (the angled action's), `DEFAULT_MAX_PUSHES`, `HISTORY_WIDTH` / `MAX_HISTORY` (the history
 /// observation's slot width and most slots), `GOAL_HIGH` (the goal vectors' bound), `PUSH_STATUSES`
 /// and `NOT_EXECUTED` (the statuses of a push that moved nothing), and the reward's
 /// `REWARD_VERSION`, `DEFAULT_SHAPING_GAMMA`, `SHAPING_SCALE` (m), `SUCCESS_REWARD` and
@@ -135,6 +135,8 @@ pub fn add_constants(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("LENGTH_BINS", t::LENGTH_BINS)?;
     m.add("DEFAULT_MAX_PUSHES", t::DEFAULT_MAX_PUSHES)?;
     m.add("HISTORY_WIDTH", t::HISTORY_WIDTH)?;
+    m.add("MAX_PUSH_ANGLE", t::MAX_PUSH_ANGLE)?;
+    m.add("ANGLE_BINS", t::ANGLE_BINS)?;
     m.add("MAX_HISTORY", t::MAX_HISTORY)?;
     m.add("GOAL_HIGH", PushTask::GOAL_HIGH.to_vec())?;
     m.add("REWARD_VERSION", t::reward::REWARD_VERSION)?;
@@ -193,7 +195,7 @@ impl PyTask {
         self.inner.reseed_noise(seed).map_err(crate::errors::to_py)
     }
 
-    /// Continuous `actions` ((N, 2), each in [-1, 1]) tried on copies of the task with fresh
+    /// Continuous `actions` ((N, 2), or (N, 3) with `push_angles`; each in [-1, 1]) tried on copies of the task with fresh
     /// noise (`PushTask::try_pushes`): the true largest control-point error after each, m (NaN
     /// where the push ended in failure). Ground truth, for privileged agents.
     fn try_pushes<'py>(
@@ -203,17 +205,20 @@ impl PyTask {
         noise_seed: u64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let a = actions.as_array();
-        if a.ncols() != 2 {
+        let n = self.inner.action_len();
+        if a.ncols() != n {
             return Err(InvalidArgumentError::new_err(format!(
-                "invalid argument `actions`: need an (N, 2) array, got {:?}",
+                "invalid argument `actions`: need an (N, {n}) array, got {:?}",
                 a.shape()
             )));
         }
+        let angled = self.inner.settings().push_angles;
         let acts: Vec<Action> = a
             .rows()
             .into_iter()
-            .map(|r| Action::Continuous([r[0], r[1]]))
-            .collect();
+            .map(|r| Action::from_numbers(ActionMode::Continuous, angled, &r.to_vec()))
+            .collect::<Result<_, _>>()
+            .map_err(crate::errors::to_py)?;
         let inner = &self.inner;
         let out = guarded(py, move || inner.try_pushes(&acts, noise_seed))?;
         Ok(PyArray1::from_vec(
@@ -262,19 +267,39 @@ impl PyTask {
         Ok((PyArray1::from_vec(py, obs), to_py(py, &info)?))
     }
 
-    /// One push from a continuous action; returns (obs, reward, terminated, truncated, info).
+    /// One push from a continuous action (`a2`, the angle, with `push_angles` only); returns
+    /// (obs, reward, terminated, truncated, info).
+    #[pyo3(signature = (a0, a1, a2=None))]
     fn step_continuous<'py>(
         &mut self,
         py: Python<'py>,
         a0: f64,
         a1: f64,
+        a2: Option<f64>,
     ) -> PyResult<StepOut<'py>> {
-        self.step(py, Action::Continuous([a0, a1]))
+        self.step(
+            py,
+            a2.map_or(Action::Continuous([a0, a1]), |a2| {
+                Action::ContinuousAngled([a0, a1, a2])
+            }),
+        )
     }
 
-    /// One push from a discrete action.
-    fn step_discrete<'py>(&mut self, py: Python<'py>, a0: i64, a1: i64) -> PyResult<StepOut<'py>> {
-        self.step(py, Action::Discrete([a0, a1]))
+    /// One push from a discrete action (`a2`, the angle bin, with `push_angles` only).
+    #[pyo3(signature = (a0, a1, a2=None))]
+    fn step_discrete<'py>(
+        &mut self,
+        py: Python<'py>,
+        a0: i64,
+        a1: i64,
+        a2: Option<i64>,
+    ) -> PyResult<StepOut<'py>> {
+        self.step(
+            py,
+            a2.map_or(Action::Discrete([a0, a1]), |a2| {
+                Action::DiscreteAngled([a0, a1, a2])
+            }),
+        )
     }
 
     /// Goal rewards for (N, 4) achieved and desired goals.

@@ -66,6 +66,14 @@ def _register() -> None:
             max_episode_steps=_DEFAULT_MAX_PUSHES,
             vector_entry_point="pmet.envs:PMETPushVectorEnv",
         )
+    if "PMETPushAngles-v0" not in gymnasium.registry:
+        # a new action space, a new id (Gymnasium's convention): the push angle as a third component
+        gymnasium.register(
+            id="PMETPushAngles-v0",
+            entry_point="pmet.envs:make_angles_env",
+            max_episode_steps=_DEFAULT_MAX_PUSHES,
+            vector_entry_point="pmet.envs:make_angles_vector_env",
+        )
     if "PMETPushRemote-v0" not in gymnasium.registry:
         # the server applies the TimeLimit (kwarg max_episode_steps), so none is added here
         gymnasium.register(id="PMETPushRemote-v0", entry_point="pmet.envs.remote:RemoteEnv")

@@ -79,6 +79,10 @@ pub struct EnvKwargs {
     /// Default 0.
     #[serde(default)]
     pub history: usize,
+    /// The angled action (the task's `push_angles`): a third component, the push angle.
+    /// Default false.
+    #[serde(default)]
+    pub push_angles: bool,
     /// Iterations after which a reset starts a new trial. Default none.
     #[serde(default)]
     pub trial_iterations: Option<u64>,
@@ -314,6 +318,7 @@ impl EnvInstance {
             success_tolerance: kwargs.success_tolerance,
             shape_points: kwargs.shape_points,
             history: kwargs.history,
+            push_angles: kwargs.push_angles,
             trial_iterations: kwargs.trial_iterations,
             max_pushes,
             failure_penalty: kwargs.failure_penalty,
@@ -487,26 +492,22 @@ impl EnvInstance {
                 reason: why.into(),
             })
         };
+        let angled = self.kwargs.push_angles;
+        let want = if angled {
+            "expected an array of three numbers (position, length, angle)"
+        } else {
+            "expected an array of two numbers"
+        };
+        let n = if angled { 3 } else { 2 };
         let items = a
             .as_array()
-            .filter(|v| v.len() == 2)
-            .ok_or_else(|| bad("expected an array of two numbers"))?;
+            .filter(|v| v.len() == n)
+            .ok_or_else(|| bad(want))?;
         let nums: Vec<f64> = items
             .iter()
-            .map(|v| {
-                v.as_f64()
-                    .ok_or_else(|| bad("expected an array of two numbers"))
-            })
+            .map(|v| v.as_f64().ok_or_else(|| bad(want)))
             .collect::<Result<_, _>>()?;
-        Ok(match self.action_mode {
-            ActionMode::Continuous => Action::Continuous([nums[0], nums[1]]),
-            ActionMode::Discrete => {
-                if nums.iter().any(|v| v.fract() != 0.0 || v.abs() > 1e15) {
-                    return Err(bad("discrete actions are integers"));
-                }
-                Action::Discrete([nums[0] as i64, nums[1] as i64])
-            }
-        })
+        Action::from_numbers(self.action_mode, angled, &nums).map_err(ServerError::Env)
     }
 
     /// Step: `{"observation", "reward", "terminated", "truncated", "done", "info"}` (`done` =
@@ -583,14 +584,17 @@ impl EnvInstance {
 
     /// The action space as gym-http-api space JSON.
     pub fn action_space(&self) -> Value {
+        let angled = self.kwargs.push_angles;
+        let n = if angled { 3 } else { 2 };
         match self.action_mode {
-            ActionMode::Continuous => boxed(&[-1.0, -1.0], &[1.0, 1.0]),
-            ActionMode::Discrete => json!({
-                "name": "MultiDiscrete",
-                "nvec": [self.task.point_bins(), pmet_env::task::LENGTH_BINS],
-                "shape": [2],
-                "dtype": "int64",
-            }),
+            ActionMode::Continuous => boxed(&vec![-1.0; n], &vec![1.0; n]),
+            ActionMode::Discrete => {
+                let mut nvec = vec![self.task.point_bins(), pmet_env::task::LENGTH_BINS];
+                if angled {
+                    nvec.push(pmet_env::task::ANGLE_BINS);
+                }
+                json!({ "name": "MultiDiscrete", "nvec": nvec, "shape": [n], "dtype": "int64" })
+            }
         }
     }
 

@@ -151,7 +151,7 @@ impl BatchTask {
             let Job::Step(a) = &jobs[k] else { continue };
             length[k] = self.tasks[i]
                 .check_step(a)
-                .map(|(_, l)| l)
+                .map(|p| p.length)
                 .map_err(|e| match e {
                     PmetError::InvalidArgument {
                         field,

@@ -12,28 +12,26 @@
 use super::*;
 use std::collections::VecDeque;
 
-/// Components of an action as the history records it: `[position, length]` in [-1, 1]. A
-/// further action component (a push angle) widens every slot by one.
-pub const HISTORY_ACTION: usize = 2;
-
-/// Numbers in one history slot: the action's [`HISTORY_ACTION`] components, the pose change
-/// `[dx, dy, dθ]` (m, m, rad) and the slot's flag (1 holds a push, 0 empty).
-pub const HISTORY_WIDTH: usize = HISTORY_ACTION + 4;
+/// Numbers in one history slot of the two-component action: `[position, length]`, the pose
+/// change `[dx, dy, dθ]` (m, m, rad) and the slot's flag (1 holds a push, 0 empty). The angled
+/// action (`push_angles`) records its angle after the length: one more
+/// ([`PushTask::history_width`]).
+pub const HISTORY_WIDTH: usize = 6;
 
 /// Most pushes the history observation can carry (`TaskSettings::history`): 64 slots of
 /// [`HISTORY_WIDTH`] numbers, more than an iteration's typical 5–10 pushes by far.
 pub const MAX_HISTORY: usize = 64;
 
-/// Bound of a slot's items (the observation `Box`'s high; the low is its negative, 0 for the
-/// flag): unit actions, position changes within ±1 m (twice the table's extent), the angle
-/// change within ±π.
-pub const HISTORY_HIGH: [f64; HISTORY_WIDTH] = [1.0, 1.0, 1.0, 1.0, std::f64::consts::PI, 1.0];
+/// Bound of a slot's pose change (the observation `Box`'s high; the low is its negative):
+/// position changes within ±1 m (twice the table's extent), the angle change within ±π. The
+/// action's components are within ±1, the flag in [0, 1].
+pub const HISTORY_CHANGE_HIGH: [f64; 3] = [1.0, 1.0, std::f64::consts::PI];
 
 /// One push of the history.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct HistoryEntry {
-    /// The action, as the continuous mode gives it.
-    pub action: [f64; HISTORY_ACTION],
+    /// The action, as the continuous mode gives it (2 components, or 3 with `push_angles`).
+    pub action: Vec<f64>,
     /// The estimated pose change of C, `[dx, dy, dθ]`, in C before the push (m, m, rad).
     pub change: [f64; 3],
 }
@@ -42,14 +40,17 @@ pub struct HistoryEntry {
 #[derive(Debug, Clone, Default)]
 pub struct History {
     capacity: usize,
+    width: usize,
     entries: VecDeque<HistoryEntry>,
 }
 
 impl History {
-    /// An empty history of `capacity` slots (0: the observation has none).
-    pub fn new(capacity: usize) -> History {
+    /// An empty history of `capacity` slots of `width` numbers (0 slots: the observation has
+    /// none).
+    pub fn new(capacity: usize, width: usize) -> History {
         History {
             capacity,
+            width,
             entries: VecDeque::with_capacity(capacity),
         }
     }
@@ -75,16 +76,16 @@ impl History {
         self.entries.iter()
     }
 
-    /// Append the `capacity × HISTORY_WIDTH` history items to an observation.
+    /// Append the `capacity × width` history items to an observation.
     pub fn extend_observation(&self, o: &mut Vec<f64>) {
         for e in &self.entries {
-            o.extend(e.action);
+            o.extend(&e.action);
             o.extend(e.change);
             o.push(1.0);
         }
         o.extend(std::iter::repeat_n(
             0.0,
-            (self.capacity - self.entries.len()) * HISTORY_WIDTH,
+            (self.capacity - self.entries.len()) * self.width,
         ));
     }
 }
@@ -104,18 +105,25 @@ pub fn pose_change(before: &Pose, after: &Pose) -> [f64; 3] {
 }
 
 impl PushTask {
-    /// `action` as the continuous mode gives it: a discrete action's point bin at its centre
-    /// and its length bin's length, mapped to [-1, 1].
-    pub fn continuous_action(&self, action: &Action) -> [f64; HISTORY_ACTION] {
+    /// `action` as the continuous mode gives it: a discrete action's point bin at its centre,
+    /// its length bin's length and its angle bin's angle, mapped to [-1, 1].
+    pub fn continuous_action(&self, action: &Action) -> Vec<f64> {
+        let bins = |a: &[i64]| {
+            let u = (a[0] as f64 + 0.5) / self.point_bins as f64;
+            let length = (a[1] + 1) as f64 * 0.0005;
+            vec![
+                2.0 * u - 1.0,
+                2.0 * (length - MIN_PUSH) / (MAX_PUSH - MIN_PUSH) - 1.0,
+            ]
+        };
         match *action {
-            Action::Continuous(a) => a,
-            Action::Discrete(a) => {
-                let u = (a[0] as f64 + 0.5) / self.point_bins as f64;
-                let length = (a[1] + 1) as f64 * 0.0005;
-                [
-                    2.0 * u - 1.0,
-                    2.0 * (length - MIN_PUSH) / (MAX_PUSH - MIN_PUSH) - 1.0,
-                ]
+            Action::Continuous(a) => a.to_vec(),
+            Action::ContinuousAngled(a) => a.to_vec(),
+            Action::Discrete(a) => bins(&a),
+            Action::DiscreteAngled(a) => {
+                let mut v = bins(&a);
+                v.push(a[2] as f64 / (ANGLE_BINS - 1) as f64 * 2.0 - 1.0);
+                v
             }
         }
     }
@@ -134,14 +142,14 @@ mod tests {
 
     fn entry(k: f64) -> HistoryEntry {
         HistoryEntry {
-            action: [k, -k],
+            action: vec![k, -k],
             change: [k * 1e-3, 0.0, 0.0],
         }
     }
 
     #[test]
     fn newest_first_and_padded_with_empty_slots() {
-        let mut h = History::new(3);
+        let mut h = History::new(3, HISTORY_WIDTH);
         h.record(entry(0.1));
         h.record(entry(0.2));
         let mut o = vec![];

@@ -73,6 +73,10 @@ pub struct PushInfo {
     pub contact_found: bool,
     /// Push status.
     pub status: PushStatus,
+    /// Angle of the push direction to the inward normal, rad, counter-clockwise positive; only
+    /// with `push_angles` (absent otherwise, so the two-component mode's info is unchanged).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub angle: Option<f64>,
 }
 impl PushTask {
     pub(super) fn info(

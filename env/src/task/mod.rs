@@ -42,6 +42,14 @@ pub const MIN_PUSH: f64 = 0.0005;
 pub const MAX_PUSH: f64 = 0.030;
 /// Discrete push lengths: 0.5 mm to 30 mm every 0.5 mm.
 pub const LENGTH_BINS: usize = 60;
+/// Largest push angle to the inward normal of the angled action (`TaskSettings::push_angles`),
+/// rad: ±45°. Beyond it the push's tangential component exceeds its normal one, and with the
+/// shipped finger–object friction of 0.2 (a cone of ±11.3°) the finger slides along the surface
+/// more than it pushes into it.
+pub const MAX_PUSH_ANGLE: f64 = std::f64::consts::FRAC_PI_4;
+/// Discrete push angles of the angled action: 9 bins from −45° to +45°, 11.25° apart, so that
+/// the bins next to the normal (±11.25°) lie at the edge of the shipped friction cone.
+pub const ANGLE_BINS: usize = 9;
 /// Default push budget of an iteration (`TaskSettings::max_pushes`): 50 pushes, the
 /// registered `max_episode_steps` of `PMETPush-v0`.
 pub const DEFAULT_MAX_PUSHES: u32 = 50;
@@ -95,6 +103,65 @@ pub enum Action {
     Continuous([f64; 2]),
     /// Discrete `[point bin, length bin]`.
     Discrete([i64; 2]),
+    /// Continuous `[position, length, angle]` in [-1, 1] (`push_angles`): the angle to the
+    /// inward normal is `a₂ · MAX_PUSH_ANGLE`, counter-clockwise positive.
+    ContinuousAngled([f64; 3]),
+    /// Discrete `[point bin, length bin, angle bin]` (`push_angles`): angle bin j is
+    /// `(j / (ANGLE_BINS − 1) · 2 − 1) · MAX_PUSH_ANGLE`.
+    DiscreteAngled([i64; 3]),
+}
+
+impl Action {
+    /// Its components: 2, or 3 for an angled action.
+    pub fn components(&self) -> usize {
+        match self {
+            Action::Continuous(_) | Action::Discrete(_) => 2,
+            Action::ContinuousAngled(_) | Action::DiscreteAngled(_) => 3,
+        }
+    }
+
+    /// An action of `mode` from numbers (the fronts' arrays): two, or three with `angled`;
+    /// discrete ones must be integers. An error names the action and why.
+    pub fn from_numbers(mode: ActionMode, angled: bool, a: &[f64]) -> Result<Action> {
+        let n = if angled { 3 } else { 2 };
+        if a.len() != n {
+            return Err(PmetError::arg(
+                "action",
+                a,
+                format!(
+                    "expected {n} numbers ({})",
+                    if angled {
+                        "position, length, angle"
+                    } else {
+                        "position, length"
+                    }
+                ),
+            ));
+        }
+        if mode == ActionMode::Discrete && a.iter().any(|v| v.fract() != 0.0 || v.abs() > 1e15) {
+            return Err(PmetError::arg("action", a, "discrete actions are integers"));
+        }
+        Ok(match (mode, angled) {
+            (ActionMode::Continuous, false) => Action::Continuous([a[0], a[1]]),
+            (ActionMode::Continuous, true) => Action::ContinuousAngled([a[0], a[1], a[2]]),
+            (ActionMode::Discrete, false) => Action::Discrete([a[0] as i64, a[1] as i64]),
+            (ActionMode::Discrete, true) => {
+                Action::DiscreteAngled([a[0] as i64, a[1] as i64, a[2] as i64])
+            }
+        })
+    }
+}
+
+/// A decoded push: the push point, the length and the angle to the inward normal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Push {
+    /// Index of the model's push point.
+    pub index: usize,
+    /// Commanded length, m.
+    pub length: f64,
+    /// Angle of the push direction to the inward normal, rad, counter-clockwise positive (0 in
+    /// the two-component modes).
+    pub angle: f64,
 }
 
 /// The task. `Clone` gives a snapshot that continues bit-identically.
@@ -173,7 +240,21 @@ impl PushTask {
     pub fn obs_len(&self) -> usize {
         (if self.settings.privileged { 16 } else { 12 })
             + 2 * self.settings.shape_points
-            + HISTORY_WIDTH * self.settings.history
+            + self.history_width() * self.settings.history
+    }
+
+    /// Components of an action: 2, or 3 with `push_angles`.
+    pub fn action_len(&self) -> usize {
+        if self.settings.push_angles {
+            3
+        } else {
+            2
+        }
+    }
+
+    /// Numbers in one history slot: the action's components, the pose change and the flag.
+    pub fn history_width(&self) -> usize {
+        self.action_len() + 4
     }
 
     /// The success tolerance in force, m.
@@ -198,12 +279,15 @@ impl PushTask {
         }
         high.extend(std::iter::repeat_n(0.25, 2 * self.settings.shape_points));
         let slots = high.len();
+        let width = self.history_width();
         for _ in 0..self.settings.history {
-            high.extend(history::HISTORY_HIGH);
+            high.extend(std::iter::repeat_n(1.0, self.action_len()));
+            high.extend(history::HISTORY_CHANGE_HIGH);
+            high.push(1.0);
         }
         let mut low: Vec<f64> = high.iter().map(|h| -h).collect();
         low[11] = 0.0;
-        for flag in (slots + HISTORY_WIDTH - 1..low.len()).step_by(HISTORY_WIDTH) {
+        for flag in (slots + width - 1..low.len()).step_by(width) {
             low[flag] = 0.0;
         }
         (low, high)

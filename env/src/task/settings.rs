@@ -33,6 +33,11 @@ pub struct TaskSettings {
     /// trial's iterations, so that a policy can adapt to the table as the map does. Default 0:
     /// none; at most [`MAX_HISTORY`].
     pub history: usize,
+    /// The angled action (`PMETPushAngles-v0`): a third action component, the push direction's
+    /// angle to the inward normal within ±[`MAX_PUSH_ANGLE`](super::MAX_PUSH_ANGLE) (a third
+    /// discrete dimension of [`ANGLE_BINS`](super::ANGLE_BINS)). Default false: every push
+    /// along the normal, the two-component action of `PMETPush-v0`.
+    pub push_angles: bool,
     /// Iterations after which a reset without a seed starts a new trial (a fresh table, start
     /// pose and acquisition), as in the evaluation protocol's trials. Default None: the trial
     /// goes on while the object stays in the workspace.
@@ -69,6 +74,7 @@ impl Default for TaskSettings {
             success_tolerance: None,
             shape_points: 0,
             history: 0,
+            push_angles: false,
             trial_iterations: None,
             max_pushes: DEFAULT_MAX_PUSHES,
             failure_penalty: true,
@@ -176,7 +182,8 @@ impl PushTask {
         let tolerance = settings
             .success_tolerance
             .unwrap_or(scenario.task.tolerance);
-        let history = History::new(settings.history);
+        let width = HISTORY_WIDTH + usize::from(settings.push_angles);
+        let history = History::new(settings.history, width);
         Ok(PushTask {
             scenario,
             settings,

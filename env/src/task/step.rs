@@ -4,43 +4,65 @@
 use super::*;
 
 impl PushTask {
-    /// Decode an action into (push point index, length in m), validating it.
+    /// Decode an action into (push point index, length in m), validating it (the angle, if
+    /// any, is [`decode_push`](Self::decode_push)'s).
     pub fn decode(&self, action: &Action) -> Result<(usize, f64)> {
+        self.decode_push(action).map(|p| (p.index, p.length))
+    }
+
+    /// Decode an action into its push (point, length, angle to the normal), validating it.
+    pub fn decode_push(&self, action: &Action) -> Result<Push> {
         let point = |u: f64| self.frame.as_ref().map_or(0, |f| f.nearest_push_point(u));
-        match *action {
-            Action::Continuous(a) => {
-                if a.iter().any(|v| !v.is_finite() || v.abs() > 1.0) {
-                    return Err(PmetError::arg(
-                        "action",
-                        a,
-                        "must be finite and within [-1, 1] in both components (position, length)",
-                    ));
-                }
-                Ok((
-                    point((a[0] + 1.0) / 2.0),
-                    MIN_PUSH + (a[1] + 1.0) / 2.0 * (MAX_PUSH - MIN_PUSH),
-                ))
+        let continuous = |a: &[f64]| -> Result<Push> {
+            if a.iter().any(|v| !v.is_finite() || v.abs() > 1.0) {
+                return Err(PmetError::arg(
+                    "action",
+                    a,
+                    "must be finite and within [-1, 1] in every component (position, length, angle)",
+                ));
             }
-            Action::Discrete(a) => {
-                if a[0] < 0
-                    || a[0] as usize >= self.point_bins
-                    || a[1] < 0
-                    || a[1] as usize >= LENGTH_BINS
-                {
-                    return Err(PmetError::arg(
-                        "action",
-                        a,
-                        format!(
-                            "must be [point bin in 0..{}, length bin in 0..{}]",
-                            self.point_bins, LENGTH_BINS
-                        ),
-                    ));
-                }
-                Ok((
-                    point((a[0] as f64 + 0.5) / self.point_bins as f64),
-                    (a[1] + 1) as f64 * 0.0005,
-                ))
+            Ok(Push {
+                index: point((a[0] + 1.0) / 2.0),
+                length: MIN_PUSH + (a[1] + 1.0) / 2.0 * (MAX_PUSH - MIN_PUSH),
+                angle: a.get(2).map_or(0.0, |v| v * MAX_PUSH_ANGLE),
+            })
+        };
+        let discrete = |a: &[i64]| -> Result<Push> {
+            let angle_ok = a.get(2).is_none_or(|j| (0..ANGLE_BINS as i64).contains(j));
+            if a[0] < 0
+                || a[0] as usize >= self.point_bins
+                || a[1] < 0
+                || a[1] as usize >= LENGTH_BINS
+                || !angle_ok
+            {
+                return Err(PmetError::arg(
+                    "action",
+                    a,
+                    format!(
+                        "must be [point bin in 0..{}, length bin in 0..{}{}]",
+                        self.point_bins,
+                        LENGTH_BINS,
+                        if a.len() == 3 {
+                            format!(", angle bin in 0..{ANGLE_BINS}")
+                        } else {
+                            String::new()
+                        }
+                    ),
+                ));
             }
+            Ok(Push {
+                index: point((a[0] as f64 + 0.5) / self.point_bins as f64),
+                length: (a[1] + 1) as f64 * 0.0005,
+                angle: a.get(2).map_or(0.0, |j| {
+                    (*j as f64 / (ANGLE_BINS - 1) as f64 * 2.0 - 1.0) * MAX_PUSH_ANGLE
+                }),
+            })
+        };
+        match action {
+            Action::Continuous(a) => continuous(a),
+            Action::ContinuousAngled(a) => continuous(a),
+            Action::Discrete(a) => discrete(a),
+            Action::DiscreteAngled(a) => discrete(a),
         }
     }
 
@@ -56,7 +78,7 @@ impl PushTask {
 
     /// Check that `action` can be stepped now (a reset ran, the episode is not over, the action
     /// matches the mode and is in range), without stepping; returns the decoded push.
-    pub fn check_step(&self, action: &Action) -> Result<(usize, f64)> {
+    pub fn check_step(&self, action: &Action) -> Result<Push> {
         if self.sim.is_none() {
             return Err(PmetError::arg("step", "before reset", "call reset() first"));
         }
@@ -67,21 +89,30 @@ impl PushTask {
                 "call reset() to start the next iteration",
             ));
         }
-        match (action, self.settings.action_mode) {
-            (Action::Continuous(_), ActionMode::Continuous)
-            | (Action::Discrete(_), ActionMode::Discrete) => {}
-            _ => {
-                return Err(PmetError::arg(
-                    "action",
-                    action,
-                    format!(
-                        "does not match the action mode {:?}",
-                        self.settings.action_mode
-                    ),
-                ))
-            }
+        let continuous = matches!(action, Action::Continuous(_) | Action::ContinuousAngled(_));
+        if continuous != (self.settings.action_mode == ActionMode::Continuous) {
+            return Err(PmetError::arg(
+                "action",
+                action,
+                format!(
+                    "does not match the action mode {:?}",
+                    self.settings.action_mode
+                ),
+            ));
         }
-        self.decode(action)
+        if action.components() != self.action_len() {
+            return Err(PmetError::arg(
+                "action",
+                action,
+                format!(
+                    "has {} components; this task's action has {} (push_angles = {})",
+                    action.components(),
+                    self.action_len(),
+                    self.settings.push_angles
+                ),
+            ));
+        }
+        self.decode_push(action)
     }
 
     /// One push: execute it at the chosen push point of the estimated model, relocalize, score.
@@ -96,12 +127,20 @@ impl PushTask {
     }
 
     pub(super) fn step_inner(&mut self, action: &Action) -> Result<StepResult> {
-        let (idx, length) = self.check_step(action)?;
+        let push = self.check_step(action)?;
+        let (idx, length) = (push.index, push.length);
         let m = self.model.as_ref().expect("acquired");
         let pp = m.push_points[idx];
         let pn = m.push_normals[idx];
         let point = self.estimate.apply(v2(pp[0], pp[1]));
-        let dir = self.estimate.apply_vec(v2(pn[0], pn[1]));
+        // the inward normal turned by the push angle (0 in the two-component modes)
+        let (c, s) = (push.angle.cos(), push.angle.sin());
+        let turned = v2(c * pn[0] - s * pn[1], s * pn[0] + c * pn[1]);
+        let dir = self.estimate.apply_vec(if self.settings.push_angles {
+            turned
+        } else {
+            v2(pn[0], pn[1])
+        });
         let before = self.rms_point_distance(&self.estimate, &self.goal);
         let c_before = self.estimate_of_c();
         let sim = self.sim.as_mut().expect("trial");
@@ -169,6 +208,7 @@ impl PushTask {
             .map_or(0.0, |(_, v)| *v);
         let reward: f64 = terms.iter().map(|(_, v)| v).sum();
         let push = PushInfo {
+            angle: self.settings.push_angles.then_some(push.angle),
             index: idx,
             point: [point.x, point.y],
             direction: [dir.x, dir.y],

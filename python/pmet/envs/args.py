@@ -14,7 +14,8 @@ from pmet import _core
 from pmet.errors import InvalidArgumentError
 
 ACTION_MODES = ("continuous", "discrete")
-"""The action modes: ``Box(-1, 1, (2,))`` or ``MultiDiscrete([point_bins, 60])``."""
+"""The action modes: ``Box(-1, 1, (2,))`` or ``MultiDiscrete([point_bins, 60])`` (with
+``push_angles``, ``Box(-1, 1, (3,))`` or ``MultiDiscrete([point_bins, 60, 9])``)."""
 
 OBS_MODES = ("vector", "goal")
 """The observation modes: the flat vector, or the ``Dict`` of a goal-conditioned env (HER)."""
@@ -70,6 +71,10 @@ class EnvArgs:
     change of C it produced ``[dx, dy, dθ]`` (m, m, rad, in C before the push) and a 1 (a slot
     with no push yet is zeros). It spans the trial's iterations, so that a policy can adapt to
     the table as the map does. Default 0: none."""
+    push_angles: bool = False
+    """The angled action of ``PMETPushAngles-v0``: a third component, the push direction's angle
+    to the inward normal, ``a₂ · MAX_PUSH_ANGLE`` (±45°). Default false: ``PMETPush-v0``'s
+    two-component action, every push along the normal (that id refuses true)."""
     trial_iterations: Optional[int] = None
     """Iterations after which a reset starts a new trial. Default None: no limit."""
     max_pushes: int = _core.DEFAULT_MAX_PUSHES
@@ -105,6 +110,8 @@ class EnvArgs:
             bad = ("shape_points", "must be an int in 0..=1000")
         elif not (_is_int(self.history) and 0 <= self.history <= _core.MAX_HISTORY):
             bad = ("history", f"must be an int in 0..={_core.MAX_HISTORY} (pushes)")
+        elif not isinstance(self.push_angles, (bool, np.bool_)):
+            bad = ("push_angles", "must be True or False")
         elif self.trial_iterations is not None and not (_is_int(self.trial_iterations) and self.trial_iterations >= 1):
             bad = ("trial_iterations", "must be a positive int or None")
         elif not (_is_int(self.max_pushes) and 1 <= self.max_pushes < 2**32):
@@ -172,6 +179,7 @@ class EnvArgs:
             "success_tolerance": None if self.success_tolerance is None else float(self.success_tolerance),
             "shape_points": int(self.shape_points),
             "history": int(self.history),
+            "push_angles": bool(self.push_angles),
             "trial_iterations": None if self.trial_iterations is None else int(self.trial_iterations),
             "max_pushes": int(self.max_pushes),
             "failure_penalty": bool(self.failure_penalty),

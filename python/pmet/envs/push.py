@@ -115,46 +115,49 @@ class TrialModel:
 
 class _Replay:
     """What a pickled env replays: the events since the last seeded reset, compactly. Resets
-    are kept as they came (few); each step as its two action numbers in one float64 array
-    (16 bytes a step; discrete actions are small integers, exact in a float64)."""
+    are kept as they came (few); each step as its action numbers (two, or three with
+    ``push_angles``) in one float64 array (16 or 24 bytes a step; discrete actions are small
+    integers, exact in a float64)."""
 
-    __slots__ = ("resets", "actions")
+    __slots__ = ("resets", "actions", "width")
 
-    def __init__(self) -> None:
+    def __init__(self, width: int = 2) -> None:
         self.resets: List[Tuple[int, Any]] = []  # (steps before it, reset arguments)
         self.actions = array("d")
+        self.width = int(width)
 
     def reset(self, args: Tuple[Any, ...], seeded: bool) -> None:
         if seeded:
             self.resets.clear()
             self.actions = array("d")
-        self.resets.append((len(self.actions) // 2, args))
+        self.resets.append((len(self.actions) // self.width, args))
 
-    def step(self, a0: float, a1: float) -> None:
-        self.actions.extend((a0, a1))
+    def step(self, *a: float) -> None:
+        self.actions.extend(a)
 
     def events(self):
-        """("reset", args) and ("step", (a0, a1)) in the order they happened."""
-        k = 0
-        for at, args in self.resets + [(len(self.actions) // 2, None)]:  # None: the end
+        """("reset", args) and ("step", (a0, a1[, a2])) in the order they happened."""
+        k, w = 0, self.width
+        for at, args in self.resets + [(len(self.actions) // w, None)]:  # None: the end
             for i in range(k, at):
-                yield "step", (self.actions[2 * i], self.actions[2 * i + 1])
+                yield "step", tuple(self.actions[w * i : w * (i + 1)])
             if args is not None:
                 yield "reset", args
             k = at
 
     def copy(self) -> "_Replay":
-        c = _Replay()
+        c = _Replay(self.width)
         c.resets, c.actions = list(self.resets), array("d", self.actions)
         return c
 
     def __getstate__(self):
-        return {"resets": self.resets, "actions": self.actions.tobytes()}
+        return {"resets": self.resets, "actions": self.actions.tobytes(), "width": self.width}
 
     def __setstate__(self, state) -> None:
         self.resets = list(state["resets"])
         self.actions = array("d")
         self.actions.frombytes(state["actions"])
+        self.width = int(state.get("width", 2))
 
 
 _MODEL_FIELDS = ("control_points", "push_points", "push_normals", "object_frame", "push_positions")
@@ -187,6 +190,9 @@ class PMETPushEnv(gym.Env):
     `action_mode="discrete"`: `MultiDiscrete([point_bins, 60])`: a point bin (equal arcs of the
     outline from C's start) and a length bin (0.5 mm × (bin + 1)). Every push is along the model's
     inward normal; `TrialModel.action_for(k)` / `bin_for(k, bins)` give push point k's action.
+
+    `PMETPushAngles-v0` (`push_angles=True`) adds a third component, the push direction's angle
+    to the inward normal: `a₂ · 45°` (`_core.MAX_PUSH_ANGLE`), or 9 angle bins from −45° to 45°.
 
     ## Observation Space
 
@@ -292,8 +298,9 @@ class PMETPushEnv(gym.Env):
         self.max_pushes = int(self.args.max_pushes)
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
+        self.push_angles = bool(self.args.push_angles)
         self.observation_space, self.action_space = self._spaces()
-        self._replay = _Replay()
+        self._replay = _Replay(self.action_space.shape[0])
         self._started = False
 
     def _spaces(self):
@@ -307,9 +314,11 @@ class PMETPushEnv(gym.Env):
             obs_space = spaces.Dict({"observation": vec, "achieved_goal": g, "desired_goal": g})
         else:
             obs_space = vec
+        n = 3 if self.push_angles else 2
         if self.action_mode == "continuous":
-            return obs_space, spaces.Box(-1.0, 1.0, (2,), np.float32)
-        return obs_space, spaces.MultiDiscrete([self._task.point_bins(), _core.LENGTH_BINS])
+            return obs_space, spaces.Box(-1.0, 1.0, (n,), np.float32)
+        bins = [self._task.point_bins(), _core.LENGTH_BINS] + ([_core.ANGLE_BINS] if self.push_angles else [])
+        return obs_space, spaces.MultiDiscrete(bins)
 
     # -- gymnasium API --------------------------------------------------------------------
 
@@ -409,12 +418,13 @@ class PMETPushEnv(gym.Env):
                 integers.
         """
         a = np.asarray(action)
-        if a.shape != (2,):
-            raise InvalidArgumentError(f"invalid argument `action`: expected shape (2,), got {a.shape}")
+        n = self.action_space.shape[0]
+        if a.shape != (n,):
+            raise InvalidArgumentError(f"invalid argument `action`: expected shape ({n},), got {a.shape}")
         if self.action_mode == "continuous":
             a = a.astype(np.float64)
-            obs, reward, terminated, truncated, info = self._task.step_continuous(float(a[0]), float(a[1]))
-            self._replay.step(float(a[0]), float(a[1]))
+            obs, reward, terminated, truncated, info = self._task.step_continuous(*(float(v) for v in a))
+            self._replay.step(*(float(v) for v in a))
         else:
             if not np.issubdtype(a.dtype, np.integer):
                 if not np.all(np.isfinite(a.astype(float))) or np.any(a != np.round(a)):
@@ -422,8 +432,8 @@ class PMETPushEnv(gym.Env):
                         f"invalid argument `action` = {a.tolist()}: discrete actions are integers"
                     )
             ai = a.astype(np.int64)
-            obs, reward, terminated, truncated, info = self._task.step_discrete(int(ai[0]), int(ai[1]))
-            self._replay.step(float(ai[0]), float(ai[1]))
+            obs, reward, terminated, truncated, info = self._task.step_discrete(*(int(v) for v in ai))
+            self._replay.step(*(float(v) for v in ai))
         info = info_from_core(info)
         o = self._obs(obs)
         if self.obs_mode == "goal":
@@ -527,7 +537,7 @@ class PMETPushEnv(gym.Env):
             elif self.action_mode == "continuous":
                 self._task.step_continuous(*args)
             else:
-                self._task.step_discrete(int(args[0]), int(args[1]))
+                self._task.step_discrete(*(int(v) for v in args))
         self._replay = state["replay"]
         if state.get("np_random") is not None:
             from gymnasium.utils import seeding
@@ -633,6 +643,44 @@ def make_env(render_mode: Optional[str] = None, **kwargs: Any) -> gym.Env:
             ``pip install "pmet[human]"``.
         InvalidArgumentError: a bad or unknown argument, naming it.
     """
+    if kwargs.get("push_angles"):
+        raise InvalidArgumentError(
+            f"invalid argument `push_angles` = {kwargs['push_angles']!r}: PMETPush-v0's action has two components "
+            "(every push along the normal); the angled action is its own id, gymnasium.make('PMETPushAngles-v0')"
+        )
+    return _make(render_mode, **kwargs)
+
+
+def make_angles_env(render_mode: Optional[str] = None, **kwargs: Any) -> gym.Env:
+    """The entry point of ``gymnasium.make("PMETPushAngles-v0", ...)``: ``PMETPush-v0`` with the
+    angled action (``push_angles=True``: a third component, the push angle to the normal).
+
+    Args:
+        render_mode, **kwargs: as :func:`make_env` takes them; ``push_angles`` may only be true.
+
+    Returns:
+        The env, as :func:`make_env` returns it.
+
+    Raises:
+        InvalidArgumentError: ``push_angles=False``, or a bad argument.
+    """
+    if kwargs.get("push_angles", True) is not True:
+        raise InvalidArgumentError(
+            f"invalid argument `push_angles` = {kwargs['push_angles']!r}: PMETPushAngles-v0 is the angled action; "
+            "the two-component one is gymnasium.make('PMETPush-v0')"
+        )
+    return _make(render_mode, **{**kwargs, "push_angles": True})
+
+
+def make_angles_vector_env(**kwargs: Any) -> "gym.vector.VectorEnv":
+    """The vector entry point of ``gymnasium.make_vec("PMETPushAngles-v0", ...)``: the native
+    vector env with ``push_angles=True``."""
+    from pmet.envs.vector import PMETPushVectorEnv
+
+    return PMETPushVectorEnv(**{**kwargs, "push_angles": True})
+
+
+def _make(render_mode: Optional[str], **kwargs: Any) -> gym.Env:
     cls = PMETPushGoalEnv if kwargs.get("obs_mode") == "goal" else PMETPushEnv
     if render_mode != "human":
         return cls(render_mode=render_mode, **kwargs)
@@ -647,3 +695,4 @@ def make_env(render_mode: Optional[str] = None, **kwargs: Any) -> gym.Env:
 
 # what gymnasium.make reads to route render modes: "human" comes here, not to its own wrapper
 make_env.metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 2}  # type: ignore[attr-defined]
+make_angles_env.metadata = make_env.metadata  # type: ignore[attr-defined]

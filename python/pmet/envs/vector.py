@@ -206,9 +206,10 @@ class PMETPushVectorEnv(VectorEnv):
                 integers, or a step before :meth:`reset`.
         """
         a = np.asarray(actions)
-        if a.shape != (self.num_envs, 2):
+        width = self.single_action_space.shape[0]
+        if a.shape != (self.num_envs, width):
             raise InvalidArgumentError(
-                f"invalid argument `actions`: expected shape ({self.num_envs}, 2), got {a.shape}"
+                f"invalid argument `actions`: expected shape ({self.num_envs}, {width}), got {a.shape}"
             )
         if not self._started.all():
             raise InvalidArgumentError("invalid call `step`: call reset() first")
@@ -221,7 +222,7 @@ class PMETPushVectorEnv(VectorEnv):
         reset_idx = [int(i) for i in np.flatnonzero(self._autoreset)] if mode == AutoresetMode.NEXT_STEP else []
         step_idx = [i for i in range(n) if i not in reset_idx]
         if step_idx or reset_idx:
-            sa = a[step_idx] if step_idx else np.zeros((0, 2))
+            sa = a[step_idx] if step_idx else np.zeros((0, width))
             # the autoresets run in the same parallel pass as the steps
             if (
                 self.action_mode == "discrete"
