@@ -4,6 +4,7 @@ otherwise: ``a₂ = 0`` is ``PMETPush-v0``'s push bit for bit, the direction is 
 by ``a₂ · MAX_PUSH_ANGLE``, and an off-normal push turns a disc the way the torque of a force at
 its rim says."""
 
+import json
 import pickle
 
 import gymnasium as gym
@@ -127,3 +128,58 @@ def test_the_history_records_the_angle_as_the_third_action_component():
     assert env.observation_space.shape == (12 + w,)
     np.testing.assert_array_equal(obs[12:15], np.array([0.1, 0.2, -0.7], np.float32))
     assert obs[-1] == 1.0
+
+
+def _near_round(ratio: float) -> dict:
+    """The shipped ellipse scenario with semi-axes 45 mm and 45·ratio mm: near-round (a
+    moment-arm spread of 0.089 at 0.80, 0.065 at 0.85), its orientation still observable."""
+    sc = pmet.load_scenario("ellipse")
+    sc["object"]["outline"] = {"ellipse": {"semi_axes": [0.045, 0.045 * ratio]}}
+    sc["name"] = f"ellipse-{ratio:.2f}"
+    return sc
+
+
+def test_the_map_agent_searches_point_angle_and_length_in_the_angled_env():
+    from pmet.agents.map import MAP_ANGLES, ManipulationMapAgent
+
+    for mode in ("continuous", "discrete"):
+        env = gym.make("PMETPushAngles-v0", action_mode=mode)
+        agent = ManipulationMapAgent.for_env(env, seed=3)
+        obs, info = env.reset(seed=3)
+        agent.reset_trial(info)
+        assert len(agent.map.push_points) == len(MAP_ANGLES) * len(info["model"].push_points)
+        angles = set()
+        for _ in range(12):
+            a = agent.act(obs, info)
+            assert env.action_space.contains(a)
+            obs, r, term, trunc, info = env.step(a)
+            agent.observe(obs, r, term, info)
+            angles.add(round(info["push"]["angle"], 6))
+            if term or trunc:
+                obs, info = env.reset()
+        assert angles <= {round(t, 6) for t in MAP_ANGLES} and len(angles) >= 2  # it does turn its pushes
+
+
+def test_pmet_eval_push_angles_is_its_own_track_and_verifies(tmp_path):
+    from pmet.evaluation import leaderboard as lb
+    from pmet.evaluation.runner import evaluate
+    from pmet.evaluation.verify import reevaluate
+
+    plain = evaluate("manipulation_map", "peanut", 2, 2, 0, progress=False, output=str(tmp_path / "p.json"))
+    angled = evaluate(
+        "manipulation_map", "peanut", 2, 2, 0, progress=False, push_angles=True, output=str(tmp_path / "a.json")
+    )
+    assert "push_angles" not in plain and angled["push_angles"] is True
+    assert reevaluate(json.loads((tmp_path / "a.json").read_text()))["same"]
+    rows = lb.rows(lb.load([str(tmp_path / "p.json"), str(tmp_path / "a.json")]))
+    assert sorted(r["where"] for r in rows) == ["peanut", "peanut, angled"]
+
+
+def test_the_angled_map_turns_a_near_round_object_that_normal_pushes_cannot():
+    from pmet.evaluation.runner import evaluate
+
+    sc = _near_round(0.85)
+    plain = evaluate("manipulation_map", sc, 3, 4, 0, progress=False)
+    angled = evaluate("manipulation_map", sc, 3, 4, 0, progress=False, push_angles=True)
+    assert angled["summary"]["success_rate"] >= plain["summary"]["success_rate"] + 0.2
+    assert angled["summary"]["pushes_to_goal"] < plain["summary"]["pushes_to_goal"]

@@ -70,7 +70,8 @@ TOP_LEVEL = [
 
 COMMANDS = {
     "eval": "--act-timeout --action-mode --agent --in-process --iterations --map-plot --max-pushes --output --plot "
-    "--quiet --ray --remote --sandbox --scenario --secret --seed --sign --tables --token --trials --workers",
+    "--push-angles --quiet --ray --remote --sandbox --scenario --secret --seed --sign --tables --token --trials "
+    "--workers",
     "compare": "--act-timeout --action-mode --in-process --iterations --max-pushes --quiet --sandbox --scenario "
     "--secret --seed --sign --tables --trials <a> <b>",
     "leaderboard": "--docs --out --trust <results>",

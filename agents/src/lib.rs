@@ -60,6 +60,13 @@ impl Default for MapConfig {
     }
 }
 
+/// Spread of an update across push angles (eq. 5 extended to angled entries), rad: an update
+/// at angle α_k reaches the entry of angle α_i with the factor exp(−(α_i − α_k)² / 2σ_α²). 0.1
+/// rad (5.7°): entries 11.25° apart (the angled action's bins) share about 15 % of an update,
+/// so a point's translation carries over between its angles while each angle learns its own
+/// turn.
+pub const ANGLE_SIGMA: f64 = 0.1;
+
 /// A planned push.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PlannedPush {
@@ -83,6 +90,11 @@ pub struct ManipulationMap {
     pub q: Vec<[f64; 3]>,
     /// Weights w_k.
     pub w: Vec<f64>,
+    /// Push angle of each entry to its point's inward normal, rad (`normals` then holds the
+    /// turned push directions): the angled action's entries per (point, angle). Empty: every
+    /// entry pushes along the normal (the paper's map).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub angles: Vec<f64>,
     /// Settings.
     pub config: MapConfig,
 }
@@ -174,8 +186,32 @@ impl ManipulationMap {
             normals,
             q,
             w,
+            angles: vec![],
             config,
         })
+    }
+
+    /// A fresh map of angled entries: entry i pushes point `points[i]` along `directions[i]`,
+    /// at `angles[i]` (rad) to the point's inward normal; q_i starts as the translation along
+    /// the push direction, as [`new`](Self::new)'s along the normal. Eq. 5's spread then runs
+    /// over the distance between points and the difference of angles ([`ANGLE_SIGMA`]).
+    pub fn with_angles(
+        points: Vec<[f64; 2]>,
+        directions: Vec<[f64; 2]>,
+        angles: Vec<f64>,
+        seed: u64,
+        config: MapConfig,
+    ) -> Result<Self, PmetError> {
+        if angles.len() != points.len() || angles.iter().any(|a| !a.is_finite()) {
+            return Err(arg(
+                "angles",
+                angles.len(),
+                &format!("need one finite angle per entry ({} entries)", points.len()),
+            ));
+        }
+        let mut map = ManipulationMap::new(points, directions, seed, config)?;
+        map.angles = angles;
+        Ok(map)
     }
 
     /// Replace every entry: `q` (per metre of push, frame M) and the weights `w` — a prior
@@ -227,12 +263,19 @@ impl ManipulationMap {
         let c = &self.config;
         let yk = v2(self.points[k][0], self.points[k][1]);
         let s = 1.0 / (1.0 + (-(length - c.sigmoid_center) / c.sigmoid_scale).exp());
+        let turn = |i: usize| {
+            self.angles.get(k).map_or(1.0, |ak| {
+                let d = self.angles[i] - ak;
+                (-d * d / (2.0 * ANGLE_SIGMA * ANGLE_SIGMA)).exp()
+            })
+        };
         Ok(self
             .points
             .iter()
-            .map(|p| {
+            .enumerate()
+            .map(|(i, p)| {
                 let d2 = (v2(p[0], p[1]) - yk).norm_squared();
-                (-d2 / (2.0 * c.sigma * c.sigma)).exp() * s
+                (-d2 / (2.0 * c.sigma * c.sigma)).exp() * s * turn(i)
             })
             .collect())
     }
@@ -451,6 +494,68 @@ mod tests {
         }
         assert!(m.q.iter().any(|q| q[2] != 0.0));
         assert_eq!(m.w, vec![0.3; 3]);
+    }
+
+    #[test]
+    fn angled_entries_spread_an_update_over_points_and_angles() {
+        // one point at three angles and a second point 10 mm away at the normal
+        let a = 11.25_f64.to_radians();
+        let pts = vec![[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.01, 0.0]];
+        let dirs = vec![
+            [-a.sin(), a.cos()],
+            [0.0, 1.0],
+            [a.sin(), a.cos()],
+            [0.0, 1.0],
+        ];
+        let m = ManipulationMap::with_angles(
+            pts,
+            dirs.clone(),
+            vec![-a, 0.0, a, 0.0],
+            7,
+            MapConfig::default(),
+        )
+        .unwrap();
+        // the translation starts along each entry's own push direction
+        for (q, d) in m.q.iter().zip(&dirs) {
+            assert_eq!([q[0], q[1]], *d);
+        }
+        let adj = m.adjustments(1, 0.010).unwrap();
+        let s = 1.0 / (1.0 + (-(0.010_f64 - 0.005) / 0.001).exp());
+        let by_angle = (-a * a / (2.0 * ANGLE_SIGMA * ANGLE_SIGMA)).exp();
+        let by_distance = (-0.01_f64.powi(2) / (2.0 * 0.01 * 0.01)).exp();
+        let want = [s * by_angle, s, s * by_angle, s * by_distance];
+        for (got, want) in adj.iter().zip(want) {
+            assert!((got - want).abs() < 1e-12, "{adj:?}");
+        }
+        // the paper's map is the angled one with every angle 0
+        let plain = ManipulationMap::new(
+            vec![[0.0, 0.0], [0.01, 0.0]],
+            vec![[0.0, 1.0]; 2],
+            7,
+            MapConfig::default(),
+        )
+        .unwrap();
+        let zero = ManipulationMap::with_angles(
+            vec![[0.0, 0.0], [0.01, 0.0]],
+            vec![[0.0, 1.0]; 2],
+            vec![0.0; 2],
+            7,
+            MapConfig::default(),
+        )
+        .unwrap();
+        assert_eq!(
+            plain.adjustments(0, 0.004).unwrap(),
+            zero.adjustments(0, 0.004).unwrap()
+        );
+        assert_eq!(plain.q, zero.q);
+        assert!(ManipulationMap::with_angles(
+            vec![[0.0, 0.0]],
+            vec![[0.0, 1.0]],
+            vec![],
+            0,
+            MapConfig::default()
+        )
+        .is_err());
     }
 
     #[test]

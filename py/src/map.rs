@@ -18,19 +18,26 @@ fn rows<'py, const N: usize>(py: Python<'py>, v: &[[f64; N]]) -> Bound<'py, PyAr
 
 #[pymethods]
 impl PyMap {
-    /// `config`: a dict of `MapConfig` fields (missing ones default).
+    /// `config`: a dict of `MapConfig` fields (missing ones default); `angles`: one push angle
+    /// per entry (rad, `normals` then the turned push directions), or None for the paper's map.
     #[new]
-    #[pyo3(signature = (push_points, normals, seed=0, config=None))]
+    #[pyo3(signature = (push_points, normals, seed=0, config=None, angles=None))]
     fn new(
         push_points: Vec<[f64; 2]>,
         normals: Vec<[f64; 2]>,
         seed: u64,
         config: Option<&Bound<'_, PyAny>>,
+        angles: Option<Vec<f64>>,
     ) -> PyResult<Self> {
         let cfg: pmet_agents::MapConfig = settings(config, "invalid argument `config`")?;
-        pmet_agents::ManipulationMap::new(push_points, normals, seed, cfg)
-            .map(|inner| PyMap { inner })
-            .map_err(to_py)
+        match angles {
+            None => pmet_agents::ManipulationMap::new(push_points, normals, seed, cfg),
+            Some(a) => {
+                pmet_agents::ManipulationMap::with_angles(push_points, normals, a, seed, cfg)
+            }
+        }
+        .map(|inner| PyMap { inner })
+        .map_err(to_py)
     }
 
     fn update(&mut self, k: usize, length: f64, delta: (f64, f64, f64)) -> PyResult<()> {

@@ -18,18 +18,27 @@ class ManipulationMap:
     normal u_k, q_k = [dx, dy, dθ], the pose change of M per metre of push in the object frame at
     the start of the push (0.01 rad/mm = 10 rad/m), and a weight w_k.
 
-    Initialised to q_k = [u_x, u_y, N(0,1)·10 rad/m], w_k = 0.3. ``config`` overrides fields of
+    Initialised to q_k = [u_x, u_y, N(0,1)·10 rad/m], w_k = 0.3. With ``angles`` (one per entry,
+    rad), entry k pushes ``push_points[k]`` along ``normals[k]``, the normal turned by its angle:
+    the angled action's entries per (point, angle), whose eq. 5 spread also falls with the
+    difference of angles (``pmet_agents::ANGLE_SIGMA``, 0.1 rad). ``config`` overrides fields of
     the Rust ``MapConfig`` (``sigma`` = 0.010 m, ``sigmoid_center`` = 0.005 m, ``sigmoid_scale`` =
     0.001 m, ``initial_weight`` = 0.3, ``initial_rotation_sd`` = 10 rad/m, ``length_step`` =
     0.0005 m, ``min_max_length`` = 0.005 m, ``max_max_length`` = 0.030 m, ``full_length_weight`` =
     2.0: the weight at which the maximum candidate length reaches 30 mm)."""
 
     def __init__(
-        self, push_points: Sequence[Sequence[float]], normals: Sequence[Sequence[float]], seed: int = 0, **config: Any
+        self,
+        push_points: Sequence[Sequence[float]],
+        normals: Sequence[Sequence[float]],
+        seed: int = 0,
+        angles: Optional[Sequence[float]] = None,
+        **config: Any,
     ):
         pts = np.asarray(push_points, dtype=float).reshape(-1, 2).tolist()
         nrm = np.asarray(normals, dtype=float).reshape(-1, 2).tolist()
-        self._m = _core.ManipulationMap(pts, nrm, int(seed), config)
+        angles = None if angles is None else [float(a) for a in angles]
+        self._m = _core.ManipulationMap(pts, nrm, int(seed), config, angles)
 
     def update(self, k: int, length: float, delta: Sequence[float]) -> None:
         """Learn from a push at point ``k`` of measured travel ``length`` (m) that changed the pose
@@ -106,6 +115,20 @@ class ManipulationMap:
         return a
 
 
+MAP_ANGLES = (-np.pi / 16, 0.0, np.pi / 16)
+"""The push angles the map agent uses in an env with the angled action (rad): the normal and
+±11.25°, the angled action's bins next to the normal. Inside the shipped friction cone (±11.3°,
+finger–object friction 0.2) the finger sticks, so eq. 6's normalisation per metre of push
+holds, as the paper requires; a sliding push would move the object by an amount that is not
+proportional to the finger's travel. At a 40 mm radius the turned push acts about 8 mm off
+the centre, enough to turn a round object."""
+
+
+def _turned(normals: np.ndarray, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.column_stack([c * normals[:, 0] - s * normals[:, 1], s * normals[:, 0] + c * normals[:, 1]])
+
+
 def _relative_change(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     c, s = np.cos(before[2]), np.sin(before[2])
     d = after[:2] - before[:2]
@@ -126,7 +149,11 @@ class ManipulationMapAgent:
       ahead, a beam of 16). Each push is the first of the best planned sequence
       (:meth:`ManipulationMap.plan_lookahead`), replanned after every push.
     - ``prior``: a :class:`pmet.agents.prior.OutlinePrior` or ShapePrior; each trial's map starts from its q and weights
-      at the trial's push points instead of the paper's translation along the normal."""
+      at the trial's push points instead of the paper's translation along the normal.
+
+    In an env with the angled action (``PMETPushAngles-v0``) the map has an entry per (point,
+    angle) of :data:`MAP_ANGLES` (entry ``k · 3 + j``: point k at angle j), so the greedy planner
+    and the lookahead search (point, angle, length); a prior starts the normal entries only."""
 
     def __init__(
         self,
@@ -135,6 +162,7 @@ class ManipulationMapAgent:
         seed: int = 0,
         lookahead: Optional[Dict[str, Any]] = None,
         prior: Any = None,
+        angles: Optional[Sequence[float]] = None,
         **config: Any,
     ):
         if action_mode not in ("continuous", "discrete"):
@@ -146,6 +174,7 @@ class ManipulationMapAgent:
         self.action_mode, self.point_bins, self.seed, self.config = action_mode, point_bins, seed, config
         self.lookahead = None if lookahead is None else dict(lookahead)
         self.prior = prior
+        self.angles = None if angles is None else np.asarray(angles, np.float64)
         self.map: Optional[ManipulationMap] = None
         self._trials = 0
 
@@ -153,8 +182,10 @@ class ManipulationMapAgent:
     def for_context(
         cls, ctx: AgentContext, lookahead: Optional[Dict[str, Any]] = None, prior: Any = None, **config: Any
     ) -> "ManipulationMapAgent":
-        """The agent for an evaluation's :class:`AgentContext` (its action mode and seed)."""
-        return cls(ctx.action_mode, ctx.point_bins, ctx.seed, lookahead=lookahead, prior=prior, **config)
+        """The agent for an evaluation's :class:`AgentContext` (its action mode and seed; angles
+        whenever its action has them)."""
+        angles = MAP_ANGLES if ctx.action_space.shape[0] == 3 else None
+        return cls(ctx.action_mode, ctx.point_bins, ctx.seed, lookahead=lookahead, prior=prior, angles=angles, **config)
 
     @classmethod
     def for_env(
@@ -163,20 +194,59 @@ class ManipulationMapAgent:
         """The agent for an env of one's own (its action mode), with ``seed``."""
         u = env.unwrapped
         bins = int(u.action_space.nvec[0]) if u.action_mode == "discrete" else None
-        return cls(u.action_mode, bins, seed, lookahead=lookahead, prior=prior, **config)
+        angles = MAP_ANGLES if u.action_space.shape[0] == 3 else None
+        return cls(u.action_mode, bins, seed, lookahead=lookahead, prior=prior, angles=angles, **config)
 
     def reset_trial(self, info: Dict[str, Any]) -> None:
         model = info["model"]
         self.model = model
         self.control_points = model.control_points
         # the map's draws come from the agent's own stream (Purpose::Agent) of this seed
-        self.map = ManipulationMap(
-            model.push_points, model.push_normals, seed=(self.seed + 1_000_003 * self._trials) % 2**64, **self.config
-        )
+        seed = (self.seed + 1_000_003 * self._trials) % 2**64
+        if self.angles is None:
+            self.map = ManipulationMap(model.push_points, model.push_normals, seed=seed, **self.config)
+        else:
+            self.map = self._angled_map(model, seed)
         if self.prior is not None:
-            self.map.set_entries(*self.prior.entries_for(model))
+            q, w = self.prior.entries_for(model)
+            if self.angles is not None:  # the prior's entries are the normal pushes'
+                normal = int(np.argmin(np.abs(self.angles)))
+                q0, w0 = self.map.q.copy(), self.map.w.copy()
+                q0[normal :: len(self.angles)], w0[normal :: len(self.angles)] = q, w
+                q, w = q0, w0
+            self.map.set_entries(q, w)
         self._trials += 1
         self._infeasible: set = set()
+
+    def _angled_map(self, model, seed: int) -> ManipulationMap:
+        """The trial's map of entries per (point, angle): entry k·A + j pushes point k along its
+        normal turned by angle j."""
+        a = len(self.angles)
+        pts = np.repeat(np.asarray(model.push_points, np.float64), a, axis=0)
+        nrm = np.asarray(model.push_normals, np.float64)
+        dirs = np.stack([_turned(nrm, float(t)) for t in self.angles], axis=1).reshape(-1, 2)
+        return ManipulationMap(pts, dirs, seed=seed, angles=np.tile(self.angles, len(nrm)), **self.config)
+
+    def _action(self, v: int, length: float):
+        """The env's action that pushes entry ``v`` (a point, or a (point, angle)) by ``length``."""
+        k, j = (v, None) if self.angles is None else divmod(v, len(self.angles))
+        extra = []
+        if self.action_mode == "continuous":
+            # the outline position of push point k, which the env maps back to k exactly
+            a0 = self.model.action_for(k)
+            a1 = (length - MIN_PUSH) / (MAX_PUSH - MIN_PUSH) * 2.0 - 1.0
+            if j is not None:
+                extra = [self.angles[j] / _core.MAX_PUSH_ANGLE]
+            return np.clip(np.array([a0, a1, *extra], dtype=np.float32), -1.0, 1.0)
+        b = self.model.bin_for(k, self.point_bins)
+        if j is not None:
+            extra = [int(round((self.angles[j] / _core.MAX_PUSH_ANGLE + 1) / 2 * (_core.ANGLE_BINS - 1)))]
+        # the length bins are MIN_PUSH apart, bin 0 at MIN_PUSH (pmet_env::task::decode)
+        return np.array([b, int(round(length / MIN_PUSH)) - 1, *extra], dtype=np.int64)
+
+    def _entry(self, k: int) -> int:
+        """The map entry of executed push point ``k`` at the planned angle."""
+        return k if self.angles is None else k * len(self.angles) + self._planned % len(self.angles)
 
     def act(self, obs: Any, info: Dict[str, Any]):
         pose, goal = info["estimated_pose"], info["goal"]
@@ -191,14 +261,7 @@ class ManipulationMapAgent:
             )["first"]
             k, length = first["index"], first["length"]
         self._before, self._planned = np.array(pose), k
-        if self.action_mode == "continuous":
-            # the outline position of push point k, which the env maps back to k exactly
-            a0 = self.model.action_for(k)
-            a1 = (length - MIN_PUSH) / (MAX_PUSH - MIN_PUSH) * 2.0 - 1.0
-            return np.clip(np.array([a0, a1], dtype=np.float32), -1.0, 1.0)
-        b = self.model.bin_for(k, self.point_bins)
-        # the length bins are MIN_PUSH apart, bin 0 at MIN_PUSH (pmet_env::task::decode)
-        return np.array([b, int(round(length / MIN_PUSH)) - 1], dtype=np.int64)
+        return self._action(k, length)
 
     def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
         push = info.get("push")
@@ -209,13 +272,13 @@ class ManipulationMapAgent:
         # moves the object. The planned point, which in discrete mode can differ from the one
         # its bin maps back to (the executed `index`), and the executed one.
         if push["status"] in NOT_EXECUTED:
-            self._infeasible.update((int(self._planned), int(push["index"])))
+            self._infeasible.update((int(self._planned), self._entry(int(push["index"]))))
             return
         self._infeasible.clear()
         if not push["contact_found"] or push["status"] != "ok" or push["measured_length"] <= 0:
             return
         delta = _relative_change(self._before, np.asarray(info["estimated_pose"]))
-        self.map.update(push["index"], push["measured_length"], delta)
+        self.map.update(self._entry(int(push["index"])), push["measured_length"], delta)
 
 
 def lookahead_factory(ctx: AgentContext) -> ManipulationMapAgent:

@@ -37,6 +37,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="also write the final manipulation map as T glyphs to this PNG (map agents)",
     )
     add_protocol_options(p)
+    p.add_argument(
+        "--push-angles",
+        action="store_true",
+        help="evaluate in PMETPushAngles-v0, the angled action (a push angle to the normal as a third component), "
+        "the leaderboard's own track",
+    )
     add_backend_options(p)
     add_sealing_options(p)
     p.add_argument(
@@ -82,16 +88,14 @@ def run(args: argparse.Namespace) -> int:
 
     out = args.output or os.path.join(
         "results",
-        results_name(
-            agent_label(args.agent),
-            *protocol(args),
-        ),
+        results_name(agent_label(args.agent), *protocol(args), push_angles=args.push_angles),
     )
     r = evaluate(
         args.agent,
         *protocol(args),
         output=out,
         progress=not args.quiet,
+        push_angles=args.push_angles,
         **backend(args),
     )
     print_table(r)

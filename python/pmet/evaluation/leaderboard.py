@@ -47,8 +47,10 @@ how far the physics lets an agent go (:mod:`pmet.agents.oracle`)."""
 
 
 def _split_of(doc: Dict[str, Any]) -> str:
-    """The split (or scenario) of a document, at any scale."""
-    return doc["suite"]["split"] if "suite" in doc else str(doc["scenario"])
+    """The split (or scenario) of a document, at any scale; the angled action's track apart
+    (``test, angled``): its action space differs, so its rows pair with the angled map only."""
+    where = doc["suite"]["split"] if "suite" in doc else str(doc["scenario"])
+    return where + (", angled" if doc.get("push_angles") else "")
 
 
 def _add_shares(out: List[Dict[str, Any]]) -> None:

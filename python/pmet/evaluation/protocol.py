@@ -38,13 +38,16 @@ def results_name(
     seed: int,
     max_pushes: int = DEFAULT_MAX_PUSHES,
     action_mode: str = "continuous",
+    push_angles: bool = False,
 ) -> str:
     """The default results file name: agent, scenario, protocol and seed (the action mode and
     push limit only where they differ from the defaults), so that runs of different protocols
     never overwrite each other."""
     safe = lambda t: "".join(c if c.isalnum() or c in "-_." else "_" for c in str(t)).strip("_.")  # noqa: E731
-    extra = ("" if action_mode == "continuous" else f"-{action_mode}") + (
-        "" if max_pushes == DEFAULT_MAX_PUSHES else f"-max{max_pushes}"
+    extra = (
+        ("" if action_mode == "continuous" else f"-{action_mode}")
+        + ("-angles" if push_angles else "")
+        + ("" if max_pushes == DEFAULT_MAX_PUSHES else f"-max{max_pushes}")
     )
     return (
         f"eval-{safe(agent)}-{safe(os.path.splitext(os.path.basename(str(scenario)))[0])}-{trials}x{iterations}"
@@ -103,3 +106,6 @@ class RunSpec:
     key: Optional[EvaluatorKey] = None
     """The evaluator's key (``--secret``): private trial seeds, agent seeds and tables. None:
     the public seeds ``seed * 10007 + t``."""
+    push_angles: bool = False
+    """Evaluate in ``PMETPushAngles-v0`` (the angled action, its own leaderboard track) instead
+    of ``PMETPush-v0``. Default false."""

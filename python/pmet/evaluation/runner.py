@@ -238,6 +238,7 @@ def run_trial(
     reset_options: Optional[Dict[str, Any]] = None,
     key: Optional[EvaluatorKey] = None,
     want_map: bool = False,
+    push_angles: bool = False,
 ):
     """Trial ``t`` (0-based) of an evaluation with ``seed``: a fresh env and policy, the seeded
     reset, ``iterations`` goals. Returns the trial's record (``{"trial", "seed", "iterations"}``,
@@ -247,7 +248,8 @@ def run_trial(
     after each iteration (the progress bar). ``env``: the env to use instead of a new
     ``PMETPush-v0`` of these arguments (e.g. one in a ``minari.DataCollector``; the caller
     closes it), ``reset_options`` the options of the unseeded resets that start the later
-    iterations; ``key``: private seeds and tables (:func:`plan_trial`)."""
+    iterations; ``key``: private seeds and tables (:func:`plan_trial`); ``push_angles``: in
+    ``PMETPushAngles-v0``, the angled action."""
     if not isinstance(agent, LoadedAgent):
         agent = load_agent(agent, Sealing("in-process"))
     plan = plan_trial(scenario, seed, t, key)
@@ -259,7 +261,7 @@ def run_trial(
     own_env = env is None
     if own_env:
         env = gym.make(
-            "PMETPush-v0",
+            "PMETPushAngles-v0" if push_angles else "PMETPush-v0",
             scenario=plan.where,
             action_mode=action_mode,
             max_pushes=max_pushes,
@@ -474,6 +476,8 @@ def run_document(spec: RunSpec, agent: LoadedAgent, runs: List[Dict[str, Any]]) 
         sandbox=agent.sandbox,
         key_commitment=None if spec.key is None else spec.key.commitment,
     )
+    if spec.push_angles:  # the angled action's track; a two-component file has no such field
+        doc["push_angles"] = True
     doc["provenance"] = run_provenance(agent)
     return doc
 
@@ -558,6 +562,7 @@ def run_specs_local(
                     bar.update if bar is not None else None,
                     key=s.key,
                     want_map=want,
+                    push_angles=s.push_angles,
                 )
                 runs.append(run)
             if bar is not None:
@@ -600,6 +605,7 @@ def evaluate(
     sealing: Optional[Sealing] = None,
     key: Optional[EvaluatorKey] = None,
     signer: Any = None,
+    push_angles: bool = False,
 ) -> Dict[str, Any]:
     """Run ``trials`` × ``iterations`` of the paper's protocol on an agent.
 
@@ -623,6 +629,8 @@ def evaluate(
         key: an evaluator key (:func:`pmet.evaluation.keys.load_key`): private seeds and tables.
         signer: an Ed25519 private key (:func:`pmet.evaluation.signing.load_signing_key`) that
             signs the document.
+        push_angles: evaluate in ``PMETPushAngles-v0`` (the angled action); the document then
+            says ``push_angles: true``. Default false.
 
     Returns:
         The results document, with ``wall_time`` (s) and, of a map agent, the last trial's
@@ -634,7 +642,7 @@ def evaluate(
     """
     check_protocol(trials, iterations, seed, max_pushes)
     t0 = time.perf_counter()
-    spec = RunSpec(agent, scenario, trials, iterations, seed, max_pushes, action_mode, key)
+    spec = RunSpec(agent, scenario, trials, iterations, seed, max_pushes, action_mode, key, bool(push_angles))
     (doc,), final = run_backend(
         backend, [spec], address=address, workers=workers, progress=progress, final_map=True, sealing=sealing
     )

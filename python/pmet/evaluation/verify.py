@@ -200,6 +200,7 @@ def reevaluate(doc: Dict[str, Any], key: Any = None, progress: bool = False) -> 
         progress=progress,
         sealing=Sealing(mode, sandbox=bool(doc.get("sandbox"))),
         key=key,
+        push_angles=bool(doc.get("push_angles", False)),
     )
     new = {k: v for k, v in r.items() if k not in ("wall_time", "final_map", "final_control_points")}
     same = scored_bytes(new) == scored_bytes(doc)

@@ -133,6 +133,7 @@ def _trial_task(
     want_map: bool,
     sealing: Optional[Sealing] = None,
     key: Optional[EvaluatorKey] = None,
+    push_angles: bool = False,
 ) -> Tuple[Dict[str, Any], Optional[Dict[str, Any]]]:
     """The body of a Ray task: one trial (:func:`pmet.evaluation.run_trial`) and, if asked, the
     agent's final map. A sealed agent runs in a process of its own on the worker, started once
@@ -140,7 +141,18 @@ def _trial_task(
     if cwd not in sys.path:
         sys.path.insert(0, cwd)  # module:factory agents resolve as they do in the driver
     loaded = _worker_agent(agent, sealing, cwd)
-    run, pol = run_trial(loaded, scenario, iterations, max_pushes, action_mode, t, seed, key=key, want_map=want_map)
+    run, pol = run_trial(
+        loaded,
+        scenario,
+        iterations,
+        max_pushes,
+        action_mode,
+        t,
+        seed,
+        key=key,
+        want_map=want_map,
+        push_angles=push_angles,
+    )
     final = None
     if want_map and getattr(pol, "map", None) is not None:
         m = pol.map
@@ -262,7 +274,7 @@ def run_specs(
             for t in range(s.trials):
                 want = final_map and r == 0 and t == s.trials - 1
                 args = (agent, s.scenario, s.iterations, s.max_pushes, s.action_mode, t, s.seed, cwd, want)
-                ref = task.remote(*args, sealing if loaded[r].sealed else Sealing("in-process"), s.key)
+                ref = task.remote(*args, sealing if loaded[r].sealed else Sealing("in-process"), s.key, s.push_angles)
                 refs.append(ref)
                 where[ref] = (r, t)
         records, final = _collect(ray, refs, where, specs, loaded, progress)
