@@ -29,6 +29,8 @@ def test_copies_are_built_from_env_config_and_seeded_by_their_indices():
     assert d.unwrapped.settings["trial_iterations"] == 10  # the training setup of pmet.learn
     with pytest.raises(InvalidArgumentError, match="unknown keys \\['scenery'\\]"):
         rllib.env_creator({"scenery": "peanut"})
+    e, _ = first_obs(1, 1, push_angles=True)  # the angled action: its own id
+    assert e.spec.id == "PMETPushAngles-v0" and e.action_space.shape == (3,)
 
 
 def test_ppo_trains_a_few_iterations_on_two_env_runners(ray_local):

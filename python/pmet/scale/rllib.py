@@ -18,8 +18,9 @@ Needs the ``ray`` extra (``pip install "pmet[ray]"``: Ray with RLlib, and torch)
 
 **env_config.** Every key but the three below is an argument of ``gymnasium.make("PMETPush-v0",
 ...)`` (``scenario``, ``action_mode``, ``obs_mode``, ``reward_mode``, ``privileged``,
-``success_tolerance``, ``shape_points``, ``trial_iterations``, ...; an unknown key is an
-:class:`~pmet.errors.InvalidArgumentError` naming it). ``seed`` (int, default 0): the run's base
+``success_tolerance``, ``shape_points``, ``history``, ``trial_iterations``, ...; an unknown key is an
+:class:`~pmet.errors.InvalidArgumentError` naming it); ``push_angles=True`` builds
+``PMETPushAngles-v0``, the angled action. ``seed`` (int, default 0): the run's base
 seed. ``max_episode_steps`` (default 50): the push budget, the env's ``max_pushes`` (it truncates
 the episode and prices a failure). ``train_wrappers`` (default False): the training setup of
 :mod:`pmet.learn` — the ground truth moved out of the infos (:class:`pmet.learn.envs.WithholdTruth`) and the
@@ -119,14 +120,16 @@ def env_creator(env_config: Mapping[str, Any]) -> gym.Env:
     s = copy_seed(seed, worker, vector)
     # the budget truncates in the task and prices a failure there (max_pushes)
     budget = {"max_pushes": int(max_steps), "max_episode_steps": int(max_steps)}
+    # push_angles: True is the angled action, its own id (PMETPushAngles-v0)
+    env_id = "PMETPushAngles-v0" if cfg.get("push_angles") is True else "PMETPush-v0"
     if train:
         from pmet.learn.envs import ITERATIONS_PER_TRIAL, EpisodeTruth, ScaledObs, WithholdTruth
 
         cfg.setdefault("trial_iterations", ITERATIONS_PER_TRIAL)
-        env = gym.make("PMETPush-v0", **budget, **cfg)
+        env = gym.make(env_id, **budget, **cfg)
         env = ScaledObs(WithholdTruth(env, EpisodeTruth(1)))
     else:
-        env = gym.make("PMETPush-v0", **budget, **cfg)
+        env = gym.make(env_id, **budget, **cfg)
     return SeedFirstReset(env, s)
 
 
