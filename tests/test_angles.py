@@ -5,6 +5,7 @@ by ``a₂ · MAX_PUSH_ANGLE``, and an off-normal push turns a disc the way the t
 its rim says."""
 
 import json
+import os
 import pickle
 
 import gymnasium as gym
@@ -139,25 +140,53 @@ def _near_round(ratio: float) -> dict:
     return sc
 
 
-def test_the_map_agent_searches_point_angle_and_length_in_the_angled_env():
+def test_the_map_agent_turns_its_pushes_on_near_round_trials_only():
     from pmet.agents.map import MAP_ANGLES, ManipulationMapAgent
 
-    for mode in ("continuous", "discrete"):
-        env = gym.make("PMETPushAngles-v0", action_mode=mode)
-        agent = ManipulationMapAgent.for_env(env, seed=3)
-        obs, info = env.reset(seed=3)
-        agent.reset_trial(info)
-        assert len(agent.map.push_points) == len(MAP_ANGLES) * len(info["model"].push_points)
-        angles = set()
-        for _ in range(12):
-            a = agent.act(obs, info)
-            assert env.action_space.contains(a)
-            obs, r, term, trunc, info = env.step(a)
-            agent.observe(obs, r, term, info)
-            angles.add(round(info["push"]["angle"], 6))
-            if term or trunc:
-                obs, info = env.reset()
-        assert angles <= {round(t, 6) for t in MAP_ANGLES} and len(angles) >= 2  # it does turn its pushes
+    for scenario, turned in ((_near_round(0.85), True), ("peanut", False)):
+        for mode in ("continuous", "discrete"):
+            env = gym.make("PMETPushAngles-v0", scenario=scenario, action_mode=mode)
+            agent = ManipulationMapAgent.for_env(env, seed=3)
+            obs, info = env.reset(seed=3)
+            agent.reset_trial(info)
+            n = len(info["model"].push_points)
+            assert len(agent.map.push_points) == (len(MAP_ANGLES) if turned else 1) * n
+            angles = set()
+            for _ in range(12):
+                a = agent.act(obs, info)
+                assert env.action_space.contains(a)
+                obs, r, term, trunc, info = env.step(a)
+                agent.observe(obs, r, term, info)
+                angles.add(round(info["push"]["angle"], 6))
+                if term or trunc:
+                    obs, info = env.reset()
+            if turned:  # (point, angle, length) searched, and more than one angle used
+                assert angles <= {round(t, 6) for t in MAP_ANGLES} and len(angles) >= 2
+            else:  # an elongated outline: the paper's map, every push along the normal
+                assert angles == {0.0}
+
+
+def test_the_agents_moment_spread_of_the_acquired_outline_tracks_the_true_one():
+    """The agent's measure of its acquired model against an independent computation on the true
+    outline (tests/test_suite.py's): a disc near 0, and the order of the outlines kept."""
+    import sys
+
+    sys.path.insert(0, os.path.dirname(__file__))
+    from pmet.agents.map import moment_spread
+    from test_suite import _measures_numpy
+
+    got, true = [], []
+    for sc in ("disc", _near_round(0.85), _near_round(0.75), "ellipse", "peanut"):
+        env = gym.make("PMETPush-v0", scenario=sc)
+        _, info = env.reset(seed=1)
+        m = info["model"]
+        got.append(moment_spread(m.push_points, m.push_normals))
+        true.append(
+            _measures_numpy(pmet.Sim(sc if isinstance(sc, dict) else pmet.load_scenario(sc), 0).body_outline)[0]
+        )
+    assert got[0] < 0.04 and true[0] < 1e-9
+    assert np.all(np.abs(np.array(got) - np.array(true)) < 0.04)
+    assert got == sorted(got)
 
 
 def test_pmet_eval_push_angles_is_its_own_track_and_verifies(tmp_path):

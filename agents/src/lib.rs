@@ -42,6 +42,11 @@ pub struct MapConfig {
     /// Weight at which the maximum push length reaches `max_max_length` (linear in w_k from the
     /// initial weight). Default 2.0.
     pub full_length_weight: f64,
+    /// Spread σ_α of an update across push angles (eq. 5 extended to a map of angled entries),
+    /// rad: an update at angle α_k reaches the entry of angle α_i with the factor
+    /// exp(−(α_i − α_k)² / 2σ_α²). Default 0.1 ([`ANGLE_SIGMA`]): entries 11.25° apart share
+    /// about 15 % of an update. Unused by a map without angles.
+    pub angle_sigma: f64,
 }
 
 impl Default for MapConfig {
@@ -56,15 +61,12 @@ impl Default for MapConfig {
             min_max_length: 0.005,
             max_max_length: 0.030,
             full_length_weight: 2.0,
+            angle_sigma: ANGLE_SIGMA,
         }
     }
 }
 
-/// Spread of an update across push angles (eq. 5 extended to angled entries), rad: an update
-/// at angle α_k reaches the entry of angle α_i with the factor exp(−(α_i − α_k)² / 2σ_α²). 0.1
-/// rad (5.7°): entries 11.25° apart (the angled action's bins) share about 15 % of an update,
-/// so a point's translation carries over between its angles while each angle learns its own
-/// turn.
+/// Default [`MapConfig::angle_sigma`], rad.
 pub const ANGLE_SIGMA: f64 = 0.1;
 
 /// A planned push.
@@ -151,6 +153,7 @@ impl ManipulationMap {
             ("length_step", config.length_step),
             ("min_max_length", config.min_max_length),
             ("max_max_length", config.max_max_length),
+            ("angle_sigma", config.angle_sigma),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(arg(f, v, "must be positive"));
@@ -266,7 +269,7 @@ impl ManipulationMap {
         let turn = |i: usize| {
             self.angles.get(k).map_or(1.0, |ak| {
                 let d = self.angles[i] - ak;
-                (-d * d / (2.0 * ANGLE_SIGMA * ANGLE_SIGMA)).exp()
+                (-d * d / (2.0 * c.angle_sigma * c.angle_sigma)).exp()
             })
         };
         Ok(self

@@ -25,7 +25,8 @@ class ManipulationMap:
     the Rust ``MapConfig`` (``sigma`` = 0.010 m, ``sigmoid_center`` = 0.005 m, ``sigmoid_scale`` =
     0.001 m, ``initial_weight`` = 0.3, ``initial_rotation_sd`` = 10 rad/m, ``length_step`` =
     0.0005 m, ``min_max_length`` = 0.005 m, ``max_max_length`` = 0.030 m, ``full_length_weight`` =
-    2.0: the weight at which the maximum candidate length reaches 30 mm)."""
+    2.0: the weight at which the maximum candidate length reaches 30 mm; ``angle_sigma`` = 0.1 rad,
+    the spread of an update across the angles of a map with ``angles``)."""
 
     def __init__(
         self,
@@ -124,6 +125,41 @@ proportional to the finger's travel. At a 40 mm radius the turned push acts abou
 the centre, enough to turn a round object."""
 
 
+ANGLES_BELOW_SPREAD = 0.15
+"""The map agent turns its pushes only on trials whose acquired outline has a moment-arm spread
+(:func:`moment_spread`) below this; above it, it pushes along the normal as the paper's map
+does. Why: angles on every trial cost pushes where normal pushes turn the object (on
+`suite:validation` tables 0–19 × 10, seed 1001: 7.25–8.40 pushes to goal against the normal
+map's 6.80, for each spread across angles tried, 0.1, 0.2 and 0.4 rad). The bound was chosen
+among 0.12 (the suite's roundness bound on the true outline), 0.15 and 0.18 on the same tables
+and on near-round ellipses (b/a 0.75 and 0.85, 5 trials × 10, seed 1001): 0.15 and 0.18 tie
+(6.76 on validation, 12.42 and 20.76 on the ellipses), 0.12 gives 6.80 and 12.96. The acquired
+outline's spread runs about 0.02–0.03 above the true one (noisy normals add to the RMS)
+(docs/angles.md)."""
+
+
+def moment_spread(points: np.ndarray, normals: np.ndarray) -> float:
+    """The moment-arm spread of an outline from its push points and inward normals (an agent's
+    own measure of the acquired model, as the suite's generator measures a true outline): the
+    RMS distance from the centroid to the normal push lines, over √area. 0 for a disc.
+
+    Args:
+        points: ``(n, 2)`` push points, counter-clockwise, about equally spaced.
+        normals: ``(n, 2)`` their inward unit normals.
+
+    Returns:
+        The spread (dimensionless).
+    """
+    p, n = np.asarray(points, np.float64), np.asarray(normals, np.float64)
+    q = np.roll(p, -1, axis=0)
+    cross = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+    area = abs(cross.sum()) / 2
+    c = np.array([((p[:, 0] + q[:, 0]) * cross).sum(), ((p[:, 1] + q[:, 1]) * cross).sum()]) / (3 * cross.sum())
+    d = p - c
+    arm = d[:, 0] * n[:, 1] - d[:, 1] * n[:, 0]
+    return float(np.sqrt(np.mean(arm**2)) / np.sqrt(area))
+
+
 def _turned(normals: np.ndarray, angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.column_stack([c * normals[:, 0] - s * normals[:, 1], s * normals[:, 0] + c * normals[:, 1]])
@@ -151,9 +187,11 @@ class ManipulationMapAgent:
     - ``prior``: a :class:`pmet.agents.prior.OutlinePrior` or ShapePrior; each trial's map starts from its q and weights
       at the trial's push points instead of the paper's translation along the normal.
 
-    In an env with the angled action (``PMETPushAngles-v0``) the map has an entry per (point,
-    angle) of :data:`MAP_ANGLES` (entry ``k · 3 + j``: point k at angle j), so the greedy planner
-    and the lookahead search (point, angle, length); a prior starts the normal entries only."""
+    In an env with the angled action (``PMETPushAngles-v0``), on a trial whose acquired outline
+    is near-round (:data:`ANGLES_BELOW_SPREAD`), the map has an entry per (point, angle) of
+    :data:`MAP_ANGLES` (entry ``k · 3 + j``: point k at angle j), so the greedy planner and the
+    lookahead search (point, angle, length); a prior starts the normal entries only. On any
+    other trial it pushes along the normal (``a₂ = 0``)."""
 
     def __init__(
         self,
@@ -163,6 +201,7 @@ class ManipulationMapAgent:
         lookahead: Optional[Dict[str, Any]] = None,
         prior: Any = None,
         angles: Optional[Sequence[float]] = None,
+        angles_below: Optional[float] = None,
         **config: Any,
     ):
         if action_mode not in ("continuous", "discrete"):
@@ -175,6 +214,7 @@ class ManipulationMapAgent:
         self.lookahead = None if lookahead is None else dict(lookahead)
         self.prior = prior
         self.angles = None if angles is None else np.asarray(angles, np.float64)
+        self.angles_below = ANGLES_BELOW_SPREAD if angles_below is None else float(angles_below)
         self.map: Optional[ManipulationMap] = None
         self._trials = 0
 
@@ -203,16 +243,20 @@ class ManipulationMapAgent:
         self.control_points = model.control_points
         # the map's draws come from the agent's own stream (Purpose::Agent) of this seed
         seed = (self.seed + 1_000_003 * self._trials) % 2**64
-        if self.angles is None:
+        self.trial_angles = self.angles
+        if self.angles is not None and moment_spread(model.push_points, model.push_normals) >= self.angles_below:
+            self.trial_angles = np.zeros(1)  # normal pushes turn this outline: the paper's map
+        if self.trial_angles is None:
             self.map = ManipulationMap(model.push_points, model.push_normals, seed=seed, **self.config)
         else:
             self.map = self._angled_map(model, seed)
         if self.prior is not None:
             q, w = self.prior.entries_for(model)
-            if self.angles is not None:  # the prior's entries are the normal pushes'
-                normal = int(np.argmin(np.abs(self.angles)))
+            if self.trial_angles is not None:  # the prior's entries are the normal pushes'
+                a = len(self.trial_angles)
+                normal = int(np.argmin(np.abs(self.trial_angles)))
                 q0, w0 = self.map.q.copy(), self.map.w.copy()
-                q0[normal :: len(self.angles)], w0[normal :: len(self.angles)] = q, w
+                q0[normal::a], w0[normal::a] = q, w
                 q, w = q0, w0
             self.map.set_entries(q, w)
         self._trials += 1
@@ -220,33 +264,38 @@ class ManipulationMapAgent:
 
     def _angled_map(self, model, seed: int) -> ManipulationMap:
         """The trial's map of entries per (point, angle): entry k·A + j pushes point k along its
-        normal turned by angle j."""
-        a = len(self.angles)
+        normal turned by angle j (a single angle 0: the paper's map, one entry a point)."""
+        angles = self.trial_angles
+        if len(angles) == 1 and angles[0] == 0.0:
+            return ManipulationMap(model.push_points, model.push_normals, seed=seed, **self.config)
+        a = len(angles)
         pts = np.repeat(np.asarray(model.push_points, np.float64), a, axis=0)
         nrm = np.asarray(model.push_normals, np.float64)
-        dirs = np.stack([_turned(nrm, float(t)) for t in self.angles], axis=1).reshape(-1, 2)
-        return ManipulationMap(pts, dirs, seed=seed, angles=np.tile(self.angles, len(nrm)), **self.config)
+        dirs = np.stack([_turned(nrm, float(t)) for t in angles], axis=1).reshape(-1, 2)
+        return ManipulationMap(pts, dirs, seed=seed, angles=np.tile(angles, len(nrm)), **self.config)
 
     def _action(self, v: int, length: float):
         """The env's action that pushes entry ``v`` (a point, or a (point, angle)) by ``length``."""
-        k, j = (v, None) if self.angles is None else divmod(v, len(self.angles))
+        angles = self.trial_angles
+        k, j = (v, None) if angles is None else divmod(v, len(angles))
         extra = []
         if self.action_mode == "continuous":
             # the outline position of push point k, which the env maps back to k exactly
             a0 = self.model.action_for(k)
             a1 = (length - MIN_PUSH) / (MAX_PUSH - MIN_PUSH) * 2.0 - 1.0
             if j is not None:
-                extra = [self.angles[j] / _core.MAX_PUSH_ANGLE]
+                extra = [angles[j] / _core.MAX_PUSH_ANGLE]
             return np.clip(np.array([a0, a1, *extra], dtype=np.float32), -1.0, 1.0)
         b = self.model.bin_for(k, self.point_bins)
         if j is not None:
-            extra = [int(round((self.angles[j] / _core.MAX_PUSH_ANGLE + 1) / 2 * (_core.ANGLE_BINS - 1)))]
+            extra = [int(round((angles[j] / _core.MAX_PUSH_ANGLE + 1) / 2 * (_core.ANGLE_BINS - 1)))]
         # the length bins are MIN_PUSH apart, bin 0 at MIN_PUSH (pmet_env::task::decode)
         return np.array([b, int(round(length / MIN_PUSH)) - 1, *extra], dtype=np.int64)
 
     def _entry(self, k: int) -> int:
         """The map entry of executed push point ``k`` at the planned angle."""
-        return k if self.angles is None else k * len(self.angles) + self._planned % len(self.angles)
+        a = self.trial_angles
+        return k if a is None else k * len(a) + self._planned % len(a)
 
     def act(self, obs: Any, info: Dict[str, Any]):
         pose, goal = info["estimated_pose"], info["goal"]
