@@ -257,7 +257,8 @@ def blocks(docs: Sequence[Dict[str, Any]]) -> List[Block]:
             o = r["outcomes"]
             misses = f"{r['tables_missed']} of {r['tables']}, {o.get('failure', 0)} / {o.get('truncation', 0)}"
             ptg = f"{r['pushes_to_goal']:.2f} ({lo:.2f}–{hi:.2f})"
-            share = "—" if r["share_of_gap"] is None else f"{r['share_of_gap']:.0%}"
+            g = r["share_of_gap"]
+            share = "—" if g is None else f"{g:.0%}" if g >= 0 else "none: worse than the map"
             body.append([where, r["agent"], str(r["seed"]), ptg, *cells, _vs(r), share, misses])
     out: List[Block] = [("", head, body)]
     planners = [r for r in rs if r["agent"] == HEADROOM and r["vs_map"] is not None]
