@@ -6,10 +6,9 @@ from pmet.envs.push import (
     PMETPushGoalEnv,
     TrialModel,
     make_angles_env,
-    make_angles_vector_env,
     make_env,
 )
-from pmet.envs.vector import PMETPushVectorEnv
+from pmet.envs.vector import PMETPushVectorEnv, make_angles_vector_env
 
 __all__ = [
     "PMETPushEnv",

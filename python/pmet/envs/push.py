@@ -672,14 +672,6 @@ def make_angles_env(render_mode: Optional[str] = None, **kwargs: Any) -> gym.Env
     return _make(render_mode, **{**kwargs, "push_angles": True})
 
 
-def make_angles_vector_env(**kwargs: Any) -> "gym.vector.VectorEnv":
-    """The vector entry point of ``gymnasium.make_vec("PMETPushAngles-v0", ...)``: the native
-    vector env with ``push_angles=True``."""
-    from pmet.envs.vector import PMETPushVectorEnv
-
-    return PMETPushVectorEnv(**{**kwargs, "push_angles": True})
-
-
 def _make(render_mode: Optional[str], **kwargs: Any) -> gym.Env:
     cls = PMETPushGoalEnv if kwargs.get("obs_mode") == "goal" else PMETPushEnv
     if render_mode != "human":

@@ -15,7 +15,7 @@ from pmet import _core
 from pmet.envs.push import PMETPushEnv, info_from_core
 from pmet.errors import InvalidArgumentError
 
-__all__ = ["PMETPushVectorEnv"]
+__all__ = ["PMETPushVectorEnv", "make_angles_vector_env"]
 
 
 class PMETPushVectorEnv(VectorEnv):
@@ -313,3 +313,16 @@ class PMETPushVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs):
         pass
+
+
+def make_angles_vector_env(**kwargs: Any) -> PMETPushVectorEnv:
+    """The vector entry point of ``gymnasium.make_vec("PMETPushAngles-v0", ...)``: the native
+    vector env with ``push_angles=True``.
+
+    Args:
+        **kwargs: as :class:`PMETPushVectorEnv` takes them.
+
+    Returns:
+        The vector env of the angled action.
+    """
+    return PMETPushVectorEnv(**{**kwargs, "push_angles": True})
