@@ -94,6 +94,9 @@ def test_a_client_reads_the_withheld_truth_by_bisection_but_not_from_an_evaluati
         c = Client(server.url, token=server.clients[0])
         for body in (
             {"env_id": "PMETPush-v0", "kwargs": {"success_tolerance": 0.05}},
+            # the angled action (another action space, another track) and a history are settings too
+            {"env_id": "PMETPush-v0", "kwargs": {"push_angles": True}},
+            {"env_id": "PMETPush-v0", "kwargs": {"history": 4}},
             {"env_id": "PMETPush-v0", "seed": 5},
         ):
             with pytest.raises(PermissionDeniedError, match="fixes"):
