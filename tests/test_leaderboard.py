@@ -14,18 +14,21 @@ from pmet.evaluation import leaderboard as lb
 from pmet.evaluation.results import write_document
 
 
+def _evaluated(agent, split, trials, iterations, path):
+    """``agent`` on ``suite:split``, seed 0, written to ``path`` as ``pmet eval`` writes it."""
+    pmet.evaluate(
+        agent, f"suite:{split}", trials=trials, iterations=iterations, seed=0, progress=False, output=str(path)
+    )
+    return str(path)
+
+
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("lb")
     out = {}
     for agent in ("manipulation_map", "random"):
         for split in ("test", "test-novel"):
-            doc = pmet.evaluate(agent, f"suite:{split}", trials=3, iterations=2, seed=0, progress=False)
-            p = d / f"{agent}-{split}.json"
-            write_document(
-                {k: v for k, v in doc.items() if k not in ("wall_time", "final_map", "final_control_points")}, str(p)
-            )
-            out[(agent, split)] = str(p)
+            out[(agent, split)] = _evaluated(agent, split, 3, 2, d / f"{agent}-{split}.json")
     # a privileged row: the map's file under another name, marked privileged
     doc = json.loads(open(out[("manipulation_map", "test")]).read())
     doc |= {"agent": "peeker", "privileged": True}
@@ -130,14 +133,7 @@ def test_a_models_row_says_its_budget_observation_and_seed(tmp_path):
 
 
 def test_a_split_at_two_scales_is_two_groups_each_paired_with_its_own_map(files, tmp_path):
-    small = {}
-    for agent in ("manipulation_map", "random"):
-        doc = pmet.evaluate(agent, "suite:test", trials=2, iterations=1, seed=0, progress=False)
-        small[agent] = str(tmp_path / f"{agent}-2x1.json")
-        write_document(
-            {k: v for k, v in doc.items() if k not in ("wall_time", "final_map", "final_control_points")},
-            small[agent],
-        )
+    small = {a: _evaluated(a, "test", 2, 1, tmp_path / f"{a}-2x1.json") for a in ("manipulation_map", "random")}
     docs = lb.load([files[("manipulation_map", "test")], files[("random", "test")], *small.values()])
     rows = {(r["agent"], r["where"]): r for r in lb.rows(docs)}
     assert set(rows) == {
@@ -221,14 +217,9 @@ def test_the_committed_page_is_rebuilt_from_the_committed_results():
 
 
 def test_each_row_has_its_share_of_the_gap_to_the_headroom_planner(files, tmp_path):
-    small = {}
-    for agent in ("manipulation_map", "random", lb.HEADROOM):
-        doc = pmet.evaluate(agent, "suite:test", trials=2, iterations=2, seed=0, progress=False)
-        small[agent] = str(tmp_path / f"{agent}-2x2.json")
-        write_document(
-            {k: v for k, v in doc.items() if k not in ("wall_time", "final_map", "final_control_points")},
-            small[agent],
-        )
+    small = {
+        a: _evaluated(a, "test", 2, 2, tmp_path / f"{a}-2x2.json") for a in ("manipulation_map", "random", lb.HEADROOM)
+    }
     docs = lb.load([files[("manipulation_map", "test")], files[("random", "test")], *small.values()])
     rows = {(r["agent"], r["where"]): r for r in lb.rows(docs)}
     planner = rows[(lb.HEADROOM, "test (2×2)")]
