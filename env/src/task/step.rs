@@ -179,11 +179,13 @@ impl PushTask {
             }
         }
         let after = self.rms_point_distance(&self.estimate, &self.goal);
-        let entry = HistoryEntry {
-            action: self.continuous_action(action),
-            change: history::pose_change(&c_before, &self.estimate_of_c()),
-        };
-        self.history.record(entry);
+        if self.settings.history > 0 {
+            let entry = HistoryEntry {
+                action: self.continuous_action(action),
+                change: history::pose_change(&c_before, &self.estimate_of_c()),
+            };
+            self.history.record(entry);
+        }
         // a localization lost at the goal ends the iteration as a success, as the evaluation
         // scores it, and is not priced as a failure
         let at_goal = {

@@ -264,10 +264,9 @@ class ManipulationMapAgent:
 
     def _angled_map(self, model, seed: int) -> ManipulationMap:
         """The trial's map of entries per (point, angle): entry k·A + j pushes point k along its
-        normal turned by angle j (a single angle 0: the paper's map, one entry a point)."""
+        normal turned by angle j (a single angle 0 is the paper's map, one entry a point, as
+        ``pmet_agents``' tests check)."""
         angles = self.trial_angles
-        if len(angles) == 1 and angles[0] == 0.0:
-            return ManipulationMap(model.push_points, model.push_normals, seed=seed, **self.config)
         a = len(angles)
         pts = np.repeat(np.asarray(model.push_points, np.float64), a, axis=0)
         nrm = np.asarray(model.push_normals, np.float64)
