@@ -212,3 +212,17 @@ def test_the_angled_map_turns_a_near_round_object_that_normal_pushes_cannot():
     angled = evaluate("manipulation_map", sc, 3, 4, 0, progress=False, push_angles=True)
     assert angled["summary"]["success_rate"] >= plain["summary"]["success_rate"] + 0.2
     assert angled["summary"]["pushes_to_goal"] < plain["summary"]["pushes_to_goal"]
+
+
+def test_compare_pairs_the_angled_map_with_the_map_and_says_the_action_spaces_differ(tmp_path):
+    import subprocess
+    import sys
+
+    args = ["compare", "manipulation_map", "manipulation_map", "--push-angles", "a", "--scenario", "suite@2:test"]
+    args += ["--tables", "1", "--iterations", "1", "--max-pushes", "4", "--quiet"]
+    r = subprocess.run([sys.executable, "-m", "pmet", *args], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "the action spaces differ" in r.stdout and "PMETPushAngles-v0" in r.stdout
+    assert "paired difference of mean pushes to goal" in r.stdout
+    r = subprocess.run([sys.executable, "-m", "pmet", *args[:4], "c"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2 and "--push-angles" in r.stderr and "'c'" in r.stderr

@@ -72,8 +72,8 @@ COMMANDS = {
     "eval": "--act-timeout --action-mode --agent --in-process --iterations --map-plot --max-pushes --output --plot "
     "--push-angles --quiet --ray --remote --sandbox --scenario --secret --seed --sign --tables --token --trials "
     "--workers",
-    "compare": "--act-timeout --action-mode --in-process --iterations --max-pushes --quiet --sandbox --scenario "
-    "--secret --seed --sign --tables --trials <a> <b>",
+    "compare": "--act-timeout --action-mode --in-process --iterations --max-pushes --push-angles --quiet --sandbox "
+    "--scenario --secret --seed --sign --tables --trials <a> <b>",
     "leaderboard": "--docs --out --trust <results>",
     "keygen": "--signing <path>",
     "verify": "--quiet --secret <file>",

@@ -251,3 +251,53 @@ def test_benchmark_suite_describes_the_splits_and_writes_its_files(tmp_path, cap
     assert summary["suite_version"] == VERSION and [s["split"] for s in summary["stats"]] == list(SPLITS)
     doc = json.loads((tmp_path / "eval-random-suite_test-novel-2x1-seed0.json").read_text())
     assert doc["suite"]["tables"] == 2 and (tmp_path / "suite.md").read_text() == out
+
+
+def test_version_2_is_its_own_tables_with_near_round_objects_back():
+    """``suite@2:`` draws from streams of its own; version 1 (``suite:`` and ``suite@1:``) is
+    unchanged (tests/test_golden.py pins its bytes). Version 2 keeps every bound but the spread,
+    whose lower bound admits the near-round objects version 1 redraws."""
+    from pmet.suite import VERSIONS, parse_versioned, table_name, version_of
+
+    assert VERSIONS == (1, 2) and INFO["versions"]["2"]["min_moment_spread"] < INFO["min_moment_spread"]
+    assert parse_versioned("suite@2:test/4") == (2, "test", 4) and parse_versioned("suite:test") == (1, "test", None)
+    assert version_of("suite@1:train") == 1 and version_of("peanut") is None
+    assert table_name("test", 4, 2) == "suite@2:test/4" and table_name("test", 4) == "suite:test/4"
+    assert pmet.load_scenario("suite@1:test/3") == pmet.load_scenario("suite:test/3")
+    v2 = [table("test", i, 2) for i in range(60)]
+    v1 = [_geometry_and_support(table("test", i)["scenario"]) for i in range(60)]
+    spreads = [t["measures"]["moment_spread"] for t in v2]
+    assert min(spreads) >= INFO["versions"]["2"]["min_moment_spread"]
+    near_round = [t for t in v2 if t["measures"]["moment_spread"] < INFO["min_moment_spread"]]
+    assert len(near_round) >= 3 and {t["family"] for t in near_round} <= {"ellipse", "fourier"}
+    for i, t in enumerate(v2):
+        assert t["name"] == f"suite@2:test/{i}" and t["scenario"]["name"] == f"suite-v2-test-{i}"
+        assert _geometry_and_support(t["scenario"]) not in v1
+        assert t["measures"]["concavity"] < INFO["concavity_train_max"]
+    assert pmet.load_scenario("suite@2:test/7") == v2[7]["scenario"]
+    for bad in ("suite@3:test", "suite@x:test", "suite@2:nope"):
+        with pytest.raises(InvalidArgumentError, match="scenario"):
+            parse(bad)
+
+
+def test_a_version_2_evaluation_names_its_version_tables_and_private_tables(tmp_path):
+    from pmet.evaluation.keys import EvaluatorKey
+    from pmet.evaluation.runner import plan_trial
+    from pmet.evaluation.verify import check_document
+
+    out = tmp_path / "v2.json"
+    doc = pmet.evaluate("manipulation_map", "suite@2:test", trials=2, iterations=1, seed=0, output=str(out), progress=False)
+    assert doc["suite"] == {"version": 2, "split": "test", "tables": 2}
+    assert [r["table"] for r in doc["runs"]] == ["suite@2:test/0", "suite@2:test/1"]
+    check_document(json.loads(out.read_text()), str(out))
+    v1 = pmet.evaluate("manipulation_map", "suite:test", trials=2, iterations=1, seed=0, progress=False)
+    from pmet.evaluation.compare import paired_difference
+
+    with pytest.raises(InvalidArgumentError, match="suite"):
+        paired_difference(doc, v1)
+    # the sealed evaluation's private tables: each version its own keys and tables
+    key = EvaluatorKey(bytes(range(32)), "<test>")
+    p1, p2 = plan_trial("suite:test", 7, 0, key), plan_trial("suite@2:test", 7, 0, key)
+    assert p1.private and p2.private and p1.table == p2.table == "private"
+    assert p1.where["object"] != p2.where["object"] and p2.where["name"] == "suite-v2-test-private"
+    assert key.table_key("test", 7, 0) != key.table_key("test", 7, 0, 2)

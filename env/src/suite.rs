@@ -17,7 +17,12 @@
 //! - **Validity**: a draw that fails validation, acquisition or a bound is redrawn from the
 //!   table's own stream, at most [`MAX_DRAWS`] times; [`Table::redraws`] counts why.
 //!
-//! Any change to the generator's output bumps [`SUITE_VERSION`].
+//! - **Versions** ([`Version`]): any change to the generator's output is a new version, and
+//!   every version stays reproducible byte for byte. Version 1 (`suite:SPLIT`, or
+//!   `suite@1:SPLIT`) keeps near-round objects out; version 2 (`suite@2:SPLIT`) lets them back
+//!   in, down to the moment-arm spread that pushes off the normal can turn
+//!   ([`Version::min_moment_spread`]). Each version has its own streams, so no table of one is
+//!   a table of the other.
 
 use crate::error::{PmetError, Result};
 use crate::geometry::{cross, v2, Polygon, V2};
@@ -31,16 +36,21 @@ use crate::validation::ValidScenario;
 use serde::Serialize;
 use std::f64::consts::PI;
 
-/// Version of the generator's output. Results carry it; figures from different versions are
-/// not compared. Bumped by any change to what [`generate`] returns for some split and index.
-pub const SUITE_VERSION: u32 = 1;
+/// The newest version of the generator's output ([`Version::LATEST`]). Results carry the
+/// version of their tables; figures from different versions are not compared.
+pub const SUITE_VERSION: u32 = 2;
 /// Most draws for one table before [`generate`] gives up (an error, never seen on the first
 /// 200 tables of any split).
 pub const MAX_DRAWS: u32 = 64;
-/// Smallest moment-arm spread ([`Measures::moment_spread`]) of a table, dimensionless: rounder
-/// objects are redrawn, since pushes along the normal pass too close to the centroid to turn
-/// them (as on the disc).
+/// Smallest moment-arm spread ([`Measures::moment_spread`]) of a version 1 table,
+/// dimensionless: rounder objects are redrawn, since pushes along the normal pass too close to
+/// the centroid to turn them (as on the disc).
 pub const MIN_MOMENT_SPREAD: f64 = 0.12;
+/// Smallest moment-arm spread of a version 2 table, dimensionless. Near-round objects come
+/// back down to the spread where the map with pushes off the normal (`PMETPushAngles-v0`)
+/// still reached 1 mm in ≥ 95 % of iterations on near-round ellipses: 97 % at a spread of
+/// 0.065 (b/a = 0.85), 83 % at 0.042 (docs/angles.md).
+pub const MIN_MOMENT_SPREAD_V2: f64 = 0.065;
 /// `train`, `validation` and `test` tables have a concavity below this (dimensionless).
 pub const CONCAVITY_TRAIN_MAX: f64 = 0.30;
 /// `test-novel` tables have a concavity of at least this (dimensionless).
@@ -109,6 +119,88 @@ impl Split {
     }
 }
 
+/// A version of the generator. Each is reproducible byte for byte: a version's tables never
+/// change once it is published.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+pub enum Version {
+    /// The first suite: moment-arm spread at least [`MIN_MOMENT_SPREAD`] (0.12).
+    V1,
+    /// Near-round objects back in: spread at least [`MIN_MOMENT_SPREAD_V2`] (0.065), and the
+    /// ellipse and Fourier families drawn closer to round ([`Family`]).
+    V2,
+}
+
+impl Version {
+    /// Every version, oldest first.
+    pub const ALL: [Version; 2] = [Version::V1, Version::V2];
+    /// The newest version.
+    pub const LATEST: Version = Version::V2;
+
+    /// The version's number (1, 2).
+    pub fn number(self) -> u32 {
+        match self {
+            Version::V1 => 1,
+            Version::V2 => 2,
+        }
+    }
+
+    /// The version numbered `n`, or an error naming the numbers.
+    pub fn from_number(n: u32) -> Result<Version> {
+        Version::ALL
+            .into_iter()
+            .find(|v| v.number() == n)
+            .ok_or_else(|| PmetError::arg("suite_version", n, "must be 1 or 2"))
+    }
+
+    /// Smallest moment-arm spread of the version's tables (dimensionless).
+    pub fn min_moment_spread(self) -> f64 {
+        match self {
+            Version::V1 => MIN_MOMENT_SPREAD,
+            Version::V2 => MIN_MOMENT_SPREAD_V2,
+        }
+    }
+
+    /// What the version adds to a table's stream key: nothing for version 1 (whose keys are
+    /// those it was published with), bit 48 and up for later ones (above every split and
+    /// index bit), so each version draws from streams of its own.
+    fn key_bits(self) -> u64 {
+        u64::from(self.number() - 1) << 48
+    }
+
+    /// The prefix of the version's names: `suite:` for version 1 (as it was published),
+    /// `suite@N:` for later ones.
+    fn prefix(self) -> String {
+        match self {
+            Version::V1 => "suite:".to_string(),
+            v => format!("suite@{}:", v.number()),
+        }
+    }
+}
+
+/// A split of one version of the suite: what a name `suite[@N]:SPLIT` means.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+pub struct SuiteSplit {
+    /// The generator's version.
+    pub version: Version,
+    /// The split.
+    pub split: Split,
+}
+
+impl SuiteSplit {
+    /// `split` of version 1 (`suite:SPLIT`).
+    pub fn v1(split: Split) -> SuiteSplit {
+        SuiteSplit {
+            version: Version::V1,
+            split,
+        }
+    }
+
+    /// The name of the whole split: `suite:SPLIT` (version 1) or `suite@N:SPLIT`.
+    pub fn name(self) -> String {
+        format!("{}{}", self.version.prefix(), self.split.name())
+    }
+}
+
 /// A family of generated objects.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -118,10 +210,11 @@ pub enum Family {
     Peanut,
     /// A bent band: spine radius 38–52 mm, half width 0.35–0.55× it, half angle 0.6–1.0 rad.
     Kidney,
-    /// Semi-axes a = 40–60 mm and b = (0.5–0.8)·a.
+    /// Semi-axes a = 40–60 mm and b = (0.5–0.8)·a (version 2: up to 0.88·a).
     Ellipse,
     /// r(φ) = 45 mm · (1 + a₂ cos(2φ + φ₂) + a₃ cos(3φ + φ₃) + a₄ cos(4φ + φ₄)), a₂ = 0.18–0.32,
-    /// a₃ = 0–0.06, a₄ = 0–0.05: smooth, elongated, sometimes with concave stretches.
+    /// a₃ = 0–0.06, a₄ = 0–0.05 (version 2: a₂ = 0.08–0.32): smooth, elongated, sometimes with
+    /// concave stretches.
     Fourier,
     /// A kidney bent further (`test-novel` only): spine radius 40–52 mm, half width 0.35–0.5×
     /// it, half angle 1.15–1.45 rad.
@@ -161,7 +254,7 @@ pub struct Measures {
 pub struct Redraws {
     /// The scenario failed validation (a peanut without a waist, a foot off balance, ...).
     pub invalid: u32,
-    /// The moment-arm spread was below [`MIN_MOMENT_SPREAD`].
+    /// The moment-arm spread was below the version's bound ([`Version::min_moment_spread`]).
     pub round: u32,
     /// The concavity lay outside the split's range.
     pub out_of_family: u32,
@@ -181,6 +274,10 @@ impl Redraws {
 pub struct Table {
     /// Its split.
     pub split: Split,
+    /// The generator's version (not in the table's serialized form, which is version 1's as
+    /// it was published; the table's name and its scenario's name say the version).
+    #[serde(skip)]
+    pub version: Version,
     /// Its index in the split (None for a private table, [`generate_private`]).
     pub index: Option<u32>,
     /// Its object family.
@@ -193,28 +290,51 @@ pub struct Table {
     pub redraws: Redraws,
 }
 
-/// The name that loads a table: `suite:SPLIT/INDEX`.
-pub fn table_name(split: Split, index: u32) -> String {
-    format!("suite:{}/{}", split.name(), index)
+/// The name that loads a table: `suite:SPLIT/INDEX` (version 1) or `suite@N:SPLIT/INDEX`.
+pub fn table_name(split: SuiteSplit, index: u32) -> String {
+    format!("{}/{}", split.name(), index)
 }
 
-/// `suite:SPLIT/INDEX` as (split, index); `suite:SPLIT` as (split, None); anything else None.
-pub fn parse_name(name: &str) -> Option<Result<(Split, Option<u32>)>> {
-    let rest = name.strip_prefix("suite:")?;
+/// `suite[@N]:SPLIT/INDEX` as (split, index); `suite[@N]:SPLIT` as (split, None); anything
+/// else None. `suite:` is version 1, the suite as it was first published.
+pub fn parse_name(name: &str) -> Option<Result<(SuiteSplit, Option<u32>)>> {
+    let (version, rest) = if let Some(rest) = name.strip_prefix("suite:") {
+        (Ok(Version::V1), rest)
+    } else {
+        let (v, rest) = name.strip_prefix("suite@")?.split_once(':')?;
+        let version = v
+            .parse::<u32>()
+            .ok()
+            .and_then(|n| Version::from_number(n).ok())
+            .ok_or_else(|| {
+                PmetError::arg(
+                    "scenario",
+                    name,
+                    "the suite version (suite@N:SPLIT) must be 1 or 2",
+                )
+            });
+        (version, rest)
+    };
     let (split, index) = match rest.split_once('/') {
         Some((s, i)) => (s, Some(i)),
         None => (rest, None),
     };
-    Some(Split::parse(split).and_then(|s| match index {
-        None => Ok((s, None)),
-        Some(i) => match i.parse::<u32>() {
-            Ok(i) if i <= MAX_INDEX => Ok((s, Some(i))),
-            _ => Err(PmetError::arg(
-                "scenario",
-                name,
-                format!("the table index must be an integer in 0..={MAX_INDEX}"),
-            )),
-        },
+    Some(version.and_then(|version| {
+        let split = SuiteSplit {
+            version,
+            split: Split::parse(split)?,
+        };
+        match index {
+            None => Ok((split, None)),
+            Some(i) => match i.parse::<u32>() {
+                Ok(i) if i <= MAX_INDEX => Ok((split, Some(i))),
+                _ => Err(PmetError::arg(
+                    "scenario",
+                    name,
+                    format!("the table index must be an integer in 0..={MAX_INDEX}"),
+                )),
+            },
+        }
     }))
 }
 
@@ -225,7 +345,7 @@ pub enum TableSource {
     /// One scenario for every trial, validated.
     Scenario(ValidScenario),
     /// A table of the split at every trial, by an index from the task stream.
-    Split(Split),
+    Split(SuiteSplit),
 }
 
 impl From<ValidScenario> for TableSource {
@@ -235,7 +355,7 @@ impl From<ValidScenario> for TableSource {
 }
 
 impl TableSource {
-    /// `suite:SPLIT` (a split), `suite:SPLIT/INDEX` (that table), a shipped scenario's name or
+    /// `suite[@N]:SPLIT` (a split), `suite[@N]:SPLIT/INDEX` (that table), a shipped scenario's name or
     /// a scenario file's path: the one loader of every scenario name (each validated once).
     pub fn load(name: &str) -> Result<TableSource> {
         match parse_name(name) {
@@ -262,7 +382,7 @@ pub fn load_scenario(name: &str) -> Result<ValidScenario> {
 }
 
 /// The table `index` of `split`.
-pub fn generate(split: Split, index: u32) -> Result<Table> {
+pub fn generate(split: SuiteSplit, index: u32) -> Result<Table> {
     if index > MAX_INDEX {
         return Err(PmetError::arg(
             "index",
@@ -270,12 +390,16 @@ pub fn generate(split: Split, index: u32) -> Result<Table> {
             format!("must be at most {MAX_INDEX}"),
         ));
     }
-    let key = ((split as u64 + 1) << 32) | index as u64;
+    let key = split.version.key_bits() | ((split.split as u64 + 1) << 32) | index as u64;
     draw_table(
         split,
         Some(index),
         Stream::new(key, Purpose::Suite),
-        format!("suite-v{SUITE_VERSION}-{}-{index}", split.name()),
+        format!(
+            "suite-v{}-{}-{index}",
+            split.version.number(),
+            split.split.name()
+        ),
         table_name(split, index),
     )
 }
@@ -284,16 +408,25 @@ pub fn generate(split: Split, index: u32) -> Result<Table> {
 /// as the split's own tables are, so from the same distribution, but from a 64-bit `key` (an
 /// HMAC of the evaluator's key) on the stream [`Purpose::PrivateSuite`], which no public index
 /// reaches. It has no index, so there is no public table to look it up by, and its 2⁶⁴ keys
-/// cannot be enumerated.
-pub fn generate_private(split: Split, key: u64) -> Result<Table> {
-    // each split its own stream of a key, as each has its own index space
-    let seed = key ^ (split as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+/// cannot be enumerated. Every version has private tables of its own.
+pub fn generate_private(split: SuiteSplit, key: u64) -> Result<Table> {
+    // each split its own stream of a key, as each has its own index space; later versions
+    // turn the key again (version 1's streams are the ones it was published with)
+    let seed = key ^ (split.split as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    let seed = match split.version {
+        Version::V1 => seed,
+        v => seed ^ u64::from(v.number()).wrapping_mul(0xd1b5_4a32_d192_ed03),
+    };
     draw_table(
         split,
         None,
         Stream::new(seed, Purpose::PrivateSuite),
-        format!("suite-v{SUITE_VERSION}-{}-private", split.name()),
-        format!("a private table of suite:{}", split.name()),
+        format!(
+            "suite-v{}-{}-private",
+            split.version.number(),
+            split.split.name()
+        ),
+        format!("a private table of {}", split.name()),
     )
 }
 
@@ -301,7 +434,7 @@ pub fn generate_private(split: Split, key: u64) -> Result<Table> {
 /// `label` what its description calls it. Redraws until a draw is valid, within the bounds
 /// and acquires, at most [`MAX_DRAWS`] times.
 fn draw_table(
-    split: Split,
+    split: SuiteSplit,
     index: Option<u32>,
     mut rng: Stream,
     name: String,
@@ -309,8 +442,8 @@ fn draw_table(
 ) -> Result<Table> {
     let mut redraws = Redraws::default();
     for _ in 0..MAX_DRAWS {
-        let family = pick(&mut rng, split.families());
-        let outline = draw_outline(&mut rng, family);
+        let family = pick(&mut rng, split.split.families());
+        let outline = draw_outline(&mut rng, family, split.version);
         let mut sc = Scenario {
             name: name.clone(),
             description: String::new(),
@@ -339,11 +472,11 @@ fn draw_table(
             continue;
         };
         let measures = measure(&poly);
-        if measures.moment_spread < MIN_MOMENT_SPREAD {
+        if measures.moment_spread < split.version.min_moment_spread() {
             redraws.round += 1;
             continue;
         }
-        let novel = split == Split::TestNovel;
+        let novel = split.split == Split::TestNovel;
         if (novel && measures.concavity < CONCAVITY_NOVEL_MIN)
             || (!novel && measures.concavity >= CONCAVITY_TRAIN_MAX)
         {
@@ -354,8 +487,9 @@ fn draw_table(
         sc.object.mass = round(measures.area * rng.range(30.0, 55.0), 1e-4);
         sc.object.support = support.config;
         sc.description = format!(
-            "Generated table {} (suite v{SUITE_VERSION}): a {} object of {:.0} mm and {:.0} g on {}.",
+            "Generated table {} (suite v{}): a {} object of {:.0} mm and {:.0} g on {}.",
             label,
+            split.version.number(),
             family.name(),
             measures.size * 1e3,
             sc.object.mass * 1e3,
@@ -371,7 +505,8 @@ fn draw_table(
             continue;
         }
         return Ok(Table {
-            split,
+            split: split.split,
+            version: split.version,
             index,
             family,
             scenario: valid,
@@ -424,7 +559,13 @@ fn um(x: f64) -> f64 {
 }
 
 /// An outline of `family`, with its scale drawn (0.75–1.3×).
-fn draw_outline(rng: &mut Stream, family: Family) -> Outline {
+fn draw_outline(rng: &mut Stream, family: Family, version: Version) -> Outline {
+    // version 2 widens the two families that can be near-round towards round: ellipses up to
+    // b/a = 0.88, Fourier outlines from a₂ = 0.08 (the spread bound redraws the roundest)
+    let (ellipse_hi, fourier_lo) = match version {
+        Version::V1 => (0.8, 0.18),
+        Version::V2 => (0.88, 0.08),
+    };
     let s = rng.range(0.75, 1.3);
     match family {
         Family::Peanut => {
@@ -459,7 +600,7 @@ fn draw_outline(rng: &mut Stream, family: Family) -> Outline {
         }
         Family::Ellipse => {
             let a = rng.range(0.040, 0.060);
-            let b = a * rng.range(0.5, 0.8);
+            let b = a * rng.range(0.5, ellipse_hi);
             Outline::Ellipse {
                 semi_axes: [um(a * s), um(b * s)],
             }
@@ -467,7 +608,7 @@ fn draw_outline(rng: &mut Stream, family: Family) -> Outline {
         Family::Fourier => {
             let r0 = 0.045 * s;
             let amp = [
-                rng.range(0.18, 0.32),
+                rng.range(fourier_lo, 0.32),
                 rng.range(0.0, 0.06),
                 rng.range(0.0, 0.05),
             ];
@@ -747,18 +888,18 @@ mod tests {
     fn tables_are_pure_functions_of_split_and_index() {
         for split in Split::ALL {
             for i in 0..2 {
-                let a = generate(split, i).unwrap();
-                let b = generate(split, i).unwrap();
+                let a = generate(SuiteSplit::v1(split), i).unwrap();
+                let b = generate(SuiteSplit::v1(split), i).unwrap();
                 assert_eq!(a.scenario.to_json(), b.scenario.to_json());
                 let back = Scenario::from_json(&a.scenario.to_json(), "back").unwrap();
                 assert_eq!(back, *a.scenario);
-                let other = generate(split, i + 1).unwrap();
+                let other = generate(SuiteSplit::v1(split), i + 1).unwrap();
                 assert_ne!(a.scenario.object, other.scenario.object);
             }
         }
         assert_ne!(
-            generate(Split::Train, 0).unwrap().scenario.object,
-            generate(Split::Test, 0).unwrap().scenario.object
+            generate(SuiteSplit::v1(Split::Train), 0).unwrap().scenario.object,
+            generate(SuiteSplit::v1(Split::Test), 0).unwrap().scenario.object
         );
     }
 
@@ -768,11 +909,11 @@ mod tests {
     #[test]
     fn private_tables_are_pure_functions_of_their_key_and_not_public() {
         let public: Vec<_> = (0..20)
-            .map(|i| generate(Split::Test, i).unwrap().scenario.object.clone())
+            .map(|i| generate(SuiteSplit::v1(Split::Test), i).unwrap().scenario.object.clone())
             .collect();
         for key in [0u64, 1, 0x9e37_79b9_7f4a_7c15, u64::MAX] {
-            let a = generate_private(Split::Test, key).unwrap();
-            let b = generate_private(Split::Test, key).unwrap();
+            let a = generate_private(SuiteSplit::v1(Split::Test), key).unwrap();
+            let b = generate_private(SuiteSplit::v1(Split::Test), key).unwrap();
             assert_eq!(a.scenario.to_json(), b.scenario.to_json());
             assert!(a.index.is_none() && a.scenario.name.ends_with("-private"));
             assert!(a.scenario.validate().is_ok());
@@ -782,30 +923,76 @@ mod tests {
             // the public table whose stream key is this private key differs too
             let k = (key & u64::from(MAX_INDEX)) as u32;
             assert_ne!(
-                generate(Split::Test, k).unwrap().scenario.object,
+                generate(SuiteSplit::v1(Split::Test), k).unwrap().scenario.object,
                 a.scenario.object
             );
         }
-        let novel = generate_private(Split::TestNovel, 5).unwrap();
+        let novel = generate_private(SuiteSplit::v1(Split::TestNovel), 5).unwrap();
         assert_eq!(novel.family, Family::Crescent);
         assert_ne!(
-            generate_private(Split::Train, 5).unwrap().scenario.object,
-            generate_private(Split::Test, 5).unwrap().scenario.object
+            generate_private(SuiteSplit::v1(Split::Train), 5).unwrap().scenario.object,
+            generate_private(SuiteSplit::v1(Split::Test), 5).unwrap().scenario.object
         );
     }
 
     #[test]
     fn names_parse() {
+        let v1 = SuiteSplit::v1;
         assert_eq!(
             parse_name("suite:test-novel/7").unwrap().unwrap(),
-            (Split::TestNovel, Some(7))
+            (v1(Split::TestNovel), Some(7))
         );
         assert_eq!(
             parse_name("suite:train").unwrap().unwrap(),
-            (Split::Train, None)
+            (v1(Split::Train), None)
         );
+        assert_eq!(
+            parse_name("suite@1:train/3").unwrap().unwrap(),
+            (v1(Split::Train), Some(3))
+        );
+        let v2 = SuiteSplit {
+            version: Version::V2,
+            split: Split::Test,
+        };
+        assert_eq!(parse_name("suite@2:test").unwrap().unwrap(), (v2, None));
+        assert_eq!(table_name(v2, 4), "suite@2:test/4");
+        assert_eq!(table_name(v1(Split::Test), 4), "suite:test/4");
         assert!(parse_name("peanut").is_none());
         assert!(parse_name("suite:nope/1").unwrap().is_err());
         assert!(parse_name("suite:test/-1").unwrap().is_err());
+        let e = parse_name("suite@3:test").unwrap().unwrap_err().to_string();
+        assert!(e.contains("suite@3:test") && e.contains("1 or 2"), "{e}");
+        assert!(parse_name("suite@x:test").unwrap().is_err());
+    }
+
+    /// Version 2 draws from streams of its own: its tables are not version 1's, they keep
+    /// every bound but the lower spread bound, and some of its first tables are rounder than
+    /// version 1 allows (the near-round objects it brings back).
+    #[test]
+    fn version_2_brings_back_near_round_tables_and_nothing_else_changes() {
+        let v2 = |split| SuiteSplit {
+            version: Version::V2,
+            split,
+        };
+        let mut round = 0;
+        for i in 0..40 {
+            let a = generate(v2(Split::Test), i).unwrap();
+            let b = generate(SuiteSplit::v1(Split::Test), i).unwrap();
+            assert_ne!(a.scenario.object, b.scenario.object, "table {i}");
+            assert!(a.scenario.name.starts_with("suite-v2-test-"));
+            assert!(a.measures.moment_spread >= MIN_MOMENT_SPREAD_V2);
+            assert!(a.measures.concavity < CONCAVITY_TRAIN_MAX);
+            assert!(b.measures.moment_spread >= MIN_MOMENT_SPREAD);
+            round += usize::from(a.measures.moment_spread < MIN_MOMENT_SPREAD);
+        }
+        assert!(round >= 2, "{round} of 40 version 2 tables are near-round");
+        let p2 = generate_private(v2(Split::Test), 9).unwrap();
+        let p1 = generate_private(SuiteSplit::v1(Split::Test), 9).unwrap();
+        assert_ne!(p1.scenario.object, p2.scenario.object);
+        assert!(p2.scenario.name.ends_with("-private") && p2.scenario.name.starts_with("suite-v2"));
+        assert_eq!(
+            generate_private(v2(Split::TestNovel), 9).unwrap().family,
+            Family::Crescent
+        );
     }
 }

@@ -211,7 +211,7 @@ impl PyBatch {
         }
         Ok(self.inner.task(index).table().map(|(split, i)| match i {
             Some(i) => pmet_env::suite::table_name(split, i),
-            None => format!("suite:{}", split.name()),
+            None => split.name(),
         }))
     }
 }

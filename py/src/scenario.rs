@@ -5,7 +5,7 @@
 
 use crate::convert::to_py;
 use crate::errors::{guarded, to_py as err, InternalError};
-use pmet_env::suite::{self, Split, TableSource};
+use pmet_env::suite::{self, Split, SuiteSplit, TableSource, Version};
 use pmet_env::{Scenario, ValidScenario};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
@@ -86,12 +86,27 @@ pub fn load_scenario<'py>(
     scenario_to_py(py, &sc)
 }
 
-/// Table `index` of suite split `split` (`train`, `validation`, `test`, `test-novel`): a dict of
-/// `name` (`suite:SPLIT/INDEX`), `split`, `index`, `family`, `scenario` (its plain form),
-/// `measures` and `redraws`. Ground truth: the evaluation harness reads it, agents never.
+/// Split `split` (`train`, `validation`, `test`, `test-novel`) of suite version `version`.
+fn suite_split(split: &str, version: u32) -> PyResult<SuiteSplit> {
+    Ok(SuiteSplit {
+        version: Version::from_number(version).map_err(err)?,
+        split: Split::parse(split).map_err(err)?,
+    })
+}
+
+/// Table `index` of suite split `split` (`train`, `validation`, `test`, `test-novel`) of suite
+/// `version` (default 1): a dict of `name` (`suite:SPLIT/INDEX`, `suite@N:SPLIT/INDEX` for a
+/// later version), `split`, `index`, `family`, `scenario` (its plain form), `measures` and
+/// `redraws`. Ground truth: the evaluation harness reads it, agents never.
 #[pyfunction]
-pub fn suite_table<'py>(py: Python<'py>, split: &str, index: i64) -> PyResult<Bound<'py, PyAny>> {
-    let split = Split::parse(split).map_err(err)?;
+#[pyo3(signature = (split, index, version = 1))]
+pub fn suite_table<'py>(
+    py: Python<'py>,
+    split: &str,
+    index: i64,
+    version: u32,
+) -> PyResult<Bound<'py, PyAny>> {
+    let split = suite_split(split, version)?;
     let index = u32::try_from(index)
         .ok()
         .filter(|i| *i <= suite::MAX_INDEX)
@@ -109,29 +124,43 @@ pub fn suite_table<'py>(py: Python<'py>, split: &str, index: i64) -> PyResult<Bo
     to_py(py, &value)
 }
 
-/// A private table of suite split `split`, drawn from the 64-bit table `key` (an HMAC of the
-/// evaluator's key; `pmet eval --secret`): the same dict as [`suite_table`]'s, with `index`
-/// None and `name` `suite:SPLIT/private`. Ground truth, as every table is.
+/// A private table of suite split `split` of suite `version` (default 1), drawn from the
+/// 64-bit table `key` (an HMAC of the evaluator's key; `pmet eval --secret`): the same dict as
+/// [`suite_table`]'s, with `index` None and `name` `suite[@N]:SPLIT/private`. Ground truth, as
+/// every table is.
 #[pyfunction]
+#[pyo3(signature = (split, key, version = 1))]
 pub fn suite_private_table<'py>(
     py: Python<'py>,
     split: &str,
     key: u64,
+    version: u32,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let split = Split::parse(split).map_err(err)?;
+    let split = suite_split(split, version)?;
     let table = guarded(py, move || suite::generate_private(split, key))?;
     let mut value = serde_json::to_value(&table)
         .map_err(|e| InternalError::new_err(format!("internal error (table form): {e}")))?;
-    value["name"] = format!("suite:{}/private", split.name()).into();
+    value["name"] = format!("{}/private", split.name()).into();
     to_py(py, &value)
 }
 
-/// The suite's constants: `version`, `splits`, `max_index`, `min_moment_spread`,
+/// The suite's constants: `version` (the newest), `versions` (each version's
+/// `min_moment_spread`), `splits`, `max_index`, `min_moment_spread` (version 1's),
 /// `concavity_train_max`, `concavity_novel_min`, `max_draws`, `point_bins`.
 #[pyfunction]
 pub fn suite_info<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+    let versions: serde_json::Map<String, serde_json::Value> = Version::ALL
+        .iter()
+        .map(|v| {
+            (
+                v.number().to_string(),
+                serde_json::json!({ "min_moment_spread": v.min_moment_spread() }),
+            )
+        })
+        .collect();
     let value = serde_json::json!({
         "version": suite::SUITE_VERSION,
+        "versions": versions,
         "splits": Split::ALL.iter().map(|s| s.name()).collect::<Vec<_>>(),
         "max_index": suite::MAX_INDEX,
         "min_moment_spread": suite::MIN_MOMENT_SPREAD,

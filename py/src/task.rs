@@ -238,7 +238,7 @@ impl PyTask {
     fn table(&self) -> Option<String> {
         self.inner.table().map(|(split, index)| match index {
             Some(i) => pmet_env::suite::table_name(split, i),
-            None => format!("suite:{}", split.name()),
+            None => split.name(),
         })
     }
 

@@ -28,7 +28,7 @@ use crate::profile::Timings;
 use crate::rng::{Purpose, Stream};
 use crate::scenario::Scenario;
 use crate::sim::{PushRequest, PushResult, PushStatus, Sim};
-use crate::suite::{Split, TableSource};
+use crate::suite::{SuiteSplit, TableSource};
 use crate::task::frame::ObjectFrame;
 use crate::task::reward::{PushOutcome, DEFAULT_SHAPING_GAMMA};
 use crate::validation::ValidScenario;
@@ -172,7 +172,7 @@ pub struct PushTask {
     settings: TaskSettings,
     point_bins: usize,
     /// The split the trials' tables come from (None: `scenario` always).
-    split: Option<Split>,
+    split: Option<SuiteSplit>,
     /// The current trial's table index in `split`.
     table: Option<u32>,
     /// Generated tables by index, shared by a task's clones.
@@ -213,12 +213,12 @@ impl PushTask {
 
     /// The split the trials' tables come from and the current trial's table index (None on
     /// one scenario). Ground truth: an agent that knew it could generate the table.
-    pub fn table(&self) -> Option<(Split, Option<u32>)> {
+    pub fn table(&self) -> Option<(SuiteSplit, Option<u32>)> {
         self.split.map(|s| (s, self.table))
     }
 
     /// Table `index` of the task's split, generated once.
-    fn suite_table(&self, split: Split, index: u32) -> Result<ValidScenario> {
+    fn suite_table(&self, split: SuiteSplit, index: u32) -> Result<ValidScenario> {
         let mut cache = self.tables.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(sc) = cache.get(&index) {
             return Ok(sc.clone());

@@ -94,7 +94,7 @@ def scenario(text: str) -> str:
         return text
     raise argparse.ArgumentTypeError(
         f"unknown scenario {text!r}: a shipped name ({', '.join(scenarios())}), a scenario JSON file, "
-        "suite:SPLIT or suite:SPLIT/INDEX"
+        "suite:SPLIT or suite:SPLIT/INDEX (suite@2:... for suite version 2)"
     )
 
 
@@ -116,7 +116,7 @@ def _scenarios(text: str) -> List[str]:
     ``suite:SPLIT/A..B`` (A to B inclusive)."""
     head, sep, tail = text.rpartition("/")
     a, dots, b = tail.partition("..")
-    if sep and dots and head.startswith("suite:") and a.isdigit() and b.isdigit():
+    if sep and dots and head.startswith(("suite:", "suite@")) and a.isdigit() and b.isdigit():
         if int(b) < int(a):
             raise argparse.ArgumentTypeError(f"empty table range {text!r}: {b} < {a}")
         return [scenario(f"{head}/{i}") for i in range(int(a), int(b) + 1)]

@@ -23,6 +23,13 @@ DESCRIPTION = HELP
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("a", type=agent, help=f"the first agent: {agent_help()}")
     p.add_argument("b", type=agent, help="the second agent, the same forms (the difference is a − b)")
+    p.add_argument(
+        "--push-angles",
+        default="none",
+        choices=["none", "a", "b", "both"],
+        help="which agents run in the angled action's env (PMETPushAngles-v0): the same tables and seeds, "
+        "another action space; default none",
+    )
     add_protocol_options(p)
     add_sealing_options(p)
 
@@ -41,11 +48,18 @@ def run(args: argparse.Namespace) -> int:
     from pmet.evaluation.runner import evaluate
 
     docs = []
-    for a in (args.a, args.b):
-        r = evaluate(a, *protocol(args), progress=not args.quiet, **backend(args))
+    for which, a in (("a", args.a), ("b", args.b)):
+        angled = args.push_angles in (which, "both")
+        r = evaluate(a, *protocol(args), progress=not args.quiet, push_angles=angled, **backend(args))
         print_table(r)
         docs.append(r)
     a, b = agent_label(args.a), agent_label(args.b)
+    if args.push_angles in ("a", "b"):
+        angled, normal = (a, b) if args.push_angles == "a" else (b, a)
+        print(
+            f"note: the action spaces differ: {angled} pushed at angles to the normal (PMETPushAngles-v0), "
+            f"{normal} along it (PMETPush-v0); the tables, start poses and goals are the same"
+        )
     d = paired_difference(docs[0], docs[1], args.seed)
     lo, hi = d["ci95"]
     lanes = [f"{doc['agent']} is privileged (given the ground truth)" for doc in docs if doc.get("privileged")]

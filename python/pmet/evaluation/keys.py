@@ -76,9 +76,11 @@ class EvaluatorKey:
         """The private agent seed of trial ``t`` of evaluation seed ``seed`` (63 bits)."""
         return int.from_bytes(self._digest(f"pmet-agent-seed:{int(seed)}:{int(t)}")[:8], "little") >> 1
 
-    def table_key(self, split: str, seed: int, t: int) -> int:
-        """The 64-bit key of the private table of trial ``t`` on suite ``split``."""
-        return int.from_bytes(self._digest(f"pmet-table:{split}:{int(seed)}:{int(t)}")[:8], "little")
+    def table_key(self, split: str, seed: int, t: int, version: int = 1) -> int:
+        """The 64-bit key of the private table of trial ``t`` on suite ``split`` of suite
+        ``version`` (each version's keys its own; version 1's as they were published)."""
+        tag = "pmet-table" if version == 1 else f"pmet-table@{int(version)}"
+        return int.from_bytes(self._digest(f"{tag}:{split}:{int(seed)}:{int(t)}")[:8], "little")
 
 
 def write_key(path: str) -> EvaluatorKey:

@@ -47,9 +47,13 @@ how far the physics lets an agent go (:mod:`pmet.agents.oracle`)."""
 
 
 def _split_of(doc: Dict[str, Any]) -> str:
-    """The split (or scenario) of a document, at any scale; the angled action's track apart
-    (``test, angled``): its action space differs, so its rows pair with the angled map only."""
-    where = doc["suite"]["split"] if "suite" in doc else str(doc["scenario"])
+    """The split (or scenario) of a document, at any scale; a later suite version's split apart
+    (``test@2``: other tables), and the angled action's track apart (``test, angled``): its
+    action space differs, so its rows pair with the angled map only."""
+    suite = doc.get("suite")
+    where = str(doc["scenario"]) if suite is None else suite["split"]
+    if suite is not None and suite.get("version", 1) != 1:
+        where += f"@{suite['version']}"
     return where + (", angled" if doc.get("push_angles") else "")
 
 

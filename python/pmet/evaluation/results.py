@@ -36,8 +36,7 @@ from pmet._core import __version__ as pmet_version
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.protocol import LADDER_MM, SCENARIO_SCHEMA_VERSION, SCHEMA_VERSION
 from pmet.evaluation.stats import bootstrap_ci, per_trial, rung_cis
-from pmet.suite import VERSION as SUITE_VERSION
-from pmet.suite import split_of
+from pmet.suite import split_of, version_of
 
 PROVENANCE_FIELDS = ("sealed", "sandbox", "provenance", "signature")
 """The top-level fields of a results document that say how it was made, not what it scored:
@@ -217,7 +216,7 @@ def results_document(
     if key_commitment is not None:
         doc["key_commitment"] = key_commitment
     if split is not None:
-        doc["suite"] = {"version": SUITE_VERSION, "split": split, "tables": trials}
+        doc["suite"] = {"version": version_of(scenario), "split": split, "tables": trials}
         doc["summary"]["families"] = family_summary(runs, seed, max_pushes)
     return doc
 

@@ -63,7 +63,7 @@ from pmet.evaluation.keys import EvaluatorKey
 from pmet.evaluation.protocol import BACKENDS, RunSpec, check_protocol, trial_seed
 from pmet.evaluation.results import ladder_record, pushes_to_goal, results_document, write_document
 from pmet.evaluation.sealed import DEFAULT_ACT_TIMEOUT, DEFAULT_SPIN, AgentFault, AgentHost
-from pmet.suite import family, split_of, table_name
+from pmet.suite import family, split_of, table_name, version_of
 
 SEALING_MODES = ("auto", "sealed", "in-process")
 """Where agents run: ``auto`` (sealed wherever the agent is named by a string and does not plan
@@ -194,16 +194,17 @@ class TrialPlan:
 def plan_trial(scenario: str, seed: int, t: int, key: Optional[EvaluatorKey] = None) -> TrialPlan:
     """Trial ``t`` of an evaluation on ``scenario`` with ``seed``: public (``seed * 10007 + t``,
     table ``t`` of a split) or, under ``key``, private (HMAC seeds, a private table)."""
-    split = split_of(scenario)
+    split, v = split_of(scenario), version_of(scenario)
     if key is None:
         s = trial_seed(seed, t)
         if split is None:
             return TrialPlan(t, s, agent_seed(s), scenario)
-        return TrialPlan(t, s, agent_seed(s), table_name(split, t), table_name(split, t), family(split, t))
+        name = table_name(split, t, v)
+        return TrialPlan(t, s, agent_seed(s), name, name, family(split, t, v))
     s, a = key.trial_seed(seed, t), key.agent_seed(seed, t)
     if split is None:
         return TrialPlan(t, s, a, scenario, private=True)
-    tab = _core.suite_private_table(split, key.table_key(split, seed, t))
+    tab = _core.suite_private_table(split, key.table_key(split, seed, t, v), v)
     return TrialPlan(t, s, a, dict(tab["scenario"]), "private", str(tab["family"]), private=True)
 
 

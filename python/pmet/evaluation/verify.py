@@ -33,8 +33,7 @@ from pmet.evaluation.signing import (  # noqa: F401  (re-exported: the verificat
     verify_signature,
     write_signing_key,
 )
-from pmet.suite import VERSION as SUITE_VERSION
-from pmet.suite import family, split_of, table_name
+from pmet.suite import family, split_of, table_name, version_of
 
 REQUIRED = (
     "schema_version",
@@ -95,7 +94,7 @@ def _check_iteration(it: Dict[str, Any], where: str, i: int, max_pushes: int, pa
 
 
 def _check_runs(doc: Dict[str, Any], path: str) -> None:
-    runs, split = doc["runs"], split_of(doc["scenario"])
+    runs, split, v = doc["runs"], split_of(doc["scenario"]), version_of(doc["scenario"])
     private = "key_commitment" in doc
     if not isinstance(runs, list) or len(runs) != doc["trials"]:
         raise _bad(
@@ -111,11 +110,11 @@ def _check_runs(doc: Dict[str, Any], path: str) -> None:
         if r.get("seed") != want_seed:
             raise _bad(path, f"{where}.seed", f"is {r.get('seed')!r}, the protocol's is {want_seed!r}")
         if split is not None:
-            table = "private" if private else table_name(split, t)
+            table = "private" if private else table_name(split, t, v)
             if r.get("table") != table:
                 raise _bad(path, f"{where}.table", f"is {r.get('table')!r}, the protocol's is {table!r}")
-            if not private and r.get("family") != family(split, t):
-                raise _bad(path, f"{where}.family", f"is {r.get('family')!r}, table {table} is a {family(split, t)}")
+            if not private and r.get("family") != family(split, t, v):
+                raise _bad(path, f"{where}.family", f"is {r.get('family')!r}, table {table} is a {family(split, t, v)}")
         its = r.get("iterations")
         if not isinstance(its, list) or len(its) != doc["iterations"]:
             raise _bad(path, f"{where}.iterations", f"does not hold the protocol's {doc['iterations']} iterations")
@@ -134,7 +133,7 @@ def check_document(doc: Dict[str, Any], path: str = "<document>") -> None:
     _check_runs(doc, path)
     split = split_of(doc["scenario"])
     if split is not None:
-        want = {"version": SUITE_VERSION, "split": split, "tables": doc["trials"]}
+        want = {"version": version_of(doc["scenario"]), "split": split, "tables": doc["trials"]}
         if doc.get("suite") != want:
             raise _bad(path, "suite", f"is {doc.get('suite')!r}, the protocol's is {want!r}")
     summary = summarize(doc["runs"], doc["iterations"], doc["seed"], doc["max_pushes"])
