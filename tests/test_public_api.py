@@ -91,8 +91,8 @@ COMMANDS = {
     "--truth-log --withhold-truth --workers",
     "bench-server": "--clients --seed --steps --url",
     "bench-sealed": "--agent --calls --iterations --repeats --scenario --trials",
-    "train-prior": "--bandwidth --bandwidths --iterations --kind --output --quiet --scenario --scenarios --seed "
-    "--trials --validation-scenarios --validation-trials --weights",
+    "train-prior": "--bandwidth --bandwidths --explore --hidden --iterations --kind --output --quiet --scenario "
+    "--scenarios --seed --steps --trials --validation-scenarios --validation-trials --weights",
     "benchmark-agents": "--iterations --models --out --scenarios --seeds --trials --validation-seed",
     "train": "--checkpoints --history --hyperparams --init-from --num-envs --num-tables --out --privileged --pushes "
     "--scenario --seed --shape-points --shaping-gamma --success-tolerance --threads <algo>",

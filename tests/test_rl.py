@@ -724,3 +724,53 @@ def test_every_shipped_learner_loads_and_acts():
         learn.load_agent(d)  # refuses a model of another reward version
         r = evaluate(f"sb3:{d}", json.load(open(os.path.join(d, "meta.json")))["scenario"], 1, 1, 3, progress=False)
         assert r["summary"]["pushes_made"] >= 1, d
+
+
+def test_the_forward_model_learns_a_known_push_law_and_is_deterministic():
+    """:func:`pmet.learn.forward.fit_forward` on pushes whose motion per metre is a known smooth
+    function of the features, with the map's error per push (Δ − ℓ·f, so short pushes count
+    less): it recovers the law on fresh features, and the same data give the same weights."""
+    from pmet.learn.forward import fit_forward
+
+    rng = np.random.default_rng(0)
+
+    def law(x):
+        return np.column_stack([0.8 + 0.15 * np.tanh(x[:, 0]), 0.2 * x[:, 1] * x[:, 2], -1.5 * np.sin(x[:, 0])])
+
+    x = rng.normal(size=(3000, 18))
+    ell = rng.uniform(0.001, 0.03, size=3000)
+    # noise on the displacement, not the rate: the rate of a short push is the noisiest
+    y = law(x) + rng.normal(scale=1e-4, size=(3000, 3)) / ell[:, None]
+    data = {"x": x, "length": ell, "y": y}
+    a = fit_forward(data, ["synthetic"], hidden=(32, 32), steps=600, seed=3)
+    b = fit_forward(data, ["synthetic"], hidden=(32, 32), steps=600, seed=3)
+    assert all(np.array_equal(wa, wb) and np.array_equal(ba, bb) for (wa, ba), (wb, bb) in zip(a.layers, b.layers))
+    fresh = rng.normal(size=(500, 18)) * 0.7
+    err = a.predict(fresh) - law(fresh)
+    spread = law(fresh).std(axis=0)
+    assert np.all(np.sqrt((err**2).mean(axis=0)) < 0.2 * spread), (np.sqrt((err**2).mean(axis=0)), spread)
+    # numpy inference is the torch network's forward pass
+    net = torch.nn.Sequential(
+        torch.nn.Linear(18, 32), torch.nn.Tanh(), torch.nn.Linear(32, 32), torch.nn.Tanh(), torch.nn.Linear(32, 3)
+    ).double()
+    with torch.no_grad():
+        for m, (w, bias) in zip([net[0], net[2], net[4]], a.layers):
+            m.weight.copy_(torch.tensor(w.T))
+            m.bias.copy_(torch.tensor(bias))
+        z = net(torch.tensor((fresh - a.x_mean) / a.x_scale)).numpy() * a.y_scale + a.y_mean
+    assert np.allclose(np.clip(z, a.y_low, a.y_high), a.predict(fresh), atol=1e-9)
+
+
+def test_train_prior_forward_trains_chooses_its_weight_and_evaluates(tmp_path):
+    out = tmp_path / "fw.json"
+    args = ["train-prior", "--kind", "forward", "--scenarios", "suite:train/0..1", "--trials", "1"]
+    args += ["--iterations", "2", "--steps", "30", "--hidden", "8", "--validation-trials", "1"]
+    args += ["--weights", "2,5", "--output", str(out), "--quiet"]
+    assert cli.main(args) == 0
+    d = json.loads(out.read_text())
+    meta = d["meta"]
+    assert d["kind"] == "forward" and d["weight"] in (2.0, 5.0) and meta["samples"] > 0
+    assert [v["weight"] for v in meta["validation"]] == [2.0, 5.0] and meta["validation_seed"] == 1001
+    assert meta["validation_scenarios"] == ["suite:validation"]
+    r = evaluate(f"map_prior:{out}", "suite:test", 1, 2, seed=0, progress=False)
+    assert r["summary"]["pushes_to_goal"] > 0

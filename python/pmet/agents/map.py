@@ -165,7 +165,9 @@ def _turned(normals: np.ndarray, angle: float) -> np.ndarray:
     return np.column_stack([c * normals[:, 0] - s * normals[:, 1], s * normals[:, 0] + c * normals[:, 1]])
 
 
-def _relative_change(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+def relative_change(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """The pose change from ``before`` to ``after`` (poses (x, y, θ)) in the frame of
+    ``before``: what the map's entries (eq. 6) learn from."""
     c, s = np.cos(before[2]), np.sin(before[2])
     d = after[:2] - before[:2]
     return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], after[2] - before[2]])
@@ -325,7 +327,7 @@ class ManipulationMapAgent:
         self._infeasible.clear()
         if not push["contact_found"] or push["status"] != "ok" or push["measured_length"] <= 0:
             return
-        delta = _relative_change(self._before, np.asarray(info["estimated_pose"]))
+        delta = relative_change(self._before, np.asarray(info["estimated_pose"]))
         self.map.update(self._entry(int(push["index"])), push["measured_length"], delta)
 
 

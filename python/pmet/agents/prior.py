@@ -39,7 +39,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from pmet._schema import TRIAL_STRIDE
-from pmet.agents.map import ManipulationMapAgent
+from pmet.agents.map import ManipulationMapAgent, moment_spread
 from pmet.errors import InvalidArgumentError
 
 PRIOR_SCHEMA = 1
@@ -316,8 +316,121 @@ class ShapePrior(_Prior):
         return p
 
 
+FORWARD_OFFSETS = (1 / 32, 1 / 16)
+"""Where :func:`forward_features` looks beside a push point, as fractions of the outline (its
+neighbours on each side): the neighbourhood that decides how a push rolls or slides the object."""
+
+
+def forward_features(model) -> Tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The forward model's inputs per push point of a trial's ``model``: the three
+    :func:`shape_features` at the point and at its neighbours :data:`FORWARD_OFFSETS` of the
+    outline on each side, then three of the whole outline: its moment-arm spread
+    (:func:`pmet.agents.map.moment_spread`), its elongation √(I_min/I_max) (the principal second
+    moments of the push points about their mean) and its size L in units of 0.1 m. Returns
+    ``(k, 18)`` features, the inward normals and tangents in C, and L (m)."""
+    x, n, t, size = shape_features(model)
+    k = len(x)
+    cols = [x]
+    for f in FORWARD_OFFSETS:
+        o = max(1, int(round(f * k)))
+        cols += [np.roll(x, -o, axis=0), np.roll(x, o, axis=0)]
+    pts = np.asarray(model.push_points, float)
+    d = pts - pts.mean(axis=0)
+    ev = np.linalg.eigvalsh(d.T @ d / len(d))
+    glob = [moment_spread(pts, np.asarray(model.push_normals, float)), math.sqrt(max(ev[0], 0.0) / ev[1]), size / 0.1]
+    cols.append(np.tile(np.asarray(glob, float), (k, 1)))
+    return np.concatenate(cols, axis=1), n, t, size
+
+
+@dataclass
+class ForwardPrior(_Prior):
+    """A learned forward model of a push, as a map prior: a multilayer perceptron (tanh hidden
+    layers) from :func:`forward_features` at a push point to the motion of C per push in the
+    push's own axes (along the normal and across it, per metre of push, and the turn times L),
+    trained by gradient descent on single pushes of ``train`` tables (:mod:`pmet.learn.forward`).
+    Where :class:`ShapePrior` regresses the final maps locally on three features, this model is
+    fitted to every push's own outcome and sees the point's neighbourhood and the whole outline.
+    Inference is numpy only: a saved model needs no torch."""
+
+    scenarios: List[str]
+    """The scenarios (tables) it was trained on."""
+    layers: List[Tuple[np.ndarray, np.ndarray]]
+    """(weight (n_in, n_out), bias (n_out,)) per layer, on standardised inputs and outputs."""
+    x_mean: np.ndarray
+    """(18,) input means (the standardisation)."""
+    x_scale: np.ndarray
+    """(18,) input standard deviations."""
+    y_mean: np.ndarray
+    """(3,) output means: [v·n, v·t, ωL]."""
+    y_scale: np.ndarray
+    """(3,) output standard deviations."""
+    y_low: np.ndarray
+    """(3,) lowest prediction: the 1st percentile of the training targets (a model is not
+    trusted beyond what its training pushes did)."""
+    y_high: np.ndarray
+    """(3,) highest prediction: their 99th percentile."""
+    weight: float
+    """Weight w_k given to the prior's entries (the paper's initial weight is 0.3)."""
+    meta: Dict[str, Any] = field(default_factory=dict)
+    """Training record, as :attr:`OutlinePrior.meta`."""
+
+    kind = "forward"
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        """The model's (m, 3) prediction [v·n, v·t, ωL] at (m, 18) features, clipped to
+        [:attr:`y_low`, :attr:`y_high`]."""
+        h = (np.asarray(x, float) - self.x_mean) / self.x_scale
+        for i, (w, b) in enumerate(self.layers):
+            h = h @ w + b
+            if i < len(self.layers) - 1:
+                h = np.tanh(h)
+        return np.clip(h * self.y_scale + self.y_mean, self.y_low, self.y_high)
+
+    def entries_for(self, model) -> Tuple[np.ndarray, np.ndarray]:
+        """The map entries (q (k, 3) in frame M, w (k,)) at the push points of ``model``."""
+        x, n, t, size = forward_features(model)
+        y = self.predict(x)
+        v_c = y[:, 0:1] * n + y[:, 1:2] * t
+        q = to_frame_m(v_c, y[:, 2] / size, np.asarray(model.frame, float))
+        return q, np.full(len(x), self.weight)
+
+    def to_json(self) -> Dict[str, Any]:
+        def r(a):
+            return np.round(np.asarray(a, float), 12).tolist()
+
+        return {
+            "schema": PRIOR_SCHEMA,
+            "kind": "forward",
+            "scenarios": self.scenarios,
+            "weight": self.weight,
+            "layers": [{"weight": r(w), "bias": r(b)} for w, b in self.layers],
+            **{k: r(getattr(self, k)) for k in ("x_mean", "x_scale", "y_mean", "y_scale", "y_low", "y_high")},
+            "meta": self.meta,
+        }
+
+    @classmethod
+    def from_json(cls, d: Dict[str, Any]) -> "ForwardPrior":
+        """From its JSON form; a missing key or a wrong shape is a KeyError or ValueError."""
+        layers = [(np.asarray(la["weight"], float), np.asarray(la["bias"], float)) for la in d["layers"]]
+        p = cls(
+            scenarios=list(d["scenarios"]),
+            layers=layers,
+            weight=float(d["weight"]),
+            meta=d["meta"],
+            **{k: np.asarray(d[k], float) for k in ("x_mean", "x_scale", "y_mean", "y_scale", "y_low", "y_high")},
+        )
+        width = p.x_mean.shape[0]
+        for w, b in layers:
+            if w.ndim != 2 or w.shape[0] != width or b.shape != (w.shape[1],):
+                raise ValueError("layer shapes")
+            width = w.shape[1]
+        if not layers or width != 3 or p.x_scale.shape != p.x_mean.shape or p.y_mean.shape != (3,):
+            raise ValueError("array shapes")
+        return p
+
+
 def load_prior(path: str):
-    """A saved :class:`OutlinePrior` or :class:`ShapePrior`. Read once per file version (path,
+    """A saved :class:`OutlinePrior`, :class:`ShapePrior` or :class:`ForwardPrior`. Read once per file version (path,
     modification time, size): the evaluation makes its agent once per trial."""
     try:
         st = os.stat(path)
@@ -338,8 +451,9 @@ def _read_prior(path: str, mtime_ns: int, size: int):
             f"invalid argument `prior` = {path!r}: not a pmet map prior of schema {PRIOR_SCHEMA} "
             "(train one with `pmet train-prior`)"
         )
+    kinds = {"shape": ShapePrior, "forward": ForwardPrior}
     try:
-        return (ShapePrior if d.get("kind") == "shape" else OutlinePrior).from_json(d)
+        return kinds.get(d.get("kind"), OutlinePrior).from_json(d)
     except (KeyError, TypeError, ValueError) as e:
         raise InvalidArgumentError(f"invalid argument `prior` = {path!r}: a damaged map prior: {e!r}") from None
 

@@ -8,6 +8,8 @@ import argparse
 
 from pmet.cli._args import comma_list, millimetres, positive, positive_float, scenario, scenario_list, seed
 
+_SCENARIOS_DEFAULT = "peanut,ellipse,peanut-sticky-small,peanut-sticky-large"
+
 HELP = "learn a manipulation-map prior across trials (the map_prior agents)"
 DESCRIPTION = (
     "Run the paper's agent on training trials, fit a map prior over outline positions in "
@@ -20,16 +22,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--kind",
         default="outline",
-        choices=["outline", "shape"],
+        choices=["outline", "shape", "forward"],
         help="outline: over outline position, for one table (--scenario); shape: over push-point geometry, "
-        "for any object, trained on several tables (--scenarios)",
+        "for any object, trained on several tables (--scenarios); forward: a learned forward model of a push "
+        "(a perceptron, needs the rl extra), trained on single pushes of --scenarios",
     )
     p.add_argument("--scenario", default="peanut", type=scenario, help="the table of an outline prior")
     p.add_argument(
         "--scenarios",
-        default="peanut,ellipse,peanut-sticky-small,peanut-sticky-large",
+        default=None,
         type=scenario_list,
-        help="comma-separated tables of a shape prior",
+        help=f"comma-separated tables of a shape prior (default {_SCENARIOS_DEFAULT}) or of a forward model "
+        "(default suite:train)",
     )
     p.add_argument("--trials", type=positive, default=None, help="training trials (per table); default 80 / 20")
     p.add_argument("--iterations", type=positive, default=10, help="iterations (goals) per trial")
@@ -55,6 +59,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=comma_list(positive_float, "positive number"),
         help="shape prior: the kernel bandwidths chosen among, in units of the scaled features (default 0.25,0.5)",
     )
+    p.add_argument(
+        "--hidden",
+        default="64,64",
+        type=comma_list(positive, "positive int"),
+        help="forward model: its hidden layers' widths",
+    )
+    p.add_argument("--steps", type=positive, default=2000, help="forward model: full-batch Adam steps")
+    p.add_argument(
+        "--explore",
+        type=float,
+        default=0.3,
+        help="forward model: the fraction of training pushes made at a random point and length",
+    )
     p.add_argument("--seed", type=seed, default=1000, help="harness seed of the training trials")
     p.add_argument("--bandwidth", type=millimetres, default=5.0, help="kernel width along the outline, mm")
     p.add_argument(
@@ -67,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     import time
 
     t0 = time.perf_counter()
-    out = _shape(args) if args.kind == "shape" else _outline(args)
+    out = {"shape": _shape, "forward": _forward}.get(args.kind, _outline)(args)
     print(f"wrote {out} ({time.perf_counter() - t0:.0f} s)")
     return 0
 
@@ -78,7 +95,7 @@ def _shape(args: argparse.Namespace) -> str:
 
     from pmet.learn.prior import train_shape_prior
 
-    scenarios = args.scenarios
+    scenarios = args.scenarios or scenario_list(_SCENARIOS_DEFAULT)
     out = args.output or os.path.join("models", "prior-shape.json")
     prior = train_shape_prior(
         scenarios,
@@ -95,6 +112,37 @@ def _shape(args: argparse.Namespace) -> str:
         f"trained on {m['maps']} maps of {args.trials or 20} trials on each of {', '.join(scenarios)} "
         f"(harness seed {args.seed}); {m['samples']} entries kept; bandwidth {prior.bandwidth}, weight "
         f"{prior.weight} chosen on {', '.join(m['validation_scenarios'])} (seed {args.seed + 1})"
+    )
+    return out
+
+
+def _forward(args: argparse.Namespace) -> str:
+    """Train and save a forward-model prior; returns its path."""
+    import os
+
+    from pmet.learn.forward import train_forward_prior
+
+    scenarios = args.scenarios or ["suite:train"]
+    out = args.output or os.path.join("models", "prior-forward.json")
+    prior = train_forward_prior(
+        scenarios,
+        args.trials or 200,
+        args.iterations,
+        args.seed,
+        args.validation_scenarios or ["suite:validation"],
+        args.validation_trials or 50,
+        tuple(args.weights or (5.0, 10.0, 20.0)),
+        tuple(args.hidden),
+        args.steps,
+        args.explore,
+        progress=not args.quiet,
+    )
+    m = _save(prior, out)
+    print(
+        f"trained on {m['samples']} pushes of {m['trials']} trials on each of {', '.join(scenarios)} "
+        f"(harness seed {args.seed}); weight {prior.weight} chosen on {', '.join(m['validation_scenarios'])} "
+        f"(seed {args.seed + 1}): pushes to goal "
+        + ", ".join(f"{s['weight']}: {s['pushes_to_goal']:.2f}" for s in m["validation"])
     )
     return out
 
