@@ -176,7 +176,10 @@ def test_the_shipped_models_load():
 
             assert {"model.zip", "meta.json", "README.md"} <= set(os.listdir(path)), name
             assert json.load(open(os.path.join(path, "meta.json")))["reward_version"] == REWARD_VERSION, name
-            assert os.path.getsize(os.path.join(path, "model.zip")) < 1.5e6, name
+            # a 128×128 TQC is 1.2 MB, 1.5 MB with the 8-push history's 48 more inputs
+            assert os.path.getsize(os.path.join(path, "model.zip")) < 1.6e6, name
+        elif name.endswith(".md"):  # the card of the JSON model beside it
+            assert os.path.isfile(path[: -len(".md")] + ".json"), name
         elif "lookahead" in json.load(open(path)):  # a map configuration (pmet choose-lookahead)
             assert set(load_map_config(path)) == {"lookahead", "prior"}, name
             parse_agent(f"map_config:{path}")
