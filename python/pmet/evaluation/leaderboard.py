@@ -139,6 +139,15 @@ def command(doc: Dict[str, Any]) -> str:
     return f"pmet eval --agent {doc['agent']} {where} --iterations {doc['iterations']} --seed {doc['seed']}{extra}"
 
 
+def _config_prior(path: str) -> bool:
+    """Does the map configuration file at ``path`` name a prior (False if it cannot be read)?"""
+    try:
+        with open(path) as f:
+            return json.load(f).get("prior") is not None
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def training(doc: Dict[str, Any]) -> str:
     """How the row's agent was trained: a model's budget, seed and scenario from the
     ``meta.json`` beside it (``sb3:PATH``); the map agents learn within each trial."""
@@ -154,10 +163,21 @@ def training(doc: Dict[str, Any]) -> str:
         kw = m.get("env_kwargs", {})
         extra = f", {kw['num_tables']} tables" if kw.get("num_tables") else ""
         extra += f", {kw['shape_points']} shape points" if kw.get("shape_points") else ""
+        extra += f", a {kw['history']}-push history" if kw.get("history") else ""
         checkpoint = os.path.basename(path).removeprefix("model-").removesuffix(".zip")
-        pushes = int(checkpoint) if checkpoint.isdigit() else m.get("pushes_budget", 0)
+        stages = m.get("stages") or []
+        if checkpoint.isdigit():
+            pushes = int(checkpoint)
+        elif stages:  # a curriculum: every stage's pushes, its last stage's budget being one of them
+            pushes = sum(int(st["pushes"]) for st in stages)
+            mm = " → ".join(f"{st['success_tolerance'] * 1e3:g}" for st in stages)
+            extra += f", curriculum {mm} mm"
+        else:
+            pushes = m.get("pushes_budget", 0)
         return f"{m.get('algo')} {pushes:,} pushes on {m.get('scenario')}{extra}, seed {m.get('seed')}"
-    if agent.startswith(("map_prior", "shape_prior")):
+    if agent.startswith(("map_prior", "shape_prior")) or (
+        agent.startswith("map_config:") and _config_prior(agent[len("map_config:") :])
+    ):
         return "a prior learned offline, then online within each trial"
     if agent.startswith("manipulation_map"):
         return "none: learns within each trial"
