@@ -898,8 +898,14 @@ mod tests {
             }
         }
         assert_ne!(
-            generate(SuiteSplit::v1(Split::Train), 0).unwrap().scenario.object,
-            generate(SuiteSplit::v1(Split::Test), 0).unwrap().scenario.object
+            generate(SuiteSplit::v1(Split::Train), 0)
+                .unwrap()
+                .scenario
+                .object,
+            generate(SuiteSplit::v1(Split::Test), 0)
+                .unwrap()
+                .scenario
+                .object
         );
     }
 
@@ -909,7 +915,13 @@ mod tests {
     #[test]
     fn private_tables_are_pure_functions_of_their_key_and_not_public() {
         let public: Vec<_> = (0..20)
-            .map(|i| generate(SuiteSplit::v1(Split::Test), i).unwrap().scenario.object.clone())
+            .map(|i| {
+                generate(SuiteSplit::v1(Split::Test), i)
+                    .unwrap()
+                    .scenario
+                    .object
+                    .clone()
+            })
             .collect();
         for key in [0u64, 1, 0x9e37_79b9_7f4a_7c15, u64::MAX] {
             let a = generate_private(SuiteSplit::v1(Split::Test), key).unwrap();
@@ -923,15 +935,24 @@ mod tests {
             // the public table whose stream key is this private key differs too
             let k = (key & u64::from(MAX_INDEX)) as u32;
             assert_ne!(
-                generate(SuiteSplit::v1(Split::Test), k).unwrap().scenario.object,
+                generate(SuiteSplit::v1(Split::Test), k)
+                    .unwrap()
+                    .scenario
+                    .object,
                 a.scenario.object
             );
         }
         let novel = generate_private(SuiteSplit::v1(Split::TestNovel), 5).unwrap();
         assert_eq!(novel.family, Family::Crescent);
         assert_ne!(
-            generate_private(SuiteSplit::v1(Split::Train), 5).unwrap().scenario.object,
-            generate_private(SuiteSplit::v1(Split::Test), 5).unwrap().scenario.object
+            generate_private(SuiteSplit::v1(Split::Train), 5)
+                .unwrap()
+                .scenario
+                .object,
+            generate_private(SuiteSplit::v1(Split::Test), 5)
+                .unwrap()
+                .scenario
+                .object
         );
     }
 
