@@ -286,7 +286,9 @@ def test_a_version_2_evaluation_names_its_version_tables_and_private_tables(tmp_
     from pmet.evaluation.verify import check_document
 
     out = tmp_path / "v2.json"
-    doc = pmet.evaluate("manipulation_map", "suite@2:test", trials=2, iterations=1, seed=0, output=str(out), progress=False)
+    doc = pmet.evaluate(
+        "manipulation_map", "suite@2:test", trials=2, iterations=1, seed=0, output=str(out), progress=False
+    )
     assert doc["suite"] == {"version": 2, "split": "test", "tables": 2}
     assert [r["table"] for r in doc["runs"]] == ["suite@2:test/0", "suite@2:test/1"]
     check_document(json.loads(out.read_text()), str(out))
