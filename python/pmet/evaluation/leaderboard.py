@@ -163,7 +163,7 @@ def training(doc: Dict[str, Any]) -> str:
         kw = m.get("env_kwargs", {})
         extra = f", {kw['num_tables']} tables" if kw.get("num_tables") else ""
         extra += f", {kw['shape_points']} shape points" if kw.get("shape_points") else ""
-        extra += f", a {kw['history']}-push history" if kw.get("history") else ""
+        extra += f", a history of {kw['history']} pushes" if kw.get("history") else ""
         checkpoint = os.path.basename(path).removeprefix("model-").removesuffix(".zip")
         stages = m.get("stages") or []
         if checkpoint.isdigit():
