@@ -36,7 +36,6 @@ from pmet.agents.prior import ForwardPrior, forward_features, to_frame_c
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.runner import evaluate
 from pmet.learn.prior import TRAIN_SEED, _validation_score
-from pmet.sim import NOT_EXECUTED
 
 
 class _PushRecorder(ManipulationMapAgent):
@@ -67,7 +66,6 @@ class _PushRecorder(ManipulationMapAgent):
         if (
             push
             and push["status"] == "ok"
-            and push["status"] not in NOT_EXECUTED
             and push["contact_found"]
             and push["measured_length"] > 0
             and not info.get("failure")
