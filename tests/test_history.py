@@ -87,23 +87,29 @@ def test_the_vector_env_gives_the_single_envs_history_bit_for_bit():
         np.testing.assert_array_equal(vo[0], o)
 
 
-def test_the_sb3_agents_rebuild_equals_the_envs_items():
+@pytest.mark.parametrize("angles", [False, True])
+def test_the_sb3_agents_rebuild_equals_the_envs_items(angles):
+    from pmet.learn.envs import obs_scale
     from pmet.learn.models import PushHistory
 
-    k = 4
-    env = gym.make("PMETPush-v0", history=k, max_pushes=6)
-    rebuilt = PushHistory(k)
+    k, n = 4, 2 + int(angles)
+    env = gym.make("PMETPushAngles-v0" if angles else "PMETPush-v0", history=k, max_pushes=6)
+    rebuilt = PushHistory(k, push_angles=angles)
+    w = W + int(angles)
+    assert rebuilt.size == k * w and env.observation_space.shape == (12 + k * w,)
+    scale = obs_scale(12 + k * w, history=k, push_angles=angles)
+    assert list(scale[12 : 12 + n]) == [1.0] * n and list(scale[12 + n : 12 + w]) == [100, 100, 10, 1]
     rng = np.random.default_rng(1)
     obs, _ = env.reset(seed=11)
     for _ in range(9):
-        np.testing.assert_allclose(rebuilt.observation(), obs[-k * W :], atol=2e-6)
-        a = rng.uniform(-1, 1, 2).astype(np.float32)
+        np.testing.assert_allclose(rebuilt.observation(), obs[-k * w :], atol=2e-6)
+        a = rng.uniform(-1, 1, n).astype(np.float32)
         rebuilt.before(obs, a)
         obs, _, term, trunc, _ = env.step(a)
         rebuilt.after(obs)
         if term or trunc:
             obs, _ = env.reset()
-    np.testing.assert_allclose(rebuilt.observation(), obs[-k * W :], atol=2e-6)
+    np.testing.assert_allclose(rebuilt.observation(), obs[-k * w :], atol=2e-6)
     rebuilt.clear()
     assert not rebuilt.observation().any()
 

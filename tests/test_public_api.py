@@ -94,10 +94,10 @@ COMMANDS = {
     "train-prior": "--bandwidth --bandwidths --explore --hidden --iterations --kind --output --quiet --scenario "
     "--scenarios --seed --steps --trials --validation-scenarios --validation-trials --weights",
     "benchmark-agents": "--iterations --models --out --scenarios --seeds --trials --validation-seed",
-    "train": "--checkpoints --history --hyperparams --init-from --num-envs --num-tables --out --privileged --pushes "
-    "--scenario --seed --shape-points --shaping-gamma --success-tolerance --threads <algo>",
-    "train-curriculum": "--history --num-envs --num-tables --out --scenario --seed --shape-points --stages --threads "
-    "<algo>",
+    "train": "--checkpoints --history --hyperparams --init-from --num-envs --num-tables --out --privileged "
+    "--push-angles --pushes --scenario --seed --shape-points --shaping-gamma --success-tolerance --threads <algo>",
+    "train-curriculum": "--history --num-envs --num-tables --out --push-angles --scenario --seed --shape-points "
+    "--stages --threads <algo>",
     "ship-model": "--name --out --results <run>",
     "bench-train": "--chunk --num-envs --pushes --scenario --seed --threads",
     "benchmark-learners": "--docs --eval-seed --her-algo --her-budgets --her-tolerance --iterations --num-envs --out "

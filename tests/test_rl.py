@@ -3,6 +3,8 @@
 
 import json
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -596,6 +598,57 @@ def test_a_shape_points_model_trains_on_a_split_and_evaluates_on_another(tmp_pat
     assert [t["table"] for t in r["runs"]] == ["suite:test/0", "suite:test/1"]
     with pytest.raises(InvalidArgumentError, match="`env_kwargs`.*'obs_mode'"):
         learn.train("ppo", "peanut", 64, out=str(tmp_path / "bad"), env_kwargs={"obs_mode": "goal"})
+
+
+@pytest.mark.parametrize("num_envs", [1, 2])
+def test_an_angled_model_trains_acts_with_three_components_and_needs_the_angled_env(num_envs, tmp_path):
+    out = tmp_path / "angled"
+    meta = learn.train(
+        "tqc-her",
+        "suite@2:train",
+        200,
+        seed=1,
+        out=str(out),
+        num_envs=num_envs,
+        success_tolerance=0.005,
+        report_every=0,
+        params=dict(learning_starts=120, batch_size=16),
+        env_kwargs=dict(history=2, push_angles=True, num_tables=4),
+    )
+    from pmet import _core
+
+    w = _core.HISTORY_WIDTH + 1
+    assert meta["env_kwargs"] == {"history": 2, "push_angles": True, "num_tables": 4}
+    assert len(meta["obs_scale"]) == 12 + 2 * w and meta["obs_scale"][12:15] == [1.0, 1.0, 1.0]
+    agent = learn.load_agent(str(out))
+    assert agent.push_angles and agent.history.width == w
+    # the agent's input is the angled training env's scaled observation, its history rebuilt
+    env = gym.make("PMETPushAngles-v0", scenario="suite@2:test", history=2)
+    obs, info = env.reset(seed=3)
+    agent.reset_trial(info)
+    gs = np.array([20, 20, 1, 1], np.float32)
+    for _ in range(3):
+        a = agent.act(obs[:12], info)
+        want = agent.model.predict(
+            {"observation": obs * agent.scale, "achieved_goal": obs[0:4] * gs, "desired_goal": obs[4:8] * gs},
+            deterministic=True,
+        )[0]
+        assert a.shape == (3,)
+        np.testing.assert_allclose(a, want, rtol=0, atol=1e-6)
+        obs, _, term, trunc, info = env.step(a)
+        agent.observe(obs[:12], 0.0, term, info)
+        np.testing.assert_allclose(agent.history.observation(), obs[12:], atol=2e-6)
+        if term or trunc:
+            break
+    r = evaluate(f"sb3:{out}", "suite@2:test", trials=1, iterations=1, max_pushes=3, progress=False, push_angles=True)
+    assert r["push_angles"] is True and "agent_error" not in r["runs"][0]
+    with pytest.raises(InvalidArgumentError, match="push_angles=True.*--push-angles"):
+        learn.load_agent(str(out), gym.make("PMETPush-v0", scenario="suite@2:test", history=2))
+    plain = evaluate(f"sb3:{out}", "suite@2:test", trials=1, iterations=1, max_pushes=3, progress=False)
+    assert plain["runs"][0]["agent_error"]["iteration"] == 1  # scored as misses, the reason on stderr
+    args = ["eval", "--agent", f"sb3:{out}", "--scenario", "suite@2:test", "--tables", "1", "--iterations", "1"]
+    r = subprocess.run([sys.executable, "-m", "pmet", *args], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2 and "push_angles=True" in r.stderr and "--push-angles" in r.stderr
 
 
 def test_the_suite_learner_benchmark_trains_once_and_scores_held_out_tables(tmp_path, capsys):

@@ -398,8 +398,8 @@ def protocol(args: argparse.Namespace) -> Tuple[str, int, int, int, int, str]:
 
 def add_observation_arguments(p: argparse.ArgumentParser) -> None:
     """The training env's observation options (``pmet train``, ``pmet train-curriculum``):
-    ``--shape-points``, ``--history`` and ``--num-tables``, each rebuilt or checked by
-    ``pmet eval`` for the trained model."""
+    ``--shape-points``, ``--history``, ``--num-tables`` and ``--push-angles``, each rebuilt or
+    checked by ``pmet eval`` for the trained model."""
     p.add_argument(
         "--shape-points",
         type=count,
@@ -420,10 +420,22 @@ def add_observation_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="on a suite split, train on its first N tables only (default: the whole split)",
     )
+    p.add_argument(
+        "--push-angles",
+        action="store_true",
+        help="train in PMETPushAngles-v0: a third action component, the push angle to the normal; "
+        "pmet eval --push-angles evaluates the model",
+    )
 
 
 def observation_kwargs(args: argparse.Namespace, **more: Any) -> Dict[str, Any]:
     """The env arguments of :func:`add_observation_arguments` (and ``more``) that differ from
     the env's defaults, as a training run's ``env_kwargs``."""
-    given = {"shape_points": args.shape_points, "history": args.history, "num_tables": args.num_tables, **more}
+    given = {
+        "shape_points": args.shape_points,
+        "history": args.history,
+        "num_tables": args.num_tables,
+        "push_angles": args.push_angles,
+        **more,
+    }
     return {k: v for k, v in given.items() if v not in (None, 0)}

@@ -100,5 +100,6 @@ def run(args: argparse.Namespace) -> int:
         params=dict(args.hyperparams) or None,
         env_kwargs=observation_kwargs(args, shaping_gamma=args.shaping_gamma),
     )
-    print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario {args.scenario}")
+    angles = " --push-angles" if args.push_angles else ""
+    print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario {args.scenario}{angles}")
     return 0

@@ -58,10 +58,11 @@ def model_card(name: str, meta: Dict[str, Any], results: Sequence[Dict[str, Any]
     hp = meta.get("hyperparameters", {})
     stages = meta.get("stages") or []
     curriculum = " → ".join(f"{1e3 * (st['success_tolerance'] or 0.001):g} mm for {st['pushes']:,}" for st in stages)
+    angles = bool(meta.get("env_kwargs", {}).get("push_angles", False))
     lines: List[str] = [
         f"# {name}",
         "",
-        f"A {meta['algo']} policy for `PMETPush-v0` on `{meta['scenario']}`, trained by pmet "
+        f"A {meta['algo']} policy for `{'PMETPushAngles-v0' if angles else 'PMETPush-v0'}` on `{meta['scenario']}`, trained by pmet "
         f"{meta.get('versions', {}).get('pmet', '?')} under reward version {meta.get('reward_version')} "
         f"({meta['obs_mode']} observation, {meta['reward_mode']} reward, {meta['action_mode']} actions"
         f"{', privileged' if meta.get('privileged') else ''}"
@@ -73,7 +74,8 @@ def model_card(name: str, meta: Dict[str, Any], results: Sequence[Dict[str, Any]
         "counting a miss as the budget):",
         "",
         "```bash",
-        f"pmet eval --agent sb3:models/{name} --scenario {meta['scenario']} --trials 10 --iterations 10 --seed 0",
+        f"pmet eval --agent sb3:models/{name} --scenario {meta['scenario']} --trials 10 --iterations 10 --seed 0"
+        + (" --push-angles" if angles else ""),
         "```",
         "",
         "## Training",

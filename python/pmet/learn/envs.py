@@ -36,31 +36,43 @@ ITERATIONS_PER_TRIAL = 10
 
 
 HISTORY_SCALE = np.array([1, 1, 100, 100, 10, 1], np.float32)
-"""Factors of one history slot (``history``): the action's components as they are, the pose
-change in cm (× 100) and in 0.1 rad (× 10), the flag; its length is ``_core.HISTORY_WIDTH``."""
+"""Factors of one history slot (``history``) of the two-component action: the action's
+components as they are, the pose change in cm (× 100) and in 0.1 rad (× 10), the flag; its
+length is ``_core.HISTORY_WIDTH``."""
 
 
-def obs_scale(n: int, privileged: bool = False, history: int = 0) -> np.ndarray:
+def history_scale(push_angles: bool = False) -> np.ndarray:
+    """The factors of one history slot: :data:`HISTORY_SCALE`, with the angled action's third
+    component (``push_angles``, within ±1 as the other two) after the length, as the env's slot
+    (``_core.HISTORY_WIDTH`` + 1 numbers) has it."""
+    if not push_angles:
+        return HISTORY_SCALE
+    return np.concatenate([HISTORY_SCALE[:2], [1.0], HISTORY_SCALE[2:]]).astype(np.float32)
+
+
+def obs_scale(n: int, privileged: bool = False, history: int = 0, push_angles: bool = False) -> np.ndarray:
     """The fixed factors of a vector observation.
 
     Args:
         n: the observation's length.
         privileged: it has the privileged items 12–15.
         history: its history slots (the env's ``history``).
+        push_angles: the env has the angled action (its history slots are one wider).
 
     Returns:
         ``(n,)`` factors: :data:`OBS_SCALE`, then :data:`PRIVILEGED_SCALE` if privileged, then
-        :data:`SHAPE_SCALE` for the shape points, then :data:`HISTORY_SCALE` per history slot.
+        :data:`SHAPE_SCALE` for the shape points, then :func:`history_scale` per history slot.
 
     Raises:
         InvalidArgumentError: a length that does not fit them.
     """
     base = np.concatenate([OBS_SCALE, PRIVILEGED_SCALE]) if privileged else OBS_SCALE
-    tail = np.tile(HISTORY_SCALE, int(history))
+    tail = np.tile(history_scale(push_angles), int(history))
     shape = n - len(base) - len(tail)
     if shape < 0 or shape % 2:
         raise InvalidArgumentError(
-            f"a vector observation of {n} numbers does not fit privileged={privileged}, history={history}"
+            f"a vector observation of {n} numbers does not fit privileged={privileged}, history={history}, "
+            f"push_angles={push_angles}"
         )
     return np.concatenate([base, np.full(shape, SHAPE_SCALE, np.float32), tail]).astype(np.float32)
 
@@ -121,15 +133,16 @@ class ScaledObs(gym.ObservationWrapper):
         space = env.observation_space
         settings = getattr(env.unwrapped, "settings", {})
         privileged, history = bool(settings.get("privileged", False)), int(settings.get("history", 0))
+        angles = bool(settings.get("push_angles", False))
         if isinstance(space, gym.spaces.Dict):
             v, g = space["observation"], space["achieved_goal"]
-            self.scale = obs_scale(v.shape[0], privileged, history)
+            self.scale = obs_scale(v.shape[0], privileged, history, angles)
             gs = scaled_box(g, GOAL_SCALE)
             self.observation_space = gym.spaces.Dict(
                 {"observation": scaled_box(v, self.scale), "achieved_goal": gs, "desired_goal": gs}
             )
         else:
-            self.scale = obs_scale(space.shape[0], privileged, history)
+            self.scale = obs_scale(space.shape[0], privileged, history, angles)
             self.observation_space = scaled_box(space, self.scale)
 
     def observation(self, obs):
@@ -218,8 +231,9 @@ def make_train_env(
     shaping_gamma: Optional[float] = None,
     **env_kwargs: Any,
 ):
-    """The single training env: ``PMETPush-v0`` (continuous actions, a new trial every
-    :data:`ITERATIONS_PER_TRIAL` iterations, the env's own reward) in the wrappers above.
+    """The single training env: ``PMETPush-v0``, or ``PMETPushAngles-v0`` with
+    ``push_angles=True`` (continuous actions, a new trial every :data:`ITERATIONS_PER_TRIAL`
+    iterations, the env's own reward) in the wrappers above.
 
     Args:
         scenario: the scenario (as ``PMETPush-v0`` takes it).
@@ -230,13 +244,13 @@ def make_train_env(
         success_tolerance: m; None: the scenario's.
         record: where the ground truth goes (an :class:`EpisodeTruth`; None: a new one of one env).
         shaping_gamma: the learner's discount, as the dense shaping's; None: the env's default.
-        **env_kwargs: further env arguments (``num_tables``, ``shape_points``).
+        **env_kwargs: further env arguments (``num_tables``, ``shape_points``, ``history``,
+            ``push_angles``).
 
     Returns:
         The wrapped env.
     """
     task = training_task(scenario, reward_mode, privileged, success_tolerance, shaping_gamma)
-    env = gym.make(
-        "PMETPush-v0", obs_mode=obs_mode, max_pushes=max_pushes, max_episode_steps=max_pushes, **task, **env_kwargs
-    )
+    env_id = "PMETPushAngles-v0" if env_kwargs.pop("push_angles", False) else "PMETPush-v0"
+    env = gym.make(env_id, obs_mode=obs_mode, max_pushes=max_pushes, max_episode_steps=max_pushes, **task, **env_kwargs)
     return ScaledObs(WithholdTruth(env, record if record is not None else EpisodeTruth(1)))

@@ -182,11 +182,14 @@ class PushHistory:
 
     Args:
         capacity: the slots (the training env's ``history``).
+        push_angles: the angled action (``PMETPushAngles-v0``): a slot holds its three
+            components, one number wider than ``_core.HISTORY_WIDTH``. Default false.
     """
 
-    def __init__(self, capacity: int):
+    def __init__(self, capacity: int, push_angles: bool = False):
         self.capacity = int(capacity)
-        self.size = self.capacity * _core.HISTORY_WIDTH
+        self.width = _core.HISTORY_WIDTH + int(bool(push_angles))
+        self.size = self.capacity * self.width
         self._slots: List[np.ndarray] = []
         self._pending: Optional[tuple] = None
 
@@ -213,10 +216,10 @@ class PushHistory:
         self._pending = None
 
     def observation(self) -> np.ndarray:
-        """The history items, ``capacity × HISTORY_WIDTH`` float32, empty slots zero."""
+        """The history items, ``capacity × width`` float32, empty slots zero."""
         out = np.zeros(self.size, np.float32)
         for k, slot in enumerate(self._slots):
-            out[k * _core.HISTORY_WIDTH : (k + 1) * _core.HISTORY_WIDTH] = slot
+            out[k * self.width : (k + 1) * self.width] = slot
         return out
 
 
@@ -229,7 +232,9 @@ class SB3Agent(SB3Policy):
     every other agent, and it is ranked apart. A model trained with ``shape_points`` = n gets
     its outline points from the trial's ``info["model"]`` (:meth:`TrialModel.shape_points`),
     for the same reason; one trained with ``history`` = k rebuilds the trial's last k pushes
-    from its own actions and the observations before and after each (:class:`PushHistory`)."""
+    from its own actions and the observations before and after each (:class:`PushHistory`).
+    One trained with ``push_angles`` acts with three components and needs
+    ``PMETPushAngles-v0`` (``pmet eval --push-angles``)."""
 
     def __init__(
         self,
@@ -241,12 +246,14 @@ class SB3Agent(SB3Policy):
         normalization: Optional[Dict[str, Any]] = None,
         features: bool = False,
         history: int = 0,
+        push_angles: bool = False,
     ):
         super().__init__(model, deterministic)
         self.obs_mode, self.privileged, self.shape_points = obs_mode, privileged, int(shape_points)
-        self.history = PushHistory(int(history))
+        self.push_angles = bool(push_angles)
+        self.history = PushHistory(int(history), self.push_angles)
         n = len(OBS_SCALE) + (4 if privileged else 0) + 2 * self.shape_points + self.history.size
-        self.scale = obs_scale(n, privileged, int(history))
+        self.scale = obs_scale(n, privileged, int(history), self.push_angles)
         self.features = bool(features)
         self.norm = None
         if normalization is not None:  # VecNormalize's observation statistics, frozen
@@ -327,20 +334,32 @@ def load_agent(path: str, env=None) -> SB3Agent:
             f"invalid argument `agent` = 'sb3:{path}': the model was trained under reward version {version}, and "
             f"this pmet's env has reward version {REWARD_VERSION}; retrain it (docs/learners.md)"
         )
+    kwargs = meta.get("env_kwargs", {})
+    angles = bool(kwargs.get("push_angles", False))
     if env is not None:
         mode = getattr(env, "action_mode", None) or env.unwrapped.action_mode
         if mode != meta.get("action_mode", "continuous"):
             raise InvalidArgumentError(
                 f"the model at {path!r} needs action_mode='continuous', the env has action_mode={mode!r}"
             )
+        space = getattr(env, "action_space", None)
+        width = None if space is None else int(np.prod(space.shape))
+        if width is not None and width != 2 + int(angles):
+            need, has = ("PMETPushAngles-v0", "PMETPush-v0") if angles else ("PMETPush-v0", "PMETPushAngles-v0")
+            raise InvalidArgumentError(
+                f"invalid argument `agent` = 'sb3:{path}': the model was trained with push_angles={angles} and acts "
+                f"in {need}, but the env is {has} (an action of {width} components)"
+                + ("; evaluate it with --push-angles" if angles else "; evaluate it without --push-angles")
+            )
     agent = SB3Agent(
         model,
         meta.get("obs_mode", "vector"),
         privileged=bool(meta.get("privileged", False)),
-        shape_points=int(meta.get("env_kwargs", {}).get("shape_points", 0)),
+        shape_points=int(kwargs.get("shape_points", 0)),
         normalization=load_normalization(None, model_paths(path)[0]),
         features=bool(meta.get("features", False)),
-        history=int(meta.get("env_kwargs", {}).get("history", 0)),
+        history=int(kwargs.get("history", 0)),
+        push_angles=angles,
     )
     agent.trained_trial_seeds = model_trial_seeds(meta)
     return agent

@@ -244,7 +244,7 @@ def make_venv(
     ``record`` (an :class:`EpisodeTruth` of ``num_envs``); the dense shaping's discount is the
     env's default (1), or ``env_kwargs["shaping_gamma"]``; ``gamma`` is the learner's, which
     ``VecNormalize`` discounts returns by (default: the learner's default γ). ``env_kwargs``:
-    further env arguments (:data:`ENV_KWARGS`: ``num_tables``, ``shape_points``,
+    further env arguments (:data:`ENV_KWARGS`: ``num_tables``, ``shape_points``, ``history``, ``push_angles``,
     ``shaping_gamma``). A learner whose :data:`ALGOS` entry says ``normalize`` gets them in
     SB3's ``VecNormalize`` (running observation and return statistics)."""
     env_kwargs = check_env_kwargs(env_kwargs)
@@ -321,12 +321,14 @@ def FeatureObs(venv):
     return _FeatureObs(venv)
 
 
-ENV_KWARGS = ("num_tables", "shape_points", "history", "shaping_gamma")
+ENV_KWARGS = ("num_tables", "shape_points", "history", "push_angles", "shaping_gamma")
 """The env arguments a training run may add to :func:`pmet.learn.envs.training_task`'s:
 ``num_tables`` (a suite split's first tables only), ``shape_points`` (the model's outline
 in the observation, which :class:`~pmet.learn.models.SB3Agent` rebuilds at evaluation from
-``info["model"]``) and ``history`` (the trial's last pushes, which it rebuilds from its own
-actions and observations). Every other env argument is the protocol's."""
+``info["model"]``), ``history`` (the trial's last pushes, which it rebuilds from its own
+actions and observations) and ``push_angles`` (the angled action of ``PMETPushAngles-v0``,
+which a model trained with it needs at evaluation: ``pmet eval --push-angles``). Every other
+env argument is the protocol's."""
 
 
 def check_env_kwargs(env_kwargs: Optional[Dict[str, Any]]) -> Dict[str, Any]:
@@ -486,7 +488,12 @@ def _run_meta(run: Dict[str, Any], checkpoints, venv, hp, model) -> Dict[str, An
         "features": bool(a.get("features", False)),
         "failure_penalty": True,
         "trained_trial_seeds": [train_seed + i for i in range(int(num_envs))],
-        "obs_scale": obs_scale(n, privileged, int(run.get("env_kwargs", {}).get("history", 0))).tolist(),
+        "obs_scale": obs_scale(
+            n,
+            privileged,
+            int(run.get("env_kwargs", {}).get("history", 0)),
+            bool(run.get("env_kwargs", {}).get("push_angles", False)),
+        ).tolist(),
         "goal_scale": GOAL_SCALE.tolist(),
         "hyperparameters": json.loads(json.dumps(hp, default=str)),
         **{k: run[k] for k in ("env_kwargs",) if k in run},

@@ -72,7 +72,7 @@ class SB3VecEnv(VecEnv):
         self._per_table = split_of(scenario) is not None
         self._models: List[Optional[np.ndarray]] = [None] * num_envs
         single = self.venv.single_observation_space
-        self.scale = obs_scale(single.shape[0], privileged, self.args.history)
+        self.scale = obs_scale(single.shape[0], privileged, self.args.history, self.args.push_angles)
         self.goal = obs_mode == "goal"
         vec = scaled_box(single, self.scale)
         if self.goal:
@@ -83,7 +83,8 @@ class SB3VecEnv(VecEnv):
             space = vec
         self.render_mode = None
         super().__init__(num_envs, space, self.venv.single_action_space)
-        self._actions = np.zeros((num_envs, 2))
+        self._width = self.venv.single_action_space.shape[0]  # 2, or 3 with push_angles
+        self._actions = np.zeros((num_envs, self._width))
         self._ret = np.zeros(num_envs)
         self._len = np.zeros(num_envs, dtype=np.int64)
         self._t0 = time.perf_counter()
@@ -106,7 +107,7 @@ class SB3VecEnv(VecEnv):
         return self._obs(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.clip(np.asarray(actions, np.float64).reshape(self.num_envs, 2), -1.0, 1.0)
+        self._actions = np.clip(np.asarray(actions, np.float64).reshape(self.num_envs, self._width), -1.0, 1.0)
 
     def step_wait(self):
         obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
