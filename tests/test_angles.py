@@ -226,3 +226,23 @@ def test_compare_pairs_the_angled_map_with_the_map_and_says_the_action_spaces_di
     assert "paired difference of mean pushes to goal" in r.stdout
     r = subprocess.run([sys.executable, "-m", "pmet", *args[:4], "c"], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2 and "--push-angles" in r.stderr and "'c'" in r.stderr
+
+
+def test_a_sweep_with_push_angles_writes_the_angled_track(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "sw"
+    args = ["sweep", "--agents", "manipulation_map", "--scenarios", "peanut", "--trials", "1", "--iterations", "1"]
+    args += ["--max-pushes", "4", "--push-angles", "--in-process", "--quiet", "--out", str(out)]
+    r = subprocess.run([sys.executable, "-m", "pmet", *args], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    (path,) = out.glob("eval-*.json")
+    assert path.name.endswith("-angles-max4-seed0.json")
+    doc = json.loads(path.read_text())
+    assert doc["push_angles"] is True
+    assert "manipulation_map (angled)" in (out / "summary.md").read_text()
+    from pmet.evaluation.runner import evaluate
+
+    local = evaluate("manipulation_map", "peanut", 1, 1, 0, 4, progress=False, push_angles=True)
+    assert doc["runs"] == local["runs"]

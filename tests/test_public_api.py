@@ -77,8 +77,8 @@ COMMANDS = {
     "leaderboard": "--docs --out --trust <results>",
     "keygen": "--signing <path>",
     "verify": "--quiet --secret <file>",
-    "sweep": "--act-timeout --action-mode --agents --in-process --iterations --max-pushes --out --quiet --ray "
-    "--sandbox --scenarios --secret --seeds --sign --trials --workers",
+    "sweep": "--act-timeout --action-mode --agents --in-process --iterations --max-pushes --out --push-angles --quiet "
+    "--ray --sandbox --scenarios --secret --seeds --sign --trials --workers",
     "bench-sweep": "--agents --iterations --rounds --scenarios --seeds --tasks --trials",
     "collect": "--action-mode --agent --author --data-format --dataset --iterations --max-pushes --quiet "
     "--reference-trials --scenario --seed --trials",
@@ -87,8 +87,8 @@ COMMANDS = {
     "bench": "--memory-steps --ratio-seeds --repeats --scenario --steps",
     "perception": "--poses --seeds",
     "serve": "--body-limit --clients --evaluate --host --idle-timeout --iterations --label --log --max-envs "
-    "--max-pushes --out --port --request-timeout --secret --seed --sign --tables --token --tokens-file --trials "
-    "--truth-log --withhold-truth --workers",
+    "--max-pushes --out --port --push-angles --request-timeout --secret --seed --sign --tables --token --tokens-file "
+    "--trials --truth-log --withhold-truth --workers",
     "bench-server": "--clients --seed --steps --url",
     "bench-sealed": "--agent --calls --iterations --repeats --scenario --trials",
     "train-prior": "--bandwidth --bandwidths --explore --hidden --iterations --kind --output --quiet --scenario "

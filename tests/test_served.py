@@ -127,6 +127,25 @@ def test_a_remote_evaluation_by_pmets_client_is_the_local_evaluation(tmp_path):
     assert [r["table"] for r in doc["runs"]] == ["private", "private"]
 
 
+def test_an_angled_remote_evaluation_is_the_local_angled_evaluation(tmp_path):
+    """``serve --evaluate --push-angles``: every instance has the three-component action (a
+    client may not ask for the two-component one), and the results file is the local angled
+    run's, trial for trial."""
+    from pmet.evaluation.served import run_remote
+
+    server = EvaluationServer(
+        tmp_path, "suite@2:test", "--tables", "2", "--iterations", "2", "--max-pushes", "6", "--push-angles"
+    )
+    with pytest.raises(PermissionDeniedError, match="push_angles"):
+        RemoteEnv(server.url, "PMETPush-v0", token=server.clients[0], push_angles=False)
+    assert run_remote("manipulation_map", server.url, server.clients[0], progress=False) == 2
+    doc = server.wait()
+    local = evaluate(
+        "manipulation_map", "suite@2:test", 2, 2, 0, 6, progress=False, key=load_key(str(server.key)), push_angles=True
+    )
+    assert doc["push_angles"] is True and doc["runs"] == local["runs"]
+
+
 @pytest.mark.skipif(shutil.which("node") is None, reason="not on this machine: Node.js is not installed")
 def test_a_remote_evaluation_by_a_client_that_is_not_pmets(tmp_path):
     """A gym-http-api client in JavaScript (tests/clients/pusher.mjs: Node's own fetch, no pmet)

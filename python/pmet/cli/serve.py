@@ -59,6 +59,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--clients", type=positive, default=1, help="client tokens to make (each sees its own instances)")
     g.add_argument("--tokens-file", default=None, help="also write the tokens here (readable by its owner only)")
     g.add_argument("--label", default="remote", help="the agent's name in the results file")
+    g.add_argument(
+        "--push-angles",
+        action="store_true",
+        help="evaluate the angled action (PMETPushAngles-v0's track): every instance takes a third component",
+    )
 
 
 def prepare(args: argparse.Namespace) -> None:
@@ -109,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
             truth_log=args.truth_log,
             tokens_file=args.tokens_file,
             idle_timeout=args.idle_timeout,
+            push_angles=args.push_angles,
         )
         return 0
 

@@ -54,6 +54,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--max-pushes", type=positive, default=DEFAULT_MAX_PUSHES, help="pushes before an iteration is truncated"
     )
     add_action_mode(p)
+    p.add_argument(
+        "--push-angles",
+        action="store_true",
+        help="every run in PMETPushAngles-v0 (a third action component, the push angle to the normal)",
+    )
     p.add_argument("--out", default="results/sweep", help="directory of the results files and summary.md")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_backend_options(p)
@@ -84,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         args.action_mode,
         out=args.out,
         progress=not args.quiet,
+        push_angles=args.push_angles,
         **{"backend": "local", **backend(args)},
     )
     with open(os.path.join(args.out, "summary.md")) as f:

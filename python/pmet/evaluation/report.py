@@ -63,8 +63,9 @@ def print_ladder(doc: Dict[str, Any]) -> None:
 def summary_table(docs: Sequence[Dict[str, Any]]) -> str:
     """A Markdown table of results documents, one row a run: agent, scenario, seed, protocol,
     mean pushes to goal (a miss counts as the budget) with its 95 % CI, each rung's success
-    rate, the median smallest error, and the share of iterations ended by failure; privileged
-    runs (given the ground truth) apart, below the others. A pure function of the documents."""
+    rate, the median smallest error, and the share of iterations ended by failure; an angled
+    run (``PMETPushAngles-v0``) says so after its agent; privileged runs (given the ground
+    truth) apart, below the others. A pure function of the documents."""
     from pmet.evaluation.protocol import LADDER_MM
 
     head = (
@@ -79,7 +80,11 @@ def summary_table(docs: Sequence[Dict[str, Any]]) -> str:
         rungs = {x["tolerance_mm"]: x for x in lad["rungs"]}
         fails = lad["outcomes"]["failure"] / max(1, sum(lad["outcomes"].values()))
         lo, hi = s["pushes_to_goal_ci95"]
-        name = d["agent"] + (" (privileged)" if d.get("privileged") else "")
+        name = (
+            d["agent"]
+            + (" (angled)" if d.get("push_angles") else "")
+            + (" (privileged)" if d.get("privileged") else "")
+        )
         lines.append(
             f"| {name} | {d['scenario']} | {d['seed']} | {d['trials']} × {d['iterations']} "
             f"| {s['pushes_to_goal']:.1f} ({lo:.1f}–{hi:.1f}) | "

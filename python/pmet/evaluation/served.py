@@ -49,13 +49,18 @@ def evaluation_plan(
     action_mode: str,
     key: Optional[EvaluatorKey],
     client_tokens: Sequence[str],
+    push_angles: bool = False,
 ) -> Tuple[Dict[str, Any], List[TrialPlan]]:
     """The Rust server's evaluation plan (``pmet_server::evaluation::EvaluationPlan``) and the
-    trials' plans, drawn as :func:`~pmet.evaluation.runner.plan_trial` draws them."""
+    trials' plans, drawn as :func:`~pmet.evaluation.runner.plan_trial` draws them; with
+    ``push_angles`` every instance has the angled action (the kwarg ``push_angles: true``)."""
     plans = [plan_trial(scenario, seed, t, key) for t in range(trials)]
+    kwargs: Dict[str, Any] = {"action_mode": action_mode, "max_episode_steps": int(max_pushes)}
+    if push_angles:
+        kwargs["push_angles"] = True
     plan = {
         "scenario_name": scenario,
-        "kwargs": {"action_mode": action_mode, "max_episode_steps": int(max_pushes)},
+        "kwargs": kwargs,
         "trials": [{"scenario": p.where, "seed": int(p.seed), "agent_seed": int(p.agent_seed)} for p in plans],
         "iterations": int(iterations),
         "client_tokens": list(client_tokens),
@@ -132,7 +137,15 @@ def results_from_log(log: str, spec: RunSpec, plans: Sequence[TrialPlan], label:
         agent = LoadedAgent(label, False, frozenset(), True, resolved=ResolvedAgent(label, lambda ctx, r=replay: r))
         agent.artifact = {"kind": "remote", "url": url, "sha256": None}
         record, _ = run_trial(
-            agent, spec.scenario, spec.iterations, spec.max_pushes, spec.action_mode, t, spec.seed, key=spec.key
+            agent,
+            spec.scenario,
+            spec.iterations,
+            spec.max_pushes,
+            spec.action_mode,
+            t,
+            spec.seed,
+            key=spec.key,
+            push_angles=spec.push_angles,
         )
         if tl is None:
             record["agent_error"] = {"iteration": 1, "reason": "no client played this trial", "timed_out": False}
@@ -179,11 +192,14 @@ def serve_evaluation(
     truth_log: Optional[str] = None,
     tokens_file: Optional[str] = None,
     idle_timeout: float = 600.0,
+    push_angles: bool = False,
 ) -> Dict[str, Any]:
     """Run an evaluation server until every trial has ended (or the operator shuts it down),
     then write the results file ``out`` (signed by ``signer``) and return its document. The
     operator's token and ``clients`` client tokens are generated and printed (and written to
-    ``tokens_file``, readable by its owner only)."""
+    ``tokens_file``, readable by its owner only). ``push_angles``: the evaluation is of the
+    angled action (``PMETPushAngles-v0``'s track; the results file says ``push_angles: true``),
+    default false."""
     from pmet.evaluation.results import write_document
 
     check_protocol(trials, iterations, seed, max_pushes)
@@ -191,7 +207,9 @@ def serve_evaluation(
         raise InvalidArgumentError(f"invalid argument `clients` = {clients!r}: must be a positive int")
     operator = secrets.token_hex(TOKEN_BYTES)
     client_tokens = [secrets.token_hex(TOKEN_BYTES) for _ in range(clients)]
-    plan, plans = evaluation_plan(scenario, trials, iterations, seed, max_pushes, action_mode, key, client_tokens)
+    plan, plans = evaluation_plan(
+        scenario, trials, iterations, seed, max_pushes, action_mode, key, client_tokens, push_angles
+    )
     log = truth_log or os.path.splitext(out)[0] + ".truth.jsonl"
     if os.path.exists(log):
         os.remove(log)
@@ -201,7 +219,10 @@ def serve_evaluation(
         with os.fdopen(fd, "w") as f:
             json.dump(tokens, f, indent=1)
     print(
-        f"pmet serve: evaluating {trials} trial(s) x {iterations} on {scenario}; operator token {operator}", flush=True
+        f"pmet serve: evaluating {trials} trial(s) x {iterations} on {scenario}"
+        + (" with the angled action" if push_angles else "")
+        + f"; operator token {operator}",
+        flush=True,
     )
     for k, t in enumerate(client_tokens):
         print(f"pmet serve: client {k + 1} token {t}", flush=True)
@@ -218,7 +239,7 @@ def serve_evaluation(
         _core.serve(cfg)
     except KeyboardInterrupt:
         pass
-    spec = RunSpec(label, scenario, trials, iterations, seed, max_pushes, action_mode, key)
+    spec = RunSpec(label, scenario, trials, iterations, seed, max_pushes, action_mode, key, bool(push_angles))
     doc = results_from_log(log, spec, plans, label, f"http://{host}")
     if signer is not None:
         from pmet.evaluation.signing import sign_document

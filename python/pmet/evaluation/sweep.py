@@ -30,25 +30,30 @@ def sweep(
     sealing: Any = None,
     key: Any = None,
     signer: Any = None,
+    push_angles: bool = False,
 ) -> List[Tuple[str, Dict[str, Any]]]:
     """Evaluate every agent on every scenario with every seed — with ``backend="ray"`` all their
     trials in one submission — and write one results file per run to ``out``
     (:func:`pmet.evaluation.results_name`: the file ``pmet eval`` writes for the same arguments,
     byte for byte) and the summary table ``out/summary.md`` (:func:`summary_table`). Returns
     (path, document) per run, agents outermost, then scenarios, then seeds. ``sealing``, ``key``
-    and ``signer``: as :func:`pmet.evaluation.evaluate`'s."""
+    and ``signer``: as :func:`pmet.evaluation.evaluate`'s; ``push_angles``: every run in
+    ``PMETPushAngles-v0`` (the angled action; its files say ``push_angles: true`` and their
+    names end ``-angles``), default false."""
 
     for name, values in (("agents", agents), ("scenarios", scenarios), ("seeds", seeds)):
         if isinstance(values, (str, bytes)) or len(values) == 0:
             raise InvalidArgumentError(f"invalid argument `{name}` = {values!r}: must be a non-empty list")
     specs = [
-        RunSpec(a, sc, trials, iterations, sd, max_pushes, action_mode, key)
+        RunSpec(a, sc, trials, iterations, sd, max_pushes, action_mode, key, bool(push_angles))
         for a in agents
         for sc in scenarios
         for sd in seeds
     ]
     names = [
-        results_name(agent_label(s.agent), s.scenario, trials, iterations, s.seed, max_pushes, action_mode)
+        results_name(
+            agent_label(s.agent), s.scenario, trials, iterations, s.seed, max_pushes, action_mode, s.push_angles
+        )
         for s in specs
     ]
     dup = sorted({n for n in names if names.count(n) > 1})
@@ -78,6 +83,7 @@ def write_sweep(out: str, docs: Sequence[Dict[str, Any]]) -> List[Tuple[str, Dic
             doc["seed"],
             doc["max_pushes"],
             doc["action_mode"],
+            bool(doc.get("push_angles", False)),
         )
         path = os.path.join(out, name)
         write_document(doc, path)
