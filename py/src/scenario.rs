@@ -118,9 +118,18 @@ pub fn suite_table<'py>(
             })
         })?;
     let table = guarded(py, move || suite::generate(split, index))?;
-    let mut value = serde_json::to_value(&table)
+    table_dict(py, &table, suite::table_name(split, index))
+}
+
+/// A generated table as the dict the Python side takes, its `name` set to `name`.
+fn table_dict<'py, T: serde::Serialize>(
+    py: Python<'py>,
+    table: &T,
+    name: String,
+) -> PyResult<Bound<'py, PyAny>> {
+    let mut value = serde_json::to_value(table)
         .map_err(|e| InternalError::new_err(format!("internal error (table form): {e}")))?;
-    value["name"] = suite::table_name(split, index).into();
+    value["name"] = name.into();
     to_py(py, &value)
 }
 
@@ -138,10 +147,7 @@ pub fn suite_private_table<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let split = suite_split(split, version)?;
     let table = guarded(py, move || suite::generate_private(split, key))?;
-    let mut value = serde_json::to_value(&table)
-        .map_err(|e| InternalError::new_err(format!("internal error (table form): {e}")))?;
-    value["name"] = format!("{}/private", split.name()).into();
-    to_py(py, &value)
+    table_dict(py, &table, format!("{}/private", split.name()))
 }
 
 /// The suite's constants: `version` (the newest), `versions` (each version's
