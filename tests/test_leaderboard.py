@@ -192,13 +192,18 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BOARD = os.path.join(ROOT, "leaderboard")
 
 
-def test_the_committed_page_is_rebuilt_from_the_committed_results():
-    """docs/leaderboard.md is what ``pmet leaderboard`` makes of the files in leaderboard/results/
+@pytest.mark.parametrize(
+    "results, page, out",
+    [("results", "leaderboard.md", lb.DEFAULT_OUT), ("results-v2", "leaderboard-v2.md", "results/leaderboard-v2")],
+)
+def test_the_committed_page_is_rebuilt_from_the_committed_results(results, page, out):
+    """docs/leaderboard.md (suite version 1) and docs/leaderboard-v2.md (version 2) are what
+    ``pmet leaderboard`` makes of the files in leaderboard/results/ and leaderboard/results-v2/
     (each checked against its records and signed by the board's key in leaderboard/keys/): a
     new row is a file added there, and a page edited by hand, or a file edited, fails here."""
     import glob
 
-    paths = sorted(glob.glob(os.path.join(BOARD, "results", "*.json")))
+    paths = sorted(glob.glob(os.path.join(BOARD, results, "*.json")))
     keys = sorted(glob.glob(os.path.join(BOARD, "keys", "*.pub")))
     assert paths and keys
     cwd = os.getcwd()
@@ -206,12 +211,12 @@ def test_the_committed_page_is_rebuilt_from_the_committed_results():
     try:
         rel = [os.path.relpath(p, ROOT) for p in paths]
         trust = [os.path.relpath(k, ROOT) for k in keys]
-        md = lb.render(lb.load(rel, trust), rel, lb.DEFAULT_OUT, "docs/leaderboard.md", trust)
+        md = lb.render(lb.load(rel, trust), rel, out, f"docs/{page}", trust)
     finally:
         os.chdir(cwd)
-    with open(os.path.join(ROOT, "docs", "leaderboard.md")) as f:
+    with open(os.path.join(ROOT, "docs", page)) as f:
         committed = f.read()
-    assert md == committed, "docs/leaderboard.md is stale: rebuild it with the command in its first line"
+    assert md == committed, f"docs/{page} is stale: rebuild it with the command in its first line"
     total = sum(os.path.getsize(p) for p in paths)
     assert total < 20e6, f"leaderboard/results holds {total / 1e6:.1f} MB: too much for git"
 
