@@ -56,5 +56,6 @@ def run(args: argparse.Namespace) -> int:
     }
     training_curves(curves, os.path.join(out, "curves.png"), window=200, tolerances=(1, 2, 5), log=False)
     print(f"wrote {out}/curves.png (episodes reaching 1, 2 and 5 mm against training pushes)")
-    print(f"evaluate a stage with: pmet eval --agent sb3:{out}/stage-{len(metas)} --scenario {args.scenario}")
+    angles = " --push-angles" if args.push_angles else ""
+    print(f"evaluate a stage with: pmet eval --agent sb3:{out}/stage-{len(metas)} --scenario {args.scenario}{angles}")
     return 0
