@@ -228,6 +228,18 @@ def test_compare_pairs_the_angled_map_with_the_map_and_says_the_action_spaces_di
     assert r.returncode == 2 and "--push-angles" in r.stderr and "'c'" in r.stderr
 
 
+@pytest.mark.parametrize(
+    "args",
+    [["serve", "--push-angles"], ["eval", "--remote", "http://127.0.0.1:9", "--token", "t", "--push-angles"]],
+)
+def test_push_angles_where_the_server_fixes_the_action_space_is_refused(args):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "pmet", *args], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--push-angles" in r.stderr, r.stderr
+
+
 def test_a_sweep_with_push_angles_writes_the_angled_track(tmp_path):
     import subprocess
     import sys

@@ -646,9 +646,27 @@ def test_an_angled_model_trains_acts_with_three_components_and_needs_the_angled_
         learn.load_agent(str(out), gym.make("PMETPush-v0", scenario="suite@2:test", history=2))
     plain = evaluate(f"sb3:{out}", "suite@2:test", trials=1, iterations=1, max_pushes=3, progress=False)
     assert plain["runs"][0]["agent_error"]["iteration"] == 1  # scored as misses, the reason on stderr
-    args = ["eval", "--agent", f"sb3:{out}", "--scenario", "suite@2:test", "--tables", "1", "--iterations", "1"]
+    for agent in (f"sb3:{out}", f"sb3:{out}/model.zip"):  # a directory, or a model file beside meta.json
+        args = ["eval", "--agent", agent, "--scenario", "suite@2:test", "--tables", "1", "--iterations", "1"]
+        r = subprocess.run([sys.executable, "-m", "pmet", *args], capture_output=True, text=True, cwd=tmp_path)
+        assert r.returncode == 2 and "push_angles=True" in r.stderr and "--push-angles" in r.stderr
+    args = ["sweep", "--agents", f"sb3:{out}", "--scenarios", "peanut", "--trials", "1", "--out", str(tmp_path / "s")]
     r = subprocess.run([sys.executable, "-m", "pmet", *args], capture_output=True, text=True, cwd=tmp_path)
-    assert r.returncode == 2 and "push_angles=True" in r.stderr and "--push-angles" in r.stderr
+    assert r.returncode == 2 and "--push-angles" in r.stderr
+    if num_envs == 1:  # a continued run keeps the model's action space; a non-bool is named
+        with pytest.raises(InvalidArgumentError, match="`init_from`.*push_angles=True.*push_angles=False"):
+            learn.train(
+                "tqc-her",
+                "suite@2:train",
+                50,
+                seed=1,
+                out=str(tmp_path / "c"),
+                init_from=str(out),
+                report_every=0,
+                env_kwargs=dict(history=2, num_tables=4),
+            )
+        with pytest.raises(InvalidArgumentError, match=r"`env_kwargs\['push_angles'\]` = 'false'"):
+            learn.train("tqc-her", "suite@2:train", 50, out=str(tmp_path / "d"), env_kwargs=dict(push_angles="false"))
 
 
 def test_the_suite_learner_benchmark_trains_once_and_scores_held_out_tables(tmp_path, capsys):

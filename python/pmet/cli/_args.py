@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import os
 from typing import Any, Callable, Dict, List, Tuple
 
@@ -214,6 +215,28 @@ def resolve_agents(args: argparse.Namespace, dest: str, portable: bool = False, 
 
     value = getattr(args, dest)
     setattr(args, dest, [load(r) for r in value] if isinstance(value, list) else load(value))
+
+
+def check_model_action(ref: Any, push_angles: bool) -> None:
+    """Refuse, before any trial, an ``sb3:`` model (a training directory or a model file beside
+    its ``meta.json``) trained in the other action space than the one asked for (its
+    ``meta.json`` says ``push_angles``), naming the option to give. Other agents, and a model
+    whose ``meta.json`` cannot be found or read (its loading names that), pass."""
+    if not isinstance(ref, AgentRef) or ref.spec is None or ref.spec.name != "sb3" or ref.path is None:
+        return
+    from pmet.learn.models import model_paths
+
+    try:
+        _, meta = model_paths(ref.path)
+        with open(meta) as f:
+            angled = bool(json.load(f).get("env_kwargs", {}).get("push_angles", False))
+    except (PmetError, OSError, ValueError):
+        return
+    if angled != bool(push_angles):
+        raise UsageError(
+            f"argument --agent: {ref.text} was trained with push_angles={angled}; "
+            + ("give --push-angles (PMETPushAngles-v0)" if angled else "drop --push-angles (PMETPush-v0)")
+        )
 
 
 def add_sealing_options(p: argparse.ArgumentParser) -> None:

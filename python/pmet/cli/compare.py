@@ -11,6 +11,7 @@ from pmet.cli._args import (
     agent,
     agent_help,
     backend,
+    check_model_action,
     evaluator_key,
     protocol,
     resolve_agents,
@@ -37,6 +38,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def prepare(args: argparse.Namespace) -> None:
     protocol(args)  # refuse a split without --tables (or --tables without one) before any work
     evaluator_key(args)
+    check_model_action(args.a, args.push_angles in ("a", "both"))
+    check_model_action(args.b, args.push_angles in ("b", "both"))
     resolve_agents(args, "a")
     resolve_agents(args, "b")
 

@@ -14,6 +14,7 @@ from pmet.cli._args import (
     agent,
     agent_help,
     check_backend,
+    check_model_action,
     evaluator_key,
     protocol,
     resolve_agents,
@@ -59,36 +60,18 @@ def prepare(args: argparse.Namespace) -> None:
     if args.remote is not None:
         if not args.token:
             raise UsageError("argument --remote: needs --token T, the client token of the evaluation server")
+        if args.push_angles:
+            raise UsageError(
+                "argument --push-angles: not with --remote, where the evaluation server fixes the action space "
+                "(pmet serve --evaluate ... --push-angles)"
+            )
         resolve_agents(args, "agent", sealing=_in_process())
         return
     check_backend(args)
     protocol(args)  # refuse a split without --tables (or --tables without one) before any work
     evaluator_key(args)
-    _check_model_action(args.agent, args.push_angles)
+    check_model_action(args.agent, args.push_angles)
     resolve_agents(args, "agent", portable=args.ray is not None)
-
-
-def _check_model_action(ref, push_angles: bool) -> None:
-    """Refuse, before any trial, an ``sb3:`` model trained in the other action space than the
-    one asked for (its ``meta.json`` says ``push_angles``), naming the option to give."""
-    if ref.spec is None or ref.spec.name != "sb3" or ref.path is None:
-        return
-    import json
-    import os
-
-    meta = os.path.join(ref.path, "meta.json") if os.path.isdir(ref.path) else None
-    if meta is None or not os.path.exists(meta):
-        return
-    try:
-        with open(meta) as f:
-            angled = bool(json.load(f).get("env_kwargs", {}).get("push_angles", False))
-    except (OSError, ValueError):
-        return  # the agent's own loading names an unreadable meta.json
-    if angled != bool(push_angles):
-        raise UsageError(
-            f"argument --agent: {ref.text} was trained with push_angles={angled}; "
-            + ("give --push-angles (PMETPushAngles-v0)" if angled else "drop --push-angles (PMETPush-v0)")
-        )
 
 
 def _in_process():

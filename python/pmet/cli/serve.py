@@ -68,6 +68,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def prepare(args: argparse.Namespace) -> None:
     if args.evaluate is None:
+        if args.push_angles:
+            raise UsageError(
+                "argument --push-angles: only with --evaluate (an ordinary server's clients choose the action "
+                'space: {"kwargs": {"push_angles": true}})'
+            )
         return
     from pmet.evaluation.keys import load_key
     from pmet.suite import split_of

@@ -14,6 +14,7 @@ from pmet.cli._args import (
     agent_help,
     agent_list,
     check_backend,
+    check_model_action,
     comma_list,
     evaluator_key,
     positive,
@@ -68,6 +69,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def prepare(args: argparse.Namespace) -> None:
     check_backend(args)
     evaluator_key(args)
+    for ref in args.agents:
+        check_model_action(ref, args.push_angles)
     resolve_agents(args, "agents", portable=args.ray is not None)
 
 

@@ -39,7 +39,7 @@ def sweep(
     (path, document) per run, agents outermost, then scenarios, then seeds. ``sealing``, ``key``
     and ``signer``: as :func:`pmet.evaluation.evaluate`'s; ``push_angles``: every run in
     ``PMETPushAngles-v0`` (the angled action; its files say ``push_angles: true`` and their
-    names end ``-angles``), default false."""
+    names carry ``-angles`` after the action mode), default false."""
 
     for name, values in (("agents", agents), ("scenarios", scenarios), ("seeds", seeds)):
         if isinstance(values, (str, bytes)) or len(values) == 0:

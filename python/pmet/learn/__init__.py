@@ -1,5 +1,5 @@
-"""Learning on ``PMETPush-v0``: Stable-Baselines3 learners, the map priors' training and
-behaviour cloning.
+"""Learning on ``PMETPush-v0`` (and ``PMETPushAngles-v0``, ``push_angles``): Stable-Baselines3
+learners, the map priors' training and behaviour cloning.
 
 Needs the ``rl`` extra (``pip install "pmet[rl]"``) for SB3 and torch, imported only where they
 are used, so that importing this package does not need them:

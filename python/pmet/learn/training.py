@@ -239,7 +239,8 @@ def make_venv(
     env_kwargs: Optional[Dict[str, Any]] = None,
     gamma: Optional[float] = None,
 ):
-    """The training envs: one ``PMETPush-v0`` in SB3's ``DummyVecEnv`` (``num_envs=1``) or
+    """The training envs: one ``PMETPush-v0`` (``PMETPushAngles-v0`` with ``push_angles``) in
+    SB3's ``DummyVecEnv`` (``num_envs=1``) or
     :class:`SB3VecEnv` (the native vector env, ``num_envs`` > 1); their ground truth goes to
     ``record`` (an :class:`EpisodeTruth` of ``num_envs``); the dense shaping's discount is the
     env's default (1), or ``env_kwargs["shaping_gamma"]``; ``gamma`` is the learner's, which
@@ -340,6 +341,10 @@ def check_env_kwargs(env_kwargs: Optional[Dict[str, Any]]) -> Dict[str, Any]:
         raise InvalidArgumentError(
             f"invalid argument `env_kwargs` = {env_kwargs!r}: {bad[0]!r} is not one of {list(ENV_KWARGS)}"
         )
+    if not isinstance(env_kwargs.get("push_angles", False), (bool, np.bool_)):
+        raise InvalidArgumentError(
+            f"invalid argument `env_kwargs['push_angles']` = {env_kwargs['push_angles']!r}: must be True or False"
+        )
     return env_kwargs
 
 
@@ -427,15 +432,40 @@ def _gamma(algo: str, params: Optional[Dict[str, Any]], init_from: Optional[str]
     return float({**ALGOS[algo]["params"], **(params or {})}["gamma"])
 
 
-def _load_for_continuing(algo: str, init_from: str, venv, params: Optional[Dict[str, Any]]):
-    """The model at ``init_from`` (a training directory of ``algo``) on ``venv``, with its
-    replay buffer for the HER learners."""
+SPACE_KWARGS = ("shape_points", "history", "push_angles")
+"""The :data:`ENV_KWARGS` that shape the observation or the action: a continued run keeps them."""
+
+
+def _check_same_spaces(init_from: str, meta: Dict[str, Any], want: Dict[str, Any]) -> None:
+    """Refuse to continue a model whose observation or action settings (:data:`SPACE_KWARGS`)
+    differ from the new run's ``want`` (its env kwargs), naming the first that differs and both
+    values."""
+    if not meta:
+        return
+    had = meta.get("env_kwargs", {})
+    for k in SPACE_KWARGS:
+        a, b = had.get(k, False if k == "push_angles" else 0), want.get(k, False if k == "push_angles" else 0)
+        if a != b:
+            flag = "--" + k.replace("_", "-")
+            raise InvalidArgumentError(
+                f"invalid argument `init_from` = {init_from!r}: the model was trained with {k}={a!r}, this run has "
+                f"{k}={b!r}; a continued run keeps the model's observation and action ({flag})"
+            )
+
+
+def _load_for_continuing(
+    algo: str, init_from: str, venv, params: Optional[Dict[str, Any]], env_kwargs: Optional[Dict[str, Any]] = None
+):
+    """The model at ``init_from`` (a training directory of ``algo``) on ``venv`` (made with
+    ``env_kwargs``, which must shape the spaces as the model's did), with its replay buffer for
+    the HER learners."""
     z, m = model_paths(init_from)
     meta = json.load(open(m)) if os.path.exists(m) else {}
     if meta.get("algo", algo) != algo:
         raise InvalidArgumentError(
             f"invalid argument `init_from` = {init_from!r}: a {meta.get('algo')} model, not {algo}"
         )
+    _check_same_spaces(init_from, meta, env_kwargs or {})
     custom: Dict[str, Any] = {}
     if algo != "ppo":
         custom["replay_buffer_class"] = her_buffer_class()
@@ -579,7 +609,7 @@ def _run_settings(algo, scenario, pushes, seed, num_envs, privileged, success_to
     )
 
 
-def _model_for_run(algo, venv, seed, pushes, params, init_from, success_tolerance):
+def _model_for_run(algo, venv, seed, pushes, params, init_from, success_tolerance, env_kwargs=None):
     """The model a :func:`train` call learns on ``venv``: a new one (the envs seeded for the
     first reset of ``learn``), or the one of ``init_from`` continued (the envs and generators
     seeded as a first run's, the buffer relabelled if the tolerance changed). Returns the
@@ -588,7 +618,7 @@ def _model_for_run(algo, venv, seed, pushes, params, init_from, success_toleranc
         model, hp = make_model(algo, venv, seed, pushes, params)
         venv.seed(TRAIN_SEED_OFFSET + int(seed))  # the first reset of learn(); later trials draw from the envs
         return model, hp, {}
-    model, prev = _load_for_continuing(algo, init_from, venv, params)
+    model, prev = _load_for_continuing(algo, init_from, venv, params, env_kwargs)
     earlier = prev.get("stages", [])
     last = earlier[-1]["success_tolerance"] if earlier else prev.get("success_tolerance")
     _start_stage(model, venv, algo, seed, relabel=last != success_tolerance)
@@ -651,7 +681,7 @@ def train(
     record = EpisodeTruth(num_envs)
     gamma = _gamma(algo, params, init_from)
     venv = make_venv(algo, scenario, num_envs, privileged, success_tolerance, record, env_kwargs, gamma)
-    model, hp, prev = _model_for_run(algo, venv, seed, pushes, params, init_from, success_tolerance)
+    model, hp, prev = _model_for_run(algo, venv, seed, pushes, params, init_from, success_tolerance, env_kwargs)
     print(
         f"training {algo} on {scenario} for {pushes} pushes on {num_envs} env(s), seed {seed}"
         + (f", continuing {init_from} from {model.num_timesteps} pushes" if init_from else ""),

@@ -213,7 +213,8 @@ def lost_trial(spec: RunSpec, t: int, reason: str) -> Dict[str, Any]:
     from pmet.evaluation.runner import plan_trial
 
     plan = plan_trial(spec.scenario, spec.seed, t, spec.key)
-    env = gym.make("PMETPush-v0", scenario=plan.where, action_mode=spec.action_mode, max_pushes=spec.max_pushes)
+    env_id = "PMETPushAngles-v0" if spec.push_angles else "PMETPush-v0"
+    env = gym.make(env_id, scenario=plan.where, action_mode=spec.action_mode, max_pushes=spec.max_pushes)
     its = []
     try:
         for i in range(spec.iterations):
