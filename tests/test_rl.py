@@ -787,14 +787,31 @@ def test_a_shipped_model_scores_as_its_run_and_its_card_says_how_it_was_made(mod
         ship_model(run, str(tmp_path / "x"), [str(tmp_path / "o.json")])
 
 
-def test_every_shipped_learner_loads_and_acts():
-    root = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "models")
-    dirs = [os.path.join(root, n) for n in sorted(os.listdir(root)) if os.path.isdir(os.path.join(root, n))]
+def test_every_shipped_learner_loads_and_its_cards_command_scores_it(tmp_path):
+    """Each model in models/ loads, and the command its card gives to score it runs (shrunk to
+    one trial of one iteration of one push): on a suite split the held-out tables, in the
+    model's own action space."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    dirs = sorted(n for n in os.listdir(os.path.join(root, "models")) if os.path.isdir(os.path.join(root, "models", n)))
     assert dirs, "no shipped learner"
-    for d in dirs:
-        learn.load_agent(d)  # refuses a model of another reward version
-        r = evaluate(f"sb3:{d}", json.load(open(os.path.join(d, "meta.json")))["scenario"], 1, 1, 3, progress=False)
-        assert r["summary"]["pushes_made"] >= 1, d
+    shrink = {"--tables": "1", "--trials": "1", "--iterations": "1"}
+    for n in dirs:
+        learn.load_agent(os.path.join(root, "models", n))  # refuses a model of another reward version
+        text = open(os.path.join(root, "models", n, "README.md")).read()
+        (line,) = [x for x in text.splitlines() if x.startswith(f"pmet eval --agent sb3:models/{n} ")]
+        argv = line.split()[1:]
+        argv = [shrink.get(argv[i - 1], a) if i else a for i, a in enumerate(argv)]
+        out = tmp_path / f"{n}.json"
+        cwd = os.getcwd()
+        os.chdir(root)  # the card's path is the repository's
+        try:
+            assert cli.main(argv + ["--max-pushes", "1", "--in-process", "--quiet", "--output", str(out)]) == 0, line
+        finally:
+            os.chdir(cwd)
+        doc = json.load(open(out))
+        assert doc["summary"]["pushes_made"] >= 1, n
+        meta = json.load(open(os.path.join(root, "models", n, "meta.json")))
+        assert bool(doc.get("push_angles")) == bool(meta.get("env_kwargs", {}).get("push_angles", False))
 
 
 def test_the_forward_model_learns_a_known_push_law_and_is_deterministic():

@@ -18,6 +18,15 @@ import shutil
 from typing import Any, Dict, List, Optional, Sequence
 
 from pmet.errors import InvalidArgumentError
+from pmet.suite import split_name, split_of, version_of
+
+
+def _score_where(scenario: str) -> str:
+    """Where a model card says to score its model: the training scenario, or for a model
+    trained on a suite split, the held-out ``test`` split of the same suite version (100 tables)."""
+    if split_of(scenario) is None:
+        return f"--scenario {scenario} --trials 10"
+    return f"--scenario {split_name('test', version_of(scenario))} --tables 100"
 
 MODEL_FILES = ("model.zip", "meta.json", "obs_normalization.json")
 """What a shipped model holds besides its card (``obs_normalization.json`` only if the run has
@@ -74,7 +83,7 @@ def model_card(name: str, meta: Dict[str, Any], results: Sequence[Dict[str, Any]
         "counting a miss as the budget):",
         "",
         "```bash",
-        f"pmet eval --agent sb3:models/{name} --scenario {meta['scenario']} --trials 10 --iterations 10 --seed 0"
+        f"pmet eval --agent sb3:models/{name} {_score_where(meta['scenario'])} --iterations 10 --seed 0"
         + (" --push-angles" if angles else ""),
         "```",
         "",
