@@ -28,6 +28,7 @@ def _score_where(scenario: str) -> str:
         return f"--scenario {scenario} --trials 10"
     return f"--scenario {split_name('test', version_of(scenario))} --tables 100"
 
+
 MODEL_FILES = ("model.zip", "meta.json", "obs_normalization.json")
 """What a shipped model holds besides its card (``obs_normalization.json`` only if the run has
 one)."""
