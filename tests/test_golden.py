@@ -73,7 +73,7 @@ EVAL_SHIPPED = {
 """`pmet eval --scenario NAME --trials 2 --iterations 2 --seed 0` of the six shipped scenarios
 (made before the table suite)."""
 
-TRAIN_PRIOR_PEANUT = "7c68dff23db9e317af72d760ec6492741eb098cd4476b54c33bddf7ccad4a9e5"
+TRAIN_PRIOR_PEANUT = "ad0958f6aba3ab893880b5ea274d4b19ecd7e564808246d5cdf4792b5445b708"
 """`pmet train-prior --scenario peanut`: the shipped `models/prior-peanut.json`."""
 
 

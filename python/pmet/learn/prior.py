@@ -87,16 +87,29 @@ def fit_prior(
     grid = np.arange(GRID) / GRID
     du = np.abs(grid[:, None] - u[None, :])
     d = np.minimum(du, 1.0 - du) * p[None, :]  # arc length, m
-    k = np.exp(-0.5 * (d / bandwidth) ** 2) * ev[None, :]
-    s = k.sum(axis=1)
+    k = _exp(-0.5 * (d / bandwidth) ** 2) * ev[None, :]
+    s = _row_sums(k)
     safe = np.where(s > 0, s, 1.0)
     return OutlinePrior(
         scenario=scenario,
-        velocity=(k @ v) / safe[:, None],
-        turn=(k @ om) / safe,
+        velocity=np.column_stack([_row_sums(k * v[None, :, j]) for j in range(v.shape[1])]) / safe[:, None],
+        turn=_row_sums(k * om[None, :]) / safe,
         evidence=s,
         weight=weight,
     )
+
+
+def _exp(x: np.ndarray) -> np.ndarray:
+    """``exp`` element by element through the C library's ``exp``, not numpy's: numpy picks an
+    AVX-512 ``exp`` where the CPU has one, whose last bits differ from the others', so a prior
+    fitted on two machines of one kind would differ (the shipped prior's golden hash)."""
+    return np.fromiter(map(math.exp, x.ravel().tolist()), float, x.size).reshape(x.shape)
+
+
+def _row_sums(a: np.ndarray) -> np.ndarray:
+    """The sum of each row, correctly rounded (``math.fsum``): numpy's and BLAS's reductions
+    add in an order that depends on the CPU's vector width, and so in their last bits."""
+    return np.array([math.fsum(row) for row in a.tolist()], float)
 
 
 def _final_maps(scenarios, trials: int, iterations: int, seed: int, progress: bool) -> List:
