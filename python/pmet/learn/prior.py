@@ -100,9 +100,9 @@ def fit_prior(
 
 
 def _exp(x: np.ndarray) -> np.ndarray:
-    """``exp`` element by element through the C library's ``exp``, not numpy's: numpy picks an
-    AVX-512 ``exp`` where the CPU has one, whose last bits differ from the others', so a prior
-    fitted on two machines of one kind would differ (the shipped prior's golden hash)."""
+    """``exp`` element by element through the C library's ``exp``, not numpy's: numpy chooses its
+    vectorised ``exp`` by the CPU's vector width, and a prior fitted on a CPU without AVX-512
+    differed in its last bits from the shipped one (its golden hash)."""
     return np.fromiter(map(math.exp, x.ravel().tolist()), float, x.size).reshape(x.shape)
 
 
