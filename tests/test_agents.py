@@ -220,3 +220,23 @@ def test_a_map_configuration_file_is_the_agent_it_describes(tmp_path):
     path.write_text(json.dumps({"prior": None}))
     with pytest.raises(AgentSpecError, match="not a map configuration"):
         evaluate(f"map_config:{path}", "peanut", trials=1, iterations=1, progress=False)
+
+
+def test_an_agent_that_declares_its_action_width_is_refused_in_the_other_space():
+    """A factory's ``action_components`` (2, or 3 for ``PMETPushAngles-v0``) is checked before
+    any trial, naming the option; a width that is neither is refused at load."""
+    from pmet.agents import RandomAgent
+
+    def make(ctx):
+        return RandomAgent(ctx.action_space, ctx.seed)
+
+    make.action_components = 3
+    with pytest.raises(InvalidArgumentError, match="`push_angles` = False.*acts with 3 components.*PMETPushAngles-v0"):
+        evaluate(make, "peanut", 1, 1, 0, max_pushes=1, progress=False)
+    assert evaluate(make, "peanut", 1, 1, 0, max_pushes=1, progress=False, push_angles=True)["push_angles"] is True
+    make.action_components = 2
+    with pytest.raises(InvalidArgumentError, match="`push_angles` = True.*acts with 2 components.*without push_angles"):
+        evaluate(make, "peanut", 1, 1, 0, max_pushes=1, progress=False, push_angles=True)
+    make.action_components = 4
+    with pytest.raises(AgentSpecError, match="`action_components` = 4"):
+        evaluate(make, "peanut", 1, 1, 0, max_pushes=1, progress=False)

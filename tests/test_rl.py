@@ -644,8 +644,11 @@ def test_an_angled_model_trains_acts_with_three_components_and_needs_the_angled_
     assert r["push_angles"] is True and "agent_error" not in r["runs"][0]
     with pytest.raises(InvalidArgumentError, match="push_angles=True.*--push-angles"):
         learn.load_agent(str(out), gym.make("PMETPush-v0", scenario="suite@2:test", history=2))
-    plain = evaluate(f"sb3:{out}", "suite@2:test", trials=1, iterations=1, max_pushes=3, progress=False)
-    assert plain["runs"][0]["agent_error"]["iteration"] == 1  # scored as misses, the reason on stderr
+    from pmet.evaluation.runner import Sealing
+
+    for mode in ("sealed", "in-process"):  # refused before any trial, sealed or not
+        with pytest.raises(InvalidArgumentError, match="`push_angles` = False.*acts with 3 components.*--push-angles"):
+            evaluate(f"sb3:{out}", "suite@2:test", 1, 1, 3, max_pushes=3, progress=False, sealing=Sealing(mode))
     for agent in (f"sb3:{out}", f"sb3:{out}/model.zip"):  # a directory, or a model file beside meta.json
         args = ["eval", "--agent", agent, "--scenario", "suite@2:test", "--tables", "1", "--iterations", "1"]
         r = subprocess.run([sys.executable, "-m", "pmet", *args], capture_output=True, text=True, cwd=tmp_path)

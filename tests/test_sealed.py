@@ -267,7 +267,7 @@ def test_a_sealed_host_reuses_one_loaded_agent_for_many_trials():
 
     env = gym.make("PMETPush-v0")
     with AgentHost("random") as host:
-        assert host.declared == {"ok": True, "privileged": False, "trained_trial_seeds": []}
+        assert host.declared == {"ok": True, "privileged": False, "trained_trial_seeds": [], "action_components": None}
         for t in range(3):
             pol = host.trial(agent_context(env, t, 50))
             pol.end()

@@ -17,7 +17,9 @@ An agent factory takes one :class:`AgentContext` (the spaces, the action mode, t
 name, the push budget and an agent seed) and returns a Policy. A factory or policy marked
 :func:`privileged` is called with the ground truth as an extra, explicit ``truth`` argument and
 is ranked apart; ``trained_trial_seeds`` on a factory or policy names the trial seeds it
-learned from, which an evaluation then refuses to score it on.
+learned from, which an evaluation then refuses to score it on; ``action_components`` (2, or 3
+for ``PMETPushAngles-v0``) the action it acts with, which an evaluation in the other action
+space refuses before any trial.
 """
 
 from pmet.agents.base import (

@@ -85,6 +85,19 @@ class ResolvedAgent:
     """It is given the ground truth (``truth=``) and ranked apart."""
     trained_trial_seeds: FrozenSet[int] = frozenset()
     """Trial seeds it learned from: evaluating on one of them is refused."""
+    action_components: Optional[int] = None
+    """The action's width it acts with (2, or 3 in ``PMETPushAngles-v0``), if it declares one
+    (``action_components`` on the factory): an evaluation in the other action space is refused
+    before any trial. None (the default): it acts in either."""
+
+
+def _action_components(obj: Any) -> Optional[int]:
+    n = getattr(obj, "action_components", None)
+    if n is None:
+        return None
+    if isinstance(n, bool) or not isinstance(n, int) or n not in (2, 3):
+        raise AgentSpecError(f"invalid `action_components` = {n!r} on the agent: 2, 3 or None")
+    return n
 
 
 def _factory_arity_check(f: Callable, what: str) -> None:
@@ -123,7 +136,7 @@ def _trained_seeds(obj: Any) -> FrozenSet[int]:
 
 def _user_agent(label: str, factory: Callable, what: str) -> ResolvedAgent:
     _factory_arity_check(factory, what)
-    return ResolvedAgent(label, factory, is_privileged(factory), _trained_seeds(factory))
+    return ResolvedAgent(label, factory, is_privileged(factory), _trained_seeds(factory), _action_components(factory))
 
 
 @dataclass(frozen=True)
@@ -345,7 +358,9 @@ def _resolve_ref(ref: AgentRef) -> ResolvedAgent:
         ) from None
     if ref.spec.kind == "user":
         return _user_agent(ref.text, factory, repr(ref.text))
-    return ResolvedAgent(ref.text, factory, is_privileged(factory), _trained_seeds(factory))
+    return ResolvedAgent(
+        ref.text, factory, is_privileged(factory), _trained_seeds(factory), _action_components(factory)
+    )
 
 
 def resolve_agent(spec: Union[str, AgentRef, Callable, Policy, ResolvedAgent]) -> ResolvedAgent:
@@ -376,7 +391,9 @@ def resolve_agent(spec: Union[str, AgentRef, Callable, Policy, ResolvedAgent]) -
         return _resolve_ref(spec)
     if isinstance(spec, Policy) and not isinstance(spec, type):
         pol = spec
-        return ResolvedAgent(type(pol).__name__, lambda ctx: pol, is_privileged(pol), _trained_seeds(pol))
+        return ResolvedAgent(
+            type(pol).__name__, lambda ctx: pol, is_privileged(pol), _trained_seeds(pol), _action_components(pol)
+        )
     if callable(spec):
         return _user_agent(getattr(spec, "__name__", type(spec).__name__), spec, repr(spec))
     raise AgentSpecError(f"invalid argument `agent` = {spec!r}: a name, a specification string, a factory or a Policy")

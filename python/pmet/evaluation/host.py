@@ -358,7 +358,17 @@ def _declarations(agent: Any) -> Dict[str, Any]:
         "ok": True,
         "privileged": bool(agent.privileged),
         "trained_trial_seeds": sorted(int(s) for s in agent.trained_trial_seeds),
+        "action_components": agent.action_components,
     }
+
+
+def _width(n: Any) -> Optional[int]:
+    """A declared action width as the harness keeps it: 2, 3 or None (anything else refused)."""
+    if n is None:
+        return None
+    if isinstance(n, bool) or n not in (2, 3):
+        raise ValueError(f"action_components {n!r}")
+    return int(n)
 
 
 def _probe(msg: Dict[str, Any], base: str, sandbox: bool) -> Dict[str, Any]:
@@ -397,6 +407,7 @@ def _probe(msg: Dict[str, Any], base: str, sandbox: bool) -> Dict[str, Any]:
             "ok": True,
             "privileged": bool(doc["privileged"]),
             "trained_trial_seeds": sorted(int(s) for s in doc["trained_trial_seeds"]),
+            "action_components": _width(doc.get("action_components")),
         }
     except (KeyError, TypeError, ValueError):
         return {"error": "loading the agent failed: its declarations are not readable", "message": ""}

@@ -124,6 +124,8 @@ class LoadedAgent:
     """What the agent string names, hashed (:func:`pmet.evaluation.provenance.artifact`)."""
     text: Optional[str] = None
     """The agent string it was loaded from (None for a Python object)."""
+    action_components: Optional[int] = None
+    """The action width it declares (:attr:`~pmet.agents.ResolvedAgent.action_components`)."""
 
     def policy(self, ctx: AgentContext):
         """The policy of one trial (sealed: a fresh child of the agent's process)."""
@@ -158,7 +160,14 @@ def load_agent(agent: Any, sealing: Optional[Sealing] = None) -> LoadedAgent:
             raise InvalidArgumentError(f"invalid argument `agent` = {agent!r}: cannot run sealed: {why}")
         r = resolve_agent(ref if ref is not None else agent)
         return LoadedAgent(
-            r.label, r.privileged, r.trained_trial_seeds, False, resolved=r, needs_simulation=needs_sim, text=text
+            r.label,
+            r.privileged,
+            r.trained_trial_seeds,
+            False,
+            resolved=r,
+            needs_simulation=needs_sim,
+            text=text,
+            action_components=r.action_components,
         )
     host = AgentHost(
         ref, sandbox=sealing.sandbox, masks=sealing.masks, act_timeout=sealing.act_timeout, spin=sealing.spin
@@ -172,6 +181,7 @@ def load_agent(agent: Any, sealing: Optional[Sealing] = None) -> LoadedAgent:
         sandbox=sealing.sandbox,
         host=host,
         text=ref.text,
+        action_components=declared.get("action_components"),
     )
 
 
@@ -433,7 +443,19 @@ def progress_bar(total: int, desc: str, unit: str):
 
 def check_run(spec: RunSpec, agent: LoadedAgent) -> None:
     """Refuse, before any trial runs, a run whose trial seeds include one ``agent`` declares it
-    trained on (a public run's: a private one's cannot be known to any agent)."""
+    trained on (a public run's: a private one's cannot be known to any agent), or whose action
+    space is not the one it declares it acts in."""
+    want = agent.action_components
+    if want is not None and want != 2 + int(spec.push_angles):
+        raise InvalidArgumentError(
+            f"invalid argument `push_angles` = {spec.push_angles}: the agent {agent.label!r} acts with {want} "
+            f"components, in {'PMETPushAngles-v0' if want == 3 else 'PMETPush-v0'}"
+            + (
+                "; evaluate it with push_angles=True (--push-angles)"
+                if want == 3
+                else "; evaluate it without push_angles"
+            )
+        )
     for t in range(spec.trials):
         s = plan_trial_seed(spec, t)
         if s in agent.trained_trial_seeds:

@@ -158,7 +158,8 @@ def load_model(path: str):
     her_objects = {"replay_buffer_class": DictReplayBuffer, "replay_buffer_kwargs": {}, "buffer_size": 1}
     if algo in ("sac-her", "tqc-her"):
         model = algo_class(algo).load(z, device="cpu", custom_objects=her_objects)
-    elif algo in ("ppo", "bc"):  # bc: a PPO policy fitted by behaviour cloning (pmet.learn.bc.train_bc)
+    elif algo in ("ppo", "bc", "dagger"):  # bc, dagger: a PPO policy fitted to a teacher's actions (pmet.learn.bc,
+        # pmet.learn.dagger)
         model = sb3.PPO.load(z, device="cpu")
     else:
         try:
@@ -272,7 +273,10 @@ class SB3Agent(SB3Policy):
         if self.shape_points:  # the trial's outline, as the training env's shape_points gave it
             self._shape = info["model"].shape_points(self.shape_points).ravel().astype(np.float32)
 
-    def act(self, obs: Any, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None):
+    def inputs(self, obs: Any, truth: Optional[Dict[str, Any]] = None):
+        """The model's input for ``obs``, before the frozen normalization: the scaled vector (or
+        goal ``Dict``) with the privileged items, the outline, the history and the features the
+        model was trained with. ``truth``: a privileged model's ground truth."""
         o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)[: len(OBS_SCALE)]
         if self.privileged:
             if truth is None:
@@ -298,10 +302,18 @@ class SB3Agent(SB3Policy):
         x = goal_obs_from_vector(o, self.scale) if self.obs_mode == "goal" else scale_vector(o, self.scale)
         if self.features:
             x = relative_features(x)
+        return x
+
+    def action_for(self, x: Any):
+        """The model's action for the input ``x`` of :meth:`inputs` (normalized here)."""
         if self.norm is not None:
             mean, std, clip = self.norm
             x = np.clip((x - mean) / std, -clip, clip).astype(np.float32)
         action, _ = self.model.predict(x, deterministic=self.deterministic)
+        return action
+
+    def act(self, obs: Any, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None):
+        action = self.action_for(self.inputs(obs, truth))
         self.history.before(obs, action)
         return action
 
@@ -327,8 +339,8 @@ def load_agent(path: str, env=None) -> SB3Agent:
             mode.
     """
     model, meta = load_model(path)
-    # behaviour cloning learns from a dataset's actions, under no reward (its meta says None)
-    version = meta.get("reward_version", 1) if meta.get("algo") != "bc" else REWARD_VERSION
+    # behaviour cloning and DAgger learn from a teacher's actions, under no reward (their meta says None)
+    version = meta.get("reward_version", 1) if meta.get("algo") not in ("bc", "dagger") else REWARD_VERSION
     if version != REWARD_VERSION:
         raise InvalidArgumentError(
             f"invalid argument `agent` = 'sb3:{path}': the model was trained under reward version {version}, and "
@@ -401,6 +413,7 @@ def sb3_factory(path: str):
     if meta.get("privileged"):
         make.privileged = True
     make.trained_trial_seeds = model_trial_seeds(meta)
+    make.action_components = 2 + int(bool(meta.get("env_kwargs", {}).get("push_angles", False)))
     return make
 
 
