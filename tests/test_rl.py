@@ -865,3 +865,64 @@ def test_train_prior_forward_trains_chooses_its_weight_and_evaluates(tmp_path):
     assert meta["validation_scenarios"] == ["suite:validation"]
     r = evaluate(f"map_prior:{out}", "suite:test", 1, 2, seed=0, progress=False)
     assert r["summary"]["pushes_to_goal"] > 0
+
+
+def test_dagger_clones_the_teacher_then_labels_the_students_own_states(tmp_path):
+    """Round 0 pushes with the teacher alone, a β = 0 round with the student alone (the teacher
+    only labels); the student evaluates as an ``sb3:`` agent with its outline and history, and
+    declares its training trials; any number of workers gives the same weights."""
+    from pmet.learn.dagger import train_dagger
+
+    kw = dict(
+        scenario="peanut", teacher="manipulation_map", rounds="2:1,1:0", shape_points=4, history=2, epochs=2, seed=1
+    )
+    meta = train_dagger(str(tmp_path / "a"), workers=1, progress=False, **kw)
+    r0, r1 = meta["rounds"]
+    assert r0["student_pushes"] == 0 and r1["student_pushes"] == r1["pushes"] > 0
+    assert r1["dataset"] == r0["pushes"] + r1["pushes"] and meta["pushes_total"] == r1["dataset"]
+    assert r0["collected"]["success"] > 0.5  # the teacher's pushes reach the goal
+    assert len(meta["trained_trial_seeds"]) == 3 and meta["env_kwargs"]["history"] == 2
+    for f in ("model.zip", "obs_normalization.json", "model-r0.zip", "model-r1.zip", "meta.json"):
+        assert (tmp_path / "a" / f).exists()
+    agent = learn.load_agent(str(tmp_path / "a"))
+    assert agent.history.capacity == 2 and agent.shape_points == 4 and agent.features
+    assert agent.trained_trial_seeds == frozenset(meta["trained_trial_seeds"])
+    doc = evaluate(
+        f"sb3:{tmp_path / 'a'}", "peanut", 1, 2, 0, max_pushes=3, progress=False, output=str(tmp_path / "e.json")
+    )
+    assert doc["summary"]["pushes_made"] >= 1
+    from pmet.learn.card import ship_model
+
+    text = open(ship_model(str(tmp_path / "a"), str(tmp_path / "shipped"), [str(tmp_path / "e.json")])).read()
+    assert "A dagger policy" in text and "| teacher | `manipulation_map`" in text
+    assert f"| 1 | 1 | 0 | {r1['pushes']:,} | {r1['pushes']:,} |" in text  # round 1: every push the student's
+    assert sorted(os.listdir(tmp_path / "shipped")) == ["README.md", "meta.json", "model.zip", "obs_normalization.json"]
+    train_dagger(str(tmp_path / "b"), workers=2, progress=False, **kw)
+    wa = learn.load_model(str(tmp_path / "a"))[0].policy.state_dict()
+    wb = learn.load_model(str(tmp_path / "b"))[0].policy.state_dict()
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+def test_dagger_compares_the_outline_position_around_the_outline():
+    """The ±1 ends of the outline position are one point: a prediction across them costs the
+    distance around, not across; the length is compared as it is, and leaving ±1 costs."""
+    from pmet.learn.dagger import wrapped_loss
+
+    def loss(p, t):
+        return float(wrapped_loss(torch.tensor([p], dtype=torch.float64), torch.tensor([t], dtype=torch.float64)))
+
+    assert loss([-0.99, 0.0], [0.99, 0.0]) == pytest.approx(0.02**2)
+    assert loss([0.0, 0.0], [0.99, 0.0]) == pytest.approx(0.99**2)
+    assert loss([0.5, -0.5], [0.5, 0.5]) == pytest.approx(1.0)
+    assert loss([1.1, 0.0], [1.0, 0.0]) == pytest.approx(0.1**2 + 0.1**2)
+
+
+@pytest.mark.parametrize(
+    "rounds, says", [("5:0.5", "first round's beta must be 1"), ("5", "is not TRIALS:BETA"), ("0:1", "trials >= 1")]
+)
+def test_train_dagger_refuses_bad_rounds_naming_them(rounds, says, capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["train-dagger", "--rounds", rounds, "--out", "/nonexistent/x"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "rounds" in err and rounds in err and says in err

@@ -10,6 +10,8 @@
   with ``--ray`` (also on ``pmet eval``) the trials run as Ray tasks (:mod:`pmet.scale.ray`).
 - ``pmet train ppo|sac-her|tqc-her``: train a Stable-Baselines3 learner (the ``rl`` extra;
   :mod:`pmet.learn`), on one env or on the native vector env (``--num-envs``).
+- ``pmet train-dagger``: a student network that learns from a teacher agent by DAgger
+  (:mod:`pmet.learn.dagger`; the ``rl`` extra).
 - ``pmet ship-model RUN --out models/NAME``: a trained model out of ``results/`` with its model
   card (:mod:`pmet.learn.card`).
 - ``pmet bench-train``: PPO's training pushes per second, one env against the vector env.
@@ -66,6 +68,7 @@ COMMANDS: Dict[str, str] = {
     "benchmark-agents": "pmet.cli.benchmark_agents",
     "train": "pmet.cli.train",
     "train-curriculum": "pmet.cli.train_curriculum",
+    "train-dagger": "pmet.cli.train_dagger",
     "ship-model": "pmet.cli.ship_model",
     "bench-train": "pmet.cli.bench_train",
     "benchmark-learners": "pmet.cli.benchmark_learners",

@@ -61,42 +61,19 @@ def _figure_row(doc: Dict[str, Any]) -> str:
     )
 
 
-def model_card(name: str, meta: Dict[str, Any], results: Sequence[Dict[str, Any]], sha256: str) -> str:
-    """The Markdown model card of model ``name`` from its run's ``meta.json`` and the results
-    documents of its evaluations."""
-    seed = meta["seed"]
+def _rl_training(meta: Dict[str, Any]) -> List[str]:
+    """The training section of a reinforcement learner's card (``pmet train``, ``train-curriculum``)."""
     hp = meta.get("hyperparameters", {})
     stages = meta.get("stages") or []
     curriculum = " → ".join(f"{1e3 * (st['success_tolerance'] or 0.001):g} mm for {st['pushes']:,}" for st in stages)
-    angles = bool(meta.get("env_kwargs", {}).get("push_angles", False))
-    lines: List[str] = [
-        f"# {name}",
-        "",
-        f"A {meta['algo']} policy for `{'PMETPushAngles-v0' if angles else 'PMETPush-v0'}` on `{meta['scenario']}`, trained by pmet "
-        f"{meta.get('versions', {}).get('pmet', '?')} under reward version {meta.get('reward_version')} "
-        f"({meta['obs_mode']} observation, {meta['reward_mode']} reward, {meta['action_mode']} actions"
-        f"{', privileged' if meta.get('privileged') else ''}"
-        f"{'; the relative features appended' if meta.get('features') else ''}"
-        f"{'; observations normalized by the statistics in obs_normalization.json' if meta.get('normalize') else ''}"
-        f"). `model.zip` has SHA-256 `{sha256[:16]}…`.",
-        "",
-        "Score it on any seed (the evaluation protocol: fresh trials, the tolerance ladder, pushes to goal "
-        "counting a miss as the budget):",
-        "",
-        "```bash",
-        f"pmet eval --agent sb3:models/{name} {_score_where(meta['scenario'])} --iterations 10 --seed 0"
-        + (" --push-angles" if angles else ""),
-        "```",
-        "",
-        "## Training",
-        "",
+    return [
         "| | |",
         "|---|---|",
         f"| command | `{' '.join(meta['command']) if meta.get('command') else '(not recorded)'}` |",
         f"| budget | {meta.get('pushes_done', meta['pushes_budget']) if len(stages) > 1 else meta['pushes_budget']:,} "
         f"pushes{' in all' if len(stages) > 1 else ''} ({meta.get('episodes', '?'):,} episodes"
         f"{' in the last stage' if len(stages) > 1 else ''}) on {meta['num_envs']} envs |",
-        f"| training seed | {seed} (trial seeds from {meta.get('train_env_seed')}, never an evaluation's) |",
+        f"| training seed | {meta['seed']} (trial seeds from {meta.get('train_env_seed')}, never an evaluation's) |",
         f"| training success tolerance | {1e3 * (meta.get('success_tolerance') or 0.001):g} mm"
         f"{'; stages ' + curriculum if len(stages) > 1 else ''} |",
         f"| wall time | {meta.get('wall_time_s')} s{' (the last stage)' if len(stages) > 1 else ''} "
@@ -109,6 +86,73 @@ def model_card(name: str, meta: Dict[str, Any], results: Sequence[Dict[str, Any]
         f"| versions | {', '.join(f'{k} {v}' for k, v in meta.get('versions', {}).items())} |",
         "",
         f"Hyperparameters: `{json.dumps(hp, sort_keys=True)}`.",
+    ]
+
+
+def _dagger_training(meta: Dict[str, Any]) -> List[str]:
+    """The training section of a DAgger student's card (``pmet train-dagger``): its rounds."""
+    kw = meta.get("env_kwargs", {})
+    rows = [
+        f"| {r['round']} | {r['trials']} | {r['beta']:g} | {r['pushes']:,} | {r['student_pushes']:,} | "
+        f"{r['dataset']:,} | {r['loss']:.4f} | {r['collected']['pushes_to_goal']:.2f}, "
+        f"{100 * r['collected']['success']:.0f} % | {r['wall_s']} |"
+        for r in meta["rounds"]
+    ]
+    return [
+        "| | |",
+        "|---|---|",
+        f"| command | `{' '.join(meta['command']) if meta.get('command') else '(not recorded)'}` |",
+        f"| teacher | `{meta['teacher']}` (labels every push; sees only the public info) |",
+        f"| budget | {meta['pushes_total']:,} pushes in {len(meta['rounds'])} rounds |",
+        f"| student | MLP {' × '.join(str(n) for n in meta['net_arch'])} (tanh) on the vector observation, "
+        f"{kw.get('shape_points', 0)} outline points, history {kw.get('history', 0)}, the relative features; "
+        f"{meta['epochs']} epochs after each round, batch {meta['batch_size']}, Adam {meta['learning_rate']:g} |",
+        f"| training seed | {meta['seed']} ({len(meta['trained_trial_seeds'])} trial seeds, never an evaluation's) |",
+        f"| wall time | {meta.get('wall_time_s')} s ({meta.get('torch_threads', 1)} torch thread) |",
+        f"| versions | {', '.join(f'{k} {v}' for k, v in meta.get('versions', {}).items())} |",
+        "",
+        "The rounds (pushes to goal and the 1 mm rate of each round's own trials, under its mix of pushes: a "
+        "learning curve, not an evaluation):",
+        "",
+        "| round | trials | β | pushes | the student's | dataset | loss | its trials | wall s |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows,
+    ]
+
+
+def model_card(name: str, meta: Dict[str, Any], results: Sequence[Dict[str, Any]], sha256: str) -> str:
+    """The Markdown model card of model ``name`` from its run's ``meta.json`` and the results
+    documents of its evaluations."""
+    angles = bool(meta.get("env_kwargs", {}).get("push_angles", False))
+    dagger = meta["algo"] == "dagger"
+    what = (
+        "learnt from its teacher's pushes, under no reward"
+        if dagger
+        else f"{meta['obs_mode']} observation, {meta['reward_mode']} reward"
+    )
+    lines: List[str] = [
+        f"# {name}",
+        "",
+        f"A {meta['algo']} policy for `{'PMETPushAngles-v0' if angles else 'PMETPush-v0'}` on `{meta['scenario']}`, trained by pmet "
+        f"{meta.get('versions', {}).get('pmet', '?')}"
+        + ("" if dagger else f" under reward version {meta.get('reward_version')}")
+        + f" ({what}, {meta['action_mode']} actions"
+        f"{', privileged' if meta.get('privileged') else ''}"
+        f"{'; the relative features appended' if meta.get('features') else ''}"
+        f"{'; observations normalized by the statistics in obs_normalization.json' if meta.get('normalize') or dagger else ''}"
+        f"). `model.zip` has SHA-256 `{sha256[:16]}…`.",
+        "",
+        "Score it on any seed (the evaluation protocol: fresh trials, the tolerance ladder, pushes to goal "
+        "counting a miss as the budget):",
+        "",
+        "```bash",
+        f"pmet eval --agent sb3:models/{name} {_score_where(meta['scenario'])} --iterations 10 --seed 0"
+        + (" --push-angles" if angles else ""),
+        "```",
+        "",
+        "## Training",
+        "",
+        *(_dagger_training(meta) if dagger else _rl_training(meta)),
         "",
         "## Figures",
         "",
