@@ -897,6 +897,20 @@ def test_dagger_clones_the_teacher_then_labels_the_students_own_states(tmp_path)
     assert "A dagger policy" in text and "| teacher | `manipulation_map`" in text
     assert f"| 1 | 1 | 0 | {r1['pushes']:,} | {r1['pushes']:,} |" in text  # round 1: every push the student's
     assert sorted(os.listdir(tmp_path / "shipped")) == ["README.md", "meta.json", "model.zip", "obs_normalization.json"]
+    # a round chosen on validation ships as the model, its budget that round's
+    r0_eval = str(tmp_path / "e0.json")
+    evaluate(f"sb3:{tmp_path / 'a'}/model-r0.zip", "peanut", 1, 2, 0, max_pushes=3, progress=False, output=r0_eval)
+    with pytest.raises(InvalidArgumentError, match="not of this model"):  # the final model's evaluation
+        ship_model(str(tmp_path / "a"), str(tmp_path / "r0"), [str(tmp_path / "e.json")], checkpoint="r0")
+    text = open(ship_model(str(tmp_path / "a"), str(tmp_path / "r0"), [r0_eval], checkpoint="r0")).read()
+    m0 = json.load(open(tmp_path / "r0" / "meta.json"))
+    assert m0["pushes_total"] == r0["pushes"] and len(m0["rounds"]) == 1 and len(m0["rounds_run"]) == 2
+    assert len(m0["trained_trial_seeds"]) == 2 and "the student of round 0, chosen on validation" in text
+    assert (tmp_path / "r0" / "model.zip").read_bytes() == (tmp_path / "a" / "model-r0.zip").read_bytes()
+    again = evaluate(f"sb3:{tmp_path / 'r0'}", "peanut", 1, 2, 0, max_pushes=3, progress=False)
+    assert again["runs"] == json.load(open(r0_eval))["runs"]
+    with pytest.raises(InvalidArgumentError, match="`checkpoint` = 'r7'"):
+        ship_model(str(tmp_path / "a"), str(tmp_path / "r7"), [], checkpoint="r7")
     train_dagger(str(tmp_path / "b"), workers=2, progress=False, **kw)
     wa = learn.load_model(str(tmp_path / "a"))[0].policy.state_dict()
     wb = learn.load_model(str(tmp_path / "b"))[0].policy.state_dict()

@@ -104,6 +104,14 @@ def _dagger_training(meta: Dict[str, Any]) -> List[str]:
         f"| command | `{' '.join(meta['command']) if meta.get('command') else '(not recorded)'}` |",
         f"| teacher | `{meta['teacher']}` (labels every push; sees only the public info) |",
         f"| budget | {meta['pushes_total']:,} pushes in {len(meta['rounds'])} rounds |",
+        *(
+            [
+                f"| shipped | the student of round {meta['rounds'][-1]['round']}, chosen on validation; the run "
+                f"went on to round {meta['rounds_run'][-1]['round']} |"
+            ]
+            if "rounds_run" in meta
+            else []
+        ),
         f"| student | MLP {' × '.join(str(n) for n in meta['net_arch'])} (tanh) on the vector observation, "
         f"{kw.get('shape_points', 0)} outline points, history {kw.get('history', 0)}, the relative features; "
         f"{meta['epochs']} epochs after each round, batch {meta['batch_size']}, Adam {meta['learning_rate']:g} |",
@@ -173,7 +181,27 @@ def model_card(name: str, meta: Dict[str, Any], results: Sequence[Dict[str, Any]
     return "\n".join(lines) + "\n"
 
 
-def ship_model(run: str, out: str, results: Sequence[str] = (), name: Optional[str] = None) -> str:
+def checkpoint_meta(meta: Dict[str, Any], checkpoint: str) -> Dict[str, Any]:
+    """The ``meta.json`` of a run's checkpoint ``model-<checkpoint>.zip`` shipped as a model: the
+    run's, with ``checkpoint``; for a DAgger round ``rR``, the rounds and pushes up to R only
+    (the student of round R learnt from those), the whole run's rounds kept as ``rounds_run``."""
+    meta = {**meta, "checkpoint": checkpoint}
+    if meta.get("algo") == "dagger":
+        rounds = [r for r in meta["rounds"] if f"r{r['round']}" == checkpoint]
+        if not rounds:
+            raise InvalidArgumentError(
+                f"invalid argument `checkpoint` = {checkpoint!r}: the run's rounds are "
+                f"{', '.join('r' + str(r['round']) for r in meta['rounds'])}"
+            )
+        upto = [r for r in meta["rounds"] if r["round"] <= rounds[0]["round"]]
+        meta |= {"rounds_run": meta["rounds"], "rounds": upto, "pushes_total": sum(r["pushes"] for r in upto)}
+        meta["trained_trial_seeds"] = meta["trained_trial_seeds"][: sum(r["trials"] for r in upto)]
+    return meta
+
+
+def ship_model(
+    run: str, out: str, results: Sequence[str] = (), name: Optional[str] = None, checkpoint: Optional[str] = None
+) -> str:
     """Copy training run ``run``'s final model (:data:`MODEL_FILES`) to ``out`` and write its
     model card ``README.md`` there, with the figures of the results files ``results`` (each an
     evaluation of this very model: its ``agent`` must name ``run`` or ``out``).
@@ -184,6 +212,8 @@ def ship_model(run: str, out: str, results: Sequence[str] = (), name: Optional[s
         out: the directory to write (created; a model there is replaced).
         results: results files of the model's evaluations (``pmet eval --agent sb3:RUN``).
         name: the model's name in the card (default: ``out``'s last component).
+        checkpoint: ship ``run/model-<checkpoint>.zip`` (and its observation statistics) instead
+            of the final model, with :func:`checkpoint_meta`. Default None: the final model.
 
     Returns:
         The card's path.
@@ -193,8 +223,21 @@ def ship_model(run: str, out: str, results: Sequence[str] = (), name: Optional[s
             raise InvalidArgumentError(f"invalid argument `run` = {run!r}: no {f} (a pmet train directory)")
     with open(os.path.join(run, "meta.json")) as f:
         meta = json.load(f)
+    files = {f: f for f in MODEL_FILES}
+    if checkpoint is not None:
+        z = os.path.join(run, f"model-{checkpoint}.zip")
+        if not os.path.isfile(z):
+            raise InvalidArgumentError(f"invalid argument `checkpoint` = {checkpoint!r}: no {z}")
+        meta = checkpoint_meta(meta, checkpoint)
+        files = {
+            "model.zip": f"model-{checkpoint}.zip",
+            "obs_normalization.json": f"obs_normalization-{checkpoint}.json",
+        }
     docs = []
-    targets = {os.path.abspath(p) for p in (run, out, os.path.join(run, "model.zip"), os.path.join(out, "model.zip"))}
+    model_of_run = os.path.join(run, files["model.zip"])
+    targets = {os.path.abspath(p) for p in (out, os.path.join(out, "model.zip"), model_of_run)}
+    if checkpoint is None:
+        targets.add(os.path.abspath(run))
     for p in results:
         with open(p) as f:
             d = json.load(f)
@@ -205,10 +248,13 @@ def ship_model(run: str, out: str, results: Sequence[str] = (), name: Optional[s
             )
         docs.append(d)
     os.makedirs(out, exist_ok=True)
-    for f in MODEL_FILES:
-        src = os.path.join(run, f)
-        if os.path.isfile(src):
-            shutil.copyfile(src, os.path.join(out, f))
+    for f, src in files.items():
+        if os.path.isfile(os.path.join(run, src)):
+            shutil.copyfile(os.path.join(run, src), os.path.join(out, f))
+    if checkpoint is not None:
+        with open(os.path.join(out, "meta.json"), "w") as f:
+            json.dump(meta, f, indent=1)
+            f.write("\n")
     card = os.path.join(out, "README.md")
     with open(card, "w") as f:
         f.write(
