@@ -894,7 +894,7 @@ def test_dagger_clones_the_teacher_then_labels_the_students_own_states(tmp_path)
     from pmet.learn.card import ship_model
 
     text = open(ship_model(str(tmp_path / "a"), str(tmp_path / "shipped"), [str(tmp_path / "e.json")])).read()
-    assert "A dagger policy" in text and "| teacher | `manipulation_map`" in text
+    assert "A DAgger policy" in text and "| teacher | `manipulation_map`" in text
     assert f"| 1 | 1 | 0 | {r1['pushes']:,} | {r1['pushes']:,} |" in text  # round 1: every push the student's
     assert sorted(os.listdir(tmp_path / "shipped")) == ["README.md", "meta.json", "model.zip", "obs_normalization.json"]
     # a round chosen on validation ships as the model, its budget that round's

@@ -29,6 +29,10 @@ def _score_where(scenario: str) -> str:
     return f"--scenario {split_name('test', version_of(scenario))} --tables 100"
 
 
+ALGO_NAMES = {"dagger": "DAgger"}
+"""How a card names an algorithm whose ``meta.json`` key is not its name (the rest as they are)."""
+
+
 MODEL_FILES = ("model.zip", "meta.json", "obs_normalization.json")
 """What a shipped model holds besides its card (``obs_normalization.json`` only if the run has
 one)."""
@@ -141,7 +145,7 @@ def model_card(name: str, meta: Dict[str, Any], results: Sequence[Dict[str, Any]
     lines: List[str] = [
         f"# {name}",
         "",
-        f"A {meta['algo']} policy for `{'PMETPushAngles-v0' if angles else 'PMETPush-v0'}` on `{meta['scenario']}`, trained by pmet "
+        f"A {ALGO_NAMES.get(meta['algo'], meta['algo'])} policy for `{'PMETPushAngles-v0' if angles else 'PMETPush-v0'}` on `{meta['scenario']}`, trained by pmet "
         f"{meta.get('versions', {}).get('pmet', '?')}"
         + ("" if dagger else f" under reward version {meta.get('reward_version')}")
         + f" ({what}, {meta['action_mode']} actions"
