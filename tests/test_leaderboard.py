@@ -238,3 +238,23 @@ def test_each_row_has_its_share_of_the_gap_to_the_headroom_planner(files, tmp_pa
         assert rows[("manipulation_map", where)]["share_of_gap"] is None
     md = lb.markdown(docs)
     assert f"({lb.HEADROOM}, privileged" in md and "on 2 tables × 2 iterations" in md
+
+
+def test_a_dagger_students_row_says_its_pushes_rounds_and_teacher(tmp_path):
+    from pmet.evaluation.leaderboard import training
+
+    d = tmp_path / "student"
+    d.mkdir()
+    meta = {
+        "algo": "dagger",
+        "pushes_total": 55898,
+        "scenario": "suite:train",
+        "seed": 0,
+        "teacher": "manipulation_map",
+    }
+    meta |= {"rounds": [{"round": 0}, {"round": 1}], "env_kwargs": {"shape_points": 16, "history": 8}}
+    (d / "meta.json").write_text(json.dumps(meta))
+    assert training({"agent": f"sb3:{d}"}) == (
+        "DAgger 55,898 pushes on suite:train, 16 shape points, a history of 8 pushes, 2 rounds from "
+        "manipulation_map, seed 0"
+    )

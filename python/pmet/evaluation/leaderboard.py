@@ -173,9 +173,13 @@ def training(doc: Dict[str, Any]) -> str:
             pushes = sum(int(st["pushes"]) for st in stages)
             mm = " → ".join(f"{st['success_tolerance'] * 1e3:g}" for st in stages)
             extra += f", curriculum {mm} mm"
+        elif m.get("algo") == "dagger":  # a student: its rounds' pushes, from its teacher
+            pushes = int(m.get("pushes_total", 0))
+            extra += f", {len(m.get('rounds', []))} rounds from {m.get('teacher')}"
         else:
             pushes = m.get("pushes_budget", 0)
-        return f"{m.get('algo')} {pushes:,} pushes on {m.get('scenario')}{extra}, seed {m.get('seed')}"
+        name = "DAgger" if m.get("algo") == "dagger" else m.get("algo")
+        return f"{name} {pushes:,} pushes on {m.get('scenario')}{extra}, seed {m.get('seed')}"
     if agent.startswith(("map_prior", "shape_prior")) or (
         agent.startswith("map_config:") and _config_prior(agent[len("map_config:") :])
     ):
