@@ -110,8 +110,13 @@ def _dagger_training(meta: Dict[str, Any]) -> List[str]:
         f"| budget | {meta['pushes_total']:,} pushes in {len(meta['rounds'])} rounds |",
         *(
             [
-                f"| shipped | the student of round {meta['rounds'][-1]['round']}, chosen on validation; the run "
-                f"went on to round {meta['rounds_run'][-1]['round']} |"
+                f"| shipped | the student of round {meta['rounds'][-1]['round']}, chosen on validation"
+                + (
+                    f"; the run went on to round {meta['rounds_run'][-1]['round']}"
+                    if len(meta["rounds_run"]) > len(meta["rounds"])
+                    else ""
+                )
+                + " |"
             ]
             if "rounds_run" in meta
             else []
@@ -188,7 +193,8 @@ def model_card(name: str, meta: Dict[str, Any], results: Sequence[Dict[str, Any]
 def checkpoint_meta(meta: Dict[str, Any], checkpoint: str) -> Dict[str, Any]:
     """The ``meta.json`` of a run's checkpoint ``model-<checkpoint>.zip`` shipped as a model: the
     run's, with ``checkpoint``; for a DAgger round ``rR``, the rounds and pushes up to R only
-    (the student of round R learnt from those), the whole run's rounds kept as ``rounds_run``."""
+    (the student of round R learnt from those) and the wall time at its end, the whole run's
+    rounds kept as ``rounds_run``."""
     meta = {**meta, "checkpoint": checkpoint}
     if meta.get("algo") == "dagger":
         rounds = [r for r in meta["rounds"] if f"r{r['round']}" == checkpoint]
@@ -199,6 +205,7 @@ def checkpoint_meta(meta: Dict[str, Any], checkpoint: str) -> Dict[str, Any]:
             )
         upto = [r for r in meta["rounds"] if r["round"] <= rounds[0]["round"]]
         meta |= {"rounds_run": meta["rounds"], "rounds": upto, "pushes_total": sum(r["pushes"] for r in upto)}
+        meta["wall_time_s"] = upto[-1]["wall_s"]
         meta["trained_trial_seeds"] = meta["trained_trial_seeds"][: sum(r["trials"] for r in upto)]
     return meta
 
