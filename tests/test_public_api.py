@@ -98,7 +98,9 @@ COMMANDS = {
     "--push-angles --pushes --scenario --seed --shape-points --shaping-gamma --success-tolerance --threads <algo>",
     "train-curriculum": "--history --num-envs --num-tables --out --push-angles --scenario --seed --shape-points "
     "--stages --threads <algo>",
-    "ship-model": "--name --out --results <run>",
+    "train-dagger": "--batch-size --epochs --history --learning-rate --out --rounds --scenario --seed --shape-points "
+    "--teacher --workers",
+    "ship-model": "--checkpoint --name --out --results <run>",
     "bench-train": "--chunk --num-envs --pushes --scenario --seed --threads",
     "benchmark-learners": "--docs --eval-seed --her-algo --her-budgets --her-tolerance --iterations --num-envs --out "
     "--ppo-budgets --privileged-budgets --quiet --reuse-models --scenario --seed --seeds --threads --trained-only "
@@ -175,7 +177,10 @@ def test_the_shipped_models_load():
             from pmet.envs.args import REWARD_VERSION
 
             assert {"model.zip", "meta.json", "README.md"} <= set(os.listdir(path)), name
-            assert json.load(open(os.path.join(path, "meta.json")))["reward_version"] == REWARD_VERSION, name
+            meta = json.load(open(os.path.join(path, "meta.json")))
+            # a student of a teacher (behaviour cloning, DAgger) learnt under no reward
+            want = None if meta["algo"] in ("bc", "dagger") else REWARD_VERSION
+            assert meta["reward_version"] == want, name
             # a 128×128 TQC is 1.2 MB, 1.5 MB with the 8-push history's 48 more inputs
             assert os.path.getsize(os.path.join(path, "model.zip")) < 1.6e6, name
         elif name.endswith(".md"):  # the card of the JSON model beside it
