@@ -91,13 +91,20 @@ class ResolvedAgent:
     before any trial. None (the default): it acts in either."""
 
 
-def _action_components(obj: Any) -> Optional[int]:
-    n = getattr(obj, "action_components", None)
+def check_action_components(n: Any) -> Optional[int]:
+    """A declared action width as the harness keeps it: 2 (position, length), 3 (with the angle
+    to the normal) or None (undeclared); anything else raises :class:`AgentSpecError` (a
+    ``ValueError``). The registry checks an agent's declaration with it, the sealed host the
+    declaration its probe sends."""
     if n is None:
         return None
     if isinstance(n, bool) or not isinstance(n, int) or n not in (2, 3):
         raise AgentSpecError(f"invalid `action_components` = {n!r} on the agent: 2, 3 or None")
-    return n
+    return int(n)
+
+
+def _action_components(obj: Any) -> Optional[int]:
+    return check_action_components(getattr(obj, "action_components", None))
 
 
 def _factory_arity_check(f: Callable, what: str) -> None:

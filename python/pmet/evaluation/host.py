@@ -362,15 +362,6 @@ def _declarations(agent: Any) -> Dict[str, Any]:
     }
 
 
-def _width(n: Any) -> Optional[int]:
-    """A declared action width as the harness keeps it: 2, 3 or None (anything else refused)."""
-    if n is None:
-        return None
-    if isinstance(n, bool) or n not in (2, 3):
-        raise ValueError(f"action_components {n!r}")
-    return int(n)
-
-
 def _probe(msg: Dict[str, Any], base: str, sandbox: bool) -> Dict[str, Any]:
     """Load an untrusted agent in a throwaway child (its own session and directory) and return
     what it declares, or its load error: the fork server itself never runs the agent's code."""
@@ -402,12 +393,14 @@ def _probe(msg: Dict[str, Any], base: str, sandbox: bool) -> Dict[str, Any]:
         return {"error": "loading the agent failed: its process sent no answer", "message": ""}
     if "error" in doc:
         return {k: str(doc.get(k, ""))[:4000] for k in ("error", "message", "traceback")}
+    from pmet.agents.registry import check_action_components
+
     try:
         return {
             "ok": True,
             "privileged": bool(doc["privileged"]),
             "trained_trial_seeds": sorted(int(s) for s in doc["trained_trial_seeds"]),
-            "action_components": _width(doc.get("action_components")),
+            "action_components": check_action_components(doc.get("action_components")),
         }
     except (KeyError, TypeError, ValueError):
         return {"error": "loading the agent failed: its declarations are not readable", "message": ""}

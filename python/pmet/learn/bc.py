@@ -12,6 +12,7 @@ import numpy as np
 
 from pmet.errors import InvalidArgumentError
 from pmet.learn.envs import ScaledObs, obs_scale, scale_vector
+from pmet.learn.models import write_meta
 
 
 def require_minari():
@@ -174,9 +175,7 @@ def _fit(policy, x_train, y_train, scale, epochs: int, batch_size: int, learning
 
 def _write_meta(out: str, meta: Dict[str, Any], n: int, epochs: int) -> None:
     """Write ``meta.json`` beside the model and say what was trained."""
-    with open(os.path.join(out, "meta.json"), "w") as f:
-        json.dump(meta, f, indent=1)
-        f.write("\n")
+    write_meta(out, meta)
     print(
         f"behaviour cloning: {n} transitions, {epochs} epochs in {meta['wall_time_s']} s; train MSE "
         f"{meta['train_mse']:.4f}, validation MSE {meta['validation_mse']}; wrote {out}/model.zip, meta.json",

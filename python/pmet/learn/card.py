@@ -18,6 +18,7 @@ import shutil
 from typing import Any, Dict, List, Optional, Sequence
 
 from pmet.errors import InvalidArgumentError
+from pmet.learn.models import write_meta
 from pmet.suite import split_name, split_of, version_of
 
 
@@ -263,9 +264,7 @@ def ship_model(
         if os.path.isfile(os.path.join(run, src)):
             shutil.copyfile(os.path.join(run, src), os.path.join(out, f))
     if checkpoint is not None:
-        with open(os.path.join(out, "meta.json"), "w") as f:
-            json.dump(meta, f, indent=1)
-            f.write("\n")
+        write_meta(out, meta)
     card = os.path.join(out, "README.md")
     with open(card, "w") as f:
         f.write(

@@ -33,6 +33,7 @@ import numpy as np
 from pmet import _core
 from pmet.errors import InvalidArgumentError
 from pmet.learn.envs import FEATURES, ITERATIONS_PER_TRIAL, OBS_SCALE, history_scale
+from pmet.learn.models import write_meta
 
 DEFAULT_TEACHER = "map_config:models/prior-forward-lookahead-suite.json"
 """The teacher: the forward-model prior with the lookahead, the agent with the fewest pushes to
@@ -402,7 +403,5 @@ def _write_meta(out: str, log, trial_seeds, st: Dict[str, Any], wall: float) -> 
         "versions": library_versions(),
         "machine": machine_info(),
     }
-    with open(os.path.join(out, "meta.json"), "w") as f:
-        json.dump(meta, f, indent=1)
-        f.write("\n")
+    write_meta(out, meta)
     return meta

@@ -61,6 +61,14 @@ def model_paths(path: str):
     return z, os.path.join(d, "meta.json")
 
 
+def write_meta(out: str, meta: Dict[str, Any]) -> None:
+    """Write a run's ``meta.json`` into the directory ``out`` (indented, newline-terminated):
+    what ``sb3:`` loads a model by and its card's source."""
+    with open(os.path.join(out, "meta.json"), "w") as f:
+        json.dump(meta, f, indent=1)
+        f.write("\n")
+
+
 def normalization_path(zip_path: str) -> str:
     """Where the observation statistics of ``model.zip`` (``model-<c>.zip``) are kept:
     ``obs_normalization.json`` (``obs_normalization-<c>.json``) beside it."""

@@ -112,6 +112,7 @@ from pmet.learn.models import (
     model_trial_seeds,
     normalization_doc,
     set_normalization,
+    write_meta,
     write_normalization,
 )
 
@@ -554,9 +555,7 @@ def _write_run(out: str, model, rows: List[Dict[str, Any]], meta: Dict[str, Any]
         "machine": machine_info(),
         "command": command(),
     }
-    with open(os.path.join(out, "meta.json"), "w") as f:
-        json.dump(meta, f, indent=1)
-        f.write("\n")
+    write_meta(out, meta)
     return meta
 
 
