@@ -258,3 +258,9 @@ def test_a_dagger_students_row_says_its_pushes_rounds_and_teacher(tmp_path):
         "DAgger 55,898 pushes on suite:train, 16 shape points, a history of 8 pushes, 2 rounds from "
         "manipulation_map, seed 0"
     )
+    meta |= {"evidence": 16, "env_kwargs": {"shape_points": 16, "history": 0}}
+    (d / "meta.json").write_text(json.dumps(meta))
+    assert training({"agent": f"sb3:{d}"}) == (
+        "DAgger 55,898 pushes on suite:train, 16 shape points, the trial's evidence at 16 places, 2 rounds from "
+        "manipulation_map, seed 0"
+    )

@@ -98,7 +98,7 @@ COMMANDS = {
     "--push-angles --pushes --scenario --seed --shape-points --shaping-gamma --success-tolerance --threads <algo>",
     "train-curriculum": "--history --num-envs --num-tables --out --push-angles --scenario --seed --shape-points "
     "--stages --threads <algo>",
-    "train-dagger": "--batch-size --epochs --history --learning-rate --out --rounds --scenario --seed --shape-points "
+    "train-dagger": "--batch-size --epochs --evidence --history --learning-rate --out --rounds --scenario --seed --shape-points "
     "--teacher --workers",
     "ship-model": "--checkpoint --name --out --results <run>",
     "bench-train": "--chunk --num-envs --pushes --scenario --seed --threads",

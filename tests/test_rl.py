@@ -917,6 +917,30 @@ def test_dagger_clones_the_teacher_then_labels_the_students_own_states(tmp_path)
     assert all(torch.equal(wa[k], wb[k]) for k in wa)
 
 
+def test_a_dagger_student_of_the_trials_evidence_keeps_it_through_training_loading_and_its_card(tmp_path):
+    """With ``evidence`` = m the student's input has the trial's evidence at m places (4 numbers
+    each, after the observation and outline, before the features) in training, as the loaded
+    ``sb3:`` agent rebuilds it; its meta and card say so."""
+    from pmet.learn.card import ship_model
+    from pmet.learn.dagger import input_size, train_dagger
+
+    out = tmp_path / "ev"
+    kw = dict(scenario="peanut", teacher="manipulation_map", rounds="2:1,1:0", shape_points=4, history=0, epochs=1)
+    meta = train_dagger(str(out), workers=1, progress=False, evidence=4, **kw)
+    assert meta["evidence"] == 4 and input_size(4, 0, 4) == 12 + 8 + 16 + 6
+    agent = learn.load_agent(str(out))
+    assert agent.evidence.points == 4 and agent.model.observation_space.shape == (input_size(4, 0, 4),)
+    norm = json.load(open(out / "obs_normalization.json"))
+    assert len(norm["obs_mean"]) == input_size(4, 0, 4)
+    assert max(norm["obs_mean"][20 + 3 : 36 : 4]) > 0  # round 0's pushes gave evidence at some place
+    doc = evaluate(f"sb3:{out}", "peanut", 1, 2, 0, max_pushes=3, progress=False, output=str(tmp_path / "e.json"))
+    assert doc["summary"]["pushes_made"] >= 1
+    card = open(ship_model(str(out), str(tmp_path / "shipped"), [str(tmp_path / "e.json")])).read()
+    assert "history 0, the whole trial as evidence at 4 places, the relative features" in card
+    with pytest.raises(InvalidArgumentError, match=r"`evidence` = -1"):
+        train_dagger(str(tmp_path / "bad"), progress=False, evidence=-1, **kw)
+
+
 def test_dagger_compares_the_outline_position_around_the_outline():
     """The ±1 ends of the outline position are one point: a prediction across them costs the
     distance around, not across; the length is compared as it is, and leaving ±1 costs."""

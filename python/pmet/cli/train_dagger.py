@@ -23,6 +23,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--shape-points", type=count, default=16, help="outline points the student sees")
     p.add_argument("--history", type=count, default=8, help="the trial's last pushes the student sees (0: none)")
+    p.add_argument(
+        "--evidence",
+        type=count,
+        default=0,
+        help="outline places at which the student sees the whole trial's pushes as the response (0: none)",
+    )
     p.add_argument("--seed", type=count, default=0, help="network, minibatch and collection seed")
     p.add_argument("--epochs", type=positive, default=40, help="passes over the dataset after each round")
     p.add_argument("--batch-size", type=positive, default=256, help="inputs per gradient step")
@@ -56,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
         args.batch_size,
         args.learning_rate,
         workers=args.workers,
+        evidence=args.evidence,
     )
     print(f"{meta['pushes_total']} pushes in {len(meta['rounds'])} rounds, {meta['wall_time_s']} s: {out}")
     print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario suite:validation --tables 20")

@@ -165,6 +165,7 @@ def training(doc: Dict[str, Any]) -> str:
         extra = f", {kw['num_tables']} tables" if kw.get("num_tables") else ""
         extra += f", {kw['shape_points']} shape points" if kw.get("shape_points") else ""
         extra += f", a history of {kw['history']} pushes" if kw.get("history") else ""
+        extra += f", the trial's evidence at {m['evidence']} places" if m.get("evidence") else ""
         checkpoint = os.path.basename(path).removeprefix("model-").removesuffix(".zip")
         stages = m.get("stages") or []
         if checkpoint.isdigit():

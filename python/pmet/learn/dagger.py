@@ -10,8 +10,9 @@ recover from its own mistakes, which plain cloning never sees (docs/learners.md:
 map "does not recover" where it misses).
 
 The student is the network of :mod:`pmet.learn`'s PPO (an MLP, tanh) on the vector
-observation with the outline (``shape_points``), the trial's last pushes (``history``) and
-:func:`~pmet.learn.envs.relative_features`, normalized by statistics frozen after round 0. It
+observation with the outline (``shape_points``), the trial's last pushes (``history``), the
+whole trial's pushes as the response along the outline (``evidence``,
+:class:`~pmet.learn.models.PushEvidence`) and :func:`~pmet.learn.envs.relative_features`, normalized by statistics frozen after round 0. It
 is saved as an SB3 PPO model with its normalization, so ``pmet eval --agent sb3:DIR`` evaluates
 it as any other learner. The teacher reads only what an agent may (the evaluation's public
 info): it never sees ground truth, and neither does the student.
@@ -83,10 +84,10 @@ def parse_rounds(text: str) -> List[Round]:
     return rounds
 
 
-def input_size(shape_points: int, history: int) -> int:
-    """The student's input length: the 12 observation items, the outline, the history slots and
-    the features."""
-    return len(OBS_SCALE) + 2 * int(shape_points) + len(history_scale()) * int(history) + FEATURES
+def input_size(shape_points: int, history: int, evidence: int = 0) -> int:
+    """The student's input length: the 12 observation items, the outline, the history slots, the
+    evidence places' 4 numbers each and the features."""
+    return len(OBS_SCALE) + 2 * int(shape_points) + len(history_scale()) * int(history) + 4 * int(evidence) + FEATURES
 
 
 class Mixer:
@@ -112,7 +113,7 @@ class Mixer:
         if self.rng.random() >= self.beta:
             action = np.asarray(self.student.action_for(x), np.float32)
             self.student_pushes += 1
-        self.student.history.before(obs, action)
+        self.student.note_push(obs, action)
         return action
 
     def observe(self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any]) -> None:
@@ -123,7 +124,7 @@ class Mixer:
 _WORKER: Dict[str, Any] = {}
 
 
-def _init_worker(teacher: str, student_dir: Optional[str], shape_points: int, history: int) -> None:
+def _init_worker(teacher: str, student_dir: Optional[str], shape_points: int, history: int, evidence: int) -> None:
     """A collecting process: torch on one thread, the teacher resolved and the student (the
     model file ``student_dir``, None in round 0) loaded once."""
     from pmet.agents.registry import resolve_agent
@@ -144,8 +145,15 @@ def _init_worker(teacher: str, student_dir: Optional[str], shape_points: int, hi
 
         model, norm = PPO.load(student_dir, device="cpu"), load_normalization(None, student_dir)
     _WORKER["student"] = lambda: SB3Agent(
-        model, "vector", shape_points=shape_points, normalization=norm, features=True, history=history
+        model,
+        "vector",
+        shape_points=shape_points,
+        normalization=norm,
+        features=True,
+        history=history,
+        evidence=evidence,
     )
+    _WORKER["size"] = input_size(shape_points, history, evidence)
 
 
 def _collect_trial(job: Tuple[str, int, int, float, int]):
@@ -164,7 +172,7 @@ def _collect_trial(job: Tuple[str, int, int, float, int]):
 
     record, _ = run_trial(factory, scenario, ITERATIONS_PER_TRIAL, _core.DEFAULT_MAX_PUSHES, "continuous", t, seed)
     m = box["m"]
-    xs = np.stack(m.xs) if m.xs else np.zeros((0, len(student.scale) + FEATURES), np.float32)
+    xs = np.stack(m.xs) if m.xs else np.zeros((0, _WORKER["size"]), np.float32)
     ys = np.stack(m.ys) if m.ys else np.zeros((0, 2), np.float32)
     return xs, ys, record["iterations"], m.student_pushes, int(record["seed"])
 
@@ -176,15 +184,15 @@ def collect(
     seed: int,
     trials: Sequence[int],
     beta: float,
-    shape_points: int,
-    history: int,
+    inputs: Tuple[int, int, int],
     workers: int = 1,
 ):
     """The trials ``trials`` of ``scenario`` under harness ``seed``, each in its own process of
-    ``workers`` (results in trial order, the same for any ``workers``). Returns the inputs, the
-    labels, the iterations' records, the student's pushes and the trial seeds."""
+    ``workers`` (results in trial order, the same for any ``workers``), the student seeing
+    ``inputs`` = (shape points, history, evidence places). Returns the inputs, the labels, the
+    iterations' records, the student's pushes and the trial seeds."""
     jobs = [(scenario, int(seed), int(t), float(beta), int(seed) * 1_000_003 + int(t)) for t in trials]
-    init = (teacher, student_dir, int(shape_points), int(history))
+    init = (teacher, student_dir, *(int(n) for n in inputs))
     if workers <= 1:
         _init_worker(*init)
         out = [_collect_trial(j) for j in jobs]
@@ -278,6 +286,7 @@ def train_dagger(
     net: Sequence[int] = tuple(DAGGER_NET),
     workers: int = 1,
     progress: bool = True,
+    evidence: int = 0,
 ) -> Dict[str, Any]:
     """Train a student by DAgger and write it to ``out``.
 
@@ -285,13 +294,10 @@ def train_dagger(
         out: the run directory: ``model.zip`` (the last round's student, an SB3 PPO model),
             ``obs_normalization.json``, ``model-rR.zip`` for every round R, and ``meta.json``
             (the rounds, their pushes and losses, the trial seeds, versions, wall time).
-        scenario: the training split (or scenario) the trials are drawn from; default
-            ``suite:train``.
-        teacher: the agent that labels every push (any ``--agent`` string); default
-            :data:`DEFAULT_TEACHER`.
+        scenario: the training split (or scenario) of the trials; default ``suite:train``.
+        teacher: the agent that labels every push (an ``--agent``); default :data:`DEFAULT_TEACHER`.
         rounds: ``TRIALS:β,...`` (:func:`parse_rounds`); default :data:`DEFAULT_ROUNDS`.
-        shape_points: the outline points the student sees (as the env's ``shape_points``);
-            default 16.
+        shape_points: the outline points the student sees (the env's ``shape_points``); default 16.
         history: the trial's last pushes it sees (the env's ``history``); default 8, 0 for none.
         seed: the network's seed, the minibatches' and the rounds' harness seeds (from
             :data:`COLLECT_SEED`).
@@ -301,6 +307,8 @@ def train_dagger(
         net: the hidden layers; default :data:`DAGGER_NET`.
         workers: processes collecting trials (the result is the same for any number).
         progress: print a line per round to stderr.
+        evidence: the outline places where the student sees the whole trial's pushes as the
+            response (:class:`~pmet.learn.models.PushEvidence`); default 0, none.
 
     Returns:
         The metadata written to ``meta.json``.
@@ -311,24 +319,23 @@ def train_dagger(
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
-    plan = _check_args(teacher, rounds, shape_points, history, seed, epochs, batch_size, workers)
+    plan = _check_args(teacher, rounds, shape_points, history, seed, epochs, batch_size, workers, evidence)
     torch.set_num_threads(1)
     set_random_seed(seed)
     rng = np.random.default_rng(seed)
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()
-    model = _student_model(input_size(shape_points, history), seed, net)
+    inputs = (shape_points, history, evidence)
+    model = _student_model(input_size(*inputs), seed, net)
     xs, ys, log, trial_seeds, student_dir, norm = [], [], [], [], None, None
     start = 0
     for r, rd in enumerate(plan):
         h = COLLECT_SEED + 100 * int(seed) + r
-        x, y, its, student_pushes, seeds = collect(
-            teacher, student_dir, scenario, h, range(start, start + rd.trials), rd.beta, shape_points, history, workers
-        )
+        trials = range(start, start + rd.trials)
+        x, y, its, student_pushes, seeds = collect(teacher, student_dir, scenario, h, trials, rd.beta, inputs, workers)
         start += rd.trials
         trial_seeds += seeds
-        xs.append(x)
-        ys.append(y)
+        xs, ys = xs + [x], ys + [y]
         if norm is None:  # frozen after round 0: later rounds' inputs are normalized as the first's
             norm, norm_doc = _normalization(x)
         loss = fit(model.policy, np.concatenate(xs), np.concatenate(ys), norm, epochs, batch_size, learning_rate, rng)
@@ -341,11 +348,11 @@ def train_dagger(
             print(f"dagger round {r}: {json.dumps(row)}", file=sys.stderr)
     _save(out, "model", model, norm_doc)
     settings = dict(teacher=teacher, scenario=scenario, shape_points=shape_points, history=history, net=net)
-    settings |= dict(epochs=epochs, batch_size=batch_size, learning_rate=learning_rate, seed=seed)
+    settings |= dict(evidence=evidence, epochs=epochs, batch_size=batch_size, learning_rate=learning_rate, seed=seed)
     return _write_meta(out, log, trial_seeds, settings, time.perf_counter() - t0)
 
 
-def _check_args(teacher, rounds, shape_points, history, seed, epochs, batch_size, workers) -> List[Round]:
+def _check_args(teacher, rounds, shape_points, history, seed, epochs, batch_size, workers, evidence) -> List[Round]:
     """The rounds of :func:`train_dagger`, after checking every argument (the teacher resolved
     once, so that a bad one fails before any trial)."""
     from pmet.agents.registry import resolve_agent
@@ -358,6 +365,7 @@ def _check_args(teacher, rounds, shape_points, history, seed, epochs, batch_size
         ("epochs", epochs, 1),
         ("batch_size", batch_size, 1),
         ("workers", workers, 1),
+        ("evidence", evidence, 0),
     ):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
             raise InvalidArgumentError(f"invalid argument `{name}` = {v!r}: must be an int >= {low}")
@@ -390,6 +398,7 @@ def _write_meta(out: str, log, trial_seeds, st: Dict[str, Any], wall: float) -> 
         "trained_trial_seeds": trial_seeds,
         "env_kwargs": {"shape_points": int(st["shape_points"]), "history": int(st["history"]), "push_angles": False},
         "features": True,
+        "evidence": int(st["evidence"]),
         "obs_mode": "vector",
         "action_mode": "continuous",
         "privileged": False,

@@ -183,7 +183,36 @@ def load_model(path: str):
     return model, meta
 
 
-class PushHistory:
+class _PushRecorder:
+    """What :class:`PushHistory` and :class:`PushEvidence` share: each of the agent's pushes as
+    its action and the pose change of C it produced, from the observation before the push and
+    the one after it (the change in C at the start pose: x, y in m, θ in rad)."""
+
+    def __init__(self):
+        self._pending: Optional[tuple] = None
+
+    def before(self, obs: Any, action: Any) -> None:
+        """Note the observation a push starts from and the action that makes it."""
+        o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)
+        self._pending = (o[:4].astype(np.float64), np.asarray(action, np.float32).astype(np.float64).ravel())
+
+    def after(self, obs: Any) -> None:
+        """Record the push just made, from the observation that follows it."""
+        if self._pending is None:
+            return
+        (x0, y0, c0, s0), action = self._pending
+        o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)
+        x1, y1, c1, s1 = o[:4].astype(np.float64)
+        dx, dy = x1 - x0, y1 - y0
+        change = [c0 * dx + s0 * dy, -s0 * dx + c0 * dy, np.arctan2(s1 * c0 - c1 * s0, c1 * c0 + s1 * s0)]
+        self._pending = None
+        self._record(action, np.asarray(change))
+
+    def _record(self, action: np.ndarray, change: np.ndarray) -> None:  # pragma: no cover (each defines it)
+        raise NotImplementedError
+
+
+class PushHistory(_PushRecorder):
     """The env's ``history`` observation rebuilt by an agent from what it sees: the pose of C in
     the observation before each of its pushes and after it, and its own action, newest first
     (``pmet_env::task::history``; equal to the env's items to float32 rounding, as
@@ -196,33 +225,21 @@ class PushHistory:
     """
 
     def __init__(self, capacity: int, push_angles: bool = False):
+        super().__init__()
         self.capacity = int(capacity)
         self.width = _core.HISTORY_WIDTH + int(bool(push_angles))
         self.size = self.capacity * self.width
         self._slots: List[np.ndarray] = []
-        self._pending: Optional[tuple] = None
 
     def clear(self) -> None:
         """Forget every push (a new trial)."""
         self._slots, self._pending = [], None
 
-    def before(self, obs: Any, action: Any) -> None:
-        """Note the observation a push starts from and the action that makes it."""
-        o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)
-        self._pending = (o[:4].astype(np.float64), np.asarray(action, np.float32).astype(np.float64).ravel())
-
-    def after(self, obs: Any) -> None:
-        """Record the push just made, from the observation that follows it."""
-        if self._pending is None or not self.capacity:
+    def _record(self, action: np.ndarray, change: np.ndarray) -> None:
+        if not self.capacity:
             return
-        (x0, y0, c0, s0), action = self._pending
-        o = np.asarray(obs["observation"] if isinstance(obs, dict) else obs, np.float32)
-        x1, y1, c1, s1 = o[:4].astype(np.float64)
-        dx, dy = x1 - x0, y1 - y0
-        change = [c0 * dx + s0 * dy, -s0 * dx + c0 * dy, np.arctan2(s1 * c0 - c1 * s0, c1 * c0 + s1 * s0)]
         self._slots.insert(0, np.concatenate([action, change, [1.0]]))
         del self._slots[self.capacity :]
-        self._pending = None
 
     def observation(self) -> np.ndarray:
         """The history items, ``capacity × width`` float32, empty slots zero."""
@@ -230,6 +247,69 @@ class PushHistory:
         for k, slot in enumerate(self._slots):
             out[k * self.width : (k + 1) * self.width] = slot
         return out
+
+
+EVIDENCE_PRIOR_LENGTH = 0.005
+"""m: the push length of no evidence that :class:`PushEvidence` adds to a place's total, so that
+a place first pushed for 5 mm is half believed (its response halfway from 0 to the measured one,
+its evidence 0.5). About two of the map's first pushes (``MapConfig``'s 2–3 mm)."""
+
+
+EVIDENCE_RADIUS = 0.05
+"""m: the lever that turns :class:`PushEvidence`'s turn per metre into a number of the order of
+its translations per metre (the suite's objects are about 10 cm across)."""
+
+
+class PushEvidence(_PushRecorder):
+    """What the whole trial's pushes say about the object's response at each place of its
+    outline: the statistics of the manipulation map, for a network. Why: the map adapts within
+    a trial because every push updates its estimate of the pose change that a push at that place
+    makes (paper eqs. 6–7); a policy of the current observation only, or of a window of the last
+    pushes, cannot. This keeps every push of the trial (across its iterations: the same object
+    on the same table) and regresses their pose changes on the outline.
+
+    At the outline positions ``u_j = j / points`` (the places of the ``shape_points`` outline,
+    from C's start), with a circular Gaussian kernel ``k`` of one spacing (σ = 1 / points) over
+    the push's position ``u_i = (a₀ + 1) / 2`` and its length ``ℓ_i`` (m, from ``a₁`` as the env
+    decodes it):
+
+    - the response per metre of push, ``q_j = Σ k Δ_i / (Σ k ℓ_i + ℓ₀)``, Δ the pose change in C
+      at the push's start (x, y in m; θ in rad, times :data:`EVIDENCE_RADIUS`), and
+    - the evidence ``e_j = Σ k ℓ_i / (Σ k ℓ_i + ℓ₀)`` in [0, 1), ℓ₀ = :data:`EVIDENCE_PRIOR_LENGTH`:
+      the weighted least-squares fit of ``Δ ≈ q ℓ`` shrunk to 0 where little was pushed.
+
+    Args:
+        points: the places (0: none); ``4 × points`` numbers, ``[q_x, q_y, q_θ, e]`` per place.
+    """
+
+    def __init__(self, points: int):
+        super().__init__()
+        self.points = int(points)
+        self.size = 4 * self.points
+        self._pushes: List[np.ndarray] = []
+
+    def clear(self) -> None:
+        """Forget every push (a new trial)."""
+        self._pushes, self._pending = [], None
+
+    def _record(self, action: np.ndarray, change: np.ndarray) -> None:
+        length = _core.MIN_PUSH + (float(action[1]) + 1.0) / 2.0 * (_core.MAX_PUSH - _core.MIN_PUSH)
+        self._pushes.append(np.array([(float(action[0]) + 1.0) / 2.0, length, *change]))
+
+    def observation(self) -> np.ndarray:
+        """The evidence, ``points × 4`` float32 (all zero before the trial's first push)."""
+        if not self.points:
+            return np.zeros(0, np.float32)
+        if not self._pushes:
+            return np.zeros(self.size, np.float32)
+        p = np.stack(self._pushes)
+        d = p[None, :, 0] - np.arange(self.points)[:, None] / self.points
+        d -= np.round(d)  # around the outline: u and u ± 1 are one place
+        k = np.exp(-0.5 * (d * self.points) ** 2)
+        total = k @ p[:, 1] + EVIDENCE_PRIOR_LENGTH
+        q = (k @ p[:, 2:5]) / total[:, None]
+        q[:, 2] *= EVIDENCE_RADIUS
+        return np.column_stack([q, 1.0 - EVIDENCE_PRIOR_LENGTH / total]).ravel().astype(np.float32)
 
 
 class SB3Agent(SB3Policy):
@@ -241,8 +321,10 @@ class SB3Agent(SB3Policy):
     every other agent, and it is ranked apart. A model trained with ``shape_points`` = n gets
     its outline points from the trial's ``info["model"]`` (:meth:`TrialModel.shape_points`),
     for the same reason; one trained with ``history`` = k rebuilds the trial's last k pushes
-    from its own actions and the observations before and after each (:class:`PushHistory`).
-    One trained with ``push_angles`` acts with three components and needs
+    from its own actions and the observations before and after each (:class:`PushHistory`),
+    and one trained with ``evidence`` = m keeps the whole trial's pushes as the response at m
+    places of the outline (:class:`PushEvidence`, after the scaled observation, before the
+    features). One trained with ``push_angles`` acts with three components and needs
     ``PMETPushAngles-v0`` (``pmet eval --push-angles``)."""
 
     def __init__(
@@ -256,11 +338,18 @@ class SB3Agent(SB3Policy):
         features: bool = False,
         history: int = 0,
         push_angles: bool = False,
+        evidence: int = 0,
     ):
         super().__init__(model, deterministic)
+        if int(evidence) and (obs_mode == "goal" or push_angles):
+            raise InvalidArgumentError(
+                f"invalid argument `evidence` = {evidence!r}: it is built for the vector observation and the "
+                f"two-component action, not obs_mode={obs_mode!r} with push_angles={bool(push_angles)}"
+            )
         self.obs_mode, self.privileged, self.shape_points = obs_mode, privileged, int(shape_points)
         self.push_angles = bool(push_angles)
         self.history = PushHistory(int(history), self.push_angles)
+        self.evidence = PushEvidence(int(evidence))
         n = len(OBS_SCALE) + (4 if privileged else 0) + 2 * self.shape_points + self.history.size
         self.scale = obs_scale(n, privileged, int(history), self.push_angles)
         self.features = bool(features)
@@ -278,6 +367,7 @@ class SB3Agent(SB3Policy):
     def reset_trial(self, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None) -> None:
         self._frame = np.asarray(info["model"].frame, dtype=float)
         self.history.clear()
+        self.evidence.clear()
         if self.shape_points:  # the trial's outline, as the training env's shape_points gave it
             self._shape = info["model"].shape_points(self.shape_points).ravel().astype(np.float32)
 
@@ -308,6 +398,8 @@ class SB3Agent(SB3Policy):
         if self.history.capacity:
             o = np.concatenate([o, self.history.observation()])
         x = goal_obs_from_vector(o, self.scale) if self.obs_mode == "goal" else scale_vector(o, self.scale)
+        if self.evidence.points:
+            x = np.concatenate([x, self.evidence.observation()])
         if self.features:
             x = relative_features(x)
         return x
@@ -322,13 +414,20 @@ class SB3Agent(SB3Policy):
 
     def act(self, obs: Any, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None):
         action = self.action_for(self.inputs(obs, truth))
-        self.history.before(obs, action)
+        self.note_push(obs, action)
         return action
+
+    def note_push(self, obs: Any, action: Any) -> None:
+        """Note the push ``action`` about to be made from ``obs`` (its history and evidence
+        record it when :meth:`observe` gives the observation after it)."""
+        self.history.before(obs, action)
+        self.evidence.before(obs, action)
 
     def observe(
         self, obs: Any, reward: float, terminated: bool, info: Dict[str, Any], truth: Optional[Dict[str, Any]] = None
     ) -> None:
         self.history.after(obs)
+        self.evidence.after(obs)
 
 
 def load_agent(path: str, env=None) -> SB3Agent:
@@ -380,6 +479,7 @@ def load_agent(path: str, env=None) -> SB3Agent:
         features=bool(meta.get("features", False)),
         history=int(kwargs.get("history", 0)),
         push_angles=angles,
+        evidence=int(meta.get("evidence", 0)),
     )
     agent.trained_trial_seeds = model_trial_seeds(meta)
     return agent
