@@ -229,3 +229,51 @@ def test_compare_upgrades_schema_2_and_refuses_what_it_cannot_pair():
     other_budget = _doc([[_iteration({}, 20, 9, "truncation")] * 2], max_pushes=20)
     with pytest.raises(InvalidArgumentError, match="push budgets"):
         paired_difference(other_budget, new)
+
+
+def _pushes_doc(matrix, max_pushes=50):
+    """A results document whose trial t's iteration k reaches 1 mm after ``matrix[t][k]`` pushes."""
+    return _doc([[_iteration({1: p, 2: p, 5: p, 10: p}, p, 0.5, "success") for p in row] for row in matrix], max_pushes)
+
+
+def test_results_comparison_pools_seeds_per_trial_and_pairs_the_ranges_of_a_trial(tmp_path, capsys):
+    """Group a's documents are averaged trial by trial; by iteration, over a trial's ranges and
+    paired with group b it gives what the matrices give by hand, with CIs that hold the mean."""
+    import json
+
+    from pmet import cli
+    from pmet.errors import InvalidArgumentError
+    from pmet.evaluation.compare import paired_difference, results_comparison
+
+    a1 = [[4, 3, 2, 1], [6, 5, 4, 3], [8, 8, 8, 8]]
+    a2 = [[6, 5, 4, 3], [6, 5, 4, 3], [8, 8, 8, 8]]
+    b = [[5, 5, 5, 5], [5, 5, 5, 5], [5, 5, 5, 5]]
+    docs_a, doc_b = [_pushes_doc(a1), _pushes_doc(a2)], _pushes_doc(b)
+    out = results_comparison(docs_a, [doc_b], "1-2", "3-4")
+    pooled = (np.array(a1) + np.array(a2)) / 2
+    assert out["trials"] == 3 and out["a"]["results"] == 2
+    assert out["a"]["by_iteration"] == pytest.approx(pooled.mean(axis=0), abs=1e-4)
+    change = pooled[:, 2:].mean(axis=1) - pooled[:, :2].mean(axis=1)
+    assert out["a"]["late_minus_early"]["mean"] == pytest.approx(change.mean()) == pytest.approx(-4 / 3)
+    assert out["b"]["late_minus_early"]["mean"] == 0.0 and out["b"]["late_minus_early"]["ci95"] == [0.0, 0.0]
+    d = out["a_minus_b"]["pushes_to_goal"]
+    assert d["mean"] == pytest.approx((pooled - 5).mean())
+    one = paired_difference(docs_a[0], doc_b)
+    assert results_comparison(docs_a[:1], [doc_b])["a_minus_b"]["pushes_to_goal"]["mean"] == pytest.approx(
+        one["mean_difference"]
+    )
+    for s in (out["a"]["pushes_to_goal"], out["a"]["late_minus_early"], d):
+        assert s["ci95"][0] <= s["mean"] <= s["ci95"][1]
+    other = _pushes_doc(b)
+    other["runs"][0]["seed"] = 99
+    with pytest.raises(InvalidArgumentError, match="same trial seeds"):
+        results_comparison(docs_a, [other])
+    with pytest.raises(InvalidArgumentError, match="`late` = '3-5'"):
+        results_comparison(docs_a, [], "1-2", "3-5")
+    paths = []
+    for k, doc in enumerate([*docs_a, doc_b]):
+        paths.append(str(tmp_path / f"{k}.json"))
+        json.dump(doc, open(paths[-1], "w"))
+    assert cli.main(["compare-results", *paths[:2], "--minus", paths[2], "--early", "1-2", "--late", "3-4"]) == 0
+    text = capsys.readouterr().out
+    assert "late − early: -1.33" in text and f"pushes to goal: {d['mean']:+.2f}" in text

@@ -74,6 +74,7 @@ COMMANDS = {
     "--workers",
     "compare": "--act-timeout --action-mode --in-process --iterations --max-pushes --push-angles --quiet --sandbox "
     "--scenario --secret --seed --sign --tables --trials <a> <b>",
+    "compare-results": "--early --json --late --minus --seed <results>",
     "leaderboard": "--docs --out --trust <results>",
     "keygen": "--signing <path>",
     "verify": "--quiet --secret <file>",

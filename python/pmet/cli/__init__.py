@@ -3,6 +3,8 @@
 - ``pmet eval``: the seeded evaluation of an agent in the paper's protocol (the README's main
   job: the manipulation-map baseline on ``peanut``, 10 trials × 10 iterations).
 - ``pmet compare A B``: two agents on the same seeds, the paired difference with a CI.
+- ``pmet compare-results A.json ... --minus B.json ...``: existing results files pooled over
+  seeds and paired, by iteration and within a trial, with CIs (nothing is run).
 - ``pmet keygen PATH``: an evaluator key, for private seeds and tables (``--secret``), or with
   ``--signing`` a key pair that signs results files (``--sign``).
 - ``pmet verify FILE``: check a results file and re-run its evaluation for the same bytes.
@@ -51,6 +53,7 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 COMMANDS: Dict[str, str] = {
     "eval": "pmet.cli.eval",
     "compare": "pmet.cli.compare",
+    "compare-results": "pmet.cli.compare_results",
     "leaderboard": "pmet.cli.leaderboard",
     "keygen": "pmet.cli.keygen",
     "verify": "pmet.cli.verify",

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Tuple
+from typing import Any, Dict, List, Sequence, Tuple
+
+import numpy as np
 
 from pmet.errors import InvalidArgumentError
 from pmet.evaluation.protocol import LADDER_MM
@@ -64,4 +66,77 @@ def ladder_difference(a: Dict[str, Any], b: Dict[str, Any], seed: int = 0) -> Li
             {"tolerance_mm": tol, "mean_difference": float(rate.mean()), "ci95": ci_rate}
             | {"pushes_difference": float(to_reach.mean()), "pushes_ci95": ci_pushes}
         )
+    return out
+
+
+def iteration_range(text: str, what: str, iterations: int) -> Tuple[int, int]:
+    """``"FIRST-LAST"`` (1-based, inclusive, as the docs number a trial's iterations) as the
+    0-based slice ``(FIRST - 1, LAST)``, checked against the trials' ``iterations``."""
+    try:
+        first, last = (int(v) for v in str(text).split("-"))
+    except ValueError:
+        raise InvalidArgumentError(f"invalid argument `{what}` = {text!r}: not FIRST-LAST (e.g. 1-3)") from None
+    if not 1 <= first <= last <= iterations:
+        raise InvalidArgumentError(
+            f"invalid argument `{what}` = {text!r}: needs 1 <= FIRST <= LAST <= {iterations}, the trials' iterations"
+        )
+    return first - 1, last
+
+
+def pooled(docs: Sequence[Dict[str, Any]]) -> np.ndarray:
+    """Pushes to goal, trials × iterations, averaged over the results documents ``docs`` (the
+    training seeds of one learner, say), which must be pairable (:func:`_pair`): the same trial
+    seeds, budget and tables."""
+    if not docs:
+        raise InvalidArgumentError("invalid argument `results` = []: give at least one results file")
+    first = upgrade(docs[0])
+    mats = []
+    for doc in docs:
+        d = _pair(first, doc)[1]
+        n = {len(r["iterations"]) for r in d["runs"]}
+        if len(n) != 1:
+            raise InvalidArgumentError(f"the trials of {d.get('agent')!r} have different iteration counts: {sorted(n)}")
+        mats.append([[pushes_to_goal(i, d["max_pushes"]) for i in r["iterations"]] for r in d["runs"]])
+    return np.mean(np.asarray(mats, dtype=float), axis=0)
+
+
+def _stat(values: np.ndarray, seed: int) -> Dict[str, Any]:
+    """The mean of per-trial ``values`` with its bootstrap 95% CI over trials."""
+    return {"mean": float(values.mean()), "ci95": bootstrap_ci(values, seed)}
+
+
+def _summary(m: np.ndarray, early, late, seed: int) -> Dict[str, Any]:
+    """A pooled matrix's whole-trial mean, its iterations' means, and the ranges'."""
+    out = {"pushes_to_goal": _stat(m.mean(axis=1), seed), "by_iteration": m.mean(axis=0).round(4).tolist()}
+    if early is not None:
+        e, la = m[:, slice(*early)].mean(axis=1), m[:, slice(*late)].mean(axis=1)
+        out |= {"early": _stat(e, seed), "late": _stat(la, seed), "late_minus_early": _stat(la - e, seed)}
+    return out
+
+
+def results_comparison(
+    a: Sequence[Dict[str, Any]],
+    b: Sequence[Dict[str, Any]] = (),
+    early: str = "",
+    late: str = "",
+    seed: int = 0,
+) -> Dict[str, Any]:
+    """What existing results documents say, without running anything: group ``a`` (one agent's
+    results over its training seeds, or one result) pooled per trial (each trial's pushes to
+    goal averaged over the group's documents), its bootstrap 95% CI over trials (``seed``), by
+    iteration, and with ``early`` and ``late`` (``"1-3"``, ``"8-10"``) the change within a trial
+    (late − early, per trial). With a group ``b`` on the same trial seeds, the same figures of
+    the paired difference a − b. Every CI is over trials, the independent units."""
+    ma = pooled(a)
+    if bool(early) != bool(late):
+        raise InvalidArgumentError(f"invalid arguments `early` = {early!r}, `late` = {late!r}: give both or neither")
+    ranges = (None, None)
+    if early:
+        ranges = (iteration_range(early, "early", ma.shape[1]), iteration_range(late, "late", ma.shape[1]))
+    out = {"trials": int(ma.shape[0]), "a": {"results": len(a)} | _summary(ma, *ranges, seed)}
+    if b:
+        _pair(upgrade(a[0]), upgrade(b[0]))  # the two groups are on the same trials
+        mb = pooled(b)
+        out["b"] = {"results": len(b)} | _summary(mb, *ranges, seed)
+        out["a_minus_b"] = _summary(ma - mb, *ranges, seed)
     return out
