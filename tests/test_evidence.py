@@ -147,3 +147,14 @@ def test_evidence_is_refused_where_it_is_not_built_naming_it(kw):
     mode = kw.pop("obs_mode")
     with pytest.raises(InvalidArgumentError, match=r"`evidence` = 4"):
         SB3Agent(None, mode, evidence=4, **kw)
+
+
+def test_push_length_is_the_envs_decoding_and_length_action_its_inverse():
+    """−1 and +1 are the shortest and the longest push, linear between (as the test's own
+    decoding above); the map's actions come back to the lengths it chose."""
+    from pmet.agents.base import length_action, push_length
+
+    assert push_length(-1.0) == _core.MIN_PUSH and push_length(1.0) == pytest.approx(_core.MAX_PUSH)
+    for a in np.linspace(-1.0, 1.0, 9):
+        want = _core.MIN_PUSH + (a + 1) / 2 * (_core.MAX_PUSH - _core.MIN_PUSH)
+        assert push_length(a) == pytest.approx(want) and length_action(push_length(a)) == pytest.approx(a)

@@ -18,6 +18,19 @@ MAX_PUSH: float = _core.MAX_PUSH
 """Longest push, m (``pmet_env::task::MAX_PUSH``)."""
 
 
+def push_length(a1: float) -> float:
+    """The push length, m, that the env makes of the continuous action's length component
+    ``a1`` in [-1, 1] (``pmet_env::task::decode``): :data:`MIN_PUSH` at −1, :data:`MAX_PUSH` at
+    +1, linear between. :func:`length_action` is its inverse."""
+    return MIN_PUSH + (float(a1) + 1.0) / 2.0 * (MAX_PUSH - MIN_PUSH)
+
+
+def length_action(length: float) -> float:
+    """The continuous action's length component that makes a push of ``length`` m: the inverse
+    of :func:`push_length`, unclipped."""
+    return (length - MIN_PUSH) / (MAX_PUSH - MIN_PUSH) * 2.0 - 1.0
+
+
 def agent_seed(trial_seed: int) -> int:
     """The agent seed of a trial: the first 63 bits of SHA-256 of ``pmet-agent-seed:<trial
     seed>``. One-way, so that an agent given it cannot recover the trial seed (and replay the

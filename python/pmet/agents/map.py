@@ -9,7 +9,7 @@ from typing import Any, Dict, Optional, Sequence
 import numpy as np
 
 from pmet import _core
-from pmet.agents.base import MAX_PUSH, MIN_PUSH, AgentContext
+from pmet.agents.base import MIN_PUSH, AgentContext, length_action
 from pmet.sim import NOT_EXECUTED
 
 
@@ -283,7 +283,7 @@ class ManipulationMapAgent:
         if self.action_mode == "continuous":
             # the outline position of push point k, which the env maps back to k exactly
             a0 = self.model.action_for(k)
-            a1 = (length - MIN_PUSH) / (MAX_PUSH - MIN_PUSH) * 2.0 - 1.0
+            a1 = length_action(length)
             if j is not None:
                 extra = [angles[j] / _core.MAX_PUSH_ANGLE]
             return np.clip(np.array([a0, a1, *extra], dtype=np.float32), -1.0, 1.0)

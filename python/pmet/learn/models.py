@@ -13,6 +13,7 @@ import numpy as np
 
 from pmet import _core
 from pmet.agents import SB3Policy
+from pmet.agents.base import push_length
 from pmet.envs.args import REWARD_VERSION
 from pmet.errors import InvalidArgumentError
 from pmet.learn.algos import algo_class, require_sb3
@@ -293,8 +294,7 @@ class PushEvidence(_PushRecorder):
         self._pushes, self._pending = [], None
 
     def _record(self, action: np.ndarray, change: np.ndarray) -> None:
-        length = _core.MIN_PUSH + (float(action[1]) + 1.0) / 2.0 * (_core.MAX_PUSH - _core.MIN_PUSH)
-        self._pushes.append(np.array([(float(action[0]) + 1.0) / 2.0, length, *change]))
+        self._pushes.append(np.array([(float(action[0]) + 1.0) / 2.0, push_length(action[1]), *change]))
 
     def observation(self) -> np.ndarray:
         """The evidence, ``points × 4`` float32 (all zero before the trial's first push)."""
