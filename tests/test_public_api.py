@@ -99,8 +99,8 @@ COMMANDS = {
     "--push-angles --pushes --scenario --seed --shape-points --shaping-gamma --success-tolerance --threads <algo>",
     "train-curriculum": "--history --num-envs --num-tables --out --push-angles --scenario --seed --shape-points "
     "--stages --threads <algo>",
-    "train-dagger": "--batch-size --epochs --evidence --history --learning-rate --out --rounds --scenario --seed --shape-points "
-    "--teacher --workers",
+    "train-dagger": "--batch-size --epochs --evidence --evidence-dropout --history --learning-rate --out --rounds "
+    "--scenario --seed --shape-points --teacher --workers",
     "ship-model": "--checkpoint --name --out --results <run>",
     "bench-train": "--chunk --num-envs --pushes --scenario --seed --threads",
     "benchmark-learners": "--docs --eval-seed --her-algo --her-budgets --her-tolerance --iterations --num-envs --out "

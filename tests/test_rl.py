@@ -955,6 +955,57 @@ def test_dagger_compares_the_outline_position_around_the_outline():
     assert loss([1.1, 0.0], [1.0, 0.0]) == pytest.approx(0.1**2 + 0.1**2)
 
 
+def test_evidence_dropout_shows_the_fit_the_trials_start_in_the_evidence_columns_only():
+    """With evidence dropout p, about a share p of the fitted inputs have their evidence columns
+    (where the agent puts the evidence) replaced by the normalized trial start, raw zeros; the
+    other columns, and the other inputs, are what the data holds. Without it nothing changes."""
+    from pmet.learn.dagger import Dropout, evidence_columns, fit, input_size
+    from pmet.learn.models import SB3Agent
+
+    lo, hi = evidence_columns(4, 2, 3)
+    agent = SB3Agent(None, "vector", shape_points=4, history=2, evidence=3, features=True)
+    agent.evidence._record(np.array([0.25, 0.5]), np.array([0.001, 0.0, 0.01]))
+    x0 = np.asarray(agent.inputs(np.linspace(0.1, 0.5, 12).astype(np.float32)))
+    assert len(x0) == input_size(4, 2, 3) and hi - lo == 12
+    np.testing.assert_array_equal(x0[lo:hi], agent.evidence.observation())
+
+    class Recorder(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.w, self.seen = torch.nn.Parameter(torch.zeros(2)), []
+
+        def get_distribution(self, xb):
+            self.seen.append(xb.clone())
+            return type("D", (), {"distribution": type("N", (), {"mean": self.w.expand(len(xb), 2)})()})()
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(1.0, 1.0, (4000, hi + 3)).astype(np.float32)
+    mean, std = x.mean(axis=0), x.std(axis=0) + 0.1
+    z = np.clip((x - mean) / std, -10, 10)
+    start = -mean[lo:hi] / std[lo:hi]
+    for p, want in ((0.0, 0.0), (0.5, 0.5)):
+        policy = Recorder()
+        drop = Dropout(lo, hi, p) if p else None
+        fit(policy, x, np.zeros((len(x), 2)), (mean, std), 1, 4000, 1e-3, np.random.default_rng(1), drop)
+        (seen,) = [s.numpy() for s in policy.seen]
+        dropped = np.all(np.isclose(seen[:, lo:hi], start, atol=1e-5), axis=1)
+        assert abs(dropped.mean() - want) < 0.03
+        rows = {tuple(np.round(r, 4)) for r in np.delete(z, range(lo, hi), axis=1)}
+        assert {tuple(np.round(r, 4)) for r in np.delete(seen, range(lo, hi), axis=1)} == rows
+        kept = {tuple(np.round(r, 4)) for r in seen[~dropped]}
+        assert kept <= {tuple(np.round(r, 4)) for r in z}
+
+
+def test_train_dagger_refuses_a_bad_evidence_dropout_naming_it(tmp_path):
+    from pmet.learn.dagger import train_dagger
+
+    kw = dict(scenario="peanut", teacher="manipulation_map", rounds="1:1", shape_points=4, history=0, epochs=1)
+    for p, evidence, says in ((1.0, 4, "in \\[0, 1\\)"), (-0.1, 4, "in \\[0, 1\\)"), (0.5, 0, "`evidence` = 0")):
+        with pytest.raises(InvalidArgumentError, match=f"`evidence_dropout` = {p}.*{says}"):
+            train_dagger(str(tmp_path / "bad"), progress=False, evidence=evidence, evidence_dropout=p, **kw)
+    assert not (tmp_path / "bad").exists()
+
+
 @pytest.mark.parametrize(
     "rounds, says", [("5:0.5", "first round's beta must be 1"), ("5", "is not TRIALS:BETA"), ("0:1", "trials >= 1")]
 )

@@ -29,6 +29,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=0,
         help="outline places at which the student sees the whole trial's pushes as the response (0: none)",
     )
+    p.add_argument(
+        "--evidence-dropout",
+        type=float,
+        default=0.0,
+        help="probability that a fitted input's evidence is the trial's start instead, in [0, 1) (0: none)",
+    )
     p.add_argument("--seed", type=count, default=0, help="network, minibatch and collection seed")
     p.add_argument("--epochs", type=positive, default=40, help="passes over the dataset after each round")
     p.add_argument("--batch-size", type=positive, default=256, help="inputs per gradient step")
@@ -38,10 +44,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def prepare(args: argparse.Namespace) -> None:
-    from pmet.learn.dagger import parse_rounds
+    from pmet.learn.dagger import check_dropout, parse_rounds
 
     try:
         parse_rounds(args.rounds)
+        check_dropout(args.evidence_dropout, args.shape_points, args.history, args.evidence)
     except Exception as e:  # noqa: BLE001 - InvalidArgumentError, as a usage error
         raise UsageError(str(e)) from None
 
@@ -63,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
         args.learning_rate,
         workers=args.workers,
         evidence=args.evidence,
+        evidence_dropout=args.evidence_dropout,
     )
     print(f"{meta['pushes_total']} pushes in {len(meta['rounds'])} rounds, {meta['wall_time_s']} s: {out}")
     print(f"evaluate it with: pmet eval --agent sb3:{out} --scenario suite:validation --tables 20")

@@ -125,6 +125,7 @@ def _dagger_training(meta: Dict[str, Any]) -> List[str]:
         f"| student | MLP {' × '.join(str(n) for n in meta['net_arch'])} (tanh) on the vector observation, "
         f"{kw.get('shape_points', 0)} outline points, history {kw.get('history', 0)}, "
         f"{'the whole trial as evidence at ' + str(meta['evidence']) + ' places, ' if meta.get('evidence') else ''}"
+        f"{'evidence dropout ' + format(meta['evidence_dropout'], 'g') + ', ' if meta.get('evidence_dropout') else ''}"
         "the relative features; "
         f"{meta['epochs']} epochs after each round, batch {meta['batch_size']}, Adam {meta['learning_rate']:g} |",
         f"| training seed | {meta['seed']} ({len(meta['trained_trial_seeds'])} trial seeds, never an evaluation's) |",

@@ -218,10 +218,28 @@ def wrapped_loss(pred, target):
     return torch.mean(d0**2) + torch.mean(torch.sum(d1**2, dim=1)) + torch.mean(torch.sum(excess**2, dim=1))
 
 
-def fit(policy, x: np.ndarray, y: np.ndarray, norm, epochs: int, batch_size: int, lr: float, rng):
+@dataclass(frozen=True)
+class Dropout:
+    """Evidence dropout: in every minibatch each input's evidence columns ``start:stop`` are, with
+    probability ``p``, replaced by the trial's start (no push yet: raw zeros), so that the student
+    keeps the policy it would have without the evidence and learns the evidence as a correction."""
+
+    start: int
+    stop: int
+    p: float
+
+
+def evidence_columns(shape_points: int, history: int, evidence: int) -> Tuple[int, int]:
+    """Where the evidence sits in the student's input (after the outline and the history, before
+    the features; :meth:`~pmet.learn.models.SB3Agent.inputs`): ``(start, stop)``."""
+    start = input_size(shape_points, history, 0) - FEATURES
+    return start, start + 4 * int(evidence)
+
+
+def fit(policy, x: np.ndarray, y: np.ndarray, norm, epochs: int, batch_size: int, lr: float, rng, dropout=None):
     """Fit ``policy``'s mean action to ``y`` on the normalized ``x`` (``norm`` = mean, std) by
-    :func:`wrapped_loss`, ``epochs`` passes in minibatches drawn from ``rng`` (Adam). Returns the
-    last epoch's mean loss."""
+    :func:`wrapped_loss`, ``epochs`` passes in minibatches drawn from ``rng`` (Adam), with the
+    evidence dropout ``dropout`` (a :class:`Dropout`, or None). Returns the last epoch's mean loss."""
     import torch
 
     mean, std = norm
@@ -229,12 +247,19 @@ def fit(policy, x: np.ndarray, y: np.ndarray, norm, epochs: int, batch_size: int
     yt = torch.as_tensor(y.astype(np.float32))
     opt = torch.optim.Adam(policy.parameters(), lr=lr)
     n, last = len(xt), float("nan")
+    if dropout is not None:  # the normalized trial start of the evidence columns
+        lo, hi = dropout.start, dropout.stop
+        start = torch.as_tensor(np.clip(-mean[lo:hi] / std[lo:hi], -10.0, 10.0).astype(np.float32))
     for _ in range(int(epochs)):
         order = torch.as_tensor(rng.permutation(n))
         total = 0.0
         for k in range(0, n, batch_size):
             b = order[k : k + batch_size]
-            loss = wrapped_loss(policy.get_distribution(xt[b]).distribution.mean, yt[b])
+            xb = xt[b]
+            if dropout is not None:
+                xb = xb.clone()
+                xb[torch.as_tensor(rng.random(len(b)) < dropout.p), lo:hi] = start
+            loss = wrapped_loss(policy.get_distribution(xb).distribution.mean, yt[b])
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -287,6 +312,7 @@ def train_dagger(
     workers: int = 1,
     progress: bool = True,
     evidence: int = 0,
+    evidence_dropout: float = 0.0,
 ) -> Dict[str, Any]:
     """Train a student by DAgger and write it to ``out``.
 
@@ -309,6 +335,8 @@ def train_dagger(
         progress: print a line per round to stderr.
         evidence: the outline places where the student sees the whole trial's pushes as the
             response (:class:`~pmet.learn.models.PushEvidence`); default 0, none.
+        evidence_dropout: the probability that a fitted input's evidence is the trial's start
+            instead (:class:`Dropout`), in [0, 1); default 0, none. It needs ``evidence``.
 
     Returns:
         The metadata written to ``meta.json``.
@@ -316,40 +344,54 @@ def train_dagger(
     from pmet.learn.algos import require_sb3
 
     require_sb3()
-    import torch
-    from stable_baselines3.common.utils import set_random_seed
-
     plan = _check_args(teacher, rounds, shape_points, history, seed, epochs, batch_size, workers, evidence)
-    torch.set_num_threads(1)
-    set_random_seed(seed)
-    rng = np.random.default_rng(seed)
+    dropout = check_dropout(evidence_dropout, shape_points, history, evidence)
+    rng = _seeded(seed)
     os.makedirs(out, exist_ok=True)
     t0 = time.perf_counter()
     inputs = (shape_points, history, evidence)
     model = _student_model(input_size(*inputs), seed, net)
     xs, ys, log, trial_seeds, student_dir, norm = [], [], [], [], None, None
-    start = 0
+    start, fitting = 0, (epochs, batch_size, learning_rate)
     for r, rd in enumerate(plan):
         h = COLLECT_SEED + 100 * int(seed) + r
         trials = range(start, start + rd.trials)
         x, y, its, student_pushes, seeds = collect(teacher, student_dir, scenario, h, trials, rd.beta, inputs, workers)
         start += rd.trials
         trial_seeds += seeds
-        xs, ys = xs + [x], ys + [y]
+        xs.append(x)
+        ys.append(y)
         if norm is None:  # frozen after round 0: later rounds' inputs are normalized as the first's
             norm, norm_doc = _normalization(x)
-        loss = fit(model.policy, np.concatenate(xs), np.concatenate(ys), norm, epochs, batch_size, learning_rate, rng)
+        loss = fit(model.policy, np.concatenate(xs), np.concatenate(ys), norm, *fitting, rng, dropout)
         student_dir = _save(out, f"model-r{r}", model, norm_doc)
-        row = {"round": r, "trials": rd.trials, "beta": rd.beta, "harness_seed": h, "pushes": int(len(x))}
-        row |= {"student_pushes": int(student_pushes), "dataset": int(sum(len(a) for a in xs))}
-        row |= {"loss": round(loss, 6), "collected": summarize(its), "wall_s": round(time.perf_counter() - t0, 1)}
-        log.append(row)
+        log.append(_row(r, rd, h, x, xs, student_pushes, loss, its, t0))
         if progress:
-            print(f"dagger round {r}: {json.dumps(row)}", file=sys.stderr)
+            print(f"dagger round {r}: {json.dumps(log[-1])}", file=sys.stderr)
     _save(out, "model", model, norm_doc)
     settings = dict(teacher=teacher, scenario=scenario, shape_points=shape_points, history=history, net=net)
-    settings |= dict(evidence=evidence, epochs=epochs, batch_size=batch_size, learning_rate=learning_rate, seed=seed)
+    settings |= dict(evidence=evidence, evidence_dropout=evidence_dropout, seed=seed)
+    settings |= dict(epochs=epochs, batch_size=batch_size, learning_rate=learning_rate)
     return _write_meta(out, log, trial_seeds, settings, time.perf_counter() - t0)
+
+
+def _seeded(seed: int) -> np.random.Generator:
+    """Seed torch (on one thread, so that the fit is the same on any machine) and SB3 with
+    ``seed``; returns the run's minibatch generator."""
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    torch.set_num_threads(1)
+    set_random_seed(seed)
+    return np.random.default_rng(seed)
+
+
+def _row(r: int, rd: Round, h: int, x, xs, student_pushes: int, loss: float, its, t0: float) -> Dict[str, Any]:
+    """Round ``r``'s line of ``meta.json``: its plan, harness seed ``h``, pushes (``x``), dataset
+    (``xs``), fitting loss, its trials' summary and the wall time since ``t0``."""
+    row = {"round": r, "trials": rd.trials, "beta": rd.beta, "harness_seed": h, "pushes": int(len(x))}
+    row |= {"student_pushes": int(student_pushes), "dataset": int(sum(len(a) for a in xs))}
+    return row | {"loss": round(loss, 6), "collected": summarize(its), "wall_s": round(time.perf_counter() - t0, 1)}
 
 
 def _check_args(teacher, rounds, shape_points, history, seed, epochs, batch_size, workers, evidence) -> List[Round]:
@@ -371,6 +413,19 @@ def _check_args(teacher, rounds, shape_points, history, seed, epochs, batch_size
             raise InvalidArgumentError(f"invalid argument `{name}` = {v!r}: must be an int >= {low}")
     resolve_agent(teacher)
     return plan
+
+
+def check_dropout(p, shape_points: int, history: int, evidence: int) -> Optional[Dropout]:
+    """The :class:`Dropout` of ``evidence_dropout`` = ``p`` (None for 0), after checking it."""
+    if isinstance(p, bool) or not isinstance(p, (int, float, np.floating)) or not (0.0 <= float(p) < 1.0):
+        raise InvalidArgumentError(f"invalid argument `evidence_dropout` = {p!r}: must be a number in [0, 1)")
+    if float(p) == 0.0:
+        return None
+    if evidence < 1:
+        raise InvalidArgumentError(
+            f"invalid argument `evidence_dropout` = {p!r}: it drops the evidence, and `evidence` = {evidence!r}"
+        )
+    return Dropout(*evidence_columns(shape_points, history, evidence), float(p))
 
 
 def _normalization(x: np.ndarray):
@@ -399,6 +454,7 @@ def _write_meta(out: str, log, trial_seeds, st: Dict[str, Any], wall: float) -> 
         "env_kwargs": {"shape_points": int(st["shape_points"]), "history": int(st["history"]), "push_angles": False},
         "features": True,
         "evidence": int(st["evidence"]),
+        "evidence_dropout": float(st["evidence_dropout"]),
         "obs_mode": "vector",
         "action_mode": "continuous",
         "privileged": False,
