@@ -268,6 +268,8 @@ def test_results_comparison_pools_seeds_per_trial_and_pairs_the_ranges_of_a_tria
     other["runs"][0]["seed"] = 99
     with pytest.raises(InvalidArgumentError, match="same trial seeds"):
         results_comparison(docs_a, [other])
+    with pytest.raises(InvalidArgumentError, match="4 and 3 iterations a trial"):
+        results_comparison(docs_a, [_pushes_doc([row[:3] for row in b])])
     with pytest.raises(InvalidArgumentError, match="`late` = '3-5'"):
         results_comparison(docs_a, [], "1-2", "3-5")
     paths = []

@@ -83,6 +83,15 @@ def iteration_range(text: str, what: str, iterations: int) -> Tuple[int, int]:
     return first - 1, last
 
 
+def _same_iterations(m0: np.ndarray, m1: np.ndarray, d0: Dict[str, Any], d1: Dict[str, Any]) -> None:
+    """Refuse two pushes-to-goal matrices (of documents ``d0``, ``d1``) of different iterations."""
+    if m0.shape != m1.shape:
+        raise InvalidArgumentError(
+            f"the results of {d0.get('agent')!r} and {d1.get('agent')!r} have {m0.shape[1]} and "
+            f"{m1.shape[1]} iterations a trial: their iterations cannot be paired"
+        )
+
+
 def pooled(docs: Sequence[Dict[str, Any]]) -> np.ndarray:
     """Pushes to goal, trials × iterations, averaged over the results documents ``docs`` (the
     training seeds of one learner, say), which must be pairable (:func:`_pair`): the same trial
@@ -96,7 +105,8 @@ def pooled(docs: Sequence[Dict[str, Any]]) -> np.ndarray:
         n = {len(r["iterations"]) for r in d["runs"]}
         if len(n) != 1:
             raise InvalidArgumentError(f"the trials of {d.get('agent')!r} have different iteration counts: {sorted(n)}")
-        mats.append([[pushes_to_goal(i, d["max_pushes"]) for i in r["iterations"]] for r in d["runs"]])
+        mats.append(np.array([[pushes_to_goal(i, d["max_pushes"]) for i in r["iterations"]] for r in d["runs"]]))
+        _same_iterations(mats[0], mats[-1], first, d)
     return np.mean(np.asarray(mats, dtype=float), axis=0)
 
 
@@ -137,6 +147,7 @@ def results_comparison(
     if b:
         _pair(upgrade(a[0]), upgrade(b[0]))  # the two groups are on the same trials
         mb = pooled(b)
+        _same_iterations(ma, mb, a[0], b[0])
         out["b"] = {"results": len(b)} | _summary(mb, *ranges, seed)
         out["a_minus_b"] = _summary(ma - mb, *ranges, seed)
     return out
