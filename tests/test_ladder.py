@@ -244,10 +244,11 @@ def test_results_comparison_pools_seeds_per_trial_and_pairs_the_ranges_of_a_tria
     from pmet import cli
     from pmet.errors import InvalidArgumentError
     from pmet.evaluation.compare import paired_difference, results_comparison
+    from pmet.evaluation.stats import bootstrap_ci
 
     a1 = [[4, 3, 2, 1], [6, 5, 4, 3], [8, 8, 8, 8]]
     a2 = [[6, 5, 4, 3], [6, 5, 4, 3], [8, 8, 8, 8]]
-    b = [[5, 5, 5, 5], [5, 5, 5, 5], [5, 5, 5, 5]]
+    b = [[5, 5, 5, 5], [9, 7, 5, 3], [2, 2, 2, 2]]
     docs_a, doc_b = [_pushes_doc(a1), _pushes_doc(a2)], _pushes_doc(b)
     out = results_comparison(docs_a, [doc_b], "1-2", "3-4")
     pooled = (np.array(a1) + np.array(a2)) / 2
@@ -255,9 +256,12 @@ def test_results_comparison_pools_seeds_per_trial_and_pairs_the_ranges_of_a_tria
     assert out["a"]["by_iteration"] == pytest.approx(pooled.mean(axis=0), abs=1e-4)
     change = pooled[:, 2:].mean(axis=1) - pooled[:, :2].mean(axis=1)
     assert out["a"]["late_minus_early"]["mean"] == pytest.approx(change.mean()) == pytest.approx(-4 / 3)
-    assert out["b"]["late_minus_early"]["mean"] == 0.0 and out["b"]["late_minus_early"]["ci95"] == [0.0, 0.0]
+    assert out["b"]["late_minus_early"]["mean"] == pytest.approx(-4 / 3)
+    per_trial_d = pooled.mean(axis=1) - np.array(b).mean(axis=1)  # paired trial by trial, not shuffled
     d = out["a_minus_b"]["pushes_to_goal"]
-    assert d["mean"] == pytest.approx((pooled - 5).mean())
+    assert d["mean"] == pytest.approx(per_trial_d.mean()) and d["ci95"] == bootstrap_ci(per_trial_d, 0)
+    change_d = change - (np.array(b)[:, 2:].mean(axis=1) - np.array(b)[:, :2].mean(axis=1))
+    assert out["a_minus_b"]["late_minus_early"]["ci95"] == bootstrap_ci(change_d, 0)
     one = paired_difference(docs_a[0], doc_b)
     assert results_comparison(docs_a[:1], [doc_b])["a_minus_b"]["pushes_to_goal"]["mean"] == pytest.approx(
         one["mean_difference"]
@@ -270,6 +274,8 @@ def test_results_comparison_pools_seeds_per_trial_and_pairs_the_ranges_of_a_tria
         results_comparison(docs_a, [other])
     with pytest.raises(InvalidArgumentError, match="4 and 3 iterations a trial"):
         results_comparison(docs_a, [_pushes_doc([row[:3] for row in b])])
+    with pytest.raises(InvalidArgumentError, match="4 and 3 iterations a trial"):
+        results_comparison([docs_a[0], _pushes_doc([row[:3] for row in a2])])
     with pytest.raises(InvalidArgumentError, match="`late` = '3-5'"):
         results_comparison(docs_a, [], "1-2", "3-5")
     paths = []

@@ -959,7 +959,7 @@ def test_evidence_dropout_shows_the_fit_the_trials_start_in_the_evidence_columns
     """With evidence dropout p, about a share p of the fitted inputs have their evidence columns
     (where the agent puts the evidence) replaced by the normalized trial start, raw zeros; the
     other columns, and the other inputs, are what the data holds. Without it nothing changes."""
-    from pmet.learn.dagger import Dropout, evidence_columns, fit, input_size
+    from pmet.learn.dagger import Dropout, check_dropout, evidence_columns, fit, input_size
     from pmet.learn.models import SB3Agent
 
     lo, hi = evidence_columns(4, 2, 3)
@@ -983,10 +983,13 @@ def test_evidence_dropout_shows_the_fit_the_trials_start_in_the_evidence_columns
     mean, std = x.mean(axis=0), x.std(axis=0) + 0.1
     z = np.clip((x - mean) / std, -10, 10)
     start = -mean[lo:hi] / std[lo:hi]
+    assert check_dropout(0.0, 4, 2, 3) is None and check_dropout(0.5, 4, 2, 3) == Dropout(lo, hi, 0.5)
     for p, want in ((0.0, 0.0), (0.5, 0.5)):
-        policy = Recorder()
-        drop = Dropout(lo, hi, p) if p else None
-        fit(policy, x, np.zeros((len(x), 2)), (mean, std), 1, 4000, 1e-3, np.random.default_rng(1), drop)
+        policy, g, plain = Recorder(), np.random.default_rng(1), np.random.default_rng(1)
+        fit(policy, x, np.zeros((len(x), 2)), (mean, std), 1, 4000, 1e-3, g, check_dropout(p, 4, 2, 3))
+        plain.permutation(len(x))  # what one epoch draws without dropout: the minibatch order only
+        if not p:  # no dropout draws nothing more, so earlier runs keep their bits
+            assert g.bit_generator.state == plain.bit_generator.state
         (seen,) = [s.numpy() for s in policy.seen]
         dropped = np.all(np.isclose(seen[:, lo:hi], start, atol=1e-5), axis=1)
         assert abs(dropped.mean() - want) < 0.03

@@ -11,7 +11,7 @@ HELP = "pool results files and pair them with others, with CIs over trials (noth
 DESCRIPTION = (
     "Pool the results files of one agent (its training seeds, say) per trial, and compare them with another "
     "group on the same trial seeds: pushes to goal, by iteration, and with --early/--late the change within "
-    "a trial (late minus early), each with a bootstrap 95%% CI over trials."
+    "a trial (late minus early), each with a bootstrap 95% CI over trials."
 )
 
 
@@ -39,7 +39,7 @@ def _print(title: str, g: dict, sign: str = "") -> None:
     print("  by iteration: " + " ".join(f"{v:.2f}" for v in g["by_iteration"]))
 
 
-def _load(paths):
+def _load(paths, name: str):
     import json
 
     from pmet.cli._args import UsageError
@@ -50,12 +50,12 @@ def _load(paths):
             with open(path) as f:
                 docs.append(json.load(f))
         except (OSError, ValueError) as e:
-            raise UsageError(f"invalid argument `results` = {path!r}: {e}") from None
+            raise UsageError(f"invalid argument `{name}` = {path!r}: {e}") from None
     return docs
 
 
 def prepare(args: argparse.Namespace) -> None:
-    args.docs_a, args.docs_b = _load(args.results), _load(args.minus)
+    args.docs_a, args.docs_b = _load(args.results, "results"), _load(args.minus, "minus")
 
 
 def run(args: argparse.Namespace) -> int:

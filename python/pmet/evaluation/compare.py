@@ -115,13 +115,23 @@ def _stat(values: np.ndarray, seed: int) -> Dict[str, Any]:
     return {"mean": float(values.mean()), "ci95": bootstrap_ci(values, seed)}
 
 
-def _summary(m: np.ndarray, early, late, seed: int) -> Dict[str, Any]:
-    """A pooled matrix's whole-trial mean, its iterations' means, and the ranges'."""
-    out = {"pushes_to_goal": _stat(m.mean(axis=1), seed), "by_iteration": m.mean(axis=0).round(4).tolist()}
+def _per_trial(m: np.ndarray, early, late) -> Dict[str, np.ndarray]:
+    """A pooled matrix's per-trial values: the whole trial's mean, and the ranges' and their change."""
+    out = {"pushes_to_goal": m.mean(axis=1)}
     if early is not None:
-        e, la = m[:, slice(*early)].mean(axis=1), m[:, slice(*late)].mean(axis=1)
-        out |= {"early": _stat(e, seed), "late": _stat(la, seed), "late_minus_early": _stat(la - e, seed)}
+        out["early"], out["late"] = m[:, slice(*early)].mean(axis=1), m[:, slice(*late)].mean(axis=1)
+        out["late_minus_early"] = out["late"] - out["early"]
     return out
+
+
+def _summary(ma: np.ndarray, early, late, seed: int, mb=None) -> Dict[str, Any]:
+    """The per-trial values of ``ma`` (minus those of ``mb``: each trial's mean minus the other's,
+    as :func:`paired_difference` takes them) with their CIs, and the iterations' means."""
+    va, by = _per_trial(ma, early, late), ma.mean(axis=0)
+    if mb is not None:
+        vb, by = _per_trial(mb, early, late), by - mb.mean(axis=0)
+        va = {k: v - vb[k] for k, v in va.items()}
+    return {k: _stat(v, seed) for k, v in va.items()} | {"by_iteration": by.round(4).tolist()}
 
 
 def results_comparison(
@@ -149,5 +159,5 @@ def results_comparison(
         mb = pooled(b)
         _same_iterations(ma, mb, a[0], b[0])
         out["b"] = {"results": len(b)} | _summary(mb, *ranges, seed)
-        out["a_minus_b"] = _summary(ma - mb, *ranges, seed)
+        out["a_minus_b"] = _summary(ma, *ranges, seed, mb)
     return out
