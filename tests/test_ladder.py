@@ -229,6 +229,8 @@ def test_compare_upgrades_schema_2_and_refuses_what_it_cannot_pair():
     other_budget = _doc([[_iteration({}, 20, 9, "truncation")] * 2], max_pushes=20)
     with pytest.raises(InvalidArgumentError, match="push budgets"):
         paired_difference(other_budget, new)
+    with pytest.raises(InvalidArgumentError, match="2 and 1 iterations a trial"):
+        paired_difference(new, _doc([[_iteration({}, 3, 50, "failure")]]))
 
 
 def _pushes_doc(matrix, max_pushes=50):

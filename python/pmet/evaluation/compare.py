@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -14,8 +14,8 @@ from pmet.evaluation.stats import bootstrap_ci, per_trial, rung_cis
 
 def _pair(a: Dict[str, Any], b: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
     """Two results documents brought to the current schema, checked to be pairable: the same
-    trial seeds (the same tables, start poses and goals), the same push budget, and the same
-    suite version, split and tables (paired table by table) or none."""
+    trial seeds (the same tables, start poses and goals), the same push budget and iterations a
+    trial, and the same suite version, split and tables (paired table by table) or none."""
     a, b = upgrade(a), upgrade(b)
     if a.get("suite") != b.get("suite"):
         raise InvalidArgumentError(
@@ -32,6 +32,12 @@ def _pair(a: Dict[str, Any], b: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[st
         raise InvalidArgumentError(
             f"the two evaluations have different push budgets (max_pushes {a['max_pushes']} and {b['max_pushes']}): "
             "their pushes to goal count a miss differently"
+        )
+    na, nb = ([len(r["iterations"]) for r in d["runs"]] for d in (a, b))
+    if na != nb:
+        raise InvalidArgumentError(
+            f"the results of {a.get('agent')!r} and {b.get('agent')!r} have {max(na)} and {max(nb)} iterations a "
+            "trial: their iterations cannot be paired"
         )
     return a, b
 
@@ -83,30 +89,20 @@ def iteration_range(text: str, what: str, iterations: int) -> Tuple[int, int]:
     return first - 1, last
 
 
-def _same_iterations(m0: np.ndarray, m1: np.ndarray, d0: Dict[str, Any], d1: Dict[str, Any]) -> None:
-    """Refuse two pushes-to-goal matrices (of documents ``d0``, ``d1``) of different iterations."""
-    if m0.shape != m1.shape:
-        raise InvalidArgumentError(
-            f"the results of {d0.get('agent')!r} and {d1.get('agent')!r} have {m0.shape[1]} and "
-            f"{m1.shape[1]} iterations a trial: their iterations cannot be paired"
-        )
-
-
-def pooled(docs: Sequence[Dict[str, Any]]) -> np.ndarray:
+def pooled(docs: Sequence[Dict[str, Any]], reference: Optional[Dict[str, Any]] = None) -> np.ndarray:
     """Pushes to goal, trials × iterations, averaged over the results documents ``docs`` (the
-    training seeds of one learner, say), which must be pairable (:func:`_pair`): the same trial
-    seeds, budget and tables."""
+    training seeds of one learner, say), each of which must pair (:func:`_pair`: the same trial
+    seeds, budget, iterations and tables) with ``reference`` (default the first of them)."""
     if not docs:
         raise InvalidArgumentError("invalid argument `results` = []: give at least one results file")
-    first = upgrade(docs[0])
+    first = upgrade(docs[0] if reference is None else reference)
     mats = []
     for doc in docs:
         d = _pair(first, doc)[1]
-        n = {len(r["iterations"]) for r in d["runs"]}
-        if len(n) != 1:
-            raise InvalidArgumentError(f"the trials of {d.get('agent')!r} have different iteration counts: {sorted(n)}")
-        mats.append(np.array([[pushes_to_goal(i, d["max_pushes"]) for i in r["iterations"]] for r in d["runs"]]))
-        _same_iterations(mats[0], mats[-1], first, d)
+        mats.append([[pushes_to_goal(i, d["max_pushes"]) for i in r["iterations"]] for r in d["runs"]])
+        if len({len(row) for row in mats[-1]}) != 1:
+            counts = sorted({len(row) for row in mats[-1]})
+            raise InvalidArgumentError(f"the trials of {d.get('agent')!r} have different iteration counts: {counts}")
     return np.mean(np.asarray(mats, dtype=float), axis=0)
 
 
@@ -155,9 +151,7 @@ def results_comparison(
         ranges = (iteration_range(early, "early", ma.shape[1]), iteration_range(late, "late", ma.shape[1]))
     out = {"trials": int(ma.shape[0]), "a": {"results": len(a)} | _summary(ma, *ranges, seed)}
     if b:
-        _pair(upgrade(a[0]), upgrade(b[0]))  # the two groups are on the same trials
-        mb = pooled(b)
-        _same_iterations(ma, mb, a[0], b[0])
+        mb = pooled(b, reference=a[0])  # the two groups are on the same trials
         out["b"] = {"results": len(b)} | _summary(mb, *ranges, seed)
         out["a_minus_b"] = _summary(ma, *ranges, seed, mb)
     return out
