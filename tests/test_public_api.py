@@ -97,8 +97,8 @@ COMMANDS = {
     "benchmark-agents": "--iterations --models --out --scenarios --seeds --trials --validation-seed",
     "train": "--checkpoints --history --hyperparams --init-from --num-envs --num-tables --out --privileged "
     "--push-angles --pushes --scenario --seed --shape-points --shaping-gamma --success-tolerance --threads <algo>",
-    "train-curriculum": "--history --num-envs --num-tables --out --push-angles --scenario --seed --shape-points "
-    "--stages --threads <algo>",
+    "train-curriculum": "--bc-weight --demos --history --num-envs --num-tables --out --push-angles --q-filter "
+    "--scenario --seed --shape-points --stages --teacher --threads --workers <algo>",
     "train-dagger": "--batch-size --epochs --evidence --evidence-dropout --history --learning-rate --out --rounds "
     "--scenario --seed --shape-points --teacher --workers",
     "ship-model": "--checkpoint --name --out --results <run>",

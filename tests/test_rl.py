@@ -1018,3 +1018,188 @@ def test_train_dagger_refuses_bad_rounds_naming_them(rounds, says, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err
     assert "rounds" in err and rounds in err and says in err
+
+
+def _goal_inputs_of_a_trial(shape_points: int):
+    """A suite trial's first observation and public info, and the goal- and vector-mode inputs
+    (the latter with the features, as DAgger's student sees them) that :class:`SB3Agent` builds."""
+    from pmet.envs.push import split_truth
+    from pmet.learn.models import SB3Agent
+
+    env = gym.make("PMETPush-v0", scenario="suite:train")
+    obs, info = env.reset(seed=11)
+    public, _ = split_truth(info)
+    goal = SB3Agent(None, "goal", shape_points=shape_points)
+    vec = SB3Agent(None, "vector", shape_points=shape_points, features=True)
+    for a in (goal, vec):
+        a.reset_trial(public)
+    return goal.inputs(obs), vec.inputs(obs)
+
+
+def test_demonstrations_are_the_goal_observation_a_goal_model_is_given():
+    from pmet.learn.demos import goal_demonstrations
+
+    goal, vec = _goal_inputs_of_a_trial(4)
+    got = goal_demonstrations(np.stack([vec, vec]), 4)
+    assert sorted(got) == sorted(goal)
+    for k in goal:
+        np.testing.assert_array_equal(got[k][1], goal[k])
+    with pytest.raises(InvalidArgumentError, match="shape"):
+        goal_demonstrations(np.stack([vec]), 5)
+
+
+def _demo_tqc(tmp_path, **kw):
+    from pmet.learn.tqcfd import DemoTQC
+
+    venv = learn_train.make_venv("tqc-her", "peanut", 1, env_kwargs={"shape_points": 4})
+    params = dict(learning_starts=50, batch_size=32, **kw)
+    model, _ = learn.make_model("tqc-her", venv, 5, 1000, params, cls=DemoTQC)
+    return model, venv
+
+
+def test_demo_tqc_clones_the_teachers_actions_and_saves_as_a_plain_tqc(tmp_path):
+    from sb3_contrib import TQC
+
+    model, venv = _demo_tqc(tmp_path)
+    obs = venv.reset()
+    rng = np.random.default_rng(0)
+    rows = []
+    for _ in range(64):  # states of the env, and a teacher that is a known function of them
+        rows.append({k: v[0] for k, v in obs.items()})
+        obs, *_ = venv.step(rng.uniform(-1, 1, (1, 2)).astype(np.float32))
+    demo_obs = {k: np.stack([r[k] for r in rows]) for k in rows[0]}
+    teacher = np.stack([np.tanh(demo_obs["observation"][:, 0]), np.tanh(demo_obs["observation"][:, 1])], 1)
+    model.set_demonstrations(demo_obs, teacher)
+
+    def error():
+        with torch.no_grad():
+            pred = model.actor({k: torch.as_tensor(v) for k, v in demo_obs.items()}, deterministic=True).numpy()
+        return float(np.mean(np.sum((pred - teacher) ** 2, axis=1)))
+
+    before = error()
+    for _ in range(300):
+        loss, kept = model._clone_step(32)
+        assert kept == 1.0  # no Q filter: every row counts
+    assert error() < 0.2 * before
+    model.save(tmp_path / "m.zip")
+    from stable_baselines3.common.buffers import DictReplayBuffer
+
+    no_buffer = {"replay_buffer_class": DictReplayBuffer, "replay_buffer_kwargs": {}, "buffer_size": 1}
+    plain = TQC.load(tmp_path / "m.zip", device="cpu", custom_objects=no_buffer)
+    o = {k: v[:5] for k, v in demo_obs.items()}
+    np.testing.assert_array_equal(plain.predict(o, deterministic=True)[0], model.predict(o, deterministic=True)[0])
+    assert not any(k.startswith("_demo") for k in plain.__dict__)
+
+
+def test_the_q_filter_clones_only_where_the_critic_rates_the_teacher_higher(tmp_path):
+    model, venv = _demo_tqc(tmp_path, bc_weight=2.0, q_filter=True)
+    obs = venv.reset()
+    demo_obs = {k: np.repeat(v, 8, axis=0) for k, v in obs.items()}
+    teacher = np.tile(np.array([[0.5, -0.5]], np.float32), (8, 1))
+    model.set_demonstrations(demo_obs, teacher)
+    o = {k: torch.as_tensor(v) for k, v in demo_obs.items()}
+    with torch.no_grad():
+        pred = model.actor(o, deterministic=True)
+        better = (model.critic(o, torch.as_tensor(teacher)).mean() > model.critic(o, pred).mean()).item()
+    np.random.seed(0)
+    loss, kept = model._clone_step(16)
+    assert kept == float(better)  # one state: every row is kept, or none
+    assert (loss > 0) == better
+
+
+def test_demo_tqc_without_demonstrations_learns_as_tqc_does():
+    from sb3_contrib import TQC
+
+    weights = []
+    for cls in (TQC, learn_train.demo_class()):
+        venv = learn_train.make_venv("tqc-her", "peanut", 1, env_kwargs={"shape_points": 4})
+        model, _ = learn.make_model("tqc-her", venv, 7, 1000, dict(learning_starts=50, batch_size=32), cls=cls)
+        venv.seed(3)
+        model.learn(120)
+        weights.append(torch.cat([p.detach().flatten() for p in model.actor.parameters()]))
+    assert torch.equal(weights[0], weights[1])
+
+
+def test_a_curriculum_from_demonstrations_counts_their_pushes_and_continues_with_them(tmp_path):
+    from pmet.learn.demos import DemoSettings, collect_demonstrations
+    from pmet.learn.models import model_trial_seeds
+
+    out = tmp_path / "fd"
+    demos = collect_demonstrations(DemoSettings(1, teacher="manipulation_map"), "peanut", 2, 4)
+    with pytest.raises(InvalidArgumentError, match="demos.*shape_points=5"):
+        learn.train_stages(
+            "tqc-her", [(0.005, 100)], "peanut", 2, str(out), env_kwargs={"shape_points": 5}, demos=demos
+        )
+    with pytest.raises(InvalidArgumentError, match="demos.*not sac-her"):
+        learn.train_stages(
+            "sac-her", [(0.005, 100)], "peanut", 2, str(out), env_kwargs={"shape_points": 4}, demos=demos
+        )
+    metas = learn.train_stages(
+        "tqc-her",
+        [(0.005, 150), (0.002, 100)],
+        "peanut",
+        seed=2,
+        out=str(out),
+        num_envs=2,
+        report_every=0,
+        params=dict(learning_starts=110, batch_size=32),  # after the first episodes end (HER samples them)
+        env_kwargs={"shape_points": 4},
+        demos=demos,
+    )
+    for m in metas:
+        d = m["demonstrations"]
+        assert d["trials"] == 1 and d["harness_seed"] == 4902 and d["pushes"] > 0
+        assert m["pushes_with_demonstrations"] == m["pushes_done"] + d["pushes"]
+        assert m["hyperparameters"]["bc_weight"] == 1.0 and m["hyperparameters"]["q_filter"] is False
+    assert len(model_trial_seeds(metas[-1])) == 3  # two training envs and the demonstrated trial
+    from pmet.learn.card import model_card
+
+    card = model_card("fd", metas[-1], [], "0" * 64)
+    assert f"| demonstrations | {metas[-1]['demonstrations']['pushes']:,} pushes of `manipulation_map`" in card
+    assert f"the budget is {metas[-1]['pushes_with_demonstrations']:,} pushes" in card
+    with np.load(out / "stage-2" / "demonstrations.npz") as z:
+        assert z["actions"].shape == (metas[0]["demonstrations"]["pushes"], 2)
+        assert z["observation"].shape[1] == 12 + 8
+    more = learn.train(
+        "tqc-her",
+        "peanut",
+        60,
+        seed=2,
+        out=str(tmp_path / "more"),
+        num_envs=2,
+        success_tolerance=0.001,
+        init_from=str(out / "stage-2"),
+        env_kwargs={"shape_points": 4},
+        report_every=0,
+    )
+    assert more["demonstrations"] == metas[-1]["demonstrations"] and (tmp_path / "more" / "demonstrations.npz").exists()
+    assert model_trial_seeds(more) == model_trial_seeds(metas[-1])
+    (out / "stage-2" / "demonstrations.npz").unlink()
+    with pytest.raises(InvalidArgumentError, match="init_from.*demonstrations.npz"):
+        learn.train(
+            "tqc-her",
+            "peanut",
+            60,
+            seed=2,
+            out=str(tmp_path / "again"),
+            num_envs=2,
+            init_from=str(out / "stage-2"),
+            env_kwargs={"shape_points": 4},
+            report_every=0,
+        )
+
+
+@pytest.mark.parametrize(
+    "extra, says",
+    [
+        (["tqc-her", "--bc-weight", "2"], "--bc-weight needs --demos"),
+        (["tqc-her", "--q-filter"], "--q-filter needs --demos"),
+        (["sac-her", "--demos", "4"], "--demos is for tqc-her, not sac-her"),
+        (["tqc-her", "--demos", "4", "--history", "2"], "--demos has no history"),
+        (["tqc-her", "--demos", "4", "--teacher", "map_config:/nonexistent.json"], "nonexistent.json"),
+    ],
+)
+def test_train_curriculum_refuses_demonstration_options_that_do_not_fit(extra, says, capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["train-curriculum", *extra, "--out", "/nonexistent/x"])
+    assert e.value.code == 2 and says in capsys.readouterr().err

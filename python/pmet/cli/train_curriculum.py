@@ -6,7 +6,17 @@ from __future__ import annotations
 
 import argparse
 
-from pmet.cli._args import add_observation_arguments, count, observation_kwargs, positive, scenario, stages
+from pmet.cli._args import (
+    UsageError,
+    add_observation_arguments,
+    agent,
+    count,
+    observation_kwargs,
+    positive,
+    positive_float,
+    scenario,
+    stages,
+)
 
 HELP = "train one learner through stages of success tolerance (needs the rl extra)"
 
@@ -25,6 +35,55 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=positive, default=1, help="torch threads")
     p.add_argument("--out", default=None, help="output directory (default results/ALGO-curriculum-SCENARIO-seedN)")
     add_observation_arguments(p)
+    g = p.add_argument_group("demonstrations (tqc-her; pmet.learn.demos)")
+    g.add_argument(
+        "--demos",
+        type=positive,
+        default=None,
+        metavar="TRIALS",
+        help="learn from the teacher's pushes on TRIALS training trials too (their pushes count in the budget)",
+    )
+    g.add_argument("--teacher", type=agent, default=None, help="the agent that demonstrates (default DAgger's)")
+    g.add_argument("--bc-weight", type=positive_float, default=None, help="the cloning term's weight (default 1)")
+    g.add_argument(
+        "--q-filter", action="store_true", help="clone only the pushes the critic rates above the actor's own"
+    )
+    g.add_argument("--workers", type=positive, default=1, help="processes collecting the demonstrations")
+
+
+def prepare(args: argparse.Namespace) -> None:
+    """Refuse the demonstration options without ``--demos``, or for a learner or observation they
+    do not fit; keep the :class:`~pmet.learn.demos.DemoSettings` as ``args.demo_settings``."""
+    from pmet.learn.demos import DemoSettings
+
+    args.demo_settings = None
+    if args.demos is None:
+        extra = [
+            flag
+            for flag, on in (
+                ("--teacher", args.teacher is not None),
+                ("--bc-weight", args.bc_weight is not None),
+                ("--q-filter", args.q_filter),
+            )
+            if on
+        ]
+        if extra:
+            raise UsageError(f"{', '.join(extra)} needs --demos")
+        return
+    if args.algo != "tqc-her":
+        raise UsageError(f"--demos is for tqc-her, not {args.algo}")
+    if args.history or args.push_angles:
+        raise UsageError(
+            f"--demos has no history and two action components, not --history {args.history}"
+            + (" with --push-angles" if args.push_angles else "")
+        )
+    from pmet.agents.registry import resolve_agent
+
+    kw: dict = {} if args.teacher is None else {"teacher": args.teacher.text}
+    if args.bc_weight is not None:
+        kw["bc_weight"] = args.bc_weight
+    args.demo_settings = DemoSettings(args.demos, q_filter=args.q_filter, **kw)
+    resolve_agent(args.demo_settings.teacher)  # the default's file is relative: found before any work
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,6 +94,13 @@ def run(args: argparse.Namespace) -> int:
 
     name = args.scenario.replace(":", "-")
     out = args.out or f"results/{args.algo.replace('-', '_')}-curriculum-{name}-seed{args.seed}"
+    demos = None
+    if args.demo_settings is not None:
+        from pmet.learn.demos import collect_demonstrations
+
+        print(f"collecting {args.demos} trials of {args.demo_settings.teacher} on {args.scenario}", flush=True)
+        demos = collect_demonstrations(args.demo_settings, args.scenario, args.seed, args.shape_points, args.workers)
+        print(f"demonstrations: {demos.record['pushes']} pushes, the teacher at {demos.record['teacher_score']}")
     metas = train_stages(
         args.algo,
         args.stages,
@@ -44,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
         args.threads,
         args.num_envs,
         env_kwargs=observation_kwargs(args),
+        demos=demos,
     )
     for k, m in enumerate(metas):
         print(

@@ -11,6 +11,8 @@ are used, so that importing this package does not need them:
 - :mod:`~pmet.learn.training`: ``pmet train`` and ``pmet train-curriculum``;
 - :mod:`~pmet.learn.models`: a trained model as an agent (``sb3:PATH``);
 - :mod:`~pmet.learn.her`: the HER buffer that keeps the failure penalty;
+- :mod:`~pmet.learn.demos` and :mod:`~pmet.learn.tqcfd`: a teacher's demonstrations and the TQC
+  that clones them while it learns (``pmet train-curriculum --demos``);
 - :mod:`~pmet.learn.prior`: ``pmet train-prior``;
 - :mod:`~pmet.learn.bc`: ``pmet train-bc``.
 """

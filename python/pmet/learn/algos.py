@@ -85,7 +85,7 @@ def algo_class(algo: str):
     raise InvalidArgumentError(f"invalid argument `algo` = {algo!r}: must be one of {sorted(ALGOS)}")
 
 
-def make_model(algo: str, venv, seed: int, pushes: int, params: Optional[Dict[str, Any]] = None):
+def make_model(algo: str, venv, seed: int, pushes: int, params: Optional[Dict[str, Any]] = None, cls=None):
     """The SB3 model of a learner, with :data:`ALGOS`' hyperparameters; the replay buffer of the
     HER learners holds the whole budget.
 
@@ -95,12 +95,14 @@ def make_model(algo: str, venv, seed: int, pushes: int, params: Optional[Dict[st
         seed: the model's seed.
         pushes: the training budget, env steps (a HER learner's buffer size, at least 1000).
         params: hyperparameters that override :data:`ALGOS`'.
+        cls: the SB3 class to build, a subclass of the learner's (default :func:`algo_class`'s;
+            :class:`pmet.learn.tqcfd.DemoTQC` for a TQC learning from demonstrations).
 
     Returns:
         model: the SB3 model (on the CPU).
         hyperparameters: the ones it was built with.
     """
-    cls = algo_class(algo)
+    cls = cls or algo_class(algo)
     hp = {**ALGOS[algo]["params"], **(params or {})}
     if algo == "ppo":
         return cls("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **hp), hp

@@ -66,6 +66,19 @@ def _figure_row(doc: Dict[str, Any]) -> str:
     )
 
 
+def _demonstrations_row(meta: Dict[str, Any]) -> List[str]:
+    """The card's row on a learner's demonstrations (``train-curriculum --demos``), if any."""
+    d = meta.get("demonstrations")
+    if not d:
+        return []
+    return [
+        f"| demonstrations | {d['pushes']:,} pushes of `{d['teacher']}` on {d['trials']} trials of {d['scenario']} "
+        f"(harness seed {d['harness_seed']}), cloned with weight {d['bc_weight']:g}"
+        f"{' where the critic rates them higher (Q filter)' if d['q_filter'] else ''}; with them the budget is "
+        f"{meta['pushes_with_demonstrations']:,} pushes |"
+    ]
+
+
 def _rl_training(meta: Dict[str, Any]) -> List[str]:
     """The training section of a reinforcement learner's card (``pmet train``, ``train-curriculum``)."""
     hp = meta.get("hyperparameters", {})
@@ -78,6 +91,7 @@ def _rl_training(meta: Dict[str, Any]) -> List[str]:
         f"| budget | {meta.get('pushes_done', meta['pushes_budget']) if len(stages) > 1 else meta['pushes_budget']:,} "
         f"pushes{' in all' if len(stages) > 1 else ''} ({meta.get('episodes', '?'):,} episodes"
         f"{' in the last stage' if len(stages) > 1 else ''}) on {meta['num_envs']} envs |",
+        *_demonstrations_row(meta),
         f"| training seed | {meta['seed']} (trial seeds from {meta.get('train_env_seed')}, never an evaluation's) |",
         f"| training success tolerance | {1e3 * (meta.get('success_tolerance') or 0.001):g} mm"
         f"{'; stages ' + curriculum if len(stages) > 1 else ''} |",

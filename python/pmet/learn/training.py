@@ -471,7 +471,10 @@ def _load_for_continuing(
     if algo != "ppo":
         custom["replay_buffer_class"] = her_buffer_class()
     load_normalization(venv, z)  # a learner trained with VecNormalize continues from its statistics
-    model = algo_class(algo).load(z, env=venv, device="cpu", custom_objects=custom)
+    cls = demo_class() if meta.get("demonstrations") else algo_class(algo)
+    model = cls.load(z, env=venv, device="cpu", custom_objects=custom)
+    if meta.get("demonstrations"):
+        _reattach_demonstrations(model, init_from, os.path.dirname(z))
     if algo != "ppo":
         rb = os.path.join(os.path.dirname(z), "replay_buffer.pkl")
         if not os.path.exists(rb):
@@ -481,6 +484,46 @@ def _load_for_continuing(
             )
         load_replay_buffer(model, rb, truncate_last_traj=False)  # _start_stage closes its episodes
     return model, meta
+
+
+DEMOS_FILE = "demonstrations.npz"
+"""The demonstrations of a run that learns from them, in its directory, which a continued run
+reads back (:func:`pmet.learn.demos.save_demonstrations`)."""
+
+
+def demo_class():
+    """:class:`pmet.learn.tqcfd.DemoTQC` (imported on first use: it imports sb3-contrib)."""
+    from pmet.learn.tqcfd import DemoTQC
+
+    return DemoTQC
+
+
+def _reattach_demonstrations(model, init_from: str, run_dir: str) -> None:
+    """Give a loaded :class:`~pmet.learn.tqcfd.DemoTQC` its run's demonstrations again."""
+    from pmet.learn.tqcfd import load_demonstrations
+
+    path = os.path.join(run_dir, DEMOS_FILE)
+    if not os.path.exists(path):
+        raise InvalidArgumentError(
+            f"invalid argument `init_from` = {init_from!r}: the run learnt from demonstrations, and there is "
+            f"no {DEMOS_FILE} beside its model to continue with"
+        )
+    model.set_demonstrations(*load_demonstrations(path))
+
+
+def _check_demonstrations(algo: str, demos, env_kwargs: Dict[str, Any]) -> Dict[str, Any]:
+    """Refuse ``demos`` (:class:`~pmet.learn.demos.Demonstrations`) that do not fit the run,
+    naming what differs; returns the hyperparameters they add (the cloning's)."""
+    if algo != "tqc-her":
+        raise InvalidArgumentError(f"invalid argument `demos`: learning from demonstrations is for tqc-her, not {algo}")
+    want = (int(env_kwargs.get("shape_points", 0)), 0, False)
+    got = (int(demos.record["shape_points"]), env_kwargs.get("history", 0), env_kwargs.get("push_angles", False))
+    if want != got:
+        raise InvalidArgumentError(
+            f"invalid argument `demos`: they have {demos.record['shape_points']} outline points, no history and two "
+            f"action components; the run has shape_points={want[0]}, history={got[1]!r}, push_angles={got[2]!r}"
+        )
+    return {"bc_weight": float(demos.record["bc_weight"]), "q_filter": bool(demos.record["q_filter"])}
 
 
 def _run_meta(run: Dict[str, Any], checkpoints, venv, hp, model) -> Dict[str, Any]:
@@ -538,6 +581,8 @@ def _write_run(out: str, model, rows: List[Dict[str, Any]], meta: Dict[str, Any]
     write_normalization(model.get_env(), os.path.join(out, "model.zip"))
     if meta["algo"] != "ppo":
         model.save_replay_buffer(os.path.join(out, "replay_buffer.pkl"))
+    if hasattr(model, "save_demonstrations"):
+        model.save_demonstrations(os.path.join(out, DEMOS_FILE))
     with open(os.path.join(out, "curve.csv"), "w", newline="") as f:
         w = csv.DictWriter(f, CURVE_FIELDS)
         w.writeheader()
@@ -592,6 +637,11 @@ def _learn_and_write(
     meta["init_from"] = None if init_from is None else os.path.abspath(init_from)
     meta["stages"] = list(earlier) + [{"success_tolerance": run["success_tolerance"], "pushes": int(run["pushes"])}]
     meta["trained_trial_seeds"] = sorted(set(meta["trained_trial_seeds"]) | set(earlier_seeds))
+    demo = run.get("demonstrations")
+    if demo:  # their pushes are the budget's too, their trials the model's
+        meta["demonstrations"] = {k: v for k, v in demo.items() if k != "trial_seeds"}
+        meta["pushes_with_demonstrations"] = meta["pushes_done"] + int(demo["pushes"])
+        meta["trained_trial_seeds"] = sorted(set(meta["trained_trial_seeds"]) | set(demo["trial_seeds"]))
     return _write_run(out, model, rows, meta, wall, threads)
 
 
@@ -690,6 +740,8 @@ def train(
     run = _run_settings(algo, scenario, pushes, seed, num_envs, privileged, success_tolerance)
     if env_kwargs:
         run.update(env_kwargs=env_kwargs)
+    if prev.get("demonstrations"):  # their trials are in the continued run's seeds already
+        run.update(demonstrations={**prev["demonstrations"], "trial_seeds": []})
     earlier, seen = prev.get("stages", []), model_trial_seeds(prev) if prev else frozenset()
     meta = _learn_and_write(
         model, venv, record, hp, run, out, threads, report_every, checkpoints, init_from, earlier, seen
@@ -704,6 +756,28 @@ def train(
     return meta
 
 
+def _check_stages(algo: str, stages, seed: int, num_envs: int, threads: int) -> int:
+    """Refuse a bad curriculum, naming what is wrong; returns its pushes in all."""
+    if not stages:
+        raise InvalidArgumentError("invalid argument `stages`: at least one (tolerance, pushes)")
+    for tol, p in stages:
+        _check_train_args(algo, p, seed, num_envs, threads, ())
+        if tol is not None and not (np.isfinite(tol) and tol > 0):
+            raise InvalidArgumentError(f"invalid argument `stages`: tolerance {tol!r} must be a positive number of m")
+    return sum(int(p) for _, p in stages)
+
+
+def _first_stage_model(algo: str, venv, seed: int, total: int, params: Dict[str, Any], demos):
+    """The new model of a curriculum's first stage (a :class:`~pmet.learn.tqcfd.DemoTQC` holding
+    ``demos`` if any), the envs seeded for ``learn``'s first reset; returns it and its
+    hyperparameters."""
+    model, hp = make_model(algo, venv, seed, total, params, None if demos is None else demo_class())
+    if demos is not None:
+        model.set_demonstrations(demos.obs, demos.actions)
+    venv.seed(TRAIN_SEED_OFFSET + int(seed))
+    return model, hp
+
+
 def train_stages(
     algo: str,
     stages: Sequence[Tuple[Optional[float], int]],
@@ -715,6 +789,7 @@ def train_stages(
     report_every: int = 10_000,
     params: Optional[Dict[str, Any]] = None,
     env_kwargs: Optional[Dict[str, Any]] = None,
+    demos=None,
 ) -> List[Dict[str, Any]]:
     """A curriculum in one process: one model trained through the stages in order (a HER
     learner's buffer holding every stage's pushes), each stage's end written to
@@ -728,6 +803,9 @@ def train_stages(
         scenario, seed, threads, num_envs, report_every, params, env_kwargs: as :func:`train`
             takes them (every stage has the same env arguments).
         out: the directory of the ``stage-<k>`` runs.
+        demos: a teacher's :class:`~pmet.learn.demos.Demonstrations` to clone while learning
+            (``tqc-her`` only, as :class:`~pmet.learn.tqcfd.DemoTQC`; their pushes and trials
+            are recorded as the run's); None (default) for none.
 
     Returns:
         The stages' metadata, in order.
@@ -739,18 +817,14 @@ def train_stages(
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
-    if not stages:
-        raise InvalidArgumentError("invalid argument `stages`: at least one (tolerance, pushes)")
-    total = sum(int(p) for _, p in stages)
-    for tol, p in stages:
-        _check_train_args(algo, p, seed, num_envs, threads, ())
-        if tol is not None and not (np.isfinite(tol) and tol > 0):
-            raise InvalidArgumentError(f"invalid argument `stages`: tolerance {tol!r} must be a positive number of m")
+    total = _check_stages(algo, stages, seed, num_envs, threads)
     env_kwargs = check_env_kwargs(env_kwargs)
     torch.set_num_threads(threads)
     params = dict(params or {})
     if algo != "ppo":
         params.setdefault("buffer_size", max(total, 1000))  # the whole curriculum's pushes
+    if demos is not None:
+        params.update(_check_demonstrations(algo, demos, env_kwargs))
     model, hp, metas = None, None, []
     for k, (tol, pushes) in enumerate(stages):
         out_k = os.path.join(out, f"stage-{k + 1}")
@@ -760,8 +834,7 @@ def train_stages(
             set_random_seed(seed)
         venv = make_venv(algo, scenario, num_envs, False, tol, record, env_kwargs, gamma=_gamma(algo, params, None))
         if model is None:
-            model, hp = make_model(algo, venv, seed, total, params)
-            venv.seed(TRAIN_SEED_OFFSET + int(seed))
+            model, hp = _first_stage_model(algo, venv, seed, total, params, demos)
         else:
             stats = normalization_doc(model.get_env())  # PPO's running statistics carry on
             set_normalization(venv, stats)
@@ -771,6 +844,8 @@ def train_stages(
         run = _run_settings(algo, scenario, pushes, seed, num_envs, False, tol)
         if env_kwargs:
             run.update(env_kwargs=env_kwargs)
+        if demos is not None:
+            run.update(demonstrations=demos.record)
         init_from = None if k == 0 else os.path.join(out, f"stage-{k}")
         earlier = metas[-1]["stages"] if metas else []
         metas.append(
