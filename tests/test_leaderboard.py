@@ -264,3 +264,11 @@ def test_a_dagger_students_row_says_its_pushes_rounds_and_teacher(tmp_path):
         "DAgger 55,898 pushes on suite:train, 16 shape points, the trial's evidence at 16 places, 2 rounds from "
         "manipulation_map, seed 0"
     )
+    fd = {"algo": "tqc-her", "scenario": "suite:train", "seed": 1, "env_kwargs": {"shape_points": 16}}
+    fd |= {"stages": [{"success_tolerance": 0.005, "pushes": 800}, {"success_tolerance": 0.002, "pushes": 200}]}
+    fd |= {"demonstrations": {"pushes": 120, "teacher": "manipulation_map"}}
+    (d / "meta.json").write_text(json.dumps(fd))
+    assert training({"agent": f"sb3:{d}"}) == (
+        "tqc-her 1,120 pushes on suite:train, 16 shape points, curriculum 5 → 2 mm, 120 of the pushes "
+        "demonstrated by manipulation_map, seed 1"
+    )

@@ -179,6 +179,10 @@ def training(doc: Dict[str, Any]) -> str:
             extra += f", {len(m.get('rounds', []))} rounds from {m.get('teacher')}"
         else:
             pushes = m.get("pushes_budget", 0)
+        demo = m.get("demonstrations")
+        if demo:  # a learner from demonstrations: the teacher's pushes are the budget's too
+            pushes += int(demo["pushes"])
+            extra += f", {int(demo['pushes']):,} of the pushes demonstrated by {demo['teacher']}"
         name = "DAgger" if m.get("algo") == "dagger" else m.get("algo")
         return f"{name} {pushes:,} pushes on {m.get('scenario')}{extra}, seed {m.get('seed')}"
     if agent.startswith(("map_prior", "shape_prior")) or (
