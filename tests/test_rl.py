@@ -1197,6 +1197,9 @@ def test_a_curriculum_from_demonstrations_counts_their_pushes_and_continues_with
         (["sac-her", "--demos", "4"], "--demos is for tqc-her, not sac-her"),
         (["tqc-her", "--demos", "4", "--history", "2"], "--demos has no history"),
         (["tqc-her", "--demos", "4", "--teacher", "map_config:/nonexistent.json"], "nonexistent.json"),
+        (["tqc-her", "--workers", "2"], "--workers needs --demos"),
+        (["tqc-her", "--demos", "4", "--num-tables", "3"], "not --num-tables 3"),
+        (["tqc-her", "--demos", "4", "--teacher", "greedy_true_state_reference"], "a privileged agent"),
     ],
 )
 def test_train_curriculum_refuses_demonstration_options_that_do_not_fit(extra, says, capsys):

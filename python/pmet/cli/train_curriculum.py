@@ -64,6 +64,7 @@ def prepare(args: argparse.Namespace) -> None:
                 ("--teacher", args.teacher is not None),
                 ("--bc-weight", args.bc_weight is not None),
                 ("--q-filter", args.q_filter),
+                ("--workers", args.workers != 1),
             )
             if on
         ]
@@ -77,13 +78,21 @@ def prepare(args: argparse.Namespace) -> None:
             f"--demos has no history and two action components, not --history {args.history}"
             + (" with --push-angles" if args.push_angles else "")
         )
-    from pmet.agents.registry import resolve_agent
+    if args.num_tables:
+        raise UsageError(f"--demos draws its trials from the whole split, not --num-tables {args.num_tables}")
+    from pmet.agents.registry import AgentSpecError, resolve_agent
 
     kw: dict = {} if args.teacher is None else {"teacher": args.teacher.text}
     if args.bc_weight is not None:
         kw["bc_weight"] = args.bc_weight
     args.demo_settings = DemoSettings(args.demos, q_filter=args.q_filter, **kw)
-    resolve_agent(args.demo_settings.teacher)  # the default's file is relative: found before any work
+    teacher = args.demo_settings.teacher
+    try:  # the default's file is relative to the working directory: found before any work
+        resolved = resolve_agent(teacher)
+    except AgentSpecError as e:
+        raise UsageError(f"--teacher {teacher}: {e}") from None
+    if resolved.privileged:
+        raise UsageError(f"--teacher {teacher}: a privileged agent reads the truth, which a demonstration may not")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,6 +13,7 @@ runs the teacher in the harness.
 
 from __future__ import annotations
 
+import time
 from dataclasses import asdict, dataclass
 from typing import Any, Dict
 
@@ -81,8 +82,8 @@ class Demonstrations:
             ``desired_goal``, scaled as the env scales them), N rows each.
         actions: the teacher's pushes, (N, 2), in the env's action space.
         record: what a run's ``meta.json`` keeps of them: the :class:`DemoSettings`, the
-            scenario, the harness seed, ``pushes`` (N), ``shape_points``, the trial seeds and
-            the teacher's score on them.
+            scenario, the harness seed, ``pushes`` (N), ``shape_points``, the trial seeds, the
+            teacher's score on them and the collection's wall time (s).
     """
 
     obs: Dict[str, np.ndarray]
@@ -99,6 +100,7 @@ def collect_demonstrations(
     from pmet.learn.dagger import collect, summarize
 
     hseed = DEMO_SEED + int(seed)
+    t0 = time.perf_counter()
     xs, ys, its, _, trial_seeds = collect(
         settings.teacher, None, scenario, hseed, range(int(settings.trials)), 1.0, (shape_points, 0, 0), workers
     )
@@ -110,5 +112,6 @@ def collect_demonstrations(
         "shape_points": int(shape_points),
         "trial_seeds": [int(s) for s in trial_seeds],
         "teacher_score": summarize(its),
+        "wall_time_s": round(time.perf_counter() - t0, 1),
     }
     return Demonstrations(goal_demonstrations(xs, shape_points), np.asarray(ys, np.float32), record)
