@@ -37,12 +37,12 @@ class DemoSettings:
         teacher: the agent that pushes (an ``--agent``); default DAgger's teacher, the forward
             model with the lookahead.
         bc_weight: the weight λ of the cloning term against the actor's own loss, both stepped by
-            the actor's optimizer (dimensionless); default 1.0, fixed before any run.
+            the actor's optimizer (dimensionless); default 1.0 (chosen on validation against 10).
         q_filter: clone only where the critic rates the teacher's action above the actor's
             (Nair et al., to let the learner improve on the teacher); default False. Here the
             demonstrations are not in the critic's buffer, so it rates their actions by
-            extrapolation: on validation the filter kept a quarter of them and the learner never
-            reached 1 mm, where without it it always did (docs/suite-agents.md).
+            extrapolation: on validation the filtered learner never reached 1 mm, where without
+            the filter it always did (docs/suite-agents.md).
     """
 
     trials: int = 400
